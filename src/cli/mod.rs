@@ -1,0 +1,22 @@
+//! The command line: argument structs (clap), validated settings, and one file per command.
+
+use clap::{Parser, Subcommand};
+
+/// geoloop: closed tool paths on curved parts, guided by uncalibrated cameras and a laser grid.
+#[derive(Debug, Parser)]
+#[command(name = "geoloop", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {}
+
+/// Run the command line: the binary's only call into the library.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        None => anyhow::bail!("no command given: see `geoloop --help`"),
+        Some(command) => match command {},
+    }
+}
