@@ -1,0 +1,1158 @@
+//! Blob detection in 8-bit grayscale frames: laser spots and tool markers.
+//!
+//! The paper finds the centres of its laser spots with "simple image-analysis algorithms"
+//! (its references [7], [8]); this is ours, in four steps:
+//!
+//! 1. **Background.** The frame is cut into square tiles; each tile's median gray level (from
+//!    its histogram, interpolated within the bin) is the local background at the tile centre,
+//!    and the background at any pixel is the bilinear interpolation of the tile medians. This
+//!    follows shading and vignetting while small bright spots barely move a tile's median. The
+//!    noise sigma is the median over the tiles of each tile's interquartile range / 1.349.
+//! 2. **Threshold.** [`Threshold::Auto`]: a pixel is foreground when it exceeds the local
+//!    background by `max(k_sigma * noise sigma, min_contrast_gray)`;
+//!    [`Threshold::Fixed`]: when it exceeds a fixed gray level.
+//! 3. **Connected components** of the foreground, 8-connected, by an explicit-stack flood fill.
+//! 4. **Measurement and rejection.** Each component's area, peak, bounding box and
+//!    intensity-weighted second moments (background subtracted) are measured. Components that
+//!    touch the border, are too small, too large, or too elongated (two merged spots: the
+//!    square root of the ratio of the second-moment eigenvalues) are rejected and counted by
+//!    reason. The subpixel centroid is the background-subtracted intensity-weighted mean over a
+//!    disk around the component (radius = equivalent radius + a margin, re-centred three
+//!    times), so that the faint tails cut off by the threshold still count and the pixel
+//!    noise of a large window does not.
+//!
+//! Pixel coordinates: u right (column), v down (row); the centre of the top-left pixel is
+//! (0, 0), so a pixel's centre has integer coordinates. Output blobs are sorted by v, then u.
+
+use image::GrayImage;
+use nalgebra::Point2;
+
+/// How the foreground threshold is chosen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Threshold {
+    /// A pixel is foreground when it exceeds the local background by
+    /// `max(k_sigma * noise_sigma, min_contrast_gray)`, the noise sigma estimated from the
+    /// frame itself.
+    Auto {
+        /// Multiple of the estimated noise sigma (gray levels); typically 5 to 8.
+        k_sigma: f64,
+        /// Floor on the contrast above the background, gray levels (guards against a noise
+        /// estimate of zero on a clean synthetic frame).
+        min_contrast_gray: f64,
+    },
+    /// A pixel is foreground when its gray level is above `level_gray`.
+    Fixed {
+        /// Gray level, 0..=254 (255 would leave nothing above it).
+        level_gray: u8,
+    },
+}
+
+/// Settings of a [`BlobDetector`]; check them with [`BlobDetector::new`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectorSettings {
+    /// Foreground threshold.
+    pub threshold: Threshold,
+    /// Side of the square tiles of the background estimate, pixels (at least 8). It should be
+    /// several times the diameter of the largest blob, so that a blob covers well under half
+    /// of a tile.
+    pub background_tile_px: u32,
+    /// Smallest accepted blob, pixels above the threshold (at least 1).
+    pub min_area_px: u32,
+    /// Largest accepted blob, pixels above the threshold (at least `min_area_px`).
+    pub max_area_px: u32,
+    /// Largest accepted elongation: square root of the ratio of the larger to the smaller
+    /// eigenvalue of the blob's intensity-weighted second moments (1 for a round spot; two
+    /// equal Gaussian spots of sigma s, d apart, give sqrt(1 + d^2 / (4 s^2))). At least 1.
+    pub max_elongation: f64,
+    /// A blob with a pixel closer than this to the frame edge is rejected (at least 1: a blob
+    /// touching the outermost row or column is always rejected, its centroid would be cut).
+    pub border_margin_px: u32,
+    /// Margin added to the blob's equivalent radius for the centroid disk, pixels (0..=10).
+    pub centroid_margin_px: f64,
+}
+
+impl Default for DetectorSettings {
+    /// Settings for the laser spots of the 7x7 grid: small round spots a few pixels across.
+    fn default() -> Self {
+        Self {
+            threshold: Threshold::Auto {
+                k_sigma: 6.0,
+                min_contrast_gray: 8.0,
+            },
+            background_tile_px: 32,
+            min_area_px: 5,
+            max_area_px: 400,
+            max_elongation: 1.3,
+            border_margin_px: 2,
+            centroid_margin_px: 1.5,
+        }
+    }
+}
+
+/// One accepted blob.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Blob {
+    /// Subpixel centroid, pixels (u right, v down, pixel centres at integers).
+    pub centroid_px: Point2<f64>,
+    /// Number of pixels above the threshold.
+    pub area_px: u32,
+    /// Brightest gray level in the blob.
+    pub peak: u8,
+    /// Brightest pixel minus the local background there, gray levels.
+    pub peak_above_background_gray: f64,
+    /// Sum of gray level minus background over the centroid disk (the blob's brightness).
+    pub signal_gray: f64,
+    /// Square root of the ratio of the second-moment eigenvalues (1 = round).
+    pub elongation: f64,
+    /// Inclusive bounding box of the thresholded pixels.
+    pub bounding_box: PixelBox,
+}
+
+/// An inclusive box of pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PixelBox {
+    /// Leftmost column.
+    pub u_min: u32,
+    /// Topmost row.
+    pub v_min: u32,
+    /// Rightmost column.
+    pub u_max: u32,
+    /// Bottom row.
+    pub v_max: u32,
+}
+
+/// Why a connected component was not accepted as a blob.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum RejectReason {
+    /// A pixel within `border_margin_px` of the frame edge.
+    TouchesBorder,
+    /// Fewer than `min_area_px` pixels.
+    TooSmall,
+    /// More than `max_area_px` pixels.
+    TooLarge,
+    /// Elongation above `max_elongation`: most likely two spots merged into one component.
+    Elongated,
+    /// No signal above the local background (only possible with a fixed threshold below it).
+    NoContrast,
+}
+
+/// A rejected component, for diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RejectedBlob {
+    /// Why it was rejected (the first reason that applies, in the order of [`RejectReason`]).
+    pub reason: RejectReason,
+    /// Mean pixel position of the thresholded pixels.
+    pub mean_px: Point2<f64>,
+    /// Number of pixels above the threshold.
+    pub area_px: u32,
+}
+
+/// Rejected components counted by reason.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RejectionCounts {
+    /// Components within `border_margin_px` of the frame edge.
+    pub touches_border: usize,
+    /// Components smaller than `min_area_px`.
+    pub too_small: usize,
+    /// Components larger than `max_area_px`.
+    pub too_large: usize,
+    /// Components more elongated than `max_elongation` (merged spots).
+    pub elongated: usize,
+    /// Components with no signal above the background.
+    pub no_contrast: usize,
+}
+
+impl RejectionCounts {
+    /// All rejected components.
+    pub fn total(&self) -> usize {
+        self.touches_border + self.too_small + self.too_large + self.elongated + self.no_contrast
+    }
+
+    fn count(&mut self, reason: RejectReason) {
+        match reason {
+            RejectReason::TouchesBorder => self.touches_border += 1,
+            RejectReason::TooSmall => self.too_small += 1,
+            RejectReason::TooLarge => self.too_large += 1,
+            RejectReason::Elongated => self.elongated += 1,
+            RejectReason::NoContrast => self.no_contrast += 1,
+        }
+    }
+}
+
+/// The result of [`BlobDetector::detect`] on one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detection {
+    /// Accepted blobs, sorted by centroid v, then u.
+    pub blobs: Vec<Blob>,
+    /// Rejected components, in the order they were found (raster order of their first pixel).
+    pub rejected: Vec<RejectedBlob>,
+    /// Rejected components counted by reason.
+    pub rejection_counts: RejectionCounts,
+    /// Median over the frame of the tile backgrounds, gray levels.
+    pub background_median_gray: f64,
+    /// Estimated pixel noise sigma, gray levels.
+    pub noise_sigma_gray: f64,
+}
+
+/// What can go wrong when a detector is configured or run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BlobError {
+    /// Use a finite `k_sigma` above zero (typically 5 to 8).
+    #[error("auto threshold k_sigma = {k_sigma} is not accepted: it must be finite and > 0")]
+    InvalidKSigma {
+        /// The value given.
+        k_sigma: f64,
+    },
+    /// Use a finite, non-negative `min_contrast_gray` below 255.
+    #[error(
+        "auto threshold min_contrast_gray = {min_contrast_gray} is not accepted: it must be finite, >= 0 and < 255"
+    )]
+    InvalidMinContrast {
+        /// The value given.
+        min_contrast_gray: f64,
+    },
+    /// A fixed threshold of 255 leaves no pixel above it: use 0..=254.
+    #[error(
+        "fixed threshold level_gray = 255 is not accepted: no pixel can be above it; use 0..=254"
+    )]
+    FixedLevelTooHigh,
+    /// Use tiles of at least 8 pixels (several blob diameters).
+    #[error("background_tile_px = {tile_px} is not accepted: it must be at least 8")]
+    TileTooSmall {
+        /// The value given.
+        tile_px: u32,
+    },
+    /// Use `1 <= min_area_px <= max_area_px`.
+    #[error(
+        "blob area range min_area_px = {min_area_px}, max_area_px = {max_area_px} is not accepted: it needs 1 <= min_area_px <= max_area_px"
+    )]
+    InvalidAreaRange {
+        /// The minimum given.
+        min_area_px: u32,
+        /// The maximum given.
+        max_area_px: u32,
+    },
+    /// Use a finite `max_elongation` of at least 1 (1.3 suits round laser spots).
+    #[error("max_elongation = {max_elongation} is not accepted: it must be finite and >= 1")]
+    InvalidElongation {
+        /// The value given.
+        max_elongation: f64,
+    },
+    /// Use a border margin of at least 1 pixel.
+    #[error(
+        "border_margin_px = 0 is not accepted: it must be at least 1 (blobs cut by the frame edge must be rejected)"
+    )]
+    ZeroBorderMargin,
+    /// Use a finite centroid margin in 0..=10 pixels.
+    #[error("centroid_margin_px = {margin_px} is not accepted: it must be finite and in 0..=10")]
+    InvalidCentroidMargin {
+        /// The value given.
+        margin_px: f64,
+    },
+    /// The frame must be larger than twice the border margin in both directions.
+    #[error(
+        "frame of {width_px}x{height_px} pixels is too small: with border_margin_px = {border_margin_px} it needs more than {min_px} pixels in each direction"
+    )]
+    FrameTooSmall {
+        /// Frame width.
+        width_px: u32,
+        /// Frame height.
+        height_px: u32,
+        /// The detector's border margin.
+        border_margin_px: u32,
+        /// Twice the border margin.
+        min_px: u32,
+    },
+}
+
+/// A validated blob detector.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BlobDetector {
+    settings: DetectorSettings,
+}
+
+impl BlobDetector {
+    /// Checks the settings.
+    pub fn new(settings: DetectorSettings) -> Result<Self, BlobError> {
+        match settings.threshold {
+            Threshold::Auto {
+                k_sigma,
+                min_contrast_gray,
+            } => {
+                if !(k_sigma.is_finite() && k_sigma > 0.0) {
+                    return Err(BlobError::InvalidKSigma { k_sigma });
+                }
+                if !(min_contrast_gray.is_finite() && (0.0..255.0).contains(&min_contrast_gray)) {
+                    return Err(BlobError::InvalidMinContrast { min_contrast_gray });
+                }
+            }
+            Threshold::Fixed { level_gray } => {
+                if level_gray == u8::MAX {
+                    return Err(BlobError::FixedLevelTooHigh);
+                }
+            }
+        }
+        if settings.background_tile_px < 8 {
+            return Err(BlobError::TileTooSmall {
+                tile_px: settings.background_tile_px,
+            });
+        }
+        if settings.min_area_px < 1 || settings.min_area_px > settings.max_area_px {
+            return Err(BlobError::InvalidAreaRange {
+                min_area_px: settings.min_area_px,
+                max_area_px: settings.max_area_px,
+            });
+        }
+        if !(settings.max_elongation.is_finite() && settings.max_elongation >= 1.0) {
+            return Err(BlobError::InvalidElongation {
+                max_elongation: settings.max_elongation,
+            });
+        }
+        if settings.border_margin_px == 0 {
+            return Err(BlobError::ZeroBorderMargin);
+        }
+        if !(settings.centroid_margin_px.is_finite()
+            && (0.0..=10.0).contains(&settings.centroid_margin_px))
+        {
+            return Err(BlobError::InvalidCentroidMargin {
+                margin_px: settings.centroid_margin_px,
+            });
+        }
+        Ok(Self { settings })
+    }
+
+    /// The checked settings.
+    pub fn settings(&self) -> &DetectorSettings {
+        &self.settings
+    }
+
+    /// Detects the blobs of one frame.
+    pub fn detect(&self, frame: &GrayImage) -> Result<Detection, BlobError> {
+        let s = &self.settings;
+        let (width, height) = frame.dimensions();
+        let min_px = 2 * s.border_margin_px;
+        if width <= min_px || height <= min_px {
+            return Err(BlobError::FrameTooSmall {
+                width_px: width,
+                height_px: height,
+                border_margin_px: s.border_margin_px,
+                min_px,
+            });
+        }
+        let pixels: &[u8] = frame.as_raw();
+        let background = Background::estimate(pixels, width, height, s.background_tile_px);
+        let mut mask = self.foreground_mask(pixels, width, height, &background);
+
+        let mut blobs = Vec::new();
+        let mut rejected = Vec::new();
+        let mut rejection_counts = RejectionCounts::default();
+        let mut component: Vec<u32> = Vec::new();
+        let mut stack: Vec<u32> = Vec::new();
+        let w = width as usize;
+        for start in 0..mask.len() {
+            if mask[start] == 0 {
+                continue;
+            }
+            flood_fill(
+                &mut mask,
+                width,
+                height,
+                start as u32,
+                &mut stack,
+                &mut component,
+            );
+            match self.measure(pixels, width, height, &background, &component) {
+                Ok(blob) => blobs.push(blob),
+                Err(reason) => {
+                    rejection_counts.count(reason);
+                    let n = component.len() as f64;
+                    let (su, sv) = component.iter().fold((0.0, 0.0), |(su, sv), &i| {
+                        (su + (i as usize % w) as f64, sv + (i as usize / w) as f64)
+                    });
+                    rejected.push(RejectedBlob {
+                        reason,
+                        mean_px: Point2::new(su / n, sv / n),
+                        area_px: component.len() as u32,
+                    });
+                }
+            }
+        }
+        blobs.sort_by(|a, b| {
+            a.centroid_px
+                .y
+                .total_cmp(&b.centroid_px.y)
+                .then(a.centroid_px.x.total_cmp(&b.centroid_px.x))
+        });
+        Ok(Detection {
+            blobs,
+            rejected,
+            rejection_counts,
+            background_median_gray: background.median_of_tiles(),
+            noise_sigma_gray: background.noise_sigma_gray,
+        })
+    }
+
+    /// 1 where a pixel is above the threshold, 0 elsewhere.
+    fn foreground_mask(
+        &self,
+        pixels: &[u8],
+        width: u32,
+        height: u32,
+        background: &Background,
+    ) -> Vec<u8> {
+        let w = width as usize;
+        let mut mask = vec![0u8; pixels.len()];
+        match self.settings.threshold {
+            Threshold::Fixed { level_gray } => {
+                for (m, &p) in mask.iter_mut().zip(pixels) {
+                    *m = u8::from(p > level_gray);
+                }
+            }
+            Threshold::Auto {
+                k_sigma,
+                min_contrast_gray,
+            } => {
+                let contrast =
+                    (k_sigma * background.noise_sigma_gray).max(min_contrast_gray) as f32;
+                let mut level_row = vec![0f32; w];
+                for v in 0..height as usize {
+                    background.row(v, &mut level_row);
+                    let row = &pixels[v * w..(v + 1) * w];
+                    let mask_row = &mut mask[v * w..(v + 1) * w];
+                    for ((m, &p), &b) in mask_row.iter_mut().zip(row).zip(&level_row) {
+                        *m = u8::from(f32::from(p) > b + contrast);
+                    }
+                }
+            }
+        }
+        mask
+    }
+
+    /// Measures one connected component (pixel indices) or says why it is rejected.
+    fn measure(
+        &self,
+        pixels: &[u8],
+        width: u32,
+        height: u32,
+        background: &Background,
+        component: &[u32],
+    ) -> Result<Blob, RejectReason> {
+        let s = &self.settings;
+        let w = width as usize;
+        let area = component.len();
+        let margin = s.border_margin_px;
+        let mut bbox = PixelBox {
+            u_min: u32::MAX,
+            v_min: u32::MAX,
+            u_max: 0,
+            v_max: 0,
+        };
+        for &i in component {
+            let (u, v) = (i % width, i / width);
+            bbox.u_min = bbox.u_min.min(u);
+            bbox.u_max = bbox.u_max.max(u);
+            bbox.v_min = bbox.v_min.min(v);
+            bbox.v_max = bbox.v_max.max(v);
+        }
+        if bbox.u_min < margin
+            || bbox.v_min < margin
+            || bbox.u_max >= width - margin
+            || bbox.v_max >= height - margin
+        {
+            return Err(RejectReason::TouchesBorder);
+        }
+        if area < s.min_area_px as usize {
+            return Err(RejectReason::TooSmall);
+        }
+        if area > s.max_area_px as usize {
+            return Err(RejectReason::TooLarge);
+        }
+
+        // Intensity-weighted moments of the thresholded pixels, relative to the box corner.
+        let (u0, v0) = (f64::from(bbox.u_min), f64::from(bbox.v_min));
+        let mut peak = 0u8;
+        let mut peak_above = f64::NEG_INFINITY;
+        let (mut sw, mut su, mut sv, mut suu, mut svv, mut suv) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        for &i in component {
+            let (u, v) = ((i as usize % w), (i as usize / w));
+            let g = pixels[i as usize];
+            let above = f64::from(g) - background.at(u, v);
+            peak = peak.max(g);
+            peak_above = peak_above.max(above);
+            let weight = above.max(0.0);
+            let (du, dv) = (u as f64 - u0, v as f64 - v0);
+            sw += weight;
+            su += weight * du;
+            sv += weight * dv;
+            suu += weight * du * du;
+            svv += weight * dv * dv;
+            suv += weight * du * dv;
+        }
+        if sw <= 0.0 {
+            return Err(RejectReason::NoContrast);
+        }
+        let (mu, mv) = (su / sw, sv / sw);
+        // Covariance, plus the 1/12 px^2 footprint of a pixel (so a single pixel is round).
+        let cuu = suu / sw - mu * mu + 1.0 / 12.0;
+        let cvv = svv / sw - mv * mv + 1.0 / 12.0;
+        let cuv = suv / sw - mu * mv;
+        let half_trace = 0.5 * (cuu + cvv);
+        let spread = (0.25 * (cuu - cvv).powi(2) + cuv * cuv).sqrt();
+        let lambda_max = half_trace + spread;
+        let lambda_min = (half_trace - spread).max(1e-12);
+        let elongation = (lambda_max / lambda_min).sqrt();
+        if elongation > s.max_elongation {
+            return Err(RejectReason::Elongated);
+        }
+
+        let start = Point2::new(u0 + mu, v0 + mv);
+        let radius_px = (area as f64 / std::f64::consts::PI).sqrt() + s.centroid_margin_px;
+        let (centroid_px, signal_gray) =
+            disk_centroid(pixels, width, height, background, start, radius_px);
+        Ok(Blob {
+            centroid_px,
+            area_px: area as u32,
+            peak,
+            peak_above_background_gray: peak_above,
+            signal_gray,
+            elongation,
+            bounding_box: bbox,
+        })
+    }
+}
+
+/// Background-subtracted intensity-weighted centroid over a disk of `radius_px` about
+/// `start`, re-centred up to three times. Returns the centroid and the signal in the disk.
+fn disk_centroid(
+    pixels: &[u8],
+    width: u32,
+    height: u32,
+    background: &Background,
+    start: Point2<f64>,
+    radius_px: f64,
+) -> (Point2<f64>, f64) {
+    let w = width as usize;
+    let mut centre = start;
+    let mut signal = 0.0;
+    let r2 = radius_px * radius_px;
+    for _ in 0..3 {
+        let u_lo = (centre.x - radius_px).ceil().max(0.0) as usize;
+        let u_hi = ((centre.x + radius_px).floor() as usize).min(width as usize - 1);
+        let v_lo = (centre.y - radius_px).ceil().max(0.0) as usize;
+        let v_hi = ((centre.y + radius_px).floor() as usize).min(height as usize - 1);
+        let (mut sw, mut su, mut sv) = (0.0, 0.0, 0.0);
+        for v in v_lo..=v_hi {
+            let dv = v as f64 - centre.y;
+            for u in u_lo..=u_hi {
+                let du = u as f64 - centre.x;
+                if du * du + dv * dv > r2 {
+                    continue;
+                }
+                let weight = f64::from(pixels[v * w + u]) - background.at(u, v);
+                sw += weight;
+                su += weight * du;
+                sv += weight * dv;
+            }
+        }
+        if sw <= 0.0 {
+            break;
+        }
+        signal = sw;
+        let shift = nalgebra::Vector2::new(su / sw, sv / sw);
+        centre += shift;
+        if shift.norm() < 1e-4 {
+            break;
+        }
+    }
+    (centre, signal)
+}
+
+/// 8-connected flood fill from `start`: clears the component's pixels in `mask` and lists
+/// their indices in `component`.
+fn flood_fill(
+    mask: &mut [u8],
+    width: u32,
+    height: u32,
+    start: u32,
+    stack: &mut Vec<u32>,
+    component: &mut Vec<u32>,
+) {
+    component.clear();
+    stack.clear();
+    mask[start as usize] = 0;
+    stack.push(start);
+    while let Some(i) = stack.pop() {
+        component.push(i);
+        let (u, v) = (i % width, i / width);
+        let u_lo = u.saturating_sub(1);
+        let u_hi = (u + 1).min(width - 1);
+        let v_lo = v.saturating_sub(1);
+        let v_hi = (v + 1).min(height - 1);
+        for nv in v_lo..=v_hi {
+            for nu in u_lo..=u_hi {
+                let n = nv * width + nu;
+                if mask[n as usize] != 0 {
+                    mask[n as usize] = 0;
+                    stack.push(n);
+                }
+            }
+        }
+    }
+}
+
+/// The tiled background model: tile medians, interpolated bilinearly between tile centres.
+#[derive(Debug, Clone)]
+struct Background {
+    tiles_u: usize,
+    /// Median gray level per tile, row-major.
+    median_gray: Vec<f32>,
+    /// Per column: the tile column at or left of it and the weight of the next one.
+    u_interp: Vec<(u32, f32)>,
+    /// Per row: the tile row at or above it and the weight of the next one.
+    v_interp: Vec<(u32, f32)>,
+    noise_sigma_gray: f64,
+}
+
+impl Background {
+    fn estimate(pixels: &[u8], width: u32, height: u32, tile_px: u32) -> Self {
+        let (w, h, t) = (width as usize, height as usize, tile_px as usize);
+        let tiles_u = w.div_ceil(t);
+        let tiles_v = h.div_ceil(t);
+        let mut histograms = vec![0u32; tiles_u * tiles_v * 256];
+        for v in 0..h {
+            let tile_row = (v / t) * tiles_u;
+            let row = &pixels[v * w..(v + 1) * w];
+            for (tu, chunk) in row.chunks(t).enumerate() {
+                let hist = &mut histograms[(tile_row + tu) * 256..(tile_row + tu + 1) * 256];
+                for &p in chunk {
+                    hist[p as usize] += 1;
+                }
+            }
+        }
+        let mut median_gray = Vec::with_capacity(tiles_u * tiles_v);
+        let mut sigmas = Vec::with_capacity(tiles_u * tiles_v);
+        for hist in histograms.chunks(256) {
+            let n: u32 = hist.iter().sum();
+            median_gray.push(histogram_quantile(hist, n, 0.5) as f32);
+            let iqr = histogram_quantile(hist, n, 0.75) - histogram_quantile(hist, n, 0.25);
+            sigmas.push(iqr / 1.349);
+        }
+        sigmas.sort_by(f64::total_cmp);
+        let noise_sigma_gray = sigmas[sigmas.len() / 2];
+        Self {
+            tiles_u,
+            median_gray,
+            u_interp: interpolation_table(w, t),
+            v_interp: interpolation_table(h, t),
+            noise_sigma_gray,
+        }
+    }
+
+    /// Background at pixel (u, v), gray levels.
+    fn at(&self, u: usize, v: usize) -> f64 {
+        let (tu, fu) = self.u_interp[u];
+        let (tv, fv) = self.v_interp[v];
+        let (tu, tv) = (tu as usize, tv as usize);
+        let tu1 = (tu + 1).min(self.tiles_u - 1);
+        let tiles_v = self.median_gray.len() / self.tiles_u;
+        let tv1 = (tv + 1).min(tiles_v - 1);
+        let m = |a: usize, b: usize| f64::from(self.median_gray[b * self.tiles_u + a]);
+        let (fu, fv) = (f64::from(fu), f64::from(fv));
+        let top = m(tu, tv) * (1.0 - fu) + m(tu1, tv) * fu;
+        let bottom = m(tu, tv1) * (1.0 - fu) + m(tu1, tv1) * fu;
+        top * (1.0 - fv) + bottom * fv
+    }
+
+    /// Background along row v into `out` (one value per column).
+    fn row(&self, v: usize, out: &mut [f32]) {
+        let (tv, fv) = self.v_interp[v];
+        let tv = tv as usize;
+        let tiles_v = self.median_gray.len() / self.tiles_u;
+        let tv1 = (tv + 1).min(tiles_v - 1);
+        let top = &self.median_gray[tv * self.tiles_u..(tv + 1) * self.tiles_u];
+        let bottom = &self.median_gray[tv1 * self.tiles_u..(tv1 + 1) * self.tiles_u];
+        let column: Vec<f32> = top
+            .iter()
+            .zip(bottom)
+            .map(|(&a, &b)| a * (1.0 - fv) + b * fv)
+            .collect();
+        let last = self.tiles_u - 1;
+        for (o, &(tu, fu)) in out.iter_mut().zip(&self.u_interp) {
+            let tu = tu as usize;
+            let right = column[(tu + 1).min(last)];
+            *o = column[tu] * (1.0 - fu) + right * fu;
+        }
+    }
+
+    fn median_of_tiles(&self) -> f64 {
+        let mut m = self.median_gray.clone();
+        m.sort_by(f32::total_cmp);
+        f64::from(m[m.len() / 2])
+    }
+}
+
+/// Quantile q of a 256-bin histogram of n samples, each bin spread uniformly over
+/// [value - 0.5, value + 0.5].
+fn histogram_quantile(hist: &[u32], n: u32, q: f64) -> f64 {
+    let target = q * f64::from(n);
+    let mut below = 0.0;
+    for (value, &count) in hist.iter().enumerate() {
+        let count = f64::from(count);
+        if count > 0.0 && below + count >= target {
+            return value as f64 - 0.5 + (target - below) / count;
+        }
+        below += count;
+    }
+    255.0
+}
+
+/// For each of `len` pixels along one axis cut into tiles of `tile` pixels: the tile whose
+/// centre is at or before the pixel and the interpolation weight of the next tile (clamped to
+/// the first and last centres).
+fn interpolation_table(len: usize, tile: usize) -> Vec<(u32, f32)> {
+    let tiles = len.div_ceil(tile);
+    let centres: Vec<f64> = (0..tiles)
+        .map(|k| 0.5 * (k * tile + ((k + 1) * tile).min(len) - 1) as f64)
+        .collect();
+    let last = tiles - 1;
+    let mut table = Vec::with_capacity(len);
+    let mut k = 0;
+    for x in 0..len {
+        let xf = x as f64;
+        if xf <= centres[0] {
+            table.push((0, 0.0));
+        } else if xf >= centres[last] {
+            table.push((last as u32, 0.0));
+        } else {
+            while centres[k + 1] <= xf {
+                k += 1;
+            }
+            let fraction = (xf - centres[k]) / (centres[k + 1] - centres[k]);
+            table.push((k as u32, fraction as f32));
+        }
+    }
+    table
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vision::synthetic::{Disk, Shading, Spot, grid_spots, render};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn detector() -> BlobDetector {
+        BlobDetector::new(DetectorSettings::default()).unwrap()
+    }
+
+    /// RMS of the 2D centroid error (each true spot matched to the nearest blob within 1 px;
+    /// every spot must be found and every blob must be a spot).
+    fn centroid_rms_px(truth: &[Spot], blobs: &[Blob]) -> f64 {
+        assert_eq!(blobs.len(), truth.len(), "one blob per spot");
+        let mut sum = 0.0;
+        for s in truth {
+            let e2 = blobs
+                .iter()
+                .map(|b| (b.centroid_px.x - s.u_px).powi(2) + (b.centroid_px.y - s.v_px).powi(2))
+                .fold(f64::INFINITY, f64::min);
+            assert!(e2 < 1.0, "spot at ({}, {}) not found", s.u_px, s.v_px);
+            sum += e2;
+        }
+        (sum / truth.len() as f64).sqrt()
+    }
+
+    fn rms_on(shading: Shading, seed: u64) -> f64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let (w, h) = (1280, 960);
+        let spots = grid_spots(w, h, 10, 8, 1.5, 100.0..160.0, &mut rng);
+        let frame = render(w, h, shading, &spots, &[], 2.0, &mut rng);
+        let detection = detector().detect(&frame).unwrap();
+        assert_eq!(detection.rejection_counts.total(), 0);
+        let sigma = detection.noise_sigma_gray;
+        assert!((sigma - 2.0).abs() < 0.25, "noise sigma estimate {sigma}");
+        centroid_rms_px(&spots, &detection.blobs)
+    }
+
+    #[test]
+    fn gaussian_spots_on_flat_background_centroid_rms_below_0_05_px() {
+        let rms = rms_on(Shading::Flat(40.0), 1);
+        println!("flat background: RMS centroid error {rms:.4} px over 80 spots");
+        assert!(rms < 0.05, "RMS {rms}");
+    }
+
+    #[test]
+    fn gaussian_spots_on_shaded_background_centroid_rms_below_0_05_px() {
+        let rms = rms_on(Shading::Shaded, 2);
+        println!("shaded background: RMS centroid error {rms:.4} px over 80 spots");
+        assert!(rms < 0.05, "RMS {rms}");
+    }
+
+    #[test]
+    fn shaded_background_needs_the_local_background() {
+        // A fixed threshold just above the darkest background finds the bright side of the
+        // shading as one huge component: the local (auto) threshold is what makes it work.
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let spots = grid_spots(640, 480, 5, 4, 1.5, 100.0..160.0, &mut rng);
+        let frame = render(640, 480, Shading::Shaded, &spots, &[], 2.0, &mut rng);
+        let fixed = BlobDetector::new(DetectorSettings {
+            threshold: Threshold::Fixed { level_gray: 45 },
+            ..DetectorSettings::default()
+        })
+        .unwrap();
+        let d = fixed.detect(&frame).unwrap();
+        assert!(d.blobs.len() < spots.len(), "{} blobs", d.blobs.len());
+        assert!(d.rejection_counts.touches_border >= 1);
+        let auto = detector().detect(&frame).unwrap();
+        assert_eq!(auto.blobs.len(), spots.len());
+    }
+
+    #[test]
+    fn fixed_threshold_on_flat_background_gives_accurate_centroids() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let spots = grid_spots(640, 480, 6, 5, 1.5, 100.0..160.0, &mut rng);
+        let frame = render(640, 480, Shading::Flat(40.0), &spots, &[], 2.0, &mut rng);
+        let fixed = BlobDetector::new(DetectorSettings {
+            threshold: Threshold::Fixed { level_gray: 55 },
+            ..DetectorSettings::default()
+        })
+        .unwrap();
+        let d = fixed.detect(&frame).unwrap();
+        let rms = centroid_rms_px(&spots, &d.blobs);
+        assert!(rms < 0.05, "RMS {rms}");
+    }
+
+    #[test]
+    fn area_and_peak_match_the_rendered_disk() {
+        // A flat disk of radius 6 px, 100 gray levels above a background of 40, no noise:
+        // area = pi r^2 = 113 px (within the antialiased edge), peak 140.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let disk = Disk {
+            u_px: 100.3,
+            v_px: 80.6,
+            radius_px: 6.0,
+            amplitude_gray: 100.0,
+        };
+        let frame = render(200, 160, Shading::Flat(40.0), &[], &[disk], 0.0, &mut rng);
+        let d = detector().detect(&frame).unwrap();
+        assert_eq!(d.blobs.len(), 1);
+        let b = d.blobs[0];
+        assert_eq!(b.peak, 140);
+        // The histogram median spreads the tied gray level 40 over its bin: within 0.5.
+        assert!((b.peak_above_background_gray - 100.0).abs() < 0.5);
+        // Noise-free, so the threshold is min_contrast_gray = 8: the antialiased edge keeps
+        // pixels with coverage above 0.08, out to r = 6 + 0.5 - 0.08.
+        let thresholded = std::f64::consts::PI * (6.42f64).powi(2);
+        assert!(
+            (f64::from(b.area_px) - thresholded).abs() < 6.0,
+            "area {}",
+            b.area_px
+        );
+        let area = std::f64::consts::PI * 36.0;
+        assert!((b.signal_gray - 100.0 * area).abs() < 0.02 * 100.0 * area);
+        assert!((b.centroid_px.x - 100.3).abs() < 0.01 && (b.centroid_px.y - 80.6).abs() < 0.01);
+        assert!(b.elongation < 1.05);
+        assert!(b.bounding_box.u_min >= 94 && b.bounding_box.u_max <= 107);
+    }
+
+    #[test]
+    fn rejects_border_small_large_and_merged_blobs_and_counts_each() {
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let good = Spot {
+            u_px: 150.2,
+            v_px: 120.7,
+            sigma_px: 1.5,
+            amplitude_gray: 150.0,
+        };
+        let spots = [
+            good,
+            // Cut by the left edge.
+            Spot {
+                u_px: 1.0,
+                v_px: 60.0,
+                ..good
+            },
+            // Too small: a sharp spot of a couple of pixels.
+            Spot {
+                u_px: 60.0,
+                v_px: 200.0,
+                sigma_px: 0.45,
+                amplitude_gray: 60.0,
+            },
+            // Two spots 3.5 px apart merge into one elongated component.
+            Spot {
+                u_px: 250.0,
+                v_px: 60.0,
+                ..good
+            },
+            Spot {
+                u_px: 252.5,
+                v_px: 62.5,
+                ..good
+            },
+        ];
+        let too_large = Disk {
+            u_px: 250.0,
+            v_px: 200.0,
+            radius_px: 15.0,
+            amplitude_gray: 120.0,
+        };
+        let frame = render(
+            320,
+            260,
+            Shading::Flat(40.0),
+            &spots,
+            &[too_large],
+            2.0,
+            &mut rng,
+        );
+        let d = detector().detect(&frame).unwrap();
+        assert_eq!(d.blobs.len(), 1, "{:?}", d.rejected);
+        assert!((d.blobs[0].centroid_px - Point2::new(good.u_px, good.v_px)).norm() < 0.1);
+        assert_eq!(
+            d.rejection_counts,
+            RejectionCounts {
+                touches_border: 1,
+                too_small: 1,
+                too_large: 1,
+                elongated: 1,
+                no_contrast: 0,
+            }
+        );
+        let merged = d
+            .rejected
+            .iter()
+            .find(|r| r.reason == RejectReason::Elongated)
+            .unwrap();
+        assert!((merged.mean_px - Point2::new(251.25, 61.25)).norm() < 0.5);
+    }
+
+    #[test]
+    fn single_spots_stay_round_and_merged_pairs_do_not() {
+        // Elongation of two equal Gaussians d apart: sqrt(1 + d^2 / (4 sigma^2)) for the full
+        // profile; the threshold cuts the tails, so measure against a looser bound.
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let spots = grid_spots(640, 480, 6, 5, 1.5, 100.0..160.0, &mut rng);
+        let frame = render(640, 480, Shading::Shaded, &spots, &[], 2.0, &mut rng);
+        let d = detector().detect(&frame).unwrap();
+        let worst = d.blobs.iter().map(|b| b.elongation).fold(0.0, f64::max);
+        println!("largest elongation of a single spot: {worst:.3}");
+        assert!(worst < 1.15, "{worst}");
+        for d_px in [3.0, 4.0, 5.0] {
+            let pair = [
+                Spot {
+                    u_px: 100.0,
+                    v_px: 100.0,
+                    sigma_px: 1.5,
+                    amplitude_gray: 140.0,
+                },
+                Spot {
+                    u_px: 100.0 + d_px,
+                    v_px: 100.0,
+                    sigma_px: 1.5,
+                    amplitude_gray: 140.0,
+                },
+            ];
+            let frame = render(200, 200, Shading::Flat(40.0), &pair, &[], 2.0, &mut rng);
+            let det = detector().detect(&frame).unwrap();
+            assert!(det.blobs.is_empty(), "pair {d_px} px apart accepted");
+            assert_eq!(det.rejection_counts.elongated, 1);
+        }
+    }
+
+    #[test]
+    fn output_is_sorted_and_deterministic() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let spots = grid_spots(640, 480, 7, 7, 1.5, 100.0..160.0, &mut rng);
+        let frame = render(640, 480, Shading::Shaded, &spots, &[], 2.0, &mut rng);
+        let a = detector().detect(&frame).unwrap();
+        let b = detector().detect(&frame).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(a.blobs.len(), 49);
+        for pair in a.blobs.windows(2) {
+            let (p, q) = (pair[0].centroid_px, pair[1].centroid_px);
+            assert!(p.y < q.y || (p.y == q.y && p.x <= q.x));
+        }
+    }
+
+    #[test]
+    fn blank_and_saturated_frames_give_no_blobs() {
+        let blank = GrayImage::from_pixel(64, 48, image::Luma([40]));
+        let d = detector().detect(&blank).unwrap();
+        assert!(d.blobs.is_empty() && d.rejected.is_empty());
+        let white = GrayImage::from_pixel(64, 48, image::Luma([255]));
+        assert!(detector().detect(&white).unwrap().blobs.is_empty());
+        let fixed = BlobDetector::new(DetectorSettings {
+            threshold: Threshold::Fixed { level_gray: 100 },
+            ..DetectorSettings::default()
+        })
+        .unwrap();
+        let d = fixed.detect(&white).unwrap();
+        assert_eq!(d.rejection_counts.touches_border, 1);
+    }
+
+    #[test]
+    fn fixed_threshold_below_the_background_has_no_contrast() {
+        // A lone pixel above a fixed level that lies below the local background median.
+        let mut frame = GrayImage::from_pixel(64, 64, image::Luma([100]));
+        for (u, v) in [(30, 30), (31, 30), (30, 31), (31, 31), (32, 31), (31, 32)] {
+            frame.put_pixel(u, v, image::Luma([90]));
+        }
+        let fixed = BlobDetector::new(DetectorSettings {
+            threshold: Threshold::Fixed { level_gray: 80 },
+            min_area_px: 1,
+            max_area_px: 10_000,
+            ..DetectorSettings::default()
+        })
+        .unwrap();
+        // The whole frame is one component touching the border.
+        assert_eq!(
+            fixed
+                .detect(&frame)
+                .unwrap()
+                .rejection_counts
+                .touches_border,
+            1
+        );
+        let mut frame = GrayImage::from_pixel(64, 64, image::Luma([200]));
+        for v in 0..64u32 {
+            for u in 0..64u32 {
+                let level = if (28..34).contains(&u) && (28..34).contains(&v) {
+                    90 // the square: above the fixed level, below the background
+                } else if (26..36).contains(&u) && (26..36).contains(&v) {
+                    60 // a moat below the fixed level isolates it
+                } else if u % 2 == 0 && v % 2 == 0 {
+                    60
+                } else {
+                    200 // three pixels in four: the tile medians are 200
+                };
+                frame.put_pixel(u, v, image::Luma([level]));
+            }
+        }
+        let fixed = BlobDetector::new(DetectorSettings {
+            threshold: Threshold::Fixed { level_gray: 80 },
+            min_area_px: 1,
+            max_area_px: 10_000,
+            max_elongation: 100.0,
+            ..DetectorSettings::default()
+        })
+        .unwrap();
+        let d = fixed.detect(&frame).unwrap();
+        assert!(d.blobs.is_empty());
+        assert_eq!(
+            d.rejection_counts.no_contrast, 1,
+            "{:?}",
+            d.rejection_counts
+        );
+        assert_eq!(
+            d.rejection_counts.touches_border, 1,
+            "{:?}",
+            d.rejection_counts
+        );
+    }
+
+    fn settings_error(settings: DetectorSettings) -> String {
+        BlobDetector::new(settings).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn each_settings_error_names_the_value_and_the_accepted_range() {
+        let d = DetectorSettings::default;
+        assert_eq!(
+            settings_error(DetectorSettings {
+                threshold: Threshold::Auto {
+                    k_sigma: -1.0,
+                    min_contrast_gray: 8.0
+                },
+                ..d()
+            }),
+            "auto threshold k_sigma = -1 is not accepted: it must be finite and > 0"
+        );
+        assert_eq!(
+            settings_error(DetectorSettings {
+                threshold: Threshold::Auto {
+                    k_sigma: 6.0,
+                    min_contrast_gray: f64::NAN
+                },
+                ..d()
+            }),
+            "auto threshold min_contrast_gray = NaN is not accepted: it must be finite, >= 0 and < 255"
+        );
+        assert_eq!(
+            settings_error(DetectorSettings {
+                threshold: Threshold::Fixed { level_gray: 255 },
+                ..d()
+            }),
+            "fixed threshold level_gray = 255 is not accepted: no pixel can be above it; use 0..=254"
+        );
+        assert_eq!(
+            settings_error(DetectorSettings {
+                background_tile_px: 4,
+                ..d()
+            }),
+            "background_tile_px = 4 is not accepted: it must be at least 8"
+        );
+        assert_eq!(
+            settings_error(DetectorSettings {
+                min_area_px: 50,
+                max_area_px: 10,
+                ..d()
+            }),
+            "blob area range min_area_px = 50, max_area_px = 10 is not accepted: it needs 1 <= min_area_px <= max_area_px"
+        );
+        assert_eq!(
+            settings_error(DetectorSettings {
+                max_elongation: 0.5,
+                ..d()
+            }),
+            "max_elongation = 0.5 is not accepted: it must be finite and >= 1"
+        );
+        assert_eq!(
+            settings_error(DetectorSettings {
+                border_margin_px: 0,
+                ..d()
+            }),
+            "border_margin_px = 0 is not accepted: it must be at least 1 (blobs cut by the frame edge must be rejected)"
+        );
+        assert_eq!(
+            settings_error(DetectorSettings {
+                centroid_margin_px: 11.0,
+                ..d()
+            }),
+            "centroid_margin_px = 11 is not accepted: it must be finite and in 0..=10"
+        );
+    }
+
+    #[test]
+    fn frame_too_small_error_names_its_size() {
+        let frame = GrayImage::new(4, 100);
+        assert_eq!(
+            detector().detect(&frame).unwrap_err().to_string(),
+            "frame of 4x100 pixels is too small: with border_margin_px = 2 it needs more than 4 pixels in each direction"
+        );
+        // Just above the limit works.
+        assert!(detector().detect(&GrayImage::new(5, 5)).is_ok());
+    }
+
+    #[test]
+    fn background_interpolation_is_exact_on_a_linear_ramp() {
+        // Tile medians of a ramp lie on the ramp; bilinear interpolation reproduces it inside
+        // the hull of the tile centres (independent check: the ramp's formula).
+        let (w, h) = (100u32, 70u32);
+        let raw: Vec<u8> = (0..h)
+            .flat_map(|v| (0..w).map(move |u| (20 + u + v) as u8))
+            .collect();
+        let bg = Background::estimate(&raw, w, h, 16);
+        for (u, v) in [(8, 8), (20, 30), (50, 40), (83, 55)] {
+            let expect = f64::from(20 + u + v);
+            assert!(
+                (bg.at(u as usize, v as usize) - expect).abs() < 0.6,
+                "({u},{v})"
+            );
+        }
+        let mut row = vec![0f32; w as usize];
+        bg.row(30, &mut row);
+        for u in [10usize, 40, 77] {
+            assert!((f64::from(row[u]) - bg.at(u, 30)).abs() < 1e-4);
+        }
+    }
+}

@@ -1,0 +1,534 @@
+//! Marker identification: which blob is which tool marker, so that view-parameter estimation
+//! (eq 1, 2) gets correct (marker point, pixel) pairs.
+//!
+//! The tool carries at least four markers in a known, non-coplanar layout (positions in the
+//! flange frame, radii). Over a tool-sized layout the paper's orthographic camera model is a
+//! scaled orthographic projection: pixel = s * R2 * x + t, with R2 two orthonormal rows of a
+//! rotation (eq 2's b1..b3 and b5..b7 are the rows of |C|^2 times a rotation matrix). So for
+//! each injective assignment of candidate blobs to markers:
+//!
+//! 1. fit the 2x4 affine map pixel = M x + t by linear least squares (the design matrix
+//!    depends on the layout only, so its pseudo-inverse is computed once);
+//! 2. replace M by the nearest scaled-orthographic matrix s U V^T (Frobenius norm; closed form
+//!    through the 2x2 matrix square root of M M^T), refit t, and take the RMS pixel residual;
+//! 3. add, in quadrature and weighted, the RMS residual of the marker sizes: the blobs'
+//!    equivalent radii sqrt(area / pi) against a line k * radius_mm + c with k >= 0 (so a
+//!    larger marker may not look smaller; the intercept absorbs the threshold's blur).
+//!
+//! With four markers, step 1 fits any assignment exactly: step 2's two extra constraints per
+//! view identify them. The assignment with the smallest residual wins if it is below
+//! `max_residual_px` and the runner-up is clearly worse (`ambiguity_ratio` times, the best
+//! floored at `pixel_noise_px`); otherwise a typed error says which.
+
+use nalgebra::{Matrix2x3, Matrix3, Point2, Point3, Vector2, Vector3};
+
+use super::blob::Blob;
+
+/// Smallest accepted ratio of a layout's thinnest to its widest extent.
+pub const MIN_LAYOUT_THICKNESS_RATIO: f64 = 0.01;
+
+/// Largest number of assignments examined (candidates!/(candidates - markers)!).
+pub const MAX_ASSIGNMENTS: u64 = 2_000_000;
+
+/// One tool marker.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Marker {
+    /// Identifier (unique in its layout).
+    pub id: u32,
+    /// Centre of the marker in the flange frame, mm.
+    pub position_in_flange: Point3<f64>,
+    /// Radius of the marker, mm.
+    pub radius_mm: f64,
+}
+
+/// A validated layout: at least four markers, unique ids, not coplanar.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarkerLayout {
+    markers: Vec<Marker>,
+    /// Mean marker position, flange frame, mm.
+    centre_in_flange: Point3<f64>,
+    /// Rows g_i of G = X (X^T X)^-1 for the centred positions X (n x 3): the affine fit's
+    /// linear part is M = sum_i pixel_i g_i^T.
+    fit_rows: Vec<Vector3<f64>>,
+}
+
+/// Settings of [`identify_markers`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdentificationSettings {
+    /// Largest accepted RMS residual of the winning assignment, pixels. It must cover the
+    /// pixel noise and the perspective of the real cameras (a 100 mm layout at 1 m deviates
+    /// from scaled orthographic by a few pixels).
+    pub max_residual_px: f64,
+    /// The runner-up assignment must fit at least this many times worse than the best.
+    pub ambiguity_ratio: f64,
+    /// Expected pixel noise of the blob centroids; the best residual is floored at it before
+    /// the ambiguity test.
+    pub pixel_noise_px: f64,
+    /// Weight of the size residual against the position residual (0 ignores sizes).
+    pub size_weight: f64,
+    /// Most candidate blobs accepted.
+    pub max_candidates: usize,
+}
+
+impl Default for IdentificationSettings {
+    fn default() -> Self {
+        Self {
+            max_residual_px: 8.0,
+            ambiguity_ratio: 3.0,
+            pixel_noise_px: 0.5,
+            size_weight: 1.0,
+            max_candidates: 10,
+        }
+    }
+}
+
+/// One identified marker.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarkerObservation {
+    /// The marker's id.
+    pub marker_id: u32,
+    /// The marker's centre in the flange frame, mm.
+    pub marker_in_flange: Point3<f64>,
+    /// The blob centroid, pixels.
+    pub pixel_px: Point2<f64>,
+    /// Index of the blob in the slice given to [`identify_markers`].
+    pub blob_index: usize,
+}
+
+/// The result of [`identify_markers`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarkerIdentification {
+    /// One observation per marker, in layout order.
+    pub observations: Vec<MarkerObservation>,
+    /// RMS residual of the winning assignment (position and weighted size), pixels.
+    pub rms_residual_px: f64,
+    /// RMS residual of the second-best assignment, if there was one, pixels.
+    pub runner_up_rms_px: Option<f64>,
+    /// Scale of the fitted scaled-orthographic projection, pixels per mm.
+    pub scale_px_per_mm: f64,
+    /// Indices of the candidate blobs that are no marker (spurious), ascending.
+    pub unused_blob_indices: Vec<usize>,
+}
+
+/// What can go wrong with a layout or an identification.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MarkerError {
+    /// Put at least four markers on the tool.
+    #[error("a marker layout needs at least 4 markers, got {count}")]
+    TooFewMarkers {
+        /// Markers given.
+        count: usize,
+    },
+    /// Give every marker its own id.
+    #[error("marker id {id} appears more than once in the layout")]
+    DuplicateId {
+        /// The repeated id.
+        id: u32,
+    },
+    /// Positions must be finite millimetres.
+    #[error("marker {id} position ({x}, {y}, {z}) mm is not finite")]
+    NonFinitePosition {
+        /// The marker.
+        id: u32,
+        /// x, mm.
+        x: f64,
+        /// y, mm.
+        y: f64,
+        /// z, mm.
+        z: f64,
+    },
+    /// Radii must be finite and above zero.
+    #[error("marker {id} radius {radius_mm} mm is not accepted: it must be finite and > 0")]
+    InvalidRadius {
+        /// The marker.
+        id: u32,
+        /// The radius given.
+        radius_mm: f64,
+    },
+    /// Move a marker out of the plane of the others.
+    #[error(
+        "marker layout is (nearly) coplanar: its thinnest RMS extent is {thinnest_mm:.4} mm against {widest_mm:.4} mm; at least {MIN_LAYOUT_THICKNESS_RATIO} of the widest is needed"
+    )]
+    CoplanarLayout {
+        /// RMS extent along the thinnest direction, mm.
+        thinnest_mm: f64,
+        /// RMS extent along the widest direction, mm.
+        widest_mm: f64,
+    },
+    /// Settings must be finite; see [`IdentificationSettings`].
+    #[error(
+        "identification setting {name} = {value} is not accepted: it must be finite and {accepted}"
+    )]
+    InvalidSetting {
+        /// The setting's name.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is accepted.
+        accepted: &'static str,
+    },
+    /// Every marker must be seen: check exposure, the detector's area range, occlusion.
+    #[error("{blobs} candidate blobs cannot be {markers} markers: every marker must be seen")]
+    TooFewCandidates {
+        /// Candidate blobs given.
+        blobs: usize,
+        /// Markers in the layout.
+        markers: usize,
+    },
+    /// Filter the blobs first (camera-space region, area range) or raise `max_candidates`.
+    #[error(
+        "{blobs} candidate blobs for {markers} markers is too many: at most {max_candidates} candidates and {MAX_ASSIGNMENTS} assignments are examined"
+    )]
+    TooManyCandidates {
+        /// Candidate blobs given.
+        blobs: usize,
+        /// Markers in the layout.
+        markers: usize,
+        /// The setting.
+        max_candidates: usize,
+    },
+    /// No assignment fits: wrong layout, a marker hidden with a spurious blob in its place, or
+    /// a view too close for scaled orthography (raise `max_residual_px`).
+    #[error(
+        "no assignment of blobs to markers fits a scaled orthographic view: the best RMS residual is {best_rms_px:.3} px, at most {max_residual_px} px is accepted"
+    )]
+    NoConsistentAssignment {
+        /// The best assignment's residual, pixels.
+        best_rms_px: f64,
+        /// The setting.
+        max_residual_px: f64,
+    },
+    /// Two assignments fit about equally well (a near-degenerate view, or a spurious blob
+    /// close to a marker): use another sample pose or markers of more distinct sizes.
+    #[error(
+        "marker identification is ambiguous: the best assignment fits with {best_rms_px:.3} px RMS and the runner-up with {runner_up_rms_px:.3} px; the runner-up must be at least {ambiguity_ratio} times worse than max(best, {pixel_noise_px} px)"
+    )]
+    Ambiguous {
+        /// The best residual, pixels.
+        best_rms_px: f64,
+        /// The runner-up's residual, pixels.
+        runner_up_rms_px: f64,
+        /// The setting.
+        ambiguity_ratio: f64,
+        /// The setting.
+        pixel_noise_px: f64,
+    },
+}
+
+impl MarkerLayout {
+    /// Checks a layout: at least 4 markers, unique ids, finite positions, radii > 0, and not
+    /// coplanar (thinnest extent at least [`MIN_LAYOUT_THICKNESS_RATIO`] of the widest).
+    pub fn new(markers: Vec<Marker>) -> Result<Self, MarkerError> {
+        if markers.len() < 4 {
+            return Err(MarkerError::TooFewMarkers {
+                count: markers.len(),
+            });
+        }
+        for (i, m) in markers.iter().enumerate() {
+            if markers[..i].iter().any(|other| other.id == m.id) {
+                return Err(MarkerError::DuplicateId { id: m.id });
+            }
+            let p = m.position_in_flange;
+            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+                return Err(MarkerError::NonFinitePosition {
+                    id: m.id,
+                    x: p.x,
+                    y: p.y,
+                    z: p.z,
+                });
+            }
+            if !(m.radius_mm.is_finite() && m.radius_mm > 0.0) {
+                return Err(MarkerError::InvalidRadius {
+                    id: m.id,
+                    radius_mm: m.radius_mm,
+                });
+            }
+        }
+        let n = markers.len() as f64;
+        let centre = markers
+            .iter()
+            .fold(Vector3::zeros(), |s, m| s + m.position_in_flange.coords)
+            / n;
+        let centred: Vec<Vector3<f64>> = markers
+            .iter()
+            .map(|m| m.position_in_flange.coords - centre)
+            .collect();
+        let scatter: Matrix3<f64> = centred.iter().map(|x| x * x.transpose()).sum();
+        let eigen = scatter.symmetric_eigen();
+        let widest = eigen.eigenvalues.max().max(0.0);
+        let thinnest = eigen.eigenvalues.min().max(0.0);
+        let (widest_mm, thinnest_mm) = ((widest / n).sqrt(), (thinnest / n).sqrt());
+        let inverse = scatter.try_inverse();
+        let inverse = match inverse {
+            Some(inv) if thinnest_mm >= MIN_LAYOUT_THICKNESS_RATIO * widest_mm => inv,
+            _ => {
+                return Err(MarkerError::CoplanarLayout {
+                    thinnest_mm,
+                    widest_mm,
+                });
+            }
+        };
+        let fit_rows = centred.iter().map(|x| inverse * x).collect();
+        Ok(Self {
+            markers,
+            centre_in_flange: Point3::from(centre),
+            fit_rows,
+        })
+    }
+
+    /// The markers, in the order given.
+    pub fn markers(&self) -> &[Marker] {
+        &self.markers
+    }
+
+    /// Residual of one assignment (blob index per marker): position RMS and the scale, or None
+    /// when the fitted map has rank below 2 (the blobs are collinear).
+    fn position_fit(&self, pixels: &[Vector2<f64>]) -> Option<(f64, f64)> {
+        let n = pixels.len() as f64;
+        let mut m = Matrix2x3::zeros();
+        for (p, g) in pixels.iter().zip(&self.fit_rows) {
+            m += p * g.transpose();
+        }
+        let (m_ortho, scale) = nearest_scaled_orthographic(&m)?;
+        let mean = pixels.iter().sum::<Vector2<f64>>() / n;
+        let sum2: f64 = pixels
+            .iter()
+            .zip(&self.markers)
+            .map(|(p, marker)| {
+                let x = marker.position_in_flange - self.centre_in_flange;
+                ((p - mean) - m_ortho * x).norm_squared()
+            })
+            .sum();
+        Some(((sum2 / n).sqrt(), scale))
+    }
+
+    /// RMS residual of the blobs' equivalent radii against k * radius_mm + c, k >= 0, pixels.
+    fn size_rms_px(&self, radii_px: &[f64]) -> f64 {
+        let n = radii_px.len() as f64;
+        let mean_r = self.markers.iter().map(|m| m.radius_mm).sum::<f64>() / n;
+        let mean_rho = radii_px.iter().sum::<f64>() / n;
+        let (mut srr, mut srp) = (0.0, 0.0);
+        for (m, rho) in self.markers.iter().zip(radii_px) {
+            let dr = m.radius_mm - mean_r;
+            srr += dr * dr;
+            srp += dr * (rho - mean_rho);
+        }
+        let k = if srr > 0.0 { (srp / srr).max(0.0) } else { 0.0 };
+        let sum2: f64 = self
+            .markers
+            .iter()
+            .zip(radii_px)
+            .map(|(m, rho)| ((rho - mean_rho) - k * (m.radius_mm - mean_r)).powi(2))
+            .sum();
+        (sum2 / n).sqrt()
+    }
+}
+
+/// The nearest (Frobenius) matrix s * [two orthonormal rows] to a 2x3 matrix M, and s.
+///
+/// With A = M M^T, d = sqrt(det A) and tau = sqrt(tr A + 2 d) (the sum of M's singular
+/// values), it is s (M M^T)^(-1/2) M with s = tau / 2, and the 2x2 square root
+/// sqrt(A) = (A + d I) / tau gives the closed form ([[c + d, -b], [-b, a + d]] M) / (2 d).
+/// None when M has rank below 2.
+fn nearest_scaled_orthographic(m: &Matrix2x3<f64>) -> Option<(Matrix2x3<f64>, f64)> {
+    let (r1, r2) = (m.row(0), m.row(1));
+    let (a, b, c) = (r1.dot(&r1), r1.dot(&r2), r2.dot(&r2));
+    let d = (a * c - b * b).max(0.0).sqrt();
+    if !(d > 1e-12 * (a + c)) {
+        return None;
+    }
+    let tau = (a + c + 2.0 * d).sqrt();
+    let left = nalgebra::Matrix2::new(c + d, -b, -b, a + d);
+    Some((left * m / (2.0 * d), 0.5 * tau))
+}
+
+/// Tells which blob is which marker of `layout` (see the module doc for the method).
+pub fn identify_markers(
+    layout: &MarkerLayout,
+    blobs: &[Blob],
+    settings: &IdentificationSettings,
+) -> Result<MarkerIdentification, MarkerError> {
+    check_settings(settings)?;
+    let (n, m) = (layout.markers.len(), blobs.len());
+    if m < n {
+        return Err(MarkerError::TooFewCandidates {
+            blobs: m,
+            markers: n,
+        });
+    }
+    let assignments: u64 = ((m - n + 1)..=m).fold(1u64, |acc, k| acc.saturating_mul(k as u64));
+    if m > settings.max_candidates || m > 64 || assignments > MAX_ASSIGNMENTS {
+        return Err(MarkerError::TooManyCandidates {
+            blobs: m,
+            markers: n,
+            max_candidates: settings.max_candidates,
+        });
+    }
+    let pixels: Vec<Vector2<f64>> = blobs.iter().map(|b| b.centroid_px.coords).collect();
+    let radii: Vec<f64> = blobs
+        .iter()
+        .map(|b| (f64::from(b.area_px) / std::f64::consts::PI).sqrt())
+        .collect();
+
+    let mut search = Search {
+        layout,
+        pixels: &pixels,
+        radii: &radii,
+        size_weight: settings.size_weight,
+        chosen: Vec::with_capacity(n),
+        chosen_pixels: Vec::with_capacity(n),
+        chosen_radii: Vec::with_capacity(n),
+        best: None,
+        runner_up: None,
+    };
+    search.descend(0u64);
+    let Some(best) = search.best else {
+        return Err(MarkerError::NoConsistentAssignment {
+            best_rms_px: f64::INFINITY,
+            max_residual_px: settings.max_residual_px,
+        });
+    };
+    if best.rms_px > settings.max_residual_px {
+        return Err(MarkerError::NoConsistentAssignment {
+            best_rms_px: best.rms_px,
+            max_residual_px: settings.max_residual_px,
+        });
+    }
+    let runner_up_rms_px = search.runner_up.map(|r| r.rms_px);
+    if let Some(runner) = runner_up_rms_px
+        && runner < settings.ambiguity_ratio * best.rms_px.max(settings.pixel_noise_px)
+    {
+        return Err(MarkerError::Ambiguous {
+            best_rms_px: best.rms_px,
+            runner_up_rms_px: runner,
+            ambiguity_ratio: settings.ambiguity_ratio,
+            pixel_noise_px: settings.pixel_noise_px,
+        });
+    }
+    let observations = layout
+        .markers
+        .iter()
+        .zip(&best.blobs)
+        .map(|(marker, &blob_index)| MarkerObservation {
+            marker_id: marker.id,
+            marker_in_flange: marker.position_in_flange,
+            pixel_px: blobs[blob_index].centroid_px,
+            blob_index,
+        })
+        .collect();
+    let unused_blob_indices = (0..m).filter(|i| !best.blobs.contains(i)).collect();
+    Ok(MarkerIdentification {
+        observations,
+        rms_residual_px: best.rms_px,
+        runner_up_rms_px,
+        scale_px_per_mm: best.scale_px_per_mm,
+        unused_blob_indices,
+    })
+}
+
+fn check_settings(s: &IdentificationSettings) -> Result<(), MarkerError> {
+    let checks = [
+        (
+            "max_residual_px",
+            s.max_residual_px,
+            s.max_residual_px > 0.0,
+            "> 0",
+        ),
+        (
+            "ambiguity_ratio",
+            s.ambiguity_ratio,
+            s.ambiguity_ratio >= 1.0,
+            ">= 1",
+        ),
+        (
+            "pixel_noise_px",
+            s.pixel_noise_px,
+            s.pixel_noise_px > 0.0,
+            "> 0",
+        ),
+        ("size_weight", s.size_weight, s.size_weight >= 0.0, ">= 0"),
+    ];
+    for (name, value, ok, accepted) in checks {
+        if !(value.is_finite() && ok) {
+            return Err(MarkerError::InvalidSetting {
+                name,
+                value,
+                accepted,
+            });
+        }
+    }
+    if s.max_candidates < 4 {
+        return Err(MarkerError::InvalidSetting {
+            name: "max_candidates",
+            value: s.max_candidates as f64,
+            accepted: ">= 4",
+        });
+    }
+    Ok(())
+}
+
+/// A scored assignment: blob index per marker.
+#[derive(Debug, Clone)]
+struct Scored {
+    blobs: Vec<usize>,
+    rms_px: f64,
+    scale_px_per_mm: f64,
+}
+
+/// Depth-first enumeration of the injective assignments, keeping the best two.
+struct Search<'a> {
+    layout: &'a MarkerLayout,
+    pixels: &'a [Vector2<f64>],
+    radii: &'a [f64],
+    size_weight: f64,
+    chosen: Vec<usize>,
+    chosen_pixels: Vec<Vector2<f64>>,
+    chosen_radii: Vec<f64>,
+    best: Option<Scored>,
+    runner_up: Option<Scored>,
+}
+
+impl Search<'_> {
+    fn descend(&mut self, used: u64) {
+        if self.chosen.len() == self.layout.markers.len() {
+            self.score();
+            return;
+        }
+        for blob in 0..self.pixels.len() {
+            if used & (1u64 << blob) != 0 {
+                continue;
+            }
+            self.chosen.push(blob);
+            self.chosen_pixels.push(self.pixels[blob]);
+            self.chosen_radii.push(self.radii[blob]);
+            self.descend(used | (1u64 << blob));
+            self.chosen.pop();
+            self.chosen_pixels.pop();
+            self.chosen_radii.pop();
+        }
+    }
+
+    fn score(&mut self) {
+        let Some((position_rms, scale)) = self.layout.position_fit(&self.chosen_pixels) else {
+            return;
+        };
+        let size_rms = self.size_weight * self.layout.size_rms_px(&self.chosen_radii);
+        let rms_px = (position_rms * position_rms + size_rms * size_rms).sqrt();
+        let scored = Scored {
+            blobs: self.chosen.clone(),
+            rms_px,
+            scale_px_per_mm: scale,
+        };
+        match &self.best {
+            Some(best) if best.rms_px <= rms_px => {
+                if self.runner_up.as_ref().is_none_or(|r| rms_px < r.rms_px) {
+                    self.runner_up = Some(scored);
+                }
+            }
+            _ => {
+                self.runner_up = self.best.take();
+                self.best = Some(scored);
+            }
+        }
+    }
+}
