@@ -532,3 +532,462 @@ impl Search<'_> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vision::blob::PixelBox;
+    use nalgebra::{Quaternion, UnitQuaternion};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    fn marker(id: u32, x: f64, y: f64, z: f64, radius_mm: f64) -> Marker {
+        Marker {
+            id,
+            position_in_flange: Point3::new(x, y, z),
+            radius_mm,
+        }
+    }
+
+    /// Four markers of distinct sizes, not coplanar (a torch-sized cluster, mm).
+    fn four_markers() -> Vec<Marker> {
+        vec![
+            marker(10, 0.0, 0.0, 0.0, 4.0),
+            marker(11, 60.0, 0.0, 0.0, 5.0),
+            marker(12, 0.0, 45.0, 0.0, 6.0),
+            marker(13, 10.0, 15.0, 50.0, 7.5),
+        ]
+    }
+
+    fn blob_at(pixel: Vector2<f64>, radius_px: f64) -> Blob {
+        Blob {
+            centroid_px: Point2::from(pixel),
+            area_px: (std::f64::consts::PI * radius_px * radius_px)
+                .round()
+                .max(1.0) as u32,
+            peak: 220,
+            peak_above_background_gray: 180.0,
+            signal_gray: 1.0e4,
+            elongation: 1.0,
+            bounding_box: PixelBox {
+                u_min: 0,
+                v_min: 0,
+                u_max: 1,
+                v_max: 1,
+            },
+        }
+    }
+
+    /// A random scaled orthographic view: pixel = s * R[0..2] * x + t.
+    struct View {
+        rows: Matrix2x3<f64>,
+        t: Vector2<f64>,
+        scale: f64,
+    }
+
+    fn random_view(rng: &mut ChaCha8Rng) -> View {
+        let n = Normal::new(0.0, 1.0).unwrap();
+        let q = UnitQuaternion::from_quaternion(Quaternion::new(
+            n.sample(rng),
+            n.sample(rng),
+            n.sample(rng),
+            n.sample(rng),
+        ));
+        let r = q.to_rotation_matrix();
+        let scale = rng.random_range(1.5..3.0);
+        let rows = r.matrix().fixed_rows::<2>(0) * scale;
+        let t = Vector2::new(
+            rng.random_range(400.0..880.0),
+            rng.random_range(300.0..660.0),
+        );
+        View { rows, t, scale }
+    }
+
+    /// Projects the markers with pixel noise; the blob radius is scale * radius + 1.5 px
+    /// (the threshold's blur). None when two markers would overlap in the image.
+    fn project(
+        markers: &[Marker],
+        view: &View,
+        noise_px: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> Option<Vec<Blob>> {
+        let n = Normal::new(0.0, noise_px).unwrap();
+        let blobs: Vec<Blob> = markers
+            .iter()
+            .map(|m| {
+                let p = view.rows * m.position_in_flange.coords + view.t;
+                let noise = Vector2::new(n.sample(rng), n.sample(rng));
+                blob_at(p + noise, view.scale * m.radius_mm + 1.5)
+            })
+            .collect();
+        for (i, a) in blobs.iter().enumerate() {
+            for b in &blobs[..i] {
+                let ra = (f64::from(a.area_px) / std::f64::consts::PI).sqrt();
+                let rb = (f64::from(b.area_px) / std::f64::consts::PI).sqrt();
+                if (a.centroid_px - b.centroid_px).norm() < ra + rb + 2.0 {
+                    return None;
+                }
+            }
+        }
+        Some(blobs)
+    }
+
+    /// Shuffles blobs; returns them and, per marker, the index of its blob.
+    fn shuffled(blobs: Vec<Blob>, rng: &mut ChaCha8Rng) -> (Vec<Blob>, Vec<usize>) {
+        let mut order: Vec<usize> = (0..blobs.len()).collect();
+        for i in (1..order.len()).rev() {
+            order.swap(i, rng.random_range(0..=i));
+        }
+        // order[k] = original index placed at position k.
+        let out = order.iter().map(|&i| blobs[i]).collect();
+        let mut where_is = vec![0; blobs.len()];
+        for (k, &i) in order.iter().enumerate() {
+            where_is[i] = k;
+        }
+        (out, where_is)
+    }
+
+    /// Runs many random views; returns (identified correctly, refused, views used). Panics on
+    /// a wrong identification.
+    fn run_views(
+        markers: Vec<Marker>,
+        spurious: bool,
+        size_weight: f64,
+        seed: u64,
+    ) -> (usize, usize, usize) {
+        let layout = MarkerLayout::new(markers.clone()).unwrap();
+        let settings = IdentificationSettings {
+            size_weight,
+            ..IdentificationSettings::default()
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let (mut correct, mut refused, mut views) = (0, 0, 0);
+        while views < 300 {
+            let view = random_view(&mut rng);
+            let Some(mut blobs) = project(&markers, &view, 0.2, &mut rng) else {
+                continue;
+            };
+            if spurious {
+                // A stray reflection somewhere among the markers, of a random size.
+                let (lo, hi) = blobs.iter().fold(
+                    (
+                        Vector2::repeat(f64::INFINITY),
+                        Vector2::repeat(f64::NEG_INFINITY),
+                    ),
+                    |(lo, hi), b| (lo.inf(&b.centroid_px.coords), hi.sup(&b.centroid_px.coords)),
+                );
+                let p = Vector2::new(rng.random_range(lo.x..hi.x), rng.random_range(lo.y..hi.y));
+                let far = blobs
+                    .iter()
+                    .all(|b| (b.centroid_px.coords - p).norm() > 30.0);
+                if !far {
+                    continue;
+                }
+                blobs.push(blob_at(p, rng.random_range(5.0..25.0)));
+            }
+            views += 1;
+            let (blobs, where_is) = shuffled(blobs, &mut rng);
+            match identify_markers(&layout, &blobs, &settings) {
+                Ok(found) => {
+                    for (k, obs) in found.observations.iter().enumerate() {
+                        assert_eq!(obs.marker_id, markers[k].id);
+                        assert_eq!(obs.blob_index, where_is[k], "view {views}: wrong blob");
+                        assert_eq!(obs.pixel_px, blobs[where_is[k]].centroid_px);
+                    }
+                    assert!((found.scale_px_per_mm - view.scale).abs() < 0.02 * view.scale);
+                    if spurious {
+                        assert_eq!(found.unused_blob_indices, vec![where_is[markers.len()]]);
+                    } else {
+                        assert!(found.unused_blob_indices.is_empty());
+                    }
+                    correct += 1;
+                }
+                Err(e @ MarkerError::Ambiguous { .. })
+                | Err(e @ MarkerError::NoConsistentAssignment { .. }) => {
+                    if refused < 3 {
+                        println!("refused: {e}");
+                    }
+                    refused += 1
+                }
+                Err(e) => panic!("{e}"),
+            }
+        }
+        (correct, refused, views)
+    }
+
+    #[test]
+    fn four_markers_identified_under_random_orthographic_views() {
+        let (correct, refused, views) = run_views(four_markers(), false, 1.0, 21);
+        println!("4 markers, sizes used: {correct}/{views} identified, {refused} refused, 0 wrong");
+        assert!(correct >= views * 98 / 100, "{correct}/{views}");
+    }
+
+    #[test]
+    fn four_markers_identified_by_geometry_alone() {
+        // size_weight 0: only the scaled-orthographic constraint tells the assignments apart.
+        let (correct, refused, views) = run_views(four_markers(), false, 0.0, 22);
+        println!(
+            "4 markers, geometry only: {correct}/{views} identified, {refused} refused, 0 wrong"
+        );
+        assert!(correct >= views * 90 / 100, "{correct}/{views}");
+    }
+
+    #[test]
+    fn four_markers_identified_with_a_spurious_blob() {
+        let (correct, refused, views) = run_views(four_markers(), true, 1.0, 23);
+        println!(
+            "4 markers + 1 spurious blob: {correct}/{views} identified, {refused} refused, 0 wrong"
+        );
+        assert!(correct >= views * 95 / 100, "{correct}/{views}");
+    }
+
+    #[test]
+    fn five_equal_markers_with_a_spurious_blob_identified_by_geometry() {
+        let mut markers = four_markers();
+        // Not at barycentric weight -1 to any other marker: (40, 50, 25) is, nearly, for marker
+        // 10, which makes swapping those two an affine symmetry of the layout.
+        markers.push(marker(14, 45.0, 35.0, 15.0, 4.0));
+        for m in &mut markers {
+            m.radius_mm = 5.0;
+        }
+        let (correct, refused, views) = run_views(markers, true, 1.0, 24);
+        println!(
+            "5 equal markers + 1 spurious blob: {correct}/{views} identified, {refused} refused, 0 wrong"
+        );
+        assert!(correct >= views * 95 / 100, "{correct}/{views}");
+    }
+
+    #[test]
+    fn nearest_scaled_orthographic_is_exact_on_orthographic_and_projects_others() {
+        let mut rng = ChaCha8Rng::seed_from_u64(25);
+        let view = random_view(&mut rng);
+        let (m, s) = nearest_scaled_orthographic(&view.rows).unwrap();
+        assert!((m - view.rows).norm() < 1e-12 && (s - view.scale).abs() < 1e-12);
+        // A general matrix: the result has orthogonal rows of equal norm, and its scale is the
+        // mean of the singular values (independent check: nalgebra's SVD).
+        let g = Matrix2x3::new(1.0, 0.3, -0.2, 0.4, 2.0, 0.5);
+        let (m, s) = nearest_scaled_orthographic(&g).unwrap();
+        let mmt = m * m.transpose();
+        assert!((mmt[(0, 1)]).abs() < 1e-12);
+        assert!((mmt[(0, 0)] - s * s).abs() < 1e-12 && (mmt[(1, 1)] - s * s).abs() < 1e-12);
+        let svd = g.svd(true, true);
+        let mean_sigma = 0.5 * (svd.singular_values[0] + svd.singular_values[1]);
+        assert!((s - mean_sigma).abs() < 1e-12);
+        let expect = svd.u.unwrap() * svd.v_t.unwrap() * mean_sigma;
+        assert!((m - expect).norm() < 1e-12);
+        // Rank one: refused.
+        assert!(
+            nearest_scaled_orthographic(&Matrix2x3::new(1.0, 2.0, 3.0, 2.0, 4.0, 6.0)).is_none()
+        );
+    }
+
+    fn layout_error(markers: Vec<Marker>) -> String {
+        MarkerLayout::new(markers).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn each_layout_error_names_what_was_wrong() {
+        assert_eq!(
+            layout_error(four_markers()[..3].to_vec()),
+            "a marker layout needs at least 4 markers, got 3"
+        );
+        let mut dup = four_markers();
+        dup[2].id = 10;
+        assert_eq!(
+            layout_error(dup),
+            "marker id 10 appears more than once in the layout"
+        );
+        let mut nan = four_markers();
+        nan[1].position_in_flange.y = f64::NAN;
+        assert_eq!(
+            layout_error(nan),
+            "marker 11 position (60, NaN, 0) mm is not finite"
+        );
+        let mut radius = four_markers();
+        radius[3].radius_mm = 0.0;
+        assert_eq!(
+            layout_error(radius),
+            "marker 13 radius 0 mm is not accepted: it must be finite and > 0"
+        );
+        let mut flat = four_markers();
+        flat[3].position_in_flange.z = 0.0;
+        // The widest RMS extent, independently: the largest singular value of the centred
+        // positions over sqrt(n).
+        let centred = nalgebra::Matrix4x3::from_fn(|i, j| flat[i].position_in_flange[j]);
+        let mean = centred.row_mean();
+        let centred = nalgebra::Matrix4x3::from_fn(|i, j| centred[(i, j)] - mean[j]);
+        let widest_mm = centred.singular_values().max() / 2.0;
+        assert_eq!(
+            layout_error(flat),
+            format!(
+                "marker layout is (nearly) coplanar: its thinnest RMS extent is 0.0000 mm against {widest_mm:.4} mm; at least 0.01 of the widest is needed"
+            )
+        );
+    }
+
+    #[test]
+    fn each_identification_error_names_what_was_wrong() {
+        let markers = four_markers();
+        let layout = MarkerLayout::new(markers.clone()).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(26);
+        let view = random_view(&mut rng);
+        let blobs = project(&markers, &view, 0.0, &mut rng).unwrap();
+        let settings = IdentificationSettings::default();
+        let err = |blobs: &[Blob], s: &IdentificationSettings| {
+            identify_markers(&layout, blobs, s).unwrap_err().to_string()
+        };
+        assert_eq!(
+            err(&blobs[..3], &settings),
+            "3 candidate blobs cannot be 4 markers: every marker must be seen"
+        );
+        let many: Vec<Blob> = (0..11)
+            .map(|k| blob_at(Vector2::new(100.0 + 40.0 * k as f64, 200.0), 5.0))
+            .collect();
+        assert_eq!(
+            err(&many, &settings),
+            "11 candidate blobs for 4 markers is too many: at most 10 candidates and 2000000 assignments are examined"
+        );
+        // Collinear blobs fit no scaled orthographic view.
+        assert_eq!(
+            err(&many[..4], &settings),
+            "no assignment of blobs to markers fits a scaled orthographic view: the best RMS residual is inf px, at most 8 px is accepted"
+        );
+        // A marker moved by 40 px: nothing fits within 2 px.
+        let mut moved = blobs.clone();
+        moved[2].centroid_px.x += 40.0;
+        let tight = IdentificationSettings {
+            max_residual_px: 2.0,
+            ..settings
+        };
+        let e = identify_markers(&layout, &moved, &tight).unwrap_err();
+        assert!(
+            matches!(e, MarkerError::NoConsistentAssignment { best_rms_px, .. } if best_rms_px > 2.0),
+            "{e}"
+        );
+        assert!(
+            e.to_string().ends_with("px, at most 2 px is accepted"),
+            "{e}"
+        );
+        // A spurious blob exactly on top of... a copy of marker 0's blob (a double detection):
+        // swapping the two fits equally well.
+        let mut doubled = blobs.clone();
+        doubled.push(blobs[0]);
+        let e = err(&doubled, &settings);
+        assert!(
+            e.starts_with("marker identification is ambiguous: the best assignment fits with 0.")
+                && e.ends_with(
+                    "the runner-up must be at least 3 times worse than max(best, 0.5 px)"
+                ),
+            "{e}"
+        );
+        for (s, message) in [
+            (
+                IdentificationSettings {
+                    max_residual_px: 0.0,
+                    ..settings
+                },
+                "identification setting max_residual_px = 0 is not accepted: it must be finite and > 0",
+            ),
+            (
+                IdentificationSettings {
+                    ambiguity_ratio: 0.5,
+                    ..settings
+                },
+                "identification setting ambiguity_ratio = 0.5 is not accepted: it must be finite and >= 1",
+            ),
+            (
+                IdentificationSettings {
+                    pixel_noise_px: f64::NAN,
+                    ..settings
+                },
+                "identification setting pixel_noise_px = NaN is not accepted: it must be finite and > 0",
+            ),
+            (
+                IdentificationSettings {
+                    size_weight: -1.0,
+                    ..settings
+                },
+                "identification setting size_weight = -1 is not accepted: it must be finite and >= 0",
+            ),
+            (
+                IdentificationSettings {
+                    max_candidates: 3,
+                    ..settings
+                },
+                "identification setting max_candidates = 3 is not accepted: it must be finite and >= 4",
+            ),
+        ] {
+            assert_eq!(err(&blobs, &s), message);
+        }
+    }
+
+    #[test]
+    fn markers_rendered_detected_and_identified_end_to_end() {
+        // Flat bright disks (a marker's radius times the view scale) on a shaded, noisy
+        // background, plus a stray round reflection; detect, then identify.
+        use crate::vision::blob::{BlobDetector, DetectorSettings};
+        use crate::vision::synthetic::{Disk, Shading, render};
+        let markers = four_markers();
+        let layout = MarkerLayout::new(markers.clone()).unwrap();
+        let detector = BlobDetector::new(DetectorSettings {
+            background_tile_px: 128,
+            min_area_px: 20,
+            max_area_px: 5000,
+            max_elongation: 1.5,
+            ..DetectorSettings::default()
+        })
+        .unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(27);
+        let (mut identified, mut views) = (0, 0);
+        while views < 12 {
+            let mut view = random_view(&mut rng);
+            view.t = Vector2::new(
+                rng.random_range(280.0..360.0),
+                rng.random_range(200.0..280.0),
+            );
+            let Some(_) = project(&markers, &view, 0.0, &mut rng) else {
+                continue;
+            };
+            views += 1;
+            let mut disks: Vec<Disk> = markers
+                .iter()
+                .map(|m| {
+                    let p = view.rows * m.position_in_flange.coords + view.t;
+                    Disk {
+                        u_px: p.x,
+                        v_px: p.y,
+                        radius_px: view.scale * m.radius_mm,
+                        amplitude_gray: 150.0,
+                    }
+                })
+                .collect();
+            disks.push(Disk {
+                u_px: 600.0,
+                v_px: 440.0,
+                radius_px: 9.0,
+                amplitude_gray: 120.0,
+            });
+            let frame = render(640, 480, Shading::Shaded, &[], &disks, 2.0, &mut rng);
+            let detection = detector.detect(&frame).unwrap();
+            assert_eq!(detection.blobs.len(), 5, "{:?}", detection.rejection_counts);
+            let found = identify_markers(
+                &layout,
+                &detection.blobs,
+                &IdentificationSettings::default(),
+            )
+            .unwrap();
+            for (obs, disk) in found.observations.iter().zip(&disks) {
+                let error_px = (obs.pixel_px - Point2::new(disk.u_px, disk.v_px)).norm();
+                assert!(
+                    error_px < 0.1,
+                    "marker {} off by {error_px} px",
+                    obs.marker_id
+                );
+            }
+            assert_eq!(found.unused_blob_indices.len(), 1);
+            identified += 1;
+        }
+        assert_eq!(identified, views);
+    }
+}
