@@ -1018,10 +1018,10 @@ mod tests {
             for u in 0..64u32 {
                 let level = if (28..34).contains(&u) && (28..34).contains(&v) {
                     90 // the square: above the fixed level, below the background
-                } else if (26..36).contains(&u) && (26..36).contains(&v) {
-                    60 // a moat below the fixed level isolates it
-                } else if u % 2 == 0 && v % 2 == 0 {
-                    60
+                } else if ((26..36).contains(&u) && (26..36).contains(&v))
+                    || (u % 2 == 0 && v % 2 == 0)
+                {
+                    60 // a moat below the fixed level isolates it; a sparse dark grid
                 } else {
                     200 // three pixels in four: the tile medians are 200
                 };
@@ -1154,5 +1154,50 @@ mod tests {
         for u in [10usize, 40, 77] {
             assert!((f64::from(row[u]) - bg.at(u, 30)).abs() < 1e-4);
         }
+    }
+
+    #[test]
+    fn unequal_merged_pair_is_rejected_and_close_pair_elongation_is_analytic() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let spot = |u_px: f64, amplitude_gray: f64| Spot {
+            u_px,
+            v_px: 100.0,
+            sigma_px: 1.5,
+            amplitude_gray,
+        };
+        // A bright spot with a faint neighbour 4 px away.
+        let frame = render(
+            200,
+            200,
+            Shading::Flat(40.0),
+            &[spot(100.0, 140.0), spot(104.0, 60.0)],
+            &[],
+            2.0,
+            &mut rng,
+        );
+        let d = detector().detect(&frame).unwrap();
+        assert!(d.blobs.is_empty());
+        assert_eq!(d.rejection_counts.elongated, 1);
+        // Two equal spots 2 px apart are below the resolution of the test: the sum of two
+        // Gaussians d apart has second moments sigma^2 + d^2/4 and sigma^2, elongation
+        // sqrt(1 + d^2 / (4 sigma^2)) = 1.202, under the default 1.3.
+        let frame = render(
+            200,
+            200,
+            Shading::Flat(40.0),
+            &[spot(100.0, 140.0), spot(102.0, 140.0)],
+            &[],
+            2.0,
+            &mut rng,
+        );
+        let d = detector().detect(&frame).unwrap();
+        assert_eq!(d.blobs.len(), 1);
+        let expect = (1.0f64 + 4.0 / (4.0 * 2.25)).sqrt();
+        assert!(
+            (d.blobs[0].elongation - expect).abs() < 0.05,
+            "{}",
+            d.blobs[0].elongation
+        );
+        assert!((d.blobs[0].centroid_px.x - 101.0).abs() < 0.1);
     }
 }

@@ -198,6 +198,15 @@ pub enum MarkerError {
         /// The setting.
         max_residual_px: f64,
     },
+    /// The candidate blobs lie on a line, so no assignment gives a rank-2 view: the tool is
+    /// seen edge-on or the blobs are not markers; use another sample pose.
+    #[error(
+        "the {blobs} candidate blobs are collinear: no assignment to the markers gives a scaled orthographic view of rank 2"
+    )]
+    CollinearBlobs {
+        /// Candidate blobs given.
+        blobs: usize,
+    },
     /// Two assignments fit about equally well (a near-degenerate view, or a spurious blob
     /// close to a marker): use another sample pose or markers of more distinct sizes.
     #[error(
@@ -334,7 +343,7 @@ fn nearest_scaled_orthographic(m: &Matrix2x3<f64>) -> Option<(Matrix2x3<f64>, f6
     let (r1, r2) = (m.row(0), m.row(1));
     let (a, b, c) = (r1.dot(&r1), r1.dot(&r2), r2.dot(&r2));
     let d = (a * c - b * b).max(0.0).sqrt();
-    if !(d > 1e-12 * (a + c)) {
+    if d.is_nan() || d <= 1e-12 * (a + c) {
         return None;
     }
     let tau = (a + c + 2.0 * d).sqrt();
@@ -383,10 +392,7 @@ pub fn identify_markers(
     };
     search.descend(0u64);
     let Some(best) = search.best else {
-        return Err(MarkerError::NoConsistentAssignment {
-            best_rms_px: f64::INFINITY,
-            max_residual_px: settings.max_residual_px,
-        });
+        return Err(MarkerError::CollinearBlobs { blobs: m });
     };
     if best.rms_px > settings.max_residual_px {
         return Err(MarkerError::NoConsistentAssignment {
@@ -851,7 +857,7 @@ mod tests {
         // Collinear blobs fit no scaled orthographic view.
         assert_eq!(
             err(&many[..4], &settings),
-            "no assignment of blobs to markers fits a scaled orthographic view: the best RMS residual is inf px, at most 8 px is accepted"
+            "the 4 candidate blobs are collinear: no assignment to the markers gives a scaled orthographic view of rank 2"
         );
         // A marker moved by 40 px: nothing fits within 2 px.
         let mut moved = blobs.clone();
