@@ -98,7 +98,11 @@ impl ViewParams {
         ]));
         let linear = camera_from_base.matrix().fixed_rows::<2>(0) * scale_px_per_mm;
         let offset = target_pixel.coords - linear * target_in_base.coords;
-        Some(Self::from_rotation(&camera_from_base, scale_px_per_mm, offset))
+        Some(Self::from_rotation(
+            &camera_from_base,
+            scale_px_per_mm,
+            offset,
+        ))
     }
 
     /// b1..b8 of eq 2 (`b[0]` is b1).
@@ -305,12 +309,14 @@ mod tests {
     fn looking_at_sees_the_target_at_the_pixel() {
         let target = Point3::new(900.0, 10.0, 50.0);
         let direction = Vector3::new(-0.3, 0.5, -1.0);
-        let view = ViewParams::looking_at(&target, &direction, 2.9, &Point2::new(640.0, 480.0))
-            .unwrap();
+        let view =
+            ViewParams::looking_at(&target, &direction, 2.9, &Point2::new(640.0, 480.0)).unwrap();
         assert!((view.project(&target) - Point2::new(640.0, 480.0)).norm() < 1e-9);
         let seen = view.view_direction_in_base().unwrap();
         assert!((seen.into_inner() - direction.normalize()).norm() < 1e-12);
-        assert!(ViewParams::looking_at(&target, &Vector3::zeros(), 2.9, &Point2::origin()).is_none());
+        assert!(
+            ViewParams::looking_at(&target, &Vector3::zeros(), 2.9, &Point2::origin()).is_none()
+        );
     }
 
     #[test]

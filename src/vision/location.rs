@@ -218,8 +218,9 @@ pub fn locate_rejecting_outliers(
         }
         let worst = (0..used.len())
             .max_by(|&a, &b| {
-                let distance =
-                    |k: usize| (used_views[k].project(&location.point_in_base) - used_pixels[k]).norm();
+                let distance = |k: usize| {
+                    (used_views[k].project(&location.point_in_base) - used_pixels[k]).norm()
+                };
                 distance(a).total_cmp(&distance(b))
             })
             .unwrap_or(0);
@@ -228,7 +229,15 @@ pub fn locate_rejecting_outliers(
 }
 
 #[cfg(test)]
+/// Test helper: a camera looking at `target` from azimuth `azimuth_rad`, 45 degrees down.
+pub(crate) fn camera_looking_at(target: Point3<f64>, azimuth_rad: f64, scale: f64) -> ViewParams {
+    let direction = Vector3::new(-azimuth_rad.cos(), -azimuth_rad.sin(), -1.0);
+    ViewParams::looking_at(&target, &direction, scale, &Point2::new(640.0, 480.0)).unwrap()
+}
+
+#[cfg(test)]
 mod tests {
+    use super::camera_looking_at;
     use super::*;
     use crate::vision::view_estimation::random_view;
     use nalgebra::Vector2;
@@ -236,16 +245,14 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, Normal};
 
-    /// A camera looking at `target` from azimuth `azimuth_rad`, 45 degrees down.
-    pub(crate) fn camera_looking_at(target: Point3<f64>, azimuth_rad: f64, scale: f64) -> ViewParams {
-        let direction = Vector3::new(-azimuth_rad.cos(), -azimuth_rad.sin(), -1.0);
-        ViewParams::looking_at(&target, &direction, scale, &Point2::new(640.0, 480.0)).unwrap()
-    }
-
     #[test]
     fn exact_pixels_locate_exactly() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let views = [random_view(&mut rng), random_view(&mut rng), random_view(&mut rng)];
+        let views = [
+            random_view(&mut rng),
+            random_view(&mut rng),
+            random_view(&mut rng),
+        ];
         let point = Point3::new(903.0, -41.0, 120.5);
         let pixels: Vec<Point2<f64>> = views.iter().map(|v| v.project(&point)).collect();
         let location = locate(&views, &pixels).unwrap();
@@ -275,8 +282,7 @@ mod tests {
             let pixels: Vec<Point2<f64>> = views
                 .iter()
                 .map(|v| {
-                    v.project(&point)
-                        + Vector2::new(noise.sample(&mut rng), noise.sample(&mut rng))
+                    v.project(&point) + Vector2::new(noise.sample(&mut rng), noise.sample(&mut rng))
                 })
                 .collect();
             let location = triangulator.locate(&pixels).unwrap();
@@ -335,9 +341,10 @@ mod tests {
             "{message}"
         );
         let far = Point2::new(pixel.x + 50.0, pixel.y);
-        let message = locate_rejecting_outliers(&[a, b], &[pixel, far], &LocationOptions::default())
-            .unwrap_err()
-            .to_string();
+        let message =
+            locate_rejecting_outliers(&[a, b], &[pixel, far], &LocationOptions::default())
+                .unwrap_err()
+                .to_string();
         assert!(
             message.starts_with("location (eq 3): residual ")
                 && message.ends_with(" px exceeds the accepted 1.000 px with cameras [0, 1]"),

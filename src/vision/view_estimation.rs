@@ -78,7 +78,9 @@ pub enum ViewEstimationError {
     #[error("view estimation: {got} samples given, at least {needed} are needed")]
     TooFewSamples { got: usize, needed: usize },
     /// The weights do not match the samples. Give one weight per sample, or none.
-    #[error("view estimation: {got} weights given for {expected} samples (one per sample, or none)")]
+    #[error(
+        "view estimation: {got} weights given for {expected} samples (one per sample, or none)"
+    )]
     WeightCount { got: usize, expected: usize },
     /// A weight is negative, zero or not finite. Weights must be finite and > 0.
     #[error("view estimation: weight {index} is {value}, weights must be finite and > 0")]
@@ -98,7 +100,9 @@ pub enum ViewEstimationError {
     Coplanar { ratio: f64, min: f64 },
     /// The affine fit gave rows that are not a scaled rotation (zero or parallel rows): the
     /// pixels do not follow the points. Check the marker identification.
-    #[error("view estimation: the linear fit is not a camera ({detail}); check that the pixels belong to the points")]
+    #[error(
+        "view estimation: the linear fit is not a camera ({detail}); check that the pixels belong to the points"
+    )]
     NotACamera { detail: String },
     /// Levenberg-Marquardt did not converge. Raise `max_iterations` or check the samples.
     #[error(
@@ -164,8 +168,16 @@ fn validate(
     let spreads = principal_spreads(samples.iter().map(|s| s.point_in_base));
     let min = options.min_layout_ratio;
     let widest = spreads[0];
-    let ratio2 = if widest > 0.0 { spreads[1] / widest } else { 0.0 };
-    let ratio3 = if widest > 0.0 { spreads[2] / widest } else { 0.0 };
+    let ratio2 = if widest > 0.0 {
+        spreads[1] / widest
+    } else {
+        0.0
+    };
+    let ratio3 = if widest > 0.0 {
+        spreads[2] / widest
+    } else {
+        0.0
+    };
     if ratio2 < min {
         return Err(ViewEstimationError::Collinear { ratio: ratio2, min });
     }
@@ -178,7 +190,10 @@ fn validate(
 /// Principal spreads (singular values of the centred points), widest first.
 fn principal_spreads(points: impl Iterator<Item = Point3<f64>> + Clone) -> [f64; 3] {
     let count = points.clone().count().max(1) as f64;
-    let centroid = points.clone().fold(Point3::origin().coords, |acc, p| acc + p.coords) / count;
+    let centroid = points
+        .clone()
+        .fold(Point3::origin().coords, |acc, p| acc + p.coords)
+        / count;
     let mut scatter = Matrix3::zeros();
     for point in points {
         let d = point.coords - centroid;
@@ -202,10 +217,9 @@ pub fn linear_view_estimate(
 ) -> Result<ViewParams, ViewEstimationError> {
     let (root_weights, _) = validate(samples, weights, options)?;
     let count = samples.len();
-    let centroid = samples
-        .iter()
-        .fold(Point3::origin().coords, |acc, s| acc + s.point_in_base.coords)
-        / count as f64;
+    let centroid = samples.iter().fold(Point3::origin().coords, |acc, s| {
+        acc + s.point_in_base.coords
+    }) / count as f64;
     // Centred design matrix [dx dy dz 1], each row scaled by sqrt(weight).
     let mut design = DMatrix::zeros(count, 4);
     let mut rhs = DMatrix::zeros(count, 2);
@@ -423,10 +437,13 @@ pub(crate) fn random_view(rng: &mut impl rand::Rng) -> ViewParams {
         rng.random_range(-1.0..1.0),
         rng.random_range(-1.0..1.0),
     ));
-    let rotation = UnitQuaternion::from_axis_angle(&axis, rng.random_range(0.0..3.0))
-        .to_rotation_matrix();
+    let rotation =
+        UnitQuaternion::from_axis_angle(&axis, rng.random_range(0.0..3.0)).to_rotation_matrix();
     let scale = rng.random_range(1.5..4.0);
-    let offset = Vector2::new(rng.random_range(-2000.0..2000.0), rng.random_range(-2000.0..2000.0));
+    let offset = Vector2::new(
+        rng.random_range(-2000.0..2000.0),
+        rng.random_range(-2000.0..2000.0),
+    );
     ViewParams::from_rotation(&rotation, scale, offset)
 }
 
@@ -474,9 +491,15 @@ mod tests {
 
     fn relative_error(fit: &ViewParams, truth: &ViewParams) -> f64 {
         let (fit, truth) = (fit.canonical(), truth.canonical());
-        let q_err = (0..4).map(|k| (fit.c[k] - truth.c[k]).powi(2)).sum::<f64>().sqrt();
+        let q_err = (0..4)
+            .map(|k| (fit.c[k] - truth.c[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
         let q_norm = (0..4).map(|k| truth.c[k].powi(2)).sum::<f64>().sqrt();
-        let t_err = (4..6).map(|k| (fit.c[k] - truth.c[k]).powi(2)).sum::<f64>().sqrt();
+        let t_err = (4..6)
+            .map(|k| (fit.c[k] - truth.c[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
         let t_norm = (4..6).map(|k| truth.c[k].powi(2)).sum::<f64>().sqrt();
         (q_err / q_norm).max(t_err / t_norm)
     }
@@ -588,9 +611,9 @@ mod tests {
             .collect();
         let error = estimate_view(&line, None, &Default::default()).unwrap_err();
         assert!(
-            error
-                .to_string()
-                .starts_with("view estimation: the sample points are collinear (second spread / first = "),
+            error.to_string().starts_with(
+                "view estimation: the sample points are collinear (second spread / first = "
+            ),
             "{error}"
         );
         let plane: Vec<ViewSample> = (0..16)
@@ -605,8 +628,11 @@ mod tests {
         let error = estimate_view(&plane, None, &Default::default()).unwrap_err();
         let message = error.to_string();
         assert!(
-            message.starts_with("view estimation: the sample points are coplanar (third spread / first = ")
-                && message.ends_with(", at least 1.00e-2 needed); move the tool through poses that span a volume"),
+            message.starts_with(
+                "view estimation: the sample points are coplanar (third spread / first = "
+            ) && message.ends_with(
+                ", at least 1.00e-2 needed); move the tool through poses that span a volume"
+            ),
             "{message}"
         );
     }
@@ -620,9 +646,9 @@ mod tests {
         };
         let error = estimate_view(&samples, None, &options).unwrap_err();
         assert!(
-            error
-                .to_string()
-                .starts_with("view estimation did not converge in 1 iterations (last relative step "),
+            error.to_string().starts_with(
+                "view estimation did not converge in 1 iterations (last relative step "
+            ),
             "{error}"
         );
     }
@@ -663,9 +689,9 @@ mod tests {
         );
         let error = view_from_affine(&[1.0, 2.0, 3.0, 0.0, 2.0, 4.0, 6.0, 0.0]).unwrap_err();
         assert!(
-            error
-                .to_string()
-                .starts_with("view estimation: the linear fit is not a camera (row singular values "),
+            error.to_string().starts_with(
+                "view estimation: the linear fit is not a camera (row singular values "
+            ),
             "{error}"
         );
     }

@@ -1,0 +1,985 @@
+//! Matching laser spots across cameras: which blob in each camera is the same spot.
+//!
+//! Two cues, both from the paper's setting:
+//! 1. **Eq 3 residual.** Two blobs seen by two cameras belong to one spot only if eq 3 locates
+//!    them with a small residual (for orthographic cameras the residual measures the distance
+//!    from the epipolar constraint). The pairing of smallest total residual is an assignment
+//!    problem, solved exactly by the Hungarian method ([`hungarian`]), padded so that a blob
+//!    may stay unmatched at the cost of the residual gate (missing and spurious blobs).
+//!    A pair is *confident* when no other pairing of either blob comes within
+//!    `ambiguity_margin_px` of its residual.
+//! 2. **The 7x7 lattice order.** Spots that differ by a displacement in the cameras' epipolar
+//!    plane have the same residual in every pairing, which eq 3 cannot tell apart. The laser's
+//!    grid is a lattice in every camera: integer lattice coordinates are assigned to the blobs
+//!    of each camera ([`lattice_coordinates`]: basis from nearest-neighbour steps, then a walk
+//!    from the central blob), and the integer map between the two cameras' coordinates
+//!    (a matrix of determinant +1 with entries in {-1, 0, 1} plus an offset) is chosen as the one under
+//!    which most blobs find a partner within the residual gate. The grid's finite extent makes
+//!    the true map the unique best one even when whole rows are epipolar-ambiguous.
+//!
+//! The decision per blob of the reference camera (camera 0): the lattice partner when the map is
+//! unique and the partner passes the gate; otherwise the confident assignment; a confident
+//! assignment that contradicts the lattice, or an ambiguous one the lattice cannot settle, is
+//! dropped and counted. With more than two cameras every other camera is matched against
+//! camera 0 and each spot is located from all cameras that matched it, with outlier rejection;
+//! spots that camera 0 does not see are not reported.
+
+use std::collections::HashMap;
+
+use nalgebra::{DMatrix, Matrix2, Point2, Point3, Vector2};
+
+use super::camera_model::ViewParams;
+use super::location::{LocationError, LocationOptions, Triangulator, locate_rejecting_outliers};
+
+/// Settings of [`match_spots`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MatchOptions {
+    /// Largest eq 3 residual (`residual_px` of [`super::Location`]) of a matched pair.
+    pub max_residual_px: f64,
+    /// A pair is ambiguous when another pairing of either blob has a residual within this much
+    /// of its own.
+    pub ambiguity_margin_px: f64,
+    /// Use the 7x7 lattice order.
+    pub use_lattice: bool,
+    /// Largest distance of a neighbour step from an integer lattice step, in lattice units.
+    pub lattice_tolerance: f64,
+}
+
+impl Default for MatchOptions {
+    fn default() -> Self {
+        Self {
+            max_residual_px: 1.0,
+            ambiguity_margin_px: 0.5,
+            use_lattice: true,
+            lattice_tolerance: 0.35,
+        }
+    }
+}
+
+/// One laser spot seen in two or more cameras.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatchedSpot {
+    /// Located by eq 3, base frame, mm.
+    pub point_in_base: Point3<f64>,
+    /// Eq 3 residual, px (see [`super::Location`]).
+    pub residual_px: f64,
+    /// For each camera, the index of this spot's blob in that camera's list (`None`: not seen).
+    pub blob_in_camera: Vec<Option<usize>>,
+    /// Lattice coordinate in the reference camera, where one was assigned.
+    pub lattice: Option<[i32; 2]>,
+}
+
+/// Matched spots and what was left over.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatchReport {
+    /// Spots, in the order of their blob in camera 0.
+    pub spots: Vec<MatchedSpot>,
+    /// Blobs of camera 0 that had candidate partners but no unambiguous one: dropped.
+    pub ambiguous_dropped: usize,
+    /// Matches decided by the lattice where eq 3 alone was ambiguous.
+    pub resolved_by_lattice: usize,
+    /// Spots dropped because eq 3 rejected their location (more than two cameras).
+    pub rejected_by_location: usize,
+    /// For each camera, the blobs that are in no spot (spurious, or their spot is unmatched).
+    pub unmatched_blobs: Vec<Vec<usize>>,
+}
+
+/// What can go wrong in matching.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MatchingError {
+    /// Matching needs at least two cameras.
+    #[error("matching: {got} camera(s) given, at least 2 are needed")]
+    TooFewCameras { got: usize },
+    /// One view model per camera's blob list is needed.
+    #[error("matching: {views} view models for {cameras} blob lists (one per camera)")]
+    CountMismatch { views: usize, cameras: usize },
+    /// A blob centroid is NaN or infinite. Drop it.
+    #[error("matching: blob {blob} of camera {camera} has a non-finite centroid")]
+    NonFiniteBlob { camera: usize, blob: usize },
+    /// An option is out of range.
+    #[error("matching: option {name} = {value} is invalid, it must be finite and > 0")]
+    InvalidOption { name: &'static str, value: f64 },
+    /// An assignment cost is NaN or infinite.
+    #[error("assignment: cost ({row}, {col}) is not finite")]
+    NonFiniteCost { row: usize, col: usize },
+    /// The cameras cannot locate points together (see [`LocationError`]).
+    #[error("matching: {0}")]
+    Location(#[from] LocationError),
+}
+
+/// Minimum-cost assignment (Hungarian method, O(n² m)): for each row, the column assigned to it.
+/// With more rows than columns some rows get `None`; otherwise every row gets a distinct column.
+pub fn hungarian(cost: &DMatrix<f64>) -> Result<Vec<Option<usize>>, MatchingError> {
+    if let Some(index) = cost.iter().position(|c| !c.is_finite()) {
+        let (row, col) = (index % cost.nrows(), index / cost.nrows());
+        return Err(MatchingError::NonFiniteCost { row, col });
+    }
+    let (rows, cols) = cost.shape();
+    if rows > cols {
+        let by_col = hungarian_rows_le_cols(&cost.transpose());
+        let mut by_row = vec![None; rows];
+        for (col, row) in by_col.into_iter().enumerate() {
+            by_row[row] = Some(col);
+        }
+        return Ok(by_row);
+    }
+    Ok(hungarian_rows_le_cols(cost).into_iter().map(Some).collect())
+}
+
+/// The Hungarian method with potentials for rows <= cols and finite costs.
+fn hungarian_rows_le_cols(cost: &DMatrix<f64>) -> Vec<usize> {
+    let (rows, cols) = cost.shape();
+    let mut u = vec![0.0; rows + 1];
+    let mut v = vec![0.0; cols + 1];
+    let mut owner = vec![0usize; cols + 1]; // owner[j]: row (1-based) holding column j, 0 none
+    let mut way = vec![0usize; cols + 1];
+    for row in 1..=rows {
+        owner[0] = row;
+        let mut j0 = 0;
+        let mut min_reduced = vec![f64::INFINITY; cols + 1];
+        let mut used = vec![false; cols + 1];
+        loop {
+            used[j0] = true;
+            let i0 = owner[j0];
+            let mut delta = f64::INFINITY;
+            let mut j1 = 0;
+            for j in 1..=cols {
+                if used[j] {
+                    continue;
+                }
+                let reduced = cost[(i0 - 1, j - 1)] - u[i0] - v[j];
+                if reduced < min_reduced[j] {
+                    min_reduced[j] = reduced;
+                    way[j] = j0;
+                }
+                if min_reduced[j] < delta {
+                    delta = min_reduced[j];
+                    j1 = j;
+                }
+            }
+            for j in 0..=cols {
+                if used[j] {
+                    u[owner[j]] += delta;
+                    v[j] -= delta;
+                } else {
+                    min_reduced[j] -= delta;
+                }
+            }
+            j0 = j1;
+            if owner[j0] == 0 {
+                break;
+            }
+        }
+        loop {
+            let j1 = way[j0];
+            owner[j0] = owner[j1];
+            j0 = j1;
+            if j0 == 0 {
+                break;
+            }
+        }
+    }
+    let mut assignment = vec![0; rows];
+    for j in 1..=cols {
+        if owner[j] != 0 {
+            assignment[owner[j] - 1] = j - 1;
+        }
+    }
+    assignment
+}
+
+/// Integer lattice coordinates of blobs that form (part of) a distorted lattice, or `None` for
+/// blobs off the lattice, unreachable from the central blob, or in conflict with another blob.
+///
+/// The basis is the most common nearest-neighbour step and the most common step not parallel to
+/// it; coordinates are assigned by a breadth-first walk over neighbour steps within
+/// `tolerance` (lattice units) of an integer step with entries in {-1, 0, 1}.
+pub fn lattice_coordinates(blobs: &[Point2<f64>], tolerance: f64) -> Vec<Option<[i32; 2]>> {
+    let count = blobs.len();
+    let mut coordinates = vec![None; count];
+    if count < 4 {
+        return coordinates;
+    }
+    // Neighbours of each blob, nearest first (at most 8).
+    let neighbours: Vec<Vec<usize>> = (0..count)
+        .map(|i| {
+            let mut others: Vec<usize> = (0..count).filter(|&j| j != i).collect();
+            others.sort_by(|&a, &b| {
+                (blobs[a] - blobs[i])
+                    .norm_squared()
+                    .total_cmp(&(blobs[b] - blobs[i]).norm_squared())
+            });
+            others.truncate(8);
+            others
+        })
+        .collect();
+    let fold = |v: Vector2<f64>| {
+        if v.x > 0.0 || (v.x == 0.0 && v.y > 0.0) {
+            v
+        } else {
+            -v
+        }
+    };
+    let nearest_steps: Vec<Vector2<f64>> = (0..count)
+        .map(|i| fold(blobs[neighbours[i][0]] - blobs[i]))
+        .collect();
+    let Some(e1) = most_common_step(&nearest_steps) else {
+        return coordinates;
+    };
+    let cross = |a: &Vector2<f64>, b: &Vector2<f64>| a.x * b.y - a.y * b.x;
+    let mut other_steps = Vec::new();
+    for i in 0..count {
+        for &j in neighbours[i].iter().take(4) {
+            let step = blobs[j] - blobs[i];
+            let c = cross(&e1, &step);
+            if c.abs() > 0.5 * e1.norm() * step.norm() {
+                other_steps.push(if c > 0.0 { step } else { -step });
+            }
+        }
+    }
+    let Some(e2) = most_common_step(&other_steps) else {
+        return coordinates;
+    };
+    let Some(to_lattice) = Matrix2::from_columns(&[e1, e2]).try_inverse() else {
+        return coordinates;
+    };
+    // Breadth-first walk from the blob nearest the centroid.
+    let centroid = blobs.iter().fold(Vector2::zeros(), |acc, p| acc + p.coords) / count as f64;
+    let seed = (0..count)
+        .min_by(|&a, &b| {
+            (blobs[a].coords - centroid)
+                .norm_squared()
+                .total_cmp(&(blobs[b].coords - centroid).norm_squared())
+        })
+        .unwrap_or(0);
+    // Each coordinate is held by the blob nearest its lattice position (smallest `off`).
+    let mut holder: HashMap<[i32; 2], (usize, f64)> = HashMap::new();
+    coordinates[seed] = Some([0, 0]);
+    holder.insert([0, 0], (seed, 0.0));
+    let mut queue = std::collections::VecDeque::from([seed]);
+    while let Some(current) = queue.pop_front() {
+        let Some(base) = coordinates[current] else {
+            continue;
+        };
+        for &next in &neighbours[current] {
+            let f = to_lattice * (blobs[next] - blobs[current]);
+            let step = [f.x.round(), f.y.round()];
+            let off = (f.x - step[0]).abs().max((f.y - step[1]).abs());
+            if off > tolerance || step[0].abs() > 1.0 || step[1].abs() > 1.0 {
+                continue;
+            }
+            if step == [0.0, 0.0] {
+                continue;
+            }
+            let coordinate = [base[0] + step[0] as i32, base[1] + step[1] as i32];
+            if coordinates[next].is_some() {
+                continue;
+            }
+            let replace = match holder.get(&coordinate) {
+                Some(&(other, other_off)) if off < other_off => {
+                    coordinates[other] = None;
+                    true
+                }
+                Some(_) => false,
+                None => true,
+            };
+            if replace {
+                holder.insert(coordinate, (next, off));
+                coordinates[next] = Some(coordinate);
+                queue.push_back(next);
+            }
+        }
+    }
+    coordinates
+}
+
+/// The mean of the largest cluster of steps (steps within 25 % of a step's length of it).
+fn most_common_step(steps: &[Vector2<f64>]) -> Option<Vector2<f64>> {
+    let mut best: Option<(usize, f64, Vector2<f64>)> = None;
+    for candidate in steps {
+        let radius = 0.25 * candidate.norm();
+        if radius <= 0.0 {
+            continue;
+        }
+        let members: Vec<&Vector2<f64>> = steps
+            .iter()
+            .filter(|s| (*s - candidate).norm() < radius)
+            .collect();
+        let mean = members.iter().fold(Vector2::zeros(), |acc, s| acc + **s) / members.len() as f64;
+        let better = match &best {
+            None => true,
+            Some((count, length, _)) => {
+                members.len() > *count || (members.len() == *count && mean.norm() < *length)
+            }
+        };
+        if better {
+            best = Some((members.len(), mean.norm(), mean));
+        }
+    }
+    best.map(|(_, _, mean)| mean)
+}
+
+/// The 2x2 integer matrices with entries in {-1, 0, 1} and determinant +1. Both cameras see
+/// the lit side of the surface and both bases are right-handed in the image, so the map between
+/// their lattice coordinates keeps orientation (which excludes the mirror images of a symmetric
+/// grid).
+fn unimodular_maps() -> Vec<[[i32; 2]; 2]> {
+    let mut maps = Vec::new();
+    for a in -1i32..=1 {
+        for b in -1..=1 {
+            for c in -1..=1 {
+                for d in -1..=1 {
+                    if a * d - b * c == 1 {
+                        maps.push([[a, b], [c, d]]);
+                    }
+                }
+            }
+        }
+    }
+    maps
+}
+
+/// Result of matching camera 0 against one other camera.
+struct PairMatch {
+    /// For each blob of camera 0: its partner in the other camera.
+    partner: Vec<Option<usize>>,
+    ambiguous_dropped: usize,
+    resolved_by_lattice: usize,
+    lattice_a: Vec<Option<[i32; 2]>>,
+}
+
+fn match_pair(
+    triangulator: &Triangulator,
+    blobs_a: &[Point2<f64>],
+    blobs_b: &[Point2<f64>],
+    options: &MatchOptions,
+) -> Result<PairMatch, MatchingError> {
+    let (n_a, n_b) = (blobs_a.len(), blobs_b.len());
+    // Eq 3 residual of every pairing, px.
+    let mut residual = DMatrix::zeros(n_a, n_b);
+    for i in 0..n_a {
+        for j in 0..n_b {
+            let (_, phi) = triangulator.solve(&[blobs_a[i], blobs_b[j]]);
+            residual[(i, j)] = (phi / 2.0).sqrt();
+        }
+    }
+    let gate = options.max_residual_px;
+    let gate_cost = gate * gate;
+    // Padded square problem: a real pair costs its residual², leaving a blob unmatched costs
+    // half the gate², pairs above the gate cost more than leaving everything unmatched.
+    let size = n_a + n_b;
+    let forbidden = (size as f64 + 1.0) * gate_cost * 10.0;
+    let mut cost = DMatrix::from_element(size, size, forbidden);
+    for i in 0..n_a {
+        for j in 0..n_b {
+            if residual[(i, j)] <= gate {
+                cost[(i, j)] = residual[(i, j)].powi(2);
+            }
+        }
+        cost[(i, n_b + i)] = 0.5 * gate_cost;
+    }
+    for j in 0..n_b {
+        cost[(n_a + j, j)] = 0.5 * gate_cost;
+        for k in 0..n_a {
+            cost[(n_a + j, n_b + k)] = 0.0;
+        }
+    }
+    let assignment = hungarian(&cost)?;
+    let mut assigned: Vec<Option<usize>> = vec![None; n_a];
+    for i in 0..n_a {
+        if let Some(j) = assignment[i]
+            && j < n_b
+            && residual[(i, j)] <= gate
+        {
+            assigned[i] = Some(j);
+        }
+    }
+    // Confidence: no other pairing of either blob within the margin.
+    let confident: Vec<bool> = (0..n_a)
+        .map(|i| {
+            let Some(j) = assigned[i] else {
+                return false;
+            };
+            let own = residual[(i, j)];
+            let row_alternative = (0..n_b)
+                .filter(|&k| k != j)
+                .map(|k| residual[(i, k)])
+                .fold(f64::INFINITY, f64::min);
+            let col_alternative = (0..n_a)
+                .filter(|&k| k != i)
+                .map(|k| residual[(k, j)])
+                .fold(f64::INFINITY, f64::min);
+            row_alternative.min(col_alternative) >= own + options.ambiguity_margin_px
+        })
+        .collect();
+
+    let lattice_a = if options.use_lattice {
+        lattice_coordinates(blobs_a, options.lattice_tolerance)
+    } else {
+        vec![None; n_a]
+    };
+    let lattice_b = if options.use_lattice {
+        lattice_coordinates(blobs_b, options.lattice_tolerance)
+    } else {
+        vec![None; n_b]
+    };
+    let lattice_partner = lattice_map(&lattice_a, &lattice_b, &residual, gate);
+
+    let mut partner = vec![None; n_a];
+    let mut ambiguous_dropped = 0;
+    let mut resolved_by_lattice = 0;
+    let mut taken = vec![false; n_b];
+    if let Some(lattice_partner) = &lattice_partner {
+        for i in 0..n_a {
+            if let Some(j) = lattice_partner[i] {
+                partner[i] = Some(j);
+                taken[j] = true;
+            }
+        }
+    }
+    for i in 0..n_a {
+        let Some(j) = assigned[i] else {
+            continue;
+        };
+        match (&lattice_partner, partner[i]) {
+            (Some(_), Some(lattice_j)) => {
+                if lattice_j != j && confident[i] {
+                    // eq 3 and the lattice disagree: trust neither.
+                    partner[i] = None;
+                    taken[lattice_j] = false;
+                    ambiguous_dropped += 1;
+                } else if !confident[i] {
+                    resolved_by_lattice += 1;
+                }
+            }
+            _ => {
+                if confident[i] && !taken[j] {
+                    partner[i] = Some(j);
+                    taken[j] = true;
+                } else {
+                    ambiguous_dropped += 1;
+                }
+            }
+        }
+    }
+    Ok(PairMatch {
+        partner,
+        ambiguous_dropped,
+        resolved_by_lattice,
+        lattice_a,
+    })
+}
+
+/// The integer map between the two cameras' lattice coordinates under which most blobs of
+/// camera A find a partner within the gate; `None` unless it is unique and covers at least
+/// half the blobs that carry coordinates in both cameras (and at least four).
+/// Returns, for each blob of A, its lattice partner in B.
+fn lattice_map(
+    lattice_a: &[Option<[i32; 2]>],
+    lattice_b: &[Option<[i32; 2]>],
+    residual: &DMatrix<f64>,
+    gate: f64,
+) -> Option<Vec<Option<usize>>> {
+    let holder_b: HashMap<[i32; 2], usize> = lattice_b
+        .iter()
+        .enumerate()
+        .filter_map(|(j, c)| c.map(|c| (c, j)))
+        .collect();
+    let with_a: Vec<(usize, [i32; 2])> = lattice_a
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| c.map(|c| (i, c)))
+        .collect();
+    if with_a.len() < 4 || holder_b.len() < 4 {
+        return None;
+    }
+    let maps = unimodular_maps();
+    let mut seen = std::collections::HashSet::new();
+    // (score, summed residual, map, offset)
+    let mut best: Option<(usize, f64, [[i32; 2]; 2], [i32; 2])> = None;
+    let mut runner_up_score = 0;
+    for &(i, ca) in &with_a {
+        for (&cb, &j) in &holder_b {
+            if residual[(i, j)] > gate {
+                continue;
+            }
+            for m in &maps {
+                let mapped = [
+                    m[0][0] * ca[0] + m[0][1] * ca[1],
+                    m[1][0] * ca[0] + m[1][1] * ca[1],
+                ];
+                let offset = [cb[0] - mapped[0], cb[1] - mapped[1]];
+                if !seen.insert((*m, offset)) {
+                    continue;
+                }
+                let mut score = 0;
+                let mut total = 0.0;
+                for &(k, ck) in &with_a {
+                    let target = [
+                        m[0][0] * ck[0] + m[0][1] * ck[1] + offset[0],
+                        m[1][0] * ck[0] + m[1][1] * ck[1] + offset[1],
+                    ];
+                    if let Some(&l) = holder_b.get(&target)
+                        && residual[(k, l)] <= gate
+                    {
+                        score += 1;
+                        total += residual[(k, l)];
+                    }
+                }
+                let better = match &best {
+                    None => true,
+                    Some((s, t, _, _)) => score > *s || (score == *s && total < *t),
+                };
+                if better {
+                    if let Some((s, _, _, _)) = &best {
+                        runner_up_score = runner_up_score.max(*s);
+                    }
+                    best = Some((score, total, *m, offset));
+                } else {
+                    runner_up_score = runner_up_score.max(score);
+                }
+            }
+        }
+    }
+    let (score, _, m, offset) = best?;
+    let needed = (with_a.len().min(holder_b.len()) / 2).max(4);
+    if score < needed || runner_up_score >= score {
+        return None;
+    }
+    let mut partner = vec![None; lattice_a.len()];
+    for &(k, ck) in &with_a {
+        let target = [
+            m[0][0] * ck[0] + m[0][1] * ck[1] + offset[0],
+            m[1][0] * ck[0] + m[1][1] * ck[1] + offset[1],
+        ];
+        if let Some(&l) = holder_b.get(&target)
+            && residual[(k, l)] <= gate
+        {
+            partner[k] = Some(l);
+        }
+    }
+    Some(partner)
+}
+
+/// Match blobs across cameras and locate each matched spot by eq 3.
+///
+/// `blobs_px[j]` holds camera j's blob centroids in pixels, `views[j]` its view model. Camera 0
+/// is the reference.
+pub fn match_spots(
+    blobs_px: &[&[Point2<f64>]],
+    views: &[ViewParams],
+    options: &MatchOptions,
+) -> Result<MatchReport, MatchingError> {
+    if blobs_px.len() < 2 {
+        return Err(MatchingError::TooFewCameras {
+            got: blobs_px.len(),
+        });
+    }
+    if views.len() != blobs_px.len() {
+        return Err(MatchingError::CountMismatch {
+            views: views.len(),
+            cameras: blobs_px.len(),
+        });
+    }
+    for (name, value) in [
+        ("max_residual_px", options.max_residual_px),
+        ("ambiguity_margin_px", options.ambiguity_margin_px),
+        ("lattice_tolerance", options.lattice_tolerance),
+    ] {
+        if !(value.is_finite() && value > 0.0) {
+            return Err(MatchingError::InvalidOption { name, value });
+        }
+    }
+    for (camera, blobs) in blobs_px.iter().enumerate() {
+        if let Some(blob) = blobs
+            .iter()
+            .position(|p| !(p.x.is_finite() && p.y.is_finite()))
+        {
+            return Err(MatchingError::NonFiniteBlob { camera, blob });
+        }
+    }
+    let cameras = blobs_px.len();
+    let reference = blobs_px[0];
+    let mut partners: Vec<Vec<Option<usize>>> = Vec::with_capacity(cameras - 1);
+    let mut triangulators = Vec::with_capacity(cameras - 1);
+    let mut ambiguous_dropped = 0;
+    let mut resolved_by_lattice = 0;
+    let mut lattice_reference = vec![None; reference.len()];
+    for k in 1..cameras {
+        let triangulator = Triangulator::new(&[views[0], views[k]])?;
+        let pair = match_pair(&triangulator, reference, blobs_px[k], options)?;
+        ambiguous_dropped += pair.ambiguous_dropped;
+        resolved_by_lattice += pair.resolved_by_lattice;
+        if k == 1 {
+            lattice_reference = pair.lattice_a;
+        }
+        partners.push(pair.partner);
+        triangulators.push(triangulator);
+    }
+    let location_options = LocationOptions {
+        max_residual_px: options.max_residual_px,
+    };
+    let mut spots = Vec::new();
+    let mut rejected_by_location = 0;
+    for i in 0..reference.len() {
+        let mut blob_in_camera = vec![None; cameras];
+        blob_in_camera[0] = Some(i);
+        for k in 1..cameras {
+            blob_in_camera[k] = partners[k - 1][i];
+        }
+        let seen: Vec<usize> = (0..cameras)
+            .filter(|&k| blob_in_camera[k].is_some())
+            .collect();
+        if seen.len() < 2 {
+            continue;
+        }
+        let located = if seen.len() == 2 {
+            let k = seen[1];
+            let pixels = [reference[i], blobs_px[k][blob_in_camera[k].unwrap_or(0)]];
+            triangulators[k - 1]
+                .locate(&pixels)
+                .map(|l| (l, Vec::new()))
+        } else {
+            let used_views: Vec<ViewParams> = seen.iter().map(|&k| views[k]).collect();
+            let pixels: Vec<Point2<f64>> = seen
+                .iter()
+                .map(|&k| blobs_px[k][blob_in_camera[k].unwrap_or(0)])
+                .collect();
+            locate_rejecting_outliers(&used_views, &pixels, &location_options).map(|l| {
+                let rejected: Vec<usize> = l.cameras_rejected.iter().map(|&r| seen[r]).collect();
+                (l, rejected)
+            })
+        };
+        match located {
+            Ok((location, rejected)) => {
+                for camera in rejected {
+                    blob_in_camera[camera] = None;
+                }
+                spots.push(MatchedSpot {
+                    point_in_base: location.point_in_base,
+                    residual_px: location.residual_px,
+                    blob_in_camera,
+                    lattice: lattice_reference[i],
+                });
+            }
+            Err(LocationError::ResidualTooLarge { .. }) => rejected_by_location += 1,
+            Err(other) => return Err(other.into()),
+        }
+    }
+    let unmatched_blobs = (0..cameras)
+        .map(|k| {
+            let mut used = vec![false; blobs_px[k].len()];
+            for spot in &spots {
+                if let Some(b) = spot.blob_in_camera[k] {
+                    used[b] = true;
+                }
+            }
+            (0..used.len()).filter(|&b| !used[b]).collect()
+        })
+        .collect();
+    Ok(MatchReport {
+        spots,
+        ambiguous_dropped,
+        resolved_by_lattice,
+        rejected_by_location,
+        unmatched_blobs,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Rotation2, Vector3};
+    use rand::seq::SliceRandom;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    fn brute_force(cost: &DMatrix<f64>) -> f64 {
+        fn go(cost: &DMatrix<f64>, row: usize, used: &mut Vec<bool>) -> f64 {
+            if row == cost.nrows() {
+                return 0.0;
+            }
+            let mut best = f64::INFINITY;
+            for col in 0..cost.ncols() {
+                if !used[col] {
+                    used[col] = true;
+                    best = best.min(cost[(row, col)] + go(cost, row + 1, used));
+                    used[col] = false;
+                }
+            }
+            best
+        }
+        go(cost, 0, &mut vec![false; cost.ncols()])
+    }
+
+    #[test]
+    fn hungarian_matches_brute_force() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        for (rows, cols) in [(5, 5), (4, 6), (6, 6), (3, 7)] {
+            for _ in 0..20 {
+                let cost = DMatrix::from_fn(rows, cols, |_, _| rng.random_range(0.0..10.0));
+                let assignment = hungarian(&cost).unwrap();
+                let total: f64 = assignment
+                    .iter()
+                    .enumerate()
+                    .map(|(r, c)| cost[(r, c.unwrap())])
+                    .sum();
+                assert!((total - brute_force(&cost)).abs() < 1e-9);
+            }
+        }
+        // More rows than columns: two rows stay unassigned.
+        let cost = DMatrix::from_fn(5, 3, |r, c| ((r * 7 + c * 3) % 5) as f64);
+        let assignment = hungarian(&cost).unwrap();
+        assert_eq!(assignment.iter().filter(|a| a.is_none()).count(), 2);
+        let mut cost = DMatrix::zeros(2, 2);
+        cost[(1, 0)] = f64::NAN;
+        assert_eq!(
+            hungarian(&cost).unwrap_err().to_string(),
+            "assignment: cost (1, 0) is not finite"
+        );
+    }
+
+    #[test]
+    fn lattice_coordinates_of_a_sheared_grid_are_consistent() {
+        let e1 = Vector2::new(21.0, 4.0);
+        let e2 = Vector2::new(-6.0, 25.0);
+        let mut blobs = Vec::new();
+        let mut truth = Vec::new();
+        for a in 0..7 {
+            for b in 0..7 {
+                if (a, b) == (2, 3) {
+                    continue; // a missing spot
+                }
+                blobs.push(Point2::new(300.0, 200.0) + e1 * a as f64 + e2 * b as f64);
+                truth.push([a, b]);
+            }
+        }
+        let coordinates = lattice_coordinates(&blobs, 0.35);
+        // Coordinates equal the truth up to one unimodular map and offset: check differences.
+        let reference = coordinates[0].unwrap();
+        let first = truth[0];
+        let mut seen_map: Option<[[i32; 2]; 2]> = None;
+        for m in unimodular_maps() {
+            let ok = coordinates.iter().zip(&truth).all(|(c, t)| {
+                let d = [t[0] - first[0], t[1] - first[1]];
+                let c = c.unwrap();
+                [c[0] - reference[0], c[1] - reference[1]]
+                    == [
+                        m[0][0] * d[0] + m[0][1] * d[1],
+                        m[1][0] * d[0] + m[1][1] * d[1],
+                    ]
+            });
+            if ok {
+                seen_map = Some(m);
+            }
+        }
+        assert!(seen_map.is_some(), "{coordinates:?}");
+    }
+
+    /// A 7x7 spot grid on a sphere of radius 120 mm (top at z = 50), rotated by `turn_rad`.
+    fn sphere_grid(turn_rad: f64, spacing_mm: f64) -> Vec<Point3<f64>> {
+        let centre = Point3::new(900.0, 0.0, 50.0 - 120.0);
+        let rotation = Rotation2::new(turn_rad);
+        let mut spots = Vec::new();
+        for a in -3..=3 {
+            for b in -3..=3 {
+                let xy = rotation * Vector2::new(a as f64, b as f64) * spacing_mm;
+                let z = (120.0f64.powi(2) - xy.norm_squared()).sqrt();
+                spots.push(centre + Vector3::new(xy.x, xy.y, z));
+            }
+        }
+        spots
+    }
+
+    struct Scene {
+        blobs: [Vec<Point2<f64>>; 2],
+        /// For each camera and blob: the spot it shows (None: spurious).
+        identity: [Vec<Option<usize>>; 2],
+    }
+
+    fn observe(
+        spots: &[Point3<f64>],
+        views: &[ViewParams; 2],
+        missing_in_b: Option<usize>,
+        spurious_in_a: bool,
+        rng: &mut ChaCha8Rng,
+    ) -> Scene {
+        let noise = Normal::new(0.0, 0.2).unwrap();
+        let mut blobs: [Vec<Point2<f64>>; 2] = [Vec::new(), Vec::new()];
+        let mut identity: [Vec<Option<usize>>; 2] = [Vec::new(), Vec::new()];
+        for camera in 0..2 {
+            let mut entries: Vec<(Point2<f64>, Option<usize>)> = spots
+                .iter()
+                .enumerate()
+                .filter(|(s, _)| !(camera == 1 && Some(*s) == missing_in_b))
+                .map(|(s, p)| {
+                    let pixel = views[camera].project(p)
+                        + Vector2::new(noise.sample(rng), noise.sample(rng));
+                    (pixel, Some(s))
+                })
+                .collect();
+            if camera == 0 && spurious_in_a {
+                let (min, max) = entries.iter().fold(
+                    (Vector2::repeat(f64::MAX), Vector2::repeat(f64::MIN)),
+                    |(lo, hi), (p, _)| (lo.inf(&p.coords), hi.sup(&p.coords)),
+                );
+                let spurious = Point2::new(
+                    rng.random_range(min.x..max.x),
+                    rng.random_range(min.y..max.y),
+                );
+                entries.push((spurious, None));
+            }
+            entries.shuffle(rng);
+            blobs[camera] = entries.iter().map(|e| e.0).collect();
+            identity[camera] = entries.iter().map(|e| e.1).collect();
+        }
+        Scene { blobs, identity }
+    }
+
+    fn count_matches(report: &MatchReport, scene: &Scene) -> (usize, usize) {
+        let mut right = 0;
+        let mut wrong = 0;
+        for spot in &report.spots {
+            let a = scene.identity[0][spot.blob_in_camera[0].unwrap()];
+            let b = scene.identity[1][spot.blob_in_camera[1].unwrap()];
+            if a.is_some() && a == b {
+                right += 1;
+            } else {
+                wrong += 1;
+            }
+        }
+        (right, wrong)
+    }
+
+    #[test]
+    fn missing_and_spurious_blobs_leave_every_other_spot_matched() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2024);
+        let mut total_ambiguous = 0;
+        let mut total_resolved = 0;
+        let mut sum_squares = 0.0;
+        let mut located = 0;
+        for trial in 0..12 {
+            let turn = rng.random_range(0.0..1.5);
+            let spots = sphere_grid(turn, 9.0);
+            let target = Point3::new(900.0, 0.0, 40.0);
+            let azimuth = rng.random_range(-1.0..1.0);
+            let views = [
+                crate::vision::location::camera_looking_at(target, azimuth, 2.9),
+                crate::vision::location::camera_looking_at(
+                    target,
+                    azimuth + rng.random_range(0.6..1.6),
+                    2.7,
+                ),
+            ];
+            let missing = rng.random_range(0..49);
+            let scene = observe(&spots, &views, Some(missing), true, &mut rng);
+            let blobs: [&[Point2<f64>]; 2] = [&scene.blobs[0], &scene.blobs[1]];
+            let report = match_spots(&blobs, &views, &MatchOptions::default()).unwrap();
+            let (right, wrong) = count_matches(&report, &scene);
+            assert_eq!(wrong, 0, "trial {trial}: {wrong} wrong matches");
+            assert_eq!(
+                right, 48,
+                "trial {trial}: {right} of 48 matched, report {report:?}"
+            );
+            total_ambiguous += report.ambiguous_dropped;
+            total_resolved += report.resolved_by_lattice;
+            for spot in &report.spots {
+                let s = scene.identity[0][spot.blob_in_camera[0].unwrap()].unwrap();
+                sum_squares += (spot.point_in_base - spots[s]).norm_squared();
+                located += 1;
+            }
+        }
+        println!(
+            "12 trials, 49 spots, one missing in camera 1 and one spurious in camera 0: all 48 matched, 0 wrong; eq 3 ambiguities settled by the lattice {total_resolved}, dropped {total_ambiguous}; location RMS {:.4} mm at sigma 0.2 px",
+            (sum_squares / located as f64).sqrt()
+        );
+    }
+
+    #[test]
+    fn the_lattice_settles_rows_that_eq3_cannot_tell_apart() {
+        // Flat grid whose rows lie in the cameras' epipolar plane: every spot of a row has the
+        // same eq 3 residual with every other spot of the row.
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let target = Point3::new(900.0, 0.0, 50.0);
+        let views = [
+            crate::vision::location::camera_looking_at(target, 0.2, 2.9),
+            crate::vision::location::camera_looking_at(target, 1.3, 2.9),
+        ];
+        let (ka, kb) = (
+            views[0].view_direction_in_base().unwrap(),
+            views[1].view_direction_in_base().unwrap(),
+        );
+        let row = (ka.into_inner() - kb.into_inner()).normalize();
+        let column = Vector3::z().cross(&row);
+        let spots: Vec<Point3<f64>> = (0..49)
+            .map(|k| {
+                target + row * ((k % 7) as f64 - 3.0) * 9.0 + column * ((k / 7) as f64 - 3.0) * 9.0
+            })
+            .collect();
+        let scene = observe(&spots, &views, Some(10), false, &mut rng);
+        let blobs: [&[Point2<f64>]; 2] = [&scene.blobs[0], &scene.blobs[1]];
+        let without = MatchOptions {
+            use_lattice: false,
+            ..Default::default()
+        };
+        let plain = match_spots(&blobs, &views, &without).unwrap();
+        let (plain_right, plain_wrong) = count_matches(&plain, &scene);
+        let report = match_spots(&blobs, &views, &MatchOptions::default()).unwrap();
+        let (right, wrong) = count_matches(&report, &scene);
+        println!(
+            "epipolar-aligned rows: eq 3 alone {plain_right} right, {plain_wrong} wrong, {} dropped; with the lattice {right} right, {wrong} wrong",
+            plain.ambiguous_dropped
+        );
+        assert_eq!(plain_wrong, 0);
+        assert!(plain.ambiguous_dropped > 20);
+        assert_eq!((right, wrong), (48, 0));
+    }
+
+    #[test]
+    fn matching_errors_name_the_problem() {
+        let target = Point3::new(900.0, 0.0, 50.0);
+        let view = crate::vision::location::camera_looking_at(target, 0.2, 2.9);
+        let blobs = [Point2::new(1.0, 2.0)];
+        let one: [&[Point2<f64>]; 1] = [&blobs];
+        assert_eq!(
+            match_spots(&one, &[view], &Default::default())
+                .unwrap_err()
+                .to_string(),
+            "matching: 1 camera(s) given, at least 2 are needed"
+        );
+        let two: [&[Point2<f64>]; 2] = [&blobs, &blobs];
+        assert_eq!(
+            match_spots(&two, &[view], &Default::default())
+                .unwrap_err()
+                .to_string(),
+            "matching: 1 view models for 2 blob lists (one per camera)"
+        );
+        let bad = [Point2::new(1.0, 2.0), Point2::new(f64::INFINITY, 0.0)];
+        let two_bad: [&[Point2<f64>]; 2] = [&blobs, &bad];
+        assert_eq!(
+            match_spots(&two_bad, &[view, view], &Default::default())
+                .unwrap_err()
+                .to_string(),
+            "matching: blob 1 of camera 1 has a non-finite centroid"
+        );
+        let options = MatchOptions {
+            max_residual_px: -1.0,
+            ..Default::default()
+        };
+        assert_eq!(
+            match_spots(&two, &[view, view], &options)
+                .unwrap_err()
+                .to_string(),
+            "matching: option max_residual_px = -1 is invalid, it must be finite and > 0"
+        );
+        let message = match_spots(&two, &[view, view], &Default::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            message
+                .starts_with("matching: location (eq 3): the cameras do not determine the point"),
+            "{message}"
+        );
+    }
+}
