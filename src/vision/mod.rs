@@ -1,5 +1,37 @@
-//! tmp
+//! Camera-space manipulation: the orthographic camera-space model (eq 1, 2), view-parameter
+//! estimation, blob detection, the camera-space region (Fig. 5), matching across cameras,
+//! location (eq 3), start selection (Fig. 6) and marker identification.
+//!
+//! | file | what it holds |
+//! |---|---|
+//! | [`camera_model`] | [`ViewParams`]: C1..C6, b1..b8 (eq 2), projection (eq 1), Jacobians, line of sight |
+//! | [`view_estimation`] | [`estimate_view`]: C from marker samples (linear start, Levenberg-Marquardt) |
+//! | [`location`] | [`locate`], [`Triangulator`]: eq 3 over two or more cameras, outlier rejection |
+//! | [`matching`] | [`match_spots`]: which blob in each camera is the same laser spot (assignment, 7x7 lattice) |
+//! | [`start`] | [`select_start`]: start and direction pixels lifted onto a surface model (Fig. 6) |
+//! | [`flattening`] | perspective correction of samples and spots for the orthographic model |
+
 pub mod camera_model;
+pub mod flattening;
 pub mod location;
 pub mod matching;
+pub mod start;
 pub mod view_estimation;
+
+pub use camera_model::{ParamJacobian, ViewParams};
+pub use flattening::{
+    FlattenedView, FlatteningError, FlatteningOptions, Intrinsics, estimate_view_flattened,
+    locate_flattened,
+};
+pub use location::{
+    Location, LocationError, LocationOptions, Triangulator, locate, locate_rejecting_outliers,
+};
+pub use matching::{
+    MatchOptions, MatchReport, MatchedSpot, MatchingError, hungarian, lattice_coordinates,
+    match_spots,
+};
+pub use start::{StartError, StartSelection, lift_pixel, select_start};
+pub use view_estimation::{
+    MIN_VIEW_SAMPLES, ViewEstimate, ViewEstimationError, ViewEstimationOptions, ViewSample,
+    estimate_view, linear_view_estimate, refine_view, view_from_affine,
+};
