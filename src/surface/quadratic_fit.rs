@@ -179,7 +179,7 @@ pub fn local_frame_from_points(
     order.sort_by(|&a, &b| eigen.eigenvalues[b].total_cmp(&eigen.eigenvalues[a]));
     let widest = eigen.eigenvalues[order[0]].max(0.0);
     let second = eigen.eigenvalues[order[1]].max(0.0);
-    if !(second > 1e-8 * widest) || widest <= 0.0 {
+    if second.is_nan() || second <= 1e-8 * widest || widest <= 0.0 {
         return Err(SurfaceError::IllConditioned {
             what: what.to_string(),
             detail: format!(
@@ -240,7 +240,7 @@ pub(crate) fn quadratic_least_squares(
     } else {
         f64::INFINITY
     };
-    if !(condition <= max_condition) {
+    if condition.is_nan() || condition > max_condition {
         return Err(SurfaceError::IllConditioned {
             what: what.to_string(),
             detail: format!(
@@ -463,10 +463,7 @@ mod tests {
         // Local z is the generating z (up to the offset a0 - mean height).
         let local_z = fit.base_from_local().rotation * Vector3::z();
         assert!((local_z - frame.rotation * Vector3::z()).norm() < 1e-10);
-        for k in 1..6 {
-            // The in-plane axes may be rotated: compare invariants instead of a1..a5 directly.
-            assert!(c[k].is_finite());
-        }
+        // The in-plane axes may be rotated: compare the Hessian's invariants, not a3..a5.
         assert!((c[3] + c[5] - (a[3] + a[5])).abs() < 1e-12, "trace");
         assert!(
             ((4.0 * c[3] * c[5] - c[4] * c[4]) - (4.0 * a[3] * a[5] - a[4] * a[4])).abs() < 1e-12,
@@ -482,8 +479,8 @@ mod tests {
         }
         // In the generating frame itself the coefficients are a exactly.
         let generating = QuadraticFit::in_frame(&points, frame, &Default::default()).unwrap();
-        for k in 0..6 {
-            assert!((generating.coefficients()[k] - a[k]).abs() < 1e-12, "a{k}");
+        for (k, (got, want)) in generating.coefficients().iter().zip(&a).enumerate() {
+            assert!((got - want).abs() < 1e-12, "a{k}");
         }
     }
 
@@ -524,7 +521,7 @@ mod tests {
         // Points on a circle: 1, x² and y² are dependent.
         let circle: Vec<Point3<f64>> = (0..12)
             .map(|k| {
-                let angle = k as f64 * 0.5236;
+                let angle = k as f64 * std::f64::consts::FRAC_PI_6;
                 Point3::new(
                     20.0 * angle.cos(),
                     20.0 * angle.sin(),

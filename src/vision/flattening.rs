@@ -191,7 +191,7 @@ pub fn estimate_view_flattened(
                 &reference_in_base,
                 &raw.point_in_base,
             );
-            if !(depth > 0.0) {
+            if depth.is_nan() || depth <= 0.0 {
                 return Err(FlatteningError::NonPositiveDepth {
                     depth_mm: depth,
                     reference_depth_mm: reference_depth,
@@ -233,7 +233,7 @@ pub fn locate_flattened(
     for _ in 0..options.max_iterations {
         for ((flat, raw), view) in flattened.iter_mut().zip(pixels).zip(views) {
             let depth = view.depth_mm(&location.point_in_base);
-            if !(depth > 0.0) {
+            if depth.is_nan() || depth <= 0.0 {
                 return Err(FlatteningError::NonPositiveDepth {
                     depth_mm: depth,
                     reference_depth_mm: view.reference_depth_mm(),

@@ -108,7 +108,7 @@ impl Triangulator {
             ratio,
             min: MIN_EIGEN_RATIO,
         };
-        if !(ratio >= MIN_EIGEN_RATIO) {
+        if ratio.is_nan() || ratio < MIN_EIGEN_RATIO {
             return Err(singular);
         }
         let normal_inverse = normal.try_inverse().ok_or(singular)?;

@@ -470,6 +470,9 @@ fn match_pair(
     })
 }
 
+/// A lattice map hypothesis: (score, summed residual px, matrix, offset).
+type Hypothesis = (usize, f64, [[i32; 2]; 2], [i32; 2]);
+
 /// The integer map between the two cameras' lattice coordinates under which most blobs of
 /// camera A find a partner within the gate; `None` unless it is unique and covers at least
 /// half the blobs that carry coordinates in both cameras (and at least four).
@@ -496,7 +499,7 @@ fn lattice_map(
     let maps = unimodular_maps();
     let mut seen = std::collections::HashSet::new();
     // (score, summed residual, map, offset)
-    let mut best: Option<(usize, f64, [[i32; 2]; 2], [i32; 2])> = None;
+    let mut best: Option<Hypothesis> = None;
     let mut runner_up_score = 0;
     for &(i, ca) in &with_a {
         for (&cb, &j) in &holder_b {

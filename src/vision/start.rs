@@ -142,7 +142,7 @@ pub fn select_start<S: SurfaceModel + ?Sized>(
     let chord = towards - start;
     let tangent = chord - normal_in_local.into_inner() * chord.dot(&normal_in_local);
     let distance_mm = tangent.norm();
-    if !(distance_mm > 1e-6) {
+    if distance_mm.is_nan() || distance_mm <= 1e-6 {
         return Err(StartError::NoDirection { distance_mm });
     }
     let direction_in_local = tangent / distance_mm;

@@ -277,7 +277,7 @@ pub fn view_from_affine(b: &[f64; 8]) -> Result<ViewParams, ViewEstimationError>
     };
     let sigma = svd.singular_values;
     let (largest, smallest) = (sigma.max(), sigma.min());
-    if !(smallest > 1e-9 * largest.max(f64::MIN_POSITIVE)) {
+    if smallest.is_nan() || smallest <= 1e-9 * largest.max(f64::MIN_POSITIVE) {
         return Err(ViewEstimationError::NotACamera {
             detail: format!("row singular values {largest:.3e} and {smallest:.3e}"),
         });
