@@ -211,6 +211,32 @@ mod tests {
                 "  moving fit h = {bandwidth_mm} mm: height error max {max:.4} / RMS {rms:.4} mm, normal error max {normal:.3} deg"
             );
         }
+        // The same with located spots: 0.15 mm of noise along the normal (seeded).
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let noise = Normal::new(0.0, 0.15).unwrap();
+        let noisy: Vec<Point3<f64>> = points
+            .iter()
+            .map(|p| p + (p - centre).normalize() * noise.sample(&mut rng))
+            .collect();
+        let noisy_single =
+            crate::surface::quadratic_fit::fit_quadratic(&noisy, &Default::default()).unwrap();
+        let (max, rms, normal) = sphere_errors(&noisy_single, &centre, radius);
+        println!(
+            "  with 0.15 mm noise: single fit height error max {max:.4} / RMS {rms:.4} mm, normal error max {normal:.3} deg"
+        );
+        for bandwidth_mm in [10.0, 15.0, 20.0] {
+            let options = MovingFitOptions {
+                bandwidth_mm,
+                ..Default::default()
+            };
+            let other = fit_moving_quadratic(&noisy, &options).unwrap();
+            let (max, rms, normal) = sphere_errors(&other, &centre, radius);
+            println!(
+                "  with 0.15 mm noise: moving fit h = {bandwidth_mm} mm: height error max {max:.4} / RMS {rms:.4} mm, normal error max {normal:.3} deg"
+            );
+        }
         assert!(moving_max < single_max);
         assert!(moving_rms < single_rms);
     }

@@ -518,6 +518,14 @@ mod tests {
             message.starts_with("quadratic fit (eq 6): the point layout is ill-conditioned (the points are collinear"),
             "{message}"
         );
+        let options = QuadraticFitOptions {
+            support_margin_mm: -1.0,
+            ..Default::default()
+        };
+        assert_eq!(
+            fit_quadratic(&points, &options).unwrap_err().to_string(),
+            "invalid surface parameter support_margin_mm = -1: finite and >= 0"
+        );
         // Points on a circle: 1, x² and y² are dependent.
         let circle: Vec<Point3<f64>> = (0..12)
             .map(|k| {

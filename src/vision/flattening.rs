@@ -483,6 +483,15 @@ mod tests {
             message.starts_with("flattening did not settle in 1 rounds (last change "),
             "{message}"
         );
+        let view =
+            estimate_view_flattened(&perspective, None, &camera.intrinsics, &Default::default())
+                .unwrap();
+        assert_eq!(
+            locate_flattened(&[view], &[Point2::new(600.0, 400.0)], &Default::default())
+                .unwrap_err()
+                .to_string(),
+            "flattening: location (eq 3): 1 camera(s) given, at least 2 are needed"
+        );
         let tiny = Intrinsics {
             focal_length_px: 100.0,
             ..camera.intrinsics

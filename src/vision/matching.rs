@@ -6,8 +6,9 @@
 //!    from the epipolar constraint). The pairing of smallest total residual is an assignment
 //!    problem, solved exactly by the Hungarian method ([`hungarian`]), padded so that a blob
 //!    may stay unmatched at the cost of the residual gate (missing and spurious blobs).
-//!    A pair is *confident* when no other pairing of either blob comes within
-//!    `ambiguity_margin_px` of its residual.
+//!    A pair is *confident* when no change that moves either of its blobs (to a free blob, or a
+//!    swap of partners with another pair) raises the summed squared residuals by less than
+//!    `ambiguity_margin_px`².
 //! 2. **The 7x7 lattice order.** Spots that differ by a displacement in the cameras' epipolar
 //!    plane have the same residual in every pairing, which eq 3 cannot tell apart. The laser's
 //!    grid is a lattice in every camera: integer lattice coordinates are assigned to the blobs
@@ -36,8 +37,9 @@ use super::location::{LocationError, LocationOptions, Triangulator, locate_rejec
 pub struct MatchOptions {
     /// Largest eq 3 residual (`residual_px` of [`super::Location`]) of a matched pair.
     pub max_residual_px: f64,
-    /// A pair is ambiguous when another pairing of either blob has a residual within this much
-    /// of its own.
+    /// A pair is ambiguous when moving either of its blobs to another partner (a free blob, or
+    /// swapping partners with another pair) raises the summed squared residuals by less than
+    /// this squared, px.
     pub ambiguity_margin_px: f64,
     /// Use the 7x7 lattice order.
     pub use_lattice: bool,
@@ -394,22 +396,41 @@ fn match_pair(
             assigned[i] = Some(j);
         }
     }
-    // Confidence: no other pairing of either blob within the margin.
+    // Confidence: no change of the assignment that moves either blob (a reassignment to a free
+    // blob, or a swap of partners with another pair) costs less than margin² more.
+    let mut owner_of_b: Vec<Option<usize>> = vec![None; n_b];
+    for (i, j) in assigned.iter().enumerate() {
+        if let Some(j) = j {
+            owner_of_b[*j] = Some(i);
+        }
+    }
+    let pair_cost = |i: usize, j: usize| {
+        let r = residual[(i, j)];
+        if r <= gate { r * r } else { f64::INFINITY }
+    };
+    let margin_cost = options.ambiguity_margin_px * options.ambiguity_margin_px;
     let confident: Vec<bool> = (0..n_a)
         .map(|i| {
             let Some(j) = assigned[i] else {
                 return false;
             };
-            let own = residual[(i, j)];
-            let row_alternative = (0..n_b)
-                .filter(|&k| k != j)
-                .map(|k| residual[(i, k)])
-                .fold(f64::INFINITY, f64::min);
-            let col_alternative = (0..n_a)
-                .filter(|&k| k != i)
-                .map(|k| residual[(k, j)])
-                .fold(f64::INFINITY, f64::min);
-            row_alternative.min(col_alternative) >= own + options.ambiguity_margin_px
+            let own = pair_cost(i, j);
+            let mut cheapest_change = f64::INFINITY;
+            for other_b in (0..n_b).filter(|&k| k != j) {
+                let change = match owner_of_b[other_b] {
+                    None => pair_cost(i, other_b) - own,
+                    Some(other_a) => {
+                        pair_cost(i, other_b) + pair_cost(other_a, j)
+                            - own
+                            - pair_cost(other_a, other_b)
+                    }
+                };
+                cheapest_change = cheapest_change.min(change);
+            }
+            for other_a in (0..n_a).filter(|&k| k != i && assigned[k].is_none()) {
+                cheapest_change = cheapest_change.min(pair_cost(other_a, j) - own);
+            }
+            cheapest_change.is_nan() || cheapest_change >= margin_cost
         })
         .collect();
 
@@ -860,6 +881,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(2024);
         let mut total_ambiguous = 0;
         let mut total_resolved = 0;
+        let mut plain_matched = 0;
         let mut sum_squares = 0.0;
         let mut located = 0;
         for trial in 0..12 {
@@ -880,6 +902,17 @@ mod tests {
             let blobs: [&[Point2<f64>]; 2] = [&scene.blobs[0], &scene.blobs[1]];
             let report = match_spots(&blobs, &views, &MatchOptions::default()).unwrap();
             let (right, wrong) = count_matches(&report, &scene);
+            let without = MatchOptions {
+                use_lattice: false,
+                ..Default::default()
+            };
+            let plain = match_spots(&blobs, &views, &without).unwrap();
+            let (plain_right, plain_wrong) = count_matches(&plain, &scene);
+            assert_eq!(
+                plain_wrong, 0,
+                "trial {trial}: eq 3 alone made wrong matches"
+            );
+            plain_matched += plain_right;
             assert_eq!(wrong, 0, "trial {trial}: {wrong} wrong matches");
             assert_eq!(
                 right, 48,
@@ -894,7 +927,8 @@ mod tests {
             }
         }
         println!(
-            "12 trials, 49 spots, one missing in camera 1 and one spurious in camera 0: all 48 matched, 0 wrong; eq 3 ambiguities settled by the lattice {total_resolved}, dropped {total_ambiguous}; location RMS {:.4} mm at sigma 0.2 px",
+            "12 trials, 49 spots, one missing in camera 1 and one spurious in camera 0: all 48 matched, 0 wrong; eq 3 ambiguities settled by the lattice {total_resolved}, dropped {total_ambiguous}; eq 3 alone (no lattice) matched {plain_matched} of {} with 0 wrong; location RMS {:.4} mm at sigma 0.2 px",
+            12 * 48,
             (sum_squares / located as f64).sqrt()
         );
     }
@@ -937,6 +971,49 @@ mod tests {
         assert_eq!(plain_wrong, 0);
         assert!(plain.ambiguous_dropped > 20);
         assert_eq!((right, wrong), (48, 0));
+    }
+
+    #[test]
+    fn three_cameras_match_every_spot_in_every_camera() {
+        let mut rng = ChaCha8Rng::seed_from_u64(77);
+        let spots = sphere_grid(0.4, 9.0);
+        let target = Point3::new(900.0, 0.0, 40.0);
+        let views = [
+            crate::vision::location::camera_looking_at(target, 0.1, 2.9),
+            crate::vision::location::camera_looking_at(target, 1.2, 2.8),
+            crate::vision::location::camera_looking_at(target, 2.3, 3.0),
+        ];
+        let noise = Normal::new(0.0, 0.2).unwrap();
+        let mut blobs: Vec<Vec<Point2<f64>>> = Vec::new();
+        let mut identity: Vec<Vec<usize>> = Vec::new();
+        for view in &views {
+            let mut order: Vec<usize> = (0..spots.len()).collect();
+            order.shuffle(&mut rng);
+            blobs.push(
+                order
+                    .iter()
+                    .map(|&s| {
+                        view.project(&spots[s])
+                            + Vector2::new(noise.sample(&mut rng), noise.sample(&mut rng))
+                    })
+                    .collect(),
+            );
+            identity.push(order);
+        }
+        let lists: Vec<&[Point2<f64>]> = blobs.iter().map(|b| b.as_slice()).collect();
+        let report = match_spots(&lists, &views, &MatchOptions::default()).unwrap();
+        assert_eq!(report.spots.len(), 49);
+        for spot in &report.spots {
+            let truth = identity[0][spot.blob_in_camera[0].unwrap()];
+            for camera in 1..3 {
+                assert_eq!(
+                    identity[camera][spot.blob_in_camera[camera].unwrap()],
+                    truth
+                );
+            }
+            assert!((spot.point_in_base - spots[truth]).norm() < 0.5);
+        }
+        assert!(report.unmatched_blobs.iter().all(|u| u.is_empty()));
     }
 
     #[test]
