@@ -8,6 +8,9 @@
 //! Queries outside the region a model supports return [`SurfaceError::OutsideSupport`]: never
 //! silent extrapolation.
 
+pub mod moving_fit;
+pub mod quadratic_fit;
+
 use nalgebra::{Isometry3, Point3, Unit, Vector3};
 
 /// Height and the derivatives of eq 5 at one point of the local frame.
