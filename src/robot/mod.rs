@@ -1,2 +1,33 @@
 //! The arm: ArcMate 100iB / M-6iB kinematics (forward, inverse, Jacobian), joint limits,
-//! nominal and true geometry, the tool and its markers.
+//! nominal and true geometry, the tool and its markers, and the Fanuc wire conventions.
+//!
+//! | file | what |
+//! |---|---|
+//! | `geometry.rs` | [`ArmGeometry`] (the joint-origin table as data), [`JointLimits`], [`Joints`], seeded errors |
+//! | `forward.rs` | forward kinematics to faceplate and tool point, geometric Jacobian |
+//! | `inverse.rs` | closed-form IK: every solution, nearest to the current joints, limits |
+//! | `tool.rs` | [`Tool`], [`Marker`] |
+//! | `fanuc.rs` | degrees and the J2/J3 coupling, [`XyzWpr`] |
+//! | `error.rs` | [`KinematicsError`] |
+//!
+//! Joints are radians in the ROS-Industrial convention (independent J3); the base frame is the
+//! Fanuc world frame (on J1's axis at J2's height). The planner uses the nominal geometry only.
+
+mod error;
+mod fanuc;
+mod forward;
+mod geometry;
+mod inverse;
+mod tool;
+
+pub use error::KinematicsError;
+pub use fanuc::{XyzWpr, fanuc_deg_from_joints, joints_from_fanuc_deg};
+pub use geometry::{
+    ArmGeometry, BASE_ABOVE_PLATE_MM, DEFAULT_LINK_ERROR_MM, DEFAULT_ZERO_OFFSET_DEG, JointLimits,
+    JointOrigin, Joints,
+};
+pub use inverse::{SHOULDER_SINGULAR_MM, WRIST_SINGULAR_SIN};
+pub use tool::{Marker, Tool};
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,169 @@
+//! The arm's kinematic structure as data: the ArcMate 100iB / M-6iB joint-origin table (from the
+//! ROS-Industrial support package, in millimetres), joint limits, and the seeded geometric errors
+//! that make the twin's *true* arm differ from the *nominal* one the planner knows (DESIGN 6).
+//!
+//! Joint convention: ROS-Industrial, independent joints, radians ([`Joints`]). Each joint `i` is
+//! a pure translation `origin_mm[i]` (expressed in the previous link's frame, no rotation) followed
+//! by a rotation of `q[i] + zero_offset_rad[i]` about the unit `axis[i]`. After joint 6,
+//! `link6_from_flange` turns the last link's frame into the Fanuc faceplate frame (z out of the
+//! faceplate, x up at zero: W, P, R = 180, -90, 0 degrees).
+//!
+//! The `base` frame is the Fanuc world frame: on the J1 axis at J2's height, which is
+//! [`BASE_ABOVE_PLATE_MM`] above the base plate; so J1's origin is at z = 0 here.
+
+use nalgebra::{Translation3, Unit, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// Six joint angles in radians, ROS-Industrial convention (J3 independent of J2).
+pub type Joints = [f64; 6];
+
+/// Height of the `base` frame (J2's axis) above the robot's base plate, mm.
+pub const BASE_ABOVE_PLATE_MM: f64 = 450.0;
+
+/// Default bound of the twin's link-length errors (uniform in +-this), mm.
+pub const DEFAULT_LINK_ERROR_MM: f64 = 0.5;
+
+/// Default bound of the twin's joint zero-offset errors (uniform in +-this), degrees.
+pub const DEFAULT_ZERO_OFFSET_DEG: f64 = 0.05;
+
+/// Position and speed limits per joint, ROS-Industrial convention.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JointLimits {
+    /// Lowest allowed angle per joint, rad.
+    pub min_rad: Joints,
+    /// Highest allowed angle per joint, rad.
+    pub max_rad: Joints,
+    /// Highest joint speed, rad/s.
+    pub speed_rad_s: Joints,
+    /// Acceleration used for normal motion, rad/s^2 (full speed in 0.25 s).
+    pub accel_rad_s2: Joints,
+    /// Deceleration used to stop (client lost, abort), rad/s^2 (full speed to rest in 0.08 s).
+    pub stop_decel_rad_s2: Joints,
+}
+
+impl JointLimits {
+    /// The ArcMate 100iB / M-6iB limits: J1 +-170, J2 -90..160, J3 +-170, J4 +-190, J5 +-140,
+    /// J6 +-360 degrees; speeds 150, 160, 170, 400, 400, 520 deg/s.
+    pub fn arcmate_100ib() -> Self {
+        let min_deg = [-170.0, -90.0, -170.0, -190.0, -140.0, -360.0];
+        let max_deg = [170.0, 160.0, 170.0, 190.0, 140.0, 360.0];
+        let speed_deg_s = [150.0, 160.0, 170.0, 400.0, 400.0, 520.0];
+        let speed_rad_s = speed_deg_s.map(f64::to_radians);
+        Self {
+            min_rad: min_deg.map(f64::to_radians),
+            max_rad: max_deg.map(f64::to_radians),
+            speed_rad_s,
+            accel_rad_s2: speed_rad_s.map(|v| v / 0.25),
+            stop_decel_rad_s2: speed_rad_s.map(|v| v / 0.08),
+        }
+    }
+
+    /// The first joint (0-based index) outside its position limits, if any.
+    pub fn first_violation(&self, joints: &Joints) -> Option<usize> {
+        (0..6).find(|&i| {
+            !(joints[i].is_finite() && joints[i] >= self.min_rad[i] && joints[i] <= self.max_rad[i])
+        })
+    }
+
+    /// Whether every joint is finite and inside its position limits.
+    pub fn contains(&self, joints: &Joints) -> bool {
+        self.first_violation(joints).is_none()
+    }
+}
+
+/// One joint of the table: where its origin sits in the previous link's frame and its axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JointOrigin {
+    /// Origin of this joint in the previous link's frame, mm (no rotation).
+    pub origin_mm: Vector3<f64>,
+    /// Rotation axis in this joint's frame (unit).
+    pub axis: Unit<Vector3<f64>>,
+    /// Offset added to the commanded angle (the joint's true zero), rad. Zero when nominal.
+    pub zero_offset_rad: f64,
+}
+
+/// The arm's kinematic structure: six joints and the faceplate frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArmGeometry {
+    /// J1..J6, base to wrist.
+    pub joints: [JointOrigin; 6],
+    /// The faceplate frame in link 6's frame (rotation only when nominal).
+    pub link6_from_flange: nalgebra::Isometry3<f64>,
+}
+
+impl Default for ArmGeometry {
+    fn default() -> Self {
+        Self::arcmate_100ib()
+    }
+}
+
+impl ArmGeometry {
+    /// The nominal ArcMate 100iB / M-6iB: J1 about z at the base origin (450 mm above the plate);
+    /// J2 at x 150 about y; J3 at z 600 about -y; J4 at z 100 about -x; J5 at x 615 about -y;
+    /// J6 at x 100 about -x.
+    pub fn arcmate_100ib() -> Self {
+        let joint = |x: f64, z: f64, axis: Vector3<f64>| JointOrigin {
+            origin_mm: Vector3::new(x, 0.0, z),
+            axis: Unit::new_normalize(axis),
+            zero_offset_rad: 0.0,
+        };
+        let x = Vector3::x();
+        let y = Vector3::y();
+        let z = Vector3::z();
+        Self {
+            joints: [
+                joint(0.0, 0.0, z),
+                joint(150.0, 0.0, y),
+                joint(0.0, 600.0, -y),
+                joint(0.0, 100.0, -x),
+                joint(615.0, 0.0, -y),
+                joint(100.0, 0.0, -x),
+            ],
+            link6_from_flange: nalgebra::Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_euler_angles(
+                    std::f64::consts::PI,
+                    -std::f64::consts::FRAC_PI_2,
+                    0.0,
+                ),
+            ),
+        }
+    }
+
+    /// This geometry with seeded errors, as the twin's true arm: every component of every joint
+    /// origin (and of the faceplate offset) moves by a uniform amount in +-`link_error_mm`, and
+    /// every joint zero by a uniform amount in +-`zero_offset_deg`. The same seed gives the same
+    /// arm. Non-finite or negative bounds are taken as zero.
+    pub fn with_errors(&self, seed: u64, link_error_mm: f64, zero_offset_deg: f64) -> Self {
+        let link = if link_error_mm.is_finite() {
+            link_error_mm.abs()
+        } else {
+            0.0
+        };
+        let zero_rad = if zero_offset_deg.is_finite() {
+            zero_offset_deg.abs().to_radians()
+        } else {
+            0.0
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut uniform = |bound: f64| -> f64 {
+            if bound > 0.0 {
+                rng.random_range(-bound..=bound)
+            } else {
+                0.0
+            }
+        };
+        let mut out = self.clone();
+        for joint in &mut out.joints {
+            for k in 0..3 {
+                joint.origin_mm[k] += uniform(link);
+            }
+            joint.zero_offset_rad += uniform(zero_rad);
+        }
+        let shift = Vector3::new(uniform(link), uniform(link), uniform(link));
+        out.link6_from_flange.translation.vector += shift;
+        out
+    }
+}
