@@ -1,2 +1,31 @@
 //! Fanuc Remote Motion Interface: packets, framing (JSON ended by CRLF) and the client,
-//! shared by the real cell and the twin's controller.
+//! shared by the real cell and the twin's controller (`sim::controller`).
+//!
+//! | file | what |
+//! |---|---|
+//! | `packets.rs` | the three request families, replies with ErrorID, [`parse_request`], [`error_id`] |
+//! | `framing.rs` | [`LineReader`] (CRLF lines, length limit), [`write_packet`] |
+//! | `client.rs` | [`RmiClient`]: connect, initialize, stream instructions (8 in flight), commands |
+//! | `error.rs` | [`RmiError`] |
+//!
+//! Our own serde types rather than the `fanuc_ucl` crate: the twin needs the *server* side of
+//! the same packets (fanuc_ucl only has a client), the client must be plain blocking std I/O, and
+//! fanuc_ucl brings its own dependency tree (channels, several other Fanuc protocols, optional
+//! Python bindings) for the few packets we use.
+
+mod client;
+mod error;
+mod framing;
+mod packets;
+
+pub use client::{ClientConfig, MAX_IN_FLIGHT, RmiClient, Term};
+pub use error::RmiError;
+pub use framing::{FramingError, LineReader, MAX_LINE_BYTES, write_packet};
+pub use packets::{
+    Command, Communication, Configuration, FAMILIES, Instruction, JointAngle, KNOWN_PACKETS, OnOff,
+    ParseError, Position, Reply, Request, SpeedType, Status, TermType, error_id, parse_request,
+    reply_object,
+};
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,689 @@
+//! RMI packets, serde-typed: the three request families (`Communication`, `Command`,
+//! `Instruction`, told apart by their first key) and the controller's replies, which carry
+//! `ErrorID` (0 = success). Field names are Fanuc's (`SequenceID`, `JointAngle`, `PortNumber`).
+//!
+//! Joint angles on the wire are degrees in the Fanuc convention (J3 against the horizon, see
+//! [`crate::robot::fanuc_deg_from_joints`]); positions are X, Y, Z in mm and W, P, R in degrees.
+//! Refusals are replies with a non-zero `ErrorID` (codes in [`error_id`]) and an `ErrorText`
+//! field of ours that says what was wrong; real Fanuc clients ignore the extra field.
+
+use serde::{Deserialize, Serialize};
+
+use crate::robot::{Joints, XyzWpr, fanuc_deg_from_joints, joints_from_fanuc_deg};
+
+/// Our `ErrorID` codes for refusals (a real controller uses its own numbers; 0 is success on both).
+pub mod error_id {
+    /// Success.
+    pub const OK: u32 = 0;
+    /// Not JSON, not an object, not UTF-8, or a line longer than the framing limit.
+    pub const GARBLED: u32 = 100;
+    /// A family key or packet name this controller does not know.
+    pub const UNKNOWN_PACKET: u32 = 101;
+    /// A field is missing or has the wrong type.
+    pub const BAD_FIELD: u32 = 102;
+    /// An instruction (or motion command) before FRC_Initialize.
+    pub const NOT_INITIALIZED: u32 = 110;
+    /// A SequenceID that is not the next one expected.
+    pub const SEQUENCE_GAP: u32 = 111;
+    /// A ninth instruction while eight are in flight.
+    pub const QUEUE_FULL: u32 = 112;
+    /// A joint target outside the joint limits.
+    pub const JOINT_OUT_OF_RANGE: u32 = 120;
+    /// A Cartesian target the arm cannot reach (no IK solution inside the limits).
+    pub const UNREACHABLE: u32 = 121;
+    /// A value outside what is accepted (speed, override, port, time, non-finite number).
+    pub const BAD_VALUE: u32 = 122;
+    /// A second client while one session is open.
+    pub const BUSY: u32 = 130;
+}
+
+fn group_one() -> u32 {
+    1
+}
+
+/// Joint angles on the wire: degrees, Fanuc convention; J7..J9 (extended axes) default to 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[allow(missing_docs)]
+pub struct JointAngle {
+    #[serde(rename = "J1")]
+    pub j1: f64,
+    #[serde(rename = "J2")]
+    pub j2: f64,
+    #[serde(rename = "J3")]
+    pub j3: f64,
+    #[serde(rename = "J4")]
+    pub j4: f64,
+    #[serde(rename = "J5")]
+    pub j5: f64,
+    #[serde(rename = "J6")]
+    pub j6: f64,
+    #[serde(rename = "J7", default)]
+    pub j7: f64,
+    #[serde(rename = "J8", default)]
+    pub j8: f64,
+    #[serde(rename = "J9", default)]
+    pub j9: f64,
+}
+
+impl JointAngle {
+    /// The wire form of our joints (radians, ROS-Industrial).
+    pub fn from_joints(joints: &Joints) -> Self {
+        let d = fanuc_deg_from_joints(joints);
+        Self {
+            j1: d[0],
+            j2: d[1],
+            j3: d[2],
+            j4: d[3],
+            j5: d[4],
+            j6: d[5],
+            j7: 0.0,
+            j8: 0.0,
+            j9: 0.0,
+        }
+    }
+
+    /// Our joints (radians, ROS-Industrial) from the wire form.
+    pub fn to_joints(&self) -> Joints {
+        joints_from_fanuc_deg(&[self.j1, self.j2, self.j3, self.j4, self.j5, self.j6])
+    }
+
+    /// Whether J1..J6 are finite.
+    pub fn is_finite(&self) -> bool {
+        [self.j1, self.j2, self.j3, self.j4, self.j5, self.j6]
+            .iter()
+            .all(|v| v.is_finite())
+    }
+}
+
+/// A Cartesian position on the wire: mm and degrees (W, P, R as in [`XyzWpr`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[allow(missing_docs)]
+pub struct Position {
+    #[serde(rename = "X")]
+    pub x: f64,
+    #[serde(rename = "Y")]
+    pub y: f64,
+    #[serde(rename = "Z")]
+    pub z: f64,
+    #[serde(rename = "W")]
+    pub w: f64,
+    #[serde(rename = "P")]
+    pub p: f64,
+    #[serde(rename = "R")]
+    pub r: f64,
+    #[serde(rename = "Ext1", default)]
+    pub ext1: f64,
+    #[serde(rename = "Ext2", default)]
+    pub ext2: f64,
+    #[serde(rename = "Ext3", default)]
+    pub ext3: f64,
+}
+
+impl Position {
+    /// The wire form of a pose reading.
+    pub fn from_xyzwpr(pose: &XyzWpr) -> Self {
+        Self {
+            x: pose.x_mm,
+            y: pose.y_mm,
+            z: pose.z_mm,
+            w: pose.w_deg,
+            p: pose.p_deg,
+            r: pose.r_deg,
+            ext1: 0.0,
+            ext2: 0.0,
+            ext3: 0.0,
+        }
+    }
+
+    /// The pose reading this stands for.
+    pub fn to_xyzwpr(&self) -> XyzWpr {
+        XyzWpr {
+            x_mm: self.x,
+            y_mm: self.y,
+            z_mm: self.z,
+            w_deg: self.w,
+            p_deg: self.p,
+            r_deg: self.r,
+        }
+    }
+}
+
+/// Arm configuration and frames of a Cartesian target. The twin picks the IK solution nearest
+/// the current joints and does not read the Front/Up/Flip/Turn flags.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "PascalCase", default)]
+#[allow(missing_docs)]
+pub struct Configuration {
+    #[serde(rename = "UToolNumber")]
+    pub utool_number: u32,
+    #[serde(rename = "UFrameNumber")]
+    pub uframe_number: u32,
+    pub front: u32,
+    pub up: u32,
+    pub left: u32,
+    pub flip: u32,
+    pub turn4: i32,
+    pub turn5: i32,
+    pub turn6: i32,
+}
+
+impl Default for Configuration {
+    fn default() -> Self {
+        Self {
+            utool_number: 1,
+            uframe_number: 0,
+            front: 1,
+            up: 1,
+            left: 0,
+            flip: 0,
+            turn4: 0,
+            turn5: 0,
+            turn6: 0,
+        }
+    }
+}
+
+/// A digital port value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum OnOff {
+    /// High.
+    #[serde(rename = "ON")]
+    On,
+    /// Low.
+    #[serde(rename = "OFF")]
+    Off,
+}
+
+impl From<bool> for OnOff {
+    fn from(on: bool) -> Self {
+        if on { OnOff::On } else { OnOff::Off }
+    }
+}
+
+/// How `Speed` is to be read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SpeedType {
+    /// Percent of each joint's top speed (joint motion).
+    Percent,
+    /// Tool point speed in mm/s (linear motion; joint motion takes it as the tool point's
+    /// average speed).
+    #[serde(rename = "mmSec")]
+    MmSec,
+    /// Duration of the motion in milliseconds.
+    #[serde(rename = "mSec")]
+    MSec,
+}
+
+/// How a motion ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TermType {
+    /// Stop at the target; the instruction completes when the arm has settled there.
+    #[serde(rename = "FINE")]
+    Fine,
+    /// Blend into the next motion; completes once within `TermValue` (0..100) percent of a
+    /// degree (joint motion) or `TermValue` tenths of a mm (linear) of the target.
+    #[serde(rename = "CNT")]
+    Cnt,
+}
+
+/// `Communication` packets.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "Communication")]
+pub enum Communication {
+    /// Open a session: the reply names the session port.
+    #[serde(rename = "FRC_Connect")]
+    Connect,
+    /// Close the session.
+    #[serde(rename = "FRC_Disconnect")]
+    Disconnect,
+}
+
+/// `Command` packets: answered at once.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "Command")]
+#[allow(missing_docs)]
+pub enum Command {
+    /// Start accepting instructions; the next SequenceID is 1.
+    #[serde(rename = "FRC_Initialize")]
+    Initialize {
+        #[serde(rename = "GroupMask", default = "group_one")]
+        group_mask: u32,
+    },
+    /// Stop motion and drop every queued instruction (unanswered); needs FRC_Initialize again.
+    #[serde(rename = "FRC_Abort")]
+    Abort,
+    /// Clear errors.
+    #[serde(rename = "FRC_Reset")]
+    Reset,
+    /// Hold motion (decelerate to rest, keep the queue).
+    #[serde(rename = "FRC_Pause")]
+    Pause,
+    /// Resume after FRC_Pause.
+    #[serde(rename = "FRC_Continue")]
+    Continue,
+    #[serde(rename = "FRC_GetStatus")]
+    GetStatus,
+    /// The last refusals, newest first.
+    #[serde(rename = "FRC_ReadError")]
+    ReadError {
+        #[serde(rename = "Count", default = "group_one")]
+        count: u32,
+    },
+    #[serde(rename = "FRC_ReadJointAngles")]
+    ReadJointAngles {
+        #[serde(rename = "Group", default = "group_one")]
+        group: u32,
+    },
+    #[serde(rename = "FRC_ReadCartesianPosition")]
+    ReadCartesianPosition {
+        #[serde(rename = "Group", default = "group_one")]
+        group: u32,
+    },
+    /// Speed override, percent (1..100).
+    #[serde(rename = "FRC_SetOverRide")]
+    SetOverRide {
+        #[serde(rename = "Value")]
+        value: u32,
+    },
+    #[serde(rename = "FRC_WriteDOUT")]
+    WriteDout {
+        #[serde(rename = "PortNumber")]
+        port_number: u32,
+        #[serde(rename = "PortValue")]
+        port_value: OnOff,
+    },
+    #[serde(rename = "FRC_ReadDIN")]
+    ReadDin {
+        #[serde(rename = "PortNumber")]
+        port_number: u32,
+    },
+    #[serde(rename = "FRC_GetUFrameUTool")]
+    GetUFrameUTool {
+        #[serde(rename = "Group", default = "group_one")]
+        group: u32,
+    },
+    #[serde(rename = "FRC_SetUFrameUTool")]
+    SetUFrameUTool {
+        #[serde(rename = "UFrameNumber")]
+        uframe_number: u32,
+        #[serde(rename = "UToolNumber")]
+        utool_number: u32,
+        #[serde(rename = "Group", default = "group_one")]
+        group: u32,
+    },
+}
+
+/// `Instruction` packets: queued in SequenceID order, each answered when it completes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "Instruction")]
+#[allow(missing_docs)]
+pub enum Instruction {
+    /// Joint-interpolated motion to joint angles.
+    #[serde(rename = "FRC_JointMotionJRep")]
+    JointMotionJRep {
+        #[serde(rename = "SequenceID")]
+        sequence_id: u32,
+        #[serde(rename = "JointAngle")]
+        joint_angle: JointAngle,
+        #[serde(rename = "SpeedType")]
+        speed_type: SpeedType,
+        #[serde(rename = "Speed")]
+        speed: f64,
+        #[serde(rename = "TermType")]
+        term_type: TermType,
+        #[serde(rename = "TermValue", default)]
+        term_value: u32,
+    },
+    /// Joint-interpolated motion to a Cartesian faceplate/tool pose.
+    #[serde(rename = "FRC_JointMotion")]
+    JointMotion {
+        #[serde(rename = "SequenceID")]
+        sequence_id: u32,
+        #[serde(rename = "Configuration", default)]
+        configuration: Configuration,
+        #[serde(rename = "Position")]
+        position: Position,
+        #[serde(rename = "SpeedType")]
+        speed_type: SpeedType,
+        #[serde(rename = "Speed")]
+        speed: f64,
+        #[serde(rename = "TermType")]
+        term_type: TermType,
+        #[serde(rename = "TermValue", default)]
+        term_value: u32,
+    },
+    /// Straight-line tool point motion to a Cartesian pose.
+    #[serde(rename = "FRC_LinearMotion")]
+    LinearMotion {
+        #[serde(rename = "SequenceID")]
+        sequence_id: u32,
+        #[serde(rename = "Configuration", default)]
+        configuration: Configuration,
+        #[serde(rename = "Position")]
+        position: Position,
+        #[serde(rename = "SpeedType")]
+        speed_type: SpeedType,
+        #[serde(rename = "Speed")]
+        speed: f64,
+        #[serde(rename = "TermType")]
+        term_type: TermType,
+        #[serde(rename = "TermValue", default)]
+        term_value: u32,
+    },
+    /// Straight-line motion by an offset (X, Y, Z in base; W, P, R composed in base).
+    #[serde(rename = "FRC_LinearRelative")]
+    LinearRelative {
+        #[serde(rename = "SequenceID")]
+        sequence_id: u32,
+        #[serde(rename = "Configuration", default)]
+        configuration: Configuration,
+        #[serde(rename = "Position")]
+        position: Position,
+        #[serde(rename = "SpeedType")]
+        speed_type: SpeedType,
+        #[serde(rename = "Speed")]
+        speed: f64,
+        #[serde(rename = "TermType")]
+        term_type: TermType,
+        #[serde(rename = "TermValue", default)]
+        term_value: u32,
+    },
+    /// Wait, seconds.
+    #[serde(rename = "FRC_WaitTime")]
+    WaitTime {
+        #[serde(rename = "SequenceID")]
+        sequence_id: u32,
+        #[serde(rename = "Time")]
+        time: f64,
+    },
+}
+
+impl Instruction {
+    /// Its SequenceID.
+    pub fn sequence_id(&self) -> u32 {
+        match self {
+            Instruction::JointMotionJRep { sequence_id, .. }
+            | Instruction::JointMotion { sequence_id, .. }
+            | Instruction::LinearMotion { sequence_id, .. }
+            | Instruction::LinearRelative { sequence_id, .. }
+            | Instruction::WaitTime { sequence_id, .. } => *sequence_id,
+        }
+    }
+
+    /// Its wire name (`FRC_...`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Instruction::JointMotionJRep { .. } => "FRC_JointMotionJRep",
+            Instruction::JointMotion { .. } => "FRC_JointMotion",
+            Instruction::LinearMotion { .. } => "FRC_LinearMotion",
+            Instruction::LinearRelative { .. } => "FRC_LinearRelative",
+            Instruction::WaitTime { .. } => "FRC_WaitTime",
+        }
+    }
+}
+
+/// Every request, whatever its family.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Request {
+    #[allow(missing_docs)]
+    Communication(Communication),
+    #[allow(missing_docs)]
+    Command(Command),
+    #[allow(missing_docs)]
+    Instruction(Instruction),
+}
+
+/// The three family keys, in the order a packet is checked for them.
+pub const FAMILIES: [&str; 3] = ["Communication", "Command", "Instruction"];
+
+/// Known packet names per family.
+pub const KNOWN_PACKETS: [(&str, &[&str]); 3] = [
+    ("Communication", &["FRC_Connect", "FRC_Disconnect"]),
+    (
+        "Command",
+        &[
+            "FRC_Initialize",
+            "FRC_Abort",
+            "FRC_Reset",
+            "FRC_Pause",
+            "FRC_Continue",
+            "FRC_GetStatus",
+            "FRC_ReadError",
+            "FRC_ReadJointAngles",
+            "FRC_ReadCartesianPosition",
+            "FRC_SetOverRide",
+            "FRC_WriteDOUT",
+            "FRC_ReadDIN",
+            "FRC_GetUFrameUTool",
+            "FRC_SetUFrameUTool",
+        ],
+    ),
+    (
+        "Instruction",
+        &[
+            "FRC_JointMotionJRep",
+            "FRC_JointMotion",
+            "FRC_LinearMotion",
+            "FRC_LinearRelative",
+            "FRC_WaitTime",
+        ],
+    ),
+];
+
+/// Why a line is not a request this controller accepts.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParseError {
+    /// Not a JSON object. Fix: send one JSON object per line, ended by CRLF.
+    #[error(
+        "garbled packet: {reason}; expected one JSON object such as {{\"Command\":\"FRC_GetStatus\"}}"
+    )]
+    Garbled {
+        /// What the JSON parser said.
+        reason: String,
+    },
+    /// No family key, or an unknown packet name. Fix: use one of [`KNOWN_PACKETS`].
+    #[error(
+        "unknown packet {family}:{name}; known families are Communication, Command, Instruction with FRC_ names"
+    )]
+    UnknownPacket {
+        /// The family key found (or "none").
+        family: String,
+        /// The packet name found (or the whole object when there is no family).
+        name: String,
+    },
+    /// A known packet with a missing or mistyped field. Fix: send every field the packet needs.
+    #[error("{family}:{name} has a missing or bad field: {reason}")]
+    BadField {
+        /// The family key.
+        family: String,
+        /// The packet name.
+        name: String,
+        /// SequenceID, when the packet is an instruction that carries one.
+        sequence_id: Option<u32>,
+        /// What serde said.
+        reason: String,
+    },
+}
+
+impl ParseError {
+    /// The `ErrorID` a refusal of this packet carries.
+    pub fn error_id(&self) -> u32 {
+        match self {
+            ParseError::Garbled { .. } => error_id::GARBLED,
+            ParseError::UnknownPacket { .. } => error_id::UNKNOWN_PACKET,
+            ParseError::BadField { .. } => error_id::BAD_FIELD,
+        }
+    }
+}
+
+/// Parse one line (without its CRLF) into a request.
+pub fn parse_request(line: &str) -> Result<Request, ParseError> {
+    let value: serde_json::Value = serde_json::from_str(line).map_err(|e| ParseError::Garbled {
+        reason: e.to_string(),
+    })?;
+    let serde_json::Value::Object(object) = &value else {
+        return Err(ParseError::Garbled {
+            reason: format!("a JSON {} is not an object", kind(&value)),
+        });
+    };
+    let Some((family, name)) = FAMILIES
+        .iter()
+        .find_map(|f| object.get(*f).map(|n| (*f, n)))
+    else {
+        let shown: String = line.chars().take(80).collect();
+        return Err(ParseError::UnknownPacket {
+            family: "none".into(),
+            name: shown,
+        });
+    };
+    let name = name.as_str().unwrap_or("(not a string)").to_string();
+    let known = KNOWN_PACKETS
+        .iter()
+        .any(|(f, names)| *f == family && names.contains(&name.as_str()));
+    if !known {
+        return Err(ParseError::UnknownPacket {
+            family: family.into(),
+            name,
+        });
+    }
+    let bad = |e: serde_json::Error| ParseError::BadField {
+        family: family.into(),
+        name: name.clone(),
+        sequence_id: object
+            .get("SequenceID")
+            .and_then(|v| v.as_u64())
+            .and_then(|v| u32::try_from(v).ok()),
+        reason: e.to_string(),
+    };
+    match family {
+        "Communication" => serde_json::from_value(value.clone())
+            .map(Request::Communication)
+            .map_err(bad),
+        "Command" => serde_json::from_value(value.clone())
+            .map(Request::Command)
+            .map_err(bad),
+        _ => serde_json::from_value(value.clone())
+            .map(Request::Instruction)
+            .map_err(bad),
+    }
+}
+
+fn kind(value: &serde_json::Value) -> &'static str {
+    match value {
+        serde_json::Value::Null => "null",
+        serde_json::Value::Bool(_) => "boolean",
+        serde_json::Value::Number(_) => "number",
+        serde_json::Value::String(_) => "string",
+        serde_json::Value::Array(_) => "array",
+        serde_json::Value::Object(_) => "object",
+    }
+}
+
+/// Controller status, the success reply to FRC_GetStatus.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[allow(missing_docs)]
+pub struct Status {
+    #[serde(rename = "ServoReady")]
+    pub servo_ready: u32,
+    #[serde(rename = "TPMode")]
+    pub tp_mode: u32,
+    /// 1 while an instruction is executing, 0 when idle.
+    #[serde(rename = "RMIMotionStatus")]
+    pub rmi_motion_status: u32,
+    /// 1 once FRC_Initialize has been accepted.
+    #[serde(rename = "ProgramStatus")]
+    pub program_status: u32,
+    #[serde(rename = "SingleStepMode")]
+    pub single_step_mode: u32,
+    #[serde(rename = "NumberUTool")]
+    pub number_utool: u32,
+    #[serde(rename = "NumberUFrame")]
+    pub number_uframe: u32,
+    /// The SequenceID the controller expects next.
+    #[serde(rename = "NextSequenceID")]
+    pub next_sequence_id: u32,
+    /// Speed override, percent.
+    #[serde(rename = "Override")]
+    pub override_percent: u32,
+}
+
+/// A reply as read off the wire: its family and packet name, ErrorID, our ErrorText, and the
+/// whole object for the typed fields.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reply {
+    /// "Communication", "Command" or "Instruction".
+    pub family: String,
+    /// The packet name, e.g. "FRC_ReadJointAngles".
+    pub name: String,
+    /// 0 on success.
+    pub error_id: u32,
+    /// Our explanation of a refusal (empty on success or from a real controller).
+    pub error_text: String,
+    /// SequenceID, for instruction replies.
+    pub sequence_id: Option<u32>,
+    /// The whole reply object.
+    pub body: serde_json::Map<String, serde_json::Value>,
+}
+
+impl Reply {
+    /// Read a reply line. `None` when it is not an object with a family key.
+    pub fn parse(line: &str) -> Option<Self> {
+        let serde_json::Value::Object(body) = serde_json::from_str(line).ok()? else {
+            return None;
+        };
+        let (family, name) = FAMILIES
+            .iter()
+            .find_map(|f| body.get(*f).map(|n| (*f, n)))?;
+        let name = name.as_str()?.to_string();
+        let error_id = body
+            .get("ErrorID")
+            .and_then(|v| v.as_u64())
+            .unwrap_or(u64::from(u32::MAX));
+        Some(Self {
+            family: family.to_string(),
+            name,
+            error_id: u32::try_from(error_id).unwrap_or(u32::MAX),
+            error_text: body
+                .get("ErrorText")
+                .and_then(|v| v.as_str())
+                .unwrap_or_default()
+                .to_string(),
+            sequence_id: body
+                .get("SequenceID")
+                .and_then(|v| v.as_u64())
+                .and_then(|v| u32::try_from(v).ok()),
+            body,
+        })
+    }
+
+    /// A typed field of the reply.
+    pub fn field<T: serde::de::DeserializeOwned>(&self, key: &str) -> Option<T> {
+        self.body
+            .get(key)
+            .and_then(|v| serde_json::from_value(v.clone()).ok())
+    }
+
+    /// The whole reply as a typed struct (e.g. [`Status`]).
+    pub fn typed<T: serde::de::DeserializeOwned>(&self) -> Option<T> {
+        serde_json::from_value(serde_json::Value::Object(self.body.clone())).ok()
+    }
+}
+
+/// Build a reply object: `{family: name, "ErrorID": id}` plus `extra` fields.
+pub fn reply_object(
+    family: &str,
+    name: &str,
+    error_id: u32,
+    extra: serde_json::Value,
+) -> serde_json::Map<String, serde_json::Value> {
+    let mut object = serde_json::Map::new();
+    object.insert(
+        family.to_string(),
+        serde_json::Value::String(name.to_string()),
+    );
+    object.insert("ErrorID".to_string(), serde_json::Value::from(error_id));
+    if let serde_json::Value::Object(fields) = extra {
+        object.extend(fields);
+    }
+    object
+}
