@@ -19,6 +19,12 @@ use crate::rmi::{
 };
 use crate::robot::{ArmGeometry, JointLimits, Joints, Tool, XyzWpr};
 
+/// Time a path takes to come to a hold after FRC_Pause (and back to speed), seconds.
+const FEED_RAMP_S: f64 = 0.1;
+
+/// Longest acceleration ramp at either end of a path, seconds.
+const PATH_RAMP_S: f64 = 0.1;
+
 /// A reply object, ready to be written as one line.
 pub type ReplyObject = Map<String, Value>;
 
@@ -129,6 +135,7 @@ pub struct ControllerCore {
     running: Option<Running>,
     planned_end: Joints,
     paused: bool,
+    feed: f64,
     override_percent: u32,
     douts: BTreeMap<u32, bool>,
     dins: BTreeMap<u32, bool>,
@@ -172,6 +179,7 @@ impl ControllerCore {
             running: None,
             planned_end,
             paused: false,
+            feed: 1.0,
             override_percent: 100,
             douts: BTreeMap::new(),
             dins: BTreeMap::new(),
@@ -417,7 +425,10 @@ impl ControllerCore {
             Command::Pause => {
                 if !self.paused {
                     self.paused = true;
-                    self.drive.stop();
+                    // A path slows to a hold along itself (feed ramps to 0); other motion stops.
+                    if !matches!(self.queue.front().map(|q| &q.plan), Some(Plan::Path { .. })) {
+                        self.drive.stop();
+                    }
                 }
                 ok("FRC_Pause", json!({}))
             }
@@ -826,12 +837,17 @@ impl ControllerCore {
 
     /// Command the arm for the instruction at the front of the queue.
     fn drive_front(&mut self, dt: f64) {
-        if self.paused {
-            return;
-        }
+        let feed_target = if self.paused { 0.0 } else { 1.0 };
+        let feed_step = dt / FEED_RAMP_S;
+        self.feed =
+            (self.feed + (feed_target - self.feed).clamp(-feed_step, feed_step)).clamp(0.0, 1.0);
         let Some(front) = self.queue.front() else {
             return;
         };
+        let on_path = matches!(front.plan, Plan::Path { .. });
+        if self.paused && !(on_path && self.feed > 0.0) {
+            return;
+        }
         let current = self.drive.joints();
         let override_scale = f64::from(self.override_percent) / 100.0;
         let running = self.running.get_or_insert(Running {
@@ -850,17 +866,10 @@ impl ControllerCore {
                 waypoints,
                 duration_s,
             } => {
-                let last = waypoints.len().saturating_sub(1);
-                let s = (running.elapsed_s / duration_s).clamp(0.0, 1.0) * last as f64;
-                let i = (s.floor() as usize).min(last.saturating_sub(1));
-                let frac = s - i as f64;
-                let target = match (waypoints.get(i), waypoints.get(i + 1).or(waypoints.get(i))) {
-                    (Some(a), Some(b)) => [0, 1, 2, 3, 4, 5].map(|k| a[k] + (b[k] - a[k]) * frac),
-                    _ => current,
-                };
-                let speeds = self.config.limits.speed_rad_s.map(|v| v * override_scale);
-                self.drive.command(&target, &speeds);
-                running.elapsed_s += dt * override_scale;
+                let (position, velocity) = path_setpoint(waypoints, *duration_s, running.elapsed_s);
+                let rate = override_scale * self.feed;
+                self.drive.track(&position, &velocity.map(|v| v * rate));
+                running.elapsed_s += dt * rate;
             }
             Plan::Wait { .. } => running.elapsed_s += dt,
         }
@@ -891,7 +900,7 @@ impl ControllerCore {
                     let elapsed_ok = self
                         .running
                         .as_ref()
-                        .is_some_and(|r| r.elapsed_s >= *duration_s);
+                        .is_some_and(|r| r.elapsed_s >= path_ramp_s(*duration_s) + *duration_s);
                     let end = waypoints
                         .last()
                         .copied()
@@ -966,4 +975,51 @@ fn synchronized_speeds(
         }
     } * override_scale;
     distance.map(|d| (k * d).max(1e-9))
+}
+
+fn path_ramp_s(cruise_s: f64) -> f64 {
+    PATH_RAMP_S.min(cruise_s)
+}
+
+/// Progress `u` (0..1) along a path and its rate (1/s) at path time `t_s`: a trapezoid with
+/// constant rate `1 / cruise_s` between ramps of [`path_ramp_s`]; it lasts `cruise_s + ramp`.
+fn path_progress(cruise_s: f64, t_s: f64) -> (f64, f64) {
+    let rate = 1.0 / cruise_s;
+    let ramp = path_ramp_s(cruise_s);
+    if t_s <= 0.0 {
+        (0.0, 0.0)
+    } else if t_s < ramp {
+        (0.5 * rate * t_s * t_s / ramp, rate * t_s / ramp)
+    } else if t_s < cruise_s {
+        (rate * (t_s - 0.5 * ramp), rate)
+    } else if t_s < cruise_s + ramp {
+        let left = cruise_s + ramp - t_s;
+        (1.0 - 0.5 * rate * left * left / ramp, rate * left / ramp)
+    } else {
+        (1.0, 0.0)
+    }
+}
+
+/// Joint setpoint and joint velocity (rad, rad/s) at path time `t_s` along `waypoints`
+/// (equally spaced in path progress), linear between waypoints.
+fn path_setpoint(waypoints: &[Joints], cruise_s: f64, t_s: f64) -> (Joints, Joints) {
+    let Some(first) = waypoints.first().copied() else {
+        return ([0.0; 6], [0.0; 6]);
+    };
+    let segments = waypoints.len().saturating_sub(1);
+    if segments == 0 {
+        return (first, [0.0; 6]);
+    }
+    let (u, rate) = path_progress(cruise_s, t_s);
+    let s = u * segments as f64;
+    let i = (s.floor() as usize).min(segments - 1);
+    let frac = s - i as f64;
+    let (a, b) = (waypoints[i], waypoints[i + 1]);
+    let position = if u >= 1.0 {
+        b
+    } else {
+        [0, 1, 2, 3, 4, 5].map(|k| a[k] + (b[k] - a[k]) * frac)
+    };
+    let velocity = [0, 1, 2, 3, 4, 5].map(|k| (b[k] - a[k]) * segments as f64 * rate);
+    (position, velocity)
 }

@@ -20,6 +20,10 @@ pub trait ArmDrive: Send {
     /// proportion to their distance arrive together. Replaces any earlier target; may be
     /// called every step with a moving target (path tracking).
     fn command(&mut self, target: &Joints, speed_rad_s: &Joints);
+    /// Servo setpoint for path motion: be at `position` moving at `velocity` (rad/s) now; called
+    /// every step with a setpoint that moves within the speed limits (the velocity is the
+    /// feed-forward term). A real servo (or the rapier arm) lags; the kinematic arm does not.
+    fn track(&mut self, position: &Joints, velocity: &Joints);
     /// Advance the simulation by `dt_s` seconds.
     fn step(&mut self, dt_s: f64);
     /// Decelerate every joint to rest as fast as the stop limits allow, and hold there.
@@ -44,6 +48,8 @@ pub struct KinematicArm {
     speed_rad_s: Joints,
     accel_rad_s2: Joints,
     mode: Mode,
+    /// Set by track(): the next step keeps the setpoint instead of integrating.
+    holding: bool,
 }
 
 impl KinematicArm {
@@ -57,6 +63,7 @@ impl KinematicArm {
             v: [0.0; 6],
             target: joints,
             mode: Mode::Tracking,
+            holding: false,
         }
     }
 }
@@ -87,9 +94,30 @@ impl ArmDrive for KinematicArm {
             };
         }
         self.mode = Mode::Tracking;
+        self.holding = false;
+    }
+
+    fn track(&mut self, position: &Joints, velocity: &Joints) {
+        for i in 0..6 {
+            if position[i].is_finite() && velocity[i].is_finite() {
+                let limit = self.limits.speed_rad_s[i];
+                self.q[i] = position[i].clamp(self.limits.min_rad[i], self.limits.max_rad[i]);
+                self.v[i] = velocity[i].clamp(-limit, limit);
+            }
+            self.target[i] = self.q[i];
+            self.speed_rad_s[i] = self.limits.speed_rad_s[i];
+            self.accel_rad_s2[i] = self.limits.accel_rad_s2[i];
+        }
+        self.mode = Mode::Tracking;
+        self.holding = true;
     }
 
     fn step(&mut self, dt_s: f64) {
+        if self.holding {
+            // Setpoint streaming: the next call to track() moves the arm.
+            self.holding = false;
+            return;
+        }
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return;
         }
@@ -123,8 +151,11 @@ impl ArmDrive for KinematicArm {
                         self.q[i] += self.v[i] * dt_s;
                         continue;
                     }
-                    let wanted = error.signum()
-                        * self.speed_rad_s[i].min((2.0 * accel * error.abs()).sqrt());
+                    // Fastest speed from which braking at `accel` in steps of dt (position
+                    // advanced with the new speed) still stops on the target.
+                    let h = accel * dt_s;
+                    let brake_speed = h * ((0.25 + 2.0 * error.abs() / (h * dt_s)).sqrt() - 0.5);
+                    let wanted = error.signum() * self.speed_rad_s[i].min(brake_speed);
                     let v = self.v[i];
                     // Speed up at the scaled acceleration, brake at the full one.
                     let braking = wanted.abs() < v.abs() || wanted * v < 0.0;
@@ -149,6 +180,7 @@ impl ArmDrive for KinematicArm {
 
     fn stop(&mut self) {
         self.mode = Mode::Stopping;
+        self.holding = false;
     }
 
     fn is_settled(&self) -> bool {
