@@ -2,6 +2,8 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod serve;
+
 /// geoloop: closed tool paths on curved parts, guided by uncalibrated cameras and a laser grid.
 #[derive(Debug, Parser)]
 #[command(name = "geoloop", version, about)]
@@ -11,12 +13,17 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Run the twin's RMI controller alone, for any RMI client.
+    Serve(serve::ServeArgs),
+}
 
 /// Run the command line: the binary's only call into the library.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         None => anyhow::bail!("no command given: see `geoloop --help`"),
-        Some(command) => match command {},
+        Some(command) => match command {
+            Command::Serve(args) => serve::run(&args),
+        },
     }
 }
