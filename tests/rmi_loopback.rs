@@ -20,7 +20,14 @@ fn trajectory_of_200_points_ends_on_target_within_a_millidegree() {
         .map(|k| {
             let s = k as f64 / 200.0;
             let w = (std::f64::consts::PI * s).sin();
-            [1.0472 * s, 0.3 * w, 0.2 * w, 0.5 * w, -0.6 * s, 1.2 * s]
+            [
+                std::f64::consts::FRAC_PI_3 * s,
+                0.3 * w,
+                0.2 * w,
+                0.5 * w,
+                -0.6 * s,
+                1.2 * s,
+            ]
         })
         .collect();
     let start_s = server.sim_time_s();

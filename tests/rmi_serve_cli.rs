@@ -25,7 +25,7 @@ fn serve_drives_the_twin_and_logs_refusals() {
             "--speedup",
             "50",
             "--exit-after-s",
-            "3",
+            "1.5",
         ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -25,6 +25,9 @@ const FEED_RAMP_S: f64 = 0.1;
 /// Longest acceleration ramp at either end of a path, seconds.
 const PATH_RAMP_S: f64 = 0.1;
 
+/// Called with one line per refused packet.
+pub type RefusalLog = Box<dyn FnMut(&str) + Send>;
+
 /// A reply object, ready to be written as one line.
 pub type ReplyObject = Map<String, Value>;
 
@@ -145,7 +148,7 @@ pub struct ControllerCore {
     sim_time_s: f64,
     stopping: bool,
     events: Vec<(f64, ControllerEvent)>,
-    on_refusal: Option<Box<dyn FnMut(&str) + Send>>,
+    on_refusal: Option<RefusalLog>,
 }
 
 impl std::fmt::Debug for ControllerCore {
@@ -194,7 +197,7 @@ impl ControllerCore {
     }
 
     /// Call `log` with a line for every refused packet (what came in and why it was refused).
-    pub fn set_refusal_log(&mut self, log: Box<dyn FnMut(&str) + Send>) {
+    pub fn set_refusal_log(&mut self, log: RefusalLog) {
         self.on_refusal = Some(log);
     }
 
@@ -667,9 +670,8 @@ impl ControllerCore {
         let limits = &self.config.limits;
         let mut feasible_s = 0.0_f64;
         for pair in waypoints.windows(2) {
-            for i in 0..6 {
-                feasible_s =
-                    feasible_s.max((pair[1][i] - pair[0][i]).abs() / limits.speed_rad_s[i]);
+            for ((b, a), speed) in pair[1].iter().zip(&pair[0]).zip(&limits.speed_rad_s) {
+                feasible_s = feasible_s.max((b - a).abs() / speed);
             }
         }
         let duration_s = requested_s.max(feasible_s * steps as f64).max(TICK_S);
@@ -954,9 +956,9 @@ fn synchronized_speeds(
     let distance: Joints = [0, 1, 2, 3, 4, 5].map(|i| (to[i] - from[i]).abs());
     // Largest common rate k (1/s) such that speed_i = k * distance_i stays within limits.
     let mut k_max = f64::INFINITY;
-    for i in 0..6 {
-        if distance[i] > 0.0 {
-            k_max = k_max.min(limits.speed_rad_s[i] / distance[i]);
+    for (d, speed) in distance.iter().zip(&limits.speed_rad_s) {
+        if *d > 0.0 {
+            k_max = k_max.min(speed / d);
         }
     }
     if !k_max.is_finite() {

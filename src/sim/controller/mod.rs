@@ -11,6 +11,6 @@ mod core;
 mod drive;
 mod server;
 
-pub use self::core::{ControllerConfig, ControllerCore, ControllerEvent, ReplyObject};
+pub use self::core::{ControllerConfig, ControllerCore, ControllerEvent, RefusalLog, ReplyObject};
 pub use drive::{ArmDrive, KinematicArm, TICK_S};
 pub use server::{DEFAULT_STARTUP_PORT, RmiServer, ServerConfig, ServerError};

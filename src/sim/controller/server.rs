@@ -154,7 +154,7 @@ fn local_addr(listener: &TcpListener, port: u16) -> Result<SocketAddr, ServerErr
 impl RmiServer {
     /// Bind the ports and start the startup, session and simulation threads.
     pub fn start(config: ServerConfig, drive: Box<dyn ArmDrive>) -> Result<Self, ServerError> {
-        if !(config.speedup > 0.0) {
+        if config.speedup.is_nan() || config.speedup <= 0.0 {
             return Err(ServerError::BadSpeedup {
                 speedup: config.speedup,
             });
