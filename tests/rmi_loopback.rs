@@ -252,3 +252,30 @@ fn every_command_is_answered_and_dout_reaches_the_twin() {
     let mut again: RmiClient = rmi_common::client(&server);
     again.initialize().unwrap();
 }
+
+#[test]
+fn cartesian_reading_can_report_the_true_geometry() {
+    use geoloop::robot::{JointLimits, Tool};
+    use geoloop::sim::controller::{KinematicArm, RmiServer, ServerConfig};
+    let nominal = ArmGeometry::arcmate_100ib();
+    let truth = nominal.with_errors(21, 0.5, 0.05);
+    let mut config = ServerConfig::ephemeral(f64::INFINITY);
+    config.controller.reading_model = truth.clone();
+    config.controller.tool = Tool {
+        flange_from_tcp: nalgebra::Isometry3::translation(0.0, 0.0, 250.0),
+        markers: vec![],
+    };
+    let joints = [0.3, 0.1, 0.2, 0.0, -0.5, 0.0];
+    config.controller.initial_joints = joints;
+    let server = RmiServer::start(
+        config.clone(),
+        Box::new(KinematicArm::new(JointLimits::arcmate_100ib(), joints)),
+    )
+    .unwrap();
+    let mut client = rmi_common::client(&server);
+    let read = client.read_cartesian().unwrap().to_isometry();
+    let expected = truth.base_from_tcp(&joints, &config.controller.tool);
+    let nominal_pose = nominal.base_from_tcp(&joints, &config.controller.tool);
+    assert!((read.translation.vector - expected.translation.vector).norm() < 1e-9);
+    assert!((read.translation.vector - nominal_pose.translation.vector).norm() > 0.05);
+}

@@ -124,6 +124,7 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
         ..ServerConfig::default()
     };
     config.controller.model = nominal.clone();
+    config.controller.reading_model = nominal.clone();
     let drive = KinematicArm::new(
         JointLimits::arcmate_100ib(),
         config.controller.initial_joints,

@@ -138,6 +138,9 @@ fn fk_ik_round_trip_10000_seeded_poses() {
             worst_joint_rad = worst_joint_rad.max((nearest[i] - q[i]).abs());
         }
     }
+    println!(
+        "10000 round trips: worst {worst_mm:.3e} mm, {worst_rad:.3e} rad, joints {worst_joint_rad:.3e} rad"
+    );
     assert!(worst_mm < 1e-9, "position {worst_mm} mm");
     assert!(worst_rad < 1e-9, "rotation {worst_rad} rad");
     assert!(worst_joint_rad < 1e-9, "joints {worst_joint_rad} rad");

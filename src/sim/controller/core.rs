@@ -34,9 +34,13 @@ pub type ReplyObject = Map<String, Value>;
 /// Settings of the twin's controller.
 #[derive(Debug, Clone)]
 pub struct ControllerConfig {
-    /// The controller's kinematic model (the nominal geometry): IK of Cartesian targets and
-    /// FRC_ReadCartesianPosition.
+    /// The controller's kinematic model (the nominal geometry: it must have the nominal
+    /// structure for closed-form IK): IK of Cartesian targets.
     pub model: ArmGeometry,
+    /// The geometry FRC_ReadCartesianPosition computes with. Nominal by default, as a real
+    /// controller reports its own model; set it to the true geometry for a twin that reports
+    /// the truth (any perturbed geometry works: it only runs forward kinematics).
+    pub reading_model: ArmGeometry,
     /// Joint limits; targets outside are refused.
     pub limits: JointLimits,
     /// The tool frame (UTool) for Cartesian targets and readings.
@@ -53,6 +57,7 @@ impl Default for ControllerConfig {
     fn default() -> Self {
         Self {
             model: ArmGeometry::arcmate_100ib(),
+            reading_model: ArmGeometry::arcmate_100ib(),
             limits: JointLimits::arcmate_100ib(),
             tool: Tool::default(),
             dout_count: 512,
@@ -485,7 +490,7 @@ impl ControllerCore {
                 let pose = XyzWpr::from_isometry(
                     &self
                         .config
-                        .model
+                        .reading_model
                         .base_from_tcp(&self.drive.joints(), &self.config.tool),
                 );
                 let configuration = Configuration {
