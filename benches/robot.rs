@@ -70,6 +70,7 @@ fn rmi(c: &mut Criterion) {
             client.wait_all().expect("complete");
         })
     });
+    group.throughput(Throughput::Elements(1));
     group.bench_function("read_joints_loopback", |bench| {
         bench.iter(|| black_box(client.read_joints().expect("read")))
     });

@@ -258,7 +258,7 @@ fn cartesian_reading_can_report_the_true_geometry() {
     use geoloop::robot::{JointLimits, Tool};
     use geoloop::sim::controller::{KinematicArm, RmiServer, ServerConfig};
     let nominal = ArmGeometry::arcmate_100ib();
-    let truth = nominal.with_errors(21, 0.5, 0.05);
+    let truth = nominal.perturbed(21, 0.5, 0.05);
     let mut config = ServerConfig::ephemeral(f64::INFINITY);
     config.controller.reading_model = truth.clone();
     config.controller.tool = Tool {
@@ -278,4 +278,44 @@ fn cartesian_reading_can_report_the_true_geometry() {
     let nominal_pose = nominal.base_from_tcp(&joints, &config.controller.tool);
     assert!((read.translation.vector - expected.translation.vector).norm() < 1e-9);
     assert!((read.translation.vector - nominal_pose.translation.vector).norm() > 0.05);
+}
+
+#[test]
+fn pause_holds_a_linear_motion_on_its_line_and_continue_finishes_it() {
+    let start = [0.0, 0.2, 0.1, 0.0, -0.9, 0.0];
+    let server = server_at(4.0, start);
+    let mut client = client(&server);
+    client.initialize().unwrap();
+    let arm = ArmGeometry::arcmate_100ib();
+    let from = arm.base_from_flange(&start);
+    let mut to = from;
+    to.translation.vector.y += 200.0;
+    client
+        .linear_motion(&XyzWpr::from_isometry(&to), 100.0, Term::Fine)
+        .unwrap();
+    wait_sim(&server, 0.8);
+    client.pause().unwrap();
+    wait_sim(&server, 0.5);
+    let held = server.joints();
+    assert!(
+        server.velocities().iter().all(|v| *v == 0.0),
+        "{:?}",
+        server.velocities()
+    );
+    let p = arm.base_from_flange(&held).translation.vector;
+    let along_mm = p.y - from.translation.vector.y;
+    assert!(
+        along_mm > 50.0 && along_mm < 150.0,
+        "held {along_mm} mm along"
+    );
+    assert!(
+        (p.x - from.translation.vector.x).abs() < 0.01
+            && (p.z - from.translation.vector.z).abs() < 0.01
+    );
+    wait_sim(&server, 0.3);
+    assert_eq!(server.joints(), held, "a held path does not creep");
+    client.resume().unwrap();
+    client.wait_all().unwrap();
+    let end = arm.base_from_flange(&server.joints()).translation.vector;
+    assert!((end - to.translation.vector).norm() < 1e-6);
 }

@@ -116,7 +116,7 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
         })?
     };
     let nominal = ArmGeometry::arcmate_100ib();
-    let truth = nominal.with_errors(scene.error_seed, scene.link_error_mm, scene.zero_offset_deg);
+    let truth = nominal.perturbed(scene.error_seed, scene.link_error_mm, scene.zero_offset_deg);
     let mut config = ServerConfig {
         startup_port: args.port,
         session_port,

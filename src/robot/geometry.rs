@@ -132,11 +132,18 @@ impl ArmGeometry {
         }
     }
 
+    /// The twin's true arm: the nominal ArcMate 100iB with seeded errors (see
+    /// [`Self::perturbed`]); the defaults are [`DEFAULT_LINK_ERROR_MM`] and
+    /// [`DEFAULT_ZERO_OFFSET_DEG`].
+    pub fn with_errors(seed: u64, link_error_mm: f64, zero_offset_deg: f64) -> Self {
+        Self::arcmate_100ib().perturbed(seed, link_error_mm, zero_offset_deg)
+    }
+
     /// This geometry with seeded errors, as the twin's true arm: every component of every joint
     /// origin (and of the faceplate offset) moves by a uniform amount in +-`link_error_mm`, and
     /// every joint zero by a uniform amount in +-`zero_offset_deg`. The same seed gives the same
     /// arm. Non-finite or negative bounds are taken as zero.
-    pub fn with_errors(&self, seed: u64, link_error_mm: f64, zero_offset_deg: f64) -> Self {
+    pub fn perturbed(&self, seed: u64, link_error_mm: f64, zero_offset_deg: f64) -> Self {
         let link = if link_error_mm.is_finite() {
             link_error_mm.abs()
         } else {

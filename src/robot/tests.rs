@@ -265,7 +265,7 @@ fn ik_refuses_non_finite_and_perturbed_geometry() {
     pose.translation.vector.x = f64::NAN;
     let error = arm.inverse_nearest(&pose, &limits, &[0.0; 6]).unwrap_err();
     assert!(error.to_string().contains("is not finite"), "{error}");
-    let truth = arm.with_errors(7, DEFAULT_LINK_ERROR_MM, DEFAULT_ZERO_OFFSET_DEG);
+    let truth = arm.perturbed(7, DEFAULT_LINK_ERROR_MM, DEFAULT_ZERO_OFFSET_DEG);
     let error = truth
         .inverse_nearest(&arm.base_from_flange(&[0.1; 6]), &limits, &[0.0; 6])
         .unwrap_err();
@@ -293,9 +293,9 @@ fn ik_undoes_nominal_zero_offsets() {
 #[test]
 fn with_errors_is_seeded_and_bounded() {
     let (arm, _) = nominal();
-    let a = arm.with_errors(42, 0.5, 0.05);
-    let b = arm.with_errors(42, 0.5, 0.05);
-    let c = arm.with_errors(43, 0.5, 0.05);
+    let a = arm.perturbed(42, 0.5, 0.05);
+    let b = arm.perturbed(42, 0.5, 0.05);
+    let c = arm.perturbed(43, 0.5, 0.05);
     assert_eq!(a, b);
     assert_ne!(a, c);
     let mut largest_mm = 0.0_f64;
@@ -315,13 +315,14 @@ fn with_errors_is_seeded_and_bounded() {
         &arm.base_from_flange(&[0.0; 6]),
     );
     assert!(gap > 0.01 && gap < 10.0, "{gap}");
-    assert_eq!(arm.with_errors(1, 0.0, 0.0), arm);
+    assert_eq!(arm.perturbed(1, 0.0, 0.0), arm);
+    assert_eq!(ArmGeometry::with_errors(42, 0.5, 0.05), a);
 }
 
 #[test]
 fn jacobian_matches_finite_differences() {
     let (arm, _) = nominal();
-    let truth = arm.with_errors(3, 0.5, 0.05);
+    let truth = arm.perturbed(3, 0.5, 0.05);
     let tool = Tool {
         flange_from_tcp: Isometry3::translation(10.0, -5.0, 200.0),
         markers: vec![Marker {
