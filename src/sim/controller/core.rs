@@ -6,6 +6,7 @@
 //! Cartesian targets and readings use the controller's own kinematic model (`model`, nominal
 //! for the twin, as a real controller knows only its nominal model) with the tool frame; the
 //! Front/Up/Flip/Turn flags are not read: the IK solution nearest the previous target is taken.
+//! User frames are the base frame (UFrame/UTool numbers are stored and reported, not applied).
 
 use std::collections::{BTreeMap, VecDeque};
 

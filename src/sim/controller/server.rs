@@ -413,7 +413,8 @@ fn sim_loop(shared: &Shared, speedup: f64) {
             continue;
         }
         if speedup.is_finite() {
-            next_wall += Duration::from_secs_f64(TICK_S / speedup);
+            next_wall +=
+                Duration::try_from_secs_f64(TICK_S / speedup).unwrap_or(Duration::from_secs(1));
             let now = Instant::now();
             if next_wall > now {
                 std::thread::sleep(next_wall - now);
