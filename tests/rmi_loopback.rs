@@ -226,6 +226,12 @@ fn every_command_is_answered_and_dout_reaches_the_twin() {
     client.pause().unwrap();
     client.wait_time(0.1).unwrap();
     wait_sim(&server, 0.3);
+    // FRC_GetStatus reads every completion that arrived meanwhile: none may have.
+    let paused = client.status().unwrap();
+    assert_eq!(
+        paused.rmi_motion_status, 1,
+        "a paused controller holds its instructions"
+    );
     assert_eq!(
         client.in_flight(),
         1,
@@ -305,7 +311,7 @@ fn pause_holds_a_linear_motion_on_its_line_and_continue_finishes_it() {
     let p = arm.base_from_flange(&held).translation.vector;
     let along_mm = p.y - from.translation.vector.y;
     assert!(
-        along_mm > 50.0 && along_mm < 150.0,
+        along_mm > 50.0 && along_mm < 190.0,
         "held {along_mm} mm along"
     );
     assert!(

@@ -109,8 +109,13 @@ fn missing_fields_are_refused() {
         error_id::BAD_FIELD,
         "missing field `PortValue`",
     );
-    // The refused instruction did not use up its SequenceID: 1 still moves the arm.
-    client.send_raw_line(&jrep(1, 0.0)).ok();
+    // The refused instruction did not use up its SequenceID: 1 is accepted and completes.
+    let done = client.send_raw_line(&jrep(1, 5.0)).unwrap();
+    assert_eq!(
+        (done.name.as_str(), done.error_id, done.sequence_id),
+        ("FRC_JointMotionJRep", 0, Some(1))
+    );
+    assert!((server.joints()[0] - 5f64.to_radians()).abs() < 1e-12);
 }
 
 #[test]
