@@ -1,0 +1,593 @@
+//! The twin's arm dynamics: the ArcMate as a rapier multibody (fixed base plate, six
+//! motorized revolute joints), stepped at a fixed physics rate (500 Hz by default), its joint
+//! servos fed each step by the [`SetpointGenerator`], and the tool point's true path recorded
+//! from the multibody's own link poses.
+//!
+//! World and frames: `world` is Z up in mm, gravity -9810 mm/s^2 along -Z (set explicitly:
+//! rapier's default is -Y in metres). The multibody root is the base plate, a fixed body at
+//! `world_from_base * (0, 0, -450 mm)`; `base` (the Fanuc world frame) is 450 mm above it, on
+//! the J1 axis at J2's height. Each link body's frame is its joint frame (unrotated at zero
+//! joints, as the ROS-Industrial table); each revolute joint's free axis (rapier `AngX`) is
+//! mapped onto the joint axis. Masses in kg, inertias in kg mm^2, no colliders.
+//!
+//! Servo (PID per joint): each joint's rapier motor (acceleration based, solved implicitly)
+//! gets, for the step from t to t + h, the position target q_cmd(t) + I and the velocity
+//! feed-forward (q_cmd(t + h) - q_cmd(t)) / h, with stiffness w^2 and damping 2 w (w = 2 pi
+//! 80 Hz by default); I integrates ki (q_cmd - q) with ki = w / 4 (stable for ki < 2 w),
+//! clamped to +-0.01 rad. The integral removes the gravity sag at rest (about 0.2 mm at the
+//! faceplate with the arm stretched out, without it); there is no gravity model in the servo.
+//!
+//! Determinism: no randomness and no threads in the step, so equal configurations give
+//! bit-identical runs; the seeded part is the true geometry ([`ArmModel::perturbed`]).
+
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use rapier3d_f64::prelude::{
+    JointAxis, MassProperties, MultibodyJointHandle, PhysicsWorld, Pose, RevoluteJointBuilder,
+    RigidBodyBuilder, RigidBodyHandle, Rotation, Vector,
+};
+
+use super::model::{ArmModel, BASE_ABOVE_PLATE_MM};
+use super::setpoint::{Setpoint, SetpointGenerator, Timing};
+use super::{ArmDrive, ArmError};
+
+/// Standard gravity, mm/s^2.
+pub const GRAVITY_MM_S2: f64 = 9810.0;
+
+/// The integral term's bound, rad.
+pub const MAX_INTEGRAL_RAD: f64 = 0.01;
+
+/// The longest time advance one [`SimArm::try_step`] accepts, s.
+pub const MAX_ADVANCE_S: f64 = 60.0;
+
+/// Joint servo gains (rapier's acceleration-based motor model: joint acceleration =
+/// stiffness * angle error + damping * velocity error).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ServoGains {
+    /// Position gain, 1/s^2.
+    pub stiffness_per_s2: f64,
+    /// Velocity gain, 1/s.
+    pub damping_per_s: f64,
+    /// Integral gain on the angle error, 1/s (0: none; below 2 sqrt(stiffness) for stability).
+    pub integral_per_s: f64,
+}
+
+impl ServoGains {
+    /// Critically damped PD gains for a natural frequency in Hz, integral gain w / 4.
+    pub fn critically_damped(frequency_hz: f64) -> ServoGains {
+        let w = 2.0 * std::f64::consts::PI * frequency_hz;
+        ServoGains {
+            stiffness_per_s2: w * w,
+            damping_per_s: 2.0 * w,
+            integral_per_s: 0.25 * w,
+        }
+    }
+}
+
+impl Default for ServoGains {
+    fn default() -> Self {
+        ServoGains::critically_damped(80.0)
+    }
+}
+
+/// Everything a [`SimArm`] is built from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimArmConfig {
+    /// The twin's (true) arm.
+    pub model: ArmModel,
+    /// Where the Fanuc world frame sits in the twin's world. Default: base plate on the floor
+    /// at the world origin, so `base` is at (0, 0, 450) mm.
+    pub world_from_base: Isometry3<f64>,
+    /// Physics step, s (at most 0.004 s, 250 Hz). Default 0.002 s (500 Hz).
+    pub physics_step_s: f64,
+    /// Joint servo gains.
+    pub servo: ServoGains,
+    /// Joint readings at the start, rad.
+    pub initial_joints_rad: [f64; 6],
+    /// The tool point whose path is recorded, in `flange`, mm.
+    pub tcp_in_flange_mm: Point3<f64>,
+    /// Record a [`TcpSample`] every this many physics steps (0: record nothing).
+    pub record_every_steps: u32,
+}
+
+impl SimArmConfig {
+    /// The nominal ArcMate at zero joints, base plate on the world floor, 500 Hz, recording
+    /// the faceplate centre every step.
+    pub fn arc_mate_100ib() -> SimArmConfig {
+        SimArmConfig {
+            model: ArmModel::arc_mate_100ib(),
+            world_from_base: Isometry3::translation(0.0, 0.0, BASE_ABOVE_PLATE_MM),
+            physics_step_s: 0.002,
+            servo: ServoGains::default(),
+            initial_joints_rad: [0.0; 6],
+            tcp_in_flange_mm: Point3::origin(),
+            record_every_steps: 1,
+        }
+    }
+}
+
+/// One recorded sample of the true motion.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TcpSample {
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// Joint readings (true encoders), rad.
+    pub joints_rad: [f64; 6],
+    /// Commanded joint angles at that time, rad.
+    pub commanded_rad: [f64; 6],
+    /// The tool point in `base`, from the multibody's link poses, mm.
+    pub tcp_in_base_mm: Point3<f64>,
+}
+
+/// The simulated arm: rapier multibody, servos, setpoint generator, recording.
+pub struct SimArm {
+    world: PhysicsWorld,
+    joints: [MultibodyJointHandle; 6],
+    links: [RigidBodyHandle; 6],
+    model: ArmModel,
+    base_from_world: Isometry3<f64>,
+    servo: ServoGains,
+    generator: SetpointGenerator,
+    tcp_in_flange_mm: Point3<f64>,
+    record_every_steps: u32,
+    samples: Vec<TcpSample>,
+    carried_s: f64,
+    integral_rad: [f64; 6],
+    last_error: Option<ArmError>,
+}
+
+fn pose_from_isometry(iso: &Isometry3<f64>) -> Pose {
+    let t = iso.translation.vector;
+    let q = iso.rotation.quaternion();
+    Pose::from_parts(
+        Vector::new(t.x, t.y, t.z),
+        Rotation::from_xyzw(q.i, q.j, q.k, q.w),
+    )
+}
+
+fn isometry_from_pose(pose: &Pose) -> Isometry3<f64> {
+    let t = pose.translation;
+    let r = pose.rotation;
+    Isometry3::from_parts(
+        Translation3::new(t.x, t.y, t.z),
+        UnitQuaternion::from_quaternion(Quaternion::new(r.w, r.x, r.y, r.z)),
+    )
+}
+
+fn vector(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+fn check_finite(field: &str, values: &[f64]) -> Result<(), ArmError> {
+    match values.iter().find(|v| !v.is_finite()) {
+        Some(v) => Err(ArmError::InvalidConfig {
+            field: field.to_string(),
+            value: *v,
+            accepted: "finite values",
+        }),
+        None => Ok(()),
+    }
+}
+
+impl SimArm {
+    /// Builds the multibody at `config.initial_joints_rad`, at rest.
+    pub fn new(config: SimArmConfig) -> Result<SimArm, ArmError> {
+        let SimArmConfig {
+            model,
+            world_from_base,
+            physics_step_s,
+            servo,
+            initial_joints_rad,
+            tcp_in_flange_mm,
+            record_every_steps,
+        } = config;
+        model.validate()?;
+        let generator = SetpointGenerator::new(&model, initial_joints_rad, physics_step_s)?;
+        check_finite("tcp_in_flange_mm", tcp_in_flange_mm.coords.as_slice())?;
+        check_finite(
+            "world_from_base.translation",
+            world_from_base.translation.vector.as_slice(),
+        )?;
+        check_finite(
+            "world_from_base.rotation",
+            world_from_base.rotation.coords.as_slice(),
+        )?;
+        for (field, value) in [
+            ("servo.stiffness_per_s2", servo.stiffness_per_s2),
+            ("servo.damping_per_s", servo.damping_per_s),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ArmError::InvalidConfig {
+                    field: field.to_string(),
+                    value,
+                    accepted: "a finite value > 0",
+                });
+            }
+        }
+        let ki = servo.integral_per_s;
+        if !(ki.is_finite() && ki >= 0.0 && ki < 2.0 * servo.stiffness_per_s2.sqrt()) {
+            return Err(ArmError::InvalidConfig {
+                field: "servo.integral_per_s".to_string(),
+                value: ki,
+                accepted: "a value >= 0 and below 2 sqrt(servo.stiffness_per_s2)",
+            });
+        }
+
+        let mut world = PhysicsWorld::default();
+        world.gravity = Vector::new(0.0, 0.0, -GRAVITY_MM_S2);
+        world.integration_parameters.dt = physics_step_s;
+        world.integration_parameters.length_unit = 1000.0;
+
+        let base_from_plate = Isometry3::translation(0.0, 0.0, -BASE_ABOVE_PLATE_MM);
+        let plate = world.insert_body(
+            RigidBodyBuilder::fixed()
+                .pose(pose_from_isometry(&(world_from_base * base_from_plate))),
+        );
+        let base_from_joints = model.base_from_joints(&initial_joints_rad);
+        let mut parent = plate;
+        let mut joints = Vec::with_capacity(6);
+        let mut links = Vec::with_capacity(6);
+        for i in 0..6 {
+            let inertia = &model.links[i];
+            let body = world.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .pose(pose_from_isometry(&(world_from_base * base_from_joints[i])))
+                    .additional_mass_properties(MassProperties::new(
+                        vector(&inertia.com_mm),
+                        inertia.mass_kg,
+                        vector(&inertia.principal_inertia_kg_mm2),
+                    ))
+                    .can_sleep(false),
+            );
+            let anchor_in_parent = if i == 0 {
+                base_from_plate.inverse() * Point3::from(model.joint_origins_mm[0])
+            } else {
+                Point3::from(model.joint_origins_mm[i])
+            };
+            let physical_rad = initial_joints_rad[i] + model.joint_zero_offsets_rad[i];
+            let joint = RevoluteJointBuilder::new(vector(&model.joint_axes[i]))
+                .local_anchor1(vector(&anchor_in_parent.coords))
+                .local_anchor2(Vector::ZERO)
+                .contacts_enabled(false)
+                .motor(
+                    physical_rad,
+                    0.0,
+                    servo.stiffness_per_s2,
+                    servo.damping_per_s,
+                );
+            let handle = world
+                .insert_multibody_joint(parent, body, joint)
+                .ok_or(ArmError::MultibodyRefused { joint: i + 1 })?;
+            joints.push(handle);
+            links.push(body);
+            parent = body;
+        }
+        let joints: [MultibodyJointHandle; 6] = std::array::from_fn(|i| joints[i]);
+        let links: [RigidBodyHandle; 6] = std::array::from_fn(|i| links[i]);
+
+        // Put the multibody's generalized coordinates at the initial joints (they start at 0).
+        let mut assembly_ids = [0usize; 6];
+        for i in 0..6 {
+            let (multibody, link_id) = world
+                .multibody_joints
+                .get_mut(joints[i])
+                .ok_or(ArmError::MultibodyRefused { joint: i + 1 })?;
+            if i == 0 {
+                // Settles the fixed root (no degrees of freedom) before the ids are read.
+                multibody.forward_kinematics(&world.bodies, true);
+            }
+            let link = multibody
+                .link(link_id)
+                .ok_or(ArmError::MultibodyRefused { joint: i + 1 })?;
+            assembly_ids[i] = link.assembly_id();
+        }
+        let (multibody, _) = world
+            .multibody_joints
+            .get_mut(joints[0])
+            .ok_or(ArmError::MultibodyRefused { joint: 1 })?;
+        let mut displacement = vec![0.0; multibody.ndofs()];
+        for i in 0..6 {
+            if let Some(d) = displacement.get_mut(assembly_ids[i]) {
+                *d = initial_joints_rad[i] + model.joint_zero_offsets_rad[i];
+            }
+        }
+        multibody.apply_displacements(&displacement);
+        multibody.forward_kinematics(&world.bodies, true);
+        multibody.update_rigid_bodies(&mut world.bodies, true);
+
+        Ok(SimArm {
+            world,
+            joints,
+            links,
+            base_from_world: world_from_base.inverse(),
+            servo,
+            generator,
+            tcp_in_flange_mm,
+            record_every_steps,
+            samples: Vec::new(),
+            carried_s: 0.0,
+            integral_rad: [0.0; 6],
+            last_error: None,
+            model,
+        })
+    }
+
+    /// The twin's arm model.
+    pub fn model(&self) -> &ArmModel {
+        &self.model
+    }
+
+    /// The physics step, s.
+    pub fn physics_step_s(&self) -> f64 {
+        self.generator.step_s()
+    }
+
+    /// The current commanded setpoint.
+    pub fn commanded(&self) -> Setpoint {
+        self.generator.setpoint()
+    }
+
+    /// Where the commanded motion ends once everything queued has run, rad.
+    pub fn final_target_rad(&self) -> [f64; 6] {
+        self.generator.final_target_rad()
+    }
+
+    /// Number of waypoints queued and not started yet.
+    pub fn queued(&self) -> usize {
+        self.generator.queued()
+    }
+
+    /// The last command or step refused through [`ArmDrive`], if any.
+    pub fn last_error(&self) -> Option<&ArmError> {
+        self.last_error.as_ref()
+    }
+
+    /// Replaces queued motion by one rest-to-rest move (see [`ArmDrive::set_target`]).
+    pub fn try_set_target(
+        &mut self,
+        target_rad: [f64; 6],
+        speed_fraction: f64,
+    ) -> Result<(), ArmError> {
+        self.generator.set_target(target_rad, speed_fraction)
+    }
+
+    /// Queues a waypoint after everything queued: [`Timing::Duration`] streams through it at
+    /// constant joint velocity, [`Timing::SpeedFraction`] stops on it. A bad waypoint is
+    /// refused and nothing changes.
+    pub fn push_waypoint(&mut self, target_rad: [f64; 6], timing: Timing) -> Result<(), ArmError> {
+        self.generator.push_waypoint(target_rad, timing)
+    }
+
+    /// Changes the recorded tool point (in `flange`, mm).
+    pub fn set_tcp_in_flange(&mut self, tcp_in_flange_mm: Point3<f64>) -> Result<(), ArmError> {
+        check_finite("tcp_in_flange_mm", tcp_in_flange_mm.coords.as_slice())?;
+        self.tcp_in_flange_mm = tcp_in_flange_mm;
+        Ok(())
+    }
+
+    /// The recorded samples, oldest first.
+    pub fn samples(&self) -> &[TcpSample] {
+        &self.samples
+    }
+
+    /// Hands over the recorded samples and starts a new recording.
+    pub fn take_samples(&mut self) -> Vec<TcpSample> {
+        std::mem::take(&mut self.samples)
+    }
+
+    /// Joint velocities now, rad/s.
+    pub fn joint_velocities_rad_s(&self) -> [f64; 6] {
+        let mut v = [0.0; 6];
+        for (i, vi) in v.iter_mut().enumerate() {
+            if let Some((multibody, link_id)) = self.world.multibody_joints.get(self.joints[i]) {
+                if let Some(link) = multibody.link(link_id) {
+                    *vi = multibody.joint_velocity(link)[0];
+                }
+            }
+        }
+        v
+    }
+
+    /// `base_from_joint` of each link, read from the multibody's rigid bodies.
+    pub fn base_from_links(&self) -> [Isometry3<f64>; 6] {
+        std::array::from_fn(|i| {
+            self.base_from_world * isometry_from_pose(self.world.bodies[self.links[i]].position())
+        })
+    }
+
+    /// `base_from_flange` now, from the multibody.
+    pub fn base_from_flange(&self) -> Isometry3<f64> {
+        self.base_from_links()[5] * self.model.j6_from_flange()
+    }
+
+    /// The recorded tool point in `base` now, from the multibody, mm.
+    pub fn tcp_in_base_mm(&self) -> Point3<f64> {
+        self.base_from_flange() * self.tcp_in_flange_mm
+    }
+
+    /// Advances simulated time by `dt_s`, in whole physics steps; the remainder is carried.
+    pub fn try_step(&mut self, dt_s: f64) -> Result<(), ArmError> {
+        if !(dt_s.is_finite() && (0.0..=MAX_ADVANCE_S).contains(&dt_s)) {
+            return Err(ArmError::InvalidAdvance { value_s: dt_s });
+        }
+        let h = self.generator.step_s();
+        let due_s = self.carried_s + dt_s;
+        // A hair of tolerance so that 0.002 + 0.002 + ... steps land on whole steps.
+        let steps = ((due_s / h) + 1e-9).floor().max(0.0);
+        self.carried_s = (due_s - steps * h).max(0.0);
+        for _ in 0..steps as u64 {
+            self.physics_step();
+        }
+        Ok(())
+    }
+
+    /// One physics step: new setpoint, motor targets, rapier step, recording.
+    fn physics_step(&mut self) {
+        let before = self.generator.setpoint();
+        let after = self.generator.advance();
+        let h = self.generator.step_s();
+        let joints_rad = self.joints_rad();
+        for i in 0..6 {
+            let error_rad = before.q_rad[i] - joints_rad[i];
+            self.integral_rad[i] = (self.integral_rad[i]
+                + self.servo.integral_per_s * error_rad * h)
+                .clamp(-MAX_INTEGRAL_RAD, MAX_INTEGRAL_RAD);
+            let target_rad =
+                before.q_rad[i] + self.model.joint_zero_offsets_rad[i] + self.integral_rad[i];
+            let feed_forward_rad_s = (after.q_rad[i] - before.q_rad[i]) / h;
+            if let Some((multibody, link_id)) = self.world.multibody_joints.get_mut(self.joints[i])
+            {
+                if let Some(link) = multibody.link_mut(link_id) {
+                    link.joint.data.set_motor(
+                        JointAxis::AngX,
+                        target_rad,
+                        feed_forward_rad_s,
+                        self.servo.stiffness_per_s2,
+                        self.servo.damping_per_s,
+                    );
+                }
+            }
+        }
+        self.world.step();
+        if self.record_every_steps > 0 {
+            let n = (self.generator.time_s() / h).round() as u64;
+            if n % u64::from(self.record_every_steps) == 0 {
+                self.samples.push(TcpSample {
+                    time_s: self.generator.time_s(),
+                    joints_rad: self.joints_rad(),
+                    commanded_rad: after.q_rad,
+                    tcp_in_base_mm: self.tcp_in_base_mm(),
+                });
+            }
+        }
+    }
+}
+
+impl ArmDrive for SimArm {
+    fn joints_rad(&self) -> [f64; 6] {
+        let mut q = [0.0; 6];
+        for (i, qi) in q.iter_mut().enumerate() {
+            if let Some((multibody, link_id)) = self.world.multibody_joints.get(self.joints[i]) {
+                if let Some(link) = multibody.link(link_id) {
+                    *qi = link.joint().coords()[3] - self.model.joint_zero_offsets_rad[i];
+                }
+            }
+        }
+        q
+    }
+
+    fn set_target(&mut self, target_rad: [f64; 6], speed_fraction: f64) {
+        if let Err(e) = self.try_set_target(target_rad, speed_fraction) {
+            self.last_error = Some(e);
+        }
+    }
+
+    fn step(&mut self, dt_s: f64) {
+        if let Err(e) = self.try_step(dt_s) {
+            self.last_error = Some(e);
+        }
+    }
+
+    fn stop(&mut self) {
+        self.generator.stop();
+    }
+
+    fn is_settled(&self, tol_rad: f64) -> bool {
+        if !self.generator.is_idle() {
+            return false;
+        }
+        let target = self.generator.final_target_rad();
+        let q = self.joints_rad();
+        let v = self.joint_velocities_rad_s();
+        (0..6).all(|i| (q[i] - target[i]).abs() <= tol_rad && v[i].abs() * 0.01 <= tol_rad)
+    }
+
+    fn time_s(&self) -> f64 {
+        self.generator.time_s()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector, Matrix3, Rotation3};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn config_at(joints_rad: [f64; 6]) -> SimArmConfig {
+        SimArmConfig {
+            initial_joints_rad: joints_rad,
+            ..SimArmConfig::arc_mate_100ib()
+        }
+    }
+
+    fn true_model() -> ArmModel {
+        ArmModel::arc_mate_100ib()
+            .perturbed(11, 0.5, 0.05_f64.to_radians())
+            .unwrap()
+    }
+
+    /// Largest distance between the multibody's link origins and the composed joint
+    /// transforms at the multibody's own joint readings, mm.
+    fn multibody_vs_fk_mm(arm: &SimArm) -> f64 {
+        let fk = arm.model().base_from_joints(&arm.joints_rad());
+        let rapier = arm.base_from_links();
+        let mut worst: f64 = 0.0;
+        for i in 0..6 {
+            // Compare points 1 m out along each axis too, so rotations count.
+            for p in [
+                Point3::origin(),
+                Point3::new(1000.0, 0.0, 0.0),
+                Point3::new(0.0, 0.0, 1000.0),
+            ] {
+                worst = worst.max((fk[i] * p - rapier[i] * p).norm());
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn multibody_matches_composed_joint_transforms() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let model = true_model();
+        for _ in 0..5 {
+            let q: [f64; 6] = std::array::from_fn(|j| {
+                0.8 * rng.random_range(model.joint_min_rad[j]..model.joint_max_rad[j])
+            });
+            let world_from_base = Isometry3::new(
+                Vector3::new(rng.random_range(-500.0..500.0), 300.0, 450.0),
+                Vector3::new(0.0, 0.0, rng.random_range(-3.0..3.0)),
+            );
+            let mut arm = SimArm::new(SimArmConfig {
+                model: model.clone(),
+                world_from_base,
+                ..config_at(q)
+            })
+            .unwrap();
+            // As built: the readings are the initial joints, and the links sit where FK says.
+            for j in 0..6 {
+                assert!((arm.joints_rad()[j] - q[j]).abs() < 1e-12);
+            }
+            let at_build = multibody_vs_fk_mm(&arm);
+            assert!(at_build < 1e-6, "{at_build} mm off as built at {q:?}");
+            // Holding against gravity for 0.2 s: still kinematically the same chain.
+            arm.step(0.2);
+            let held = multibody_vs_fk_mm(&arm);
+            assert!(held < 1e-6, "{held} mm off after holding at {q:?}");
+            let tcp = model.tcp_in_base(&arm.joints_rad(), &Point3::origin());
+            assert!((tcp - arm.tcp_in_base_mm()).norm() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn faceplate_at_zero_is_865_0_700_from_the_multibody() {
+        let mut arm = SimArm::new(SimArmConfig::arc_mate_100ib()).unwrap();
+        let expected = Point3::new(865.0, 0.0, 700.0);
+        assert!((arm.tcp_in_base_mm() - expected).norm() < 1e-9);
+        // Where the base plate sits: 1150 mm above it, so 1150 mm above the world floor.
+        let flange_in_world = SimArmConfig::arc_mate_100ib().world_from_base * arm.tcp_in_base_mm();
+        assert!((flange_in_world.z - 1150.0).abs() < 1e-9);
+        arm.step(0.5);
+        let sag_mm = (arm.tcp_in_base_mm() - expected).norm();
+        assert!(sag_mm < 0.05, "faceplate sags {sag_mm} mm under gravity");
+    }
+}

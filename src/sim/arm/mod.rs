@@ -1,0 +1,124 @@
+//! The twin's arm: joint dynamics of the ArcMate 100iB / M-6iB as a rapier multibody with
+//! motorized revolute joints, driven by a velocity- and acceleration-limited setpoint
+//! generator, with the tool point's true path recorded for evaluation (issue 5, item 3).
+//!
+//! Map of the module:
+//! - [`model`]: [`ArmModel`], the plain-data geometry, limits and inertias, and the forward
+//!   kinematics that composes the joint transforms (the independent check of the multibody);
+//! - [`setpoint`]: [`SetpointGenerator`], the commanded joint trajectory (queued waypoints,
+//!   [`Timing`]) sampled at the physics rate within the limits, and the stop;
+//! - [`dynamics`]: [`SimArm`], the multibody stepped at 500 Hz, its servo, the recording of
+//!   [`TcpSample`]s; it implements [`ArmDrive`], the interface the RMI controller drives.
+//!
+//! Joint angles are radians in the ROS-Industrial convention (J3 independent of J2); the
+//! Fanuc J2/J3 coupling and degrees belong to the RMI wire, not here.
+
+pub mod dynamics;
+pub mod model;
+pub mod setpoint;
+
+pub use dynamics::{ServoGains, SimArm, SimArmConfig, TcpSample};
+pub use model::{ArmModel, BASE_ABOVE_PLATE_MM, FULL_SPEED_RAMP_S, LinkInertia};
+pub use setpoint::{Setpoint, SetpointGenerator, Timing};
+
+/// What the twin's RMI controller needs from the arm. All angles in radians, ROS-Industrial
+/// convention; all times simulated.
+pub trait ArmDrive {
+    /// The joint readings now (the true encoders: physical rotation minus zero offset), rad.
+    fn joints_rad(&self) -> [f64; 6];
+    /// Replaces whatever is queued or running by a rest-to-rest move to `target_rad` with
+    /// joint speeds at `speed_fraction` (0 < f <= 1) of the limits. A target out of the
+    /// limits, not finite, or a bad fraction is ignored (the arm does not move towards it) and
+    /// kept as the last error. Repeating the running target changes nothing.
+    fn set_target(&mut self, target_rad: [f64; 6], speed_fraction: f64);
+    /// Advances simulated time by `dt_s` (in whole physics steps; the remainder is carried to
+    /// the next call). A negative, non-finite or too long step is ignored and kept as the last
+    /// error.
+    fn step(&mut self, dt_s: f64);
+    /// Drops every queued motion and brings the arm to rest as fast as the acceleration limits
+    /// allow (from full speed: 80 ms for the ArcMate model).
+    fn stop(&mut self);
+    /// True when no motion is queued or running, every joint is within `tol_rad` of the final
+    /// target and moving slower than `tol_rad` per 10 ms.
+    fn is_settled(&self, tol_rad: f64) -> bool;
+    /// Simulated time since the arm was built, s.
+    fn time_s(&self) -> f64;
+}
+
+/// Errors of the twin's arm. Each variant's doc says how to fix it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ArmError {
+    /// A number in the [`ArmModel`] is unusable: give the field a value in the accepted range.
+    #[error("arm model field {field} is {value}, accepted: {accepted}")]
+    InvalidModel {
+        /// The field, with the joint it belongs to.
+        field: String,
+        /// The value found.
+        value: f64,
+        /// What would be accepted.
+        accepted: &'static str,
+    },
+    /// A number in the [`SimArmConfig`] is unusable: give the field a value in the accepted range.
+    #[error("arm config field {field} is {value}, accepted: {accepted}")]
+    InvalidConfig {
+        /// The field.
+        field: String,
+        /// The value found.
+        value: f64,
+        /// What would be accepted.
+        accepted: &'static str,
+    },
+    /// A joint target is outside the joint limits: command an angle within them.
+    #[error(
+        "joint J{joint} target {value_deg:.3} deg is outside its limits {min_deg:.3}..{max_deg:.3} deg"
+    )]
+    JointOutOfRange {
+        /// Joint number, 1 to 6.
+        joint: usize,
+        /// The target, degrees.
+        value_deg: f64,
+        /// Lower limit, degrees.
+        min_deg: f64,
+        /// Upper limit, degrees.
+        max_deg: f64,
+    },
+    /// A joint angle is NaN or infinite: command finite angles.
+    #[error("joint J{joint} target is not a finite number")]
+    NonFiniteJoint {
+        /// Joint number, 1 to 6.
+        joint: usize,
+    },
+    /// A speed fraction outside (0, 1]: scale the speed into 0 < fraction <= 1.
+    #[error("speed fraction {value} is not accepted: use 0 < fraction <= 1")]
+    InvalidSpeedFraction {
+        /// The fraction given.
+        value: f64,
+    },
+    /// A waypoint duration that is negative or not finite: give a finite duration >= 0 s.
+    #[error("waypoint duration {value_s} s is not accepted: use a finite duration >= 0 s")]
+    InvalidDuration {
+        /// The duration given, s.
+        value_s: f64,
+    },
+    /// The physics step is too long or not positive: use 0.004 s (250 Hz) or shorter.
+    #[error("physics step {value_s} s is not accepted: {accepted}")]
+    InvalidStep {
+        /// The step given, s.
+        value_s: f64,
+        /// What would be accepted.
+        accepted: &'static str,
+    },
+    /// A time advance that is negative, not finite or longer than a minute: advance in steps
+    /// of at most 60 s.
+    #[error("time advance {value_s} s is not accepted: use a finite advance from 0 to 60 s")]
+    InvalidAdvance {
+        /// The advance asked for, s.
+        value_s: f64,
+    },
+    /// rapier refused to join two links (a bug in building the chain): report it.
+    #[error("rapier refused the multibody joint J{joint}")]
+    MultibodyRefused {
+        /// Joint number, 1 to 6.
+        joint: usize,
+    },
+}
