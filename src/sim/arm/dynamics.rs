@@ -10,12 +10,15 @@
 //! joints, as the ROS-Industrial table); each revolute joint's free axis (rapier `AngX`) is
 //! mapped onto the joint axis. Masses in kg, inertias in kg mm^2, no colliders.
 //!
-//! Servo (PID per joint): each joint's rapier motor (acceleration based, solved implicitly)
-//! gets, for the step from t to t + h, the position target q_cmd(t) + I and the velocity
-//! feed-forward (q_cmd(t + h) - q_cmd(t)) / h, with stiffness w^2 and damping 2 w (w = 2 pi
-//! 80 Hz by default); I integrates ki (q_cmd - q) with ki = w / 4 (stable for ki < 2 w),
-//! clamped to +-0.01 rad. The integral removes the gravity sag at rest (about 0.2 mm at the
-//! faceplate with the arm stretched out, without it); there is no gravity model in the servo.
+//! Servo (PD with feed-forward per joint): each joint's rapier motor (acceleration based,
+//! solved implicitly) gets, for the step from t to t + h, the position target q_cmd(t) and
+//! the velocity feed-forward (q_cmd(t + h) - q_cmd(t)) / h, with stiffness w^2 and damping
+//! 2 w (critically damped, w = 2 pi 160 Hz by default). Gravity feed-forward: the
+//! controller's gravity model (exact by default, [`ServoGains::gravity_compensation`]) holds
+//! each link's weight, applied as the equivalent lift at the link's centre of mass (with the
+//! base fixed this is the same generalized force as the joint torques). An optional integral
+//! term ([`ServoGains::integral_per_s`], off by default: it winds up during hard stops and
+//! makes them ring) removes what a partial gravity model leaves.
 //!
 //! Determinism: no randomness and no threads in the step, so equal configurations give
 //! bit-identical runs; the seeded part is the true geometry ([`ArmModel::perturbed`]).
@@ -49,23 +52,28 @@ pub struct ServoGains {
     pub damping_per_s: f64,
     /// Integral gain on the angle error, 1/s (0: none; below 2 sqrt(stiffness) for stability).
     pub integral_per_s: f64,
+    /// Fraction of each link's weight the servo's gravity feed-forward carries (1: the
+    /// controller's gravity model is exact; 0: none).
+    pub gravity_compensation: f64,
 }
 
 impl ServoGains {
-    /// Critically damped PD gains for a natural frequency in Hz, integral gain w / 4.
+    /// Critically damped PD gains for a natural frequency in Hz, exact gravity feed-forward,
+    /// no integral term.
     pub fn critically_damped(frequency_hz: f64) -> ServoGains {
         let w = 2.0 * std::f64::consts::PI * frequency_hz;
         ServoGains {
             stiffness_per_s2: w * w,
             damping_per_s: 2.0 * w,
-            integral_per_s: 0.25 * w,
+            integral_per_s: 0.0,
+            gravity_compensation: 1.0,
         }
     }
 }
 
 impl Default for ServoGains {
     fn default() -> Self {
-        ServoGains::critically_damped(80.0)
+        ServoGains::critically_damped(160.0)
     }
 }
 
@@ -132,6 +140,8 @@ pub struct SimArm {
     samples: Vec<TcpSample>,
     carried_s: f64,
     integral_rad: [f64; 6],
+    joints_rad: [f64; 6],
+    velocities_rad_s: [f64; 6],
     last_error: Option<ArmError>,
 }
 
@@ -203,6 +213,14 @@ impl SimArm {
                 });
             }
         }
+        let g = servo.gravity_compensation;
+        if !(g.is_finite() && (0.0..=2.0).contains(&g)) {
+            return Err(ArmError::InvalidConfig {
+                field: "servo.gravity_compensation".to_string(),
+                value: g,
+                accepted: "a fraction from 0 to 2",
+            });
+        }
         let ki = servo.integral_per_s;
         if !(ki.is_finite() && ki >= 0.0 && ki < 2.0 * servo.stiffness_per_s2.sqrt()) {
             return Err(ArmError::InvalidConfig {
@@ -237,6 +255,16 @@ impl SimArm {
                         vector(&inertia.principal_inertia_kg_mm2),
                     ))
                     .can_sleep(false),
+            );
+            // Gravity feed-forward: the joint torques that hold the links' weight, applied as
+            // the equivalent lift at each link's centre of mass (the base is fixed).
+            world.bodies[body].add_force(
+                Vector::new(
+                    0.0,
+                    0.0,
+                    servo.gravity_compensation * inertia.mass_kg * GRAVITY_MM_S2,
+                ),
+                false,
             );
             let anchor_in_parent = if i == 0 {
                 base_from_plate.inverse() * Point3::from(model.joint_origins_mm[0])
@@ -306,6 +334,8 @@ impl SimArm {
             samples: Vec::new(),
             carried_s: 0.0,
             integral_rad: [0.0; 6],
+            joints_rad: initial_joints_rad,
+            velocities_rad_s: [0.0; 6],
             last_error: None,
             model,
         })
@@ -374,17 +404,23 @@ impl SimArm {
         std::mem::take(&mut self.samples)
     }
 
-    /// Joint velocities now, rad/s.
+    /// Joint velocities now, rad/s: the last step's change of the readings over the step (what
+    /// the encoders tell; rapier's own generalized velocity leaves out its position correction).
     pub fn joint_velocities_rad_s(&self) -> [f64; 6] {
-        let mut v = [0.0; 6];
-        for (i, vi) in v.iter_mut().enumerate() {
+        self.velocities_rad_s
+    }
+
+    /// The joint readings from the multibody's generalized coordinates, rad.
+    fn read_joints_rad(&self) -> [f64; 6] {
+        let mut q = self.joints_rad;
+        for (i, qi) in q.iter_mut().enumerate() {
             if let Some((multibody, link_id)) = self.world.multibody_joints.get(self.joints[i]) {
                 if let Some(link) = multibody.link(link_id) {
-                    *vi = multibody.joint_velocity(link)[0];
+                    *qi = link.joint().coords()[3] - self.model.joint_zero_offsets_rad[i];
                 }
             }
         }
-        v
+        q
     }
 
     /// `base_from_joint` of each link, read from the multibody's rigid bodies.
@@ -448,6 +484,11 @@ impl SimArm {
             }
         }
         self.world.step();
+        let now_rad = self.read_joints_rad();
+        for i in 0..6 {
+            self.velocities_rad_s[i] = (now_rad[i] - self.joints_rad[i]) / h;
+        }
+        self.joints_rad = now_rad;
         if self.record_every_steps > 0 {
             let n = (self.generator.time_s() / h).round() as u64;
             if n % u64::from(self.record_every_steps) == 0 {
@@ -464,15 +505,7 @@ impl SimArm {
 
 impl ArmDrive for SimArm {
     fn joints_rad(&self) -> [f64; 6] {
-        let mut q = [0.0; 6];
-        for (i, qi) in q.iter_mut().enumerate() {
-            if let Some((multibody, link_id)) = self.world.multibody_joints.get(self.joints[i]) {
-                if let Some(link) = multibody.link(link_id) {
-                    *qi = link.joint().coords()[3] - self.model.joint_zero_offsets_rad[i];
-                }
-            }
-        }
-        q
+        self.joints_rad
     }
 
     fn set_target(&mut self, target_rad: [f64; 6], speed_fraction: f64) {
@@ -509,6 +542,7 @@ impl ArmDrive for SimArm {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::arm::ArmDrive;
     use nalgebra::{DMatrix, DVector, Matrix3, Rotation3};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -586,8 +620,349 @@ mod tests {
         // Where the base plate sits: 1150 mm above it, so 1150 mm above the world floor.
         let flange_in_world = SimArmConfig::arc_mate_100ib().world_from_base * arm.tcp_in_base_mm();
         assert!((flange_in_world.z - 1150.0).abs() < 1e-9);
+        // Held against gravity by the gravity feed-forward: the faceplate stays put.
         arm.step(0.5);
         let sag_mm = (arm.tcp_in_base_mm() - expected).norm();
-        assert!(sag_mm < 0.05, "faceplate sags {sag_mm} mm under gravity");
+        assert!(sag_mm < 1e-6, "faceplate sags {sag_mm} mm under gravity");
+        assert!(arm.is_settled(0.001_f64.to_radians()));
+    }
+
+    #[test]
+    fn gravity_pulls_and_the_integral_term_holds_against_it() {
+        // Without gravity feed-forward the stretched-out arm sags (J2 and J3 carry about
+        // 100 N m of weight against the stiffness).
+        let sag_after = |servo: ServoGains| {
+            let mut arm = SimArm::new(SimArmConfig {
+                servo,
+                ..SimArmConfig::arc_mate_100ib()
+            })
+            .unwrap();
+            arm.step(1.0);
+            (arm.tcp_in_base_mm() - Point3::new(865.0, 0.0, 700.0)).norm()
+        };
+        let no_model = ServoGains {
+            gravity_compensation: 0.0,
+            ..ServoGains::default()
+        };
+        let sag_mm = sag_after(no_model);
+        assert!(sag_mm > 0.01, "sag {sag_mm} mm: is gravity on?");
+        let with_integral = ServoGains {
+            integral_per_s: 0.25 * no_model.stiffness_per_s2.sqrt(),
+            ..no_model
+        };
+        let held_mm = sag_after(with_integral);
+        assert!(held_mm < 1e-4, "the integral term left {held_mm} mm");
+    }
+
+    /// The pose error of `base_from_flange` against a target: position (mm) and rotation
+    /// vector scaled by 1000 mm/rad.
+    fn pose_error(current: &Isometry3<f64>, target: &Isometry3<f64>) -> [f64; 6] {
+        let dp = target.translation.vector - current.translation.vector;
+        let dr = (target.rotation * current.rotation.inverse()).scaled_axis() * 1000.0;
+        [dp.x, dp.y, dp.z, dr.x, dr.y, dr.z]
+    }
+
+    /// Damped-least-squares inverse kinematics on the model's own forward kinematics, with a
+    /// central-difference Jacobian. Independent of the planner's analytic IK.
+    fn ik(model: &ArmModel, target: &Isometry3<f64>, seed: [f64; 6]) -> [f64; 6] {
+        let mut q = seed;
+        for _ in 0..100 {
+            let e = pose_error(&model.base_from_flange(&q), target);
+            if e.iter().map(|x| x * x).sum::<f64>().sqrt() < 1e-11 {
+                return q;
+            }
+            let mut jac = DMatrix::zeros(6, 6);
+            for j in 0..6 {
+                let mut plus = q;
+                let mut minus = q;
+                plus[j] += 1e-6;
+                minus[j] -= 1e-6;
+                let ep = pose_error(&model.base_from_flange(&plus), target);
+                let em = pose_error(&model.base_from_flange(&minus), target);
+                for r in 0..6 {
+                    jac[(r, j)] = (em[r] - ep[r]) / 2e-6;
+                }
+            }
+            let e = DVector::from_row_slice(&e);
+            let damped = &jac * jac.transpose() + DMatrix::identity(6, 6) * 1e-8;
+            let step = jac.transpose() * damped.lu().solve(&e).unwrap();
+            for j in 0..6 {
+                q[j] += step[j];
+            }
+        }
+        panic!("IK did not converge for {target}");
+    }
+
+    /// Torch pointing down (flange z along -Z of base), flange x along +X of base.
+    fn torch_down_flange(tcp_in_base: Point3<f64>, tcp_in_flange: &Point3<f64>) -> Isometry3<f64> {
+        let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+            Matrix3::from_columns(&[Vector3::x(), -Vector3::y(), -Vector3::z()]),
+        ));
+        let flange_origin = tcp_in_base - rotation * tcp_in_flange.coords;
+        Isometry3::from_parts(Translation3::from(flange_origin.coords), rotation)
+    }
+
+    struct WeldRun {
+        tracking_max_mm: f64,
+        path_max_mm: f64,
+        samples: Vec<TcpSample>,
+    }
+
+    /// A 50 mm straight weld along +Y through (900, 0, 300) mm at 10 mm/s, torch down with its
+    /// tip 200 mm out of the flange, streamed as 1 mm waypoints of 0.1 s.
+    fn weld_run() -> WeldRun {
+        let model = true_model();
+        let tcp_in_flange = Point3::new(0.0, 0.0, 200.0);
+        let start = Point3::new(900.0, -25.0, 300.0);
+        let mut q = ik(
+            &model,
+            &torch_down_flange(start, &tcp_in_flange),
+            [0.0, 0.3, 0.0, 0.0, -1.3, 0.0],
+        );
+        let q_start = q;
+        let mut arm = SimArm::new(SimArmConfig {
+            model: model.clone(),
+            tcp_in_flange_mm: tcp_in_flange,
+            ..config_at(q_start)
+        })
+        .unwrap();
+        arm.step(0.5);
+        arm.take_samples();
+        for k in 1..=50 {
+            let point = start + Vector3::y() * k as f64;
+            q = ik(&model, &torch_down_flange(point, &tcp_in_flange), q);
+            arm.push_waypoint(q, Timing::Duration(0.1)).unwrap();
+        }
+        arm.step(5.5);
+        let samples = arm.take_samples();
+        let mut tracking_max_mm: f64 = 0.0;
+        let mut path_max_mm: f64 = 0.0;
+        for s in &samples {
+            let commanded = model.tcp_in_base(&s.commanded_rad, &tcp_in_flange);
+            tracking_max_mm = tracking_max_mm.max((commanded - s.tcp_in_base_mm).norm());
+            let off_line = s.tcp_in_base_mm - start;
+            let along = off_line.y.clamp(0.0, 50.0);
+            path_max_mm = path_max_mm.max((off_line - Vector3::y() * along).norm());
+        }
+        WeldRun {
+            tracking_max_mm,
+            path_max_mm,
+            samples,
+        }
+    }
+
+    #[test]
+    fn weld_speed_tracking_error_stays_below_half_a_millimetre() {
+        let run = weld_run();
+        eprintln!(
+            "10 mm/s weld: tracking error max {:.6} mm, distance to the line max {:.6} mm",
+            run.tracking_max_mm, run.path_max_mm
+        );
+        assert!(
+            run.tracking_max_mm < 0.5,
+            "tracking error {} mm",
+            run.tracking_max_mm
+        );
+        assert!(
+            run.path_max_mm < 0.5,
+            "off the line by {} mm",
+            run.path_max_mm
+        );
+        // The tool point really went along the line at 10 mm/s: 25 mm after 2.5 s.
+        let at = run
+            .samples
+            .iter()
+            .find(|s| s.time_s >= 0.5 + 2.5 - 1e-9)
+            .unwrap();
+        assert!(
+            (at.tcp_in_base_mm.y - 0.0).abs() < 0.5,
+            "at 2.5 s: {}",
+            at.tcp_in_base_mm
+        );
+        let last = run.samples.last().unwrap();
+        assert!((last.tcp_in_base_mm - Point3::new(900.0, 25.0, 300.0)).norm() < 1e-3);
+    }
+
+    #[test]
+    fn two_runs_give_identical_samples() {
+        let a = weld_run();
+        let b = weld_run();
+        assert_eq!(a.samples.len(), 2750);
+        assert_eq!(a.samples, b.samples);
+    }
+
+    /// Every joint at its own full speed at once (distances proportional to the speeds).
+    fn full_speed_move(model: &ArmModel) -> ([f64; 6], [f64; 6]) {
+        let start = std::array::from_fn(|j| -0.25 * model.speed_limits_rad_s[j]);
+        let target = std::array::from_fn(|j| 0.25 * model.speed_limits_rad_s[j]);
+        (start, target)
+    }
+
+    #[test]
+    fn stop_from_full_speed_rests_within_100_ms() {
+        let model = true_model();
+        let (start, target) = full_speed_move(&model);
+        let mut arm = SimArm::new(SimArmConfig {
+            model: model.clone(),
+            ..config_at(start)
+        })
+        .unwrap();
+        arm.step(0.1);
+        arm.set_target(target, 1.0);
+        arm.step(0.3);
+        let v = arm.joint_velocities_rad_s();
+        for j in 0..6 {
+            let ratio = v[j] / model.speed_limits_rad_s[j];
+            assert!(
+                (ratio - 1.0).abs() < 0.01,
+                "J{} at {ratio} of full speed",
+                j + 1
+            );
+        }
+        let stop_at_s = arm.time_s();
+        arm.stop();
+        let mut commanded_rest_s = None;
+        let mut actual_rest_s = None;
+        while arm.time_s() < stop_at_s + 0.3 {
+            arm.step(0.002);
+            let t = arm.time_s() - stop_at_s;
+            if commanded_rest_s.is_none() && arm.commanded().qd_rad_s == [0.0; 6] {
+                commanded_rest_s = Some(t);
+            }
+            // At rest: slower than 0.1 deg/s on every joint, and staying so.
+            let moving = arm
+                .joint_velocities_rad_s()
+                .iter()
+                .any(|v| v.abs() > 0.1_f64.to_radians());
+            match (moving, actual_rest_s) {
+                (false, None) => actual_rest_s = Some(t),
+                (true, Some(_)) => actual_rest_s = None,
+                _ => {}
+            }
+        }
+        let commanded_rest_s = commanded_rest_s.unwrap();
+        let actual_rest_s = actual_rest_s.unwrap();
+        eprintln!(
+            "stop from full speed: setpoint at rest after {:.1} ms, arm after {:.1} ms",
+            commanded_rest_s * 1e3,
+            actual_rest_s * 1e3
+        );
+        assert!(
+            commanded_rest_s <= 0.082 + 1e-9,
+            "setpoint stopped after {commanded_rest_s} s"
+        );
+        assert!(actual_rest_s <= 0.1, "arm stopped after {actual_rest_s} s");
+        // The recorded setpoints kept within the limits, the stop included.
+        let h = arm.physics_step_s();
+        let samples = arm.samples();
+        for w in samples.windows(3) {
+            for j in 0..6 {
+                let v1 = (w[1].commanded_rad[j] - w[0].commanded_rad[j]) / h;
+                let v2 = (w[2].commanded_rad[j] - w[1].commanded_rad[j]) / h;
+                assert!(v2.abs() <= model.speed_limits_rad_s[j] * (1.0 + 1e-9));
+                assert!(((v2 - v1) / h).abs() <= model.accel_limits_rad_s2[j] * (1.0 + 1e-6));
+            }
+        }
+        // After the stop the arm takes a new command.
+        arm.set_target([0.0; 6], 1.0);
+        arm.step(2.0);
+        assert!(arm.is_settled(0.001_f64.to_radians()));
+    }
+
+    #[test]
+    fn a_move_settles_on_its_target_within_a_thousandth_of_a_degree() {
+        let mut arm = SimArm::new(SimArmConfig {
+            model: true_model(),
+            ..SimArmConfig::arc_mate_100ib()
+        })
+        .unwrap();
+        let target = [0.4, 0.3, -0.2, 1.0, -0.8, 2.0];
+        arm.set_target(target, 0.5);
+        let tol_rad = 0.001_f64.to_radians();
+        arm.step(0.2);
+        assert!(!arm.is_settled(tol_rad));
+        let mut settled_s = None;
+        while arm.time_s() < 4.0 {
+            arm.step(0.01);
+            if arm.is_settled(tol_rad) {
+                settled_s = Some(arm.time_s());
+                break;
+            }
+        }
+        let settled_s = settled_s.expect("never settled");
+        for j in 0..6 {
+            assert!((arm.joints_rad()[j] - target[j]).abs() <= tol_rad);
+        }
+        // The trapezoid of the slowest joint at half speed: J6 2 rad at 4.54 rad/s, plus ramps.
+        assert!(settled_s < 1.0, "settled after {settled_s} s");
+    }
+
+    #[test]
+    fn bad_commands_do_not_move_the_arm() {
+        let mut commanded = SimArm::new(SimArmConfig::arc_mate_100ib()).unwrap();
+        let mut untouched = SimArm::new(SimArmConfig::arc_mate_100ib()).unwrap();
+        commanded.set_target([0.0, 3.0, 0.0, 0.0, 0.0, 0.0], 1.0);
+        assert_eq!(
+            commanded.last_error().unwrap().to_string(),
+            "joint J2 target 171.887 deg is outside its limits -90.000..160.000 deg"
+        );
+        commanded.set_target([0.1; 6], 0.0);
+        assert_eq!(
+            commanded.last_error().unwrap().to_string(),
+            "speed fraction 0 is not accepted: use 0 < fraction <= 1"
+        );
+        commanded.set_target([f64::INFINITY; 6], 0.5);
+        commanded.step(-1.0);
+        assert_eq!(
+            commanded.last_error().unwrap().to_string(),
+            "time advance -1 s is not accepted: use a finite advance from 0 to 60 s"
+        );
+        commanded.step(f64::NAN);
+        commanded.step(0.2);
+        untouched.step(0.2);
+        assert_eq!(commanded.samples(), untouched.samples());
+        assert_eq!(commanded.samples().len(), 100);
+    }
+
+    #[test]
+    fn time_advances_in_whole_steps_carrying_the_remainder() {
+        let mut arm = SimArm::new(SimArmConfig::arc_mate_100ib()).unwrap();
+        arm.step(0.003);
+        assert_eq!(arm.samples().len(), 1);
+        arm.step(0.003);
+        assert_eq!(arm.samples().len(), 3);
+        for _ in 0..1000 {
+            arm.step(0.001);
+        }
+        assert_eq!(arm.samples().len(), 503);
+        assert!((arm.time_s() - 1.006).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_configs_are_refused_by_name() {
+        let mut config = SimArmConfig::arc_mate_100ib();
+        config.physics_step_s = 0.005;
+        assert_eq!(
+            SimArm::new(config).err().unwrap().to_string(),
+            "physics step 0.005 s is not accepted: a physics step > 0 and <= 0.004 s (250 Hz or faster)"
+        );
+        let mut config = SimArmConfig::arc_mate_100ib();
+        config.servo.integral_per_s = 1e6;
+        assert_eq!(
+            SimArm::new(config).err().unwrap().to_string(),
+            "arm config field servo.integral_per_s is 1000000, accepted: a value >= 0 and below 2 sqrt(servo.stiffness_per_s2)"
+        );
+        let mut config = SimArmConfig::arc_mate_100ib();
+        config.tcp_in_flange_mm.z = f64::NAN;
+        assert_eq!(
+            SimArm::new(config).err().unwrap().to_string(),
+            "arm config field tcp_in_flange_mm is NaN, accepted: finite values"
+        );
+        let mut config = SimArmConfig::arc_mate_100ib();
+        config.model.links[2].mass_kg = -1.0;
+        assert_eq!(
+            SimArm::new(config).err().unwrap().to_string(),
+            "arm model field links.mass_kg[J3] is -1, accepted: a finite value > 0"
+        );
     }
 }
