@@ -23,6 +23,9 @@
 //! Determinism: no randomness and no threads in the step, so equal configurations give
 //! bit-identical runs; the seeded part is the true geometry ([`ArmModel::perturbed`]).
 
+// Joint-indexed math reads best with one index running over several arrays.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rapier3d_f64::prelude::{
     JointAxis, MassProperties, MultibodyJointHandle, PhysicsWorld, Pose, RevoluteJointBuilder,
@@ -230,8 +233,10 @@ impl SimArm {
             });
         }
 
-        let mut world = PhysicsWorld::default();
-        world.gravity = Vector::new(0.0, 0.0, -GRAVITY_MM_S2);
+        let mut world = PhysicsWorld {
+            gravity: Vector::new(0.0, 0.0, -GRAVITY_MM_S2),
+            ..PhysicsWorld::default()
+        };
         world.integration_parameters.dt = physics_step_s;
         world.integration_parameters.length_unit = 1000.0;
 
@@ -414,10 +419,10 @@ impl SimArm {
     fn read_joints_rad(&self) -> [f64; 6] {
         let mut q = self.joints_rad;
         for (i, qi) in q.iter_mut().enumerate() {
-            if let Some((multibody, link_id)) = self.world.multibody_joints.get(self.joints[i]) {
-                if let Some(link) = multibody.link(link_id) {
-                    *qi = link.joint().coords()[3] - self.model.joint_zero_offsets_rad[i];
-                }
+            if let Some((multibody, link_id)) = self.world.multibody_joints.get(self.joints[i])
+                && let Some(link) = multibody.link(link_id)
+            {
+                *qi = link.joint().coords()[3] - self.model.joint_zero_offsets_rad[i];
             }
         }
         q
@@ -471,16 +476,15 @@ impl SimArm {
                 before.q_rad[i] + self.model.joint_zero_offsets_rad[i] + self.integral_rad[i];
             let feed_forward_rad_s = (after.q_rad[i] - before.q_rad[i]) / h;
             if let Some((multibody, link_id)) = self.world.multibody_joints.get_mut(self.joints[i])
+                && let Some(link) = multibody.link_mut(link_id)
             {
-                if let Some(link) = multibody.link_mut(link_id) {
-                    link.joint.data.set_motor(
-                        JointAxis::AngX,
-                        target_rad,
-                        feed_forward_rad_s,
-                        self.servo.stiffness_per_s2,
-                        self.servo.damping_per_s,
-                    );
-                }
+                link.joint.data.set_motor(
+                    JointAxis::AngX,
+                    target_rad,
+                    feed_forward_rad_s,
+                    self.servo.stiffness_per_s2,
+                    self.servo.damping_per_s,
+                );
             }
         }
         self.world.step();
@@ -491,7 +495,7 @@ impl SimArm {
         self.joints_rad = now_rad;
         if self.record_every_steps > 0 {
             let n = (self.generator.time_s() / h).round() as u64;
-            if n % u64::from(self.record_every_steps) == 0 {
+            if n.is_multiple_of(u64::from(self.record_every_steps)) {
                 self.samples.push(TcpSample {
                     time_s: self.generator.time_s(),
                     joints_rad: self.joints_rad(),

@@ -14,6 +14,9 @@
 //! - `flange` = J6 frame moved by `flange_offset_mm` and turned by `flange_rotation`: the
 //!   ROS-Industrial `tool0` convention, z out of the faceplate, x up at zero joints.
 
+// Joint-indexed math reads best with one index running over several arrays.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

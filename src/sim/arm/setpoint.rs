@@ -19,6 +19,9 @@
 //! direction of motion, the joints decelerating together, as fast as the acceleration limits
 //! allow: from full speed in `speed / accel` (80 ms for the ArcMate model).
 
+// Joint-indexed math reads best with one index running over several arrays.
+#![allow(clippy::needless_range_loop)]
+
 use std::collections::VecDeque;
 
 use super::ArmError;
