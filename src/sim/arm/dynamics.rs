@@ -376,20 +376,27 @@ impl SimArm {
         self.last_error.as_ref()
     }
 
-    /// Replaces queued motion by one rest-to-rest move (see [`ArmDrive::set_target`]).
+    /// Replaces queued motion by one rest-to-rest move (see [`ArmDrive::set_target`]) and
+    /// returns its waypoint id.
     pub fn try_set_target(
         &mut self,
         target_rad: [f64; 6],
         speed_fraction: f64,
-    ) -> Result<(), ArmError> {
+    ) -> Result<u64, ArmError> {
         self.generator.set_target(target_rad, speed_fraction)
     }
 
-    /// Queues a waypoint after everything queued: [`Timing::Duration`] streams through it at
-    /// constant joint velocity, [`Timing::SpeedFraction`] stops on it. A bad waypoint is
-    /// refused and nothing changes.
-    pub fn push_waypoint(&mut self, target_rad: [f64; 6], timing: Timing) -> Result<(), ArmError> {
+    /// Queues a waypoint after everything queued and returns its id: [`Timing::Duration`]
+    /// streams through it at constant joint velocity, [`Timing::SpeedFraction`] stops on it.
+    /// A bad waypoint is refused and nothing changes.
+    pub fn push_waypoint(&mut self, target_rad: [f64; 6], timing: Timing) -> Result<u64, ArmError> {
         self.generator.push_waypoint(target_rad, timing)
+    }
+
+    /// The id of the last waypoint the setpoint reached (0: none): see
+    /// [`SetpointGenerator::last_completed_waypoint`].
+    pub fn last_completed_waypoint(&self) -> u64 {
+        self.generator.last_completed_waypoint()
     }
 
     /// Changes the recorded tool point (in `flange`, mm).

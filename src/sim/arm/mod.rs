@@ -122,3 +122,17 @@ pub enum ArmError {
         joint: usize,
     },
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn multibody_refusal_names_the_joint() {
+        // Not reachable from input (the chain is built by `SimArm::new`): its message only.
+        assert_eq!(
+            ArmError::MultibodyRefused { joint: 3 }.to_string(),
+            "rapier refused the multibody joint J3"
+        );
+    }
+}

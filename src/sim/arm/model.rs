@@ -280,21 +280,30 @@ impl ArmModel {
 
     /// Checks a joint target: finite and within the joint limits.
     pub fn check_joints(&self, joints_rad: &[f64; 6]) -> Result<(), ArmError> {
-        for (i, q) in joints_rad.iter().enumerate() {
-            if !q.is_finite() {
-                return Err(ArmError::NonFiniteJoint { joint: i + 1 });
-            }
-            if *q < self.joint_min_rad[i] || *q > self.joint_max_rad[i] {
-                return Err(ArmError::JointOutOfRange {
-                    joint: i + 1,
-                    value_deg: q.to_degrees(),
-                    min_deg: self.joint_min_rad[i].to_degrees(),
-                    max_deg: self.joint_max_rad[i].to_degrees(),
-                });
-            }
-        }
-        Ok(())
+        check_joints_within(joints_rad, &self.joint_min_rad, &self.joint_max_rad)
     }
+}
+
+/// Checks joint angles: finite and within `[min, max]` joint by joint.
+pub fn check_joints_within(
+    joints_rad: &[f64; 6],
+    joint_min_rad: &[f64; 6],
+    joint_max_rad: &[f64; 6],
+) -> Result<(), ArmError> {
+    for (i, q) in joints_rad.iter().enumerate() {
+        if !q.is_finite() {
+            return Err(ArmError::NonFiniteJoint { joint: i + 1 });
+        }
+        if *q < joint_min_rad[i] || *q > joint_max_rad[i] {
+            return Err(ArmError::JointOutOfRange {
+                joint: i + 1,
+                value_deg: q.to_degrees(),
+                min_deg: joint_min_rad[i].to_degrees(),
+                max_deg: joint_max_rad[i].to_degrees(),
+            });
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -25,7 +25,7 @@
 use std::collections::VecDeque;
 
 use super::ArmError;
-use super::model::ArmModel;
+use super::model::{ArmModel, check_joints_within};
 
 /// How a queued waypoint is timed.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -50,6 +50,7 @@ pub struct Setpoint {
 /// A queued waypoint, not started yet.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Waypoint {
+    id: u64,
     target_rad: [f64; 6],
     timing: Timing,
 }
@@ -66,6 +67,7 @@ enum Profile {
 /// The segment being run.
 #[derive(Clone, Copy, Debug)]
 struct Active {
+    id: u64,
     start_rad: [f64; 6],
     end_rad: [f64; 6],
     start_s: f64,
@@ -124,7 +126,14 @@ pub struct SetpointGenerator {
     queue: VecDeque<Waypoint>,
     /// Per-joint deceleration while stopping, rad/s^2.
     stopping: Option<[f64; 6]>,
+    /// The id the next queued waypoint gets.
+    next_id: u64,
+    /// The id of the last waypoint whose segment ran to its end (0: none yet).
+    completed_id: u64,
 }
+
+/// Segment ends this close to a sampling instant count as reached, s.
+const TIME_SLACK_S: f64 = 1e-9;
 
 /// Below this distance to a resting reference the setpoint snaps onto it, rad.
 const SNAP_RAD: f64 = 1e-12;
@@ -161,6 +170,8 @@ impl SetpointGenerator {
             active: None,
             queue: VecDeque::new(),
             stopping: None,
+            next_id: 1,
+            completed_id: 0,
         })
     }
 
@@ -208,21 +219,26 @@ impl SetpointGenerator {
         self.queue.len()
     }
 
+    /// The id of the last waypoint reached by the setpoint (its segment ran to the end; for a
+    /// streamed waypoint the setpoint then moves on), 0 if none. Ids count up from 1 in the
+    /// order waypoints are queued; waypoints dropped by a stop or a new target never complete.
+    pub fn last_completed_waypoint(&self) -> u64 {
+        self.completed_id
+    }
+
+    fn queue_waypoint(&mut self, target_rad: [f64; 6], timing: Timing) -> u64 {
+        let id = self.next_id;
+        self.next_id += 1;
+        self.queue.push_back(Waypoint {
+            id,
+            target_rad,
+            timing,
+        });
+        id
+    }
+
     fn check_target(&self, target_rad: &[f64; 6]) -> Result<(), ArmError> {
-        for (i, q) in target_rad.iter().enumerate() {
-            if !q.is_finite() {
-                return Err(ArmError::NonFiniteJoint { joint: i + 1 });
-            }
-            if *q < self.joint_min_rad[i] || *q > self.joint_max_rad[i] {
-                return Err(ArmError::JointOutOfRange {
-                    joint: i + 1,
-                    value_deg: q.to_degrees(),
-                    min_deg: self.joint_min_rad[i].to_degrees(),
-                    max_deg: self.joint_max_rad[i].to_degrees(),
-                });
-            }
-        }
-        Ok(())
+        check_joints_within(target_rad, &self.joint_min_rad, &self.joint_max_rad)
     }
 
     fn check_timing(timing: Timing) -> Result<(), ArmError> {
@@ -237,45 +253,49 @@ impl SetpointGenerator {
         }
     }
 
-    /// Queues a waypoint after everything already queued. A bad target or timing is refused
-    /// and nothing changes. Waypoints queued during a stop start once the arm is at rest.
-    pub fn push_waypoint(&mut self, target_rad: [f64; 6], timing: Timing) -> Result<(), ArmError> {
+    /// Queues a waypoint after everything already queued and returns its id (see
+    /// [`Self::last_completed_waypoint`]). A bad target or timing is refused and nothing
+    /// changes. Waypoints queued during a stop start once the arm is at rest.
+    pub fn push_waypoint(&mut self, target_rad: [f64; 6], timing: Timing) -> Result<u64, ArmError> {
         self.check_target(&target_rad)?;
         Self::check_timing(timing)?;
-        self.queue.push_back(Waypoint { target_rad, timing });
-        Ok(())
+        Ok(self.queue_waypoint(target_rad, timing))
     }
 
     /// Replaces whatever is queued or running by one rest-to-rest move to `target_rad` at
     /// `speed_fraction` of the speed limits, starting from the current setpoint (the limiter
     /// blends out of any motion in progress). Asking again for the move already last in the
-    /// queue changes nothing, so a controller may repeat it every cycle.
+    /// queue changes nothing (and returns the id it had), so a controller may repeat it every
+    /// cycle. Returns the move's waypoint id.
     pub fn set_target(
         &mut self,
         target_rad: [f64; 6],
         speed_fraction: f64,
-    ) -> Result<(), ArmError> {
+    ) -> Result<u64, ArmError> {
         self.check_target(&target_rad)?;
         let timing = Timing::SpeedFraction(speed_fraction);
         Self::check_timing(timing)?;
-        let waypoint = Waypoint { target_rad, timing };
-        let already_last = match (self.queue.back(), self.active) {
-            (Some(last), _) => *last == waypoint && self.queue.len() == 1 && self.active.is_none(),
-            (None, Some(active)) => {
-                active.end_rad == target_rad && matches!(active.profile, Profile::Trapezoid { .. })
+        let already = match (self.queue.back(), self.active) {
+            (Some(last), None) if self.queue.len() == 1 => {
+                (last.target_rad == target_rad && last.timing == timing).then_some(last.id)
             }
-            (None, None) => self.stopping.is_none() && self.hold_rad == target_rad,
+            (None, Some(active)) => (active.end_rad == target_rad
+                && matches!(active.profile, Profile::Trapezoid { .. }))
+            .then_some(active.id),
+            (None, None) if self.stopping.is_none() && self.hold_rad == target_rad => {
+                Some(self.completed_id)
+            }
+            _ => None,
         };
-        if already_last {
-            return Ok(());
+        if let Some(id) = already {
+            return Ok(id);
         }
         self.queue.clear();
         if self.active.take().is_some() {
             self.hold_rad = self.q_rad;
             self.free_since_s = self.time_s();
         }
-        self.queue.push_back(waypoint);
-        Ok(())
+        Ok(self.queue_waypoint(target_rad, timing))
     }
 
     /// Drops everything queued and brings the setpoint to rest as fast as the acceleration
@@ -348,6 +368,7 @@ impl SetpointGenerator {
             }
         };
         self.active = Some(Active {
+            id: waypoint.id,
             start_rad: start,
             end_rad: end,
             start_s,
@@ -367,11 +388,13 @@ impl SetpointGenerator {
                 return (self.hold_rad, [0.0; 6]);
             };
             let end_s = active.start_s + active.duration_s;
-            if t_s < end_s {
+            // A nanosecond of slack absorbs the rounding of summed durations.
+            if t_s < end_s - TIME_SLACK_S {
                 return active.sample(t_s);
             }
             self.hold_rad = active.end_rad;
             self.free_since_s = end_s;
+            self.completed_id = active.id;
             self.active = None;
         }
     }
@@ -386,7 +409,8 @@ impl SetpointGenerator {
         if let Some(decel) = self.stopping {
             for j in 0..6 {
                 let slower = v[j].abs() - decel[j] * h;
-                v[j] = if slower > 0.0 {
+                // (The slack keeps rounding from adding a last step of 1e-16 rad/s.)
+                v[j] = if slower > 1e-9 * decel[j] * h {
                     slower.copysign(v[j])
                 } else {
                     0.0
@@ -523,11 +547,16 @@ mod tests {
                 rng.random_range(model.joint_min_rad[j]..model.joint_max_rad[j])
             });
             match round % 4 {
-                0 => g.set_target(target, rng.random_range(0.05..=1.0)).unwrap(),
-                1 => g
-                    .push_waypoint(target, Timing::Duration(rng.random_range(0.0..0.5)))
-                    .unwrap(),
-                2 => g.push_waypoint(target, Timing::SpeedFraction(1.0)).unwrap(),
+                0 => {
+                    g.set_target(target, rng.random_range(0.05..=1.0)).unwrap();
+                }
+                1 => {
+                    let duration = Timing::Duration(rng.random_range(0.0..0.5));
+                    g.push_waypoint(target, duration).unwrap();
+                }
+                2 => {
+                    g.push_waypoint(target, Timing::SpeedFraction(1.0)).unwrap();
+                }
                 _ => g.stop(),
             }
             for _ in 0..rng.random_range(1..200) {
@@ -563,8 +592,9 @@ mod tests {
         for t in &targets {
             g.push_waypoint(*t, Timing::Duration(0.1)).unwrap();
         }
-        // At each waypoint's time the setpoint sits on it.
-        for (k, t) in targets.iter().enumerate() {
+        // At each waypoint's time the setpoint sits on it (but the last: it cannot stop there
+        // from 0.1 rad/s in one step, so it brakes ahead of it).
+        for (k, t) in targets[..targets.len() - 1].iter().enumerate() {
             for _ in 0..50 {
                 g.advance();
             }
@@ -627,13 +657,44 @@ mod tests {
     }
 
     #[test]
+    fn waypoints_complete_in_order_when_the_setpoint_reaches_them() {
+        let mut g = generator([0.0; 6]);
+        let ids: Vec<u64> = (1..=3)
+            .map(|k| {
+                let target = [0.0, 0.01 * k as f64, 0.0, 0.0, 0.0, 0.0];
+                g.push_waypoint(target, Timing::Duration(0.1)).unwrap()
+            })
+            .collect();
+        assert_eq!(ids, vec![1, 2, 3]);
+        assert_eq!(g.last_completed_waypoint(), 0);
+        for k in 1..=3u64 {
+            for _ in 0..49 {
+                g.advance();
+            }
+            assert_eq!(g.last_completed_waypoint(), k - 1);
+            g.advance();
+            assert_eq!(g.last_completed_waypoint(), k, "at {} s", g.time_s());
+        }
+        // A stop drops what is queued: those ids never complete.
+        let dropped = g
+            .push_waypoint([0.5; 6], Timing::SpeedFraction(1.0))
+            .unwrap();
+        assert_eq!(dropped, 4);
+        g.advance();
+        g.stop();
+        run(&mut g, 1000);
+        assert_eq!(g.last_completed_waypoint(), 3);
+        assert_eq!(g.set_target([0.0; 6], 1.0).unwrap(), 5);
+    }
+
+    #[test]
     fn repeating_the_running_target_does_not_restart_it() {
         let mut once = generator([0.0; 6]);
         let mut repeated = generator([0.0; 6]);
         let target = [0.3, 0.2, 0.1, 0.0, 0.0, 0.0];
         once.set_target(target, 0.5).unwrap();
         for _ in 0..300 {
-            repeated.set_target(target, 0.5).unwrap();
+            assert_eq!(repeated.set_target(target, 0.5).unwrap(), 1);
             assert_eq!(once.advance(), repeated.advance());
         }
     }
