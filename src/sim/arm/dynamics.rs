@@ -859,7 +859,7 @@ mod tests {
             actual_rest_s * 1e3
         );
         assert!(
-            commanded_rest_s <= 0.082 + 1e-9,
+            commanded_rest_s <= 0.080 + 1e-9,
             "setpoint stopped after {commanded_rest_s} s"
         );
         assert!(actual_rest_s <= 0.1, "arm stopped after {actual_rest_s} s");
