@@ -2,3 +2,4 @@
 //! RMI controller server and ground truth. Only tests, the evaluator and recordings read it.
 
 pub mod controller;
+pub mod arm;
