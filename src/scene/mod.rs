@@ -1,1 +1,194 @@
 //! Scene files (TOML): schema, loading and validation, for the twin and the real cell.
+//!
+//! Map of the module:
+//! - [`schema`]: the file as written (serde structs, mm and degrees, unknown keys refused);
+//! - [`validate`]: raw file to the validated [`Scene`] (nalgebra poses, radians, resolved paths),
+//!   with errors that name the file, the field, the value and what is accepted;
+//! - this file: the validated types and [`Scene::load`] / [`Scene::parse`].
+//!
+//! Frames: `world` (twin only, Z up, mm); `base` (the robot's frame); cameras look along their
+//! +z with x right and y down (OpenCV); the laser head shoots its central beam along its +z.
+
+pub mod schema;
+pub mod validate;
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Point2, Point3, Vector3};
+
+/// Everything that can be wrong with a scene file.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// The file could not be read: check the path and its permissions.
+    #[error("{file}: cannot read the scene file: {source}")]
+    Read {
+        file: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML for the scene schema (syntax, a missing or unknown key, a
+    /// wrong type): fix the key the message names; `scenes/sphere_square30.toml` is a full
+    /// example.
+    #[error("{file}: {message}")]
+    Parse { file: PathBuf, message: String },
+    /// A value is out of its accepted range: set it to what the message accepts.
+    #[error("{file}: {field} = {value}: {accepted}")]
+    Invalid {
+        file: PathBuf,
+        /// The field as a path, e.g. `camera[1].width_px`.
+        field: String,
+        /// The value as written.
+        value: String,
+        /// What would be accepted.
+        accepted: String,
+    },
+}
+
+/// The validated scene, ready for the twin (and, without its ground truth, the real cell).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// The scene file this came from (as given to [`Scene::load`]).
+    pub file: PathBuf,
+    pub seed: u64,
+    /// The CAD path, as written in the file.
+    pub path: String,
+    /// The CAD path file, resolved against the scene file's folder.
+    pub path_file: PathBuf,
+    pub workpiece: WorkpieceSpec,
+    pub table: Option<TableSpec>,
+    pub robot: RobotSpec,
+    pub cameras: Vec<CameraSpec>,
+    pub laser: LaserSpec,
+    pub tool: ToolSpec,
+    pub start: StartSpec,
+    pub regions: Vec<RegionSpec>,
+}
+
+/// The shape of the workpiece in its own frame (mm).
+#[derive(Debug, Clone, PartialEq)]
+pub enum WorkpieceShape {
+    /// Centred on the frame origin.
+    Sphere { radius_mm: f64 },
+    /// Top surface through the origin with normal +z there, bent about an axis parallel to y
+    /// lying at z = -bend_radius_mm; arc length `length_mm` along x, `width_mm` along y.
+    CylinderPlate {
+        width_mm: f64,
+        length_mm: f64,
+        thickness_mm: f64,
+        bend_radius_mm: f64,
+    },
+    /// A torus patch through the origin with normal +z there: normal curvature 1/radius_x_mm
+    /// along x and 1/radius_y_mm along y (positive: bulging up). Dome and saddle plates.
+    DoublePlate {
+        width_mm: f64,
+        length_mm: f64,
+        thickness_mm: f64,
+        radius_x_mm: f64,
+        radius_y_mm: f64,
+    },
+    /// A mesh file (STL or OBJ, mm), resolved against the scene file's folder.
+    Mesh { file: PathBuf },
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorkpieceSpec {
+    pub shape: WorkpieceShape,
+    /// Resolved pose (from `position_mm`/`rpy_deg` or from the seeded placement).
+    pub world_from_workpiece: Isometry3<f64>,
+    /// Diffuse reflectance 0..1.
+    pub albedo: f64,
+}
+
+/// A box table, axis-aligned in the world.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableSpec {
+    pub top_center_in_world: Point3<f64>,
+    /// x, y extent and thickness, mm.
+    pub size_mm: Vector3<f64>,
+    pub albedo: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotSpec {
+    pub world_from_base: Isometry3<f64>,
+    pub error_seed: u64,
+    pub link_error_mm: f64,
+    pub zero_offset_rad: f64,
+}
+
+/// A pinhole camera as the scene gives it (the twin's `PinholeCamera` is built from it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraSpec {
+    /// Camera looks along its +z, x right, y down.
+    pub world_from_camera: Isometry3<f64>,
+    pub width_px: u32,
+    pub height_px: u32,
+    pub focal_px: f64,
+    /// Gray levels (0..255 scale).
+    pub noise_sigma: f64,
+    pub seed: u64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct LaserSpec {
+    /// The head shoots its central beam along its +z.
+    pub world_from_head: Isometry3<f64>,
+    /// Spots per side (odd).
+    pub grid: u32,
+    pub pitch_rad: f64,
+    pub spot_radius_mm: f64,
+    pub dout: u32,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarkerSpec {
+    pub id: u32,
+    pub position_in_flange: Point3<f64>,
+    pub radius_mm: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ToolSpec {
+    pub tcp_in_flange: Vector3<f64>,
+    pub body_radius_mm: f64,
+    pub markers: Vec<MarkerSpec>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct StartSpec {
+    /// Camera 0 pixels (u right, v down; pixel (0,0) covers [0,1)x[0,1)).
+    pub pixel: Point2<f64>,
+    pub direction_pixel: Point2<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegionSpec {
+    pub camera: usize,
+    pub polygon_px: Vec<Point2<f64>>,
+}
+
+impl Scene {
+    /// Read, parse and validate a scene file.
+    pub fn load(file: impl AsRef<Path>) -> Result<Scene, SceneError> {
+        let file = file.as_ref();
+        let text = std::fs::read_to_string(file).map_err(|source| SceneError::Read {
+            file: file.to_path_buf(),
+            source,
+        })?;
+        Scene::parse(&text, file)
+    }
+
+    /// Parse and validate scene text; `file` names it in errors and anchors relative paths.
+    pub fn parse(text: &str, file: &Path) -> Result<Scene, SceneError> {
+        let raw: schema::SceneFile = toml::from_str(text).map_err(|e| SceneError::Parse {
+            file: file.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        validate::validate(&raw, file)
+    }
+
+    /// The folder relative paths in the scene are resolved against.
+    pub fn folder(&self) -> &Path {
+        self.file.parent().unwrap_or(Path::new(""))
+    }
+}

@@ -1,0 +1,275 @@
+//! The scene file as written (TOML, serde): millimetres and degrees, every table closed to
+//! unknown keys. [`super::Scene::parse`] turns this raw form into the validated [`super::Scene`].
+//!
+//! Layout of a scene file (see `scenes/sphere_square30.toml` for a complete one):
+//!
+//! ```toml
+//! seed = 1
+//! path = "paths/square30.toml"
+//! [workpiece]                 # one shape table, and either a pose or a placement
+//! sphere = { radius_mm = 120.0 }
+//! position_mm = [850.0, 0.0, 520.0]
+//! rpy_deg = [0.0, 0.0, 0.0]
+//! [table]
+//! top_center_mm = [850.0, 0.0, 400.0]
+//! size_mm = [600.0, 600.0, 40.0]
+//! [robot]
+//! world_from_base = { position_mm = [0.0, 0.0, 450.0], rpy_deg = [0.0, 0.0, 0.0] }
+//! error_seed = 11
+//! [[camera]]
+//! position_mm = [1100.0, -650.0, 1350.0]
+//! look_at_mm = [850.0, 0.0, 640.0]
+//! width_px = 640
+//! height_px = 480
+//! fov_deg = 30.0
+//! [laser]
+//! position_mm = [850.0, 0.0, 1040.0]
+//! look_at_mm = [850.0, 0.0, 640.0]
+//! pitch_deg = 1.67
+//! spot_radius_mm = 1.0
+//! dout = 1
+//! [tool]
+//! tcp_in_flange_mm = [0.0, 0.0, 200.0]
+//! [[tool.marker]]
+//! id = 0
+//! position_in_flange_mm = [40.0, 0.0, 80.0]
+//! radius_mm = 4.0
+//! [start]
+//! pixel = [320.0, 240.0]
+//! direction_pixel = [340.0, 240.0]
+//! [[region]]
+//! camera = 0
+//! polygon_px = [[200.0, 150.0], [440.0, 150.0], [440.0, 330.0], [200.0, 330.0]]
+//! ```
+//!
+//! rpy_deg is roll about x, pitch about y, yaw about z, applied in that order about the fixed
+//! axes: R = Rz(yaw) Ry(pitch) Rx(roll).
+
+use serde::{Deserialize, Serialize};
+
+/// The whole scene file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    /// Master seed for the twin's other random draws (dynamics noise, ...).
+    #[serde(default)]
+    pub seed: u64,
+    /// The CAD path file, relative to the scene file (e.g. "paths/square30.toml").
+    pub path: String,
+    pub workpiece: WorkpieceFile,
+    /// The table the workpiece rests on; none when absent.
+    #[serde(default)]
+    pub table: Option<TableFile>,
+    pub robot: RobotFile,
+    /// At least one camera; camera 0 is the one the start pixels refer to.
+    #[serde(rename = "camera")]
+    pub cameras: Vec<CameraFile>,
+    pub laser: LaserFile,
+    pub tool: ToolFile,
+    pub start: StartFile,
+    /// Camera-space regions (paper Fig. 5): spots outside them are ignored.
+    #[serde(default, rename = "region")]
+    pub regions: Vec<RegionFile>,
+}
+
+/// A rigid pose: position and roll, pitch, yaw.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseFile {
+    pub position_mm: [f64; 3],
+    #[serde(default)]
+    pub rpy_deg: [f64; 3],
+}
+
+/// The workpiece: exactly one shape table, and either `position_mm` (with optional
+/// `rpy_deg`) or `placement`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorkpieceFile {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sphere: Option<SphereFile>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cylinder_plate: Option<CylinderPlateFile>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dome_plate: Option<DoublePlateFile>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub saddle_plate: Option<DoublePlateFile>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mesh: Option<MeshFile>,
+    /// World position of the workpiece frame origin (sphere: its centre; plates: the centre of
+    /// the top surface; mesh: the file's origin).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_mm: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rpy_deg: Option<[f64; 3]>,
+    /// Seeded random placement instead of a pose.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement: Option<PlacementFile>,
+    /// Diffuse reflectance of the part, 0..1 (clay: 0.7).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub albedo: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphereFile {
+    pub radius_mm: f64,
+}
+
+/// A plate bent about one axis: the top surface is a cylinder of `bend_radius_mm` (positive:
+/// bulging up, negative: hollow), `length_mm` along x (the curved direction, as arc length),
+/// `width_mm` along y.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CylinderPlateFile {
+    pub width_mm: f64,
+    pub length_mm: f64,
+    pub thickness_mm: f64,
+    pub bend_radius_mm: f64,
+}
+
+/// A plate bent in two directions (a torus patch): radius `radius_x_mm` along x and
+/// `radius_y_mm` along y at the centre; same signs: dome, opposite signs: saddle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DoublePlateFile {
+    pub width_mm: f64,
+    pub length_mm: f64,
+    pub thickness_mm: f64,
+    pub radius_x_mm: f64,
+    pub radius_y_mm: f64,
+}
+
+/// A triangle mesh file (STL binary or ASCII, or OBJ), in mm, relative to the scene file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshFile {
+    pub file: String,
+}
+
+/// Seeded random placement: position uniform in the box, yaw uniform in [0, 360) degrees.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlacementFile {
+    pub seed: u64,
+    pub reach_box_min_mm: [f64; 3],
+    pub reach_box_max_mm: [f64; 3],
+}
+
+/// A box table: its top face centre and its size (x, y, thickness).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableFile {
+    pub top_center_mm: [f64; 3],
+    pub size_mm: [f64; 3],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub albedo: Option<f64>,
+}
+
+fn default_link_error_mm() -> f64 {
+    0.5
+}
+fn default_zero_offset_deg() -> f64 {
+    0.05
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotFile {
+    pub world_from_base: PoseFile,
+    pub error_seed: u64,
+    /// Standard deviation of the true link lengths and offsets around nominal, mm.
+    #[serde(default = "default_link_error_mm")]
+    pub link_error_mm: f64,
+    /// Standard deviation of the true joint zero offsets, degrees.
+    #[serde(default = "default_zero_offset_deg")]
+    pub zero_offset_deg: f64,
+}
+
+fn default_up() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraFile {
+    pub position_mm: [f64; 3],
+    pub look_at_mm: [f64; 3],
+    /// World direction that appears up in the image (default +z).
+    #[serde(default = "default_up")]
+    pub up: [f64; 3],
+    pub width_px: u32,
+    pub height_px: u32,
+    /// Horizontal field of view; give this or `focal_px`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fov_deg: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub focal_px: Option<f64>,
+    /// Sensor noise, standard deviation in gray levels (0..255 scale).
+    #[serde(default)]
+    pub noise_sigma: f64,
+    #[serde(default)]
+    pub seed: u64,
+}
+
+fn default_grid() -> u32 {
+    7
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaserFile {
+    pub position_mm: [f64; 3],
+    /// The grid's central ray points here; give this or `rpy_deg` (head +z is the central ray).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub look_at_mm: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rpy_deg: Option<[f64; 3]>,
+    /// With `look_at_mm`: the world direction of the head's -y axis (default +z, or +x when
+    /// the head looks along z).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub up: Option<[f64; 3]>,
+    /// Spots per side (odd); 7 for the paper's 7x7 head.
+    #[serde(default = "default_grid")]
+    pub grid: u32,
+    /// Angle between neighbouring beams.
+    pub pitch_deg: f64,
+    pub spot_radius_mm: f64,
+    /// The digital output (DOUT) index that switches the laser.
+    pub dout: u32,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ToolFile {
+    pub tcp_in_flange_mm: [f64; 3],
+    /// Torch body radius for the occluder and the picture (default 15 mm).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub body_radius_mm: Option<f64>,
+    #[serde(default, rename = "marker")]
+    pub markers: Vec<MarkerFile>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MarkerFile {
+    pub id: u32,
+    pub position_in_flange_mm: [f64; 3],
+    pub radius_mm: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartFile {
+    /// The start point as seen in camera 0, pixels (u right, v down).
+    pub pixel: [f64; 2],
+    /// A pixel in camera 0 a little way along the reference direction.
+    pub direction_pixel: [f64; 2],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegionFile {
+    pub camera: usize,
+    pub polygon_px: Vec<[f64; 2]>,
+}

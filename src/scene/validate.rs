@@ -1,0 +1,694 @@
+//! Validation: the raw [`SceneFile`] to the validated [`Scene`]. Every check names the file, the
+//! field, the value and what is accepted (`scenes/x.toml: camera[1].width_px = 0: must be at
+//! least 16`). Degrees become radians here; rpy is R = Rz(yaw) Ry(pitch) Rx(roll).
+
+use std::path::Path;
+
+use nalgebra::{
+    Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector3,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::schema::{CameraFile, DoublePlateFile, LaserFile, PoseFile, SceneFile, WorkpieceFile};
+use super::{
+    CameraSpec, LaserSpec, MarkerSpec, RegionSpec, RobotSpec, Scene, SceneError, StartSpec,
+    TableSpec, ToolSpec, WorkpieceShape, WorkpieceSpec,
+};
+
+/// Largest coordinate accepted anywhere, mm (a cell is a few metres).
+const MAX_COORD_MM: f64 = 100_000.0;
+
+struct Check<'a> {
+    file: &'a Path,
+}
+
+impl Check<'_> {
+    fn err(&self, field: &str, value: impl std::fmt::Display, accepted: &str) -> SceneError {
+        SceneError::Invalid {
+            file: self.file.to_path_buf(),
+            field: field.to_string(),
+            value: value.to_string(),
+            accepted: accepted.to_string(),
+        }
+    }
+
+    fn point(&self, field: &str, v: [f64; 3]) -> Result<Point3<f64>, SceneError> {
+        if v.iter().all(|c| c.is_finite() && c.abs() <= MAX_COORD_MM) {
+            Ok(Point3::new(v[0], v[1], v[2]))
+        } else {
+            Err(self.err(
+                field,
+                fmt3(v),
+                "each coordinate must be finite and within +-100000 mm",
+            ))
+        }
+    }
+
+    fn angles(&self, field: &str, v: [f64; 3]) -> Result<Vector3<f64>, SceneError> {
+        if v.iter().all(|c| c.is_finite() && c.abs() <= 720.0) {
+            Ok(Vector3::new(v[0], v[1], v[2]).map(f64::to_radians))
+        } else {
+            Err(self.err(
+                field,
+                fmt3(v),
+                "each angle must be finite and within +-720 deg",
+            ))
+        }
+    }
+
+    /// `lo < v <= hi` (open below) or `lo <= v <= hi` (closed).
+    fn range(
+        &self,
+        field: &str,
+        v: f64,
+        lo: f64,
+        hi: f64,
+        open_lo: bool,
+    ) -> Result<f64, SceneError> {
+        let ok = v.is_finite() && v <= hi && if open_lo { v > lo } else { v >= lo };
+        if ok {
+            Ok(v)
+        } else {
+            let accepted = if open_lo {
+                format!("must be greater than {lo} and at most {hi}")
+            } else {
+                format!("must be between {lo} and {hi}")
+            };
+            Err(self.err(field, v, &accepted))
+        }
+    }
+
+    fn pose(&self, field: &str, p: &PoseFile) -> Result<Isometry3<f64>, SceneError> {
+        let t = self.point(&format!("{field}.position_mm"), p.position_mm)?;
+        let rpy = self.angles(&format!("{field}.rpy_deg"), p.rpy_deg)?;
+        Ok(pose_from_rpy(t, rpy))
+    }
+
+    /// A frame at `eye` looking at `target` (+z), x right, y down, `up` appearing up.
+    fn look_at(
+        &self,
+        field: &str,
+        eye: Point3<f64>,
+        target: Point3<f64>,
+        up: [f64; 3],
+    ) -> Result<Isometry3<f64>, SceneError> {
+        let forward = target - eye;
+        if forward.norm() < 1e-6 {
+            return Err(self.err(
+                &format!("{field}.look_at_mm"),
+                fmt3([target.x, target.y, target.z]),
+                "must differ from position_mm",
+            ));
+        }
+        let up_v = Vector3::new(up[0], up[1], up[2]);
+        if !up_v.iter().all(|c| c.is_finite()) || up_v.norm() < 1e-9 {
+            return Err(self.err(
+                &format!("{field}.up"),
+                fmt3(up),
+                "must be a finite non-zero vector",
+            ));
+        }
+        look_at_frame(eye, target, up_v).ok_or_else(|| {
+            self.err(
+                &format!("{field}.up"),
+                fmt3(up),
+                "must not be parallel to the viewing direction (look_at_mm - position_mm)",
+            )
+        })
+    }
+}
+
+/// Rotation R = Rz(yaw) Ry(pitch) Rx(roll) and translation `t`, angles in radians.
+pub fn pose_from_rpy(t: Point3<f64>, rpy_rad: Vector3<f64>) -> Isometry3<f64> {
+    let r = UnitQuaternion::from_euler_angles(rpy_rad.x, rpy_rad.y, rpy_rad.z);
+    Isometry3::from_parts(Translation3::from(t.coords), r)
+}
+
+/// The frame at `eye` with +z towards `target`, x right and y down in the picture when `up`
+/// points up; `None` when `up` is parallel to the view direction or the points coincide.
+pub fn look_at_frame(
+    eye: Point3<f64>,
+    target: Point3<f64>,
+    up: Vector3<f64>,
+) -> Option<Isometry3<f64>> {
+    let z = (target - eye).try_normalize(1e-9)?;
+    let x = z.cross(&up).try_normalize(1e-6 * up.norm().max(1e-300))?;
+    let y = z.cross(&x);
+    let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+    Some(Isometry3::from_parts(
+        Translation3::from(eye.coords),
+        UnitQuaternion::from_rotation_matrix(&rot),
+    ))
+}
+
+fn fmt3(v: [f64; 3]) -> String {
+    format!("[{}, {}, {}]", v[0], v[1], v[2])
+}
+
+fn fmt2(v: [f64; 2]) -> String {
+    format!("[{}, {}]", v[0], v[1])
+}
+
+/// Validate a parsed scene; `file` names it in errors and anchors relative paths.
+pub fn validate(raw: &SceneFile, file: &Path) -> Result<Scene, SceneError> {
+    let c = Check { file };
+    let folder = file.parent().unwrap_or(Path::new(""));
+
+    if raw.path.trim().is_empty() {
+        return Err(c.err(
+            "path",
+            "\"\"",
+            "must name a CAD path file, e.g. \"paths/square30.toml\"",
+        ));
+    }
+    let workpiece = workpiece(&c, &raw.workpiece, folder)?;
+    let table = match &raw.table {
+        None => None,
+        Some(t) => {
+            let top = c.point("table.top_center_mm", t.top_center_mm)?;
+            let s = t.size_mm;
+            if !s
+                .iter()
+                .all(|v| v.is_finite() && *v > 0.0 && *v <= 20_000.0)
+            {
+                return Err(c.err(
+                    "table.size_mm",
+                    fmt3(s),
+                    "each size must be greater than 0 and at most 20000 mm",
+                ));
+            }
+            let albedo = c.range("table.albedo", t.albedo.unwrap_or(0.5), 0.0, 1.0, false)?;
+            Some(TableSpec {
+                top_center_in_world: top,
+                size_mm: Vector3::new(s[0], s[1], s[2]),
+                albedo,
+            })
+        }
+    };
+    let robot = RobotSpec {
+        world_from_base: c.pose("robot.world_from_base", &raw.robot.world_from_base)?,
+        error_seed: raw.robot.error_seed,
+        link_error_mm: c.range(
+            "robot.link_error_mm",
+            raw.robot.link_error_mm,
+            0.0,
+            10.0,
+            false,
+        )?,
+        zero_offset_rad: c
+            .range(
+                "robot.zero_offset_deg",
+                raw.robot.zero_offset_deg,
+                0.0,
+                5.0,
+                false,
+            )?
+            .to_radians(),
+    };
+    if raw.cameras.is_empty() {
+        return Err(c.err("camera", "[]", "at least one [[camera]] table is needed"));
+    }
+    let cameras = raw
+        .cameras
+        .iter()
+        .enumerate()
+        .map(|(i, cam)| camera(&c, i, cam))
+        .collect::<Result<Vec<_>, _>>()?;
+    let laser = laser(&c, &raw.laser)?;
+    let tool = tool(&c, raw)?;
+    let cam0 = &cameras[0];
+    let in_frame = |field: &str, p: [f64; 2]| -> Result<Point2<f64>, SceneError> {
+        let (w, h) = (cam0.width_px as f64, cam0.height_px as f64);
+        if p[0].is_finite()
+            && p[1].is_finite()
+            && (0.0..w).contains(&p[0])
+            && (0.0..h).contains(&p[1])
+        {
+            Ok(Point2::new(p[0], p[1]))
+        } else {
+            Err(c.err(
+                field,
+                fmt2(p),
+                &format!("must lie inside camera 0's frame: u in [0, {w}), v in [0, {h})"),
+            ))
+        }
+    };
+    let start = StartSpec {
+        pixel: in_frame("start.pixel", raw.start.pixel)?,
+        direction_pixel: in_frame("start.direction_pixel", raw.start.direction_pixel)?,
+    };
+    if (start.direction_pixel - start.pixel).norm() < 1.0 {
+        return Err(c.err(
+            "start.direction_pixel",
+            fmt2(raw.start.direction_pixel),
+            "must lie at least 1 px away from start.pixel",
+        ));
+    }
+    let mut regions = Vec::new();
+    for (i, r) in raw.regions.iter().enumerate() {
+        if r.camera >= cameras.len() {
+            return Err(c.err(
+                &format!("region[{i}].camera"),
+                r.camera,
+                &format!("must be a camera index below {}", cameras.len()),
+            ));
+        }
+        let field = format!("region[{i}].polygon_px");
+        if r.polygon_px.len() < 3 {
+            return Err(c.err(
+                &field,
+                format!("{} vertices", r.polygon_px.len()),
+                "needs at least 3 vertices",
+            ));
+        }
+        if let Some(p) = r
+            .polygon_px
+            .iter()
+            .find(|p| !(p[0].is_finite() && p[1].is_finite()))
+        {
+            return Err(c.err(&field, fmt2(*p), "every vertex must be finite"));
+        }
+        let poly: Vec<Point2<f64>> = r
+            .polygon_px
+            .iter()
+            .map(|p| Point2::new(p[0], p[1]))
+            .collect();
+        let area = polygon_area_px2(&poly);
+        if area.abs() < 1.0 {
+            return Err(c.err(
+                &field,
+                format!("area {area} px^2"),
+                "must enclose at least 1 px^2",
+            ));
+        }
+        regions.push(RegionSpec {
+            camera: r.camera,
+            polygon_px: poly,
+        });
+    }
+    Ok(Scene {
+        file: file.to_path_buf(),
+        seed: raw.seed,
+        path: raw.path.clone(),
+        path_file: folder.join(&raw.path),
+        workpiece,
+        table,
+        robot,
+        cameras,
+        laser,
+        tool,
+        start,
+        regions,
+    })
+}
+
+/// Signed area (shoelace) of a polygon in pixels^2.
+pub fn polygon_area_px2(poly: &[Point2<f64>]) -> f64 {
+    let n = poly.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (poly[i], poly[(i + 1) % n]);
+            a.x * b.y - b.x * a.y
+        })
+        .sum::<f64>()
+        / 2.0
+}
+
+fn workpiece(c: &Check, w: &WorkpieceFile, folder: &Path) -> Result<WorkpieceSpec, SceneError> {
+    let given: Vec<&str> = [
+        ("sphere", w.sphere.is_some()),
+        ("cylinder_plate", w.cylinder_plate.is_some()),
+        ("dome_plate", w.dome_plate.is_some()),
+        ("saddle_plate", w.saddle_plate.is_some()),
+        ("mesh", w.mesh.is_some()),
+    ]
+    .into_iter()
+    .filter_map(|(n, g)| g.then_some(n))
+    .collect();
+    if given.len() != 1 {
+        return Err(c.err(
+            "workpiece",
+            format!("{} shapes ({})", given.len(), given.join(", ")),
+            "exactly one of sphere, cylinder_plate, dome_plate, saddle_plate, mesh must be given",
+        ));
+    }
+    let shape = if let Some(s) = &w.sphere {
+        WorkpieceShape::Sphere {
+            radius_mm: c.range(
+                "workpiece.sphere.radius_mm",
+                s.radius_mm,
+                1.0,
+                5000.0,
+                false,
+            )?,
+        }
+    } else if let Some(p) = &w.cylinder_plate {
+        let f = "workpiece.cylinder_plate";
+        let width_mm = c.range(&format!("{f}.width_mm"), p.width_mm, 0.0, 5000.0, true)?;
+        let length_mm = c.range(&format!("{f}.length_mm"), p.length_mm, 0.0, 5000.0, true)?;
+        let thickness_mm = c.range(
+            &format!("{f}.thickness_mm"),
+            p.thickness_mm,
+            0.0,
+            100.0,
+            true,
+        )?;
+        let r = p.bend_radius_mm;
+        if !(r.is_finite()
+            && r.abs() > 2.0 * thickness_mm
+            && r.abs() <= 1e6
+            && length_mm <= std::f64::consts::PI * r.abs())
+        {
+            return Err(c.err(
+                &format!("{f}.bend_radius_mm"),
+                r,
+                &format!(
+                    "its magnitude must exceed twice the thickness ({}) and length_mm / pi ({:.3}) and be at most 1e6 (sign: + bulges up, - hollow)",
+                    2.0 * thickness_mm,
+                    length_mm / std::f64::consts::PI
+                ),
+            ));
+        }
+        WorkpieceShape::CylinderPlate {
+            width_mm,
+            length_mm,
+            thickness_mm,
+            bend_radius_mm: r,
+        }
+    } else if let Some(p) = &w.dome_plate {
+        double_plate(c, "workpiece.dome_plate", p, true)?
+    } else if let Some(p) = &w.saddle_plate {
+        double_plate(c, "workpiece.saddle_plate", p, false)?
+    } else if let Some(m) = &w.mesh {
+        if m.file.trim().is_empty() {
+            return Err(c.err(
+                "workpiece.mesh.file",
+                "\"\"",
+                "must name an STL or OBJ file relative to the scene file",
+            ));
+        }
+        let lower = m.file.to_ascii_lowercase();
+        if !(lower.ends_with(".stl") || lower.ends_with(".obj")) {
+            return Err(c.err(
+                "workpiece.mesh.file",
+                format!("{:?}", m.file),
+                "must end in .stl or .obj",
+            ));
+        }
+        WorkpieceShape::Mesh {
+            file: folder.join(&m.file),
+        }
+    } else {
+        unreachable!("exactly one shape was checked above")
+    };
+
+    let world_from_workpiece = match (&w.position_mm, &w.placement) {
+        (Some(p), None) => {
+            let t = c.point("workpiece.position_mm", *p)?;
+            let rpy = c.angles("workpiece.rpy_deg", w.rpy_deg.unwrap_or([0.0; 3]))?;
+            pose_from_rpy(t, rpy)
+        }
+        (None, Some(pl)) => {
+            if w.rpy_deg.is_some() {
+                return Err(c.err(
+                    "workpiece.rpy_deg",
+                    fmt3(w.rpy_deg.unwrap_or_default()),
+                    "must not be given with placement (the placement draws the yaw)",
+                ));
+            }
+            let lo = c.point("workpiece.placement.reach_box_min_mm", pl.reach_box_min_mm)?;
+            let hi = c.point("workpiece.placement.reach_box_max_mm", pl.reach_box_max_mm)?;
+            if (0..3).any(|k| hi[k] < lo[k]) {
+                return Err(c.err(
+                    "workpiece.placement.reach_box_max_mm",
+                    fmt3(pl.reach_box_max_mm),
+                    &format!(
+                        "must be at least reach_box_min_mm {} in every coordinate",
+                        fmt3(pl.reach_box_min_mm)
+                    ),
+                ));
+            }
+            let mut rng = ChaCha8Rng::seed_from_u64(pl.seed);
+            let mut t = Point3::origin();
+            for k in 0..3 {
+                t[k] = lo[k] + rng.random::<f64>() * (hi[k] - lo[k]);
+            }
+            let yaw = rng.random::<f64>() * std::f64::consts::TAU;
+            pose_from_rpy(t, Vector3::new(0.0, 0.0, yaw))
+        }
+        (Some(_), Some(_)) => {
+            return Err(c.err(
+                "workpiece.placement",
+                "given with position_mm",
+                "give either position_mm (and rpy_deg) or placement, not both",
+            ));
+        }
+        (None, None) => {
+            return Err(c.err("workpiece.position_mm", "missing", "give either position_mm (and rpy_deg) or placement = { seed, reach_box_min_mm, reach_box_max_mm }"));
+        }
+    };
+    let albedo = c.range("workpiece.albedo", w.albedo.unwrap_or(0.7), 0.0, 1.0, false)?;
+    Ok(WorkpieceSpec {
+        shape,
+        world_from_workpiece,
+        albedo,
+    })
+}
+
+fn double_plate(
+    c: &Check,
+    f: &str,
+    p: &DoublePlateFile,
+    dome: bool,
+) -> Result<WorkpieceShape, SceneError> {
+    let width_mm = c.range(&format!("{f}.width_mm"), p.width_mm, 0.0, 5000.0, true)?;
+    let length_mm = c.range(&format!("{f}.length_mm"), p.length_mm, 0.0, 5000.0, true)?;
+    let thickness_mm = c.range(
+        &format!("{f}.thickness_mm"),
+        p.thickness_mm,
+        0.0,
+        100.0,
+        true,
+    )?;
+    let (rx, ry) = (p.radius_x_mm, p.radius_y_mm);
+    let pi = std::f64::consts::PI;
+    if !(rx.is_finite()
+        && rx.abs() > 2.0 * thickness_mm
+        && rx.abs() <= 1e6
+        && length_mm <= pi * rx.abs())
+    {
+        return Err(c.err(
+            &format!("{f}.radius_x_mm"),
+            rx,
+            &format!("its magnitude must exceed twice the thickness ({}) and length_mm / pi ({:.3}) and be at most 1e6", 2.0 * thickness_mm, length_mm / pi),
+        ));
+    }
+    if !(ry.is_finite()
+        && ry.abs() > 2.0 * thickness_mm
+        && ry.abs() <= 1e6
+        && width_mm <= pi * ry.abs())
+    {
+        return Err(c.err(
+            &format!("{f}.radius_y_mm"),
+            ry,
+            &format!("its magnitude must exceed twice the thickness ({}) and width_mm / pi ({:.3}) and be at most 1e6", 2.0 * thickness_mm, width_mm / pi),
+        ));
+    }
+    if dome != (rx.signum() == ry.signum()) {
+        let accepted = if dome {
+            "must have the sign of radius_x_mm for a dome (use saddle_plate for opposite signs)"
+        } else {
+            "must have the opposite sign of radius_x_mm for a saddle (use dome_plate for equal signs)"
+        };
+        return Err(c.err(&format!("{f}.radius_y_mm"), ry, accepted));
+    }
+    // The torus must not pinch across the width: the radius along x at the plate's edge keeps
+    // the sign of radius_x_mm and at least half its size.
+    let beta = width_mm / (2.0 * ry.abs());
+    let rho_edge = rx - ry + ry * beta.cos();
+    if rho_edge * rx.signum() < 0.5 * rx.abs() {
+        return Err(c.err(
+            &format!("{f}.width_mm"),
+            width_mm,
+            &format!("too wide for these radii: the x radius at the plate's edge ({rho_edge:.1} mm) must keep at least half of radius_x_mm ({rx})"),
+        ));
+    }
+    Ok(WorkpieceShape::DoublePlate {
+        width_mm,
+        length_mm,
+        thickness_mm,
+        radius_x_mm: rx,
+        radius_y_mm: ry,
+    })
+}
+
+fn camera(c: &Check, i: usize, cam: &CameraFile) -> Result<CameraSpec, SceneError> {
+    let f = format!("camera[{i}]");
+    let eye = c.point(&format!("{f}.position_mm"), cam.position_mm)?;
+    let target = c.point(&format!("{f}.look_at_mm"), cam.look_at_mm)?;
+    let world_from_camera = c.look_at(&f, eye, target, cam.up)?;
+    for (name, v) in [("width_px", cam.width_px), ("height_px", cam.height_px)] {
+        if v < 16 {
+            return Err(c.err(&format!("{f}.{name}"), v, "must be at least 16"));
+        }
+        if v > 8192 {
+            return Err(c.err(&format!("{f}.{name}"), v, "must be at most 8192"));
+        }
+    }
+    let half_w = cam.width_px as f64 / 2.0;
+    let focal_px = match (cam.fov_deg, cam.focal_px) {
+        (Some(fov), None) => {
+            let fov = c.range(&format!("{f}.fov_deg"), fov, 1.0, 170.0, false)?;
+            half_w / (fov.to_radians() / 2.0).tan()
+        }
+        (None, Some(fp)) => c.range(&format!("{f}.focal_px"), fp, 1.0, 1e6, false)?,
+        (Some(fov), Some(_)) => {
+            return Err(c.err(
+                &format!("{f}.fov_deg"),
+                fov,
+                "give either fov_deg or focal_px, not both",
+            ));
+        }
+        (None, None) => {
+            return Err(c.err(
+                &format!("{f}.fov_deg"),
+                "missing",
+                "give fov_deg (horizontal field of view) or focal_px",
+            ));
+        }
+    };
+    let noise_sigma = c.range(
+        &format!("{f}.noise_sigma"),
+        cam.noise_sigma,
+        0.0,
+        64.0,
+        false,
+    )?;
+    Ok(CameraSpec {
+        world_from_camera,
+        width_px: cam.width_px,
+        height_px: cam.height_px,
+        focal_px,
+        noise_sigma,
+        seed: cam.seed,
+    })
+}
+
+fn laser(c: &Check, l: &LaserFile) -> Result<LaserSpec, SceneError> {
+    let eye = c.point("laser.position_mm", l.position_mm)?;
+    let world_from_head = match (l.look_at_mm, l.rpy_deg) {
+        (Some(t), None) => {
+            let target = c.point("laser.look_at_mm", t)?;
+            let up = match l.up {
+                Some(u) => u,
+                None => {
+                    let d = target - eye;
+                    if d.cross(&Vector3::z()).norm() < 1e-6 * d.norm() {
+                        [1.0, 0.0, 0.0]
+                    } else {
+                        [0.0, 0.0, 1.0]
+                    }
+                }
+            };
+            c.look_at("laser", eye, target, up)?
+        }
+        (None, Some(rpy)) => pose_from_rpy(eye, c.angles("laser.rpy_deg", rpy)?),
+        (Some(_), Some(rpy)) => {
+            return Err(c.err(
+                "laser.rpy_deg",
+                fmt3(rpy),
+                "give either look_at_mm or rpy_deg, not both",
+            ));
+        }
+        (None, None) => {
+            return Err(c.err(
+                "laser.look_at_mm",
+                "missing",
+                "give look_at_mm or rpy_deg for the head's aim",
+            ));
+        }
+    };
+    if l.grid % 2 == 0 || l.grid > 15 {
+        return Err(c.err(
+            "laser.grid",
+            l.grid,
+            "must be an odd number from 1 to 15 (7 for the paper's head)",
+        ));
+    }
+    let pitch = c.range("laser.pitch_deg", l.pitch_deg, 0.0, 10.0, true)?;
+    if (l.grid as f64 - 1.0) / 2.0 * pitch > 60.0 {
+        return Err(c.err(
+            "laser.pitch_deg",
+            pitch,
+            "the grid's outer beams must stay within 60 deg of the centre",
+        ));
+    }
+    let spot_radius_mm = c.range("laser.spot_radius_mm", l.spot_radius_mm, 0.0, 20.0, true)?;
+    if l.dout == 0 || l.dout > 512 {
+        return Err(c.err(
+            "laser.dout",
+            l.dout,
+            "must be a digital output index from 1 to 512",
+        ));
+    }
+    Ok(LaserSpec {
+        world_from_head,
+        grid: l.grid,
+        pitch_rad: pitch.to_radians(),
+        spot_radius_mm,
+        dout: l.dout,
+    })
+}
+
+fn tool(c: &Check, raw: &SceneFile) -> Result<ToolSpec, SceneError> {
+    let t = &raw.tool;
+    let tcp = c.point("tool.tcp_in_flange_mm", t.tcp_in_flange_mm)?;
+    if tcp.coords.norm() > 2000.0 {
+        return Err(c.err(
+            "tool.tcp_in_flange_mm",
+            fmt3(t.tcp_in_flange_mm),
+            "must lie within 2000 mm of the flange",
+        ));
+    }
+    let body_radius_mm = c.range(
+        "tool.body_radius_mm",
+        t.body_radius_mm.unwrap_or(15.0),
+        0.0,
+        200.0,
+        true,
+    )?;
+    let mut markers = Vec::new();
+    for (i, m) in t.markers.iter().enumerate() {
+        let f = format!("tool.marker[{i}]");
+        if t.markers[..i].iter().any(|o| o.id == m.id) {
+            return Err(c.err(
+                &format!("{f}.id"),
+                m.id,
+                "must be unique among the tool's markers",
+            ));
+        }
+        let p = c.point(
+            &format!("{f}.position_in_flange_mm"),
+            m.position_in_flange_mm,
+        )?;
+        let r = c.range(&format!("{f}.radius_mm"), m.radius_mm, 0.0, 50.0, true)?;
+        markers.push(MarkerSpec {
+            id: m.id,
+            position_in_flange: p,
+            radius_mm: r,
+        });
+    }
+    if markers.is_empty() {
+        return Err(c.err(
+            "tool.marker",
+            "[]",
+            "at least one [[tool.marker]] is needed for view calibration",
+        ));
+    }
+    Ok(ToolSpec {
+        tcp_in_flange: tcp.coords,
+        body_radius_mm,
+        markers,
+    })
+}

@@ -1,0 +1,497 @@
+//! The twin's world: the workpiece, the table, the arm's links and the tool as triangle meshes
+//! in world coordinates (mm), ray casts against all of them (the laser, camera visibility), the
+//! ground truth of the workpiece surface for the evaluator, and the plain mesh description the
+//! renderer draws.
+//!
+//! Map of the module:
+//! - [`mesh`]: the one mesh type, its checks, parry conversion;
+//! - [`mesh_file`]: STL (binary, ASCII) and OBJ readers, binary STL writer;
+//! - [`shape`]: analytic surfaces (sphere, cylinder plate, torus plate: dome and saddle),
+//!   exact projections;
+//! - [`tessellate`]: analytic shapes to meshes, measured tessellation error;
+//! - [`occluder`]: boxes, cylinders, balls, arm links;
+//! - [`wavy`]: the generated wavy plate of `scenes/wavy_plate.toml`;
+//! - [`laser`]: the 7x7 beam grid;
+//! - [`camera`]: pinhole cameras (projection, viewing rays).
+
+pub mod camera;
+pub mod laser;
+pub mod mesh;
+pub mod mesh_file;
+pub mod occluder;
+pub mod shape;
+pub mod tessellate;
+pub mod wavy;
+
+use nalgebra::{Isometry3, Point3, Unit, Vector3};
+use parry3d_f64::query::{PointQueryWithLocation, Ray, RayCast};
+use parry3d_f64::shape::TriMesh;
+
+pub use camera::PinholeCamera;
+pub use laser::{LaserSpot, cast_laser};
+pub use mesh::{Mesh, MeshError};
+pub use occluder::LinkSegment;
+pub use shape::{AnalyticSurface, SurfacePoint};
+
+use crate::scene::{LaserSpec, Scene, TableSpec, ToolSpec, WorkpieceShape};
+use mesh::{to_dvec, to_point, to_vector, vec_to_dvec};
+use tessellate::{SphereTessellation, plate_mesh, plate_steps_mm, sphere_mesh};
+
+/// Sag budget for the analytic tessellations, mm (the acceptance figure is 2 micrometres).
+pub const TESSELLATION_SAG_MM: f64 = 0.0018;
+
+/// Distance tolerance of the occlusion test, mm: a camera sees a point when its viewing ray
+/// hits nothing nearer than the point minus this.
+pub const OCCLUSION_TOLERANCE_MM: f64 = 0.05;
+
+/// What can go wrong building the world.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    /// A mesh (the workpiece file, or one built from the scene) is broken: see the message.
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+}
+
+/// Which body of the world.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum BodyKind {
+    Workpiece,
+    Table,
+    Arm,
+    /// The torch.
+    Tool,
+    /// The tool's visual markers (drawn bright).
+    Marker,
+}
+
+/// One rigid body: its mesh in world coordinates and parry's collision copy.
+#[derive(Clone)]
+pub struct Body {
+    pub kind: BodyKind,
+    pub mesh_in_world: Mesh,
+    pub trimesh: TriMesh,
+    /// Diffuse reflectance 0..1.
+    pub albedo: f64,
+}
+
+impl std::fmt::Debug for Body {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Body")
+            .field("kind", &self.kind)
+            .field("triangles", &self.mesh_in_world.triangles.len())
+            .field("albedo", &self.albedo)
+            .finish()
+    }
+}
+
+impl Body {
+    /// A body from a mesh in world coordinates; `None` for an empty mesh.
+    pub fn new(
+        kind: BodyKind,
+        mesh_in_world: Mesh,
+        albedo: f64,
+        name: &str,
+    ) -> Result<Option<Body>, MeshError> {
+        if mesh_in_world.triangles.is_empty() {
+            return Ok(None);
+        }
+        let trimesh = mesh_in_world.to_trimesh(name)?;
+        Ok(Some(Body {
+            kind,
+            mesh_in_world,
+            trimesh,
+            albedo,
+        }))
+    }
+}
+
+/// A ray's first hit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RayHit {
+    pub point_in_world: Point3<f64>,
+    /// The hit triangle's normal, facing the ray's origin.
+    pub normal_in_world: Unit<Vector3<f64>>,
+    pub distance_mm: f64,
+    pub body: BodyKind,
+}
+
+/// Why a camera does or does not see a point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Visibility {
+    Visible,
+    /// Behind the camera or outside the frame.
+    OutOfFrame,
+    /// The surface faces away from the camera.
+    BackFacing,
+    /// Something nearer along the viewing ray.
+    Occluded(BodyKind),
+}
+
+/// A plain mesh for the renderer, world coordinates in mm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderMesh {
+    pub kind: BodyKind,
+    pub vertices_in_world_mm: Vec<[f32; 3]>,
+    pub normals: Vec<[f32; 3]>,
+    /// Three per triangle, counter-clockwise seen from outside.
+    pub indices: Vec<u32>,
+    pub albedo: f32,
+}
+
+/// The workpiece: its ground-truth surface (analytic where the scene gives a shape) and pose.
+#[derive(Debug, Clone)]
+pub struct Workpiece {
+    pub shape: WorkpieceShape,
+    pub world_from_workpiece: Isometry3<f64>,
+    /// `None` for a mesh file: the mesh itself is the truth.
+    pub analytic: Option<AnalyticSurface>,
+    /// The tessellation in the workpiece frame.
+    pub mesh_in_workpiece: Mesh,
+}
+
+impl Workpiece {
+    /// Build the workpiece mesh from the scene's shape (loading a mesh file if it names one).
+    pub fn new(
+        shape: &WorkpieceShape,
+        world_from_workpiece: Isometry3<f64>,
+    ) -> Result<Workpiece, MeshError> {
+        let (analytic, mesh) = match *shape {
+            WorkpieceShape::Sphere { radius_mm } => (
+                Some(AnalyticSurface::Sphere { radius_mm }),
+                sphere_mesh(radius_mm, &SphereTessellation::for_radius(radius_mm)),
+            ),
+            WorkpieceShape::CylinderPlate {
+                width_mm,
+                length_mm,
+                thickness_mm,
+                bend_radius_mm,
+            } => {
+                let s = AnalyticSurface::Cylinder { bend_radius_mm };
+                let steps = plate_steps_mm(Some(bend_radius_mm), None, TESSELLATION_SAG_MM, 5.0);
+                (
+                    Some(s),
+                    plate_mesh(&s, length_mm, width_mm, thickness_mm, steps),
+                )
+            }
+            WorkpieceShape::DoublePlate {
+                width_mm,
+                length_mm,
+                thickness_mm,
+                radius_x_mm,
+                radius_y_mm,
+            } => {
+                let s = AnalyticSurface::Torus {
+                    radius_x_mm,
+                    radius_y_mm,
+                };
+                let steps = plate_steps_mm(
+                    Some(radius_x_mm),
+                    Some(radius_y_mm),
+                    TESSELLATION_SAG_MM,
+                    5.0,
+                );
+                (
+                    Some(s),
+                    plate_mesh(&s, length_mm, width_mm, thickness_mm, steps),
+                )
+            }
+            WorkpieceShape::Mesh { ref file } => (None, mesh_file::load_mesh_file(file)?),
+        };
+        Ok(Workpiece {
+            shape: shape.clone(),
+            world_from_workpiece,
+            analytic,
+            mesh_in_workpiece: mesh,
+        })
+    }
+}
+
+/// The twin's world.
+#[derive(Debug, Clone)]
+pub struct World {
+    pub workpiece: Workpiece,
+    /// Workpiece first, then the table, then the arm, tool and markers when set.
+    pub bodies: Vec<Body>,
+    pub cameras: Vec<PinholeCamera>,
+    pub laser: LaserSpec,
+    pub tool: ToolSpec,
+}
+
+impl World {
+    /// Build the world of a scene: workpiece and table; no arm until [`World::set_arm`].
+    pub fn from_scene(scene: &Scene) -> Result<World, WorldError> {
+        let wp = &scene.workpiece;
+        let workpiece = Workpiece::new(&wp.shape, wp.world_from_workpiece)?;
+        let mut bodies = Vec::new();
+        let wp_world = workpiece
+            .mesh_in_workpiece
+            .transformed(&wp.world_from_workpiece);
+        bodies.extend(Body::new(
+            BodyKind::Workpiece,
+            wp_world,
+            wp.albedo,
+            "workpiece",
+        )?);
+        if let Some(t) = &scene.table {
+            bodies.extend(Body::new(
+                BodyKind::Table,
+                table_mesh(t),
+                t.albedo,
+                "table",
+            )?);
+        }
+        Ok(World {
+            workpiece,
+            bodies,
+            cameras: scene.cameras.iter().map(PinholeCamera::from).collect(),
+            laser: scene.laser.clone(),
+            tool: scene.tool.clone(),
+        })
+    }
+
+    /// Place the arm (one cylinder per link segment, world frame) and, given the flange pose,
+    /// the tool (torch from the flange to the TCP) and its markers. Replaces any earlier arm.
+    pub fn set_arm(
+        &mut self,
+        links: &[LinkSegment],
+        world_from_flange: Option<&Isometry3<f64>>,
+    ) -> Result<(), WorldError> {
+        self.bodies
+            .retain(|b| !matches!(b.kind, BodyKind::Arm | BodyKind::Tool | BodyKind::Marker));
+        self.bodies.extend(Body::new(
+            BodyKind::Arm,
+            occluder::arm_mesh(links),
+            0.4,
+            "arm",
+        )?);
+        if let Some(w_f) = world_from_flange {
+            let (torch, markers) = tool_meshes(&self.tool, w_f);
+            self.bodies
+                .extend(Body::new(BodyKind::Tool, torch, 0.3, "tool")?);
+            self.bodies
+                .extend(Body::new(BodyKind::Marker, markers, 1.0, "markers")?);
+        }
+        Ok(())
+    }
+
+    /// The markers' centres in the world for a flange pose: (id, centre, radius mm).
+    pub fn markers_in_world(
+        &self,
+        world_from_flange: &Isometry3<f64>,
+    ) -> Vec<(u32, Point3<f64>, f64)> {
+        self.tool
+            .markers
+            .iter()
+            .map(|m| (m.id, world_from_flange * m.position_in_flange, m.radius_mm))
+            .collect()
+    }
+
+    /// The first hit of a ray (unit direction) within `max_mm`, over all bodies.
+    pub fn cast_ray(
+        &self,
+        origin: &Point3<f64>,
+        dir: &Unit<Vector3<f64>>,
+        max_mm: f64,
+    ) -> Option<RayHit> {
+        let ray = Ray::new(to_dvec(origin), vec_to_dvec(dir));
+        let mut best: Option<RayHit> = None;
+        for body in &self.bodies {
+            let limit = best.map(|b| b.distance_mm).unwrap_or(max_mm);
+            if let Some(hit) = body
+                .trimesh
+                .cast_local_ray_and_get_normal(&ray, limit, true)
+            {
+                if best.is_some_and(|b| b.distance_mm <= hit.time_of_impact) {
+                    continue;
+                }
+                let mut n = to_vector(hit.normal);
+                if n.dot(dir) > 0.0 {
+                    n = -n;
+                }
+                best = Some(RayHit {
+                    point_in_world: origin + dir.into_inner() * hit.time_of_impact,
+                    normal_in_world: Unit::try_new(n, 1e-12).unwrap_or(-*dir),
+                    distance_mm: hit.time_of_impact,
+                    body: body.kind,
+                });
+            }
+        }
+        best
+    }
+
+    /// Whether `camera` sees the surface point `point` with outward normal `normal`: in the
+    /// frame, facing the camera, and nothing nearer on the viewing ray.
+    pub fn visibility(
+        &self,
+        camera: &PinholeCamera,
+        point: &Point3<f64>,
+        normal: &Vector3<f64>,
+    ) -> Visibility {
+        if camera.project(point).is_none() {
+            return Visibility::OutOfFrame;
+        }
+        let to_camera = camera.centre_in_world() - point;
+        if normal.dot(&to_camera) <= 0.0 {
+            return Visibility::BackFacing;
+        }
+        let dist = to_camera.norm();
+        let dir = Unit::new_normalize(-to_camera);
+        match self.cast_ray(
+            &camera.centre_in_world(),
+            &dir,
+            dist - OCCLUSION_TOLERANCE_MM,
+        ) {
+            Some(hit) => Visibility::Occluded(hit.body),
+            None => Visibility::Visible,
+        }
+    }
+
+    /// The laser's spots now (the laser switched on).
+    pub fn laser_spots(&self) -> Vec<LaserSpot> {
+        cast_laser(self, &self.laser)
+    }
+
+    /// Ground truth: the closest point of the workpiece's true surface to `point_in_world`,
+    /// with the outward normal and the signed height (world frame). Analytic shapes answer
+    /// analytically (the top surface for plates); mesh files answer from the mesh, with the
+    /// normal interpolated from the vertex normals.
+    pub fn workpiece_surface_point(&self, point_in_world: &Point3<f64>) -> SurfacePoint {
+        let w_from_p = &self.workpiece.world_from_workpiece;
+        let p = w_from_p.inverse_transform_point(point_in_world);
+        let local = match &self.workpiece.analytic {
+            Some(s) => s.project(&p),
+            None => project_on_mesh(
+                &self.workpiece.mesh_in_workpiece,
+                self.bodies.first(),
+                w_from_p,
+                &p,
+            ),
+        };
+        SurfacePoint {
+            foot: w_from_p * local.foot,
+            normal: w_from_p * local.normal,
+            height_mm: local.height_mm,
+        }
+    }
+
+    /// Every body as a plain mesh for the renderer.
+    pub fn render_meshes(&self) -> Vec<RenderMesh> {
+        self.bodies
+            .iter()
+            .map(|b| RenderMesh {
+                kind: b.kind,
+                vertices_in_world_mm: b
+                    .mesh_in_world
+                    .vertices
+                    .iter()
+                    .map(|v| [v.x as f32, v.y as f32, v.z as f32])
+                    .collect(),
+                normals: b
+                    .mesh_in_world
+                    .normals
+                    .iter()
+                    .map(|n| [n.x as f32, n.y as f32, n.z as f32])
+                    .collect(),
+                indices: b
+                    .mesh_in_world
+                    .triangles
+                    .iter()
+                    .flatten()
+                    .copied()
+                    .collect(),
+                albedo: b.albedo as f32,
+            })
+            .collect()
+    }
+}
+
+/// Projection on a mesh workpiece (workpiece frame), via the world body's parry mesh.
+fn project_on_mesh(
+    mesh: &Mesh,
+    body: Option<&Body>,
+    world_from_workpiece: &Isometry3<f64>,
+    p: &Point3<f64>,
+) -> SurfacePoint {
+    let fallback = SurfacePoint {
+        foot: *p,
+        normal: Vector3::z_axis(),
+        height_mm: 0.0,
+    };
+    let Some(body) = body.filter(|b| b.kind == BodyKind::Workpiece) else {
+        return fallback;
+    };
+    let p_world = world_from_workpiece * p;
+    let (proj, (tri_id, _)) = body
+        .trimesh
+        .project_local_point_and_get_location(to_dvec(&p_world), false);
+    let foot_world = to_point(proj.point);
+    let foot = world_from_workpiece.inverse_transform_point(&foot_world);
+    let Some(tri) = mesh.triangles.get(tri_id as usize) else {
+        return fallback;
+    };
+    let v = tri.map(|i| mesh.vertices[i as usize]);
+    let bary = barycentric(&v, &foot);
+    let n_interp = tri
+        .iter()
+        .zip(bary)
+        .map(|(&i, w)| mesh.normals[i as usize] * w)
+        .sum::<Vector3<f64>>();
+    let face = (v[1] - v[0]).cross(&(v[2] - v[0]));
+    let normal = Unit::try_new(n_interp, 1e-12).unwrap_or_else(|| Unit::new_normalize(face));
+    let d = (p - foot).norm();
+    let sign = if proj.is_inside { -1.0 } else { 1.0 };
+    SurfacePoint {
+        foot,
+        normal,
+        height_mm: sign * d,
+    }
+}
+
+/// Barycentric coordinates of `p` (projected into the triangle's plane), clamped to >= 0.
+fn barycentric(v: &[Point3<f64>; 3], p: &Point3<f64>) -> [f64; 3] {
+    let (e0, e1, ep) = (v[1] - v[0], v[2] - v[0], p - v[0]);
+    let (d00, d01, d11) = (e0.dot(&e0), e0.dot(&e1), e1.dot(&e1));
+    let (d20, d21) = (ep.dot(&e0), ep.dot(&e1));
+    let den = d00 * d11 - d01 * d01;
+    if den.abs() < 1e-300 {
+        return [1.0, 0.0, 0.0];
+    }
+    let b1 = ((d11 * d20 - d01 * d21) / den).max(0.0);
+    let b2 = ((d00 * d21 - d01 * d20) / den).max(0.0);
+    let b0 = (1.0 - b1 - b2).max(0.0);
+    let s = b0 + b1 + b2;
+    [b0 / s, b1 / s, b2 / s]
+}
+
+/// The table box (its top face centred on `top_center_in_world`).
+pub fn table_mesh(t: &TableSpec) -> Mesh {
+    let centre = t.top_center_in_world - Vector3::z() * (t.size_mm.z / 2.0);
+    occluder::box_mesh(
+        &Isometry3::translation(centre.x, centre.y, centre.z),
+        t.size_mm,
+    )
+}
+
+/// The torch (a body cylinder over the first 70% from the flange, a nozzle of 40% radius to
+/// the TCP) and the marker balls, world frame.
+pub fn tool_meshes(tool: &ToolSpec, world_from_flange: &Isometry3<f64>) -> (Mesh, Mesh) {
+    let flange = world_from_flange * Point3::origin();
+    let tcp = world_from_flange * Point3::from(tool.tcp_in_flange);
+    let neck = flange + (tcp - flange) * 0.7;
+    let mut torch = occluder::cylinder_mesh(&flange, &neck, tool.body_radius_mm, 24);
+    torch.append(&occluder::cylinder_mesh(
+        &neck,
+        &tcp,
+        tool.body_radius_mm * 0.4,
+        16,
+    ));
+    let mut markers = Mesh::default();
+    for m in &tool.markers {
+        markers.append(&occluder::ball_mesh(
+            &(world_from_flange * m.position_in_flange),
+            m.radius_mm,
+            8,
+        ));
+    }
+    (torch, markers)
+}
