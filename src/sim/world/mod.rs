@@ -11,6 +11,7 @@
 //! - [`tessellate`]: analytic shapes to meshes, measured tessellation error;
 //! - [`occluder`]: boxes, cylinders, balls, arm links;
 //! - [`wavy`]: the generated wavy plate of `scenes/wavy_plate.toml`;
+//! - [`ray`]: watertight ray casts on parry's BVH;
 //! - [`laser`]: the 7x7 beam grid;
 //! - [`camera`]: pinhole cameras (projection, viewing rays).
 
@@ -19,12 +20,13 @@ pub mod laser;
 pub mod mesh;
 pub mod mesh_file;
 pub mod occluder;
+pub mod ray;
 pub mod shape;
 pub mod tessellate;
 pub mod wavy;
 
 use nalgebra::{Isometry3, Point3, Unit, Vector3};
-use parry3d_f64::query::{PointQueryWithLocation, Ray, RayCast};
+use parry3d_f64::query::PointQueryWithLocation;
 use parry3d_f64::shape::TriMesh;
 
 pub use camera::PinholeCamera;
@@ -34,7 +36,7 @@ pub use occluder::LinkSegment;
 pub use shape::{AnalyticSurface, SurfacePoint};
 
 use crate::scene::{LaserSpec, Scene, TableSpec, ToolSpec, WorkpieceShape};
-use mesh::{to_dvec, to_point, to_vector, vec_to_dvec};
+use mesh::{to_dvec, to_point, vec_to_dvec};
 use tessellate::{SphereTessellation, plate_mesh, plate_steps_mm, sphere_mesh};
 
 /// Sag budget for the analytic tessellations, mm (the acceptance figure is 2 micrometres).
@@ -286,37 +288,37 @@ impl World {
             .collect()
     }
 
-    /// The first hit of a ray (unit direction) within `max_mm`, over all bodies.
+    /// The first hit of a ray (unit direction) within `max_mm`, over all bodies (watertight:
+    /// see [`ray`]).
     pub fn cast_ray(
         &self,
         origin: &Point3<f64>,
         dir: &Unit<Vector3<f64>>,
         max_mm: f64,
     ) -> Option<RayHit> {
-        let ray = Ray::new(to_dvec(origin), vec_to_dvec(dir));
-        let mut best: Option<RayHit> = None;
+        let (o, d) = (to_dvec(origin), vec_to_dvec(dir));
+        let mut best: Option<(f64, &Body, u32)> = None;
         for body in &self.bodies {
-            let limit = best.map(|b| b.distance_mm).unwrap_or(max_mm);
-            if let Some(hit) = body
-                .trimesh
-                .cast_local_ray_and_get_normal(&ray, limit, true)
-            {
-                if best.is_some_and(|b| b.distance_mm <= hit.time_of_impact) {
-                    continue;
+            let limit = best.map(|b| b.0).unwrap_or(max_mm);
+            if let Some((tri, t)) = ray::cast_ray_watertight(&body.trimesh, o, d, limit) {
+                if best.is_none_or(|b| t < b.0) {
+                    best = Some((t, body, tri));
                 }
-                let mut n = to_vector(hit.normal);
-                if n.dot(dir) > 0.0 {
-                    n = -n;
-                }
-                best = Some(RayHit {
-                    point_in_world: origin + dir.into_inner() * hit.time_of_impact,
-                    normal_in_world: Unit::try_new(n, 1e-12).unwrap_or(-*dir),
-                    distance_mm: hit.time_of_impact,
-                    body: body.kind,
-                });
             }
         }
-        best
+        let (t, body, tri) = best?;
+        let v = body.mesh_in_world.triangles[tri as usize]
+            .map(|i| body.mesh_in_world.vertices[i as usize]);
+        let mut n = (v[1] - v[0]).cross(&(v[2] - v[0]));
+        if n.dot(dir) > 0.0 {
+            n = -n;
+        }
+        Some(RayHit {
+            point_in_world: origin + dir.into_inner() * t,
+            normal_in_world: Unit::try_new(n, 0.0).unwrap_or(-*dir),
+            distance_mm: t,
+            body: body.kind,
+        })
     }
 
     /// Whether `camera` sees the surface point `point` with outward normal `normal`: in the

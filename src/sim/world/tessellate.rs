@@ -55,23 +55,28 @@ impl SphereTessellation {
 pub fn sphere_mesh(radius_mm: f64, cut: &SphereTessellation) -> Mesh {
     let r = radius_mm;
     let cap = cut.fine_cap_deg.to_radians().clamp(0.0, PI);
-    // Polar angles of the rings: fine steps up to the cap, coarse steps after.
-    let mut thetas = vec![0.0];
-    let n_fine = (cap * r / cut.fine_edge_mm)
-        .ceil()
-        .max(if cap > 0.0 { 1.0 } else { 0.0 }) as usize;
+    // Polar angles of the rings: fine steps up to the cap, coarse steps after. The top is a
+    // small triangle centred on the pole (ring 0: three vertices at half a step), not a
+    // vertex: a ray through the pole then meets a triangle's interior rather than the point
+    // where many triangles meet, which ray-triangle tests may miss.
+    let n_fine = (cap * r / cut.fine_edge_mm).ceil() as usize;
+    let rest = PI - cap;
+    let n_coarse = ((rest * r / cut.coarse_edge_mm).ceil() as usize).max(2);
+    let first_step = if n_fine > 0 {
+        cap / n_fine as f64
+    } else {
+        rest / n_coarse as f64
+    };
+    let mut thetas = vec![0.5 * first_step];
     for k in 1..=n_fine {
         thetas.push(cap * k as f64 / n_fine as f64);
     }
-    let rest = PI - cap;
-    let n_coarse = ((rest * r / cut.coarse_edge_mm).ceil() as usize).max(1);
-    for k in 1..=n_coarse {
+    let start = if n_fine > 0 { 1 } else { 2 };
+    for k in start..=n_coarse {
         thetas.push(cap + rest * k as f64 / n_coarse as f64);
     }
-    if thetas.len() > 1 && (thetas[thetas.len() - 1] - PI).abs() > 0.0 {
-        let last = thetas.len() - 1;
-        thetas[last] = PI;
-    }
+    let last = thetas.len() - 1;
+    thetas[last] = PI;
     let mut mesh = Mesh::default();
     let mut rings: Vec<(u32, usize, f64)> = Vec::new(); // (first vertex, count, azimuth offset)
     for (k, &theta) in thetas.iter().enumerate() {
@@ -80,7 +85,9 @@ pub fn sphere_mesh(radius_mm: f64, cut: &SphereTessellation) -> Mesh {
         } else {
             cut.coarse_edge_mm
         };
-        let count = if k == 0 || k == thetas.len() - 1 {
+        let count = if k == 0 {
+            3
+        } else if k == thetas.len() - 1 {
             1
         } else {
             ((TAU * r * theta.sin() / edge).ceil() as usize).max(3)
@@ -104,6 +111,7 @@ pub fn sphere_mesh(radius_mm: f64, cut: &SphereTessellation) -> Mesh {
         }
         rings.push((first, count, offset));
     }
+    mesh.triangles.push([0, 1, 2]);
     for w in rings.windows(2) {
         zip_rings(&mut mesh.triangles, w[0], w[1]);
     }
