@@ -609,7 +609,7 @@ fn laser(c: &Check, l: &LaserFile) -> Result<LaserSpec, SceneError> {
             ));
         }
     };
-    if l.grid % 2 == 0 || l.grid > 15 {
+    if l.grid.is_multiple_of(2) || l.grid > 15 {
         return Err(c.err(
             "laser.grid",
             l.grid,

@@ -300,10 +300,10 @@ impl World {
         let mut best: Option<(f64, &Body, u32)> = None;
         for body in &self.bodies {
             let limit = best.map(|b| b.0).unwrap_or(max_mm);
-            if let Some((tri, t)) = ray::cast_ray_watertight(&body.trimesh, o, d, limit) {
-                if best.is_none_or(|b| t < b.0) {
-                    best = Some((t, body, tri));
-                }
+            if let Some((tri, t)) = ray::cast_ray_watertight(&body.trimesh, o, d, limit)
+                && best.is_none_or(|b| t < b.0)
+            {
+                best = Some((t, body, tri));
             }
         }
         let (t, body, tri) = best?;

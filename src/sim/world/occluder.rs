@@ -15,6 +15,25 @@ pub struct LinkSegment {
     pub radius_mm: f64,
 }
 
+impl LinkSegment {
+    /// Links between consecutive joint points given in the robot base frame (e.g. from the
+    /// arm's forward kinematics: base, shoulder, elbow, wrist, flange), all of `radius_mm`.
+    pub fn chain(
+        world_from_base: &Isometry3<f64>,
+        points_in_base: &[Point3<f64>],
+        radius_mm: f64,
+    ) -> Vec<LinkSegment> {
+        points_in_base
+            .windows(2)
+            .map(|w| LinkSegment {
+                start_in_world: world_from_base * w[0],
+                end_in_world: world_from_base * w[1],
+                radius_mm,
+            })
+            .collect()
+    }
+}
+
 /// An axis-aligned box (in the frame `world_from_box`), centred on that frame's origin.
 pub fn box_mesh(world_from_box: &Isometry3<f64>, size_mm: Vector3<f64>) -> Mesh {
     let h = size_mm / 2.0;
