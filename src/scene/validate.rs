@@ -326,12 +326,15 @@ fn workpiece(c: &Check, w: &WorkpieceFile, folder: &Path) -> Result<WorkpieceSpe
     .into_iter()
     .filter_map(|(n, g)| g.then_some(n))
     .collect();
-    if given.len() != 1 {
-        return Err(c.err(
+    let wrong_count = || {
+        c.err(
             "workpiece",
             format!("{} shapes ({})", given.len(), given.join(", ")),
             "exactly one of sphere, cylinder_plate, dome_plate, saddle_plate, mesh must be given",
-        ));
+        )
+    };
+    if given.len() != 1 {
+        return Err(wrong_count());
     }
     let shape = if let Some(s) = &w.sphere {
         WorkpieceShape::Sphere {
@@ -400,7 +403,7 @@ fn workpiece(c: &Check, w: &WorkpieceFile, folder: &Path) -> Result<WorkpieceSpe
             file: folder.join(&m.file),
         }
     } else {
-        unreachable!("exactly one shape was checked above")
+        return Err(wrong_count());
     };
 
     let world_from_workpiece = match (&w.position_mm, &w.placement) {

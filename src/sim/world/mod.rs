@@ -149,6 +149,8 @@ pub struct Workpiece {
     pub analytic: Option<AnalyticSurface>,
     /// The tessellation in the workpiece frame.
     pub mesh_in_workpiece: Mesh,
+    /// For a mesh file: its collision mesh in the workpiece frame, for ground-truth queries.
+    pub trimesh_in_workpiece: Option<TriMesh>,
 }
 
 impl Workpiece {
@@ -199,11 +201,16 @@ impl Workpiece {
             }
             WorkpieceShape::Mesh { ref file } => (None, mesh_file::load_mesh_file(file)?),
         };
+        let trimesh_in_workpiece = match analytic {
+            Some(_) => None,
+            None => Some(mesh.to_trimesh("workpiece")?),
+        };
         Ok(Workpiece {
             shape: shape.clone(),
             world_from_workpiece,
             analytic,
             mesh_in_workpiece: mesh,
+            trimesh_in_workpiece,
         })
     }
 }
@@ -364,8 +371,7 @@ impl World {
             Some(s) => s.project(&p),
             None => project_on_mesh(
                 &self.workpiece.mesh_in_workpiece,
-                self.bodies.first(),
-                w_from_p,
+                self.workpiece.trimesh_in_workpiece.as_ref(),
                 &p,
             ),
         };
@@ -407,27 +413,19 @@ impl World {
     }
 }
 
-/// Projection on a mesh workpiece (workpiece frame), via the world body's parry mesh.
-fn project_on_mesh(
-    mesh: &Mesh,
-    body: Option<&Body>,
-    world_from_workpiece: &Isometry3<f64>,
-    p: &Point3<f64>,
-) -> SurfacePoint {
+/// Projection on a mesh workpiece, all in the workpiece frame; the sign of the height comes
+/// from parry's pseudo-normal inside test, the normal from the interpolated vertex normals.
+fn project_on_mesh(mesh: &Mesh, trimesh: Option<&TriMesh>, p: &Point3<f64>) -> SurfacePoint {
     let fallback = SurfacePoint {
         foot: *p,
         normal: Vector3::z_axis(),
         height_mm: 0.0,
     };
-    let Some(body) = body.filter(|b| b.kind == BodyKind::Workpiece) else {
+    let Some(trimesh) = trimesh else {
         return fallback;
     };
-    let p_world = world_from_workpiece * p;
-    let (proj, (tri_id, _)) = body
-        .trimesh
-        .project_local_point_and_get_location(to_dvec(&p_world), false);
-    let foot_world = to_point(proj.point);
-    let foot = world_from_workpiece.inverse_transform_point(&foot_world);
+    let (proj, (tri_id, _)) = trimesh.project_local_point_and_get_location(to_dvec(p), false);
+    let foot = to_point(proj.point);
     let Some(tri) = mesh.triangles.get(tri_id as usize) else {
         return fallback;
     };
