@@ -3,3 +3,4 @@
 
 pub mod controller;
 pub mod arm;
+pub mod world;
