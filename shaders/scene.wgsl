@@ -1,0 +1,65 @@
+// Scene pass of the twin's cameras (src/sim/render): Lambert-shaded meshes under one
+// directional light plus ambient, plus emission (bright markers).
+// Output: rgb for recordings, alpha = the gray value the monochrome camera sees.
+// Frames: positions come in the mesh frame (mm); `clip_from_mesh` is composed on the CPU in f64
+// from the pinhole projection (PinholeCamera::clip_from_camera), camera_from_world and
+// world_from_mesh.
+
+struct FrameUniform {
+    clip_from_camera: mat4x4<f32>,
+    light_towards_in_world: vec4<f32>, // xyz: unit direction towards the light
+    camera_in_world_mm: vec4<f32>,     // xyz: camera centre
+    shading: vec4<f32>,                // x: ambient, y: diffuse
+    spot_rgb: vec4<f32>,               // xyz: spot colour in rgb frames
+    image: vec4<f32>,                  // x: width_px, y: height_px, z: focal_px
+    spot_depth: vec4<f32>,             // x: near_mm, y: tolerance_mm, z: slope
+};
+
+struct DrawUniform {
+    clip_from_mesh: mat4x4<f32>,
+    world_from_mesh: mat4x4<f32>,
+    surface_rgb_albedo: vec4<f32>, // xyz: colour * albedo, w: albedo
+    emissive: vec4<f32>,           // x: emission
+};
+
+@group(0) @binding(0) var<uniform> frame: FrameUniform;
+@group(1) @binding(0) var<uniform> draw: DrawUniform;
+
+struct VertexOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) point_in_world_mm: vec3<f32>,
+    @location(1) normal_in_world: vec3<f32>,
+};
+
+@vertex
+fn vs_main(
+    @location(0) point_in_mesh_mm: vec3<f32>,
+    @location(1) normal_in_mesh: vec3<f32>,
+) -> VertexOut {
+    var out: VertexOut;
+    out.clip = draw.clip_from_mesh * vec4<f32>(point_in_mesh_mm, 1.0);
+    out.point_in_world_mm = (draw.world_from_mesh * vec4<f32>(point_in_mesh_mm, 1.0)).xyz;
+    out.normal_in_world = (draw.world_from_mesh * vec4<f32>(normal_in_mesh, 0.0)).xyz;
+    return out;
+}
+
+@fragment
+fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
+    // Two-sided shading: the geometric face normal, turned towards the camera, decides which
+    // side of a thin plate is seen; the smooth normal is flipped to that side.
+    let towards_camera = frame.camera_in_world_mm.xyz - in.point_in_world_mm;
+    var face = cross(dpdx(in.point_in_world_mm), dpdy(in.point_in_world_mm));
+    if (dot(face, towards_camera) < 0.0) {
+        face = -face;
+    }
+    var normal = normalize(in.normal_in_world);
+    if (dot(normal, face) < 0.0) {
+        normal = -normal;
+    }
+    let lambert = max(dot(normal, frame.light_towards_in_world.xyz), 0.0);
+    let shade = frame.shading.x + frame.shading.y * lambert;
+    let emission = draw.emissive.x;
+    let gray = draw.surface_rgb_albedo.w * shade + emission;
+    let rgb = draw.surface_rgb_albedo.xyz * shade + vec3<f32>(emission);
+    return vec4<f32>(rgb, gray);
+}

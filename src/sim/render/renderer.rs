@@ -1,0 +1,961 @@
+//! The offscreen wgpu renderer: adapter choice (any adapter, CPU ones included, `WGPU_BACKEND`
+//! and `WGPU_ADAPTER_NAME` respected), mesh upload, one frame = scene pass + laser spot pass
+//! with 4x MSAA, resolve, readback to 8-bit (rows padded to 256 bytes on the GPU side,
+//! unpadded here).
+
+use std::borrow::Cow;
+use std::num::NonZeroU64;
+use std::sync::{Arc, Mutex};
+
+use image::{GrayImage, RgbImage};
+use nalgebra::Matrix4;
+use wgpu::util::DeviceExt;
+
+use super::{Draw, LaserSpot, MeshId, PinholeCamera, RenderError, RenderMesh, RenderSettings};
+
+/// The WGSL of the scene pass.
+const SCENE_WGSL: &str = include_str!("../../../shaders/scene.wgsl");
+/// The WGSL of the laser spot pass.
+const SPOT_WGSL: &str = include_str!("../../../shaders/spot.wgsl");
+
+const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// wgpu's required alignment of `bytes_per_row` in texture-to-buffer copies.
+const COPY_ROW_ALIGNMENT: u32 = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+
+/// Per-frame uniform; the layout of `FrameUniform` in both shaders.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct FrameUniform {
+    clip_from_camera: [f32; 16],
+    light_towards_in_world: [f32; 4],
+    camera_in_world_mm: [f32; 4],
+    shading: [f32; 4],
+    spot_rgb: [f32; 4],
+    image: [f32; 4],
+    spot_depth: [f32; 4],
+}
+
+/// Per-draw uniform; the layout of `DrawUniform` in scene.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct DrawUniform {
+    clip_from_mesh: [f32; 16],
+    world_from_mesh: [f32; 16],
+    surface_rgb_albedo: [f32; 4],
+    emissive: [f32; 4],
+}
+
+/// One vertex as the scene pass reads it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Vertex {
+    point_in_mesh_mm: [f32; 3],
+    normal_in_mesh: [f32; 3],
+}
+
+/// One spot as the spot pass reads it (instance data).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct SpotInstance {
+    centre_in_camera_mm: [f32; 3],
+    sigma_mm_intensity: [f32; 2],
+}
+
+struct GpuMesh {
+    vertices: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    index_count: u32,
+    surface_rgb_albedo: [f32; 4],
+    emissive: f32,
+}
+
+/// Render targets and the readback buffer for one image size, kept between frames.
+struct Targets {
+    width_px: u32,
+    height_px: u32,
+    msaa_view: Option<wgpu::TextureView>,
+    resolved: wgpu::Texture,
+    resolved_view: wgpu::TextureView,
+    depth_view: wgpu::TextureView,
+    readback: wgpu::Buffer,
+    padded_bytes_per_row: u32,
+}
+
+/// What adapter a renderer runs on.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AdapterSummary {
+    /// The adapter's name (e.g. `llvmpipe (LLVM 15.0.6, 256 bits)`).
+    pub name: String,
+    /// The backend (`Vulkan`, `Gl`, ...).
+    pub backend: wgpu::Backend,
+    /// Discrete GPU, integrated GPU, CPU, ...
+    pub device_type: wgpu::DeviceType,
+    /// The driver and its version, as reported.
+    pub driver: String,
+}
+
+impl std::fmt::Display for AdapterSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} ({:?}, {:?}, {})",
+            self.name, self.backend, self.device_type, self.driver
+        )
+    }
+}
+
+/// One rendered frame: tightly packed RGBA rows, top row first; RGB is the colour picture
+/// (recordings), A the gray value of the monochrome camera.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Frame {
+    width_px: u32,
+    height_px: u32,
+    rgba: Vec<u8>,
+}
+
+impl Frame {
+    /// Width in pixels.
+    pub fn width_px(&self) -> u32 {
+        self.width_px
+    }
+
+    /// Height in pixels.
+    pub fn height_px(&self) -> u32 {
+        self.height_px
+    }
+
+    /// The raw RGBA bytes (A = gray), rows top to bottom.
+    pub fn rgba(&self) -> &[u8] {
+        &self.rgba
+    }
+
+    /// The 8-bit gray picture the camera sees (no noise: see [`super::add_sensor_noise`]).
+    pub fn gray(&self) -> GrayImage {
+        let gray = self.rgba.chunks_exact(4).map(|p| p[3]).collect();
+        GrayImage::from_raw(self.width_px, self.height_px, gray)
+            .unwrap_or_else(|| GrayImage::new(self.width_px, self.height_px))
+    }
+
+    /// The colour picture, for recordings.
+    pub fn rgb(&self) -> RgbImage {
+        let rgb = self
+            .rgba
+            .chunks_exact(4)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect();
+        RgbImage::from_raw(self.width_px, self.height_px, rgb)
+            .unwrap_or_else(|| RgbImage::new(self.width_px, self.height_px))
+    }
+}
+
+/// The offscreen renderer of the twin's cameras. One per process is enough: it renders any
+/// number of cameras of any size; meshes are uploaded once and placed per frame.
+pub struct Renderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    adapter: AdapterSummary,
+    settings: RenderSettings,
+    scene_pipeline: wgpu::RenderPipeline,
+    spot_pipeline: wgpu::RenderPipeline,
+    frame_buffer: wgpu::Buffer,
+    frame_bind_group: wgpu::BindGroup,
+    draw_layout: wgpu::BindGroupLayout,
+    draw_buffer: wgpu::Buffer,
+    draw_bind_group: wgpu::BindGroup,
+    draw_capacity: usize,
+    draw_stride: u64,
+    spot_buffer: wgpu::Buffer,
+    spot_capacity: usize,
+    meshes: Vec<GpuMesh>,
+    targets: Option<Targets>,
+    max_texture_px: u32,
+    uncaptured: Arc<Mutex<Option<String>>>,
+}
+
+impl Renderer {
+    /// A renderer on the best adapter of the backends in `WGPU_BACKEND` (all by default), or
+    /// the first whose name contains `WGPU_ADAPTER_NAME` when that is set. GPUs are preferred
+    /// over CPU adapters, Vulkan/Metal/DX12 over GL.
+    pub fn new(settings: RenderSettings) -> Result<Self, RenderError> {
+        let descriptor = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        Self::from_instance(descriptor, settings)
+    }
+
+    /// A renderer restricted to `backends` (ignores `WGPU_BACKEND`; e.g. to compare GL and
+    /// Vulkan).
+    pub fn with_backends(
+        backends: wgpu::Backends,
+        settings: RenderSettings,
+    ) -> Result<Self, RenderError> {
+        let mut descriptor = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        descriptor.backends = backends;
+        Self::from_instance(descriptor, settings)
+    }
+
+    fn from_instance(
+        descriptor: wgpu::InstanceDescriptor,
+        settings: RenderSettings,
+    ) -> Result<Self, RenderError> {
+        settings.validate()?;
+        let backends = descriptor.backends;
+        let instance = wgpu::Instance::new(descriptor);
+        let adapter = choose_adapter(&instance, backends)?;
+        let info = adapter.get_info();
+        let summary = AdapterSummary {
+            name: info.name.clone(),
+            backend: info.backend,
+            device_type: info.device_type,
+            driver: format!("{} {}", info.driver, info.driver_info)
+                .trim()
+                .to_string(),
+        };
+
+        for format in [COLOR_FORMAT, DEPTH_FORMAT] {
+            let features = adapter.get_texture_format_features(format);
+            if !features.flags.sample_count_supported(settings.msaa_samples) {
+                return Err(RenderError::Unsupported {
+                    what: format!("msaa_samples for {format:?}"),
+                    value: settings.msaa_samples.to_string(),
+                    adapter: summary.to_string(),
+                    accepted: format!("{:?}", features.flags.supported_sample_counts()),
+                });
+            }
+        }
+
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("geoloop twin cameras"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits.clone(),
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|err| RenderError::RequestDevice {
+            adapter: summary.to_string(),
+            reason: err.to_string(),
+        })?;
+
+        // Errors outside our error scopes (there should be none) are kept, not panicked on.
+        let uncaptured = Arc::new(Mutex::new(None));
+        let sink = Arc::clone(&uncaptured);
+        device.on_uncaptured_error(Arc::new(move |err: wgpu::Error| {
+            if let Ok(mut slot) = sink.lock() {
+                slot.get_or_insert_with(|| err.to_string());
+            }
+        }));
+
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let pipelines = build_pipelines(&device, settings.msaa_samples);
+        if let Some(err) = pollster::block_on(scope.pop()) {
+            return Err(RenderError::Gpu {
+                stage: "pipeline creation",
+                adapter: summary.to_string(),
+                message: err.to_string(),
+            });
+        }
+        let Pipelines {
+            scene_pipeline,
+            spot_pipeline,
+            frame_layout,
+            draw_layout,
+        } = pipelines;
+
+        let frame_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("frame uniform"),
+            size: std::mem::size_of::<FrameUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let frame_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("frame bind group"),
+            layout: &frame_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: frame_buffer.as_entire_binding(),
+            }],
+        });
+        let alignment = u64::from(limits.min_uniform_buffer_offset_alignment.max(1));
+        let draw_size = std::mem::size_of::<DrawUniform>() as u64;
+        let draw_stride = draw_size.div_ceil(alignment) * alignment;
+        let draw_capacity = 16;
+        let (draw_buffer, draw_bind_group) =
+            make_draw_buffer(&device, &draw_layout, draw_capacity, draw_stride);
+        let spot_capacity = 64;
+        let spot_buffer = make_spot_buffer(&device, spot_capacity);
+
+        Ok(Self {
+            device,
+            queue,
+            adapter: summary,
+            settings,
+            scene_pipeline,
+            spot_pipeline,
+            frame_buffer,
+            frame_bind_group,
+            draw_layout,
+            draw_buffer,
+            draw_bind_group,
+            draw_capacity,
+            draw_stride,
+            spot_buffer,
+            spot_capacity,
+            meshes: Vec::new(),
+            targets: None,
+            max_texture_px: limits.max_texture_dimension_2d,
+            uncaptured,
+        })
+    }
+
+    /// The adapter this renderer runs on.
+    pub fn adapter(&self) -> &AdapterSummary {
+        &self.adapter
+    }
+
+    /// The settings it renders with.
+    pub fn settings(&self) -> &RenderSettings {
+        &self.settings
+    }
+
+    /// Uploads a mesh once; draw it any number of times, at any pose, with the id returned.
+    pub fn upload_mesh(&mut self, mesh: &RenderMesh) -> Result<MeshId, RenderError> {
+        mesh.validate()?;
+        let index_count =
+            u32::try_from(mesh.indices.len()).map_err(|_| RenderError::InvalidMesh {
+                field: "indices",
+                value: format!("{} indices", mesh.indices.len()),
+                accepted: "at most u32::MAX indices",
+            })?;
+        let vertices: Vec<Vertex> = mesh
+            .positions_in_mesh_mm
+            .iter()
+            .zip(&mesh.normals_in_mesh)
+            .map(|(p, n)| Vertex {
+                point_in_mesh_mm: *p,
+                normal_in_mesh: *n,
+            })
+            .collect();
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let vertex_buffer = self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("mesh vertices"),
+                contents: bytemuck::cast_slice(&vertices),
+                usage: wgpu::BufferUsages::VERTEX,
+            });
+        let index_buffer = self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("mesh indices"),
+                contents: bytemuck::cast_slice(&mesh.indices),
+                usage: wgpu::BufferUsages::INDEX,
+            });
+        if let Some(err) = pollster::block_on(scope.pop()) {
+            return Err(self.gpu_error("mesh upload", err.to_string()));
+        }
+        let c = mesh.color_rgb;
+        let a = mesh.albedo;
+        self.meshes.push(GpuMesh {
+            vertices: vertex_buffer,
+            indices: index_buffer,
+            index_count,
+            surface_rgb_albedo: [c[0] * a, c[1] * a, c[2] * a, a],
+            emissive: mesh.emissive,
+        });
+        Ok(MeshId(self.meshes.len() - 1))
+    }
+
+    /// Renders one frame of `camera`: the meshes of `draws` at their poses, then `spots` (an
+    /// empty list for the laser off). Reads it back to the CPU.
+    pub fn render(
+        &mut self,
+        camera: &PinholeCamera,
+        draws: &[Draw],
+        spots: &[LaserSpot],
+    ) -> Result<Frame, RenderError> {
+        camera.validate()?;
+        for (what, value) in [
+            ("width_px", camera.width_px),
+            ("height_px", camera.height_px),
+        ] {
+            if value > self.max_texture_px {
+                return Err(RenderError::Unsupported {
+                    what: format!("camera {what}"),
+                    value: value.to_string(),
+                    adapter: self.adapter.to_string(),
+                    accepted: format!("1..={}", self.max_texture_px),
+                });
+            }
+        }
+        for (index, spot) in spots.iter().enumerate() {
+            spot.validate(index)?;
+        }
+        for (draw_index, draw) in draws.iter().enumerate() {
+            if draw.mesh.0 >= self.meshes.len() {
+                return Err(RenderError::UnknownMesh {
+                    draw_index,
+                    mesh_id: draw.mesh.0,
+                    mesh_count: self.meshes.len(),
+                });
+            }
+            let pose = &draw.world_from_mesh;
+            if !(pose.translation.vector.iter().all(|v| v.is_finite())
+                && pose.rotation.coords.iter().all(|v| v.is_finite()))
+            {
+                return Err(RenderError::InvalidPose {
+                    draw_index,
+                    pose: format!("{pose}"),
+                });
+            }
+        }
+
+        let settings = &self.settings;
+        let camera_from_world = camera.world_from_camera.inverse();
+        let clip_from_camera = camera.clip_from_camera(settings.near_mm, settings.far_mm);
+        let light = settings.light_towards_in_world.normalize();
+        let eye = camera.world_from_camera.translation.vector;
+        let frame_uniform = FrameUniform {
+            clip_from_camera: to_f32_columns(&clip_from_camera),
+            light_towards_in_world: [light.x as f32, light.y as f32, light.z as f32, 0.0],
+            camera_in_world_mm: [eye.x as f32, eye.y as f32, eye.z as f32, 1.0],
+            shading: [settings.ambient as f32, settings.diffuse as f32, 0.0, 0.0],
+            spot_rgb: [
+                settings.spot_rgb[0] as f32,
+                settings.spot_rgb[1] as f32,
+                settings.spot_rgb[2] as f32,
+                0.0,
+            ],
+            image: [
+                camera.width_px as f32,
+                camera.height_px as f32,
+                camera.focal_px as f32,
+                0.0,
+            ],
+            spot_depth: [
+                settings.near_mm as f32,
+                settings.spot_depth_tolerance_mm as f32,
+                settings.spot_depth_slope as f32,
+                0.0,
+            ],
+        };
+        let draw_uniforms: Vec<(usize, DrawUniform)> = draws
+            .iter()
+            .map(|draw| {
+                let mesh = &self.meshes[draw.mesh.0];
+                let camera_from_mesh = camera_from_world * draw.world_from_mesh;
+                let uniform = DrawUniform {
+                    clip_from_mesh: to_f32_columns(
+                        &(clip_from_camera * camera_from_mesh.to_homogeneous()),
+                    ),
+                    world_from_mesh: to_f32_columns(&draw.world_from_mesh.to_homogeneous()),
+                    surface_rgb_albedo: mesh.surface_rgb_albedo,
+                    emissive: [mesh.emissive, 0.0, 0.0, 0.0],
+                };
+                (draw.mesh.0, uniform)
+            })
+            .collect();
+        // Spots on or behind the near plane cannot be seen.
+        let spot_instances: Vec<SpotInstance> = spots
+            .iter()
+            .filter_map(|spot| {
+                let c = camera_from_world.transform_point(&spot.centre_in_world_mm);
+                (c.z > settings.near_mm && spot.intensity > 0.0).then_some(SpotInstance {
+                    centre_in_camera_mm: [c.x as f32, c.y as f32, c.z as f32],
+                    sigma_mm_intensity: [spot.sigma_mm as f32, spot.intensity as f32],
+                })
+            })
+            .collect();
+
+        let validation = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out_of_memory = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let result = self.encode_and_read(camera, &frame_uniform, &draw_uniforms, &spot_instances);
+        let oom = pollster::block_on(out_of_memory.pop());
+        let invalid = pollster::block_on(validation.pop());
+        if let Some(err) = oom.or(invalid) {
+            return Err(self.gpu_error("render", err.to_string()));
+        }
+        if let Some(message) = self.uncaptured.lock().ok().and_then(|mut slot| slot.take()) {
+            return Err(self.gpu_error("render", message));
+        }
+        result
+    }
+
+    fn encode_and_read(
+        &mut self,
+        camera: &PinholeCamera,
+        frame_uniform: &FrameUniform,
+        draw_uniforms: &[(usize, DrawUniform)],
+        spot_instances: &[SpotInstance],
+    ) -> Result<Frame, RenderError> {
+        if draw_uniforms.len() > self.draw_capacity {
+            self.draw_capacity = draw_uniforms.len().next_power_of_two();
+            let (buffer, bind_group) = make_draw_buffer(
+                &self.device,
+                &self.draw_layout,
+                self.draw_capacity,
+                self.draw_stride,
+            );
+            self.draw_buffer = buffer;
+            self.draw_bind_group = bind_group;
+        }
+        if spot_instances.len() > self.spot_capacity {
+            self.spot_capacity = spot_instances.len().next_power_of_two();
+            self.spot_buffer = make_spot_buffer(&self.device, self.spot_capacity);
+        }
+        let (width_px, height_px) = (camera.width_px, camera.height_px);
+        if !matches!(&self.targets, Some(t) if t.width_px == width_px && t.height_px == height_px) {
+            self.targets = Some(make_targets(
+                &self.device,
+                width_px,
+                height_px,
+                self.settings.msaa_samples,
+            ));
+        }
+        let Some(targets) = self.targets.as_ref() else {
+            return Err(self.gpu_error("render", "render targets missing".into()));
+        };
+
+        self.queue
+            .write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(frame_uniform));
+        let stride = self.draw_stride as usize;
+        let mut draw_bytes = vec![0u8; stride * draw_uniforms.len()];
+        for (slot, (_, uniform)) in draw_bytes.chunks_exact_mut(stride).zip(draw_uniforms) {
+            slot[..std::mem::size_of::<DrawUniform>()].copy_from_slice(bytemuck::bytes_of(uniform));
+        }
+        if !draw_bytes.is_empty() {
+            self.queue.write_buffer(&self.draw_buffer, 0, &draw_bytes);
+        }
+        if !spot_instances.is_empty() {
+            self.queue
+                .write_buffer(&self.spot_buffer, 0, bytemuck::cast_slice(spot_instances));
+        }
+
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("camera frame"),
+            });
+        {
+            let background = self.settings.background_gray;
+            let (view, resolve_target) = match &targets.msaa_view {
+                Some(msaa) => (msaa, Some(&targets.resolved_view)),
+                None => (&targets.resolved_view, None),
+            };
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("scene and spots"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view,
+                    depth_slice: None,
+                    resolve_target,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: background,
+                            g: background,
+                            b: background,
+                            a: background,
+                        }),
+                        store: if resolve_target.is_some() {
+                            wgpu::StoreOp::Discard
+                        } else {
+                            wgpu::StoreOp::Store
+                        },
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &targets.depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.scene_pipeline);
+            pass.set_bind_group(0, &self.frame_bind_group, &[]);
+            for (slot, (mesh_index, _)) in draw_uniforms.iter().enumerate() {
+                let mesh = &self.meshes[*mesh_index];
+                let offset = (slot as u64 * self.draw_stride) as u32;
+                pass.set_bind_group(1, &self.draw_bind_group, &[offset]);
+                pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+                pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+            }
+            if !spot_instances.is_empty() {
+                pass.set_pipeline(&self.spot_pipeline);
+                pass.set_bind_group(0, &self.frame_bind_group, &[]);
+                pass.set_vertex_buffer(0, self.spot_buffer.slice(..));
+                pass.draw(0..6, 0..spot_instances.len() as u32);
+            }
+        }
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &targets.resolved,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &targets.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(targets.padded_bytes_per_row),
+                    rows_per_image: Some(height_px),
+                },
+            },
+            wgpu::Extent3d {
+                width: width_px,
+                height: height_px,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.queue.submit(Some(encoder.finish()));
+
+        let slice = targets.readback.slice(..);
+        let (sender, receiver) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |result| {
+            let _ = sender.send(result);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|err| self.gpu_error("readback wait", err.to_string()))?;
+        match receiver.recv() {
+            Ok(Ok(())) => {}
+            Ok(Err(err)) => return Err(self.gpu_error("readback map", err.to_string())),
+            Err(err) => return Err(self.gpu_error("readback map", err.to_string())),
+        }
+        let row_bytes = width_px as usize * 4;
+        let mut rgba = Vec::with_capacity(row_bytes * height_px as usize);
+        {
+            let mapped = slice
+                .get_mapped_range()
+                .map_err(|err| self.gpu_error("readback view", err.to_string()))?;
+            for row in mapped.chunks_exact(targets.padded_bytes_per_row as usize) {
+                rgba.extend_from_slice(&row[..row_bytes]);
+            }
+        }
+        targets.readback.unmap();
+        Ok(Frame {
+            width_px,
+            height_px,
+            rgba,
+        })
+    }
+
+    fn gpu_error(&self, stage: &'static str, message: String) -> RenderError {
+        RenderError::Gpu {
+            stage,
+            adapter: self.adapter.to_string(),
+            message,
+        }
+    }
+}
+
+/// Column-major f32 copy of a matrix: the memory layout of WGSL's `mat4x4<f32>`.
+fn to_f32_columns(matrix: &Matrix4<f64>) -> [f32; 16] {
+    let mut columns = [0.0f32; 16];
+    for (dst, src) in columns.iter_mut().zip(matrix.as_slice()) {
+        *dst = *src as f32;
+    }
+    columns
+}
+
+/// Picks an adapter: `WGPU_ADAPTER_NAME` (substring, any case) if set, else the best type.
+fn choose_adapter(
+    instance: &wgpu::Instance,
+    backends: wgpu::Backends,
+) -> Result<wgpu::Adapter, RenderError> {
+    let adapters = pollster::block_on(instance.enumerate_adapters(backends));
+    let name_filter = std::env::var("WGPU_ADAPTER_NAME")
+        .ok()
+        .filter(|name| !name.trim().is_empty());
+    let rank = |adapter: &wgpu::Adapter| {
+        let info = adapter.get_info();
+        let type_rank = match info.device_type {
+            wgpu::DeviceType::DiscreteGpu => 0,
+            wgpu::DeviceType::IntegratedGpu => 1,
+            wgpu::DeviceType::VirtualGpu => 2,
+            wgpu::DeviceType::Other => 3,
+            wgpu::DeviceType::Cpu => 4,
+        };
+        let backend_rank = match info.backend {
+            wgpu::Backend::Gl => 1,
+            _ => 0,
+        };
+        (type_rank, backend_rank)
+    };
+    adapters
+        .into_iter()
+        .filter(|adapter| match &name_filter {
+            Some(name) => adapter
+                .get_info()
+                .name
+                .to_lowercase()
+                .contains(&name.to_lowercase()),
+            None => true,
+        })
+        .min_by_key(rank)
+        .ok_or_else(|| RenderError::NoAdapter {
+            backends_tried: if backends.is_empty() {
+                "none".to_string()
+            } else {
+                format!("{backends:?}")
+            },
+            name_filter: name_filter
+                .map(|name| format!(" matching WGPU_ADAPTER_NAME={name:?}"))
+                .unwrap_or_default(),
+        })
+}
+
+struct Pipelines {
+    scene_pipeline: wgpu::RenderPipeline,
+    spot_pipeline: wgpu::RenderPipeline,
+    frame_layout: wgpu::BindGroupLayout,
+    draw_layout: wgpu::BindGroupLayout,
+}
+
+fn uniform_layout_entry(dynamic: bool, size: u64) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding: 0,
+        visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: dynamic,
+            min_binding_size: NonZeroU64::new(size),
+        },
+        count: None,
+    }
+}
+
+fn build_pipelines(device: &wgpu::Device, msaa_samples: u32) -> Pipelines {
+    let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("frame layout"),
+        entries: &[uniform_layout_entry(
+            false,
+            std::mem::size_of::<FrameUniform>() as u64,
+        )],
+    });
+    let draw_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("draw layout"),
+        entries: &[uniform_layout_entry(
+            true,
+            std::mem::size_of::<DrawUniform>() as u64,
+        )],
+    });
+    let scene_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("scene.wgsl"),
+        source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(SCENE_WGSL)),
+    });
+    let spot_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("spot.wgsl"),
+        source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(SPOT_WGSL)),
+    });
+    let scene_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("scene pipeline layout"),
+        bind_group_layouts: &[Some(&frame_layout), Some(&draw_layout)],
+        immediate_size: 0,
+    });
+    let spot_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("spot pipeline layout"),
+        bind_group_layouts: &[Some(&frame_layout)],
+        immediate_size: 0,
+    });
+    let multisample = wgpu::MultisampleState {
+        count: msaa_samples,
+        mask: !0,
+        alpha_to_coverage_enabled: false,
+    };
+    let vertex_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
+    let scene_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("scene pipeline"),
+        layout: Some(&scene_layout),
+        vertex: wgpu::VertexState {
+            module: &scene_shader,
+            entry_point: Some("vs_main"),
+            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            buffers: &[Some(wgpu::VertexBufferLayout {
+                array_stride: std::mem::size_of::<Vertex>() as u64,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &vertex_attributes,
+            })],
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            cull_mode: None,
+            ..wgpu::PrimitiveState::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: wgpu::StencilState::default(),
+            bias: wgpu::DepthBiasState::default(),
+        }),
+        multisample,
+        fragment: Some(wgpu::FragmentState {
+            module: &scene_shader,
+            entry_point: Some("fs_main"),
+            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format: COLOR_FORMAT,
+                blend: None,
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    });
+    let spot_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x2];
+    let additive = wgpu::BlendComponent {
+        src_factor: wgpu::BlendFactor::One,
+        dst_factor: wgpu::BlendFactor::One,
+        operation: wgpu::BlendOperation::Add,
+    };
+    let spot_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("spot pipeline"),
+        layout: Some(&spot_layout),
+        vertex: wgpu::VertexState {
+            module: &spot_shader,
+            entry_point: Some("vs_spot"),
+            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            buffers: &[Some(wgpu::VertexBufferLayout {
+                array_stride: std::mem::size_of::<SpotInstance>() as u64,
+                step_mode: wgpu::VertexStepMode::Instance,
+                attributes: &spot_attributes,
+            })],
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            cull_mode: None,
+            ..wgpu::PrimitiveState::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(false),
+            depth_compare: Some(wgpu::CompareFunction::LessEqual),
+            stencil: wgpu::StencilState::default(),
+            bias: wgpu::DepthBiasState::default(),
+        }),
+        multisample,
+        fragment: Some(wgpu::FragmentState {
+            module: &spot_shader,
+            entry_point: Some("fs_spot"),
+            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format: COLOR_FORMAT,
+                blend: Some(wgpu::BlendState {
+                    color: additive,
+                    alpha: additive,
+                }),
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    });
+    Pipelines {
+        scene_pipeline,
+        spot_pipeline,
+        frame_layout,
+        draw_layout,
+    }
+}
+
+fn make_draw_buffer(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    capacity: usize,
+    stride: u64,
+) -> (wgpu::Buffer, wgpu::BindGroup) {
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("draw uniforms"),
+        size: stride * capacity as u64,
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("draw bind group"),
+        layout,
+        entries: &[wgpu::BindGroupEntry {
+            binding: 0,
+            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer: &buffer,
+                offset: 0,
+                size: NonZeroU64::new(std::mem::size_of::<DrawUniform>() as u64),
+            }),
+        }],
+    });
+    (buffer, bind_group)
+}
+
+fn make_spot_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("spot instances"),
+        size: (std::mem::size_of::<SpotInstance>() * capacity) as u64,
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+fn make_targets(device: &wgpu::Device, width_px: u32, height_px: u32, msaa: u32) -> Targets {
+    let size = wgpu::Extent3d {
+        width: width_px,
+        height: height_px,
+        depth_or_array_layers: 1,
+    };
+    let texture = |label, samples, format, usage| {
+        device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size,
+            mip_level_count: 1,
+            sample_count: samples,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage,
+            view_formats: &[],
+        })
+    };
+    let msaa_view = (msaa > 1).then(|| {
+        texture(
+            "msaa colour",
+            msaa,
+            COLOR_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        )
+        .create_view(&wgpu::TextureViewDescriptor::default())
+    });
+    let resolved = texture(
+        "resolved colour",
+        1,
+        COLOR_FORMAT,
+        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+    );
+    let resolved_view = resolved.create_view(&wgpu::TextureViewDescriptor::default());
+    let depth_view = texture(
+        "depth",
+        msaa,
+        DEPTH_FORMAT,
+        wgpu::TextureUsages::RENDER_ATTACHMENT,
+    )
+    .create_view(&wgpu::TextureViewDescriptor::default());
+    let padded_bytes_per_row = (width_px * 4).div_ceil(COPY_ROW_ALIGNMENT) * COPY_ROW_ALIGNMENT;
+    let readback = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback"),
+        size: u64::from(padded_bytes_per_row) * u64::from(height_px),
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    Targets {
+        width_px,
+        height_px,
+        msaa_view,
+        resolved,
+        resolved_view,
+        depth_view,
+        readback,
+        padded_bytes_per_row,
+    }
+}
