@@ -1,6 +1,8 @@
 // Scene pass of the twin's cameras (src/sim/render): Lambert-shaded meshes under one
 // directional light plus ambient, plus emission (bright markers).
-// Output: rgb for recordings, alpha = the gray value the monochrome camera sees.
+// Output: rgb for recordings, alpha = the gray value the monochrome camera sees; the depth
+// written is the primitive's depth at the pixel centre for every MSAA sample it covers, so
+// the spot pass can rebuild, per sample, the surface point seen through the pixel centre.
 // Frames: positions come in the mesh frame (mm); `clip_from_mesh` is composed on the CPU in f64
 // from the pinhole projection (PinholeCamera::clip_from_camera), camera_from_world and
 // world_from_mesh.
@@ -12,7 +14,7 @@ struct FrameUniform {
     shading: vec4<f32>,                // x: ambient, y: diffuse
     spot_rgb: vec4<f32>,               // xyz: spot colour in rgb frames
     image: vec4<f32>,                  // x: width_px, y: height_px, z: focal_px
-    spot_depth: vec4<f32>,             // x: near_mm, y: tolerance_mm, z: slope
+    clipping: vec4<f32>,               // x: near_mm, y: far_mm
 };
 
 struct DrawUniform {
@@ -43,8 +45,13 @@ fn vs_main(
     return out;
 }
 
+struct SceneFragment {
+    @location(0) color: vec4<f32>,
+    @builtin(frag_depth) depth: f32,
+};
+
 @fragment
-fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
+fn fs_main(in: VertexOut) -> SceneFragment {
     // Two-sided shading: the geometric face normal, turned towards the camera, decides which
     // side of a thin plate is seen; the smooth normal is flipped to that side.
     let towards_camera = frame.camera_in_world_mm.xyz - in.point_in_world_mm;
@@ -61,5 +68,8 @@ fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
     let emission = draw.emissive.x;
     let gray = draw.surface_rgb_albedo.w * shade + emission;
     let rgb = draw.surface_rgb_albedo.xyz * shade + vec3<f32>(emission);
-    return vec4<f32>(rgb, gray);
+    var out: SceneFragment;
+    out.color = vec4<f32>(rgb, gray);
+    out.depth = in.clip.z;
+    return out;
 }

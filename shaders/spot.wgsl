@@ -1,34 +1,44 @@
-// Laser spot pass of the twin's cameras (src/sim/render/spot.rs): one screen-aligned quad per
-// spot, additive, depth-tested against the scene with a tolerance that grows away from the
-// centre. Each pixel receives the mean over its square of
-// intensity * exp(-r^2 / (2 sigma_px^2)), computed exactly with erf, so the intensity-weighted
-// centroid is unbiased. Pixel (i, j) covers [i, i+1) x [j, j+1); the projection is the same
-// matrix as the scene pass (PinholeCamera::clip_from_camera).
+// Laser spot pass of the twin's cameras (src/sim/render/spot.rs). Each spot is a 3D Gaussian
+// blob of light, intensity * exp(-|p - c|^2 / (2 sigma^2)), evaluated on the visible surface:
+// one screen-aligned quad per spot bounds the blob's image; for each of the 4 MSAA samples of
+// a pixel the surface point p seen through the pixel centre is rebuilt from the scene depth,
+// and the pixel gets the mean over the samples, added to the scene. A spot hidden behind
+// anything is therefore not seen, a spot on an oblique surface is foreshortened as a real one,
+// and nothing needs a depth tolerance. Pixel (i, j) covers [i, i+1) x [j, j+1); the projection
+// is the matrix of the scene pass (PinholeCamera::clip_from_camera).
 
 struct FrameUniform {
     clip_from_camera: mat4x4<f32>,
     light_towards_in_world: vec4<f32>,
     camera_in_world_mm: vec4<f32>,
     shading: vec4<f32>,
-    spot_rgb: vec4<f32>,
-    image: vec4<f32>,      // x: width_px, y: height_px, z: focal_px
-    spot_depth: vec4<f32>, // x: near_mm, y: tolerance_mm, z: slope
+    spot_rgb: vec4<f32>,  // xyz: spot colour in rgb frames
+    image: vec4<f32>,     // x: width_px, y: height_px, z: focal_px
+    clipping: vec4<f32>,  // x: near_mm, y: far_mm
 };
 
 @group(0) @binding(0) var<uniform> frame: FrameUniform;
+@group(0) @binding(1) var scene_depth: texture_depth_multisampled_2d;
+
+const MSAA_SAMPLES: i32 = 4;
+// The bounding quad reaches this many sigmas from the centre (exp(-4.5^2 / 2) = 4e-5).
+const REACH_SIGMAS: f32 = 4.5;
 
 struct SpotOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) pixel_px: vec2<f32>,
-    @location(1) @interpolate(flat, either) centre_px: vec2<f32>,
-    // x: sigma_px, y: intensity, z: depth of the centre (camera z, mm), w: mm per pixel there
-    @location(2) @interpolate(flat, either) spot: vec4<f32>,
+    @location(1) @interpolate(flat, either) centre_in_camera_mm: vec3<f32>,
+    // x: 1 / (2 sigma^2) in 1/mm^2, y: intensity
+    @location(2) @interpolate(flat, either) spot: vec2<f32>,
 };
 
-// NDC depth of a point at camera depth z_mm, from the projection matrix (clip w = z).
-fn depth_at(z_mm: f32) -> f32 {
-    let m = frame.clip_from_camera;
-    return (m[2].z * z_mm + m[3].z) / z_mm;
+// Pixel position (u right, v down) of NDC x, y under wgpu's viewport transform, and back.
+fn pixel_from_ndc(ndc: vec2<f32>) -> vec2<f32> {
+    return vec2<f32>((ndc.x + 1.0) * 0.5 * frame.image.x, (1.0 - ndc.y) * 0.5 * frame.image.y);
+}
+
+fn ndc_from_pixel(pixel_px: vec2<f32>) -> vec2<f32> {
+    return vec2<f32>(2.0 * pixel_px.x / frame.image.x - 1.0, 1.0 - 2.0 * pixel_px.y / frame.image.y);
 }
 
 @vertex
@@ -45,61 +55,42 @@ fn vs_spot(
         vec2<f32>(1.0, 1.0),
         vec2<f32>(-1.0, 1.0),
     );
-    let size_px = frame.image.xy;
-    let z_mm = centre_in_camera_mm.z;
+    let sigma_mm = sigma_mm_intensity.x;
     let clip_centre = frame.clip_from_camera * vec4<f32>(centre_in_camera_mm, 1.0);
-    let ndc_centre = clip_centre.xy / clip_centre.w;
-    // wgpu's viewport transform: u = (x + 1) w / 2, v = (1 - y) h / 2.
-    let centre_px = vec2<f32>((ndc_centre.x + 1.0) * 0.5 * size_px.x, (1.0 - ndc_centre.y) * 0.5 * size_px.y);
-    let mm_per_px = z_mm / frame.image.z;
-    let sigma_px = sigma_mm_intensity.x / mm_per_px;
-    let half_px = 4.5 * sigma_px + 1.5;
+    let centre_px = pixel_from_ndc(clip_centre.xy / clip_centre.w);
+    // Image radius of the ball of REACH_SIGMAS sigma around the centre, with margin for
+    // off-axis stretching and for pixels partly inside.
+    let reach_mm = REACH_SIGMAS * sigma_mm;
+    let nearest_mm = max(centre_in_camera_mm.z - reach_mm, frame.clipping.x);
+    let half_px = 1.25 * frame.image.z * reach_mm / nearest_mm + 1.5;
     let pixel_px = centre_px + corners[vertex_index % 6u] * half_px;
-    let near_mm = frame.spot_depth.x;
-    let z_front_mm = max(z_mm - frame.spot_depth.y, near_mm * 1.0001);
 
     var out: SpotOut;
-    out.clip = vec4<f32>(
-        2.0 * pixel_px.x / size_px.x - 1.0,
-        1.0 - 2.0 * pixel_px.y / size_px.y,
-        depth_at(z_front_mm),
-        1.0,
-    );
+    out.clip = vec4<f32>(ndc_from_pixel(pixel_px), 0.0, 1.0);
     out.pixel_px = pixel_px;
-    out.centre_px = centre_px;
-    out.spot = vec4<f32>(sigma_px, sigma_mm_intensity.y, z_mm, mm_per_px);
+    out.centre_in_camera_mm = centre_in_camera_mm;
+    out.spot = vec2<f32>(0.5 / (sigma_mm * sigma_mm), sigma_mm_intensity.y);
     return out;
 }
 
-// erf, Abramowitz and Stegun 7.1.26 (absolute error below 1.5e-7).
-fn erf_approx(x: f32) -> f32 {
-    let t = 1.0 / (1.0 + 0.3275911 * abs(x));
-    let poly = t * (0.254829592 + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027 + t * 1.061405429))));
-    let y = 1.0 - poly * exp(-x * x);
-    return select(-y, y, x >= 0.0);
+// The point in the camera frame seen at `pixel_px` with NDC depth `depth`: the inverse of
+// clip_from_camera (clip w = z).
+fn point_in_camera_mm(pixel_px: vec2<f32>, depth: f32) -> vec3<f32> {
+    let m = frame.clip_from_camera;
+    let z = m[3].z / (depth - m[2].z);
+    let ndc = ndc_from_pixel(pixel_px);
+    return vec3<f32>((ndc.x - m[2].x) * z / m[0].x, (ndc.y - m[2].y) * z / m[1].y, z);
 }
-
-struct SpotFragment {
-    @location(0) color: vec4<f32>,
-    @builtin(frag_depth) depth: f32,
-};
 
 @fragment
-fn fs_spot(in: SpotOut) -> SpotFragment {
-    let sigma_px = in.spot.x;
-    let d = in.pixel_px - in.centre_px;
-    let k = 1.0 / (sqrt(2.0) * sigma_px);
-    let ex = erf_approx((d.x + 0.5) * k) - erf_approx((d.x - 0.5) * k);
-    let ey = erf_approx((d.y + 0.5) * k) - erf_approx((d.y - 0.5) * k);
-    // Mean over the pixel of exp(-r^2 / (2 sigma^2)) = (pi / 2) sigma^2 ex ey.
-    let value = in.spot.y * 1.5707963 * sigma_px * sigma_px * ex * ey;
-
-    let r_mm = length(d) * in.spot.w;
-    let near_mm = frame.spot_depth.x;
-    let z_front_mm = max(in.spot.z - frame.spot_depth.y - frame.spot_depth.z * r_mm, near_mm * 1.0001);
-
-    var out: SpotFragment;
-    out.color = vec4<f32>(frame.spot_rgb.xyz * value, value);
-    out.depth = depth_at(z_front_mm);
-    return out;
+fn fs_spot(in: SpotOut) -> @location(0) vec4<f32> {
+    let texel = vec2<i32>(floor(in.pixel_px));
+    var sum = 0.0;
+    for (var sample = 0; sample < MSAA_SAMPLES; sample++) {
+        let depth = textureLoad(scene_depth, texel, sample);
+        let offset = point_in_camera_mm(in.pixel_px, depth) - in.centre_in_camera_mm;
+        sum += exp(-dot(offset, offset) * in.spot.x);
+    }
+    let value = in.spot.y * sum / f32(MSAA_SAMPLES);
+    return vec4<f32>(frame.spot_rgb.xyz * value, value);
 }

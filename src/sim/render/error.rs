@@ -37,7 +37,7 @@ pub enum RenderError {
     /// its limits). Fix: lower the setting named in the message.
     #[error("{what} = {value} is not supported by adapter {adapter}; accepted: {accepted}")]
     Unsupported {
-        /// The setting, e.g. `msaa_samples` or `camera width_px`.
+        /// The setting, e.g. `MSAA samples` or `camera width_px`.
         what: String,
         /// Its value.
         value: String,

@@ -1,7 +1,7 @@
 //! The offscreen wgpu renderer: adapter choice (any adapter, CPU ones included, `WGPU_BACKEND`
-//! and `WGPU_ADAPTER_NAME` respected), mesh upload, one frame = scene pass + laser spot pass
-//! with 4x MSAA, resolve, readback to 8-bit (rows padded to 256 bytes on the GPU side,
-//! unpadded here).
+//! and `WGPU_ADAPTER_NAME` respected), mesh upload, and frames: a scene pass into 4x MSAA
+//! colour and depth, a laser spot pass that reads that depth (see [`super::spot`]) and
+//! resolves, then readback to 8-bit (rows padded to 256 bytes on the GPU side, unpadded here).
 
 use std::borrow::Cow;
 use std::num::NonZeroU64;
@@ -20,6 +20,8 @@ const SPOT_WGSL: &str = include_str!("../../../shaders/spot.wgsl");
 
 const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// MSAA samples per pixel (the spot shader's `MSAA_SAMPLES`).
+const MSAA_SAMPLES: u32 = 4;
 /// wgpu's required alignment of `bytes_per_row` in texture-to-buffer copies.
 const COPY_ROW_ALIGNMENT: u32 = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
 
@@ -33,7 +35,7 @@ struct FrameUniform {
     shading: [f32; 4],
     spot_rgb: [f32; 4],
     image: [f32; 4],
-    spot_depth: [f32; 4],
+    clipping: [f32; 4],
 }
 
 /// Per-draw uniform; the layout of `DrawUniform` in scene.wgsl.
@@ -74,10 +76,11 @@ struct GpuMesh {
 struct Targets {
     width_px: u32,
     height_px: u32,
-    msaa_view: Option<wgpu::TextureView>,
+    msaa_view: wgpu::TextureView,
     resolved: wgpu::Texture,
     resolved_view: wgpu::TextureView,
     depth_view: wgpu::TextureView,
+    spot_bind_group: wgpu::BindGroup,
     readback: wgpu::Buffer,
     padded_bytes_per_row: u32,
 }
@@ -160,6 +163,7 @@ pub struct Renderer {
     spot_pipeline: wgpu::RenderPipeline,
     frame_buffer: wgpu::Buffer,
     frame_bind_group: wgpu::BindGroup,
+    spot_layout: wgpu::BindGroupLayout,
     draw_layout: wgpu::BindGroupLayout,
     draw_buffer: wgpu::Buffer,
     draw_bind_group: wgpu::BindGroup,
@@ -213,10 +217,10 @@ impl Renderer {
 
         for format in [COLOR_FORMAT, DEPTH_FORMAT] {
             let features = adapter.get_texture_format_features(format);
-            if !features.flags.sample_count_supported(settings.msaa_samples) {
+            if !features.flags.sample_count_supported(MSAA_SAMPLES) {
                 return Err(RenderError::Unsupported {
-                    what: format!("msaa_samples for {format:?}"),
-                    value: settings.msaa_samples.to_string(),
+                    what: format!("MSAA samples for {format:?}"),
+                    value: MSAA_SAMPLES.to_string(),
                     adapter: summary.to_string(),
                     accepted: format!("{:?}", features.flags.supported_sample_counts()),
                 });
@@ -247,7 +251,7 @@ impl Renderer {
         }));
 
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let pipelines = build_pipelines(&device, settings.msaa_samples);
+        let pipelines = build_pipelines(&device);
         if let Some(err) = pollster::block_on(scope.pop()) {
             return Err(RenderError::Gpu {
                 stage: "pipeline creation",
@@ -259,6 +263,7 @@ impl Renderer {
             scene_pipeline,
             spot_pipeline,
             frame_layout,
+            spot_layout,
             draw_layout,
         } = pipelines;
 
@@ -294,6 +299,7 @@ impl Renderer {
             spot_pipeline,
             frame_buffer,
             frame_bind_group,
+            spot_layout,
             draw_layout,
             draw_buffer,
             draw_bind_group,
@@ -432,12 +438,7 @@ impl Renderer {
                 camera.focal_px as f32,
                 0.0,
             ],
-            spot_depth: [
-                settings.near_mm as f32,
-                settings.spot_depth_tolerance_mm as f32,
-                settings.spot_depth_slope as f32,
-                0.0,
-            ],
+            clipping: [settings.near_mm as f32, settings.far_mm as f32, 0.0, 0.0],
         };
         let draw_uniforms: Vec<(usize, DrawUniform)> = draws
             .iter()
@@ -507,9 +508,10 @@ impl Renderer {
         if !matches!(&self.targets, Some(t) if t.width_px == width_px && t.height_px == height_px) {
             self.targets = Some(make_targets(
                 &self.device,
+                &self.spot_layout,
+                &self.frame_buffer,
                 width_px,
                 height_px,
-                self.settings.msaa_samples,
             ));
         }
         let Some(targets) = self.targets.as_ref() else {
@@ -537,17 +539,15 @@ impl Renderer {
                 label: Some("camera frame"),
             });
         {
+            // Scene pass: resolves at its end unless the spot pass follows and resolves.
             let background = self.settings.background_gray;
-            let (view, resolve_target) = match &targets.msaa_view {
-                Some(msaa) => (msaa, Some(&targets.resolved_view)),
-                None => (&targets.resolved_view, None),
-            };
+            let spots_follow = !spot_instances.is_empty();
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("scene and spots"),
+                label: Some("scene"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view,
+                    view: &targets.msaa_view,
                     depth_slice: None,
-                    resolve_target,
+                    resolve_target: (!spots_follow).then_some(&targets.resolved_view),
                     ops: wgpu::Operations {
                         load: wgpu::LoadOp::Clear(wgpu::Color {
                             r: background,
@@ -555,10 +555,10 @@ impl Renderer {
                             b: background,
                             a: background,
                         }),
-                        store: if resolve_target.is_some() {
-                            wgpu::StoreOp::Discard
-                        } else {
+                        store: if spots_follow {
                             wgpu::StoreOp::Store
+                        } else {
+                            wgpu::StoreOp::Discard
                         },
                     },
                 })],
@@ -566,7 +566,11 @@ impl Renderer {
                     view: &targets.depth_view,
                     depth_ops: Some(wgpu::Operations {
                         load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
+                        store: if spots_follow {
+                            wgpu::StoreOp::Store
+                        } else {
+                            wgpu::StoreOp::Discard
+                        },
                     }),
                     stencil_ops: None,
                 }),
@@ -584,12 +588,29 @@ impl Renderer {
                 pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
                 pass.draw_indexed(0..mesh.index_count, 0, 0..1);
             }
-            if !spot_instances.is_empty() {
-                pass.set_pipeline(&self.spot_pipeline);
-                pass.set_bind_group(0, &self.frame_bind_group, &[]);
-                pass.set_vertex_buffer(0, self.spot_buffer.slice(..));
-                pass.draw(0..6, 0..spot_instances.len() as u32);
-            }
+        }
+        if !spot_instances.is_empty() {
+            // Spot pass: additive over the scene, reading its depth; resolves.
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("laser spots"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &targets.msaa_view,
+                    depth_slice: None,
+                    resolve_target: Some(&targets.resolved_view),
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Load,
+                        store: wgpu::StoreOp::Discard,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.spot_pipeline);
+            pass.set_bind_group(0, &targets.spot_bind_group, &[]);
+            pass.set_vertex_buffer(0, self.spot_buffer.slice(..));
+            pass.draw(0..6, 0..spot_instances.len() as u32);
         }
         encoder.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
@@ -714,6 +735,7 @@ struct Pipelines {
     scene_pipeline: wgpu::RenderPipeline,
     spot_pipeline: wgpu::RenderPipeline,
     frame_layout: wgpu::BindGroupLayout,
+    spot_layout: wgpu::BindGroupLayout,
     draw_layout: wgpu::BindGroupLayout,
 }
 
@@ -730,13 +752,29 @@ fn uniform_layout_entry(dynamic: bool, size: u64) -> wgpu::BindGroupLayoutEntry 
     }
 }
 
-fn build_pipelines(device: &wgpu::Device, msaa_samples: u32) -> Pipelines {
+fn build_pipelines(device: &wgpu::Device) -> Pipelines {
     let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("frame layout"),
         entries: &[uniform_layout_entry(
             false,
             std::mem::size_of::<FrameUniform>() as u64,
         )],
+    });
+    let spot_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("spot layout"),
+        entries: &[
+            uniform_layout_entry(false, std::mem::size_of::<FrameUniform>() as u64),
+            wgpu::BindGroupLayoutEntry {
+                binding: 1,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Depth,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: true,
+                },
+                count: None,
+            },
+        ],
     });
     let draw_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("draw layout"),
@@ -758,13 +796,13 @@ fn build_pipelines(device: &wgpu::Device, msaa_samples: u32) -> Pipelines {
         bind_group_layouts: &[Some(&frame_layout), Some(&draw_layout)],
         immediate_size: 0,
     });
-    let spot_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+    let spot_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
         label: Some("spot pipeline layout"),
-        bind_group_layouts: &[Some(&frame_layout)],
+        bind_group_layouts: &[Some(&spot_layout)],
         immediate_size: 0,
     });
     let multisample = wgpu::MultisampleState {
-        count: msaa_samples,
+        count: MSAA_SAMPLES,
         mask: !0,
         alpha_to_coverage_enabled: false,
     };
@@ -816,7 +854,7 @@ fn build_pipelines(device: &wgpu::Device, msaa_samples: u32) -> Pipelines {
     };
     let spot_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some("spot pipeline"),
-        layout: Some(&spot_layout),
+        layout: Some(&spot_pipeline_layout),
         vertex: wgpu::VertexState {
             module: &spot_shader,
             entry_point: Some("vs_spot"),
@@ -832,13 +870,7 @@ fn build_pipelines(device: &wgpu::Device, msaa_samples: u32) -> Pipelines {
             cull_mode: None,
             ..wgpu::PrimitiveState::default()
         },
-        depth_stencil: Some(wgpu::DepthStencilState {
-            format: DEPTH_FORMAT,
-            depth_write_enabled: Some(false),
-            depth_compare: Some(wgpu::CompareFunction::LessEqual),
-            stencil: wgpu::StencilState::default(),
-            bias: wgpu::DepthBiasState::default(),
-        }),
+        depth_stencil: None,
         multisample,
         fragment: Some(wgpu::FragmentState {
             module: &spot_shader,
@@ -860,6 +892,7 @@ fn build_pipelines(device: &wgpu::Device, msaa_samples: u32) -> Pipelines {
         scene_pipeline,
         spot_pipeline,
         frame_layout,
+        spot_layout,
         draw_layout,
     }
 }
@@ -900,7 +933,13 @@ fn make_spot_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
     })
 }
 
-fn make_targets(device: &wgpu::Device, width_px: u32, height_px: u32, msaa: u32) -> Targets {
+fn make_targets(
+    device: &wgpu::Device,
+    spot_layout: &wgpu::BindGroupLayout,
+    frame_buffer: &wgpu::Buffer,
+    width_px: u32,
+    height_px: u32,
+) -> Targets {
     let size = wgpu::Extent3d {
         width: width_px,
         height: height_px,
@@ -918,15 +957,13 @@ fn make_targets(device: &wgpu::Device, width_px: u32, height_px: u32, msaa: u32)
             view_formats: &[],
         })
     };
-    let msaa_view = (msaa > 1).then(|| {
-        texture(
-            "msaa colour",
-            msaa,
-            COLOR_FORMAT,
-            wgpu::TextureUsages::RENDER_ATTACHMENT,
-        )
-        .create_view(&wgpu::TextureViewDescriptor::default())
-    });
+    let msaa_view = texture(
+        "msaa colour",
+        MSAA_SAMPLES,
+        COLOR_FORMAT,
+        wgpu::TextureUsages::RENDER_ATTACHMENT,
+    )
+    .create_view(&wgpu::TextureViewDescriptor::default());
     let resolved = texture(
         "resolved colour",
         1,
@@ -935,12 +972,26 @@ fn make_targets(device: &wgpu::Device, width_px: u32, height_px: u32, msaa: u32)
     );
     let resolved_view = resolved.create_view(&wgpu::TextureViewDescriptor::default());
     let depth_view = texture(
-        "depth",
-        msaa,
+        "msaa depth",
+        MSAA_SAMPLES,
         DEPTH_FORMAT,
-        wgpu::TextureUsages::RENDER_ATTACHMENT,
+        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
     )
     .create_view(&wgpu::TextureViewDescriptor::default());
+    let spot_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("spot bind group"),
+        layout: spot_layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: frame_buffer.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::TextureView(&depth_view),
+            },
+        ],
+    });
     let padded_bytes_per_row = (width_px * 4).div_ceil(COPY_ROW_ALIGNMENT) * COPY_ROW_ALIGNMENT;
     let readback = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("readback"),
@@ -955,6 +1006,7 @@ fn make_targets(device: &wgpu::Device, width_px: u32, height_px: u32, msaa: u32)
         resolved,
         resolved_view,
         depth_view,
+        spot_bind_group,
         readback,
         padded_bytes_per_row,
     }

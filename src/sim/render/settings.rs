@@ -1,5 +1,6 @@
-//! Renderer settings: antialiasing, the fixed lamp (a directional light plus ambient, Lambert),
-//! clipping planes and the laser spots' depth tolerance.
+//! Renderer settings: the fixed lamp (a directional light plus ambient, Lambert), the
+//! background, clipping planes and the colour of the spots in RGB frames. Antialiasing is
+//! always 4x MSAA.
 
 use nalgebra::Vector3;
 
@@ -8,8 +9,6 @@ use super::RenderError;
 /// How frames are rendered. [`RenderSettings::default`] gives a clay part under lamps.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RenderSettings {
-    /// MSAA samples per pixel: 1 (off) or 4.
-    pub msaa_samples: u32,
     /// Direction from the surface towards the directional light, world frame (any length).
     pub light_towards_in_world: Vector3<f64>,
     /// Ambient light: the shade of a surface facing away from the lamp (0..=1).
@@ -22,12 +21,6 @@ pub struct RenderSettings {
     pub near_mm: f64,
     /// Far clipping plane, mm.
     pub far_mm: f64,
-    /// Depth tolerance of a laser spot at its centre, mm: the spot shows if no surface lies
-    /// more than this in front of the hit.
-    pub spot_depth_tolerance_mm: f64,
-    /// Growth of the tolerance per mm of distance from the spot's centre (4 covers surfaces
-    /// seen up to atan(4) = 76 degrees from head-on).
-    pub spot_depth_slope: f64,
     /// Colour of the spots in RGB frames, each 0..=1 (the gray frame adds `intensity`).
     pub spot_rgb: [f64; 3],
 }
@@ -35,15 +28,12 @@ pub struct RenderSettings {
 impl Default for RenderSettings {
     fn default() -> Self {
         Self {
-            msaa_samples: 4,
             light_towards_in_world: Vector3::new(-0.35, -0.55, 0.76),
             ambient: 0.22,
             diffuse: 0.72,
             background_gray: 0.06,
             near_mm: 50.0,
             far_mm: 20_000.0,
-            spot_depth_tolerance_mm: 1.0,
-            spot_depth_slope: 4.0,
             spot_rgb: [1.0, 0.93, 0.9],
         }
     }
@@ -52,13 +42,6 @@ impl Default for RenderSettings {
 impl RenderSettings {
     /// Checks the fields.
     pub fn validate(&self) -> Result<(), RenderError> {
-        if !matches!(self.msaa_samples, 1 | 4) {
-            return Err(RenderError::InvalidSettings {
-                field: "msaa_samples",
-                value: self.msaa_samples.to_string(),
-                accepted: "1 or 4",
-            });
-        }
         let light = &self.light_towards_in_world;
         if !(light.iter().all(|v| v.is_finite()) && light.norm() > 1e-9) {
             return Err(RenderError::InvalidSettings {
@@ -94,18 +77,6 @@ impl RenderSettings {
                 accepted: "a finite distance beyond near_mm",
             });
         }
-        for (field, value) in [
-            ("spot_depth_tolerance_mm", self.spot_depth_tolerance_mm),
-            ("spot_depth_slope", self.spot_depth_slope),
-        ] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(RenderError::InvalidSettings {
-                    field,
-                    value: value.to_string(),
-                    accepted: "a finite value >= 0",
-                });
-            }
-        }
         if !self.spot_rgb.iter().all(|c| (0.0..=1.0).contains(c)) {
             return Err(RenderError::InvalidSettings {
                 field: "spot_rgb",
@@ -125,12 +96,15 @@ mod tests {
     fn defaults_are_valid_and_bad_values_are_named() {
         assert_eq!(RenderSettings::default().validate(), Ok(()));
         let settings = RenderSettings {
-            msaa_samples: 8,
+            light_towards_in_world: Vector3::zeros(),
             ..RenderSettings::default()
         };
-        assert_eq!(
-            settings.validate().unwrap_err().to_string(),
-            "render setting msaa_samples = 8 is invalid; accepted: 1 or 4"
+        assert!(
+            settings
+                .validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("render setting light_towards_in_world = ")
         );
         let settings = RenderSettings {
             far_mm: 10.0,

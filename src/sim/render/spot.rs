@@ -1,15 +1,15 @@
-//! Laser spots as the renderer draws them: a bright, circular Gaussian centred on the hit,
-//! seen only where the camera sees the hit.
+//! Laser spots as the renderer draws them: a 3D Gaussian blob of light centred on the hit,
+//! seen on the visible surface.
 //!
-//! The spot adds `intensity * exp(-r^2 / (2 sigma^2))` (in units of full white) to the image,
-//! r being the distance in the image from the projected centre, sigma = `sigma_mm` scaled by
-//! focal_px / depth. Each pixel gets the mean of that Gaussian over its square (the exact
-//! pixel integral, via erf), so the intensity-weighted centroid of a spot is the projection of
-//! its centre without sampling bias. The spot is drawn as a screen-aligned quad in a second
-//! pass with additive blending and a depth test against the scene: it shows where nothing lies
-//! in front of the hit, with a tolerance of `spot_depth_tolerance_mm` at the centre growing by
-//! `spot_depth_slope` mm per mm away from it, so the Gaussian's tails wrap over a surface seen
-//! obliquely (up to atan(slope) incidence) while a hit hidden behind the part stays hidden.
+//! A spot adds `intensity * exp(-|p - c|^2 / (2 sigma^2))` (in units of full white) at every
+//! visible surface point p, c being the hit: on the surface it is a round Gaussian of sigma
+//! `sigma_mm` (the footprint of a laser hitting about head-on), foreshortened in the image as
+//! a real spot is. The second render pass draws one screen-aligned quad per spot around its
+//! image and rebuilds, for each of the pixel's 4 MSAA samples, the surface point seen through
+//! the pixel centre from the scene depth; the pixel gets the mean. So a spot is visible exactly
+//! where the camera sees the hit: a hit behind the part, or behind the tool, adds nothing,
+//! with no depth tolerance to tune. The Gaussian is sampled at pixel centres: the
+//! intensity-weighted centroid is unbiased for spots of sigma >= about 0.7 px in the image.
 
 use nalgebra::Point3;
 
