@@ -1,8 +1,7 @@
 // Scene pass of the twin's cameras (src/sim/render): Lambert-shaded meshes under one
 // directional light plus ambient, plus emission (bright markers).
-// Output: rgb for recordings, alpha = the gray value the monochrome camera sees; the depth
-// written is the primitive's depth at the pixel centre for every MSAA sample it covers, so
-// the spot pass can rebuild, per sample, the surface point seen through the pixel centre.
+// Output: rgb for recordings, alpha = the gray value the monochrome camera sees. vs_main also
+// feeds the depth-only prepass (one sample per pixel centre) that the spot pass reads.
 // Frames: positions come in the mesh frame (mm); `clip_from_mesh` is composed on the CPU in f64
 // from the pinhole projection (PinholeCamera::clip_from_camera), camera_from_world and
 // world_from_mesh.
@@ -45,13 +44,8 @@ fn vs_main(
     return out;
 }
 
-struct SceneFragment {
-    @location(0) color: vec4<f32>,
-    @builtin(frag_depth) depth: f32,
-};
-
 @fragment
-fn fs_main(in: VertexOut) -> SceneFragment {
+fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
     // Two-sided shading: the geometric face normal, turned towards the camera, decides which
     // side of a thin plate is seen; the smooth normal is flipped to that side.
     let towards_camera = frame.camera_in_world_mm.xyz - in.point_in_world_mm;
@@ -68,8 +62,5 @@ fn fs_main(in: VertexOut) -> SceneFragment {
     let emission = draw.emissive.x;
     let gray = draw.surface_rgb_albedo.w * shade + emission;
     let rgb = draw.surface_rgb_albedo.xyz * shade + vec3<f32>(emission);
-    var out: SceneFragment;
-    out.color = vec4<f32>(rgb, gray);
-    out.depth = in.clip.z;
-    return out;
+    return vec4<f32>(rgb, gray);
 }

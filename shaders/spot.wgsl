@@ -1,10 +1,10 @@
 // Laser spot pass of the twin's cameras (src/sim/render/spot.rs). Each spot is a 3D Gaussian
 // blob of light, intensity * exp(-|p - c|^2 / (2 sigma^2)), evaluated on the visible surface:
-// one screen-aligned quad per spot bounds the blob's image; for each of the 4 MSAA samples of
-// a pixel the surface point p seen through the pixel centre is rebuilt from the scene depth,
-// and the pixel gets the mean over the samples, added to the scene. A spot hidden behind
-// anything is therefore not seen, a spot on an oblique surface is foreshortened as a real one,
-// and nothing needs a depth tolerance. Pixel (i, j) covers [i, i+1) x [j, j+1); the projection
+// one screen-aligned quad per spot bounds the blob's image; the surface point p seen through
+// each pixel centre is rebuilt from the depth prepass (one sample per pixel centre), and the
+// pixel gets the blob's value there, added to the scene. A spot hidden behind anything is
+// therefore not seen, a spot on an oblique surface is foreshortened as a real one, and
+// nothing needs a depth tolerance. Pixel (i, j) covers [i, i+1) x [j, j+1); the projection
 // is the matrix of the scene pass (PinholeCamera::clip_from_camera).
 
 struct FrameUniform {
@@ -18,9 +18,8 @@ struct FrameUniform {
 };
 
 @group(0) @binding(0) var<uniform> frame: FrameUniform;
-@group(0) @binding(1) var scene_depth: texture_depth_multisampled_2d;
-
-const MSAA_SAMPLES: i32 = 4;
+// The prepass Depth32Float, bound as unfilterable float (GLSL cannot textureLoad depth).
+@group(0) @binding(1) var scene_depth: texture_2d<f32>;
 // The bounding quad reaches this many sigmas from the centre (exp(-4.5^2 / 2) = 4e-5).
 const REACH_SIGMAS: f32 = 4.5;
 
@@ -85,12 +84,8 @@ fn point_in_camera_mm(pixel_px: vec2<f32>, depth: f32) -> vec3<f32> {
 @fragment
 fn fs_spot(in: SpotOut) -> @location(0) vec4<f32> {
     let texel = vec2<i32>(floor(in.pixel_px));
-    var sum = 0.0;
-    for (var sample = 0; sample < MSAA_SAMPLES; sample++) {
-        let depth = textureLoad(scene_depth, texel, sample);
-        let offset = point_in_camera_mm(in.pixel_px, depth) - in.centre_in_camera_mm;
-        sum += exp(-dot(offset, offset) * in.spot.x);
-    }
-    let value = in.spot.y * sum / f32(MSAA_SAMPLES);
+    let depth = textureLoad(scene_depth, texel, 0).x;
+    let offset = point_in_camera_mm(in.pixel_px, depth) - in.centre_in_camera_mm;
+    let value = in.spot.y * exp(-dot(offset, offset) * in.spot.x);
     return vec4<f32>(frame.spot_rgb.xyz * value, value);
 }

@@ -1,7 +1,8 @@
 //! The offscreen wgpu renderer: adapter choice (any adapter, CPU ones included, `WGPU_BACKEND`
-//! and `WGPU_ADAPTER_NAME` respected), mesh upload, and frames: a scene pass into 4x MSAA
-//! colour and depth, a laser spot pass that reads that depth (see [`super::spot`]) and
-//! resolves, then readback to 8-bit (rows padded to 256 bytes on the GPU side, unpadded here).
+//! and `WGPU_ADAPTER_NAME` respected), mesh upload, and frames: with spots, a depth prepass at
+//! one sample per pixel centre; a scene pass into 4x MSAA colour and depth; with spots, a
+//! laser spot pass that reads the prepass depth (see [`super::spot`]); the MSAA resolve; then
+//! readback to 8-bit (rows padded to 256 bytes on the GPU side, unpadded here).
 
 use std::borrow::Cow;
 use std::num::NonZeroU64;
@@ -80,6 +81,7 @@ struct Targets {
     resolved: wgpu::Texture,
     resolved_view: wgpu::TextureView,
     depth_view: wgpu::TextureView,
+    centre_depth_view: wgpu::TextureView,
     spot_bind_group: wgpu::BindGroup,
     readback: wgpu::Buffer,
     padded_bytes_per_row: u32,
@@ -160,6 +162,7 @@ pub struct Renderer {
     adapter: AdapterSummary,
     settings: RenderSettings,
     scene_pipeline: wgpu::RenderPipeline,
+    depth_pipeline: wgpu::RenderPipeline,
     spot_pipeline: wgpu::RenderPipeline,
     frame_buffer: wgpu::Buffer,
     frame_bind_group: wgpu::BindGroup,
@@ -250,9 +253,12 @@ impl Renderer {
             }
         }));
 
-        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let internal = device.push_error_scope(wgpu::ErrorFilter::Internal);
         let pipelines = build_pipelines(&device);
-        if let Some(err) = pollster::block_on(scope.pop()) {
+        let internal = pollster::block_on(internal.pop());
+        let validation = pollster::block_on(validation.pop());
+        if let Some(err) = internal.or(validation) {
             return Err(RenderError::Gpu {
                 stage: "pipeline creation",
                 adapter: summary.to_string(),
@@ -261,6 +267,7 @@ impl Renderer {
         }
         let Pipelines {
             scene_pipeline,
+            depth_pipeline,
             spot_pipeline,
             frame_layout,
             spot_layout,
@@ -296,6 +303,7 @@ impl Renderer {
             adapter: summary,
             settings,
             scene_pipeline,
+            depth_pipeline,
             spot_pipeline,
             frame_buffer,
             frame_bind_group,
@@ -470,10 +478,12 @@ impl Renderer {
 
         let validation = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let out_of_memory = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let internal = self.device.push_error_scope(wgpu::ErrorFilter::Internal);
         let result = self.encode_and_read(camera, &frame_uniform, &draw_uniforms, &spot_instances);
+        let internal = pollster::block_on(internal.pop());
         let oom = pollster::block_on(out_of_memory.pop());
         let invalid = pollster::block_on(validation.pop());
-        if let Some(err) = oom.or(invalid) {
+        if let Some(err) = internal.or(oom).or(invalid) {
             return Err(self.gpu_error("render", err.to_string()));
         }
         if let Some(message) = self.uncaptured.lock().ok().and_then(|mut slot| slot.take()) {
@@ -538,6 +548,26 @@ impl Renderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("camera frame"),
             });
+        if !spot_instances.is_empty() {
+            // Depth prepass, one sample per pixel centre, for the spot pass to read.
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("pixel-centre depth"),
+                color_attachments: &[],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &targets.centre_depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.depth_pipeline);
+            self.draw_meshes(&mut pass, draw_uniforms);
+        }
         {
             // Scene pass: resolves at its end unless the spot pass follows and resolves.
             let background = self.settings.background_gray;
@@ -558,7 +588,7 @@ impl Renderer {
                         store: if spots_follow {
                             wgpu::StoreOp::Store
                         } else {
-                            wgpu::StoreOp::Discard
+                            wgpu::StoreOp::Store
                         },
                     },
                 })],
@@ -579,15 +609,7 @@ impl Renderer {
                 multiview_mask: None,
             });
             pass.set_pipeline(&self.scene_pipeline);
-            pass.set_bind_group(0, &self.frame_bind_group, &[]);
-            for (slot, (mesh_index, _)) in draw_uniforms.iter().enumerate() {
-                let mesh = &self.meshes[*mesh_index];
-                let offset = (slot as u64 * self.draw_stride) as u32;
-                pass.set_bind_group(1, &self.draw_bind_group, &[offset]);
-                pass.set_vertex_buffer(0, mesh.vertices.slice(..));
-                pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..mesh.index_count, 0, 0..1);
-            }
+            self.draw_meshes(&mut pass, draw_uniforms);
         }
         if !spot_instances.is_empty() {
             // Spot pass: additive over the scene, reading its depth; resolves.
@@ -599,7 +621,7 @@ impl Renderer {
                     resolve_target: Some(&targets.resolved_view),
                     ops: wgpu::Operations {
                         load: wgpu::LoadOp::Load,
-                        store: wgpu::StoreOp::Discard,
+                        store: wgpu::StoreOp::Store,
                     },
                 })],
                 depth_stencil_attachment: None,
@@ -664,6 +686,21 @@ impl Renderer {
             height_px,
             rgba,
         })
+    }
+
+    /// Draws every mesh at its slot of the draw uniforms, with the pipeline already set.
+    fn draw_meshes(&self, pass: &mut wgpu::RenderPass<'_>, draw_uniforms: &[(usize, DrawUniform)]) {
+        pass.set_bind_group(0, &self.frame_bind_group, &[]);
+        for (slot, (mesh_index, _)) in draw_uniforms.iter().enumerate() {
+            let Some(mesh) = self.meshes.get(*mesh_index) else {
+                continue;
+            };
+            let offset = (slot as u64 * self.draw_stride) as u32;
+            pass.set_bind_group(1, &self.draw_bind_group, &[offset]);
+            pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+            pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+        }
     }
 
     fn gpu_error(&self, stage: &'static str, message: String) -> RenderError {
@@ -733,6 +770,7 @@ fn choose_adapter(
 
 struct Pipelines {
     scene_pipeline: wgpu::RenderPipeline,
+    depth_pipeline: wgpu::RenderPipeline,
     spot_pipeline: wgpu::RenderPipeline,
     frame_layout: wgpu::BindGroupLayout,
     spot_layout: wgpu::BindGroupLayout,
@@ -768,9 +806,11 @@ fn build_pipelines(device: &wgpu::Device) -> Pipelines {
                 binding: 1,
                 visibility: wgpu::ShaderStages::FRAGMENT,
                 ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Depth,
+                    // Depth32Float read as unfilterable float: GLSL cannot textureLoad a
+                    // depth texture, and this is the same data on every backend.
+                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
                     view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: true,
+                    multisampled: false,
                 },
                 count: None,
             },
@@ -846,6 +886,37 @@ fn build_pipelines(device: &wgpu::Device) -> Pipelines {
         multiview_mask: None,
         cache: None,
     });
+    // Depth only, one sample per pixel: the scene's depth at pixel centres for the spot pass.
+    let depth_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("pixel-centre depth pipeline"),
+        layout: Some(&scene_layout),
+        vertex: wgpu::VertexState {
+            module: &scene_shader,
+            entry_point: Some("vs_main"),
+            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            buffers: &[Some(wgpu::VertexBufferLayout {
+                array_stride: std::mem::size_of::<Vertex>() as u64,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &vertex_attributes,
+            })],
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            cull_mode: None,
+            ..wgpu::PrimitiveState::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: wgpu::StencilState::default(),
+            bias: wgpu::DepthBiasState::default(),
+        }),
+        multisample: wgpu::MultisampleState::default(),
+        fragment: None,
+        multiview_mask: None,
+        cache: None,
+    });
     let spot_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x2];
     let additive = wgpu::BlendComponent {
         src_factor: wgpu::BlendFactor::One,
@@ -890,6 +961,7 @@ fn build_pipelines(device: &wgpu::Device) -> Pipelines {
     });
     Pipelines {
         scene_pipeline,
+        depth_pipeline,
         spot_pipeline,
         frame_layout,
         spot_layout,
@@ -961,6 +1033,8 @@ fn make_targets(
         "msaa colour",
         MSAA_SAMPLES,
         COLOR_FORMAT,
+        // Render attachment only: on GL a multisampled texture with TEXTURE_BINDING breaks
+        // the resolve (llvmpipe, Mesa 22.3), a renderbuffer does not.
         wgpu::TextureUsages::RENDER_ATTACHMENT,
     )
     .create_view(&wgpu::TextureViewDescriptor::default());
@@ -975,6 +1049,14 @@ fn make_targets(
         "msaa depth",
         MSAA_SAMPLES,
         DEPTH_FORMAT,
+        wgpu::TextureUsages::RENDER_ATTACHMENT,
+    )
+    .create_view(&wgpu::TextureViewDescriptor::default());
+    // One sample per pixel, at its centre: the surface the spot pass lights.
+    let centre_depth_view = texture(
+        "pixel-centre depth",
+        1,
+        DEPTH_FORMAT,
         wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
     )
     .create_view(&wgpu::TextureViewDescriptor::default());
@@ -988,7 +1070,7 @@ fn make_targets(
             },
             wgpu::BindGroupEntry {
                 binding: 1,
-                resource: wgpu::BindingResource::TextureView(&depth_view),
+                resource: wgpu::BindingResource::TextureView(&centre_depth_view),
             },
         ],
     });
@@ -1006,6 +1088,7 @@ fn make_targets(
         resolved,
         resolved_view,
         depth_view,
+        centre_depth_view,
         spot_bind_group,
         readback,
         padded_bytes_per_row,

@@ -4,9 +4,9 @@
 //! A spot adds `intensity * exp(-|p - c|^2 / (2 sigma^2))` (in units of full white) at every
 //! visible surface point p, c being the hit: on the surface it is a round Gaussian of sigma
 //! `sigma_mm` (the footprint of a laser hitting about head-on), foreshortened in the image as
-//! a real spot is. The second render pass draws one screen-aligned quad per spot around its
-//! image and rebuilds, for each of the pixel's 4 MSAA samples, the surface point seen through
-//! the pixel centre from the scene depth; the pixel gets the mean. So a spot is visible exactly
+//! a real spot is. The spot pass draws one screen-aligned quad per spot around its image and
+//! rebuilds the surface point seen through each pixel centre from a depth prepass (one sample
+//! per pixel centre); the pixel gets the blob's value there. So a spot is visible exactly
 //! where the camera sees the hit: a hit behind the part, or behind the tool, adds nothing,
 //! with no depth tolerance to tune. The Gaussian is sampled at pixel centres: the
 //! intensity-weighted centroid is unbiased for spots of sigma >= about 0.7 px in the image.
