@@ -18,7 +18,7 @@ pub enum RenderError {
          install one or set WGPU_BACKEND to a backend present on this machine"
     )]
     NoAdapter {
-        /// The backends that were searched, as wgpu names them (e.g. `VULKAN | GL`).
+        /// The backends that were searched, as wgpu names them (e.g. `VULKAN, GL`), or `none`.
         backends_tried: String,
         /// `""`, or ` matching WGPU_ADAPTER_NAME="..."` when that filter was set.
         name_filter: String,

@@ -1,7 +1,9 @@
 //! What the renderer draws: triangle meshes as plain data ([`RenderMesh`]), uploaded once
 //! ([`MeshId`]) and placed per frame by a pose ([`Draw`]), so a moving tool is never re-uploaded.
 
-use nalgebra::Isometry3;
+use std::collections::HashMap;
+
+use nalgebra::{Isometry3, Vector3};
 
 use super::RenderError;
 
@@ -147,6 +149,73 @@ impl RenderMesh {
     }
 }
 
+/// How the renderer may draw a mesh: closed meshes are drawn with back faces culled (half the
+/// rasterizing work), in the winding that makes the given normals point outwards; open or
+/// inconsistently wound meshes (a single sheet, a table top) are drawn two-sided.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Sidedness {
+    /// Closed, counter-clockwise seen from outside (the normals' side).
+    ClosedCcw,
+    /// Closed, clockwise seen from outside: draw with the triangles reversed.
+    ClosedCw,
+    /// Open or not consistently wound.
+    TwoSided,
+}
+
+impl RenderMesh {
+    /// Finds whether the mesh is closed and consistently wound (vertices welded by position,
+    /// degenerate triangles ignored), and which winding faces the normals' side.
+    pub(crate) fn sidedness(&self) -> Sidedness {
+        // Welded on a 1 micrometre grid: seams and poles of generated meshes repeat a vertex
+        // with rounding noise.
+        let mut welded: HashMap<[i64; 3], u32> = HashMap::new();
+        let ids: Vec<u32> = self
+            .positions_in_mesh_mm
+            .iter()
+            .map(|p| {
+                let key = p.map(|v| (f64::from(v) * 1e3).round() as i64);
+                let next = welded.len() as u32;
+                *welded.entry(key).or_insert(next)
+            })
+            .collect();
+        // Each undirected edge: (times seen a->b with a < b) - (times seen b->a), and count.
+        let mut edges: HashMap<(u32, u32), (i32, u32)> = HashMap::new();
+        let (mut agree, mut disagree) = (0usize, 0usize);
+        for triangle in self.indices.chunks_exact(3) {
+            let [a, b, c] = [triangle[0], triangle[1], triangle[2]].map(|i| i as usize);
+            let (Some(&ia), Some(&ib), Some(&ic)) = (ids.get(a), ids.get(b), ids.get(c)) else {
+                return Sidedness::TwoSided;
+            };
+            if ia == ib || ib == ic || ic == ia {
+                continue;
+            }
+            for (from, to) in [(ia, ib), (ib, ic), (ic, ia)] {
+                let key = (from.min(to), from.max(to));
+                let entry = edges.entry(key).or_insert((0, 0));
+                entry.0 += if from < to { 1 } else { -1 };
+                entry.1 += 1;
+            }
+            let p = |i: usize| Vector3::from(self.positions_in_mesh_mm[i].map(f64::from));
+            let n = |i: usize| Vector3::from(self.normals_in_mesh[i].map(f64::from));
+            let geometric = (p(b) - p(a)).cross(&(p(c) - p(a)));
+            if geometric.dot(&(n(a) + n(b) + n(c))) >= 0.0 {
+                agree += 1;
+            } else {
+                disagree += 1;
+            }
+        }
+        let closed = !edges.is_empty()
+            && edges
+                .values()
+                .all(|&(balance, count)| balance == 0 && count == 2);
+        match (closed, agree >= disagree) {
+            (false, _) => Sidedness::TwoSided,
+            (true, true) => Sidedness::ClosedCcw,
+            (true, false) => Sidedness::ClosedCw,
+        }
+    }
+}
+
 /// A mesh uploaded to one [`super::Renderer`]; valid only on that renderer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct MeshId(pub(crate) usize);
@@ -187,6 +256,53 @@ mod tests {
             vec![[0.0, 0.0, 1.0]; 3],
             vec![0, 1, 2],
         )
+    }
+
+    /// A tetrahedron, counter-clockwise seen from outside, normals outwards from its centroid.
+    fn tetrahedron() -> RenderMesh {
+        let positions = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ];
+        let normals = positions
+            .iter()
+            .map(|p: &[f32; 3]| [p[0] - 0.25, p[1] - 0.25, p[2] - 0.25])
+            .collect();
+        RenderMesh::new(positions, normals, vec![0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3])
+    }
+
+    #[test]
+    fn closed_meshes_are_culled_in_the_outward_winding_and_sheets_are_two_sided() {
+        let tetra = tetrahedron();
+        assert_eq!(tetra.validate(), Ok(()));
+        assert_eq!(tetra.sidedness(), Sidedness::ClosedCcw);
+        let mut reversed = tetra.clone();
+        for triangle in reversed.indices.chunks_exact_mut(3) {
+            triangle.swap(1, 2);
+        }
+        assert_eq!(reversed.sidedness(), Sidedness::ClosedCw);
+        // One face missing: open.
+        let mut open = tetra.clone();
+        open.indices.truncate(9);
+        assert_eq!(open.sidedness(), Sidedness::TwoSided);
+        // One face flipped: closed but inconsistently wound.
+        let mut inconsistent = tetra;
+        inconsistent.indices.swap(10, 11);
+        assert_eq!(inconsistent.sidedness(), Sidedness::TwoSided);
+        assert_eq!(triangle().sidedness(), Sidedness::TwoSided);
+    }
+
+    #[test]
+    fn a_seam_vertex_repeated_with_rounding_noise_still_closes_the_mesh() {
+        // As at the seam of a generated UV sphere: vertex 0 repeated as vertex 4, 1e-7 mm off,
+        // used by one face.
+        let mut tetra = tetrahedron();
+        tetra.positions_in_mesh_mm.push([1e-7, 0.0, -1e-7]);
+        tetra.normals_in_mesh.push(tetra.normals_in_mesh[0]);
+        tetra.indices[3] = 4;
+        assert_eq!(tetra.sidedness(), Sidedness::ClosedCcw);
     }
 
     #[test]

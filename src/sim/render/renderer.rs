@@ -12,6 +12,7 @@ use image::{GrayImage, RgbImage};
 use nalgebra::Matrix4;
 use wgpu::util::DeviceExt;
 
+use super::mesh::Sidedness;
 use super::{Draw, LaserSpot, MeshId, PinholeCamera, RenderError, RenderMesh, RenderSettings};
 
 /// The WGSL of the scene pass.
@@ -69,6 +70,8 @@ struct GpuMesh {
     vertices: wgpu::Buffer,
     indices: wgpu::Buffer,
     index_count: u32,
+    /// Closed mesh: drawn with back faces culled.
+    culled: bool,
     surface_rgb_albedo: [f32; 4],
     emissive: f32,
 }
@@ -161,8 +164,10 @@ pub struct Renderer {
     queue: wgpu::Queue,
     adapter: AdapterSummary,
     settings: RenderSettings,
-    scene_pipeline: wgpu::RenderPipeline,
-    depth_pipeline: wgpu::RenderPipeline,
+    /// Two-sided (0) and back-face culled (1).
+    scene_pipeline: [wgpu::RenderPipeline; 2],
+    /// Two-sided (0) and back-face culled (1).
+    depth_pipeline: [wgpu::RenderPipeline; 2],
     spot_pipeline: wgpu::RenderPipeline,
     frame_buffer: wgpu::Buffer,
     frame_bind_group: wgpu::BindGroup,
@@ -350,6 +355,16 @@ impl Renderer {
                 normal_in_mesh: *n,
             })
             .collect();
+        let sidedness = mesh.sidedness();
+        let indices: Cow<[u32]> = match sidedness {
+            Sidedness::ClosedCw => Cow::Owned(
+                mesh.indices
+                    .chunks_exact(3)
+                    .flat_map(|t| [t[0], t[2], t[1]])
+                    .collect(),
+            ),
+            Sidedness::ClosedCcw | Sidedness::TwoSided => Cow::Borrowed(&mesh.indices),
+        };
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let vertex_buffer = self
             .device
@@ -362,7 +377,7 @@ impl Renderer {
             .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("mesh indices"),
-                contents: bytemuck::cast_slice(&mesh.indices),
+                contents: bytemuck::cast_slice(&indices),
                 usage: wgpu::BufferUsages::INDEX,
             });
         if let Some(err) = pollster::block_on(scope.pop()) {
@@ -374,6 +389,7 @@ impl Renderer {
             vertices: vertex_buffer,
             indices: index_buffer,
             index_count,
+            culled: sidedness != Sidedness::TwoSided,
             surface_rgb_albedo: [c[0] * a, c[1] * a, c[2] * a, a],
             emissive: mesh.emissive,
         });
@@ -565,8 +581,7 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&self.depth_pipeline);
-            self.draw_meshes(&mut pass, draw_uniforms);
+            self.draw_meshes(&mut pass, &self.depth_pipeline, draw_uniforms);
         }
         {
             // Scene pass: resolves at its end unless the spot pass follows and resolves.
@@ -608,8 +623,7 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&self.scene_pipeline);
-            self.draw_meshes(&mut pass, draw_uniforms);
+            self.draw_meshes(&mut pass, &self.scene_pipeline, draw_uniforms);
         }
         if !spot_instances.is_empty() {
             // Spot pass: additive over the scene, reading its depth; resolves.
@@ -688,13 +702,20 @@ impl Renderer {
         })
     }
 
-    /// Draws every mesh at its slot of the draw uniforms, with the pipeline already set.
-    fn draw_meshes(&self, pass: &mut wgpu::RenderPass<'_>, draw_uniforms: &[(usize, DrawUniform)]) {
+    /// Draws every mesh at its slot of the draw uniforms, with the two-sided (0) or culled (1)
+    /// pipeline of `pipelines` as the mesh needs.
+    fn draw_meshes(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        pipelines: &[wgpu::RenderPipeline; 2],
+        draw_uniforms: &[(usize, DrawUniform)],
+    ) {
         pass.set_bind_group(0, &self.frame_bind_group, &[]);
         for (slot, (mesh_index, _)) in draw_uniforms.iter().enumerate() {
             let Some(mesh) = self.meshes.get(*mesh_index) else {
                 continue;
             };
+            pass.set_pipeline(&pipelines[usize::from(mesh.culled)]);
             let offset = (slot as u64 * self.draw_stride) as u32;
             pass.set_bind_group(1, &self.draw_bind_group, &[offset]);
             pass.set_vertex_buffer(0, mesh.vertices.slice(..));
@@ -760,7 +781,11 @@ fn choose_adapter(
             backends_tried: if backends.is_empty() {
                 "none".to_string()
             } else {
-                format!("{backends:?}")
+                backends
+                    .iter_names()
+                    .map(|(name, _)| name)
+                    .collect::<Vec<_>>()
+                    .join(", ")
             },
             name_filter: name_filter
                 .map(|name| format!(" matching WGPU_ADAPTER_NAME={name:?}"))
@@ -769,8 +794,10 @@ fn choose_adapter(
 }
 
 struct Pipelines {
-    scene_pipeline: wgpu::RenderPipeline,
-    depth_pipeline: wgpu::RenderPipeline,
+    /// Two-sided (0) and back-face culled (1).
+    scene_pipeline: [wgpu::RenderPipeline; 2],
+    /// Two-sided (0) and back-face culled (1).
+    depth_pipeline: [wgpu::RenderPipeline; 2],
     spot_pipeline: wgpu::RenderPipeline,
     frame_layout: wgpu::BindGroupLayout,
     spot_layout: wgpu::BindGroupLayout,
@@ -847,75 +874,84 @@ fn build_pipelines(device: &wgpu::Device) -> Pipelines {
         alpha_to_coverage_enabled: false,
     };
     let vertex_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
-    let scene_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some("scene pipeline"),
-        layout: Some(&scene_layout),
-        vertex: wgpu::VertexState {
-            module: &scene_shader,
-            entry_point: Some("vs_main"),
-            compilation_options: wgpu::PipelineCompilationOptions::default(),
-            buffers: &[Some(wgpu::VertexBufferLayout {
-                array_stride: std::mem::size_of::<Vertex>() as u64,
-                step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &vertex_attributes,
-            })],
-        },
-        primitive: wgpu::PrimitiveState {
-            topology: wgpu::PrimitiveTopology::TriangleList,
-            cull_mode: None,
-            ..wgpu::PrimitiveState::default()
-        },
-        depth_stencil: Some(wgpu::DepthStencilState {
-            format: DEPTH_FORMAT,
-            depth_write_enabled: Some(true),
-            depth_compare: Some(wgpu::CompareFunction::Less),
-            stencil: wgpu::StencilState::default(),
-            bias: wgpu::DepthBiasState::default(),
-        }),
-        multisample,
-        fragment: Some(wgpu::FragmentState {
-            module: &scene_shader,
-            entry_point: Some("fs_main"),
-            compilation_options: wgpu::PipelineCompilationOptions::default(),
-            targets: &[Some(wgpu::ColorTargetState {
-                format: COLOR_FORMAT,
-                blend: None,
-                write_mask: wgpu::ColorWrites::ALL,
-            })],
-        }),
-        multiview_mask: None,
-        cache: None,
+    // Index 0: two-sided; index 1: back faces culled (closed meshes, counter-clockwise seen
+    // from outside; the projection keeps the picture unmirrored, so that is CCW in NDC too).
+    let cull_modes = [None, Some(wgpu::Face::Back)];
+    let scene_pipeline = cull_modes.map(|cull_mode| {
+        device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("scene pipeline"),
+            layout: Some(&scene_layout),
+            vertex: wgpu::VertexState {
+                module: &scene_shader,
+                entry_point: Some("vs_main"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<Vertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &vertex_attributes,
+                })],
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                front_face: wgpu::FrontFace::Ccw,
+                cull_mode,
+                ..wgpu::PrimitiveState::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: wgpu::StencilState::default(),
+                bias: wgpu::DepthBiasState::default(),
+            }),
+            multisample,
+            fragment: Some(wgpu::FragmentState {
+                module: &scene_shader,
+                entry_point: Some("fs_main"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: COLOR_FORMAT,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        })
     });
     // Depth only, one sample per pixel: the scene's depth at pixel centres for the spot pass.
-    let depth_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some("pixel-centre depth pipeline"),
-        layout: Some(&scene_layout),
-        vertex: wgpu::VertexState {
-            module: &scene_shader,
-            entry_point: Some("vs_main"),
-            compilation_options: wgpu::PipelineCompilationOptions::default(),
-            buffers: &[Some(wgpu::VertexBufferLayout {
-                array_stride: std::mem::size_of::<Vertex>() as u64,
-                step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &vertex_attributes,
-            })],
-        },
-        primitive: wgpu::PrimitiveState {
-            topology: wgpu::PrimitiveTopology::TriangleList,
-            cull_mode: None,
-            ..wgpu::PrimitiveState::default()
-        },
-        depth_stencil: Some(wgpu::DepthStencilState {
-            format: DEPTH_FORMAT,
-            depth_write_enabled: Some(true),
-            depth_compare: Some(wgpu::CompareFunction::Less),
-            stencil: wgpu::StencilState::default(),
-            bias: wgpu::DepthBiasState::default(),
-        }),
-        multisample: wgpu::MultisampleState::default(),
-        fragment: None,
-        multiview_mask: None,
-        cache: None,
+    let depth_pipeline = cull_modes.map(|cull_mode| {
+        device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("pixel-centre depth pipeline"),
+            layout: Some(&scene_layout),
+            vertex: wgpu::VertexState {
+                module: &scene_shader,
+                entry_point: Some("vs_main"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<Vertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &vertex_attributes,
+                })],
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                front_face: wgpu::FrontFace::Ccw,
+                cull_mode,
+                ..wgpu::PrimitiveState::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: wgpu::StencilState::default(),
+                bias: wgpu::DepthBiasState::default(),
+            }),
+            multisample: wgpu::MultisampleState::default(),
+            fragment: None,
+            multiview_mask: None,
+            cache: None,
+        })
     });
     let spot_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x2];
     let additive = wgpu::BlendComponent {
