@@ -4,3 +4,4 @@
 pub mod controller;
 pub mod arm;
 pub mod world;
+pub mod render;
