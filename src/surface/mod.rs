@@ -8,6 +8,10 @@
 //! Queries outside the region a model supports return [`SurfaceError::OutsideSupport`]: never
 //! silent extrapolation.
 
+pub mod analytic;
+
+pub use analytic::{AnalyticQuadratic, Cylinder, SphereCap};
+
 use nalgebra::{Isometry3, Point3, Unit, Vector3};
 
 /// Height and the derivatives of eq 5 at one point of the local frame.
@@ -102,7 +106,8 @@ pub trait SurfaceModel {
 
     /// A base-frame point expressed in the local frame (no projection onto the surface).
     fn local_from_base_point(&self, point_in_base: &Point3<f64>) -> Point3<f64> {
-        self.base_from_local().inverse_transform_point(point_in_base)
+        self.base_from_local()
+            .inverse_transform_point(point_in_base)
     }
 }
 
