@@ -1,5 +1,7 @@
 //! The command line: argument structs (clap), validated settings, and one file per command.
 
+pub mod plan;
+
 use clap::{Parser, Subcommand};
 
 /// geoloop: closed tool paths on curved parts, guided by uncalibrated cameras and a laser grid.
@@ -11,12 +13,17 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Map a CAD path onto an analytic surface and report the closure.
+    Plan(plan::PlanArgs),
+}
 
 /// Run the command line: the binary's only call into the library.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         None => anyhow::bail!("no command given: see `geoloop --help`"),
-        Some(command) => match command {},
+        Some(command) => match command {
+            Command::Plan(args) => plan::run(&args),
+        },
     }
 }
