@@ -1,8 +1,9 @@
 //! The command line: argument structs (clap), validated settings, and one file per command.
 
-use clap::{Parser, Subcommand};
-
+pub mod plan;
 pub mod serve;
+
+use clap::{Parser, Subcommand};
 
 /// geoloop: closed tool paths on curved parts, guided by uncalibrated cameras and a laser grid.
 #[derive(Debug, Parser)]
@@ -16,6 +17,8 @@ pub struct Cli {
 pub enum Command {
     /// Run the twin's RMI controller alone, for any RMI client.
     Serve(serve::ServeArgs),
+    /// Map a CAD path onto an analytic surface and report the closure.
+    Plan(plan::PlanArgs),
 }
 
 /// Run the command line: the binary's only call into the library.
@@ -24,6 +27,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         None => anyhow::bail!("no command given: see `geoloop --help`"),
         Some(command) => match command {
             Command::Serve(args) => serve::run(&args),
+            Command::Plan(args) => plan::run(&args),
         },
     }
 }

@@ -1,7 +1,7 @@
 //! The digital twin: world meshes, laser raycasts, the offscreen renderer, arm dynamics, the
 //! RMI controller server and ground truth. Only tests, the evaluator and recordings read it.
 
-pub mod controller;
 pub mod arm;
-pub mod world;
+pub mod controller;
 pub mod render;
+pub mod world;

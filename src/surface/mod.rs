@@ -8,8 +8,11 @@
 //! Queries outside the region a model supports return [`SurfaceError::OutsideSupport`]: never
 //! silent extrapolation.
 
+pub mod analytic;
 pub mod moving_fit;
 pub mod quadratic_fit;
+
+pub use analytic::{AnalyticQuadratic, Cylinder, SphereCap};
 
 use nalgebra::{Isometry3, Point3, Unit, Vector3};
 
