@@ -1031,3 +1031,106 @@ fn path_setpoint(waypoints: &[Joints], cruise_s: f64, t_s: f64) -> (Joints, Join
     let velocity = [0, 1, 2, 3, 4, 5].map(|k| (b[k] - a[k]) * segments as f64 * rate);
     (position, velocity)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::controller::KinematicArm;
+
+    fn core() -> ControllerCore {
+        let config = ControllerConfig::default();
+        let drive = KinematicArm::new(config.limits.clone(), [0.0; 6]);
+        let mut core = ControllerCore::new(config, Box::new(drive));
+        let (reply, _) = core.handle_line(r#"{"Command":"FRC_Initialize"}"#, 0);
+        assert_eq!(
+            reply.and_then(|r| r.get("ErrorID").cloned()),
+            Some(Value::from(0))
+        );
+        core
+    }
+
+    fn jrep(sequence_id: u32, j1_deg: f64, term: &str, term_value: u32) -> String {
+        json!({
+            "Instruction": "FRC_JointMotionJRep", "SequenceID": sequence_id,
+            "JointAngle": {"J1": j1_deg, "J2": 0.0, "J3": 0.0, "J4": 0.0, "J5": 0.0, "J6": 0.0},
+            "SpeedType": "Percent", "Speed": 100, "TermType": term, "TermValue": term_value
+        })
+        .to_string()
+    }
+
+    /// Run until `count` instructions completed; return the times at which J1 stood still
+    /// strictly between the first motion and the last completion.
+    fn run(core: &mut ControllerCore, count: usize) -> (Vec<f64>, f64) {
+        let mut done = 0;
+        let mut standstills = Vec::new();
+        let mut moved = false;
+        while done < count {
+            done += core.tick().len();
+            let v = core.velocities()[0];
+            moved |= v != 0.0;
+            if moved && v == 0.0 && done < count {
+                standstills.push(core.sim_time_s());
+            }
+            assert!(core.sim_time_s() < 20.0, "stuck");
+        }
+        (standstills, core.sim_time_s())
+    }
+
+    #[test]
+    fn cnt_blends_through_points_and_fine_stops_at_each() {
+        let mut blended = core();
+        for (k, j1) in [(1, 20.0), (2, 40.0), (3, 60.0)] {
+            let term = if k == 3 { "FINE" } else { "CNT" };
+            assert_eq!(blended.handle_line(&jrep(k, j1, term, 100), 0).0, None);
+        }
+        let (standstills, blended_s) = run(&mut blended, 3);
+        assert!(standstills.is_empty(), "stood still at {standstills:?}");
+        assert!((blended.joints()[0] - 60f64.to_radians()).abs() < 1e-12);
+
+        let mut stopping = core();
+        for (k, j1) in [(1, 20.0), (2, 40.0), (3, 60.0)] {
+            assert_eq!(stopping.handle_line(&jrep(k, j1, "FINE", 0), 0).0, None);
+        }
+        let (standstills, fine_s) = run(&mut stopping, 3);
+        assert!(!standstills.is_empty(), "FINE must stop at each point");
+        assert!(fine_s > blended_s, "FINE {fine_s} s vs CNT {blended_s} s");
+    }
+
+    #[test]
+    fn speed_percent_sets_the_duration() {
+        // 60 deg of J1, accel = speed / 0.25 s: at 100 % (150 deg/s) 60/150 + 0.25 = 0.65 s,
+        // at 50 % (75 deg/s) 60/75 + 0.25 = 1.05 s.
+        let mut full = core();
+        assert_eq!(full.handle_line(&jrep(1, 60.0, "FINE", 0), 0).0, None);
+        let mut half = core();
+        let line = jrep(1, 60.0, "FINE", 0).replace("\"Speed\":100", "\"Speed\":50");
+        assert!(line.contains("\"Speed\":50"), "{line}");
+        assert_eq!(half.handle_line(&line, 0).0, None);
+        let (_, full_s) = run(&mut full, 1);
+        let (_, half_s) = run(&mut half, 1);
+        assert!((full_s - 0.65).abs() < 0.02, "{full_s}");
+        assert!((half_s - 1.05).abs() < 0.02, "{half_s}");
+    }
+
+    #[test]
+    fn abort_stops_drops_the_queue_and_requires_initialize() {
+        let mut core = core();
+        assert_eq!(core.handle_line(&jrep(1, 90.0, "FINE", 0), 0).0, None);
+        for _ in 0..100 {
+            core.tick();
+        }
+        let (reply, _) = core.handle_line(r#"{"Command":"FRC_Abort"}"#, 0);
+        assert!(reply.is_some());
+        for _ in 0..50 {
+            assert!(
+                core.tick().is_empty(),
+                "an aborted instruction is not answered"
+            );
+        }
+        assert!(core.velocities().iter().all(|v| *v == 0.0));
+        assert!(core.joints()[0] < 90f64.to_radians());
+        let (reply, _) = core.handle_line(&jrep(1, 10.0, "FINE", 0), 0);
+        let error = reply.and_then(|r| r.get("ErrorID").cloned());
+        assert_eq!(error, Some(Value::from(error_id::NOT_INITIALIZED)));
+    }
+}
