@@ -72,8 +72,16 @@ pub struct DetectorSettings {
 }
 
 impl Default for DetectorSettings {
-    /// Settings for the laser spots of the 7x7 grid: small round spots a few pixels across.
+    /// [`DetectorSettings::for_laser_spots`].
     fn default() -> Self {
+        Self::for_laser_spots()
+    }
+}
+
+impl DetectorSettings {
+    /// Settings for the laser spots of the 7x7 grid: small round spots a few pixels across
+    /// (5..=400 pixels above the threshold, elongation at most 1.3).
+    pub fn for_laser_spots() -> Self {
         Self {
             threshold: Threshold::Auto {
                 k_sigma: 6.0,
@@ -85,6 +93,19 @@ impl Default for DetectorSettings {
             max_elongation: 1.3,
             border_margin_px: 2,
             centroid_margin_px: 1.5,
+        }
+    }
+
+    /// Settings for tool markers: larger round disks (20..=5000 pixels, a radius up to about
+    /// 40 px), background tiles of 128 px so that a marker stays well under half a tile, and
+    /// elongation up to 1.5 (a disk seen obliquely is an ellipse).
+    pub fn for_markers() -> Self {
+        Self {
+            background_tile_px: 128,
+            min_area_px: 20,
+            max_area_px: 5000,
+            max_elongation: 1.5,
+            ..Self::for_laser_spots()
         }
     }
 }
@@ -263,6 +284,17 @@ pub enum BlobError {
         /// Twice the border margin.
         min_px: u32,
     },
+    /// Pixel indices are 32-bit: split the frame.
+    #[error(
+        "frame of {width_px}x{height_px} pixels is too large: at most {} pixels are accepted",
+        u32::MAX
+    )]
+    FrameTooLarge {
+        /// Frame width.
+        width_px: u32,
+        /// Frame height.
+        height_px: u32,
+    },
 }
 
 /// A validated blob detector.
@@ -339,9 +371,15 @@ impl BlobDetector {
                 min_px,
             });
         }
+        if u64::from(width) * u64::from(height) > u64::from(u32::MAX) {
+            return Err(BlobError::FrameTooLarge {
+                width_px: width,
+                height_px: height,
+            });
+        }
         let pixels: &[u8] = frame.as_raw();
         let background = Background::estimate(pixels, width, height, s.background_tile_px);
-        let mut mask = self.foreground_mask(pixels, width, height, &background);
+        let (mut mask, seeds) = self.foreground_mask(pixels, width, height, &background);
 
         let mut blobs = Vec::new();
         let mut rejected = Vec::new();
@@ -349,8 +387,8 @@ impl BlobDetector {
         let mut component: Vec<u32> = Vec::new();
         let mut stack: Vec<u32> = Vec::new();
         let w = width as usize;
-        for start in 0..mask.len() {
-            if mask[start] == 0 {
+        for &start in &seeds {
+            if mask[start as usize] == 0 {
                 continue;
             }
             flood_fill(
@@ -392,40 +430,73 @@ impl BlobDetector {
         })
     }
 
-    /// 1 where a pixel is above the threshold, 0 elsewhere.
+    /// The foreground mask (1 where a pixel is above the threshold, 0 elsewhere) and the
+    /// foreground pixel indices in raster order.
+    ///
+    /// Each row is scanned in tile-wide chunks: a chunk whose brightest pixel is not above the
+    /// lowest threshold the chunk can have (the smallest of the three neighbouring tile
+    /// backgrounds, interpolated to this row, plus the contrast) is skipped; only the others
+    /// get the exact per-pixel bilinear threshold. Spots are sparse, so almost all are skipped.
     fn foreground_mask(
         &self,
         pixels: &[u8],
         width: u32,
         height: u32,
         background: &Background,
-    ) -> Vec<u8> {
+    ) -> (Vec<u8>, Vec<u32>) {
         let w = width as usize;
+        let tile = self.settings.background_tile_px as usize;
         let mut mask = vec![0u8; pixels.len()];
-        match self.settings.threshold {
-            Threshold::Fixed { level_gray } => {
-                for (m, &p) in mask.iter_mut().zip(pixels) {
-                    *m = u8::from(p > level_gray);
+        let mut seeds = Vec::new();
+        let mut column = vec![0f32; background.tiles_u];
+        let last = background.tiles_u - 1;
+        for v in 0..height as usize {
+            let row = &pixels[v * w..(v + 1) * w];
+            let contrast = match self.settings.threshold {
+                Threshold::Fixed { .. } => 0.0,
+                Threshold::Auto {
+                    k_sigma,
+                    min_contrast_gray,
+                } => {
+                    background.column_values(v, &mut column);
+                    (k_sigma * background.noise_sigma_gray).max(min_contrast_gray) as f32
                 }
-            }
-            Threshold::Auto {
-                k_sigma,
-                min_contrast_gray,
-            } => {
-                let contrast =
-                    (k_sigma * background.noise_sigma_gray).max(min_contrast_gray) as f32;
-                let mut level_row = vec![0f32; w];
-                for v in 0..height as usize {
-                    background.row(v, &mut level_row);
-                    let row = &pixels[v * w..(v + 1) * w];
-                    let mask_row = &mut mask[v * w..(v + 1) * w];
-                    for ((m, &p), &b) in mask_row.iter_mut().zip(row).zip(&level_row) {
-                        *m = u8::from(f32::from(p) > b + contrast);
+            };
+            for (tu, chunk) in row.chunks(tile).enumerate() {
+                let level = match self.settings.threshold {
+                    Threshold::Fixed { level_gray } => level_gray,
+                    Threshold::Auto { .. } => {
+                        let lowest = column[tu.saturating_sub(1)..=(tu + 1).min(last)]
+                            .iter()
+                            .fold(f32::INFINITY, |a, &b| a.min(b));
+                        let bound = (lowest + contrast).floor();
+                        if bound >= 255.0 {
+                            continue;
+                        }
+                        bound.max(0.0) as u8
+                    }
+                };
+                let brightest = chunk.iter().fold(0u8, |a, &b| a.max(b));
+                if brightest <= level {
+                    continue;
+                }
+                let u0 = tu * tile;
+                for (k, &p) in chunk.iter().enumerate() {
+                    let u = u0 + k;
+                    let above = match self.settings.threshold {
+                        Threshold::Fixed { level_gray } => p > level_gray,
+                        Threshold::Auto { .. } => {
+                            f32::from(p) > background.interpolate_row(&column, u) + contrast
+                        }
+                    };
+                    if above {
+                        mask[v * w + u] = 1;
+                        seeds.push((v * w + u) as u32);
                     }
                 }
             }
         }
-        mask
+        (mask, seeds)
     }
 
     /// Measures one connected component (pixel indices) or says why it is rejected.
@@ -663,25 +734,25 @@ impl Background {
         top * (1.0 - fv) + bottom * fv
     }
 
-    /// Background along row v into `out` (one value per column).
-    fn row(&self, v: usize, out: &mut [f32]) {
+    /// The tile backgrounds interpolated to row v, one per tile column, into `column`.
+    fn column_values(&self, v: usize, column: &mut [f32]) {
         let (tv, fv) = self.v_interp[v];
         let tv = tv as usize;
         let tiles_v = self.median_gray.len() / self.tiles_u;
         let tv1 = (tv + 1).min(tiles_v - 1);
         let top = &self.median_gray[tv * self.tiles_u..(tv + 1) * self.tiles_u];
         let bottom = &self.median_gray[tv1 * self.tiles_u..(tv1 + 1) * self.tiles_u];
-        let column: Vec<f32> = top
-            .iter()
-            .zip(bottom)
-            .map(|(&a, &b)| a * (1.0 - fv) + b * fv)
-            .collect();
-        let last = self.tiles_u - 1;
-        for (o, &(tu, fu)) in out.iter_mut().zip(&self.u_interp) {
-            let tu = tu as usize;
-            let right = column[(tu + 1).min(last)];
-            *o = column[tu] * (1.0 - fu) + right * fu;
+        for ((c, &a), &b) in column.iter_mut().zip(top).zip(bottom) {
+            *c = a * (1.0 - fv) + b * fv;
         }
+    }
+
+    /// Background at column u of the row whose [`Self::column_values`] are `column`.
+    fn interpolate_row(&self, column: &[f32], u: usize) -> f32 {
+        let (tu, fu) = self.u_interp[u];
+        let tu = tu as usize;
+        let right = column[(tu + 1).min(self.tiles_u - 1)];
+        column[tu] * (1.0 - fu) + right * fu
     }
 
     fn median_of_tiles(&self) -> f64 {
@@ -761,10 +832,11 @@ mod tests {
         (sum / truth.len() as f64).sqrt()
     }
 
-    fn rms_on(shading: Shading, seed: u64) -> f64 {
+    /// 192 spots (16 x 12 grid cells) of sigma 1.5 px in a 1280x960 frame, noise sigma 2.
+    fn rms_on(shading: Shading, amplitude_gray: std::ops::Range<f64>, seed: u64) -> f64 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (w, h) = (1280, 960);
-        let spots = grid_spots(w, h, 10, 8, 1.5, 100.0..160.0, &mut rng);
+        let spots = grid_spots(w, h, 16, 12, 1.5, amplitude_gray, &mut rng);
         let frame = render(w, h, shading, &spots, &[], 2.0, &mut rng);
         let detection = detector().detect(&frame).unwrap();
         assert_eq!(detection.rejection_counts.total(), 0);
@@ -775,16 +847,31 @@ mod tests {
 
     #[test]
     fn gaussian_spots_on_flat_background_centroid_rms_below_0_05_px() {
-        let rms = rms_on(Shading::Flat(40.0), 1);
-        println!("flat background: RMS centroid error {rms:.4} px over 80 spots");
+        let rms = rms_on(Shading::Flat(40.0), 100.0..160.0, 1);
+        println!(
+            "flat background, amplitude 100..160: RMS centroid error {rms:.4} px over 192 spots"
+        );
         assert!(rms < 0.05, "RMS {rms}");
     }
 
     #[test]
     fn gaussian_spots_on_shaded_background_centroid_rms_below_0_05_px() {
-        let rms = rms_on(Shading::Shaded, 2);
-        println!("shaded background: RMS centroid error {rms:.4} px over 80 spots");
+        let rms = rms_on(Shading::Shaded, 100.0..160.0, 2);
+        println!(
+            "shaded background, amplitude 100..160: RMS centroid error {rms:.4} px over 192 spots"
+        );
         assert!(rms < 0.05, "RMS {rms}");
+    }
+
+    #[test]
+    fn dim_spots_centroid_error_follows_the_signal_to_noise_ratio() {
+        // The noise-limited centroid error scales as noise / amplitude: spots of 50..70 gray
+        // levels (SNR ~30 instead of ~65) land near twice the bright spots' error.
+        let rms = rms_on(Shading::Shaded, 50.0..70.0, 3);
+        println!(
+            "shaded background, amplitude 50..70: RMS centroid error {rms:.4} px over 192 spots"
+        );
+        assert!(rms < 0.1, "RMS {rms}");
     }
 
     #[test]
@@ -1129,6 +1216,16 @@ mod tests {
             detector().detect(&frame).unwrap_err().to_string(),
             "frame of 4x100 pixels is too small: with border_margin_px = 2 it needs more than 4 pixels in each direction"
         );
+        // Too large, checked before any pixel is read (an empty buffer would be refused by
+        // the image crate, so test through the error's text).
+        let e = BlobError::FrameTooLarge {
+            width_px: 70_000,
+            height_px: 70_000,
+        };
+        assert_eq!(
+            e.to_string(),
+            "frame of 70000x70000 pixels is too large: at most 4294967295 pixels are accepted"
+        );
         // Just above the limit works.
         assert!(detector().detect(&GrayImage::new(5, 5)).is_ok());
     }
@@ -1149,10 +1246,10 @@ mod tests {
                 "({u},{v})"
             );
         }
-        let mut row = vec![0f32; w as usize];
-        bg.row(30, &mut row);
+        let mut column = vec![0f32; bg.tiles_u];
+        bg.column_values(30, &mut column);
         for u in [10usize, 40, 77] {
-            assert!((f64::from(row[u]) - bg.at(u, 30)).abs() < 1e-4);
+            assert!((f64::from(bg.interpolate_row(&column, u)) - bg.at(u, 30)).abs() < 1e-4);
         }
     }
 

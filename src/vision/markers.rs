@@ -936,14 +936,7 @@ mod tests {
         use crate::vision::synthetic::{Disk, Shading, render};
         let markers = four_markers();
         let layout = MarkerLayout::new(markers.clone()).unwrap();
-        let detector = BlobDetector::new(DetectorSettings {
-            background_tile_px: 128,
-            min_area_px: 20,
-            max_area_px: 5000,
-            max_elongation: 1.5,
-            ..DetectorSettings::default()
-        })
-        .unwrap();
+        let detector = BlobDetector::new(DetectorSettings::for_markers()).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(27);
         let (mut identified, mut views) = (0, 0);
         while views < 12 {
