@@ -391,14 +391,7 @@ impl BlobDetector {
             if mask[start as usize] == 0 {
                 continue;
             }
-            flood_fill(
-                &mut mask,
-                width,
-                height,
-                start as u32,
-                &mut stack,
-                &mut component,
-            );
+            flood_fill(&mut mask, width, height, start, &mut stack, &mut component);
             match self.measure(pixels, width, height, &background, &component) {
                 Ok(blob) => blobs.push(blob),
                 Err(reason) => {
