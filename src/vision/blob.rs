@@ -802,7 +802,7 @@ fn interpolation_table(len: usize, tile: usize) -> Vec<(u32, f32)> {
 mod tests {
     use super::*;
     use crate::vision::synthetic::{Disk, Shading, Spot, grid_spots, render};
-    use rand::SeedableRng;
+    use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
     fn detector() -> BlobDetector {
@@ -1289,5 +1289,60 @@ mod tests {
             d.blobs[0].elongation
         );
         assert!((d.blobs[0].centroid_px.x - 101.0).abs() < 0.1);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+        /// Any frame and any accepted settings: no panic, and every blob obeys the settings.
+        #[test]
+        fn detect_never_panics_and_obeys_its_settings(
+            width in 1u32..48,
+            height in 1u32..48,
+            seed in 0u64..1000,
+            fixed in proptest::option::of(0u8..255),
+            k_sigma in 0.5f64..10.0,
+            tile in 8u32..40,
+            min_area in 1u32..20,
+            extra_area in 0u32..200,
+            max_elongation in 1.0f64..3.0,
+            border in 1u32..5,
+            margin in 0.0f64..10.0,
+        ) {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let raw: Vec<u8> = (0..width * height).map(|_| rng.random::<u8>() / 4 * (rng.random::<u8>() % 5)).collect();
+            let frame = GrayImage::from_raw(width, height, raw).unwrap();
+            let threshold = match fixed {
+                Some(level_gray) => Threshold::Fixed { level_gray },
+                None => Threshold::Auto { k_sigma, min_contrast_gray: 0.0 },
+            };
+            let settings = DetectorSettings {
+                threshold,
+                background_tile_px: tile,
+                min_area_px: min_area,
+                max_area_px: min_area + extra_area,
+                max_elongation,
+                border_margin_px: border,
+                centroid_margin_px: margin,
+            };
+            let detector = BlobDetector::new(settings.clone()).unwrap();
+            match detector.detect(&frame) {
+                Err(BlobError::FrameTooSmall { .. }) => {
+                    proptest::prop_assert!(width <= 2 * border || height <= 2 * border);
+                }
+                Err(e) => proptest::prop_assert!(false, "{e}"),
+                Ok(d) => {
+                    for b in &d.blobs {
+                        proptest::prop_assert!(b.area_px >= settings.min_area_px);
+                        proptest::prop_assert!(b.area_px <= settings.max_area_px);
+                        proptest::prop_assert!(b.elongation <= settings.max_elongation);
+                        proptest::prop_assert!(b.bounding_box.u_min >= border);
+                        proptest::prop_assert!(b.bounding_box.u_max < width - border);
+                        proptest::prop_assert!(b.centroid_px.x.is_finite() && b.centroid_px.y.is_finite());
+                    }
+                    proptest::prop_assert_eq!(d.rejection_counts.total(), d.rejected.len());
+                }
+            }
+        }
     }
 }

@@ -414,4 +414,41 @@ mod tests {
             "region polygon crosses itself: edge 0 and edge 1 intersect (edge i runs from vertex i to vertex i+1)"
         );
     }
+
+    #[test]
+    fn detected_spots_filtered_by_a_concave_region() {
+        // Fig. 5 in small: 49 spots detected in a frame, kept only inside an L-shaped region;
+        // the kept ones are exactly the true spots inside the L (by its two rectangles).
+        use crate::vision::blob::{BlobDetector, DetectorSettings};
+        use crate::vision::synthetic::{Shading, grid_spots, render};
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        let spots = grid_spots(640, 480, 7, 7, 1.5, 100.0..160.0, &mut rng);
+        let frame = render(640, 480, Shading::Shaded, &spots, &[], 2.0, &mut rng);
+        let blobs = BlobDetector::new(DetectorSettings::default())
+            .unwrap()
+            .detect(&frame)
+            .unwrap()
+            .blobs;
+        assert_eq!(blobs.len(), 49);
+        let l = region(&[
+            [50.0, 40.0],
+            [600.0, 40.0],
+            [600.0, 200.0],
+            [250.0, 200.0],
+            [250.0, 440.0],
+            [50.0, 440.0],
+        ]);
+        let in_l = |u: f64, v: f64| {
+            ((50.0..=600.0).contains(&u) && (40.0..=200.0).contains(&v))
+                || ((50.0..=250.0).contains(&u) && (200.0..=440.0).contains(&v))
+        };
+        let (inside, outside) = l.filter_blobs(&blobs);
+        let expected = spots.iter().filter(|s| in_l(s.u_px, s.v_px)).count();
+        assert!(expected > 10 && expected < 40, "{expected}");
+        assert_eq!(inside.len(), expected);
+        assert_eq!(outside, 49 - expected);
+        for b in &inside {
+            assert!(in_l(b.centroid_px.x, b.centroid_px.y));
+        }
+    }
 }
