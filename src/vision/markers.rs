@@ -18,7 +18,9 @@
 //! With four markers, step 1 fits any assignment exactly: step 2's two extra constraints per
 //! view identify them. The assignment with the smallest residual wins if it is below
 //! `max_residual_px` and the runner-up is clearly worse (`ambiguity_ratio` times, the best
-//! floored at `pixel_noise_px`); otherwise a typed error says which.
+//! floored at `pixel_noise_px`); otherwise a typed error says which. Hidden markers are
+//! allowed on request (`max_missing_markers`): then subsets of the layout with fewer markers
+//! are tried, largest first, when the full layout finds no accepted assignment.
 
 use nalgebra::{Matrix2x3, Matrix3, Point2, Point3, Vector2, Vector3};
 
@@ -68,6 +70,9 @@ pub struct IdentificationSettings {
     pub size_weight: f64,
     /// Most candidate blobs accepted.
     pub max_candidates: usize,
+    /// How many markers may be hidden (0: every marker must be seen). At most the layout's
+    /// marker count minus 4.
+    pub max_missing_markers: usize,
 }
 
 impl Default for IdentificationSettings {
@@ -78,6 +83,7 @@ impl Default for IdentificationSettings {
             pixel_noise_px: 0.5,
             size_weight: 1.0,
             max_candidates: 10,
+            max_missing_markers: 0,
         }
     }
 }
@@ -98,8 +104,10 @@ pub struct MarkerObservation {
 /// The result of [`identify_markers`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct MarkerIdentification {
-    /// One observation per marker, in layout order.
+    /// One observation per seen marker, in layout order.
     pub observations: Vec<MarkerObservation>,
+    /// Ids of the markers not seen (only with `max_missing_markers` > 0), in layout order.
+    pub missing_marker_ids: Vec<u32>,
     /// RMS residual of the winning assignment (position and weighted size), pixels.
     pub rms_residual_px: f64,
     /// RMS residual of the second-best assignment, if there was one, pixels.
@@ -167,11 +175,16 @@ pub enum MarkerError {
         /// What is accepted.
         accepted: &'static str,
     },
-    /// Every marker must be seen: check exposure, the detector's area range, occlusion.
-    #[error("{blobs} candidate blobs cannot be {markers} markers: every marker must be seen")]
+    /// Too few markers seen: check exposure, the detector's area range, occlusion, or allow
+    /// more missing markers.
+    #[error(
+        "{blobs} candidate blobs are too few: at least {needed} of the {markers} markers must be seen"
+    )]
     TooFewCandidates {
         /// Candidate blobs given.
         blobs: usize,
+        /// Markers that must be seen (the layout's count minus `max_missing_markers`).
+        needed: usize,
         /// Markers in the layout.
         markers: usize,
     },
@@ -352,6 +365,11 @@ fn nearest_scaled_orthographic(m: &Matrix2x3<f64>) -> Option<(Matrix2x3<f64>, f6
 }
 
 /// Tells which blob is which marker of `layout` (see the module doc for the method).
+///
+/// With `max_missing_markers` > 0, when no assignment of all the markers is accepted, subsets
+/// with one marker fewer are tried, down to `markers - max_missing_markers` (at least 4, and
+/// only non-coplanar subsets); the first level with an accepted assignment wins, and the error
+/// of the last level tried is returned when none does.
 pub fn identify_markers(
     layout: &MarkerLayout,
     blobs: &[Blob],
@@ -359,13 +377,26 @@ pub fn identify_markers(
 ) -> Result<MarkerIdentification, MarkerError> {
     check_settings(settings)?;
     let (n, m) = (layout.markers.len(), blobs.len());
-    if m < n {
+    if settings.max_missing_markers > n - 4 {
+        return Err(MarkerError::InvalidSetting {
+            name: "max_missing_markers",
+            value: settings.max_missing_markers as f64,
+            accepted: "at most the layout's marker count minus 4",
+        });
+    }
+    let needed = n - settings.max_missing_markers;
+    if m < needed {
         return Err(MarkerError::TooFewCandidates {
             blobs: m,
+            needed,
             markers: n,
         });
     }
-    let assignments: u64 = ((m - n + 1)..=m).fold(1u64, |acc, k| acc.saturating_mul(k as u64));
+    let top = n.min(m);
+    let assignments = (needed..=top).fold(0u64, |total, k| {
+        let per_subset = ((m - k + 1)..=m).fold(1u64, |a, j| a.saturating_mul(j as u64));
+        total.saturating_add(binomial(n, k).saturating_mul(per_subset))
+    });
     if m > settings.max_candidates || m > 64 || assignments > MAX_ASSIGNMENTS {
         return Err(MarkerError::TooManyCandidates {
             blobs: m,
@@ -378,21 +409,72 @@ pub fn identify_markers(
         .iter()
         .map(|b| (f64::from(b.area_px) / std::f64::consts::PI).sqrt())
         .collect();
+    let mut last_error = MarkerError::CollinearBlobs { blobs: m };
+    for seen in (needed..=top).rev() {
+        match identify_seen(layout, seen, blobs, &pixels, &radii, settings) {
+            Ok(found) => return Ok(found),
+            Err(e) => last_error = e,
+        }
+    }
+    Err(last_error)
+}
 
-    let mut search = Search {
-        layout,
-        pixels: &pixels,
-        radii: &radii,
-        size_weight: settings.size_weight,
-        chosen: Vec::with_capacity(n),
-        chosen_pixels: Vec::with_capacity(n),
-        chosen_radii: Vec::with_capacity(n),
-        best: None,
-        runner_up: None,
-    };
-    search.descend(0u64);
-    let Some(best) = search.best else {
-        return Err(MarkerError::CollinearBlobs { blobs: m });
+/// The best assignment of `seen` of the layout's markers to the blobs, over every
+/// non-coplanar subset of that many markers, if it is accepted.
+fn identify_seen(
+    layout: &MarkerLayout,
+    seen: usize,
+    blobs: &[Blob],
+    pixels: &[Vector2<f64>],
+    radii: &[f64],
+    settings: &IdentificationSettings,
+) -> Result<MarkerIdentification, MarkerError> {
+    let n = layout.markers.len();
+    let mut best: Option<(Vec<usize>, Scored)> = None;
+    let mut runner_up_rms_px: Option<f64> = None;
+    for subset in combinations(n, seen) {
+        let owned;
+        let sub = if seen == n {
+            layout
+        } else {
+            match MarkerLayout::new(subset.iter().map(|&i| layout.markers[i]).collect()) {
+                Ok(sub) => {
+                    owned = sub;
+                    &owned
+                }
+                Err(_) => continue, // a coplanar subset cannot tell assignments apart
+            }
+        };
+        let mut search = Search {
+            layout: sub,
+            pixels,
+            radii,
+            size_weight: settings.size_weight,
+            chosen: Vec::with_capacity(seen),
+            chosen_pixels: Vec::with_capacity(seen),
+            chosen_radii: Vec::with_capacity(seen),
+            best: None,
+            runner_up: None,
+        };
+        search.descend(0u64);
+        for candidate in [search.best, search.runner_up].into_iter().flatten() {
+            match &best {
+                Some((_, b)) if b.rms_px <= candidate.rms_px => {
+                    if runner_up_rms_px.is_none_or(|r| candidate.rms_px < r) {
+                        runner_up_rms_px = Some(candidate.rms_px);
+                    }
+                }
+                _ => {
+                    if let Some((_, b)) = &best {
+                        runner_up_rms_px = Some(b.rms_px);
+                    }
+                    best = Some((subset.clone(), candidate));
+                }
+            }
+        }
+    }
+    let Some((subset, best)) = best else {
+        return Err(MarkerError::CollinearBlobs { blobs: blobs.len() });
     };
     if best.rms_px > settings.max_residual_px {
         return Err(MarkerError::NoConsistentAssignment {
@@ -400,7 +482,6 @@ pub fn identify_markers(
             max_residual_px: settings.max_residual_px,
         });
     }
-    let runner_up_rms_px = search.runner_up.map(|r| r.rms_px);
     if let Some(runner) = runner_up_rms_px
         && runner < settings.ambiguity_ratio * best.rms_px.max(settings.pixel_noise_px)
     {
@@ -411,25 +492,63 @@ pub fn identify_markers(
             pixel_noise_px: settings.pixel_noise_px,
         });
     }
-    let observations = layout
-        .markers
+    let observations = subset
         .iter()
         .zip(&best.blobs)
-        .map(|(marker, &blob_index)| MarkerObservation {
-            marker_id: marker.id,
-            marker_in_flange: marker.position_in_flange,
-            pixel_px: blobs[blob_index].centroid_px,
-            blob_index,
+        .map(|(&marker_index, &blob_index)| {
+            let marker = layout.markers[marker_index];
+            MarkerObservation {
+                marker_id: marker.id,
+                marker_in_flange: marker.position_in_flange,
+                pixel_px: blobs[blob_index].centroid_px,
+                blob_index,
+            }
         })
         .collect();
-    let unused_blob_indices = (0..m).filter(|i| !best.blobs.contains(i)).collect();
+    let missing_marker_ids = (0..n)
+        .filter(|i| !subset.contains(i))
+        .map(|i| layout.markers[i].id)
+        .collect();
+    let unused_blob_indices = (0..blobs.len())
+        .filter(|i| !best.blobs.contains(i))
+        .collect();
     Ok(MarkerIdentification {
         observations,
+        missing_marker_ids,
         rms_residual_px: best.rms_px,
         runner_up_rms_px,
         scale_px_per_mm: best.scale_px_per_mm,
         unused_blob_indices,
     })
+}
+
+/// n choose k.
+fn binomial(n: usize, k: usize) -> u64 {
+    (0..k).fold(1u64, |acc, i| acc * (n - i) as u64 / (i + 1) as u64)
+}
+
+/// All k-element subsets of 0..n, ascending, in lexicographic order.
+fn combinations(n: usize, k: usize) -> Vec<Vec<usize>> {
+    fn extend(
+        start: usize,
+        n: usize,
+        k: usize,
+        current: &mut Vec<usize>,
+        out: &mut Vec<Vec<usize>>,
+    ) {
+        if current.len() == k {
+            out.push(current.clone());
+            return;
+        }
+        for i in start..n {
+            current.push(i);
+            extend(i + 1, n, k, current, out);
+            current.pop();
+        }
+    }
+    let mut out = Vec::new();
+    extend(0, n, k, &mut Vec::with_capacity(k), &mut out);
+    out
 }
 
 fn check_settings(s: &IdentificationSettings) -> Result<(), MarkerError> {
@@ -640,7 +759,7 @@ mod tests {
     }
 
     /// Shuffles blobs; returns them and, per marker, the index of its blob.
-    fn shuffled(blobs: Vec<Blob>, rng: &mut ChaCha8Rng) -> (Vec<Blob>, Vec<usize>) {
+    fn shuffled<T: Copy>(blobs: Vec<T>, rng: &mut ChaCha8Rng) -> (Vec<T>, Vec<usize>) {
         let mut order: Vec<usize> = (0..blobs.len()).collect();
         for i in (1..order.len()).rev() {
             order.swap(i, rng.random_range(0..=i));
@@ -662,18 +781,38 @@ mod tests {
         size_weight: f64,
         seed: u64,
     ) -> (usize, usize, usize) {
+        run_views_hiding(markers, spurious, None, size_weight, seed)
+    }
+
+    /// As [`run_views`], with the marker `hidden` (by index) left out of the blobs.
+    fn run_views_hiding(
+        markers: Vec<Marker>,
+        spurious: bool,
+        hidden: Option<usize>,
+        size_weight: f64,
+        seed: u64,
+    ) -> (usize, usize, usize) {
         let layout = MarkerLayout::new(markers.clone()).unwrap();
         let settings = IdentificationSettings {
             size_weight,
+            max_missing_markers: usize::from(hidden.is_some()),
             ..IdentificationSettings::default()
         };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (mut correct, mut refused, mut views) = (0, 0, 0);
         while views < 300 {
             let view = random_view(&mut rng);
-            let Some(mut blobs) = project(&markers, &view, 0.2, &mut rng) else {
+            let Some(projected) = project(&markers, &view, 0.2, &mut rng) else {
                 continue;
             };
+            // Each blob with the index of its marker (None: spurious).
+            let mut blobs: Vec<(Blob, Option<usize>)> = projected
+                .iter()
+                .copied()
+                .enumerate()
+                .filter(|&(k, _)| Some(k) != hidden)
+                .map(|(k, b)| (b, Some(k)))
+                .collect();
             if spurious {
                 // A stray reflection somewhere among the markers, of a random size.
                 let (lo, hi) = blobs.iter().fold(
@@ -681,32 +820,41 @@ mod tests {
                         Vector2::repeat(f64::INFINITY),
                         Vector2::repeat(f64::NEG_INFINITY),
                     ),
-                    |(lo, hi), b| (lo.inf(&b.centroid_px.coords), hi.sup(&b.centroid_px.coords)),
+                    |(lo, hi), (b, _)| {
+                        (lo.inf(&b.centroid_px.coords), hi.sup(&b.centroid_px.coords))
+                    },
                 );
                 let p = Vector2::new(rng.random_range(lo.x..hi.x), rng.random_range(lo.y..hi.y));
-                let far = blobs
+                // Far from every marker, hidden ones included: a blob where a hidden marker
+                // should be is that marker as far as anyone can tell.
+                let far = projected
                     .iter()
                     .all(|b| (b.centroid_px.coords - p).norm() > 30.0);
                 if !far {
                     continue;
                 }
-                blobs.push(blob_at(p, rng.random_range(5.0..25.0)));
+                blobs.push((blob_at(p, rng.random_range(5.0..25.0)), None));
             }
             views += 1;
-            let (blobs, where_is) = shuffled(blobs, &mut rng);
+            let (blobs, _) = shuffled(blobs, &mut rng);
+            let truth: Vec<Option<usize>> = blobs.iter().map(|&(_, t)| t).collect();
+            let blobs: Vec<Blob> = blobs.iter().map(|&(b, _)| b).collect();
             match identify_markers(&layout, &blobs, &settings) {
                 Ok(found) => {
-                    for (k, obs) in found.observations.iter().enumerate() {
+                    let seen: Vec<usize> =
+                        (0..markers.len()).filter(|&k| Some(k) != hidden).collect();
+                    assert_eq!(found.observations.len(), seen.len());
+                    for (obs, &k) in found.observations.iter().zip(&seen) {
                         assert_eq!(obs.marker_id, markers[k].id);
-                        assert_eq!(obs.blob_index, where_is[k], "view {views}: wrong blob");
-                        assert_eq!(obs.pixel_px, blobs[where_is[k]].centroid_px);
+                        assert_eq!(truth[obs.blob_index], Some(k), "view {views}: wrong blob");
+                        assert_eq!(obs.pixel_px, blobs[obs.blob_index].centroid_px);
                     }
+                    let hidden_ids: Vec<u32> = hidden.iter().map(|&k| markers[k].id).collect();
+                    assert_eq!(found.missing_marker_ids, hidden_ids);
                     assert!((found.scale_px_per_mm - view.scale).abs() < 0.02 * view.scale);
-                    if spurious {
-                        assert_eq!(found.unused_blob_indices, vec![where_is[markers.len()]]);
-                    } else {
-                        assert!(found.unused_blob_indices.is_empty());
-                    }
+                    let spurious_indices: Vec<usize> =
+                        (0..blobs.len()).filter(|&j| truth[j].is_none()).collect();
+                    assert_eq!(found.unused_blob_indices, spurious_indices);
                     correct += 1;
                 }
                 Err(e @ MarkerError::Ambiguous { .. })
@@ -720,6 +868,20 @@ mod tests {
             }
         }
         (correct, refused, views)
+    }
+
+    #[test]
+    fn five_markers_one_hidden_with_a_spurious_blob() {
+        let mut markers = four_markers();
+        markers.push(marker(14, 45.0, 35.0, 15.0, 8.5));
+        for hidden in [0, 3] {
+            let (correct, refused, views) =
+                run_views_hiding(markers.clone(), true, Some(hidden), 1.0, 28 + hidden as u64);
+            println!(
+                "5 markers, marker {hidden} hidden, + 1 spurious blob: {correct}/{views} identified, {refused} refused, 0 wrong"
+            );
+            assert!(correct >= views * 90 / 100, "{correct}/{views}");
+        }
     }
 
     #[test]
@@ -845,7 +1007,7 @@ mod tests {
         };
         assert_eq!(
             err(&blobs[..3], &settings),
-            "3 candidate blobs cannot be 4 markers: every marker must be seen"
+            "3 candidate blobs are too few: at least 4 of the 4 markers must be seen"
         );
         let many: Vec<Blob> = (0..11)
             .map(|k| blob_at(Vector2::new(100.0 + 40.0 * k as f64, 200.0), 5.0))
@@ -923,9 +1085,30 @@ mod tests {
                 },
                 "identification setting max_candidates = 3 is not accepted: it must be finite and >= 4",
             ),
+            (
+                IdentificationSettings {
+                    max_missing_markers: 1,
+                    ..settings
+                },
+                "identification setting max_missing_markers = 1 is not accepted: it must be finite and at most the layout's marker count minus 4",
+            ),
         ] {
             assert_eq!(err(&blobs, &s), message);
         }
+        // With five markers of which one may be missing, three blobs are still too few.
+        let mut five = four_markers();
+        five.push(marker(14, 45.0, 35.0, 15.0, 8.5));
+        let five = MarkerLayout::new(five).unwrap();
+        let one_missing = IdentificationSettings {
+            max_missing_markers: 1,
+            ..settings
+        };
+        assert_eq!(
+            identify_markers(&five, &blobs[..3], &one_missing)
+                .unwrap_err()
+                .to_string(),
+            "3 candidate blobs are too few: at least 4 of the 5 markers must be seen"
+        );
     }
 
     #[test]
