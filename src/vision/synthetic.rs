@@ -1,7 +1,7 @@
 //! Test helper (compiled for tests only): seeded synthetic 8-bit frames with Gaussian laser
 //! spots and flat round markers on a flat or shaded background, with Gaussian gray-level noise.
 //!
-//! Pixel convention as in [`super::blob`]: pixel centres at integer (u, v).
+//! Pixel convention as in [`super::blob`]: pixel (i, j) covers [i, i+1) x [j, j+1).
 
 use image::GrayImage;
 use rand::Rng;
@@ -70,7 +70,7 @@ pub fn render(
         let (cu, cv) = (s.u_px.round() as i64, s.v_px.round() as i64);
         for v in (cv - reach).max(0)..=(cv + reach).min(h as i64 - 1) {
             for u in (cu - reach).max(0)..=(cu + reach).min(w as i64 - 1) {
-                let r2 = (u as f64 - s.u_px).powi(2) + (v as f64 - s.v_px).powi(2);
+                let r2 = (u as f64 + 0.5 - s.u_px).powi(2) + (v as f64 + 0.5 - s.v_px).powi(2);
                 level[v as usize * w + u as usize] +=
                     s.amplitude_gray * (-r2 / (2.0 * s.sigma_px * s.sigma_px)).exp();
             }
@@ -81,7 +81,7 @@ pub fn render(
         let (cu, cv) = (d.u_px.round() as i64, d.v_px.round() as i64);
         for v in (cv - reach).max(0)..=(cv + reach).min(h as i64 - 1) {
             for u in (cu - reach).max(0)..=(cu + reach).min(w as i64 - 1) {
-                let r = ((u as f64 - d.u_px).powi(2) + (v as f64 - d.v_px).powi(2)).sqrt();
+                let r = ((u as f64 + 0.5 - d.u_px).powi(2) + (v as f64 + 0.5 - d.v_px).powi(2)).sqrt();
                 let coverage = (d.radius_px - r + 0.5).clamp(0.0, 1.0);
                 level[v as usize * w + u as usize] += d.amplitude_gray * coverage;
             }
