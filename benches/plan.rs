@@ -42,18 +42,25 @@ fn strategies(c: &mut Criterion) {
 
 fn tracing_per_mm(c: &mut Criterion) {
     let sphere = SphereCap::new(120.0).expect("sphere");
-    let start = state_from_direction(&sphere, 0.0, 0.0, &Vector3::new(1.0, 0.3, 0.0)).expect("start");
+    let start =
+        state_from_direction(&sphere, 0.0, 0.0, &Vector3::new(1.0, 0.3, 0.0)).expect("start");
     let length_mm = 100.0;
     let mut group = c.benchmark_group("trace_100mm");
     // Throughput in "elements" = millimetres: criterion reports the time per mm.
     group.throughput(Throughput::Elements(length_mm as u64));
     for (name, integrator, spacing) in [
         ("dormand_prince", Integrator::default(), None),
-        ("dormand_prince_1mm_points", Integrator::default(), Some(1.0)),
+        (
+            "dormand_prince_1mm_points",
+            Integrator::default(),
+            Some(1.0),
+        ),
         ("rk4_0.5mm", Integrator::Rk4 { step_mm: 0.5 }, None),
     ] {
         group.bench_function(name, |b| {
-            b.iter(|| trace(&sphere, black_box(start), length_mm, &integrator, spacing).expect("trace"))
+            b.iter(|| {
+                trace(&sphere, black_box(start), length_mm, &integrator, spacing).expect("trace")
+            })
         });
     }
     group.finish();

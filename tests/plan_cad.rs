@@ -111,8 +111,9 @@ fn reversing_twice_gives_the_original() {
         let twice = path.reversed().reversed();
         for (a, b) in path.segments.iter().zip(&twice.segments) {
             assert!((a.length_mm - b.length_mm).abs() < 1e-12);
-            let turn_difference = (a.turn_rad - b.turn_rad).rem_euclid(std::f64::consts::TAU);
-            assert!(turn_difference < 1e-9 || turn_difference > std::f64::consts::TAU - 1e-9);
+            // Equal modulo 360 deg (a turn of 270 deg comes back as -90 deg).
+            let turn_difference = geoloop::cad::normalize_turn_rad(a.turn_rad - b.turn_rad);
+            assert!(turn_difference.abs() < 1e-9);
         }
     }
 }

@@ -49,6 +49,9 @@ fn sphere_geodesics_are_great_circles() {
         for integrator in integrators() {
             let end = trace(&sphere, start, 100.0, &integrator, None).unwrap().end;
             let error_mm = (end_point(&sphere, &end) - expected).norm();
+            println!(
+                "great circle from ({x0}, {y0}) heading {heading_deg} deg, {integrator:?}: {error_mm:.2e} mm"
+            );
             assert!(error_mm < 1e-6, "{integrator:?}: {error_mm:e} mm");
             let tangent_error =
                 (tangent_in_local(&sphere, &end).unwrap() - expected_tangent).norm();
@@ -80,6 +83,9 @@ fn cylinder_geodesics_are_helices() {
                 .unwrap()
                 .end;
             let error_mm = (end_point(&cylinder, &end) - expected).norm();
+            println!(
+                "helix alpha0 {alpha0_deg} deg, beta {beta_deg} deg, {integrator:?}: {error_mm:.2e} mm"
+            );
             assert!(error_mm < 1e-6, "{integrator:?}: {error_mm:e} mm");
         }
     }

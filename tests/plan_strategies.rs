@@ -249,7 +249,6 @@ fn dense_points_and_tool_poses() {
         let x_axis = pose.base_from_tcp.rotation * Vector3::x();
         assert!((z_axis + point.normal_in_base.into_inner()).norm() < 1e-9);
         assert!((x_axis - point.tangent_in_base.into_inner()).norm() < 1e-9);
-        // The normal is the surface's: perpendicular to a finite-difference chord along the path.
     }
     let total: f64 = mapped.side_lengths_mm.iter().sum();
     assert!(mapped.points.len() as f64 >= total);

@@ -278,7 +278,8 @@ pub(crate) fn map(
         parameters = trial;
         current = evaluation;
     }
-    if !(current.gap.norm() <= GAP_TOLERANCE_MM * 100.0) {
+    let gap_mm = current.gap.norm();
+    if gap_mm.is_nan() || gap_mm > GAP_TOLERANCE_MM * 100.0 {
         return Err(PlanError::BalancedDidNotConverge {
             iterations,
             gap_mm: current.gap.norm(),

@@ -81,8 +81,8 @@ impl SurfaceModel for AnalyticQuadratic {
     }
 
     fn jet(&self, x_mm: f64, y_mm: f64) -> Result<SurfaceJet, SurfaceError> {
-        // Written so that NaN also fails the check.
-        if !(x_mm.hypot(y_mm) <= self.support_radius_mm) {
+        let distance_mm = x_mm.hypot(y_mm);
+        if distance_mm.is_nan() || distance_mm > self.support_radius_mm {
             return Err(SurfaceError::OutsideSupport {
                 x_mm,
                 y_mm,
@@ -149,7 +149,7 @@ impl SurfaceModel for SphereCap {
 
     fn jet(&self, x_mm: f64, y_mm: f64) -> Result<SurfaceJet, SurfaceError> {
         let rho_squared = x_mm * x_mm + y_mm * y_mm;
-        if !(rho_squared.sqrt() <= self.support_radius_mm) {
+        if rho_squared.is_nan() || rho_squared.sqrt() > self.support_radius_mm {
             return Err(SurfaceError::OutsideSupport {
                 x_mm,
                 y_mm,
