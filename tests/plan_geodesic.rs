@@ -121,6 +121,11 @@ fn eq4_agrees_with_the_arc_length_form_on_a_paraboloid() {
             2000,
         )
         .unwrap();
+        println!(
+            "eq 4 vs arc length from ({x0}, {y0}): dy {:.2e} mm, ds {:.2e} mm",
+            eq4.y_mm - end.y_mm,
+            eq4.length_mm - length
+        );
         assert!(
             (eq4.y_mm - end.y_mm).abs() < 1e-6,
             "{} vs {}",

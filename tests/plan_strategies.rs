@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use geoloop::cad::CadPath;
-use geoloop::plan::{MappedPath, PlanError, PlanSettings, Strategy, map_path};
+use geoloop::plan::{MappedPath, PlanError, PlanSettings, Strategy, map_path, map_path_in_base};
 use geoloop::surface::{AnalyticQuadratic, Cylinder, SphereCap, SurfaceModel};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
@@ -147,6 +147,12 @@ fn paper_and_balanced_close_every_path_on_curved_surfaces() {
         for name in SHIPPED {
             for strategy in [Strategy::Paper, Strategy::Balanced] {
                 let mapped = map(surface, [-10.0, -5.0], 15.0, name, strategy);
+                println!(
+                    "{surface_name} {name} {strategy}: gap {:.1e} mm, max side error {:.4} mm, max turn error {:.3} deg",
+                    mapped.closure_gap_mm,
+                    mapped.max_side_error_mm(),
+                    mapped.max_turn_error_deg()
+                );
                 assert!(
                     mapped.closure_gap_mm < 1e-4,
                     "{surface_name} {name} {strategy}: gap {}",
@@ -433,4 +439,34 @@ fn error_shooting_did_not_converge_is_named_by_segment() {
         "{message}"
     );
     assert!(message.contains("did not converge"), "{message}");
+}
+
+#[test]
+fn base_frame_start_gives_the_same_path_on_a_placed_sphere() {
+    let base_from_local = Isometry3::from_parts(
+        Translation3::new(900.0, 150.0, -200.0),
+        UnitQuaternion::from_euler_angles(0.3, 0.2, -1.0),
+    );
+    let placed = sphere().placed(base_from_local);
+    let local = map(&sphere(), [5.0, -8.0], 40.0, "square30", Strategy::Balanced);
+    let start_in_base = placed.point_in_base(5.0, -8.0).unwrap();
+    let reference_in_base = base_from_local.rotation * heading(40.0);
+    let in_base = map_path_in_base(
+        &placed,
+        &start_in_base,
+        &reference_in_base,
+        &shipped("square30"),
+        Strategy::Balanced,
+        &PlanSettings::default(),
+    )
+    .unwrap();
+    for (a, b) in local.vertices.iter().zip(&in_base.vertices) {
+        assert!((base_from_local * a.in_local - b.in_base).norm() < 1e-9);
+        assert!((a.in_local - b.in_local).norm() < 1e-9);
+    }
+    // The placed sphere's base-frame vertices lie on the sphere about the placed centre.
+    let centre = base_from_local * nalgebra::Point3::new(0.0, 0.0, -120.0);
+    for vertex in &in_base.vertices {
+        assert!(((vertex.in_base - centre).norm() - 120.0).abs() < 1e-9);
+    }
 }

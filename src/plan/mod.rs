@@ -277,3 +277,27 @@ pub fn map_path(
         Strategy::Balanced => balanced::map(surface, &reference, cad, settings),
     }
 }
+
+/// [`map_path`] with the start point and reference direction given in the base frame (as the
+/// start selection lifts them from a camera): the point is expressed in the model's local frame
+/// and its local (x, y) used; the direction is rotated into the local frame.
+pub fn map_path_in_base(
+    surface: &(impl SurfaceModel + ?Sized),
+    start_in_base: &Point3<f64>,
+    reference_in_base: &Vector3<f64>,
+    cad: &CadPath,
+    strategy: Strategy,
+    settings: &PlanSettings,
+) -> Result<MappedPath, PlanError> {
+    let base_from_local = surface.base_from_local();
+    let start_in_local = base_from_local.inverse_transform_point(start_in_base);
+    let reference_in_local = base_from_local.inverse_transform_vector(reference_in_base);
+    map_path(
+        surface,
+        [start_in_local.x, start_in_local.y],
+        &reference_in_local,
+        cad,
+        strategy,
+        settings,
+    )
+}
