@@ -491,92 +491,91 @@ fn match_pair(
     })
 }
 
-/// A lattice map hypothesis: (score, summed residual px, matrix, offset).
-type Hypothesis = (usize, f64, [[i32; 2]; 2], [i32; 2]);
-
 /// The integer map between the two cameras' lattice coordinates under which most blobs of
 /// camera A find a partner within the gate; `None` unless it is unique and covers at least
 /// half the blobs that carry coordinates in both cameras (and at least four).
 /// Returns, for each blob of A, its lattice partner in B.
+///
+/// For a fixed matrix M every gated pair (i, j) votes for the offset LB_j - M LA_i; the votes
+/// for an offset count exactly the blobs of A whose mapped coordinate holds a gated partner, so
+/// the vote count is the score (ties broken by the summed residual).
 fn lattice_map(
     lattice_a: &[Option<[i32; 2]>],
     lattice_b: &[Option<[i32; 2]>],
     residual: &DMatrix<f64>,
     gate: f64,
 ) -> Option<Vec<Option<usize>>> {
-    let holder_b: HashMap<[i32; 2], usize> = lattice_b
-        .iter()
-        .enumerate()
-        .filter_map(|(j, c)| c.map(|c| (c, j)))
-        .collect();
     let with_a: Vec<(usize, [i32; 2])> = lattice_a
         .iter()
         .enumerate()
         .filter_map(|(i, c)| c.map(|c| (i, c)))
         .collect();
-    if with_a.len() < 4 || holder_b.len() < 4 {
+    let with_b: Vec<(usize, [i32; 2])> = lattice_b
+        .iter()
+        .enumerate()
+        .filter_map(|(j, c)| c.map(|c| (j, c)))
+        .collect();
+    if with_a.len() < 4 || with_b.len() < 4 {
         return None;
     }
-    let maps = unimodular_maps();
-    let mut seen = std::collections::HashSet::new();
-    // (score, summed residual, map, offset)
-    let mut best: Option<Hypothesis> = None;
+    let gated: Vec<([i32; 2], [i32; 2], f64)> = with_a
+        .iter()
+        .flat_map(|&(i, ca)| {
+            with_b
+                .iter()
+                .filter(move |&&(j, _)| residual[(i, j)] <= gate)
+                .map(move |&(j, cb)| (ca, cb, residual[(i, j)]))
+        })
+        .collect();
+    let apply = |m: &[[i32; 2]; 2], c: &[i32; 2]| {
+        [
+            m[0][0] * c[0] + m[0][1] * c[1],
+            m[1][0] * c[0] + m[1][1] * c[1],
+        ]
+    };
+    // (score, summed residual, matrix, offset) of the best and the runner-up score.
+    let mut best: Option<(usize, f64, [[i32; 2]; 2], [i32; 2])> = None;
     let mut runner_up_score = 0;
-    for &(i, ca) in &with_a {
-        for (&cb, &j) in &holder_b {
-            if residual[(i, j)] > gate {
-                continue;
-            }
-            for m in &maps {
-                let mapped = [
-                    m[0][0] * ca[0] + m[0][1] * ca[1],
-                    m[1][0] * ca[0] + m[1][1] * ca[1],
-                ];
-                let offset = [cb[0] - mapped[0], cb[1] - mapped[1]];
-                if !seen.insert((*m, offset)) {
-                    continue;
+    let mut votes: HashMap<[i32; 2], (usize, f64)> = HashMap::new();
+    for m in unimodular_maps() {
+        votes.clear();
+        for (ca, cb, r) in &gated {
+            let mapped = apply(&m, ca);
+            let entry = votes
+                .entry([cb[0] - mapped[0], cb[1] - mapped[1]])
+                .or_insert((0, 0.0));
+            entry.0 += 1;
+            entry.1 += r;
+        }
+        // Deterministic order of the candidates of this matrix.
+        let mut candidates: Vec<([i32; 2], (usize, f64))> =
+            votes.iter().map(|(o, v)| (*o, *v)).collect();
+        candidates.sort_by(|a, b| a.0.cmp(&b.0));
+        for (offset, (score, total)) in candidates {
+            let better = match &best {
+                None => true,
+                Some((s, t, _, _)) => score > *s || (score == *s && total < *t),
+            };
+            if better {
+                if let Some((s, _, _, _)) = &best {
+                    runner_up_score = runner_up_score.max(*s);
                 }
-                let mut score = 0;
-                let mut total = 0.0;
-                for &(k, ck) in &with_a {
-                    let target = [
-                        m[0][0] * ck[0] + m[0][1] * ck[1] + offset[0],
-                        m[1][0] * ck[0] + m[1][1] * ck[1] + offset[1],
-                    ];
-                    if let Some(&l) = holder_b.get(&target)
-                        && residual[(k, l)] <= gate
-                    {
-                        score += 1;
-                        total += residual[(k, l)];
-                    }
-                }
-                let better = match &best {
-                    None => true,
-                    Some((s, t, _, _)) => score > *s || (score == *s && total < *t),
-                };
-                if better {
-                    if let Some((s, _, _, _)) = &best {
-                        runner_up_score = runner_up_score.max(*s);
-                    }
-                    best = Some((score, total, *m, offset));
-                } else {
-                    runner_up_score = runner_up_score.max(score);
-                }
+                best = Some((score, total, m, offset));
+            } else {
+                runner_up_score = runner_up_score.max(score);
             }
         }
     }
     let (score, _, m, offset) = best?;
-    let needed = (with_a.len().min(holder_b.len()) / 2).max(4);
+    let needed = (with_a.len().min(with_b.len()) / 2).max(4);
     if score < needed || runner_up_score >= score {
         return None;
     }
+    let holder_b: HashMap<[i32; 2], usize> = with_b.iter().map(|&(j, c)| (c, j)).collect();
     let mut partner = vec![None; lattice_a.len()];
     for &(k, ck) in &with_a {
-        let target = [
-            m[0][0] * ck[0] + m[0][1] * ck[1] + offset[0],
-            m[1][0] * ck[0] + m[1][1] * ck[1] + offset[1],
-        ];
-        if let Some(&l) = holder_b.get(&target)
+        let mapped = apply(&m, &ck);
+        if let Some(&l) = holder_b.get(&[mapped[0] + offset[0], mapped[1] + offset[1]])
             && residual[(k, l)] <= gate
         {
             partner[k] = Some(l);
