@@ -191,11 +191,14 @@ fn hungarian_rows_le_cols(cost: &DMatrix<f64>) -> Vec<usize> {
 }
 
 /// Integer lattice coordinates of blobs that form (part of) a distorted lattice, or `None` for
-/// blobs off the lattice, unreachable from the central blob, or in conflict with another blob.
+/// blobs off the lattice or unreachable from the seed. Where the walk gives two blobs one
+/// coordinate, the blob nearest the position its lattice neighbours predict keeps it alone when
+/// the other is clearly farther (see `CONTEST_FLOOR_PX`); otherwise they share it.
 ///
 /// The basis is the most common nearest-neighbour step and the most common step not parallel to
-/// it; coordinates are assigned by a breadth-first walk over neighbour steps within
-/// `tolerance` (lattice units) of an integer step with entries in {-1, 0, 1}.
+/// it (so it is right-handed in the image); coordinates are assigned by a best-first walk over
+/// neighbour steps within `tolerance` (lattice units) of an integer step with entries in
+/// {-1, 0, 1}, from the blob with the most clean lattice neighbours.
 pub fn lattice_coordinates(blobs: &[Point2<f64>], tolerance: f64) -> Vec<Option<[i32; 2]>> {
     let count = blobs.len();
     let mut coordinates = vec![None; count];
@@ -245,55 +248,129 @@ pub fn lattice_coordinates(blobs: &[Point2<f64>], tolerance: f64) -> Vec<Option<
     let Some(to_lattice) = Matrix2::from_columns(&[e1, e2]).try_inverse() else {
         return coordinates;
     };
-    // Breadth-first walk from the blob nearest the centroid.
+    // The integer step from blob a to blob b and how far it is from integer (lattice units),
+    // when it is a unit step (entries in {-1, 0, 1}, not zero) within the tolerance.
+    let unit_step = |a: usize, b: usize| -> Option<([i32; 2], f64)> {
+        let f = to_lattice * (blobs[b] - blobs[a]);
+        let step = [f.x.round(), f.y.round()];
+        let off = (f.x - step[0]).abs().max((f.y - step[1]).abs());
+        let unit = step[0].abs() <= 1.0 && step[1].abs() <= 1.0 && step != [0.0, 0.0];
+        (unit && off <= tolerance).then_some(([step[0] as i32, step[1] as i32], off))
+    };
+    // Seed: the blob with the most neighbours at clean unit steps, then nearest the centroid
+    // (a spurious blob rarely sits cleanly among lattice neighbours).
     let centroid = blobs.iter().fold(Vector2::zeros(), |acc, p| acc + p.coords) / count as f64;
+    let clean_neighbours = |i: usize| {
+        neighbours[i]
+            .iter()
+            .filter(|&&j| unit_step(i, j).is_some_and(|(_, off)| off < 0.5 * tolerance))
+            .count()
+    };
     let seed = (0..count)
-        .min_by(|&a, &b| {
-            (blobs[a].coords - centroid)
-                .norm_squared()
-                .total_cmp(&(blobs[b].coords - centroid).norm_squared())
+        .max_by(|&a, &b| {
+            clean_neighbours(a).cmp(&clean_neighbours(b)).then(
+                (blobs[b].coords - centroid)
+                    .norm_squared()
+                    .total_cmp(&(blobs[a].coords - centroid).norm_squared()),
+            )
         })
         .unwrap_or(0);
-    // Each coordinate is held by the blob nearest its lattice position (smallest `off`).
-    let mut holder: HashMap<[i32; 2], (usize, f64)> = HashMap::new();
-    coordinates[seed] = Some([0, 0]);
-    holder.insert([0, 0], (seed, 0.0));
-    let mut queue = std::collections::VecDeque::from([seed]);
-    while let Some(current) = queue.pop_front() {
-        let Some(base) = coordinates[current] else {
+    // Best-first walk (Prim's order): each blob takes its coordinate from the cleanest step that
+    // reaches it from a blob already placed. Two blobs may share a coordinate (a spurious blob
+    // next to a spot): matching settles that by the eq 3 residual.
+    let key = |off: f64| std::cmp::Reverse((off * 1e9) as u64);
+    let mut heap = std::collections::BinaryHeap::new();
+    heap.push((key(0.0), seed, [0i32, 0i32]));
+    while let Some((_, current, coordinate)) = heap.pop() {
+        if coordinates[current].is_some() {
             continue;
-        };
+        }
+        coordinates[current] = Some(coordinate);
         for &next in &neighbours[current] {
-            let f = to_lattice * (blobs[next] - blobs[current]);
-            let step = [f.x.round(), f.y.round()];
-            let off = (f.x - step[0]).abs().max((f.y - step[1]).abs());
-            if off > tolerance || step[0].abs() > 1.0 || step[1].abs() > 1.0 {
-                continue;
-            }
-            if step == [0.0, 0.0] {
-                continue;
-            }
-            let coordinate = [base[0] + step[0] as i32, base[1] + step[1] as i32];
             if coordinates[next].is_some() {
                 continue;
             }
-            let replace = match holder.get(&coordinate) {
-                Some(&(other, other_off)) if off < other_off => {
-                    coordinates[other] = None;
-                    true
-                }
-                Some(_) => false,
-                None => true,
-            };
-            if replace {
-                holder.insert(coordinate, (next, off));
-                coordinates[next] = Some(coordinate);
-                queue.push_back(next);
+            if let Some((step, off)) = unit_step(current, next) {
+                heap.push((
+                    key(off),
+                    next,
+                    [coordinate[0] + step[0], coordinate[1] + step[1]],
+                ));
             }
         }
     }
+    // Shared coordinates: keep the blob nearest the position its lattice neighbours predict.
+    let mut groups: HashMap<[i32; 2], Vec<usize>> = HashMap::new();
+    for (blob, coordinate) in coordinates.iter().enumerate() {
+        if let Some(c) = coordinate {
+            groups.entry(*c).or_default().push(blob);
+        }
+    }
+    let basis = Matrix2::from_columns(&[e1, e2]);
+    let mut losers = Vec::new();
+    for (coordinate, members) in &groups {
+        if members.len() < 2 {
+            continue;
+        }
+        let unique_at = |c: [i32; 2]| match groups.get(&c) {
+            Some(m) if m.len() == 1 => Some(blobs[m[0]]),
+            _ => None,
+        };
+        // Midpoints of opposite neighbours where both exist, else linear extrapolation from two
+        // neighbours in a line, else a neighbour minus the global step.
+        let mut symmetric = Vec::new();
+        let mut extrapolated = Vec::new();
+        let mut one_sided = Vec::new();
+        let at =
+            |k: i32, d: [i32; 2]| unique_at([coordinate[0] + k * d[0], coordinate[1] + k * d[1]]);
+        for d in [[1, 0], [0, 1], [1, 1], [1, -1]] {
+            if let (Some(p), Some(m)) = (at(1, d), at(-1, d)) {
+                symmetric.push(Point2::from((p.coords + m.coords) / 2.0));
+            }
+            for sign in [1, -1] {
+                let d = [sign * d[0], sign * d[1]];
+                if let Some(near) = at(1, d) {
+                    match at(2, d) {
+                        Some(far) => {
+                            extrapolated.push(Point2::from(2.0 * near.coords - far.coords))
+                        }
+                        None => {
+                            one_sided.push(near - basis * Vector2::new(d[0] as f64, d[1] as f64))
+                        }
+                    }
+                }
+            }
+        }
+        let predictions = [symmetric, extrapolated, one_sided]
+            .into_iter()
+            .find(|p| !p.is_empty())
+            .unwrap_or_default();
+        if predictions.is_empty() {
+            losers.extend(members.iter().copied());
+            continue;
+        }
+        let predicted = predictions
+            .iter()
+            .fold(Vector2::zeros(), |acc, p| acc + p.coords)
+            / predictions.len() as f64;
+        let error = |blob: usize| (blobs[blob].coords - predicted).norm();
+        let mut ranked: Vec<(f64, usize)> = members.iter().map(|&m| (error(m), m)).collect();
+        ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // Decisive only when the runner-up is clearly farther: otherwise they share it and
+        // matching settles it by the eq 3 residual (or drops it as ambiguous).
+        if ranked[1].0 > 2.0 * ranked[0].0 + CONTEST_FLOOR_PX {
+            losers.extend(ranked[1..].iter().map(|r| r.1));
+        }
+    }
+    for blob in losers {
+        coordinates[blob] = None;
+    }
     coordinates
 }
+
+/// A shared lattice coordinate goes to the blob nearest its predicted position alone if the next
+/// one is more than twice as far plus this, px; otherwise they keep sharing it.
+const CONTEST_FLOOR_PX: f64 = 1.0;
 
 /// The mean of the largest cluster of steps (steps within 25 % of a step's length of it).
 fn most_common_step(steps: &[Vector2<f64>]) -> Option<Vector2<f64>> {
@@ -350,32 +427,35 @@ struct PairMatch {
     lattice_a: Vec<Option<[i32; 2]>>,
 }
 
-fn match_pair(
-    triangulator: &Triangulator,
-    blobs_a: &[Point2<f64>],
-    blobs_b: &[Point2<f64>],
-    options: &MatchOptions,
-) -> Result<PairMatch, MatchingError> {
-    let (n_a, n_b) = (blobs_a.len(), blobs_b.len());
-    // Eq 3 residual of every pairing, px.
-    let mut residual = DMatrix::zeros(n_a, n_b);
-    for i in 0..n_a {
-        for j in 0..n_b {
-            let (_, phi) = triangulator.solve(&[blobs_a[i], blobs_b[j]]);
-            residual[(i, j)] = (phi / 2.0).sqrt();
+/// The minimum-cost assignment over the allowed pairs within the gate, padded so that any blob
+/// may stay unmatched, and whether each assigned pair is confident. Returns, per blob of A,
+/// its assigned partner and the confidence.
+fn assign(
+    residual: &DMatrix<f64>,
+    gate: f64,
+    margin_px: f64,
+    allowed: impl Fn(usize, usize) -> bool,
+) -> Result<(Vec<Option<usize>>, Vec<bool>), MatchingError> {
+    let (n_a, n_b) = residual.shape();
+    let pair_cost = |i: usize, j: usize| {
+        let r = residual[(i, j)];
+        if r <= gate && allowed(i, j) {
+            r * r
+        } else {
+            f64::INFINITY
         }
-    }
-    let gate = options.max_residual_px;
+    };
     let gate_cost = gate * gate;
-    // Padded square problem: a real pair costs its residual², leaving a blob unmatched costs
-    // half the gate², pairs above the gate cost more than leaving everything unmatched.
+    // Padded square problem: a pair costs its residual², leaving a blob unmatched costs half
+    // the gate², a pair that is not allowed costs more than leaving everything unmatched.
     let size = n_a + n_b;
     let forbidden = (size as f64 + 1.0) * gate_cost * 10.0;
     let mut cost = DMatrix::from_element(size, size, forbidden);
     for i in 0..n_a {
         for j in 0..n_b {
-            if residual[(i, j)] <= gate {
-                cost[(i, j)] = residual[(i, j)].powi(2);
+            let c = pair_cost(i, j);
+            if c.is_finite() {
+                cost[(i, j)] = c;
             }
         }
         cost[(i, n_b + i)] = 0.5 * gate_cost;
@@ -388,28 +468,20 @@ fn match_pair(
     }
     let assignment = hungarian(&cost)?;
     let mut assigned: Vec<Option<usize>> = vec![None; n_a];
+    let mut owner_of_b: Vec<Option<usize>> = vec![None; n_b];
     for i in 0..n_a {
         if let Some(j) = assignment[i]
             && j < n_b
-            && residual[(i, j)] <= gate
+            && pair_cost(i, j).is_finite()
         {
             assigned[i] = Some(j);
+            owner_of_b[j] = Some(i);
         }
     }
-    // Confidence: no change of the assignment that moves either blob (a reassignment to a free
-    // blob, or a swap of partners with another pair) costs less than margin² more.
-    let mut owner_of_b: Vec<Option<usize>> = vec![None; n_b];
-    for (i, j) in assigned.iter().enumerate() {
-        if let Some(j) = j {
-            owner_of_b[*j] = Some(i);
-        }
-    }
-    let pair_cost = |i: usize, j: usize| {
-        let r = residual[(i, j)];
-        if r <= gate { r * r } else { f64::INFINITY }
-    };
-    let margin_cost = options.ambiguity_margin_px * options.ambiguity_margin_px;
-    let confident: Vec<bool> = (0..n_a)
+    // Confidence: no change of the assignment that moves either blob (to a free blob, or a
+    // swap of partners with another pair) costs less than margin² more.
+    let margin_cost = margin_px * margin_px;
+    let confident = (0..n_a)
         .map(|i| {
             let Some(j) = assigned[i] else {
                 return false;
@@ -430,57 +502,65 @@ fn match_pair(
             for other_a in (0..n_a).filter(|&k| k != i && assigned[k].is_none()) {
                 cheapest_change = cheapest_change.min(pair_cost(other_a, j) - own);
             }
-            cheapest_change.is_nan() || cheapest_change >= margin_cost
+            cheapest_change >= margin_cost
         })
         .collect();
+    Ok((assigned, confident))
+}
 
-    let lattice_a = if options.use_lattice {
-        lattice_coordinates(blobs_a, options.lattice_tolerance)
+fn match_pair(
+    triangulator: &Triangulator,
+    blobs_a: &[Point2<f64>],
+    blobs_b: &[Point2<f64>],
+    options: &MatchOptions,
+) -> Result<PairMatch, MatchingError> {
+    let (n_a, n_b) = (blobs_a.len(), blobs_b.len());
+    // Eq 3 residual of every pairing, px.
+    let mut residual = DMatrix::zeros(n_a, n_b);
+    for i in 0..n_a {
+        for j in 0..n_b {
+            let (_, phi) = triangulator.solve(&[blobs_a[i], blobs_b[j]]);
+            residual[(i, j)] = (phi / 2.0).sqrt();
+        }
+    }
+    let gate = options.max_residual_px;
+    let margin = options.ambiguity_margin_px;
+    let (plain_assigned, plain_confident) = assign(&residual, gate, margin, |_, _| true)?;
+    let (lattice_a, lattice_b) = if options.use_lattice {
+        (
+            lattice_coordinates(blobs_a, options.lattice_tolerance),
+            lattice_coordinates(blobs_b, options.lattice_tolerance),
+        )
     } else {
-        vec![None; n_a]
+        (vec![None; n_a], vec![None; n_b])
     };
-    let lattice_b = if options.use_lattice {
-        lattice_coordinates(blobs_b, options.lattice_tolerance)
-    } else {
-        vec![None; n_b]
+    let (assigned, confident) = match lattice_map(&lattice_a, &lattice_b, &residual, gate) {
+        // The lattice restricts the candidates to pairs whose coordinates agree under the map
+        // (blobs off the lattice may pair only with each other); eq 3 decides among them.
+        Some((m, offset)) => assign(&residual, gate, margin, |i, j| {
+            match (lattice_a[i], lattice_b[j]) {
+                (Some(ca), Some(cb)) => apply_lattice_map(&m, &offset, &ca) == cb,
+                (None, None) => true,
+                _ => false,
+            }
+        })?,
+        None => (plain_assigned.clone(), plain_confident.clone()),
     };
-    let lattice_partner = lattice_map(&lattice_a, &lattice_b, &residual, gate);
-
     let mut partner = vec![None; n_a];
     let mut ambiguous_dropped = 0;
     let mut resolved_by_lattice = 0;
-    let mut taken = vec![false; n_b];
-    if let Some(lattice_partner) = &lattice_partner {
-        for i in 0..n_a {
-            if let Some(j) = lattice_partner[i] {
-                partner[i] = Some(j);
-                taken[j] = true;
-            }
-        }
-    }
     for i in 0..n_a {
-        let Some(j) = assigned[i] else {
-            continue;
-        };
-        match (&lattice_partner, partner[i]) {
-            (Some(_), Some(lattice_j)) => {
-                if lattice_j != j && confident[i] {
-                    // eq 3 and the lattice disagree: trust neither.
-                    partner[i] = None;
-                    taken[lattice_j] = false;
-                    ambiguous_dropped += 1;
-                } else if !confident[i] {
+        match assigned[i] {
+            Some(j) if confident[i] => {
+                partner[i] = Some(j);
+                if !(plain_confident[i] && plain_assigned[i] == Some(j)) {
                     resolved_by_lattice += 1;
                 }
             }
-            _ => {
-                if confident[i] && !taken[j] {
-                    partner[i] = Some(j);
-                    taken[j] = true;
-                } else {
-                    ambiguous_dropped += 1;
-                }
-            }
+            Some(_) => ambiguous_dropped += 1,
+            // Eq 3 found a partner but the lattice offered none: off-lattice or contested.
+            None if plain_assigned[i].is_some() => ambiguous_dropped += 1,
+            None => {}
         }
     }
     Ok(PairMatch {
@@ -491,10 +571,17 @@ fn match_pair(
     })
 }
 
-/// The integer map between the two cameras' lattice coordinates under which most blobs of
-/// camera A find a partner within the gate; `None` unless it is unique and covers at least
-/// half the blobs that carry coordinates in both cameras (and at least four).
-/// Returns, for each blob of A, its lattice partner in B.
+/// M c + offset.
+fn apply_lattice_map(m: &[[i32; 2]; 2], offset: &[i32; 2], c: &[i32; 2]) -> [i32; 2] {
+    [
+        m[0][0] * c[0] + m[0][1] * c[1] + offset[0],
+        m[1][0] * c[0] + m[1][1] * c[1] + offset[1],
+    ]
+}
+
+/// The integer map (M, offset) between the two cameras' lattice coordinates under which most
+/// blobs of camera A find a partner within the gate; `None` unless it is unique and covers at
+/// least half the blobs that carry coordinates in both cameras (and at least four).
 ///
 /// For a fixed matrix M every gated pair (i, j) votes for the offset LB_j - M LA_i; the votes
 /// for an offset count exactly the blobs of A whose mapped coordinate holds a gated partner, so
@@ -504,7 +591,7 @@ fn lattice_map(
     lattice_b: &[Option<[i32; 2]>],
     residual: &DMatrix<f64>,
     gate: f64,
-) -> Option<Vec<Option<usize>>> {
+) -> Option<([[i32; 2]; 2], [i32; 2])> {
     let with_a: Vec<(usize, [i32; 2])> = lattice_a
         .iter()
         .enumerate()
@@ -571,17 +658,7 @@ fn lattice_map(
     if score < needed || runner_up_score >= score {
         return None;
     }
-    let holder_b: HashMap<[i32; 2], usize> = with_b.iter().map(|&(j, c)| (c, j)).collect();
-    let mut partner = vec![None; lattice_a.len()];
-    for &(k, ck) in &with_a {
-        let mapped = apply(&m, &ck);
-        if let Some(&l) = holder_b.get(&[mapped[0] + offset[0], mapped[1] + offset[1]])
-            && residual[(k, l)] <= gate
-        {
-            partner[k] = Some(l);
-        }
-    }
-    Some(partner)
+    Some((m, offset))
 }
 
 /// Match blobs across cameras and locate each matched spot by eq 3.
@@ -930,6 +1007,45 @@ mod tests {
             12 * 48,
             (sum_squares / located as f64).sqrt()
         );
+    }
+
+    #[test]
+    fn robustness_over_1000_random_scenes() {
+        // Same scenes as above, 1000 seeds: a spurious blob within a few pixels of a real spot
+        // (and within the ambiguity margin of eq 3) makes that spot ambiguous: it is dropped,
+        // never mismatched.
+        let mut rng = ChaCha8Rng::seed_from_u64(12345);
+        let (mut complete, mut dropped_spots, mut wrong_total) = (0, 0, 0);
+        let trials = 1000;
+        for _ in 0..trials {
+            let turn = rng.random_range(0.0..1.5);
+            let spots = sphere_grid(turn, 9.0);
+            let target = Point3::new(900.0, 0.0, 40.0);
+            let azimuth = rng.random_range(-1.0..1.0);
+            let views = [
+                crate::vision::location::camera_looking_at(target, azimuth, 2.9),
+                crate::vision::location::camera_looking_at(
+                    target,
+                    azimuth + rng.random_range(0.6..1.6),
+                    2.7,
+                ),
+            ];
+            let missing = rng.random_range(0..49);
+            let scene = observe(&spots, &views, Some(missing), true, &mut rng);
+            let blobs: [&[Point2<f64>]; 2] = [&scene.blobs[0], &scene.blobs[1]];
+            let report = match_spots(&blobs, &views, &MatchOptions::default()).unwrap();
+            let (right, wrong) = count_matches(&report, &scene);
+            wrong_total += wrong;
+            dropped_spots += 48 - right;
+            if right == 48 {
+                complete += 1;
+            }
+        }
+        println!(
+            "{trials} random scenes (one missing, one spurious): {complete} with all 48 spots matched, {dropped_spots} spots dropped as ambiguous in total, {wrong_total} wrong matches"
+        );
+        assert_eq!(wrong_total, 0);
+        assert!(complete >= 970, "{complete}");
     }
 
     #[test]
