@@ -579,6 +579,9 @@ fn apply_lattice_map(m: &[[i32; 2]; 2], offset: &[i32; 2], c: &[i32; 2]) -> [i32
     ]
 }
 
+/// A lattice map hypothesis: (score, summed residual px, matrix M, offset).
+type Hypothesis = (usize, f64, [[i32; 2]; 2], [i32; 2]);
+
 /// The integer map (M, offset) between the two cameras' lattice coordinates under which most
 /// blobs of camera A find a partner within the gate; `None` unless it is unique and covers at
 /// least half the blobs that carry coordinates in both cameras (and at least four).
@@ -620,8 +623,8 @@ fn lattice_map(
             m[1][0] * c[0] + m[1][1] * c[1],
         ]
     };
-    // (score, summed residual, matrix, offset) of the best and the runner-up score.
-    let mut best: Option<(usize, f64, [[i32; 2]; 2], [i32; 2])> = None;
+    // The best hypothesis and the runner-up score.
+    let mut best: Option<Hypothesis> = None;
     let mut runner_up_score = 0;
     let mut votes: HashMap<[i32; 2], (usize, f64)> = HashMap::new();
     for m in unimodular_maps() {
@@ -637,7 +640,7 @@ fn lattice_map(
         // Deterministic order of the candidates of this matrix.
         let mut candidates: Vec<([i32; 2], (usize, f64))> =
             votes.iter().map(|(o, v)| (*o, *v)).collect();
-        candidates.sort_by(|a, b| a.0.cmp(&b.0));
+        candidates.sort_by_key(|candidate| candidate.0);
         for (offset, (score, total)) in candidates {
             let better = match &best {
                 None => true,
