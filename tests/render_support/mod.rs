@@ -152,7 +152,7 @@ impl SyntheticScene {
         let table_mesh = table(3000.0)
             .with_albedo(0.45)
             .with_color_rgb([0.75, 0.77, 0.8]);
-        let marker = uv_sphere(MARKER_RADIUS_MM, 16, 32)
+        let marker = uv_sphere(MARKER_RADIUS_MM, 8, 16)
             .with_albedo(0.2)
             .with_emissive(1.0);
         let sphere_id = renderer.upload_mesh(&clay).unwrap();

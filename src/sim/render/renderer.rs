@@ -481,11 +481,27 @@ impl Renderer {
             })
             .collect();
         // Spots on or behind the near plane cannot be seen.
+        // Spots on or behind the near plane, or whose quad misses the image, cannot be seen;
+        // the others' quads bound the region the depth prepass must cover.
+        let mut spot_region = PixelBox::empty();
         let spot_instances: Vec<SpotInstance> = spots
             .iter()
             .filter_map(|spot| {
                 let c = camera_from_world.transform_point(&spot.centre_in_world_mm);
-                (c.z > settings.near_mm && spot.intensity > 0.0).then_some(SpotInstance {
+                if !(c.z > settings.near_mm && spot.intensity > 0.0) {
+                    return None;
+                }
+                let centre_px = camera.project_from_camera(&c)?;
+                let reach_mm = SPOT_REACH_SIGMAS * spot.sigma_mm;
+                let half_px = SPOT_QUAD_STRETCH * camera.focal_px * reach_mm
+                    / (c.z - reach_mm).max(settings.near_mm)
+                    + SPOT_QUAD_MARGIN_PX;
+                let quad = PixelBox::around(&centre_px, half_px + 2.0).clipped(camera);
+                if quad.is_empty() {
+                    return None;
+                }
+                spot_region = spot_region.union(&quad);
+                Some(SpotInstance {
                     centre_in_camera_mm: [c.x as f32, c.y as f32, c.z as f32],
                     sigma_mm_intensity: [spot.sigma_mm as f32, spot.intensity as f32],
                 })
@@ -495,7 +511,13 @@ impl Renderer {
         let validation = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let out_of_memory = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let internal = self.device.push_error_scope(wgpu::ErrorFilter::Internal);
-        let result = self.encode_and_read(camera, &frame_uniform, &draw_uniforms, &spot_instances);
+        let result = self.encode_and_read(
+            camera,
+            &frame_uniform,
+            &draw_uniforms,
+            &spot_instances,
+            &spot_region,
+        );
         let internal = pollster::block_on(internal.pop());
         let oom = pollster::block_on(out_of_memory.pop());
         let invalid = pollster::block_on(validation.pop());
@@ -514,6 +536,7 @@ impl Renderer {
         frame_uniform: &FrameUniform,
         draw_uniforms: &[(usize, DrawUniform)],
         spot_instances: &[SpotInstance],
+        spot_region: &PixelBox,
     ) -> Result<Frame, RenderError> {
         if draw_uniforms.len() > self.draw_capacity {
             self.draw_capacity = draw_uniforms.len().next_power_of_two();
@@ -581,6 +604,13 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
+            // Only where the spot quads are: the rest of this depth is never read.
+            pass.set_scissor_rect(
+                spot_region.x0,
+                spot_region.y0,
+                spot_region.x1 - spot_region.x0,
+                spot_region.y1 - spot_region.y0,
+            );
             self.draw_meshes(&mut pass, &self.depth_pipeline, draw_uniforms);
         }
         {
@@ -729,6 +759,67 @@ impl Renderer {
             stage,
             adapter: self.adapter.to_string(),
             message,
+        }
+    }
+}
+
+/// The spot quad reaches this many sigmas from the centre (`REACH_SIGMAS` in spot.wgsl).
+const SPOT_REACH_SIGMAS: f64 = 4.5;
+/// Off-axis stretch allowance of the spot quad (the 1.25 in spot.wgsl's `half_px`).
+const SPOT_QUAD_STRETCH: f64 = 1.25;
+/// Margin of the spot quad in pixels (the 1.5 in spot.wgsl's `half_px`).
+const SPOT_QUAD_MARGIN_PX: f64 = 1.5;
+
+/// A box of whole pixels [x0, x1) x [y0, y1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct PixelBox {
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
+}
+
+impl PixelBox {
+    fn empty() -> Self {
+        Self {
+            x0: u32::MAX,
+            y0: u32::MAX,
+            x1: 0,
+            y1: 0,
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.x0 >= self.x1 || self.y0 >= self.y1
+    }
+
+    /// The pixels touched by the square of half-size `half_px` around `centre_px`, unclipped
+    /// (coordinates below 0 saturate at 0).
+    fn around(centre_px: &nalgebra::Point2<f64>, half_px: f64) -> Self {
+        let to_u32 = |v: f64| v.clamp(0.0, f64::from(u32::MAX)) as u32;
+        Self {
+            x0: to_u32((centre_px.x - half_px).floor()),
+            y0: to_u32((centre_px.y - half_px).floor()),
+            x1: to_u32((centre_px.x + half_px).ceil()),
+            y1: to_u32((centre_px.y + half_px).ceil()),
+        }
+    }
+
+    fn clipped(&self, camera: &PinholeCamera) -> Self {
+        Self {
+            x0: self.x0.min(camera.width_px),
+            y0: self.y0.min(camera.height_px),
+            x1: self.x1.min(camera.width_px),
+            y1: self.y1.min(camera.height_px),
+        }
+    }
+
+    fn union(&self, other: &Self) -> Self {
+        Self {
+            x0: self.x0.min(other.x0),
+            y0: self.y0.min(other.y0),
+            x1: self.x1.max(other.x1),
+            y1: self.y1.max(other.y1),
         }
     }
 }
