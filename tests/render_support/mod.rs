@@ -144,9 +144,20 @@ impl SyntheticScene {
         }
     }
 
-    /// Uploads sphere, table and markers; returns the draws.
+    /// Uploads sphere (96 x 192 quads, 36 864 triangles, chord error at most 0.064 mm),
+    /// table and markers; returns the draws.
     pub fn upload(&self, renderer: &mut Renderer) -> Vec<Draw> {
-        let clay = uv_sphere(SPHERE_RADIUS_MM, 96, 192)
+        self.upload_with_sphere(renderer, 96, 192)
+    }
+
+    /// [`Self::upload`] with a sphere of `rings` x `segments` quads.
+    pub fn upload_with_sphere(
+        &self,
+        renderer: &mut Renderer,
+        rings: u32,
+        segments: u32,
+    ) -> Vec<Draw> {
+        let clay = uv_sphere(SPHERE_RADIUS_MM, rings, segments)
             .with_albedo(0.78)
             .with_color_rgb([0.86, 0.62, 0.45]);
         let table_mesh = table(3000.0)
