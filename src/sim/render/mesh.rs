@@ -105,7 +105,7 @@ impl RenderMesh {
                 accepted: "finite, non-zero normals",
             });
         }
-        if self.indices.is_empty() || self.indices.len() % 3 != 0 {
+        if self.indices.is_empty() || !self.indices.len().is_multiple_of(3) {
             return Err(RenderError::InvalidMesh {
                 field: "indices",
                 value: format!("{} indices", self.indices.len()),

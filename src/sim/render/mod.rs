@@ -8,13 +8,14 @@
 //! The planner never sees this module; it only gets the frames.
 //!
 //! Map:
-//! - [`camera`]: [`PinholeCamera`], its pixel convention and the one projection ([`PinholeCamera::project`]);
-//! - [`mesh`]: [`RenderMesh`] (plain data), [`MeshId`], [`Draw`] (a mesh at a pose);
-//! - [`spot`]: [`LaserSpot`] and how spots are drawn;
-//! - [`settings`]: [`RenderSettings`] (MSAA, lamp, clipping, spot depth tolerance);
-//! - [`renderer`]: [`Renderer`] (adapter, upload, render, readback) and [`Frame`];
-//! - [`noise`]: [`add_sensor_noise`], [`with_sensor_noise`];
-//! - [`error`]: [`RenderError`].
+//! - [`camera`] holds [`PinholeCamera`], its pixel convention and the one projection
+//!   ([`PinholeCamera::project`]);
+//! - [`mesh`] holds [`RenderMesh`] (plain data), [`MeshId`], [`Draw`] (a mesh at a pose);
+//! - [`spot`] holds [`LaserSpot`] and says how spots are drawn;
+//! - [`settings`] holds [`RenderSettings`] (lamp, background, clipping, spot colour);
+//! - [`renderer`] holds [`Renderer`] (adapter, upload, render, readback) and [`Frame`];
+//! - [`noise`] holds [`add_sensor_noise`] and [`with_sensor_noise`];
+//! - [`error`] holds [`RenderError`].
 //!
 //! Shaders: `shaders/scene.wgsl`, `shaders/spot.wgsl` (validated by naga in `tests/render_shaders.rs`).
 

@@ -633,7 +633,7 @@ impl Renderer {
                         store: if spots_follow {
                             wgpu::StoreOp::Store
                         } else {
-                            wgpu::StoreOp::Store
+                            wgpu::StoreOp::Discard
                         },
                     },
                 })],
@@ -641,11 +641,7 @@ impl Renderer {
                     view: &targets.depth_view,
                     depth_ops: Some(wgpu::Operations {
                         load: wgpu::LoadOp::Clear(1.0),
-                        store: if spots_follow {
-                            wgpu::StoreOp::Store
-                        } else {
-                            wgpu::StoreOp::Discard
-                        },
+                        store: wgpu::StoreOp::Discard,
                     }),
                     stencil_ops: None,
                 }),
@@ -665,7 +661,7 @@ impl Renderer {
                     resolve_target: Some(&targets.resolved_view),
                     ops: wgpu::Operations {
                         load: wgpu::LoadOp::Load,
-                        store: wgpu::StoreOp::Store,
+                        store: wgpu::StoreOp::Discard,
                     },
                 })],
                 depth_stencil_attachment: None,
