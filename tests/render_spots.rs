@@ -95,11 +95,15 @@ fn spot_centroids_match_the_pinhole_projection_and_hidden_spots_stay_hidden() {
 
 #[test]
 fn markers_are_bright_and_centred_on_their_projection() {
-    let scene = SyntheticScene::new(640, 480);
     let mut renderer = Renderer::new(RenderSettings::default()).unwrap();
-    let draws = scene.upload(&mut renderer);
     let mut errors_px = Vec::new();
-    for camera in &scene.cameras {
+    // 333 px rows are 1332 bytes, padded to 1536 for the GPU copy: a wrong unpadding would
+    // shear the image and move the markers.
+    let wide = SyntheticScene::new(640, 480);
+    let odd = SyntheticScene::new(333, 250);
+    let draws = wide.upload(&mut renderer);
+    let scene = &wide;
+    for camera in wide.cameras.iter().chain(&odd.cameras) {
         let gray = renderer.render(camera, &draws, &[]).unwrap().gray();
         for centre in &scene.marker_centres_in_world {
             let expected = camera.project(centre).unwrap();

@@ -1217,3 +1217,56 @@ fn make_targets(
         padded_bytes_per_row,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Isometry3, Point2};
+
+    #[test]
+    fn pixel_boxes_cover_the_square_and_clip_to_the_image() {
+        let camera = PinholeCamera::new(Isometry3::identity(), 100, 80, 50.0).unwrap();
+        let square = PixelBox::around(&Point2::new(10.2, 20.7), 3.0);
+        assert_eq!(
+            square,
+            PixelBox {
+                x0: 7,
+                y0: 17,
+                x1: 14,
+                y1: 24
+            }
+        );
+        let edge = PixelBox::around(&Point2::new(98.0, -1.0), 4.0).clipped(&camera);
+        assert_eq!(
+            edge,
+            PixelBox {
+                x0: 94,
+                y0: 0,
+                x1: 100,
+                y1: 3
+            }
+        );
+        let outside = PixelBox::around(&Point2::new(150.0, 40.0), 4.0).clipped(&camera);
+        assert!(outside.is_empty());
+        assert!(PixelBox::empty().is_empty());
+        assert_eq!(PixelBox::empty().union(&square), square);
+        assert_eq!(
+            square.union(&edge),
+            PixelBox {
+                x0: 7,
+                y0: 0,
+                x1: 100,
+                y1: 24
+            }
+        );
+    }
+
+    #[test]
+    fn matrices_are_handed_to_wgsl_column_by_column() {
+        // WGSL mat4x4 is column-major: element (row 0, column 3) is the 13th float.
+        let m = Matrix4::new_translation(&nalgebra::Vector3::new(1.0, 2.0, 3.0));
+        let columns = to_f32_columns(&m);
+        assert_eq!(&columns[12..15], &[1.0, 2.0, 3.0]);
+        assert_eq!(columns[15], 1.0);
+    }
+}
