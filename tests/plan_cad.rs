@@ -244,3 +244,52 @@ fn error_missing_field_wrong_type_unknown_key_and_syntax() {
         .to_string();
     assert!(missing.starts_with("/nonexistent/path.toml: cannot read the CAD path file: "));
 }
+
+/// A closed path through random planar points (seeded): lengths and turns from the polygon.
+fn random_closed_path(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> CadPath {
+    use rand::Rng;
+    let points: Vec<Vector2<f64>> = (0..n)
+        .map(|_| Vector2::new(rng.random_range(-50.0..50.0), rng.random_range(-50.0..50.0)))
+        .collect();
+    let mut segments = Vec::new();
+    let mut heading = 0.0_f64;
+    for i in 0..n {
+        let edge = points[(i + 1) % n] - points[i];
+        let edge_heading = edge.y.atan2(edge.x);
+        let turn = if i == 0 {
+            edge_heading
+        } else {
+            geoloop::cad::normalize_turn_rad(edge_heading - heading)
+        };
+        heading = if i == 0 { edge_heading } else { heading + turn };
+        segments.push(segment(edge.norm(), turn.to_degrees()));
+    }
+    CadPath::new(segments).unwrap()
+}
+
+#[test]
+fn reversal_of_random_closed_paths_is_seeded_and_exact() {
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    for n in 3..12 {
+        let path = random_closed_path(&mut rng, n);
+        // Self-intersecting random polygons turn more than once: eq 7 leaves (-360, 360] there
+        // unless normalized.
+        let reversed = path.reversed();
+        CadPath::new(reversed.segments.clone()).unwrap();
+        let start_heading = 0.7;
+        let forward = path.planar_vertices(start_heading);
+        let backward = reversed.planar_vertices(start_heading);
+        assert!(path.planar_closure_gap_mm() < 1e-9);
+        for i in 0..=n {
+            assert!(
+                (forward[i] - backward[n - i]).norm() < 1e-9,
+                "n = {n}, vertex {i}"
+            );
+        }
+        let twice = reversed.reversed();
+        for (a, b) in path.segments.iter().zip(&twice.segments) {
+            assert!(geoloop::cad::normalize_turn_rad(a.turn_rad - b.turn_rad).abs() < 1e-9);
+        }
+    }
+}

@@ -42,7 +42,7 @@ pub struct BalancedSettings {
     pub turn_tolerance_deg: f64,
     /// sigma_h: deviation of the first side's heading from theta_1, degrees.
     pub heading_tolerance_deg: f64,
-    /// Gauss-Newton iterations before giving up (a few suffice: 3 to 6 on the shipped paths).
+    /// Gauss-Newton iterations before giving up (a handful suffice on the shipped paths).
     pub max_iterations: usize,
 }
 
