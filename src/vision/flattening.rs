@@ -228,6 +228,17 @@ pub fn locate_flattened(
 ) -> Result<Location, FlatteningError> {
     let models: Vec<ViewParams> = views.iter().map(|v| v.estimate.params).collect();
     let triangulator = Triangulator::new(&models)?;
+    locate_flattened_with(&triangulator, views, pixels, options)
+}
+
+/// [`locate_flattened`] with the eq 3 normal matrix of the views' models already factored
+/// (`triangulator` must be built from `views`' models, in the same order).
+pub fn locate_flattened_with(
+    triangulator: &Triangulator,
+    views: &[FlattenedView],
+    pixels: &[Point2<f64>],
+    options: &FlatteningOptions,
+) -> Result<Location, FlatteningError> {
     let mut location = triangulator.locate(pixels)?;
     let mut flattened = pixels.to_vec();
     for _ in 0..options.max_iterations {
@@ -256,7 +267,7 @@ pub fn locate_flattened(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use nalgebra::{Matrix3, Rotation3, Vector3};
     use rand::{Rng, SeedableRng};
@@ -264,14 +275,14 @@ mod tests {
     use rand_distr::{Distribution, Normal};
 
     /// A pinhole camera (x right, y down, z forward) 1 m from the target.
-    struct Pinhole {
+    pub(crate) struct Pinhole {
         camera_from_base: Rotation3<f64>,
         position_in_base: Point3<f64>,
-        intrinsics: Intrinsics,
+        pub(crate) intrinsics: Intrinsics,
     }
 
     impl Pinhole {
-        fn looking_at(target: &Point3<f64>, azimuth_rad: f64, distance_mm: f64) -> Self {
+        pub(crate) fn looking_at(target: &Point3<f64>, azimuth_rad: f64, distance_mm: f64) -> Self {
             let back = Vector3::new(azimuth_rad.cos(), azimuth_rad.sin(), 1.0).normalize();
             let z_axis = -back;
             let x_axis = Vector3::z().cross(&z_axis).normalize();
@@ -292,14 +303,14 @@ mod tests {
             }
         }
 
-        fn project(&self, point_in_base: &Point3<f64>) -> Point2<f64> {
+        pub(crate) fn project(&self, point_in_base: &Point3<f64>) -> Point2<f64> {
             let p = self.camera_from_base * (point_in_base - self.position_in_base);
             let f = self.intrinsics.focal_length_px;
             self.intrinsics.principal_point_px + nalgebra::Vector2::new(p.x, p.y) * (f / p.z)
         }
     }
 
-    fn cube(
+    pub(crate) fn cube(
         rng: &mut ChaCha8Rng,
         target: &Point3<f64>,
         side_mm: f64,

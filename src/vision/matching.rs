@@ -30,7 +30,12 @@ use std::collections::HashMap;
 use nalgebra::{DMatrix, Matrix2, Point2, Point3, Vector2};
 
 use super::camera_model::ViewParams;
-use super::location::{LocationError, LocationOptions, Triangulator, locate_rejecting_outliers};
+use super::flattening::{
+    FlattenedView, FlatteningError, FlatteningOptions, locate_flattened, locate_flattened_with,
+};
+use super::location::{
+    Location, LocationError, LocationOptions, Triangulator, locate_rejecting_outliers,
+};
 
 /// Settings of [`match_spots`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -509,18 +514,18 @@ fn assign(
 }
 
 fn match_pair(
-    triangulator: &Triangulator,
+    pair_residual: impl Fn(&Point2<f64>, &Point2<f64>) -> f64,
     blobs_a: &[Point2<f64>],
     blobs_b: &[Point2<f64>],
     options: &MatchOptions,
 ) -> Result<PairMatch, MatchingError> {
     let (n_a, n_b) = (blobs_a.len(), blobs_b.len());
-    // Eq 3 residual of every pairing, px.
+    // Eq 3 residual of every pairing, px (infinite where the pair cannot be located).
     let mut residual = DMatrix::zeros(n_a, n_b);
     for i in 0..n_a {
         for j in 0..n_b {
-            let (_, phi) = triangulator.solve(&[blobs_a[i], blobs_b[j]]);
-            residual[(i, j)] = (phi / 2.0).sqrt();
+            let r = pair_residual(&blobs_a[i], &blobs_b[j]);
+            residual[(i, j)] = if r.is_nan() { f64::INFINITY } else { r };
         }
     }
     let gate = options.max_residual_px;
@@ -664,23 +669,20 @@ fn lattice_map(
     Some((m, offset))
 }
 
-/// Match blobs across cameras and locate each matched spot by eq 3.
-///
-/// `blobs_px[j]` holds camera j's blob centroids in pixels, `views[j]` its view model. Camera 0
-/// is the reference.
-pub fn match_spots(
+/// Check the shared inputs of the matching entry points.
+fn check_inputs(
     blobs_px: &[&[Point2<f64>]],
-    views: &[ViewParams],
+    views: usize,
     options: &MatchOptions,
-) -> Result<MatchReport, MatchingError> {
+) -> Result<(), MatchingError> {
     if blobs_px.len() < 2 {
         return Err(MatchingError::TooFewCameras {
             got: blobs_px.len(),
         });
     }
-    if views.len() != blobs_px.len() {
+    if views != blobs_px.len() {
         return Err(MatchingError::CountMismatch {
-            views: views.len(),
+            views,
             cameras: blobs_px.len(),
         });
     }
@@ -701,27 +703,117 @@ pub fn match_spots(
             return Err(MatchingError::NonFiniteBlob { camera, blob });
         }
     }
+    Ok(())
+}
+
+/// Match blobs across cameras and locate each matched spot by eq 3.
+///
+/// `blobs_px[j]` holds camera j's blob centroids in pixels, `views[j]` its view model. Camera 0
+/// is the reference.
+pub fn match_spots(
+    blobs_px: &[&[Point2<f64>]],
+    views: &[ViewParams],
+    options: &MatchOptions,
+) -> Result<MatchReport, MatchingError> {
+    check_inputs(blobs_px, views.len(), options)?;
+    let triangulators = (1..views.len())
+        .map(|k| Triangulator::new(&[views[0], views[k]]))
+        .collect::<Result<Vec<_>, _>>()?;
+    let location_options = LocationOptions {
+        max_residual_px: options.max_residual_px,
+    };
+    match_with(
+        blobs_px,
+        options,
+        |k, a, b| {
+            let (_, phi) = triangulators[k - 1].solve(&[*a, *b]);
+            (phi / 2.0).sqrt()
+        },
+        |cameras, pixels| {
+            let located = if cameras.len() == 2 {
+                triangulators[cameras[1] - 1].locate(pixels)
+            } else {
+                let used: Vec<ViewParams> = cameras.iter().map(|&k| views[k]).collect();
+                locate_rejecting_outliers(&used, pixels, &location_options)
+            };
+            match located {
+                Ok(location) if location.residual_px <= options.max_residual_px => {
+                    Ok(Some(location))
+                }
+                Ok(_) | Err(LocationError::ResidualTooLarge { .. }) => Ok(None),
+                Err(other) => Err(other.into()),
+            }
+        },
+    )
+}
+
+/// [`match_spots`] for perspective cameras through flattening: every pairing is located by
+/// [`locate_flattened`] (eq 3 on pixels flattened at the located point's depth), so the
+/// residual gate applies to the flattened model. Pairings that flattening cannot locate (a
+/// depth at or behind the camera) are no candidates.
+pub fn match_spots_flattened(
+    blobs_px: &[&[Point2<f64>]],
+    views: &[FlattenedView],
+    options: &MatchOptions,
+    flattening: &FlatteningOptions,
+) -> Result<MatchReport, MatchingError> {
+    check_inputs(blobs_px, views.len(), options)?;
+    let models: Vec<ViewParams> = views.iter().map(|v| *v.view()).collect();
+    let triangulators = (1..views.len())
+        .map(|k| Triangulator::new(&[models[0], models[k]]))
+        .collect::<Result<Vec<_>, _>>()?;
+    match_with(
+        blobs_px,
+        options,
+        |k, a, b| {
+            locate_flattened_with(
+                &triangulators[k - 1],
+                &[views[0], views[k]],
+                &[*a, *b],
+                flattening,
+            )
+            .map_or(f64::INFINITY, |l| l.residual_px)
+        },
+        |cameras, pixels| {
+            let used: Vec<FlattenedView> = cameras.iter().map(|&k| views[k]).collect();
+            match locate_flattened(&used, pixels, flattening) {
+                Ok(location) if location.residual_px <= options.max_residual_px => {
+                    Ok(Some(location))
+                }
+                Ok(_) => Ok(None),
+                Err(FlatteningError::Location(LocationError::Singular { ratio, min })) => {
+                    Err(LocationError::Singular { ratio, min }.into())
+                }
+                Err(_) => Ok(None),
+            }
+        },
+    )
+}
+
+/// The matching pipeline over any camera model: `pair_residual(k, a, b)` is the eq 3 residual
+/// (px) of blob pixel `a` of camera 0 with `b` of camera k; `locate(cameras, pixels)` locates a
+/// spot from the listed cameras (`Ok(None)`: rejected).
+fn match_with(
+    blobs_px: &[&[Point2<f64>]],
+    options: &MatchOptions,
+    pair_residual: impl Fn(usize, &Point2<f64>, &Point2<f64>) -> f64,
+    locate: impl Fn(&[usize], &[Point2<f64>]) -> Result<Option<Location>, MatchingError>,
+) -> Result<MatchReport, MatchingError> {
     let cameras = blobs_px.len();
     let reference = blobs_px[0];
     let mut partners: Vec<Vec<Option<usize>>> = Vec::with_capacity(cameras - 1);
-    let mut triangulators = Vec::with_capacity(cameras - 1);
     let mut ambiguous_dropped = 0;
     let mut resolved_by_lattice = 0;
     let mut lattice_reference = vec![None; reference.len()];
-    for k in 1..cameras {
-        let triangulator = Triangulator::new(&[views[0], views[k]])?;
-        let pair = match_pair(&triangulator, reference, blobs_px[k], options)?;
+    for (k, blobs) in blobs_px.iter().enumerate().skip(1) {
+        let pair = match_pair(|a, b| pair_residual(k, a, b), reference, blobs, options)?;
         ambiguous_dropped += pair.ambiguous_dropped;
         resolved_by_lattice += pair.resolved_by_lattice;
         if k == 1 {
             lattice_reference = pair.lattice_a;
         }
         partners.push(pair.partner);
-        triangulators.push(triangulator);
     }
-    let location_options = LocationOptions {
-        max_residual_px: options.max_residual_px,
-    };
     let mut spots = Vec::new();
     let mut rejected_by_location = 0;
     for i in 0..reference.len() {
@@ -736,27 +828,16 @@ pub fn match_spots(
         if seen.len() < 2 {
             continue;
         }
-        let located = if seen.len() == 2 {
-            let k = seen[1];
-            let pixels = [reference[i], blobs_px[k][blob_in_camera[k].unwrap_or(0)]];
-            triangulators[k - 1]
-                .locate(&pixels)
-                .map(|l| (l, Vec::new()))
-        } else {
-            let used_views: Vec<ViewParams> = seen.iter().map(|&k| views[k]).collect();
-            let pixels: Vec<Point2<f64>> = seen
-                .iter()
-                .map(|&k| blobs_px[k][blob_in_camera[k].unwrap_or(0)])
-                .collect();
-            locate_rejecting_outliers(&used_views, &pixels, &location_options).map(|l| {
-                let rejected: Vec<usize> = l.cameras_rejected.iter().map(|&r| seen[r]).collect();
-                (l, rejected)
-            })
-        };
-        match located {
-            Ok((location, rejected)) => {
-                for camera in rejected {
-                    blob_in_camera[camera] = None;
+        let pixels: Vec<Point2<f64>> = seen
+            .iter()
+            .map(|&k| blobs_px[k][blob_in_camera[k].unwrap_or(0)])
+            .collect();
+        match locate(&seen, &pixels)? {
+            Some(location) => {
+                for &rejected in &location.cameras_rejected {
+                    if let Some(&camera) = seen.get(rejected) {
+                        blob_in_camera[camera] = None;
+                    }
                 }
                 spots.push(MatchedSpot {
                     point_in_base: location.point_in_base,
@@ -765,8 +846,7 @@ pub fn match_spots(
                     lattice: lattice_reference[i],
                 });
             }
-            Err(LocationError::ResidualTooLarge { .. }) => rejected_by_location += 1,
-            Err(other) => return Err(other.into()),
+            None => rejected_by_location += 1,
         }
     }
     let unmatched_blobs = (0..cameras)
@@ -908,6 +988,20 @@ mod tests {
         spurious_in_a: bool,
         rng: &mut ChaCha8Rng,
     ) -> Scene {
+        let a = |p: &Point3<f64>| views[0].project(p);
+        let b = |p: &Point3<f64>| views[1].project(p);
+        observe_with(spots, [&a, &b], missing_in_b, spurious_in_a, rng)
+    }
+
+    type Projection<'a> = &'a dyn Fn(&Point3<f64>) -> Point2<f64>;
+
+    fn observe_with(
+        spots: &[Point3<f64>],
+        views: [Projection<'_>; 2],
+        missing_in_b: Option<usize>,
+        spurious_in_a: bool,
+        rng: &mut ChaCha8Rng,
+    ) -> Scene {
         let noise = Normal::new(0.0, 0.2).unwrap();
         let mut blobs: [Vec<Point2<f64>>; 2] = [Vec::new(), Vec::new()];
         let mut identity: [Vec<Option<usize>>; 2] = [Vec::new(), Vec::new()];
@@ -917,8 +1011,8 @@ mod tests {
                 .enumerate()
                 .filter(|(s, _)| !(camera == 1 && Some(*s) == missing_in_b))
                 .map(|(s, p)| {
-                    let pixel = views[camera].project(p)
-                        + Vector2::new(noise.sample(rng), noise.sample(rng));
+                    let pixel =
+                        views[camera](p) + Vector2::new(noise.sample(rng), noise.sample(rng));
                     (pixel, Some(s))
                 })
                 .collect();
@@ -1132,6 +1226,72 @@ mod tests {
             assert!((spot.point_in_base - spots[truth]).norm() < 0.5);
         }
         assert!(report.unmatched_blobs.iter().all(|u| u.is_empty()));
+    }
+
+    #[test]
+    fn perspective_cameras_match_through_flattening() {
+        use crate::vision::flattening::tests::{Pinhole, cube};
+        use crate::vision::{ViewSample, estimate_view, estimate_view_flattened};
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let target = Point3::new(900.0, 0.0, 40.0);
+        let cameras = [
+            Pinhole::looking_at(&target, 0.3, 1000.0),
+            Pinhole::looking_at(&target, 1.3, 1000.0),
+        ];
+        let noise = Normal::new(0.0, 0.2).unwrap();
+        let sample_points = cube(&mut rng, &target, 150.0, 40);
+        let mut flattened = Vec::new();
+        let mut orthographic = Vec::new();
+        for camera in &cameras {
+            let samples: Vec<ViewSample> = sample_points
+                .iter()
+                .map(|p| ViewSample {
+                    point_in_base: *p,
+                    pixel: camera.project(p)
+                        + Vector2::new(noise.sample(&mut rng), noise.sample(&mut rng)),
+                })
+                .collect();
+            orthographic.push(
+                estimate_view(&samples, None, &Default::default())
+                    .unwrap()
+                    .params,
+            );
+            flattened.push(
+                estimate_view_flattened(&samples, None, &camera.intrinsics, &Default::default())
+                    .unwrap(),
+            );
+        }
+        let spots = sphere_grid(0.5, 9.0);
+        let a = |p: &Point3<f64>| cameras[0].project(p);
+        let b = |p: &Point3<f64>| cameras[1].project(p);
+        let scene = observe_with(&spots, [&a, &b], Some(20), true, &mut rng);
+        let blobs: [&[Point2<f64>]; 2] = [&scene.blobs[0], &scene.blobs[1]];
+        let report =
+            match_spots_flattened(&blobs, &flattened, &Default::default(), &Default::default())
+                .unwrap();
+        let (right, wrong) = count_matches(&report, &scene);
+        let orthographic_views = [orthographic[0], orthographic[1]];
+        let plain = match_spots(&blobs, &orthographic_views, &Default::default()).unwrap();
+        let (plain_right, plain_wrong) = count_matches(&plain, &scene);
+        let rms = |report: &MatchReport| {
+            (report
+                .spots
+                .iter()
+                .map(|spot| {
+                    let s = scene.identity[0][spot.blob_in_camera[0].unwrap()].unwrap();
+                    (spot.point_in_base - spots[s]).norm_squared()
+                })
+                .sum::<f64>()
+                / report.spots.len() as f64)
+                .sqrt()
+        };
+        let rms_mm = rms(&report);
+        println!(
+            "pinhole cameras at 1 m: flattened matching {right} right, {wrong} wrong (location RMS {rms_mm:.3} mm); orthographic matching {plain_right} right, {plain_wrong} wrong (location RMS {:.3} mm)",
+            rms(&plain)
+        );
+        assert_eq!((right, wrong), (48, 0));
+        assert!(rms_mm < 0.3);
     }
 
     #[test]

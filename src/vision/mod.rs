@@ -21,14 +21,14 @@ pub mod view_estimation;
 pub use camera_model::{ParamJacobian, ViewParams};
 pub use flattening::{
     FlattenedView, FlatteningError, FlatteningOptions, Intrinsics, estimate_view_flattened,
-    locate_flattened,
+    locate_flattened, locate_flattened_with,
 };
 pub use location::{
     Location, LocationError, LocationOptions, Triangulator, locate, locate_rejecting_outliers,
 };
 pub use matching::{
     MatchOptions, MatchReport, MatchedSpot, MatchingError, hungarian, lattice_coordinates,
-    match_spots,
+    match_spots, match_spots_flattened,
 };
 pub use start::{StartError, StartSelection, lift_pixel, select_start};
 pub use view_estimation::{
