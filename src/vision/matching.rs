@@ -1295,6 +1295,26 @@ mod tests {
     }
 
     #[test]
+    fn empty_and_tiny_blob_lists_match_nothing_without_failing() {
+        let target = Point3::new(900.0, 0.0, 50.0);
+        let views = [
+            crate::vision::location::camera_looking_at(target, 0.2, 2.9),
+            crate::vision::location::camera_looking_at(target, 1.3, 2.9),
+        ];
+        let empty: [Point2<f64>; 0] = [];
+        let one = [Point2::new(640.0, 480.0)];
+        for lists in [
+            [&empty[..], &empty[..]],
+            [&one[..], &empty[..]],
+            [&empty[..], &one[..]],
+        ] {
+            let report = match_spots(&lists, &views, &Default::default()).unwrap();
+            assert!(report.spots.is_empty());
+        }
+        assert!(lattice_coordinates(&one, 0.35).iter().all(|c| c.is_none()));
+    }
+
+    #[test]
     fn matching_errors_name_the_problem() {
         let target = Point3::new(900.0, 0.0, 50.0);
         let view = crate::vision::location::camera_looking_at(target, 0.2, 2.9);
