@@ -53,7 +53,8 @@ pub struct ServoGains {
     pub stiffness_per_s2: f64,
     /// Velocity gain, 1/s.
     pub damping_per_s: f64,
-    /// Integral gain on the angle error, 1/s (0: none; below 2 sqrt(stiffness) for stability).
+    /// Integral gain on the angle error, 1/s (0: none). At most 0.1 sqrt(stiffness): at the
+    /// default gains and 500 Hz the loop was measured stable up to about 0.2 sqrt(stiffness).
     pub integral_per_s: f64,
     /// Fraction of each link's weight the servo's gravity feed-forward carries (1: the
     /// controller's gravity model is exact; 0: none).
@@ -145,6 +146,7 @@ pub struct SimArm {
     integral_rad: [f64; 6],
     joints_rad: [f64; 6],
     velocities_rad_s: [f64; 6],
+    compliance: f64,
     last_error: Option<ArmError>,
 }
 
@@ -225,11 +227,11 @@ impl SimArm {
             });
         }
         let ki = servo.integral_per_s;
-        if !(ki.is_finite() && ki >= 0.0 && ki < 2.0 * servo.stiffness_per_s2.sqrt()) {
+        if !(ki.is_finite() && ki >= 0.0 && ki <= 0.1 * servo.stiffness_per_s2.sqrt()) {
             return Err(ArmError::InvalidConfig {
                 field: "servo.integral_per_s".to_string(),
                 value: ki,
-                accepted: "a value >= 0 and below 2 sqrt(servo.stiffness_per_s2)",
+                accepted: "a value from 0 to 0.1 sqrt(servo.stiffness_per_s2)",
             });
         }
 
@@ -239,6 +241,9 @@ impl SimArm {
         };
         world.integration_parameters.dt = physics_step_s;
         world.integration_parameters.length_unit = 1000.0;
+        // One solver pass per step: the multibody's reduced coordinates keep the joints exact
+        // without substeps, and with substeps rapier's motors lag by 0.4 v h at speed v.
+        world.integration_parameters.num_solver_iterations = 1;
 
         let base_from_plate = Isometry3::translation(0.0, 0.0, -BASE_ABOVE_PLATE_MM);
         let plate = world.insert_body(
@@ -341,6 +346,9 @@ impl SimArm {
             integral_rad: [0.0; 6],
             joints_rad: initial_joints_rad,
             velocities_rad_s: [0.0; 6],
+            compliance: 1.0
+                / (physics_step_s * physics_step_s * servo.stiffness_per_s2
+                    + physics_step_s * servo.damping_per_s),
             last_error: None,
             model,
         })
@@ -481,7 +489,11 @@ impl SimArm {
                 .clamp(-MAX_INTEGRAL_RAD, MAX_INTEGRAL_RAD);
             let target_rad =
                 before.q_rad[i] + self.model.joint_zero_offsets_rad[i] + self.integral_rad[i];
-            let feed_forward_rad_s = (after.q_rad[i] - before.q_rad[i]) / h;
+            let next_rad_s = (after.q_rad[i] - before.q_rad[i]) / h;
+            // Acceleration feed-forward: the soft motor achieves 1 / (1 + compliance) of a
+            // velocity change per step; asking for that much more makes it achieve all of it.
+            let feed_forward_rad_s =
+                next_rad_s + self.compliance * (next_rad_s - before.qd_rad_s[i]);
             if let Some((multibody, link_id)) = self.world.multibody_joints.get_mut(self.joints[i])
                 && let Some(link) = multibody.link_mut(link_id)
             {
@@ -553,7 +565,7 @@ impl ArmDrive for SimArm {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::arm::ArmDrive;
+    use crate::sim::arm::{ArmDrive, FULL_SPEED_RAMP_S};
     use nalgebra::{DMatrix, DVector, Matrix3, Rotation3};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -588,6 +600,12 @@ mod tests {
             }
         }
         worst
+    }
+
+    #[test]
+    fn the_arm_can_move_to_the_controller_thread() {
+        fn send<T: Send + 'static>() {}
+        send::<SimArm>();
     }
 
     #[test]
@@ -658,7 +676,7 @@ mod tests {
         let sag_mm = sag_after(no_model);
         assert!(sag_mm > 0.01, "sag {sag_mm} mm: is gravity on?");
         let with_integral = ServoGains {
-            integral_per_s: 0.25 * no_model.stiffness_per_s2.sqrt(),
+            integral_per_s: 0.1 * no_model.stiffness_per_s2.sqrt(),
             ..no_model
         };
         let held_mm = sag_after(with_integral);
@@ -859,7 +877,7 @@ mod tests {
             actual_rest_s * 1e3
         );
         assert!(
-            commanded_rest_s <= 0.080 + 1e-9,
+            commanded_rest_s <= FULL_SPEED_RAMP_S + 1e-9,
             "setpoint stopped after {commanded_rest_s} s"
         );
         assert!(actual_rest_s <= 0.1, "arm stopped after {actual_rest_s} s");
@@ -961,7 +979,7 @@ mod tests {
         config.servo.integral_per_s = 1e6;
         assert_eq!(
             SimArm::new(config).err().unwrap().to_string(),
-            "arm config field servo.integral_per_s is 1000000, accepted: a value >= 0 and below 2 sqrt(servo.stiffness_per_s2)"
+            "arm config field servo.integral_per_s is 1000000, accepted: a value from 0 to 0.1 sqrt(servo.stiffness_per_s2)"
         );
         let mut config = SimArmConfig::arc_mate_100ib();
         config.tcp_in_flange_mm.z = f64::NAN;
@@ -975,5 +993,74 @@ mod tests {
             SimArm::new(config).err().unwrap().to_string(),
             "arm model field links.mass_kg[J3] is -1, accepted: a finite value > 0"
         );
+    }
+
+    #[test]
+    fn seeded_random_commands_keep_the_arm_on_its_setpoint() {
+        let model = true_model();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut arm = SimArm::new(SimArmConfig {
+            model: model.clone(),
+            ..SimArmConfig::arc_mate_100ib()
+        })
+        .unwrap();
+        let mut worst_rad: f64 = 0.0;
+        for round in 0..30 {
+            let target: [f64; 6] = std::array::from_fn(|j| {
+                0.9 * rng.random_range(model.joint_min_rad[j]..model.joint_max_rad[j])
+            });
+            match round % 3 {
+                0 => arm.set_target(target, rng.random_range(0.1..=1.0)),
+                1 => {
+                    arm.push_waypoint(target, Timing::Duration(0.2)).unwrap();
+                }
+                _ => arm.stop(),
+            }
+            for _ in 0..rng.random_range(10..100) {
+                arm.step(0.002);
+                let q = arm.joints_rad();
+                let c = arm.commanded().q_rad;
+                for j in 0..6 {
+                    assert!(q[j].is_finite());
+                    worst_rad = worst_rad.max((q[j] - c[j]).abs());
+                }
+            }
+        }
+        // Servo lag at full acceleration is about accel / w^2 plus the one-step offset
+        // of the feed-forward: well under a degree.
+        assert!(
+            worst_rad < 1.0_f64.to_radians(),
+            "lagged {} deg",
+            worst_rad.to_degrees()
+        );
+        eprintln!(
+            "random commands: worst servo lag {:.4} deg",
+            worst_rad.to_degrees()
+        );
+    }
+
+    #[test]
+    fn rapier_substeps_made_the_motors_lag_at_speed() {
+        // With rapier's default 4 solver iterations per step the motors trailed their target
+        // by 0.4 v h at cruise (2e-3 rad on J1, 7e-3 rad on J6); one iteration per step and
+        // the acceleration feed-forward keep a single-joint move within 1e-5 rad of it.
+        for joint in [0usize, 5] {
+            let mut arm = SimArm::new(SimArmConfig::arc_mate_100ib()).unwrap();
+            let mut target = [0.0; 6];
+            target[joint] = 2.5;
+            arm.set_target(target, 1.0);
+            let mut worst_rad: f64 = 0.0;
+            for _ in 0..100 {
+                arm.step(0.002);
+                let lag = arm.commanded().q_rad[joint] - arm.joints_rad()[joint];
+                worst_rad = worst_rad.max(lag.abs());
+            }
+            let v = arm.joint_velocities_rad_s()[joint];
+            assert!(
+                (v - arm.model().speed_limits_rad_s[joint]).abs() < 1e-6,
+                "not cruising"
+            );
+            assert!(worst_rad < 1e-4, "J{} lagged {worst_rad} rad", joint + 1);
+        }
     }
 }

@@ -27,8 +27,9 @@ use super::ArmError;
 pub const BASE_ABOVE_PLATE_MM: f64 = 450.0;
 
 /// Time to reach full joint speed at the acceleration limit of [`ArmModel::arc_mate_100ib`], s.
-/// Our choice (no datasheet value): it makes a stop from full speed take 80 ms.
-pub const FULL_SPEED_RAMP_S: f64 = 0.08;
+/// Our choice (no datasheet value): it makes a stop from full speed take 70 ms, leaving the
+/// servo 30 ms to settle within the 100 ms a stop may take.
+pub const FULL_SPEED_RAMP_S: f64 = 0.07;
 
 /// Mass properties of one link, in its joint frame (the frame of the joint that moves it).
 #[derive(Clone, Copy, Debug, PartialEq)]
