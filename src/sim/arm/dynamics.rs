@@ -11,14 +11,19 @@
 //! mapped onto the joint axis. Masses in kg, inertias in kg mm^2, no colliders.
 //!
 //! Servo (PD with feed-forward per joint): each joint's rapier motor (acceleration based,
-//! solved implicitly) gets, for the step from t to t + h, the position target q_cmd(t) and
-//! the velocity feed-forward (q_cmd(t + h) - q_cmd(t)) / h, with stiffness w^2 and damping
-//! 2 w (critically damped, w = 2 pi 160 Hz by default). Gravity feed-forward: the
-//! controller's gravity model (exact by default, [`ServoGains::gravity_compensation`]) holds
-//! each link's weight, applied as the equivalent lift at the link's centre of mass (with the
-//! base fixed this is the same generalized force as the joint torques). An optional integral
-//! term ([`ServoGains::integral_per_s`], off by default: it winds up during hard stops and
-//! makes them ring) removes what a partial gravity model leaves.
+//! solved implicitly) gets, for the step from t to t + h, the position target q_cmd(t) and a
+//! velocity target: the feed-forward v = (q_cmd(t + h) - q_cmd(t)) / h plus an acceleration
+//! feed-forward c (v - v_prev), where c = 1 / (h^2 k + h d) is the motor's compliance (a soft
+//! motor achieves 1 / (1 + c) of a velocity change per step). Stiffness k = w^2, damping
+//! d = 2 w (critically damped, w = 2 pi 160 Hz by default). rapier runs one solver iteration
+//! per step: with its default four, the motors trailed their targets by 0.4 v h at speed.
+//! Gravity feed-forward: the controller's gravity model (exact by default,
+//! [`ServoGains::gravity_compensation`]) holds each link's weight, applied as the equivalent
+//! lift at the link's centre of mass (with the base fixed this is the same generalized force
+//! as the joint torques). What is left is the arm's own dynamics: inertial coupling between
+//! the joints (up to about 0.03 deg of lag at full acceleration) and the settling after a
+//! stop. An optional integral term ([`ServoGains::integral_per_s`], off by default: it winds
+//! up during hard stops and makes them ring) removes what a partial gravity model leaves.
 //!
 //! Determinism: no randomness and no threads in the step, so equal configurations give
 //! bit-identical runs; the seeded part is the true geometry ([`ArmModel::perturbed`]).

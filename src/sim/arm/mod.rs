@@ -36,7 +36,7 @@ pub trait ArmDrive {
     /// error.
     fn step(&mut self, dt_s: f64);
     /// Drops every queued motion and brings the arm to rest as fast as the acceleration limits
-    /// allow (from full speed: 80 ms for the ArcMate model).
+    /// allow (from full speed: 70 ms for the ArcMate model; the arm itself is below 0.1 deg/s on every joint after about 90 ms).
     fn stop(&mut self);
     /// True when no motion is queued or running, every joint is within `tol_rad` of the final
     /// target and moving slower than `tol_rad` per 10 ms.

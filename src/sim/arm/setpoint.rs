@@ -17,7 +17,7 @@
 //! less than the acceleration limit) is followed exactly at the sampling instants.
 //! [`SetpointGenerator::stop`] drops the queue and brings every joint to rest along the current
 //! direction of motion, the joints decelerating together, as fast as the acceleration limits
-//! allow: from full speed in `speed / accel` (80 ms for the ArcMate model).
+//! allow: from full speed in `speed / accel` (70 ms for the ArcMate model).
 
 // Joint-indexed math reads best with one index running over several arrays.
 #![allow(clippy::needless_range_loop)]
