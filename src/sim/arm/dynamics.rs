@@ -617,6 +617,7 @@ mod tests {
     fn multibody_matches_composed_joint_transforms() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let model = true_model();
+        let mut worst_mm: f64 = 0.0;
         for _ in 0..5 {
             let q: [f64; 6] = std::array::from_fn(|j| {
                 0.8 * rng.random_range(model.joint_min_rad[j]..model.joint_max_rad[j])
@@ -643,7 +644,9 @@ mod tests {
             assert!(held < 1e-6, "{held} mm off after holding at {q:?}");
             let tcp = model.tcp_in_base(&arm.joints_rad(), &Point3::origin());
             assert!((tcp - arm.tcp_in_base_mm()).norm() < 1e-6);
+            worst_mm = worst_mm.max(at_build).max(held);
         }
+        eprintln!("multibody vs composed joint transforms: worst {worst_mm:.2e} mm");
     }
 
     #[test]
