@@ -15,6 +15,7 @@ struct FrameUniform {
     spot_rgb: vec4<f32>,  // xyz: spot colour in rgb frames
     image: vec4<f32>,     // x: width_px, y: height_px, z: focal_px
     clipping: vec4<f32>,  // x: near_mm, y: far_mm
+    light_clip_from_world: mat4x4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> frame: FrameUniform;

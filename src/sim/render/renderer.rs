@@ -24,6 +24,8 @@ const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// MSAA samples per pixel (the spot shader's `MSAA_SAMPLES`).
 const MSAA_SAMPLES: u32 = 4;
+/// Side of the square shadow map, texels.
+const SHADOW_MAP_PX: u32 = 1024;
 /// wgpu's required alignment of `bytes_per_row` in texture-to-buffer copies.
 const COPY_ROW_ALIGNMENT: u32 = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
 
@@ -38,6 +40,7 @@ struct FrameUniform {
     spot_rgb: [f32; 4],
     image: [f32; 4],
     clipping: [f32; 4],
+    light_clip_from_world: [f32; 16],
 }
 
 /// Per-draw uniform; the layout of `DrawUniform` in scene.wgsl.
@@ -74,6 +77,9 @@ struct GpuMesh {
     culled: bool,
     surface_rgb_albedo: [f32; 4],
     emissive: f32,
+    /// Bounding sphere in the mesh frame: centre and radius, mm.
+    bound_centre_in_mesh_mm: nalgebra::Point3<f64>,
+    bound_radius_mm: f64,
 }
 
 /// Render targets and the readback buffer for one image size, kept between frames.
@@ -168,6 +174,10 @@ pub struct Renderer {
     scene_pipeline: [wgpu::RenderPipeline; 2],
     /// Two-sided (0) and back-face culled (1).
     depth_pipeline: [wgpu::RenderPipeline; 2],
+    /// Two-sided (0) and back-face culled (1).
+    shadow_pipeline: [wgpu::RenderPipeline; 2],
+    shadow_view: wgpu::TextureView,
+    shadow_bind_group: wgpu::BindGroup,
     spot_pipeline: wgpu::RenderPipeline,
     frame_buffer: wgpu::Buffer,
     frame_bind_group: wgpu::BindGroup,
@@ -273,11 +283,54 @@ impl Renderer {
         let Pipelines {
             scene_pipeline,
             depth_pipeline,
+            shadow_pipeline,
             spot_pipeline,
             frame_layout,
             spot_layout,
             draw_layout,
+            shadow_layout,
         } = pipelines;
+        let shadow_view = device
+            .create_texture(&wgpu::TextureDescriptor {
+                label: Some("shadow map"),
+                size: wgpu::Extent3d {
+                    width: SHADOW_MAP_PX,
+                    height: SHADOW_MAP_PX,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: DEPTH_FORMAT,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                    | wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            })
+            .create_view(&wgpu::TextureViewDescriptor::default());
+        let shadow_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("shadow sampler"),
+            address_mode_u: wgpu::AddressMode::ClampToEdge,
+            address_mode_v: wgpu::AddressMode::ClampToEdge,
+            address_mode_w: wgpu::AddressMode::ClampToEdge,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            compare: Some(wgpu::CompareFunction::LessEqual),
+            ..wgpu::SamplerDescriptor::default()
+        });
+        let shadow_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("shadow bind group"),
+            layout: &shadow_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(&shadow_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::Sampler(&shadow_sampler),
+                },
+            ],
+        });
 
         let frame_buffer = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("frame uniform"),
@@ -309,6 +362,9 @@ impl Renderer {
             settings,
             scene_pipeline,
             depth_pipeline,
+            shadow_pipeline,
+            shadow_view,
+            shadow_bind_group,
             spot_pipeline,
             frame_buffer,
             frame_bind_group,
@@ -356,6 +412,8 @@ impl Renderer {
             })
             .collect();
         let sidedness = mesh.sidedness();
+        let (bound_centre_in_mesh_mm, bound_radius_mm) =
+            bounding_sphere(&mesh.positions_in_mesh_mm);
         let indices: Cow<[u32]> = match sidedness {
             Sidedness::ClosedCw => Cow::Owned(
                 mesh.indices
@@ -392,6 +450,8 @@ impl Renderer {
             culled: sidedness != Sidedness::TwoSided,
             surface_rgb_albedo: [c[0] * a, c[1] * a, c[2] * a, a],
             emissive: mesh.emissive,
+            bound_centre_in_mesh_mm,
+            bound_radius_mm,
         });
         Ok(MeshId(self.meshes.len() - 1))
     }
@@ -449,7 +509,12 @@ impl Renderer {
             clip_from_camera: to_f32_columns(&clip_from_camera),
             light_towards_in_world: [light.x as f32, light.y as f32, light.z as f32, 0.0],
             camera_in_world_mm: [eye.x as f32, eye.y as f32, eye.z as f32, 1.0],
-            shading: [settings.ambient as f32, settings.diffuse as f32, 0.0, 0.0],
+            shading: [
+                settings.ambient as f32,
+                settings.diffuse as f32,
+                if settings.shadows { 1.0 } else { 0.0 },
+                0.0,
+            ],
             spot_rgb: [
                 settings.spot_rgb[0] as f32,
                 settings.spot_rgb[1] as f32,
@@ -463,6 +528,7 @@ impl Renderer {
                 0.0,
             ],
             clipping: [settings.near_mm as f32, settings.far_mm as f32, 0.0, 0.0],
+            light_clip_from_world: to_f32_columns(&self.light_clip_from_world(&light, draws)),
         };
         let draw_uniforms: Vec<(usize, DrawUniform)> = draws
             .iter()
@@ -587,6 +653,25 @@ impl Renderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("camera frame"),
             });
+        if self.settings.shadows {
+            // Shadow map: depth seen from the lamp, along its direction.
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("shadow map"),
+                color_attachments: &[],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.shadow_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            self.draw_meshes(&mut pass, &self.shadow_pipeline, draw_uniforms);
+        }
         if !spot_instances.is_empty() {
             // Depth prepass, one sample per pixel centre, for the spot pass to read.
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -649,6 +734,7 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
+            pass.set_bind_group(2, &self.shadow_bind_group, &[]);
             self.draw_meshes(&mut pass, &self.scene_pipeline, draw_uniforms);
         }
         if !spot_instances.is_empty() {
@@ -726,6 +812,62 @@ impl Renderer {
             height_px,
             rgba,
         })
+    }
+
+    /// The lamp's orthographic projection: looking along the light, covering the bounding
+    /// sphere of the closed meshes drawn (the shadow casters: an open sheet such as a table
+    /// top only receives), or of everything when none is closed; depth 0..1 across it.
+    /// Orthographic, so a caster's shadow stays inside the map; points beyond it are lit.
+    fn light_clip_from_world(
+        &self,
+        light_towards: &nalgebra::Vector3<f64>,
+        draws: &[Draw],
+    ) -> Matrix4<f64> {
+        let mut lo = nalgebra::Vector3::repeat(f64::INFINITY);
+        let mut hi = nalgebra::Vector3::repeat(f64::NEG_INFINITY);
+        let any_closed = draws
+            .iter()
+            .any(|draw| self.meshes.get(draw.mesh.0).is_some_and(|mesh| mesh.culled));
+        for draw in draws {
+            if let Some(mesh) = self
+                .meshes
+                .get(draw.mesh.0)
+                .filter(|mesh| mesh.culled || !any_closed)
+            {
+                let centre = draw.world_from_mesh * mesh.bound_centre_in_mesh_mm;
+                let reach = nalgebra::Vector3::repeat(mesh.bound_radius_mm);
+                lo = lo.inf(&(centre.coords - reach));
+                hi = hi.sup(&(centre.coords + reach));
+            }
+        }
+        if !(lo.iter().all(|v| v.is_finite()) && hi.iter().all(|v| v.is_finite())) {
+            lo = nalgebra::Vector3::repeat(-1.0);
+            hi = nalgebra::Vector3::repeat(1.0);
+        }
+        let centre = 0.5 * (lo + hi);
+        let radius = (0.5 * (hi - lo).norm()).max(1.0);
+        let forward = -light_towards;
+        let helper = if forward.z.abs() < 0.9 {
+            nalgebra::Vector3::z()
+        } else {
+            nalgebra::Vector3::x()
+        };
+        let x_axis = helper.cross(&forward).normalize();
+        let y_axis = forward.cross(&x_axis);
+        let mut m = Matrix4::zeros();
+        for (row, axis, scale) in [
+            (0, x_axis, 1.0 / radius),
+            (1, y_axis, 1.0 / radius),
+            (2, forward, 0.5 / radius),
+        ] {
+            m[(row, 0)] = axis.x * scale;
+            m[(row, 1)] = axis.y * scale;
+            m[(row, 2)] = axis.z * scale;
+            m[(row, 3)] = -axis.dot(&centre) * scale;
+        }
+        m[(2, 3)] += 0.5;
+        m[(3, 3)] = 1.0;
+        m
     }
 
     /// Draws every mesh at its slot of the draw uniforms, with the two-sided (0) or culled (1)
@@ -820,6 +962,23 @@ impl PixelBox {
     }
 }
 
+/// Centre (of the bounding box) and radius of a sphere holding all `positions`, mm.
+fn bounding_sphere(positions: &[[f32; 3]]) -> (nalgebra::Point3<f64>, f64) {
+    let mut lo = nalgebra::Vector3::repeat(f64::INFINITY);
+    let mut hi = nalgebra::Vector3::repeat(f64::NEG_INFINITY);
+    for p in positions {
+        let p = nalgebra::Vector3::from(p.map(f64::from));
+        lo = lo.inf(&p);
+        hi = hi.sup(&p);
+    }
+    let centre = nalgebra::Point3::from(0.5 * (lo + hi));
+    let radius = positions
+        .iter()
+        .map(|p| (nalgebra::Point3::from(p.map(f64::from)) - centre).norm())
+        .fold(0.0, f64::max);
+    (centre, radius)
+}
+
 /// Column-major f32 copy of a matrix: the memory layout of WGSL's `mat4x4<f32>`.
 fn to_f32_columns(matrix: &Matrix4<f64>) -> [f32; 16] {
     let mut columns = [0.0f32; 16];
@@ -885,10 +1044,13 @@ struct Pipelines {
     scene_pipeline: [wgpu::RenderPipeline; 2],
     /// Two-sided (0) and back-face culled (1).
     depth_pipeline: [wgpu::RenderPipeline; 2],
+    /// Two-sided (0) and back-face culled (1).
+    shadow_pipeline: [wgpu::RenderPipeline; 2],
     spot_pipeline: wgpu::RenderPipeline,
     frame_layout: wgpu::BindGroupLayout,
     spot_layout: wgpu::BindGroupLayout,
     draw_layout: wgpu::BindGroupLayout,
+    shadow_layout: wgpu::BindGroupLayout,
 }
 
 fn uniform_layout_entry(dynamic: bool, size: u64) -> wgpu::BindGroupLayoutEntry {
@@ -945,8 +1107,39 @@ fn build_pipelines(device: &wgpu::Device) -> Pipelines {
         label: Some("spot.wgsl"),
         source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(SPOT_WGSL)),
     });
+    let shadow_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("shadow layout"),
+        entries: &[
+            wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Depth,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            },
+            wgpu::BindGroupLayoutEntry {
+                binding: 1,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
+                count: None,
+            },
+        ],
+    });
     let scene_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
         label: Some("scene pipeline layout"),
+        bind_group_layouts: &[
+            Some(&frame_layout),
+            Some(&draw_layout),
+            Some(&shadow_layout),
+        ],
+        immediate_size: 0,
+    });
+    // Depth-only passes (shadow map, pixel-centre depth) need no shadow map.
+    let depth_only_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("depth-only pipeline layout"),
         bind_group_layouts: &[Some(&frame_layout), Some(&draw_layout)],
         immediate_size: 0,
     });
@@ -1010,7 +1203,7 @@ fn build_pipelines(device: &wgpu::Device) -> Pipelines {
     let depth_pipeline = cull_modes.map(|cull_mode| {
         device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("pixel-centre depth pipeline"),
-            layout: Some(&scene_layout),
+            layout: Some(&depth_only_layout),
             vertex: wgpu::VertexState {
                 module: &scene_shader,
                 entry_point: Some("vs_main"),
@@ -1033,6 +1226,44 @@ fn build_pipelines(device: &wgpu::Device) -> Pipelines {
                 depth_compare: Some(wgpu::CompareFunction::Less),
                 stencil: wgpu::StencilState::default(),
                 bias: wgpu::DepthBiasState::default(),
+            }),
+            multisample: wgpu::MultisampleState::default(),
+            fragment: None,
+            multiview_mask: None,
+            cache: None,
+        })
+    });
+    // Shadow map from the lamp, slope-biased against self-shadowing acne.
+    let shadow_pipeline = cull_modes.map(|cull_mode| {
+        device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("shadow map pipeline"),
+            layout: Some(&depth_only_layout),
+            vertex: wgpu::VertexState {
+                module: &scene_shader,
+                entry_point: Some("vs_shadow"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<Vertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &vertex_attributes,
+                })],
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                front_face: wgpu::FrontFace::Ccw,
+                cull_mode,
+                ..wgpu::PrimitiveState::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: wgpu::StencilState::default(),
+                bias: wgpu::DepthBiasState {
+                    constant: 4,
+                    slope_scale: 2.0,
+                    clamp: 0.0,
+                },
             }),
             multisample: wgpu::MultisampleState::default(),
             fragment: None,
@@ -1085,10 +1316,12 @@ fn build_pipelines(device: &wgpu::Device) -> Pipelines {
     Pipelines {
         scene_pipeline,
         depth_pipeline,
+        shadow_pipeline,
         spot_pipeline,
         frame_layout,
         spot_layout,
         draw_layout,
+        shadow_layout,
     }
 }
 

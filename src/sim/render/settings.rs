@@ -1,6 +1,6 @@
-//! Renderer settings: the fixed lamp (a directional light plus ambient, Lambert), the
-//! background, clipping planes and the colour of the spots in RGB frames. Antialiasing is
-//! always 4x MSAA.
+//! Renderer settings: the fixed lamp (a directional light plus ambient, Lambert, with
+//! shadows), the background, clipping planes and the colour of the spots in RGB frames.
+//! Antialiasing is always 4x MSAA.
 
 use nalgebra::Vector3;
 
@@ -23,6 +23,8 @@ pub struct RenderSettings {
     pub far_mm: f64,
     /// Colour of the spots in RGB frames, each 0..=1 (the gray frame adds `intensity`).
     pub spot_rgb: [f64; 3],
+    /// Whether the lamp casts shadows (a 1024 x 1024 shadow map over the closed meshes).
+    pub shadows: bool,
 }
 
 impl Default for RenderSettings {
@@ -35,6 +37,7 @@ impl Default for RenderSettings {
             near_mm: 50.0,
             far_mm: 20_000.0,
             spot_rgb: [1.0, 0.93, 0.9],
+            shadows: true,
         }
     }
 }
