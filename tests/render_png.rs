@@ -1,5 +1,5 @@
 //! Saves the synthetic scene (tests/render_support) as PNG under the target directory, laser
-//! off and on, gray with sensor noise and RGB, for a person to look at:
+//! off and on, gray with sensor noise and RGB, lamp shadows on, for a person to look at:
 //! `target/tmp/render_synthetic_{gray_laser_off,gray_laser_on,rgb_laser_on}.png`.
 
 mod render_support;
@@ -10,7 +10,11 @@ use render_support::SyntheticScene;
 #[test]
 fn save_pngs_of_the_synthetic_scene() {
     let scene = SyntheticScene::new(640, 480);
-    let mut renderer = Renderer::new(RenderSettings::default()).unwrap();
+    let settings = RenderSettings {
+        shadows: true,
+        ..RenderSettings::default()
+    };
+    let mut renderer = Renderer::new(settings).unwrap();
     let draws = scene.upload(&mut renderer);
     // Bright, saturating spots as the paper's cameras saw them ("white spots").
     let spots: Vec<LaserSpot> = scene

@@ -23,7 +23,9 @@ pub struct RenderSettings {
     pub far_mm: f64,
     /// Colour of the spots in RGB frames, each 0..=1 (the gray frame adds `intensity`).
     pub spot_rgb: [f64; 3],
-    /// Whether the lamp casts shadows (a 1024 x 1024 shadow map over the closed meshes).
+    /// Whether the lamp casts shadows (a 1024 x 1024 shadow map over the closed meshes). Off by
+    /// default: on a CPU adapter it costs more than the rest of the frame (115 ms against
+    /// 49 ms for the tests' 640 x 480 sphere scene); turn it on for pictures meant for people.
     pub shadows: bool,
 }
 
@@ -37,7 +39,7 @@ impl Default for RenderSettings {
             near_mm: 50.0,
             far_mm: 20_000.0,
             spot_rgb: [1.0, 0.93, 0.9],
-            shadows: true,
+            shadows: false,
         }
     }
 }
