@@ -6,14 +6,14 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use geoloop::sim::arm::{ArmDrive, SimArm, SimArmConfig};
+use geoloop::sim::arm::{SimArm, SimArmConfig};
 
 const POSE_A: [f64; 6] = [-0.5, 0.2, -0.3, 0.5, -1.0, 1.0];
 const POSE_B: [f64; 6] = [0.5, 0.6, 0.1, -0.5, -0.6, -1.0];
 
 /// Advances the arm by `dt_s`, turning it round whenever it has settled.
 fn simulate(arm: &mut SimArm, dt_s: f64) {
-    if arm.is_settled(1e-4) {
+    if arm.is_settled_within(1e-4) {
         let next = if arm.final_target_rad() == POSE_A {
             POSE_B
         } else {

@@ -2,11 +2,12 @@
 //! watertight ray casts, and the pinhole camera's projection conventions.
 
 use geoloop::scene::Scene;
+use geoloop::sim::render::PinholeCamera;
 use geoloop::sim::world::laser::beam_directions_in_head;
 use geoloop::sim::world::mesh::to_dvec;
 use geoloop::sim::world::ray::{cast_ray_watertight, ray_triangle};
 use geoloop::sim::world::tessellate::plate_mesh;
-use geoloop::sim::world::{AnalyticSurface, Body, BodyKind, PinholeCamera, World, table_mesh};
+use geoloop::sim::world::{AnalyticSurface, Body, BodyKind, World, table_mesh};
 use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -42,7 +43,7 @@ fn spots_on_a_flat_table_match_the_diffraction_model() {
     let laser = &scene.laser;
     let head = laser.world_from_head;
     let depth_mm = head.translation.vector.z - 400.0; // the head looks straight down at the top
-    let spots = w.laser_spots();
+    let spots = w.laser_beams();
     assert_eq!(spots.len(), 49);
     for s in &spots {
         let hit = s.hit.expect("every beam hits the 600 mm table");
@@ -78,7 +79,7 @@ fn beams_that_hit_nothing_miss() {
         .unwrap()
         .into_iter()
         .collect();
-    let spots = w.laser_spots();
+    let spots = w.laser_beams();
     let hits = spots.iter().filter(|s| s.hit.is_some()).count();
     // Spots land 640 tan(1.67 deg) = 18.7 mm apart: only the centre one lies within +-10 mm.
     assert_eq!(hits, 1, "{hits}");
@@ -161,8 +162,6 @@ fn camera() -> PinholeCamera {
         width_px: 640,
         height_px: 480,
         focal_px: 800.0,
-        noise_sigma: 0.0,
-        seed: 0,
     }
 }
 
@@ -180,14 +179,18 @@ fn pinhole_projection_conventions() {
     let uv = cam.project(&Point3::new(0.0, 0.0, 5.0)).unwrap();
     assert!((uv - Point2::new(320.0, 200.0)).norm() < 1e-12);
     // The frame is [0, 640) x [0, 480): u = 0 is in, u = 640 is out.
-    assert!(cam.project(&Point3::new(0.0, -40.0, 0.0)).is_some()); // u = 0
-    assert!(cam.project(&Point3::new(0.0, 40.0, 0.0)).is_none()); // u = 640
     assert!(
-        cam.project_unbounded(&Point3::new(0.0, 40.0, 0.0))
+        cam.project_in_frame(&Point3::new(0.0, -40.0, 0.0))
             .is_some()
-    );
+    ); // u = 0
+    assert!(cam.project_in_frame(&Point3::new(0.0, 40.0, 0.0)).is_none()); // u = 640
+    assert!(cam.project(&Point3::new(0.0, 40.0, 0.0)).is_some());
     // Behind the camera.
     assert!(cam.project(&Point3::new(200.0, 0.0, 0.0)).is_none());
+    assert!(
+        cam.project_in_frame(&Point3::new(200.0, 0.0, 0.0))
+            .is_none()
+    );
     assert!((cam.fov_y_rad() - 2.0 * (240.0f64 / 800.0).atan()).abs() < 1e-15);
 }
 
@@ -201,7 +204,9 @@ fn viewing_rays_pass_through_projected_points() {
             rng.random_range(-30.0..30.0),
             rng.random_range(-20.0..20.0),
         );
-        let Some(uv) = cam.project(&p) else { continue };
+        let Some(uv) = cam.project_in_frame(&p) else {
+            continue;
+        };
         let (o, d) = cam.ray_through(&uv);
         let to_p = p - o;
         assert!((to_p - d.into_inner() * to_p.dot(&d)).norm() < 1e-9);

@@ -133,7 +133,7 @@ fn plates_rest_on_the_table_and_spots_are_seen() {
         let w = world(name);
         let (lo, _) = w.bodies[0].mesh_in_world.bounding_box().unwrap();
         assert!((lo.z - 400.0).abs() < 0.05, "{name}: lowest point {}", lo.z);
-        let spots = w.laser_spots();
+        let spots = w.laser_beams();
         let seen = spots
             .iter()
             .filter_map(|s| s.hit)

@@ -113,7 +113,7 @@ fn ray_hits_on_sphere_mesh_within_2_micrometres() {
 #[test]
 fn sphere_square30_spots_on_sphere_and_seen_by_both_cameras() {
     let w = world();
-    let spots = w.laser_spots();
+    let spots = w.laser_beams();
     assert_eq!(spots.len(), 49);
     let mut both = 0;
     let mut worst_um = 0.0f64;
@@ -126,7 +126,7 @@ fn sphere_square30_spots_on_sphere_and_seen_by_both_cameras() {
         // Independent visibility check: projection in frame, facing, and the camera's ray to
         // the hit meets nothing before it.
         let seen = w.cameras.iter().all(|cam| {
-            let in_frame = cam.project(&hit.point_in_world).is_some();
+            let in_frame = cam.project_in_frame(&hit.point_in_world).is_some();
             let to_cam = cam.centre_in_world() - hit.point_in_world;
             let facing = (hit.point_in_world - centre()).dot(&to_cam) > 0.0;
             let dist = to_cam.norm();
@@ -175,7 +175,7 @@ fn start_pixel_lifts_to_the_square_corner() {
 #[test]
 fn arm_and_tool_occlude_laser_and_cameras() {
     let mut w = world().clone();
-    let spots_before = w.laser_spots();
+    let spots_before = w.laser_beams();
     let centre_spot = spots_before[24].hit.unwrap();
     // A link across the central beam, 100 mm above the top.
     let y = Point3::new(850.0, 0.0, 740.0);
@@ -188,7 +188,7 @@ fn arm_and_tool_occlude_laser_and_cameras() {
         None,
     )
     .unwrap();
-    let spots = w.laser_spots();
+    let spots = w.laser_beams();
     assert_eq!(spots[24].hit.unwrap().body, BodyKind::Arm);
     assert!((spots[24].hit.unwrap().point_in_world.z - 760.0).abs() < 0.5);
     // The tool between camera 0 and the central spot hides it from camera 0 only.

@@ -19,6 +19,13 @@
 //! Implementations: the twin's `SimCell` and the real `FanucCell` (RMI plus real cameras).
 //! Nothing here knows which one it talks to.
 
+pub mod fanuc;
+pub mod rmi_link;
+pub mod sim;
+
+pub use fanuc::{CameraError, CameraSource, FanucCell, ImageFolderSource};
+pub use sim::{SimCell, SimCellConfig, SimCellError, SimTruth};
+
 use std::marker::PhantomData;
 
 /// Joint angles of the six-axis arm, radians, in the planner's (ROS-Industrial) convention.

@@ -1,6 +1,7 @@
 //! The command line: argument structs (clap), validated settings, and one file per command.
 
 pub mod plan;
+pub mod render;
 pub mod serve;
 
 use clap::{Parser, Subcommand};
@@ -19,6 +20,8 @@ pub enum Command {
     Serve(serve::ServeArgs),
     /// Map a CAD path onto an analytic surface and report the closure.
     Plan(plan::PlanArgs),
+    /// Write the twin's camera frames of a scene, laser off and on, as PNG.
+    Render(render::RenderArgs),
 }
 
 /// Run the command line: the binary's only call into the library.
@@ -28,6 +31,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(command) => match command {
             Command::Serve(args) => serve::run(&args),
             Command::Plan(args) => plan::run(&args),
+            Command::Render(args) => render::run(&args),
         },
     }
 }

@@ -114,6 +114,8 @@ pub struct RobotSpec {
     pub error_seed: u64,
     pub link_error_mm: f64,
     pub zero_offset_rad: f64,
+    /// The arm's power-on joints, rad (ROS-Industrial convention), within the joint limits.
+    pub home_joints_rad: Option<[f64; 6]>,
 }
 
 /// A pinhole camera as the scene gives it (the twin's `PinholeCamera` is built from it).

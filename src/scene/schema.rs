@@ -184,6 +184,10 @@ pub struct RobotFile {
     /// Standard deviation of the true joint zero offsets, degrees.
     #[serde(default = "default_zero_offset_deg")]
     pub zero_offset_deg: f64,
+    /// Where the twin's arm rests at power-on, J1..J6 in degrees (ROS-Industrial convention,
+    /// J3 independent of J2); absent: the twin picks a pose with the torch beside the part.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub home_joints_deg: Option<[f64; 6]>,
 }
 
 fn default_up() -> [f64; 3] {

@@ -205,6 +205,25 @@ pub fn validate(raw: &SceneFile, file: &Path) -> Result<Scene, SceneError> {
                 false,
             )?
             .to_radians(),
+        home_joints_rad: match raw.robot.home_joints_deg {
+            None => None,
+            Some(deg) => {
+                let limits = crate::robot::JointLimits::arcmate_100ib();
+                let mut rad = [0.0; 6];
+                for (j, value) in deg.iter().enumerate() {
+                    rad[j] = c
+                        .range(
+                            &format!("robot.home_joints_deg[{j}]"),
+                            *value,
+                            limits.min_rad[j].to_degrees(),
+                            limits.max_rad[j].to_degrees(),
+                            false,
+                        )?
+                        .to_radians();
+                }
+                Some(rad)
+            }
+        },
     };
     if raw.cameras.is_empty() {
         return Err(c.err("camera", "[]", "at least one [[camera]] table is needed"));

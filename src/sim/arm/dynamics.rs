@@ -32,9 +32,9 @@ use rapier3d_f64::prelude::{
     RigidBodyBuilder, RigidBodyHandle, Rotation, Vector,
 };
 
+use super::ArmError;
 use super::model::{ArmModel, BASE_ABOVE_PLATE_MM};
 use super::setpoint::{Setpoint, SetpointGenerator, Timing};
-use super::{ArmDrive, ArmError};
 
 /// Standard gravity, mm/s^2.
 pub const GRAVITY_MM_S2: f64 = 9810.0;
@@ -371,12 +371,12 @@ impl SimArm {
         self.generator.queued()
     }
 
-    /// The last command or step refused through [`ArmDrive`], if any.
+    /// The last command or step refused ([`Self::set_target`], [`Self::step`]), if any.
     pub fn last_error(&self) -> Option<&ArmError> {
         self.last_error.as_ref()
     }
 
-    /// Replaces queued motion by one rest-to-rest move (see [`ArmDrive::set_target`]) and
+    /// Replaces queued motion by one rest-to-rest move (see [`Self::set_target`]) and
     /// returns its waypoint id.
     pub fn try_set_target(
         &mut self,
@@ -514,28 +514,42 @@ impl SimArm {
     }
 }
 
-impl ArmDrive for SimArm {
-    fn joints_rad(&self) -> [f64; 6] {
+/// The arm's own commands (the controller's [`crate::sim::controller::ArmDrive`] is built on
+/// them, in `super::drive`). All angles in radians, ROS-Industrial convention; times simulated.
+impl SimArm {
+    /// The joint readings now (the true encoders: physical rotation minus zero offset), rad.
+    pub fn joints_rad(&self) -> [f64; 6] {
         self.joints_rad
     }
 
-    fn set_target(&mut self, target_rad: [f64; 6], speed_fraction: f64) {
+    /// Replaces whatever is queued or running by a rest-to-rest move to `target_rad` with
+    /// joint speeds at `speed_fraction` (0 < f <= 1) of the limits. A target out of the
+    /// limits, not finite, or a bad fraction is ignored (the arm does not move towards it) and
+    /// kept as the last error. Repeating the running target changes nothing.
+    pub fn set_target(&mut self, target_rad: [f64; 6], speed_fraction: f64) {
         if let Err(e) = self.try_set_target(target_rad, speed_fraction) {
             self.last_error = Some(e);
         }
     }
 
-    fn step(&mut self, dt_s: f64) {
+    /// Advances simulated time by `dt_s` (in whole physics steps; the remainder is carried to
+    /// the next call). A negative, non-finite or too long step is ignored and kept as the last
+    /// error.
+    pub fn step(&mut self, dt_s: f64) {
         if let Err(e) = self.try_step(dt_s) {
             self.last_error = Some(e);
         }
     }
 
-    fn stop(&mut self) {
+    /// Drops every queued motion and brings the arm to rest as fast as the acceleration limits
+    /// allow (from full speed: 80 ms for the ArcMate model).
+    pub fn stop(&mut self) {
         self.generator.stop();
     }
 
-    fn is_settled(&self, tol_rad: f64) -> bool {
+    /// True when no motion is queued or running, every joint is within `tol_rad` of the final
+    /// target and moving slower than `tol_rad` per 10 ms.
+    pub fn is_settled_within(&self, tol_rad: f64) -> bool {
         if !self.generator.is_idle() {
             return false;
         }
@@ -545,7 +559,8 @@ impl ArmDrive for SimArm {
         (0..6).all(|i| (q[i] - target[i]).abs() <= tol_rad && v[i].abs() * 0.01 <= tol_rad)
     }
 
-    fn time_s(&self) -> f64 {
+    /// Simulated time since the arm was built, s.
+    pub fn time_s(&self) -> f64 {
         self.generator.time_s()
     }
 }
@@ -553,7 +568,6 @@ impl ArmDrive for SimArm {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::arm::ArmDrive;
     use nalgebra::{DMatrix, DVector, Matrix3, Rotation3};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -635,7 +649,7 @@ mod tests {
         arm.step(0.5);
         let sag_mm = (arm.tcp_in_base_mm() - expected).norm();
         assert!(sag_mm < 1e-6, "faceplate sags {sag_mm} mm under gravity");
-        assert!(arm.is_settled(0.001_f64.to_radians()));
+        assert!(arm.is_settled_within(0.001_f64.to_radians()));
     }
 
     #[test]
@@ -877,7 +891,7 @@ mod tests {
         // After the stop the arm takes a new command.
         arm.set_target([0.0; 6], 1.0);
         arm.step(2.0);
-        assert!(arm.is_settled(0.001_f64.to_radians()));
+        assert!(arm.is_settled_within(0.001_f64.to_radians()));
     }
 
     #[test]
@@ -891,11 +905,11 @@ mod tests {
         arm.set_target(target, 0.5);
         let tol_rad = 0.001_f64.to_radians();
         arm.step(0.2);
-        assert!(!arm.is_settled(tol_rad));
+        assert!(!arm.is_settled_within(tol_rad));
         let mut settled_s = None;
         while arm.time_s() < 4.0 {
             arm.step(0.01);
-            if arm.is_settled(tol_rad) {
+            if arm.is_settled_within(tol_rad) {
                 settled_s = Some(arm.time_s());
                 break;
             }

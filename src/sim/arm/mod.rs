@@ -8,42 +8,23 @@
 //! - [`setpoint`]: [`SetpointGenerator`], the commanded joint trajectory (queued waypoints,
 //!   [`Timing`]) sampled at the physics rate within the limits, and the stop;
 //! - [`dynamics`]: [`SimArm`], the multibody stepped at 500 Hz, its servo, the recording of
-//!   [`TcpSample`]s; it implements [`ArmDrive`], the interface the RMI controller drives.
+//!   [`TcpSample`]s;
+//! - [`drive`]: [`SimArm`] as the RMI controller's [`crate::sim::controller::ArmDrive`] (also
+//!   shared behind a mutex, so the twin reads its true pose while the controller drives it),
+//!   and [`ArmModel::from_geometry`], the one conversion from the true [`crate::robot::ArmGeometry`].
 //!
 //! Joint angles are radians in the ROS-Industrial convention (J3 independent of J2); the
 //! Fanuc J2/J3 coupling and degrees belong to the RMI wire, not here.
 
+pub mod drive;
 pub mod dynamics;
 pub mod model;
 pub mod setpoint;
 
+pub use drive::{SETTLED_TOLERANCE_RAD, SharedSimArm};
 pub use dynamics::{ServoGains, SimArm, SimArmConfig, TcpSample};
 pub use model::{ArmModel, BASE_ABOVE_PLATE_MM, FULL_SPEED_RAMP_S, LinkInertia};
 pub use setpoint::{Setpoint, SetpointGenerator, Timing};
-
-/// What the twin's RMI controller needs from the arm. All angles in radians, ROS-Industrial
-/// convention; all times simulated.
-pub trait ArmDrive {
-    /// The joint readings now (the true encoders: physical rotation minus zero offset), rad.
-    fn joints_rad(&self) -> [f64; 6];
-    /// Replaces whatever is queued or running by a rest-to-rest move to `target_rad` with
-    /// joint speeds at `speed_fraction` (0 < f <= 1) of the limits. A target out of the
-    /// limits, not finite, or a bad fraction is ignored (the arm does not move towards it) and
-    /// kept as the last error. Repeating the running target changes nothing.
-    fn set_target(&mut self, target_rad: [f64; 6], speed_fraction: f64);
-    /// Advances simulated time by `dt_s` (in whole physics steps; the remainder is carried to
-    /// the next call). A negative, non-finite or too long step is ignored and kept as the last
-    /// error.
-    fn step(&mut self, dt_s: f64);
-    /// Drops every queued motion and brings the arm to rest as fast as the acceleration limits
-    /// allow (from full speed: 80 ms for the ArcMate model).
-    fn stop(&mut self);
-    /// True when no motion is queued or running, every joint is within `tol_rad` of the final
-    /// target and moving slower than `tol_rad` per 10 ms.
-    fn is_settled(&self, tol_rad: f64) -> bool;
-    /// Simulated time since the arm was built, s.
-    fn time_s(&self) -> f64;
-}
 
 /// Errors of the twin's arm. Each variant's doc says how to fix it.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -26,6 +26,11 @@ const FEED_RAMP_S: f64 = 0.1;
 /// Longest acceleration ramp at either end of a path, seconds.
 const PATH_RAMP_S: f64 = 0.1;
 
+/// FINE in-position band, rad (every joint): a FINE motion completes once the arm has settled
+/// this close to its target. 1e-5 rad (0.0006 degrees) keeps read-backs within issue 5's
+/// 0.001 degrees; the kinematic arm lands exactly, the rapier arm within its settling band.
+pub const FINE_IN_POSITION_RAD: f64 = 1e-5;
+
 /// Called with one line per refused packet.
 pub type RefusalLog = Box<dyn FnMut(&str) + Send>;
 
@@ -938,7 +943,8 @@ impl ControllerCore {
     fn motion_complete(&self, front: &Queued, target: &Joints) -> bool {
         match front.term_type {
             TermType::Fine => {
-                self.drive.is_settled() && max_abs_diff(&self.drive.joints(), target) < 1e-9
+                self.drive.is_settled()
+                    && max_abs_diff(&self.drive.joints(), target) <= FINE_IN_POSITION_RAD
             }
             TermType::Cnt => {
                 let tolerance_rad = (f64::from(front.term_value.min(100)) / 100.0).to_radians();

@@ -1,7 +1,8 @@
 //! The arm the twin's controller drives, behind the [`ArmDrive`] trait, and [`KinematicArm`],
 //! a joint-space implementation (per-joint trapezoidal velocity profiles within speed and
 //! acceleration limits, synchronized by the controller's choice of per-joint speeds), stepped
-//! at [`TICK_S`] (250 Hz) in simulated time. The rapier multibody arm implements the same trait.
+//! at [`TICK_S`] (250 Hz) in simulated time. The rapier multibody arm (`sim::arm::SimArm`)
+//! implements the same trait, in `sim/arm/drive.rs`: this is the only arm interface.
 
 use crate::robot::{JointLimits, Joints};
 

@@ -3,7 +3,7 @@
 //!
 //! | file | what |
 //! |---|---|
-//! | `drive.rs` | [`ArmDrive`] (the arm behind the controller) and [`KinematicArm`] |
+//! | `drive.rs` | [`ArmDrive`] (the arm behind the controller: [`KinematicArm`], or the rapier `sim::arm::SimArm`) |
 //! | `core.rs` | [`ControllerCore`]: packets in, replies out, the instruction queue, ticks |
 //! | `server.rs` | [`RmiServer`]: startup and session ports on 127.0.0.1, the simulation thread |
 
@@ -11,6 +11,9 @@ mod core;
 mod drive;
 mod server;
 
-pub use self::core::{ControllerConfig, ControllerCore, ControllerEvent, RefusalLog, ReplyObject};
+pub use self::core::{
+    ControllerConfig, ControllerCore, ControllerEvent, FINE_IN_POSITION_RAD, RefusalLog,
+    ReplyObject,
+};
 pub use drive::{ArmDrive, KinematicArm, TICK_S};
 pub use server::{DEFAULT_STARTUP_PORT, RmiServer, ServerConfig, ServerError};

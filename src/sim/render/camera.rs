@@ -11,10 +11,12 @@
 //! planner fits to these images; this camera is the twin's ground truth.
 
 use nalgebra::{
-    Isometry3, Matrix3, Matrix4, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector3,
+    Isometry3, Matrix3, Matrix4, Point2, Point3, Rotation3, Translation3, Unit, UnitQuaternion,
+    Vector3,
 };
 
 use super::RenderError;
+use crate::scene::CameraSpec;
 
 /// A perspective pinhole camera without distortion, principal point at the image centre,
 /// square pixels (fx = fy = `focal_px`).
@@ -28,6 +30,18 @@ pub struct PinholeCamera {
     pub height_px: u32,
     /// Focal length in pixels (fx = fy).
     pub focal_px: f64,
+}
+
+impl From<&CameraSpec> for PinholeCamera {
+    /// The scene's camera (the scene has validated it); its noise and seed stay in the scene.
+    fn from(spec: &CameraSpec) -> PinholeCamera {
+        PinholeCamera {
+            world_from_camera: spec.world_from_camera,
+            width_px: spec.width_px,
+            height_px: spec.height_px,
+            focal_px: spec.focal_px,
+        }
+    }
 }
 
 impl PinholeCamera {
@@ -154,6 +168,38 @@ impl PinholeCamera {
             self.focal_px * point_in_camera.x / point_in_camera.z + centre.x,
             self.focal_px * point_in_camera.y / point_in_camera.z + centre.y,
         ))
+    }
+
+    /// [`Self::project`] restricted to the frame: `None` behind the camera or outside
+    /// [0, width) x [0, height).
+    pub fn project_in_frame(&self, point_in_world: &Point3<f64>) -> Option<Point2<f64>> {
+        self.project(point_in_world)
+            .filter(|pixel| self.contains_px(pixel))
+    }
+
+    /// The optical centre in the world.
+    pub fn centre_in_world(&self) -> Point3<f64> {
+        Point3::from(self.world_from_camera.translation.vector)
+    }
+
+    /// The viewing ray through pixel position `pixel` (the inverse of [`Self::project`]):
+    /// (optical centre, unit direction), world frame.
+    pub fn ray_through(&self, pixel: &Point2<f64>) -> (Point3<f64>, Unit<Vector3<f64>>) {
+        let centre = self.principal_point_px();
+        let direction_in_camera = Vector3::new(
+            (pixel.x - centre.x) / self.focal_px,
+            (pixel.y - centre.y) / self.focal_px,
+            1.0,
+        );
+        (
+            self.centre_in_world(),
+            Unit::new_normalize(self.world_from_camera * direction_in_camera),
+        )
+    }
+
+    /// Vertical field of view, radians.
+    pub fn fov_y_rad(&self) -> f64 {
+        2.0 * (0.5 * f64::from(self.height_px) / self.focal_px).atan()
     }
 
     /// Whether a pixel position lies inside the image, [0, width) x [0, height).

@@ -17,7 +17,7 @@ pub const MAX_RANGE_MM: f64 = 20_000.0;
 
 /// One beam of the grid and what it hit.
 #[derive(Debug, Clone, PartialEq)]
-pub struct LaserSpot {
+pub struct LaserBeam {
     /// Row (head y, 0 at the most negative) and column (head x), 0..grid.
     pub row: usize,
     pub col: usize,
@@ -45,14 +45,15 @@ pub fn beam_directions_in_head(
     out
 }
 
-/// Cast every beam of `laser` into `world`: grid^2 spots, row-major.
-pub fn cast_laser(world: &World, laser: &LaserSpec) -> Vec<LaserSpot> {
+/// Cast every beam of `laser` into `world`: grid^2 beams, row-major. The renderer's spots
+/// come from the hits ([`World::laser_spots`]).
+pub fn cast_laser(world: &World, laser: &LaserSpec) -> Vec<LaserBeam> {
     let origin = laser.world_from_head.translation.vector.into();
     beam_directions_in_head(laser.grid, laser.pitch_rad)
         .into_iter()
         .map(|(row, col, d_head)| {
             let d = laser.world_from_head.rotation * d_head;
-            LaserSpot {
+            LaserBeam {
                 row,
                 col,
                 direction_in_world: d,

@@ -1,7 +1,7 @@
 //! The twin's world: the workpiece, the table, the arm's links and the tool as triangle meshes
 //! in world coordinates (mm), ray casts against all of them (the laser, camera visibility), the
-//! ground truth of the workpiece surface for the evaluator, and the plain mesh description the
-//! renderer draws.
+//! ground truth of the workpiece surface for the evaluator, and the renderer's input: its
+//! [`RenderMesh`]es and [`LaserSpot`]s, built here directly.
 //!
 //! Map of the module:
 //! - [`mesh`]: the one mesh type, its checks, parry conversion;
@@ -12,10 +12,10 @@
 //! - [`occluder`]: boxes, cylinders, balls, arm links;
 //! - [`wavy`]: the generated wavy plate of `scenes/wavy_plate.toml`;
 //! - [`ray`]: watertight ray casts on parry's BVH;
-//! - [`laser`]: the 7x7 beam grid;
-//! - [`camera`]: pinhole cameras (projection, viewing rays).
+//! - [`laser`]: the 7x7 beam grid.
+//!
+//! The cameras are the renderer's [`PinholeCamera`]s (one projection for CPU and GPU).
 
-pub mod camera;
 pub mod laser;
 pub mod mesh;
 pub mod mesh_file;
@@ -29,13 +29,13 @@ use nalgebra::{Isometry3, Point3, Unit, Vector3};
 use parry3d_f64::query::PointQueryWithLocation;
 use parry3d_f64::shape::TriMesh;
 
-pub use camera::PinholeCamera;
-pub use laser::{LaserSpot, cast_laser};
+pub use laser::{LaserBeam, cast_laser};
 pub use mesh::{Mesh, MeshError};
 pub use occluder::LinkSegment;
 pub use shape::{AnalyticSurface, SurfacePoint};
 
 use crate::scene::{LaserSpec, Scene, TableSpec, ToolSpec, WorkpieceShape};
+use crate::sim::render::{LaserSpot, PinholeCamera, RenderMesh};
 use mesh::{to_dvec, to_point, vec_to_dvec};
 use tessellate::{SphereTessellation, plate_mesh, plate_steps_mm, sphere_mesh};
 
@@ -127,17 +127,6 @@ pub enum Visibility {
     BackFacing,
     /// Something nearer along the viewing ray.
     Occluded(BodyKind),
-}
-
-/// A plain mesh for the renderer, world coordinates in mm.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RenderMesh {
-    pub kind: BodyKind,
-    pub vertices_in_world_mm: Vec<[f32; 3]>,
-    pub normals: Vec<[f32; 3]>,
-    /// Three per triangle, counter-clockwise seen from outside.
-    pub indices: Vec<u32>,
-    pub albedo: f32,
 }
 
 /// The workpiece: its ground-truth surface (analytic where the scene gives a shape) and pose.
@@ -336,7 +325,7 @@ impl World {
         point: &Point3<f64>,
         normal: &Vector3<f64>,
     ) -> Visibility {
-        if camera.project(point).is_none() {
+        if camera.project_in_frame(point).is_none() {
             return Visibility::OutOfFrame;
         }
         let to_camera = camera.centre_in_world() - point;
@@ -355,9 +344,25 @@ impl World {
         }
     }
 
-    /// The laser's spots now (the laser switched on).
-    pub fn laser_spots(&self) -> Vec<LaserSpot> {
+    /// The laser's beams now (the laser switched on), each with its first hit.
+    pub fn laser_beams(&self) -> Vec<LaserBeam> {
         cast_laser(self, &self.laser)
+    }
+
+    /// The laser's spots as the renderer draws them: one per beam that hits something, centred
+    /// on the hit, of the scene's spot radius (1/e^2) and peak `intensity` (units of white).
+    pub fn laser_spots(&self, intensity: f64) -> Vec<LaserSpot> {
+        self.laser_beams()
+            .iter()
+            .filter_map(|beam| beam.hit)
+            .map(|hit| {
+                LaserSpot::from_one_over_e2_radius(
+                    hit.point_in_world,
+                    self.laser.spot_radius_mm,
+                    intensity,
+                )
+            })
+            .collect()
     }
 
     /// Ground truth: the closest point of the workpiece's true surface to `point_in_world`,
@@ -382,34 +387,40 @@ impl World {
         }
     }
 
-    /// Every body as a plain mesh for the renderer.
-    pub fn render_meshes(&self) -> Vec<RenderMesh> {
+    /// Every body as the renderer's mesh, in world coordinates (draw at the identity pose).
+    pub fn render_meshes(&self) -> Vec<(BodyKind, RenderMesh)> {
         self.bodies
             .iter()
-            .map(|b| RenderMesh {
-                kind: b.kind,
-                vertices_in_world_mm: b
-                    .mesh_in_world
-                    .vertices
-                    .iter()
-                    .map(|v| [v.x as f32, v.y as f32, v.z as f32])
-                    .collect(),
-                normals: b
-                    .mesh_in_world
-                    .normals
-                    .iter()
-                    .map(|n| [n.x as f32, n.y as f32, n.z as f32])
-                    .collect(),
-                indices: b
-                    .mesh_in_world
-                    .triangles
-                    .iter()
-                    .flatten()
-                    .copied()
-                    .collect(),
-                albedo: b.albedo as f32,
-            })
+            .map(|b| (b.kind, render_mesh(&b.mesh_in_world, b.kind, b.albedo)))
             .collect()
+    }
+}
+
+/// A mesh (any frame, mm) as the renderer's mesh: markers self-lit (bright), each kind with its
+/// colour for RGB frames (clay, gray table, yellow arm, dark torch, white markers).
+pub fn render_mesh(mesh: &Mesh, kind: BodyKind, albedo: f64) -> RenderMesh {
+    let (emissive, color_rgb) = match kind {
+        BodyKind::Workpiece => (0.0, [0.86, 0.62, 0.45]),
+        BodyKind::Table => (0.0, [0.8, 0.8, 0.8]),
+        BodyKind::Arm => (0.0, [1.0, 0.8, 0.1]),
+        BodyKind::Tool => (0.0, [0.55, 0.55, 0.6]),
+        BodyKind::Marker => (1.0, [1.0, 1.0, 1.0]),
+    };
+    RenderMesh {
+        positions_in_mesh_mm: mesh
+            .vertices
+            .iter()
+            .map(|v| [v.x as f32, v.y as f32, v.z as f32])
+            .collect(),
+        normals_in_mesh: mesh
+            .normals
+            .iter()
+            .map(|n| [n.x as f32, n.y as f32, n.z as f32])
+            .collect(),
+        indices: mesh.triangles.iter().flatten().copied().collect(),
+        albedo: albedo.clamp(0.0, 1.0) as f32,
+        emissive,
+        color_rgb,
     }
 }
 

@@ -1,0 +1,250 @@
+//! `FanucCell`: a real cell behind the [`Cell`] trait: a Fanuc R-30iB Plus controller over RMI
+//! (the same [`RmiLink`] the twin is driven through) and camera sources.
+//!
+//! Camera sources implement [`CameraSource`]. Shipped: [`ImageFolderSource`], which replays
+//! PNG frames from a folder in file-name order (captured sessions, tests). A V4L2 camera source
+//! is not included: no V4L2 crate is among this build's dependencies, and it would have to be
+//! tested on a real device.
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+use image::GrayImage;
+
+use super::rmi_link::{RmiLink, check_joint_limits};
+use super::{Cell, CellDescription, CellError, ExecutionReport, Frame, JointTrajectory, JointsRad};
+use crate::rmi::{ClientConfig, Term};
+use crate::robot::JointLimits;
+
+/// Why a camera source gave no frame.
+#[derive(Debug, thiserror::Error)]
+pub enum CameraError {
+    /// The folder could not be listed: check the path and its permissions.
+    #[error("cannot read the image folder {folder}: {message}")]
+    Folder { folder: PathBuf, message: String },
+    /// The folder holds no `.png` file: put the frames there (any names; they replay in name
+    /// order).
+    #[error("the image folder {folder} holds no .png frames: at least one is needed")]
+    EmptyFolder { folder: PathBuf },
+    /// A frame is not a readable PNG: replace or remove the file. The source moves past it.
+    #[error("frame {file} is not a readable PNG: {message}")]
+    BadFrame { file: PathBuf, message: String },
+    /// A frame's size differs from the first frame's: all frames of a camera must share one size.
+    #[error("frame {file} is {got_px:?} pixels, the camera's frames are {expected_px:?}")]
+    SizeMismatch {
+        file: PathBuf,
+        got_px: (u32, u32),
+        expected_px: (u32, u32),
+    },
+    /// Every frame has been replayed: add frames or replay fewer captures.
+    #[error("the image folder {folder} has no frame left: all {count} were replayed")]
+    Exhausted { folder: PathBuf, count: usize },
+    /// A device camera failed (driver message).
+    #[error("camera device {device}: {message}")]
+    Device { device: String, message: String },
+}
+
+impl CameraError {
+    /// The same failure as the cell reports it: a bad or missing frame may be followed by a
+    /// good one (retry), a missing folder or an exhausted replay will not.
+    pub fn into_cell_error(self, camera: usize) -> CellError {
+        let operation = format!("capture from camera {camera}");
+        let detail = self.to_string();
+        match self {
+            CameraError::BadFrame { .. }
+            | CameraError::SizeMismatch { .. }
+            | CameraError::Device { .. } => CellError::Retry { operation, detail },
+            CameraError::Folder { .. }
+            | CameraError::EmptyFolder { .. }
+            | CameraError::Exhausted { .. } => CellError::InvalidRequest { operation, detail },
+        }
+    }
+}
+
+/// A camera of a real cell.
+pub trait CameraSource {
+    /// The next frame, 8-bit gray, pixels u right, v down.
+    fn capture(&mut self) -> Result<GrayImage, CameraError>;
+    /// The frame size, pixels (width, height).
+    fn size_px(&self) -> (u32, u32);
+}
+
+/// Replays the PNG frames of a folder in file-name order, one per capture (colour frames are
+/// converted to gray).
+#[derive(Debug, Clone)]
+pub struct ImageFolderSource {
+    folder: PathBuf,
+    files: Vec<PathBuf>,
+    next: usize,
+    size_px: (u32, u32),
+}
+
+impl ImageFolderSource {
+    /// Lists the folder's `.png` files (case-insensitive extension); the first frame's header
+    /// gives the size.
+    pub fn open(folder: impl AsRef<Path>) -> Result<Self, CameraError> {
+        let folder = folder.as_ref().to_path_buf();
+        let listing = std::fs::read_dir(&folder).map_err(|e| CameraError::Folder {
+            folder: folder.clone(),
+            message: e.to_string(),
+        })?;
+        let mut files: Vec<PathBuf> = listing
+            .filter_map(|entry| entry.ok().map(|e| e.path()))
+            .filter(|path| {
+                path.is_file()
+                    && path
+                        .extension()
+                        .is_some_and(|ext| ext.eq_ignore_ascii_case("png"))
+            })
+            .collect();
+        files.sort();
+        let Some(first) = files.first() else {
+            return Err(CameraError::EmptyFolder { folder });
+        };
+        let size_px = image::image_dimensions(first).map_err(|e| CameraError::BadFrame {
+            file: first.clone(),
+            message: e.to_string(),
+        })?;
+        Ok(Self {
+            folder,
+            files,
+            next: 0,
+            size_px,
+        })
+    }
+
+    /// The frames, in replay order.
+    pub fn files(&self) -> &[PathBuf] {
+        &self.files
+    }
+}
+
+impl CameraSource for ImageFolderSource {
+    fn capture(&mut self) -> Result<GrayImage, CameraError> {
+        let Some(file) = self.files.get(self.next).cloned() else {
+            return Err(CameraError::Exhausted {
+                folder: self.folder.clone(),
+                count: self.files.len(),
+            });
+        };
+        self.next += 1;
+        let frame = image::open(&file)
+            .map_err(|e| CameraError::BadFrame {
+                file: file.clone(),
+                message: e.to_string(),
+            })?
+            .to_luma8();
+        if frame.dimensions() != self.size_px {
+            return Err(CameraError::SizeMismatch {
+                file,
+                got_px: frame.dimensions(),
+                expected_px: self.size_px,
+            });
+        }
+        Ok(frame)
+    }
+
+    fn size_px(&self) -> (u32, u32) {
+        self.size_px
+    }
+}
+
+/// A real cell: an RMI controller and cameras.
+pub struct FanucCell {
+    name: String,
+    link: RmiLink,
+    cameras: Vec<Box<dyn CameraSource>>,
+    laser_dout: u32,
+    limits: JointLimits,
+}
+
+impl std::fmt::Debug for FanucCell {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FanucCell")
+            .field("name", &self.name)
+            .field("controller", &self.link.startup_addr())
+            .field("cameras", &self.cameras.len())
+            .field("laser_dout", &self.laser_dout)
+            .finish()
+    }
+}
+
+impl FanucCell {
+    /// A cell whose controller's RMI startup port is `controller` (port 16001 on a real
+    /// R-30iB Plus), with `cameras` in order and the laser on digital output `laser_dout`.
+    /// Nothing is opened until [`Cell::connect`].
+    pub fn new(
+        controller: SocketAddr,
+        cameras: Vec<Box<dyn CameraSource>>,
+        laser_dout: u32,
+        client: ClientConfig,
+    ) -> Self {
+        Self {
+            name: format!("fanuc {controller}"),
+            link: RmiLink::new(controller, client),
+            cameras,
+            laser_dout,
+            limits: JointLimits::arcmate_100ib(),
+        }
+    }
+
+    /// Blending between streamed waypoints (the last is FINE); default CNT 1.
+    pub fn set_blend(&mut self, blend: Term) {
+        self.link.blend = blend;
+    }
+}
+
+impl Cell for FanucCell {
+    fn connect(&mut self) -> Result<(), CellError> {
+        self.link.connect()
+    }
+
+    fn activate(&mut self) -> Result<(), CellError> {
+        self.link.activate()
+    }
+
+    fn deactivate(&mut self) -> Result<(), CellError> {
+        self.link.deactivate()
+    }
+
+    fn disconnect(&mut self) -> Result<(), CellError> {
+        self.link.disconnect()
+    }
+
+    fn describe(&self) -> CellDescription {
+        CellDescription {
+            name: self.name.clone(),
+            camera_sizes_px: self.cameras.iter().map(|c| c.size_px()).collect(),
+            laser_dout: self.laser_dout,
+        }
+    }
+
+    fn capture(&mut self, camera: usize) -> Result<Frame, CellError> {
+        let count = self.cameras.len();
+        let source = self
+            .cameras
+            .get_mut(camera)
+            .ok_or_else(|| CellError::InvalidRequest {
+                operation: "capture".into(),
+                detail: format!("camera {camera} does not exist: the cell has cameras 0..{count}"),
+            })?;
+        source.capture().map_err(|e| e.into_cell_error(camera))
+    }
+
+    fn read_joints(&mut self) -> Result<JointsRad, CellError> {
+        self.link.read_joints()
+    }
+
+    fn write_output(&mut self, dout: u32, on: bool) -> Result<(), CellError> {
+        self.link.write_output(dout, on)
+    }
+
+    fn execute(&mut self, trajectory: &JointTrajectory) -> Result<ExecutionReport, CellError> {
+        check_joint_limits(trajectory, &self.limits)?;
+        self.link.execute(trajectory)
+    }
+
+    fn stop(&mut self) -> Result<(), CellError> {
+        self.link.stop()
+    }
+}

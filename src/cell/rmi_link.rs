@@ -1,0 +1,256 @@
+//! The RMI side of a cell, shared by the twin ([`super::SimCell`]) and the real cell
+//! ([`super::FanucCell`]): one [`RmiClient`] session through the lifecycle, joint trajectories
+//! streamed as FRC_JointMotionJRep instructions (speed given as the waypoint's duration, up to
+//! 8 in flight, blended between waypoints, FINE at the last), and the mapping of
+//! [`RmiError`]s onto what the caller may do next ([`CellError`]).
+
+use std::net::SocketAddr;
+
+use super::{CellError, ExecutionReport, JointTrajectory, JointsRad};
+use crate::rmi::{
+    ClientConfig, Instruction, JointAngle, RmiClient, RmiError, SpeedType, Term, TermType,
+};
+use crate::robot::JointLimits;
+
+/// Blending between streamed waypoints: CNT 1, so the controller moves on to the next waypoint
+/// once every joint is within 0.01 degrees of the current one (a corner cut of about 0.1 mm
+/// at the tool point); the last waypoint is FINE.
+pub const DEFAULT_BLEND: Term = Term::Cnt(1);
+
+/// What an RMI failure means for the caller: timeouts and refused connections may pass
+/// (retry), refusals leave the arm stopped, a bad argument is the caller's, and a broken or
+/// garbled connection means the cell is lost.
+pub fn cell_error(operation: &str, error: RmiError) -> CellError {
+    let operation = operation.to_string();
+    let detail = error.to_string();
+    match error {
+        RmiError::Timeout { .. } | RmiError::Connect { .. } => {
+            CellError::Retry { operation, detail }
+        }
+        RmiError::Refused { .. } | RmiError::InstructionFailed { .. } => {
+            CellError::Stopped { operation, detail }
+        }
+        RmiError::BadArgument { .. } => CellError::InvalidRequest { operation, detail },
+        RmiError::Io { .. }
+        | RmiError::Closed { .. }
+        | RmiError::Framing(_)
+        | RmiError::Unexpected { .. } => CellError::Lost { operation, detail },
+    }
+}
+
+/// Refuses a trajectory with a waypoint outside the joint limits, before anything is sent:
+/// the error names the waypoint, the joint, its angle and the limits, in degrees.
+pub fn check_joint_limits(
+    trajectory: &JointTrajectory,
+    limits: &JointLimits,
+) -> Result<(), CellError> {
+    for (index, waypoint) in trajectory.waypoints.iter().enumerate() {
+        if let Some(j) = limits.first_violation(&waypoint.joints_rad) {
+            return Err(CellError::InvalidRequest {
+                operation: "execute".into(),
+                detail: format!(
+                    "waypoint {index}: joint J{} = {:.3} deg is outside its limits {:.1}..{:.1} deg; nothing was sent",
+                    j + 1,
+                    waypoint.joints_rad[j].to_degrees(),
+                    limits.min_rad[j].to_degrees(),
+                    limits.max_rad[j].to_degrees()
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// One RMI session through the cell lifecycle.
+#[derive(Debug)]
+pub struct RmiLink {
+    startup_addr: SocketAddr,
+    config: ClientConfig,
+    client: Option<RmiClient>,
+    /// Blending between streamed waypoints (the last is always FINE).
+    pub blend: Term,
+}
+
+impl RmiLink {
+    /// A link to the controller whose startup port is `startup_addr`; nothing is opened yet.
+    pub fn new(startup_addr: SocketAddr, config: ClientConfig) -> Self {
+        Self {
+            startup_addr,
+            config,
+            client: None,
+            blend: DEFAULT_BLEND,
+        }
+    }
+
+    /// The controller's startup address.
+    pub fn startup_addr(&self) -> SocketAddr {
+        self.startup_addr
+    }
+
+    fn client(&mut self, operation: &str) -> Result<&mut RmiClient, CellError> {
+        self.client.as_mut().ok_or_else(|| CellError::Lost {
+            operation: operation.into(),
+            detail: format!(
+                "no RMI session with {}: connect the cell first",
+                self.startup_addr
+            ),
+        })
+    }
+
+    /// FRC_Connect and open the session (a second call keeps the open session).
+    pub fn connect(&mut self) -> Result<(), CellError> {
+        if self.client.is_none() {
+            let client = RmiClient::connect(self.startup_addr, self.config)
+                .map_err(|e| cell_error("connect", e))?;
+            self.client = Some(client);
+        }
+        Ok(())
+    }
+
+    /// FRC_Reset then FRC_Initialize: instructions are accepted.
+    pub fn activate(&mut self) -> Result<(), CellError> {
+        let client = self.client("activate")?;
+        client.reset().map_err(|e| cell_error("activate", e))?;
+        client.initialize().map_err(|e| cell_error("activate", e))
+    }
+
+    /// FRC_Abort: the arm comes to rest, queued instructions are dropped.
+    pub fn deactivate(&mut self) -> Result<(), CellError> {
+        let client = self.client("deactivate")?;
+        client.abort().map_err(|e| cell_error("deactivate", e))
+    }
+
+    /// FRC_Disconnect and close the session (nothing to do when none is open).
+    pub fn disconnect(&mut self) -> Result<(), CellError> {
+        match self.client.take() {
+            Some(client) => client.disconnect().map_err(|e| cell_error("disconnect", e)),
+            None => Ok(()),
+        }
+    }
+
+    /// FRC_ReadJointAngles, radians.
+    pub fn read_joints(&mut self) -> Result<JointsRad, CellError> {
+        self.client("read_joints")?
+            .read_joints()
+            .map_err(|e| cell_error("read_joints", e))
+    }
+
+    /// FRC_WriteDOUT.
+    pub fn write_output(&mut self, dout: u32, on: bool) -> Result<(), CellError> {
+        self.client("write_output")?
+            .write_dout(dout, on)
+            .map_err(|e| cell_error("write_output", e))
+    }
+
+    /// FRC_Abort then FRC_Initialize: motion stops, and the next trajectory is accepted.
+    pub fn stop(&mut self) -> Result<(), CellError> {
+        let client = self.client("stop")?;
+        client.abort().map_err(|e| cell_error("stop", e))?;
+        client.initialize().map_err(|e| cell_error("stop", e))
+    }
+
+    /// Streams the trajectory (FRC_JointMotionJRep per waypoint, its duration as the speed in
+    /// milliseconds, [`Self::blend`] between waypoints, FINE at the last; at most 8 in flight),
+    /// waits until the last completes and reads the joints back. On a refusal or failure the
+    /// stream is aborted (the arm stops) and re-initialized where the connection allows.
+    pub fn execute(&mut self, trajectory: &JointTrajectory) -> Result<ExecutionReport, CellError> {
+        let blend = self.blend;
+        let client = self.client("execute")?;
+        let count = trajectory.waypoints.len();
+        let streamed = (|| -> Result<(), RmiError> {
+            for (i, waypoint) in trajectory.waypoints.iter().enumerate() {
+                let (term_type, term_value) = match (i + 1 == count, blend) {
+                    (true, _) | (false, Term::Fine) => (TermType::Fine, 0),
+                    (false, Term::Cnt(value)) => (TermType::Cnt, value.min(100)),
+                };
+                let joint_angle = JointAngle::from_joints(&waypoint.joints_rad);
+                let speed_ms = (waypoint.duration_s * 1000.0).max(1.0);
+                client.send_instruction(|sequence_id| Instruction::JointMotionJRep {
+                    sequence_id,
+                    joint_angle,
+                    speed_type: SpeedType::MSec,
+                    speed: speed_ms,
+                    term_type,
+                    term_value,
+                })?;
+            }
+            client.wait_all()
+        })();
+        if let Err(error) = streamed {
+            let cell = cell_error("execute", error);
+            if !matches!(cell, CellError::Lost { .. }) {
+                // Leave the controller stopped and ready for the next trajectory.
+                let _ = client.abort();
+                let _ = client.initialize();
+            }
+            return Err(cell);
+        }
+        let final_joints_rad = client.read_joints().map_err(|e| cell_error("execute", e))?;
+        Ok(ExecutionReport {
+            waypoints_done: count,
+            final_joints_rad,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cell::JointWaypoint;
+
+    #[test]
+    fn rmi_errors_map_onto_what_the_caller_may_do() {
+        let timeout = RmiError::Timeout {
+            waiting_for: "FRC_ReadJointAngles".into(),
+            timeout_ms: 3000,
+        };
+        assert!(cell_error("read_joints", timeout).is_retryable());
+        let closed = RmiError::Closed {
+            during: "waiting for FRC_ReadJointAngles".into(),
+        };
+        assert_eq!(
+            cell_error("read_joints", closed).to_string(),
+            "read_joints failed, the cell is lost: the controller closed the connection while waiting for FRC_ReadJointAngles"
+        );
+        let refused = RmiError::InstructionFailed {
+            instruction: "FRC_JointMotionJRep".into(),
+            sequence_id: 3,
+            error_id: 2556,
+            text: "J2 out of range".into(),
+        };
+        assert!(matches!(
+            cell_error("execute", refused),
+            CellError::Stopped { .. }
+        ));
+    }
+
+    #[test]
+    fn a_waypoint_out_of_the_limits_is_named() {
+        let limits = JointLimits::arcmate_100ib();
+        let ok = JointWaypoint {
+            joints_rad: [0.0; 6],
+            duration_s: 1.0,
+            process: false,
+        };
+        let mut bad = ok;
+        bad.joints_rad[1] = 170f64.to_radians();
+        let trajectory = JointTrajectory {
+            waypoints: vec![ok, bad],
+        };
+        assert_eq!(
+            check_joint_limits(&trajectory, &limits)
+                .unwrap_err()
+                .to_string(),
+            "invalid request to execute: waypoint 1: joint J2 = 170.000 deg is outside its limits -90.0..160.0 deg; nothing was sent"
+        );
+        assert!(
+            check_joint_limits(
+                &JointTrajectory {
+                    waypoints: vec![ok]
+                },
+                &limits
+            )
+            .is_ok()
+        );
+    }
+}

@@ -1,0 +1,618 @@
+//! `SimCell`: the digital twin behind the [`Cell`] trait (DESIGN sections 6 and 7), built from
+//! one [`Scene`]. To the planner it is a real cell: frames, joint readings, a digital output
+//! for the laser, and joint trajectories executed by a Fanuc controller over RMI.
+//!
+//! Inside:
+//! - the [`World`]: workpiece, table, laser head, cameras, and the arm's links and torch as
+//!   occluders posed from the arm's true state at every capture;
+//! - one wgpu [`Renderer`]: the workpiece and table, the torch, its markers and the arm links
+//!   uploaded once, the moving ones re-posed per frame;
+//! - the arm's true geometry: `ArmGeometry::with_errors` from the scene's robot seed and
+//!   magnitudes, as the rapier [`SimArm`] (through [`ArmModel::from_geometry`]) and as the
+//!   twin controller's Cartesian readout;
+//! - the twin's RMI controller ([`RmiServer`], 127.0.0.1, ephemeral ports, simulated time as
+//!   fast as the machine goes) driving the rapier arm, and the same [`crate::rmi::RmiClient`]
+//!   a real cell uses ([`RmiLink`]) for all motion, joint readings and outputs.
+//!
+//! `capture(camera)`: the arm's true pose now -> torch, markers and link occluders posed in
+//! the world -> if the laser's digital output is on at the controller, the 49 beams cast
+//! against everything (the arm and torch occlude) -> render -> 8-bit gray -> sensor noise,
+//! seeded by the camera's seed and the frame's index for that camera.
+//!
+//! Ground truth, for the evaluator and tests only (never in the [`Cell`] trait):
+//! [`SimCell::truth`] (world, true geometry, `world_from_base`, the true tool-point samples of
+//! the last execution, camera poses) and a few direct readings.
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::rmi_link::{RmiLink, check_joint_limits};
+use super::{Cell, CellDescription, CellError, ExecutionReport, Frame, JointTrajectory, JointsRad};
+use crate::rmi::{ClientConfig, Term};
+use crate::robot::{ArmGeometry, JointLimits, Marker, Tool};
+use crate::scene::{Scene, SceneError};
+use crate::sim::arm::{ArmError, ArmModel, SharedSimArm, SimArm, SimArmConfig, TcpSample};
+use crate::sim::controller::{ControllerConfig, RmiServer, ServerConfig, ServerError};
+use crate::sim::render::{
+    Draw, LaserSpot, MeshId, PinholeCamera, RenderError, RenderSettings, Renderer, add_sensor_noise,
+};
+use crate::sim::world::occluder::{LinkSegment, cylinder_mesh};
+use crate::sim::world::{BodyKind, World, WorldError, render_mesh, tool_meshes};
+
+/// Peak brightness of a laser spot, in units of full white (a well-resolved spot's peak just
+/// reaches white on the clay).
+pub const SPOT_INTENSITY: f64 = 1.0;
+
+/// Height of the torch tip above the workpiece's highest point in the default home pose, mm.
+pub const HOME_HEIGHT_ABOVE_PART_MM: f64 = 120.0;
+
+/// How far the default home pose keeps the torch tip back from the workpiece centre, towards
+/// the robot, mm: behind the part as the cameras see it, out of the laser's cone.
+pub const HOME_SETBACK_MM: f64 = 190.0;
+
+/// Why the twin could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum SimCellError {
+    /// The scene file is unreadable or invalid: fix what the message names.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// A mesh of the world is broken (a workpiece mesh file): fix the file.
+    #[error(transparent)]
+    World(#[from] WorldError),
+    /// No graphics adapter, or the renderer refused something: see the message (set
+    /// `WGPU_BACKEND=gl` or install Mesa's llvmpipe / lavapipe).
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    /// The rapier arm refused its configuration (e.g. a home pose outside the joint limits).
+    #[error(transparent)]
+    Arm(#[from] ArmError),
+    /// The twin's RMI server could not start: see the message.
+    #[error(transparent)]
+    Server(#[from] ServerError),
+}
+
+/// Settings of the twin beyond the scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimCellConfig {
+    /// The arm's power-on joints, rad; `None`: the scene's `robot.home_joints_deg`, or else
+    /// [`default_home_joints`].
+    pub home_joints_rad: Option<JointsRad>,
+    /// The renderer's lamp and clipping.
+    pub render: RenderSettings,
+    /// Peak brightness of the laser spots (units of full white).
+    pub spot_intensity: f64,
+    /// Blending between streamed waypoints (the last is FINE).
+    pub blend: Term,
+    /// Timeouts of the RMI client.
+    pub client: ClientConfig,
+}
+
+impl Default for SimCellConfig {
+    fn default() -> Self {
+        Self {
+            home_joints_rad: None,
+            render: RenderSettings::default(),
+            spot_intensity: SPOT_INTENSITY,
+            blend: super::rmi_link::DEFAULT_BLEND,
+            client: ClientConfig::default(),
+        }
+    }
+}
+
+/// Which frame a mesh of the arm is rigid in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ArmFrame {
+    /// The robot base (the column from the base plate to J1).
+    Base,
+    /// The frame of joint i (0-based): the link that joint moves.
+    Link(usize),
+    /// The faceplate (torch and markers).
+    Flange,
+}
+
+/// One cylinder of the arm's picture and occluder, in the frame it is rigid in.
+#[derive(Debug, Clone, Copy)]
+struct LinkCylinder {
+    frame: ArmFrame,
+    start_mm: Point3<f64>,
+    end_mm: Point3<f64>,
+    radius_mm: f64,
+}
+
+/// The arm as cylinders: a column from the base plate to J1, then from each joint's origin to
+/// the next one's (rigid in the first joint's frame). Radii of an ArcMate-sized arm.
+fn arm_cylinders(model: &ArmModel) -> Vec<LinkCylinder> {
+    const RADII_MM: [f64; 6] = [90.0, 70.0, 60.0, 55.0, 45.0, 40.0];
+    let mut cylinders = vec![LinkCylinder {
+        frame: ArmFrame::Base,
+        start_mm: Point3::new(0.0, 0.0, -crate::robot::BASE_ABOVE_PLATE_MM),
+        end_mm: Point3::from(model.joint_origins_mm[0]),
+        radius_mm: RADII_MM[0],
+    }];
+    for i in 0..5 {
+        let end = model.joint_origins_mm[i + 1];
+        if end.norm() > 1.0 {
+            cylinders.push(LinkCylinder {
+                frame: ArmFrame::Link(i),
+                start_mm: Point3::origin(),
+                end_mm: Point3::from(end),
+                radius_mm: RADII_MM[i + 1],
+            });
+        }
+    }
+    cylinders
+}
+
+/// The arm's true pose at one instant, in `base`.
+#[derive(Debug, Clone, Copy)]
+struct ArmPose {
+    base_from_links: [Isometry3<f64>; 6],
+    base_from_flange: Isometry3<f64>,
+}
+
+impl ArmPose {
+    fn base_from(&self, frame: ArmFrame) -> Isometry3<f64> {
+        match frame {
+            ArmFrame::Base => Isometry3::identity(),
+            ArmFrame::Link(i) => self.base_from_links[i],
+            ArmFrame::Flange => self.base_from_flange,
+        }
+    }
+}
+
+/// The renderer's meshes, uploaded once.
+#[derive(Debug)]
+struct Uploaded {
+    /// Workpiece and table, in world coordinates.
+    fixed: Vec<MeshId>,
+    /// The arm's cylinders, each in its own frame (same order as [`arm_cylinders`]).
+    links: Vec<(ArmFrame, MeshId)>,
+    /// Torch and markers, in the flange frame.
+    flange: Vec<MeshId>,
+}
+
+/// The tool of the scene as the robot module describes it: the tool point frame (z along the
+/// tool axis, the flange's orientation) and the markers, in the flange frame.
+pub fn tool_from_scene(scene: &Scene) -> Tool {
+    Tool {
+        flange_from_tcp: Isometry3::from_parts(
+            Translation3::from(scene.tool.tcp_in_flange),
+            UnitQuaternion::identity(),
+        ),
+        markers: scene
+            .tool
+            .markers
+            .iter()
+            .map(|m| Marker {
+                id: m.id,
+                position_in_flange_mm: m.position_in_flange,
+                radius_mm: m.radius_mm,
+            })
+            .collect(),
+    }
+}
+
+/// The twin's true arm geometry for a scene: the nominal ArcMate 100iB with the scene's seeded
+/// errors.
+pub fn true_geometry(scene: &Scene) -> ArmGeometry {
+    ArmGeometry::with_errors(
+        scene.robot.error_seed,
+        scene.robot.link_error_mm,
+        scene.robot.zero_offset_rad.to_degrees(),
+    )
+}
+
+/// The default home pose: the torch pointing straight down, its tip
+/// [`HOME_HEIGHT_ABOVE_PART_MM`] above the workpiece's highest point and [`HOME_SETBACK_MM`]
+/// back from the part's centre towards the robot: the arm stays behind the part as the
+/// cameras (on the far side) see it, the torch and markers in view, out of the laser's cone.
+/// Falls back to the arm's candle-like pose (J5 at -90 degrees) when that pose is out of reach.
+pub fn default_home_joints(scene: &Scene, world: &World, geometry: &ArmGeometry) -> JointsRad {
+    let fallback = [0.0, 0.0, 0.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.0];
+    let world_from_base = scene.robot.world_from_base;
+    let Some(top_in_world) = world
+        .bodies
+        .iter()
+        .find(|b| b.kind == BodyKind::Workpiece)
+        .and_then(|b| b.mesh_in_world.bounding_box())
+        .map(|(_, max)| max.z)
+    else {
+        return fallback;
+    };
+    let centre_in_world = Point3::from(scene.workpiece.world_from_workpiece.translation.vector);
+    let centre_in_base = world_from_base.inverse_transform_point(&centre_in_world);
+    let towards_robot = Vector3::new(-centre_in_base.x, -centre_in_base.y, 0.0)
+        .try_normalize(1e-9)
+        .unwrap_or(-Vector3::x());
+    let mut tip_in_base = centre_in_base + towards_robot * HOME_SETBACK_MM;
+    tip_in_base.z = world_from_base
+        .inverse_transform_point(&Point3::new(
+            0.0,
+            0.0,
+            top_in_world + HOME_HEIGHT_ABOVE_PART_MM,
+        ))
+        .z;
+    // Tool axis (tcp z) down, tcp x pointing away from the robot.
+    let z_axis = -Vector3::z();
+    let x_axis = -towards_robot;
+    let y_axis = z_axis.cross(&x_axis);
+    let rotation =
+        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[
+            x_axis, y_axis, z_axis,
+        ]));
+    let base_from_tcp = Isometry3::from_parts(Translation3::from(tip_in_base.coords), rotation);
+    geometry
+        .inverse_tcp_nearest(
+            &base_from_tcp,
+            &tool_from_scene(scene),
+            &JointLimits::arcmate_100ib(),
+            &fallback,
+        )
+        .unwrap_or(fallback)
+}
+
+/// The ground truth of the twin, for the evaluator, tests and recordings only.
+#[derive(Debug, Clone, Copy)]
+pub struct SimTruth<'a> {
+    /// The world: the workpiece's true surface ([`World::workpiece_surface_point`]), bodies,
+    /// laser, cameras.
+    pub world: &'a World,
+    /// The arm's true geometry (seeded errors included).
+    pub true_geometry: &'a ArmGeometry,
+    /// Where the robot's base frame sits in the world.
+    pub world_from_base: Isometry3<f64>,
+    /// The tool (tool point and markers in the flange frame).
+    pub tool: &'a Tool,
+    /// The true tool-point samples of the last execution (500 Hz, from the rapier multibody):
+    /// time, joint readings, commanded joints, tool point in `base`.
+    pub tcp_samples: &'a [TcpSample],
+    /// The cameras' true poses and lenses.
+    pub cameras: &'a [PinholeCamera],
+}
+
+/// The digital twin as a [`Cell`].
+pub struct SimCell {
+    scene: Scene,
+    config: SimCellConfig,
+    world: World,
+    renderer: Renderer,
+    uploaded: Uploaded,
+    cylinders: Vec<LinkCylinder>,
+    geometry: ArmGeometry,
+    tool: Tool,
+    arm: SharedSimArm,
+    server: Option<RmiServer>,
+    link: RmiLink,
+    frames_captured: Vec<u64>,
+    last_samples: Vec<TcpSample>,
+}
+
+impl std::fmt::Debug for SimCell {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SimCell")
+            .field("scene", &self.scene.file)
+            .field("adapter", self.renderer.adapter())
+            .field("server", &self.server)
+            .finish_non_exhaustive()
+    }
+}
+
+impl SimCell {
+    /// The twin of a scene file, with default settings.
+    pub fn load(scene_file: impl AsRef<Path>) -> Result<SimCell, SimCellError> {
+        SimCell::new(Scene::load(scene_file)?, SimCellConfig::default())
+    }
+
+    /// The twin of a scene: world, renderer (meshes uploaded), true arm at its home pose, and
+    /// its RMI controller listening on 127.0.0.1. The cell is not connected yet.
+    pub fn new(scene: Scene, config: SimCellConfig) -> Result<SimCell, SimCellError> {
+        let world = World::from_scene(&scene)?;
+        let geometry = true_geometry(&scene);
+        let tool = tool_from_scene(&scene);
+        let home = config
+            .home_joints_rad
+            .or(scene.robot.home_joints_rad)
+            .unwrap_or_else(|| default_home_joints(&scene, &world, &geometry));
+        let model = ArmModel::from_geometry(&geometry);
+        let cylinders = arm_cylinders(&model);
+        let arm = SimArm::new(SimArmConfig {
+            model,
+            world_from_base: scene.robot.world_from_base,
+            initial_joints_rad: home,
+            tcp_in_flange_mm: Point3::from(scene.tool.tcp_in_flange),
+            ..SimArmConfig::arc_mate_100ib()
+        })?;
+        let arm = SharedSimArm::new(arm);
+
+        let mut renderer = Renderer::new(config.render.clone())?;
+        let mut fixed = Vec::new();
+        for (_, mesh) in world.render_meshes() {
+            fixed.push(renderer.upload_mesh(&mesh)?);
+        }
+        let mut links = Vec::new();
+        for c in &cylinders {
+            let mesh = cylinder_mesh(&c.start_mm, &c.end_mm, c.radius_mm, 24);
+            links.push((
+                c.frame,
+                renderer.upload_mesh(&render_mesh(&mesh, BodyKind::Arm, 0.45))?,
+            ));
+        }
+        let (torch, markers) = tool_meshes(&scene.tool, &Isometry3::identity());
+        let mut flange = vec![renderer.upload_mesh(&render_mesh(&torch, BodyKind::Tool, 0.3))?];
+        if !markers.triangles.is_empty() {
+            flange.push(renderer.upload_mesh(&render_mesh(&markers, BodyKind::Marker, 1.0))?);
+        }
+
+        let server = RmiServer::start(
+            ServerConfig {
+                startup_port: 0,
+                session_port: 0,
+                speedup: f64::INFINITY,
+                controller: ControllerConfig {
+                    reading_model: geometry.clone(),
+                    tool: tool.clone(),
+                    initial_joints: home,
+                    ..ControllerConfig::default()
+                },
+            },
+            Box::new(arm.clone()),
+        )?;
+        let mut link = RmiLink::new(server.startup_addr(), config.client);
+        link.blend = config.blend;
+        let frames_captured = vec![0; scene.cameras.len()];
+        Ok(SimCell {
+            world,
+            renderer,
+            uploaded: Uploaded {
+                fixed,
+                links,
+                flange,
+            },
+            cylinders,
+            geometry,
+            tool,
+            arm,
+            server: Some(server),
+            link,
+            frames_captured,
+            last_samples: Vec::new(),
+            config,
+            scene,
+        })
+    }
+
+    /// The scene the twin was built from.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The twin's settings.
+    pub fn config(&self) -> &SimCellConfig {
+        &self.config
+    }
+
+    /// The adapter the cameras render on.
+    pub fn adapter(&self) -> String {
+        self.renderer.adapter().to_string()
+    }
+
+    /// The twin controller's startup address (127.0.0.1, ephemeral port): any RMI client may
+    /// connect there while the cell itself is disconnected.
+    pub fn controller_addr(&self) -> Option<std::net::SocketAddr> {
+        self.server.as_ref().map(RmiServer::startup_addr)
+    }
+
+    /// Ground truth (evaluator and tests only).
+    pub fn truth(&self) -> SimTruth<'_> {
+        SimTruth {
+            world: &self.world,
+            true_geometry: &self.geometry,
+            world_from_base: self.scene.robot.world_from_base,
+            tool: &self.tool,
+            tcp_samples: &self.last_samples,
+            cameras: &self.world.cameras,
+        }
+    }
+
+    /// Ground truth: the arm's joint readings now, straight from the multibody, rad.
+    pub fn true_joints(&self) -> JointsRad {
+        self.arm.lock().joints_rad()
+    }
+
+    /// Ground truth: `base_from_flange` now, from the multibody.
+    pub fn true_base_from_flange(&self) -> Isometry3<f64> {
+        self.arm.lock().base_from_flange()
+    }
+
+    /// Ground truth: the tool point now, in `base`, from the multibody, mm.
+    pub fn true_tcp_in_base(&self) -> Point3<f64> {
+        self.arm.lock().tcp_in_base_mm()
+    }
+
+    /// Ground truth: whether the laser's digital output is on at the controller.
+    pub fn laser_on(&self) -> bool {
+        self.server
+            .as_ref()
+            .is_some_and(|s| s.dout(self.scene.laser.dout))
+    }
+
+    /// The laser spots a capture now would draw (empty with the laser off): the beams' hits
+    /// with the arm at its true pose now.
+    pub fn laser_spots_now(&mut self) -> Result<Vec<LaserSpot>, CellError> {
+        let pose = self.arm_pose();
+        self.pose_occluders(&pose)?;
+        Ok(if self.laser_on() {
+            self.world.laser_spots(self.config.spot_intensity)
+        } else {
+            Vec::new()
+        })
+    }
+
+    /// Simulates a controller fault (tests): the twin's RMI server shuts down and closes the
+    /// session; the cell's next RMI call fails with [`CellError::Lost`]. Frames stay readable.
+    pub fn drop_controller(&mut self) {
+        if let Some(server) = self.server.take() {
+            server.shutdown();
+        }
+    }
+
+    fn arm_pose(&self) -> ArmPose {
+        let arm = self.arm.lock();
+        ArmPose {
+            base_from_links: arm.base_from_links(),
+            base_from_flange: arm.base_from_flange(),
+        }
+    }
+
+    /// Puts the arm's links, the torch and the markers into the world at `pose`.
+    fn pose_occluders(&mut self, pose: &ArmPose) -> Result<(), CellError> {
+        let world_from_base = self.scene.robot.world_from_base;
+        let segments: Vec<LinkSegment> = self
+            .cylinders
+            .iter()
+            .map(|c| {
+                let world_from_frame = world_from_base * pose.base_from(c.frame);
+                LinkSegment {
+                    start_in_world: world_from_frame * c.start_mm,
+                    end_in_world: world_from_frame * c.end_mm,
+                    radius_mm: c.radius_mm,
+                }
+            })
+            .collect();
+        let world_from_flange = world_from_base * pose.base_from_flange;
+        self.world
+            .set_arm(&segments, Some(&world_from_flange))
+            .map_err(|e| CellError::Lost {
+                operation: "capture".into(),
+                detail: format!("the arm's occluder meshes broke: {e}"),
+            })
+    }
+
+    /// Renders camera `camera` now, without sensor noise (tests, recordings).
+    pub fn render_clean(&mut self, camera: usize) -> Result<crate::sim::render::Frame, CellError> {
+        let invalid = |detail: String| CellError::InvalidRequest {
+            operation: "capture".into(),
+            detail,
+        };
+        let Some(pinhole) = self.world.cameras.get(camera).cloned() else {
+            return Err(invalid(format!(
+                "camera {camera} does not exist: the twin has cameras 0..{}",
+                self.world.cameras.len()
+            )));
+        };
+        let pose = self.arm_pose();
+        let spots = self.laser_spots_now()?;
+        let world_from_base = self.scene.robot.world_from_base;
+        let mut draws: Vec<Draw> = self
+            .uploaded
+            .fixed
+            .iter()
+            .map(|&id| Draw::at_rest(id))
+            .collect();
+        for &(frame, id) in &self.uploaded.links {
+            draws.push(Draw {
+                mesh: id,
+                world_from_mesh: world_from_base * pose.base_from(frame),
+            });
+        }
+        for &id in &self.uploaded.flange {
+            draws.push(Draw {
+                mesh: id,
+                world_from_mesh: world_from_base * pose.base_from(ArmFrame::Flange),
+            });
+        }
+        self.renderer
+            .render(&pinhole, &draws, &spots)
+            .map_err(|e| CellError::Retry {
+                operation: "capture".into(),
+                detail: e.to_string(),
+            })
+    }
+
+    /// The noise seed of frame `index` of a camera with seed `camera_seed`.
+    fn noise_seed(camera_seed: u64, index: u64) -> u64 {
+        let mut seed = [0u8; 32];
+        seed[..8].copy_from_slice(&camera_seed.to_le_bytes());
+        seed[8..16].copy_from_slice(&index.to_le_bytes());
+        ChaCha8Rng::from_seed(seed).next_u64()
+    }
+}
+
+impl Cell for SimCell {
+    fn connect(&mut self) -> Result<(), CellError> {
+        if self.server.is_none() {
+            return Err(CellError::Lost {
+                operation: "connect".into(),
+                detail: "the twin's controller is down (dropped): build a new SimCell".into(),
+            });
+        }
+        self.link.connect()
+    }
+
+    fn activate(&mut self) -> Result<(), CellError> {
+        self.link.activate()
+    }
+
+    fn deactivate(&mut self) -> Result<(), CellError> {
+        self.link.deactivate()
+    }
+
+    fn disconnect(&mut self) -> Result<(), CellError> {
+        self.link.disconnect()
+    }
+
+    fn describe(&self) -> CellDescription {
+        CellDescription {
+            name: format!("twin: {}", self.scene.file.display()),
+            camera_sizes_px: self
+                .world
+                .cameras
+                .iter()
+                .map(|c| (c.width_px, c.height_px))
+                .collect(),
+            laser_dout: self.scene.laser.dout,
+        }
+    }
+
+    fn capture(&mut self, camera: usize) -> Result<Frame, CellError> {
+        let frame = self.render_clean(camera)?;
+        let spec = &self.scene.cameras[camera];
+        let index = self.frames_captured[camera];
+        self.frames_captured[camera] += 1;
+        let mut gray = frame.gray();
+        add_sensor_noise(
+            &mut gray,
+            spec.noise_sigma,
+            Self::noise_seed(spec.seed, index),
+        )
+        .map_err(|e| CellError::InvalidRequest {
+            operation: "capture".into(),
+            detail: e.to_string(),
+        })?;
+        Ok(gray)
+    }
+
+    fn read_joints(&mut self) -> Result<JointsRad, CellError> {
+        self.link.read_joints()
+    }
+
+    fn write_output(&mut self, dout: u32, on: bool) -> Result<(), CellError> {
+        self.link.write_output(dout, on)
+    }
+
+    fn execute(&mut self, trajectory: &JointTrajectory) -> Result<ExecutionReport, CellError> {
+        check_joint_limits(trajectory, &JointLimits::arcmate_100ib())?;
+        // Start a fresh recording of the true tool path.
+        drop(self.arm.lock().take_samples());
+        let report = self.link.execute(trajectory);
+        self.last_samples = self.arm.lock().take_samples();
+        report
+    }
+
+    fn stop(&mut self) -> Result<(), CellError> {
+        self.link.stop()
+    }
+}

@@ -1,0 +1,255 @@
+//! The rapier arm behind the twin's RMI controller: [`SimArm`] implements the controller's
+//! [`ArmDrive`] (the one interface the controller drives), directly or shared behind a mutex
+//! ([`SharedSimArm`]) so that the twin reads the arm's true pose and its recorded tool path
+//! while the controller's thread drives it. Also the one conversion from the arm's true
+//! geometry as `robot` describes it ([`ArmGeometry`], seeded errors included) to the
+//! multibody's [`ArmModel`], so that the rapier arm and the controller's Cartesian readout use
+//! the same true geometry.
+//!
+//! Mapping of the controller's calls onto the arm's setpoint generator:
+//! - `command(target, speeds)`: one synchronized rest-to-rest move whose speed fraction is the
+//!   largest of the commanded joint speeds over the joint speed limits (the controller gives
+//!   speeds in proportion to each joint's distance, so the limiting joint sets the fraction);
+//! - `track(position, velocity)`: a streamed waypoint reached one controller tick
+//!   ([`TICK_S`]) later; the generator derives the velocity from consecutive waypoints;
+//! - `is_settled()`: no motion queued, every joint within [`SETTLED_TOLERANCE_RAD`] of the
+//!   final target and slower than that per 10 ms.
+
+use std::sync::{Arc, Mutex, MutexGuard};
+
+use super::{ArmModel, SimArm, Timing};
+use crate::robot::{ArmGeometry, Joints};
+use crate::sim::controller::{ArmDrive, TICK_S};
+
+/// How close to its target (rad, every joint) the rapier arm must be, and how still, to count
+/// as settled: 2e-6 rad is 2 micrometres at a metre's reach, well inside the controller's FINE
+/// in-position band.
+pub const SETTLED_TOLERANCE_RAD: f64 = 2e-6;
+
+impl ArmModel {
+    /// The multibody model of an arm geometry: joint origins, axes, zero offsets and the
+    /// faceplate frame from `geometry` (the twin's true arm: `ArmGeometry::with_errors`),
+    /// joint limits, speeds, accelerations and inertias of [`ArmModel::arc_mate_100ib`]. The
+    /// two forward kinematics agree (tested).
+    pub fn from_geometry(geometry: &ArmGeometry) -> ArmModel {
+        let mut model = ArmModel::arc_mate_100ib();
+        for (i, joint) in geometry.joints.iter().enumerate() {
+            model.joint_origins_mm[i] = joint.origin_mm;
+            model.joint_axes[i] = joint.axis;
+            model.joint_zero_offsets_rad[i] = joint.zero_offset_rad;
+        }
+        model.flange_offset_mm = geometry.link6_from_flange.translation.vector;
+        model.flange_rotation = geometry.link6_from_flange.rotation;
+        model
+    }
+}
+
+/// The speed fraction of a synchronized move: the largest commanded speed over its limit, in
+/// (0, 1]; 1 when no joint has a usable speed (nothing to move, or nonsense speeds).
+fn speed_fraction(speed_rad_s: &Joints, limits_rad_s: &Joints) -> f64 {
+    let fraction = speed_rad_s
+        .iter()
+        .zip(limits_rad_s)
+        .map(|(speed, limit)| speed / limit)
+        .filter(|f| f.is_finite() && *f > 0.0)
+        .fold(0.0, f64::max);
+    if fraction > 0.0 {
+        fraction.min(1.0)
+    } else {
+        1.0
+    }
+}
+
+impl ArmDrive for SimArm {
+    fn joints(&self) -> Joints {
+        self.joints_rad()
+    }
+
+    fn velocities(&self) -> Joints {
+        self.joint_velocities_rad_s()
+    }
+
+    fn command(&mut self, target: &Joints, speed_rad_s: &Joints) {
+        let fraction = speed_fraction(speed_rad_s, &self.model().speed_limits_rad_s);
+        // A target out of the limits is refused by the arm and kept as its last error; the
+        // controller checks every target before it commands it.
+        self.set_target(*target, fraction);
+    }
+
+    fn track(&mut self, position: &Joints, _velocity: &Joints) {
+        // Refused only for a position out of the limits, which the controller never streams
+        // (it checks every path point on admission); the arm then holds where it is.
+        let _ = self.push_waypoint(*position, Timing::Duration(TICK_S));
+    }
+
+    fn step(&mut self, dt_s: f64) {
+        SimArm::step(self, dt_s);
+    }
+
+    fn stop(&mut self) {
+        SimArm::stop(self);
+    }
+
+    fn is_settled(&self) -> bool {
+        self.is_settled_within(SETTLED_TOLERANCE_RAD)
+    }
+}
+
+/// A [`SimArm`] shared between the controller (which drives it through [`ArmDrive`]) and the
+/// twin (which reads its true link poses and recorded samples). Clones share the arm.
+#[derive(Clone)]
+pub struct SharedSimArm(Arc<Mutex<SimArm>>);
+
+impl std::fmt::Debug for SharedSimArm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SharedSimArm").finish_non_exhaustive()
+    }
+}
+
+impl SharedSimArm {
+    /// Shares `arm`.
+    pub fn new(arm: SimArm) -> Self {
+        Self(Arc::new(Mutex::new(arm)))
+    }
+
+    /// The arm, locked (a panic elsewhere while holding it does not make it unreadable).
+    pub fn lock(&self) -> MutexGuard<'_, SimArm> {
+        self.0
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+}
+
+impl ArmDrive for SharedSimArm {
+    fn joints(&self) -> Joints {
+        ArmDrive::joints(&*self.lock())
+    }
+
+    fn velocities(&self) -> Joints {
+        ArmDrive::velocities(&*self.lock())
+    }
+
+    fn command(&mut self, target: &Joints, speed_rad_s: &Joints) {
+        ArmDrive::command(&mut *self.lock(), target, speed_rad_s);
+    }
+
+    fn track(&mut self, position: &Joints, velocity: &Joints) {
+        ArmDrive::track(&mut *self.lock(), position, velocity);
+    }
+
+    fn step(&mut self, dt_s: f64) {
+        ArmDrive::step(&mut *self.lock(), dt_s);
+    }
+
+    fn stop(&mut self) {
+        ArmDrive::stop(&mut *self.lock());
+    }
+
+    fn is_settled(&self) -> bool {
+        ArmDrive::is_settled(&*self.lock())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::Tool;
+    use crate::sim::arm::SimArmConfig;
+    use crate::sim::controller::{ControllerConfig, ControllerCore};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn model_from_true_geometry_has_the_same_forward_kinematics() {
+        // The planner-side kinematics (robot) and the multibody's composed transforms (sim)
+        // are independent implementations: on the seeded true arm they must agree.
+        let geometry = ArmGeometry::with_errors(11, 0.5, 0.05);
+        let model = ArmModel::from_geometry(&geometry);
+        let nominal = ArmModel::arc_mate_100ib();
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut worst_mm: f64 = 0.0;
+        let mut off_nominal_mm: f64 = 0.0;
+        for _ in 0..200 {
+            let q: Joints = std::array::from_fn(|j| {
+                rng.random_range(model.joint_min_rad[j]..model.joint_max_rad[j])
+            });
+            let robot = geometry.base_from_flange(&q);
+            let sim = model.base_from_flange(&q);
+            for p in [
+                nalgebra::Point3::origin(),
+                nalgebra::Point3::new(0.0, 0.0, 220.0),
+                nalgebra::Point3::new(100.0, 0.0, 0.0),
+            ] {
+                worst_mm = worst_mm.max((robot * p - sim * p).norm());
+            }
+            off_nominal_mm = off_nominal_mm.max(
+                (nominal.base_from_flange(&q) * nalgebra::Point3::origin()
+                    - sim * nalgebra::Point3::origin())
+                .norm(),
+            );
+        }
+        assert!(worst_mm < 1e-9, "robot and sim FK differ by {worst_mm} mm");
+        // The seeded errors are really there (0.5 mm links, 0.05 deg zeros: about a mm).
+        assert!(off_nominal_mm > 0.2, "{off_nominal_mm}");
+        assert!(model.validate().is_ok());
+    }
+
+    #[test]
+    fn speed_fraction_is_the_limiting_joint_over_its_limit() {
+        let limits = [2.0; 6];
+        assert_eq!(
+            speed_fraction(&[0.5, 1.0, 0.2, 0.0, 0.0, 0.0], &limits),
+            0.5
+        );
+        assert_eq!(
+            speed_fraction(&[4.0, 0.0, 0.0, 0.0, 0.0, 0.0], &limits),
+            1.0
+        );
+        assert_eq!(speed_fraction(&[0.0; 6], &limits), 1.0);
+        assert_eq!(speed_fraction(&[f64::NAN; 6], &limits), 1.0);
+    }
+
+    #[test]
+    fn the_controller_drives_the_rapier_arm_onto_a_joint_target() {
+        // The controller's FINE joint move, ticked at 250 Hz, ends settled on the target within
+        // 0.001 degrees (issue 5's read-back figure), in about the trapezoid's time.
+        let geometry = ArmGeometry::with_errors(11, 0.5, 0.05);
+        let arm = SimArm::new(SimArmConfig {
+            model: ArmModel::from_geometry(&geometry),
+            ..SimArmConfig::arc_mate_100ib()
+        })
+        .unwrap();
+        let shared = SharedSimArm::new(arm);
+        let config = ControllerConfig {
+            reading_model: geometry,
+            tool: Tool::default(),
+            ..ControllerConfig::default()
+        };
+        let mut core = ControllerCore::new(config, Box::new(shared.clone()));
+        let (reply, _) = core.handle_line(r#"{"Command":"FRC_Initialize","GroupMask":1}"#, 0);
+        assert_eq!(reply.unwrap()["ErrorID"], 0);
+        let line = r#"{"Instruction":"FRC_JointMotionJRep","SequenceID":1,"JointAngle":{"J1":20.0,"J2":10.0,"J3":-5.0,"J4":30.0,"J5":-20.0,"J6":45.0},"SpeedType":"Percent","Speed":50,"TermType":"FINE","TermValue":0}"#;
+        let (reply, _) = core.handle_line(line, 0);
+        assert!(reply.is_none(), "{reply:?}");
+        let mut done_s = None;
+        for tick in 0..2000 {
+            let replies = core.tick();
+            if let Some(reply) = replies.first() {
+                assert_eq!(reply["ErrorID"], 0, "{reply:?}");
+                done_s = Some(tick as f64 * TICK_S);
+                break;
+            }
+        }
+        let done_s = done_s.expect("the move never completed");
+        // Fanuc J3 is against the horizon: ours is J3 + J2.
+        let target = [20.0, 10.0, 5.0, 30.0, -20.0, 45.0].map(f64::to_radians);
+        let joints = shared.lock().joints_rad();
+        for j in 0..6 {
+            let error_deg = (joints[j] - target[j]).abs().to_degrees();
+            assert!(error_deg < 0.001, "J{} off by {error_deg} deg", j + 1);
+        }
+        // J6 moves 45 deg, the limiting joint at half speed: about 0.3 s plus ramps.
+        assert!(done_s < 1.5, "took {done_s} s");
+        assert!(!core.is_busy());
+    }
+}

@@ -1,0 +1,220 @@
+//! The twin through the `CellSession` lifecycle, over RMI: frames and joints readable before
+//! activation, a joint trajectory executed by the rapier arm and read back, the laser switched
+//! by its digital output changing exactly the spot pixels, an out-of-limit waypoint refused
+//! with the arm not moving, and a dropped controller reported as `CellError::Lost`.
+//! Figures are checked against the robot module's forward kinematics of the true geometry
+//! (independent of the rapier multibody) and the pinhole projection of the world's raycasts.
+
+use geoloop::cell::{CellError, CellSession, JointTrajectory, JointWaypoint, SimCell};
+use geoloop::sim::world::Visibility;
+use nalgebra::{Point2, Point3};
+
+const SCENE: &str = "scenes/sphere_square30.toml";
+
+/// Distance from `p` to the polyline through `points`, mm.
+fn distance_to_polyline(p: &Point3<f64>, points: &[Point3<f64>]) -> f64 {
+    points
+        .windows(2)
+        .map(|w| {
+            let d = w[1] - w[0];
+            let t = if d.norm_squared() > 0.0 {
+                ((p - w[0]).dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (p - (w[0] + d * t)).norm()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Largest gain of `on` over `off` in the 3x3 pixels around pixel position (u, v) (the
+/// cameras' convention: pixel (i, j) covers [i, i+1) x [j, j+1)).
+fn gain_near(on: &image::GrayImage, off: &image::GrayImage, uv: &Point2<f64>) -> i32 {
+    let (i, j) = (uv.x.floor() as i64, uv.y.floor() as i64);
+    let mut best = i32::MIN;
+    for dj in -1..=1 {
+        for di in -1..=1 {
+            let (u, v) = ((i + di) as u32, (j + dj) as u32);
+            best = best.max(i32::from(on.get_pixel(u, v)[0]) - i32::from(off.get_pixel(u, v)[0]));
+        }
+    }
+    best
+}
+
+#[test]
+fn the_twin_runs_the_lifecycle_over_rmi() {
+    let cell = SimCell::load(SCENE).unwrap();
+    let home = cell.true_joints();
+
+    // Connected: states readable, frames too.
+    let mut connected = CellSession::connect(cell).unwrap();
+    let description = connected.describe();
+    assert_eq!(description.camera_sizes_px, vec![(640, 480), (640, 480)]);
+    assert_eq!(description.laser_dout, 1);
+    let joints = connected.read_joints().unwrap();
+    for j in 0..6 {
+        assert!((joints[j] - home[j]).abs() < 1e-6, "J{} {joints:?}", j + 1);
+    }
+    let off = connected.capture(0).unwrap();
+    assert_eq!(off.dimensions(), (640, 480));
+
+    // Active: the laser's output adds the spots, exactly where the true hits project.
+    let mut active = connected.activate().map_err(|(_, e)| e).unwrap();
+    active.set_laser(true).unwrap();
+    let on = active.capture(0).unwrap();
+    active.set_laser(false).unwrap();
+    let off_again = active.capture(0).unwrap();
+    let truth = active.backend().truth();
+    let camera = &truth.cameras[0];
+    let spots: Vec<Point2<f64>> = truth
+        .world
+        .laser_beams()
+        .iter()
+        .filter_map(|b| b.hit)
+        .filter(|h| {
+            truth
+                .world
+                .visibility(camera, &h.point_in_world, &h.normal_in_world)
+                == Visibility::Visible
+        })
+        .map(|h| camera.project(&h.point_in_world).unwrap())
+        .collect();
+    assert!(spots.len() >= 40, "{} spots visible", spots.len());
+    // Each spot lights a pixel by far more than the noise (sigma 2) could.
+    let lit = spots
+        .iter()
+        .filter(|uv| gain_near(&on, &off, uv) > 40)
+        .count();
+    assert_eq!(lit, spots.len(), "{lit} of {} spots lit", spots.len());
+    // Laser off again: no spot is lit (the frames differ only by noise).
+    assert!(spots.iter().all(|uv| gain_near(&off_again, &off, uv) < 20));
+    // Frames carry fresh noise each capture, seeded: not identical.
+    assert_ne!(off, off_again);
+
+    // A trajectory over RMI: 20 waypoints, J1 +6 deg, J2 +4 deg, J5 -5 deg over 1 s.
+    let target = {
+        let mut t = home;
+        t[0] += 6f64.to_radians();
+        t[1] += 4f64.to_radians();
+        t[4] -= 5f64.to_radians();
+        t
+    };
+    let n = 20;
+    let waypoints: Vec<JointWaypoint> = (1..=n)
+        .map(|k| {
+            let s = k as f64 / n as f64;
+            JointWaypoint {
+                joints_rad: std::array::from_fn(|j| home[j] + s * (target[j] - home[j])),
+                duration_s: 1.0 / n as f64,
+                process: false,
+            }
+        })
+        .collect();
+    let trajectory = JointTrajectory {
+        waypoints: waypoints.clone(),
+    };
+    let report = active.execute(&trajectory).unwrap();
+    assert_eq!(report.waypoints_done, n);
+    let back = active.read_joints().unwrap();
+    for j in 0..6 {
+        let error_deg = (back[j] - target[j]).abs().to_degrees();
+        assert!(
+            error_deg < 0.001,
+            "J{} read back {error_deg} deg off",
+            j + 1
+        );
+        assert!((report.final_joints_rad[j] - back[j]).abs() < 1e-9);
+    }
+    // The true tool path, from the multibody, against the robot module's FK of the true
+    // geometry at the waypoints: it ends on the last one and never strays from the polyline.
+    let truth = active.backend().truth();
+    let fk = |q: &[f64; 6]| {
+        truth
+            .true_geometry
+            .base_from_tcp(q, truth.tool)
+            .transform_point(&Point3::origin())
+    };
+    let mut polyline = vec![fk(&home)];
+    polyline.extend(waypoints.iter().map(|w| fk(&w.joints_rad)));
+    let samples = truth.tcp_samples;
+    assert!(samples.len() > 50, "{} samples", samples.len());
+    assert!(samples.windows(2).all(|w| w[1].time_s > w[0].time_s));
+    let last = samples.last().unwrap();
+    let end_error_mm = (last.tcp_in_base_mm - fk(&target)).norm();
+    let worst_mm = samples
+        .iter()
+        .map(|s| distance_to_polyline(&s.tcp_in_base_mm, &polyline))
+        .fold(0.0, f64::max);
+    let travel_mm = (fk(&target) - fk(&home)).norm();
+    println!(
+        "executed {n} waypoints ({travel_mm:.1} mm of travel) in {:.3} s simulated: end {end_error_mm:.4} mm off, at most {worst_mm:.4} mm from the waypoint polyline",
+        last.time_s - samples[0].time_s
+    );
+    assert!(end_error_mm < 0.01, "{end_error_mm} mm");
+    assert!(worst_mm < 0.5, "{worst_mm} mm");
+
+    // An out-of-limit waypoint: refused before anything is sent, the arm stays put.
+    let before = active.backend().true_joints();
+    let mut beyond = target;
+    beyond[1] = 170f64.to_radians();
+    let bad = JointTrajectory {
+        waypoints: vec![
+            waypoints[0],
+            JointWaypoint {
+                joints_rad: beyond,
+                duration_s: 0.5,
+                process: false,
+            },
+        ],
+    };
+    let error = active.execute(&bad).unwrap_err();
+    assert_eq!(
+        error.to_string(),
+        "invalid request to execute: waypoint 1: joint J2 = 170.000 deg is outside its limits -90.0..160.0 deg; nothing was sent"
+    );
+    std::thread::sleep(std::time::Duration::from_millis(50));
+    let after = active.backend().true_joints();
+    for j in 0..6 {
+        assert!(
+            (after[j] - before[j]).abs() < geoloop::sim::arm::SETTLED_TOLERANCE_RAD,
+            "J{} moved",
+            j + 1
+        );
+    }
+    let cell = active.deactivate().unwrap().disconnect().unwrap();
+    assert!(!cell.laser_on());
+}
+
+#[test]
+fn a_dropped_controller_is_reported_as_lost_and_frames_stay_readable() {
+    let cell = SimCell::load(SCENE).unwrap();
+    let mut active = CellSession::connect(cell)
+        .unwrap()
+        .activate()
+        .map_err(|(_, e)| e)
+        .unwrap();
+    active.read_joints().unwrap();
+    // Reach into the twin (tests only) and kill its controller.
+    let mut cell = active.deactivate().unwrap().disconnect().unwrap();
+    use geoloop::cell::Cell;
+    cell.connect().unwrap();
+    cell.drop_controller();
+    let error = cell.read_joints().unwrap_err();
+    assert!(matches!(error, CellError::Lost { .. }), "{error}");
+    assert!(
+        error
+            .to_string()
+            .starts_with("read_joints failed, the cell is lost: "),
+        "{error}"
+    );
+    assert!(!error.is_retryable());
+    // The cameras do not need the controller.
+    assert_eq!(cell.capture(1).unwrap().dimensions(), (640, 480));
+    // The session is gone; a new one cannot be opened either.
+    assert!(cell.disconnect().is_err());
+    let error = cell.connect().unwrap_err();
+    assert_eq!(
+        error.to_string(),
+        "connect failed, the cell is lost: the twin's controller is down (dropped): build a new SimCell"
+    );
+}
