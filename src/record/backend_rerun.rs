@@ -37,6 +37,9 @@ impl Stream {
                 path: path.to_path_buf(),
                 reason: error.to_string(),
             })?;
+        // Only the `step` and `time` timelines: no wall-clock `log_time`, whose values would
+        // differ on every run and crowd the viewer's timeline picker.
+        rec.set_log_time_enabled(false);
         let stream = Stream { rec };
         stream
             .rec

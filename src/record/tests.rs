@@ -15,7 +15,7 @@ fn placement() -> Isometry3<f64> {
 
 fn triangles(mesh: &SurfaceMesh) -> impl Iterator<Item = [Vector3<f64>; 3]> + '_ {
     mesh.indices.chunks_exact(3).map(|t| {
-        t.map(|index| {
+        [t[0], t[1], t[2]].map(|index| {
             let p = mesh.positions_mm[index as usize];
             Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))
         })
