@@ -107,7 +107,7 @@ impl Recorder {
             }
             check_finite(entity, "normals", normals)?;
         }
-        if indices.is_empty() || indices.len() % 3 != 0 {
+        if indices.is_empty() || !indices.len().is_multiple_of(3) {
             return Err(invalid(format!(
                 "{} triangle indices; accepted: a non-zero multiple of 3",
                 indices.len()

@@ -114,6 +114,12 @@ fn entity_helpers_follow_the_documented_layout() {
 }
 
 #[test]
+fn a_recorder_can_be_shared_with_an_observer_on_another_thread() {
+    fn assert_send_sync<T: Send + Sync>() {}
+    assert_send_sync::<Recorder>();
+}
+
+#[test]
 fn not_built_error_says_how_to_fix_it() {
     assert_eq!(
         RecordError::NotBuilt.to_string(),
