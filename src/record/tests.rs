@@ -319,6 +319,20 @@ mod with_rerun {
     }
 
     #[test]
+    fn a_recorder_dropped_without_finish_still_leaves_a_readable_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("aborted.rrd");
+        {
+            let recorder = Recorder::create(&path, "geoloop").unwrap();
+            recorder
+                .log_points3d(BASE_SPOTS, &circle(5.0, 3), 1.0, [0, 0, 255, 255])
+                .unwrap();
+        }
+        let summary = read_recording(&path).unwrap();
+        assert_eq!(summary.entities[BASE_SPOTS].rows, 1);
+    }
+
+    #[test]
     fn an_unwritable_path_is_a_create_error() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("no_such_folder").join("run.rrd");
