@@ -1,0 +1,226 @@
+//! Generated mesh workpieces unlike the analytic ones, shipped as `scenes/meshes/*.stl` for
+//! what-if runs on mesh scenes (issue 7):
+//!
+//! - [`RidgedPanel`]: a plate whose top carries parallel ridges along y of height growing
+//!   along y: z = A(y) (r(x) - 1), r(x) = ((1 + cos(2 pi x / L)) / 2)^2,
+//!   A(y) = A0 (1 + y / (2 W)); the crest through the origin. Not developable (A varies).
+//! - [`PipeElbow`]: a 90 degree pipe elbow (a torus section with a wall) lying with its bend in
+//!   the horizontal plane: the outer surface P(a, b) = C + (Rb + r cos b) e_r(a) + r sin b z,
+//!   e_r(a) = (cos a, sin a, 0), C = (-Rb, 0, -r), a in [-45, 45] degrees; the crown (b = 90
+//!   degrees, a = 0) at the origin, the pipe axis there along y. Positive Gaussian curvature on
+//!   the outside of the bend, negative inside, zero along the crown.
+//!
+//! Regenerate the files with `cargo run --example gen_truth_parts` (a test checks that the
+//! shipped files match these generators byte for byte).
+
+use std::f64::consts::{FRAC_PI_4, TAU};
+
+use nalgebra::{Point3, Vector3};
+
+use crate::sim::world::mesh::Mesh;
+
+/// The ridged panel (mm).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RidgedPanel {
+    pub length_mm: f64,
+    pub width_mm: f64,
+    pub thickness_mm: f64,
+    /// A0: ridge height at y = 0.
+    pub ridge_height_mm: f64,
+    /// L: ridge spacing along x.
+    pub ridge_spacing_mm: f64,
+    /// Grid step of the top surface.
+    pub step_mm: f64,
+}
+
+impl Default for RidgedPanel {
+    /// The shipped panel: 240 x 180 x 4 mm, 6 mm ridges 120 mm apart, 1.5 mm grid.
+    fn default() -> RidgedPanel {
+        RidgedPanel {
+            length_mm: 240.0,
+            width_mm: 180.0,
+            thickness_mm: 4.0,
+            ridge_height_mm: 6.0,
+            ridge_spacing_mm: 120.0,
+            step_mm: 1.5,
+        }
+    }
+}
+
+/// The 80-byte header text of the shipped ridged panel STL.
+pub const RIDGED_PANEL_STL_HEADER: &str =
+    "geoloop ridged panel 240x180x4 mm, ridges 6 mm (1 + y/360), 120 mm apart, step 1.5 mm";
+
+impl RidgedPanel {
+    /// Height of the top surface at (x, y), panel frame.
+    pub fn height_mm(&self, x: f64, y: f64) -> f64 {
+        let c = (1.0 + (TAU * x / self.ridge_spacing_mm).cos()) / 2.0;
+        self.ridge_amplitude_mm(y) * (c * c - 1.0)
+    }
+
+    fn ridge_amplitude_mm(&self, y: f64) -> f64 {
+        self.ridge_height_mm * (1.0 + y / (2.0 * self.width_mm))
+    }
+
+    /// The closed panel mesh: top grid, side walls, flat bottom.
+    pub fn mesh(&self) -> Mesh {
+        let z_bottom = -1.25 * self.ridge_height_mm - self.thickness_mm;
+        heightfield_plate(
+            self.length_mm,
+            self.width_mm,
+            self.step_mm,
+            z_bottom,
+            |x, y| self.height_mm(x, y),
+        )
+    }
+}
+
+/// A closed plate: the top z = h(x, y) on a grid over length x width centred on the origin
+/// (alternating diagonals), vertical side walls down to `z_bottom`, and a flat bottom (a fan
+/// from its centre). Counter-clockwise seen from outside.
+pub fn heightfield_plate(
+    length_mm: f64,
+    width_mm: f64,
+    step_mm: f64,
+    z_bottom: f64,
+    height_mm: impl Fn(f64, f64) -> f64,
+) -> Mesh {
+    let ns = ((length_mm / step_mm).ceil() as usize).max(1);
+    let nt = ((width_mm / step_mm).ceil() as usize).max(1);
+    let x_of = |i: usize| -length_mm / 2.0 + length_mm * i as f64 / ns as f64;
+    let y_of = |j: usize| -width_mm / 2.0 + width_mm * j as f64 / nt as f64;
+    let id = |i: usize, j: usize| (j * (ns + 1) + i) as u32;
+    let mut top = Mesh::default();
+    for j in 0..=nt {
+        for i in 0..=ns {
+            let (x, y) = (x_of(i), y_of(j));
+            top.vertices.push(Point3::new(x, y, height_mm(x, y)));
+        }
+    }
+    for j in 0..nt {
+        for i in 0..ns {
+            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+            if (i + j) % 2 == 0 {
+                top.triangles.extend([[a, b, c], [a, c, d]]);
+            } else {
+                top.triangles.extend([[a, b, d], [b, c, d]]);
+            }
+        }
+    }
+    let mut boundary: Vec<usize> = Vec::new();
+    boundary.extend((0..ns).map(|i| id(i, 0) as usize));
+    boundary.extend((0..nt).map(|j| id(ns, j) as usize));
+    boundary.extend((1..=ns).rev().map(|i| id(i, nt) as usize));
+    boundary.extend((1..=nt).rev().map(|j| id(0, j) as usize));
+    let m = boundary.len() as u32;
+    // Bottom ring after the top grid, then the bottom centre.
+    let ring0 = top.vertices.len() as u32;
+    for &k in &boundary {
+        let p = top.vertices[k];
+        top.vertices.push(Point3::new(p.x, p.y, z_bottom));
+    }
+    let centre = top.vertices.len() as u32;
+    top.vertices.push(Point3::new(0.0, 0.0, z_bottom));
+    for k in 0..m {
+        let (t0, t1) = (
+            boundary[k as usize] as u32,
+            boundary[((k + 1) % m) as usize] as u32,
+        );
+        let (b0, b1) = (ring0 + k, ring0 + (k + 1) % m);
+        top.triangles.extend([[t0, b0, b1], [t0, b1, t1]]);
+        top.triangles.push([centre, b1, b0]);
+    }
+    top.normals = top.vertex_normals();
+    top
+}
+
+/// The pipe elbow (mm).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PipeElbow {
+    /// Rb: radius of the pipe axis about the bend centre.
+    pub bend_radius_mm: f64,
+    /// r: outer radius of the pipe.
+    pub pipe_radius_mm: f64,
+    pub wall_mm: f64,
+    /// Steps along the 90 degree sweep (outer surface).
+    pub sweep_steps: usize,
+    /// Steps around the pipe.
+    pub around_steps: usize,
+}
+
+impl Default for PipeElbow {
+    /// The shipped elbow: bend radius 160 mm, pipe radius 50 mm, 4 mm wall; 120 x 160 steps
+    /// (about 2 mm on the crown).
+    fn default() -> PipeElbow {
+        PipeElbow {
+            bend_radius_mm: 160.0,
+            pipe_radius_mm: 50.0,
+            wall_mm: 4.0,
+            sweep_steps: 120,
+            around_steps: 160,
+        }
+    }
+}
+
+/// The 80-byte header text of the shipped pipe elbow STL.
+pub const PIPE_ELBOW_STL_HEADER: &str =
+    "geoloop pipe elbow 90 deg, bend radius 160 mm, pipe radius 50 mm, wall 4 mm, 120x160";
+
+impl PipeElbow {
+    /// The point and outward normal of the pipe surface of radius `radius_mm` at sweep angle
+    /// `a` and angle `b` around the pipe (b = 90 degrees at the top).
+    pub fn point_at(&self, radius_mm: f64, a: f64, b: f64) -> (Point3<f64>, Vector3<f64>) {
+        let e_r = Vector3::new(a.cos(), a.sin(), 0.0);
+        let c = Point3::new(-self.bend_radius_mm, 0.0, -self.pipe_radius_mm);
+        let p = c
+            + e_r * (self.bend_radius_mm + radius_mm * b.cos())
+            + Vector3::z() * (radius_mm * b.sin());
+        (p, e_r * b.cos() + Vector3::z() * b.sin())
+    }
+
+    /// The closed elbow: outer surface, inner surface (coarser along the sweep), end rings.
+    pub fn mesh(&self) -> Mesh {
+        let nb = self.around_steps.max(3);
+        let na_out = self.sweep_steps.max(1);
+        let na_in = (na_out / 10).max(1);
+        let r_in = self.pipe_radius_mm - self.wall_mm;
+        let a_of = |i: usize, n: usize| -FRAC_PI_4 + 2.0 * FRAC_PI_4 * i as f64 / n as f64;
+        let b_of = |j: usize| TAU * j as f64 / nb as f64;
+        let mut mesh = Mesh::default();
+        let mut surface = |radius: f64, na: usize, outward: bool, mesh: &mut Mesh| -> u32 {
+            let first = mesh.vertices.len() as u32;
+            for i in 0..=na {
+                for j in 0..nb {
+                    mesh.vertices
+                        .push(self.point_at(radius, a_of(i, na), b_of(j)).0);
+                }
+            }
+            let id = |i: usize, j: usize| first + (i * nb + j % nb) as u32;
+            for i in 0..na {
+                for j in 0..nb {
+                    let (p, q, r, s) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+                    if outward {
+                        mesh.triangles.extend([[p, q, r], [p, r, s]]);
+                    } else {
+                        mesh.triangles.extend([[p, r, q], [p, s, r]]);
+                    }
+                }
+            }
+            first
+        };
+        let outer = surface(self.pipe_radius_mm, na_out, true, &mut mesh);
+        let inner = surface(r_in, na_in, false, &mut mesh);
+        // End rings: at a = -45 degrees facing -e_a, at +45 degrees facing +e_a.
+        for j in 0..nb {
+            let j1 = (j + 1) % nb;
+            let (o0, o1) = (outer + j as u32, outer + j1 as u32);
+            let (n0, n1) = (inner + j as u32, inner + j1 as u32);
+            mesh.triangles.extend([[o0, n0, n1], [o0, n1, o1]]);
+            let (o0, o1) = (o0 + (na_out * nb) as u32, o1 + (na_out * nb) as u32);
+            let (n0, n1) = (n0 + (na_in * nb) as u32, n1 + (na_in * nb) as u32);
+            mesh.triangles.extend([[o0, o1, n1], [o0, n1, n0]]);
+        }
+        mesh.normals = mesh.vertex_normals();
+        mesh
+    }
+}
