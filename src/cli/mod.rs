@@ -2,6 +2,7 @@
 
 pub mod plan;
 pub mod serve;
+pub mod trace;
 
 use clap::{Parser, Subcommand};
 
@@ -19,6 +20,8 @@ pub enum Command {
     Serve(serve::ServeArgs),
     /// Map a CAD path onto an analytic surface and report the closure.
     Plan(plan::PlanArgs),
+    /// Trace one geodesic on a mesh file (STL or OBJ) and print where it ends.
+    Trace(trace::TraceArgs),
 }
 
 /// Run the command line: the binary's only call into the library.
@@ -28,6 +31,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(command) => match command {
             Command::Serve(args) => serve::run(&args),
             Command::Plan(args) => plan::run(&args),
+            Command::Trace(args) => trace::run(&args),
         },
     }
 }

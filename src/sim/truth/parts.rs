@@ -187,7 +187,7 @@ impl PipeElbow {
         let a_of = |i: usize, n: usize| -FRAC_PI_4 + 2.0 * FRAC_PI_4 * i as f64 / n as f64;
         let b_of = |j: usize| TAU * j as f64 / nb as f64;
         let mut mesh = Mesh::default();
-        let mut surface = |radius: f64, na: usize, outward: bool, mesh: &mut Mesh| -> u32 {
+        let surface = |radius: f64, na: usize, outward: bool, mesh: &mut Mesh| -> u32 {
             let first = mesh.vertices.len() as u32;
             for i in 0..=na {
                 for j in 0..nb {
@@ -215,10 +215,10 @@ impl PipeElbow {
             let j1 = (j + 1) % nb;
             let (o0, o1) = (outer + j as u32, outer + j1 as u32);
             let (n0, n1) = (inner + j as u32, inner + j1 as u32);
-            mesh.triangles.extend([[o0, n0, n1], [o0, n1, o1]]);
+            mesh.triangles.extend([[o0, n1, n0], [o0, o1, n1]]);
             let (o0, o1) = (o0 + (na_out * nb) as u32, o1 + (na_out * nb) as u32);
             let (n0, n1) = (n0 + (na_in * nb) as u32, n1 + (na_in * nb) as u32);
-            mesh.triangles.extend([[o0, o1, n1], [o0, n1, n0]]);
+            mesh.triangles.extend([[o0, n0, n1], [o0, n1, o1]]);
         }
         mesh.normals = mesh.vertex_normals();
         mesh
