@@ -472,6 +472,7 @@ fn cylinder_mesh_closes_naive_closed_paths() {
     let steps = plate_steps_mm(Some(120.0), None, 0.0018, 5.0);
     let plate = plate_mesh(&s, 200.0, 160.0, 4.0, steps);
     let surface = MeshSurface::new(&plate, "cylinder plate").unwrap();
+    assert_eq!(surface.boundary_edge_count(), 0, "plate_mesh is closed");
     let square = CadPath::load(&repo("scenes/paths/square30.toml")).unwrap();
     let triangle = CadPath::new(vec![
         segment(40.0, 10.0),

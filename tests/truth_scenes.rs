@@ -59,12 +59,19 @@ fn generated_parts_are_closed_and_outward() {
     let mesh = elbow.mesh();
     let (rb, r, r_in) = (160.0, 50.0, 46.0);
     let exact = std::f64::consts::FRAC_PI_2 * rb * std::f64::consts::PI * (r * r - r_in * r_in);
+    // The inner surface is cut in 7.5 degree steps along the bend: its chords shrink the bore
+    // by O(step^2) (measured +1.5% on the wall's volume).
     let v = volume(&mesh);
     assert!(
-        (v - exact).abs() < 0.01 * exact,
+        (v - exact).abs() < 0.02 * exact,
         "elbow volume {v} vs {exact}"
     );
-    MeshSurface::new(&mesh, "elbow").unwrap();
+    assert_eq!(
+        MeshSurface::new(&mesh, "elbow")
+            .unwrap()
+            .boundary_edge_count(),
+        0
+    );
     let panel = RidgedPanel::default();
     let mesh = panel.mesh();
     // Volume over the bottom plane z = -11.5: the mean of the top height is
@@ -76,7 +83,12 @@ fn generated_parts_are_closed_and_outward() {
         (v - exact).abs() < 1e-3 * exact,
         "panel volume {v} vs {exact}"
     );
-    MeshSurface::new(&mesh, "panel").unwrap();
+    assert_eq!(
+        MeshSurface::new(&mesh, "panel")
+            .unwrap()
+            .boundary_edge_count(),
+        0
+    );
 }
 
 /// Spots that hit the workpiece and both cameras see.

@@ -276,6 +276,15 @@ impl MeshSurface {
         self.triangles.len()
     }
 
+    /// Number of boundary edges (edges of one triangle only); 0 for a closed surface.
+    pub fn boundary_edge_count(&self) -> usize {
+        self.neighbours
+            .iter()
+            .flatten()
+            .filter(|n| n.is_none())
+            .count()
+    }
+
     /// The welded vertices.
     pub fn vertices(&self) -> &[Point3<f64>] {
         &self.vertices
