@@ -157,6 +157,10 @@ pub struct MeshWalk {
     pub closure_gap_mm: f64,
 }
 
+/// Leaving a vertex: (face, the vertex point, unit direction, the vertex's corner in that
+/// face).
+type VertexExit = (u32, Point3<f64>, Unit<Vector3<f64>>, u8);
+
 /// The face across an edge: (face, the edge's index in that face).
 type Neighbour = Option<(u32, u8)>;
 
@@ -505,7 +509,7 @@ impl MeshSurface {
         corner: u8,
         back: &Vector3<f64>,
         turn_rad: Option<f64>,
-    ) -> Option<(u32, Point3<f64>, Unit<Vector3<f64>>, u8)> {
+    ) -> Option<VertexExit> {
         // The fan: (face, corner, corner angle).
         let mut fan: Vec<(u32, u8, f64)> = Vec::new();
         let (mut g, mut c) = (face, corner);
