@@ -1,5 +1,5 @@
 //! Polyhedral geodesic tracing cost on a mesh of about 200k triangles (issue 7): a sphere of
-//! radius 120 mm cut uniformly with 1.45 mm edges; 100 mm geodesics from seeded starts and
+//! radius 120 mm cut with 1.34 mm edges (fine cap 150 degrees: a fine cap of 180 degrees gives a degenerate triangle at the far pole); 100 mm geodesics from seeded starts and
 //! headings. Criterion reports the time per 100 mm trace and, as elements/s, millimetres per second.
 
 use std::hint::black_box;
@@ -15,9 +15,9 @@ fn tracing(c: &mut Criterion) {
     let mesh = sphere_mesh(
         120.0,
         &SphereTessellation {
-            fine_edge_mm: 1.45,
-            fine_cap_deg: 180.0,
-            coarse_edge_mm: 1.45,
+            fine_edge_mm: 1.34,
+            fine_cap_deg: 150.0,
+            coarse_edge_mm: 1.34,
         },
     );
     let surface = MeshSurface::new(&mesh, "sphere").expect("sphere mesh");
