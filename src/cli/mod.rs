@@ -3,6 +3,7 @@
 pub mod plan;
 pub mod render;
 pub mod serve;
+pub mod trace;
 
 use clap::{Parser, Subcommand};
 
@@ -22,6 +23,8 @@ pub enum Command {
     Plan(plan::PlanArgs),
     /// Write the twin's camera frames of a scene, laser off and on, as PNG.
     Render(render::RenderArgs),
+    /// Trace one geodesic on a mesh file (STL or OBJ) and print where it ends.
+    Trace(trace::TraceArgs),
 }
 
 /// Run the command line: the binary's only call into the library.
@@ -32,6 +35,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             Command::Serve(args) => serve::run(&args),
             Command::Plan(args) => plan::run(&args),
             Command::Render(args) => render::run(&args),
+            Command::Trace(args) => trace::run(&args),
         },
     }
 }
