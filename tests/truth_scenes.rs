@@ -94,9 +94,9 @@ fn generated_parts_are_closed_and_outward() {
 /// Spots that hit the workpiece and both cameras see.
 fn seen_spots(world: &World) -> Vec<Point3<f64>> {
     world
-        .laser_spots()
+        .laser_beams()
         .iter()
-        .filter_map(|spot| spot.hit)
+        .filter_map(|beam| beam.hit)
         .filter(|hit| hit.body == BodyKind::Workpiece)
         .filter(|hit| {
             world.cameras.iter().take(2).all(|camera| {
