@@ -47,11 +47,11 @@ use crate::sim::world::{BodyKind, World, WorldError, render_mesh, tool_meshes};
 pub const SPOT_INTENSITY: f64 = 1.0;
 
 /// Height of the torch tip above the workpiece's highest point in the default home pose, mm.
-pub const HOME_HEIGHT_ABOVE_PART_MM: f64 = 120.0;
+pub const HOME_HEIGHT_ABOVE_PART_MM: f64 = 20.0;
 
 /// How far the default home pose keeps the torch tip back from the workpiece centre, towards
 /// the robot, mm: behind the part as the cameras see it, out of the laser's cone.
-pub const HOME_SETBACK_MM: f64 = 190.0;
+pub const HOME_SETBACK_MM: f64 = 210.0;
 
 /// Why the twin could not be built.
 #[derive(Debug, thiserror::Error)]
