@@ -209,8 +209,10 @@ pub fn true_geometry(scene: &Scene) -> ArmGeometry {
 /// [`HOME_HEIGHT_ABOVE_PART_MM`] above the workpiece's highest point and [`HOME_SETBACK_MM`]
 /// back from the part's centre towards the robot: the arm stays behind the part as the
 /// cameras (on the far side) see it, the torch and markers in view, out of the laser's cone.
-/// Falls back to the arm's candle-like pose (J5 at -90 degrees) when that pose is out of reach.
-pub fn default_home_joints(scene: &Scene, world: &World, geometry: &ArmGeometry) -> JointsRad {
+/// Solved with the nominal geometry (the closed-form IK needs the nominal structure), so the
+/// true arm lands within about a millimetre of it. Falls back to J5 at -90 degrees, all other
+/// joints at zero, when that pose is out of reach.
+pub fn default_home_joints(scene: &Scene, world: &World) -> JointsRad {
     let fallback = [0.0, 0.0, 0.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.0];
     let world_from_base = scene.robot.world_from_base;
     let Some(top_in_world) = world
@@ -244,7 +246,7 @@ pub fn default_home_joints(scene: &Scene, world: &World, geometry: &ArmGeometry)
             x_axis, y_axis, z_axis,
         ]));
     let base_from_tcp = Isometry3::from_parts(Translation3::from(tip_in_base.coords), rotation);
-    geometry
+    ArmGeometry::arcmate_100ib()
         .inverse_tcp_nearest(
             &base_from_tcp,
             &tool_from_scene(scene),
@@ -315,7 +317,7 @@ impl SimCell {
         let home = config
             .home_joints_rad
             .or(scene.robot.home_joints_rad)
-            .unwrap_or_else(|| default_home_joints(&scene, &world, &geometry));
+            .unwrap_or_else(|| default_home_joints(&scene, &world));
         let model = ArmModel::from_geometry(&geometry);
         let cylinders = arm_cylinders(&model);
         let arm = SimArm::new(SimArmConfig {
@@ -614,5 +616,37 @@ impl Cell for SimCell {
 
     fn stop(&mut self) -> Result<(), CellError> {
         self.link.stop()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_home_puts_the_torch_tip_where_asked() {
+        // The IK answer, checked by the robot module's forward kinematics of the same geometry:
+        // the tip beside the sphere, the tool axis straight down.
+        let scene = Scene::load("scenes/sphere_square30.toml").unwrap();
+        let world = World::from_scene(&scene).unwrap();
+        let geometry = true_geometry(&scene);
+        let home = default_home_joints(&scene, &world);
+        let base_from_tcp = geometry.base_from_tcp(&home, &tool_from_scene(&scene));
+        let tip_in_world =
+            scene.robot.world_from_base * Point3::from(base_from_tcp.translation.vector);
+        let axis_in_world = scene.robot.world_from_base * (base_from_tcp * Vector3::z());
+        println!(
+            "home {:?} deg, tip at {tip_in_world}",
+            home.map(f64::to_degrees)
+        );
+        // Sphere of radius 120 centred at (850, 0, 520): top at 640.
+        let expected = Point3::new(
+            850.0 - HOME_SETBACK_MM,
+            0.0,
+            640.0 + HOME_HEIGHT_ABOVE_PART_MM,
+        );
+        // The true arm's seeded errors (0.5 mm links, 0.05 degree zeros) move it a little.
+        assert!((tip_in_world - expected).norm() < 3.0, "{tip_in_world}");
+        assert!((axis_in_world + Vector3::z()).norm() < 0.005);
     }
 }
