@@ -2,6 +2,9 @@
 //! the kinematic arm) and an image folder: the lifecycle, frames replayed in name order,
 //! motion and outputs over RMI, and the camera sources' errors.
 
+// Joint-indexed checks read best with one index running over several arrays.
+#![allow(clippy::needless_range_loop)]
+
 use geoloop::cell::{
     CameraError, CameraSource, CellError, CellSession, FanucCell, ImageFolderSource,
     JointTrajectory, JointWaypoint,

@@ -5,6 +5,9 @@
 //! Figures are checked against the robot module's forward kinematics of the true geometry
 //! (independent of the rapier multibody) and the pinhole projection of the world's raycasts.
 
+// Joint-indexed checks read best with one index running over several arrays.
+#![allow(clippy::needless_range_loop)]
+
 use geoloop::cell::{CellError, CellSession, JointTrajectory, JointWaypoint, SimCell};
 use geoloop::sim::world::Visibility;
 use nalgebra::{Point2, Point3};
