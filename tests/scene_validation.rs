@@ -368,7 +368,7 @@ fn error_laser() {
         e,
         "scenes/x.toml: laser.dout = 0: must be a digital output index from 1 to 512"
     );
-    let e = err("spot_radius_mm = 1.0", "spot_radius_mm = 0.0");
+    let e = err("spot_radius_mm = 1.5", "spot_radius_mm = 0.0");
     assert_eq!(
         e,
         "scenes/x.toml: laser.spot_radius_mm = 0: must be greater than 0 and at most 20"
@@ -482,5 +482,27 @@ fn error_table() {
     assert_eq!(
         e,
         "scenes/x.toml: table.size_mm = [600, 0, 40]: each size must be greater than 0 and at most 20000 mm"
+    );
+}
+
+#[test]
+fn error_home_joints_out_of_the_limits() {
+    let e = err(
+        "zero_offset_deg = 0.05",
+        "zero_offset_deg = 0.05\nhome_joints_deg = [0.0, 200.0, 0.0, 0.0, -90.0, 0.0]",
+    );
+    assert_eq!(
+        e.to_string(),
+        "scenes/x.toml: robot.home_joints_deg[1] = 200: must be between -90 and 160"
+    );
+    let ok = with(
+        "zero_offset_deg = 0.05",
+        "zero_offset_deg = 0.05\nhome_joints_deg = [10.0, 20.0, 0.0, 0.0, -90.0, 0.0]",
+    )
+    .unwrap();
+    let home = ok.robot.home_joints_rad.unwrap();
+    assert!(
+        (home[1] - 20f64.to_radians()).abs() < 1e-15
+            && (home[4] + 90f64.to_radians()).abs() < 1e-15
     );
 }
