@@ -17,6 +17,7 @@
 //! | CAD path, reversal (eq 7) | [`cad`] |
 //! | mapping strategies (eq 8, 9), tool poses | [`plan`] |
 //! | arm kinematics | [`robot`] |
+//! | the whole maneuver over a cell, steps and timings | [`maneuver`] |
 //! | recordings | [`record`] |
 //!
 //! Units: millimetres and radians in code; frames are named in identifiers
@@ -27,6 +28,7 @@ pub mod cad;
 pub mod cell;
 pub mod cli;
 pub mod geodesic;
+pub mod maneuver;
 pub mod plan;
 pub mod record;
 pub mod rmi;

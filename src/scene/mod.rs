@@ -62,6 +62,8 @@ pub struct Scene {
     pub tool: ToolSpec,
     pub start: StartSpec,
     pub regions: Vec<RegionSpec>,
+    /// The view-calibration work region, when the file gives one (the maneuver needs it).
+    pub calibration: Option<CalibrationSpec>,
 }
 
 /// The shape of the workpiece in its own frame (mm).
@@ -165,6 +167,16 @@ pub struct StartSpec {
 pub struct RegionSpec {
     pub camera: usize,
     pub polygon_px: Vec<Point2<f64>>,
+}
+
+/// The view-calibration work region: a box in the robot base frame and a pose count.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrationSpec {
+    pub centre_in_base: Point3<f64>,
+    /// Box extent along base x, y, z, mm.
+    pub size_mm: Vector3<f64>,
+    /// Sample poses (6 ..= 200).
+    pub poses: usize,
 }
 
 impl Scene {

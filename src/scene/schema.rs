@@ -40,6 +40,10 @@
 //! [[region]]
 //! camera = 0
 //! polygon_px = [[200.0, 150.0], [440.0, 150.0], [440.0, 330.0], [200.0, 330.0]]
+//! [calibration]               # optional here, needed by the maneuver
+//! centre_in_base_mm = [850.0, 0.0, 230.0]
+//! size_mm = [120.0, 120.0, 60.0]
+//! poses = 12
 //! ```
 //!
 //! rpy_deg is roll about x, pitch about y, yaw about z, applied in that order about the fixed
@@ -70,6 +74,10 @@ pub struct SceneFile {
     /// Camera-space regions (paper Fig. 5): spots outside them are ignored.
     #[serde(default, rename = "region")]
     pub regions: Vec<RegionFile>,
+    /// The work region the view calibration samples (what the user knows of where the part
+    /// lies, in the robot's base frame); the maneuver needs it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<CalibrationFile>,
 }
 
 /// A rigid pose: position and roll, pitch, yaw.
@@ -272,4 +280,21 @@ pub struct StartFile {
 pub struct RegionFile {
     pub camera: usize,
     pub polygon_px: Vec<[f64; 2]>,
+}
+
+fn default_calibration_poses() -> usize {
+    12
+}
+
+/// The view-calibration work region (camera-space manipulation, paper ref. [6]): the tool
+/// point visits `poses` poses inside the box of `size_mm` centred on `centre_in_base_mm`
+/// (robot base frame), torch pointing down. Put the box just above the part, where the tool
+/// will work.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationFile {
+    pub centre_in_base_mm: [f64; 3],
+    pub size_mm: [f64; 3],
+    #[serde(default = "default_calibration_poses")]
+    pub poses: usize,
 }

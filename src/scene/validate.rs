@@ -12,8 +12,8 @@ use rand_chacha::ChaCha8Rng;
 
 use super::schema::{CameraFile, DoublePlateFile, LaserFile, PoseFile, SceneFile, WorkpieceFile};
 use super::{
-    CameraSpec, LaserSpec, MarkerSpec, RegionSpec, RobotSpec, Scene, SceneError, StartSpec,
-    TableSpec, ToolSpec, WorkpieceShape, WorkpieceSpec,
+    CalibrationSpec, CameraSpec, LaserSpec, MarkerSpec, RegionSpec, RobotSpec, Scene, SceneError,
+    StartSpec, TableSpec, ToolSpec, WorkpieceShape, WorkpieceSpec,
 };
 
 /// Largest coordinate accepted anywhere, mm (a cell is a few metres).
@@ -287,6 +287,32 @@ pub fn validate(raw: &SceneFile, file: &Path) -> Result<Scene, SceneError> {
             polygon_px: poly,
         });
     }
+    let calibration = match &raw.calibration {
+        None => None,
+        Some(cal) => {
+            let centre_in_base = c.point("calibration.centre_in_base_mm", cal.centre_in_base_mm)?;
+            let s = cal.size_mm;
+            if !s.iter().all(|v| v.is_finite() && *v >= 0.0 && *v <= 2000.0) {
+                return Err(c.err(
+                    "calibration.size_mm",
+                    fmt3(s),
+                    "each size must be finite, at least 0 and at most 2000 mm",
+                ));
+            }
+            if !(6..=200).contains(&cal.poses) {
+                return Err(c.err(
+                    "calibration.poses",
+                    cal.poses,
+                    "must be 6 ..= 200 sample poses",
+                ));
+            }
+            Some(CalibrationSpec {
+                centre_in_base,
+                size_mm: Vector3::new(s[0], s[1], s[2]),
+                poses: cal.poses,
+            })
+        }
+    };
     Ok(Scene {
         file: file.to_path_buf(),
         seed: raw.seed,
@@ -300,6 +326,7 @@ pub fn validate(raw: &SceneFile, file: &Path) -> Result<Scene, SceneError> {
         tool,
         start,
         regions,
+        calibration,
     })
 }
 

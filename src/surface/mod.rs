@@ -108,7 +108,8 @@ pub trait SurfaceModel {
 
     /// A base-frame point expressed in the local frame (no projection onto the surface).
     fn local_from_base_point(&self, point_in_base: &Point3<f64>) -> Point3<f64> {
-        self.base_from_local().inverse_transform_point(point_in_base)
+        self.base_from_local()
+            .inverse_transform_point(point_in_base)
     }
 }
 

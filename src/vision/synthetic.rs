@@ -81,7 +81,8 @@ pub fn render(
         let (cu, cv) = (d.u_px.round() as i64, d.v_px.round() as i64);
         for v in (cv - reach).max(0)..=(cv + reach).min(h as i64 - 1) {
             for u in (cu - reach).max(0)..=(cu + reach).min(w as i64 - 1) {
-                let r = ((u as f64 + 0.5 - d.u_px).powi(2) + (v as f64 + 0.5 - d.v_px).powi(2)).sqrt();
+                let r =
+                    ((u as f64 + 0.5 - d.u_px).powi(2) + (v as f64 + 0.5 - d.v_px).powi(2)).sqrt();
                 let coverage = (d.radius_px - r + 0.5).clamp(0.0, 1.0);
                 level[v as usize * w + u as usize] += d.amplitude_gray * coverage;
             }

@@ -1,0 +1,292 @@
+//! View calibration (camera-space manipulation; paper eq 1, 2 and its ref. [6]): the arm moves
+//! the tool through sample poses over the work region, torch pointing down; every camera
+//! captures; the markers are detected and identified; each sample pairs a marker's point in
+//! the base frame, from the *nominal* forward kinematics of the joints read back, with its
+//! pixel; the six view parameters of each camera are estimated by nonlinear least squares,
+//! samples weighted towards the centre of the work region. No camera pose is ever used.
+
+use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
+
+use crate::cell::{Active, Cell, CellSession, JointTrajectory, JointWaypoint, JointsRad};
+use crate::vision::{
+    BlobDetector, FlattenedView, ViewEstimate, ViewParams, ViewSample, estimate_view,
+    estimate_view_flattened, identify_markers,
+};
+
+use super::motion::{joint_move_duration_s, solve_tool_pose};
+use super::settings::{CalibrationRegion, ManeuverSettings, ViewModel};
+use super::{ManeuverError, ManeuverObserver, Step};
+
+/// Fewest marker samples per camera the calibration accepts (three poses of four markers).
+pub const MIN_CALIBRATION_SAMPLES: usize = 12;
+
+/// One camera's calibrated view.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CameraView {
+    /// The orthographic model of eq 1, 2 on raw pixels.
+    Orthographic(ViewEstimate),
+    /// The orthographic model on flattened pixels.
+    Flattened(FlattenedView),
+}
+
+impl CameraView {
+    /// C1..C6.
+    pub fn params(&self) -> &ViewParams {
+        &self.estimate().params
+    }
+
+    /// The fit and its residuals (flattened pixels for a flattened view).
+    pub fn estimate(&self) -> &ViewEstimate {
+        match self {
+            CameraView::Orthographic(estimate) => estimate,
+            CameraView::Flattened(view) => &view.estimate,
+        }
+    }
+
+    /// The raw pixel where the model predicts a base-frame point.
+    pub fn project(&self, point_in_base: &Point3<f64>) -> Point2<f64> {
+        match self {
+            CameraView::Orthographic(estimate) => estimate.params.project(point_in_base),
+            CameraView::Flattened(view) => view.project(point_in_base),
+        }
+    }
+
+    /// The orthographic-equivalent pixel of a raw pixel of a point near `point_in_base`.
+    pub fn flatten(&self, pixel: &Point2<f64>, point_in_base: &Point3<f64>) -> Point2<f64> {
+        match self {
+            CameraView::Orthographic(_) => *pixel,
+            CameraView::Flattened(view) => view.flatten(pixel, point_in_base),
+        }
+    }
+}
+
+/// The calibration's result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// One view per camera.
+    pub views: Vec<CameraView>,
+    /// Samples per camera (the points are nominal FK, base frame).
+    pub samples: Vec<Vec<ViewSample>>,
+    /// Poses visited.
+    pub poses: usize,
+    /// Poses where a camera could not identify the markers: (pose, camera, why).
+    pub skipped: Vec<(usize, usize, String)>,
+}
+
+/// Halton radical inverse of `index` in `base`.
+fn halton(mut index: usize, base: usize) -> f64 {
+    let mut fraction = 1.0;
+    let mut out = 0.0;
+    while index > 0 {
+        fraction /= base as f64;
+        out += fraction * (index % base) as f64;
+        index /= base;
+    }
+    out
+}
+
+/// The sample poses (`base_from_tcp`): a Halton sequence over the box, the first at its
+/// centre; the torch points down (tool z along base -z), yawed and tilted by varying amounts.
+pub fn calibration_poses(region: &CalibrationRegion) -> Vec<Isometry3<f64>> {
+    (0..region.poses)
+        .map(|k| {
+            let unit = if k == 0 {
+                Vector3::zeros()
+            } else {
+                Vector3::new(halton(k, 2), halton(k, 3), halton(k, 5)).add_scalar(-0.5)
+            };
+            let position = region.centre_in_base + region.size_mm.component_mul(&unit);
+            let yaw = if k == 0 {
+                0.0
+            } else {
+                region.max_yaw_rad * (2.0 * halton(k, 7) - 1.0)
+            };
+            let tilt_x = region.max_tilt_rad * (2.0 * halton(k + 1, 11) - 1.0);
+            let tilt_y = region.max_tilt_rad * (2.0 * halton(k + 1, 13) - 1.0);
+            let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+            let rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+                * UnitQuaternion::from_euler_angles(tilt_x, tilt_y, 0.0)
+                * down;
+            Isometry3::from_parts(Translation3::from(position.coords), rotation)
+        })
+        .collect()
+}
+
+/// Sample weight: 1 at the region centre, falling off as 1 / (1 + (d / L)^2), L the box's
+/// half diagonal.
+fn weight(region: &CalibrationRegion, tcp_in_base: &Point3<f64>) -> f64 {
+    let half_diagonal = (region.size_mm.norm() / 2.0).max(1.0);
+    let d = (tcp_in_base - region.centre_in_base).norm() / half_diagonal;
+    1.0 / (1.0 + d * d)
+}
+
+/// Estimate every camera's view from its samples and weights.
+pub fn estimate_views(
+    samples: &[Vec<ViewSample>],
+    weights: &[Vec<f64>],
+    settings: &ManeuverSettings,
+) -> Result<Vec<CameraView>, ManeuverError> {
+    samples
+        .iter()
+        .zip(weights)
+        .enumerate()
+        .map(|(camera, (samples, weights))| match settings.view_model {
+            ViewModel::Orthographic => {
+                estimate_view(samples, Some(weights), &settings.flattening.view)
+                    .map(CameraView::Orthographic)
+                    .map_err(|source| ManeuverError::View { camera, source })
+            }
+            ViewModel::Flattened => estimate_view_flattened(
+                samples,
+                Some(weights),
+                &settings.intrinsics[camera],
+                &settings.flattening,
+            )
+            .map(CameraView::Flattened)
+            .map_err(|source| ManeuverError::Flattening { camera, source }),
+        })
+        .collect()
+}
+
+/// Visit the sample poses, collect marker samples in every camera, estimate the views, and
+/// return the arm to `home_rad`. Every pose is solved before the arm moves.
+pub fn calibrate<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    home_rad: &JointsRad,
+    observer: &mut dyn ManeuverObserver,
+) -> Result<Calibration, ManeuverError> {
+    let region = &settings.calibration;
+    let poses = calibration_poses(region);
+    let mut targets = Vec::with_capacity(poses.len());
+    let mut previous = *home_rad;
+    for (index, pose) in poses.iter().enumerate() {
+        let joints = solve_tool_pose(
+            &settings.arm,
+            &settings.tool,
+            &settings.limits,
+            pose,
+            &previous,
+            || format!("calibration pose {} of {}", index + 1, poses.len()),
+        )?;
+        targets.push(joints);
+        previous = joints;
+    }
+    let cameras = session.describe().camera_sizes_px.len();
+    let detector = BlobDetector::new(settings.marker_detector.clone()).map_err(|source| {
+        ManeuverError::Detection {
+            step: "calibration",
+            camera: 0,
+            source,
+        }
+    })?;
+    let mut samples: Vec<Vec<ViewSample>> = vec![Vec::new(); cameras];
+    let mut weights: Vec<Vec<f64>> = vec![Vec::new(); cameras];
+    let mut seen = vec![0usize; cameras];
+    let mut skipped = Vec::new();
+    let mut current = session
+        .read_joints()
+        .map_err(ManeuverError::cell("calibration: read joints"))?;
+    for (index, target) in targets.iter().enumerate() {
+        move_to(session, settings, &current, target, "calibration: move")?;
+        current = session
+            .read_joints()
+            .map_err(ManeuverError::cell("calibration: read joints"))?;
+        let base_from_flange = settings.arm.base_from_flange(&current);
+        let tcp_in_base = Point3::from(
+            (base_from_flange * settings.tool.flange_from_tcp)
+                .translation
+                .vector,
+        );
+        let w = weight(region, &tcp_in_base);
+        for camera in 0..cameras {
+            let frame = session
+                .capture(camera)
+                .map_err(ManeuverError::cell("calibration: capture"))?;
+            let detection = detector
+                .detect(&frame)
+                .map_err(|source| ManeuverError::Detection {
+                    step: "calibration",
+                    camera,
+                    source,
+                })?;
+            observer.calibration_frame(index, camera, &current, &frame, &detection);
+            match identify_markers(
+                &settings.marker_layout,
+                &detection.blobs,
+                &settings.identification,
+            ) {
+                Ok(found) => {
+                    seen[camera] += 1;
+                    for observation in &found.observations {
+                        samples[camera].push(ViewSample {
+                            point_in_base: base_from_flange * observation.marker_in_flange,
+                            pixel: observation.pixel_px,
+                        });
+                        weights[camera].push(w);
+                    }
+                }
+                Err(error) => skipped.push((index, camera, error.to_string())),
+            }
+        }
+        observer.progress(Step::Calibrate, index + 1, targets.len());
+    }
+    move_to(
+        session,
+        settings,
+        &current,
+        home_rad,
+        "calibration: return home",
+    )?;
+    for camera in 0..cameras {
+        if samples[camera].len() < MIN_CALIBRATION_SAMPLES {
+            let detail = skipped
+                .iter()
+                .find(|(_, c, _)| *c == camera)
+                .map(|(pose, _, why)| format!("; pose {}: {why}", pose + 1))
+                .unwrap_or_default();
+            return Err(ManeuverError::TooFewViewSamples {
+                camera,
+                poses_seen: seen[camera],
+                poses: targets.len(),
+                samples: samples[camera].len(),
+                needed: MIN_CALIBRATION_SAMPLES,
+                detail,
+            });
+        }
+    }
+    let views = estimate_views(&samples, &weights, settings)?;
+    Ok(Calibration {
+        views,
+        samples,
+        poses: targets.len(),
+        skipped,
+    })
+}
+
+/// One joint move, timed from the joint distance.
+fn move_to<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    from: &JointsRad,
+    to: &JointsRad,
+    step: &'static str,
+) -> Result<(), ManeuverError> {
+    let duration_s = joint_move_duration_s(
+        from,
+        to,
+        &settings.limits,
+        settings.motion.joint_speed_fraction,
+        0.2,
+    );
+    session
+        .execute(&JointTrajectory {
+            waypoints: vec![JointWaypoint {
+                joints_rad: *to,
+                duration_s,
+                process: false,
+            }],
+        })
+        .map_err(ManeuverError::cell(step))?;
+    Ok(())
+}

@@ -1,0 +1,207 @@
+//! The surface model (paper eq 6) fitted to the located spots: one quadratic patch, as in the
+//! paper, or a moving local quadratic (DESIGN section 1, step 4). With [`FitChoice::Auto`] the
+//! measured accuracy decides: each model's leave-one-out error (every spot predicted by the
+//! model fitted without it, height along the model's local z) is compared, the smaller wins.
+
+use nalgebra::{Isometry3, Point3};
+
+use crate::surface::moving_fit::{MovingFitOptions, MovingQuadraticFit, fit_moving_quadratic};
+use crate::surface::quadratic_fit::{QuadraticFit, QuadraticFitOptions, fit_quadratic};
+use crate::surface::{SurfaceError, SurfaceJet, SurfaceModel};
+
+use super::settings::FitChoice;
+
+/// The fitted model.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FittedSurface {
+    Quadratic(QuadraticFit),
+    Moving(MovingQuadraticFit),
+}
+
+impl FittedSurface {
+    /// "quadratic" or "moving".
+    pub fn kind(&self) -> &'static str {
+        match self {
+            FittedSurface::Quadratic(_) => "quadratic",
+            FittedSurface::Moving(_) => "moving",
+        }
+    }
+
+    /// RMS height residual of the spots against the model, mm.
+    pub fn rms_mm(&self) -> Result<f64, SurfaceError> {
+        match self {
+            FittedSurface::Quadratic(fit) => Ok(fit.rms_mm()),
+            FittedSurface::Moving(fit) => fit.rms_mm(),
+        }
+    }
+
+    /// The global quadratic (the moving fit's frame and support come from it).
+    pub fn global(&self) -> &QuadraticFit {
+        match self {
+            FittedSurface::Quadratic(fit) => fit,
+            FittedSurface::Moving(fit) => fit.global(),
+        }
+    }
+}
+
+impl SurfaceModel for FittedSurface {
+    fn base_from_local(&self) -> Isometry3<f64> {
+        match self {
+            FittedSurface::Quadratic(fit) => fit.base_from_local(),
+            FittedSurface::Moving(fit) => fit.base_from_local(),
+        }
+    }
+
+    fn jet(&self, x_mm: f64, y_mm: f64) -> Result<SurfaceJet, SurfaceError> {
+        match self {
+            FittedSurface::Quadratic(fit) => fit.jet(x_mm, y_mm),
+            FittedSurface::Moving(fit) => fit.jet(x_mm, y_mm),
+        }
+    }
+}
+
+/// The chosen fit and the accuracy figures that chose it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfaceFit {
+    pub surface: FittedSurface,
+    /// RMS height residual of the spots against the chosen model, mm.
+    pub rms_mm: f64,
+    /// Leave-one-out RMS of the single quadratic, mm (when computed).
+    pub loo_quadratic_mm: Option<f64>,
+    /// Leave-one-out RMS of the moving fit, mm (when computed).
+    pub loo_moving_mm: Option<f64>,
+}
+
+/// Height of `point` above `model` along the model's local z, mm.
+fn height_mm(model: &impl SurfaceModel, point: &Point3<f64>) -> Result<f64, SurfaceError> {
+    let local = model.local_from_base_point(point);
+    Ok(local.z - model.jet(local.x, local.y)?.z_mm)
+}
+
+/// Leave-one-out RMS of a fitting method, mm; points whose reduced fit does not cover them
+/// (hull corners beyond the margin) are left out of the RMS.
+fn leave_one_out_mm<M: SurfaceModel>(
+    points: &[Point3<f64>],
+    fit: impl Fn(&[Point3<f64>]) -> Result<M, SurfaceError>,
+) -> Option<f64> {
+    let mut sum = 0.0;
+    let mut count = 0usize;
+    for index in 0..points.len() {
+        let rest: Vec<Point3<f64>> = points
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| *k != index)
+            .map(|(_, p)| *p)
+            .collect();
+        let Ok(model) = fit(&rest) else { continue };
+        if let Ok(h) = height_mm(&model, &points[index]) {
+            sum += h * h;
+            count += 1;
+        }
+    }
+    (count > 0).then(|| (sum / count as f64).sqrt())
+}
+
+/// Fit eq 6 to the spots as `choice` says.
+pub fn fit_surface(
+    points_in_base: &[Point3<f64>],
+    choice: &FitChoice,
+) -> Result<SurfaceFit, SurfaceError> {
+    let quadratic_options = QuadraticFitOptions::default();
+    let moving_options = |bandwidth_mm: f64| MovingFitOptions {
+        bandwidth_mm,
+        global: quadratic_options,
+    };
+    let (surface, loo_quadratic_mm, loo_moving_mm) = match *choice {
+        FitChoice::Quadratic => (
+            FittedSurface::Quadratic(fit_quadratic(points_in_base, &quadratic_options)?),
+            None,
+            None,
+        ),
+        FitChoice::Moving { bandwidth_mm } => (
+            FittedSurface::Moving(fit_moving_quadratic(
+                points_in_base,
+                &moving_options(bandwidth_mm),
+            )?),
+            None,
+            None,
+        ),
+        FitChoice::Auto { bandwidth_mm } => {
+            let quadratic = fit_quadratic(points_in_base, &quadratic_options)?;
+            let moving: MovingQuadraticFit =
+                fit_moving_quadratic(points_in_base, &moving_options(bandwidth_mm))?;
+            let loo_q = leave_one_out_mm(points_in_base, |p| fit_quadratic(p, &quadratic_options));
+            let loo_m = leave_one_out_mm(points_in_base, |p| {
+                fit_moving_quadratic(p, &moving_options(bandwidth_mm))
+            });
+            let moving_wins = matches!((loo_q, loo_m), (Some(q), Some(m)) if m < q);
+            let surface = if moving_wins {
+                FittedSurface::Moving(moving)
+            } else {
+                FittedSurface::Quadratic(quadratic)
+            };
+            (surface, loo_q, loo_m)
+        }
+    };
+    let rms_mm = surface.rms_mm()?;
+    Ok(SurfaceFit {
+        surface,
+        rms_mm,
+        loo_quadratic_mm,
+        loo_moving_mm,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    /// A 7x7 grid of points on a sphere of radius `radius_mm` centred below the origin, with
+    /// Gaussian height noise.
+    fn sphere_spots(radius_mm: f64, half_mm: f64, noise_mm: f64, seed: u64) -> Vec<Point3<f64>> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let normal = Normal::new(0.0, noise_mm.max(1e-12)).unwrap();
+        let mut out = Vec::new();
+        for i in 0..7 {
+            for j in 0..7 {
+                let x = -half_mm + 2.0 * half_mm * i as f64 / 6.0;
+                let y = -half_mm + 2.0 * half_mm * j as f64 / 6.0;
+                let z = (radius_mm * radius_mm - x * x - y * y).sqrt() - radius_mm;
+                out.push(Point3::new(x, y, z + normal.sample(&mut rng)));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_quadratic_wins_on_a_small_noisy_sphere_patch() {
+        let points = sphere_spots(120.0, 35.0, 0.1, 7);
+        let fit = fit_surface(&points, &FitChoice::Auto { bandwidth_mm: 10.0 }).unwrap();
+        assert_eq!(fit.surface.kind(), "quadratic", "{fit:?}");
+        let (q, m) = (fit.loo_quadratic_mm.unwrap(), fit.loo_moving_mm.unwrap());
+        assert!(q < m, "{q} {m}");
+        // Noise 0.1 mm: the leave-one-out error is about the noise, slightly above.
+        assert!((0.08..0.16).contains(&q), "{q}");
+    }
+
+    #[test]
+    fn the_moving_fit_wins_on_a_noise_free_tight_sphere() {
+        // A 40 mm sphere over +-30 mm: the quartic term is far beyond what eq 6 holds.
+        let points = sphere_spots(40.0, 25.0, 0.0, 1);
+        let fit = fit_surface(&points, &FitChoice::Auto { bandwidth_mm: 8.0 }).unwrap();
+        assert_eq!(fit.surface.kind(), "moving", "{fit:?}");
+    }
+
+    #[test]
+    fn too_few_spots_are_refused_with_the_count() {
+        let points = sphere_spots(120.0, 35.0, 0.0, 1);
+        let error = fit_surface(&points[..5], &FitChoice::Quadratic).unwrap_err();
+        assert_eq!(
+            error.to_string(),
+            "quadratic fit (eq 6): 5 points given, at least 6 are needed"
+        );
+    }
+}

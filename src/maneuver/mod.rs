@@ -1,0 +1,407 @@
+//! The whole maneuver of DESIGN section 1, generic over the [`Cell`]: view calibration
+//! (eq 1, 2), surface characterization (eq 3), the surface fit (eq 6), start selection (Fig. 6),
+//! mapping (eq 4, 7, 8, 9), tool poses and inverse kinematics, execution.
+//!
+//! | file | step |
+//! |---|---|
+//! | [`settings`] | [`ManeuverSettings`] from a scene: what a real cell's user knows |
+//! | [`characterize`] | laser on, capture, detect, restrict to the regions (Fig. 5); match and locate (eq 3) |
+//! | [`calibrate`] | sample poses, markers, view parameters per camera (eq 1, 2) with residuals |
+//! | [`fit`] | eq 6: one quadratic or a moving fit, chosen by leave-one-out accuracy |
+//! | [`start`] | start and direction pixels of camera 0 lifted onto the fit |
+//! | [`mapping`] | the CAD path mapped with the chosen strategy |
+//! | [`motion`] | tool poses, nominal IK, the joint trajectory with approach and retreat |
+//! | this file | [`run_maneuver`], [`ManeuverObserver`], [`ManeuverError`], [`ManeuverReport`] |
+//!
+//! The laser frames are captured first, with the arm at home (out of view), so that a region
+//! with too few spots is refused before the arm moves; matching and location wait for the views.
+//! Everything the arm will do along the path is planned, and every pose checked for
+//! reachability, before the path trajectory is sent.
+
+pub mod calibrate;
+pub mod characterize;
+pub mod fit;
+pub mod mapping;
+pub mod motion;
+pub mod settings;
+pub mod start;
+
+use std::time::{Duration, Instant};
+
+pub use calibrate::{Calibration, CameraView, calibration_poses};
+pub use characterize::{LocatedSpot, SpotFrames};
+pub use fit::{FittedSurface, SurfaceFit};
+pub use motion::{PlannedMotion, WaypointRole};
+pub use settings::{CalibrationRegion, FitChoice, ManeuverSettings, MotionSettings, ViewModel};
+
+use crate::cad::CadError;
+use crate::cell::{Active, Cell, CellError, CellSession, ExecutionReport, Frame, JointsRad};
+use crate::plan::{MappedPath, PlanError, Strategy};
+use crate::robot::{KinematicsError, XyzWpr};
+use crate::surface::SurfaceError;
+use crate::vision::{
+    BlobError, Detection, FlatteningError, MarkerError, MatchingError, RegionError, StartError,
+    StartSelection, ViewEstimationError,
+};
+
+/// The steps of the maneuver, in the order they run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Step {
+    /// Laser on, one frame per camera, laser off; spots detected and restricted to the regions.
+    CaptureSpots,
+    /// Sample poses, markers, view parameters.
+    Calibrate,
+    /// Spots matched across cameras and located (eq 3).
+    Locate,
+    /// Eq 6 fitted to the spots.
+    Fit,
+    /// Start and direction pixels lifted onto the fit.
+    Start,
+    /// The CAD path mapped onto the fit.
+    Map,
+    /// Tool poses, IK, joint trajectory.
+    Motion,
+    /// The trajectory executed by the cell.
+    Execute,
+}
+
+impl Step {
+    /// Every step, in order.
+    pub const ALL: [Step; 8] = [
+        Step::CaptureSpots,
+        Step::Calibrate,
+        Step::Locate,
+        Step::Fit,
+        Step::Start,
+        Step::Map,
+        Step::Motion,
+        Step::Execute,
+    ];
+
+    /// A short name for reports and JSON keys.
+    pub fn name(self) -> &'static str {
+        match self {
+            Step::CaptureSpots => "capture_spots",
+            Step::Calibrate => "calibrate",
+            Step::Locate => "locate",
+            Step::Fit => "fit",
+            Step::Start => "start",
+            Step::Map => "map",
+            Step::Motion => "motion",
+            Step::Execute => "execute",
+        }
+    }
+}
+
+/// Hooks called at each step with its data (a recorder, a progress bar). Every method has a
+/// no-op default: implement only what you need.
+pub trait ManeuverObserver {
+    /// A step begins.
+    fn step_started(&mut self, _step: Step) {}
+    /// A step ended after `elapsed`.
+    fn step_finished(&mut self, _step: Step, _elapsed: Duration) {}
+    /// Progress inside a step: `done` of `total` units (poses, cameras).
+    fn progress(&mut self, _step: Step, _done: usize, _total: usize) {}
+    /// A calibration frame of `camera` at sample pose `pose`, with its marker detection.
+    fn calibration_frame(
+        &mut self,
+        _pose: usize,
+        _camera: usize,
+        _joints_rad: &JointsRad,
+        _frame: &Frame,
+        _detection: &Detection,
+    ) {
+    }
+    /// The view parameters of every camera.
+    fn views(&mut self, _calibration: &Calibration) {}
+    /// A laser frame of `camera` and its detection; `in_region` the blobs kept.
+    fn spot_frame(
+        &mut self,
+        _camera: usize,
+        _frame: &Frame,
+        _detection: &Detection,
+        _in_region: &[crate::vision::Blob],
+    ) {
+    }
+    /// The located spots (eq 3), base frame.
+    fn located_spots(&mut self, _spots: &[LocatedSpot]) {}
+    /// The fitted surface (eq 6).
+    fn surface(&mut self, _fit: &SurfaceFit) {}
+    /// The start point and reference direction on the fit.
+    fn start(&mut self, _start: &StartSelection) {}
+    /// The mapped path: final vertices and dense points, and for `paper` the forward, reverse
+    /// and interpolated vertices ([`MappedPath::paper`]).
+    fn mapped_path(&mut self, _mapped: &MappedPath) {}
+    /// The planned joint trajectory and the nominal tool poses of its waypoints.
+    fn trajectory(&mut self, _motion: &PlannedMotion) {}
+    /// What the cell reported after executing the trajectory.
+    fn execution(&mut self, _report: &ExecutionReport) {}
+}
+
+/// An observer that does nothing.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct NoObserver;
+impl ManeuverObserver for NoObserver {}
+
+/// What can go wrong in the maneuver. Each variant says which step and how to fix it.
+#[derive(Debug, thiserror::Error)]
+pub enum ManeuverError {
+    /// The scene has no `[calibration]` table. Add one: `centre_in_base_mm`, `size_mm`,
+    /// `poses` (see `scenes/sphere_square30.toml`).
+    #[error(
+        "{scene}: no [calibration] table: the maneuver needs the work region the view calibration samples (centre_in_base_mm, size_mm, poses)"
+    )]
+    NoCalibrationRegion { scene: String },
+    /// The CAD path is invalid, or does not close while the strategy must close it. Fix the
+    /// path file, or use `--strategy naive`.
+    #[error("CAD path: {0}")]
+    Cad(#[from] CadError),
+    /// The tool's marker layout is unusable. Fix `[[tool.marker]]` in the scene.
+    #[error("tool markers: {source}")]
+    MarkerLayout { source: MarkerError },
+    /// A camera-space region is unusable. Fix `[[region]]` number `index` in the scene.
+    #[error("region {index} (camera {camera}): {source}")]
+    Region {
+        index: usize,
+        camera: usize,
+        source: RegionError,
+    },
+    /// The cell has fewer than two cameras, or not the ones the scene describes.
+    #[error("the cell has {cameras} camera(s): {detail}")]
+    Cameras { cameras: usize, detail: String },
+    /// A cell call failed: the message says whether to retry, reset or reconnect.
+    #[error("{step}: {source}")]
+    Cell {
+        step: &'static str,
+        source: CellError,
+    },
+    /// Blob detection refused its settings or a frame.
+    #[error("{step}: camera {camera}: {source}")]
+    Detection {
+        step: &'static str,
+        camera: usize,
+        source: BlobError,
+    },
+    /// A pose the arm would have to reach is out of reach or breaks a joint limit. Nothing was
+    /// sent. Move the part, the calibration region or the start pixel.
+    #[error("{what} at {pose} cannot be reached: {source}")]
+    Unreachable {
+        what: String,
+        pose: XyzWpr,
+        source: KinematicsError,
+    },
+    /// Too few marker samples for a camera's view estimation. Check that the markers are in
+    /// the camera's view over the calibration region; enlarge `poses`.
+    #[error(
+        "calibration: camera {camera} identified the markers in {poses_seen} of {poses} poses ({samples} samples, at least {needed} needed){detail}"
+    )]
+    TooFewViewSamples {
+        camera: usize,
+        poses_seen: usize,
+        poses: usize,
+        samples: usize,
+        needed: usize,
+        detail: String,
+    },
+    /// View estimation failed for a camera. Check the markers and the calibration region.
+    #[error("calibration: camera {camera}: {source}")]
+    View {
+        camera: usize,
+        source: ViewEstimationError,
+    },
+    /// View estimation with flattening failed for a camera. Check its lens figures.
+    #[error("calibration: camera {camera}: {source}")]
+    Flattening {
+        camera: usize,
+        source: FlatteningError,
+    },
+    /// Too few laser spots for the fit of eq 6 (six coefficients). Enlarge the camera-space
+    /// region (Fig. 5) or point the laser at the part.
+    #[error("{stage}: {found} spots{per_camera}, at least {needed} are needed")]
+    TooFewSpots {
+        stage: &'static str,
+        found: usize,
+        needed: usize,
+        /// Per camera counts, already formatted (", camera 0: 4 in region of 49, ...").
+        per_camera: String,
+    },
+    /// Matching the spots across cameras failed.
+    #[error("characterization: {0}")]
+    Matching(#[from] MatchingError),
+    /// The surface fit failed (too few or degenerate spots).
+    #[error("surface fit: {0}")]
+    Surface(#[from] SurfaceError),
+    /// The start or direction pixel does not lift onto the fitted surface. Click inside the
+    /// characterized region.
+    #[error("start selection: {0}")]
+    Start(#[from] StartError),
+    /// The mapping failed (the path leaves the characterized region, shooting diverged).
+    #[error("mapping ({strategy}): {source}")]
+    Plan {
+        strategy: Strategy,
+        source: PlanError,
+    },
+}
+
+impl ManeuverError {
+    /// A cell error tagged with its step.
+    pub(crate) fn cell(step: &'static str) -> impl FnOnce(CellError) -> ManeuverError {
+        move |source| ManeuverError::Cell { step, source }
+    }
+}
+
+/// Everything the maneuver measured and planned.
+#[derive(Debug, Clone)]
+pub struct ManeuverReport {
+    pub name: String,
+    pub strategy: Strategy,
+    /// Joints at the start of the maneuver (where the arm returns between steps).
+    pub home_rad: JointsRad,
+    pub calibration: Calibration,
+    /// In-region blob counts per camera in the laser frames.
+    pub region_blobs: Vec<usize>,
+    pub spots: Vec<LocatedSpot>,
+    pub fit: SurfaceFit,
+    pub start: StartSelection,
+    pub mapped: MappedPath,
+    pub motion: PlannedMotion,
+    pub execution: ExecutionReport,
+    /// Wall time of each step, in order.
+    pub timings: Vec<(Step, Duration)>,
+}
+
+impl ManeuverReport {
+    /// The spots the fit used.
+    pub fn spots_used(&self) -> usize {
+        self.spots.len()
+    }
+
+    /// The largest view RMS residual over the cameras, px.
+    pub fn view_rms_px(&self) -> Vec<f64> {
+        self.calibration
+            .views
+            .iter()
+            .map(|v| v.estimate().rms_residual_px)
+            .collect()
+    }
+}
+
+/// Times a step and tells the observer.
+struct StepClock<'a> {
+    observer: &'a mut dyn ManeuverObserver,
+    timings: Vec<(Step, Duration)>,
+}
+
+impl StepClock<'_> {
+    fn run<T>(
+        &mut self,
+        step: Step,
+        body: impl FnOnce(&mut dyn ManeuverObserver) -> Result<T, ManeuverError>,
+    ) -> Result<T, ManeuverError> {
+        self.observer.step_started(step);
+        let started = Instant::now();
+        let out = body(&mut *self.observer);
+        let elapsed = started.elapsed();
+        self.timings.push((step, elapsed));
+        self.observer.step_finished(step, elapsed);
+        out
+    }
+}
+
+/// Run the whole maneuver on an active cell: capture the laser spots, calibrate the views,
+/// locate the spots, fit, select the start, map, plan the motion and execute it.
+///
+/// On error nothing more is sent to the cell: the laser is switched off and, after
+/// calibration, the arm is at home. Errors in the path plan (unreachable poses, mapping) come
+/// before the path trajectory is sent.
+pub fn run_maneuver<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    observer: &mut dyn ManeuverObserver,
+) -> Result<ManeuverReport, ManeuverError> {
+    let cameras = session.describe().camera_sizes_px.len();
+    if cameras < 2 {
+        return Err(ManeuverError::Cameras {
+            cameras,
+            detail: "eq 3 needs at least 2 cameras".into(),
+        });
+    }
+    if settings.intrinsics.len() != cameras || settings.regions.len() != cameras {
+        return Err(ManeuverError::Cameras {
+            cameras,
+            detail: format!(
+                "the settings describe {} camera(s)",
+                settings.intrinsics.len()
+            ),
+        });
+    }
+    let home_rad = session
+        .read_joints()
+        .map_err(ManeuverError::cell("read joints"))?;
+    let mut clock = StepClock {
+        observer,
+        timings: Vec::new(),
+    };
+    let frames = clock.run(Step::CaptureSpots, |obs| {
+        let frames = characterize::capture_spots(session, settings, obs)?;
+        characterize::check_region_counts(&frames, settings.min_spots)?;
+        Ok(frames)
+    })?;
+    let calibration = clock.run(Step::Calibrate, |obs| {
+        let calibration = calibrate::calibrate(session, settings, &home_rad, obs)?;
+        obs.views(&calibration);
+        Ok(calibration)
+    })?;
+    let spots = clock.run(Step::Locate, |obs| {
+        let spots = characterize::locate_spots(&frames, &calibration.views, settings)?;
+        obs.located_spots(&spots);
+        Ok(spots)
+    })?;
+    let fit = clock.run(Step::Fit, |obs| {
+        let points: Vec<_> = spots.iter().map(|s| s.point_in_base).collect();
+        let fit = fit::fit_surface(&points, &settings.fit)?;
+        obs.surface(&fit);
+        Ok(fit)
+    })?;
+    let start = clock.run(Step::Start, |obs| {
+        let start = start::select_start_in_camera(
+            &calibration.views[0],
+            &settings.start_pixel,
+            &settings.direction_pixel,
+            &fit.surface,
+        )?;
+        obs.start(&start);
+        Ok(start)
+    })?;
+    let mapped = clock.run(Step::Map, |obs| {
+        let mapped = mapping::map(&fit.surface, &start, settings)?;
+        obs.mapped_path(&mapped);
+        Ok(mapped)
+    })?;
+    let motion = clock.run(Step::Motion, |obs| {
+        let motion = motion::plan_path_motion(settings, &home_rad, &mapped.tool_poses())?;
+        obs.trajectory(&motion);
+        Ok(motion)
+    })?;
+    let execution = clock.run(Step::Execute, |obs| {
+        let report = session
+            .execute(&motion.trajectory)
+            .map_err(ManeuverError::cell("execute the path"))?;
+        obs.execution(&report);
+        Ok(report)
+    })?;
+    Ok(ManeuverReport {
+        name: settings.name.clone(),
+        strategy: settings.strategy,
+        home_rad,
+        calibration,
+        region_blobs: frames.in_region.iter().map(Vec::len).collect(),
+        spots,
+        fit,
+        start,
+        mapped,
+        motion,
+        execution,
+        timings: clock.timings,
+    })
+}

@@ -1,0 +1,230 @@
+//! The maneuver's settings, built from a scene file: only what the user of a real cell knows
+//! (DESIGN section 1). The nominal arm, the tool and its marker layout, the CAD path, the start
+//! and direction pixels of camera 0 (the paper's GUI click, Fig. 6), the camera-space regions
+//! (Fig. 5), the rough lens figures of each camera (focal length and image centre, for the
+//! flattening correction of the orthographic model of eq 1, 2), the calibration work region and
+//! the strategy. Never the workpiece pose, the camera poses or the true arm.
+
+use nalgebra::{Isometry3, Point2, Point3, Translation3, Vector3};
+
+use crate::cad::CadPath;
+use crate::plan::{PlanSettings, Strategy};
+use crate::robot::{ArmGeometry, JointLimits, Marker, Tool};
+use crate::scene::Scene;
+use crate::vision::{
+    CameraRegion, DetectorSettings, FlatteningOptions, IdentificationSettings, Intrinsics,
+    MarkerLayout, MatchOptions,
+};
+
+use super::ManeuverError;
+
+/// Where the view calibration samples: the tool point visits `poses` poses in a box of the
+/// base frame, torch pointing down.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CalibrationRegion {
+    pub centre_in_base: Point3<f64>,
+    /// Box extent along base x, y, z, mm.
+    pub size_mm: Vector3<f64>,
+    /// Number of sample poses.
+    pub poses: usize,
+    /// Largest yaw of the torch about its axis across the poses, radians (the markers turn
+    /// with it, so the samples span more of each image).
+    pub max_yaw_rad: f64,
+    /// Largest tilt of the torch from vertical, radians.
+    pub max_tilt_rad: f64,
+}
+
+/// How the camera model is used.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ViewModel {
+    /// The paper's orthographic model (eq 1, 2) on the raw pixels.
+    Orthographic,
+    /// The orthographic model on flattened pixels (perspective correction from the lens
+    /// figures; [`crate::vision::flattening`]).
+    Flattened,
+}
+
+/// Which surface model of eq 6 the maneuver fits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FitChoice {
+    /// One quadratic patch (the paper).
+    Quadratic,
+    /// A moving local quadratic with this Gaussian bandwidth, mm.
+    Moving { bandwidth_mm: f64 },
+    /// Both; the one with the smaller leave-one-out height error on the spots wins.
+    Auto { bandwidth_mm: f64 },
+}
+
+/// Moves outside the path: approach, retreat, calibration, return home.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionSettings {
+    /// Height of the approach and retreat points above the path's start and end, along the
+    /// surface normal, mm.
+    pub approach_height_mm: f64,
+    /// Tool speed from the approach point down to the start and back up, mm/s.
+    pub approach_speed_mm_s: f64,
+    /// Fraction of each joint's speed limit used for free (joint) moves, 0..1.
+    pub joint_speed_fraction: f64,
+    /// Largest tool rotation rate along the path, rad/s (turns at corners).
+    pub max_rotation_rad_s: f64,
+    /// Shortest waypoint duration, s.
+    pub min_duration_s: f64,
+}
+
+impl Default for MotionSettings {
+    fn default() -> Self {
+        Self {
+            approach_height_mm: 40.0,
+            approach_speed_mm_s: 40.0,
+            joint_speed_fraction: 0.3,
+            max_rotation_rad_s: 60_f64.to_radians(),
+            min_duration_s: 0.01,
+        }
+    }
+}
+
+/// Everything the maneuver needs, and nothing a real cell's user would not know.
+#[derive(Debug, Clone)]
+pub struct ManeuverSettings {
+    /// A short name for reports (the scene file).
+    pub name: String,
+    /// The arm's nominal geometry (the planner never sees the true one).
+    pub arm: ArmGeometry,
+    pub limits: JointLimits,
+    /// The nominal tool: tool point frame (z along the torch) and markers.
+    pub tool: Tool,
+    pub marker_layout: MarkerLayout,
+    pub cad: CadPath,
+    /// Start and direction pixels in camera 0.
+    pub start_pixel: Point2<f64>,
+    pub direction_pixel: Point2<f64>,
+    /// One optional camera-space region per camera (spots outside are ignored).
+    pub regions: Vec<Option<CameraRegion>>,
+    /// Rough lens figures per camera (flattening).
+    pub intrinsics: Vec<Intrinsics>,
+    pub view_model: ViewModel,
+    pub calibration: CalibrationRegion,
+    pub strategy: Strategy,
+    pub plan: PlanSettings,
+    pub fit: FitChoice,
+    pub motion: MotionSettings,
+    /// Fewest located spots accepted (eq 6 has six coefficients).
+    pub min_spots: usize,
+    pub spot_detector: DetectorSettings,
+    pub marker_detector: DetectorSettings,
+    pub identification: IdentificationSettings,
+    pub matching: MatchOptions,
+    pub flattening: FlatteningOptions,
+}
+
+impl ManeuverSettings {
+    /// Settings from a scene, loading its CAD path file.
+    pub fn from_scene(scene: &Scene, strategy: Strategy) -> Result<Self, ManeuverError> {
+        let cad = CadPath::load(&scene.path_file)?;
+        Self::from_scene_with_cad(scene, cad, strategy)
+    }
+
+    /// Settings from a scene and an already loaded CAD path (for built-in scenes). A strategy
+    /// that closes the path (`paper`, `balanced`) refuses a path that does not close in the
+    /// plane, here, before the cell is touched.
+    pub fn from_scene_with_cad(
+        scene: &Scene,
+        cad: CadPath,
+        strategy: Strategy,
+    ) -> Result<Self, ManeuverError> {
+        let name = scene.file.display().to_string();
+        cad.validate(&scene.path_file.display().to_string())?;
+        if strategy != Strategy::Naive {
+            cad.check_closed()?;
+        }
+        let Some(cal) = &scene.calibration else {
+            return Err(ManeuverError::NoCalibrationRegion { scene: name });
+        };
+        let tool = Tool {
+            flange_from_tcp: Isometry3::from_parts(
+                Translation3::from(scene.tool.tcp_in_flange),
+                nalgebra::UnitQuaternion::identity(),
+            ),
+            markers: scene
+                .tool
+                .markers
+                .iter()
+                .map(|m| Marker {
+                    id: m.id,
+                    position_in_flange_mm: m.position_in_flange,
+                    radius_mm: m.radius_mm,
+                })
+                .collect(),
+        };
+        let marker_layout = MarkerLayout::new(
+            scene
+                .tool
+                .markers
+                .iter()
+                .map(|m| crate::vision::Marker {
+                    id: m.id,
+                    position_in_flange: m.position_in_flange,
+                    radius_mm: m.radius_mm,
+                })
+                .collect(),
+        )
+        .map_err(|source| ManeuverError::MarkerLayout { source })?;
+        let mut regions: Vec<Option<CameraRegion>> = vec![None; scene.cameras.len()];
+        for (index, region) in scene.regions.iter().enumerate() {
+            let built = CameraRegion::new(region.polygon_px.clone()).map_err(|source| {
+                ManeuverError::Region {
+                    index,
+                    camera: region.camera,
+                    source,
+                }
+            })?;
+            if let Some(slot) = regions.get_mut(region.camera) {
+                *slot = Some(built);
+            }
+        }
+        let intrinsics = scene
+            .cameras
+            .iter()
+            .map(|camera| Intrinsics {
+                principal_point_px: Point2::new(
+                    f64::from(camera.width_px) / 2.0,
+                    f64::from(camera.height_px) / 2.0,
+                ),
+                focal_length_px: camera.focal_px,
+            })
+            .collect();
+        Ok(Self {
+            name,
+            arm: ArmGeometry::arcmate_100ib(),
+            limits: JointLimits::arcmate_100ib(),
+            tool,
+            marker_layout,
+            cad,
+            start_pixel: scene.start.pixel,
+            direction_pixel: scene.start.direction_pixel,
+            regions,
+            intrinsics,
+            view_model: ViewModel::Flattened,
+            calibration: CalibrationRegion {
+                centre_in_base: cal.centre_in_base,
+                size_mm: cal.size_mm,
+                poses: cal.poses,
+                max_yaw_rad: 30_f64.to_radians(),
+                max_tilt_rad: 10_f64.to_radians(),
+            },
+            strategy,
+            plan: PlanSettings::default(),
+            fit: FitChoice::Auto { bandwidth_mm: 25.0 },
+            motion: MotionSettings::default(),
+            min_spots: 6,
+            spot_detector: DetectorSettings::for_laser_spots(),
+            marker_detector: DetectorSettings::for_markers(),
+            identification: IdentificationSettings::default(),
+            matching: MatchOptions {
+                max_residual_px: 4.0,
+                ..MatchOptions::default()
+            },
+            flattening: FlatteningOptions::default(),
+        })
+    }
+}
