@@ -180,9 +180,8 @@ pub fn calibrate<B: Cell>(
             source,
         }
     })?;
-    let mut samples: Vec<Vec<ViewSample>> = vec![Vec::new(); cameras];
-    let mut weights: Vec<Vec<f64>> = vec![Vec::new(); cameras];
-    let mut seen = vec![0usize; cameras];
+    // Per pose: nominal flange pose, sample weight, and each camera's blobs and identification.
+    let mut visits: Vec<Visit> = Vec::with_capacity(targets.len());
     let mut skipped = Vec::new();
     let mut current = session
         .read_joints()
@@ -198,7 +197,12 @@ pub fn calibrate<B: Cell>(
                 .translation
                 .vector,
         );
-        let w = weight(region, &tcp_in_base);
+        let mut visit = Visit {
+            base_from_flange,
+            weight: weight(region, &tcp_in_base),
+            blobs: Vec::with_capacity(cameras),
+            pixels: Vec::with_capacity(cameras),
+        };
         for camera in 0..cameras {
             let frame = session
                 .capture(camera)
@@ -211,24 +215,29 @@ pub fn calibrate<B: Cell>(
                     source,
                 })?;
             observer.calibration_frame(index, camera, &current, &frame, &detection);
-            match identify_markers(
+            let identified = match identify_markers(
                 &settings.marker_layout,
                 &detection.blobs,
                 &settings.identification,
             ) {
-                Ok(found) => {
-                    seen[camera] += 1;
-                    for observation in &found.observations {
-                        samples[camera].push(ViewSample {
-                            point_in_base: base_from_flange * observation.marker_in_flange,
-                            pixel: observation.pixel_px,
-                        });
-                        weights[camera].push(w);
-                    }
+                Ok(found) => Some(
+                    found
+                        .observations
+                        .iter()
+                        .map(|o| (o.marker_in_flange, o.pixel_px))
+                        .collect(),
+                ),
+                Err(error) => {
+                    skipped.push((index, camera, error.to_string()));
+                    None
                 }
-                Err(error) => skipped.push((index, camera, error.to_string())),
-            }
+            };
+            visit
+                .blobs
+                .push(detection.blobs.iter().map(|b| b.centroid_px).collect());
+            visit.pixels.push(identified);
         }
+        visits.push(visit);
         observer.progress(Step::Calibrate, index + 1, targets.len());
     }
     move_to(
@@ -238,7 +247,32 @@ pub fn calibrate<B: Cell>(
         home_rad,
         "calibration: return home",
     )?;
+    let markers: Vec<Point3<f64>> = settings
+        .marker_layout
+        .markers()
+        .iter()
+        .map(|m| m.position_in_flange)
+        .collect();
+    let mut samples: Vec<Vec<ViewSample>> = vec![Vec::new(); cameras];
+    let mut weights: Vec<Vec<f64>> = vec![Vec::new(); cameras];
     for camera in 0..cameras {
+        collect_samples(&visits, camera, &mut samples[camera], &mut weights[camera]);
+        // Poses where identification alone was ambiguous: markers assigned to the blobs
+        // nearest the pixels a first view, fitted to the unambiguous poses, predicts.
+        let unidentified = visits.iter().any(|v| v.pixels[camera].is_none());
+        if unidentified
+            && samples[camera].len() >= 2 * crate::vision::MIN_VIEW_SAMPLES
+            && let Ok(first) = estimate_view(
+                &samples[camera],
+                Some(&weights[camera]),
+                &settings.flattening.view,
+            )
+        {
+            for visit in visits.iter_mut().filter(|v| v.pixels[camera].is_none()) {
+                visit.pixels[camera] = assign_by_prediction(&first.params, visit, camera, &markers);
+            }
+            collect_samples(&visits, camera, &mut samples[camera], &mut weights[camera]);
+        }
         if samples[camera].len() < MIN_CALIBRATION_SAMPLES {
             let detail = skipped
                 .iter()
@@ -247,7 +281,7 @@ pub fn calibrate<B: Cell>(
                 .unwrap_or_default();
             return Err(ManeuverError::TooFewViewSamples {
                 camera,
-                poses_seen: seen[camera],
+                poses_seen: visits.iter().filter(|v| v.pixels[camera].is_some()).count(),
                 poses: targets.len(),
                 samples: samples[camera].len(),
                 needed: MIN_CALIBRATION_SAMPLES,
@@ -262,6 +296,77 @@ pub fn calibrate<B: Cell>(
         poses: targets.len(),
         skipped,
     })
+}
+
+/// What one sample pose gave.
+struct Visit {
+    /// Nominal FK of the joints read back.
+    base_from_flange: Isometry3<f64>,
+    weight: f64,
+    /// Blob centroids per camera.
+    blobs: Vec<Vec<Point2<f64>>>,
+    /// Per camera, (marker in flange, pixel) of the identified markers.
+    pixels: Vec<Option<Vec<(Point3<f64>, Point2<f64>)>>>,
+}
+
+/// The samples and weights of one camera over all visits.
+fn collect_samples(
+    visits: &[Visit],
+    camera: usize,
+    samples: &mut Vec<ViewSample>,
+    weights: &mut Vec<f64>,
+) {
+    samples.clear();
+    weights.clear();
+    for visit in visits {
+        for (marker, pixel) in visit.pixels[camera].iter().flatten() {
+            samples.push(ViewSample {
+                point_in_base: visit.base_from_flange * marker,
+                pixel: *pixel,
+            });
+            weights.push(visit.weight);
+        }
+    }
+}
+
+/// Largest distance between a predicted marker pixel and its blob, as a fraction of the
+/// smallest predicted distance between two markers.
+const PREDICTION_TOLERANCE: f64 = 0.3;
+
+/// Each marker assigned to the blob nearest its predicted pixel, if every marker has a
+/// distinct blob within the tolerance.
+fn assign_by_prediction(
+    view: &ViewParams,
+    visit: &Visit,
+    camera: usize,
+    markers: &[Point3<f64>],
+) -> Option<Vec<(Point3<f64>, Point2<f64>)>> {
+    let predicted: Vec<Point2<f64>> = markers
+        .iter()
+        .map(|m| view.project(&(visit.base_from_flange * m)))
+        .collect();
+    let mut spacing = f64::INFINITY;
+    for (i, a) in predicted.iter().enumerate() {
+        for b in &predicted[i + 1..] {
+            spacing = spacing.min((a - b).norm());
+        }
+    }
+    let blobs = &visit.blobs[camera];
+    let mut used = vec![false; blobs.len()];
+    let mut out = Vec::with_capacity(markers.len());
+    for (marker, pixel) in markers.iter().zip(&predicted) {
+        let (index, distance) = blobs
+            .iter()
+            .enumerate()
+            .map(|(k, b)| (k, (b - pixel).norm()))
+            .min_by(|a, b| a.1.total_cmp(&b.1))?;
+        if used[index] || distance > PREDICTION_TOLERANCE * spacing {
+            return None;
+        }
+        used[index] = true;
+        out.push((*marker, blobs[index]));
+    }
+    Some(out)
 }
 
 /// One joint move, timed from the joint distance.

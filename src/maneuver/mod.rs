@@ -405,3 +405,6 @@ pub fn run_maneuver<B: Cell>(
         timings: clock.timings,
     })
 }
+
+#[cfg(test)]
+mod tests;

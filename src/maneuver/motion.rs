@@ -165,6 +165,39 @@ impl Builder<'_> {
     }
 }
 
+/// The poses with the torch's rotation about its own axis held fixed: tool z kept (against the
+/// surface normal), tool x along base +x projected onto the plane normal to it (base +y where
+/// that degenerates). An axisymmetric torch does not care, and the arm keeps the wrist near the
+/// configurations the view calibration sampled, where camera-space manipulation absorbs the
+/// arm's errors (turning the torch 90 degrees at each corner moves its point by the flange's
+/// offset errors).
+pub fn with_fixed_yaw(tool_poses: &[ToolPose]) -> Vec<ToolPose> {
+    tool_poses
+        .iter()
+        .map(|pose| {
+            let z_axis = pose.base_from_tcp.rotation * Vector3::z();
+            let reference = if z_axis.cross(&Vector3::x()).norm() > 0.1 {
+                Vector3::x()
+            } else {
+                Vector3::y()
+            };
+            let x_axis = (reference - z_axis * z_axis.dot(&reference)).normalize();
+            let y_axis = z_axis.cross(&x_axis);
+            let rotation =
+                nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[
+                    x_axis, y_axis, z_axis,
+                ]));
+            ToolPose {
+                base_from_tcp: Isometry3::from_parts(
+                    pose.base_from_tcp.translation,
+                    nalgebra::UnitQuaternion::from_rotation_matrix(&rotation),
+                ),
+                ..*pose
+            }
+        })
+        .collect()
+}
+
 /// The pose `height_mm` above `pose` along its tool axis (tool z points into the surface).
 fn raised(pose: &Isometry3<f64>, height_mm: f64) -> Isometry3<f64> {
     let up = pose.rotation * -Vector3::z();
@@ -181,7 +214,7 @@ pub fn plan_path_motion(
     home_rad: &JointsRad,
     tool_poses: &[ToolPose],
 ) -> Result<PlannedMotion, ManeuverError> {
-    let (Some(first), Some(last)) = (tool_poses.first(), tool_poses.last()) else {
+    if tool_poses.is_empty() {
         return Err(ManeuverError::Plan {
             strategy: settings.strategy,
             source: crate::plan::PlanError::InvalidSetting {
@@ -190,8 +223,16 @@ pub fn plan_path_motion(
                 accepted: "a mapped path with at least one point".into(),
             },
         });
-    };
+    }
     let m = &settings.motion;
+    let fixed;
+    let tool_poses = if m.fixed_tool_yaw {
+        fixed = with_fixed_yaw(tool_poses);
+        fixed.as_slice()
+    } else {
+        tool_poses
+    };
+    let (first, last) = (&tool_poses[0], &tool_poses[tool_poses.len() - 1]);
     let mut builder = Builder {
         settings,
         motion: PlannedMotion {

@@ -69,6 +69,9 @@ pub struct MotionSettings {
     pub max_rotation_rad_s: f64,
     /// Shortest waypoint duration, s.
     pub min_duration_s: f64,
+    /// Hold the torch's rotation about its axis fixed along the path (an axisymmetric torch)
+    /// instead of turning its x axis with the direction of travel.
+    pub fixed_tool_yaw: bool,
 }
 
 impl Default for MotionSettings {
@@ -79,6 +82,7 @@ impl Default for MotionSettings {
             joint_speed_fraction: 0.3,
             max_rotation_rad_s: 60_f64.to_radians(),
             min_duration_s: 0.01,
+            fixed_tool_yaw: true,
         }
     }
 }

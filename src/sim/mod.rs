@@ -4,4 +4,5 @@
 pub mod arm;
 pub mod controller;
 pub mod render;
+pub mod truth;
 pub mod world;

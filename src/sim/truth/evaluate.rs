@@ -1,0 +1,389 @@
+//! The twin's evaluation of an executed maneuver (DESIGN section 8, issue 6 items 2 and 3): the
+//! tool path the *true* arm executed, against the *true* surface.
+//!
+//! - closure gap: distance between the tool point where the path starts and where it ends;
+//! - side-length error per segment: executed geodesic length (the polyline of the tool points'
+//!   feet on the true surface) minus r_i;
+//! - turn error per vertex: executed turn (incoming and outgoing chords of the feet, projected
+//!   onto the true tangent plane, signed about the true normal) minus the CAD turn, at
+//!   vertices 1 .. n-1 and the closing corner (`CadPath::corner_turns_rad`);
+//! - orientation error: angle between the tool axis and the true inward normal (maximum);
+//! - height error: tool height above the true surface minus z_i (maximum of the magnitude);
+//! - trace error: the same strategy run on the exact surface ([`super::exact_surface`]) from
+//!   the executed start and initial heading (the ideal path); the largest distance between the
+//!   executed feet and the ideal path, both ways (the paper's "+-0.5 mm");
+//! - start error: the executed start against the point the start pixel's true camera ray hits
+//!   on the true surface (placement, kept apart from shape).
+
+use nalgebra::{Isometry3, Point2, Point3, Unit, UnitQuaternion, Vector3};
+
+use crate::cad::{CadPath, normalize_turn_rad};
+use crate::maneuver::{ManeuverReport, ManeuverSettings, PlannedMotion, WaypointRole};
+use crate::plan::{MappedPath, PlanError, PlanSettings, Strategy, map_path_in_base};
+use crate::robot::{ArmGeometry, Tool};
+use crate::scene::Scene;
+use crate::sim::world::{BodyKind, PinholeCamera, SurfacePoint, World, WorldError};
+use crate::surface::{SurfaceError, SurfaceModel};
+
+use super::exact_surface::exact_surface_in_base;
+
+/// Arc length along the first side over which the executed initial heading is measured, mm.
+const HEADING_BASE_MM: f64 = 3.0;
+
+/// Arc length either side of a vertex over which the executed turn is measured, mm.
+const TURN_BASE_MM: f64 = 2.0;
+
+/// The tool path the true arm executed: one true `base_from_tcp` per path sample, with its
+/// side (from 0).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExecutedPath {
+    pub base_from_tcp: Vec<Isometry3<f64>>,
+    pub side: Vec<usize>,
+}
+
+/// The executed path from the planned path waypoints through the true arm's forward
+/// kinematics (the controller reaches each waypoint; the recorded samples of a cell can
+/// replace this).
+pub fn executed_path_from_waypoints(
+    true_arm: &ArmGeometry,
+    tool: &Tool,
+    motion: &PlannedMotion,
+) -> ExecutedPath {
+    let mut out = ExecutedPath {
+        base_from_tcp: Vec::new(),
+        side: Vec::new(),
+    };
+    for (waypoint, role) in motion.trajectory.waypoints.iter().zip(&motion.roles) {
+        if let WaypointRole::Path { side } = role {
+            out.base_from_tcp
+                .push(true_arm.base_from_tcp(&waypoint.joints_rad, tool));
+            out.side.push(*side);
+        }
+    }
+    out
+}
+
+/// What can go wrong in the evaluation.
+#[derive(Debug, thiserror::Error)]
+pub enum EvaluationError {
+    /// The executed path has fewer than two samples, or a side has none. Execute a path first.
+    #[error(
+        "evaluation: the executed path has {samples} samples over {sides} sides, at least 2 per side are needed for {segments} segments"
+    )]
+    TooFewSamples {
+        samples: usize,
+        sides: usize,
+        segments: usize,
+    },
+    /// The twin's world could not be built from the scene.
+    #[error("evaluation: {0}")]
+    World(#[from] WorldError),
+    /// The exact surface could not be built.
+    #[error("evaluation: exact surface: {0}")]
+    Surface(#[from] SurfaceError),
+    /// The ideal path could not be mapped on the exact surface.
+    #[error("evaluation: ideal path ({strategy}): {source}")]
+    Ideal {
+        strategy: Strategy,
+        source: PlanError,
+    },
+}
+
+/// The figures of DESIGN section 8 and issue 6 item 3.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    pub closure_gap_mm: f64,
+    /// Executed geodesic length minus r_i, per segment.
+    pub side_errors_mm: Vec<f64>,
+    /// Executed turn minus CAD turn, per corner (vertices 1 .. n-1, then the closing corner).
+    pub turn_errors_deg: Vec<f64>,
+    pub max_orientation_error_deg: f64,
+    /// Largest |tool height above the true surface - z_i|.
+    pub max_height_error_mm: f64,
+    /// Largest distance between the executed and the ideal path (analytic workpieces only).
+    pub trace_error_mm: Option<f64>,
+    /// Executed start against the start pixel's true ray on the true surface.
+    pub start_error_mm: Option<f64>,
+    /// The ideal path, base frame (analytic workpieces only).
+    pub ideal: Option<MappedPath>,
+    /// The feet of the executed tool points on the true surface, base frame.
+    pub executed_feet_in_base: Vec<Point3<f64>>,
+}
+
+/// The true surface, asked in the base frame.
+struct TrueSurface<'a> {
+    world: &'a World,
+    world_from_base: Isometry3<f64>,
+}
+
+impl TrueSurface<'_> {
+    fn project(&self, point_in_base: &Point3<f64>) -> SurfacePoint {
+        let in_world = self
+            .world
+            .workpiece_surface_point(&(self.world_from_base * point_in_base));
+        let base_from_world = self.world_from_base.inverse();
+        SurfacePoint {
+            foot: base_from_world * in_world.foot,
+            normal: base_from_world * in_world.normal,
+            height_mm: in_world.height_mm,
+        }
+    }
+}
+
+/// A unit vector projected onto the plane normal to `normal`.
+fn tangent(v: &Vector3<f64>, normal: &Vector3<f64>) -> Option<Unit<Vector3<f64>>> {
+    Unit::try_new(v - normal * normal.dot(v), 1e-12)
+}
+
+/// Index of the sample `base_mm` of foot polyline length away from `from`, stepping `step`
+/// (+1 or -1) inside `range`.
+fn sample_at_length(
+    feet: &[Point3<f64>],
+    from: usize,
+    forward: bool,
+    range: std::ops::RangeInclusive<usize>,
+    base_mm: f64,
+) -> usize {
+    let mut length = 0.0;
+    let mut index = from;
+    loop {
+        let next = if forward {
+            index + 1
+        } else {
+            match index.checked_sub(1) {
+                Some(n) => n,
+                None => return index,
+            }
+        };
+        if !range.contains(&next) {
+            return index;
+        }
+        length += (feet[next] - feet[index]).norm();
+        index = next;
+        if length >= base_mm {
+            return index;
+        }
+    }
+}
+
+/// Distance from `point` to the polyline `line`.
+fn distance_to_polyline(point: &Point3<f64>, line: &[Point3<f64>]) -> f64 {
+    if line.len() == 1 {
+        return (point - line[0]).norm();
+    }
+    line.windows(2)
+        .map(|w| {
+            let d = w[1] - w[0];
+            let t = if d.norm_squared() > 0.0 {
+                ((point - w[0]).dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (point - (w[0] + d * t)).norm()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The inputs of [`evaluate`] that are not the executed path.
+pub struct EvaluationInputs<'a> {
+    pub world: &'a World,
+    pub world_from_base: Isometry3<f64>,
+    /// The exact surface in the base frame (`None`: no trace error).
+    pub exact: Option<&'a dyn SurfaceModel>,
+    pub cad: &'a CadPath,
+    pub strategy: Strategy,
+    pub plan: &'a PlanSettings,
+    /// The start pixel's true viewing ray in camera 0, world frame.
+    pub start_ray_in_world: Option<(Point3<f64>, Unit<Vector3<f64>>)>,
+}
+
+/// Evaluate an executed path against the truth.
+pub fn evaluate(
+    inputs: &EvaluationInputs<'_>,
+    executed: &ExecutedPath,
+) -> Result<Evaluation, EvaluationError> {
+    let n = inputs.cad.len();
+    let samples = executed.base_from_tcp.len();
+    let sides_seen = executed.side.iter().max().map_or(0, |s| s + 1);
+    let side_ranges: Vec<Option<(usize, usize)>> = (0..n)
+        .map(|side| {
+            let first = executed.side.iter().position(|s| *s == side)?;
+            let last = executed.side.iter().rposition(|s| *s == side)?;
+            (last > first).then_some((first, last))
+        })
+        .collect();
+    if samples < 2 || side_ranges.iter().any(Option::is_none) {
+        return Err(EvaluationError::TooFewSamples {
+            samples,
+            sides: sides_seen,
+            segments: n,
+        });
+    }
+    // A side starts at the corner where the previous one ended (a corner sample whose pose
+    // repeats is sent once, tagged with the earlier side).
+    let ranges: Vec<(usize, usize)> = side_ranges
+        .into_iter()
+        .flatten()
+        .enumerate()
+        .map(|(side, (first, last))| (if side > 0 { first - 1 } else { first }, last))
+        .collect();
+    let truth = TrueSurface {
+        world: inputs.world,
+        world_from_base: inputs.world_from_base,
+    };
+    let tool_points: Vec<Point3<f64>> = executed
+        .base_from_tcp
+        .iter()
+        .map(|pose| Point3::from(pose.translation.vector))
+        .collect();
+    let projected: Vec<SurfacePoint> = tool_points.iter().map(|p| truth.project(p)).collect();
+    let feet: Vec<Point3<f64>> = projected.iter().map(|s| s.foot).collect();
+
+    let closure_gap_mm = (tool_points[samples - 1] - tool_points[0]).norm();
+    let side_errors_mm = ranges
+        .iter()
+        .zip(&inputs.cad.segments)
+        .map(|(&(first, last), segment)| {
+            let length: f64 = feet[first..=last]
+                .windows(2)
+                .map(|w| (w[1] - w[0]).norm())
+                .sum();
+            length - segment.length_mm
+        })
+        .collect();
+
+    let mut max_orientation_error_deg: f64 = 0.0;
+    let mut max_height_error_mm: f64 = 0.0;
+    for ((pose, surface), side) in executed
+        .base_from_tcp
+        .iter()
+        .zip(&projected)
+        .zip(&executed.side)
+    {
+        let axis = pose.rotation * Vector3::z();
+        let angle = axis.angle(&-surface.normal.into_inner());
+        max_orientation_error_deg = max_orientation_error_deg.max(angle.to_degrees());
+        let height = inputs.cad.segments.get(*side).map_or(0.0, |s| s.height_mm);
+        max_height_error_mm = max_height_error_mm.max((surface.height_mm - height).abs());
+    }
+
+    // Turns at vertices 1 .. n-1 (end of side i, start of side i + 1), then the closing corner
+    // (end of the last side, start of the first).
+    let cad_turns = inputs.cad.corner_turns_rad();
+    let mut turn_errors_deg = Vec::with_capacity(n);
+    for corner in 0..n {
+        let (incoming, outgoing) = (ranges[corner], ranges[(corner + 1) % n]);
+        let vertex = incoming.1;
+        let before = sample_at_length(&feet, vertex, false, incoming.0..=incoming.1, TURN_BASE_MM);
+        let after = sample_at_length(
+            &feet,
+            outgoing.0,
+            true,
+            outgoing.0..=outgoing.1,
+            TURN_BASE_MM,
+        );
+        let normal = projected[vertex].normal.into_inner();
+        let a = tangent(&(feet[vertex] - feet[before]), &normal);
+        let b = tangent(&(feet[after] - feet[outgoing.0]), &normal);
+        let turn = match (a, b) {
+            (Some(a), Some(b)) => a.cross(&b).dot(&normal).atan2(a.dot(&b)),
+            _ => f64::NAN,
+        };
+        let cad = cad_turns.get(corner).copied().unwrap_or(0.0);
+        turn_errors_deg.push(normalize_turn_rad(turn - cad).to_degrees());
+    }
+
+    let start_error_mm = inputs.start_ray_in_world.and_then(|(origin, direction)| {
+        let hit = inputs.world.cast_ray(&origin, &direction, 1e5)?;
+        (hit.body == BodyKind::Workpiece).then(|| {
+            let hit_in_base = inputs.world_from_base.inverse() * hit.point_in_world;
+            (feet[0] - hit_in_base).norm()
+        })
+    });
+
+    let (trace_error_mm, ideal) = match inputs.exact {
+        None => (None, None),
+        Some(exact) => {
+            let start = feet[0];
+            let normal = projected[0].normal;
+            let ahead =
+                sample_at_length(&feet, 0, true, ranges[0].0..=ranges[0].1, HEADING_BASE_MM);
+            let heading =
+                tangent(&(feet[ahead] - start), &normal).map_or(Vector3::x(), |h| h.into_inner());
+            let theta_1 = inputs.cad.segments.first().map_or(0.0, |s| s.turn_rad);
+            let reference = UnitQuaternion::from_axis_angle(&normal, -theta_1) * heading;
+            let ideal = map_path_in_base(
+                exact,
+                &start,
+                &reference,
+                inputs.cad,
+                inputs.strategy,
+                inputs.plan,
+            )
+            .map_err(|source| EvaluationError::Ideal {
+                strategy: inputs.strategy,
+                source,
+            })?;
+            let ideal_points: Vec<Point3<f64>> = ideal.points.iter().map(|p| p.in_base).collect();
+            let forward = feet
+                .iter()
+                .map(|f| distance_to_polyline(f, &ideal_points))
+                .fold(0.0, f64::max);
+            let backward = ideal_points
+                .iter()
+                .map(|p| distance_to_polyline(p, &feet))
+                .fold(0.0, f64::max);
+            (Some(forward.max(backward)), Some(ideal))
+        }
+    };
+
+    Ok(Evaluation {
+        closure_gap_mm,
+        side_errors_mm,
+        turn_errors_deg,
+        max_orientation_error_deg,
+        max_height_error_mm,
+        trace_error_mm,
+        start_error_mm,
+        ideal,
+        executed_feet_in_base: feet,
+    })
+}
+
+/// Evaluate a maneuver run on the twin of `scene`: builds the world, the exact surface and the
+/// start pixel's true ray from the scene (ground truth the planner never saw).
+pub fn evaluate_on_twin(
+    scene: &Scene,
+    settings: &ManeuverSettings,
+    report: &ManeuverReport,
+    executed: &ExecutedPath,
+) -> Result<Evaluation, EvaluationError> {
+    let world = World::from_scene(scene)?;
+    let exact = exact_surface_in_base(scene)?;
+    let start_ray_in_world = scene.cameras.first().map(|spec| {
+        let camera = PinholeCamera::from(spec);
+        camera.ray_through(&Point2::new(scene.start.pixel.x, scene.start.pixel.y))
+    });
+    evaluate(
+        &EvaluationInputs {
+            world: &world,
+            world_from_base: scene.robot.world_from_base,
+            exact: exact.as_deref(),
+            cad: &settings.cad,
+            strategy: report.strategy,
+            plan: &settings.plan,
+            start_ray_in_world,
+        },
+        executed,
+    )
+}
+
+/// The true arm of the scene's twin (the nominal arm with the scene's seeded errors, each
+/// scaled by `error_scale`: 2 doubles them).
+pub fn true_arm(scene: &Scene, error_scale: f64) -> ArmGeometry {
+    ArmGeometry::with_errors(
+        scene.robot.error_seed,
+        scene.robot.link_error_mm * error_scale,
+        scene.robot.zero_offset_rad.to_degrees() * error_scale,
+    )
+}
