@@ -11,14 +11,19 @@
 //! mapped onto the joint axis. Masses in kg, inertias in kg mm^2, no colliders.
 //!
 //! Servo (PD with feed-forward per joint): each joint's rapier motor (acceleration based,
-//! solved implicitly) gets, for the step from t to t + h, the position target q_cmd(t) and
-//! the velocity feed-forward (q_cmd(t + h) - q_cmd(t)) / h, with stiffness w^2 and damping
-//! 2 w (critically damped, w = 2 pi 160 Hz by default). Gravity feed-forward: the
-//! controller's gravity model (exact by default, [`ServoGains::gravity_compensation`]) holds
-//! each link's weight, applied as the equivalent lift at the link's centre of mass (with the
-//! base fixed this is the same generalized force as the joint torques). An optional integral
-//! term ([`ServoGains::integral_per_s`], off by default: it winds up during hard stops and
-//! makes them ring) removes what a partial gravity model leaves.
+//! solved implicitly) gets, for the step from t to t + h, the position target q_cmd(t) and a
+//! velocity target: the feed-forward v = (q_cmd(t + h) - q_cmd(t)) / h plus an acceleration
+//! feed-forward c (v - v_prev), where c = 1 / (h^2 k + h d) is the motor's compliance (a soft
+//! motor achieves 1 / (1 + c) of a velocity change per step). Stiffness k = w^2, damping
+//! d = 2 w (critically damped, w = 2 pi 160 Hz by default). rapier runs one solver iteration
+//! per step: with its default four, the motors trailed their targets by 0.4 v h at speed.
+//! Gravity feed-forward: the controller's gravity model (exact by default,
+//! [`ServoGains::gravity_compensation`]) holds each link's weight, applied as the equivalent
+//! lift at the link's centre of mass (with the base fixed this is the same generalized force
+//! as the joint torques). What is left is the arm's own dynamics: inertial coupling between
+//! the joints (up to about 0.03 deg of lag at full acceleration) and the settling after a
+//! stop. An optional integral term ([`ServoGains::integral_per_s`], off by default: it winds
+//! up during hard stops and makes them ring) removes what a partial gravity model leaves.
 //!
 //! Determinism: no randomness and no threads in the step, so equal configurations give
 //! bit-identical runs; the seeded part is the true geometry ([`ArmModel::perturbed`]).
@@ -32,9 +37,9 @@ use rapier3d_f64::prelude::{
     RigidBodyBuilder, RigidBodyHandle, Rotation, Vector,
 };
 
+use super::ArmError;
 use super::model::{ArmModel, BASE_ABOVE_PLATE_MM};
 use super::setpoint::{Setpoint, SetpointGenerator, Timing};
-use super::{ArmDrive, ArmError};
 
 /// Standard gravity, mm/s^2.
 pub const GRAVITY_MM_S2: f64 = 9810.0;
@@ -53,7 +58,8 @@ pub struct ServoGains {
     pub stiffness_per_s2: f64,
     /// Velocity gain, 1/s.
     pub damping_per_s: f64,
-    /// Integral gain on the angle error, 1/s (0: none; below 2 sqrt(stiffness) for stability).
+    /// Integral gain on the angle error, 1/s (0: none). At most 0.1 sqrt(stiffness): at the
+    /// default gains and 500 Hz the loop was measured stable up to about 0.2 sqrt(stiffness).
     pub integral_per_s: f64,
     /// Fraction of each link's weight the servo's gravity feed-forward carries (1: the
     /// controller's gravity model is exact; 0: none).
@@ -145,6 +151,7 @@ pub struct SimArm {
     integral_rad: [f64; 6],
     joints_rad: [f64; 6],
     velocities_rad_s: [f64; 6],
+    compliance: f64,
     last_error: Option<ArmError>,
 }
 
@@ -225,11 +232,11 @@ impl SimArm {
             });
         }
         let ki = servo.integral_per_s;
-        if !(ki.is_finite() && ki >= 0.0 && ki < 2.0 * servo.stiffness_per_s2.sqrt()) {
+        if !(ki.is_finite() && ki >= 0.0 && ki <= 0.1 * servo.stiffness_per_s2.sqrt()) {
             return Err(ArmError::InvalidConfig {
                 field: "servo.integral_per_s".to_string(),
                 value: ki,
-                accepted: "a value >= 0 and below 2 sqrt(servo.stiffness_per_s2)",
+                accepted: "a value from 0 to 0.1 sqrt(servo.stiffness_per_s2)",
             });
         }
 
@@ -239,6 +246,9 @@ impl SimArm {
         };
         world.integration_parameters.dt = physics_step_s;
         world.integration_parameters.length_unit = 1000.0;
+        // One solver pass per step: the multibody's reduced coordinates keep the joints exact
+        // without substeps, and with substeps rapier's motors lag by 0.4 v h at speed v.
+        world.integration_parameters.num_solver_iterations = 1;
 
         let base_from_plate = Isometry3::translation(0.0, 0.0, -BASE_ABOVE_PLATE_MM);
         let plate = world.insert_body(
@@ -341,6 +351,9 @@ impl SimArm {
             integral_rad: [0.0; 6],
             joints_rad: initial_joints_rad,
             velocities_rad_s: [0.0; 6],
+            compliance: 1.0
+                / (physics_step_s * physics_step_s * servo.stiffness_per_s2
+                    + physics_step_s * servo.damping_per_s),
             last_error: None,
             model,
         })
@@ -371,12 +384,12 @@ impl SimArm {
         self.generator.queued()
     }
 
-    /// The last command or step refused through [`ArmDrive`], if any.
+    /// The last command or step refused ([`Self::set_target`], [`Self::step`]), if any.
     pub fn last_error(&self) -> Option<&ArmError> {
         self.last_error.as_ref()
     }
 
-    /// Replaces queued motion by one rest-to-rest move (see [`ArmDrive::set_target`]) and
+    /// Replaces queued motion by one rest-to-rest move (see [`Self::set_target`]) and
     /// returns its waypoint id.
     pub fn try_set_target(
         &mut self,
@@ -481,7 +494,11 @@ impl SimArm {
                 .clamp(-MAX_INTEGRAL_RAD, MAX_INTEGRAL_RAD);
             let target_rad =
                 before.q_rad[i] + self.model.joint_zero_offsets_rad[i] + self.integral_rad[i];
-            let feed_forward_rad_s = (after.q_rad[i] - before.q_rad[i]) / h;
+            let next_rad_s = (after.q_rad[i] - before.q_rad[i]) / h;
+            // Acceleration feed-forward: the soft motor achieves 1 / (1 + compliance) of a
+            // velocity change per step; asking for that much more makes it achieve all of it.
+            let feed_forward_rad_s =
+                next_rad_s + self.compliance * (next_rad_s - before.qd_rad_s[i]);
             if let Some((multibody, link_id)) = self.world.multibody_joints.get_mut(self.joints[i])
                 && let Some(link) = multibody.link_mut(link_id)
             {
@@ -514,28 +531,42 @@ impl SimArm {
     }
 }
 
-impl ArmDrive for SimArm {
-    fn joints_rad(&self) -> [f64; 6] {
+/// The arm's own commands (the controller's [`crate::sim::controller::ArmDrive`] is built on
+/// them, in `super::drive`). All angles in radians, ROS-Industrial convention; times simulated.
+impl SimArm {
+    /// The joint readings now (the true encoders: physical rotation minus zero offset), rad.
+    pub fn joints_rad(&self) -> [f64; 6] {
         self.joints_rad
     }
 
-    fn set_target(&mut self, target_rad: [f64; 6], speed_fraction: f64) {
+    /// Replaces whatever is queued or running by a rest-to-rest move to `target_rad` with
+    /// joint speeds at `speed_fraction` (0 < f <= 1) of the limits. A target out of the
+    /// limits, not finite, or a bad fraction is ignored (the arm does not move towards it) and
+    /// kept as the last error. Repeating the running target changes nothing.
+    pub fn set_target(&mut self, target_rad: [f64; 6], speed_fraction: f64) {
         if let Err(e) = self.try_set_target(target_rad, speed_fraction) {
             self.last_error = Some(e);
         }
     }
 
-    fn step(&mut self, dt_s: f64) {
+    /// Advances simulated time by `dt_s` (in whole physics steps; the remainder is carried to
+    /// the next call). A negative, non-finite or too long step is ignored and kept as the last
+    /// error.
+    pub fn step(&mut self, dt_s: f64) {
         if let Err(e) = self.try_step(dt_s) {
             self.last_error = Some(e);
         }
     }
 
-    fn stop(&mut self) {
+    /// Drops every queued motion and brings the arm to rest as fast as the acceleration limits
+    /// allow (from full speed: 80 ms for the ArcMate model).
+    pub fn stop(&mut self) {
         self.generator.stop();
     }
 
-    fn is_settled(&self, tol_rad: f64) -> bool {
+    /// True when no motion is queued or running, every joint is within `tol_rad` of the final
+    /// target and moving slower than `tol_rad` per 10 ms.
+    pub fn is_settled_within(&self, tol_rad: f64) -> bool {
         if !self.generator.is_idle() {
             return false;
         }
@@ -545,7 +576,8 @@ impl ArmDrive for SimArm {
         (0..6).all(|i| (q[i] - target[i]).abs() <= tol_rad && v[i].abs() * 0.01 <= tol_rad)
     }
 
-    fn time_s(&self) -> f64 {
+    /// Simulated time since the arm was built, s.
+    pub fn time_s(&self) -> f64 {
         self.generator.time_s()
     }
 }
@@ -553,7 +585,7 @@ impl ArmDrive for SimArm {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::arm::ArmDrive;
+    use crate::sim::arm::FULL_SPEED_RAMP_S;
     use nalgebra::{DMatrix, DVector, Matrix3, Rotation3};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -591,9 +623,16 @@ mod tests {
     }
 
     #[test]
+    fn the_arm_can_move_to_the_controller_thread() {
+        fn send<T: Send + 'static>() {}
+        send::<SimArm>();
+    }
+
+    #[test]
     fn multibody_matches_composed_joint_transforms() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let model = true_model();
+        let mut worst_mm: f64 = 0.0;
         for _ in 0..5 {
             let q: [f64; 6] = std::array::from_fn(|j| {
                 0.8 * rng.random_range(model.joint_min_rad[j]..model.joint_max_rad[j])
@@ -620,7 +659,9 @@ mod tests {
             assert!(held < 1e-6, "{held} mm off after holding at {q:?}");
             let tcp = model.tcp_in_base(&arm.joints_rad(), &Point3::origin());
             assert!((tcp - arm.tcp_in_base_mm()).norm() < 1e-6);
+            worst_mm = worst_mm.max(at_build).max(held);
         }
+        eprintln!("multibody vs composed joint transforms: worst {worst_mm:.2e} mm");
     }
 
     #[test]
@@ -635,7 +676,7 @@ mod tests {
         arm.step(0.5);
         let sag_mm = (arm.tcp_in_base_mm() - expected).norm();
         assert!(sag_mm < 1e-6, "faceplate sags {sag_mm} mm under gravity");
-        assert!(arm.is_settled(0.001_f64.to_radians()));
+        assert!(arm.is_settled_within(0.001_f64.to_radians()));
     }
 
     #[test]
@@ -658,7 +699,7 @@ mod tests {
         let sag_mm = sag_after(no_model);
         assert!(sag_mm > 0.01, "sag {sag_mm} mm: is gravity on?");
         let with_integral = ServoGains {
-            integral_per_s: 0.25 * no_model.stiffness_per_s2.sqrt(),
+            integral_per_s: 0.1 * no_model.stiffness_per_s2.sqrt(),
             ..no_model
         };
         let held_mm = sag_after(with_integral);
@@ -859,7 +900,7 @@ mod tests {
             actual_rest_s * 1e3
         );
         assert!(
-            commanded_rest_s <= 0.080 + 1e-9,
+            commanded_rest_s <= FULL_SPEED_RAMP_S + 1e-9,
             "setpoint stopped after {commanded_rest_s} s"
         );
         assert!(actual_rest_s <= 0.1, "arm stopped after {actual_rest_s} s");
@@ -877,7 +918,7 @@ mod tests {
         // After the stop the arm takes a new command.
         arm.set_target([0.0; 6], 1.0);
         arm.step(2.0);
-        assert!(arm.is_settled(0.001_f64.to_radians()));
+        assert!(arm.is_settled_within(0.001_f64.to_radians()));
     }
 
     #[test]
@@ -891,11 +932,11 @@ mod tests {
         arm.set_target(target, 0.5);
         let tol_rad = 0.001_f64.to_radians();
         arm.step(0.2);
-        assert!(!arm.is_settled(tol_rad));
+        assert!(!arm.is_settled_within(tol_rad));
         let mut settled_s = None;
         while arm.time_s() < 4.0 {
             arm.step(0.01);
-            if arm.is_settled(tol_rad) {
+            if arm.is_settled_within(tol_rad) {
                 settled_s = Some(arm.time_s());
                 break;
             }
@@ -961,7 +1002,7 @@ mod tests {
         config.servo.integral_per_s = 1e6;
         assert_eq!(
             SimArm::new(config).err().unwrap().to_string(),
-            "arm config field servo.integral_per_s is 1000000, accepted: a value >= 0 and below 2 sqrt(servo.stiffness_per_s2)"
+            "arm config field servo.integral_per_s is 1000000, accepted: a value from 0 to 0.1 sqrt(servo.stiffness_per_s2)"
         );
         let mut config = SimArmConfig::arc_mate_100ib();
         config.tcp_in_flange_mm.z = f64::NAN;
@@ -975,5 +1016,74 @@ mod tests {
             SimArm::new(config).err().unwrap().to_string(),
             "arm model field links.mass_kg[J3] is -1, accepted: a finite value > 0"
         );
+    }
+
+    #[test]
+    fn seeded_random_commands_keep_the_arm_on_its_setpoint() {
+        let model = true_model();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut arm = SimArm::new(SimArmConfig {
+            model: model.clone(),
+            ..SimArmConfig::arc_mate_100ib()
+        })
+        .unwrap();
+        let mut worst_rad: f64 = 0.0;
+        for round in 0..30 {
+            let target: [f64; 6] = std::array::from_fn(|j| {
+                0.9 * rng.random_range(model.joint_min_rad[j]..model.joint_max_rad[j])
+            });
+            match round % 3 {
+                0 => arm.set_target(target, rng.random_range(0.1..=1.0)),
+                1 => {
+                    arm.push_waypoint(target, Timing::Duration(0.2)).unwrap();
+                }
+                _ => arm.stop(),
+            }
+            for _ in 0..rng.random_range(10..100) {
+                arm.step(0.002);
+                let q = arm.joints_rad();
+                let c = arm.commanded().q_rad;
+                for j in 0..6 {
+                    assert!(q[j].is_finite());
+                    worst_rad = worst_rad.max((q[j] - c[j]).abs());
+                }
+            }
+        }
+        // Servo lag at full acceleration is about accel / w^2 plus the one-step offset
+        // of the feed-forward: well under a degree.
+        assert!(
+            worst_rad < 1.0_f64.to_radians(),
+            "lagged {} deg",
+            worst_rad.to_degrees()
+        );
+        eprintln!(
+            "random commands: worst servo lag {:.4} deg",
+            worst_rad.to_degrees()
+        );
+    }
+
+    #[test]
+    fn rapier_substeps_made_the_motors_lag_at_speed() {
+        // With rapier's default 4 solver iterations per step the motors trailed their target
+        // by 0.4 v h at cruise (2e-3 rad on J1, 7e-3 rad on J6); one iteration per step and
+        // the acceleration feed-forward keep a single-joint move within 1e-5 rad of it.
+        for joint in [0usize, 5] {
+            let mut arm = SimArm::new(SimArmConfig::arc_mate_100ib()).unwrap();
+            let mut target = [0.0; 6];
+            target[joint] = 2.5;
+            arm.set_target(target, 1.0);
+            let mut worst_rad: f64 = 0.0;
+            for _ in 0..100 {
+                arm.step(0.002);
+                let lag = arm.commanded().q_rad[joint] - arm.joints_rad()[joint];
+                worst_rad = worst_rad.max(lag.abs());
+            }
+            let v = arm.joint_velocities_rad_s()[joint];
+            assert!(
+                (v - arm.model().speed_limits_rad_s[joint]).abs() < 1e-6,
+                "not cruising"
+            );
+            assert!(worst_rad < 1e-4, "J{} lagged {worst_rad} rad", joint + 1);
+        }
     }
 }
