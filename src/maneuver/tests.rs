@@ -101,10 +101,8 @@ impl Cell for ToyCell {
         let cam = self.world.cameras[camera].clone();
         let mut frame = Frame::from_pixel(cam.width_px, cam.height_px, image::Luma([40]));
         if self.laser_on {
-            for spot in self.world.laser_spots() {
-                if let Some(hit) = spot.hit
-                    && let Some(uv) = cam.project(&hit.point_in_world)
-                {
+            for spot in self.world.laser_spots(1.0) {
+                if let Some(uv) = cam.project(&spot.centre_in_world_mm) {
                     draw(&mut frame, uv.x, uv.y, 0.0, 1.3, 180.0);
                 }
             }

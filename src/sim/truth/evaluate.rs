@@ -22,7 +22,8 @@ use crate::maneuver::{ManeuverReport, ManeuverSettings, PlannedMotion, WaypointR
 use crate::plan::{MappedPath, PlanError, PlanSettings, Strategy, map_path_in_base};
 use crate::robot::{ArmGeometry, Tool};
 use crate::scene::Scene;
-use crate::sim::world::{BodyKind, PinholeCamera, SurfacePoint, World, WorldError};
+use crate::sim::render::PinholeCamera;
+use crate::sim::world::{BodyKind, SurfacePoint, World, WorldError};
 use crate::surface::{SurfaceError, SurfaceModel};
 
 use super::exact_surface::exact_surface_in_base;
