@@ -257,18 +257,16 @@ pub fn calibrate<B: Cell>(
     let mut weights: Vec<Vec<f64>> = vec![Vec::new(); cameras];
     for camera in 0..cameras {
         collect_samples(&visits, camera, &mut samples[camera], &mut weights[camera]);
-        // Poses where identification alone was ambiguous: markers assigned to the blobs
-        // nearest the pixels a first view, fitted to the unambiguous poses, predicts.
-        let unidentified = visits.iter().any(|v| v.pixels[camera].is_none());
-        if unidentified
-            && samples[camera].len() >= 2 * crate::vision::MIN_VIEW_SAMPLES
+        // Every pose reassigned: markers to the blobs nearest the pixels a first view, fitted
+        // to the identified poses, predicts (fixes ambiguous or wrong identifications).
+        if samples[camera].len() >= 2 * crate::vision::MIN_VIEW_SAMPLES
             && let Ok(first) = estimate_view(
                 &samples[camera],
                 Some(&weights[camera]),
                 &settings.flattening.view,
             )
         {
-            for visit in visits.iter_mut().filter(|v| v.pixels[camera].is_none()) {
+            for visit in visits.iter_mut() {
                 visit.pixels[camera] = assign_by_prediction(&first.params, visit, camera, &markers);
             }
             collect_samples(&visits, camera, &mut samples[camera], &mut weights[camera]);

@@ -223,7 +223,12 @@ impl ManeuverSettings {
             min_spots: 6,
             spot_detector: DetectorSettings::for_laser_spots(),
             marker_detector: DetectorSettings::for_markers(),
-            identification: IdentificationSettings::default(),
+            // A near tie between two assignments is accepted here: the calibration reassigns
+            // every pose by the pixels a first view predicts.
+            identification: IdentificationSettings {
+                ambiguity_ratio: 1.1,
+                ..IdentificationSettings::default()
+            },
             matching: MatchOptions {
                 max_residual_px: 4.0,
                 ..MatchOptions::default()
