@@ -2,6 +2,7 @@
 
 pub mod plan;
 pub mod render;
+pub mod run;
 pub mod serve;
 
 use clap::{Parser, Subcommand};
@@ -22,16 +23,19 @@ pub enum Command {
     Plan(plan::PlanArgs),
     /// Write the twin's camera frames of a scene, laser off and on, as PNG.
     Render(render::RenderArgs),
+    /// Run the whole maneuver on the twin of a scene and report the metrics (the default).
+    Run(run::RunArgs),
 }
 
 /// Run the command line: the binary's only call into the library.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        None => anyhow::bail!("no command given: see `geoloop --help`"),
+        None => run::run(&run::RunArgs::default()),
         Some(command) => match command {
             Command::Serve(args) => serve::run(&args),
             Command::Plan(args) => plan::run(&args),
             Command::Render(args) => render::run(&args),
+            Command::Run(args) => run::run(&args),
         },
     }
 }
