@@ -296,6 +296,9 @@ pub fn calibrate<B: Cell>(
     })
 }
 
+/// The identified markers of one camera at one pose: (marker in flange, pixel).
+type MarkerPixels = Vec<(Point3<f64>, Point2<f64>)>;
+
 /// What one sample pose gave.
 struct Visit {
     /// Nominal FK of the joints read back.
@@ -304,7 +307,7 @@ struct Visit {
     /// Blob centroids per camera.
     blobs: Vec<Vec<Point2<f64>>>,
     /// Per camera, (marker in flange, pixel) of the identified markers.
-    pixels: Vec<Option<Vec<(Point3<f64>, Point2<f64>)>>>,
+    pixels: Vec<Option<MarkerPixels>>,
 }
 
 /// The samples and weights of one camera over all visits.
@@ -338,7 +341,7 @@ fn assign_by_prediction(
     visit: &Visit,
     camera: usize,
     markers: &[Point3<f64>],
-) -> Option<Vec<(Point3<f64>, Point2<f64>)>> {
+) -> Option<MarkerPixels> {
     let predicted: Vec<Point2<f64>> = markers
         .iter()
         .map(|m| view.project(&(visit.base_from_flange * m)))

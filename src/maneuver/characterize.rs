@@ -145,7 +145,7 @@ pub fn locate_spots(
                 let flat: Vec<_> = seen
                     .iter()
                     .filter_map(|(camera, _)| match &views[*camera] {
-                        CameraView::Flattened(view) => Some(view.clone()),
+                        CameraView::Flattened(view) => Some(*view),
                         CameraView::Orthographic(_) => None,
                     })
                     .collect();
@@ -157,7 +157,7 @@ pub fn locate_spots(
             }
             _ => (matched.point_in_base, matched.residual_px),
         };
-        if !(located.1 <= MAX_SPOT_RESIDUAL_PX) {
+        if located.1.is_nan() || located.1 > MAX_SPOT_RESIDUAL_PX {
             continue;
         }
         let mut spot_pixels = vec![None; views.len()];

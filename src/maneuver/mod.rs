@@ -18,6 +18,9 @@
 //! Everything the arm will do along the path is planned, and every pose checked for
 //! reachability, before the path trajectory is sent.
 
+// The error carries the failing pose and the cell's answer by value; it is made once per run.
+#![allow(clippy::result_large_err)]
+
 pub mod calibrate;
 pub mod characterize;
 pub mod fit;

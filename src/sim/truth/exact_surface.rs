@@ -82,7 +82,7 @@ impl SurfaceModel for BentPlate {
         let (g, g1, g2) = match self.radius_y_mm {
             None => (rx, 0.0, 0.0),
             Some(ry) => {
-                if !(y_mm.abs() <= MAX_RADIUS_FRACTION * ry.abs()) {
+                if y_mm.is_nan() || y_mm.abs() > MAX_RADIUS_FRACTION * ry.abs() {
                     return Err(self.outside(x_mm, y_mm));
                 }
                 let sy = ry.signum();
@@ -94,7 +94,7 @@ impl SurfaceModel for BentPlate {
                 )
             }
         };
-        if !(x_mm.abs() <= MAX_RADIUS_FRACTION * g.abs()) {
+        if x_mm.is_nan() || g.is_nan() || x_mm.abs() > MAX_RADIUS_FRACTION * g.abs() {
             return Err(self.outside(x_mm, y_mm));
         }
         let w = (g * g - x_mm * x_mm).sqrt();
