@@ -2,6 +2,7 @@
 
 pub mod plan;
 pub mod render;
+pub mod run;
 pub mod serve;
 pub mod trace;
 
@@ -25,17 +26,20 @@ pub enum Command {
     Render(render::RenderArgs),
     /// Trace one geodesic on a mesh file (STL or OBJ) and print where it ends.
     Trace(trace::TraceArgs),
+    /// Run the whole maneuver on the twin of a scene and report the metrics (the default).
+    Run(run::RunArgs),
 }
 
 /// Run the command line: the binary's only call into the library.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        None => anyhow::bail!("no command given: see `geoloop --help`"),
+        None => run::run(&run::RunArgs::default()),
         Some(command) => match command {
             Command::Serve(args) => serve::run(&args),
             Command::Plan(args) => plan::run(&args),
             Command::Render(args) => render::run(&args),
             Command::Trace(args) => trace::run(&args),
+            Command::Run(args) => run::run(&args),
         },
     }
 }

@@ -1,9 +1,16 @@
-//! Ground truth of the twin on any workpiece mesh.
+//! Ground truth of the twin: what only the evaluator, tests and recordings may read.
 //!
+//! - [`evaluate`]: the executed tool path (true arm) against the true surface: closure gap,
+//!   side lengths, turns, orientation and height errors, trace error and start error
+//!   (DESIGN section 8);
+//! - [`exact_surface`]: the analytic workpieces as exact surface models z = f(x, y) in the base
+//!   frame (sphere cap, bent plates: cylinder and torus patches), for the ideal path;
 //! - [`mesh_geodesic`]: exact polyhedral (straightest) geodesics on triangle meshes, and CAD
 //!   paths walked on a mesh as the `naive` strategy walks them on a surface model;
 //! - [`parts`]: generated mesh workpieces (ridged panel, pipe elbow) shipped in
 //!   `scenes/meshes/`.
 
+pub mod evaluate;
+pub mod exact_surface;
 pub mod mesh_geodesic;
 pub mod parts;
