@@ -71,8 +71,51 @@ fn run(scene_file: &str, strategy: Strategy) -> geoloop::sim::truth::evaluate::E
     evaluation
 }
 
+/// The closed strategies' acceptance on the twin (issue 6): gap < 0.1 mm, trace error < 0.5 mm,
+/// orientation < 1 degree, height < 0.5 mm.
+fn assert_closes_and_traces(evaluation: &geoloop::sim::truth::evaluate::Evaluation) {
+    assert!(
+        evaluation.closure_gap_mm < 0.1,
+        "gap {} mm",
+        evaluation.closure_gap_mm
+    );
+    let trace_mm = evaluation.trace_error_mm.unwrap();
+    assert!(trace_mm < 0.5, "trace error {trace_mm} mm");
+    assert!(evaluation.max_orientation_error_deg < 1.0);
+    assert!(evaluation.max_height_error_mm < 0.5);
+}
+
 #[test]
-#[ignore = "fails on the twin at 11:00: only 22 / 19 of 49 laser spots detected per camera and the markers identified in 3 of 12 calibration poses, so 16 spots are located and the path leaves the fit's support; run with --ignored to see the figures"]
+fn sphere_square30_naive_gap_is_the_spheres() {
+    // Exact spherical geometry gives 1.305 mm (DESIGN section 5); within 15 %.
+    let evaluation = run("scenes/sphere_square30.toml", Strategy::Naive);
+    let gap_mm = evaluation.closure_gap_mm;
+    assert!(
+        (gap_mm - 1.305).abs() < 0.15 * 1.305,
+        "naive gap {gap_mm} mm"
+    );
+}
+
+#[test]
+fn sphere_square30_balanced_closes_on_the_twin() {
+    assert_closes_and_traces(&run("scenes/sphere_square30.toml", Strategy::Balanced));
+}
+
+#[test]
+#[ignore = "fails on the twin: only 7 spots are located inside the region and the 60 mm square's start leaves the fit's support (StartError::OutsideSupport); the region or the laser pitch of sphere_square60 needs widening"]
+fn sphere_square60_paper_closes_on_the_twin() {
+    assert_closes_and_traces(&run("scenes/sphere_square60.toml", Strategy::Paper));
+}
+
+#[test]
+#[ignore = "fails on the twin: calibration sees all 4 markers in only 1 of 12 poses on plate_cylinder (TooFewViewSamples); the calibration poses or the marker layout need to suit this scene"]
+fn plate_cylinder_naive_closes_on_a_developable_surface() {
+    let evaluation = run("scenes/plate_cylinder.toml", Strategy::Naive);
+    let gap_mm = evaluation.closure_gap_mm;
+    assert!(gap_mm < 0.3, "naive gap {gap_mm} mm");
+}
+
+#[test]
 fn sphere_square30_paper_closes_on_the_twin() {
     let evaluation = run("scenes/sphere_square30.toml", Strategy::Paper);
     assert!(

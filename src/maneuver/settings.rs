@@ -221,7 +221,12 @@ impl ManeuverSettings {
             fit: FitChoice::Auto { bandwidth_mm: 25.0 },
             motion: MotionSettings::default(),
             min_spots: 6,
-            spot_detector: DetectorSettings::for_laser_spots(),
+            // Cameras see the part at 40 to 50 degrees: round spots image as ellipses of
+            // elongation up to about 2 (measured on the twin, tests/render_scene.rs).
+            spot_detector: DetectorSettings {
+                max_elongation: 2.0,
+                ..DetectorSettings::for_laser_spots()
+            },
             marker_detector: DetectorSettings::for_markers(),
             // A near tie between two assignments is accepted here: the calibration reassigns
             // every pose by the pixels a first view predicts.
