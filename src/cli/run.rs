@@ -156,7 +156,20 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         println!("{object}");
     } else {
         println!("geoloop run: {} ({strategy})", scene.file.display());
-        println!("view rms px:           {:?}", report.view_rms_px());
+        println!();
+        println!("step        time_ms");
+        for (step, elapsed) in &report.timings {
+            println!(
+                "{:<11} {:>8.1}",
+                format!("{step:?}"),
+                elapsed.as_secs_f64() * 1e3
+            );
+        }
+        println!();
+        println!(
+            "view rms:              {} px",
+            list(&report.view_rms_px(), 3)
+        );
         println!("spots used:            {}", report.spots_used());
         println!(
             "fit:                   {} (rms {:.4} mm)",
@@ -164,12 +177,21 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             report.fit.rms_mm
         );
         println!("closure gap:           {:.4} mm", evaluation.closure_gap_mm);
-        println!("trace error:           {:?} mm", evaluation.trace_error_mm);
-        println!("start error:           {:?} mm", evaluation.start_error_mm);
-        println!("side errors:           {:?} mm", evaluation.side_errors_mm);
         println!(
-            "turn errors:           {:?} deg",
-            evaluation.turn_errors_deg
+            "trace error:           {}",
+            optional_mm(evaluation.trace_error_mm)
+        );
+        println!(
+            "start error:           {}",
+            optional_mm(evaluation.start_error_mm)
+        );
+        println!(
+            "side errors:           {} mm",
+            list(&evaluation.side_errors_mm, 4)
+        );
+        println!(
+            "turn errors:           {} deg",
+            list(&evaluation.turn_errors_deg, 3)
         );
         println!(
             "max orientation error: {:.3} deg",
@@ -181,4 +203,18 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Numbers as `[a, b, c]` with `decimals` places.
+fn list(values: &[f64], decimals: usize) -> String {
+    let items: Vec<String> = values.iter().map(|v| format!("{v:.decimals$}")).collect();
+    format!("[{}]", items.join(", "))
+}
+
+/// A figure that only some workpieces have (analytic ground truth), in mm.
+fn optional_mm(value: Option<f64>) -> String {
+    match value {
+        Some(mm) => format!("{mm:.4} mm"),
+        None => "not available for this workpiece".into(),
+    }
 }
