@@ -127,3 +127,15 @@ fn sphere_square30_paper_closes_on_the_twin() {
     assert!(evaluation.max_orientation_error_deg < 1.0);
     assert!(evaluation.max_height_error_mm < 0.5);
 }
+
+#[test]
+#[ignore = "fails on the twin: calibration finds at most 3 marker blobs in each pose on the plate scenes (TooFewViewSamples); the calibration poses or the marker layout need to suit these scenes"]
+fn plate_dome_paper_closes_on_the_twin() {
+    assert_closes_and_traces(&run("scenes/plate_dome.toml", Strategy::Paper));
+}
+
+#[test]
+#[ignore = "fails on the twin: calibration finds at most 3 marker blobs in each pose on the plate scenes (TooFewViewSamples); the calibration poses or the marker layout need to suit these scenes"]
+fn plate_saddle_balanced_closes_on_the_twin() {
+    assert_closes_and_traces(&run("scenes/plate_saddle.toml", Strategy::Balanced));
+}
