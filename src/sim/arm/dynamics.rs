@@ -26,7 +26,7 @@
 //! up during hard stops and makes them ring) removes what a partial gravity model leaves.
 //!
 //! Determinism: no randomness and no threads in the step, so equal configurations give
-//! bit-identical runs; the seeded part is the true geometry ([`ArmModel::perturbed`]).
+//! bit-identical runs; the seeded part is the true geometry ([`crate::robot::ArmGeometry::with_errors`], converted by [`ArmModel::from_geometry`]).
 
 // Joint-indexed math reads best with one index running over several arrays.
 #![allow(clippy::needless_range_loop)]
@@ -598,9 +598,9 @@ mod tests {
     }
 
     fn true_model() -> ArmModel {
-        ArmModel::arc_mate_100ib()
-            .perturbed(11, 0.5, 0.05_f64.to_radians())
-            .unwrap()
+        ArmModel::from_geometry(
+            &crate::robot::ArmGeometry::arcmate_100ib().perturbed(11, 0.5, 0.05),
+        )
     }
 
     /// Largest distance between the multibody's link origins and the composed joint

@@ -18,8 +18,6 @@
 #![allow(clippy::needless_range_loop)]
 
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 use super::ArmError;
 
@@ -113,44 +111,6 @@ impl ArmModel {
                 link(3.0, [80.0, 0.0, 0.0], [4.0e3, 1.2e4, 1.2e4]),
             ],
         }
-    }
-
-    /// A copy with seeded geometric errors, as a real arm has: each non-zero component of each
-    /// joint origin (a link length) off by up to `max_length_error_mm`, each joint zero off by up
-    /// to `max_zero_offset_rad`, uniformly. The same seed gives the same arm.
-    pub fn perturbed(
-        &self,
-        seed: u64,
-        max_length_error_mm: f64,
-        max_zero_offset_rad: f64,
-    ) -> Result<ArmModel, ArmError> {
-        for (name, value) in [
-            ("max_length_error_mm", max_length_error_mm),
-            ("max_zero_offset_rad", max_zero_offset_rad),
-        ] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(ArmError::InvalidModel {
-                    field: name.to_string(),
-                    value,
-                    accepted: "a finite value >= 0",
-                });
-            }
-        }
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut arm = self.clone();
-        for origin in arm.joint_origins_mm.iter_mut() {
-            for c in origin.iter_mut() {
-                if *c != 0.0 && max_length_error_mm > 0.0 {
-                    *c += rng.random_range(-max_length_error_mm..=max_length_error_mm);
-                }
-            }
-        }
-        for offset in arm.joint_zero_offsets_rad.iter_mut() {
-            if max_zero_offset_rad > 0.0 {
-                *offset += rng.random_range(-max_zero_offset_rad..=max_zero_offset_rad);
-            }
-        }
-        Ok(arm)
     }
 
     /// Checks that every number is usable: finite, limits ordered, speeds, accelerations,
@@ -367,33 +327,6 @@ mod tests {
         let a = arm.base_from_flange(&[0.2, 0.0, 0.0, 0.0, 0.0, 0.0]);
         let b = nominal.base_from_flange(&[0.3, 0.0, 0.0, 0.0, 0.0, 0.0]);
         assert_near(a.translation.vector, b.translation.vector, 1e-9);
-    }
-
-    #[test]
-    fn perturbation_is_seeded_and_bounded() {
-        let nominal = ArmModel::arc_mate_100ib();
-        let max_zero = 0.05_f64.to_radians();
-        let a = nominal.perturbed(7, 0.5, max_zero).unwrap();
-        let b = nominal.perturbed(7, 0.5, max_zero).unwrap();
-        let c = nominal.perturbed(8, 0.5, max_zero).unwrap();
-        assert_eq!(a, b);
-        assert_ne!(a, c);
-        for i in 0..6 {
-            let d = a.joint_origins_mm[i] - nominal.joint_origins_mm[i];
-            assert!(d.amax() <= 0.5, "J{} origin moved {d}", i + 1);
-            for k in 0..3 {
-                if nominal.joint_origins_mm[i][k] == 0.0 {
-                    assert_eq!(d[k], 0.0);
-                }
-            }
-            assert!(a.joint_zero_offsets_rad[i].abs() <= max_zero);
-        }
-        assert!(a.joint_zero_offsets_rad.iter().any(|o| *o != 0.0));
-        let err = nominal.perturbed(7, -1.0, 0.0).unwrap_err();
-        assert_eq!(
-            err.to_string(),
-            "arm model field max_length_error_mm is -1, accepted: a finite value >= 0"
-        );
     }
 
     #[test]
