@@ -139,14 +139,14 @@ fn the_twin_runs_the_lifecycle_over_rmi() {
     };
     let mut polyline = vec![fk(&home)];
     polyline.extend(waypoints.iter().map(|w| fk(&w.joints_rad)));
-    let samples = truth.tcp_samples;
+    let samples = truth.tool_samples;
     assert!(samples.len() > 50, "{} samples", samples.len());
     assert!(samples.windows(2).all(|w| w[1].time_s > w[0].time_s));
     let last = samples.last().unwrap();
-    let end_error_mm = (last.tcp_in_base_mm - fk(&target)).norm();
+    let end_error_mm = (last.tcp_in_base_mm() - fk(&target)).norm();
     let worst_mm = samples
         .iter()
-        .map(|s| distance_to_polyline(&s.tcp_in_base_mm, &polyline))
+        .map(|s| distance_to_polyline(&s.tcp_in_base_mm(), &polyline))
         .fold(0.0, f64::max);
     let travel_mm = (fk(&target) - fk(&home)).norm();
     println!(
@@ -220,4 +220,133 @@ fn a_dropped_controller_is_reported_as_lost_and_frames_stay_readable() {
         error.to_string(),
         "connect failed, the cell is lost: the twin's controller is down (dropped): build a new SimCell"
     );
+}
+
+/// Item 3 of issue 6: the process flags switch the torch output through FRC_WriteDOUT, and the
+/// twin's DOUT log shows it on exactly while the arm traces the path. Also the executed path
+/// from the rapier arm's true samples against the true FK of the commanded waypoints.
+#[test]
+fn the_torch_is_on_exactly_during_the_trace() {
+    use geoloop::maneuver::{ManeuverSettings, NoObserver, WaypointRole, run_maneuver};
+    use geoloop::sim::truth::evaluate::{evaluate_on_twin, executed_path_from_waypoints};
+
+    let cell = SimCell::load(SCENE).unwrap();
+    let scene = cell.scene().clone();
+    let torch = cell.process_dout();
+    assert_eq!(torch, scene.laser.dout + 1);
+    let settings = ManeuverSettings::from_scene(&scene, geoloop::plan::Strategy::Paper).unwrap();
+    let mut session = CellSession::connect(cell)
+        .unwrap()
+        .activate()
+        .map_err(|(_, e)| e)
+        .unwrap();
+    let report = run_maneuver(&mut session, &settings, &mut NoObserver).unwrap();
+    let cell = session.backend();
+    assert!(!cell.process_on());
+
+    // The DOUT log: the torch switched on once and off once, both during the path's execution.
+    let torch_writes: Vec<_> = cell
+        .output_writes()
+        .into_iter()
+        .filter(|w| w.port == torch)
+        .collect();
+    assert_eq!(torch_writes.len(), 2, "{torch_writes:?}");
+    assert!(torch_writes[0].on && !torch_writes[1].on);
+
+    // The samples: the torch is on for one unbroken stretch, the arm at rest at each switch.
+    let truth = cell.truth();
+    let samples = truth.tool_samples;
+    let on: Vec<usize> = (0..samples.len())
+        .filter(|&i| samples[i].process_on)
+        .collect();
+    let (first_on, last_on) = (on[0], *on.last().unwrap());
+    assert_eq!(
+        on.len(),
+        last_on - first_on + 1,
+        "the torch went off mid-trace"
+    );
+    // The trace, found from the commanded joints alone (independent of the DOUT log): the
+    // torch is on at every sample of it and off everywhere else, but for samples of the arm at
+    // rest on the trace's start or end (within 0.05 mm: FINE settles every joint within
+    // 1e-5 rad before the switch, about 0.01 mm at the tool per joint):
+    // never on the approach or the retreat, never off while the tool moves along the path.
+    let executed = truth.executed_path(&report.motion);
+    let trace_first = samples
+        .iter()
+        .position(|s| s.base_from_tcp == executed.base_from_tcp[0])
+        .unwrap();
+    let trace_last = trace_first + executed.base_from_tcp.len() - 1;
+    for (pose, sample) in executed
+        .base_from_tcp
+        .iter()
+        .zip(&samples[trace_first..=trace_last])
+    {
+        assert_eq!(*pose, sample.base_from_tcp);
+    }
+    let (start, end) = (
+        samples[trace_first].tcp_in_base_mm(),
+        samples[trace_last].tcp_in_base_mm(),
+    );
+    let mut at_rest = 0;
+    for (i, sample) in samples.iter().enumerate() {
+        if sample.process_on != (trace_first..=trace_last).contains(&i) {
+            let off_mm = (sample.tcp_in_base_mm() - start)
+                .norm()
+                .min((sample.tcp_in_base_mm() - end).norm());
+            assert!(
+                off_mm < 0.05,
+                "sample {i}: torch {} {off_mm} mm off the trace's ends",
+                sample.process_on
+            );
+            at_rest += 1;
+        }
+    }
+    println!(
+        "torch on {:.3} s .. {:.3} s ({} samples of {}); trace {} samples; {at_rest} samples at rest on its ends differ",
+        samples[first_on].time_s,
+        samples[last_on].time_s,
+        on.len(),
+        samples.len(),
+        executed.base_from_tcp.len()
+    );
+    // Where it switches: on the start and end waypoints, as the true arm's FK of their joints
+    // puts them (the arm settled on them, FINE).
+    let path = report.motion.path_indices();
+    let fk = |i: usize| {
+        truth
+            .true_geometry
+            .base_from_tcp(
+                &report.motion.trajectory.waypoints[i].joints_rad,
+                truth.tool,
+            )
+            .transform_point(&Point3::origin())
+    };
+    let on_mm = (samples[first_on].tcp_in_base_mm() - fk(path[0])).norm();
+    let off_mm = (samples[last_on].tcp_in_base_mm() - fk(*path.last().unwrap())).norm();
+    println!("torch on {on_mm:.4} mm from the start waypoint, off {off_mm:.4} mm from the end's");
+    assert!(on_mm < 0.05 && off_mm < 0.05);
+    let roles = &report.motion.roles;
+    assert!(matches!(roles[path[0] - 1], WaypointRole::Approach));
+    assert!(
+        report.motion.trajectory.waypoints[path[1]..=*path.last().unwrap()]
+            .iter()
+            .all(|w| w.process)
+    );
+
+    // The executed path from the rapier arm's samples against the true FK of the waypoints.
+    let from_waypoints =
+        executed_path_from_waypoints(truth.true_geometry, truth.tool, &report.motion);
+    let sampled = evaluate_on_twin(&scene, &settings, &report, &executed).unwrap();
+    let planned = evaluate_on_twin(&scene, &settings, &report, &from_waypoints).unwrap();
+    for (name, e) in [("waypoints FK", &planned), ("rapier samples", &sampled)] {
+        println!(
+            "{name}: gap {:.4} mm, trace {:.4} mm, orientation {:.3} deg, height {:.4} mm, sides {:?} mm, turns {:?} deg",
+            e.closure_gap_mm,
+            e.trace_error_mm.unwrap(),
+            e.max_orientation_error_deg,
+            e.max_height_error_mm,
+            e.side_errors_mm,
+            e.turn_errors_deg
+        );
+    }
 }

@@ -24,7 +24,7 @@ pub mod rmi_link;
 pub mod sim;
 
 pub use fanuc::{CameraError, CameraSource, FanucCell, ImageFolderSource};
-pub use sim::{SimCell, SimCellConfig, SimCellError, SimTruth};
+pub use sim::{SimCell, SimCellConfig, SimCellError, SimTruth, TrueToolSample};
 
 use std::marker::PhantomData;
 

@@ -1,7 +1,8 @@
 //! The RMI side of a cell, shared by the twin ([`super::SimCell`]) and the real cell
 //! ([`super::FanucCell`]): one [`RmiClient`] session through the lifecycle, joint trajectories
 //! streamed as FRC_JointMotionJRep instructions (speed given as the waypoint's duration, up to
-//! 8 in flight, blended between waypoints, FINE at the last), and the mapping of
+//! 8 in flight, blended between waypoints, FINE at the last; cut into phases where the
+//! process flag changes, the process output switched between them), and the mapping of
 //! [`RmiError`]s onto what the caller may do next ([`CellError`]).
 
 use std::net::SocketAddr;
@@ -69,6 +70,9 @@ pub struct RmiLink {
     client: Option<RmiClient>,
     /// Blending between streamed waypoints (the last is always FINE).
     pub blend: Term,
+    /// The digital output that follows each waypoint's process flag (torch, laser cutter);
+    /// `None`: the flags are not switched and the trajectory streams in one piece.
+    pub process_dout: Option<u32>,
 }
 
 impl RmiLink {
@@ -79,6 +83,7 @@ impl RmiLink {
             config,
             client: None,
             blend: DEFAULT_BLEND,
+            process_dout: None,
         }
     }
 
@@ -151,46 +156,103 @@ impl RmiLink {
 
     /// Streams the trajectory (FRC_JointMotionJRep per waypoint, its duration as the speed in
     /// milliseconds, [`Self::blend`] between waypoints, FINE at the last; at most 8 in flight),
-    /// waits until the last completes and reads the joints back. On a refusal or failure the
-    /// stream is aborted (the arm stops) and re-initialized where the connection allows.
+    /// waits until the last completes and reads the joints back.
+    ///
+    /// With a [`Self::process_dout`], the trajectory runs in phases of equal process flags: the
+    /// arm stops (FINE) at the last waypoint of a phase, the output is switched
+    /// (FRC_WriteDOUT) to the next phase's flag, and the next phase streams; the output is off
+    /// at the end. On a refusal or failure the stream is aborted (the arm stops), the process
+    /// output switched off and the controller re-initialized where the connection allows.
     pub fn execute(&mut self, trajectory: &JointTrajectory) -> Result<ExecutionReport, CellError> {
         let blend = self.blend;
+        let process_dout = self.process_dout;
         let client = self.client("execute")?;
-        let count = trajectory.waypoints.len();
+        let phases = process_phases(trajectory, process_dout.is_some());
+        let mut process_on = false;
         let streamed = (|| -> Result<(), RmiError> {
-            for (i, waypoint) in trajectory.waypoints.iter().enumerate() {
-                let (term_type, term_value) = match (i + 1 == count, blend) {
-                    (true, _) | (false, Term::Fine) => (TermType::Fine, 0),
-                    (false, Term::Cnt(value)) => (TermType::Cnt, value.min(100)),
-                };
-                let joint_angle = JointAngle::from_joints(&waypoint.joints_rad);
-                let speed_ms = (waypoint.duration_s * 1000.0).max(1.0);
-                client.send_instruction(|sequence_id| Instruction::JointMotionJRep {
-                    sequence_id,
-                    joint_angle,
-                    speed_type: SpeedType::MSec,
-                    speed: speed_ms,
-                    term_type,
-                    term_value,
-                })?;
+            for phase in &phases {
+                if let Some(dout) = process_dout
+                    && phase.process != process_on
+                {
+                    client.write_dout(dout, phase.process)?;
+                    process_on = phase.process;
+                }
+                let waypoints = &trajectory.waypoints[phase.range.clone()];
+                for (i, waypoint) in waypoints.iter().enumerate() {
+                    let (term_type, term_value) = match (i + 1 == waypoints.len(), blend) {
+                        (true, _) | (false, Term::Fine) => (TermType::Fine, 0),
+                        (false, Term::Cnt(value)) => (TermType::Cnt, value.min(100)),
+                    };
+                    let joint_angle = JointAngle::from_joints(&waypoint.joints_rad);
+                    let speed_ms = (waypoint.duration_s * 1000.0).max(1.0);
+                    client.send_instruction(|sequence_id| Instruction::JointMotionJRep {
+                        sequence_id,
+                        joint_angle,
+                        speed_type: SpeedType::MSec,
+                        speed: speed_ms,
+                        term_type,
+                        term_value,
+                    })?;
+                }
+                client.wait_all()?;
             }
-            client.wait_all()
+            if let Some(dout) = process_dout
+                && process_on
+            {
+                client.write_dout(dout, false)?;
+                process_on = false;
+            }
+            Ok(())
         })();
         if let Err(error) = streamed {
             let cell = cell_error("execute", error);
             if !matches!(cell, CellError::Lost { .. }) {
-                // Leave the controller stopped and ready for the next trajectory.
+                // Leave the controller stopped, the process off, and ready for the next
+                // trajectory.
                 let _ = client.abort();
+                if let Some(dout) = process_dout {
+                    let _ = client.write_dout(dout, false);
+                }
                 let _ = client.initialize();
             }
             return Err(cell);
         }
         let final_joints_rad = client.read_joints().map_err(|e| cell_error("execute", e))?;
         Ok(ExecutionReport {
-            waypoints_done: count,
+            waypoints_done: trajectory.waypoints.len(),
             final_joints_rad,
         })
     }
+}
+
+/// A run of consecutive waypoints with one process flag.
+#[derive(Debug, Clone, PartialEq)]
+struct ProcessPhase {
+    range: std::ops::Range<usize>,
+    process: bool,
+}
+
+/// The trajectory cut where the process flag changes (one phase, flag off, when `split` is
+/// false or the trajectory is empty).
+fn process_phases(trajectory: &JointTrajectory, split: bool) -> Vec<ProcessPhase> {
+    let count = trajectory.waypoints.len();
+    if !split || count == 0 {
+        return vec![ProcessPhase {
+            range: 0..count,
+            process: false,
+        }];
+    }
+    let mut phases: Vec<ProcessPhase> = Vec::new();
+    for (index, waypoint) in trajectory.waypoints.iter().enumerate() {
+        match phases.last_mut() {
+            Some(phase) if phase.process == waypoint.process => phase.range.end = index + 1,
+            _ => phases.push(ProcessPhase {
+                range: index..index + 1,
+                process: waypoint.process,
+            }),
+        }
+    }
+    phases
 }
 
 #[cfg(test)]
@@ -222,6 +284,41 @@ mod tests {
             cell_error("execute", refused),
             CellError::Stopped { .. }
         ));
+    }
+
+    #[test]
+    fn phases_cut_where_the_process_flag_changes() {
+        let flags = [false, false, true, true, true, false, true, false];
+        let trajectory = JointTrajectory {
+            waypoints: flags
+                .iter()
+                .map(|&process| JointWaypoint {
+                    joints_rad: [0.0; 6],
+                    duration_s: 1.0,
+                    process,
+                })
+                .collect(),
+        };
+        let phases = process_phases(&trajectory, true);
+        let expected = [
+            (0..2, false),
+            (2..5, true),
+            (5..6, false),
+            (6..7, true),
+            (7..8, false),
+        ];
+        assert_eq!(phases.len(), expected.len());
+        for (phase, (range, process)) in phases.iter().zip(expected) {
+            assert_eq!((phase.range.clone(), phase.process), (range, process));
+        }
+        let one = process_phases(&trajectory, false);
+        assert_eq!(
+            one,
+            vec![ProcessPhase {
+                range: 0..8,
+                process: false
+            }]
+        );
     }
 
     #[test]

@@ -19,9 +19,14 @@
 //! against everything (the arm and torch occlude) -> render -> 8-bit gray -> sensor noise,
 //! seeded by the camera's seed and the frame's index for that camera.
 //!
+//! Process flags: each waypoint's flag switches the process output (torch, laser cutter;
+//! [`SimCellConfig::process_dout`]) through FRC_WriteDOUT, as the laser is switched: the
+//! trajectory runs in phases, the arm at rest (FINE) at each switch.
+//!
 //! Ground truth, for the evaluator and tests only (never in the [`Cell`] trait):
-//! [`SimCell::truth`] (world, true geometry, `world_from_base`, the true tool-point samples of
-//! the last execution, camera poses) and a few direct readings.
+//! [`SimCell::truth`] (world, true geometry, `world_from_base`, the true tool samples of the
+//! last execution with the process output's state, camera poses), the controller's DOUT and
+//! motion logs, fault injection, and a few direct readings.
 
 use std::path::Path;
 
@@ -35,7 +40,10 @@ use crate::rmi::{ClientConfig, Term};
 use crate::robot::{ArmGeometry, JointLimits, Marker, Tool};
 use crate::scene::{Scene, SceneError};
 use crate::sim::arm::{ArmError, ArmModel, SharedSimArm, SimArm, SimArmConfig, TcpSample};
-use crate::sim::controller::{ControllerConfig, RmiServer, ServerConfig, ServerError};
+use crate::sim::controller::{
+    AdmittedInstruction, ControllerConfig, InjectedFault, OutputWrite, RmiServer, ServerConfig,
+    ServerError,
+};
 use crate::sim::render::{
     Draw, LaserSpot, MeshId, PinholeCamera, RenderError, RenderSettings, Renderer, add_sensor_noise,
 };
@@ -72,6 +80,11 @@ pub enum SimCellError {
     /// The twin's RMI server could not start: see the message.
     #[error(transparent)]
     Server(#[from] ServerError),
+    /// The process output is the laser's: choose another `process_dout`.
+    #[error(
+        "process_dout = {dout} is the laser's digital output: the process needs its own (any other DOUT number from 1)"
+    )]
+    ProcessOutput { dout: u32 },
 }
 
 /// Settings of the twin beyond the scene.
@@ -88,6 +101,9 @@ pub struct SimCellConfig {
     pub blend: Term,
     /// Timeouts of the RMI client.
     pub client: ClientConfig,
+    /// The digital output the waypoints' process flags switch (the torch); `None`: the one
+    /// after the laser's (`laser.dout + 1`).
+    pub process_dout: Option<u32>,
 }
 
 impl Default for SimCellConfig {
@@ -98,6 +114,7 @@ impl Default for SimCellConfig {
             spot_intensity: SPOT_INTENSITY,
             blend: super::rmi_link::DEFAULT_BLEND,
             client: ClientConfig::default(),
+            process_dout: None,
         }
     }
 }
@@ -268,11 +285,87 @@ pub struct SimTruth<'a> {
     pub world_from_base: Isometry3<f64>,
     /// The tool (tool point and markers in the flange frame).
     pub tool: &'a Tool,
-    /// The true tool-point samples of the last execution (500 Hz, from the rapier multibody):
-    /// time, joint readings, commanded joints, tool point in `base`.
-    pub tcp_samples: &'a [TcpSample],
+    /// The true tool samples of the last execution (500 Hz, from the rapier multibody): time,
+    /// joint readings, commanded joints, `base_from_tcp`, process output.
+    pub tool_samples: &'a [TrueToolSample],
     /// The cameras' true poses and lenses.
     pub cameras: &'a [PinholeCamera],
+}
+
+/// One sample of the true motion, as the rapier multibody moved.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrueToolSample {
+    /// Simulated time, s (the controller's clock).
+    pub time_s: f64,
+    /// Joint readings (true encoders), rad.
+    pub joints_rad: JointsRad,
+    /// Commanded joints at that time, rad.
+    pub commanded_rad: JointsRad,
+    /// The tool's true pose (tool point and axis), from the multibody's link poses.
+    pub base_from_tcp: Isometry3<f64>,
+    /// Whether the process output was on at the controller.
+    pub process_on: bool,
+    /// The trajectory waypoint the arm was moving to: the first whose instruction had not
+    /// completed by then (the waypoints' count after the last completed).
+    pub segment: usize,
+}
+
+impl TrueToolSample {
+    /// The true tool point, `base`, mm.
+    pub fn tcp_in_base_mm(&self) -> Point3<f64> {
+        Point3::from(self.base_from_tcp.translation.vector)
+    }
+
+    /// Samples of the arm, tagged with the process output's state from the controller's DOUT
+    /// log (`writes`, oldest first) and with their trajectory segment from the completion
+    /// times of the trajectory's waypoints (`completed_s`, in waypoint order; a sample at a
+    /// completion time still belongs to the move that ended there).
+    pub fn from_arm(
+        samples: &[TcpSample],
+        flange_from_tcp: &Isometry3<f64>,
+        process_dout: u32,
+        writes: &[OutputWrite],
+        completed_s: &[f64],
+    ) -> Vec<TrueToolSample> {
+        let switches: Vec<&OutputWrite> =
+            writes.iter().filter(|w| w.port == process_dout).collect();
+        let mut next = 0;
+        let mut on = false;
+        samples
+            .iter()
+            .map(|sample| {
+                // A write at time t acts from the first sample at or after it (both clocks
+                // advance by the same ticks; a hair of tolerance for their sums).
+                while next < switches.len() && switches[next].time_s <= sample.time_s + 1e-9 {
+                    on = switches[next].on;
+                    next += 1;
+                }
+                TrueToolSample {
+                    time_s: sample.time_s,
+                    joints_rad: sample.joints_rad,
+                    commanded_rad: sample.commanded_rad,
+                    base_from_tcp: sample.base_from_flange * flange_from_tcp,
+                    process_on: on,
+                    segment: completed_s
+                        .iter()
+                        .take_while(|&&t| t < sample.time_s - 1e-9)
+                        .count(),
+                }
+            })
+            .collect()
+    }
+}
+
+impl SimTruth<'_> {
+    /// The tool path the simulated arm executed along the path of `motion` in the last
+    /// execution, from its true samples (see
+    /// [`crate::sim::truth::evaluate::executed_path_from_samples`]).
+    pub fn executed_path(
+        &self,
+        motion: &crate::maneuver::PlannedMotion,
+    ) -> crate::sim::truth::evaluate::ExecutedPath {
+        crate::sim::truth::evaluate::executed_path_from_samples(self.tool_samples, motion)
+    }
 }
 
 /// The digital twin as a [`Cell`].
@@ -289,7 +382,8 @@ pub struct SimCell {
     server: Option<RmiServer>,
     link: RmiLink,
     frames_captured: Vec<u64>,
-    last_samples: Vec<TcpSample>,
+    last_samples: Vec<TrueToolSample>,
+    process_dout: u32,
 }
 
 impl std::fmt::Debug for SimCell {
@@ -362,8 +456,13 @@ impl SimCell {
             },
             Box::new(arm.clone()),
         )?;
+        let process_dout = config.process_dout.unwrap_or(scene.laser.dout + 1);
+        if process_dout == scene.laser.dout {
+            return Err(SimCellError::ProcessOutput { dout: process_dout });
+        }
         let mut link = RmiLink::new(server.startup_addr(), config.client);
         link.blend = config.blend;
+        link.process_dout = Some(process_dout);
         let frames_captured = vec![0; scene.cameras.len()];
         Ok(SimCell {
             world,
@@ -381,6 +480,7 @@ impl SimCell {
             link,
             frames_captured,
             last_samples: Vec::new(),
+            process_dout,
             config,
             scene,
         })
@@ -414,7 +514,7 @@ impl SimCell {
             true_geometry: &self.geometry,
             world_from_base: self.scene.robot.world_from_base,
             tool: &self.tool,
-            tcp_samples: &self.last_samples,
+            tool_samples: &self.last_samples,
             cameras: &self.world.cameras,
         }
     }
@@ -451,6 +551,44 @@ impl SimCell {
         } else {
             Vec::new()
         })
+    }
+
+    /// The digital output the process flags switch.
+    pub fn process_dout(&self) -> u32 {
+        self.process_dout
+    }
+
+    /// Ground truth: whether the process output is on at the controller.
+    pub fn process_on(&self) -> bool {
+        self.server
+            .as_ref()
+            .is_some_and(|s| s.dout(self.process_dout))
+    }
+
+    /// The controller's DOUT log: every output written since the twin was built, with
+    /// simulated times (empty once the controller is dropped).
+    pub fn output_writes(&self) -> Vec<OutputWrite> {
+        self.server
+            .as_ref()
+            .map(RmiServer::output_writes)
+            .unwrap_or_default()
+    }
+
+    /// The controller's motion log: every instruction it admitted (an arm moves on nothing
+    /// else), with simulated times (empty once the controller is dropped).
+    pub fn admitted_instructions(&self) -> Vec<AdmittedInstruction> {
+        self.server
+            .as_ref()
+            .map(RmiServer::admitted_instructions)
+            .unwrap_or_default()
+    }
+
+    /// Arms a one-shot fault on the twin's controller (tests): the named packet is refused
+    /// with an ErrorID, or the connection dropped, after `skip` served normally.
+    pub fn inject_fault(&self, fault: InjectedFault) {
+        if let Some(server) = &self.server {
+            server.inject_fault(fault);
+        }
     }
 
     /// Simulates a controller fault (tests): the twin's RMI server shuts down and closes the
@@ -609,8 +747,24 @@ impl Cell for SimCell {
         check_joint_limits(trajectory, &JointLimits::arcmate_100ib())?;
         // Start a fresh recording of the true tool path.
         drop(self.arm.lock().take_samples());
+        let admitted_before = self.admitted_instructions().len();
         let report = self.link.execute(trajectory);
-        self.last_samples = self.arm.lock().take_samples();
+        let samples = self.arm.lock().take_samples();
+        // The trajectory's waypoints are its motion instructions, admitted in order.
+        let completed_s: Vec<f64> = self
+            .admitted_instructions()
+            .iter()
+            .skip(admitted_before)
+            .filter(|i| i.name == "FRC_JointMotionJRep")
+            .map_while(|i| i.completed_s)
+            .collect();
+        self.last_samples = TrueToolSample::from_arm(
+            &samples,
+            &self.tool.flange_from_tcp,
+            self.process_dout,
+            &self.output_writes(),
+            &completed_s,
+        );
         report
     }
 

@@ -133,6 +133,8 @@ pub struct TcpSample {
     pub commanded_rad: [f64; 6],
     /// The tool point in `base`, from the multibody's link poses, mm.
     pub tcp_in_base_mm: Point3<f64>,
+    /// `base_from_flange` from the multibody's link poses (the tool's true orientation).
+    pub base_from_flange: Isometry3<f64>,
 }
 
 /// The simulated arm: rapier multibody, servos, setpoint generator, recording.
@@ -520,11 +522,13 @@ impl SimArm {
         if self.record_every_steps > 0 {
             let n = (self.generator.time_s() / h).round() as u64;
             if n.is_multiple_of(u64::from(self.record_every_steps)) {
+                let base_from_flange = self.base_from_flange();
                 self.samples.push(TcpSample {
                     time_s: self.generator.time_s(),
                     joints_rad: self.joints_rad(),
                     commanded_rad: after.q_rad,
-                    tcp_in_base_mm: self.tcp_in_base_mm(),
+                    tcp_in_base_mm: base_from_flange * self.tcp_in_flange_mm,
+                    base_from_flange,
                 });
             }
         }

@@ -90,6 +90,51 @@ pub enum ControllerEvent {
     Refused(u32, String),
 }
 
+/// A digital output the client wrote, with the simulated time it happened at (the twin's DOUT
+/// log: the laser, the process).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutputWrite {
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// DOUT number.
+    pub port: u32,
+    /// The value written.
+    pub on: bool,
+}
+
+/// An instruction the controller accepted into its queue (the twin's motion log).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdmittedInstruction {
+    /// Simulated time of admission, s.
+    pub time_s: f64,
+    /// Wire name (`FRC_JointMotionJRep`, ...).
+    pub name: &'static str,
+    /// Its SequenceID.
+    pub sequence_id: u32,
+    /// Simulated time it completed (was answered), s; `None`: not (yet), or dropped by an
+    /// abort.
+    pub completed_s: Option<f64>,
+}
+
+/// What an injected fault does to the packet it catches (tests of a refusing controller).
+#[derive(Debug, Clone, PartialEq)]
+pub enum FaultAction {
+    /// Answer the packet with this non-zero ErrorID and text; nothing moves.
+    Refuse { error_id: u32, text: String },
+    /// Close the session without answering, as a controller that faults or a cable that is
+    /// pulled: the arm stops.
+    DropConnection,
+}
+
+/// A one-shot fault: the packet named `packet` (`FRC_WriteDOUT`, `FRC_JointMotionJRep`, ...)
+/// gets `action` after `skip` of them have been served normally.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InjectedFault {
+    pub packet: String,
+    pub skip: usize,
+    pub action: FaultAction,
+}
+
 #[derive(Debug, Clone, Copy)]
 enum JointSpeed {
     Fraction(f64),
@@ -160,6 +205,9 @@ pub struct ControllerCore {
     stopping: bool,
     events: Vec<(f64, ControllerEvent)>,
     on_refusal: Option<RefusalLog>,
+    output_writes: Vec<OutputWrite>,
+    admitted: Vec<AdmittedInstruction>,
+    fault: Option<InjectedFault>,
 }
 
 impl std::fmt::Debug for ControllerCore {
@@ -204,6 +252,9 @@ impl ControllerCore {
             stopping: false,
             events: Vec::new(),
             on_refusal: None,
+            output_writes: Vec::new(),
+            admitted: Vec::new(),
+            fault: None,
         }
     }
 
@@ -240,6 +291,35 @@ impl ControllerCore {
     /// Events so far, with their simulated times.
     pub fn events(&self) -> &[(f64, ControllerEvent)] {
         &self.events
+    }
+
+    /// Every digital output written, oldest first (the twin's DOUT log).
+    pub fn output_writes(&self) -> &[OutputWrite] {
+        &self.output_writes
+    }
+
+    /// Every instruction admitted into the queue, oldest first (the twin's motion log: an arm
+    /// moves only on an admitted motion instruction).
+    pub fn admitted_instructions(&self) -> &[AdmittedInstruction] {
+        &self.admitted
+    }
+
+    /// Arm a one-shot fault (tests): see [`InjectedFault`]. Replaces one not yet fired.
+    pub fn inject_fault(&mut self, fault: InjectedFault) {
+        self.fault = Some(fault);
+    }
+
+    /// Whether the injected fault catches this line now (and disarms it if so).
+    fn take_fault(&mut self, line: &str) -> Option<FaultAction> {
+        let fault = self.fault.as_mut()?;
+        if !line.contains(&format!("\"{}\"", fault.packet)) {
+            return None;
+        }
+        if fault.skip > 0 {
+            fault.skip -= 1;
+            return None;
+        }
+        self.fault.take().map(|f| f.action)
     }
 
     /// Whether an instruction is queued or running.
@@ -371,6 +451,24 @@ impl ControllerCore {
                 return (Some(reply), false);
             }
         };
+        if let Some(action) = self.take_fault(line) {
+            let (family, name, sequence_id) = match &request {
+                Request::Communication(_) => ("Communication", "FRC_Unknown", None),
+                Request::Command(_) => ("Command", "FRC_Unknown", None),
+                Request::Instruction(i) => ("Instruction", i.name(), Some(i.sequence_id())),
+            };
+            let name = self.fault_name(line).unwrap_or_else(|| name.to_string());
+            return match action {
+                FaultAction::Refuse { error_id, text } => (
+                    Some(self.refused(family, &name, sequence_id, refuse(error_id, text), line)),
+                    false,
+                ),
+                FaultAction::DropConnection => {
+                    self.halt(ControllerEvent::ClientLost);
+                    (None, true)
+                }
+            };
+        }
         match request {
             Request::Communication(Communication::Connect) => (
                 Some(reply_object(
@@ -406,6 +504,14 @@ impl ControllerCore {
                 }
             }
         }
+    }
+
+    /// The packet name of a line (the value of its family key).
+    fn fault_name(&self, line: &str) -> Option<String> {
+        let value: Value = serde_json::from_str(line).ok()?;
+        crate::rmi::FAMILIES
+            .iter()
+            .find_map(|family| value.get(family)?.as_str().map(str::to_string))
     }
 
     fn command(&mut self, command: Command, line: &str) -> ReplyObject {
@@ -539,7 +645,13 @@ impl ControllerCore {
                     );
                     return self.refused("Command", "FRC_WriteDOUT", None, refusal, line);
                 }
-                self.douts.insert(port_number, port_value == OnOff::On);
+                let on = port_value == OnOff::On;
+                self.douts.insert(port_number, on);
+                self.output_writes.push(OutputWrite {
+                    time_s: self.sim_time_s,
+                    port: port_number,
+                    on,
+                });
                 ok("FRC_WriteDOUT", json!({}))
             }
             Command::ReadDin { port_number } => {
@@ -837,6 +949,12 @@ impl ControllerCore {
             }
             Plan::Wait { .. } => {}
         }
+        self.admitted.push(AdmittedInstruction {
+            time_s: self.sim_time_s,
+            name,
+            sequence_id,
+            completed_s: None,
+        });
         self.queue.push_back(Queued {
             name,
             sequence_id,
@@ -928,6 +1046,15 @@ impl ControllerCore {
                     0,
                     json!({"SequenceID": front.sequence_id}),
                 );
+                let sequence_id = front.sequence_id;
+                if let Some(record) = self
+                    .admitted
+                    .iter_mut()
+                    .rev()
+                    .find(|r| r.sequence_id == sequence_id && r.completed_s.is_none())
+                {
+                    record.completed_s = Some(self.sim_time_s);
+                }
                 self.queue.pop_front();
                 self.running = None;
                 replies.push(reply);

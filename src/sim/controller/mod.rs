@@ -12,8 +12,8 @@ mod drive;
 mod server;
 
 pub use self::core::{
-    ControllerConfig, ControllerCore, ControllerEvent, FINE_IN_POSITION_RAD, RefusalLog,
-    ReplyObject,
+    AdmittedInstruction, ControllerConfig, ControllerCore, ControllerEvent, FINE_IN_POSITION_RAD,
+    FaultAction, InjectedFault, OutputWrite, RefusalLog, ReplyObject,
 };
 pub use drive::{ArmDrive, KinematicArm, TICK_S};
 pub use server::{DEFAULT_STARTUP_PORT, RmiServer, ServerConfig, ServerError};

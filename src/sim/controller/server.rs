@@ -11,7 +11,10 @@ use std::time::{Duration, Instant};
 
 use serde_json::json;
 
-use super::core::{ControllerConfig, ControllerCore, ControllerEvent, ReplyObject};
+use super::core::{
+    AdmittedInstruction, ControllerConfig, ControllerCore, ControllerEvent, InjectedFault,
+    OutputWrite, ReplyObject,
+};
 use super::drive::{ArmDrive, TICK_S};
 use crate::rmi::{
     Communication, FramingError, LineReader, Request, error_id, parse_request, reply_object,
@@ -240,6 +243,21 @@ impl RmiServer {
     /// Events so far, with simulated times.
     pub fn events(&self) -> Vec<(f64, ControllerEvent)> {
         lock(&self.shared.core).events().to_vec()
+    }
+
+    /// Every digital output written, oldest first, with simulated times.
+    pub fn output_writes(&self) -> Vec<OutputWrite> {
+        lock(&self.shared.core).output_writes().to_vec()
+    }
+
+    /// Every instruction admitted into the queue, oldest first, with simulated times.
+    pub fn admitted_instructions(&self) -> Vec<AdmittedInstruction> {
+        lock(&self.shared.core).admitted_instructions().to_vec()
+    }
+
+    /// Arm a one-shot fault on the controller (tests of a refusing controller).
+    pub fn inject_fault(&self, fault: InjectedFault) {
+        lock(&self.shared.core).inject_fault(fault);
     }
 
     /// Whether a client holds the session.

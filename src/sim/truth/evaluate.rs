@@ -1,9 +1,14 @@
 //! The twin's evaluation of an executed maneuver (DESIGN section 8, issue 6 items 2 and 3): the
 //! tool path the *true* arm executed, against the *true* surface.
 //!
+//! The executed path: the simulated (rapier) arm's true tool samples during the trace
+//! ([`executed_path_from_samples`], from [`crate::cell::SimTruth::tool_samples`]), or, as a
+//! reference, the true arm's FK of the commanded path waypoints
+//! ([`executed_path_from_waypoints`]). Every figure below is computed from it.
+//!
 //! - closure gap: distance between the tool point where the path starts and where it ends;
 //! - side-length error per segment: executed geodesic length (the polyline of the tool points'
-//!   feet on the true surface) minus r_i;
+//!   feet on the true surface, chords of at least 0.5 mm) minus r_i;
 //! - turn error per vertex: executed turn (incoming and outgoing chords of the feet, projected
 //!   onto the true tangent plane, signed about the true normal) minus the CAD turn, at
 //!   vertices 1 .. n-1 and the closing corner (`CadPath::corner_turns_rad`);
@@ -18,6 +23,7 @@
 use nalgebra::{Isometry3, Point2, Point3, Unit, UnitQuaternion, Vector3};
 
 use crate::cad::{CadPath, normalize_turn_rad};
+use crate::cell::TrueToolSample;
 use crate::maneuver::{ManeuverReport, ManeuverSettings, PlannedMotion, WaypointRole};
 use crate::plan::{MappedPath, PlanError, PlanSettings, Strategy, map_path_in_base};
 use crate::robot::{ArmGeometry, Tool};
@@ -43,8 +49,8 @@ pub struct ExecutedPath {
 }
 
 /// The executed path from the planned path waypoints through the true arm's forward
-/// kinematics (the controller reaches each waypoint; the recorded samples of a cell can
-/// replace this).
+/// kinematics: what the arm would do if it reached every waypoint exactly and moved straight
+/// between them. [`executed_path_from_samples`] gives what the simulated arm actually did.
 pub fn executed_path_from_waypoints(
     true_arm: &ArmGeometry,
     tool: &Tool,
@@ -59,6 +65,48 @@ pub fn executed_path_from_waypoints(
             out.base_from_tcp
                 .push(true_arm.base_from_tcp(&waypoint.joints_rad, tool));
             out.side.push(*side);
+        }
+    }
+    out
+}
+
+/// The executed path from the twin's true tool samples of the execution of `motion` (what the
+/// rapier arm did, 500 Hz), each on the trajectory segment the controller was executing
+/// ([`TrueToolSample::segment`]: segment k ends at waypoint k): the last sample of the move
+/// into the start (the arm settled there, FINE), then every sample of the moves between path
+/// waypoints up to the end's settling, each tagged with its waypoint's side. Empty when
+/// `motion` has no path or no sample reached it.
+pub fn executed_path_from_samples(
+    samples: &[TrueToolSample],
+    motion: &PlannedMotion,
+) -> ExecutedPath {
+    let mut out = ExecutedPath {
+        base_from_tcp: Vec::new(),
+        side: Vec::new(),
+    };
+    let path = motion.path_indices();
+    let (Some(&first), Some(&last)) = (path.first(), path.last()) else {
+        return out;
+    };
+    let side_of = |k: usize| match motion.roles.get(k) {
+        Some(WaypointRole::Path { side }) => Some(*side),
+        _ => None,
+    };
+    let mut at_start: Option<Isometry3<f64>> = None;
+    for sample in samples {
+        let k = sample.segment;
+        if k == first {
+            at_start = Some(sample.base_from_tcp);
+        } else if k > first
+            && k <= last
+            && let Some(side) = side_of(k)
+        {
+            if let Some(start) = at_start.take() {
+                out.base_from_tcp.push(start);
+                out.side.push(side_of(first).unwrap_or(0));
+            }
+            out.base_from_tcp.push(sample.base_from_tcp);
+            out.side.push(side);
         }
     }
     out
@@ -167,6 +215,30 @@ fn sample_at_length(
     }
 }
 
+/// Chord length of the side-length polyline, mm: consecutive points closer than this are
+/// merged, so that a densely sampled path's micrometre servo jitter (500 Hz samples, 0.02 to
+/// 0.1 mm apart) does not add to its length. The chords' own shortfall on a 120 mm sphere is
+/// about L^3 / (24 R^2) per chord: 4e-7 mm.
+const LENGTH_CHORD_MM: f64 = 0.5;
+
+/// Length of the polyline through `points` with chords of at least [`LENGTH_CHORD_MM`] (the
+/// last point always ends it), mm.
+fn arc_length_mm(points: &[Point3<f64>]) -> f64 {
+    let (Some(first), Some(last)) = (points.first(), points.last()) else {
+        return 0.0;
+    };
+    let mut length = 0.0;
+    let mut kept = first;
+    for point in points {
+        let chord = (point - kept).norm();
+        if chord >= LENGTH_CHORD_MM {
+            length += chord;
+            kept = point;
+        }
+    }
+    length + (last - kept).norm()
+}
+
 /// Distance from `point` to the polyline `line`.
 fn distance_to_polyline(point: &Point3<f64>, line: &[Point3<f64>]) -> f64 {
     if line.len() == 1 {
@@ -244,13 +316,7 @@ pub fn evaluate(
     let side_errors_mm = ranges
         .iter()
         .zip(&inputs.cad.segments)
-        .map(|(&(first, last), segment)| {
-            let length: f64 = feet[first..=last]
-                .windows(2)
-                .map(|w| (w[1] - w[0]).norm())
-                .sum();
-            length - segment.length_mm
-        })
+        .map(|(&(first, last), segment)| arc_length_mm(&feet[first..=last]) - segment.length_mm)
         .collect();
 
     let mut max_orientation_error_deg: f64 = 0.0;
@@ -387,4 +453,95 @@ pub fn true_arm(scene: &Scene, error_scale: f64) -> ArmGeometry {
         scene.robot.link_error_mm * error_scale,
         scene.robot.zero_offset_rad.to_degrees() * error_scale,
     )
+}
+
+#[cfg(test)]
+mod executed_path_tests {
+    use super::*;
+    use crate::cell::{JointTrajectory, JointWaypoint};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn side_length_ignores_micrometre_jitter_of_dense_samples() {
+        // A 30 mm arc of a 120 mm circle at 0.02 mm spacing, each point moved up to 5 um
+        // sideways at random: the raw polyline is long by far more than the chords are.
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (radius, length) = (120.0, 30.0);
+        let points: Vec<Point3<f64>> = (0..=1500)
+            .map(|i| {
+                let angle = length / radius * f64::from(i) / 1500.0;
+                let r = radius + rng.random_range(-0.005..0.005);
+                Point3::new(r * angle.cos(), r * angle.sin(), 0.0)
+            })
+            .collect();
+        let raw: f64 = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        let chords = arc_length_mm(&points);
+        println!("raw {raw:.4} mm, chords {chords:.4} mm, arc {length} mm");
+        assert!(raw - length > 0.1, "{raw}");
+        assert!((chords - length).abs() < 0.01, "{chords}");
+        assert_eq!(arc_length_mm(&points[..1]), 0.0);
+    }
+
+    fn sample(segment: usize, x_mm: f64) -> TrueToolSample {
+        TrueToolSample {
+            time_s: 0.0,
+            joints_rad: [0.0; 6],
+            commanded_rad: [0.0; 6],
+            base_from_tcp: Isometry3::translation(x_mm, 0.0, 0.0),
+            process_on: false,
+            segment,
+        }
+    }
+
+    #[test]
+    fn the_trace_runs_from_the_settled_start_to_the_settled_end() {
+        // Waypoints: free 0, start 1, path 2 (side 0), 3 (side 1), retreat 4. The tool's x
+        // (mm) is the sample's index.
+        let at = |j1: f64| [j1, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let waypoint = |j1: f64, process: bool| JointWaypoint {
+            joints_rad: at(j1),
+            duration_s: 1.0,
+            process,
+        };
+        let motion = PlannedMotion {
+            trajectory: JointTrajectory {
+                waypoints: vec![
+                    waypoint(1.0, false),
+                    waypoint(2.0, false),
+                    waypoint(3.0, true),
+                    waypoint(4.0, true),
+                    waypoint(5.0, false),
+                ],
+            },
+            base_from_tcp: vec![Isometry3::identity(); 5],
+            roles: vec![
+                WaypointRole::Free,
+                WaypointRole::Path { side: 0 },
+                WaypointRole::Path { side: 0 },
+                WaypointRole::Path { side: 1 },
+                WaypointRole::Retreat,
+            ],
+        };
+        let segments = [0, 0, 0, 1, 1, 1, 1, 2, 2, 3, 3, 3, 4, 5];
+        let samples: Vec<TrueToolSample> = segments
+            .iter()
+            .enumerate()
+            .map(|(i, &k)| sample(k, i as f64))
+            .collect();
+        let executed = executed_path_from_samples(&samples, &motion);
+        let xs: Vec<f64> = executed
+            .base_from_tcp
+            .iter()
+            .map(|p| p.translation.vector.x)
+            .collect();
+        // The last sample of the move into the start (6), the moves to 2 and 3 (to 11).
+        assert_eq!(xs, vec![6.0, 7.0, 8.0, 9.0, 10.0, 11.0]);
+        assert_eq!(executed.side, vec![0, 0, 0, 1, 1, 1]);
+        assert!(
+            executed_path_from_samples(&[], &motion)
+                .base_from_tcp
+                .is_empty()
+        );
+    }
 }
