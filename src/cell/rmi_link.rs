@@ -210,7 +210,9 @@ impl RmiLink {
                 // Leave the controller stopped, the process off, and ready for the next
                 // trajectory.
                 let _ = client.abort();
-                if let Some(dout) = process_dout {
+                if let Some(dout) = process_dout
+                    && process_on
+                {
                     let _ = client.write_dout(dout, false);
                 }
                 let _ = client.initialize();

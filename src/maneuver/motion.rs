@@ -243,6 +243,16 @@ pub fn plan_path_motion(
         joints: *home_rad,
         pose: None,
     };
+    // The start first, from home: an unreachable start is named as such, not as the approach
+    // point above it.
+    solve_tool_pose(
+        &settings.arm,
+        &settings.tool,
+        &settings.limits,
+        &first.base_from_tcp,
+        home_rad,
+        || format!("the path's start (path point 0, side {})", first.side + 1),
+    )?;
     let approach = raised(&first.base_from_tcp, m.approach_height_mm);
     builder.push(approach, WaypointRole::Free, None, false, || {
         "the approach point above the start".into()
