@@ -122,3 +122,85 @@ fn image_folder_errors_name_the_folder_or_the_file() {
         "{error}"
     );
 }
+
+/// The process flags switch their output between phases, the arm at rest: on after the move
+/// into the trace's start completed and before the trace's first move was admitted, off after
+/// its last completed and before the next move; and a refusal mid-trace leaves it off.
+#[test]
+fn process_flags_switch_their_output_between_phases_and_off_after_a_refusal() {
+    use geoloop::sim::controller::{FaultAction, InjectedFault};
+    let server = RmiServer::start(
+        ServerConfig::ephemeral(f64::INFINITY),
+        Box::new(KinematicArm::new(JointLimits::arcmate_100ib(), [0.0; 6])),
+    )
+    .unwrap();
+    let mut cell = FanucCell::new(
+        server.startup_addr(),
+        Vec::new(),
+        5,
+        ClientConfig::default(),
+    );
+    const TORCH: u32 = 6;
+    cell.set_process_dout(Some(TORCH));
+    let mut active = CellSession::connect(cell)
+        .unwrap()
+        .activate()
+        .map_err(|(_, e)| e)
+        .unwrap();
+    let flags = [false, false, true, true, true, false];
+    let trajectory = JointTrajectory {
+        waypoints: flags
+            .iter()
+            .enumerate()
+            .map(|(k, &process)| JointWaypoint {
+                joints_rad: [0.02 * (k + 1) as f64; 6],
+                duration_s: 0.05,
+                process,
+            })
+            .collect(),
+    };
+    active.execute(&trajectory).unwrap();
+    let writes = server.output_writes();
+    let torch: Vec<_> = writes.iter().filter(|w| w.port == TORCH).collect();
+    assert_eq!(
+        torch.iter().map(|w| w.on).collect::<Vec<_>>(),
+        vec![true, false]
+    );
+    let moves = server.admitted_instructions();
+    assert_eq!(moves.len(), 6);
+    // Waypoint 2 is the first moved to with the torch on, waypoint 5 the first after it.
+    assert!(moves[1].completed_s.unwrap() <= torch[0].time_s && torch[0].time_s <= moves[2].time_s);
+    assert!(moves[4].completed_s.unwrap() <= torch[1].time_s && torch[1].time_s <= moves[5].time_s);
+    assert!(!server.dout(TORCH));
+
+    // Back along the same waypoints (flags off, on, on, on, off, off), refused on the trace's
+    // second move (the third JRep from here): stopped, the torch off again.
+    server.inject_fault(InjectedFault {
+        packet: "FRC_JointMotionJRep".into(),
+        skip: 2,
+        action: FaultAction::Refuse {
+            error_id: 2556,
+            text: "MOTN-017 Limit error".into(),
+        },
+    });
+    let back = JointTrajectory {
+        waypoints: trajectory.waypoints.iter().rev().copied().collect(),
+    };
+    let error = active.execute(&back).unwrap_err();
+    assert!(matches!(error, CellError::Stopped { .. }), "{error}");
+    assert!(
+        error
+            .to_string()
+            .ends_with("failed with ErrorID 2556: MOTN-017 Limit error"),
+        "{error}"
+    );
+    let torch: Vec<bool> = server
+        .output_writes()
+        .iter()
+        .filter(|w| w.port == TORCH)
+        .map(|w| w.on)
+        .collect();
+    assert_eq!(torch, vec![true, false, true, false]);
+    assert!(!server.dout(TORCH));
+    active.deactivate().unwrap().disconnect().unwrap();
+}

@@ -2,9 +2,8 @@
 //! (the same [`RmiLink`] the twin is driven through) and camera sources.
 //!
 //! Camera sources implement [`CameraSource`]. Shipped: [`ImageFolderSource`], which replays
-//! PNG frames from a folder in file-name order (captured sessions, tests). A V4L2 camera source
-//! is not included: no V4L2 crate is among this build's dependencies, and it would have to be
-//! tested on a real device.
+//! PNG frames from a folder in file-name order (captured sessions, tests), and, with the cargo
+//! feature `v4l2` on Linux, `super::v4l2::V4l2Source` (a V4L2 camera through plain ioctls).
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -42,6 +41,22 @@ pub enum CameraError {
     /// A device camera failed (driver message).
     #[error("camera device {device}: {message}")]
     Device { device: String, message: String },
+    /// The camera device cannot be opened: check the path (`ls /dev/video*`), that the camera
+    /// is plugged in, and that the user may open it (group `video`).
+    #[error("no camera device {device}: {message}; give a V4L2 capture node such as /dev/video0")]
+    NoDevice { device: String, message: String },
+    /// The device is not a V4L2 video capture node (a metadata or output node, not a camera):
+    /// `v4l2-ctl --list-devices` shows which node captures.
+    #[error("{device} is not a V4L2 capture device: {detail}")]
+    NotCapture { device: String, detail: String },
+    /// The camera offers none of the pixel formats geoloop converts to gray. Set the camera
+    /// to one of them (`v4l2-ctl --list-formats`).
+    #[error("{device} delivers {format} frames; accepted: {accepted}")]
+    UnsupportedFormat {
+        device: String,
+        format: String,
+        accepted: String,
+    },
 }
 
 impl CameraError {
@@ -56,7 +71,12 @@ impl CameraError {
             | CameraError::Device { .. } => CellError::Retry { operation, detail },
             CameraError::Folder { .. }
             | CameraError::EmptyFolder { .. }
-            | CameraError::Exhausted { .. } => CellError::InvalidRequest { operation, detail },
+            | CameraError::Exhausted { .. }
+            | CameraError::NoDevice { .. }
+            | CameraError::NotCapture { .. }
+            | CameraError::UnsupportedFormat { .. } => {
+                CellError::InvalidRequest { operation, detail }
+            }
         }
     }
 }
@@ -191,6 +211,12 @@ impl FanucCell {
     /// Blending between streamed waypoints (the last is FINE); default CNT 1.
     pub fn set_blend(&mut self, blend: Term) {
         self.link.blend = blend;
+    }
+
+    /// The digital output the waypoints' process flags switch (torch, laser cutter); default
+    /// `None`: the flags are not switched and trajectories stream in one piece.
+    pub fn set_process_dout(&mut self, dout: Option<u32>) {
+        self.link.process_dout = dout;
     }
 }
 
