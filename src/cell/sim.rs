@@ -285,8 +285,11 @@ pub struct SimTruth<'a> {
     pub world_from_base: Isometry3<f64>,
     /// The tool (tool point and markers in the flange frame).
     pub tool: &'a Tool,
-    /// The true tool samples of the last execution (500 Hz, from the rapier multibody): time,
-    /// joint readings, commanded joints, `base_from_tcp`, process output.
+    /// The arm's raw samples of the last execution (500 Hz, from the rapier multibody): time,
+    /// joint readings, commanded joints, tool point and flange pose in `base`.
+    pub tcp_samples: &'a [TcpSample],
+    /// The same samples as true tool poses, with the process output's state and the trajectory
+    /// segment each lies on.
     pub tool_samples: &'a [TrueToolSample],
     /// The cameras' true poses and lenses.
     pub cameras: &'a [PinholeCamera],
@@ -382,7 +385,8 @@ pub struct SimCell {
     server: Option<RmiServer>,
     link: RmiLink,
     frames_captured: Vec<u64>,
-    last_samples: Vec<TrueToolSample>,
+    last_samples: Vec<TcpSample>,
+    last_tool_samples: Vec<TrueToolSample>,
     process_dout: u32,
 }
 
@@ -480,6 +484,7 @@ impl SimCell {
             link,
             frames_captured,
             last_samples: Vec::new(),
+            last_tool_samples: Vec::new(),
             process_dout,
             config,
             scene,
@@ -514,7 +519,8 @@ impl SimCell {
             true_geometry: &self.geometry,
             world_from_base: self.scene.robot.world_from_base,
             tool: &self.tool,
-            tool_samples: &self.last_samples,
+            tcp_samples: &self.last_samples,
+            tool_samples: &self.last_tool_samples,
             cameras: &self.world.cameras,
         }
     }
@@ -758,13 +764,14 @@ impl Cell for SimCell {
             .filter(|i| i.name == "FRC_JointMotionJRep")
             .map_while(|i| i.completed_s)
             .collect();
-        self.last_samples = TrueToolSample::from_arm(
+        self.last_tool_samples = TrueToolSample::from_arm(
             &samples,
             &self.tool.flange_from_tcp,
             self.process_dout,
             &self.output_writes(),
             &completed_s,
         );
+        self.last_samples = samples;
         report
     }
 
