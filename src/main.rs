@@ -6,7 +6,7 @@ fn main() -> ExitCode {
     match geoloop::cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
-            eprintln!("error: {error:#}");
+            eprintln!("error: {}", geoloop::cli::error_report(&error));
             ExitCode::from(1)
         }
     }

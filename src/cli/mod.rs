@@ -4,6 +4,7 @@ pub mod plan;
 pub mod render;
 pub mod run;
 pub mod serve;
+pub mod table;
 pub mod trace;
 
 use clap::{Parser, Subcommand};
@@ -28,6 +29,26 @@ pub enum Command {
     Trace(trace::TraceArgs),
     /// Run the whole maneuver on the twin of a scene and report the metrics (the default).
     Run(run::RunArgs),
+    /// Run every scene with every strategy and print the results as one Markdown table.
+    Table(table::TableArgs),
+}
+
+/// The one-line report of an error and its causes, as the binary prints it: each cause is
+/// appended after ": " unless an earlier message already quotes it (the library's errors name
+/// their source in their own message, so `{:#}` alone would repeat it).
+pub fn error_report(error: &anyhow::Error) -> String {
+    let mut report = String::new();
+    for cause in error.chain() {
+        let message = cause.to_string();
+        if report.contains(&message) {
+            continue;
+        }
+        if !report.is_empty() {
+            report.push_str(": ");
+        }
+        report.push_str(&message);
+    }
+    report
 }
 
 /// Run the command line: the binary's only call into the library.
@@ -40,6 +61,40 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             Command::Render(args) => render::run(&args),
             Command::Trace(args) => trace::run(&args),
             Command::Run(args) => run::run(&args),
+            Command::Table(args) => table::run(&args),
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::error_report;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("inner value 3, at most 2 accepted")]
+    struct Inner;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("outer step: {source}")]
+    struct Outer {
+        source: Inner,
+    }
+
+    #[test]
+    fn a_cause_quoted_by_its_parent_is_printed_once() {
+        let error = anyhow::Error::new(Outer { source: Inner }).context("scene a.toml");
+        assert_eq!(
+            error_report(&error),
+            "scene a.toml: outer step: inner value 3, at most 2 accepted"
+        );
+    }
+
+    #[test]
+    fn a_cause_not_quoted_is_appended() {
+        let error = anyhow::Error::new(Inner).context("loading");
+        assert_eq!(
+            error_report(&error),
+            "loading: inner value 3, at most 2 accepted"
+        );
     }
 }

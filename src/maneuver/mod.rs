@@ -235,8 +235,8 @@ pub enum ManeuverError {
     #[error("surface fit: {0}")]
     Surface(#[from] SurfaceError),
     /// The start or direction pixel does not lift onto the fitted surface. Click inside the
-    /// characterized region.
-    #[error("start selection: {0}")]
+    /// characterized region. (The start error's own message already names the step.)
+    #[error(transparent)]
     Start(#[from] StartError),
     /// The mapping failed (the path leaves the characterized region, shooting diverged).
     #[error("mapping ({strategy}): {source}")]
