@@ -24,6 +24,10 @@ struct DrawUniform {
     emissive: vec4<f32>,           // x: emission
 };
 
+// Whether the lamp casts shadows (RenderSettings::shadows), set when the pipeline is built:
+// with false the shadow lookup is compiled out (a CPU adapter runs both sides of a branch).
+override SHADOWS: bool = true;
+
 @group(0) @binding(0) var<uniform> frame: FrameUniform;
 @group(1) @binding(0) var<uniform> draw: DrawUniform;
 @group(2) @binding(0) var shadow_map: texture_depth_2d;
@@ -95,7 +99,7 @@ fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
         normal = -normal;
     }
     var lambert = max(dot(normal, frame.light_towards_in_world.xyz), 0.0);
-    if (frame.shading.z > 0.5 && lambert > 0.0) {
+    if (SHADOWS) {
         lambert *= lamp_visibility(in.point_in_world_mm, normal);
     }
     let shade = frame.shading.x + frame.shading.y * lambert;

@@ -270,7 +270,7 @@ impl Renderer {
 
         let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let internal = device.push_error_scope(wgpu::ErrorFilter::Internal);
-        let pipelines = build_pipelines(&device);
+        let pipelines = build_pipelines(&device, settings.shadows);
         let internal = pollster::block_on(internal.pop());
         let validation = pollster::block_on(validation.pop());
         if let Some(err) = internal.or(validation) {
@@ -1066,7 +1066,7 @@ fn uniform_layout_entry(dynamic: bool, size: u64) -> wgpu::BindGroupLayoutEntry 
     }
 }
 
-fn build_pipelines(device: &wgpu::Device) -> Pipelines {
+fn build_pipelines(device: &wgpu::Device, shadows: bool) -> Pipelines {
     let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("frame layout"),
         entries: &[uniform_layout_entry(
@@ -1188,7 +1188,10 @@ fn build_pipelines(device: &wgpu::Device) -> Pipelines {
             fragment: Some(wgpu::FragmentState {
                 module: &scene_shader,
                 entry_point: Some("fs_main"),
-                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &[("SHADOWS", if shadows { 1.0 } else { 0.0 })],
+                    ..wgpu::PipelineCompilationOptions::default()
+                },
                 targets: &[Some(wgpu::ColorTargetState {
                     format: COLOR_FORMAT,
                     blend: None,
