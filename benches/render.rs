@@ -1,7 +1,10 @@
 //! One camera frame of the synthetic sphere scene (tests/render_support: clay sphere, table,
 //! 4 markers, the 7x7 laser grid) on the adapter `Renderer::new` picks (a CPU one on a machine
 //! without GPU), including readback to the CPU and conversion to 8-bit gray, at 640x480 and
-//! 1280x960, laser on. Run: `cargo bench --bench render -- --warm-up-time 1 --measurement-time 3`.
+//! 1280x960, laser on, with the scene's render mesh of the sphere (48 x 96 quads, 9 216
+//! triangles, chord error 0.26 mm); and, for comparison with earlier figures, at 640x480 with
+//! the fine sphere the tests used before (96 x 192 quads, 36 864 triangles, 0.064 mm).
+//! Run: `cargo bench --bench render -- --warm-up-time 1 --measurement-time 3`.
 
 #[path = "../tests/render_support/mod.rs"]
 mod render_support;
@@ -21,9 +24,7 @@ fn bench_frames(c: &mut Criterion) {
     };
     eprintln!("adapter: {}", renderer.adapter());
     let mut group = c.benchmark_group("render");
-    // The tests' sphere (96 x 192 quads, 36 864 triangles) at both sizes, and a coarser one
-    // (64 x 128, 16 384 triangles, chord error 0.14 mm) at 640 x 480.
-    for (width_px, height_px, rings) in [(640, 480, 96), (640, 480, 64), (1280, 960, 96)] {
+    for (width_px, height_px, rings) in [(640, 480, 48), (1280, 960, 48), (640, 480, 96)] {
         let scene = SyntheticScene::new(width_px, height_px);
         let draws = scene.upload_with_sphere(&mut renderer, rings, 2 * rings);
         let spots = scene.all_spots();

@@ -10,7 +10,7 @@ struct FrameUniform {
     clip_from_camera: mat4x4<f32>,
     light_towards_in_world: vec4<f32>, // xyz: unit direction towards the light
     camera_in_world_mm: vec4<f32>,     // xyz: camera centre
-    shading: vec4<f32>,                // x: ambient, y: diffuse, z: 1 with shadows
+    shading: vec4<f32>,                // x: ambient, y: diffuse (shadows: SHADOWS)
     spot_rgb: vec4<f32>,               // xyz: spot colour in rgb frames
     image: vec4<f32>,                  // x: width_px, y: height_px, z: focal_px
     clipping: vec4<f32>,               // x: near_mm, y: far_mm

@@ -144,10 +144,11 @@ impl SyntheticScene {
         }
     }
 
-    /// Uploads sphere (96 x 192 quads, 36 864 triangles, chord error at most 0.064 mm),
-    /// table and markers; returns the draws.
+    /// Uploads sphere (48 x 96 quads, 9 216 triangles, chord error at most 0.26 mm: a render
+    /// mesh, coarser than a raycast mesh; see the module doc of geoloop::sim::render), table and
+    /// markers; returns the draws.
     pub fn upload(&self, renderer: &mut Renderer) -> Vec<Draw> {
-        self.upload_with_sphere(renderer, 96, 192)
+        self.upload_with_sphere(renderer, 48, 96)
     }
 
     /// [`Self::upload`] with a sphere of `rings` x `segments` quads.

@@ -21,8 +21,15 @@
 //!
 //! Render meshes need not be as fine as the raycast meshes: with the spots' default size, a
 //! sphere of radius 120 mm tessellated to a chord error of 0.064 / 0.14 / 0.26 / 0.58 mm gave
-//! spot centroid errors (median / max) of 0.03 / 0.06, 0.05 / 0.08, 0.06 / 0.13, 0.11 / 0.25 px;
-//! rendering time grows with the triangles on screen.
+//! spot centroid errors (median / max) of 0.03 / 0.06, 0.05 / 0.08, 0.06 / 0.13, 0.11 / 0.25 px.
+//! On a CPU adapter the frame time grows with the triangles on screen, far more than with their
+//! pixels: 4x MSAA shades every 4 x 4 pixel block a triangle touches, sample by sample, so
+//! triangles of a few pixels cost many times their area. The tests' 640 x 480 sphere scene
+//! (llvmpipe, 2 shared cores) took about 33 ms of CPU time per frame with a 9 216-triangle
+//! sphere (0.26 mm) and 62 ms with 36 864 triangles (0.064 mm), of which the table filling half
+//! the frame took about 12 ms and MSAA about half of all; 2 x 2 supersampling instead of MSAA
+//! cost more (48 against 38 ms). Tessellate render meshes for about 0.1 to 0.3 mm, not for the
+//! raycast's micrometres.
 //!
 //! ```no_run
 //! use geoloop::sim::render::{Draw, LaserSpot, PinholeCamera, RenderMesh, RenderSettings, Renderer};

@@ -509,12 +509,7 @@ impl Renderer {
             clip_from_camera: to_f32_columns(&clip_from_camera),
             light_towards_in_world: [light.x as f32, light.y as f32, light.z as f32, 0.0],
             camera_in_world_mm: [eye.x as f32, eye.y as f32, eye.z as f32, 1.0],
-            shading: [
-                settings.ambient as f32,
-                settings.diffuse as f32,
-                if settings.shadows { 1.0 } else { 0.0 },
-                0.0,
-            ],
+            shading: [settings.ambient as f32, settings.diffuse as f32, 0.0, 0.0],
             spot_rgb: [
                 settings.spot_rgb[0] as f32,
                 settings.spot_rgb[1] as f32,
@@ -1188,6 +1183,8 @@ fn build_pipelines(device: &wgpu::Device, shadows: bool) -> Pipelines {
             fragment: Some(wgpu::FragmentState {
                 module: &scene_shader,
                 entry_point: Some("fs_main"),
+                // The shadow lookup exists only with shadows: a CPU adapter runs both sides
+                // of a branch, so a uniform flag would not spare its cost.
                 compilation_options: wgpu::PipelineCompilationOptions {
                     constants: &[("SHADOWS", if shadows { 1.0 } else { 0.0 })],
                     ..wgpu::PipelineCompilationOptions::default()

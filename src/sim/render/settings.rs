@@ -24,8 +24,9 @@ pub struct RenderSettings {
     /// Colour of the spots in RGB frames, each 0..=1 (the gray frame adds `intensity`).
     pub spot_rgb: [f64; 3],
     /// Whether the lamp casts shadows (a 1024 x 1024 shadow map over the closed meshes). Off by
-    /// default: on a CPU adapter it costs more than the rest of the frame (115 ms against
-    /// 49 ms for the tests' 640 x 480 sphere scene); turn it on for pictures meant for people.
+    /// default: on a CPU adapter it doubles the cost of a frame (the tests' 640 x 480 sphere
+    /// scene: about 65 against 33 ms of CPU time); turn it on for pictures meant for people.
+    /// Off, the shadow lookup is compiled out of the shader (its `SHADOWS` override).
     pub shadows: bool,
 }
 
