@@ -221,3 +221,28 @@ fn arm_and_tool_occlude_laser_and_cameras() {
         "{v:?}"
     );
 }
+
+#[test]
+fn the_cameras_draw_a_coarser_sphere_within_its_render_sag() {
+    let workpiece = &world().workpiece;
+    let render = workpiece.render_mesh_in_workpiece.as_ref().unwrap();
+    // The same independent sag measure as the fine cap's, against the analytic radius.
+    let (err_mm, cap_triangles) = sphere_cap_error_mm(render, R, 45.0);
+    let fine = workpiece.mesh_in_workpiece.triangles.len();
+    println!(
+        "render sphere: {} triangles ({cap_triangles} in the cap) against {fine}, max sag over the cap {:.4} mm",
+        render.triangles.len(),
+        err_mm
+    );
+    assert!(
+        err_mm <= 1.3 * geoloop::sim::world::RENDER_SAG_MM,
+        "{err_mm} mm"
+    );
+    assert!(render.triangles.len() * 5 < fine);
+    // The drawn body is the coarse mesh, the raycast one the fine mesh.
+    let body = &world().bodies[0];
+    assert_eq!(body.kind, BodyKind::Workpiece);
+    assert_eq!(body.mesh_in_world.triangles.len(), fine);
+    let drawn = world().render_meshes();
+    assert_eq!(drawn[0].1.indices.len(), 3 * render.triangles.len());
+}

@@ -42,6 +42,12 @@ use tessellate::{SphereTessellation, plate_mesh, plate_steps_mm, sphere_mesh};
 /// Sag budget for the analytic tessellations, mm (the acceptance figure is 2 micrometres).
 pub const TESSELLATION_SAG_MM: f64 = 0.0018;
 
+/// Sag of the analytic workpieces' render tessellation, mm: the cameras draw the part from a
+/// coarser mesh than the ground truth's (a few pixels per triangle cost llvmpipe most with
+/// MSAA); 20 micrometres is under a fiftieth of a pixel at the twin's cameras, and the laser
+/// spots' centres still come from rays cast against the fine mesh.
+pub const RENDER_SAG_MM: f64 = 0.02;
+
 /// Distance tolerance of the occlusion test, mm: a camera sees a point when its viewing ray
 /// hits nothing nearer than the point minus this.
 pub const OCCLUSION_TOLERANCE_MM: f64 = 0.05;
@@ -71,6 +77,8 @@ pub enum BodyKind {
 pub struct Body {
     pub kind: BodyKind,
     pub mesh_in_world: Mesh,
+    /// A coarser mesh the cameras draw instead, when there is one (analytic workpieces).
+    pub render_mesh_in_world: Option<Mesh>,
     pub trimesh: TriMesh,
     /// Diffuse reflectance 0..1.
     pub albedo: f64,
@@ -101,6 +109,7 @@ impl Body {
         Ok(Some(Body {
             kind,
             mesh_in_world,
+            render_mesh_in_world: None,
             trimesh,
             albedo,
         }))
@@ -138,6 +147,9 @@ pub struct Workpiece {
     pub analytic: Option<AnalyticSurface>,
     /// The tessellation in the workpiece frame.
     pub mesh_in_workpiece: Mesh,
+    /// The coarser tessellation the cameras draw (sag [`RENDER_SAG_MM`]); `None` for a mesh
+    /// file, which is drawn as it is.
+    pub render_mesh_in_workpiece: Option<Mesh>,
     /// For a mesh file: its collision mesh in the workpiece frame, for ground-truth queries.
     pub trimesh_in_workpiece: Option<TriMesh>,
 }
@@ -148,47 +160,10 @@ impl Workpiece {
         shape: &WorkpieceShape,
         world_from_workpiece: Isometry3<f64>,
     ) -> Result<Workpiece, MeshError> {
-        let (analytic, mesh) = match *shape {
-            WorkpieceShape::Sphere { radius_mm } => (
-                Some(AnalyticSurface::Sphere { radius_mm }),
-                sphere_mesh(radius_mm, &SphereTessellation::for_radius(radius_mm)),
-            ),
-            WorkpieceShape::CylinderPlate {
-                width_mm,
-                length_mm,
-                thickness_mm,
-                bend_radius_mm,
-            } => {
-                let s = AnalyticSurface::Cylinder { bend_radius_mm };
-                let steps = plate_steps_mm(Some(bend_radius_mm), None, TESSELLATION_SAG_MM, 5.0);
-                (
-                    Some(s),
-                    plate_mesh(&s, length_mm, width_mm, thickness_mm, steps),
-                )
-            }
-            WorkpieceShape::DoublePlate {
-                width_mm,
-                length_mm,
-                thickness_mm,
-                radius_x_mm,
-                radius_y_mm,
-            } => {
-                let s = AnalyticSurface::Torus {
-                    radius_x_mm,
-                    radius_y_mm,
-                };
-                let steps = plate_steps_mm(
-                    Some(radius_x_mm),
-                    Some(radius_y_mm),
-                    TESSELLATION_SAG_MM,
-                    5.0,
-                );
-                (
-                    Some(s),
-                    plate_mesh(&s, length_mm, width_mm, thickness_mm, steps),
-                )
-            }
-            WorkpieceShape::Mesh { ref file } => (None, mesh_file::load_mesh_file(file)?),
+        let (analytic, mesh) = tessellate_shape(shape, TESSELLATION_SAG_MM)?;
+        let render_mesh = match analytic {
+            Some(_) => Some(tessellate_shape(shape, RENDER_SAG_MM)?.1),
+            None => None,
         };
         let trimesh_in_workpiece = match analytic {
             Some(_) => None,
@@ -199,9 +174,54 @@ impl Workpiece {
             world_from_workpiece,
             analytic,
             mesh_in_workpiece: mesh,
+            render_mesh_in_workpiece: render_mesh,
             trimesh_in_workpiece,
         })
     }
+}
+
+/// An analytic shape's surface and its closed mesh in the workpiece frame, cut for a sag of
+/// about `sag_mm` over the working region; for a mesh file, no surface and the file's mesh.
+fn tessellate_shape(
+    shape: &WorkpieceShape,
+    sag_mm: f64,
+) -> Result<(Option<AnalyticSurface>, Mesh), MeshError> {
+    Ok(match *shape {
+        WorkpieceShape::Sphere { radius_mm } => (
+            Some(AnalyticSurface::Sphere { radius_mm }),
+            sphere_mesh(
+                radius_mm,
+                &SphereTessellation::for_radius_and_sag(radius_mm, sag_mm),
+            ),
+        ),
+        WorkpieceShape::CylinderPlate {
+            width_mm,
+            length_mm,
+            thickness_mm,
+            bend_radius_mm,
+        } => {
+            let s = AnalyticSurface::Cylinder { bend_radius_mm };
+            let steps = plate_steps_mm(Some(bend_radius_mm), None, sag_mm, 5.0);
+            let mesh = plate_mesh(&s, length_mm, width_mm, thickness_mm, steps);
+            (Some(s), mesh)
+        }
+        WorkpieceShape::DoublePlate {
+            width_mm,
+            length_mm,
+            thickness_mm,
+            radius_x_mm,
+            radius_y_mm,
+        } => {
+            let s = AnalyticSurface::Torus {
+                radius_x_mm,
+                radius_y_mm,
+            };
+            let steps = plate_steps_mm(Some(radius_x_mm), Some(radius_y_mm), sag_mm, 5.0);
+            let mesh = plate_mesh(&s, length_mm, width_mm, thickness_mm, steps);
+            (Some(s), mesh)
+        }
+        WorkpieceShape::Mesh { ref file } => (None, mesh_file::load_mesh_file(file)?),
+    })
 }
 
 /// The twin's world.
@@ -224,12 +244,14 @@ impl World {
         let wp_world = workpiece
             .mesh_in_workpiece
             .transformed(&wp.world_from_workpiece);
-        bodies.extend(Body::new(
-            BodyKind::Workpiece,
-            wp_world,
-            wp.albedo,
-            "workpiece",
-        )?);
+        let render_in_world = workpiece
+            .render_mesh_in_workpiece
+            .as_ref()
+            .map(|mesh| mesh.transformed(&wp.world_from_workpiece));
+        if let Some(mut body) = Body::new(BodyKind::Workpiece, wp_world, wp.albedo, "workpiece")? {
+            body.render_mesh_in_world = render_in_world;
+            bodies.push(body);
+        }
         if let Some(t) = &scene.table {
             bodies.extend(Body::new(
                 BodyKind::Table,
@@ -391,7 +413,10 @@ impl World {
     pub fn render_meshes(&self) -> Vec<(BodyKind, RenderMesh)> {
         self.bodies
             .iter()
-            .map(|b| (b.kind, render_mesh(&b.mesh_in_world, b.kind, b.albedo)))
+            .map(|b| {
+                let drawn = b.render_mesh_in_world.as_ref().unwrap_or(&b.mesh_in_world);
+                (b.kind, render_mesh(drawn, b.kind, b.albedo))
+            })
             .collect()
     }
 }

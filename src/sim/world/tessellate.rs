@@ -43,10 +43,17 @@ impl SphereTessellation {
     /// The twin's default for a sphere: fine edges for a 1.8 micrometre sag over a 45 degree
     /// cap (radius 120: 94 mm of arc from the top), 6 mm edges elsewhere.
     pub fn for_radius(radius_mm: f64) -> SphereTessellation {
+        SphereTessellation::for_radius_and_sag(radius_mm, super::TESSELLATION_SAG_MM)
+    }
+
+    /// Fine edges for a sag of `sag_mm` over the same 45 degree cap, coarse edges of 5% of the
+    /// radius (or the fine edge if longer) elsewhere.
+    pub fn for_radius_and_sag(radius_mm: f64, sag_mm: f64) -> SphereTessellation {
+        let fine_edge_mm = edge_for_sag_mm(radius_mm, sag_mm);
         SphereTessellation {
-            fine_edge_mm: edge_for_sag_mm(radius_mm, 0.0018),
+            fine_edge_mm,
             fine_cap_deg: 45.0,
-            coarse_edge_mm: (radius_mm * 0.05).max(edge_for_sag_mm(radius_mm, 0.0018)),
+            coarse_edge_mm: (radius_mm * 0.05).max(fine_edge_mm),
         }
     }
 }
