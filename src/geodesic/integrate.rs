@@ -59,22 +59,23 @@ impl Integrator {
     }
 }
 
-/// One recorded point of a traced geodesic.
+/// One recorded point of a traced geodesic (a surface model's [`GeodesicState`], or another
+/// walker's state: `super::SurfaceWalker`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GeodesicSample {
+pub struct GeodesicSample<S = GeodesicState> {
     /// Arc length from the start of the trace, mm.
     pub s_mm: f64,
-    pub state: GeodesicState,
+    pub state: S,
 }
 
 /// A traced geodesic.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Trace {
+pub struct Trace<S = GeodesicState> {
     /// The state after the traced length.
-    pub end: GeodesicState,
+    pub end: S,
     /// The recorded points, start and end included (empty unless asked for).
-    pub samples: Vec<GeodesicSample>,
-    /// How many times the surface model was evaluated.
+    pub samples: Vec<GeodesicSample<S>>,
+    /// How many times the surface was queried (model evaluations; faces crossed on a mesh).
     pub evaluations: usize,
 }
 

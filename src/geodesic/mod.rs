@@ -10,7 +10,9 @@
 //!   given length;
 //! - `eq4`: eq 4 as the paper writes it, y(x) with d2y/dx2, for checks where dy/dx is bounded;
 //! - `shooting`: the boundary value problem from a point to a target point, solved for the
-//!   initial direction and the length by damped Newton iterations.
+//!   initial direction and the length by damped Newton iterations, once for every walker;
+//! - `walker`: [`SurfaceWalker`], what the mapping strategies need from a surface (trace, turn,
+//!   measure), with [`ChartWalker`] for surface models; the twin's mesh tracer is another.
 //!
 //! Every query of the surface may fail with [`SurfaceError::OutsideSupport`] (fitted models
 //! are only defined near the laser spots); it is returned as [`GeodesicError::Surface`].
@@ -19,6 +21,7 @@ mod eq4;
 mod equations;
 mod integrate;
 mod shooting;
+mod walker;
 
 pub use eq4::{Eq4End, slope_dy_dx, trace_eq4};
 pub use equations::{
@@ -26,7 +29,8 @@ pub use equations::{
     tangent_in_local,
 };
 pub use integrate::{GeodesicSample, Integrator, Trace, trace};
-pub use shooting::{ShootingSettings, Shot, ShotGuess, shoot};
+pub use shooting::{ShootingSettings, Shot, ShotGuess, shoot, shoot_between};
+pub use walker::{ChartWalker, SurfaceWalker};
 
 use crate::surface::SurfaceError;
 
@@ -79,6 +83,10 @@ pub enum GeodesicError {
         slope: f64,
         max_slope: f64,
     },
+    /// A walker other than a surface model (the twin's polyhedral tracer on a mesh) refused a
+    /// step; its message names the cause and the fix (for a mesh: keep the path on the part).
+    #[error("{message}")]
+    Walker { message: String },
     /// The target coincides with the start, so no direction is defined. Give distinct points.
     #[error(
         "shooting target ({x_mm:.6}, {y_mm:.6}) mm coincides with the start; accepted: a target at least {tolerance_mm:.0e} mm away"

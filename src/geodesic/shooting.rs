@@ -6,11 +6,14 @@
 //! L column is the end direction (x', y') exactly; its phi column is a forward difference.
 //! Damped Newton steps (halved until the miss shrinks, also when a trial leaves the model's
 //! support) converge to the tolerance, measured as the 3D distance from the target.
+//!
+//! Written once over [`SurfaceWalker`] ([`shoot_between`]): on a surface model the residual is
+//! the local (x, y) of the end minus the target's ([`shoot`]); on another walker it is the
+//! walker's own two coordinates about the target.
 
-use nalgebra::{Matrix2, Vector2, Vector3};
+use nalgebra::{Matrix2, Point2, Point3, Vector2, Vector3};
 
-use super::equations::tangent_from_jet;
-use super::{GeodesicError, GeodesicState, Integrator, state_from_direction, trace};
+use super::{ChartWalker, GeodesicError, GeodesicState, Integrator, SurfaceWalker};
 use crate::surface::SurfaceModel;
 
 /// Settings of the shooting iterations.
@@ -42,52 +45,47 @@ pub struct ShotGuess {
 
 /// A solved shot.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Shot {
+pub struct Shot<S = GeodesicState> {
     /// The start with the solved unit direction.
-    pub start: GeodesicState,
+    pub start: S,
     /// The solved geodesic length, mm.
     pub length_mm: f64,
     /// The state where the geodesic ends (on the target).
-    pub end: GeodesicState,
+    pub end: S,
     /// 3D distance between the end and the target, mm.
     pub miss_mm: f64,
     pub iterations: usize,
 }
 
-struct Problem<'a, S: ?Sized> {
-    surface: &'a S,
-    from_xy: Vector2<f64>,
-    target_xy: Vector2<f64>,
-    target_z: f64,
-    basis: (Vector3<f64>, Vector3<f64>),
-    integrator: &'a Integrator,
+struct Problem<'a, W: SurfaceWalker + ?Sized> {
+    walker: &'a W,
+    /// The start state heading along the guess (phi = 0).
+    first: W::State,
+    target: W::Point,
+    target_in_local: Point3<f64>,
 }
 
-struct Evaluation {
-    start: GeodesicState,
-    end: GeodesicState,
+struct Evaluation<S> {
+    start: S,
+    end: S,
     residual: Vector2<f64>,
+    /// d residual / d length: the end direction in the residual's coordinates.
+    rate: Vector2<f64>,
     miss_mm: f64,
 }
 
-impl<S: SurfaceModel + ?Sized> Problem<'_, S> {
-    fn evaluate(&self, phi: f64, length_mm: f64) -> Result<Evaluation, GeodesicError> {
-        let (e1, e2) = self.basis;
-        let tangent = e1 * phi.cos() + e2 * phi.sin();
-        let start = GeodesicState {
-            x_mm: self.from_xy.x,
-            y_mm: self.from_xy.y,
-            dx_ds: tangent.x,
-            dy_ds: tangent.y,
-        };
-        let end = trace(self.surface, start, length_mm, self.integrator, None)?.end;
-        let end_z = self.surface.jet(end.x_mm, end.y_mm)?.z_mm;
-        let residual = Vector2::new(end.x_mm, end.y_mm) - self.target_xy;
-        let miss_mm = Vector3::new(residual.x, residual.y, end_z - self.target_z).norm();
+impl<W: SurfaceWalker + ?Sized> Problem<'_, W> {
+    fn evaluate(&self, phi: f64, length_mm: f64) -> Result<Evaluation<W::State>, GeodesicError> {
+        let start = self.walker.rotate_about_normal(&self.first, phi)?;
+        let end = self.walker.trace(&start, length_mm, None)?.end;
+        let end_in_local = self.walker.position_in_local(&self.walker.point_of(&end))?;
+        let (residual, rate) = self.walker.offset(&self.target, &end);
+        let miss_mm = (end_in_local - self.target_in_local).norm();
         Ok(Evaluation {
             start,
             end,
             residual,
+            rate,
             miss_mm,
         })
     }
@@ -105,6 +103,26 @@ pub fn shoot(
     settings: &ShootingSettings,
 ) -> Result<Shot, GeodesicError> {
     integrator.validate()?;
+    shoot_between(
+        &ChartWalker::new(surface, *integrator),
+        &Point2::from(from_xy_mm),
+        &Point2::from(target_xy_mm),
+        guess,
+        settings,
+    )
+}
+
+/// Shoot the geodesic of `walker` from `from` to `target` (module doc). Without a guess the
+/// first direction is the chord to the target projected onto the tangent plane and the first
+/// length the chord length. Where the tolerance cannot be reached, a miss within the walker's
+/// [`SurfaceWalker::resolution_mm`] is accepted.
+pub fn shoot_between<W: SurfaceWalker + ?Sized>(
+    walker: &W,
+    from: &W::Point,
+    target: &W::Point,
+    guess: Option<ShotGuess>,
+    settings: &ShootingSettings,
+) -> Result<Shot<W::State>, GeodesicError> {
     if !(settings.tolerance_mm.is_finite() && settings.tolerance_mm > 0.0) {
         return Err(GeodesicError::InvalidSetting {
             name: "tolerance_mm".into(),
@@ -112,17 +130,13 @@ pub fn shoot(
             accepted: "a finite tolerance > 0 mm".into(),
         });
     }
-    let from_jet = surface.jet(from_xy_mm[0], from_xy_mm[1])?;
-    let target_jet = surface.jet(target_xy_mm[0], target_xy_mm[1])?;
-    let chord = Vector3::new(
-        target_xy_mm[0] - from_xy_mm[0],
-        target_xy_mm[1] - from_xy_mm[1],
-        target_jet.z_mm - from_jet.z_mm,
-    );
+    let from_in_local = walker.position_in_local(from)?;
+    let target_in_local = walker.position_in_local(target)?;
+    let chord = target_in_local - from_in_local;
     if chord.norm() <= settings.tolerance_mm {
         return Err(GeodesicError::TargetAtStart {
-            x_mm: target_xy_mm[0],
-            y_mm: target_xy_mm[1],
+            x_mm: target_in_local.x,
+            y_mm: target_in_local.y,
             tolerance_mm: settings.tolerance_mm,
         });
     }
@@ -135,45 +149,34 @@ pub fn shoot(
             length_mm: guess.length_mm,
         });
     }
-    let first = state_from_direction(
-        surface,
-        from_xy_mm[0],
-        from_xy_mm[1],
-        &guess.direction_in_local,
-    )?;
-    let e1 = tangent_from_jet(&from_jet, first.dx_ds, first.dy_ds);
-    let e2 = from_jet.normal_in_local().into_inner().cross(&e1);
     let problem = Problem {
-        surface,
-        from_xy: Vector2::new(from_xy_mm[0], from_xy_mm[1]),
-        target_xy: Vector2::new(target_xy_mm[0], target_xy_mm[1]),
-        target_z: target_jet.z_mm,
-        basis: (e1, e2),
-        integrator,
+        walker,
+        first: walker.state_from_direction(from, &guess.direction_in_local)?,
+        target: *target,
+        target_in_local,
     };
     let (mut phi, mut length_mm) = (0.0, guess.length_mm);
     let mut current = problem.evaluate(phi, length_mm)?;
     let d_phi = 1e-6;
     let mut iterations = 0;
+    let solved = |current: &Evaluation<W::State>, length_mm: f64, iterations: usize| Shot {
+        start: current.start,
+        length_mm,
+        end: current.end,
+        miss_mm: current.miss_mm,
+        iterations,
+    };
     for iteration in 0..=settings.max_iterations {
         iterations = iteration;
         if current.miss_mm <= settings.tolerance_mm {
-            return Ok(Shot {
-                start: current.start,
-                length_mm,
-                end: current.end,
-                miss_mm: current.miss_mm,
-                iterations: iteration,
-            });
+            return Ok(solved(&current, length_mm, iteration));
         }
         if iteration == settings.max_iterations {
             break;
         }
         let nudged = problem.evaluate(phi + d_phi, length_mm)?;
-        let jacobian = Matrix2::from_columns(&[
-            (nudged.residual - current.residual) / d_phi,
-            Vector2::new(current.end.dx_ds, current.end.dy_ds),
-        ]);
+        let jacobian =
+            Matrix2::from_columns(&[(nudged.residual - current.residual) / d_phi, current.rate]);
         let Some(step) = jacobian.lu().solve(&(-current.residual)) else {
             break;
         };
@@ -198,9 +201,12 @@ pub fn shoot(
         };
         (phi, length_mm, current) = (next_phi, next_length, next);
     }
+    if current.miss_mm <= walker.resolution_mm() {
+        return Ok(solved(&current, length_mm, iterations));
+    }
     Err(GeodesicError::ShootingDidNotConverge {
-        target_x_mm: target_xy_mm[0],
-        target_y_mm: target_xy_mm[1],
+        target_x_mm: target_in_local.x,
+        target_y_mm: target_in_local.y,
         miss_mm: current.miss_mm,
         iterations,
         tolerance_mm: settings.tolerance_mm,

@@ -29,8 +29,7 @@ use super::chain::{Leg, TracedSide, trace_chain};
 use super::measure::{assemble, closing_turn_rad};
 use super::{MappedPath, PlanError, PlanSettings, Strategy};
 use crate::cad::{CadPath, normalize_turn_rad};
-use crate::geodesic::GeodesicState;
-use crate::surface::SurfaceModel;
+use crate::geodesic::SurfaceWalker;
 
 /// Weights of the balanced objective, as tolerances (each squared deviation is divided by the
 /// square of its tolerance), and the iteration limit.
@@ -65,10 +64,9 @@ const GAP_TOLERANCE_MM: f64 = 1e-9;
 const STEP_TOLERANCE: f64 = 1e-9;
 const DIFFERENCE_STEP: f64 = 1e-6;
 
-struct Problem<'a, S: ?Sized> {
-    surface: &'a S,
-    reference: &'a GeodesicState,
-    settings: &'a PlanSettings,
+struct Problem<'a, W: SurfaceWalker + ?Sized> {
+    walker: &'a W,
+    reference: &'a W::State,
     cad_lengths_mm: Vec<f64>,
     cad_turns_rad: Vec<f64>,
     cad_closing_rad: f64,
@@ -77,13 +75,13 @@ struct Problem<'a, S: ?Sized> {
 }
 
 /// What one parameter vector gives: closure residual and the closing corner's turn.
-struct Evaluation {
-    sides: Vec<TracedSide>,
+struct Evaluation<S> {
+    sides: Vec<TracedSide<S>>,
     gap: Vector2<f64>,
     closing_rad: f64,
 }
 
-impl<S: SurfaceModel + ?Sized> Problem<'_, S> {
+impl<W: SurfaceWalker + ?Sized> Problem<'_, W> {
     fn legs(&self, parameters: &DVector<f64>) -> Vec<Leg> {
         (0..self.n)
             .map(|i| Leg {
@@ -97,8 +95,8 @@ impl<S: SurfaceModel + ?Sized> Problem<'_, S> {
     fn evaluate(
         &self,
         parameters: &DVector<f64>,
-        base: Option<(&Evaluation, usize)>,
-    ) -> Result<Evaluation, PlanError> {
+        base: Option<(&Evaluation<W::State>, usize)>,
+    ) -> Result<Evaluation<W::State>, PlanError> {
         let legs = self.legs(parameters);
         let (mut sides, from) = match base {
             Some((evaluation, from)) => (evaluation.sides[..from].to_vec(), from),
@@ -106,21 +104,19 @@ impl<S: SurfaceModel + ?Sized> Problem<'_, S> {
         };
         let arriving = sides.last().map_or(*self.reference, |side| side.end);
         sides.extend(trace_chain(
-            self.surface,
+            self.walker,
             &arriving,
             &legs[from..],
-            &self.settings.integrator,
             None,
             "balanced",
             from + 1,
         )?);
         let (first, last) = (&sides[0], &sides[self.n - 1]);
-        let gap = Vector2::new(
-            last.end.x_mm - self.reference.x_mm,
-            last.end.y_mm - self.reference.y_mm,
-        );
+        let (gap, _) = self
+            .walker
+            .offset(&self.walker.point_of(self.reference), &last.end);
         let (closing_rad, _) =
-            closing_turn_rad(self.surface, self.reference, &first.start, &last.end).map_err(
+            closing_turn_rad(self.walker, self.reference, &first.start, &last.end).map_err(
                 |source| PlanError::Segment {
                     stage: "balanced",
                     segment: self.n,
@@ -159,9 +155,9 @@ fn check_weight(name: &str, value: f64) -> Result<(), PlanError> {
     }
 }
 
-pub(crate) fn map(
-    surface: &(impl SurfaceModel + ?Sized),
-    reference: &GeodesicState,
+pub(crate) fn map<W: SurfaceWalker + ?Sized>(
+    walker: &W,
+    reference: &W::State,
     cad: &CadPath,
     settings: &PlanSettings,
 ) -> Result<MappedPath, PlanError> {
@@ -179,9 +175,8 @@ pub(crate) fn map(
     ));
     let corner_turns = cad.corner_turns_rad();
     let problem = Problem {
-        surface,
+        walker,
         reference,
-        settings,
         cad_lengths_mm: cad
             .segments
             .iter()
@@ -279,22 +274,23 @@ pub(crate) fn map(
         current = evaluation;
     }
     let gap_mm = current.gap.norm();
-    if gap_mm.is_nan() || gap_mm > GAP_TOLERANCE_MM * 100.0 {
+    // A walker whose geodesics jump between neighbours (a mesh) can only promise its resolution.
+    let accepted_mm = (GAP_TOLERANCE_MM * 100.0).max(walker.resolution_mm());
+    if gap_mm.is_nan() || gap_mm > accepted_mm {
         return Err(PlanError::BalancedDidNotConverge {
             iterations,
             gap_mm: current.gap.norm(),
             step: last_step,
-            tolerance_mm: GAP_TOLERANCE_MM * 100.0,
+            tolerance_mm: accepted_mm,
         });
     }
     let dense = trace_chain(
-        surface,
+        walker,
         reference,
         &problem.legs(&parameters),
-        &settings.integrator,
         Some(settings.point_spacing_mm),
         "balanced",
         1,
     )?;
-    assemble(surface, Strategy::Balanced, cad, reference, &dense, None)
+    assemble(walker, Strategy::Balanced, cad, reference, &dense, None)
 }

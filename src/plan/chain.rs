@@ -1,8 +1,7 @@
 //! Tracing a chain of legs (turn, then a geodesic of a length) from a state: the naive
 //! mapping, the forward and reverse traces of `paper`, and every evaluation of `balanced`.
 
-use crate::geodesic::{GeodesicSample, GeodesicState, Integrator, rotate_about_normal, trace};
-use crate::surface::SurfaceModel;
+use crate::geodesic::{GeodesicSample, SurfaceWalker};
 
 use super::PlanError;
 
@@ -16,27 +15,26 @@ pub(crate) struct Leg {
 
 /// A traced side of the mapped polygon.
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct TracedSide {
+pub(crate) struct TracedSide<S> {
     /// Start point and unit direction (after the turn).
-    pub start: GeodesicState,
+    pub start: S,
     pub length_mm: f64,
     /// End point and unit direction.
-    pub end: GeodesicState,
+    pub end: S,
     /// Dense samples (empty unless asked for).
-    pub samples: Vec<GeodesicSample>,
+    pub samples: Vec<GeodesicSample<S>>,
 }
 
 /// Trace `legs` from `arriving` (the state whose direction the first turn is measured from).
 /// `first_segment` numbers the first leg in errors (from 1).
-pub(crate) fn trace_chain(
-    surface: &(impl SurfaceModel + ?Sized),
-    arriving: &GeodesicState,
+pub(crate) fn trace_chain<W: SurfaceWalker + ?Sized>(
+    walker: &W,
+    arriving: &W::State,
     legs: &[Leg],
-    integrator: &Integrator,
     sample_spacing_mm: Option<f64>,
     stage: &'static str,
     first_segment: usize,
-) -> Result<Vec<TracedSide>, PlanError> {
+) -> Result<Vec<TracedSide<W::State>>, PlanError> {
     let mut sides = Vec::with_capacity(legs.len());
     let mut state = *arriving;
     for (offset, leg) in legs.iter().enumerate() {
@@ -45,8 +43,11 @@ pub(crate) fn trace_chain(
             segment: first_segment + offset,
             source,
         };
-        let start = rotate_about_normal(surface, &state, leg.turn_rad).map_err(segment_error)?;
-        let traced = trace(surface, start, leg.length_mm, integrator, sample_spacing_mm)
+        let start = walker
+            .rotate_about_normal(&state, leg.turn_rad)
+            .map_err(segment_error)?;
+        let traced = walker
+            .trace(&start, leg.length_mm, sample_spacing_mm)
             .map_err(segment_error)?;
         state = traced.end;
         sides.push(TracedSide {

@@ -2,7 +2,9 @@
 //! strategies, and tool poses along the mapped path.
 //!
 //! Map of the module:
-//! - [`map_path`]: one entry point for every [`Strategy`], returning a [`MappedPath`];
+//! - [`map_path`]: one entry point for every [`Strategy`] on a surface model, returning a
+//!   [`MappedPath`]; [`map_path_on`]: the same on any [`SurfaceWalker`] (the strategies are
+//!   generic over it: a surface model's chart, or the twin's exact mesh tracer);
 //! - `chain`: tracing a sequence of (length, turn) legs as geodesics (every strategy uses it);
 //! - `naive`: trace the CAD path once (the earlier method; it cannot close on a
 //!   non-developable surface);
@@ -34,7 +36,7 @@ pub use balanced::BalancedSettings;
 pub use tool_pose::ToolPose;
 
 use crate::cad::{CadError, CadPath, normalize_turn_rad};
-use crate::geodesic::{GeodesicError, Integrator, ShootingSettings};
+use crate::geodesic::{ChartWalker, GeodesicError, Integrator, ShootingSettings, SurfaceWalker};
 use crate::surface::SurfaceModel;
 
 /// How a CAD path is mapped onto the surface.
@@ -252,30 +254,14 @@ pub fn map_path(
     strategy: Strategy,
     settings: &PlanSettings,
 ) -> Result<MappedPath, PlanError> {
-    cad.validate("in-memory path")?;
-    if !(settings.point_spacing_mm.is_finite() && settings.point_spacing_mm > 0.0) {
-        return Err(PlanError::InvalidSetting {
-            name: "point_spacing_mm".into(),
-            value: settings.point_spacing_mm,
-            accepted: "a finite spacing > 0 mm".into(),
-        });
-    }
-    let reference = crate::geodesic::state_from_direction(
-        surface,
-        start_xy_mm[0],
-        start_xy_mm[1],
+    map_path_on(
+        &ChartWalker::new(surface, settings.integrator),
+        &Point3::new(start_xy_mm[0], start_xy_mm[1], 0.0),
         reference_in_local,
+        cad,
+        strategy,
+        settings,
     )
-    .map_err(|source| PlanError::Start {
-        x_mm: start_xy_mm[0],
-        y_mm: start_xy_mm[1],
-        source,
-    })?;
-    match strategy {
-        Strategy::Naive => naive::map(surface, &reference, cad, settings),
-        Strategy::Paper => paper::map(surface, &reference, cad, settings),
-        Strategy::Balanced => balanced::map(surface, &reference, cad, settings),
-    }
 }
 
 /// [`map_path`] with the start point and reference direction given in the base frame (as the
@@ -296,6 +282,61 @@ pub fn map_path_in_base(
         surface,
         [start_in_local.x, start_in_local.y],
         &reference_in_local,
+        cad,
+        strategy,
+        settings,
+    )
+}
+
+/// Map `cad` on any [`SurfaceWalker`] from the surface point that stands for `start_in_local`
+/// (the walker's `onto_surface`: on a surface model the point above its local (x, y)), with
+/// theta_1 measured from `reference_in_local`. The walker traces with its own integrator
+/// (`settings.integrator` is only read by [`map_path`]'s chart walker).
+pub fn map_path_on<W: SurfaceWalker + ?Sized>(
+    walker: &W,
+    start_in_local: &Point3<f64>,
+    reference_in_local: &Vector3<f64>,
+    cad: &CadPath,
+    strategy: Strategy,
+    settings: &PlanSettings,
+) -> Result<MappedPath, PlanError> {
+    cad.validate("in-memory path")?;
+    if !(settings.point_spacing_mm.is_finite() && settings.point_spacing_mm > 0.0) {
+        return Err(PlanError::InvalidSetting {
+            name: "point_spacing_mm".into(),
+            value: settings.point_spacing_mm,
+            accepted: "a finite spacing > 0 mm".into(),
+        });
+    }
+    let reference = walker
+        .onto_surface(start_in_local)
+        .and_then(|start| walker.state_from_direction(&start, reference_in_local))
+        .map_err(|source| PlanError::Start {
+            x_mm: start_in_local.x,
+            y_mm: start_in_local.y,
+            source,
+        })?;
+    match strategy {
+        Strategy::Naive => naive::map(walker, &reference, cad, settings),
+        Strategy::Paper => paper::map(walker, &reference, cad, settings),
+        Strategy::Balanced => balanced::map(walker, &reference, cad, settings),
+    }
+}
+
+/// [`map_path_on`] with the start point and reference direction in the base frame.
+pub fn map_path_on_in_base<W: SurfaceWalker + ?Sized>(
+    walker: &W,
+    start_in_base: &Point3<f64>,
+    reference_in_base: &Vector3<f64>,
+    cad: &CadPath,
+    strategy: Strategy,
+    settings: &PlanSettings,
+) -> Result<MappedPath, PlanError> {
+    let base_from_local = walker.base_from_local();
+    map_path_on(
+        walker,
+        &base_from_local.inverse_transform_point(start_in_base),
+        &base_from_local.inverse_transform_vector(reference_in_base),
         cad,
         strategy,
         settings,

@@ -6,23 +6,21 @@ use super::chain::{cad_legs, trace_chain};
 use super::measure::assemble;
 use super::{MappedPath, PlanError, PlanSettings, Strategy};
 use crate::cad::CadPath;
-use crate::geodesic::GeodesicState;
-use crate::surface::SurfaceModel;
+use crate::geodesic::SurfaceWalker;
 
-pub(crate) fn map(
-    surface: &(impl SurfaceModel + ?Sized),
-    reference: &GeodesicState,
+pub(crate) fn map<W: SurfaceWalker + ?Sized>(
+    walker: &W,
+    reference: &W::State,
     cad: &CadPath,
     settings: &PlanSettings,
 ) -> Result<MappedPath, PlanError> {
     let sides = trace_chain(
-        surface,
+        walker,
         reference,
         &cad_legs(cad),
-        &settings.integrator,
         Some(settings.point_spacing_mm),
         "trace",
         1,
     )?;
-    assemble(surface, Strategy::Naive, cad, reference, &sides, None)
+    assemble(walker, Strategy::Naive, cad, reference, &sides, None)
 }

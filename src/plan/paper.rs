@@ -10,104 +10,91 @@
 //! vertex n are the start.)
 //!
 //! "Moved onto the surface": along the local z axis of the model (its frame's normal
-//! direction), i.e. the blend's local (x, y) with z = f(x, y).
+//! direction), i.e. the blend's local (x, y) with z = f(x, y); on another walker, its own
+//! `onto_surface` (a mesh: the closest point).
 
 use super::chain::{TracedSide, cad_legs, trace_chain};
 use super::measure::{assemble, vertex};
 use super::{MappedPath, PaperVertices, PathVertex, PlanError, PlanSettings, Strategy};
 use crate::cad::CadPath;
-use crate::geodesic::{GeodesicState, shoot, trace};
-use crate::surface::SurfaceModel;
+use crate::geodesic::{SurfaceWalker, shoot_between};
 
-fn vertices_of(
-    surface: &(impl SurfaceModel + ?Sized),
-    start: &GeodesicState,
-    sides: &[TracedSide],
+fn vertices_of<W: SurfaceWalker + ?Sized>(
+    walker: &W,
+    start: &W::State,
+    sides: &[TracedSide<W::State>],
     stage: &'static str,
 ) -> Result<Vec<PathVertex>, PlanError> {
     std::iter::once(start)
         .chain(sides.iter().map(|side| &side.end))
         .enumerate()
         .map(|(index, state)| {
-            vertex(surface, state.x_mm, state.y_mm).map_err(|source| PlanError::Segment {
+            vertex(walker, &walker.point_of(state)).map_err(|source| PlanError::Segment {
                 stage,
                 segment: index.max(1),
-                source: source.into(),
+                source,
             })
         })
         .collect()
 }
 
-pub(crate) fn map(
-    surface: &(impl SurfaceModel + ?Sized),
-    reference: &GeodesicState,
+pub(crate) fn map<W: SurfaceWalker + ?Sized>(
+    walker: &W,
+    reference: &W::State,
     cad: &CadPath,
     settings: &PlanSettings,
 ) -> Result<MappedPath, PlanError> {
     cad.check_closed()?;
     let n = cad.len();
-    let integrator = &settings.integrator;
-    let forward_sides = trace_chain(
-        surface,
-        reference,
-        &cad_legs(cad),
-        integrator,
-        None,
-        "forward trace",
-        1,
-    )?;
+    let forward_sides = trace_chain(walker, reference, &cad_legs(cad), None, "forward trace", 1)?;
     let reverse_sides = trace_chain(
-        surface,
+        walker,
         reference,
         &cad_legs(&cad.reversed()),
-        integrator,
         None,
         "reverse trace",
         1,
     )?;
-    let forward = vertices_of(surface, reference, &forward_sides, "forward trace")?;
-    let reverse = vertices_of(surface, reference, &reverse_sides, "reverse trace")?;
+    let forward = vertices_of(walker, reference, &forward_sides, "forward trace")?;
+    let reverse = vertices_of(walker, reference, &reverse_sides, "reverse trace")?;
+    let start_point = walker.point_of(reference);
     let mut interpolated = Vec::with_capacity(n + 1);
+    let mut interpolated_points = Vec::with_capacity(n + 1);
     interpolated.push(forward[0]);
+    interpolated_points.push(start_point);
     for j in 1..n {
         let k = (j - 1) as f64 / n as f64;
         let blend = forward[j].in_local + (reverse[n - j].in_local - forward[j].in_local) * k;
-        interpolated.push(vertex(surface, blend.x, blend.y).map_err(|source| {
-            PlanError::Segment {
-                stage: "interpolation",
-                segment: j,
-                source: source.into(),
-            }
-        })?);
+        let interpolation_error = |source| PlanError::Segment {
+            stage: "interpolation",
+            segment: j,
+            source,
+        };
+        let point = walker.onto_surface(&blend).map_err(interpolation_error)?;
+        interpolated.push(vertex(walker, &point).map_err(interpolation_error)?);
+        interpolated_points.push(point);
     }
     interpolated.push(forward[0]);
+    interpolated_points.push(start_point);
 
     let mut sides = Vec::with_capacity(n);
     for i in 0..n {
-        let from = interpolated[i].in_local;
-        let target = interpolated[i + 1].in_local;
         let shot_error = |source| PlanError::Segment {
             stage: "shooting",
             segment: i + 1,
             source,
         };
-        let shot = shoot(
-            surface,
-            [from.x, from.y],
-            [target.x, target.y],
+        let shot = shoot_between(
+            walker,
+            &interpolated_points[i],
+            &interpolated_points[i + 1],
             None,
-            integrator,
             &settings.shooting,
         )
         .map_err(shot_error)?;
-        let dense = trace(
-            surface,
-            shot.start,
-            shot.length_mm,
-            integrator,
-            Some(settings.point_spacing_mm),
-        )
-        .map_err(shot_error)?;
+        let dense = walker
+            .trace(&shot.start, shot.length_mm, Some(settings.point_spacing_mm))
+            .map_err(shot_error)?;
         sides.push(TracedSide {
             start: shot.start,
             length_mm: shot.length_mm,
@@ -120,12 +107,5 @@ pub(crate) fn map(
         reverse,
         interpolated,
     };
-    assemble(
-        surface,
-        Strategy::Paper,
-        cad,
-        reference,
-        &sides,
-        Some(paper),
-    )
+    assemble(walker, Strategy::Paper, cad, reference, &sides, Some(paper))
 }
