@@ -9,24 +9,28 @@
 //!   vertices 1 .. n-1 and the closing corner (`CadPath::corner_turns_rad`);
 //! - orientation error: angle between the tool axis and the true inward normal (maximum);
 //! - height error: tool height above the true surface minus z_i (maximum of the magnitude);
-//! - trace error: the same strategy run on the exact surface ([`super::exact_surface`]) from
-//!   the executed start and initial heading (the ideal path); the largest distance between the
-//!   executed feet and the ideal path, both ways (the paper's "+-0.5 mm");
+//! - trace error: the same strategy run on the exact surface ([`super::exact_surface`]; on a
+//!   mesh workpiece the true mesh itself, walked by [`super::mesh_walker`]) from the executed
+//!   start and initial heading (the ideal path); the largest distance between the executed feet
+//!   and the ideal path, both ways (the paper's "+-0.5 mm");
 //! - start error: the executed start against the point the start pixel's true camera ray hits
 //!   on the true surface (placement, kept apart from shape).
 
 use nalgebra::{Isometry3, Point2, Point3, Unit, UnitQuaternion, Vector3};
 
 use crate::cad::{CadPath, normalize_turn_rad};
+use crate::geodesic::ChartWalker;
 use crate::maneuver::{ManeuverReport, ManeuverSettings, PlannedMotion, WaypointRole};
-use crate::plan::{MappedPath, PlanError, PlanSettings, Strategy, map_path_in_base};
+use crate::plan::{MappedPath, PlanError, PlanSettings, Strategy, map_path_on_in_base};
 use crate::robot::{ArmGeometry, Tool};
-use crate::scene::Scene;
+use crate::scene::{Scene, WorkpieceShape};
 use crate::sim::render::PinholeCamera;
 use crate::sim::world::{BodyKind, SurfacePoint, World, WorldError};
 use crate::surface::{SurfaceError, SurfaceModel};
 
 use super::exact_surface::exact_surface_in_base;
+use super::mesh_geodesic::{MeshGeodesicError, MeshSurface};
+use super::mesh_walker::MeshWalker;
 
 /// Arc length along the first side over which the executed initial heading is measured, mm.
 const HEADING_BASE_MM: f64 = 3.0;
@@ -82,6 +86,10 @@ pub enum EvaluationError {
     /// The exact surface could not be built.
     #[error("evaluation: exact surface: {0}")]
     Surface(#[from] SurfaceError),
+    /// The true mesh of a mesh workpiece cannot be walked (not a manifold, ...): repair the
+    /// mesh file.
+    #[error("evaluation: true mesh: {0}")]
+    Mesh(#[from] MeshGeodesicError),
     /// The ideal path could not be mapped on the exact surface.
     #[error("evaluation: ideal path ({strategy}): {source}")]
     Ideal {
@@ -101,11 +109,12 @@ pub struct Evaluation {
     pub max_orientation_error_deg: f64,
     /// Largest |tool height above the true surface - z_i|.
     pub max_height_error_mm: f64,
-    /// Largest distance between the executed and the ideal path (analytic workpieces only).
+    /// Largest distance between the executed and the ideal path (`None` without an exact
+    /// surface).
     pub trace_error_mm: Option<f64>,
     /// Executed start against the start pixel's true ray on the true surface.
     pub start_error_mm: Option<f64>,
-    /// The ideal path, base frame (analytic workpieces only).
+    /// The ideal path, base frame (`None` without an exact surface).
     pub ideal: Option<MappedPath>,
     /// The feet of the executed tool points on the true surface, base frame.
     pub executed_feet_in_base: Vec<Point3<f64>>,
@@ -185,12 +194,21 @@ fn distance_to_polyline(point: &Point3<f64>, line: &[Point3<f64>]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// The true surface the ideal path is mapped on.
+#[derive(Clone, Copy)]
+pub enum ExactSurface<'a> {
+    /// An analytic workpiece's exact surface model, base frame.
+    Model(&'a dyn SurfaceModel),
+    /// A mesh workpiece's true mesh, placed in the base frame.
+    Mesh(&'a MeshWalker<'a>),
+}
+
 /// The inputs of [`evaluate`] that are not the executed path.
 pub struct EvaluationInputs<'a> {
     pub world: &'a World,
     pub world_from_base: Isometry3<f64>,
     /// The exact surface in the base frame (`None`: no trace error).
-    pub exact: Option<&'a dyn SurfaceModel>,
+    pub exact: Option<ExactSurface<'a>>,
     pub cad: &'a CadPath,
     pub strategy: Strategy,
     pub plan: &'a PlanSettings,
@@ -313,14 +331,20 @@ pub fn evaluate(
                 tangent(&(feet[ahead] - start), &normal).map_or(Vector3::x(), |h| h.into_inner());
             let theta_1 = inputs.cad.segments.first().map_or(0.0, |s| s.turn_rad);
             let reference = UnitQuaternion::from_axis_angle(&normal, -theta_1) * heading;
-            let ideal = map_path_in_base(
-                exact,
-                &start,
-                &reference,
-                inputs.cad,
-                inputs.strategy,
-                inputs.plan,
-            )
+            let (cad, strategy, plan) = (inputs.cad, inputs.strategy, inputs.plan);
+            let ideal = match exact {
+                ExactSurface::Model(model) => map_path_on_in_base(
+                    &ChartWalker::new(model, plan.integrator),
+                    &start,
+                    &reference,
+                    cad,
+                    strategy,
+                    plan,
+                ),
+                ExactSurface::Mesh(mesh) => {
+                    map_path_on_in_base(mesh, &start, &reference, cad, strategy, plan)
+                }
+            }
             .map_err(|source| EvaluationError::Ideal {
                 strategy: inputs.strategy,
                 source,
@@ -361,6 +385,18 @@ pub fn evaluate_on_twin(
 ) -> Result<Evaluation, EvaluationError> {
     let world = World::from_scene(scene)?;
     let exact = exact_surface_in_base(scene)?;
+    let true_mesh = match scene.workpiece.shape {
+        WorkpieceShape::Mesh { .. } => Some(MeshSurface::new(
+            &world.workpiece.mesh_in_workpiece,
+            "workpiece",
+        )?),
+        _ => None,
+    };
+    let base_from_workpiece =
+        scene.robot.world_from_base.inverse() * scene.workpiece.world_from_workpiece;
+    let mesh_walker = true_mesh
+        .as_ref()
+        .map(|mesh| MeshWalker::new(mesh, base_from_workpiece));
     let start_ray_in_world = scene.cameras.first().map(|spec| {
         let camera = PinholeCamera::from(spec);
         camera.ray_through(&Point2::new(scene.start.pixel.x, scene.start.pixel.y))
@@ -369,7 +405,11 @@ pub fn evaluate_on_twin(
         &EvaluationInputs {
             world: &world,
             world_from_base: scene.robot.world_from_base,
-            exact: exact.as_deref(),
+            exact: match (exact.as_deref(), &mesh_walker) {
+                (Some(model), _) => Some(ExactSurface::Model(model)),
+                (None, Some(walker)) => Some(ExactSurface::Mesh(walker)),
+                (None, None) => None,
+            },
             cad: &settings.cad,
             strategy: report.strategy,
             plan: &settings.plan,

@@ -143,6 +143,10 @@ pub struct MeshTrace {
     pub end_dir: Unit<Vector3<f64>>,
     /// The start, every edge (or vertex) crossing, the end.
     pub points: Vec<Point3<f64>>,
+    /// The face of each straight piece between consecutive points (one fewer than points).
+    pub faces: Vec<u32>,
+    /// The unit direction of each straight piece, in its face's plane.
+    pub dirs: Vec<Unit<Vector3<f64>>>,
     pub length_mm: f64,
 }
 
@@ -412,6 +416,8 @@ impl MeshSurface {
         let (mut f, mut p, mut d) = (face, point, dir.into_inner());
         let mut travelled_mm = 0.0;
         let mut points = vec![p];
+        let mut faces = Vec::new();
+        let mut dirs = Vec::new();
         let max_steps = 1000 + 100 * self.triangles.len().min(1 << 20);
         let left_mesh =
             |q: &Point3<f64>, travelled_mm: f64| left_mesh_at(q, travelled_mm, length_mm);
@@ -434,12 +440,16 @@ impl MeshSurface {
             if t >= remaining {
                 p += d * remaining;
                 points.push(p);
+                faces.push(f);
+                dirs.push(Unit::new_normalize(d));
                 return Ok(MeshTrace {
                     start,
                     start_dir: dir,
                     end: MeshPoint { face: f, point: p },
                     end_dir: Unit::new_normalize(d),
                     points,
+                    faces,
+                    dirs,
                     length_mm,
                 });
             }
@@ -454,6 +464,8 @@ impl MeshSurface {
                 travelled_mm += (v - p).norm();
                 p = v;
                 points.push(p);
+                faces.push(f);
+                dirs.push(Unit::new_normalize(d));
                 if length_mm - travelled_mm <= 0.0 {
                     return Ok(MeshTrace {
                         start,
@@ -461,6 +473,8 @@ impl MeshSurface {
                         end: MeshPoint { face: f, point: p },
                         end_dir: Unit::new_normalize(d),
                         points,
+                        faces,
+                        dirs,
                         length_mm,
                     });
                 }
@@ -475,6 +489,8 @@ impl MeshSurface {
             let q = a + e * s;
             travelled_mm += t;
             points.push(q);
+            faces.push(f);
+            dirs.push(Unit::new_normalize(d));
             let Some((g, j)) = self.neighbours[f as usize][k as usize] else {
                 return Err(left_mesh(&q, travelled_mm));
             };
@@ -554,6 +570,65 @@ impl MeshSurface {
         None
     }
 
+    /// Turn by `turn_rad` at `start`, having arrived along `arriving` (projected onto the start
+    /// face's plane), then trace `length_mm`: the turn rule of the module doc (a rotation about
+    /// the face normal; at a vertex, the straightest rule with normalised angles). One segment
+    /// of [`MeshSurface::walk_cad`].
+    pub fn trace_turned(
+        &self,
+        start: &MeshPoint,
+        arriving: &Vector3<f64>,
+        turn_rad: f64,
+        length_mm: f64,
+    ) -> Result<MeshTrace, MeshGeodesicError> {
+        let arriving = self.tangent_direction(start.face, arriving)?;
+        let point = self.onto_face(start.face, &start.point);
+        self.trace_after_turn(start.face, point, arriving, turn_rad, length_mm)
+    }
+
+    fn trace_after_turn(
+        &self,
+        face: u32,
+        point: Point3<f64>,
+        arriving: Unit<Vector3<f64>>,
+        turn_rad: f64,
+        length_mm: f64,
+    ) -> Result<MeshTrace, MeshGeodesicError> {
+        if !(length_mm.is_finite() && length_mm >= 0.0) {
+            return Err(MeshGeodesicError::InvalidLength { length_mm });
+        }
+        match self.corner_at(face, &point) {
+            Some(corner) => {
+                let (g, v, out, c) = self
+                    .leave_vertex(face, corner, &-arriving.into_inner(), Some(turn_rad))
+                    .ok_or_else(|| left_mesh_at(&point, 0.0, length_mm))?;
+                self.trace_from(g, v, out, Entry::Corner(c), length_mm)
+            }
+            None => {
+                let n = self.face_normals[face as usize];
+                let d = arriving.into_inner();
+                let out = Unit::new_normalize(d * turn_rad.cos() + n.cross(&d) * turn_rad.sin());
+                self.trace_from(face, point, out, Entry::Free, length_mm)
+            }
+        }
+    }
+
+    /// `point` moved along the normal of `face` into the face's plane.
+    pub fn onto_face_plane(
+        &self,
+        face: u32,
+        point: &Point3<f64>,
+    ) -> Result<Point3<f64>, MeshGeodesicError> {
+        self.check_face(face)?;
+        Ok(self.onto_face(face, point))
+    }
+
+    /// The three corners of `face`, counter-clockwise seen from outside.
+    pub fn face_corners(&self, face: u32) -> Result<[Point3<f64>; 3], MeshGeodesicError> {
+        self.check_face(face)?;
+        Ok(self.corners(face))
+    }
+
     /// Walk a CAD path on the mesh as the `naive` strategy does: from `start`, theta_1 measured
     /// from `reference` (projected onto the start face's plane), each segment a geodesic of its
     /// length after its turn (module doc: the turn rule at faces, edges and vertices).
@@ -577,24 +652,9 @@ impl MeshSurface {
         let mut vertices = vec![point];
         let mut sides = Vec::with_capacity(cad.len());
         for (index, segment) in cad.segments.iter().enumerate() {
-            let turn = segment.turn_rad;
-            let side = match self.corner_at(face, &point) {
-                Some(corner) => {
-                    let (g, v, out, c) = self
-                        .leave_vertex(face, corner, &-arriving.into_inner(), Some(turn))
-                        .ok_or_else(|| {
-                            segment_error(index + 1)(left_mesh_at(&point, 0.0, segment.length_mm))
-                        })?;
-                    self.trace_from(g, v, out, Entry::Corner(c), segment.length_mm)
-                }
-                None => {
-                    let n = self.face_normals[face as usize];
-                    let d = arriving.into_inner();
-                    let out = Unit::new_normalize(d * turn.cos() + n.cross(&d) * turn.sin());
-                    self.trace_from(face, point, out, Entry::Free, segment.length_mm)
-                }
-            }
-            .map_err(segment_error(index + 1))?;
+            let side = self
+                .trace_after_turn(face, point, arriving, segment.turn_rad, segment.length_mm)
+                .map_err(segment_error(index + 1))?;
             face = side.end.face;
             point = side.end.point;
             arriving = side.end_dir;

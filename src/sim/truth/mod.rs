@@ -7,10 +7,13 @@
 //!   frame (sphere cap, bent plates: cylinder and torus patches), for the ideal path;
 //! - [`mesh_geodesic`]: exact polyhedral (straightest) geodesics on triangle meshes, and CAD
 //!   paths walked on a mesh as the `naive` strategy walks them on a surface model;
+//! - [`mesh_walker`]: that tracer as a `geodesic::SurfaceWalker`, so `naive`, `paper` and
+//!   `balanced` run on the true mesh (the ideal path on mesh workpieces);
 //! - [`parts`]: generated mesh workpieces (ridged panel, pipe elbow) shipped in
 //!   `scenes/meshes/`.
 
 pub mod evaluate;
 pub mod exact_surface;
 pub mod mesh_geodesic;
+pub mod mesh_walker;
 pub mod parts;
