@@ -3,7 +3,10 @@
 //! captures; the markers are detected and identified; each sample pairs a marker's point in
 //! the base frame, from the *nominal* forward kinematics of the joints read back, with its
 //! pixel; the six view parameters of each camera are estimated by nonlinear least squares,
-//! samples weighted towards the centre of the work region. No camera pose is ever used.
+//! samples weighted towards the centre of the work region. Once a first view is estimated
+//! from the poses where all markers were identified, every pose is reassigned by the pixels it
+//! predicts, so that a pose where the torch hides one marker still gives the others' samples.
+//! No camera pose is ever used.
 
 use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 
@@ -258,7 +261,8 @@ pub fn calibrate<B: Cell>(
     for camera in 0..cameras {
         collect_samples(&visits, camera, &mut samples[camera], &mut weights[camera]);
         // Every pose reassigned: markers to the blobs nearest the pixels a first view, fitted
-        // to the identified poses, predicts (fixes ambiguous or wrong identifications).
+        // to the identified poses, predicts (fixes ambiguous or wrong identifications, and
+        // keeps the poses where the torch hides one marker).
         if samples[camera].len() >= 2 * crate::vision::MIN_VIEW_SAMPLES
             && let Ok(first) = estimate_view(
                 &samples[camera],
@@ -334,8 +338,14 @@ fn collect_samples(
 /// smallest predicted distance between two markers.
 const PREDICTION_TOLERANCE: f64 = 0.3;
 
-/// Each marker assigned to the blob nearest its predicted pixel, if every marker has a
-/// distinct blob within the tolerance.
+/// Fewest markers a pose must show to give samples once a first view predicts the pixels
+/// (the torch hides one marker from one camera in some poses).
+pub const MIN_MARKERS_PER_POSE: usize = 3;
+
+/// Each marker assigned to the blob nearest its predicted pixel, within the tolerance; a
+/// blob nearest to two markers goes to neither. A marker with no blob within the tolerance is
+/// hidden (by the torch or the part) and gives no sample. `None` if fewer than
+/// [`MIN_MARKERS_PER_POSE`] markers were assigned.
 fn assign_by_prediction(
     view: &ViewParams,
     visit: &Visit,
@@ -353,21 +363,28 @@ fn assign_by_prediction(
         }
     }
     let blobs = &visit.blobs[camera];
-    let mut used = vec![false; blobs.len()];
-    let mut out = Vec::with_capacity(markers.len());
-    for (marker, pixel) in markers.iter().zip(&predicted) {
-        let (index, distance) = blobs
-            .iter()
-            .enumerate()
-            .map(|(k, b)| (k, (b - pixel).norm()))
-            .min_by(|a, b| a.1.total_cmp(&b.1))?;
-        if used[index] || distance > PREDICTION_TOLERANCE * spacing {
-            return None;
-        }
-        used[index] = true;
-        out.push((*marker, blobs[index]));
-    }
-    Some(out)
+    let nearest: Vec<Option<usize>> = predicted
+        .iter()
+        .map(|pixel| {
+            blobs
+                .iter()
+                .enumerate()
+                .map(|(k, b)| (k, (b - pixel).norm()))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .filter(|(_, distance)| *distance <= PREDICTION_TOLERANCE * spacing)
+                .map(|(k, _)| k)
+        })
+        .collect();
+    let out: MarkerPixels = markers
+        .iter()
+        .zip(&nearest)
+        .filter_map(|(marker, blob)| {
+            let blob = (*blob)?;
+            let shared = nearest.iter().filter(|n| **n == Some(blob)).count() > 1;
+            (!shared).then(|| (*marker, blobs[blob]))
+        })
+        .collect();
+    (out.len() >= MIN_MARKERS_PER_POSE).then_some(out)
 }
 
 /// One joint move, timed from the joint distance.

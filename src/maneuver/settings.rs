@@ -13,8 +13,12 @@ use crate::robot::{ArmGeometry, JointLimits, Marker, Tool};
 use crate::scene::Scene;
 use crate::vision::{
     CameraRegion, DetectorSettings, FlatteningOptions, IdentificationSettings, Intrinsics,
-    MarkerLayout, MatchOptions,
+    MarkerLayout, MatchOptions, Threshold,
 };
+
+/// Gray level above which a pixel belongs to a marker: between the brightest diffuse part
+/// (about 170) and the saturated, self-lit markers (255).
+pub const MARKER_LEVEL_GRAY: u8 = 200;
 
 use super::ManeuverError;
 
@@ -227,7 +231,17 @@ impl ManeuverSettings {
                 max_elongation: 2.0,
                 ..DetectorSettings::for_laser_spots()
             },
-            marker_detector: DetectorSettings::for_markers(),
+            // The markers are self-lit (LEDs): they saturate the sensor, while the parts are
+            // diffuse and stay well below (the twin's brightest part, the sphere of albedo 0.7,
+            // images at about 170 gray). A fixed level between the two finds every marker over
+            // any part; the auto threshold, on 128 px background tiles, takes a bright plate
+            // over the dark table for one large blob and loses the markers seen over it.
+            marker_detector: DetectorSettings {
+                threshold: Threshold::Fixed {
+                    level_gray: MARKER_LEVEL_GRAY,
+                },
+                ..DetectorSettings::for_markers()
+            },
             // A near tie between two assignments is accepted here: the calibration reassigns
             // every pose by the pixels a first view predicts.
             identification: IdentificationSettings {
