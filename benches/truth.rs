@@ -1,17 +1,23 @@
 //! Polyhedral geodesic tracing cost on a mesh of about 200k triangles (issue 7): a sphere of
-//! radius 120 mm cut with 1.34 mm edges (fine cap 150 degrees: a fine cap of 180 degrees gives a degenerate triangle at the far pole); 100 mm geodesics from seeded starts and
-//! headings. Criterion reports the time per 100 mm trace and, as elements/s, millimetres per second.
+//! radius 120 mm cut with 1.34 mm edges (fine cap 150 degrees: a fine cap of 180 degrees gives
+//! a degenerate triangle at the far pole); 100 mm geodesics from seeded starts and headings.
+//! Criterion reports the time per 100 mm trace and, as elements/s, millimetres per second.
+//! Then the planner's strategies on that mesh through the mesh walker (the twin's ideal path):
+//! the 30 mm square from the pole, to compare with `benches/plan.rs` on the exact sphere.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use geoloop::cad::CadPath;
+use geoloop::plan::{PlanSettings, Strategy, map_path_on};
 use geoloop::sim::truth::mesh_geodesic::MeshSurface;
+use geoloop::sim::truth::mesh_walker::MeshWalker;
 use geoloop::sim::world::tessellate::{SphereTessellation, sphere_mesh};
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-fn tracing(c: &mut Criterion) {
+fn sphere_200k() -> MeshSurface {
     let mesh = sphere_mesh(
         120.0,
         &SphereTessellation {
@@ -20,7 +26,11 @@ fn tracing(c: &mut Criterion) {
             coarse_edge_mm: 1.34,
         },
     );
-    let surface = MeshSurface::new(&mesh, "sphere").expect("sphere mesh");
+    MeshSurface::new(&mesh, "sphere").expect("sphere mesh")
+}
+
+fn tracing(c: &mut Criterion) {
+    let surface = sphere_200k();
     println!("sphere mesh: {} triangles", surface.triangle_count());
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let starts: Vec<_> = (0..64)
@@ -53,5 +63,31 @@ fn tracing(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, tracing);
+fn strategies_on_the_mesh(c: &mut Criterion) {
+    let surface = sphere_200k();
+    let walker = MeshWalker::new(&surface, Isometry3::identity());
+    let file =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/paths/square30.toml");
+    let cad = CadPath::load(&file).expect("scenes/paths/square30.toml");
+    let settings = PlanSettings::default();
+    let mut group = c.benchmark_group("mesh_sphere_square30");
+    for strategy in Strategy::ALL {
+        group.bench_function(strategy.name(), |b| {
+            b.iter(|| {
+                map_path_on(
+                    &walker,
+                    &Point3::new(0.0, 0.0, 120.0),
+                    &Vector3::x(),
+                    black_box(&cad),
+                    strategy,
+                    &settings,
+                )
+                .expect("map")
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, tracing, strategies_on_the_mesh);
 criterion_main!(benches);

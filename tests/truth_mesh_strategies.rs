@@ -145,8 +145,8 @@ fn sphere_mesh_paper_and_balanced_agree_with_the_exact_sphere() {
     }
     // The polyhedral allowance: geodesics on this mesh stay within 0.2 mm of great circles
     // after 100 mm (tests/truth_mesh_geodesic.rs), 2e-3 mm per mm of path.
-    for k in 0..3 {
-        assert!(worst_vertex[k] < 2e-3, "{k}: {}", worst_vertex[k]);
+    for (strategy, worst) in Strategy::ALL.into_iter().zip(worst_vertex) {
+        assert!(worst < 2e-3, "{strategy}: {worst} mm per mm");
     }
     assert!(worst_gap[0] < 0.03, "naive gap difference {}", worst_gap[0]);
     assert!(worst_gap[1] < 0.1 && worst_gap[2] < 0.1, "{worst_gap:?}");
