@@ -3,7 +3,7 @@
 //! a degenerate triangle at the far pole); 100 mm geodesics from seeded starts and headings.
 //! Criterion reports the time per 100 mm trace and, as elements/s, millimetres per second.
 //! Then the planner's strategies on that mesh through the mesh walker (the twin's ideal path):
-//! the 30 mm square from the pole, to compare with `benches/plan.rs` on the exact sphere.
+//! the 30 mm square from near the pole, to compare with `benches/plan.rs` on the exact sphere.
 
 use std::hint::black_box;
 
@@ -76,7 +76,10 @@ fn strategies_on_the_mesh(c: &mut Criterion) {
             b.iter(|| {
                 map_path_on(
                     &walker,
-                    &Point3::new(0.0, 0.0, 120.0),
+                    // Near the pole, off the tessellation's edges: from the pole itself the
+                    // first side runs along an edge into a vertex, where neighbouring
+                    // geodesics jump apart (mesh_walker's module doc).
+                    &Point3::new(0.3, 0.2, 120.0),
                     &Vector3::x(),
                     black_box(&cad),
                     strategy,

@@ -17,7 +17,9 @@ use std::fmt::Debug;
 
 use nalgebra::{Isometry3, Point2, Point3, Unit, Vector2, Vector3};
 
-use super::equations::{rotate_about_normal, state_from_direction, tangent_in_local};
+use super::equations::{
+    rotate_about_normal, state_from_direction, tangent_from_jet, tangent_in_local,
+};
 use super::{GeodesicError, GeodesicState, Integrator, Trace, trace};
 use crate::surface::SurfaceModel;
 
@@ -48,6 +50,20 @@ pub trait SurfaceWalker {
 
     /// The unit 3D tangent of a state's heading, local frame.
     fn tangent_in_local(&self, state: &Self::State) -> Result<Vector3<f64>, GeodesicError>;
+
+    /// A state's position, unit normal and unit tangent, local frame: what a dense path point
+    /// needs (one surface query where the walker can).
+    fn frame_in_local(
+        &self,
+        state: &Self::State,
+    ) -> Result<(Point3<f64>, Unit<Vector3<f64>>, Vector3<f64>), GeodesicError> {
+        let point = self.point_of(state);
+        Ok((
+            self.position_in_local(&point)?,
+            self.normal_in_local(&point)?,
+            self.tangent_in_local(state)?,
+        ))
+    }
 
     /// The state at `point` heading along `direction_in_local` projected onto the tangent plane.
     fn state_from_direction(
@@ -132,6 +148,18 @@ impl<S: SurfaceModel + ?Sized> SurfaceWalker for ChartWalker<'_, S> {
 
     fn tangent_in_local(&self, state: &GeodesicState) -> Result<Vector3<f64>, GeodesicError> {
         tangent_in_local(self.surface, state)
+    }
+
+    fn frame_in_local(
+        &self,
+        state: &GeodesicState,
+    ) -> Result<(Point3<f64>, Unit<Vector3<f64>>, Vector3<f64>), GeodesicError> {
+        let jet = self.surface.jet(state.x_mm, state.y_mm)?;
+        Ok((
+            Point3::new(state.x_mm, state.y_mm, jet.z_mm),
+            jet.normal_in_local(),
+            tangent_from_jet(&jet, state.dx_ds, state.dy_ds),
+        ))
     }
 
     fn state_from_direction(

@@ -82,10 +82,8 @@ pub(crate) fn assemble<W: SurfaceWalker + ?Sized>(
             turns_rad.push(signed_turn_rad(&incoming, &outgoing, &normal));
         }
         for sample in &side.samples {
-            let point = walker.point_of(&sample.state);
-            let in_local = walker.position_in_local(&point).map_err(to_error)?;
-            let normal = walker.normal_in_local(&point).map_err(to_error)?;
-            let tangent = walker.tangent_in_local(&sample.state).map_err(to_error)?;
+            let (in_local, normal, tangent) =
+                walker.frame_in_local(&sample.state).map_err(to_error)?;
             points.push(PathPoint {
                 side: index,
                 s_mm: sample.s_mm,

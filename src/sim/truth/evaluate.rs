@@ -386,9 +386,9 @@ pub fn evaluate_on_twin(
     let world = World::from_scene(scene)?;
     let exact = exact_surface_in_base(scene)?;
     let true_mesh = match scene.workpiece.shape {
-        WorkpieceShape::Mesh { .. } => Some(MeshSurface::new(
+        WorkpieceShape::Mesh { ref file } => Some(MeshSurface::new(
             &world.workpiece.mesh_in_workpiece,
-            "workpiece",
+            &file.display().to_string(),
         )?),
         _ => None,
     };

@@ -16,6 +16,10 @@
 //!   (by the vertex's angle defect: about 1e-4 rad on a sphere of radius 120 mm with 1.5 mm
 //!   edges), so a target behind a vertex may be reachable only within micrometres. Shooting and
 //!   `balanced` accept a result within [`DEFAULT_RESOLUTION_MM`] when they cannot do better.
+//!   A path that runs exactly along an edge into a vertex sits on such a jump at its very start
+//!   (measured: a 0.04 mm gap that `balanced` cannot close from the pole of the 200k-triangle
+//!   sphere of `benches/truth.rs`, heading along the edge there); the strategies then fail with
+//!   their non-convergence errors. Starts measured on a real part never line up so exactly.
 
 use nalgebra::{Isometry3, Point3, Unit, Vector2, Vector3};
 
