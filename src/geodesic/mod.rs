@@ -30,7 +30,7 @@ pub use equations::{
 };
 pub use integrate::{GeodesicSample, Integrator, Trace, trace};
 pub use shooting::{ShootingSettings, Shot, ShotGuess, shoot, shoot_between};
-pub use walker::{ChartWalker, SurfaceWalker};
+pub use walker::{ChartWalker, StateFrame, SurfaceWalker};
 
 use crate::surface::SurfaceError;
 

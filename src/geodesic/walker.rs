@@ -23,6 +23,10 @@ use super::equations::{
 use super::{GeodesicError, GeodesicState, Integrator, Trace, trace};
 use crate::surface::SurfaceModel;
 
+/// A state's position, unit normal and unit tangent, local frame
+/// ([`SurfaceWalker::frame_in_local`]).
+pub type StateFrame = (Point3<f64>, Unit<Vector3<f64>>, Vector3<f64>);
+
 /// A surface the strategies can walk on. Every position, normal and tangent is in the
 /// walker's local frame: `point_in_base = base_from_local * point_in_local`.
 pub trait SurfaceWalker {
@@ -53,10 +57,7 @@ pub trait SurfaceWalker {
 
     /// A state's position, unit normal and unit tangent, local frame: what a dense path point
     /// needs (one surface query where the walker can).
-    fn frame_in_local(
-        &self,
-        state: &Self::State,
-    ) -> Result<(Point3<f64>, Unit<Vector3<f64>>, Vector3<f64>), GeodesicError> {
+    fn frame_in_local(&self, state: &Self::State) -> Result<StateFrame, GeodesicError> {
         let point = self.point_of(state);
         Ok((
             self.position_in_local(&point)?,
@@ -150,10 +151,7 @@ impl<S: SurfaceModel + ?Sized> SurfaceWalker for ChartWalker<'_, S> {
         tangent_in_local(self.surface, state)
     }
 
-    fn frame_in_local(
-        &self,
-        state: &GeodesicState,
-    ) -> Result<(Point3<f64>, Unit<Vector3<f64>>, Vector3<f64>), GeodesicError> {
+    fn frame_in_local(&self, state: &GeodesicState) -> Result<StateFrame, GeodesicError> {
         let jet = self.surface.jet(state.x_mm, state.y_mm)?;
         Ok((
             Point3::new(state.x_mm, state.y_mm, jet.z_mm),
