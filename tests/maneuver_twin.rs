@@ -1,7 +1,7 @@
 //! The whole maneuver on the twin (SimCell through its RMI server), evaluated against ground
 //! truth (issue 6 acceptance). Prints every figure it measures.
 
-use geoloop::cell::{CellSession, SimCell};
+use geoloop::cell::{CellSession, SimCell, SimCellConfig};
 use geoloop::maneuver::{
     Calibration, LocatedSpot, ManeuverObserver, ManeuverSettings, run_maneuver,
 };
@@ -37,10 +37,17 @@ impl ManeuverObserver for Print {
     }
 }
 use geoloop::plan::Strategy;
+use geoloop::robot::ArmGeometry;
+use geoloop::scene::Scene;
 use geoloop::sim::truth::evaluate::{evaluate_on_twin, executed_path_from_waypoints};
 
 fn run(scene_file: &str, strategy: Strategy) -> geoloop::sim::truth::evaluate::Evaluation {
-    let cell = SimCell::load(scene_file).unwrap();
+    run_scene(Scene::load(scene_file).unwrap(), strategy)
+}
+
+fn run_scene(scene: Scene, strategy: Strategy) -> geoloop::sim::truth::evaluate::Evaluation {
+    let scene_file = scene.file.display().to_string();
+    let cell = SimCell::new(scene, SimCellConfig::default()).unwrap();
     let scene = cell.scene().clone();
     let settings = ManeuverSettings::from_scene(&scene, strategy).unwrap();
     let mut session = CellSession::connect(cell)
@@ -108,7 +115,6 @@ fn sphere_square60_paper_closes_on_the_twin() {
 }
 
 #[test]
-#[ignore = "fails on the twin: calibration sees all 4 markers in only 1 of 12 poses on plate_cylinder (TooFewViewSamples); the calibration poses or the marker layout need to suit this scene"]
 fn plate_cylinder_naive_closes_on_a_developable_surface() {
     let evaluation = run("scenes/plate_cylinder.toml", Strategy::Naive);
     let gap_mm = evaluation.closure_gap_mm;
@@ -129,13 +135,48 @@ fn sphere_square30_paper_closes_on_the_twin() {
 }
 
 #[test]
-#[ignore = "fails on the twin: calibration finds at most 3 marker blobs in each pose on the plate scenes (TooFewViewSamples); the calibration poses or the marker layout need to suit these scenes"]
 fn plate_dome_paper_closes_on_the_twin() {
     assert_closes_and_traces(&run("scenes/plate_dome.toml", Strategy::Paper));
 }
 
 #[test]
-#[ignore = "fails on the twin: calibration finds at most 3 marker blobs in each pose on the plate scenes (TooFewViewSamples); the calibration poses or the marker layout need to suit these scenes"]
 fn plate_saddle_balanced_closes_on_the_twin() {
     assert_closes_and_traces(&run("scenes/plate_saddle.toml", Strategy::Balanced));
+}
+
+/// Largest deviation of any joint origin component from the nominal arm, mm, and of any joint
+/// zero, degrees.
+fn arm_errors(geometry: &ArmGeometry) -> (f64, f64) {
+    let nominal = ArmGeometry::arcmate_100ib();
+    geometry.joints.iter().zip(&nominal.joints).fold(
+        (0.0_f64, 0.0_f64),
+        |(link, zero), (true_joint, nominal_joint)| {
+            let origin = (0..3)
+                .map(|k| (true_joint.origin_mm[k] - nominal_joint.origin_mm[k]).abs())
+                .fold(0.0_f64, f64::max);
+            let offset = (true_joint.zero_offset_rad - nominal_joint.zero_offset_rad).abs();
+            (link.max(origin), zero.max(offset.to_degrees()))
+        },
+    )
+}
+
+#[test]
+#[ignore = "fails on the twin: with the arm errors doubled (links 1.0 mm, zeros 0.1 deg) the trace error is 0.68 mm (view rms 0.23 px, height error 0.56 mm)"]
+fn sphere_square30_paper_traces_with_the_arm_errors_doubled() {
+    // Camera-space manipulation absorbs the arm's geometric errors: with every link and zero
+    // error of the seeded true arm twice as large, the traced shape still holds (issue 6).
+    let mut scene = Scene::load("scenes/sphere_square30.toml").unwrap();
+    let default_errors = arm_errors(&geoloop::cell::sim::true_geometry(&scene));
+    scene.robot.link_error_mm *= 2.0;
+    scene.robot.zero_offset_rad *= 2.0;
+    let doubled_errors = arm_errors(&geoloop::cell::sim::true_geometry(&scene));
+    eprintln!(
+        "largest link / zero error: default {:.3} mm / {:.4} deg, doubled {:.3} mm / {:.4} deg",
+        default_errors.0, default_errors.1, doubled_errors.0, doubled_errors.1
+    );
+    assert!((doubled_errors.0 - 2.0 * default_errors.0).abs() < 1e-9);
+    assert!((doubled_errors.1 - 2.0 * default_errors.1).abs() < 1e-9);
+    let evaluation = run_scene(scene, Strategy::Paper);
+    let trace_mm = evaluation.trace_error_mm.unwrap();
+    assert!(trace_mm < 0.5, "trace error {trace_mm} mm");
 }

@@ -1,13 +1,16 @@
 //! Surface characterization (paper section III): laser on through the cell's digital output,
 //! one frame per camera, laser off; spots detected in every frame and restricted to the
 //! camera's region (Fig. 5); then, once the views are known, spots matched across cameras and
-//! each located in the base frame by the linear least squares of eq 3 (on flattened pixels for
-//! flattened views).
+//! each located in the base frame by the linear least squares of eq 3 (matched and located on
+//! flattened pixels for flattened views).
 
 use nalgebra::{Point2, Point3};
 
 use crate::cell::{Active, Cell, CellSession, Frame};
-use crate::vision::{Blob, BlobDetector, Detection, locate_flattened, match_spots};
+use crate::vision::{
+    Blob, BlobDetector, Detection, FlattenedView, locate_flattened, match_spots,
+    match_spots_flattened,
+};
 
 use super::calibrate::CameraView;
 use super::settings::ManeuverSettings;
@@ -130,8 +133,24 @@ pub fn locate_spots(
         .map(|blobs| blobs.iter().map(|b| b.centroid_px).collect())
         .collect();
     let slices: Vec<&[Point2<f64>]> = pixels.iter().map(Vec::as_slice).collect();
-    let params: Vec<_> = views.iter().map(|v| *v.params()).collect();
-    let report = match_spots(&slices, &params, &settings.matching)?;
+    // Flattened views are matched on flattened pixels (each pairing flattened at its located
+    // point's depth): their C1..C6 describe flattened, not raw, pixels.
+    let flattened: Option<Vec<FlattenedView>> = views
+        .iter()
+        .map(|view| match view {
+            CameraView::Flattened(view) => Some(*view),
+            CameraView::Orthographic(_) => None,
+        })
+        .collect();
+    let report = match &flattened {
+        Some(flattened) => {
+            match_spots_flattened(&slices, flattened, &settings.matching, &settings.flattening)?
+        }
+        None => {
+            let params: Vec<_> = views.iter().map(|v| *v.params()).collect();
+            match_spots(&slices, &params, &settings.matching)?
+        }
+    };
     let mut spots = Vec::with_capacity(report.spots.len());
     for matched in &report.spots {
         let seen: Vec<(usize, Point2<f64>)> = matched
