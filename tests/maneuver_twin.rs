@@ -109,7 +109,18 @@ fn sphere_square30_balanced_closes_on_the_twin() {
 }
 
 #[test]
-#[ignore = "fails on the twin: only 7 spots are located inside the region and the 60 mm square's start leaves the fit's support (StartError::OutsideSupport); the region or the laser pitch of sphere_square60 needs widening"]
+fn sphere_square60_naive_gap_is_the_spheres() {
+    // Exact spherical geometry gives 9.960 mm (DESIGN section 5); within 10 %.
+    let evaluation = run("scenes/sphere_square60.toml", Strategy::Naive);
+    let gap_mm = evaluation.closure_gap_mm;
+    assert!(
+        (gap_mm - 9.960).abs() < 0.10 * 9.960,
+        "naive gap {gap_mm} mm"
+    );
+}
+
+#[test]
+#[ignore = "fails on the twin: the gap closes (0.0000 mm) but the trace error is 0.69 mm and the height error 0.57 mm; both come from the arm's geometric errors that the view calibration does not absorb over the 60 mm square (with an exact arm: trace 0.075 mm, height 0.12 mm)"]
 fn sphere_square60_paper_closes_on_the_twin() {
     assert_closes_and_traces(&run("scenes/sphere_square60.toml", Strategy::Paper));
 }
@@ -161,7 +172,7 @@ fn arm_errors(geometry: &ArmGeometry) -> (f64, f64) {
 }
 
 #[test]
-#[ignore = "fails on the twin: with the arm errors doubled (links 1.0 mm, zeros 0.1 deg) the trace error is 0.68 mm (view rms 0.23 px, height error 0.56 mm)"]
+#[ignore = "fails on the twin: with the arm errors doubled (links 1.0 mm, zeros 0.1 deg) the trace error is 0.68 mm (view rms 0.23 px, height error 0.56 mm); the link errors dominate (links 1.0 mm alone: 0.82 mm, zeros 0.1 deg alone: 0.16 mm), and neither the calibration box nor the poses' yaw and tilt change it"]
 fn sphere_square30_paper_traces_with_the_arm_errors_doubled() {
     // Camera-space manipulation absorbs the arm's geometric errors: with every link and zero
     // error of the seeded true arm twice as large, the traced shape still holds (issue 6).
