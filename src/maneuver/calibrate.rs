@@ -342,10 +342,10 @@ const PREDICTION_TOLERANCE: f64 = 0.3;
 /// (the torch hides one marker from one camera in some poses).
 pub const MIN_MARKERS_PER_POSE: usize = 3;
 
-/// Each marker assigned to the blob nearest its predicted pixel, within the tolerance; a
-/// blob nearest to two markers goes to neither. A marker with no blob within the tolerance is
-/// hidden (by the torch or the part) and gives no sample. `None` if fewer than
-/// [`MIN_MARKERS_PER_POSE`] markers were assigned.
+/// Each marker assigned to the blob nearest its predicted pixel, if it lies within the
+/// tolerance (under half the smallest predicted spacing, so no blob can serve two markers). A
+/// marker with no blob within the tolerance is hidden (by the torch or the part) and gives no
+/// sample. `None` if fewer than [`MIN_MARKERS_PER_POSE`] markers were assigned.
 fn assign_by_prediction(
     view: &ViewParams,
     visit: &Visit,
@@ -363,25 +363,16 @@ fn assign_by_prediction(
         }
     }
     let blobs = &visit.blobs[camera];
-    let nearest: Vec<Option<usize>> = predicted
-        .iter()
-        .map(|pixel| {
-            blobs
-                .iter()
-                .enumerate()
-                .map(|(k, b)| (k, (b - pixel).norm()))
-                .min_by(|a, b| a.1.total_cmp(&b.1))
-                .filter(|(_, distance)| *distance <= PREDICTION_TOLERANCE * spacing)
-                .map(|(k, _)| k)
-        })
-        .collect();
     let out: MarkerPixels = markers
         .iter()
-        .zip(&nearest)
-        .filter_map(|(marker, blob)| {
-            let blob = (*blob)?;
-            let shared = nearest.iter().filter(|n| **n == Some(blob)).count() > 1;
-            (!shared).then(|| (*marker, blobs[blob]))
+        .zip(&predicted)
+        .filter_map(|(marker, pixel)| {
+            blobs
+                .iter()
+                .map(|b| (b, (b - pixel).norm()))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .filter(|(_, distance)| *distance <= PREDICTION_TOLERANCE * spacing)
+                .map(|(blob, _)| (*marker, *blob))
         })
         .collect();
     (out.len() >= MIN_MARKERS_PER_POSE).then_some(out)
@@ -412,4 +403,133 @@ fn move_to<B: Cell>(
         })
         .map_err(ManeuverError::cell(step))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use image::{GrayImage, Luma};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    use super::*;
+    use crate::plan::Strategy;
+    use crate::scene::Scene;
+    use crate::vision::DetectorSettings;
+
+    /// The shipped tool's markers (flange frame, mm).
+    fn markers() -> Vec<Point3<f64>> {
+        vec![
+            Point3::new(50.0, 0.0, 160.0),
+            Point3::new(0.0, 50.0, 190.0),
+            Point3::new(-40.0, 0.0, 130.0),
+            Point3::new(0.0, -50.0, 150.0),
+        ]
+    }
+
+    /// A view of 1 px/mm looking down base -z: pixel = (x + 320, y + 240).
+    fn view() -> ViewParams {
+        ViewParams::new([1.0, 0.0, 0.0, 0.0, 320.0, 240.0])
+    }
+
+    fn visit(blobs: Vec<Point2<f64>>) -> Visit {
+        Visit {
+            base_from_flange: Isometry3::identity(),
+            weight: 1.0,
+            blobs: vec![blobs],
+            pixels: vec![None],
+        }
+    }
+
+    #[test]
+    fn a_marker_hidden_by_the_torch_leaves_the_other_three_samples() {
+        // Predicted pixels (370, 240), (320, 290), (280, 240), (320, 190); marker 1 hidden, the
+        // others seen 2 px off, plus a spurious blob far from every prediction.
+        let blobs = vec![
+            Point2::new(282.0, 241.0),
+            Point2::new(371.5, 238.0),
+            Point2::new(318.0, 191.0),
+            Point2::new(100.0, 100.0),
+        ];
+        let assigned = assign_by_prediction(&view(), &visit(blobs), 0, &markers()).unwrap();
+        let expected = [
+            (markers()[0], Point2::new(371.5, 238.0)),
+            (markers()[2], Point2::new(282.0, 241.0)),
+            (markers()[3], Point2::new(318.0, 191.0)),
+        ];
+        assert_eq!(assigned, expected);
+    }
+
+    #[test]
+    fn a_pose_with_two_markers_seen_gives_no_samples() {
+        // Within the tolerance (0.3 of the 64 px smallest spacing) of two predictions only.
+        let blobs = vec![
+            Point2::new(370.0, 240.0),
+            Point2::new(280.0, 240.0),
+            Point2::new(320.0, 290.0 + 20.0),
+        ];
+        assert_eq!(
+            assign_by_prediction(&view(), &visit(blobs), 0, &markers()),
+            None
+        );
+    }
+
+    /// A disk of gray `level` and radius `radius_px` at (u, v).
+    fn disk(frame: &mut GrayImage, u: f64, v: f64, radius_px: f64, level: u8) {
+        for (x, y, pixel) in frame.enumerate_pixels_mut() {
+            let d = ((f64::from(x) + 0.5 - u).powi(2) + (f64::from(y) + 0.5 - v).powi(2)).sqrt();
+            if d <= radius_px {
+                *pixel = Luma([level]);
+            }
+        }
+    }
+
+    #[test]
+    fn markers_over_a_bright_plate_are_all_found() {
+        // The plate scenes' frames: table at 68 gray, a plate at 120 covering much of a 128 px
+        // background tile, four saturated markers, one of them over the plate, noise 2.
+        let mut frame = GrayImage::from_pixel(640, 480, Luma([68]));
+        for (x, y, pixel) in frame.enumerate_pixels_mut() {
+            if (180..460).contains(&x) && (170..340).contains(&y) {
+                *pixel = Luma([120]);
+            }
+        }
+        let centres = [
+            (336.0, 99.0),
+            (262.5, 101.0),
+            (373.5, 148.5),
+            (292.0, 207.0),
+        ];
+        for (k, (u, v)) in centres.iter().enumerate() {
+            disk(&mut frame, *u, *v, 5.0 + k as f64, 255);
+        }
+        let noise = Normal::new(0.0, 2.0).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for pixel in frame.pixels_mut() {
+            let value = f64::from(pixel.0[0]) + noise.sample(&mut rng);
+            pixel.0[0] = value.clamp(0.0, 255.0) as u8;
+        }
+        let scene = Scene::load("scenes/plate_cylinder.toml").unwrap();
+        let settings = ManeuverSettings::from_scene(&scene, Strategy::Naive).unwrap();
+        let found = BlobDetector::new(settings.marker_detector.clone())
+            .unwrap()
+            .detect(&frame)
+            .unwrap();
+        assert_eq!(found.blobs.len(), 4, "{:?}", found.blobs);
+        for (u, v) in centres {
+            assert!(
+                found
+                    .blobs
+                    .iter()
+                    .any(|b| (b.centroid_px - Point2::new(u, v)).norm() < 0.5),
+                "marker at ({u}, {v}) not found"
+            );
+        }
+        // The auto threshold takes the plate for foreground and loses the marker over it.
+        let auto = BlobDetector::new(DetectorSettings::for_markers())
+            .unwrap()
+            .detect(&frame)
+            .unwrap();
+        assert_eq!(auto.blobs.len(), 3, "{:?}", auto.blobs);
+    }
 }
