@@ -10,7 +10,7 @@ struct FrameUniform {
     clip_from_camera: mat4x4<f32>,
     light_towards_in_world: vec4<f32>, // xyz: unit direction towards the light
     camera_in_world_mm: vec4<f32>,     // xyz: camera centre
-    shading: vec4<f32>,                // x: ambient, y: diffuse, z: 1 with shadows
+    shading: vec4<f32>,                // x: ambient, y: diffuse (shadows: SHADOWS)
     spot_rgb: vec4<f32>,               // xyz: spot colour in rgb frames
     image: vec4<f32>,                  // x: width_px, y: height_px, z: focal_px
     clipping: vec4<f32>,               // x: near_mm, y: far_mm
@@ -23,6 +23,10 @@ struct DrawUniform {
     surface_rgb_albedo: vec4<f32>, // xyz: colour * albedo, w: albedo
     emissive: vec4<f32>,           // x: emission
 };
+
+// Whether the lamp casts shadows (RenderSettings::shadows), set when the pipeline is built:
+// with false the shadow lookup is compiled out (a CPU adapter runs both sides of a branch).
+override SHADOWS: bool = true;
 
 @group(0) @binding(0) var<uniform> frame: FrameUniform;
 @group(1) @binding(0) var<uniform> draw: DrawUniform;
@@ -95,7 +99,7 @@ fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
         normal = -normal;
     }
     var lambert = max(dot(normal, frame.light_towards_in_world.xyz), 0.0);
-    if (frame.shading.z > 0.5 && lambert > 0.0) {
+    if (SHADOWS) {
         lambert *= lamp_visibility(in.point_in_world_mm, normal);
     }
     let shade = frame.shading.x + frame.shading.y * lambert;

@@ -270,7 +270,7 @@ impl Renderer {
 
         let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let internal = device.push_error_scope(wgpu::ErrorFilter::Internal);
-        let pipelines = build_pipelines(&device);
+        let pipelines = build_pipelines(&device, settings.shadows);
         let internal = pollster::block_on(internal.pop());
         let validation = pollster::block_on(validation.pop());
         if let Some(err) = internal.or(validation) {
@@ -509,12 +509,7 @@ impl Renderer {
             clip_from_camera: to_f32_columns(&clip_from_camera),
             light_towards_in_world: [light.x as f32, light.y as f32, light.z as f32, 0.0],
             camera_in_world_mm: [eye.x as f32, eye.y as f32, eye.z as f32, 1.0],
-            shading: [
-                settings.ambient as f32,
-                settings.diffuse as f32,
-                if settings.shadows { 1.0 } else { 0.0 },
-                0.0,
-            ],
+            shading: [settings.ambient as f32, settings.diffuse as f32, 0.0, 0.0],
             spot_rgb: [
                 settings.spot_rgb[0] as f32,
                 settings.spot_rgb[1] as f32,
@@ -1066,7 +1061,7 @@ fn uniform_layout_entry(dynamic: bool, size: u64) -> wgpu::BindGroupLayoutEntry 
     }
 }
 
-fn build_pipelines(device: &wgpu::Device) -> Pipelines {
+fn build_pipelines(device: &wgpu::Device, shadows: bool) -> Pipelines {
     let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("frame layout"),
         entries: &[uniform_layout_entry(
@@ -1188,7 +1183,12 @@ fn build_pipelines(device: &wgpu::Device) -> Pipelines {
             fragment: Some(wgpu::FragmentState {
                 module: &scene_shader,
                 entry_point: Some("fs_main"),
-                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                // The shadow lookup exists only with shadows: a CPU adapter runs both sides
+                // of a branch, so a uniform flag would not spare its cost.
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &[("SHADOWS", if shadows { 1.0 } else { 0.0 })],
+                    ..wgpu::PipelineCompilationOptions::default()
+                },
                 targets: &[Some(wgpu::ColorTargetState {
                     format: COLOR_FORMAT,
                     blend: None,
