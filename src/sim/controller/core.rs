@@ -170,6 +170,9 @@ struct Queued {
 struct Running {
     started: bool,
     elapsed_s: f64,
+    /// For a timed segment (see [`ControllerCore::timed_segment`]): where it starts and how
+    /// long it lasts, seconds (the requested time, stretched to the joint speed limits).
+    segment: Option<(Joints, f64)>,
 }
 
 struct Refusal {
@@ -208,6 +211,9 @@ pub struct ControllerCore {
     output_writes: Vec<OutputWrite>,
     admitted: Vec<AdmittedInstruction>,
     fault: Option<InjectedFault>,
+    /// Where the next timed segment of a CNT stream starts: the target of the timed CNT
+    /// segment that just completed; `None` when the arm is not streaming.
+    stream_from: Option<Joints>,
 }
 
 impl std::fmt::Debug for ControllerCore {
@@ -255,6 +261,7 @@ impl ControllerCore {
             output_writes: Vec::new(),
             admitted: Vec::new(),
             fault: None,
+            stream_from: None,
         }
     }
 
@@ -341,6 +348,7 @@ impl ControllerCore {
         self.drive.stop();
         self.queue.clear();
         self.running = None;
+        self.stream_from = None;
         self.initialized = false;
         self.paused = false;
         self.stopping = true;
@@ -546,7 +554,14 @@ impl ControllerCore {
                 if !self.paused {
                     self.paused = true;
                     // A path slows to a hold along itself (feed ramps to 0); other motion stops.
-                    if !matches!(self.queue.front().map(|q| &q.plan), Some(Plan::Path { .. })) {
+                    let along_itself = match self.queue.front() {
+                        Some(front) => {
+                            matches!(front.plan, Plan::Path { .. })
+                                || self.timed_segment(front).is_some()
+                        }
+                        None => false,
+                    };
+                    if !along_itself {
                         self.drive.stop();
                     }
                 }
@@ -975,17 +990,38 @@ impl ControllerCore {
         let Some(front) = self.queue.front() else {
             return;
         };
-        let on_path = matches!(front.plan, Plan::Path { .. });
+        let timed = self.timed_segment(front);
+        let on_path = matches!(front.plan, Plan::Path { .. }) || timed.is_some();
         if self.paused && !(on_path && self.feed > 0.0) {
             return;
         }
         let current = self.drive.joints();
         let override_scale = f64::from(self.override_percent) / 100.0;
+        let segment = timed.map(|(from, requested_s)| {
+            (
+                from,
+                stretched_duration_s(&self.config, &from, front, requested_s),
+            )
+        });
         let running = self.running.get_or_insert(Running {
             started: false,
             elapsed_s: 0.0,
+            segment,
         });
         match &front.plan {
+            Plan::Joint { target, .. } if running.segment.is_some() => {
+                let (from, duration_s) = running.segment.unwrap_or((current, TICK_S));
+                let u = (running.elapsed_s / duration_s).clamp(0.0, 1.0);
+                let rate = override_scale * self.feed;
+                let position = [0, 1, 2, 3, 4, 5].map(|k| from[k] + (target[k] - from[k]) * u);
+                let velocity = if u < 1.0 {
+                    [0, 1, 2, 3, 4, 5].map(|k| (target[k] - from[k]) / duration_s * rate)
+                } else {
+                    [0.0; 6]
+                };
+                self.drive.track(&position, &velocity);
+                running.elapsed_s += dt * rate;
+            }
             Plan::Joint { target, speed } => {
                 if !running.started {
                     let speeds =
@@ -1023,7 +1059,22 @@ impl ControllerCore {
                     .running
                     .as_ref()
                     .is_some_and(|r| r.elapsed_s >= seconds - 1e-12),
-                Plan::Joint { target, .. } => self.motion_complete(front, target),
+                Plan::Joint { target, .. } => {
+                    match self
+                        .running
+                        .as_ref()
+                        .and_then(|r| r.segment.map(|s| (r, s)))
+                    {
+                        // A timed segment is done when its time is up; a FINE one also waits
+                        // to be settled in position.
+                        Some((running, (_, duration_s))) => {
+                            running.elapsed_s >= duration_s - 1e-12
+                                && (front.term_type == TermType::Cnt
+                                    || self.motion_complete(front, target))
+                        }
+                        None => self.motion_complete(front, target),
+                    }
+                }
                 Plan::Path {
                     waypoints,
                     duration_s,
@@ -1047,6 +1098,14 @@ impl ControllerCore {
                     json!({"SequenceID": front.sequence_id}),
                 );
                 let sequence_id = front.sequence_id;
+                self.stream_from = match (&front.plan, front.term_type) {
+                    (Plan::Joint { target, .. }, TermType::Cnt)
+                        if self.running.as_ref().is_some_and(|r| r.segment.is_some()) =>
+                    {
+                        Some(*target)
+                    }
+                    _ => None,
+                };
                 if let Some(record) = self
                     .admitted
                     .iter_mut()
@@ -1067,6 +1126,26 @@ impl ControllerCore {
         replies
     }
 
+    /// A joint instruction given a duration (SpeedType mSec) runs as a timed segment when it
+    /// blends (CNT) or ends a CNT stream: the setpoint moves at constant joint velocity from
+    /// the previous segment's target to this one in the requested time, as a Fanuc controller
+    /// honours each streamed point's time; a motion from rest stays a synchronized joint move.
+    /// Returns where the segment starts and its requested duration, seconds.
+    fn timed_segment(&self, front: &Queued) -> Option<(Joints, f64)> {
+        let Plan::Joint {
+            speed: JointSpeed::Duration(requested_s),
+            ..
+        } = front.plan
+        else {
+            return None;
+        };
+        match (front.term_type, self.stream_from) {
+            (_, Some(from)) => Some((from, requested_s)),
+            (TermType::Cnt, None) => Some((self.drive.joints(), requested_s)),
+            (TermType::Fine, None) => None,
+        }
+    }
+
     fn motion_complete(&self, front: &Queued, target: &Joints) -> bool {
         match front.term_type {
             TermType::Fine => {
@@ -1079,6 +1158,23 @@ impl ControllerCore {
             }
         }
     }
+}
+
+/// A timed segment's duration: the requested time, or longer where a joint would exceed its
+/// speed limit, and at least one tick.
+fn stretched_duration_s(
+    config: &ControllerConfig,
+    from: &Joints,
+    front: &Queued,
+    requested_s: f64,
+) -> f64 {
+    let Plan::Joint { target, .. } = &front.plan else {
+        return requested_s.max(TICK_S);
+    };
+    let feasible_s = (0..6)
+        .map(|k| (target[k] - from[k]).abs() / config.limits.speed_rad_s[k])
+        .fold(0.0, f64::max);
+    requested_s.max(feasible_s).max(TICK_S)
 }
 
 /// Per-joint speeds for a synchronized joint move from `from` to `to`: every joint gets a speed
@@ -1243,6 +1339,67 @@ mod tests {
         let (_, half_s) = run(&mut half, 1);
         assert!((full_s - 0.65).abs() < 0.02, "{full_s}");
         assert!((half_s - 1.05).abs() < 0.02, "{half_s}");
+    }
+
+    /// A JRep with SpeedType mSec: 0.05 deg of J1 per point (a weld path's 0.5 mm step at
+    /// 10 mm/s is of this size).
+    fn jrep_ms(sequence_id: u32, j1_deg: f64, term: &str, duration_ms: f64) -> String {
+        jrep(
+            sequence_id,
+            j1_deg,
+            term,
+            if term == "CNT" { 100 } else { 0 },
+        )
+        .replace("\"SpeedType\":\"Percent\"", "\"SpeedType\":\"mSec\"")
+        .replace("\"Speed\":100", &format!("\"Speed\":{duration_ms}"))
+    }
+
+    #[test]
+    fn a_stream_of_timed_points_takes_the_sum_of_their_times_at_constant_speed() {
+        // 40 points of 0.05 deg, 50 ms each, the last FINE: 2.0 s at 1 deg/s, where the arm's
+        // limit is 150 deg/s (a controller that ignored the times would take ~0.27 s).
+        let mut core = core();
+        let points = 40;
+        for k in 1..=points {
+            let term = if k == points { "FINE" } else { "CNT" };
+            let line = jrep_ms(k, 0.05 * f64::from(k), term, 50.0);
+            assert!(line.contains("\"SpeedType\":\"mSec\""), "{line}");
+            let (reply, _) = core.handle_line(&line, 0);
+            assert_eq!(reply, None, "{line}");
+            // The client streams at most 8 in flight; let the queue drain a little.
+            if core.queue.len() >= 8 {
+                while core.tick().is_empty() {}
+            }
+        }
+        let mut speeds_deg_s = Vec::new();
+        let before_s = core.sim_time_s();
+        while !core.queue.is_empty() {
+            core.tick();
+            speeds_deg_s.push(core.velocities()[0].to_degrees());
+            assert!(core.sim_time_s() < 20.0, "stuck");
+        }
+        let total_s = core.sim_time_s();
+        // The points' 2.0 s, then the FINE end settles (the drive stops within 80 ms).
+        assert!(
+            (2.0..2.1).contains(&total_s),
+            "stream took {total_s} s, planned 2.0 s"
+        );
+        assert!((core.joints()[0].to_degrees() - 2.0).abs() < 1e-9);
+        // Constant speed through the streamed points (the last one's settling aside).
+        let cruise: Vec<f64> = speeds_deg_s[..speeds_deg_s.len() / 2].to_vec();
+        assert!(before_s > 0.0);
+        for v in cruise {
+            assert!((v - 1.0).abs() < 1e-6, "J1 at {v} deg/s, planned 1 deg/s");
+        }
+    }
+
+    #[test]
+    fn a_timed_point_faster_than_the_joint_limits_is_stretched_to_them() {
+        // 30 deg in 10 ms (3000 deg/s) against 150 deg/s: 0.2 s at the limit.
+        let mut core = core();
+        assert_eq!(core.handle_line(&jrep_ms(1, 30.0, "CNT", 10.0), 0).0, None);
+        let (_, cnt_s) = run(&mut core, 1);
+        assert!((cnt_s - 0.2).abs() < 0.01, "{cnt_s}");
     }
 
     #[test]
