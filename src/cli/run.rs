@@ -1,5 +1,6 @@
-//! `geoloop run [SCENE] [--strategy naive|paper|balanced] [--json] [--images DIR]`: the whole
-//! maneuver on the twin of a scene (issue 6 item 4), evaluated against its ground truth.
+//! `geoloop run [SCENE] [--strategy naive|paper|balanced] [--record FILE.rrd] [--json]
+//! [--images DIR]`: the whole maneuver on the twin of a scene (issue 6 item 4), evaluated
+//! against its ground truth; `--record` writes a rerun recording of it (item 5, `src/record/`).
 //! Without SCENE the built-in `scenes/sphere_square30.toml` (and its CAD path) runs, so
 //! `geoloop` alone works from any folder. Progress goes to stderr; with `--json` stdout holds
 //! one JSON object.
@@ -11,11 +12,18 @@ use anyhow::Context;
 use serde_json::json;
 
 use crate::cad::CadPath;
-use crate::cell::{CellSession, Frame, SimCell, SimCellConfig};
-use crate::maneuver::{ManeuverObserver, ManeuverSettings, Step, run_maneuver};
-use crate::plan::Strategy;
+use crate::cell::{CellSession, ExecutionReport, Frame, JointsRad, SimCell, SimCellConfig};
+use crate::maneuver::{
+    Calibration, LocatedSpot, ManeuverObserver, ManeuverSettings, PlannedMotion, Step, SurfaceFit,
+    run_maneuver,
+};
+use crate::plan::{MappedPath, Strategy};
+use crate::record::{
+    Recorder, RecordingObserver, record_metrics, record_twin_cell, record_twin_execution,
+};
 use crate::scene::Scene;
 use crate::sim::truth::evaluate::{evaluate_on_twin, executed_path_from_waypoints};
+use crate::vision::{Blob, Detection, StartSelection};
 
 /// The built-in default scene and its CAD path.
 const DEFAULT_SCENE_FILE: &str = "scenes/sphere_square30.toml";
@@ -36,6 +44,79 @@ pub struct RunArgs {
     /// Write every camera frame the maneuver captures as PNG into this folder.
     #[arg(long)]
     pub images: Option<PathBuf>,
+    /// Write a rerun recording (.rrd) of the run: cell, ground truth, frames, spots, fit,
+    /// paths, joints, metrics.
+    #[arg(long, value_name = "FILE.rrd")]
+    pub record: Option<PathBuf>,
+}
+
+/// Passes every hook to two observers (the progress display and the recording).
+struct Both<'a>(&'a mut dyn ManeuverObserver, &'a mut dyn ManeuverObserver);
+
+impl ManeuverObserver for Both<'_> {
+    fn step_started(&mut self, step: Step) {
+        self.0.step_started(step);
+        self.1.step_started(step);
+    }
+    fn step_finished(&mut self, step: Step, elapsed: Duration) {
+        self.0.step_finished(step, elapsed);
+        self.1.step_finished(step, elapsed);
+    }
+    fn progress(&mut self, step: Step, done: usize, total: usize) {
+        self.0.progress(step, done, total);
+        self.1.progress(step, done, total);
+    }
+    fn calibration_frame(
+        &mut self,
+        pose: usize,
+        camera: usize,
+        joints_rad: &JointsRad,
+        frame: &Frame,
+        detection: &Detection,
+    ) {
+        self.0
+            .calibration_frame(pose, camera, joints_rad, frame, detection);
+        self.1
+            .calibration_frame(pose, camera, joints_rad, frame, detection);
+    }
+    fn views(&mut self, calibration: &Calibration) {
+        self.0.views(calibration);
+        self.1.views(calibration);
+    }
+    fn spot_frame(
+        &mut self,
+        camera: usize,
+        frame: &Frame,
+        detection: &Detection,
+        in_region: &[Blob],
+    ) {
+        self.0.spot_frame(camera, frame, detection, in_region);
+        self.1.spot_frame(camera, frame, detection, in_region);
+    }
+    fn located_spots(&mut self, spots: &[LocatedSpot]) {
+        self.0.located_spots(spots);
+        self.1.located_spots(spots);
+    }
+    fn surface(&mut self, fit: &SurfaceFit) {
+        self.0.surface(fit);
+        self.1.surface(fit);
+    }
+    fn start(&mut self, start: &StartSelection) {
+        self.0.start(start);
+        self.1.start(start);
+    }
+    fn mapped_path(&mut self, mapped: &MappedPath) {
+        self.0.mapped_path(mapped);
+        self.1.mapped_path(mapped);
+    }
+    fn trajectory(&mut self, motion: &PlannedMotion) {
+        self.0.trajectory(motion);
+        self.1.trajectory(motion);
+    }
+    fn execution(&mut self, report: &ExecutionReport) {
+        self.0.execution(report);
+        self.1.execution(report);
+    }
 }
 
 /// Progress on stderr and optional PNG frames.
@@ -70,9 +151,9 @@ impl ManeuverObserver for Progress {
         &mut self,
         pose: usize,
         camera: usize,
-        _joints_rad: &crate::cell::JointsRad,
+        _joints_rad: &JointsRad,
         frame: &Frame,
-        _detection: &crate::vision::Detection,
+        _detection: &Detection,
     ) {
         self.bar.tick();
         self.save(
@@ -84,8 +165,8 @@ impl ManeuverObserver for Progress {
         &mut self,
         camera: usize,
         frame: &Frame,
-        _detection: &crate::vision::Detection,
-        _in_region: &[crate::vision::Blob],
+        _detection: &Detection,
+        _in_region: &[Blob],
     ) {
         self.save(format!("spots_camera{camera}.png"), frame);
     }
@@ -94,6 +175,15 @@ impl ManeuverObserver for Progress {
 /// Run `geoloop run`.
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let strategy = args.strategy.unwrap_or(Strategy::Paper);
+    // Opened first, so that a build without the `record` feature or a bad path is refused
+    // before anything runs.
+    let recorder = match &args.record {
+        Some(file) => Some(
+            Recorder::create(file, "geoloop")
+                .with_context(|| format!("--record {}", file.display()))?,
+        ),
+        None => None,
+    };
     let (scene, cad) = match &args.scene {
         Some(file) => {
             let scene = Scene::load(file)?;
@@ -121,7 +211,20 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         images: args.images.clone(),
         error: None,
     };
-    let result = run_maneuver(&mut session, &settings, &mut progress);
+    let result = match &recorder {
+        Some(recorder) => {
+            record_twin_cell(recorder, &session.backend().truth())?;
+            let mut recording = RecordingObserver::new(recorder);
+            let result = run_maneuver(
+                &mut session,
+                &settings,
+                &mut Both(&mut progress, &mut recording),
+            );
+            recording.finish()?;
+            result
+        }
+        None => run_maneuver(&mut session, &settings, &mut progress),
+    };
     progress.bar.finish_and_clear();
     if let Some(error) = progress.error {
         anyhow::bail!("writing frames: {error}");
@@ -131,6 +234,11 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let executed =
         executed_path_from_waypoints(truth.true_geometry, &settings.tool, &report.motion);
     let evaluation = evaluate_on_twin(&scene, &settings, &report, &executed)?;
+    if let Some(recorder) = recorder {
+        record_twin_execution(&recorder, &truth, &executed)?;
+        record_metrics(&recorder, &report, &evaluation)?;
+        recorder.finish()?;
+    }
     let timings_ms: serde_json::Map<String, serde_json::Value> = report
         .timings
         .iter()

@@ -47,12 +47,18 @@ mod backend;
 #[cfg(not(feature = "record"))]
 #[path = "backend_none.rs"]
 mod backend;
+mod maneuver;
 mod recorder;
 mod tessellate;
 
 #[cfg(test)]
 mod tests;
 
+pub use maneuver::{
+    BASE_PLANNED, BASE_START, BASE_START_DIRECTION, IN_REGION, RecordingObserver,
+    SURFACE_MARGIN_MM, SURFACE_SAMPLES_PER_SIDE, TIME_SERIES_PERIOD_S, camera_name,
+    in_region_entity, record_metrics, record_twin_cell, record_twin_execution,
+};
 pub use recorder::{
     CAMERA_PLANE_DISTANCE_MM, EntitySummary, Recorder, RecordingSummary, TOOL_AXIS_LENGTH_MM,
     path_color, read_recording,
