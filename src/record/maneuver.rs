@@ -396,12 +396,15 @@ fn in_base(vertices: &[PathVertex]) -> Vec<Point3<f64>> {
     vertices.iter().map(|vertex| vertex.in_base).collect()
 }
 
+/// A closed interval (low, high), mm.
+type RangeMm = (f64, f64);
+
 /// The rectangle of the surface's local x-y plane that holds the points, grown by
 /// [`SURFACE_MARGIN_MM`].
-fn footprint_in_local(
+pub(super) fn footprint_in_local(
     base_from_local: &Isometry3<f64>,
     points_in_base: &[Point3<f64>],
-) -> Result<((f64, f64), (f64, f64)), RecordError> {
+) -> Result<(RangeMm, RangeMm), RecordError> {
     let mut x_range_mm = (f64::INFINITY, f64::NEG_INFINITY);
     let mut y_range_mm = (f64::INFINITY, f64::NEG_INFINITY);
     for point_in_base in points_in_base {
@@ -425,7 +428,7 @@ fn footprint_in_local(
 }
 
 /// Several meshes as one vertex and index list (f32, ready to log).
-fn merge_meshes(meshes: &[&Mesh]) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<u32>) {
+pub(super) fn merge_meshes(meshes: &[&Mesh]) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<u32>) {
     let mut positions_mm = Vec::new();
     let mut normals = Vec::new();
     let mut indices = Vec::new();

@@ -17,20 +17,29 @@
 //!
 //! | entity path | rerun archetype | what | timelines |
 //! |---|---|---|---|
-//! | `world/workpiece`, `world/table`, `world/<name>` | Mesh3D | the cell's meshes, world frame | step |
-//! | `base` | Transform3D | `world_from_base` | step |
-//! | `truth/cameras/<cam>` | Transform3D + Pinhole | true `world_from_camera` (OpenCV: +z forward, x right, y down), intrinsics (twin only) | step |
-//! | `cameras/<cam>/frame` | Image (L8) | each captured grey frame | step |
-//! | `cameras/<cam>/blobs` | Points2D | detected blob centres, px | step |
+//! | `/` | ViewCoordinates | right-handed, Z up (static) | none |
+//! | `world/workpiece`, `world/table` | Mesh3D | the cell's meshes, world frame (twin truth) | step |
+//! | `base` | Transform3D | `world_from_base` (twin truth) | step |
+//! | `truth/cameras/cam<i>` | Transform3D + Pinhole | true `world_from_camera` (OpenCV: +z forward, x right, y down), intrinsics (twin only) | step |
+//! | `cameras/cam<i>/frame` | Image (L8) | each captured grey frame: one per calibration pose, then the laser frame | step |
+//! | `cameras/cam<i>/blobs` | Points2D | the blobs detected in that frame, px | step |
+//! | `cameras/cam<i>/in_region` | Points2D | the laser blobs kept inside the camera-space region (Fig. 5) | step |
 //! | `base/spots` | Points3D | located laser spots (eq 3) | step |
-//! | `base/surface` | Mesh3D | the fitted surface model, tessellated over its local rectangle | step |
-//! | `base/paths/forward`, `.../reverse`, `.../interpolated`, `.../final` | LineStrips3D | the mapped paths | step |
-//! | `base/executed` | LineStrips3D | the executed tool path | step |
-//! | `base/tool` | Transform3D + TransformAxes3D | `base_from_tcp` over time | step, time |
-//! | `arm/joints/J1` .. `arm/joints/J6` | Scalars | joint angles, deg | step, time |
-//! | `scalars/<name>` | Scalars | any other series (e.g. `scalars/view_rms_px`) | step (, time) |
-//! | `metrics` | TextDocument (markdown) | the run's report | step |
-//! | `metrics/<name>` | Scalars | one metric each (e.g. `metrics/closure_gap_mm`) | step |
+//! | `base/surface` | Mesh3D | the fitted surface model (eq 6), tessellated over the spots' footprint + 10 mm | step |
+//! | `base/start`, `base/start/direction` | Points3D, LineStrips3D | the start point and reference direction on the fit | step |
+//! | `base/paths/forward`, `.../reverse`, `.../interpolated` | LineStrips3D | the `paper` strategy's vertex polygons (eq 7, 8, 9) | step |
+//! | `base/paths/final` | LineStrips3D | the final mapped path, dense points on the fit | step |
+//! | `base/planned` | LineStrips3D | the nominal tool points of the planned path waypoints | step |
+//! | `base/executed` | LineStrips3D | the executed tool path (true arm geometry, twin truth) | step |
+//! | `base/tool` | Transform3D + TransformAxes3D | true `base_from_tcp` during the path's execution, 50 Hz | step, time |
+//! | `arm/joints/J1` .. `arm/joints/J6` | Scalars | true joint readings during the path's execution, deg, 50 Hz | step, time |
+//! | `scalars/<name>` | Scalars | planner figures: `view_rms_px/cam<i>`, `fit_rms_mm`, `planned_closure_gap_mm`, `waypoints_done` | step |
+//! | `metrics` | TextDocument (markdown) | the evaluation's table | step |
+//! | `metrics/<name>` | Scalars | one figure each: `closure_gap_mm`, `trace_error_mm`, `start_error_mm`, `max_orientation_error_deg`, `max_height_error_mm`, `spots_used`, `fit_rms_mm`, `view_rms_px/cam<i>`, `side_errors_mm/<side>`, `turn_errors_deg/<corner>` | step |
+//!
+//! [`RecordingObserver`] writes the planner's entities as the maneuver runs;
+//! [`record_twin_cell`], [`record_twin_execution`] and [`record_metrics`] write the twin's
+//! ground truth and evaluation from [`crate::cell::SimTruth`], never through the planner.
 //!
 //! Timelines: `step`, a sequence the caller advances with [`Recorder::set_step`] (one value per
 //! maneuver step or capture); `time`, simulated seconds since the start of execution, set by

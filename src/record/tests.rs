@@ -140,6 +140,66 @@ fn without_the_feature_create_and_read_say_not_built() {
     assert_eq!(read_recording(&path).unwrap_err(), RecordError::NotBuilt);
 }
 
+#[test]
+fn the_surface_footprint_is_the_spots_local_rectangle_grown_by_the_margin() {
+    // Spots given in the local frame, placed in base by an independent transform.
+    let in_local = [
+        Point3::new(-3.0, 2.0, 1.0),
+        Point3::new(5.0, -4.0, 0.0),
+        Point3::new(1.0, 7.0, 2.0),
+    ];
+    let in_base: Vec<Point3<f64>> = in_local.iter().map(|p| placement() * p).collect();
+    let (x_range_mm, y_range_mm) = maneuver::footprint_in_local(&placement(), &in_base).unwrap();
+    let margin_mm = SURFACE_MARGIN_MM;
+    for (got, expected) in [
+        (x_range_mm.0, -3.0 - margin_mm),
+        (x_range_mm.1, 5.0 + margin_mm),
+        (y_range_mm.0, -4.0 - margin_mm),
+        (y_range_mm.1, 7.0 + margin_mm),
+    ] {
+        assert!((got - expected).abs() < 1e-9, "{got} vs {expected}");
+    }
+}
+
+#[test]
+fn a_surface_footprint_without_spots_is_refused() {
+    let error = maneuver::footprint_in_local(&placement(), &[]).unwrap_err();
+    assert_eq!(
+        error.to_string(),
+        "cannot tessellate surface: no located spots to bound the fitted surface's mesh"
+    );
+}
+
+#[test]
+fn merged_meshes_keep_every_triangle_on_its_own_vertices() {
+    use crate::sim::world::Mesh;
+    let triangle = |z: f64| Mesh {
+        vertices: vec![
+            Point3::new(0.0, 0.0, z),
+            Point3::new(1.0, 0.0, z),
+            Point3::new(0.0, 1.0, z),
+        ],
+        normals: vec![Vector3::z(); 3],
+        triangles: vec![[0, 1, 2]],
+    };
+    let (low, high) = (triangle(0.0), triangle(5.0));
+    let (positions_mm, normals, indices) = maneuver::merge_meshes(&[&low, &high]);
+    assert_eq!(positions_mm.len(), 6);
+    assert_eq!(normals.len(), 6);
+    assert_eq!(indices, [0, 1, 2, 3, 4, 5]);
+    assert!(
+        indices[3..]
+            .iter()
+            .all(|&i| positions_mm[i as usize][2] == 5.0)
+    );
+}
+
+#[test]
+fn camera_entities_are_named_by_index() {
+    assert_eq!(camera_name(1), "cam1");
+    assert_eq!(in_region_entity("cam1"), "cameras/cam1/in_region");
+}
+
 #[cfg(feature = "record")]
 mod with_rerun {
     use image::GrayImage;
@@ -436,6 +496,26 @@ mod with_rerun {
         for (result, message) in cases {
             assert_eq!(result.unwrap_err().to_string(), message);
         }
+        recorder.finish().unwrap();
+    }
+
+    #[test]
+    fn the_observer_keeps_its_first_error_for_finish() {
+        use crate::maneuver::{LocatedSpot, ManeuverObserver};
+        let dir = tempfile::tempdir().unwrap();
+        let recorder = Recorder::create(dir.path().join("bad.rrd"), "geoloop").unwrap();
+        let mut observer = RecordingObserver::new(&recorder);
+        let bad = |x_mm: f64| LocatedSpot {
+            point_in_base: Point3::new(x_mm, 0.0, 0.0),
+            residual_px: 0.1,
+            pixels: vec![None, None],
+        };
+        observer.located_spots(&[bad(f64::NAN)]);
+        observer.located_spots(&[bad(f64::INFINITY)]);
+        assert_eq!(
+            observer.finish().unwrap_err().to_string(),
+            "invalid value for `base/spots`: points_mm[0] = NaN; accepted: finite coordinates (within f32 range)"
+        );
         recorder.finish().unwrap();
     }
 }
