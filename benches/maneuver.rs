@@ -13,7 +13,7 @@ use geoloop::cell::{CellSession, SimCell, SimCellConfig};
 use geoloop::maneuver::{ManeuverSettings, NoObserver, run_maneuver};
 use geoloop::plan::Strategy;
 use geoloop::scene::Scene;
-use geoloop::sim::truth::evaluate::{evaluate_on_twin, executed_path_from_waypoints};
+use geoloop::sim::truth::evaluate::evaluate_on_twin;
 
 fn bench_maneuver(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -32,8 +32,7 @@ fn bench_maneuver(c: &mut Criterion) {
                 .unwrap();
             let report = run_maneuver(&mut session, &settings, &mut NoObserver).unwrap();
             let truth = session.backend().truth();
-            let executed =
-                executed_path_from_waypoints(truth.true_geometry, &settings.tool, &report.motion);
+            let executed = truth.executed_path(&report.motion);
             black_box(evaluate_on_twin(&scene, &settings, &report, &executed).unwrap())
         })
     });

@@ -39,7 +39,7 @@ impl ManeuverObserver for Print {
 use geoloop::plan::Strategy;
 use geoloop::robot::ArmGeometry;
 use geoloop::scene::Scene;
-use geoloop::sim::truth::evaluate::{evaluate_on_twin, executed_path_from_waypoints};
+use geoloop::sim::truth::evaluate::evaluate_on_twin;
 
 fn run(scene_file: &str, strategy: Strategy) -> geoloop::sim::truth::evaluate::Evaluation {
     run_scene(Scene::load(scene_file).unwrap(), strategy)
@@ -57,8 +57,7 @@ fn run_scene(scene: Scene, strategy: Strategy) -> geoloop::sim::truth::evaluate:
         .unwrap();
     let report = run_maneuver(&mut session, &settings, &mut Print).unwrap();
     let truth = session.backend().truth();
-    let executed =
-        executed_path_from_waypoints(truth.true_geometry, &settings.tool, &report.motion);
+    let executed = truth.executed_path(&report.motion);
     let evaluation = evaluate_on_twin(&scene, &settings, &report, &executed).unwrap();
     eprintln!(
         "{scene_file} {strategy}: views rms {:?} px, spots {}, fit {} rms {:.4} mm, gap {:.4} mm, trace {:?} mm, start {:?} mm, orientation {:.3} deg, height {:.4} mm, sides {:?} mm, turns {:?} deg, timings {:?}",

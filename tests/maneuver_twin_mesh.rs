@@ -6,7 +6,7 @@
 use geoloop::cell::{CellSession, SimCell};
 use geoloop::maneuver::{ManeuverSettings, NoObserver, run_maneuver};
 use geoloop::plan::Strategy;
-use geoloop::sim::truth::evaluate::{Evaluation, evaluate_on_twin, executed_path_from_waypoints};
+use geoloop::sim::truth::evaluate::{Evaluation, evaluate_on_twin};
 
 fn run(scene_file: &str, strategy: Strategy) -> Evaluation {
     let cell = SimCell::load(scene_file).unwrap();
@@ -20,8 +20,7 @@ fn run(scene_file: &str, strategy: Strategy) -> Evaluation {
     let report = run_maneuver(&mut session, &settings, &mut NoObserver)
         .unwrap_or_else(|e| panic!("{scene_file} {strategy}: {e}"));
     let truth = session.backend().truth();
-    let executed =
-        executed_path_from_waypoints(truth.true_geometry, &settings.tool, &report.motion);
+    let executed = truth.executed_path(&report.motion);
     let evaluation = evaluate_on_twin(&scene, &settings, &report, &executed).unwrap();
     eprintln!(
         "{scene_file} {strategy}: spots {}, fit rms {:.4} mm, gap {:.2e} mm, trace {:.4} mm, start {:?} mm, orientation {:.3} deg, height {:.4} mm, sides {:.4?} mm, turns {:.3?} deg",

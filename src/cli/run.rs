@@ -22,7 +22,7 @@ use crate::record::{
     Recorder, RecordingObserver, record_metrics, record_twin_cell, record_twin_execution,
 };
 use crate::scene::Scene;
-use crate::sim::truth::evaluate::{evaluate_on_twin, executed_path_from_waypoints};
+use crate::sim::truth::evaluate::evaluate_on_twin;
 use crate::vision::{Blob, Detection, StartSelection};
 
 /// The built-in default scene and its CAD path.
@@ -231,8 +231,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     let report = result?;
     let truth = session.backend().truth();
-    let executed =
-        executed_path_from_waypoints(truth.true_geometry, &settings.tool, &report.motion);
+    let executed = truth.executed_path(&report.motion);
     let evaluation = evaluate_on_twin(&scene, &settings, &report, &executed)?;
     if let Some(recorder) = recorder {
         record_twin_execution(&recorder, &truth, &executed)?;
