@@ -120,9 +120,15 @@ fn sphere_square60_naive_gap_is_the_spheres() {
 }
 
 #[test]
-#[ignore = "fails on the twin: the gap closes (0.0000 mm) but the trace error is 0.69 mm and the height error 0.57 mm; both come from the arm's geometric errors that the view calibration does not absorb over the 60 mm square (with an exact arm: trace 0.075 mm, height 0.12 mm)"]
 fn sphere_square60_paper_closes_on_the_twin() {
+    // Without the local correction of the path (maneuver::refine): trace 0.69 mm, height
+    // 0.58 mm, from the arm's geometric errors the views do not absorb along the path.
     assert_closes_and_traces(&run("scenes/sphere_square60.toml", Strategy::Paper));
+}
+
+#[test]
+fn sphere_square60_balanced_closes_on_the_twin() {
+    assert_closes_and_traces(&run("scenes/sphere_square60.toml", Strategy::Balanced));
 }
 
 #[test]
@@ -172,10 +178,12 @@ fn arm_errors(geometry: &ArmGeometry) -> (f64, f64) {
 }
 
 #[test]
-#[ignore = "fails on the twin: with the arm errors doubled (links 1.0 mm, zeros 0.1 deg) the trace error is 0.68 mm (view rms 0.23 px, height error 0.56 mm); the link errors dominate (links 1.0 mm alone: 0.82 mm, zeros 0.1 deg alone: 0.16 mm), and neither the calibration box nor the poses' yaw and tilt change it"]
 fn sphere_square30_paper_traces_with_the_arm_errors_doubled() {
     // Camera-space manipulation absorbs the arm's geometric errors: with every link and zero
     // error of the seeded true arm twice as large, the traced shape still holds (issue 6).
+    // Without the local correction of the path (maneuver::refine) the trace error is 0.69 mm:
+    // the tool point's error changes with the wrist's configuration along the path by 0.35 mm,
+    // which one set of views cannot absorb.
     let mut scene = Scene::load("scenes/sphere_square30.toml").unwrap();
     let default_errors = arm_errors(&geoloop::cell::sim::true_geometry(&scene));
     scene.robot.link_error_mm *= 2.0;

@@ -301,7 +301,7 @@ pub fn calibrate<B: Cell>(
 }
 
 /// The identified markers of one camera at one pose: (marker in flange, pixel).
-type MarkerPixels = Vec<(Point3<f64>, Point2<f64>)>;
+pub(super) type MarkerPixels = Vec<(Point3<f64>, Point2<f64>)>;
 
 /// What one sample pose gave.
 struct Visit {
@@ -352,9 +352,24 @@ fn assign_by_prediction(
     camera: usize,
     markers: &[Point3<f64>],
 ) -> Option<MarkerPixels> {
+    assign_by_prediction_with(
+        &|p: &Point3<f64>| view.project(p),
+        &visit.base_from_flange,
+        &visit.blobs[camera],
+        markers,
+    )
+}
+
+/// [`assign_by_prediction`] for any projection of base-frame points to raw pixels.
+pub(super) fn assign_by_prediction_with(
+    project: &dyn Fn(&Point3<f64>) -> Point2<f64>,
+    base_from_flange: &Isometry3<f64>,
+    blobs: &[Point2<f64>],
+    markers: &[Point3<f64>],
+) -> Option<MarkerPixels> {
     let predicted: Vec<Point2<f64>> = markers
         .iter()
-        .map(|m| view.project(&(visit.base_from_flange * m)))
+        .map(|m| project(&(base_from_flange * m)))
         .collect();
     let mut spacing = f64::INFINITY;
     for (i, a) in predicted.iter().enumerate() {
@@ -362,7 +377,6 @@ fn assign_by_prediction(
             spacing = spacing.min((a - b).norm());
         }
     }
-    let blobs = &visit.blobs[camera];
     let out: MarkerPixels = markers
         .iter()
         .zip(&predicted)
@@ -379,7 +393,7 @@ fn assign_by_prediction(
 }
 
 /// One joint move, timed from the joint distance.
-fn move_to<B: Cell>(
+pub(super) fn move_to<B: Cell>(
     session: &mut CellSession<B, Active>,
     settings: &ManeuverSettings,
     from: &JointsRad,

@@ -10,6 +10,7 @@
 //! | [`fit`] | eq 6: one quadratic or a moving fit, chosen by leave-one-out accuracy |
 //! | [`start`] | start and direction pixels of camera 0 lifted onto the fit |
 //! | [`mapping`] | the CAD path mapped with the chosen strategy |
+//! | [`refine`] | the mapped path corrected from marker views at its own poses (local skewing) |
 //! | [`motion`] | tool poses, nominal IK, the joint trajectory with approach and retreat |
 //! | this file | [`run_maneuver`], [`ManeuverObserver`], [`ManeuverError`], [`ManeuverReport`] |
 //!
@@ -26,6 +27,7 @@ pub mod characterize;
 pub mod fit;
 pub mod mapping;
 pub mod motion;
+pub mod refine;
 pub mod settings;
 pub mod start;
 
@@ -62,6 +64,8 @@ pub enum Step {
     Start,
     /// The CAD path mapped onto the fit.
     Map,
+    /// The mapped path corrected from marker views at its own poses ([`refine`]).
+    Correct,
     /// Tool poses, IK, joint trajectory.
     Motion,
     /// The trajectory executed by the cell.
@@ -70,13 +74,14 @@ pub enum Step {
 
 impl Step {
     /// Every step, in order.
-    pub const ALL: [Step; 8] = [
+    pub const ALL: [Step; 9] = [
         Step::CaptureSpots,
         Step::Calibrate,
         Step::Locate,
         Step::Fit,
         Step::Start,
         Step::Map,
+        Step::Correct,
         Step::Motion,
         Step::Execute,
     ];
@@ -90,6 +95,7 @@ impl Step {
             Step::Fit => "fit",
             Step::Start => "start",
             Step::Map => "map",
+            Step::Correct => "correct",
             Step::Motion => "motion",
             Step::Execute => "execute",
         }
@@ -381,8 +387,23 @@ pub fn run_maneuver<B: Cell>(
         obs.mapped_path(&mapped);
         Ok(mapped)
     })?;
+    let tool_poses = match &settings.local_correction {
+        Some(correction) => clock.run(Step::Correct, |obs| {
+            refine::correct_path(
+                session,
+                settings,
+                correction,
+                &calibration.views,
+                &home_rad,
+                &mapped.tool_poses(),
+                obs,
+            )
+            .map(|corrected| corrected.tool_poses)
+        })?,
+        None => mapped.tool_poses(),
+    };
     let motion = clock.run(Step::Motion, |obs| {
-        let motion = motion::plan_path_motion(settings, &home_rad, &mapped.tool_poses())?;
+        let motion = motion::plan_path_motion(settings, &home_rad, &tool_poses)?;
         obs.trajectory(&motion);
         Ok(motion)
     })?;

@@ -116,6 +116,8 @@ pub struct ManeuverSettings {
     pub plan: PlanSettings,
     pub fit: FitChoice,
     pub motion: MotionSettings,
+    /// Local correction of the mapped path from marker views at its own poses (`None`: off).
+    pub local_correction: Option<super::refine::LocalCorrection>,
     /// Fewest located spots accepted (eq 6 has six coefficients).
     pub min_spots: usize,
     pub spot_detector: DetectorSettings,
@@ -224,6 +226,7 @@ impl ManeuverSettings {
             plan: PlanSettings::default(),
             fit: FitChoice::Auto { bandwidth_mm: 25.0 },
             motion: MotionSettings::default(),
+            local_correction: Some(super::refine::LocalCorrection::default()),
             min_spots: 6,
             // Cameras see the part at 40 to 50 degrees: round spots image as ellipses of
             // elongation up to about 2 (measured on the twin, tests/render_scene.rs).
