@@ -14,12 +14,20 @@ use nalgebra::{Isometry3, Point2, Point3, Translation3, Vector3};
 
 use crate::cell::{Active, Cell, CellSession, JointsRad};
 use crate::plan::ToolPose;
-use crate::vision::{BlobDetector, ViewParams, identify_markers, locate, locate_flattened};
+use crate::vision::{Blob, BlobDetector, ViewParams, identify_markers, locate, locate_flattened};
 
 use super::calibrate::{CameraView, assign_by_prediction_with, move_to};
 use super::motion::{solve_tool_pose, with_fixed_yaw};
 use super::settings::ManeuverSettings;
 use super::{ManeuverError, ManeuverObserver, Step};
+
+/// Largest elongation of a marker blob used (a whole one is round: 1.0 to 1.1 on the twin; a
+/// cut one 1.15 and more).
+pub const MAX_MARKER_ELONGATION: f64 = 1.12;
+
+/// Smallest area of a marker blob used, as a fraction of that marker's largest blob in that
+/// camera over the visits.
+pub const MIN_MARKER_AREA_FRACTION: f64 = 0.85;
 
 /// How the path is corrected locally.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -146,7 +154,9 @@ pub fn correct_path<B: Cell>(
         .map(|m| m.position_in_flange)
         .collect();
     let mut visited_s_mm = Vec::new();
-    let mut offsets = Vec::new();
+    // Per visit, per marker: located minus nominal, mm (None: not located in every camera).
+    let mut marker_offsets: Vec<Vec<Option<Vector3<f64>>>> = Vec::new();
+    let mut observed: Vec<(usize, Isometry3<f64>, Vec<Vec<Option<Blob>>>)> = Vec::new();
     let mut current = session
         .read_joints()
         .map_err(ManeuverError::cell("local correction: read joints"))?;
@@ -162,8 +172,8 @@ pub fn correct_path<B: Cell>(
             .read_joints()
             .map_err(ManeuverError::cell("local correction: read joints"))?;
         let base_from_flange = settings.arm.base_from_flange(&current);
-        // Per camera, the pixel of each marker (None: not found there).
-        let mut marker_pixels: Vec<Vec<Option<Point2<f64>>>> = Vec::with_capacity(views.len());
+        // Per camera, the blob of each marker (None: not found there).
+        let mut marker_blobs: Vec<Vec<Option<Blob>>> = Vec::with_capacity(views.len());
         for (camera, view) in views.iter().enumerate() {
             let frame = session
                 .capture(camera)
@@ -198,35 +208,21 @@ pub fn correct_path<B: Cell>(
                 })
             })
             .unwrap_or_default();
-            marker_pixels.push(
+            marker_blobs.push(
                 markers
                     .iter()
                     .map(|m| {
-                        assigned
+                        let (_, pixel) = assigned.iter().find(|(a, _)| (a - m).norm() < 1e-9)?;
+                        detection
+                            .blobs
                             .iter()
-                            .find(|(a, _)| (a - m).norm() < 1e-9)
-                            .map(|(_, p)| *p)
+                            .find(|b| (b.centroid_px - pixel).norm() < 1e-9)
+                            .copied()
                     })
                     .collect(),
             );
         }
-        let mut sum = Vector3::zeros();
-        let mut count = 0usize;
-        for (k, marker) in markers.iter().enumerate() {
-            let pixels: Option<Vec<Point2<f64>>> = marker_pixels
-                .iter()
-                .map(|per_marker| per_marker[k])
-                .collect();
-            let Some(pixels) = pixels else { continue };
-            if let Some(located) = locate_marker(views, &pixels, settings) {
-                sum += located - (base_from_flange * marker).coords;
-                count += 1;
-            }
-        }
-        if count >= 2 {
-            visited_s_mm.push(s_mm[index]);
-            offsets.push(sum / count as f64);
-        }
+        observed.push((index, base_from_flange, marker_blobs));
         observer.progress(Step::Correct, n + 1, targets.len());
     }
     move_to(
@@ -236,6 +232,47 @@ pub fn correct_path<B: Cell>(
         home_rad,
         "local correction: return home",
     )?;
+    // A marker partly hidden (by the torch or the part) gives a cut, elongated, smaller blob
+    // whose centroid is off: only whole blobs are used.
+    let cameras = views.len();
+    let mut largest_px = vec![vec![0u32; markers.len()]; cameras];
+    for (_, _, blobs) in &observed {
+        for (camera, per_marker) in blobs.iter().enumerate() {
+            for (k, blob) in per_marker.iter().enumerate() {
+                if let Some(blob) = blob {
+                    largest_px[camera][k] = largest_px[camera][k].max(blob.area_px);
+                }
+            }
+        }
+    }
+    let whole = |camera: usize, k: usize, blob: &Blob| {
+        blob.elongation <= MAX_MARKER_ELONGATION
+            && f64::from(blob.area_px)
+                >= MIN_MARKER_AREA_FRACTION * f64::from(largest_px[camera][k])
+    };
+    for (index, base_from_flange, blobs) in &observed {
+        let mut per_marker = vec![None; markers.len()];
+        for (k, marker) in markers.iter().enumerate() {
+            let pixels: Option<Vec<Point2<f64>>> = blobs
+                .iter()
+                .enumerate()
+                .map(|(camera, per_marker)| {
+                    per_marker[k]
+                        .filter(|blob| whole(camera, k, blob))
+                        .map(|blob| blob.centroid_px)
+                })
+                .collect();
+            let Some(pixels) = pixels else { continue };
+            if let Some(located) = locate_marker(views, &pixels, settings) {
+                per_marker[k] = Some(located - (base_from_flange * marker).coords);
+            }
+        }
+        if per_marker.iter().flatten().count() >= 2 {
+            visited_s_mm.push(s_mm[*index]);
+            marker_offsets.push(per_marker);
+        }
+    }
+    let offsets = visit_offsets(&marker_offsets, markers.len());
     let corrected = tool_poses
         .iter()
         .zip(&s_mm)
@@ -254,6 +291,45 @@ pub fn correct_path<B: Cell>(
         offsets_in_base: offsets,
         tool_poses: corrected,
     })
+}
+
+/// Each visit's offset from its markers' offsets `d[v][k] = b[k] + c[v]`: `b` a bias of each
+/// marker (the views' own error at that marker, the same at every visit, mean zero over the
+/// markers) and `c` the visit's offset, by alternating least squares. Separating the biases
+/// keeps a visit that sees a different subset of markers (one hidden by the torch) from
+/// jumping by the difference of their biases.
+fn visit_offsets(offsets: &[Vec<Option<Vector3<f64>>>], markers: usize) -> Vec<Vector3<f64>> {
+    let mut bias = vec![Vector3::zeros(); markers];
+    let mut visit = vec![Vector3::zeros(); offsets.len()];
+    for _ in 0..50 {
+        for (c, row) in visit.iter_mut().zip(offsets) {
+            let (sum, n) = row
+                .iter()
+                .zip(&bias)
+                .filter_map(|(d, b)| d.map(|d| d - b))
+                .fold((Vector3::zeros(), 0usize), |(s, n), d| (s + d, n + 1));
+            *c = sum / n.max(1) as f64;
+        }
+        for (k, b) in bias.iter_mut().enumerate() {
+            let (sum, n) = offsets
+                .iter()
+                .zip(&visit)
+                .filter_map(|(row, c)| row[k].map(|d| d - c))
+                .fold((Vector3::zeros(), 0usize), |(s, n), d| (s + d, n + 1));
+            *b = sum / n.max(1) as f64;
+        }
+        let seen: Vec<usize> = (0..markers)
+            .filter(|&k| offsets.iter().any(|row| row[k].is_some()))
+            .collect();
+        let mean = seen.iter().map(|&k| bias[k]).sum::<Vector3<f64>>() / seen.len().max(1) as f64;
+        for &k in &seen {
+            bias[k] -= mean;
+        }
+        for c in visit.iter_mut() {
+            *c += mean;
+        }
+    }
+    visit
 }
 
 /// A marker located by eq 3 from its pixel in every camera (`None`: eq 3 failed).
