@@ -27,7 +27,7 @@ pub const MAX_MARKER_ELONGATION: f64 = 1.12;
 
 /// Smallest area of a marker blob used, as a fraction of that marker's largest blob in that
 /// camera over the visits.
-pub const MIN_MARKER_AREA_FRACTION: f64 = 0.85;
+pub const MIN_MARKER_AREA_FRACTION: f64 = 0.7;
 
 /// How the path is corrected locally.
 #[derive(Debug, Clone, Copy, PartialEq)]
