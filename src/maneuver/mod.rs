@@ -389,6 +389,9 @@ pub fn run_maneuver<B: Cell>(
     })?;
     let tool_poses = match &settings.local_correction {
         Some(correction) => clock.run(Step::Correct, |obs| {
+            // The uncorrected path planned first: an unreachable pose is refused before the
+            // arm moves for the correction.
+            motion::plan_path_motion(settings, &home_rad, &mapped.tool_poses())?;
             refine::correct_path(
                 session,
                 settings,
