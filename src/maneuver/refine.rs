@@ -29,6 +29,10 @@ pub const MAX_MARKER_ELONGATION: f64 = 1.12;
 /// camera over the visits.
 pub const MIN_MARKER_AREA_FRACTION: f64 = 0.7;
 
+/// One visit: the path index, the nominal flange pose of the joints read back, and per camera
+/// the blob of each marker (None: not found there).
+type Observed = (usize, Isometry3<f64>, Vec<Vec<Option<Blob>>>);
+
 /// How the path is corrected locally.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LocalCorrection {
@@ -156,7 +160,7 @@ pub fn correct_path<B: Cell>(
     let mut visited_s_mm = Vec::new();
     // Per visit, per marker: located minus nominal, mm (None: not located in every camera).
     let mut marker_offsets: Vec<Vec<Option<Vector3<f64>>>> = Vec::new();
-    let mut observed: Vec<(usize, Isometry3<f64>, Vec<Vec<Option<Blob>>>)> = Vec::new();
+    let mut observed: Vec<Observed> = Vec::new();
     let mut current = session
         .read_joints()
         .map_err(ManeuverError::cell("local correction: read joints"))?;
