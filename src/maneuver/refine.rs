@@ -1,0 +1,383 @@
+//! Local correction of the path (camera-space manipulation's "skewing" towards the maneuver's
+//! own configurations; the paper's eq 1, 2 views, its ref. [6]). One set of views per camera
+//! absorbs one average map between the nominal kinematics and camera space, but the arm's
+//! geometric errors move the tool point by amounts that change with the wrist's configuration
+//! along the path (on the twin, 0.35 mm over the 30 mm square with the errors doubled). So,
+//! after the mapping, the arm visits poses of the mapped path lifted a few mm off the surface,
+//! process off; the cameras see the markers; each marker is located by eq 3 with the calibrated
+//! views, and its offset from the nominal forward kinematics of the joints read back is the
+//! local error the views did not absorb. Every path pose is shifted by the negative of the
+//! offset interpolated along the path (arc length, nominal only), so that the tool point lands
+//! where camera space puts the path. Only images and the nominal kinematics are used.
+
+use nalgebra::{Isometry3, Point2, Point3, Translation3, Vector3};
+
+use crate::cell::{Active, Cell, CellSession, JointsRad};
+use crate::plan::ToolPose;
+use crate::vision::{Blob, BlobDetector, ViewParams, identify_markers, locate, locate_flattened};
+
+use super::calibrate::{CameraView, assign_by_prediction_with, move_to};
+use super::motion::{solve_tool_pose, with_fixed_yaw};
+use super::settings::ManeuverSettings;
+use super::{ManeuverError, ManeuverObserver, Step};
+
+/// Largest elongation of a marker blob used (a whole one is round: 1.0 to 1.1 on the twin; a
+/// cut one 1.15 and more).
+pub const MAX_MARKER_ELONGATION: f64 = 1.12;
+
+/// Smallest area of a marker blob used, as a fraction of that marker's largest blob in that
+/// camera over the visits.
+pub const MIN_MARKER_AREA_FRACTION: f64 = 0.7;
+
+/// One visit: the path index, the nominal flange pose of the joints read back, and per camera
+/// the blob of each marker (None: not found there).
+type Observed = (usize, Isometry3<f64>, Vec<Vec<Option<Blob>>>);
+
+/// How the path is corrected locally.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalCorrection {
+    /// Arc length between the visited path poses, mm (the first and last are always visited).
+    pub spacing_mm: f64,
+    /// Height of the visited poses above the path, along the tool axis, mm.
+    pub lift_mm: f64,
+}
+
+impl Default for LocalCorrection {
+    fn default() -> Self {
+        Self {
+            spacing_mm: 5.0,
+            lift_mm: 3.0,
+        }
+    }
+}
+
+/// The offsets measured at the visited poses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathCorrection {
+    /// Arc length of each visited pose along the path, mm.
+    pub visited_s_mm: Vec<f64>,
+    /// Marker offset (camera space located minus nominal FK), base frame, mm, per visit.
+    pub offsets_in_base: Vec<Vector3<f64>>,
+    /// The corrected tool poses (same order as the input).
+    pub tool_poses: Vec<ToolPose>,
+}
+
+/// The pose `height_mm` above `pose` along its tool axis (tool z points into the surface).
+fn raised(pose: &Isometry3<f64>, height_mm: f64) -> Isometry3<f64> {
+    let up = pose.rotation * -Vector3::z();
+    Isometry3::from_parts(
+        Translation3::from(pose.translation.vector + up * height_mm),
+        pose.rotation,
+    )
+}
+
+/// Offset at arc length `s_mm`, linear between the visits (held beyond the ends).
+fn interpolate(visited_s_mm: &[f64], offsets: &[Vector3<f64>], s_mm: f64) -> Vector3<f64> {
+    match visited_s_mm.iter().position(|&v| v >= s_mm) {
+        None => offsets.last().copied().unwrap_or_else(Vector3::zeros),
+        Some(0) => offsets[0],
+        Some(k) => {
+            let (s0, s1) = (visited_s_mm[k - 1], visited_s_mm[k]);
+            let t = if s1 > s0 {
+                (s_mm - s0) / (s1 - s0)
+            } else {
+                1.0
+            };
+            offsets[k - 1] * (1.0 - t) + offsets[k] * t
+        }
+    }
+}
+
+/// Visit poses of the path, measure the markers' local offsets, return home, and shift every
+/// tool pose by the negative interpolated offset. Poses where fewer than two markers are
+/// located give no offset; with none at all the path is returned unchanged.
+pub fn correct_path<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    correction: &LocalCorrection,
+    views: &[CameraView],
+    home_rad: &JointsRad,
+    tool_poses: &[ToolPose],
+    observer: &mut dyn ManeuverObserver,
+) -> Result<PathCorrection, ManeuverError> {
+    let mut s_mm = Vec::with_capacity(tool_poses.len());
+    let mut total = 0.0;
+    for (index, pose) in tool_poses.iter().enumerate() {
+        if index > 0 {
+            total += (pose.base_from_tcp.translation.vector
+                - tool_poses[index - 1].base_from_tcp.translation.vector)
+                .norm();
+        }
+        s_mm.push(total);
+    }
+    let mut chosen: Vec<usize> = Vec::new();
+    let spacing = correction.spacing_mm.max(0.1);
+    for (index, &s) in s_mm.iter().enumerate() {
+        let next = chosen.last().map_or(0.0, |&k| s_mm[k] + spacing);
+        if chosen.is_empty() || s >= next {
+            chosen.push(index);
+        }
+    }
+    if let (Some(&last), Some(_)) = (chosen.last(), tool_poses.last())
+        && last + 1 < tool_poses.len()
+    {
+        chosen.push(tool_poses.len() - 1);
+    }
+    // The visited poses as the path will be executed (fixed yaw), lifted; all solved first.
+    let executed = if settings.motion.fixed_tool_yaw {
+        with_fixed_yaw(tool_poses)
+    } else {
+        tool_poses.to_vec()
+    };
+    let mut targets = Vec::with_capacity(chosen.len());
+    let mut previous = *home_rad;
+    for (n, &index) in chosen.iter().enumerate() {
+        let pose = raised(&executed[index].base_from_tcp, correction.lift_mm);
+        let joints = solve_tool_pose(
+            &settings.arm,
+            &settings.tool,
+            &settings.limits,
+            &pose,
+            &previous,
+            || format!("local correction pose {} of {}", n + 1, chosen.len()),
+        )?;
+        targets.push(joints);
+        previous = joints;
+    }
+    let detector = BlobDetector::new(settings.marker_detector.clone()).map_err(|source| {
+        ManeuverError::Detection {
+            step: "local correction",
+            camera: 0,
+            source,
+        }
+    })?;
+    let markers: Vec<Point3<f64>> = settings
+        .marker_layout
+        .markers()
+        .iter()
+        .map(|m| m.position_in_flange)
+        .collect();
+    let mut visited_s_mm = Vec::new();
+    // Per visit, per marker: located minus nominal, mm (None: not located in every camera).
+    let mut marker_offsets: Vec<Vec<Option<Vector3<f64>>>> = Vec::new();
+    let mut observed: Vec<Observed> = Vec::new();
+    let mut current = session
+        .read_joints()
+        .map_err(ManeuverError::cell("local correction: read joints"))?;
+    for (n, (target, &index)) in targets.iter().zip(&chosen).enumerate() {
+        move_to(
+            session,
+            settings,
+            &current,
+            target,
+            "local correction: move",
+        )?;
+        current = session
+            .read_joints()
+            .map_err(ManeuverError::cell("local correction: read joints"))?;
+        let base_from_flange = settings.arm.base_from_flange(&current);
+        // Per camera, the blob of each marker (None: not found there).
+        let mut marker_blobs: Vec<Vec<Option<Blob>>> = Vec::with_capacity(views.len());
+        for (camera, view) in views.iter().enumerate() {
+            let frame = session
+                .capture(camera)
+                .map_err(ManeuverError::cell("local correction: capture"))?;
+            let detection = detector
+                .detect(&frame)
+                .map_err(|source| ManeuverError::Detection {
+                    step: "local correction",
+                    camera,
+                    source,
+                })?;
+            let blobs: Vec<Point2<f64>> = detection.blobs.iter().map(|b| b.centroid_px).collect();
+            let assigned = assign_by_prediction_with(
+                &|p: &Point3<f64>| view.project(p),
+                &base_from_flange,
+                &blobs,
+                &markers,
+            )
+            .or_else(|| {
+                identify_markers(
+                    &settings.marker_layout,
+                    &detection.blobs,
+                    &settings.identification,
+                )
+                .ok()
+                .map(|found| {
+                    found
+                        .observations
+                        .iter()
+                        .map(|o| (o.marker_in_flange, o.pixel_px))
+                        .collect()
+                })
+            })
+            .unwrap_or_default();
+            marker_blobs.push(
+                markers
+                    .iter()
+                    .map(|m| {
+                        let (_, pixel) = assigned.iter().find(|(a, _)| (a - m).norm() < 1e-9)?;
+                        detection
+                            .blobs
+                            .iter()
+                            .find(|b| (b.centroid_px - pixel).norm() < 1e-9)
+                            .copied()
+                    })
+                    .collect(),
+            );
+        }
+        observed.push((index, base_from_flange, marker_blobs));
+        observer.progress(Step::Correct, n + 1, targets.len());
+    }
+    move_to(
+        session,
+        settings,
+        &current,
+        home_rad,
+        "local correction: return home",
+    )?;
+    // A marker partly hidden (by the torch or the part) gives a cut, elongated, smaller blob
+    // whose centroid is off: only whole blobs are used.
+    let cameras = views.len();
+    let mut largest_px = vec![vec![0u32; markers.len()]; cameras];
+    for (_, _, blobs) in &observed {
+        for (camera, per_marker) in blobs.iter().enumerate() {
+            for (k, blob) in per_marker.iter().enumerate() {
+                if let Some(blob) = blob {
+                    largest_px[camera][k] = largest_px[camera][k].max(blob.area_px);
+                }
+            }
+        }
+    }
+    let whole = |camera: usize, k: usize, blob: &Blob| {
+        blob.elongation <= MAX_MARKER_ELONGATION
+            && f64::from(blob.area_px)
+                >= MIN_MARKER_AREA_FRACTION * f64::from(largest_px[camera][k])
+    };
+    for (index, base_from_flange, blobs) in &observed {
+        let mut per_marker = vec![None; markers.len()];
+        for (k, marker) in markers.iter().enumerate() {
+            let pixels: Option<Vec<Point2<f64>>> = blobs
+                .iter()
+                .enumerate()
+                .map(|(camera, per_marker)| {
+                    per_marker[k]
+                        .filter(|blob| whole(camera, k, blob))
+                        .map(|blob| blob.centroid_px)
+                })
+                .collect();
+            let Some(pixels) = pixels else { continue };
+            if let Some(located) = locate_marker(views, &pixels, settings) {
+                per_marker[k] = Some(located - (base_from_flange * marker).coords);
+            }
+        }
+        if per_marker.iter().flatten().count() >= 2 {
+            visited_s_mm.push(s_mm[*index]);
+            marker_offsets.push(per_marker);
+        }
+    }
+    let offsets = visit_offsets(&marker_offsets, markers.len());
+    let corrected = tool_poses
+        .iter()
+        .zip(&s_mm)
+        .map(|(pose, &s)| {
+            if offsets.is_empty() {
+                return *pose;
+            }
+            let offset = interpolate(&visited_s_mm, &offsets, s);
+            let mut out = *pose;
+            out.base_from_tcp.translation.vector -= offset;
+            out
+        })
+        .collect();
+    Ok(PathCorrection {
+        visited_s_mm,
+        offsets_in_base: offsets,
+        tool_poses: corrected,
+    })
+}
+
+/// Each visit's offset from its markers' offsets `d[v][k] = b[k] + c[v]`: `b` a bias of each
+/// marker (the views' own error at that marker, the same at every visit, mean zero over the
+/// markers) and `c` the visit's offset, by alternating least squares. Separating the biases
+/// keeps a visit that sees a different subset of markers (one hidden by the torch) from
+/// jumping by the difference of their biases.
+fn visit_offsets(offsets: &[Vec<Option<Vector3<f64>>>], markers: usize) -> Vec<Vector3<f64>> {
+    let mut bias = vec![Vector3::zeros(); markers];
+    let mut visit = vec![Vector3::zeros(); offsets.len()];
+    for _ in 0..50 {
+        for (c, row) in visit.iter_mut().zip(offsets) {
+            let (sum, n) = row
+                .iter()
+                .zip(&bias)
+                .filter_map(|(d, b)| d.map(|d| d - b))
+                .fold((Vector3::zeros(), 0usize), |(s, n), d| (s + d, n + 1));
+            *c = sum / n.max(1) as f64;
+        }
+        for (k, b) in bias.iter_mut().enumerate() {
+            let (sum, n) = offsets
+                .iter()
+                .zip(&visit)
+                .filter_map(|(row, c)| row[k].map(|d| d - c))
+                .fold((Vector3::zeros(), 0usize), |(s, n), d| (s + d, n + 1));
+            *b = sum / n.max(1) as f64;
+        }
+        let seen: Vec<usize> = (0..markers)
+            .filter(|&k| offsets.iter().any(|row| row[k].is_some()))
+            .collect();
+        let mean = seen.iter().map(|&k| bias[k]).sum::<Vector3<f64>>() / seen.len().max(1) as f64;
+        for &k in &seen {
+            bias[k] -= mean;
+        }
+        for c in visit.iter_mut() {
+            *c += mean;
+        }
+    }
+    visit
+}
+
+/// A marker located by eq 3 from its pixel in every camera (`None`: eq 3 failed).
+fn locate_marker(
+    views: &[CameraView],
+    pixels: &[Point2<f64>],
+    settings: &ManeuverSettings,
+) -> Option<Vector3<f64>> {
+    let flattened: Option<Vec<_>> = views
+        .iter()
+        .map(|view| match view {
+            CameraView::Flattened(view) => Some(*view),
+            CameraView::Orthographic(_) => None,
+        })
+        .collect();
+    let point = match flattened {
+        Some(flat) => {
+            locate_flattened(&flat, pixels, &settings.flattening)
+                .ok()?
+                .point_in_base
+        }
+        None => {
+            let params: Vec<ViewParams> = views.iter().map(|v| *v.params()).collect();
+            locate(&params, pixels).ok()?.point_in_base
+        }
+    };
+    Some(point.coords)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interpolation_is_linear_between_visits_and_held_beyond() {
+        let s = [0.0, 10.0, 20.0];
+        let o = [
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(1.0, 0.0, 0.0),
+            Vector3::new(1.0, 2.0, 0.0),
+        ];
+        assert!((interpolate(&s, &o, 5.0) - Vector3::new(0.5, 0.0, 0.0)).norm() < 1e-12);
+        assert!((interpolate(&s, &o, 15.0) - Vector3::new(1.0, 1.0, 0.0)).norm() < 1e-12);
+        assert!((interpolate(&s, &o, 30.0) - o[2]).norm() < 1e-12);
+        assert!((interpolate(&s, &o, -1.0) - o[0]).norm() < 1e-12);
+    }
+}
