@@ -238,7 +238,10 @@ fn run_with_the_path_caught(
 ) {
     let cell = SimCell::load(SCENE).unwrap();
     let home = cell.true_joints();
-    let settings = ManeuverSettings::from_scene(cell.scene(), Strategy::Paper).unwrap();
+    let mut settings = ManeuverSettings::from_scene(cell.scene(), Strategy::Paper).unwrap();
+    // Without the local correction's visits, the path's first motion follows the calibration's
+    // directly (with them, a refusal there is caught the same way, by the correction's move).
+    settings.local_correction = None;
     cell.inject_fault(InjectedFault {
         packet: "FRC_JointMotionJRep".into(),
         skip: CALIBRATION_POSES + 1,
