@@ -37,7 +37,7 @@ use rand_chacha::ChaCha8Rng;
 use super::rmi_link::{RmiLink, check_joint_limits};
 use super::{Cell, CellDescription, CellError, ExecutionReport, Frame, JointTrajectory, JointsRad};
 use crate::rmi::{ClientConfig, Term};
-use crate::robot::{ArmGeometry, JointLimits, Marker, Tool};
+use crate::robot::{ArmGeometry, JointLimits, Tool};
 use crate::scene::{Scene, SceneError};
 use crate::sim::arm::{ArmError, ArmModel, SharedSimArm, SimArm, SimArmConfig, TcpSample};
 use crate::sim::controller::{
@@ -194,22 +194,7 @@ struct Uploaded {
 /// The tool of the scene as the robot module describes it: the tool point frame (z along the
 /// tool axis, the flange's orientation) and the markers, in the flange frame.
 pub fn tool_from_scene(scene: &Scene) -> Tool {
-    Tool {
-        flange_from_tcp: Isometry3::from_parts(
-            Translation3::from(scene.tool.tcp_in_flange),
-            UnitQuaternion::identity(),
-        ),
-        markers: scene
-            .tool
-            .markers
-            .iter()
-            .map(|m| Marker {
-                id: m.id,
-                position_in_flange_mm: m.position_in_flange,
-                radius_mm: m.radius_mm,
-            })
-            .collect(),
-    }
+    scene.tool.tool()
 }
 
 /// The twin's true arm geometry for a scene: the nominal ArcMate 100iB with the scene's seeded

@@ -5,11 +5,11 @@
 //! flattening correction of the orthographic model of eq 1, 2), the calibration work region and
 //! the strategy. Never the workpiece pose, the camera poses or the true arm.
 
-use nalgebra::{Isometry3, Point2, Point3, Translation3, Vector3};
+use nalgebra::{Point2, Point3, Vector3};
 
 use crate::cad::CadPath;
 use crate::plan::{PlanSettings, Strategy};
-use crate::robot::{ArmGeometry, JointLimits, Marker, Tool};
+use crate::robot::{ArmGeometry, JointLimits, Tool};
 use crate::scene::Scene;
 use crate::vision::{
     CameraRegion, DetectorSettings, FlatteningOptions, IdentificationSettings, Intrinsics,
@@ -150,22 +150,7 @@ impl ManeuverSettings {
         let Some(cal) = &scene.calibration else {
             return Err(ManeuverError::NoCalibrationRegion { scene: name });
         };
-        let tool = Tool {
-            flange_from_tcp: Isometry3::from_parts(
-                Translation3::from(scene.tool.tcp_in_flange),
-                nalgebra::UnitQuaternion::identity(),
-            ),
-            markers: scene
-                .tool
-                .markers
-                .iter()
-                .map(|m| Marker {
-                    id: m.id,
-                    position_in_flange_mm: m.position_in_flange,
-                    radius_mm: m.radius_mm,
-                })
-                .collect(),
-        };
+        let tool = scene.tool.tool();
         let marker_layout = MarkerLayout::new(
             scene
                 .tool

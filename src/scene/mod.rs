@@ -158,6 +158,29 @@ pub struct ToolSpec {
     pub markers: Vec<MarkerSpec>,
 }
 
+impl ToolSpec {
+    /// The robot's tool: the TCP offset from the flange (the tool axis along the flange's +z,
+    /// the flange's orientation) and the markers, in the flange frame.
+    pub fn tool(&self) -> crate::robot::Tool {
+        crate::robot::Tool {
+            flange_from_tcp: Isometry3::translation(
+                self.tcp_in_flange.x,
+                self.tcp_in_flange.y,
+                self.tcp_in_flange.z,
+            ),
+            markers: self
+                .markers
+                .iter()
+                .map(|m| crate::robot::Marker {
+                    id: m.id,
+                    position_in_flange_mm: m.position_in_flange,
+                    radius_mm: m.radius_mm,
+                })
+                .collect(),
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct StartSpec {
     /// Camera 0 pixels (u right, v down; pixel (0,0) covers [0,1)x[0,1)).

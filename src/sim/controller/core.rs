@@ -1008,9 +1008,8 @@ impl ControllerCore {
             elapsed_s: 0.0,
             segment,
         });
-        match &front.plan {
-            Plan::Joint { target, .. } if running.segment.is_some() => {
-                let (from, duration_s) = running.segment.unwrap_or((current, TICK_S));
+        match (&front.plan, running.segment) {
+            (Plan::Joint { target, .. }, Some((from, duration_s))) => {
                 let u = (running.elapsed_s / duration_s).clamp(0.0, 1.0);
                 let rate = override_scale * self.feed;
                 let position = [0, 1, 2, 3, 4, 5].map(|k| from[k] + (target[k] - from[k]) * u);
@@ -1022,23 +1021,26 @@ impl ControllerCore {
                 self.drive.track(&position, &velocity);
                 running.elapsed_s += dt * rate;
             }
-            Plan::Joint { target, speed } => {
+            (Plan::Joint { target, speed }, None) => {
                 if !running.started {
                     let speeds =
                         synchronized_speeds(&self.config, override_scale, &current, target, *speed);
                     self.drive.command(target, &speeds);
                 }
             }
-            Plan::Path {
-                waypoints,
-                duration_s,
-            } => {
+            (
+                Plan::Path {
+                    waypoints,
+                    duration_s,
+                },
+                _,
+            ) => {
                 let (position, velocity) = path_setpoint(waypoints, *duration_s, running.elapsed_s);
                 let rate = override_scale * self.feed;
                 self.drive.track(&position, &velocity.map(|v| v * rate));
                 running.elapsed_s += dt * rate;
             }
-            Plan::Wait { .. } => running.elapsed_s += dt,
+            (Plan::Wait { .. }, _) => running.elapsed_s += dt,
         }
         running.started = true;
     }
