@@ -36,4 +36,5 @@ pub mod robot;
 pub mod scene;
 pub mod sim;
 pub mod surface;
+pub mod sweep;
 pub mod vision;

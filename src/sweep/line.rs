@@ -1,0 +1,118 @@
+//! One line of a sweep's results file (JSON Lines): what one run drew, what it measured, or
+//! why it failed. `geoloop sweep` appends one per finished run; `geoloop report` reads them.
+//!
+//! A line names its sweep ([`SweepKey`]: seed, scenes, varied perturbations, strategies), so a
+//! results file of another sweep is refused on resume, and its place in the sweep
+//! ([`SweepLine::index`]), so shards concatenate to the unsharded sweep when sorted by it.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+/// The identity of a sweep: runs with the same key belong to the same sweep.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepKey {
+    /// The sweep's seed (`--seed`); each draw's own seed derives from it.
+    pub seed: u64,
+    /// The scene files, as given on the command line, in order.
+    pub scenes: Vec<String>,
+    /// The perturbations varied (`--vary`), in canonical order.
+    pub vary: Vec<String>,
+    /// The strategies run on each draw, in order.
+    pub strategies: Vec<String>,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunStatus {
+    /// The maneuver ran and was evaluated: `metrics` holds the figures.
+    Ok,
+    /// The run failed: `error` says where and why.
+    Failed,
+}
+
+/// Why a run failed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunFailure {
+    /// The maneuver step that failed (`calibrate`, `capture_spots`, ...), when known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub step: Option<String>,
+    /// The error and its causes, one line.
+    pub message: String,
+}
+
+/// The figures of one evaluated run: the same keys as `geoloop run --json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunMetrics {
+    /// Distance between where the executed path starts and ends, mm.
+    pub closure_gap_mm: f64,
+    /// Largest distance between the executed path and the ideal one on the exact surface, mm
+    /// (`None` where the workpiece has no exact model).
+    pub trace_error_mm: Option<f64>,
+    /// Executed side length minus the CAD length, per side, mm.
+    pub side_errors_mm: Vec<f64>,
+    /// Executed turn minus the CAD turn, per vertex, degrees.
+    pub turn_errors_deg: Vec<f64>,
+    /// Largest angle between the tool axis and the true surface normal, degrees.
+    pub max_orientation_error_deg: f64,
+    /// Largest tool height error above the true surface, mm.
+    pub max_height_error_mm: f64,
+    /// Executed start against the start pixel's true point, mm.
+    pub start_error_mm: Option<f64>,
+    /// Spots the surface fit used.
+    pub spots_used: usize,
+    /// View-estimation RMS residual per camera, px.
+    pub view_rms_px: Vec<f64>,
+    /// The surface model's kind.
+    pub fit: String,
+    /// RMS residual of the surface fit, mm.
+    pub fit_rms_mm: f64,
+}
+
+/// One finished run of a sweep.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepLine {
+    /// The sweep this run belongs to.
+    pub sweep: SweepKey,
+    /// The run's place in the sweep's order (scene-major, then draw, then strategy): shards
+    /// sorted by it give the unsharded sweep.
+    pub index: usize,
+    /// The scene file.
+    pub scene: String,
+    /// The draw (0 .. `--runs`): runs of one draw share its perturbations across strategies.
+    pub draw: usize,
+    /// The strategy.
+    pub strategy: String,
+    /// The run's own seed: `geoloop run SCENE --seed SEED --vary ...` reproduces this line.
+    pub seed: u64,
+    /// What was drawn: every value applied to the twin, by perturbation.
+    pub perturbation: BTreeMap<String, serde_json::Value>,
+    /// One size per drawn quantity, for plots against it (keys carry their unit:
+    /// `placement_mm`, `cameras_deg`, `start_px`, ...).
+    pub perturbation_sizes: BTreeMap<String, f64>,
+    /// Total length of the CAD path, mm.
+    pub path_length_mm: f64,
+    /// How the run ended.
+    pub status: RunStatus,
+    /// The figures (when `status` is ok).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub metrics: Option<RunMetrics>,
+    /// Simulated robot time of the whole maneuver, s (when it ran to the end).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cycle_s: Option<f64>,
+    /// Why it failed (when `status` is failed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<RunFailure>,
+}
+
+impl SweepLine {
+    /// The run's identity within its sweep: (scene, draw, strategy).
+    pub fn run_key(&self) -> (String, usize, String) {
+        (self.scene.clone(), self.draw, self.strategy.clone())
+    }
+}
