@@ -19,6 +19,7 @@
 //! | arm kinematics | [`robot`] |
 //! | the whole maneuver over a cell, steps and timings | [`maneuver`] |
 //! | recordings | [`record`] |
+//! | sweep results files, their summary and plots | [`sweep`], [`report`] |
 //!
 //! Units: millimetres and radians in code; frames are named in identifiers
 //! (`spot_in_base`, `base_from_tcp`). The planning modules (`cad`, `vision`, `surface`,
@@ -31,6 +32,7 @@ pub mod geodesic;
 pub mod maneuver;
 pub mod plan;
 pub mod record;
+pub mod report;
 pub mod rmi;
 pub mod robot;
 pub mod scene;

@@ -182,7 +182,7 @@ impl std::fmt::Debug for FanucCell {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("FanucCell")
             .field("name", &self.name)
-            .field("controller", &self.link.startup_addr())
+            .field("controller", &self.link.controller())
             .field("cameras", &self.cameras.len())
             .field("laser_dout", &self.laser_dout)
             .finish()

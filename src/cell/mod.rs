@@ -127,6 +127,12 @@ pub trait Cell {
     fn execute(&mut self, trajectory: &JointTrajectory) -> Result<ExecutionReport, CellError>;
     /// Stop any motion now.
     fn stop(&mut self) -> Result<(), CellError>;
+
+    /// The cell's robot clock, s, where it keeps one: the twin's simulated controller time.
+    /// `None` (the default, a real cell): robot time is wall time.
+    fn robot_time_s(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// Lifecycle state: connected, states readable, commands refused (by the type system).
@@ -226,6 +232,11 @@ impl<B: Cell, S> CellSession<B, S> {
     /// Read the joints, radians.
     pub fn read_joints(&mut self) -> Result<JointsRad, CellError> {
         self.backend.read_joints()
+    }
+
+    /// The cell's robot clock, s (see [`Cell::robot_time_s`]).
+    pub fn robot_time_s(&self) -> Option<f64> {
+        self.backend.robot_time_s()
     }
 
     /// The backend, for what only it offers (the twin's ground truth, in tests and the evaluator).

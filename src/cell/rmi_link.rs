@@ -9,7 +9,8 @@ use std::net::SocketAddr;
 
 use super::{CellError, ExecutionReport, JointTrajectory, JointsRad};
 use crate::rmi::{
-    ClientConfig, Instruction, JointAngle, RmiClient, RmiError, SpeedType, Term, TermType,
+    ClientConfig, Instruction, JointAngle, RmiClient, RmiConnector, RmiError, SpeedType, Term,
+    TermType,
 };
 use crate::robot::JointLimits;
 
@@ -65,7 +66,7 @@ pub fn check_joint_limits(
 /// One RMI session through the cell lifecycle.
 #[derive(Debug)]
 pub struct RmiLink {
-    startup_addr: SocketAddr,
+    connector: Box<dyn RmiConnector>,
     config: ClientConfig,
     client: Option<RmiClient>,
     /// Blending between streamed waypoints (the last is always FINE).
@@ -78,8 +79,14 @@ pub struct RmiLink {
 impl RmiLink {
     /// A link to the controller whose startup port is `startup_addr`; nothing is opened yet.
     pub fn new(startup_addr: SocketAddr, config: ClientConfig) -> Self {
+        Self::with_connector(Box::new(startup_addr), config)
+    }
+
+    /// A link that opens its session through `connector` (the in-process twin's lock-step
+    /// controller, or a controller's TCP address); nothing is opened yet.
+    pub fn with_connector(connector: Box<dyn RmiConnector>, config: ClientConfig) -> Self {
         Self {
-            startup_addr,
+            connector,
             config,
             client: None,
             blend: DEFAULT_BLEND,
@@ -87,9 +94,9 @@ impl RmiLink {
         }
     }
 
-    /// The controller's startup address.
-    pub fn startup_addr(&self) -> SocketAddr {
-        self.startup_addr
+    /// What the link talks to (the controller's startup address, or the in-process twin).
+    pub fn controller(&self) -> String {
+        self.connector.describe()
     }
 
     fn client(&mut self, operation: &str) -> Result<&mut RmiClient, CellError> {
@@ -97,7 +104,7 @@ impl RmiLink {
             operation: operation.into(),
             detail: format!(
                 "no RMI session with {}: connect the cell first",
-                self.startup_addr
+                self.connector.describe()
             ),
         })
     }
@@ -105,7 +112,9 @@ impl RmiLink {
     /// FRC_Connect and open the session (a second call keeps the open session).
     pub fn connect(&mut self) -> Result<(), CellError> {
         if self.client.is_none() {
-            let client = RmiClient::connect(self.startup_addr, self.config)
+            let client = self
+                .connector
+                .open(&self.config)
                 .map_err(|e| cell_error("connect", e))?;
             self.client = Some(client);
         }

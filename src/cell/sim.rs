@@ -10,9 +10,12 @@
 //! - the arm's true geometry: `ArmGeometry::with_errors` from the scene's robot seed and
 //!   magnitudes, as the rapier [`SimArm`] (through [`ArmModel::from_geometry`]) and as the
 //!   twin controller's Cartesian readout;
-//! - the twin's RMI controller ([`RmiServer`], 127.0.0.1, ephemeral ports, simulated time as
-//!   fast as the machine goes) driving the rapier arm, and the same [`crate::rmi::RmiClient`]
-//!   a real cell uses ([`RmiLink`]) for all motion, joint readings and outputs.
+//! - the twin's RMI controller ([`LockstepController`]: the controller core without sockets
+//!   or threads, its simulated time advanced only while the client waits for a reply, so runs
+//!   are deterministic whatever the machine's load) driving the rapier arm, and the same
+//!   [`crate::rmi::RmiClient`] a real cell uses ([`RmiLink`]) for all motion, joint readings
+//!   and outputs, exchanging the same RMI packet lines. `geoloop serve` offers the same
+//!   controller over TCP in real time ([`crate::sim::controller::RmiServer`]).
 //!
 //! `capture(camera)`: the arm's true pose now -> torch, markers and link occluders posed in
 //! the world -> if the laser's digital output is on at the controller, the 49 beams cast
@@ -41,8 +44,7 @@ use crate::robot::{ArmGeometry, JointLimits, Tool};
 use crate::scene::{Scene, SceneError};
 use crate::sim::arm::{ArmError, ArmModel, SharedSimArm, SimArm, SimArmConfig, TcpSample};
 use crate::sim::controller::{
-    AdmittedInstruction, ControllerConfig, InjectedFault, OutputWrite, RmiServer, ServerConfig,
-    ServerError,
+    AdmittedInstruction, ControllerConfig, InjectedFault, LockstepController, OutputWrite,
 };
 use crate::sim::render::{
     Draw, LaserSpot, MeshId, PinholeCamera, RenderError, RenderSettings, Renderer, add_sensor_noise,
@@ -77,9 +79,6 @@ pub enum SimCellError {
     /// The rapier arm refused its configuration (e.g. a home pose outside the joint limits).
     #[error(transparent)]
     Arm(#[from] ArmError),
-    /// The twin's RMI server could not start: see the message.
-    #[error(transparent)]
-    Server(#[from] ServerError),
     /// The process output is the laser's: choose another `process_dout`.
     #[error(
         "process_dout = {dout} is the laser's digital output: the process needs its own (any other DOUT number from 1)"
@@ -104,6 +103,9 @@ pub struct SimCellConfig {
     /// The digital output the waypoints' process flags switch (the torch); `None`: the one
     /// after the laser's (`laser.dout + 1`).
     pub process_dout: Option<u32>,
+    /// The graphics backends the cameras may render on; `None`: those `WGPU_BACKEND` names,
+    /// or any.
+    pub backends: Option<wgpu::Backends>,
 }
 
 impl Default for SimCellConfig {
@@ -115,6 +117,7 @@ impl Default for SimCellConfig {
             blend: super::rmi_link::DEFAULT_BLEND,
             client: ClientConfig::default(),
             process_dout: None,
+            backends: None,
         }
     }
 }
@@ -367,7 +370,7 @@ pub struct SimCell {
     geometry: ArmGeometry,
     tool: Tool,
     arm: SharedSimArm,
-    server: Option<RmiServer>,
+    controller: LockstepController,
     link: RmiLink,
     frames_captured: Vec<u64>,
     last_samples: Vec<TcpSample>,
@@ -380,7 +383,7 @@ impl std::fmt::Debug for SimCell {
         f.debug_struct("SimCell")
             .field("scene", &self.scene.file)
             .field("adapter", self.renderer.adapter())
-            .field("server", &self.server)
+            .field("sim_time_s", &self.controller.sim_time_s())
             .finish_non_exhaustive()
     }
 }
@@ -412,7 +415,10 @@ impl SimCell {
         })?;
         let arm = SharedSimArm::new(arm);
 
-        let mut renderer = Renderer::new(config.render.clone())?;
+        let mut renderer = match config.backends {
+            Some(backends) => Renderer::with_backends(backends, config.render.clone())?,
+            None => Renderer::new(config.render.clone())?,
+        };
         let mut fixed = Vec::new();
         for (_, mesh) in world.render_meshes() {
             fixed.push(renderer.upload_mesh(&mesh)?);
@@ -431,25 +437,20 @@ impl SimCell {
             flange.push(renderer.upload_mesh(&render_mesh(&markers, BodyKind::Marker, 1.0))?);
         }
 
-        let server = RmiServer::start(
-            ServerConfig {
-                startup_port: 0,
-                session_port: 0,
-                speedup: f64::INFINITY,
-                controller: ControllerConfig {
-                    reading_model: geometry.clone(),
-                    tool: tool.clone(),
-                    initial_joints: home,
-                    ..ControllerConfig::default()
-                },
+        let controller = LockstepController::new(
+            ControllerConfig {
+                reading_model: geometry.clone(),
+                tool: tool.clone(),
+                initial_joints: home,
+                ..ControllerConfig::default()
             },
             Box::new(arm.clone()),
-        )?;
+        );
         let process_dout = config.process_dout.unwrap_or(scene.laser.dout + 1);
         if process_dout == scene.laser.dout {
             return Err(SimCellError::ProcessOutput { dout: process_dout });
         }
-        let mut link = RmiLink::new(server.startup_addr(), config.client);
+        let mut link = RmiLink::with_connector(Box::new(controller.clone()), config.client);
         link.blend = config.blend;
         link.process_dout = Some(process_dout);
         let frames_captured = vec![0; scene.cameras.len()];
@@ -465,7 +466,7 @@ impl SimCell {
             geometry,
             tool,
             arm,
-            server: Some(server),
+            controller,
             link,
             frames_captured,
             last_samples: Vec::new(),
@@ -491,10 +492,15 @@ impl SimCell {
         self.renderer.adapter().to_string()
     }
 
-    /// The twin controller's startup address (127.0.0.1, ephemeral port): any RMI client may
-    /// connect there while the cell itself is disconnected.
-    pub fn controller_addr(&self) -> Option<std::net::SocketAddr> {
-        self.server.as_ref().map(RmiServer::startup_addr)
+    /// The twin's controller (tests: open a session of its own while the cell is
+    /// disconnected, read its clock).
+    pub fn controller(&self) -> &LockstepController {
+        &self.controller
+    }
+
+    /// The controller's simulated time, s: the robot time the cell has spent so far.
+    pub fn sim_time_s(&self) -> f64 {
+        self.controller.sim_time_s()
     }
 
     /// Ground truth (evaluator and tests only).
@@ -527,9 +533,7 @@ impl SimCell {
 
     /// Ground truth: whether the laser's digital output is on at the controller.
     pub fn laser_on(&self) -> bool {
-        self.server
-            .as_ref()
-            .is_some_and(|s| s.dout(self.scene.laser.dout))
+        !self.controller.is_down() && self.controller.dout(self.scene.laser.dout)
     }
 
     /// The laser spots a capture now would draw (empty with the laser off): the beams' hits
@@ -551,43 +555,32 @@ impl SimCell {
 
     /// Ground truth: whether the process output is on at the controller.
     pub fn process_on(&self) -> bool {
-        self.server
-            .as_ref()
-            .is_some_and(|s| s.dout(self.process_dout))
+        !self.controller.is_down() && self.controller.dout(self.process_dout)
     }
 
     /// The controller's DOUT log: every output written since the twin was built, with
-    /// simulated times (empty once the controller is dropped).
+    /// simulated times (kept after the controller is dropped).
     pub fn output_writes(&self) -> Vec<OutputWrite> {
-        self.server
-            .as_ref()
-            .map(RmiServer::output_writes)
-            .unwrap_or_default()
+        self.controller.output_writes()
     }
 
     /// The controller's motion log: every instruction it admitted (an arm moves on nothing
-    /// else), with simulated times (empty once the controller is dropped).
+    /// else), with simulated times (kept after the controller is dropped).
     pub fn admitted_instructions(&self) -> Vec<AdmittedInstruction> {
-        self.server
-            .as_ref()
-            .map(RmiServer::admitted_instructions)
-            .unwrap_or_default()
+        self.controller.admitted_instructions()
     }
 
     /// Arms a one-shot fault on the twin's controller (tests): the named packet is refused
     /// with an ErrorID, or the connection dropped, after `skip` served normally.
     pub fn inject_fault(&self, fault: InjectedFault) {
-        if let Some(server) = &self.server {
-            server.inject_fault(fault);
-        }
+        self.controller.inject_fault(fault);
     }
 
-    /// Simulates a controller fault (tests): the twin's RMI server shuts down and closes the
-    /// session; the cell's next RMI call fails with [`CellError::Lost`]. Frames stay readable.
+    /// Simulates a controller fault (tests): the twin's controller shuts down and closes the
+    /// session (the arm brakes to rest); the cell's next RMI call fails with
+    /// [`CellError::Lost`]. Frames and the controller's logs stay readable.
     pub fn drop_controller(&mut self) {
-        if let Some(server) = self.server.take() {
-            server.shutdown();
-        }
+        self.controller.shut_down();
     }
 
     fn arm_pose(&self) -> ArmPose {
@@ -674,7 +667,7 @@ impl SimCell {
 
 impl Cell for SimCell {
     fn connect(&mut self) -> Result<(), CellError> {
-        if self.server.is_none() {
+        if self.controller.is_down() {
             return Err(CellError::Lost {
                 operation: "connect".into(),
                 detail: "the twin's controller is down (dropped): build a new SimCell".into(),
@@ -762,6 +755,10 @@ impl Cell for SimCell {
 
     fn stop(&mut self) -> Result<(), CellError> {
         self.link.stop()
+    }
+
+    fn robot_time_s(&self) -> Option<f64> {
+        Some(self.controller.sim_time_s())
     }
 }
 

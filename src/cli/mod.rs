@@ -2,8 +2,10 @@
 
 pub mod plan;
 pub mod render;
+pub mod report;
 pub mod run;
 pub mod serve;
+pub mod sweep;
 pub mod table;
 pub mod trace;
 
@@ -31,6 +33,10 @@ pub enum Command {
     Run(run::RunArgs),
     /// Run every scene with every strategy and print the results as one Markdown table.
     Table(table::TableArgs),
+    /// Monte Carlo runs of the maneuver with drawn perturbations, one JSON line per run.
+    Sweep(sweep::SweepArgs),
+    /// Write the summary, plots and page of sweep results.
+    Report(report::ReportArgs),
 }
 
 /// The one-line report of an error and its causes, as the binary prints it: each cause is
@@ -62,6 +68,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             Command::Trace(args) => trace::run(&args),
             Command::Run(args) => run::run(&args),
             Command::Table(args) => table::run(&args),
+            Command::Report(args) => report::run(&args),
+            Command::Sweep(args) => sweep::run(&args),
         },
     }
 }

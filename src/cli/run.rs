@@ -1,6 +1,9 @@
 //! `geoloop run [SCENE] [--strategy naive|paper|balanced] [--record FILE.rrd] [--json]
-//! [--images DIR]`: the whole maneuver on the twin of a scene (issue 6 item 4), evaluated
-//! against its ground truth; `--record` writes a rerun recording of it (item 5, `src/record/`).
+//! [--images DIR] [--seed S [--vary KEYS]] [--timings]`: the whole maneuver on the twin of a
+//! scene (issue 6 item 4), evaluated against its ground truth; `--record` writes a rerun
+//! recording of it (item 5, `src/record/`); `--seed` perturbs the twin as a sweep's run of that
+//! seed does (`src/sweep/`). The same scene and seed give the same JSON, byte for byte
+//! (wall timings only with `--timings`).
 //! Without SCENE the built-in `scenes/sphere_square30.toml` (and its CAD path) runs, so
 //! `geoloop` alone works from any folder. Progress goes to stderr; with `--json` stdout holds
 //! one JSON object.
@@ -12,18 +15,13 @@ use anyhow::Context;
 use serde_json::json;
 
 use crate::cad::CadPath;
-use crate::cell::{CellSession, ExecutionReport, Frame, JointsRad, SimCell, SimCellConfig};
-use crate::maneuver::{
-    Calibration, LocatedSpot, ManeuverObserver, ManeuverSettings, PlannedMotion, Step, SurfaceFit,
-    run_maneuver,
-};
-use crate::plan::{MappedPath, Strategy};
-use crate::record::{
-    Recorder, RecordingObserver, record_metrics, record_twin_cell, record_twin_execution,
-};
+use crate::cell::{Frame, JointsRad};
+use crate::maneuver::{ManeuverObserver, ManeuverReport, Step};
+use crate::plan::Strategy;
+use crate::record::Recorder;
 use crate::scene::Scene;
-use crate::sim::truth::evaluate::evaluate_on_twin;
-use crate::vision::{Blob, Detection, StartSelection};
+use crate::sweep::{Perturbation, PerturbationRanges, VarySet, run_trial};
+use crate::vision::{Blob, Detection};
 
 /// The built-in default scene and its CAD path.
 const DEFAULT_SCENE_FILE: &str = "scenes/sphere_square30.toml";
@@ -48,75 +46,18 @@ pub struct RunArgs {
     /// paths, joints, metrics.
     #[arg(long, value_name = "FILE.rrd")]
     pub record: Option<PathBuf>,
-}
-
-/// Passes every hook to two observers (the progress display and the recording).
-struct Both<'a>(&'a mut dyn ManeuverObserver, &'a mut dyn ManeuverObserver);
-
-impl ManeuverObserver for Both<'_> {
-    fn step_started(&mut self, step: Step) {
-        self.0.step_started(step);
-        self.1.step_started(step);
-    }
-    fn step_finished(&mut self, step: Step, elapsed: Duration) {
-        self.0.step_finished(step, elapsed);
-        self.1.step_finished(step, elapsed);
-    }
-    fn progress(&mut self, step: Step, done: usize, total: usize) {
-        self.0.progress(step, done, total);
-        self.1.progress(step, done, total);
-    }
-    fn calibration_frame(
-        &mut self,
-        pose: usize,
-        camera: usize,
-        joints_rad: &JointsRad,
-        frame: &Frame,
-        detection: &Detection,
-    ) {
-        self.0
-            .calibration_frame(pose, camera, joints_rad, frame, detection);
-        self.1
-            .calibration_frame(pose, camera, joints_rad, frame, detection);
-    }
-    fn views(&mut self, calibration: &Calibration) {
-        self.0.views(calibration);
-        self.1.views(calibration);
-    }
-    fn spot_frame(
-        &mut self,
-        camera: usize,
-        frame: &Frame,
-        detection: &Detection,
-        in_region: &[Blob],
-    ) {
-        self.0.spot_frame(camera, frame, detection, in_region);
-        self.1.spot_frame(camera, frame, detection, in_region);
-    }
-    fn located_spots(&mut self, spots: &[LocatedSpot]) {
-        self.0.located_spots(spots);
-        self.1.located_spots(spots);
-    }
-    fn surface(&mut self, fit: &SurfaceFit) {
-        self.0.surface(fit);
-        self.1.surface(fit);
-    }
-    fn start(&mut self, start: &StartSelection) {
-        self.0.start(start);
-        self.1.start(start);
-    }
-    fn mapped_path(&mut self, mapped: &MappedPath) {
-        self.0.mapped_path(mapped);
-        self.1.mapped_path(mapped);
-    }
-    fn trajectory(&mut self, motion: &PlannedMotion) {
-        self.0.trajectory(motion);
-        self.1.trajectory(motion);
-    }
-    fn execution(&mut self, report: &ExecutionReport) {
-        self.0.execution(report);
-        self.1.execution(report);
-    }
+    /// Perturb the twin with the draws of this run seed (a sweep line's `seed` reproduces
+    /// that line); without --vary every perturbation is drawn.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// The perturbations drawn from --seed: arm,noise,placement,cameras,laser,start, all or
+    /// none (default: none without --seed, all with it).
+    #[arg(long, value_name = "KEYS")]
+    pub vary: Option<String>,
+    /// With --json, add the wall time of each step (`timings_ms`, which differs from run to
+    /// run; everything else is the same for the same scene and seed).
+    #[arg(long)]
+    pub timings: bool,
 }
 
 /// Progress on stderr and optional PNG frames.
@@ -175,6 +116,11 @@ impl ManeuverObserver for Progress {
 /// Run `geoloop run`.
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let strategy = args.strategy.unwrap_or(Strategy::Paper);
+    let vary = match &args.vary {
+        Some(keys) => VarySet::parse(keys)?,
+        None if args.seed.is_some() => VarySet::all(),
+        None => VarySet::none(),
+    };
     // Opened first, so that a build without the `record` feature or a bad path is refused
     // before anything runs.
     let recorder = match &args.record {
@@ -195,15 +141,17 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             CadPath::from_toml_str(DEFAULT_PATH, "scenes/paths/square30.toml (built in)")?,
         ),
     };
+    let perturbation = Perturbation::draw(
+        args.seed.unwrap_or(0),
+        &vary,
+        scene.cameras.len(),
+        &PerturbationRanges::default(),
+    );
+    let twin_scene = perturbation.apply(&scene)?;
     if let Some(folder) = &args.images {
         std::fs::create_dir_all(folder)
             .with_context(|| format!("cannot create the image folder {}", folder.display()))?;
     }
-    let settings = ManeuverSettings::from_scene_with_cad(&scene, cad, strategy)?;
-    let cell = SimCell::new(scene.clone(), SimCellConfig::default())?;
-    let mut session = CellSession::connect(cell)?
-        .activate()
-        .map_err(|(_, error)| error)?;
     let bar = indicatif::ProgressBar::new_spinner();
     bar.enable_steady_tick(Duration::from_millis(120));
     let mut progress = Progress {
@@ -211,67 +159,58 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         images: args.images.clone(),
         error: None,
     };
-    let result = match &recorder {
-        Some(recorder) => {
-            record_twin_cell(recorder, &session.backend().truth())?;
-            let mut recording = RecordingObserver::new(recorder);
-            let result = run_maneuver(
-                &mut session,
-                &settings,
-                &mut Both(&mut progress, &mut recording),
-            );
-            recording.finish()?;
-            result
-        }
-        None => run_maneuver(&mut session, &settings, &mut progress),
-    };
+    let result = run_trial(&twin_scene, cad, strategy, &mut progress, recorder.as_ref());
     progress.bar.finish_and_clear();
     if let Some(error) = progress.error {
         anyhow::bail!("writing frames: {error}");
     }
-    let report = result?;
-    let truth = session.backend().truth();
-    let executed = truth.executed_path(&report.motion);
-    let evaluation = evaluate_on_twin(&scene, &settings, &report, &executed)?;
+    let trial = result?;
     if let Some(recorder) = recorder {
-        record_twin_execution(&recorder, &truth, &executed)?;
-        record_metrics(&recorder, &report, &evaluation)?;
         recorder.finish()?;
     }
-    let timings_ms: serde_json::Map<String, serde_json::Value> = report
-        .timings
-        .iter()
-        .map(|(step, d)| (step.name().to_string(), json!(d.as_secs_f64() * 1e3)))
-        .collect();
-    let object = json!({
-        "scene": scene.file.display().to_string(),
-        "strategy": strategy.name(),
-        "closure_gap_mm": evaluation.closure_gap_mm,
-        "trace_error_mm": evaluation.trace_error_mm,
-        "side_errors_mm": evaluation.side_errors_mm,
-        "turn_errors_deg": evaluation.turn_errors_deg,
-        "max_orientation_error_deg": evaluation.max_orientation_error_deg,
-        "max_height_error_mm": evaluation.max_height_error_mm,
-        "start_error_mm": evaluation.start_error_mm,
-        "spots_used": report.spots_used(),
-        "view_rms_px": report.view_rms_px(),
-        "fit": report.fit.surface.kind(),
-        "fit_rms_mm": report.fit.rms_mm,
-        "timings_ms": timings_ms,
-    });
+    let report = &trial.report;
+    let evaluation = &trial.evaluation;
     if args.json {
+        let mut object = json!({
+            "scene": scene.file.display().to_string(),
+            "strategy": strategy.name(),
+            "seed": args.seed,
+            "vary": vary.names(),
+            "perturbation": perturbation.values(),
+            "adapter": trial.adapter,
+        });
+        if let (Some(map), Ok(serde_json::Value::Object(metrics))) = (
+            object.as_object_mut(),
+            serde_json::to_value(trial.metrics()),
+        ) {
+            map.extend(metrics);
+            map.insert("cycle_s".into(), cycle_json(report));
+            if args.timings {
+                map.insert("timings_ms".into(), timings_json(report));
+            }
+        }
         println!("{object}");
     } else {
         println!("geoloop run: {} ({strategy})", scene.file.display());
-        println!();
-        println!("step        time_ms");
-        for (step, elapsed) in &report.timings {
+        if !vary.is_empty() {
             println!(
-                "{:<11} {:>8.1}",
-                format!("{step:?}"),
-                elapsed.as_secs_f64() * 1e3
+                "perturbed:   {} (seed {})",
+                vary.names().join(","),
+                args.seed.unwrap_or(0)
             );
         }
+        println!("render:      {}", trial.adapter);
+        println!();
+        println!("step        time_ms   robot_s");
+        for ((step, elapsed), (_, robot_s)) in report.timings.iter().zip(&report.cycle_s) {
+            println!(
+                "{:<11} {:>8.1} {:>8.2}",
+                format!("{step:?}"),
+                elapsed.as_secs_f64() * 1e3,
+                robot_s
+            );
+        }
+        println!("cycle time:            {:.2} s", report.cycle_total_s());
         println!();
         println!(
             "view rms:              {} px",
@@ -310,6 +249,28 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// The robot time of each step and in total, s (deterministic: the twin's simulated clock).
+fn cycle_json(report: &ManeuverReport) -> serde_json::Value {
+    let mut steps: serde_json::Map<String, serde_json::Value> = report
+        .cycle_s
+        .iter()
+        .map(|(step, s)| (step.name().to_string(), json!(s)))
+        .collect();
+    steps.insert("total".into(), json!(report.cycle_total_s()));
+    serde_json::Value::Object(steps)
+}
+
+/// The wall time of each step, ms (varies from run to run).
+fn timings_json(report: &ManeuverReport) -> serde_json::Value {
+    serde_json::Value::Object(
+        report
+            .timings
+            .iter()
+            .map(|(step, d)| (step.name().to_string(), json!(d.as_secs_f64() * 1e3)))
+            .collect(),
+    )
 }
 
 /// Numbers as `[a, b, c]` with `decimals` places.

@@ -277,12 +277,21 @@ pub struct ManeuverReport {
     pub execution: ExecutionReport,
     /// Wall time of each step, in order.
     pub timings: Vec<(Step, Duration)>,
+    /// Robot time of each step, in order, s: the cell's robot clock where it has one (the
+    /// twin's simulated controller time: arm motion and waits; captures and computing take
+    /// none of it), else the step's wall time.
+    pub cycle_s: Vec<(Step, f64)>,
 }
 
 impl ManeuverReport {
     /// The spots the fit used.
     pub fn spots_used(&self) -> usize {
         self.spots.len()
+    }
+
+    /// The robot time of the whole maneuver, s (the sum of [`Self::cycle_s`]).
+    pub fn cycle_total_s(&self) -> f64 {
+        self.cycle_s.iter().map(|(_, s)| s).sum()
     }
 
     /// The largest view RMS residual over the cameras, px.
@@ -299,19 +308,30 @@ impl ManeuverReport {
 struct StepClock<'a> {
     observer: &'a mut dyn ManeuverObserver,
     timings: Vec<(Step, Duration)>,
+    cycle_s: Vec<(Step, f64)>,
 }
 
 impl StepClock<'_> {
-    fn run<T>(
+    fn run<T, B: Cell>(
         &mut self,
         step: Step,
-        body: impl FnOnce(&mut dyn ManeuverObserver) -> Result<T, ManeuverError>,
+        session: &mut CellSession<B, Active>,
+        body: impl FnOnce(
+            &mut CellSession<B, Active>,
+            &mut dyn ManeuverObserver,
+        ) -> Result<T, ManeuverError>,
     ) -> Result<T, ManeuverError> {
         self.observer.step_started(step);
+        let robot_started_s = session.robot_time_s();
         let started = Instant::now();
-        let out = body(&mut *self.observer);
+        let out = body(session, &mut *self.observer);
         let elapsed = started.elapsed();
+        let robot_s = match (robot_started_s, session.robot_time_s()) {
+            (Some(from), Some(to)) => to - from,
+            _ => elapsed.as_secs_f64(),
+        };
         self.timings.push((step, elapsed));
+        self.cycle_s.push((step, robot_s));
         self.observer.step_finished(step, elapsed);
         out
     }
@@ -350,29 +370,30 @@ pub fn run_maneuver<B: Cell>(
     let mut clock = StepClock {
         observer,
         timings: Vec::new(),
+        cycle_s: Vec::new(),
     };
-    let frames = clock.run(Step::CaptureSpots, |obs| {
+    let frames = clock.run(Step::CaptureSpots, session, |session, obs| {
         let frames = characterize::capture_spots(session, settings, obs)?;
         characterize::check_region_counts(&frames, settings.min_spots)?;
         Ok(frames)
     })?;
-    let calibration = clock.run(Step::Calibrate, |obs| {
+    let calibration = clock.run(Step::Calibrate, session, |session, obs| {
         let calibration = calibrate::calibrate(session, settings, &home_rad, obs)?;
         obs.views(&calibration);
         Ok(calibration)
     })?;
-    let spots = clock.run(Step::Locate, |obs| {
+    let spots = clock.run(Step::Locate, session, |_session, obs| {
         let spots = characterize::locate_spots(&frames, &calibration.views, settings)?;
         obs.located_spots(&spots);
         Ok(spots)
     })?;
-    let fit = clock.run(Step::Fit, |obs| {
+    let fit = clock.run(Step::Fit, session, |_session, obs| {
         let points: Vec<_> = spots.iter().map(|s| s.point_in_base).collect();
         let fit = fit::fit_surface(&points, &settings.fit)?;
         obs.surface(&fit);
         Ok(fit)
     })?;
-    let start = clock.run(Step::Start, |obs| {
+    let start = clock.run(Step::Start, session, |_session, obs| {
         let start = start::select_start_in_camera(
             &calibration.views[0],
             &settings.start_pixel,
@@ -382,13 +403,13 @@ pub fn run_maneuver<B: Cell>(
         obs.start(&start);
         Ok(start)
     })?;
-    let mapped = clock.run(Step::Map, |obs| {
+    let mapped = clock.run(Step::Map, session, |_session, obs| {
         let mapped = mapping::map(&fit.surface, &start, settings)?;
         obs.mapped_path(&mapped);
         Ok(mapped)
     })?;
     let tool_poses = match &settings.local_correction {
-        Some(correction) => clock.run(Step::Correct, |obs| {
+        Some(correction) => clock.run(Step::Correct, session, |session, obs| {
             // The uncorrected path planned first: an unreachable pose is refused before the
             // arm moves for the correction.
             motion::plan_path_motion(settings, &home_rad, &mapped.tool_poses())?;
@@ -405,12 +426,12 @@ pub fn run_maneuver<B: Cell>(
         })?,
         None => mapped.tool_poses(),
     };
-    let motion = clock.run(Step::Motion, |obs| {
+    let motion = clock.run(Step::Motion, session, |_session, obs| {
         let motion = motion::plan_path_motion(settings, &home_rad, &tool_poses)?;
         obs.trajectory(&motion);
         Ok(motion)
     })?;
-    let execution = clock.run(Step::Execute, |obs| {
+    let execution = clock.run(Step::Execute, session, |session, obs| {
         let report = session
             .execute(&motion.trajectory)
             .map_err(ManeuverError::cell("execute the path"))?;
@@ -430,6 +451,7 @@ pub fn run_maneuver<B: Cell>(
         motion,
         execution,
         timings: clock.timings,
+        cycle_s: clock.cycle_s,
     })
 }
 

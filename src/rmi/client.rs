@@ -9,11 +9,12 @@ use std::time::Duration;
 use serde_json::json;
 
 use super::error::RmiError;
-use super::framing::{FramingError, LineReader, write_packet};
+use super::framing::{FramingError, write_packet};
 use super::packets::{
     Command, Communication, Configuration, Instruction, JointAngle, OnOff, Position, Reply,
     SpeedType, Status, TermType,
 };
+use super::transport::{RmiTransport, TcpTransport};
 use crate::robot::{Joints, XyzWpr};
 
 /// Most instructions a controller holds at once.
@@ -61,10 +62,9 @@ impl Term {
 /// A session with an RMI controller.
 #[derive(Debug)]
 pub struct RmiClient {
-    writer: TcpStream,
-    reader: LineReader<TcpStream>,
+    transport: Box<dyn RmiTransport>,
     config: ClientConfig,
-    session_addr: SocketAddr,
+    session_addr: Option<SocketAddr>,
     next_sequence_id: u32,
     in_flight: VecDeque<u32>,
     failures: VecDeque<RmiError>,
@@ -91,15 +91,11 @@ fn open(addr: SocketAddr, config: &ClientConfig) -> Result<TcpStream, RmiError> 
 }
 
 fn read_reply(
-    reader: &mut LineReader<TcpStream>,
+    transport: &mut dyn RmiTransport,
     timeout: Duration,
     waiting_for: &str,
 ) -> Result<Reply, RmiError> {
-    reader
-        .get_ref()
-        .set_read_timeout(Some(timeout.max(Duration::from_millis(1))))
-        .map_err(|e| io_error("setting the read timeout", e))?;
-    match reader.read_line() {
+    match transport.read_line(timeout) {
         Ok(Some(line)) => Reply::parse(&line).ok_or_else(|| RmiError::Unexpected {
             expected: waiting_for.to_string(),
             got: line.chars().take(200).collect(),
@@ -115,18 +111,25 @@ fn read_reply(
     }
 }
 
+/// A packet as one CRLF-ended JSON line.
+fn packet_line<T: serde::Serialize>(packet: &T) -> Vec<u8> {
+    let mut line = Vec::new();
+    // Writing into a Vec cannot fail; serializing our own packet types cannot either.
+    let _ = write_packet(&mut line, packet);
+    line
+}
+
 impl RmiClient {
     /// Connect: FRC_Connect on the startup port, then open the session port it names (on the
     /// same host).
     pub fn connect(startup: SocketAddr, config: ClientConfig) -> Result<Self, RmiError> {
-        let mut stream = open(startup, &config)?;
-        write_packet(&mut stream, &Communication::Connect)
+        let stream = open(startup, &config)?;
+        let mut startup_link =
+            TcpTransport::new(stream).map_err(|e| io_error("cloning the socket", e))?;
+        startup_link
+            .send_line(&packet_line(&Communication::Connect))
             .map_err(|e| io_error("sending FRC_Connect", e))?;
-        let reader_stream = stream
-            .try_clone()
-            .map_err(|e| io_error("cloning the socket", e))?;
-        let mut reader = LineReader::new(reader_stream);
-        let reply = read_reply(&mut reader, config.reply_timeout, "FRC_Connect")?;
+        let reply = read_reply(&mut startup_link, config.reply_timeout, "FRC_Connect")?;
         if reply.error_id != 0 {
             return Err(RmiError::Refused {
                 packet: "FRC_Connect".into(),
@@ -140,28 +143,30 @@ impl RmiClient {
                 expected: "FRC_Connect with a PortNumber".into(),
                 got: format!("{:?}", reply.body),
             })?;
-        drop(reader);
-        drop(stream);
+        drop(startup_link);
         let session_addr = SocketAddr::new(startup.ip(), port);
-        let writer = open(session_addr, &config)?;
-        let reader = LineReader::new(
-            writer
-                .try_clone()
-                .map_err(|e| io_error("cloning the socket", e))?,
-        );
-        Ok(Self {
-            writer,
-            reader,
+        let session = TcpTransport::new(open(session_addr, &config)?)
+            .map_err(|e| io_error("cloning the socket", e))?;
+        let mut client = Self::over(Box::new(session), config);
+        client.session_addr = Some(session_addr);
+        Ok(client)
+    }
+
+    /// A client on an already open session (the in-process twin's lock-step transport).
+    pub fn over(transport: Box<dyn RmiTransport>, config: ClientConfig) -> Self {
+        Self {
+            transport,
             config,
-            session_addr,
+            session_addr: None,
             next_sequence_id: 1,
             in_flight: VecDeque::new(),
             failures: VecDeque::new(),
-        })
+        }
     }
 
-    /// The session's address (the port FRC_Connect named).
-    pub fn session_addr(&self) -> SocketAddr {
+    /// The session's address (the port FRC_Connect named); `None` for a session that is not
+    /// over TCP.
+    pub fn session_addr(&self) -> Option<SocketAddr> {
         self.session_addr
     }
 
@@ -199,14 +204,15 @@ impl RmiClient {
         family: &str,
         name: &str,
     ) -> Result<Reply, RmiError> {
-        write_packet(&mut self.writer, packet)
+        self.transport
+            .send_line(&packet_line(packet))
             .map_err(|e| io_error(&format!("sending {name}"), e))?;
         self.await_reply(family, name)
     }
 
     fn await_reply(&mut self, family: &str, name: &str) -> Result<Reply, RmiError> {
         loop {
-            let reply = read_reply(&mut self.reader, self.config.reply_timeout, name)?;
+            let reply = read_reply(self.transport.as_mut(), self.config.reply_timeout, name)?;
             if reply.family == "Instruction" && !(family == "Instruction" && reply.name == name) {
                 self.note_instruction_reply(&reply);
                 continue;
@@ -235,15 +241,14 @@ impl RmiClient {
     /// Send a raw line (tests of refusals): returns the next reply that is not an instruction
     /// completion of ours, whatever its ErrorID.
     pub fn send_raw_line(&mut self, line: &str) -> Result<Reply, RmiError> {
-        use std::io::Write;
         let mut bytes = line.as_bytes().to_vec();
         bytes.extend_from_slice(b"\r\n");
-        self.writer
-            .write_all(&bytes)
+        self.transport
+            .send_line(&bytes)
             .map_err(|e| io_error("sending a raw line", e))?;
         loop {
             let reply = read_reply(
-                &mut self.reader,
+                self.transport.as_mut(),
                 self.config.reply_timeout,
                 "a reply to a raw line",
             )?;
@@ -378,7 +383,7 @@ impl RmiClient {
 
     fn wait_one(&mut self) -> Result<(), RmiError> {
         let reply = read_reply(
-            &mut self.reader,
+            self.transport.as_mut(),
             self.config.motion_timeout,
             "an instruction to complete",
         )?;
@@ -405,7 +410,8 @@ impl RmiClient {
         }
         let sequence_id = self.next_sequence_id;
         let instruction = build(sequence_id);
-        write_packet(&mut self.writer, &instruction)
+        self.transport
+            .send_line(&packet_line(&instruction))
             .map_err(|e| io_error(&format!("sending {}", instruction.name()), e))?;
         self.in_flight.push_back(sequence_id);
         self.next_sequence_id = self.next_sequence_id.wrapping_add(1).max(1);

@@ -6,6 +6,7 @@
 //! | `packets.rs` | the three request families, replies with ErrorID, [`parse_request`], [`error_id`] |
 //! | `framing.rs` | [`LineReader`] (CRLF lines, length limit), [`write_packet`] |
 //! | `client.rs` | [`RmiClient`]: connect, initialize, stream instructions (8 in flight), commands |
+//! | `transport.rs` | [`RmiTransport`]: the session's line pipe; [`TcpTransport`] |
 //! | `error.rs` | [`RmiError`] |
 //!
 //! Our own serde types rather than the `fanuc_ucl` crate: the twin needs the *server* side of
@@ -17,6 +18,7 @@ mod client;
 mod error;
 mod framing;
 mod packets;
+mod transport;
 
 pub use client::{ClientConfig, MAX_IN_FLIGHT, RmiClient, Term};
 pub use error::RmiError;
@@ -26,6 +28,7 @@ pub use packets::{
     ParseError, Position, Reply, Request, SpeedType, Status, TermType, error_id, parse_request,
     reply_object,
 };
+pub use transport::{RmiConnector, RmiTransport, TcpTransport};
 
 #[cfg(test)]
 mod tests;

@@ -9,7 +9,9 @@
 //! faceplate, x up at zero: W, P, R = 180, -90, 0 degrees).
 //!
 //! The `base` frame is the Fanuc world frame: on the J1 axis at J2's height, which is
-//! [`BASE_ABOVE_PLATE_MM`] above the base plate; so J1's origin is at z = 0 here.
+//! [`BASE_ABOVE_PLATE_MM`] above the base plate on the ArcMate 100iB; so J1's origin is at
+//! z = 0 here. Other arms come from URDF descriptions (`urdf.rs`, `model.rs`) into this same
+//! table; their plate-to-base height is `RobotModel::plate_from_base`.
 
 use nalgebra::{Translation3, Unit, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -19,7 +21,8 @@ use serde::{Deserialize, Serialize};
 /// Six joint angles in radians, ROS-Industrial convention (J3 independent of J2).
 pub type Joints = [f64; 6];
 
-/// Height of the `base` frame (J2's axis) above the robot's base plate, mm.
+/// Height of the `base` frame (J2's axis) above the ArcMate 100iB's base plate, mm (other arms:
+/// `RobotModel::base_above_plate_mm`).
 pub const BASE_ABOVE_PLATE_MM: f64 = 450.0;
 
 /// Default bound of the twin's link-length errors (uniform in +-this), mm.
@@ -27,6 +30,14 @@ pub const DEFAULT_LINK_ERROR_MM: f64 = 0.5;
 
 /// Default bound of the twin's joint zero-offset errors (uniform in +-this), degrees.
 pub const DEFAULT_ZERO_OFFSET_DEG: f64 = 0.05;
+
+/// Time to reach full joint speed at [`JointLimits::accel_rad_s2`] when a description gives no
+/// acceleration (the ArcMate 100iB's rule, used for every arm), s.
+pub const ACCEL_TO_FULL_SPEED_S: f64 = 0.25;
+
+/// Time to stop from full joint speed at [`JointLimits::stop_decel_rad_s2`] (the ArcMate
+/// 100iB's rule, used for every arm), s.
+pub const STOP_FROM_FULL_SPEED_S: f64 = 0.08;
 
 /// Position and speed limits per joint, ROS-Industrial convention.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -37,7 +48,7 @@ pub struct JointLimits {
     pub max_rad: Joints,
     /// Highest joint speed, rad/s.
     pub speed_rad_s: Joints,
-    /// Acceleration used for normal motion, rad/s^2 (full speed in 0.25 s).
+    /// Acceleration used for normal motion, rad/s^2 (full speed in 0.25 s by default).
     pub accel_rad_s2: Joints,
     /// Deceleration used to stop (client lost, abort), rad/s^2 (full speed to rest in 0.08 s).
     pub stop_decel_rad_s2: Joints,
@@ -50,13 +61,27 @@ impl JointLimits {
         let min_deg = [-170.0, -90.0, -170.0, -190.0, -140.0, -360.0];
         let max_deg = [170.0, 160.0, 170.0, 190.0, 140.0, 360.0];
         let speed_deg_s = [150.0, 160.0, 170.0, 400.0, 400.0, 520.0];
-        let speed_rad_s = speed_deg_s.map(f64::to_radians);
+        Self::from_positions_and_speeds(
+            min_deg.map(f64::to_radians),
+            max_deg.map(f64::to_radians),
+            speed_deg_s.map(f64::to_radians),
+        )
+    }
+
+    /// Limits from position ranges and rated speeds alone (what a URDF holds): the
+    /// acceleration reaches full speed in [`ACCEL_TO_FULL_SPEED_S`], the stop comes to rest
+    /// from full speed in [`STOP_FROM_FULL_SPEED_S`].
+    pub fn from_positions_and_speeds(
+        min_rad: Joints,
+        max_rad: Joints,
+        speed_rad_s: Joints,
+    ) -> Self {
         Self {
-            min_rad: min_deg.map(f64::to_radians),
-            max_rad: max_deg.map(f64::to_radians),
+            min_rad,
+            max_rad,
             speed_rad_s,
-            accel_rad_s2: speed_rad_s.map(|v| v / 0.25),
-            stop_decel_rad_s2: speed_rad_s.map(|v| v / 0.08),
+            accel_rad_s2: speed_rad_s.map(|v| v / ACCEL_TO_FULL_SPEED_S),
+            stop_decel_rad_s2: speed_rad_s.map(|v| v / STOP_FROM_FULL_SPEED_S),
         }
     }
 

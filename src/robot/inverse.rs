@@ -1,7 +1,16 @@
-//! Closed-form inverse kinematics for the ortho-parallel arm with a spherical wrist
-//! (ArcMate 100iB / M-6iB): every solution, the one nearest the current joints, limits honoured.
+//! Closed-form inverse kinematics for the ortho-parallel arms with a spherical wrist (the
+//! ArcMate 100iB / M-6iB, LR Mate 200iD, M-10iA, M-20iA family): every solution, the one nearest
+//! the current joints, limits honoured.
 //!
-//! Derivation (our joint table, ROS-Industrial joints `q`, angles `t = q + zero offset`):
+//! The family (`family_structure` checks it, for the URDF reader too): at zero joints J1 is
+//! vertical through the base origin, J2, J3 and J5 lie along the base y axis, J4 and J6 along x
+//! (each axis of either sign: the solver's angle `t` is `sign * (q + zero offset)`), no origin
+//! leaves the x-z plane (no lateral offset), and J4, J5, J6 meet at one point (J5's origin may
+//! slide along J5's axis if J6's slides back). Any J1-J2 offset (`shoulder_x`), upper arm
+//! `u` and J3-J4 offset (`f`) fit.
+//!
+//! Derivation (our joint table, ROS-Industrial joints `q`, angles `t = sign * (q + zero offset)`;
+//! the numbers in parentheses are the M-6iB's):
 //!
 //! 1. Wrist centre `C = p6 - c4 * R06 * x`, with `p6, R06` link 6's frame (the faceplate frame
 //!    times `flange_from_link6`) and `c4` J6's offset along x (100 mm).
@@ -32,66 +41,230 @@ pub const WRIST_SINGULAR_SIN: f64 = 1e-6;
 /// Below this distance of the wrist centre from J1's axis (mm) the shoulder counts as singular.
 pub const SHOULDER_SINGULAR_MM: f64 = 1e-6;
 
-const TOLERANCE_STRUCTURE: f64 = 1e-12;
+/// How far (mm, or unit-vector components) the joint table may stray from the family's
+/// structure; closed forms are exact only on the structure itself.
+pub(crate) const FAMILY_TOLERANCE: f64 = 1e-12;
 
-/// The ortho-parallel parameters read from a geometry that has the nominal structure.
-#[derive(Debug, Clone, Copy)]
-struct OrthoParallel {
-    /// J1's origin height plus J2's, mm.
-    shoulder_z_mm: f64,
-    /// J2's radial offset, mm.
-    shoulder_x_mm: f64,
-    /// Upper arm (J3's origin) in link 2's x-z plane, mm.
-    upper: Vector2<f64>,
-    /// Forearm (J4's plus J5's origin) in link 3's x-z plane, mm.
-    fore: Vector2<f64>,
-    /// J6's offset along x, mm.
-    wrist_mm: f64,
-    zero_offset_rad: Joints,
-    link6_from_flange: Isometry3<f64>,
+/// The family's joint axes at zero joints (table frames unrotated), up to sign: J1 vertical,
+/// J2, J3 and J5 along the base y axis, J4 and J6 along its x axis (the forearm along x).
+fn family_axes() -> [Vector3<f64>; 6] {
+    let x = Vector3::x();
+    let y = Vector3::y();
+    let z = Vector3::z();
+    [z, y, y, x, y, x]
 }
 
-fn structure(geometry: &ArmGeometry) -> Result<OrthoParallel, KinematicsError> {
-    let expected_axes = [
+/// The axes our closed form is written for; an axis of the opposite sign turns its joint the
+/// other way, which the solver undoes (`q = sign * t`).
+fn solver_axes() -> [Vector3<f64>; 6] {
+    [
         Vector3::z(),
         Vector3::y(),
         -Vector3::y(),
         -Vector3::x(),
         -Vector3::y(),
         -Vector3::x(),
-    ];
-    for (i, (joint, axis)) in geometry.joints.iter().zip(expected_axes).enumerate() {
-        if (joint.axis.into_inner() - axis).norm() > TOLERANCE_STRUCTURE {
-            return Err(KinematicsError::NotOrthoParallel {
-                reason: format!("J{} axis is {:?}, expected {:?}", i + 1, joint.axis, axis),
-            });
+    ]
+}
+
+/// What kind of rule of the family a joint table breaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum MismatchKind {
+    /// An axis direction (perpendicular, parallel, or along the base axes at zero).
+    Axis,
+    /// An origin off the arm's plane (a lateral offset) or J1's axis off the base origin.
+    Offset,
+    /// J4, J5 and J6 axes do not meet at one point.
+    Wrist,
+}
+
+/// Why a joint table is not an arm of the family: the 0-based joint and the rule it breaks,
+/// with the value found and what is accepted.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct FamilyMismatch {
+    /// 0-based joint index (J1 = 0).
+    pub joint: usize,
+    /// Which rule.
+    pub kind: MismatchKind,
+    /// What was found and what is accepted.
+    pub detail: String,
+}
+
+impl From<FamilyMismatch> for KinematicsError {
+    fn from(mismatch: FamilyMismatch) -> Self {
+        KinematicsError::NotOrthoParallel {
+            reason: format!("J{} {}", mismatch.joint + 1, mismatch.detail),
         }
-        let o = joint.origin_mm;
-        let lateral_ok = o.y.abs() <= TOLERANCE_STRUCTURE;
-        let along_ok = match i {
-            0 => o.x.abs() <= TOLERANCE_STRUCTURE,
-            4 | 5 => o.z.abs() <= TOLERANCE_STRUCTURE,
-            _ => true,
-        };
-        if !(lateral_ok && along_ok && o.iter().all(|v| v.is_finite())) {
-            return Err(KinematicsError::NotOrthoParallel {
-                reason: format!(
-                    "J{} origin ({:.6}, {:.6}, {:.6}) mm leaves the arm's plane or the spherical wrist",
-                    i + 1,
-                    o.x,
-                    o.y,
-                    o.z
+    }
+}
+
+/// The ortho-parallel parameters read from a geometry that has the nominal structure.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct OrthoParallel {
+    /// J1's origin height plus J2's, mm.
+    shoulder_z_mm: f64,
+    /// J2's radial offset, mm.
+    shoulder_x_mm: f64,
+    /// Upper arm (J3's origin) in link 2's x-z plane, mm.
+    upper: Vector2<f64>,
+    /// Forearm (J4's origin plus J5's along J4's axis) in link 3's x-z plane, mm.
+    fore: Vector2<f64>,
+    /// J6's offset along x from the wrist centre, mm.
+    wrist_mm: f64,
+    /// +1 where a joint's axis is the solver's, -1 where it is the opposite one.
+    sign: Joints,
+    zero_offset_rad: Joints,
+    link6_from_flange: Isometry3<f64>,
+}
+
+/// `v` to 1e-9, trailing zeros dropped: `(615, 0, 20)`.
+fn format_vector(v: &Vector3<f64>) -> String {
+    let short = |x: f64| {
+        let text = format!("{:.9}", x + 0.0);
+        let text = text.trim_end_matches('0').trim_end_matches('.');
+        if text == "-0" {
+            "0".to_owned()
+        } else {
+            text.to_owned()
+        }
+    };
+    format!("({}, {}, {})", short(v.x), short(v.y), short(v.z))
+}
+
+fn angle_deg(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+    a.cross(b).norm().atan2(a.dot(b)).to_degrees()
+}
+
+/// The first axis rule joint `i` breaks, if any; otherwise its sign against the solver's axis.
+fn check_axis(i: usize, axes: &[Vector3<f64>; 6]) -> Result<f64, FamilyMismatch> {
+    let axis = axes[i];
+    let solver = solver_axes()[i];
+    let sign = if axis.dot(&solver) >= 0.0 { 1.0 } else { -1.0 };
+    if axis.iter().all(|v| v.is_finite()) && (axis - sign * solver).amax() <= FAMILY_TOLERANCE {
+        return Ok(sign);
+    }
+    let mismatch = |detail: String| FamilyMismatch {
+        joint: i,
+        kind: MismatchKind::Axis,
+        detail,
+    };
+    let found = format_vector(&axis);
+    if i == 0 {
+        return Err(mismatch(format!(
+            "axis {found} is not vertical: accepted is the base frame's z axis, (0, 0, +-1)"
+        )));
+    }
+    // J3 is parallel to J2; every other joint is perpendicular to the one before it.
+    let previous = axes[i - 1];
+    let between_deg = angle_deg(&axis, &previous);
+    let (relation, relation_ok) = if i == 2 {
+        (
+            "parallel",
+            between_deg.min(180.0 - between_deg).abs() < 1e-9,
+        )
+    } else {
+        ("perpendicular", (between_deg - 90.0).abs() < 1e-9)
+    };
+    if !relation_ok {
+        return Err(mismatch(format!(
+            "axis {found} is not {relation} to J{}'s axis {} (they make {between_deg:.6} deg): the family needs J{} {relation} to J{}",
+            i,
+            format_vector(&previous),
+            i + 1,
+            i
+        )));
+    }
+    let (name, accepted, why) = if family_axes()[i].x > 0.5 {
+        ("x", "(+-1, 0, 0)", "the forearm along the base x axis")
+    } else {
+        ("y", "(0, +-1, 0)", "the arm in the base x-z plane")
+    };
+    Err(mismatch(format!(
+        "axis {found} is not along the base {name} axis at zero joints: accepted {accepted}, which puts {why} at zero joints"
+    )))
+}
+
+/// Reads the family's parameters from a joint table, or says which joint breaks which rule:
+/// the axes (J1 vertical, J2 perpendicular to it along y, J3 parallel to J2, J4 perpendicular
+/// along x, J5 along y, J6 along x, each of either sign), J1's axis through the base origin,
+/// no lateral offset (J2, J3, J4 origins at y = 0), and a spherical wrist (J5's axis meets
+/// J4's, J6's passes through that point). The URDF reader and the solver both use it.
+pub(crate) fn family_structure(geometry: &ArmGeometry) -> Result<OrthoParallel, FamilyMismatch> {
+    let j = &geometry.joints;
+    let axes = [0, 1, 2, 3, 4, 5].map(|i| j[i].axis.into_inner());
+    let mut sign = [1.0; 6];
+    for i in 0..6 {
+        sign[i] = check_axis(i, &axes)?;
+    }
+    for (i, joint) in j.iter().enumerate() {
+        if !joint.origin_mm.iter().all(|v| v.is_finite()) || !joint.zero_offset_rad.is_finite() {
+            return Err(FamilyMismatch {
+                joint: i,
+                kind: MismatchKind::Offset,
+                detail: format!(
+                    "origin {} mm or zero offset {} rad is not finite",
+                    format_vector(&joint.origin_mm),
+                    joint.zero_offset_rad
                 ),
             });
         }
     }
-    let j = &geometry.joints;
+    let o = |i: usize| j[i].origin_mm;
+    if o(0).x.abs() > FAMILY_TOLERANCE || o(0).y.abs() > FAMILY_TOLERANCE {
+        return Err(FamilyMismatch {
+            joint: 0,
+            kind: MismatchKind::Offset,
+            detail: format!(
+                "origin {} mm is off the base z axis: accepted x = y = 0 (the base frame on J1's axis)",
+                format_vector(&o(0))
+            ),
+        });
+    }
+    for i in 1..4 {
+        if o(i).y.abs() > FAMILY_TOLERANCE {
+            return Err(FamilyMismatch {
+                joint: i,
+                kind: MismatchKind::Offset,
+                detail: format!(
+                    "origin {} mm has a lateral offset y = {:.6} mm: the family accepts y = 0 only",
+                    format_vector(&o(i)),
+                    o(i).y
+                ),
+            });
+        }
+    }
+    // J5's axis (along y through o(4), in link 4's frame) meets J4's (along x through link 4's
+    // origin) iff o(4).z = 0, at o(4) - (0, o(4).y, 0); J6's axis (along x through o(5) in
+    // link 5's frame) passes through that point iff o(4).y + o(5).y = 0 and o(5).z = 0.
+    let j4_to_j5_mm = o(4).z.abs();
+    if j4_to_j5_mm > FAMILY_TOLERANCE {
+        return Err(FamilyMismatch {
+            joint: 4,
+            kind: MismatchKind::Wrist,
+            detail: format!(
+                "axis passes {j4_to_j5_mm:.6} mm from J4's axis (origin {} mm, accepted z = 0): J4, J5 and J6 axes must meet at one point (a spherical wrist)",
+                format_vector(&o(4))
+            ),
+        });
+    }
+    let j6_off_mm = (o(4).y + o(5).y).hypot(o(5).z);
+    if j6_off_mm > FAMILY_TOLERANCE {
+        return Err(FamilyMismatch {
+            joint: 5,
+            kind: MismatchKind::Wrist,
+            detail: format!(
+                "axis passes {j6_off_mm:.6} mm from the point where J4's and J5's axes meet (origin {} mm, accepted z = 0 and y = minus J5's y): J4, J5 and J6 axes must meet at one point (a spherical wrist)",
+                format_vector(&o(5))
+            ),
+        });
+    }
     Ok(OrthoParallel {
-        shoulder_z_mm: j[0].origin_mm.z + j[1].origin_mm.z,
-        shoulder_x_mm: j[1].origin_mm.x,
-        upper: Vector2::new(j[2].origin_mm.x, j[2].origin_mm.z),
-        fore: Vector2::new(j[3].origin_mm.x + j[4].origin_mm.x, j[3].origin_mm.z),
-        wrist_mm: j[5].origin_mm.x,
+        shoulder_z_mm: o(0).z + o(1).z,
+        shoulder_x_mm: o(1).x,
+        upper: Vector2::new(o(2).x, o(2).z),
+        fore: Vector2::new(o(3).x + o(4).x, o(3).z),
+        wrist_mm: o(5).x,
+        sign,
         zero_offset_rad: [0, 1, 2, 3, 4, 5].map(|i| j[i].zero_offset_rad),
         link6_from_flange: geometry.link6_from_flange,
     })
@@ -121,7 +294,7 @@ fn solve_raw(
     if !pose.is_finite() {
         return Err(KinematicsError::NonFinite { pose });
     }
-    let arm = structure(geometry)?;
+    let arm = family_structure(geometry)?;
     let base_from_link6 = base_from_flange * arm.link6_from_flange.inverse();
     let r06 = base_from_link6.rotation.to_rotation_matrix();
     let centre = base_from_link6.translation.vector - arm.wrist_mm * (r06 * Vector3::x());
@@ -177,7 +350,7 @@ fn solve_raw(
                 let t = [t1, t2, t3, -a4, -b5, -c6];
                 let mut q = [0.0; 6];
                 for i in 0..6 {
-                    q[i] = wrap_pi(t[i] - arm.zero_offset_rad[i]);
+                    q[i] = wrap_pi(arm.sign[i] * t[i] - arm.zero_offset_rad[i]);
                 }
                 solutions.push(q);
             }

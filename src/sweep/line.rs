@@ -55,6 +55,10 @@ pub struct RunMetrics {
     pub trace_error_mm: Option<f64>,
     /// Executed side length minus the CAD length, per side, mm.
     pub side_errors_mm: Vec<f64>,
+    /// How far the ideal path's heading was turned from the executed path's first 3 mm to fit
+    /// the whole executed path, degrees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trace_heading_fit_deg: Option<f64>,
     /// Executed turn minus the CAD turn, per vertex, degrees.
     pub turn_errors_deg: Vec<f64>,
     /// Largest angle between the tool axis and the true surface normal, degrees.

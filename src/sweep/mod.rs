@@ -6,7 +6,24 @@
 //! | file | what |
 //! |---|---|
 //! | `line.rs` | [`SweepLine`]: one run's line in the results file |
+//! | `perturb.rs` | [`VarySet`], [`Perturbation`]: what a run draws, applied to the twin's scene |
+//! | `trial.rs` | [`run_trial`]: one evaluated run on the twin (also `geoloop run`) |
+//! | `shard.rs` | [`Shard`]: a disjoint slice for one task of a cluster's job array |
+//! | `runner.rs` | [`run_sweep`]: runs in order, resume, worker threads, one line per run |
 
 mod line;
+mod perturb;
+mod runner;
+mod shard;
+mod trial;
 
 pub use line::{RunFailure, RunMetrics, RunStatus, SweepKey, SweepLine};
+pub use perturb::{
+    Nudge, PerturbError, Perturbation, PerturbationRanges, Vary, VarySet, splitmix64,
+};
+pub use runner::{
+    Measure, RunSpec, SweepError, SweepOutcome, SweepPlan, draw_seed, measure_on_twin,
+    read_results, run_sweep, run_sweep_measured,
+};
+pub use shard::{Shard, ShardError};
+pub use trial::{BothObservers, Trial, TrialError, run_trial, run_trial_with};

@@ -5,10 +5,12 @@
 //! |---|---|
 //! | `drive.rs` | [`ArmDrive`] (the arm behind the controller: [`KinematicArm`], or the rapier `sim::arm::SimArm`) |
 //! | `core.rs` | [`ControllerCore`]: packets in, replies out, the instruction queue, ticks |
+//! | `lockstep.rs` | [`LockstepController`]: the core in lock-step with an in-process client (deterministic) |
 //! | `server.rs` | [`RmiServer`]: startup and session ports on 127.0.0.1, the simulation thread |
 
 mod core;
 mod drive;
+mod lockstep;
 mod server;
 
 pub use self::core::{
@@ -16,4 +18,5 @@ pub use self::core::{
     FaultAction, InjectedFault, OutputWrite, RefusalLog, ReplyObject,
 };
 pub use drive::{ArmDrive, KinematicArm, TICK_S};
+pub use lockstep::{LockstepController, LockstepError, LockstepTransport, SETTLE_LIMIT_S};
 pub use server::{DEFAULT_STARTUP_PORT, RmiServer, ServerConfig, ServerError};

@@ -17,7 +17,10 @@
 //! - trace error: the same strategy run on the exact surface ([`super::exact_surface`]; on a
 //!   mesh workpiece the true mesh itself, walked by [`super::mesh_walker`]) from the executed
 //!   start and initial heading (the ideal path); the largest distance between the executed feet
-//!   and the ideal path, both ways (the paper's "+-0.5 mm");
+//!   and the ideal path, both ways (the paper's "+-0.5 mm"). The executed initial heading is
+//!   the one the whole executed path has: the heading of its first 3 mm, turned to fit every
+//!   sample in the least-squares sense (`trace_heading_fit_deg` says by how much; see
+//!   `best_fit_heading_offset_rad`);
 //! - start error: the executed start against the point the start pixel's true camera ray hits
 //!   on the true surface (placement, kept apart from shape).
 
@@ -38,8 +41,59 @@ use super::exact_surface::exact_surface_in_base;
 use super::mesh_geodesic::{MeshGeodesicError, MeshSurface};
 use super::mesh_walker::MeshWalker;
 
-/// Arc length along the first side over which the executed initial heading is measured, mm.
+/// Arc length along the first side over which the executed initial heading is first
+/// estimated, mm (then refined over the whole path: [`best_fit_heading_offset_rad`]).
 const HEADING_BASE_MM: f64 = 3.0;
+
+/// How far the whole-path heading fit searches either side of the first 3 mm's heading, rad.
+const HEADING_SEARCH_RAD: f64 = 0.035;
+
+/// The fit stops when the heading bracket is narrower than this, rad (2e-5 degrees).
+const HEADING_TOLERANCE_RAD: f64 = 3.5e-7;
+
+/// The executed path's initial heading, as the whole path has it: the turn (about the start's
+/// normal, from the heading of the first [`HEADING_BASE_MM`]) of the ideal path from the
+/// executed start that lies nearest the executed feet in the least-squares sense (golden
+/// section search on the RMS distance, within +-[`HEADING_SEARCH_RAD`]). The first 3 mm of a
+/// servoing arm's samples wobble by hundredths of a millimetre, which turns their heading by a
+/// few tenths of a degree and the far side of a 60 mm path by several hundredths of a
+/// millimetre (issue 11: the GL and Vulkan frames' 0.01 mm apart executions gave trace errors
+/// 0.04 mm apart); a heading fitted to every sample does not.
+fn best_fit_heading_offset_rad(
+    feet: &[Point3<f64>],
+    ideal_at: &dyn Fn(f64) -> Result<MappedPath, EvaluationError>,
+) -> Result<f64, EvaluationError> {
+    let rms = |offset_rad: f64| -> Result<f64, EvaluationError> {
+        let ideal = ideal_at(offset_rad)?;
+        let points: Vec<Point3<f64>> = ideal.points.iter().map(|p| p.in_base).collect();
+        let sum: f64 = feet
+            .iter()
+            .map(|f| distance_to_polyline(f, &points).powi(2))
+            .sum();
+        Ok((sum / feet.len().max(1) as f64).sqrt())
+    };
+    let ratio = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut low, mut high) = (-HEADING_SEARCH_RAD, HEADING_SEARCH_RAD);
+    let mut a = high - ratio * (high - low);
+    let mut b = low + ratio * (high - low);
+    let (mut fa, mut fb) = (rms(a)?, rms(b)?);
+    while high - low > HEADING_TOLERANCE_RAD {
+        if fa <= fb {
+            high = b;
+            b = a;
+            fb = fa;
+            a = high - ratio * (high - low);
+            fa = rms(a)?;
+        } else {
+            low = a;
+            a = b;
+            fa = fb;
+            b = low + ratio * (high - low);
+            fb = rms(b)?;
+        }
+    }
+    Ok(0.5 * (low + high))
+}
 
 /// Arc length either side of a vertex over which the executed turn is measured, mm.
 const TURN_BASE_MM: f64 = 2.0;
@@ -160,6 +214,9 @@ pub struct Evaluation {
     /// Largest distance between the executed and the ideal path (`None` without an exact
     /// surface).
     pub trace_error_mm: Option<f64>,
+    /// How far the ideal path's heading was turned from the heading of the executed path's
+    /// first 3 mm to fit the whole executed path, degrees (`None` without an exact surface).
+    pub trace_heading_fit_deg: Option<f64>,
     /// Executed start against the start pixel's true ray on the true surface.
     pub start_error_mm: Option<f64>,
     /// The ideal path, base frame (`None` without an exact surface).
@@ -386,8 +443,8 @@ pub fn evaluate(
         })
     });
 
-    let (trace_error_mm, ideal) = match inputs.exact {
-        None => (None, None),
+    let (trace_error_mm, trace_heading_fit_deg, ideal) = match inputs.exact {
+        None => (None, None, None),
         Some(exact) => {
             let start = feet[0];
             let normal = projected[0].normal;
@@ -396,25 +453,32 @@ pub fn evaluate(
             let heading =
                 tangent(&(feet[ahead] - start), &normal).map_or(Vector3::x(), |h| h.into_inner());
             let theta_1 = inputs.cad.segments.first().map_or(0.0, |s| s.turn_rad);
-            let reference = UnitQuaternion::from_axis_angle(&normal, -theta_1) * heading;
             let (cad, strategy, plan) = (inputs.cad, inputs.strategy, inputs.plan);
-            let ideal = match exact {
-                ExactSurface::Model(model) => map_path_on_in_base(
-                    &ChartWalker::new(model, plan.integrator),
-                    &start,
-                    &reference,
-                    cad,
-                    strategy,
-                    plan,
-                ),
-                ExactSurface::Mesh(mesh) => {
-                    map_path_on_in_base(mesh, &start, &reference, cad, strategy, plan)
+            // The ideal path from the executed start, its reference direction turned by
+            // `offset_rad` about the normal from the heading of the first 3 mm.
+            let ideal_at = |offset_rad: f64| {
+                let reference =
+                    UnitQuaternion::from_axis_angle(&normal, -theta_1 + offset_rad) * heading;
+                match exact {
+                    ExactSurface::Model(model) => map_path_on_in_base(
+                        &ChartWalker::new(model, plan.integrator),
+                        &start,
+                        &reference,
+                        cad,
+                        strategy,
+                        plan,
+                    ),
+                    ExactSurface::Mesh(mesh) => {
+                        map_path_on_in_base(mesh, &start, &reference, cad, strategy, plan)
+                    }
                 }
-            }
-            .map_err(|source| EvaluationError::Ideal {
-                strategy: inputs.strategy,
-                source,
-            })?;
+                .map_err(|source| EvaluationError::Ideal {
+                    strategy: inputs.strategy,
+                    source,
+                })
+            };
+            let offset_rad = best_fit_heading_offset_rad(&feet, &ideal_at)?;
+            let ideal = ideal_at(offset_rad)?;
             let ideal_points: Vec<Point3<f64>> = ideal.points.iter().map(|p| p.in_base).collect();
             let forward = feet
                 .iter()
@@ -424,7 +488,11 @@ pub fn evaluate(
                 .iter()
                 .map(|p| distance_to_polyline(p, &feet))
                 .fold(0.0, f64::max);
-            (Some(forward.max(backward)), Some(ideal))
+            (
+                Some(forward.max(backward)),
+                Some(offset_rad.to_degrees()),
+                Some(ideal),
+            )
         }
     };
 
@@ -435,6 +503,7 @@ pub fn evaluate(
         max_orientation_error_deg,
         max_height_error_mm,
         trace_error_mm,
+        trace_heading_fit_deg,
         start_error_mm,
         ideal,
         executed_feet_in_base: feet,

@@ -1,0 +1,311 @@
+//! One run of the maneuver on the twin, evaluated against its ground truth: what
+//! `geoloop run` prints and what each line of a sweep holds. The planner's settings come from
+//! the scene's job part; the twin is built from the whole scene; the evaluation reads the true
+//! motion the simulated arm went through.
+
+use std::time::Duration;
+
+use crate::cad::CadPath;
+use crate::cell::{
+    CellError, CellSession, ExecutionReport, Frame, JointsRad, SimCell, SimCellConfig, SimCellError,
+};
+use crate::maneuver::{
+    Calibration, LocatedSpot, ManeuverError, ManeuverObserver, ManeuverReport, ManeuverSettings,
+    PlannedMotion, Step, SurfaceFit, run_maneuver,
+};
+use crate::plan::{MappedPath, Strategy};
+use crate::record::{
+    RecordError, Recorder, RecordingObserver, record_metrics, record_twin_cell,
+    record_twin_execution,
+};
+use crate::scene::Scene;
+use crate::sim::truth::evaluate::{Evaluation, EvaluationError, evaluate_on_twin};
+use crate::vision::{Blob, Detection, StartSelection};
+
+use super::line::RunMetrics;
+
+/// A run that was evaluated.
+#[derive(Debug)]
+pub struct Trial {
+    /// The planner's settings (from the scene's job part).
+    pub settings: ManeuverSettings,
+    /// What the maneuver measured and planned.
+    pub report: ManeuverReport,
+    /// The twin's figures.
+    pub evaluation: Evaluation,
+    /// The render adapter the cameras were drawn on (name, driver, backend).
+    pub adapter: String,
+}
+
+impl Trial {
+    /// The figures of `geoloop run --json`.
+    pub fn metrics(&self) -> RunMetrics {
+        RunMetrics::measure(&self.report, &self.evaluation)
+    }
+}
+
+impl RunMetrics {
+    /// The figures of a run from its report and the twin's evaluation.
+    pub fn measure(report: &ManeuverReport, evaluation: &Evaluation) -> Self {
+        Self {
+            closure_gap_mm: evaluation.closure_gap_mm,
+            trace_error_mm: evaluation.trace_error_mm,
+            trace_heading_fit_deg: evaluation.trace_heading_fit_deg,
+            side_errors_mm: evaluation.side_errors_mm.clone(),
+            turn_errors_deg: evaluation.turn_errors_deg.clone(),
+            max_orientation_error_deg: evaluation.max_orientation_error_deg,
+            max_height_error_mm: evaluation.max_height_error_mm,
+            start_error_mm: evaluation.start_error_mm,
+            spots_used: report.spots_used(),
+            view_rms_px: report.view_rms_px(),
+            fit: report.fit.surface.kind().to_string(),
+            fit_rms_mm: report.fit.rms_mm,
+        }
+    }
+}
+
+/// Why a run did not give figures.
+#[derive(Debug, thiserror::Error)]
+pub enum TrialError {
+    /// The scene's job part does not make valid planner settings (the CAD path, the tool).
+    #[error("settings: {0}")]
+    Settings(#[source] ManeuverError),
+    /// The twin could not be built.
+    #[error(transparent)]
+    Twin(#[from] SimCellError),
+    /// The twin refused to connect or activate.
+    #[error("connecting the twin: {0}")]
+    Connect(#[source] CellError),
+    /// The maneuver failed in a step.
+    #[error("{}: {source}", step.map(Step::name).unwrap_or("maneuver"))]
+    Maneuver {
+        /// The step that failed (the last one started).
+        step: Option<Step>,
+        #[source]
+        source: ManeuverError,
+    },
+    /// The evaluation failed (the executed path could not be measured).
+    #[error("evaluation: {0}")]
+    Evaluation(#[from] EvaluationError),
+    /// The recording could not be written.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+}
+
+impl TrialError {
+    /// The maneuver step that failed, by name, where one did.
+    pub fn step(&self) -> Option<&'static str> {
+        match self {
+            TrialError::Maneuver { step, .. } => step.map(Step::name),
+            TrialError::Evaluation(_) => Some("evaluate"),
+            _ => None,
+        }
+    }
+}
+
+/// Passes every hook on and notes the step that runs.
+struct StepTracker<'a> {
+    inner: &'a mut dyn ManeuverObserver,
+    current: Option<Step>,
+}
+
+impl ManeuverObserver for StepTracker<'_> {
+    fn step_started(&mut self, step: Step) {
+        self.current = Some(step);
+        self.inner.step_started(step);
+    }
+    fn step_finished(&mut self, step: Step, elapsed: Duration) {
+        self.inner.step_finished(step, elapsed);
+    }
+    fn progress(&mut self, step: Step, done: usize, total: usize) {
+        self.inner.progress(step, done, total);
+    }
+    fn calibration_frame(
+        &mut self,
+        pose: usize,
+        camera: usize,
+        joints_rad: &JointsRad,
+        frame: &Frame,
+        detection: &Detection,
+    ) {
+        self.inner
+            .calibration_frame(pose, camera, joints_rad, frame, detection);
+    }
+    fn views(&mut self, calibration: &Calibration) {
+        self.inner.views(calibration);
+    }
+    fn spot_frame(
+        &mut self,
+        camera: usize,
+        frame: &Frame,
+        detection: &Detection,
+        in_region: &[Blob],
+    ) {
+        self.inner.spot_frame(camera, frame, detection, in_region);
+    }
+    fn located_spots(&mut self, spots: &[LocatedSpot]) {
+        self.inner.located_spots(spots);
+    }
+    fn surface(&mut self, fit: &SurfaceFit) {
+        self.inner.surface(fit);
+    }
+    fn start(&mut self, start: &StartSelection) {
+        self.inner.start(start);
+    }
+    fn mapped_path(&mut self, mapped: &MappedPath) {
+        self.inner.mapped_path(mapped);
+    }
+    fn trajectory(&mut self, motion: &PlannedMotion) {
+        self.inner.trajectory(motion);
+    }
+    fn execution(&mut self, report: &ExecutionReport) {
+        self.inner.execution(report);
+    }
+}
+
+/// Passes every hook to two observers (a progress display and a recording).
+pub struct BothObservers<'a>(
+    pub &'a mut dyn ManeuverObserver,
+    pub &'a mut dyn ManeuverObserver,
+);
+
+impl ManeuverObserver for BothObservers<'_> {
+    fn step_started(&mut self, step: Step) {
+        self.0.step_started(step);
+        self.1.step_started(step);
+    }
+    fn step_finished(&mut self, step: Step, elapsed: Duration) {
+        self.0.step_finished(step, elapsed);
+        self.1.step_finished(step, elapsed);
+    }
+    fn progress(&mut self, step: Step, done: usize, total: usize) {
+        self.0.progress(step, done, total);
+        self.1.progress(step, done, total);
+    }
+    fn calibration_frame(
+        &mut self,
+        pose: usize,
+        camera: usize,
+        joints_rad: &JointsRad,
+        frame: &Frame,
+        detection: &Detection,
+    ) {
+        self.0
+            .calibration_frame(pose, camera, joints_rad, frame, detection);
+        self.1
+            .calibration_frame(pose, camera, joints_rad, frame, detection);
+    }
+    fn views(&mut self, calibration: &Calibration) {
+        self.0.views(calibration);
+        self.1.views(calibration);
+    }
+    fn spot_frame(
+        &mut self,
+        camera: usize,
+        frame: &Frame,
+        detection: &Detection,
+        in_region: &[Blob],
+    ) {
+        self.0.spot_frame(camera, frame, detection, in_region);
+        self.1.spot_frame(camera, frame, detection, in_region);
+    }
+    fn located_spots(&mut self, spots: &[LocatedSpot]) {
+        self.0.located_spots(spots);
+        self.1.located_spots(spots);
+    }
+    fn surface(&mut self, fit: &SurfaceFit) {
+        self.0.surface(fit);
+        self.1.surface(fit);
+    }
+    fn start(&mut self, start: &StartSelection) {
+        self.0.start(start);
+        self.1.start(start);
+    }
+    fn mapped_path(&mut self, mapped: &MappedPath) {
+        self.0.mapped_path(mapped);
+        self.1.mapped_path(mapped);
+    }
+    fn trajectory(&mut self, motion: &PlannedMotion) {
+        self.0.trajectory(motion);
+        self.1.trajectory(motion);
+    }
+    fn execution(&mut self, report: &ExecutionReport) {
+        self.0.execution(report);
+        self.1.execution(report);
+    }
+}
+
+/// Runs the maneuver with `strategy` on the twin of `scene` (its CAD path `cad`) and evaluates
+/// it; `observer` sees every step, `recorder` (if any) gets the cell, the maneuver, the true
+/// execution and the metrics. A recording is finished even when the maneuver fails, so what
+/// was recorded until then is kept.
+pub fn run_trial(
+    scene: &Scene,
+    cad: CadPath,
+    strategy: Strategy,
+    observer: &mut dyn ManeuverObserver,
+    recorder: Option<&Recorder>,
+) -> Result<Trial, TrialError> {
+    run_trial_with(
+        scene,
+        cad,
+        strategy,
+        SimCellConfig::default(),
+        observer,
+        recorder,
+    )
+}
+
+/// [`run_trial`] on a twin with other settings (a render backend, a lamp).
+pub fn run_trial_with(
+    scene: &Scene,
+    cad: CadPath,
+    strategy: Strategy,
+    config: SimCellConfig,
+    observer: &mut dyn ManeuverObserver,
+    recorder: Option<&Recorder>,
+) -> Result<Trial, TrialError> {
+    let settings = ManeuverSettings::from_scene_with_cad(scene, cad, strategy)
+        .map_err(TrialError::Settings)?;
+    let cell = SimCell::new(scene.clone(), config)?;
+    let adapter = cell.adapter();
+    let mut session = CellSession::connect(cell)
+        .map_err(TrialError::Connect)?
+        .activate()
+        .map_err(|(_, error)| TrialError::Connect(error))?;
+    let mut tracker = StepTracker {
+        inner: observer,
+        current: None,
+    };
+    let result = match recorder {
+        Some(recorder) => {
+            record_twin_cell(recorder, &session.backend().truth())?;
+            let mut recording = RecordingObserver::new(recorder);
+            let result = run_maneuver(
+                &mut session,
+                &settings,
+                &mut BothObservers(&mut tracker, &mut recording),
+            );
+            recording.finish()?;
+            result
+        }
+        None => run_maneuver(&mut session, &settings, &mut tracker),
+    };
+    let report = result.map_err(|source| TrialError::Maneuver {
+        step: tracker.current,
+        source,
+    })?;
+    let truth = session.backend().truth();
+    let executed = truth.executed_path(&report.motion);
+    let evaluation = evaluate_on_twin(scene, &settings, &report, &executed)?;
+    if let Some(recorder) = recorder {
+        record_twin_execution(recorder, &truth, &executed)?;
+        record_metrics(recorder, &report, &evaluation)?;
+    }
+    Ok(Trial {
+        settings,
+        report,
+        evaluation,
+        adapter,
+    })
+}
