@@ -173,10 +173,10 @@ fn percentile(values: &[f64], p: f64) -> f64 {
         return x[0];
     }
     let step = 1.0 / (n - 1) as f64;
-    for k in 0..n - 1 {
+    for (k, pair) in x.windows(2).enumerate() {
         let (p0, p1) = (k as f64 * step, (k + 1) as f64 * step);
         if p <= p1 + 1e-12 {
-            return x[k] + (x[k + 1] - x[k]) * (p - p0) / (p1 - p0);
+            return pair[0] + (pair[1] - pair[0]) * (p - p0) / (p1 - p0);
         }
     }
     x[n - 1]
