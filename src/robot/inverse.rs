@@ -193,8 +193,8 @@ pub(crate) fn family_structure(geometry: &ArmGeometry) -> Result<OrthoParallel, 
     let j = &geometry.joints;
     let axes = [0, 1, 2, 3, 4, 5].map(|i| j[i].axis.into_inner());
     let mut sign = [1.0; 6];
-    for i in 0..6 {
-        sign[i] = check_axis(i, &axes)?;
+    for (i, sign) in sign.iter_mut().enumerate() {
+        *sign = check_axis(i, &axes)?;
     }
     for (i, joint) in j.iter().enumerate() {
         if !joint.origin_mm.iter().all(|v| v.is_finite()) || !joint.zero_offset_rad.is_finite() {

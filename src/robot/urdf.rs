@@ -385,8 +385,8 @@ fn arm_from_robot<'a>(robot: &'a Robot, file: &'a str) -> Result<UrdfArm, RobotD
         });
     }
     let mut limits = JointLimits::from_positions_and_speeds(min_rad, max_rad, speed_rad_s);
-    for i in 0..6 {
-        if let Some(accel) = accel_rad_s2[i] {
+    for (i, accel) in accel_rad_s2.iter().enumerate() {
+        if let Some(accel) = *accel {
             limits.accel_rad_s2[i] = accel;
             limits.stop_decel_rad_s2[i] = limits.stop_decel_rad_s2[i].max(accel);
         }
