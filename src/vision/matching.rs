@@ -584,16 +584,28 @@ fn apply_lattice_map(m: &[[i32; 2]; 2], offset: &[i32; 2], c: &[i32; 2]) -> [i32
     ]
 }
 
-/// A lattice map hypothesis: (score, summed residual px, matrix M, offset).
-type Hypothesis = (usize, f64, [[i32; 2]; 2], [i32; 2]);
+/// A lattice map hypothesis: (weighted score, pairs within the gate, matrix M, offset).
+type Hypothesis = (f64, usize, [[i32; 2]; 2], [i32; 2]);
 
-/// The integer map (M, offset) between the two cameras' lattice coordinates under which most
-/// blobs of camera A find a partner within the gate; `None` unless it is unique and covers at
-/// least half the blobs that carry coordinates in both cameras (and at least four).
+/// Residual scale of the lattice map's vote weights, as a fraction of the gate: a true pair's
+/// eq 3 residual is the centroids' noise (hundredths of a pixel), an epipolar-ambiguous wrong
+/// pair's is spread over the whole gate.
+const VOTE_SCALE_OF_GATE: f64 = 0.15;
+
+/// The best map must outvote the runner-up by this many clean pairs' weight to be trusted.
+const VOTE_MARGIN: f64 = 2.0;
+
+/// The integer map (M, offset) between the two cameras' lattice coordinates that the gated
+/// pairs support best; `None` unless it clearly outvotes every other map and covers at least
+/// half the blobs that carry coordinates in both cameras (and at least four).
 ///
-/// For a fixed matrix M every gated pair (i, j) votes for the offset LB_j - M LA_i; the votes
-/// for an offset count exactly the blobs of A whose mapped coordinate holds a gated partner, so
-/// the vote count is the score (ties broken by the summed residual).
+/// For a fixed matrix M every gated pair (i, j) votes for the offset LB_j - M LA_i with the
+/// weight exp(-r^2 / 2 s^2) of its eq 3 residual r (s = [`VOTE_SCALE_OF_GATE`] of the gate):
+/// a true pair counts about 1, a pair that only passes the gate because it lies on the same
+/// epipolar line counts little. With counts alone (every pair 1), a map shifted by one lattice
+/// row along the epipolar direction ties with the true one whenever a camera misses a row of
+/// the grid, and matching fell back to eq 3 alone and dropped almost every spot as ambiguous
+/// (issue 11: 1 of 45 spots located under another noise seed of `sphere_square30`).
 fn lattice_map(
     lattice_a: &[Option<[i32; 2]>],
     lattice_b: &[Option<[i32; 2]>],
@@ -613,13 +625,17 @@ fn lattice_map(
     if with_a.len() < 4 || with_b.len() < 4 {
         return None;
     }
+    let scale = VOTE_SCALE_OF_GATE * gate;
     let gated: Vec<([i32; 2], [i32; 2], f64)> = with_a
         .iter()
         .flat_map(|&(i, ca)| {
             with_b
                 .iter()
                 .filter(move |&&(j, _)| residual[(i, j)] <= gate)
-                .map(move |&(j, cb)| (ca, cb, residual[(i, j)]))
+                .map(move |&(j, cb)| {
+                    let r = residual[(i, j)] / scale;
+                    (ca, cb, (-0.5 * r * r).exp())
+                })
         })
         .collect();
     let apply = |m: &[[i32; 2]; 2], c: &[i32; 2]| {
@@ -628,42 +644,39 @@ fn lattice_map(
             m[1][0] * c[0] + m[1][1] * c[1],
         ]
     };
-    // The best hypothesis and the runner-up score.
+    // The best hypothesis and the runner-up's weighted score.
     let mut best: Option<Hypothesis> = None;
-    let mut runner_up_score = 0;
-    let mut votes: HashMap<[i32; 2], (usize, f64)> = HashMap::new();
+    let mut runner_up = 0.0f64;
+    let mut votes: HashMap<[i32; 2], (f64, usize)> = HashMap::new();
     for m in unimodular_maps() {
         votes.clear();
-        for (ca, cb, r) in &gated {
+        for (ca, cb, weight) in &gated {
             let mapped = apply(&m, ca);
             let entry = votes
                 .entry([cb[0] - mapped[0], cb[1] - mapped[1]])
-                .or_insert((0, 0.0));
-            entry.0 += 1;
-            entry.1 += r;
+                .or_insert((0.0, 0));
+            entry.0 += weight;
+            entry.1 += 1;
         }
         // Deterministic order of the candidates of this matrix.
-        let mut candidates: Vec<([i32; 2], (usize, f64))> =
+        let mut candidates: Vec<([i32; 2], (f64, usize))> =
             votes.iter().map(|(o, v)| (*o, *v)).collect();
         candidates.sort_by_key(|candidate| candidate.0);
-        for (offset, (score, total)) in candidates {
-            let better = match &best {
-                None => true,
-                Some((s, t, _, _)) => score > *s || (score == *s && total < *t),
-            };
-            if better {
-                if let Some((s, _, _, _)) = &best {
-                    runner_up_score = runner_up_score.max(*s);
+        for (offset, (weighted, count)) in candidates {
+            match &best {
+                Some((w, _, _, _)) if weighted <= *w => runner_up = runner_up.max(weighted),
+                _ => {
+                    if let Some((w, _, _, _)) = &best {
+                        runner_up = runner_up.max(*w);
+                    }
+                    best = Some((weighted, count, m, offset));
                 }
-                best = Some((score, total, m, offset));
-            } else {
-                runner_up_score = runner_up_score.max(score);
             }
         }
     }
-    let (score, _, m, offset) = best?;
+    let (weighted, count, m, offset) = best?;
     let needed = (with_a.len().min(with_b.len()) / 2).max(4);
-    if score < needed || runner_up_score >= score {
+    if count < needed || weighted < runner_up + VOTE_MARGIN {
         return None;
     }
     Some((m, offset))
