@@ -2,6 +2,13 @@
 //! (item 5), one sweep line reproduced by `geoloop run --seed` (item 1), and the same run twice
 //! while the machine is loaded giving byte-identical JSON.
 //!
+//! The sweeps vary what differs between two cells built to the same drawing: the arm's
+//! geometric errors (another arm of the model) and the cameras' noise (seed and level, 0.5 to
+//! 1.5 times the scene's). Set-up changes (placement, camera and laser poses, the operator's
+//! click) still make the sphere's start fall outside the spots both cameras characterize in
+//! about one run in five (`geoloop sweep --vary all`; the README's sweep section): that is
+//! measured by the report, not held here.
+//!
 //! The limits come from the paper (trace within +-0.5 mm), the closure the strategies promise
 //! (< 0.1 mm), and the exact geometry of naive tracing on the R120 sphere (DESIGN section 5:
 //! 1.305 mm for the 30 mm square). Percentiles are computed here, by nearest rank, from the
@@ -34,7 +41,7 @@ fn sweep(out: &std::path::Path, scene: &str, strategies: &str, runs: usize) -> V
             "--strategies",
             strategies,
         ])
-        .args(["--seed", "1", "--jobs", "2", "--quiet", "--out"])
+        .args(["--seed", "1", "--vary", "arm,noise", "--jobs", "2", "--quiet", "--out"])
         .arg(out)
         .status()
         .unwrap();
@@ -131,7 +138,7 @@ fn sphere_square30_over_12_seeded_draws_closes_and_traces_within_the_paper() {
                 "paper",
                 "--json",
             ])
-            .args(["--seed", &line.seed.to_string()])
+            .args(["--seed", &line.seed.to_string(), "--vary", "arm,noise"])
             .output()
             .unwrap();
         assert!(

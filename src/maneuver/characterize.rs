@@ -19,6 +19,29 @@ use super::{ManeuverError, ManeuverObserver, Step};
 /// Largest eq 3 residual of a located spot, px (a mismatched pair fits far worse).
 pub const MAX_SPOT_RESIDUAL_PX: f64 = 1.5;
 
+/// A located spot whose eq 3 residual exceeds this many times the median of all spots'
+/// residuals (and [`OUTLIER_FLOOR_PX`]) is dropped as a mismatch.
+pub const OUTLIER_RESIDUAL_FACTOR: f64 = 5.0;
+
+/// Residuals below this never count as outliers, px (centroid noise).
+pub const OUTLIER_FLOOR_PX: f64 = 0.25;
+
+/// Drops the spots whose residual stands far above the others': a pair of blobs that are not
+/// one spot (a lattice coordinate walked wrong at the grid's edge) can pass the matching gate
+/// with a residual ten times the true pairs' and lands millimetres off the surface (issue 11:
+/// one such spot, 0.62 px against a median of 0.04 px, put 5.5 mm of error into the fit and
+/// 1.5 mm of height error into the trace).
+fn drop_residual_outliers(spots: &mut Vec<LocatedSpot>) {
+    let mut residuals: Vec<f64> = spots.iter().map(|s| s.residual_px).collect();
+    if residuals.len() < 4 {
+        return;
+    }
+    residuals.sort_by(f64::total_cmp);
+    let median = residuals[residuals.len() / 2];
+    let limit = (OUTLIER_RESIDUAL_FACTOR * median).max(OUTLIER_FLOOR_PX);
+    spots.retain(|s| s.residual_px <= limit);
+}
+
 /// The laser frames and what was detected in them.
 #[derive(Debug, Clone)]
 pub struct SpotFrames {
@@ -189,6 +212,7 @@ pub fn locate_spots(
             pixels: spot_pixels,
         });
     }
+    drop_residual_outliers(&mut spots);
     if spots.len() < settings.min_spots {
         return Err(ManeuverError::TooFewSpots {
             stage: "characterization (spots matched across cameras and located)",

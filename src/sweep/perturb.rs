@@ -17,8 +17,8 @@
 //! The twin plays the operator again after the set-up moved: the start and direction pixels
 //! are the scene's start and direction points on the part (where the scene's pixels' rays hit
 //! it), carried with the part and projected into the moved camera 0, plus the click error;
-//! the camera-space regions are the scene's region corners (their rays' hits in the world)
-//! projected into the moved cameras.
+//! the camera-space regions are redrawn as the scenes' were drawn, around the laser spots on
+//! the part as each camera now sees them, with a 20 px margin ([`REGION_MARGIN_PX`]).
 
 use std::collections::BTreeMap;
 
@@ -486,6 +486,9 @@ impl Perturbation {
         if let Some(intent) = intent {
             intent.redo(&mut out)?;
         }
+        if moves_setup || self.laser.is_some() {
+            redraw_regions(&mut out)?;
+        }
         if let Some([start, direction]) = &self.clicks_px {
             out.start.pixel += nalgebra::Vector2::new(start[0], start[1]);
             out.start.direction_pixel += nalgebra::Vector2::new(direction[0], direction[1]);
@@ -509,12 +512,51 @@ fn arm_tcp_error_mm(scene: &Scene, seed: u64, robot: &crate::scene::RobotSpec) -
     (true_arm.translation.vector - nominal.translation.vector).norm()
 }
 
-/// Where the operator clicked and drew, as points of the set-up rather than pixels.
+/// Where the operator clicked, as points of the part rather than pixels.
 struct OperatorIntent {
     start_in_workpiece: Point3<f64>,
     direction_in_workpiece: Point3<f64>,
-    /// Per region: its camera and its corners in the world.
-    regions: Vec<(usize, Vec<Point3<f64>>)>,
+}
+
+/// The margin the operator leaves around the laser spots when drawing a region, px (the
+/// shipped scenes' regions: "the laser grid's spots with a 20 px margin").
+pub const REGION_MARGIN_PX: f64 = 20.0;
+
+/// The scene's regions redrawn as its operator draws them, for the set-up as it now is: per
+/// region, the rectangle around the laser spots on the workpiece as that camera sees them
+/// (projected true hits), widened by [`REGION_MARGIN_PX`] and kept inside the frame.
+fn redraw_regions(scene: &mut Scene) -> Result<(), PerturbError> {
+    let world = World::from_scene(scene)?;
+    let spots: Vec<Point3<f64>> = world
+        .laser_beams()
+        .iter()
+        .filter_map(|beam| beam.hit)
+        .filter(|hit| hit.body == BodyKind::Workpiece)
+        .map(|hit| hit.point_in_world)
+        .collect();
+    for region in &mut scene.regions {
+        let spec = &scene.cameras[region.camera];
+        let camera = PinholeCamera::from(spec);
+        let pixels: Vec<Point2<f64>> = spots.iter().filter_map(|p| camera.project(p)).collect();
+        if pixels.is_empty() {
+            continue;
+        }
+        let (mut low, mut high) = (pixels[0], pixels[0]);
+        for p in &pixels {
+            low = Point2::new(low.x.min(p.x), low.y.min(p.y));
+            high = Point2::new(high.x.max(p.x), high.y.max(p.y));
+        }
+        let (w, h) = (f64::from(spec.width_px), f64::from(spec.height_px));
+        let (u0, v0) = ((low.x - REGION_MARGIN_PX).max(0.0), (low.y - REGION_MARGIN_PX).max(0.0));
+        let (u1, v1) = ((high.x + REGION_MARGIN_PX).min(w), (high.y + REGION_MARGIN_PX).min(h));
+        region.polygon_px = vec![
+            Point2::new(u0, v0),
+            Point2::new(u1, v0),
+            Point2::new(u1, v1),
+            Point2::new(u0, v1),
+        ];
+    }
+    Ok(())
 }
 
 impl OperatorIntent {
@@ -540,31 +582,9 @@ impl OperatorIntent {
         };
         let start_in_workpiece = on_part("pixel", &scene.start.pixel)?;
         let direction_in_workpiece = on_part("direction_pixel", &scene.start.direction_pixel)?;
-        let start_in_world = scene.workpiece.world_from_workpiece * start_in_workpiece;
-        let regions = scene
-            .regions
-            .iter()
-            .map(|region| {
-                let camera = PinholeCamera::from(&scene.cameras[region.camera]);
-                let depth_mm = (start_in_world - camera.centre_in_world()).norm();
-                let corners = region
-                    .polygon_px
-                    .iter()
-                    .map(|corner| {
-                        let (origin, direction) = camera.ray_through(corner);
-                        match world.cast_ray(&origin, &direction, 1e5) {
-                            Some(hit) => hit.point_in_world,
-                            None => origin + direction.into_inner() * depth_mm,
-                        }
-                    })
-                    .collect();
-                (region.camera, corners)
-            })
-            .collect();
         Ok(Self {
             start_in_workpiece,
             direction_in_workpiece,
-            regions,
         })
     }
 
@@ -589,19 +609,8 @@ impl OperatorIntent {
             &(world_from_workpiece * self.direction_in_workpiece),
             "direction point",
         )?;
-        let mut polygons = Vec::new();
-        for (camera, corners) in &self.regions {
-            let polygon = corners
-                .iter()
-                .map(|c| project(*camera, c, "region corner"))
-                .collect::<Result<Vec<_>, _>>()?;
-            polygons.push(polygon);
-        }
         scene.start.pixel = start;
         scene.start.direction_pixel = direction;
-        for (region, polygon) in scene.regions.iter_mut().zip(polygons) {
-            region.polygon_px = polygon;
-        }
         Ok(())
     }
 }
