@@ -22,7 +22,7 @@ fn stand_in(
     let camera = scene.cameras[0].world_from_camera.translation.vector;
     let part = scene.workpiece.world_from_workpiece.translation.vector;
     let gap = (camera.x - 1100.0).abs() + (part.y).abs() * 1e-3 + strategy.name().len() as f64;
-    if scene.robot.error_seed % 7 == 0 {
+    if scene.robot.error_seed.is_multiple_of(7) {
         return Err(RunFailure {
             step: Some("calibrate".into()),
             message: format!("stand-in failure for arm seed {}", scene.robot.error_seed),
@@ -141,7 +141,7 @@ fn a_sweep_cut_halfway_resumes_with_every_run_exactly_once() {
 fn failed_and_panicking_runs_are_lines_never_lost_runs() {
     let dir = tempfile::tempdir().unwrap();
     let panicky = |scene: &Scene, cad: &CadPath, strategy: Strategy| {
-        if strategy == Strategy::Balanced && scene.robot.error_seed % 3 == 0 {
+        if strategy == Strategy::Balanced && scene.robot.error_seed.is_multiple_of(3) {
             panic!("stand-in panic");
         }
         stand_in(scene, cad, strategy)

@@ -41,7 +41,16 @@ fn sweep(out: &std::path::Path, scene: &str, strategies: &str, runs: usize) -> V
             "--strategies",
             strategies,
         ])
-        .args(["--seed", "1", "--vary", "arm,noise", "--jobs", "2", "--quiet", "--out"])
+        .args([
+            "--seed",
+            "1",
+            "--vary",
+            "arm,noise",
+            "--jobs",
+            "2",
+            "--quiet",
+            "--out",
+        ])
         .arg(out)
         .status()
         .unwrap();

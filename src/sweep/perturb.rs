@@ -547,8 +547,14 @@ fn redraw_regions(scene: &mut Scene) -> Result<(), PerturbError> {
             high = Point2::new(high.x.max(p.x), high.y.max(p.y));
         }
         let (w, h) = (f64::from(spec.width_px), f64::from(spec.height_px));
-        let (u0, v0) = ((low.x - REGION_MARGIN_PX).max(0.0), (low.y - REGION_MARGIN_PX).max(0.0));
-        let (u1, v1) = ((high.x + REGION_MARGIN_PX).min(w), (high.y + REGION_MARGIN_PX).min(h));
+        let (u0, v0) = (
+            (low.x - REGION_MARGIN_PX).max(0.0),
+            (low.y - REGION_MARGIN_PX).max(0.0),
+        );
+        let (u1, v1) = (
+            (high.x + REGION_MARGIN_PX).min(w),
+            (high.y + REGION_MARGIN_PX).min(h),
+        );
         region.polygon_px = vec![
             Point2::new(u0, v0),
             Point2::new(u1, v0),

@@ -60,19 +60,15 @@ pub enum SweepError {
     /// The results file holds runs of another sweep. Fix: give another `--out`, or the same
     /// scenes, seed, `--vary` and strategies as that sweep.
     #[error(
-        "{file}:{line}: this results file belongs to another sweep (seed {found_seed}, scenes {found_scenes:?}, vary {found_vary:?}, strategies {found_strategies:?}); this one is seed {seed}, scenes {scenes:?}, vary {vary:?}, strategies {strategies:?}: use another --out or the same sweep settings"
+        "{file}:{line}: this results file belongs to another sweep (seed {}, scenes {:?}, vary {:?}, strategies {:?}); this one is seed {}, scenes {:?}, vary {:?}, strategies {:?}: use another --out or the same sweep settings",
+        found.seed, found.scenes, found.vary, found.strategies,
+        expected.seed, expected.scenes, expected.vary, expected.strategies
     )]
     OtherSweep {
         file: PathBuf,
         line: usize,
-        found_seed: u64,
-        found_scenes: Vec<String>,
-        found_vary: Vec<String>,
-        found_strategies: Vec<String>,
-        seed: u64,
-        scenes: Vec<String>,
-        vary: Vec<String>,
-        strategies: Vec<String>,
+        found: Box<SweepKey>,
+        expected: Box<SweepKey>,
     },
 }
 
@@ -198,21 +194,12 @@ pub fn read_results(file: &Path) -> Result<(Vec<SweepLine>, Option<u64>), SweepE
 fn check_same_sweep(file: &Path, lines: &[SweepLine], key: &SweepKey) -> Result<(), SweepError> {
     match lines.iter().position(|l| &l.sweep != key) {
         None => Ok(()),
-        Some(at) => {
-            let found = &lines[at].sweep;
-            Err(SweepError::OtherSweep {
-                file: file.to_path_buf(),
-                line: at + 1,
-                found_seed: found.seed,
-                found_scenes: found.scenes.clone(),
-                found_vary: found.vary.clone(),
-                found_strategies: found.strategies.clone(),
-                seed: key.seed,
-                scenes: key.scenes.clone(),
-                vary: key.vary.clone(),
-                strategies: key.strategies.clone(),
-            })
-        }
+        Some(at) => Err(SweepError::OtherSweep {
+            file: file.to_path_buf(),
+            line: at + 1,
+            found: Box::new(lines[at].sweep.clone()),
+            expected: Box::new(key.clone()),
+        }),
     }
 }
 

@@ -69,7 +69,7 @@ impl RunMetrics {
 pub enum TrialError {
     /// The scene's job part does not make valid planner settings (the CAD path, the tool).
     #[error("settings: {0}")]
-    Settings(#[source] ManeuverError),
+    Settings(#[source] Box<ManeuverError>),
     /// The twin could not be built.
     #[error(transparent)]
     Twin(#[from] SimCellError),
@@ -82,7 +82,7 @@ pub enum TrialError {
         /// The step that failed (the last one started).
         step: Option<Step>,
         #[source]
-        source: ManeuverError,
+        source: Box<ManeuverError>,
     },
     /// The evaluation failed (the executed path could not be measured).
     #[error("evaluation: {0}")]
@@ -266,7 +266,7 @@ pub fn run_trial_with(
     recorder: Option<&Recorder>,
 ) -> Result<Trial, TrialError> {
     let settings = ManeuverSettings::from_scene_with_cad(scene, cad, strategy)
-        .map_err(TrialError::Settings)?;
+        .map_err(|e| TrialError::Settings(Box::new(e)))?;
     let cell = SimCell::new(scene.clone(), config)?;
     let adapter = cell.adapter();
     let mut session = CellSession::connect(cell)
@@ -293,7 +293,7 @@ pub fn run_trial_with(
     };
     let report = result.map_err(|source| TrialError::Maneuver {
         step: tracker.current,
-        source,
+        source: Box::new(source),
     })?;
     let truth = session.backend().truth();
     let executed = truth.executed_path(&report.motion);
