@@ -310,7 +310,7 @@ fn report_figures_match_an_independent_computation() {
     // runs; balanced's traces 0.1 .. 1.1 have median 0.6, p95 at rank 9.5 (1.0 + 0.5 * 0.1)
     // and 5 of 11 (0.1 .. 0.5) within 0.5 mm.
     let paper = row(&table, SPHERE, "paper");
-    assert_eq!(paper[4], "calibrate: no markers seen by camera 1 (2 of 3)");
+    assert_eq!(paper[4], "calibrate: no markers seen by camera # (2 of 3)");
     assert!(row(&table, SPHERE, "naive")[9].contains("/16 "), "{table}");
     let balanced = row(&table, SADDLE, "balanced");
     assert_eq!(balanced[6], "0.6000 / 1.0500 / 1.1000");
@@ -415,5 +415,5 @@ fn missing_empty_duplicate_and_all_failed_inputs_are_refused() {
     let all_failed = dir.path().join("failed.jsonl");
     write_lines(&all_failed, &failed);
     let stderr = report_error(std::slice::from_ref(&all_failed));
-    assert!(stderr.contains("none of the 3 runs succeeded (most common failure, 2 times: calibrate: no markers seen by camera 1)"), "{stderr}");
+    assert!(stderr.contains("none of the 3 runs succeeded (most common failure, 2 times: calibrate: no markers seen by camera #)"), "{stderr}");
 }

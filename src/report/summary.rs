@@ -70,7 +70,31 @@ pub fn failure_text(run: &SweepLine) -> Option<String> {
     })
 }
 
-/// The most frequent failure text among `runs` and its count (ties: the text that sorts first).
+/// A failure text with its numbers masked as `#`, so that the same failure with other figures
+/// (pixels, counts, millimetres) counts as one kind.
+pub fn failure_kind(text: &str) -> String {
+    let mut kind = String::with_capacity(text.len());
+    let mut in_number = false;
+    for c in text.chars() {
+        let numeric = c.is_ascii_digit() || (in_number && c == '.');
+        if numeric {
+            if !in_number {
+                // A minus sign right before a number belongs to it.
+                if kind.ends_with('-') {
+                    kind.pop();
+                }
+                kind.push('#');
+            }
+        } else {
+            kind.push(c);
+        }
+        in_number = numeric;
+    }
+    kind
+}
+
+/// The most frequent kind of failure among `runs` (its text with the numbers masked,
+/// [`failure_kind`]) and its count (ties: the text that sorts first).
 pub fn most_common_failure<'a>(
     runs: impl IntoIterator<Item = &'a SweepLine>,
 ) -> Option<(String, usize)> {
@@ -79,7 +103,7 @@ pub fn most_common_failure<'a>(
         if run.status == RunStatus::Failed
             && let Some(text) = failure_text(run)
         {
-            *counts.entry(text).or_default() += 1;
+            *counts.entry(failure_kind(&text)).or_default() += 1;
         }
     }
     // max_by_key keeps the last maximum; iterate in reverse so ties go to the first text.
@@ -255,6 +279,23 @@ mod tests {
         assert_eq!(
             most_common_failure(&runs),
             Some(("calibrate: b".to_string(), 2))
+        );
+    }
+
+    #[test]
+    fn failures_that_differ_only_in_their_numbers_are_one_kind() {
+        assert_eq!(
+            failure_kind("pixel (282.80, -254.8) lies 5 mm out"),
+            "pixel (#, #) lies # mm out"
+        );
+        let runs = [
+            failed("camera 0 saw 3 of 12"),
+            failed("camera 1 saw 0 of 12"),
+            failed("b"),
+        ];
+        assert_eq!(
+            most_common_failure(&runs),
+            Some(("calibrate: camera # saw # of #".to_string(), 2))
         );
     }
 

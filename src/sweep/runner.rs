@@ -227,7 +227,11 @@ pub fn measure_on_twin(
         .map(|trial| (trial.metrics(), trial.report.cycle_total_s()))
         .map_err(|e| RunFailure {
             step: e.step().map(str::to_string),
-            message: error_chain(&e),
+            // The step is its own field: the message is the maneuver's error alone.
+            message: match &e {
+                super::trial::TrialError::Maneuver { source, .. } => error_chain(source.as_ref()),
+                other => error_chain(other),
+            },
         })
 }
 
