@@ -10,6 +10,9 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use geoloop::plan::Strategy;
 use geoloop::sweep::{PerturbationRanges, Shard, SweepPlan, VarySet, run_sweep};
 
+/// Results files made so far.
+static FILES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
 fn bench_sweep(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let plan = SweepPlan {
@@ -30,9 +33,10 @@ fn bench_sweep(c: &mut Criterion) {
     group.sample_size(10);
     for jobs in [1, 2] {
         group.bench_function(format!("sphere_square30_4_runs_jobs_{jobs}"), |b| {
-            let mut n = 0;
             b.iter(|| {
-                n += 1;
+                // A fresh file each time (criterion calls this closure for warm-up and
+                // measurement alike): a file that holds the runs already would skip them.
+                let n = FILES.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
                 let out = dir.path().join(format!("jobs{jobs}_{n}.jsonl"));
                 run_sweep(&plan, &out, jobs, &|_, _| {}, &|_| {}).unwrap()
             })
