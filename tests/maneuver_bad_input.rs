@@ -121,7 +121,7 @@ fn a_path_that_does_not_close_is_refused_before_the_cell_is_touched() {
 }
 
 #[test]
-fn a_region_with_fewer_than_6_spots_is_refused_before_the_arm_moves() {
+fn a_region_with_fewer_than_12_spots_is_refused_before_the_arm_moves() {
     // Camera 0's region shrunk to a 16 px square at the grid's centre (spots about 20 px apart).
     let (_dir, scene) = scene_variant(
         &[(
@@ -141,11 +141,11 @@ fn a_region_with_fewer_than_6_spots_is_refused_before_the_arm_moves() {
     let ManeuverError::TooFewSpots { found, needed, .. } = error else {
         panic!("{text}");
     };
-    assert!(found < 6 && needed == 6, "{text}");
+    assert!(found < 12 && needed == 12, "{text}");
     assert!(
         text.starts_with(&format!(
             "characterization (spots inside the camera-space regions): {found} spots, camera 0: {found} in its region of "
-        )) && text.ends_with("at least 6 are needed"),
+        )) && text.ends_with("at least 12 are needed"),
         "{text}"
     );
     let cell = session.backend();

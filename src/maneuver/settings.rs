@@ -91,6 +91,9 @@ impl Default for MotionSettings {
     }
 }
 
+/// The default fewest located spots ([`ManeuverSettings::min_spots`]).
+pub const MIN_SPOTS: usize = 12;
+
 /// Everything the maneuver needs, and nothing a real cell's user would not know.
 #[derive(Debug, Clone)]
 pub struct ManeuverSettings {
@@ -118,7 +121,9 @@ pub struct ManeuverSettings {
     pub motion: MotionSettings,
     /// Local correction of the mapped path from marker views at its own poses (`None`: off).
     pub local_correction: Option<super::refine::LocalCorrection>,
-    /// Fewest located spots accepted (eq 6 has six coefficients).
+    /// Fewest located spots accepted: twice the six coefficients of eq 6, so that the fit is
+    /// overdetermined enough to tell a surface from noise and mismatched spots (issue 11: a
+    /// sweep run fitted 7 spots and traced 6 mm off and 22 mm high, silently).
     pub min_spots: usize,
     pub spot_detector: DetectorSettings,
     pub marker_detector: DetectorSettings,
@@ -212,7 +217,7 @@ impl ManeuverSettings {
             fit: FitChoice::Auto { bandwidth_mm: 25.0 },
             motion: MotionSettings::default(),
             local_correction: Some(super::refine::LocalCorrection::default()),
-            min_spots: 6,
+            min_spots: MIN_SPOTS,
             // Cameras see the part at 40 to 50 degrees: round spots image as ellipses of
             // elongation up to about 2 (measured on the twin, tests/render_scene.rs).
             spot_detector: DetectorSettings {

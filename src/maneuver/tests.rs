@@ -228,7 +228,7 @@ fn a_region_with_too_few_spots_is_refused_before_the_arm_moves() {
     let text = error.to_string();
     assert!(
         text.starts_with("characterization (spots inside the camera-space regions): ")
-            && text.contains("at least 6 are needed")
+            && text.contains("at least 12 are needed")
             && text.contains("camera 0: "),
         "{text}"
     );
