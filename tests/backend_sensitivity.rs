@@ -6,15 +6,12 @@
 
 use geoloop::cad::CadPath;
 use geoloop::cell::SimCellConfig;
-use geoloop::maneuver::ManeuverObserver;
+use geoloop::maneuver::NoObserver;
 use geoloop::plan::Strategy;
 use geoloop::robot::ArmGeometry;
 use geoloop::scene::Scene;
 use geoloop::sweep::{Trial, run_trial_with};
 use nalgebra::Point3;
-
-struct Quiet;
-impl ManeuverObserver for Quiet {}
 
 fn trial(scene: &Scene, backends: wgpu::Backends, strategy: Strategy) -> Trial {
     let cad = CadPath::load(&scene.path_file).unwrap();
@@ -22,7 +19,7 @@ fn trial(scene: &Scene, backends: wgpu::Backends, strategy: Strategy) -> Trial {
         backends: Some(backends),
         ..SimCellConfig::default()
     };
-    run_trial_with(scene, cad, strategy, config, &mut Quiet, None).unwrap()
+    run_trial_with(scene, cad, strategy, config, &mut NoObserver, None).unwrap()
 }
 
 /// Largest distance between two point lists of the same length, mm.

@@ -468,12 +468,7 @@ impl Perturbation {
         // part (workpiece frame), the regions' corners in the world.
         let intent = moves_setup.then(|| OperatorIntent::of(scene)).transpose()?;
         if let Some(p) = &self.placement {
-            let w = &mut out.workpiece.world_from_workpiece;
-            let turn = UnitQuaternion::from_scaled_axis(p.rotation_rad);
-            *w = Isometry3::from_parts(
-                Translation3::from(w.translation.vector + p.shift_mm),
-                turn * w.rotation,
-            );
+            out.workpiece.world_from_workpiece = p.apply(&out.workpiece.world_from_workpiece);
         }
         if let Some(cameras) = &self.cameras {
             for (camera, nudge) in out.cameras.iter_mut().zip(cameras) {

@@ -16,7 +16,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::cad::{CadError, CadPath};
-use crate::maneuver::ManeuverObserver;
+use crate::maneuver::NoObserver;
 use crate::plan::Strategy;
 use crate::scene::{Scene, SceneError};
 
@@ -221,9 +221,7 @@ pub fn measure_on_twin(
     cad: &CadPath,
     strategy: Strategy,
 ) -> Result<(RunMetrics, f64), RunFailure> {
-    struct Quiet;
-    impl ManeuverObserver for Quiet {}
-    run_trial(scene, cad.clone(), strategy, &mut Quiet, None)
+    run_trial(scene, cad.clone(), strategy, &mut NoObserver, None)
         .map(|trial| (trial.metrics(), trial.report.cycle_total_s()))
         .map_err(|e| RunFailure {
             step: e.step().map(str::to_string),

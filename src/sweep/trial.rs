@@ -103,63 +103,15 @@ impl TrialError {
     }
 }
 
-/// Passes every hook on and notes the step that runs.
-struct StepTracker<'a> {
-    inner: &'a mut dyn ManeuverObserver,
+/// Notes the step that runs (beside the caller's observer, through [`BothObservers`]).
+#[derive(Default)]
+struct StepTracker {
     current: Option<Step>,
 }
 
-impl ManeuverObserver for StepTracker<'_> {
+impl ManeuverObserver for StepTracker {
     fn step_started(&mut self, step: Step) {
         self.current = Some(step);
-        self.inner.step_started(step);
-    }
-    fn step_finished(&mut self, step: Step, elapsed: Duration) {
-        self.inner.step_finished(step, elapsed);
-    }
-    fn progress(&mut self, step: Step, done: usize, total: usize) {
-        self.inner.progress(step, done, total);
-    }
-    fn calibration_frame(
-        &mut self,
-        pose: usize,
-        camera: usize,
-        joints_rad: &JointsRad,
-        frame: &Frame,
-        detection: &Detection,
-    ) {
-        self.inner
-            .calibration_frame(pose, camera, joints_rad, frame, detection);
-    }
-    fn views(&mut self, calibration: &Calibration) {
-        self.inner.views(calibration);
-    }
-    fn spot_frame(
-        &mut self,
-        camera: usize,
-        frame: &Frame,
-        detection: &Detection,
-        in_region: &[Blob],
-    ) {
-        self.inner.spot_frame(camera, frame, detection, in_region);
-    }
-    fn located_spots(&mut self, spots: &[LocatedSpot]) {
-        self.inner.located_spots(spots);
-    }
-    fn surface(&mut self, fit: &SurfaceFit) {
-        self.inner.surface(fit);
-    }
-    fn start(&mut self, start: &StartSelection) {
-        self.inner.start(start);
-    }
-    fn mapped_path(&mut self, mapped: &MappedPath) {
-        self.inner.mapped_path(mapped);
-    }
-    fn trajectory(&mut self, motion: &PlannedMotion) {
-        self.inner.trajectory(motion);
-    }
-    fn execution(&mut self, report: &ExecutionReport) {
-        self.inner.execution(report);
     }
 }
 
@@ -273,10 +225,8 @@ pub fn run_trial_with(
         .map_err(TrialError::Connect)?
         .activate()
         .map_err(|(_, error)| TrialError::Connect(error))?;
-    let mut tracker = StepTracker {
-        inner: observer,
-        current: None,
-    };
+    let mut tracker = StepTracker::default();
+    let mut observed = BothObservers(&mut tracker, observer);
     let result = match recorder {
         Some(recorder) => {
             record_twin_cell(recorder, &session.backend().truth())?;
@@ -284,12 +234,12 @@ pub fn run_trial_with(
             let result = run_maneuver(
                 &mut session,
                 &settings,
-                &mut BothObservers(&mut tracker, &mut recording),
+                &mut BothObservers(&mut observed, &mut recording),
             );
             recording.finish()?;
             result
         }
-        None => run_maneuver(&mut session, &settings, &mut tracker),
+        None => run_maneuver(&mut session, &settings, &mut observed),
     };
     let report = result.map_err(|source| TrialError::Maneuver {
         step: tracker.current,
