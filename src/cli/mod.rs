@@ -1,5 +1,6 @@
 //! The command line: argument structs (clap), validated settings, and one file per command.
 
+pub mod new_scene;
 pub mod plan;
 pub mod render;
 pub mod report;
@@ -37,6 +38,9 @@ pub enum Command {
     Sweep(sweep::SweepArgs),
     /// Write the summary, plots and page of sweep results.
     Report(report::ReportArgs),
+    /// Write a complete, commented scene for a part you bring (a mesh file or an analytic
+    /// shape), ready for `geoloop run`.
+    NewScene(new_scene::NewSceneArgs),
 }
 
 /// The one-line report of an error and its causes, as the binary prints it: each cause is
@@ -70,6 +74,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             Command::Table(args) => table::run(&args),
             Command::Report(args) => report::run(&args),
             Command::Sweep(args) => sweep::run(&args),
+            Command::NewScene(args) => new_scene::run(&args),
         },
     }
 }

@@ -12,11 +12,12 @@ use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3}
 
 use crate::cell::{Active, Cell, CellSession, JointTrajectory, JointWaypoint, JointsRad};
 use crate::vision::{
-    BlobDetector, FlattenedView, ViewEstimate, ViewParams, ViewSample, estimate_view,
-    estimate_view_flattened, identify_markers,
+    BlobDetector, FlattenedView, ScaledOrthographicFit, ViewEstimate, ViewParams, ViewSample,
+    estimate_view, estimate_view_flattened, fit_scaled_orthographic, identify_markers,
 };
 
 use super::motion::{joint_move_duration_s, solve_tool_pose};
+use super::refine::MAX_MARKER_ELONGATION;
 use super::settings::{CalibrationRegion, ManeuverSettings, ViewModel};
 use super::{ManeuverError, ManeuverObserver, Step};
 
@@ -152,7 +153,13 @@ pub fn estimate_views(
 }
 
 /// Visit the sample poses, collect marker samples in every camera, estimate the views, and
-/// return the arm to `home_rad`. Every pose is solved before the arm moves.
+/// return the arm to `home_rad`. Every pose is solved before the arm moves. A camera that
+/// still lacks samples after the poses (one that sees the torch from the side, where it hides
+/// the same marker in every pose) gets [`TURNED_POSES`] more, the torch turned 60 to 150
+/// degrees either way about its axis so that every marker faces it in some of them; the
+/// other cameras' views come from the first poses only (the arm's wrist errors turn with J6,
+/// and no view absorbs them: view RMS 0.15 px on sphere_square30 with the torch turned up to
+/// 30 degrees, 0.2 px up to 90).
 pub fn calibrate<B: Cell>(
     session: &mut CellSession<B, Active>,
     settings: &ManeuverSettings,
@@ -160,21 +167,7 @@ pub fn calibrate<B: Cell>(
     observer: &mut dyn ManeuverObserver,
 ) -> Result<Calibration, ManeuverError> {
     let region = &settings.calibration;
-    let poses = calibration_poses(region);
-    let mut targets = Vec::with_capacity(poses.len());
-    let mut previous = *home_rad;
-    for (index, pose) in poses.iter().enumerate() {
-        let joints = solve_tool_pose(
-            &settings.arm,
-            &settings.tool,
-            &settings.limits,
-            pose,
-            &previous,
-            || format!("calibration pose {} of {}", index + 1, poses.len()),
-        )?;
-        targets.push(joints);
-        previous = joints;
-    }
+    let targets = solve_poses(settings, &calibration_poses(region), home_rad, 0)?;
     let cameras = session.describe().camera_sizes_px.len();
     let detector = BlobDetector::new(settings.marker_detector.clone()).map_err(|source| {
         ManeuverError::Detection {
@@ -189,12 +182,158 @@ pub fn calibrate<B: Cell>(
     let mut current = session
         .read_joints()
         .map_err(ManeuverError::cell("calibration: read joints"))?;
+    let mut pose = PoseVisitor {
+        detector: &detector,
+        cameras,
+        skipped: &mut skipped,
+    };
     for (index, target) in targets.iter().enumerate() {
-        move_to(session, settings, &current, target, "calibration: move")?;
-        current = session
+        visits.push(pose.visit(session, settings, index, target, &mut current, observer)?);
+        observer.progress(Step::Calibrate, index + 1, targets.len());
+    }
+    let markers: Vec<Point3<f64>> = settings
+        .marker_layout
+        .markers()
+        .iter()
+        .map(|m| m.position_in_flange)
+        .collect();
+    let (mut samples, mut weights): (Vec<Vec<ViewSample>>, Vec<Vec<f64>>) = (0..cameras)
+        .map(|camera| camera_samples(&mut visits, camera, &markers, settings))
+        .unzip();
+    let short: Vec<usize> = (0..cameras)
+        .filter(|&c| samples[c].len() < MIN_CALIBRATION_SAMPLES)
+        .collect();
+    if !short.is_empty() {
+        let turned = solve_poses(settings, &turned_poses(region), &current, targets.len())?;
+        let total = targets.len() + turned.len();
+        for (k, target) in turned.iter().enumerate() {
+            let index = targets.len() + k;
+            visits.push(pose.visit(session, settings, index, target, &mut current, observer)?);
+            observer.progress(Step::Calibrate, index + 1, total);
+        }
+        for &camera in &short {
+            (samples[camera], weights[camera]) =
+                camera_samples(&mut visits, camera, &markers, settings);
+        }
+    }
+    move_to(
+        session,
+        settings,
+        &current,
+        home_rad,
+        "calibration: return home",
+    )?;
+    for (camera, found) in samples.iter().enumerate() {
+        if found.len() < MIN_CALIBRATION_SAMPLES {
+            let seen: Vec<String> = visits
+                .iter()
+                .enumerate()
+                .map(|(pose, visit)| {
+                    format!(
+                        "{}: {}/{}",
+                        pose + 1,
+                        visit.blobs[camera].len(),
+                        visit.pixels[camera].as_ref().map_or(0, Vec::len)
+                    )
+                })
+                .collect();
+            let why = skipped
+                .iter()
+                .find(|(_, c, _)| *c == camera)
+                .map(|(pose, _, why)| format!("; pose {}: {why}", pose + 1))
+                .unwrap_or_default();
+            let detail = format!(
+                "; per pose, marker blobs seen / markers used: {}{why}; every camera must see at least {MIN_MARKERS_PER_POSE} of the tool's markers in most poses (check that the calibration box is in its view and that the arm, the torch or the part does not hide the markers)",
+                seen.join(", ")
+            );
+            return Err(ManeuverError::TooFewViewSamples {
+                camera,
+                poses_seen: visits.iter().filter(|v| v.pixels[camera].is_some()).count(),
+                poses: visits.len(),
+                samples: found.len(),
+                needed: MIN_CALIBRATION_SAMPLES,
+                detail,
+            });
+        }
+    }
+    let views = estimate_views(&samples, &weights, settings)?;
+    Ok(Calibration {
+        views,
+        samples,
+        poses: visits.len(),
+        skipped,
+    })
+}
+
+/// Extra sample poses for a camera the first ones left short: the first poses' positions,
+/// the torch turned 60 to 150 degrees either way (alternating) about its axis.
+pub const TURNED_POSES: usize = 8;
+
+/// The [`TURNED_POSES`] poses (see [`calibrate`]).
+pub fn turned_poses(region: &CalibrationRegion) -> Vec<Isometry3<f64>> {
+    calibration_poses(region)
+        .into_iter()
+        .take(TURNED_POSES)
+        .enumerate()
+        .map(|(k, pose)| {
+            let side = if k % 2 == 0 { 1.0 } else { -1.0 };
+            let yaw = side * (60.0 + 90.0 * halton(k + 1, 3)).to_radians();
+            let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
+            Isometry3::from_parts(pose.translation, turn * pose.rotation)
+        })
+        .collect()
+}
+
+/// Joints for every pose, each solved from the one before (the first from `from`); `first`
+/// numbers the poses in errors.
+fn solve_poses(
+    settings: &ManeuverSettings,
+    poses: &[Isometry3<f64>],
+    from: &JointsRad,
+    first: usize,
+) -> Result<Vec<JointsRad>, ManeuverError> {
+    let mut targets = Vec::with_capacity(poses.len());
+    let mut previous = *from;
+    for (index, pose) in poses.iter().enumerate() {
+        let joints = solve_tool_pose(
+            &settings.arm,
+            &settings.tool,
+            &settings.limits,
+            pose,
+            &previous,
+            || format!("calibration pose {}", first + index + 1),
+        )?;
+        targets.push(joints);
+        previous = joints;
+    }
+    Ok(targets)
+}
+
+/// Moves to sample poses and records what every camera saw there.
+struct PoseVisitor<'a> {
+    detector: &'a BlobDetector,
+    cameras: usize,
+    /// (pose, camera, why) of every failed identification.
+    skipped: &'a mut Vec<(usize, usize, String)>,
+}
+
+impl PoseVisitor<'_> {
+    fn visit<B: Cell>(
+        &mut self,
+        session: &mut CellSession<B, Active>,
+        settings: &ManeuverSettings,
+        index: usize,
+        target: &JointsRad,
+        current: &mut JointsRad,
+        observer: &mut dyn ManeuverObserver,
+    ) -> Result<Visit, ManeuverError> {
+        let (region, cameras, detector) = (&settings.calibration, self.cameras, self.detector);
+        let skipped = &mut *self.skipped;
+        move_to(session, settings, current, target, "calibration: move")?;
+        *current = session
             .read_joints()
             .map_err(ManeuverError::cell("calibration: read joints"))?;
-        let base_from_flange = settings.arm.base_from_flange(&current);
+        let base_from_flange = settings.arm.base_from_flange(current);
         let tcp_in_base = Point3::from(
             (base_from_flange * settings.tool.flange_from_tcp)
                 .translation
@@ -217,87 +356,97 @@ pub fn calibrate<B: Cell>(
                     camera,
                     source,
                 })?;
-            observer.calibration_frame(index, camera, &current, &frame, &detection);
-            let identified = match identify_markers(
-                &settings.marker_layout,
-                &detection.blobs,
-                &settings.identification,
-            ) {
-                Ok(found) => Some(
-                    found
-                        .observations
-                        .iter()
-                        .map(|o| (o.marker_in_flange, o.pixel_px))
-                        .collect(),
-                ),
-                Err(error) => {
-                    skipped.push((index, camera, error.to_string()));
-                    None
-                }
-            };
+            observer.calibration_frame(index, camera, current, &frame, &detection);
+            // A marker the torch or the arm cuts images as a clipped disk whose centroid is
+            // off its centre: it is no sample (the markers are balls, round from any side).
+            let whole: Vec<crate::vision::Blob> = detection
+                .blobs
+                .iter()
+                .filter(|b| b.elongation <= MAX_MARKER_ELONGATION)
+                .copied()
+                .collect();
+            let identified =
+                match identify_markers(&settings.marker_layout, &whole, &settings.identification) {
+                    Ok(found) => Some(
+                        found
+                            .observations
+                            .iter()
+                            .map(|o| (o.marker_in_flange, o.pixel_px))
+                            .collect(),
+                    ),
+                    Err(error) => {
+                        skipped.push((index, camera, error.to_string()));
+                        None
+                    }
+                };
             visit
                 .blobs
-                .push(detection.blobs.iter().map(|b| b.centroid_px).collect());
+                .push(whole.iter().map(|b| b.centroid_px).collect());
             visit.pixels.push(identified);
         }
-        visits.push(visit);
-        observer.progress(Step::Calibrate, index + 1, targets.len());
+        Ok(visit)
     }
-    move_to(
-        session,
-        settings,
-        &current,
-        home_rad,
-        "calibration: return home",
-    )?;
-    let markers: Vec<Point3<f64>> = settings
-        .marker_layout
-        .markers()
-        .iter()
-        .map(|m| m.position_in_flange)
-        .collect();
-    let mut samples: Vec<Vec<ViewSample>> = vec![Vec::new(); cameras];
-    let mut weights: Vec<Vec<f64>> = vec![Vec::new(); cameras];
-    for camera in 0..cameras {
-        collect_samples(&visits, camera, &mut samples[camera], &mut weights[camera]);
-        // Every pose reassigned: markers to the blobs nearest the pixels a first view, fitted
-        // to the identified poses, predicts (fixes ambiguous or wrong identifications, and
-        // keeps the poses where the torch hides one marker).
-        if samples[camera].len() >= 2 * crate::vision::MIN_VIEW_SAMPLES
-            && let Ok(first) = estimate_view(
-                &samples[camera],
-                Some(&weights[camera]),
-                &settings.flattening.view,
-            )
-        {
-            for visit in visits.iter_mut() {
-                visit.pixels[camera] = assign_by_prediction(&first.params, visit, camera, &markers);
-            }
-            collect_samples(&visits, camera, &mut samples[camera], &mut weights[camera]);
-        }
-        if samples[camera].len() < MIN_CALIBRATION_SAMPLES {
-            let detail = skipped
-                .iter()
-                .find(|(_, c, _)| *c == camera)
-                .map(|(pose, _, why)| format!("; pose {}: {why}", pose + 1))
-                .unwrap_or_default();
-            return Err(ManeuverError::TooFewViewSamples {
+}
+
+/// One camera's samples and weights over all visits: the identified poses, a bootstrap view
+/// when they explain too few blobs, and every pose reassigned by the pixels a first view
+/// predicts.
+fn camera_samples(
+    visits: &mut [Visit],
+    camera: usize,
+    markers: &[Point3<f64>],
+    settings: &ManeuverSettings,
+) -> (Vec<ViewSample>, Vec<f64>) {
+    let (mut samples_in, mut weights_in) = (Vec::new(), Vec::new());
+    let (samples, weights) = (&mut samples_in, &mut weights_in);
+    collect_samples(visits, camera, samples, weights);
+    // Too few poses showed every marker (the torch hides one from this camera in most
+    // poses), or the view they give explains too few of the blobs (one pose identified
+    // wrongly under a nearly symmetric view): a first view from two poses of three or more
+    // markers each, their markers found by trying every assignment against one scaled
+    // orthographic view, if it explains more.
+    let identified_support = (samples.len() >= 2 * crate::vision::MIN_VIEW_SAMPLES)
+        .then(|| estimate_view(samples, Some(weights), &settings.flattening.view).ok())
+        .flatten()
+        .map_or(0, |view| {
+            support(
+                &|p: &Point3<f64>| view.params.project(p),
+                visits,
                 camera,
-                poses_seen: visits.iter().filter(|v| v.pixels[camera].is_some()).count(),
-                poses: targets.len(),
-                samples: samples[camera].len(),
-                needed: MIN_CALIBRATION_SAMPLES,
-                detail,
-            });
+                markers,
+            )
+        });
+    let seen = visits
+        .iter()
+        .map(|v| v.blobs[camera].len().min(markers.len()))
+        .filter(|&n| n >= MIN_MARKERS_PER_POSE)
+        .sum::<usize>();
+    if (identified_support as f64) < MIN_EXPLAINED_FRACTION * seen as f64
+        && let Some((first, first_support)) = bootstrap_view(visits, camera, markers, settings)
+        && first_support > identified_support
+    {
+        for visit in visits.iter_mut() {
+            visit.pixels[camera] = assign_by_prediction_with(
+                &|p: &Point3<f64>| first.project(p),
+                &visit.base_from_flange,
+                &visit.blobs[camera],
+                markers,
+            );
         }
+        collect_samples(visits, camera, samples, weights);
     }
-    let views = estimate_views(&samples, &weights, settings)?;
-    Ok(Calibration {
-        views,
-        samples,
-        poses: targets.len(),
-        skipped,
-    })
+    // Every pose reassigned: markers to the blobs nearest the pixels a first view, fitted
+    // to the identified poses, predicts (fixes ambiguous or wrong identifications, and
+    // keeps the poses where the torch hides one marker).
+    if samples.len() >= 2 * crate::vision::MIN_VIEW_SAMPLES
+        && let Ok(first) = estimate_view(samples, Some(weights), &settings.flattening.view)
+    {
+        for visit in visits.iter_mut() {
+            visit.pixels[camera] = assign_by_prediction(&first.params, visit, camera, markers);
+        }
+        collect_samples(visits, camera, samples, weights);
+    }
+    (samples_in, weights_in)
 }
 
 /// The identified markers of one camera at one pose: (marker in flange, pixel).
@@ -335,7 +484,9 @@ fn collect_samples(
 }
 
 /// Largest distance between a predicted marker pixel and its blob, as a fraction of the
-/// smallest predicted distance between two markers.
+/// distance from that prediction to the nearest other marker's (so no blob can serve two
+/// markers, and two markers seen nearly behind one another, a few pixels apart, do not shrink
+/// the tolerance of the others).
 const PREDICTION_TOLERANCE: f64 = 0.3;
 
 /// Fewest markers a pose must show to give samples once a first view predicts the pixels
@@ -343,9 +494,10 @@ const PREDICTION_TOLERANCE: f64 = 0.3;
 pub const MIN_MARKERS_PER_POSE: usize = 3;
 
 /// Each marker assigned to the blob nearest its predicted pixel, if it lies within the
-/// tolerance (under half the smallest predicted spacing, so no blob can serve two markers). A
-/// marker with no blob within the tolerance is hidden (by the torch or the part) and gives no
-/// sample. `None` if fewer than [`MIN_MARKERS_PER_POSE`] markers were assigned.
+/// tolerance (under half the distance to the nearest other prediction, so no blob can serve
+/// two markers). A marker with no blob within the tolerance is hidden (by the torch or the
+/// part) and gives no sample. `None` if fewer than [`MIN_MARKERS_PER_POSE`] markers were
+/// assigned.
 fn assign_by_prediction(
     view: &ViewParams,
     visit: &Visit,
@@ -371,25 +523,169 @@ pub(super) fn assign_by_prediction_with(
         .iter()
         .map(|m| project(&(base_from_flange * m)))
         .collect();
-    let mut spacing = f64::INFINITY;
-    for (i, a) in predicted.iter().enumerate() {
-        for b in &predicted[i + 1..] {
-            spacing = spacing.min((a - b).norm());
-        }
-    }
+    let nearest_other = |i: usize| {
+        predicted
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .map(|(_, other)| (other - predicted[i]).norm())
+            .fold(f64::INFINITY, f64::min)
+    };
     let out: MarkerPixels = markers
         .iter()
         .zip(&predicted)
-        .filter_map(|(marker, pixel)| {
+        .enumerate()
+        .filter_map(|(i, (marker, pixel))| {
+            let tolerance = PREDICTION_TOLERANCE * nearest_other(i);
             blobs
                 .iter()
                 .map(|b| (b, (b - pixel).norm()))
                 .min_by(|a, b| a.1.total_cmp(&b.1))
-                .filter(|(_, distance)| *distance <= PREDICTION_TOLERANCE * spacing)
+                .filter(|(_, distance)| *distance <= tolerance)
                 .map(|(blob, _)| (*marker, *blob))
         })
         .collect();
     (out.len() >= MIN_MARKERS_PER_POSE).then_some(out)
+}
+
+/// A first view must assign at least this fraction of the markers the poses can show (per
+/// pose, its blobs up to the marker count) or the bootstrap is tried.
+const MIN_EXPLAINED_FRACTION: f64 = 0.8;
+
+/// Markers assigned by prediction under `project`, over all poses of one camera.
+fn support(
+    project: &dyn Fn(&Point3<f64>) -> Point2<f64>,
+    visits: &[Visit],
+    camera: usize,
+    markers: &[Point3<f64>],
+) -> usize {
+    visits
+        .iter()
+        .filter_map(|visit| {
+            assign_by_prediction_with(
+                project,
+                &visit.base_from_flange,
+                &visit.blobs[camera],
+                markers,
+            )
+        })
+        .map(|assigned| assigned.len())
+        .sum()
+}
+
+/// Poses with more blobs than this are left out of the bootstrap (spurious blobs: the
+/// assignments to try grow as blobs^markers).
+const MAX_BOOTSTRAP_BLOBS: usize = 5;
+
+/// Poses tried in pairs by the bootstrap (those with the most blobs, 3 to
+/// [`MAX_BOOTSTRAP_BLOBS`]).
+const BOOTSTRAP_POSES: usize = 5;
+
+/// Every way to give `k` of the markers distinct blobs: (marker index, blob index) lists.
+fn partial_assignments(markers: usize, blobs: usize, k: usize) -> Vec<Vec<(usize, usize)>> {
+    fn extend(
+        marker: usize,
+        markers: usize,
+        blobs: usize,
+        k: usize,
+        current: &mut Vec<(usize, usize)>,
+        out: &mut Vec<Vec<(usize, usize)>>,
+    ) {
+        if current.len() == k {
+            out.push(current.clone());
+            return;
+        }
+        if markers - marker < k - current.len() {
+            return;
+        }
+        // This marker hidden ...
+        extend(marker + 1, markers, blobs, k, current, out);
+        // ... or on any blob not taken.
+        for blob in 0..blobs {
+            if current.iter().all(|&(_, b)| b != blob) {
+                current.push((marker, blob));
+                extend(marker + 1, markers, blobs, k, current, out);
+                current.pop();
+            }
+        }
+    }
+    let mut out = Vec::new();
+    extend(0, markers, blobs, k, &mut Vec::with_capacity(k), &mut out);
+    out
+}
+
+/// A first scaled orthographic view of one camera from the blobs alone, for a camera that
+/// could not identify the markers pose by pose (three of four markers seen): for pairs of
+/// poses, every assignment of three or more markers to blobs in each; the two poses' points
+/// (nominal FK, base frame) are not coplanar, so one view must fit both poses' six or more
+/// pixels, which wrong assignments do not. Among the assignments within the identification's
+/// `max_residual_px`, the view under which most markers of all poses find a blob at their
+/// predicted pixel wins (then the smaller residual). None when no pair gives a view that
+/// explains at least [`MIN_CALIBRATION_SAMPLES`] markers. Returns the view and the markers it
+/// explains.
+fn bootstrap_view(
+    visits: &[Visit],
+    camera: usize,
+    markers: &[Point3<f64>],
+    settings: &ManeuverSettings,
+) -> Option<(ScaledOrthographicFit, usize)> {
+    let mut candidates: Vec<usize> = (0..visits.len())
+        .filter(|&v| {
+            let blobs = visits[v].blobs[camera].len();
+            (MIN_MARKERS_PER_POSE..=MAX_BOOTSTRAP_BLOBS).contains(&blobs)
+        })
+        .collect();
+    candidates
+        .sort_by_key(|&v| std::cmp::Reverse(visits[v].blobs[camera].len().min(markers.len())));
+    candidates.truncate(BOOTSTRAP_POSES);
+    let hypotheses = |visit: &Visit| -> Vec<Vec<(Point3<f64>, Point2<f64>)>> {
+        let blobs = &visit.blobs[camera];
+        (MIN_MARKERS_PER_POSE..=markers.len().min(blobs.len()))
+            .flat_map(|k| partial_assignments(markers.len(), blobs.len(), k))
+            .map(|pairs| {
+                pairs
+                    .iter()
+                    .map(|&(m, b)| (visit.base_from_flange * markers[m], blobs[b]))
+                    .collect()
+            })
+            .collect()
+    };
+    let max_rms_px = settings.identification.max_residual_px;
+    let mut best: Option<(usize, f64, ScaledOrthographicFit)> = None;
+    let (mut points, mut pixels) = (Vec::new(), Vec::new());
+    for (i, &a) in candidates.iter().enumerate() {
+        let first = hypotheses(&visits[a]);
+        for &b in &candidates[i + 1..] {
+            let second = hypotheses(&visits[b]);
+            for ha in &first {
+                for hb in &second {
+                    points.clear();
+                    pixels.clear();
+                    for (point, pixel) in ha.iter().chain(hb) {
+                        points.push(*point);
+                        pixels.push(*pixel);
+                    }
+                    let Some(fit) = fit_scaled_orthographic(&points, &pixels) else {
+                        continue;
+                    };
+                    if fit.rms_px > max_rms_px {
+                        continue;
+                    }
+                    let support =
+                        support(&|p: &Point3<f64>| fit.project(p), visits, camera, markers);
+                    let better = match &best {
+                        None => true,
+                        Some((s, rms, _)) => support > *s || (support == *s && fit.rms_px < *rms),
+                    };
+                    if better {
+                        best = Some((support, fit.rms_px, fit));
+                    }
+                }
+            }
+        }
+    }
+    best.filter(|(support, _, _)| *support >= MIN_CALIBRATION_SAMPLES)
+        .map(|(support, _, fit)| (fit, support))
 }
 
 /// One joint move, timed from the joint distance.
@@ -427,6 +723,7 @@ mod tests {
     use rand_distr::{Distribution, Normal};
 
     use super::*;
+    use crate::maneuver::settings::CalibrationRegion;
     use crate::plan::Strategy;
     use crate::scene::Scene;
     use crate::vision::DetectorSettings;
@@ -486,6 +783,146 @@ mod tests {
             assign_by_prediction(&view(), &visit(blobs), 0, &markers()),
             None
         );
+    }
+
+    #[test]
+    fn turned_poses_turn_the_torch_60_to_150_degrees_either_way_about_its_axis() {
+        let region = CalibrationRegion {
+            centre_in_base: Point3::new(850.0, 0.0, 230.0),
+            size_mm: Vector3::new(120.0, 120.0, 60.0),
+            poses: 12,
+            max_yaw_rad: 30_f64.to_radians(),
+            max_tilt_rad: 10_f64.to_radians(),
+        };
+        let first = calibration_poses(&region);
+        let turned = turned_poses(&region);
+        assert_eq!(turned.len(), TURNED_POSES);
+        for (k, (a, b)) in first.iter().zip(&turned).enumerate() {
+            assert_eq!(a.translation, b.translation);
+            // The same torch axis, turned about the vertical.
+            let (za, zb) = (a.rotation * Vector3::z(), b.rotation * Vector3::z());
+            assert!((za.z - zb.z).abs() < 1e-12, "pose {k}");
+            let (xa, xb) = (a.rotation * Vector3::x(), b.rotation * Vector3::x());
+            let turn = (xa.x * xb.y - xa.y * xb.x)
+                .atan2(xa.x * xb.x + xa.y * xb.y)
+                .to_degrees();
+            let side = if k % 2 == 0 { 1.0 } else { -1.0 };
+            assert!(
+                (60.0..=150.0).contains(&(side * turn)),
+                "pose {k}: {turn} deg"
+            );
+        }
+    }
+
+    #[test]
+    fn partial_assignments_count_every_injective_choice() {
+        // k of 4 markers on distinct blobs of b: C(4, k) * b! / (b - k)!.
+        assert_eq!(partial_assignments(4, 3, 3).len(), 4 * 6);
+        assert_eq!(partial_assignments(4, 4, 4).len(), 24);
+        assert_eq!(partial_assignments(4, 5, 3).len(), 4 * 60);
+        for pairs in partial_assignments(4, 3, 3) {
+            let mut blobs: Vec<usize> = pairs.iter().map(|&(_, b)| b).collect();
+            blobs.sort_unstable();
+            blobs.dedup();
+            assert_eq!(blobs.len(), 3);
+        }
+    }
+
+    /// Twelve poses over a box like the scenes' (yawed all around, tilted), seen by a camera
+    /// 40 degrees up from azimuth 90 degrees that never sees the marker the torch turns away
+    /// from it: three blobs per pose, in shuffled order.
+    fn three_of_four_visits(view: &ViewParams) -> Vec<Visit> {
+        let region = CalibrationRegion {
+            centre_in_base: Point3::new(850.0, 0.0, 230.0),
+            size_mm: Vector3::new(120.0, 120.0, 60.0),
+            poses: 12,
+            max_yaw_rad: std::f64::consts::PI,
+            max_tilt_rad: 10_f64.to_radians(),
+        };
+        let tcp_in_flange = Vector3::new(0.0, 0.0, 220.0);
+        calibration_poses(&region)
+            .iter()
+            .enumerate()
+            .map(|(k, base_from_tcp)| {
+                let base_from_flange = base_from_tcp
+                    * Isometry3::translation(-tcp_in_flange.x, -tcp_in_flange.y, -tcp_in_flange.z);
+                let hidden = k % 4;
+                let mut blobs: Vec<Point2<f64>> = markers()
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| *i != hidden)
+                    .map(|(_, m)| view.project(&(base_from_flange * m)))
+                    .collect();
+                blobs.rotate_left(k % 3);
+                Visit {
+                    base_from_flange,
+                    weight: 1.0,
+                    blobs: vec![blobs],
+                    pixels: vec![None],
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_camera_that_sees_three_of_four_markers_in_every_pose_gets_its_view() {
+        let view = crate::vision::location::camera_looking_at(
+            Point3::new(850.0, 0.0, 230.0),
+            90_f64.to_radians(),
+            1.2,
+        );
+        let visits = three_of_four_visits(&view);
+        let scene = Scene::load("scenes/sphere_square30.toml").unwrap();
+        let settings = ManeuverSettings::from_scene(&scene, Strategy::Paper).unwrap();
+        // Pose by pose, three blobs cannot be identified.
+        let blobs: Vec<crate::vision::Blob> = Vec::new();
+        assert!(
+            identify_markers(&settings.marker_layout, &blobs, &settings.identification).is_err()
+        );
+        let (fit, support) = bootstrap_view(&visits, 0, &markers(), &settings).unwrap();
+        assert_eq!(support, 3 * visits.len());
+        for visit in &visits {
+            for marker in markers() {
+                let point = visit.base_from_flange * marker;
+                assert!((fit.project(&point) - view.project(&point)).norm() < 1e-6);
+            }
+            let assigned = assign_by_prediction_with(
+                &|p: &Point3<f64>| fit.project(p),
+                &visit.base_from_flange,
+                &visit.blobs[0],
+                &markers(),
+            )
+            .unwrap();
+            for (marker, pixel) in assigned {
+                assert!((view.project(&(visit.base_from_flange * marker)) - pixel).norm() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn two_markers_nearly_behind_one_another_do_not_shrink_the_others_tolerance() {
+        // Markers 1 and 3 predicted 4 px apart (marker 3 hidden behind 1); marker 0's blob 10 px
+        // off its prediction, which a tolerance from the smallest spacing (4 px) would refuse
+        // and one from its own nearest neighbour (about 50 px) accepts.
+        let predicted = [
+            Point2::new(370.0, 240.0),
+            Point2::new(320.0, 238.0),
+            Point2::new(280.0, 240.0),
+            Point2::new(320.0, 242.0),
+        ];
+        let markers: Vec<Point3<f64>> = predicted
+            .iter()
+            .map(|p| Point3::new(p.x - 320.0, p.y - 240.0, 0.0))
+            .collect();
+        let blobs = vec![
+            Point2::new(380.0, 240.0),
+            Point2::new(280.5, 240.0),
+            Point2::new(320.0, 238.2),
+        ];
+        let assigned =
+            assign_by_prediction(&view(), &visit(blobs), 0, &markers).expect("three markers");
+        assert_eq!(assigned.len(), 3);
+        assert_eq!(assigned[0], (markers[0], Point2::new(380.0, 240.0)));
     }
 
     /// A disk of gray `level` and radius `radius_px` at (u, v).

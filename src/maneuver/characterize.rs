@@ -1,12 +1,18 @@
 //! Surface characterization (paper section III): laser on through the cell's digital output,
-//! one frame per camera, laser off; spots detected in every frame and restricted to the
-//! camera's region (Fig. 5); then, once the views are known, spots matched across cameras and
-//! each located in the base frame by the linear least squares of eq 3 (matched and located on
-//! flattened pixels for flattened views).
+//! one frame per camera, laser off, one more frame per camera; spots detected in the
+//! difference (laser on minus laser off, over a pedestal), so that nothing but the laser's
+//! light remains: not the tool's markers, not the part's silhouette against a dark background
+//! (where a background estimate over tiles fails); restricted to the camera's region (Fig. 5)
+//! where the job gives one; then, once the views are known, spots matched across cameras (the
+//! blobs that the cameras agree on by eq 3 and the grid's lattice order) and each located in
+//! the base frame by the linear least squares of eq 3 (matched and located on flattened pixels
+//! for flattened views).
 
 use nalgebra::{Point2, Point3};
 
 use crate::cell::{Active, Cell, CellSession, Frame};
+use crate::surface::SurfaceModel;
+use crate::surface::quadratic_fit::{QuadraticFitOptions, fit_quadratic, quadratic_jet};
 use crate::vision::{
     Blob, BlobDetector, Detection, FlattenedView, locate_flattened, match_spots,
     match_spots_flattened,
@@ -42,10 +48,197 @@ fn drop_residual_outliers(spots: &mut Vec<LocatedSpot>) {
     spots.retain(|s| s.residual_px <= limit);
 }
 
+/// Gray level added to laser on minus laser off, so that the difference keeps the sensor
+/// noise's two sides and the detector's background and noise estimates stay unbiased.
+pub const DIFFERENCE_PEDESTAL_GRAY: i16 = 16;
+
+/// Laser on minus laser off, plus [`DIFFERENCE_PEDESTAL_GRAY`], clamped to 0..=255. Frames of
+/// different sizes give the laser-on frame unchanged (the cell returned something odd; the
+/// detector then sees what it always saw).
+pub fn laser_difference(on: &Frame, off: &Frame) -> Frame {
+    if on.dimensions() != off.dimensions() {
+        return on.clone();
+    }
+    let mut out = on.clone();
+    for (pixel, dark) in out.pixels_mut().zip(off.pixels()) {
+        let value = i16::from(pixel.0[0]) - i16::from(dark.0[0]) + DIFFERENCE_PEDESTAL_GRAY;
+        pixel.0[0] = value.clamp(0, 255) as u8;
+    }
+    out
+}
+
+/// A located spot more than this many robust standard deviations (1.4826 times the median
+/// absolute height) off one quadratic through all the spots, and more than
+/// [`OFF_SURFACE_FLOOR_MM`], is dropped as a mismatch.
+pub const OFF_SURFACE_FACTOR: f64 = 6.0;
+
+/// Heights off the quadratic below this never count as mismatches, mm: a single quadratic's
+/// own misfit over the grid (1.8 mm at most on the shipped scenes, the ridged panel's); a more
+/// curved part raises the robust deviation, and with it the limit, by itself (a torus flank of
+/// 80 mm radius: 0.7 mm, so 4.1 mm, which drops its two mismatches 4.4 and 4.6 mm off).
+pub const OFF_SURFACE_FLOOR_MM: f64 = 3.0;
+
+/// Two located spots closer than this fraction of the grid's spacing (the median distance to
+/// the nearest spot, across the surface) cannot both be laser spots.
+pub const CROWDED_FRACTION: f64 = 0.5;
+
+/// Keeps one spot of every crowd: located spots closer together across the surface than
+/// [`CROWDED_FRACTION`] of the grid's spacing are one spot located once right and again from a
+/// mismatched pair (a corner blob of one camera paired with its neighbour's in the other),
+/// and the one kept is the one whose height is nearest the median height of the spots around
+/// the crowd (within two spacings, the crowd left out).
+fn drop_crowded_spots(spots: &mut Vec<LocatedSpot>) {
+    let points: Vec<Point3<f64>> = spots.iter().map(|s| s.point_in_base).collect();
+    if points.len() < 4 {
+        return;
+    }
+    // Across the surface = in the base x-y plane: the cameras and the laser see the part from
+    // above (the fit's own assumption, [`QuadraticFitOptions::up_in_base`]); a plane through
+    // all the spots would tilt towards the mismatched ones.
+    let local = points;
+    let across = |a: usize, b: usize| (local[a].xy() - local[b].xy()).norm();
+    let mut nearest: Vec<f64> = (0..local.len())
+        .map(|a| {
+            (0..local.len())
+                .filter(|&b| b != a)
+                .map(|b| across(a, b))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    nearest.sort_by(f64::total_cmp);
+    let spacing = nearest[nearest.len() / 2];
+    let crowded = CROWDED_FRACTION * spacing;
+    let mut dropped = vec![false; local.len()];
+    for a in 0..local.len() {
+        let crowd: Vec<usize> = (0..local.len())
+            .filter(|&b| !dropped[b] && (b == a || across(a, b) < crowded))
+            .collect();
+        if crowd.len() < 2 || dropped[a] {
+            continue;
+        }
+        let mut around: Vec<f64> = (0..local.len())
+            .filter(|b| !crowd.contains(b) && !dropped[*b] && across(a, *b) < 2.0 * spacing)
+            .map(|b| local[b].z)
+            .collect();
+        if around.is_empty() {
+            continue;
+        }
+        around.sort_by(f64::total_cmp);
+        let reference = around[around.len() / 2];
+        let keep = crowd
+            .iter()
+            .copied()
+            .min_by(|&x, &y| {
+                (local[x].z - reference)
+                    .abs()
+                    .total_cmp(&(local[y].z - reference).abs())
+            })
+            .unwrap_or(a);
+        for &b in &crowd {
+            if b != keep {
+                dropped[b] = true;
+            }
+        }
+    }
+    let mut index = 0;
+    spots.retain(|_| {
+        let keep = !dropped[index];
+        index += 1;
+        keep
+    });
+}
+
+/// Spots per candidate quadratic of the consensus search.
+const CONSENSUS_SAMPLE: usize = 10;
+
+/// Candidate quadratics tried (random samples from a fixed seed: the same spots give the same
+/// result).
+const CONSENSUS_TRIALS: usize = 200;
+
+/// Drops the spots that lie far off the surface the others describe: two cameras at the same
+/// elevation share their epipolar planes with whole rows of the grid, and a row paired with
+/// its neighbour's blobs passes eq 3 with residuals like the true pairs' while landing tens of
+/// millimetres under the part (issue 12: cameras at azimuths -90 and 0 degrees, 40 degrees
+/// up, six such spots 25 to 75 mm deep among 40). A least squares quadratic through all the
+/// spots bends towards such spots (at the grid's corners it fits them exactly), so the
+/// reference is found by consensus: quadratics (eq 6) through random samples of
+/// [`CONSENSUS_SAMPLE`] spots, the one with the most spots within [`OFF_SURFACE_FLOOR_MM`]
+/// wins, refitted to those; every spot is then judged by its height off that fit against
+/// [`OFF_SURFACE_FACTOR`] robust standard deviations (and the floor).
+fn drop_off_surface_spots(spots: &mut Vec<LocatedSpot>) {
+    use rand::SeedableRng;
+    use rand::seq::index::sample;
+    let points: Vec<Point3<f64>> = spots.iter().map(|s| s.point_in_base).collect();
+    if points.len() <= CONSENSUS_SAMPLE {
+        return;
+    }
+    let heights_under = |subset: &[Point3<f64>]| -> Option<Vec<f64>> {
+        let fit = fit_quadratic(subset, &QuadraticFitOptions::default()).ok()?;
+        Some(
+            points
+                .iter()
+                .map(|p| {
+                    let local = fit.local_from_base_point(p);
+                    // The fit's own polynomial, without its support check (a spot being
+                    // judged may lie outside the sample's hull).
+                    (local.z - quadratic_jet(&fit.coefficients(), local.x, local.y).z_mm).abs()
+                })
+                .collect(),
+        )
+    };
+    let inliers = |heights: &[f64]| -> Vec<Point3<f64>> {
+        heights
+            .iter()
+            .zip(&points)
+            .filter(|(h, _)| **h <= OFF_SURFACE_FLOOR_MM)
+            .map(|(_, p)| *p)
+            .collect()
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed_5907);
+    let mut best: Option<Vec<f64>> = heights_under(&points);
+    let mut best_count = best.as_deref().map_or(0, |h| inliers(h).len());
+    for _ in 0..CONSENSUS_TRIALS {
+        if best_count == points.len() {
+            break;
+        }
+        let subset: Vec<Point3<f64>> = sample(&mut rng, points.len(), CONSENSUS_SAMPLE)
+            .iter()
+            .map(|i| points[i])
+            .collect();
+        if let Some(heights) = heights_under(&subset) {
+            let count = inliers(&heights).len();
+            if count > best_count {
+                best_count = count;
+                best = Some(heights);
+            }
+        }
+    }
+    let Some(best) = best else {
+        return;
+    };
+    let Some(heights) = heights_under(&inliers(&best)) else {
+        return;
+    };
+    let mut sorted = heights.clone();
+    sorted.sort_by(f64::total_cmp);
+    let sigma = 1.4826 * sorted[sorted.len() / 2];
+    let limit = (OFF_SURFACE_FACTOR * sigma).max(OFF_SURFACE_FLOOR_MM);
+    let mut index = 0;
+    spots.retain(|_| {
+        let keep = heights[index] <= limit;
+        index += 1;
+        keep
+    });
+}
+
 /// The laser frames and what was detected in them.
 #[derive(Debug, Clone)]
 pub struct SpotFrames {
+    /// Laser on, per camera.
     pub frames: Vec<Frame>,
+    /// Laser off, per camera (captured right after).
+    pub dark_frames: Vec<Frame>,
+    /// Per camera, the blobs of the difference.
     pub detections: Vec<Detection>,
     /// Per camera, the blobs inside its region (all blobs where it has none).
     pub in_region: Vec<Vec<Blob>>,
@@ -62,7 +255,8 @@ pub struct LocatedSpot {
     pub pixels: Vec<Option<Point2<f64>>>,
 }
 
-/// Laser on, capture every camera, laser off (also when a capture fails), detect, restrict.
+/// Laser on, capture every camera, laser off (also when a capture fails), capture every
+/// camera again, detect in the difference, restrict to the regions.
 pub fn capture_spots<B: Cell>(
     session: &mut CellSession<B, Active>,
     settings: &ManeuverSettings,
@@ -89,11 +283,17 @@ pub fn capture_spots<B: Cell>(
     let off = session.set_laser(false);
     let frames = captured.map_err(ManeuverError::cell("characterization: capture"))?;
     off.map_err(ManeuverError::cell("characterization: laser off"))?;
+    let dark_frames = (0..cameras)
+        .map(|camera| session.capture(camera))
+        .collect::<Result<Vec<Frame>, _>>()
+        .map_err(ManeuverError::cell(
+            "characterization: capture with the laser off",
+        ))?;
     let mut detections = Vec::with_capacity(cameras);
     let mut in_region = Vec::with_capacity(cameras);
-    for (camera, frame) in frames.iter().enumerate() {
+    for (camera, (frame, dark)) in frames.iter().zip(&dark_frames).enumerate() {
         let detection = detector
-            .detect(frame)
+            .detect(&laser_difference(frame, dark))
             .map_err(|source| ManeuverError::Detection {
                 step: "characterization",
                 camera,
@@ -109,6 +309,7 @@ pub fn capture_spots<B: Cell>(
     }
     Ok(SpotFrames {
         frames,
+        dark_frames,
         detections,
         in_region,
     })
@@ -213,6 +414,8 @@ pub fn locate_spots(
         });
     }
     drop_residual_outliers(&mut spots);
+    drop_crowded_spots(&mut spots);
+    drop_off_surface_spots(&mut spots);
     if spots.len() < settings.min_spots {
         return Err(ManeuverError::TooFewSpots {
             stage: "characterization (spots matched across cameras and located)",
@@ -222,4 +425,94 @@ pub fn locate_spots(
         });
     }
     Ok(spots)
+}
+
+#[cfg(test)]
+mod tests {
+    use image::Luma;
+
+    use super::*;
+
+    /// The 7x7 grid's spots on the R120 sphere's top (centre at base z 70): 11.7 mm apart.
+    fn sphere_grid() -> Vec<Point3<f64>> {
+        let mut out = Vec::new();
+        for i in -3..=3 {
+            for j in -3..=3 {
+                let (x, y) = (11.7 * f64::from(i), 11.7 * f64::from(j));
+                out.push(Point3::new(
+                    850.0 + x,
+                    y,
+                    70.0 + (120.0_f64.powi(2) - x * x - y * y).sqrt(),
+                ));
+            }
+        }
+        out
+    }
+
+    fn spots(points: &[Point3<f64>]) -> Vec<LocatedSpot> {
+        points
+            .iter()
+            .map(|p| LocatedSpot {
+                point_in_base: *p,
+                residual_px: 0.1,
+                pixels: vec![None, None],
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_difference_keeps_the_laser_and_drops_what_both_frames_show() {
+        let mut off = Frame::from_pixel(8, 4, Luma([60]));
+        off.put_pixel(1, 1, Luma([255])); // a marker, in both frames
+        let mut on = off.clone();
+        on.put_pixel(5, 2, Luma([250])); // a spot
+        let difference = laser_difference(&on, &off);
+        assert_eq!(
+            difference.get_pixel(1, 1).0[0] as i16,
+            DIFFERENCE_PEDESTAL_GRAY
+        );
+        assert_eq!(
+            difference.get_pixel(0, 0).0[0] as i16,
+            DIFFERENCE_PEDESTAL_GRAY
+        );
+        assert_eq!(
+            difference.get_pixel(5, 2).0[0] as i16,
+            250 - 60 + DIFFERENCE_PEDESTAL_GRAY
+        );
+        // Darker with the laser on (sensor noise) stays above zero by the pedestal.
+        on.put_pixel(3, 3, Luma([55]));
+        assert_eq!(
+            laser_difference(&on, &off).get_pixel(3, 3).0[0] as i16,
+            DIFFERENCE_PEDESTAL_GRAY - 5
+        );
+    }
+
+    #[test]
+    fn a_true_grid_keeps_every_spot() {
+        let mut located = spots(&sphere_grid());
+        drop_crowded_spots(&mut located);
+        drop_off_surface_spots(&mut located);
+        assert_eq!(located.len(), 49);
+    }
+
+    #[test]
+    fn mismatched_spots_under_the_part_are_dropped() {
+        // Issue 12's failure: six spots of a row paired with the wrong blobs, 25 to 75 mm
+        // under the part, and two phantoms a few mm from a corner spot (the corner's mismatch
+        // in the other camera), 50 and 65 mm deep.
+        let grid = sphere_grid();
+        let mut points = grid.clone();
+        for (k, depth) in [25.0, 35.0, 45.0, 55.0, 65.0, 75.0].iter().enumerate() {
+            let p = grid[7 + k];
+            points.push(Point3::new(p.x + 3.0, p.y + 1.0, p.z - depth));
+        }
+        let corner = grid[0];
+        points.push(Point3::new(corner.x - 3.9, corner.y - 3.6, corner.z - 65.0));
+        points.push(Point3::new(corner.x - 2.8, corner.y - 2.5, corner.z - 50.0));
+        let mut located = spots(&points);
+        drop_crowded_spots(&mut located);
+        drop_off_surface_spots(&mut located);
+        let kept: Vec<Point3<f64>> = located.iter().map(|s| s.point_in_base).collect();
+        assert_eq!(kept, grid);
+    }
 }

@@ -51,6 +51,9 @@ impl Default for LocalCorrection {
     }
 }
 
+/// A path whose last pose lies this close to its first is closed, mm.
+pub const CLOSED_PATH_MM: f64 = 0.5;
+
 /// The offsets measured at the visited poses.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PathCorrection {
@@ -277,6 +280,25 @@ pub fn correct_path<B: Cell>(
         }
     }
     let offsets = visit_offsets(&marker_offsets, markers.len());
+    // A closed path starts and ends on one point, so it gets one offset there: the mean of the
+    // two ends' offsets, the difference spread linearly along the path. (The two visits see
+    // the torch turned differently, and their offsets differ by the location's own error: up
+    // to 0.9 mm of closure gap with two cameras 70 degrees up, 60 degrees apart.)
+    let closes = match (tool_poses.first(), tool_poses.last()) {
+        (Some(first), Some(last)) => {
+            (last.base_from_tcp.translation.vector - first.base_from_tcp.translation.vector).norm()
+                <= CLOSED_PATH_MM
+        }
+        _ => false,
+    };
+    let (start_fix, end_fix) = if closes && !offsets.is_empty() {
+        let at_start = interpolate(&visited_s_mm, &offsets, 0.0);
+        let at_end = interpolate(&visited_s_mm, &offsets, total);
+        let mean = 0.5 * (at_start + at_end);
+        (mean - at_start, mean - at_end)
+    } else {
+        (Vector3::zeros(), Vector3::zeros())
+    };
     let corrected = tool_poses
         .iter()
         .zip(&s_mm)
@@ -284,7 +306,10 @@ pub fn correct_path<B: Cell>(
             if offsets.is_empty() {
                 return *pose;
             }
-            let offset = interpolate(&visited_s_mm, &offsets, s);
+            let along = if total > 0.0 { s / total } else { 0.0 };
+            let offset = interpolate(&visited_s_mm, &offsets, s)
+                + start_fix * (1.0 - along)
+                + end_fix * along;
             let mut out = *pose;
             out.base_from_tcp.translation.vector -= offset;
             out

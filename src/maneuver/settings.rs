@@ -91,6 +91,9 @@ impl Default for MotionSettings {
     }
 }
 
+/// Largest accepted elongation of a laser spot's blob (see the spot detector's settings).
+pub const MAX_SPOT_ELONGATION: f64 = 4.0;
+
 /// The default fewest located spots ([`ManeuverSettings::min_spots`]).
 pub const MIN_SPOTS: usize = 12;
 
@@ -209,6 +212,10 @@ impl ManeuverSettings {
                 centre_in_base: cal.centre_in_base,
                 size_mm: cal.size_mm,
                 poses: cal.poses,
+                // The torch turned up to 30 degrees either way: the arm's wrist errors turn
+                // with J6 and no view absorbs them (view RMS 0.15 px on sphere_square30 at 30
+                // degrees, 0.2 at 90, 0.45 at 180). A camera left short of samples gets more
+                // poses, turned 60 to 150 degrees ([`super::calibrate::turned_poses`]).
                 max_yaw_rad: 30_f64.to_radians(),
                 max_tilt_rad: 10_f64.to_radians(),
             },
@@ -218,10 +225,21 @@ impl ManeuverSettings {
             motion: MotionSettings::default(),
             local_correction: Some(super::refine::LocalCorrection::default()),
             min_spots: MIN_SPOTS,
-            // Cameras see the part at 40 to 50 degrees: round spots image as ellipses of
-            // elongation up to about 2 (measured on the twin, tests/render_scene.rs).
+            // A round spot seen at `g` degrees from the surface images as an ellipse of
+            // elongation 1 / sin(g): 1.6 at the shipped scenes' 40 to 50 degrees, and 2.6 at
+            // the far rows of the grid on the R120 sphere seen from 40 degrees up (17 degrees
+            // of surface tilt away from the camera): accepted up to 4 (14 degrees), where the
+            // spot's minor axis is still a pixel or more across (3 px of area at least).
+            // The spots are found in laser on minus laser off, whose noise is sqrt(2) times
+            // one frame's: 6 / sqrt(2) of its sigma is the gray level 6 sigma of one frame
+            // gave (a grazing spot's dim peak, at 15 to 20 gray, is kept as before).
             spot_detector: DetectorSettings {
-                max_elongation: 2.0,
+                threshold: Threshold::Auto {
+                    k_sigma: 6.0 / std::f64::consts::SQRT_2,
+                    min_contrast_gray: 8.0,
+                },
+                max_elongation: MAX_SPOT_ELONGATION,
+                min_area_px: 3,
                 ..DetectorSettings::for_laser_spots()
             },
             // The markers are self-lit (LEDs): they saturate the sensor, while the parts are

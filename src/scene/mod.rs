@@ -4,13 +4,22 @@
 //! - [`schema`]: the file as written (serde structs, mm and degrees, unknown keys refused);
 //! - [`validate`]: raw file to the validated [`Scene`] (nalgebra poses, radians, resolved paths),
 //!   with errors that name the file, the field, the value and what is accepted;
+//! - [`author`]: a new scene composed around a part the user brings (`geoloop new-scene`);
+//! - [`operator`]: the twin playing the operator who draws the camera-space regions;
 //! - this file: the validated types and [`Scene::load`] / [`Scene::parse`].
 //!
 //! Frames: `world` (twin only, Z up, mm); `base` (the robot's frame); cameras look along their
 //! +z with x right and y down (OpenCV); the laser head shoots its central beam along its +z.
 
+pub mod author;
+pub mod operator;
 pub mod schema;
 pub mod validate;
+
+pub use author::{
+    AuthorError, AuthorOptions, AuthoredScene, CameraLayout, CameraPlacement, PartSource, compose,
+    scene_text, write_scene,
+};
 
 use std::path::{Path, PathBuf};
 

@@ -10,7 +10,9 @@
 //! | `trial.rs` | [`run_trial`]: one evaluated run on the twin (also `geoloop run`) |
 //! | `shard.rs` | [`Shard`]: a disjoint slice for one task of a cluster's job array |
 //! | `runner.rs` | [`run_sweep`]: runs in order, resume, worker threads, one line per run |
+//! | `layout.rs` | [`layout::scene_with_cameras`], [`layout::layout_grid`]: the same scene seen from other camera layouts |
 
+pub mod layout;
 mod line;
 mod perturb;
 mod runner;
@@ -19,7 +21,8 @@ mod trial;
 
 pub use line::{RunFailure, RunMetrics, RunStatus, SweepKey, SweepLine};
 pub use perturb::{
-    Nudge, PerturbError, Perturbation, PerturbationRanges, Vary, VarySet, splitmix64,
+    Nudge, OperatorIntent, PerturbError, Perturbation, PerturbationRanges, REGION_MARGIN_PX, Vary,
+    VarySet, redraw_regions, splitmix64,
 };
 pub use runner::{
     Measure, RunSpec, SweepError, SweepOutcome, SweepPlan, draw_seed, measure_on_twin,

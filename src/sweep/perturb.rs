@@ -29,7 +29,7 @@ use rand_distr::{Distribution, StandardNormal};
 use serde_json::json;
 
 use crate::robot::{ArmGeometry, Joints};
-use crate::scene::Scene;
+use crate::scene::{Scene, operator};
 use crate::sim::render::PinholeCamera;
 use crate::sim::world::{BodyKind, World, WorldError};
 
@@ -507,61 +507,37 @@ fn arm_tcp_error_mm(scene: &Scene, seed: u64, robot: &crate::scene::RobotSpec) -
     (true_arm.translation.vector - nominal.translation.vector).norm()
 }
 
-/// Where the operator clicked, as points of the part rather than pixels.
-struct OperatorIntent {
-    start_in_workpiece: Point3<f64>,
-    direction_in_workpiece: Point3<f64>,
+/// Where the operator clicked, as points of the part rather than pixels (the twin plays the
+/// operator: after the set-up moves, [`OperatorIntent::redo`] clicks the same points again).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OperatorIntent {
+    /// The start point, workpiece frame, mm.
+    pub start_in_workpiece: Point3<f64>,
+    /// The direction point, workpiece frame, mm.
+    pub direction_in_workpiece: Point3<f64>,
 }
 
-/// The margin the operator leaves around the laser spots when drawing a region, px (the
-/// shipped scenes' regions: "the laser grid's spots with a 20 px margin").
-pub const REGION_MARGIN_PX: f64 = 20.0;
+pub use crate::scene::operator::REGION_MARGIN_PX;
 
 /// The scene's regions redrawn as its operator draws them, for the set-up as it now is: per
-/// region, the rectangle around the laser spots on the workpiece as that camera sees them
-/// (projected true hits), widened by [`REGION_MARGIN_PX`] and kept inside the frame.
-fn redraw_regions(scene: &mut Scene) -> Result<(), PerturbError> {
+/// region, the rectangle around the laser spots on the workpiece that camera sees, widened by
+/// [`REGION_MARGIN_PX`] and kept inside the frame ([`crate::scene::operator`]); a region whose
+/// camera sees no spot is left as it was.
+pub fn redraw_regions(scene: &mut Scene) -> Result<(), PerturbError> {
     let world = World::from_scene(scene)?;
-    let spots: Vec<Point3<f64>> = world
-        .laser_beams()
-        .iter()
-        .filter_map(|beam| beam.hit)
-        .filter(|hit| hit.body == BodyKind::Workpiece)
-        .map(|hit| hit.point_in_world)
-        .collect();
+    let spots = operator::workpiece_spots(&world);
     for region in &mut scene.regions {
-        let spec = &scene.cameras[region.camera];
-        let camera = PinholeCamera::from(spec);
-        let pixels: Vec<Point2<f64>> = spots.iter().filter_map(|p| camera.project(p)).collect();
-        if pixels.is_empty() {
-            continue;
+        let camera = &scene.cameras[region.camera];
+        if let Some(polygon_px) = operator::region_around_seen_spots(&world, camera, &spots) {
+            region.polygon_px = polygon_px;
         }
-        let (mut low, mut high) = (pixels[0], pixels[0]);
-        for p in &pixels {
-            low = Point2::new(low.x.min(p.x), low.y.min(p.y));
-            high = Point2::new(high.x.max(p.x), high.y.max(p.y));
-        }
-        let (w, h) = (f64::from(spec.width_px), f64::from(spec.height_px));
-        let (u0, v0) = (
-            (low.x - REGION_MARGIN_PX).max(0.0),
-            (low.y - REGION_MARGIN_PX).max(0.0),
-        );
-        let (u1, v1) = (
-            (high.x + REGION_MARGIN_PX).min(w),
-            (high.y + REGION_MARGIN_PX).min(h),
-        );
-        region.polygon_px = vec![
-            Point2::new(u0, v0),
-            Point2::new(u1, v0),
-            Point2::new(u1, v1),
-            Point2::new(u0, v1),
-        ];
     }
     Ok(())
 }
 
 impl OperatorIntent {
-    fn of(scene: &Scene) -> Result<Self, PerturbError> {
+    /// The points of the part under the scene's start and direction pixels (camera 0).
+    pub fn of(scene: &Scene) -> Result<Self, PerturbError> {
         let world = World::from_scene(scene)?;
         let workpiece_from_world = scene.workpiece.world_from_workpiece.inverse();
         let camera0 = scene.cameras.first().map(PinholeCamera::from);
@@ -590,7 +566,7 @@ impl OperatorIntent {
     }
 
     /// The clicks and regions of `scene` (already moved) redone from the intent.
-    fn redo(&self, scene: &mut Scene) -> Result<(), PerturbError> {
+    pub fn redo(&self, scene: &mut Scene) -> Result<(), PerturbError> {
         let project = |camera: usize, point: &Point3<f64>, what: &str| {
             PinholeCamera::from(&scene.cameras[camera])
                 .project(point)

@@ -346,6 +346,74 @@ impl MarkerLayout {
     }
 }
 
+/// A scaled orthographic view fitted to points and their pixels: pixel = M (x - centre) +
+/// mean pixel, M = s * [two orthonormal rows].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScaledOrthographicFit {
+    /// The linear part.
+    pub linear: Matrix2x3<f64>,
+    /// Mean of the points, mm.
+    pub centre: Point3<f64>,
+    /// Mean of the pixels.
+    pub mean_pixel: Point2<f64>,
+    /// RMS pixel residual.
+    pub rms_px: f64,
+    /// s, pixels per mm.
+    pub scale_px_per_mm: f64,
+}
+
+impl ScaledOrthographicFit {
+    /// The pixel the fit predicts for a point.
+    pub fn project(&self, point: &Point3<f64>) -> Point2<f64> {
+        self.mean_pixel + self.linear * (point - self.centre)
+    }
+}
+
+/// The scaled orthographic view (the paper's eq 1 model: eq 2's rows are |C|^2 times a
+/// rotation's) that best fits points and their pixels: the affine least-squares fit, replaced by
+/// its nearest scaled-orthographic matrix. None for fewer than 4 points, points (nearly)
+/// coplanar (their thinnest RMS extent under [`MIN_LAYOUT_THICKNESS_RATIO`] of the widest), or
+/// collinear pixels.
+pub fn fit_scaled_orthographic(
+    points: &[Point3<f64>],
+    pixels: &[Point2<f64>],
+) -> Option<ScaledOrthographicFit> {
+    let n = points.len();
+    if n < 4 || pixels.len() != n {
+        return None;
+    }
+    let centre = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n as f64;
+    let mean_pixel = pixels.iter().fold(Vector2::zeros(), |s, p| s + p.coords) / n as f64;
+    let scatter: Matrix3<f64> = points
+        .iter()
+        .map(|p| (p.coords - centre) * (p.coords - centre).transpose())
+        .sum();
+    let eigen = scatter.symmetric_eigen();
+    if eigen.eigenvalues.min().max(0.0)
+        < MIN_LAYOUT_THICKNESS_RATIO.powi(2) * eigen.eigenvalues.max()
+    {
+        return None;
+    }
+    let inverse = scatter.try_inverse()?;
+    let mut m = Matrix2x3::zeros();
+    for (p, x) in pixels.iter().zip(points) {
+        m += (p.coords - mean_pixel) * (inverse * (x.coords - centre)).transpose();
+    }
+    let (linear, scale) = nearest_scaled_orthographic(&m)?;
+    let sum2: f64 = pixels
+        .iter()
+        .zip(points)
+        .map(|(p, x)| ((p.coords - mean_pixel) - linear * (x.coords - centre)).norm_squared())
+        .sum();
+    Some(ScaledOrthographicFit {
+        linear,
+        centre: Point3::from(centre),
+        mean_pixel: Point2::from(mean_pixel),
+        rms_px: (sum2 / n as f64).sqrt(),
+        scale_px_per_mm: scale,
+    })
+}
+
 /// The nearest (Frobenius) matrix s * [two orthonormal rows] to a 2x3 matrix M, and s.
 ///
 /// With A = M M^T, d = sqrt(det A) and tau = sqrt(tr A + 2 d) (the sum of M's singular
@@ -924,6 +992,38 @@ mod tests {
             "5 equal markers + 1 spurious blob: {correct}/{views} identified, {refused} refused, 0 wrong"
         );
         assert!(correct >= views * 95 / 100, "{correct}/{views}");
+    }
+
+    #[test]
+    fn a_scaled_orthographic_view_is_fitted_exactly_and_a_wrong_pairing_is_not() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let view = random_view(&mut rng);
+        // Six points of two poses of three markers (not coplanar).
+        let points = [
+            Point3::new(850.0, 0.0, 230.0),
+            Point3::new(900.0, 10.0, 260.0),
+            Point3::new(820.0, -40.0, 200.0),
+            Point3::new(870.0, 60.0, 215.0),
+            Point3::new(840.0, 30.0, 280.0),
+            Point3::new(880.0, -20.0, 245.0),
+        ];
+        let pixels: Vec<Point2<f64>> = points
+            .iter()
+            .map(|p| Point2::from(view.rows * p.coords + view.t))
+            .collect();
+        let fit = fit_scaled_orthographic(&points, &pixels).unwrap();
+        assert!(fit.rms_px < 1e-9, "{}", fit.rms_px);
+        assert!((fit.scale_px_per_mm - view.scale).abs() < 1e-9);
+        let far = Point3::new(700.0, 100.0, 400.0);
+        let expected = Point2::from(view.rows * far.coords + view.t);
+        assert!((fit.project(&far) - expected).norm() < 1e-6);
+        let mut swapped = pixels.clone();
+        swapped.swap(0, 1);
+        assert!(fit_scaled_orthographic(&points, &swapped).unwrap().rms_px > 1.0);
+        // Coplanar points, or too few, give no view.
+        let flat: Vec<Point3<f64>> = points.iter().map(|p| Point3::new(p.x, p.y, 0.0)).collect();
+        assert_eq!(fit_scaled_orthographic(&flat, &pixels), None);
+        assert_eq!(fit_scaled_orthographic(&points[..3], &pixels[..3]), None);
     }
 
     #[test]

@@ -53,6 +53,6 @@ pub use blob::{
 };
 pub use markers::{
     IdentificationSettings, Marker, MarkerError, MarkerIdentification, MarkerLayout,
-    MarkerObservation, identify_markers,
+    MarkerObservation, ScaledOrthographicFit, fit_scaled_orthographic, identify_markers,
 };
 pub use region::{CameraRegion, RegionError};

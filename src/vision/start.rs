@@ -4,9 +4,15 @@
 //! Under the orthographic model (eq 1) the base points that project onto a pixel form a line,
 //! the pixel's line of sight ([`ViewParams::line_of_sight`]). In the surface's local frame the
 //! line is o + λ k and the surface z = f(x, y); the intersection solves
-//! g(λ) = o_z + λ k_z - f(o_x + λ k_x, o_y + λ k_y) = 0 by Newton's method
-//! (g' = k_z - p k_x - q k_y, p and q from the model's jet, eq 5), started where the line
-//! crosses the local x-y plane. That start picks the intersection nearest the fitted patch.
+//! g(λ) = o_z + λ k_z - f(o_x + λ k_x, o_y + λ k_y) = 0. The cameras see the patch from its
+//! local +z side, so the point they see is the line's first crossing coming down from above
+//! the patch: g is sampled along the line from [`SEARCH_ABOVE_MM`] above the local x-y plane
+//! down to as far below, every [`SEARCH_STEP_MM`] of height, the first sign change inside the
+//! model's support is bracketed, and Newton's method (g' = k_z - p k_x - q k_y, p and q from
+//! the model's jet, eq 5) finishes it, safeguarded by bisection. A camera that sees a curved
+//! patch obliquely crosses it twice (a dome's far slope, seen from 40 degrees up, is met again
+//! behind the point seen); Newton's method alone, started where the line crosses the plane,
+//! can converge to the second, hidden crossing.
 //!
 //! The reference direction is the chord from the start point to the lifted direction point,
 //! projected onto the tangent plane at the start point and normalised; its heading is measured
@@ -21,6 +27,13 @@ use crate::surface::{SurfaceError, SurfaceModel};
 /// Smallest accepted |cos| between the line of sight and the local z axis: below it the line
 /// grazes the surface patch.
 const MIN_SIGHT_COS: f64 = 0.05;
+
+/// How far above (and below) the local x-y plane the search for the first crossing starts
+/// (ends), mm of local height.
+pub const SEARCH_ABOVE_MM: f64 = 150.0;
+
+/// Height step of that search, mm (finer than any patch the 7x7 grid resolves).
+pub const SEARCH_STEP_MM: f64 = 1.0;
 
 /// The start point and reference direction on the surface.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -100,24 +113,69 @@ pub fn lift_pixel<S: SurfaceModel + ?Sized>(
             MIN_SIGHT_COS.asin().to_degrees()
         )));
     }
-    let mut lambda = -origin.z / direction.z;
-    for _ in 0..50 {
+    // g along the line at local height z (λ = (z - o_z) / k_z); None outside the support.
+    let g_at = |lambda: f64| {
         let point = origin + direction * lambda;
-        let jet = surface
+        surface
             .jet(point.x, point.y)
-            .map_err(|source| StartError::OutsideSupport { u, v, source })?;
-        let g = point.z - jet.z_mm;
+            .ok()
+            .map(|jet| (point.z - jet.z_mm, jet))
+    };
+    let lambda_at_height = |z: f64| (z - origin.z) / direction.z;
+    let steps = (2.0 * SEARCH_ABOVE_MM / SEARCH_STEP_MM).ceil() as usize;
+    let mut above: Option<f64> = None;
+    let mut bracket = None;
+    for k in 0..=steps {
+        let lambda = lambda_at_height(SEARCH_ABOVE_MM - k as f64 * SEARCH_STEP_MM);
+        match g_at(lambda) {
+            Some((g, _)) if g > 0.0 => above = Some(lambda),
+            Some((_, _)) => {
+                if let Some(high) = above {
+                    bracket = Some((high, lambda));
+                    break;
+                }
+            }
+            None => above = None,
+        }
+    }
+    let Some((mut high, mut low)) = bracket else {
+        // No crossing inside the support: say where the line meets the local plane.
+        let lambda = -origin.z / direction.z;
+        let point = origin + direction * lambda;
+        return Err(match surface.jet(point.x, point.y) {
+            Err(source) => StartError::OutsideSupport { u, v, source },
+            Ok(_) => no_intersection(format!(
+                "it does not cross the model within {SEARCH_ABOVE_MM} mm of the patch's plane"
+            )),
+        });
+    };
+    // g > 0 at `high`, g <= 0 at `low`: Newton's method, kept inside the bracket.
+    let mut lambda = low;
+    for _ in 0..100 {
+        let Some((g, jet)) = g_at(lambda) else {
+            lambda = 0.5 * (high + low);
+            continue;
+        };
         if g.abs() < 1e-10 {
+            let point = origin + direction * lambda;
             return Ok(Point3::new(point.x, point.y, jet.z_mm));
         }
-        let slope = direction.z - jet.p * direction.x - jet.q * direction.y;
-        if slope.abs() < 1e-9 {
-            break;
+        if g > 0.0 {
+            high = lambda;
+        } else {
+            low = lambda;
         }
-        lambda -= g / slope;
+        let slope = direction.z - jet.p * direction.x - jet.q * direction.y;
+        let newton = lambda - g / slope;
+        let inside = (newton - high) * (newton - low) < 0.0;
+        lambda = if slope.abs() > 1e-12 && inside {
+            newton
+        } else {
+            0.5 * (high + low)
+        };
     }
     Err(no_intersection(
-        "Newton's method on the line of sight did not converge".to_string(),
+        "the search along the line of sight did not converge".to_string(),
     ))
 }
 
@@ -188,6 +246,34 @@ mod tests {
             let lifted = lift_pixel(&view, &view.project(&on_surface), &surface).unwrap();
             assert!((surface.base_from_local() * lifted - on_surface).norm() < 1e-8);
         }
+    }
+
+    #[test]
+    fn an_oblique_view_of_a_dome_lifts_onto_the_slope_it_sees() {
+        // z = 12 - 0.02 (x^2 + y^2) in a frame at (900, 0, 50), seen from 40 degrees up on the
+        // +x side. The line of sight of (-15, 0, 7.5) meets the dome again at x = -26.95, behind
+        // the point seen and inside the support; it crosses the local plane at x = -23.9, past
+        // the middle of the two (-20.97), where Newton's method alone runs to the hidden one.
+        let frame = Isometry3::translation(900.0, 0.0, 50.0);
+        let mut points = Vec::new();
+        for i in -3..=3 {
+            for j in -3..=3 {
+                let (x, y) = (i as f64 * 10.0, j as f64 * 10.0);
+                points.push(frame * Point3::new(x, y, 12.0 - 0.02 * (x * x + y * y)));
+            }
+        }
+        let dome = QuadraticFit::in_frame(&points, frame, &QuadraticFitOptions::default()).unwrap();
+        let elevation = 40_f64.to_radians();
+        let view = ViewParams::looking_at(
+            &Point3::new(900.0, 0.0, 50.0),
+            &Vector3::new(-elevation.cos(), 0.0, -elevation.sin()),
+            2.0,
+            &Point2::new(320.0, 240.0),
+        )
+        .unwrap();
+        let seen = frame * Point3::new(-15.0, 0.0, 7.5);
+        let lifted = lift_pixel(&view, &view.project(&seen), &dome).unwrap();
+        assert!((frame * lifted - seen).norm() < 1e-8, "{lifted}");
     }
 
     #[test]

@@ -26,9 +26,12 @@ use nalgebra::{Isometry3, Point3, Unit, Vector2, Vector3};
 use super::mesh_geodesic::{MeshGeodesicError, MeshPoint, MeshSurface, MeshTrace};
 use crate::geodesic::{GeodesicError, GeodesicSample, SurfaceWalker, Trace};
 
-/// The closure a mesh walker promises by default, mm (module doc; a hundred times below the
-/// 0.1 mm closure the strategies must reach on meshes).
-pub const DEFAULT_RESOLUTION_MM: f64 = 1e-3;
+/// The closure a mesh walker promises by default, mm (module doc; ten times below the 0.1 mm
+/// closure the strategies must reach on meshes). A leg of length L passing a vertex of angle
+/// defect d on the other side moves by about d L; with d about (edge / R)^2 that is 1.7e-3 mm
+/// for 1.5 mm edges, R 200 mm and a 30 mm leg (issue 12: an ellipsoid cap of 16,640
+/// triangles stalled at 3.7e-3 mm under a 1e-3 mm promise).
+pub const DEFAULT_RESOLUTION_MM: f64 = 1e-2;
 
 /// A state on the mesh (module doc).
 #[derive(Debug, Clone, Copy, PartialEq)]

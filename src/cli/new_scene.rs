@@ -1,0 +1,157 @@
+//! `geoloop new-scene (--part FILE.stl|FILE.obj | --sphere R | --cylinder-plate W,L,T,R |
+//! --dome-plate W,L,T,RX,RY | --saddle-plate W,L,T,RX,RY) --path PATH.toml --out SCENE.toml
+//! [--layout paper|front-side|ring3] [--robot MODEL] [--at X,Y] [--heading DEG] [--yaw DEG]`
+//! (issue 12 item 1): a complete, commented scene for a part the user brings, ready for
+//! `geoloop run SCENE.toml` ([`crate::scene::author`] composes it).
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use crate::scene::schema::{CylinderPlateFile, DoublePlateFile};
+use crate::scene::{AuthorOptions, CameraLayout, PartSource, write_scene};
+
+/// Arguments of `geoloop new-scene`.
+#[derive(Debug, clap::Args)]
+#[command(group(
+    clap::ArgGroup::new("shape")
+        .required(true)
+        .args(["part", "sphere", "cylinder_plate", "dome_plate", "saddle_plate"])
+))]
+pub struct NewSceneArgs {
+    /// The part as a mesh file (STL or OBJ, mm, z up).
+    #[arg(long, value_name = "FILE.stl|FILE.obj")]
+    pub part: Option<PathBuf>,
+    /// A sphere of this radius, mm.
+    #[arg(long, value_name = "R")]
+    pub sphere: Option<f64>,
+    /// A plate bent to a cylinder: width, length (arc), thickness and bend radius, mm.
+    #[arg(long, value_name = "W,L,T,R", allow_hyphen_values = true)]
+    pub cylinder_plate: Option<String>,
+    /// A plate bent to a dome: width, length, thickness, radius along x and along y, mm.
+    #[arg(long, value_name = "W,L,T,RX,RY", allow_hyphen_values = true)]
+    pub dome_plate: Option<String>,
+    /// A plate bent to a saddle: width, length, thickness, radius along x and along y, mm.
+    #[arg(long, value_name = "W,L,T,RX,RY", allow_hyphen_values = true)]
+    pub saddle_plate: Option<String>,
+    /// The CAD path file (TOML).
+    #[arg(long, value_name = "PATH.toml")]
+    pub path: PathBuf,
+    /// Where to write the scene (its folder is made if needed).
+    #[arg(long, value_name = "SCENE.toml")]
+    pub out: PathBuf,
+    /// The cameras: paper (the shipped scenes' two, either side), front-side (two, 90 degrees
+    /// apart) or ring3 (three around the part).
+    #[arg(long, default_value = "paper")]
+    pub layout: String,
+    /// The arm model: a built-in name or a URDF file (default arcmate_100ib).
+    #[arg(long, value_name = "MODEL", default_value = "arcmate_100ib")]
+    pub robot: String,
+    /// The work point on the part, (x, y) in the part's own frame, mm (default: its highest
+    /// point; the analytic shapes' top centre).
+    #[arg(long, value_name = "X,Y", allow_hyphen_values = true)]
+    pub at: Option<String>,
+    /// The path's reference direction, degrees from the part's +x, counter-clockwise seen
+    /// from above.
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub heading: f64,
+    /// The part's turn about the vertical on the table, degrees.
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub yaw: f64,
+}
+
+/// `N` comma-separated numbers of an option, or an error naming the option and what it takes.
+fn numbers<const N: usize>(option: &str, text: &str, names: &str) -> anyhow::Result<[f64; N]> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|part| part.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .ok()
+        .filter(|values: &Vec<f64>| values.iter().all(|v| v.is_finite()))
+        .with_context(|| {
+            format!("{option} {text:?}: accepted: {N} finite numbers {names} separated by commas")
+        })?;
+    values.try_into().map_err(|values: Vec<f64>| {
+        anyhow::anyhow!(
+            "{option} {text:?}: {} numbers given, accepted: {N} numbers {names} separated by commas",
+            values.len()
+        )
+    })
+}
+
+impl NewSceneArgs {
+    /// The validated options.
+    pub fn options(&self) -> anyhow::Result<AuthorOptions> {
+        let part = if let Some(file) = &self.part {
+            PartSource::Mesh { file: file.clone() }
+        } else if let Some(radius_mm) = self.sphere {
+            PartSource::Sphere { radius_mm }
+        } else if let Some(text) = &self.cylinder_plate {
+            let [width_mm, length_mm, thickness_mm, bend_radius_mm] =
+                numbers("--cylinder-plate", text, "W,L,T,R (mm)")?;
+            PartSource::CylinderPlate(CylinderPlateFile {
+                width_mm,
+                length_mm,
+                thickness_mm,
+                bend_radius_mm,
+            })
+        } else if let Some((option, text, dome)) = self
+            .dome_plate
+            .as_ref()
+            .map(|t| ("--dome-plate", t, true))
+            .or(self
+                .saddle_plate
+                .as_ref()
+                .map(|t| ("--saddle-plate", t, false)))
+        {
+            let [width_mm, length_mm, thickness_mm, radius_x_mm, radius_y_mm] =
+                numbers(option, text, "W,L,T,RX,RY (mm)")?;
+            let plate = DoublePlateFile {
+                width_mm,
+                length_mm,
+                thickness_mm,
+                radius_x_mm,
+                radius_y_mm,
+            };
+            if dome {
+                PartSource::DomePlate(plate)
+            } else {
+                PartSource::SaddlePlate(plate)
+            }
+        } else {
+            anyhow::bail!(
+                "no part: give one of --part, --sphere, --cylinder-plate, --dome-plate, --saddle-plate"
+            );
+        };
+        let mut options = AuthorOptions::new(part, &self.path, &self.out);
+        options.layout = CameraLayout::preset(&self.layout)?;
+        options.robot = self.robot.clone();
+        options.work_point_in_part_mm = match &self.at {
+            Some(text) => Some(numbers("--at", text, "X,Y (mm, the part's frame)")?),
+            None => None,
+        };
+        options.heading_deg = self.heading;
+        options.part_yaw_deg = self.yaw;
+        Ok(options)
+    }
+}
+
+/// Run `geoloop new-scene`.
+pub fn run(args: &NewSceneArgs) -> anyhow::Result<()> {
+    let options = args.options()?;
+    let authored =
+        write_scene(&options).with_context(|| format!("new-scene {}", args.out.display()))?;
+    println!("wrote {}", args.out.display());
+    println!("placed {}", authored.summary());
+    Ok(())
+}

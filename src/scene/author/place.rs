@@ -1,0 +1,841 @@
+//! The geometry of [`super::compose`], one step per function: the part probed at its frame's
+//! origin, put on the table, the path laid on it and clicked in camera 0, the regions, the
+//! calibration box and the reach check; and the tables every shipped scene shares.
+
+use std::path::{Component, Path, PathBuf};
+
+use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
+
+use super::{
+    AuthorError, AuthorOptions, CALIBRATION_ABOVE_PART_MM, CALIBRATION_POSES, CALIBRATION_SIZE_MM,
+    CameraPlacement, DIRECTION_AHEAD_MM, LASER_ABOVE_WORK_POINT_MM, MAX_WORK_POINT_TILT_DEG,
+    MIN_PITCH_DEG, PartSource, TABLE_SIZE_MM, TABLE_TOP_CENTRE_MM,
+};
+use crate::cad::CadPath;
+use crate::maneuver::settings::MIN_SPOTS;
+use crate::maneuver::{ManeuverSettings, calibration_poses};
+use crate::plan::Strategy;
+use crate::robot::{ArmGeometry, BASE_ABOVE_PLATE_MM, BUILTIN_ROBOTS, Joints, RobotModel, Tool};
+use crate::scene::operator;
+use crate::scene::schema::{
+    CalibrationFile, CameraFile, LaserFile, MarkerFile, PoseFile, RegionFile, RobotFile, SceneFile,
+    StartFile, TableFile, ToolFile, WorkpieceFile,
+};
+use crate::scene::{Scene, SceneError, validate};
+use crate::sim::render::PinholeCamera;
+use crate::sim::world::{BodyKind, RayHit, Visibility, World};
+
+/// The grid must span this factor times the path's largest distance from its centre...
+const COVERAGE_FACTOR: f64 = 1.15;
+/// ... plus this margin, mm.
+const COVERAGE_MARGIN_MM: f64 = 5.0;
+/// Beams per side of the laser head (the paper's 7x7).
+pub(super) const LASER_GRID: u32 = 7;
+/// The camera sensors of the shipped scenes.
+const CAMERA_WIDTH_PX: u32 = 640;
+const CAMERA_HEIGHT_PX: u32 = 480;
+const CAMERA_FOV_DEG: f64 = 30.0;
+const CAMERA_NOISE_SIGMA: f64 = 2.0;
+const FIRST_CAMERA_SEED: u64 = 101;
+/// The tool height above the surface at the work point for the reach check, mm (the shipped
+/// paths' height).
+const REACH_HEIGHT_MM: f64 = 3.0;
+
+/// `v` rounded to `decimals` decimal places (and never -0), as the file writes it.
+pub(super) fn round_to(v: f64, decimals: i32) -> f64 {
+    let scale = 10f64.powi(decimals);
+    (v * scale).round() / scale + 0.0
+}
+
+fn round3(v: Vector3<f64>, decimals: i32) -> [f64; 3] {
+    [v.x, v.y, v.z].map(|c| round_to(c, decimals))
+}
+
+/// A path made absolute and free of `.` and `..`, symbolic links resolved in the part of it
+/// that exists.
+fn resolved(path: &Path) -> PathBuf {
+    let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let mut existing = absolute.as_path();
+    let mut rest = Vec::new();
+    loop {
+        if let Ok(real) = existing.canonicalize() {
+            let mut out = real;
+            for part in rest.iter().rev() {
+                match part {
+                    Component::ParentDir => {
+                        out.pop();
+                    }
+                    Component::CurDir => {}
+                    other => out.push(other.as_os_str()),
+                }
+            }
+            return out;
+        }
+        match (existing.parent(), existing.components().next_back()) {
+            (Some(parent), Some(last)) => {
+                rest.push(last);
+                existing = parent;
+            }
+            _ => return absolute,
+        }
+    }
+}
+
+/// `target` relative to `folder` (both absolute and resolved), with `/` separators; the
+/// absolute target where they share no root.
+pub fn relative_path(folder: &Path, target: &Path) -> String {
+    let from: Vec<Component> = folder.components().collect();
+    let to: Vec<Component> = target.components().collect();
+    let common = from.iter().zip(&to).take_while(|(a, b)| a == b).count();
+    let path = if common == 0 {
+        target.to_path_buf()
+    } else {
+        let mut out = PathBuf::new();
+        for _ in common..from.len() {
+            out.push("..");
+        }
+        for part in &to[common..] {
+            out.push(part.as_os_str());
+        }
+        out
+    };
+    let text = path.to_string_lossy().into_owned();
+    if cfg!(windows) {
+        text.replace('\\', "/")
+    } else {
+        text
+    }
+}
+
+/// The files a scene names: as written (relative to the scene's folder) and as the
+/// composition reads them (absolute, so that they resolve before the folder exists).
+pub(super) struct Files {
+    pub scene_file: PathBuf,
+    pub path_written: String,
+    pub path_absolute: String,
+    pub mesh_written: String,
+    pub mesh_absolute: String,
+}
+
+impl Files {
+    pub fn new(options: &AuthorOptions) -> Self {
+        let scene_file = resolved(&options.scene_file);
+        let folder = scene_file
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
+        let both = |file: &Path| {
+            let absolute = resolved(file);
+            (
+                relative_path(&folder, &absolute),
+                absolute.display().to_string(),
+            )
+        };
+        let (path_written, path_absolute) = both(&options.path_file);
+        let (mesh_written, mesh_absolute) = match &options.part {
+            PartSource::Mesh { file } => both(file),
+            _ => (String::new(), String::new()),
+        };
+        Self {
+            scene_file,
+            path_written,
+            path_absolute,
+            mesh_written,
+            mesh_absolute,
+        }
+    }
+}
+
+/// The tool and its four markers of every shipped scene.
+fn shipped_tool() -> ToolFile {
+    let marker = |id: u32, position_in_flange_mm: [f64; 3], radius_mm: f64| MarkerFile {
+        id,
+        position_in_flange_mm,
+        radius_mm,
+    };
+    ToolFile {
+        tcp_in_flange_mm: [0.0, 0.0, 220.0],
+        body_radius_mm: Some(15.0),
+        markers: vec![
+            marker(0, [50.0, 0.0, 160.0], 5.0),
+            marker(1, [0.0, 50.0, 190.0], 7.0),
+            marker(2, [-40.0, 0.0, 130.0], 3.5),
+            marker(3, [0.0, -50.0, 150.0], 5.5),
+        ],
+    }
+}
+
+/// The shipped scenes' camera at `eye` looking at `look_at`, image up towards +z.
+fn camera_file(eye: [f64; 3], look_at: [f64; 3], seed: u64) -> CameraFile {
+    CameraFile {
+        position_mm: eye,
+        look_at_mm: look_at,
+        up: [0.0, 0.0, 1.0],
+        width_px: CAMERA_WIDTH_PX,
+        height_px: CAMERA_HEIGHT_PX,
+        fov_deg: Some(CAMERA_FOV_DEG),
+        focal_px: None,
+        noise_sigma: CAMERA_NOISE_SIGMA,
+        seed,
+    }
+}
+
+/// One camera per placement around `work_point`, seeds from 101 up.
+pub(super) fn cameras(placements: &[CameraPlacement], work_point: &Point3<f64>) -> Vec<CameraFile> {
+    let look_at = round3(work_point.coords, 2);
+    placements
+        .iter()
+        .zip(FIRST_CAMERA_SEED..)
+        .map(|(p, seed)| camera_file(round3(p.eye(work_point).coords, 2), look_at, seed))
+        .collect()
+}
+
+/// The 7x7 head [`LASER_ABOVE_WORK_POINT_MM`] above `work_point`, looking straight down.
+pub(super) fn laser_file(work_point: &Point3<f64>, pitch_deg: f64) -> LaserFile {
+    LaserFile {
+        position_mm: round3(
+            work_point.coords + Vector3::z() * LASER_ABOVE_WORK_POINT_MM,
+            2,
+        ),
+        look_at_mm: Some(round3(work_point.coords, 2)),
+        rpy_deg: None,
+        up: None,
+        grid: LASER_GRID,
+        pitch_deg,
+        spot_radius_mm: 1.5,
+        dout: 1,
+    }
+}
+
+/// The shipped scenes' table.
+pub(super) fn table_file() -> TableFile {
+    TableFile {
+        top_center_mm: TABLE_TOP_CENTRE_MM,
+        size_mm: TABLE_SIZE_MM,
+        albedo: Some(0.35),
+    }
+}
+
+/// A scene with the shipped robot errors, tool and seed around `workpiece`, the start pixels
+/// in the middle of camera 0 and no regions nor calibration box yet.
+pub(super) fn draft(
+    path: &str,
+    workpiece: WorkpieceFile,
+    table: Option<TableFile>,
+    base_above_floor_mm: f64,
+    cameras: Vec<CameraFile>,
+    laser: LaserFile,
+) -> SceneFile {
+    SceneFile {
+        seed: 1,
+        path: path.to_string(),
+        workpiece,
+        table,
+        robot: RobotFile {
+            world_from_base: PoseFile {
+                position_mm: [0.0, 0.0, base_above_floor_mm],
+                rpy_deg: [0.0; 3],
+            },
+            error_seed: 11,
+            link_error_mm: 0.5,
+            zero_offset_deg: 0.05,
+            home_joints_deg: None,
+        },
+        cameras,
+        laser,
+        tool: shipped_tool(),
+        start: StartFile {
+            pixel: [320.0, 240.0],
+            direction_pixel: [340.0, 240.0],
+        },
+        regions: Vec::new(),
+        calibration: None,
+    }
+}
+
+/// Validate a composed file as if it were at `scene_file`.
+pub(super) fn validated(file: &SceneFile, scene_file: &Path) -> Result<Scene, SceneError> {
+    validate::validate(file, scene_file)
+}
+
+/// The arm model, if the twin simulates its kinematics (the ArcMate 100iB / M-6iB table).
+pub(super) fn twin_arm(name: &str) -> Result<RobotModel, AuthorError> {
+    let model = RobotModel::load(name)?;
+    if simulated_by_the_twin(&model) {
+        return Ok(model);
+    }
+    let accepted: Vec<&str> = BUILTIN_ROBOTS
+        .into_iter()
+        .filter(|n| RobotModel::builtin(n).is_ok_and(|m| simulated_by_the_twin(&m)))
+        .collect();
+    Err(AuthorError::RobotNotSimulated {
+        name: name.to_string(),
+        accepted: accepted.join(", "),
+    })
+}
+
+/// Whether a model's nominal kinematics and mounting are the twin's arm (within a micrometre).
+fn simulated_by_the_twin(model: &RobotModel) -> bool {
+    let twin = ArmGeometry::arcmate_100ib();
+    let joints_match = model
+        .geometry
+        .joints
+        .iter()
+        .zip(&twin.joints)
+        .all(|(a, b)| {
+            (a.origin_mm - b.origin_mm).norm() < 1e-3
+                && (a.axis.into_inner() - b.axis.into_inner()).norm() < 1e-6
+        });
+    let flange = &model.geometry.link6_from_flange;
+    joints_match
+        && flange.translation.vector.norm() < 1e-3
+        && flange.rotation.angle_to(&twin.link6_from_flange.rotation) < 1e-6
+        && (model.base_above_plate_mm() - BASE_ABOVE_PLATE_MM).abs() < 1e-3
+}
+
+/// The path laid out in the plane around its centre (the centroid of its corners at the
+/// origin), the reference direction at `heading_rad` from +x.
+pub(super) struct PathLayout {
+    /// The corners (n for a closed path, n + 1 for an open one), the start first, mm.
+    pub corners_mm: Vec<Vector2<f64>>,
+    /// The direction point, mm.
+    pub direction_mm: Vector2<f64>,
+    /// The corners' largest distance from the centre, mm.
+    pub radius_mm: f64,
+}
+
+impl PathLayout {
+    pub fn new(cad: &CadPath, heading_rad: f64) -> Self {
+        let mut vertices = cad.planar_vertices(heading_rad);
+        if cad.is_closed() && vertices.len() > 1 {
+            vertices.pop();
+        }
+        let centre = vertices.iter().sum::<Vector2<f64>>() / vertices.len().max(1) as f64;
+        let corners_mm: Vec<Vector2<f64>> = vertices.iter().map(|v| v - centre).collect();
+        let reference = Vector2::new(heading_rad.cos(), heading_rad.sin());
+        let direction_mm = corners_mm[0] + reference * DIRECTION_AHEAD_MM;
+        let radius_mm = corners_mm.iter().map(|c| c.norm()).fold(0.0, f64::max);
+        Self {
+            corners_mm,
+            direction_mm,
+            radius_mm,
+        }
+    }
+
+    /// The laser pitch that covers the path with margin, degrees (rounded up to 0.01).
+    pub fn pitch_deg(&self) -> f64 {
+        let half_span_mm = (COVERAGE_FACTOR * self.radius_mm + COVERAGE_MARGIN_MM)
+            .max(self.direction_mm.norm() + COVERAGE_MARGIN_MM);
+        // Half a pitch to spare on every side: a camera that sees the part's edge at a
+        // grazing angle loses the outermost row there (a torus flank 30 degrees from level seen
+        // from the side: 7 of 49 spots), and the path must stay inside the fit's support.
+        let covering_beams = f64::from((LASER_GRID - 1) / 2) - SPARE_PITCHES;
+        let pitch_deg = (half_span_mm / LASER_ABOVE_WORK_POINT_MM)
+            .atan()
+            .to_degrees()
+            / covering_beams;
+        ((pitch_deg * 100.0).ceil() / 100.0).max(MIN_PITCH_DEG)
+    }
+}
+
+/// Pitches of the grid's half span left beyond the path's covering span.
+pub(super) const SPARE_PITCHES: f64 = 0.5;
+
+/// Half the span of the grid at the work point for `pitch_deg` (3 pitches), mm.
+pub(super) fn grid_half_span_mm(pitch_deg: f64) -> f64 {
+    let edge_beams = f64::from((LASER_GRID - 1) / 2);
+    LASER_ABOVE_WORK_POINT_MM * (edge_beams * pitch_deg.to_radians()).tan()
+}
+
+/// The workpiece of a world, seen from straight above.
+pub(super) struct FromAbove<'a> {
+    world: &'a World,
+    above_z_mm: f64,
+}
+
+impl<'a> FromAbove<'a> {
+    pub fn new(world: &'a World) -> Self {
+        let top_z_mm = world
+            .bodies
+            .iter()
+            .filter(|b| b.kind == BodyKind::Workpiece)
+            .flat_map(|b| b.mesh_in_world.vertices.iter().map(|v| v.z))
+            .fold(f64::MIN, f64::max);
+        Self {
+            world,
+            above_z_mm: top_z_mm + 100.0,
+        }
+    }
+
+    /// Where a vertical line through (x, y) first meets the workpiece, if it meets it before
+    /// anything else.
+    pub fn hit(&self, x_mm: f64, y_mm: f64) -> Option<RayHit> {
+        self.world
+            .cast_ray(
+                &Point3::new(x_mm, y_mm, self.above_z_mm),
+                &-Vector3::z_axis(),
+                self.above_z_mm + 10_000.0,
+            )
+            .filter(|hit| hit.body == BodyKind::Workpiece)
+    }
+
+    /// The point and the unit outward normal (true surface) of the part under (x, y).
+    pub fn surface(&self, x_mm: f64, y_mm: f64) -> Option<(Point3<f64>, Vector3<f64>)> {
+        let hit = self.hit(x_mm, y_mm)?;
+        let normal = self
+            .world
+            .workpiece_surface_point(&hit.point_in_world)
+            .normal
+            .into_inner();
+        Some((hit.point_in_world, normal))
+    }
+}
+
+/// The angle of a unit normal from vertical, degrees.
+pub(super) fn tilt_deg(normal: &Vector3<f64>) -> f64 {
+    normal.z.clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+/// The part at its frame's origin, turned by its yaw: what placing it needs.
+pub(super) struct Probe {
+    /// The lowest point's z (negative below the origin), mm.
+    pub lowest_z_mm: f64,
+    pub footprint_min_mm: Vector2<f64>,
+    pub footprint_max_mm: Vector2<f64>,
+    /// The work point on the turned part.
+    pub work_point: Point3<f64>,
+    /// The work point as the user gave it (or the default), part frame, mm.
+    pub work_point_in_part_mm: [f64; 2],
+}
+
+/// Build the part alone at its frame's origin, turned by its yaw, and find its lowest point,
+/// its footprint and the work point; refuse a work point off the part or too steep.
+pub(super) fn probe(options: &AuthorOptions, files: &Files) -> Result<Probe, AuthorError> {
+    let yaw =
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), options.part_yaw_deg.to_radians());
+    let workpiece = options
+        .part
+        .workpiece(&files.mesh_absolute, [0.0; 3], options.part_yaw_deg);
+    let far = camera_file([1000.0, 0.0, 1000.0], [0.0; 3], FIRST_CAMERA_SEED);
+    let laser = laser_file(&Point3::origin(), MIN_PITCH_DEG);
+    let file = draft(&files.path_absolute, workpiece, None, 0.0, vec![far], laser);
+    let scene = validated(&file, &files.scene_file).map_err(AuthorError::BadPart)?;
+    let world = World::from_scene(&scene)?;
+    let in_part = &world.workpiece.mesh_in_workpiece;
+    let turned: Vec<Point3<f64>> = in_part.vertices.iter().map(|v| yaw * v).collect();
+    let lowest_z_mm = match options.part {
+        PartSource::Sphere { radius_mm } => -radius_mm,
+        _ => turned.iter().map(|v| v.z).fold(f64::MAX, f64::min),
+    };
+    let (footprint_min_mm, footprint_max_mm) = xy_bounds(&turned);
+    let part = FromAbove::new(&world);
+    let work_point_in_part_mm = match (options.work_point_in_part_mm, &options.part) {
+        (Some(at), _) => at,
+        (None, PartSource::Mesh { .. }) => {
+            let top = highest_point_xy(&part, footprint_min_mm, footprint_max_mm)
+                .map_or(Point3::origin(), |xy| Point3::new(xy.x, xy.y, 0.0));
+            let in_part = yaw.inverse() * top;
+            [in_part.x, in_part.y]
+        }
+        (None, _) => [0.0, 0.0],
+    };
+    let [x_mm, y_mm] = work_point_in_part_mm;
+    let at = yaw * Point3::new(x_mm, y_mm, 0.0);
+    let (work_point, normal) = part.surface(at.x, at.y).ok_or_else(|| {
+        let (low, high) = xy_bounds(&in_part.vertices);
+        AuthorError::NotOnPart {
+            x_mm,
+            y_mm,
+            min_x_mm: low.x,
+            max_x_mm: high.x,
+            min_y_mm: low.y,
+            max_y_mm: high.y,
+        }
+    })?;
+    let tilt = tilt_deg(&normal);
+    if tilt > MAX_WORK_POINT_TILT_DEG {
+        return Err(AuthorError::Steep {
+            x_mm,
+            y_mm,
+            tilt_deg: tilt,
+            max_deg: MAX_WORK_POINT_TILT_DEG,
+        });
+    }
+    Ok(Probe {
+        lowest_z_mm,
+        footprint_min_mm,
+        footprint_max_mm,
+        work_point,
+        work_point_in_part_mm,
+    })
+}
+
+fn xy_bounds(points: &[Point3<f64>]) -> (Vector2<f64>, Vector2<f64>) {
+    points.iter().fold(
+        (Vector2::repeat(f64::MAX), Vector2::repeat(f64::MIN)),
+        |(low, high), p| (low.inf(&p.xy().coords), high.sup(&p.xy().coords)),
+    )
+}
+
+/// Grid lines per side when the top of a mesh part is looked for.
+const TOP_SEARCH_STEPS: u32 = 200;
+/// How far below the highest point a point still counts as the top, mm.
+const TOP_BAND_MM: f64 = 0.5;
+
+/// The highest point of the part seen from above, (x, y) in the world of `part`: vertical rays
+/// on a grid over the footprint; of the hits within [`TOP_BAND_MM`] of the highest (a plateau,
+/// a crest), the one nearest their centroid, so that a flat top gives its middle.
+fn highest_point_xy(
+    part: &FromAbove,
+    low: Vector2<f64>,
+    high: Vector2<f64>,
+) -> Option<Point2<f64>> {
+    let steps = f64::from(TOP_SEARCH_STEPS);
+    let hits: Vec<Point3<f64>> = (0..=TOP_SEARCH_STEPS)
+        .flat_map(|i| {
+            (0..=TOP_SEARCH_STEPS).map(move |j| (f64::from(i) / steps, f64::from(j) / steps))
+        })
+        .filter_map(|(s, t)| {
+            let xy = low + (high - low).component_mul(&Vector2::new(s, t));
+            part.hit(xy.x, xy.y).map(|hit| hit.point_in_world)
+        })
+        .collect();
+    let top_z_mm = hits.iter().map(|p| p.z).fold(f64::MIN, f64::max);
+    let band: Vec<Point2<f64>> = hits
+        .iter()
+        .filter(|p| p.z >= top_z_mm - TOP_BAND_MM)
+        .map(|p| p.xy())
+        .collect();
+    let centroid = band.iter().map(|p| p.coords).sum::<Vector2<f64>>() / band.len().max(1) as f64;
+    band.into_iter().min_by(|a, b| {
+        (a.coords - centroid)
+            .norm()
+            .total_cmp(&(b.coords - centroid).norm())
+    })
+}
+
+/// Where the part goes: its frame's position (mm, rounded as written) and how far it was
+/// moved off the table's centre to stay on the table.
+pub(super) struct OnTable {
+    pub position_mm: [f64; 3],
+    pub table_shift_mm: Vector2<f64>,
+    /// The work point on the placed part (from the probe), world frame.
+    pub work_point: Point3<f64>,
+}
+
+/// The part resting on the table, its work point above the table's centre or as near as keeps
+/// its footprint on the table; a part larger than the table is refused.
+pub(super) fn on_table(probe: &Probe) -> Result<OnTable, AuthorError> {
+    let centre = Vector2::new(TABLE_TOP_CENTRE_MM[0], TABLE_TOP_CENTRE_MM[1]);
+    let to_centre = centre - probe.work_point.xy().coords;
+    let (low, high) = (
+        probe.footprint_min_mm + to_centre,
+        probe.footprint_max_mm + to_centre,
+    );
+    let size = high - low;
+    let table = Vector2::new(TABLE_SIZE_MM[0], TABLE_SIZE_MM[1]);
+    if size.x > table.x || size.y > table.y {
+        return Err(AuthorError::TooBig {
+            footprint_x_mm: size.x,
+            footprint_y_mm: size.y,
+            table_x_mm: table.x,
+            table_y_mm: table.y,
+        });
+    }
+    let (table_low, table_high) = (centre - table / 2.0, centre + table / 2.0);
+    let mut table_shift_mm = Vector2::zeros();
+    for k in 0..2 {
+        if low[k] < table_low[k] {
+            table_shift_mm[k] = table_low[k] - low[k];
+        } else if high[k] > table_high[k] {
+            table_shift_mm[k] = table_high[k] - high[k];
+        }
+    }
+    let shift = to_centre + table_shift_mm;
+    let position_mm = round3(
+        Vector3::new(shift.x, shift.y, TABLE_TOP_CENTRE_MM[2] - probe.lowest_z_mm),
+        2,
+    );
+    Ok(OnTable {
+        position_mm,
+        table_shift_mm,
+        work_point: probe.work_point + Vector3::from(position_mm),
+    })
+}
+
+fn cannot_see(
+    camera: usize,
+    placement: &CameraPlacement,
+    what: &'static str,
+    visibility: Visibility,
+) -> AuthorError {
+    let why = match visibility {
+        Visibility::Visible => "it sees it".to_string(),
+        Visibility::OutOfFrame => "it lies outside the picture".to_string(),
+        Visibility::BackFacing => "the surface there faces away from the camera".to_string(),
+        Visibility::Occluded(body) => format!("the {body:?} hides it"),
+    };
+    AuthorError::CameraCannotSee {
+        camera,
+        azimuth_deg: placement.azimuth_deg,
+        elevation_deg: placement.elevation_deg,
+        what,
+        why,
+    }
+}
+
+/// Refuse a layout where a camera does not see the work point.
+pub(super) fn check_cameras_see(
+    world: &World,
+    scene: &Scene,
+    placements: &[CameraPlacement],
+    work_point: &Point3<f64>,
+    normal: &Vector3<f64>,
+) -> Result<(), AuthorError> {
+    for (i, (spec, placement)) in scene.cameras.iter().zip(placements).enumerate() {
+        let seen = world.visibility(&PinholeCamera::from(spec), work_point, normal);
+        if seen != Visibility::Visible {
+            return Err(cannot_see(i, placement, "work point", seen));
+        }
+    }
+    Ok(())
+}
+
+/// The path's start and direction points on the part, and the operator's clicks on them.
+pub(super) struct Clicks {
+    pub start: StartFile,
+    pub start_in_world: Point3<f64>,
+    pub direction_in_world: Point3<f64>,
+}
+
+/// Lay the path on the part around the work point (in the tangent plane there, dropped along
+/// -z), refuse it when a corner falls off the part, and click its start and direction points
+/// in camera 0.
+pub(super) fn clicks(
+    part: &FromAbove,
+    world: &World,
+    scene: &Scene,
+    placement_0: &CameraPlacement,
+    path: &PathLayout,
+    work_point: &Point3<f64>,
+    normal: &Vector3<f64>,
+) -> Result<Clicks, AuthorError> {
+    let tangent = UnitQuaternion::rotation_between(&Vector3::z(), normal)
+        .unwrap_or_else(UnitQuaternion::identity);
+    let onto_part = |corner: usize, offset: &Vector2<f64>| {
+        let p = work_point + tangent * Vector3::new(offset.x, offset.y, 0.0);
+        part.hit(p.x, p.y).ok_or(AuthorError::PathOffPart {
+            corner,
+            x_mm: p.x,
+            y_mm: p.y,
+        })
+    };
+    for (corner, offset) in path.corners_mm.iter().enumerate() {
+        onto_part(corner, offset)?;
+    }
+    let start = onto_part(0, &path.corners_mm[0])?;
+    let direction = onto_part(0, &path.direction_mm)?;
+    let camera = PinholeCamera::from(&scene.cameras[0]);
+    let click = |hit: &RayHit, what: &'static str| {
+        let seen = world.visibility(&camera, &hit.point_in_world, &hit.normal_in_world);
+        match camera.project_in_frame(&hit.point_in_world) {
+            Some(pixel) if seen == Visibility::Visible => {
+                Ok([round_to(pixel.x, 2), round_to(pixel.y, 2)])
+            }
+            _ => Err(cannot_see(0, placement_0, what, seen)),
+        }
+    };
+    Ok(Clicks {
+        start: StartFile {
+            pixel: click(&start, "start point")?,
+            direction_pixel: click(&direction, "direction point")?,
+        },
+        start_in_world: start.point_in_world,
+        direction_in_world: direction.point_in_world,
+    })
+}
+
+/// The regions the operator draws, whole pixels around the spots each camera sees.
+pub(super) struct Regions {
+    pub files: Vec<RegionFile>,
+    pub spots_on_part: usize,
+    pub spots_seen: Vec<usize>,
+}
+
+/// Draw every camera's region; refuse a part that takes too few of the laser's spots, or a
+/// camera that sees none.
+pub(super) fn regions(
+    world: &World,
+    scene: &Scene,
+    placements: &[CameraPlacement],
+) -> Result<Regions, AuthorError> {
+    let spots = operator::workpiece_spots(world);
+    if spots.len() < MIN_SPOTS {
+        return Err(AuthorError::TooFewSpots {
+            on_part: spots.len(),
+            beams: (LASER_GRID * LASER_GRID) as usize,
+            needed: MIN_SPOTS,
+        });
+    }
+    let mut out = Regions {
+        files: Vec::new(),
+        spots_on_part: spots.len(),
+        spots_seen: Vec::new(),
+    };
+    for (camera, (spec, placement)) in scene.cameras.iter().zip(placements).enumerate() {
+        let polygon = operator::region_around_seen_spots(world, spec, &spots)
+            .ok_or_else(|| cannot_see(camera, placement, "laser spots", Visibility::OutOfFrame))?;
+        let rounded = |p: &Point2<f64>, outwards: fn(f64) -> f64| [outwards(p.x), outwards(p.y)];
+        let ([u0, v0], [u1, v1]) = (
+            rounded(&polygon[0], f64::floor),
+            rounded(&polygon[2], f64::ceil),
+        );
+        out.files.push(RegionFile {
+            camera,
+            polygon_px: vec![[u0, v0], [u1, v0], [u1, v1], [u0, v1]],
+        });
+        out.spots_seen
+            .push(operator::seen_spot_pixels(world, spec, &spots).len());
+    }
+    Ok(out)
+}
+
+/// The calibration box centred above the work point, [`CALIBRATION_ABOVE_PART_MM`] above the
+/// highest point of the part under it (robot base frame), and that highest point's world z.
+pub(super) fn calibration_box(
+    part: &FromAbove,
+    work_point: &Point3<f64>,
+    world_from_base: &Isometry3<f64>,
+) -> (CalibrationFile, f64) {
+    let half = Vector2::new(CALIBRATION_SIZE_MM[0], CALIBRATION_SIZE_MM[1]) / 2.0;
+    let samples = 8;
+    let mut floor_z_mm = work_point.z;
+    for i in 0..=samples {
+        for j in 0..=samples {
+            let (s, t) = (
+                f64::from(i) / f64::from(samples),
+                f64::from(j) / f64::from(samples),
+            );
+            let x = work_point.x + half.x * (2.0 * s - 1.0);
+            let y = work_point.y + half.y * (2.0 * t - 1.0);
+            if let Some(hit) = part.hit(x, y) {
+                floor_z_mm = floor_z_mm.max(hit.point_in_world.z);
+            }
+        }
+    }
+    let centre_in_world = Point3::new(
+        work_point.x,
+        work_point.y,
+        floor_z_mm + CALIBRATION_ABOVE_PART_MM,
+    );
+    let centre_in_base = world_from_base.inverse_transform_point(&centre_in_world);
+    (
+        CalibrationFile {
+            centre_in_base_mm: round3(centre_in_base.coords, 0),
+            size_mm: CALIBRATION_SIZE_MM,
+            poses: CALIBRATION_POSES,
+        },
+        floor_z_mm,
+    )
+}
+
+/// The IK check of one tool pose.
+fn reachable(
+    model: &RobotModel,
+    tool: &Tool,
+    base_from_tcp: &Isometry3<f64>,
+    what: String,
+) -> Result<Joints, AuthorError> {
+    let home: Joints = [0.0, 0.0, 0.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.0];
+    model
+        .geometry
+        .inverse_tcp_nearest(base_from_tcp, tool, &model.limits, &home)
+        .map_err(|source| AuthorError::Unreachable {
+            robot: model.name.clone(),
+            what,
+            source: Box::new(source),
+        })
+}
+
+/// Refuse a scene whose calibration poses (the maneuver's own, torch down) or whose tool on
+/// the work point (along the normal, at the paths' height) the arm model cannot reach.
+pub(super) fn check_reach(
+    model: &RobotModel,
+    scene: &Scene,
+    cad: &CadPath,
+    work_point: &Point3<f64>,
+    normal: &Vector3<f64>,
+) -> Result<(), AuthorError> {
+    let settings = ManeuverSettings::from_scene_with_cad(scene, cad.clone(), Strategy::Naive)
+        .map_err(|e| AuthorError::Settings(Box::new(e)))?;
+    let tool = scene.tool.tool();
+    for (k, base_from_tcp) in calibration_poses(&settings.calibration).iter().enumerate() {
+        let t = base_from_tcp.translation.vector;
+        let what = format!(
+            "calibration pose {k} (tool point at base ({:.0}, {:.0}, {:.0}) mm, torch down)",
+            t.x, t.y, t.z
+        );
+        reachable(model, &tool, base_from_tcp, what)?;
+    }
+    let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let along_normal = UnitQuaternion::rotation_between(&Vector3::z(), normal)
+        .unwrap_or_else(UnitQuaternion::identity);
+    let world_from_tcp = Isometry3::from_parts(
+        Translation3::from(work_point.coords + normal * REACH_HEIGHT_MM),
+        along_normal * down,
+    );
+    let base_from_tcp = scene.robot.world_from_base.inverse() * world_from_tcp;
+    reachable(
+        model,
+        &tool,
+        &base_from_tcp,
+        "the tool on the work point, along its normal".to_string(),
+    )?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn relative_paths_climb_out_of_the_scene_folder() {
+        assert_eq!(
+            relative_path(
+                Path::new("/a/b/out"),
+                Path::new("/a/b/scenes/paths/square30.toml")
+            ),
+            "../scenes/paths/square30.toml"
+        );
+        assert_eq!(
+            relative_path(Path::new("/a/b"), Path::new("/a/b/part.stl")),
+            "part.stl"
+        );
+    }
+
+    #[test]
+    fn the_pitch_covers_the_square_with_margin() {
+        let cad = CadPath::load(Path::new("scenes/paths/square30.toml")).unwrap();
+        let layout = PathLayout::new(&cad, 0.0);
+        assert!((layout.corners_mm[0] - Vector2::new(-15.0, -15.0)).norm() < 1e-9);
+        let radius = 15.0 * 2f64.sqrt();
+        assert!((layout.radius_mm - radius).abs() < 1e-9);
+        // 2.5 of the grid's 3 edge pitches cover 1.15 times the radius plus 5 mm.
+        let covering = LASER_ABOVE_WORK_POINT_MM * (2.5 * layout.pitch_deg().to_radians()).tan();
+        assert!(covering >= 1.15 * radius + 5.0, "{covering}");
+        assert!(covering < 1.15 * radius + 5.5, "{covering}");
+        assert!(grid_half_span_mm(layout.pitch_deg()) > covering);
+    }
+
+    #[test]
+    fn the_m6ib_urdf_is_the_twins_arm_and_the_lr_mate_is_not() {
+        assert!(twin_arm("arcmate_100ib").is_ok());
+        assert!(twin_arm("m6ib").is_ok());
+        let error = twin_arm("lrmate200id7l").unwrap_err().to_string();
+        assert!(
+            error.contains("simulates only the ArcMate 100iB"),
+            "{error}"
+        );
+        assert!(error.contains("accepted: arcmate_100ib, m6ib"), "{error}");
+    }
+}

@@ -1,0 +1,291 @@
+//! The composed scene as TOML in the shipped scenes' style: a comment above each table saying
+//! what it is and where its numbers came from.
+
+use super::place::{LASER_GRID, round_to};
+use super::{
+    AuthoredScene, CALIBRATION_ABOVE_PART_MM, DIRECTION_AHEAD_MM, LASER_ABOVE_WORK_POINT_MM,
+    TABLE_TOP_CENTRE_MM,
+};
+use crate::scene::operator::REGION_MARGIN_PX;
+
+/// A number as TOML writes it: always with a decimal point or exponent.
+fn num(v: f64) -> String {
+    format!("{:?}", v + 0.0)
+}
+
+fn arr(values: &[f64]) -> String {
+    let items: Vec<String> = values.iter().map(|v| num(*v)).collect();
+    format!("[{}]", items.join(", "))
+}
+
+fn string(text: &str) -> String {
+    toml::Value::String(text.to_string()).to_string()
+}
+
+/// The scene as commented TOML, in the shipped scenes' style.
+pub fn scene_text(authored: &AuthoredScene) -> String {
+    let f = &authored.file;
+    let n = &authored.notes;
+    let w = n.work_point_in_world;
+    let mut out = String::new();
+    let mut line = |text: &str| {
+        out.push_str(text);
+        out.push('\n');
+    };
+
+    line(&format!(
+        "# {} on the table 850 mm in front of the robot, seen by {} camera(s) (layout {}), the 7x7 laser",
+        capitalised(&n.part),
+        n.placements.len(),
+        n.layout
+    ));
+    line(&format!(
+        "# head {LASER_ABOVE_WORK_POINT_MM} mm above the work point, and the path {} ({} segments, {:.1} mm) centred on it.",
+        n.path, n.segments, n.path_length_mm
+    ));
+    line(&format!(
+        "# Written by `geoloop new-scene` for the {} arm: the twin played the operator who clicks the",
+        n.robot
+    ));
+    line("# start and draws the regions; edit any number, the comments say where each came from.");
+    line(&format!("seed = {}", f.seed));
+    line(&format!("path = {}", string(&f.path)));
+    line("");
+
+    let wp = &f.workpiece;
+    line(&format!(
+        "# The part, turned {} deg about the vertical: its work point ({}, {}) mm of its own frame ({})",
+        num(n.part_yaw_deg),
+        num(round_to(n.work_point_in_part_mm[0], 2)),
+        num(round_to(n.work_point_in_part_mm[1], 2)),
+        n.work_point_source
+    ));
+    let shift = if n.table_shift_mm.norm() > 1e-9 {
+        format!(
+            "moved by ({:.1}, {:.1}) mm from above the table's centre to keep the part on the table",
+            n.table_shift_mm.x, n.table_shift_mm.y
+        )
+    } else {
+        "above the table's centre".to_string()
+    };
+    line(&format!(
+        "# lies at world ({:.2}, {:.2}, {:.2}) mm, {shift}; its surface normal there is {:.1} deg from vertical.",
+        w.x, w.y, w.z, n.tilt_deg
+    ));
+    line("[workpiece]");
+    if let Some(s) = &wp.sphere {
+        line(&format!("sphere = {{ radius_mm = {} }}", num(s.radius_mm)));
+    }
+    if let Some(p) = &wp.cylinder_plate {
+        line(&format!(
+            "cylinder_plate = {{ width_mm = {}, length_mm = {}, thickness_mm = {}, bend_radius_mm = {} }}",
+            num(p.width_mm),
+            num(p.length_mm),
+            num(p.thickness_mm),
+            num(p.bend_radius_mm)
+        ));
+    }
+    for (key, plate) in [
+        ("dome_plate", &wp.dome_plate),
+        ("saddle_plate", &wp.saddle_plate),
+    ] {
+        if let Some(p) = plate {
+            line(&format!(
+                "{key} = {{ width_mm = {}, length_mm = {}, thickness_mm = {}, radius_x_mm = {}, radius_y_mm = {} }}",
+                num(p.width_mm),
+                num(p.length_mm),
+                num(p.thickness_mm),
+                num(p.radius_x_mm),
+                num(p.radius_y_mm)
+            ));
+        }
+    }
+    if let Some(m) = &wp.mesh {
+        line(&format!(
+            "mesh = {{ file = {} }}   # mm, relative to this file",
+            string(&m.file)
+        ));
+    }
+    let origin_word = &n.part_origin;
+    line(&format!(
+        "position_mm = {}   # {origin_word}; the part's lowest point, {:.2} mm below it, rests on the table top (z {})",
+        arr(&wp.position_mm.unwrap_or_default()),
+        n.lowest_below_origin_mm + 0.0,
+        num(TABLE_TOP_CENTRE_MM[2])
+    ));
+    line(&format!(
+        "rpy_deg = {}",
+        arr(&wp.rpy_deg.unwrap_or_default())
+    ));
+    if let Some(albedo) = wp.albedo {
+        line(&format!("albedo = {}", num(albedo)));
+    }
+    line("");
+
+    if let Some(t) = &f.table {
+        line(
+            "# The table of every shipped scene: 600 x 600 mm, top at z 400, centred 850 mm in front of the robot.",
+        );
+        line("[table]");
+        line(&format!("top_center_mm = {}", arr(&t.top_center_mm)));
+        line(&format!("size_mm = {}", arr(&t.size_mm)));
+        if let Some(albedo) = t.albedo {
+            line(&format!("albedo = {}", num(albedo)));
+        }
+        line("");
+    }
+
+    let r = &f.robot;
+    line(&format!(
+        "# The arm ({}): its base frame {} mm above the floor at the world origin; the twin's true arm",
+        n.robot,
+        num(r.world_from_base.position_mm[2])
+    ));
+    line("# differs from the nominal one by these seeded errors (as in every shipped scene).");
+    line("[robot]");
+    line(&format!(
+        "world_from_base = {{ position_mm = {}, rpy_deg = {} }}",
+        arr(&r.world_from_base.position_mm),
+        arr(&r.world_from_base.rpy_deg)
+    ));
+    line(&format!("error_seed = {}", r.error_seed));
+    line(&format!("link_error_mm = {}", num(r.link_error_mm)));
+    line(&format!("zero_offset_deg = {}", num(r.zero_offset_deg)));
+    line("");
+
+    for (i, (c, p)) in f.cameras.iter().zip(&n.placements).enumerate() {
+        line(&format!(
+            "# Camera {i} (layout {}): azimuth {:.1} deg, elevation {:.1} deg, {:.0} mm from the work point,",
+            n.layout, p.azimuth_deg, p.elevation_deg, p.distance_mm
+        ));
+        if i == 0 {
+            line("# looking at it; the start pixels are in its picture.");
+        } else {
+            line("# looking at it.");
+        }
+        line("[[camera]]");
+        line(&format!("position_mm = {}", arr(&c.position_mm)));
+        line(&format!("look_at_mm = {}", arr(&c.look_at_mm)));
+        line(&format!("up = {}", arr(&c.up)));
+        line(&format!("width_px = {}", c.width_px));
+        line(&format!("height_px = {}", c.height_px));
+        if let Some(fov) = c.fov_deg {
+            line(&format!("fov_deg = {}", num(fov)));
+        }
+        line(&format!("noise_sigma = {}", num(c.noise_sigma)));
+        line(&format!("seed = {}", c.seed));
+        line("");
+    }
+
+    let l = &f.laser;
+    line(&format!(
+        "# The 7x7 laser head {LASER_ABOVE_WORK_POINT_MM} mm above the work point, looking straight down. Pitch: 3 pitches span"
+    ));
+    line(&format!(
+        "# {:.1} mm at the work point; 2.5 of them cover 1.15 x the path's largest distance from its centre ({:.1} mm) + 5 mm\n# (half a pitch to spare, for a camera that loses the outermost row at a grazing angle).",
+        n.grid_half_span_mm, n.path_radius_mm
+    ));
+    line("[laser]");
+    line(&format!("position_mm = {}", arr(&l.position_mm)));
+    if let Some(look_at) = l.look_at_mm {
+        line(&format!("look_at_mm = {}", arr(&look_at)));
+    }
+    line(&format!("grid = {}", l.grid));
+    line(&format!("pitch_deg = {}", num(l.pitch_deg)));
+    line(&format!("spot_radius_mm = {}", num(l.spot_radius_mm)));
+    line(&format!("dout = {}", l.dout));
+    line("");
+
+    let t = &f.tool;
+    line("# The torch and its four markers, the same in every shipped scene (flange frame, mm).");
+    line("[tool]");
+    line(&format!("tcp_in_flange_mm = {}", arr(&t.tcp_in_flange_mm)));
+    if let Some(radius) = t.body_radius_mm {
+        line(&format!("body_radius_mm = {}", num(radius)));
+    }
+    let marker_notes = [
+        "   # near the torch tip, so the cameras see them over the part",
+        "   # off the others' plane: identification needs a non-coplanar layout",
+        "   # no mirror symmetry either",
+    ];
+    for (i, m) in t.markers.iter().enumerate() {
+        line("");
+        line("[[tool.marker]]");
+        line(&format!("id = {}", m.id));
+        line(&format!(
+            "position_in_flange_mm = {}{}",
+            arr(&m.position_in_flange_mm),
+            marker_notes.get(i).copied().unwrap_or("")
+        ));
+        line(&format!("radius_mm = {}", num(m.radius_mm)));
+    }
+    line("");
+
+    let (s, d) = (n.start_in_world, n.direction_in_world);
+    line(&format!(
+        "# The operator's clicks, made by the twin: camera 0 pixels of the path's start, ({:.2}, {:.2}) mm",
+        n.start_from_centre_mm.x, n.start_from_centre_mm.y
+    ));
+    line(&format!(
+        "# from the path's centre along and across the reference direction ({} deg from the part's +x),",
+        num(n.heading_deg)
+    ));
+    line(&format!(
+        "# at world ({:.2}, {:.2}, {:.2}) mm; the direction pixel is {DIRECTION_AHEAD_MM} mm further along the",
+        s.x, s.y, s.z
+    ));
+    line(&format!(
+        "# reference direction, at world ({:.2}, {:.2}, {:.2}) mm.",
+        d.x, d.y, d.z
+    ));
+    line("[start]");
+    line(&format!("pixel = {}", arr(&f.start.pixel)));
+    line(&format!(
+        "direction_pixel = {}",
+        arr(&f.start.direction_pixel)
+    ));
+    line("");
+
+    line(&format!(
+        "# Camera-space regions: the laser grid's spots each camera sees ({} of {} land on the part), with a {REGION_MARGIN_PX} px margin.",
+        n.spots_on_part,
+        LASER_GRID * LASER_GRID
+    ));
+    for (region, seen) in f.regions.iter().zip(&n.spots_seen) {
+        line("[[region]]");
+        line(&format!("camera = {}   # sees {seen} spots", region.camera));
+        let corners: Vec<String> = region.polygon_px.iter().map(|p| arr(p)).collect();
+        line(&format!("polygon_px = [{}]", corners.join(", ")));
+        line("");
+    }
+
+    if let Some(cal) = &f.calibration {
+        line(&format!(
+            "# View calibration (camera-space manipulation): the tool point visits {} poses in this box",
+            cal.poses
+        ));
+        line(&format!(
+            "# (robot base frame, mm), torch pointing down; centred above the work point, {CALIBRATION_ABOVE_PART_MM} mm above"
+        ));
+        line(&format!(
+            "# the highest point of the part under it (world z {:.1}).",
+            n.calibration_floor_z_mm
+        ));
+        line("[calibration]");
+        line(&format!(
+            "centre_in_base_mm = {}",
+            arr(&cal.centre_in_base_mm)
+        ));
+        line(&format!("size_mm = {}", arr(&cal.size_mm)));
+        line(&format!("poses = {}", cal.poses));
+    }
+    out
+}
+
+fn capitalised(text: &str) -> String {
+    let mut chars = text.chars();
+    match chars.next() {
+        Some(first) => first.to_uppercase().chain(chars).collect(),
+        None => String::new(),
+    }
+}
