@@ -18,7 +18,7 @@ use geoloop::sim::truth::evaluate::evaluate_on_twin;
 fn bench_maneuver(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let scene = Scene::load(root.join("scenes/sphere_square30.toml")).unwrap();
-    let cad = CadPath::load(&scene.path_file).unwrap();
+    let cad = CadPath::load(&scene.job.path_file).unwrap();
     let settings = ManeuverSettings::from_scene_with_cad(&scene, cad, Strategy::Paper).unwrap();
     let mut group = c.benchmark_group("maneuver");
     group.sample_size(10);

@@ -94,9 +94,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut scene = Scene::load(root.join("scenes/sphere_square30.toml"))?;
     if !keep_regions {
-        scene.regions.clear();
+        scene.job.regions.clear();
     }
-    let cad = CadPath::load(&scene.path_file)?;
+    let cad = CadPath::load(&scene.job.path_file)?;
     let diagnose: Option<(f64, f64, f64)> =
         args.iter().position(|a| a == "--diagnose").and_then(|i| {
             Some((

@@ -14,7 +14,7 @@ use geoloop::sweep::{Trial, run_trial_with};
 use nalgebra::Point3;
 
 fn trial(scene: &Scene, backends: wgpu::Backends, strategy: Strategy) -> Trial {
-    let cad = CadPath::load(&scene.path_file).unwrap();
+    let cad = CadPath::load(&scene.job.path_file).unwrap();
     let config = SimCellConfig {
         backends: Some(backends),
         ..SimCellConfig::default()

@@ -39,8 +39,8 @@ type Outcome = Result<(f64, f64), String>;
 /// What one pair gave per strategy.
 fn run_pair(pair: &LayoutPair) -> Vec<(Strategy, Outcome)> {
     let mut scene = Scene::load(SCENE).unwrap();
-    scene.regions.clear();
-    let cad = CadPath::load(&scene.path_file).unwrap();
+    scene.job.regions.clear();
+    let cad = CadPath::load(&scene.job.path_file).unwrap();
     let moved = scene_with_cameras(&scene, &work_point(), &pair.placements(1000.0)).unwrap();
     [Strategy::Paper, Strategy::Balanced]
         .into_iter()
@@ -97,8 +97,8 @@ fn a_camera_turned_away_from_the_work_is_named_before_any_motion() {
     );
     assert!(text.contains("look_at_mm = [1100.0, 2000.0, 1350.0]"));
     let mut scene = Scene::parse(&text, std::path::Path::new(SCENE)).unwrap();
-    scene.regions.retain(|r| r.camera == 0);
-    let cad = CadPath::load(&scene.path_file).unwrap();
+    scene.job.regions.retain(|r| r.camera == 0);
+    let cad = CadPath::load(&scene.job.path_file).unwrap();
     let error = run_trial(&scene, cad, Strategy::Paper, &mut NoObserver, None)
         .map(|_| ())
         .unwrap_err()

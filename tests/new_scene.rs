@@ -269,15 +269,15 @@ fn the_written_scene_parses_is_commented_and_is_what_was_composed() {
         "{text}"
     );
     // The CAD path is written relative to the scene's folder and resolves from there.
-    assert!(parsed.path.starts_with("../"), "{}", parsed.path);
+    assert!(parsed.path.as_deref().is_some_and(|p| p.starts_with("../")), "{:?}", parsed.path);
     let scene = Scene::load(&out).unwrap();
     assert_eq!(
-        scene.path_file.canonicalize().unwrap(),
+        scene.job.path_file.canonicalize().unwrap(),
         repo("scenes/paths/square30.toml").canonicalize().unwrap()
     );
     assert_eq!(scene.cameras.len(), 2);
-    assert_eq!(scene.regions.len(), 2);
-    assert!(scene.calibration.is_some());
+    assert_eq!(scene.job.regions.len(), 2);
+    assert!(scene.job.calibration.is_some());
 }
 
 #[test]
@@ -325,14 +325,14 @@ fn composing_the_shipped_set_ups_gives_their_clicks_cameras_and_placement() {
             dir.path().join(format!("{name}.toml")),
         );
         let composed = compose(&options).unwrap().scene;
-        let start_px = (composed.start.pixel - shipped.start.pixel).norm();
-        let direction_px = (composed.start.direction_pixel - shipped.start.direction_pixel).norm();
+        let start_px = (composed.job.start.pixel - shipped.job.start.pixel).norm();
+        let direction_px = (composed.job.start.direction_pixel - shipped.job.start.direction_pixel).norm();
         println!(
             "{name}: start {} vs {} ({start_px:.3} px), direction {} vs {} ({direction_px:.3} px)",
-            composed.start.pixel,
-            shipped.start.pixel,
-            composed.start.direction_pixel,
-            shipped.start.direction_pixel
+            composed.job.start.pixel,
+            shipped.job.start.pixel,
+            composed.job.start.direction_pixel,
+            shipped.job.start.direction_pixel
         );
         assert!(start_px < 1.0 && direction_px < 1.0, "{name}");
         let part_mm = (composed.workpiece.world_from_workpiece.translation.vector
@@ -356,7 +356,7 @@ fn composing_the_shipped_set_ups_gives_their_clicks_cameras_and_placement() {
             - shipped.laser.world_from_head.translation.vector)
             .norm();
         assert!(laser_mm < 0.02, "{name}: laser {laser_mm} mm off");
-        assert_eq!(composed.tool, shipped.tool, "{name}");
+        assert_eq!(composed.job.tool, shipped.job.tool, "{name}");
         assert_eq!(composed.robot, shipped.robot, "{name}");
         // The sphere's box: 40 mm above its top, in the base frame (z 230 in the shipped scene).
         if name == "sphere_square30" {

@@ -41,7 +41,7 @@ fn a_recorded_run_of_sphere_square30_holds_every_entity() {
 
     let scene_file = "scenes/sphere_square30.toml";
     let scene = Scene::load(scene_file).unwrap();
-    let poses = scene.calibration.as_ref().unwrap().poses;
+    let poses = scene.job.calibration.as_ref().unwrap().poses;
     let cameras = scene.cameras.len();
     assert_eq!((poses, cameras), (12, 2), "the scene this test counts on");
 

@@ -1,43 +1,39 @@
-//! `geoloop serve` as a user runs it: the real binary on free ports, driven by the RMI client;
-//! its refusals are logged on stderr, the laser's DOUT on stdout.
+//! `geoloop serve` as a user runs it: the real binary on free ports, its whole twin cell driven
+//! by the RMI client; its refusals are logged on stderr, the laser's DOUT on stdout.
 
 use std::io::{BufRead, BufReader, Read};
 use std::net::SocketAddr;
 use std::process::{Command, Stdio};
+use std::sync::mpsc::channel;
+use std::time::Duration;
 
 use geoloop::rmi::{ClientConfig, RmiClient, Term};
 
 #[test]
 fn serve_drives_the_twin_and_logs_refusals() {
-    let dir = tempfile::tempdir().unwrap();
-    let scene = dir.path().join("scene.toml");
-    std::fs::write(
-        &scene,
-        "[robot]\nerror_seed = 3\n[laser]\ndout = 5\n[other]\nx = 1\n",
-    )
-    .unwrap();
     let mut child = Command::new(env!("CARGO_BIN_EXE_geoloop"))
         .args([
             "serve",
-            scene.to_str().unwrap(),
+            "scenes/sphere_square30.toml",
             "--port",
             "0",
-            "--speedup",
-            "50",
-            "--exit-after-s",
-            "1.5",
+            "--http-port",
+            "0",
         ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut stdout = BufReader::new(child.stdout.take().unwrap());
-    let mut first = String::new();
-    stdout.read_line(&mut first).unwrap();
-    assert!(
-        first.contains("laser on DOUT[5], true arm seed 3"),
-        "{first}"
-    );
+    let (sender, lines) = channel();
+    let stdout = BufReader::new(child.stdout.take().unwrap());
+    std::thread::spawn(move || {
+        for line in stdout.lines().map_while(Result::ok) {
+            let _ = sender.send(line);
+        }
+    });
+    let next = || lines.recv_timeout(Duration::from_secs(300)).unwrap();
+    let first = next();
+    assert!(first.contains("laser on DOUT[1], torch on DOUT[2]"), "{first}");
     let addr: SocketAddr = first
         .split("controller on ")
         .nth(1)
@@ -47,21 +43,28 @@ fn serve_drives_the_twin_and_logs_refusals() {
         .unwrap()
         .parse()
         .unwrap();
+    while next() != "serve: ready" {}
+
     let mut client = RmiClient::connect(addr, ClientConfig::default()).unwrap();
     client.initialize().unwrap();
-    client.write_dout(5, true).unwrap();
-    client
-        .joint_motion(&[0.1, 0.0, 0.0, 0.0, 0.0, 0.0], 100.0, Term::Fine)
-        .unwrap();
+    client.write_dout(1, true).unwrap();
+    let mut target = client.read_joints().unwrap();
+    target[0] += 0.05;
+    client.joint_motion(&target, 100.0, Term::Fine).unwrap();
     client.wait_all().unwrap();
+    let reached = client.read_joints().unwrap();
+    assert!((reached[0] - target[0]).abs() < 1e-3, "{reached:?} vs {target:?}");
     let reply = client.send_raw_line("{\"Command\":\"FRC_Dance\"}").unwrap();
     assert_ne!(reply.error_id, 0);
     client.disconnect().unwrap();
-    let status = child.wait().unwrap();
-    assert!(status.success());
-    let mut rest = String::new();
-    stdout.read_to_string(&mut rest).unwrap();
-    assert!(rest.contains("laser ON"), "{rest}");
+
+    let mut seen = Vec::new();
+    while !seen.iter().any(|l: &String| l.starts_with("serve: session ended")) {
+        seen.push(next());
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(seen.iter().any(|l| l.ends_with("laser ON")), "{seen:?}");
     let mut stderr = String::new();
     child
         .stderr

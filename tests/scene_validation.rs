@@ -7,16 +7,36 @@ use std::path::Path;
 use geoloop::scene::{Scene, SceneError, WorkpieceShape};
 use nalgebra::{Point3, Vector3};
 
-const BASE: &str = include_str!("../scenes/sphere_square30.toml");
+const SCENE: &str = include_str!("../scenes/sphere_square30.toml");
+const JOB: &str = include_str!("../scenes/jobs/sphere_square30.toml");
+
+/// The shipped sphere_square30 scene with its job's tables inline (the form of the other
+/// shipped scenes): the scene's `job = ...` line becomes the CAD path, and the job's tables
+/// from `[tool]` to its lens tables follow the twin's.
+fn base() -> &'static str {
+    static BASE: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    BASE.get_or_init(|| {
+        let job_line = SCENE
+            .lines()
+            .find(|line| line.starts_with("job = "))
+            .expect("the shipped scene names its job");
+        let tables = &JOB[JOB.find("\n[tool]\n").expect("a [tool] table") + 1
+            ..JOB.find("\n# Camera 0:").expect("the lens tables")];
+        format!(
+            "{}{tables}\n",
+            SCENE.replacen(job_line, "path = \"paths/square30.toml\"", 1)
+        )
+    })
+}
 const FILE: &str = "scenes/x.toml";
 
 /// Parse the base scene with `from` replaced by `to` (which must occur).
 fn with(from: &str, to: &str) -> Result<Scene, SceneError> {
     assert!(
-        BASE.contains(from),
+        base().contains(from),
         "test setup: {from:?} not in the base scene"
     );
-    Scene::parse(&BASE.replacen(from, to, 1), Path::new(FILE))
+    Scene::parse(&base().replacen(from, to, 1), Path::new(FILE))
 }
 
 fn err(from: &str, to: &str) -> String {
@@ -45,11 +65,11 @@ fn shipped_scenes_load() {
             "{name}"
         );
         assert_eq!(scene.laser.grid, 7, "{name}");
-        assert_eq!(scene.regions.len(), 2, "{name}");
+        assert_eq!(scene.job.regions.len(), 2, "{name}");
         assert!(
-            scene.path_file.starts_with("scenes/paths"),
+            scene.job.path_file.starts_with("scenes/paths"),
             "{name}: {:?}",
-            scene.path_file
+            scene.job.path_file
         );
     }
     let s = Scene::load("scenes/wavy_plate.toml").unwrap();
@@ -400,9 +420,9 @@ fn error_tool() {
         e,
         "scenes/x.toml: tool.marker[0].radius_mm = 0: must be greater than 0 and at most 50"
     );
-    let tool_start = BASE.find("[[tool.marker]]").unwrap();
-    let tool_end = BASE.find("[start]").unwrap();
-    let text = format!("{}{}", &BASE[..tool_start], &BASE[tool_end..]);
+    let tool_start = base().find("[[tool.marker]]").unwrap();
+    let tool_end = base().find("[start]").unwrap();
+    let text = format!("{}{}", &base()[..tool_start], &base()[tool_end..]);
     let e = Scene::parse(&text, Path::new(FILE))
         .unwrap_err()
         .to_string();
@@ -461,9 +481,9 @@ fn error_empty_path_and_no_camera() {
         e,
         "scenes/x.toml: path = \"\": must name a CAD path file, e.g. \"paths/square30.toml\""
     );
-    let cams_start = BASE.find("[[camera]]").unwrap();
-    let cams_end = BASE.find("[laser]").unwrap();
-    let text = format!("camera = []\n{}{}", &BASE[..cams_start], &BASE[cams_end..]);
+    let cams_start = base().find("[[camera]]").unwrap();
+    let cams_end = base().find("[laser]").unwrap();
+    let text = format!("camera = []\n{}{}", &base()[..cams_start], &base()[cams_end..]);
     let e = Scene::parse(&text, Path::new(FILE))
         .unwrap_err()
         .to_string();

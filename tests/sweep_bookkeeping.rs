@@ -31,7 +31,7 @@ fn stand_in(
     Ok((
         RunMetrics {
             closure_gap_mm: gap,
-            trace_error_mm: Some(scene.start.pixel.x * 1e-3),
+            trace_error_mm: Some(scene.job.start.pixel.x * 1e-3),
             trace_heading_fit_deg: None,
             side_errors_mm: vec![0.0; cad.segments.len()],
             turn_errors_deg: vec![0.0; cad.segments.len()],

@@ -130,7 +130,7 @@ fn mesh_scenes_see_the_laser_and_walk_the_square() {
             "{name}: {} spots seen by both cameras",
             spots.len()
         );
-        for region in &scene.regions {
+        for region in &scene.job.regions {
             let camera = &world.cameras[region.camera];
             let mut lo = Point2::new(f64::MAX, f64::MAX);
             let mut hi = Point2::new(f64::MIN, f64::MIN);
@@ -164,7 +164,7 @@ fn mesh_scenes_see_the_laser_and_walk_the_square() {
             camera.project(&towards).unwrap()
         );
         // The scene's start pixel looks at the part, within 0.5 mm of that point.
-        let (origin, ray) = camera.ray_through(&scene.start.pixel);
+        let (origin, ray) = camera.ray_through(&scene.job.start.pixel);
         let hit = world.cast_ray(&origin, &ray, 5000.0).unwrap();
         assert_eq!(hit.body, BodyKind::Workpiece, "{name}");
         assert!(
@@ -175,7 +175,7 @@ fn mesh_scenes_see_the_laser_and_walk_the_square() {
         // The naive square30 walked on the true mesh from there.
         let mesh = load_mesh_file(&repo(&format!("scenes/meshes/{name}.stl"))).unwrap();
         let surface = MeshSurface::new(&mesh, name).unwrap();
-        let cad = CadPath::load(&scene.path_file).unwrap();
+        let cad = CadPath::load(&scene.job.path_file).unwrap();
         let start_in_part = w_from_p.inverse_transform_point(&start);
         let towards_in_part = w_from_p.inverse_transform_point(&towards);
         let walk = surface

@@ -156,7 +156,7 @@ fn sphere_square30_spots_on_sphere_and_seen_by_both_cameras() {
 fn start_pixel_lifts_to_the_square_corner() {
     let scene = Scene::load("scenes/sphere_square30.toml").unwrap();
     let w = world();
-    let (o, d) = w.cameras[0].ray_through(&scene.start.pixel);
+    let (o, d) = w.cameras[0].ray_through(&scene.job.start.pixel);
     let hit = w.cast_ray(&o, &d, 5000.0).unwrap();
     assert_eq!(hit.body, BodyKind::Workpiece);
     // The corner of the square centred on the top: above (-15, -15) mm from the apex.
@@ -166,7 +166,7 @@ fn start_pixel_lifts_to_the_square_corner() {
         "{:?}",
         hit.point_in_world
     );
-    let (o, d) = w.cameras[0].ray_through(&scene.start.direction_pixel);
+    let (o, d) = w.cameras[0].ray_through(&scene.job.start.direction_pixel);
     let ahead = w.cast_ray(&o, &d, 5000.0).unwrap().point_in_world;
     let heading = (ahead - hit.point_in_world).normalize();
     assert!(heading.x > 0.99, "{heading:?}");

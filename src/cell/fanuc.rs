@@ -2,8 +2,10 @@
 //! (the same [`RmiLink`] the twin is driven through) and camera sources.
 //!
 //! Camera sources implement [`CameraSource`]. Shipped: [`ImageFolderSource`], which replays
-//! PNG frames from a folder in file-name order (captured sessions, tests), and, with the cargo
-//! feature `v4l2` on Linux, `super::v4l2::V4l2Source` (a V4L2 camera through plain ioctls).
+//! PNG frames from a folder in file-name order (captured sessions, tests),
+//! [`super::HttpCameraSource`] (an IP camera's `http://` snapshot URL, or `geoloop serve`'s),
+//! and, with the cargo feature `v4l2` on Linux, `super::v4l2::V4l2Source` (a V4L2 camera
+//! through plain ioctls).
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -57,26 +59,52 @@ pub enum CameraError {
         format: String,
         accepted: String,
     },
+    /// The camera URL is not an `http://host[:port]/path` snapshot URL (https, another scheme,
+    /// no host, a bad port, credentials in it): fix the URL.
+    #[error("camera URL {url:?}: {message}; accepted: http://host[:port]/path")]
+    BadUrl { url: String, message: String },
+    /// The camera did not answer in time, refused the connection, or answered something that
+    /// is not a frame: check that it is on and the URL is its snapshot URL. A retry may help.
+    #[error("camera {url}: {message}")]
+    Http { url: String, message: String },
+    /// The camera answered with another HTTP status than 200: a 4xx means the URL names no
+    /// snapshot there (fix the path), a 5xx a camera in trouble (retry).
+    #[error(
+        "camera {url} answered HTTP {status} {reason}{}: a snapshot URL answers 200 with one frame",
+        if body.is_empty() { String::new() } else { format!(" ({body})") }
+    )]
+    HttpStatus {
+        url: String,
+        status: u16,
+        reason: String,
+        /// The first line of the answer's body (what the camera said), at most 200 characters.
+        body: String,
+    },
 }
 
 impl CameraError {
-    /// The same failure as the cell reports it: a bad or missing frame may be followed by a
-    /// good one (retry), a missing folder or an exhausted replay will not.
+    /// The same failure as the cell reports it: a bad or missing frame, or a camera that does
+    /// not answer, may be followed by a good one (retry); a missing folder, an exhausted
+    /// replay, a bad URL or a URL that names nothing (HTTP 4xx) will not.
     pub fn into_cell_error(self, camera: usize) -> CellError {
         let operation = format!("capture from camera {camera}");
         let detail = self.to_string();
         match self {
             CameraError::BadFrame { .. }
             | CameraError::SizeMismatch { .. }
-            | CameraError::Device { .. } => CellError::Retry { operation, detail },
+            | CameraError::Device { .. }
+            | CameraError::Http { .. } => CellError::Retry { operation, detail },
+            CameraError::HttpStatus { status, .. } if status >= 500 => {
+                CellError::Retry { operation, detail }
+            }
             CameraError::Folder { .. }
             | CameraError::EmptyFolder { .. }
             | CameraError::Exhausted { .. }
             | CameraError::NoDevice { .. }
             | CameraError::NotCapture { .. }
-            | CameraError::UnsupportedFormat { .. } => {
-                CellError::InvalidRequest { operation, detail }
-            }
+            | CameraError::UnsupportedFormat { .. }
+            | CameraError::BadUrl { .. }
+            | CameraError::HttpStatus { .. } => CellError::InvalidRequest { operation, detail },
         }
     }
 }
@@ -176,6 +204,7 @@ pub struct FanucCell {
     cameras: Vec<Box<dyn CameraSource>>,
     laser_dout: u32,
     limits: JointLimits,
+    speed_override_percent: Option<u32>,
 }
 
 impl std::fmt::Debug for FanucCell {
@@ -205,7 +234,25 @@ impl FanucCell {
             cameras,
             laser_dout,
             limits: JointLimits::arcmate_100ib(),
+            speed_override_percent: None,
         }
+    }
+
+    /// The joint limits every trajectory is checked against before it is sent (default: the
+    /// ArcMate 100iB's; a job's arm gives its own).
+    pub fn set_joint_limits(&mut self, limits: JointLimits) {
+        self.limits = limits;
+    }
+
+    /// The controller's speed override, percent (FRC_SetOverRide), set on activation, before
+    /// any motion; `None` (the default) leaves the controller's own.
+    pub fn set_speed_override(&mut self, percent: Option<u32>) {
+        self.speed_override_percent = percent;
+    }
+
+    /// The waypoints the controller confirmed in the last trajectory sent, also when it failed.
+    pub fn last_waypoints_done(&self) -> usize {
+        self.link.last_waypoints_done()
     }
 
     /// Blending between streamed waypoints (the last is FINE); default CNT 1.
@@ -226,7 +273,11 @@ impl Cell for FanucCell {
     }
 
     fn activate(&mut self) -> Result<(), CellError> {
-        self.link.activate()
+        self.link.activate()?;
+        match self.speed_override_percent {
+            Some(percent) => self.link.set_speed_override(percent),
+            None => Ok(()),
+        }
     }
 
     fn deactivate(&mut self) -> Result<(), CellError> {

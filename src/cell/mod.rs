@@ -19,13 +19,16 @@
 //! Implementations: the twin's `SimCell` and the real `FanucCell` (RMI plus real cameras).
 //! Nothing here knows which one it talks to.
 
+pub mod camera_uri;
 pub mod fanuc;
+pub mod http_camera;
 pub mod rmi_link;
 pub mod sim;
 #[cfg(all(feature = "v4l2", target_os = "linux"))]
 pub mod v4l2;
 
 pub use fanuc::{CameraError, CameraSource, FanucCell, ImageFolderSource};
+pub use http_camera::HttpCameraSource;
 pub use sim::{SimCell, SimCellConfig, SimCellError, SimTruth, TrueToolSample};
 #[cfg(all(feature = "v4l2", target_os = "linux"))]
 pub use v4l2::V4l2Source;

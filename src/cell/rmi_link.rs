@@ -74,6 +74,8 @@ pub struct RmiLink {
     /// The digital output that follows each waypoint's process flag (torch, laser cutter);
     /// `None`: the flags are not switched and the trajectory streams in one piece.
     pub process_dout: Option<u32>,
+    /// Waypoints confirmed in the last trajectory executed (also when it failed).
+    waypoints_done: usize,
 }
 
 impl RmiLink {
@@ -91,6 +93,7 @@ impl RmiLink {
             client: None,
             blend: DEFAULT_BLEND,
             process_dout: None,
+            waypoints_done: 0,
         }
     }
 
@@ -126,6 +129,24 @@ impl RmiLink {
         let client = self.client("activate")?;
         client.reset().map_err(|e| cell_error("activate", e))?;
         client.initialize().map_err(|e| cell_error("activate", e))
+    }
+
+    /// FRC_SetOverRide: the controller's speed override, percent (1 ..= 100).
+    pub fn set_speed_override(&mut self, percent: u32) -> Result<(), CellError> {
+        if !(1..=100).contains(&percent) {
+            return Err(CellError::InvalidRequest {
+                operation: "set the speed override".into(),
+                detail: format!("{percent} %: accepted 1 ..= 100"),
+            });
+        }
+        self.client("set the speed override")?
+            .set_override(percent)
+            .map_err(|e| cell_error("set the speed override", e))
+    }
+
+    /// Waypoints the controller confirmed in the last trajectory executed, also when it failed.
+    pub fn last_waypoints_done(&self) -> usize {
+        self.waypoints_done
     }
 
     /// FRC_Abort: the arm comes to rest, queued instructions are dropped.
@@ -178,6 +199,7 @@ impl RmiLink {
         let client = self.client("execute")?;
         let phases = process_phases(trajectory, process_dout.is_some());
         let mut process_on = false;
+        let mut sent = 0_usize;
         let streamed = (|| -> Result<(), RmiError> {
             for phase in &phases {
                 if let Some(dout) = process_dout
@@ -202,6 +224,7 @@ impl RmiLink {
                         term_type,
                         term_value,
                     })?;
+                    sent += 1;
                 }
                 client.wait_all()?;
             }
@@ -213,8 +236,20 @@ impl RmiLink {
             }
             Ok(())
         })();
+        let total = trajectory.waypoints.len();
         if let Err(error) = streamed {
-            let cell = cell_error("execute", error);
+            let done = sent.saturating_sub(client.in_flight());
+            let mut cell = cell_error("execute", error);
+            let at = format!(
+                " (after {done} of {total} waypoints: waypoint {} was not reached)",
+                done + 1
+            );
+            match &mut cell {
+                CellError::Retry { detail, .. }
+                | CellError::Stopped { detail, .. }
+                | CellError::Lost { detail, .. }
+                | CellError::InvalidRequest { detail, .. } => detail.push_str(&at),
+            }
             if !matches!(cell, CellError::Lost { .. }) {
                 // Leave the controller stopped, the process off, and ready for the next
                 // trajectory.
@@ -226,11 +261,14 @@ impl RmiLink {
                 }
                 let _ = client.initialize();
             }
+            self.waypoints_done = done;
             return Err(cell);
         }
-        let final_joints_rad = client.read_joints().map_err(|e| cell_error("execute", e))?;
+        let final_joints_rad = client.read_joints().map_err(|e| cell_error("execute", e));
+        self.waypoints_done = total;
+        let final_joints_rad = final_joints_rad?;
         Ok(ExecutionReport {
-            waypoints_done: trajectory.waypoints.len(),
+            waypoints_done: total,
             final_joints_rad,
         })
     }

@@ -7,9 +7,12 @@
 //!   occluders posed from the arm's true state at every capture;
 //! - one wgpu [`Renderer`]: the workpiece and table, the torch, its markers and the arm links
 //!   uploaded once, the moving ones re-posed per frame;
-//! - the arm's true geometry: `ArmGeometry::with_errors` from the scene's robot seed and
-//!   magnitudes, as the rapier [`SimArm`] (through [`ArmModel::from_geometry`]) and as the
-//!   twin controller's Cartesian readout;
+//! - the arm the scene's job names ([`crate::scene::Job::arm`]: the ArcMate 100iB by default,
+//!   any built-in arm or URDF): its true geometry, the nominal one with the scene's seeded
+//!   errors ([`true_geometry`]), as the rapier [`SimArm`] (through [`ArmModel::for_arm`], with
+//!   the arm's joint limits, rated speeds and size-scaled inertias) and as the twin
+//!   controller's Cartesian readout; the controller's IK model and joint limits are the job's
+//!   nominal ones;
 //! - the twin's RMI controller ([`LockstepController`]: the controller core without sockets
 //!   or threads, its simulated time advanced only while the client waits for a reply, so runs
 //!   are deterministic whatever the machine's load) driving the rapier arm, and the same
@@ -40,8 +43,9 @@ use rand_chacha::ChaCha8Rng;
 use super::rmi_link::{RmiLink, check_joint_limits};
 use super::{Cell, CellDescription, CellError, ExecutionReport, Frame, JointTrajectory, JointsRad};
 use crate::rmi::{ClientConfig, Term};
-use crate::robot::{ArmGeometry, JointLimits, Tool};
+use crate::robot::{ArmGeometry, Tool};
 use crate::scene::{Scene, SceneError};
+use crate::sim::arm::model::size_scale;
 use crate::sim::arm::{ArmError, ArmModel, SharedSimArm, SimArm, SimArmConfig, TcpSample};
 use crate::sim::controller::{
     AdmittedInstruction, ControllerConfig, InjectedFault, LockstepController, OutputWrite,
@@ -142,15 +146,19 @@ struct LinkCylinder {
     radius_mm: f64,
 }
 
-/// The arm as cylinders: a column from the base plate to J1, then from each joint's origin to
-/// the next one's (rigid in the first joint's frame). Radii of an ArcMate-sized arm.
-fn arm_cylinders(model: &ArmModel) -> Vec<LinkCylinder> {
-    const RADII_MM: [f64; 6] = [90.0, 70.0, 60.0, 55.0, 45.0, 40.0];
+/// The arm as cylinders: a column from the base plate ([`ArmModel::base_above_plate_mm`]
+/// below `base`) to J1, then from each joint's origin to the next one's (rigid in the first
+/// joint's frame). Radii of the ArcMate 100iB's links (90 mm column to 40 mm wrist) times
+/// `size_scale` ([`crate::sim::arm::model::size_scale`]: its reach over the ArcMate's, 0.66
+/// for the LR Mate 200iD/7L, whose links are about 60 mm to 30 mm).
+fn arm_cylinders(model: &ArmModel, size_scale: f64) -> Vec<LinkCylinder> {
+    const ARC_MATE_RADII_MM: [f64; 6] = [90.0, 70.0, 60.0, 55.0, 45.0, 40.0];
+    let radii_mm = ARC_MATE_RADII_MM.map(|r| r * size_scale);
     let mut cylinders = vec![LinkCylinder {
         frame: ArmFrame::Base,
-        start_mm: Point3::new(0.0, 0.0, -crate::robot::BASE_ABOVE_PLATE_MM),
+        start_mm: Point3::new(0.0, 0.0, -model.base_above_plate_mm),
         end_mm: Point3::from(model.joint_origins_mm[0]),
-        radius_mm: RADII_MM[0],
+        radius_mm: radii_mm[0],
     }];
     for i in 0..5 {
         let end = model.joint_origins_mm[i + 1];
@@ -159,7 +167,7 @@ fn arm_cylinders(model: &ArmModel) -> Vec<LinkCylinder> {
                 frame: ArmFrame::Link(i),
                 start_mm: Point3::origin(),
                 end_mm: Point3::from(end),
-                radius_mm: RADII_MM[i + 1],
+                radius_mm: radii_mm[i + 1],
             });
         }
     }
@@ -197,13 +205,13 @@ struct Uploaded {
 /// The tool of the scene as the robot module describes it: the tool point frame (z along the
 /// tool axis, the flange's orientation) and the markers, in the flange frame.
 pub fn tool_from_scene(scene: &Scene) -> Tool {
-    scene.tool.tool()
+    scene.job.tool.tool()
 }
 
-/// The twin's true arm geometry for a scene: the nominal ArcMate 100iB with the scene's seeded
-/// errors.
+/// The twin's true arm geometry for a scene: the nominal arm of its job with the scene's
+/// seeded errors ([`ArmGeometry::perturbed`]).
 pub fn true_geometry(scene: &Scene) -> ArmGeometry {
-    ArmGeometry::with_errors(
+    scene.job.arm.geometry.perturbed(
         scene.robot.error_seed,
         scene.robot.link_error_mm,
         scene.robot.zero_offset_rad.to_degrees(),
@@ -214,8 +222,8 @@ pub fn true_geometry(scene: &Scene) -> ArmGeometry {
 /// [`HOME_HEIGHT_ABOVE_PART_MM`] above the workpiece's highest point and [`HOME_SETBACK_MM`]
 /// back from the part's centre towards the robot: the arm stays behind the part as the
 /// cameras (on the far side) see it, the torch and markers in view, out of the laser's cone.
-/// Solved with the nominal geometry (the closed-form IK needs the nominal structure), so the
-/// true arm lands within about a millimetre of it. Falls back to J5 at -90 degrees, all other
+/// Solved with the job's nominal arm and its joint limits (the closed-form IK needs the nominal
+/// structure), so the true arm lands within about a millimetre of it. Falls back to J5 at -90 degrees, all other
 /// joints at zero, when that pose is out of reach.
 pub fn default_home_joints(scene: &Scene, world: &World) -> JointsRad {
     let fallback = [0.0, 0.0, 0.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.0];
@@ -251,11 +259,12 @@ pub fn default_home_joints(scene: &Scene, world: &World) -> JointsRad {
             x_axis, y_axis, z_axis,
         ]));
     let base_from_tcp = Isometry3::from_parts(Translation3::from(tip_in_base.coords), rotation);
-    ArmGeometry::arcmate_100ib()
+    let arm = &scene.job.arm;
+    arm.geometry
         .inverse_tcp_nearest(
             &base_from_tcp,
             &tool_from_scene(scene),
-            &JointLimits::arcmate_100ib(),
+            &arm.limits,
             &fallback,
         )
         .unwrap_or(fallback)
@@ -404,13 +413,15 @@ impl SimCell {
             .home_joints_rad
             .or(scene.robot.home_joints_rad)
             .unwrap_or_else(|| default_home_joints(&scene, &world));
-        let model = ArmModel::from_geometry(&geometry);
-        let cylinders = arm_cylinders(&model);
+        let model = ArmModel::for_arm(&scene.job.arm, &geometry);
+        let cylinders = arm_cylinders(&model, size_scale(&scene.job.arm.geometry));
         let arm = SimArm::new(SimArmConfig {
             model,
             world_from_base: scene.robot.world_from_base,
             initial_joints_rad: home,
-            tcp_in_flange_mm: Point3::from(scene.tool.tcp_in_flange),
+            tcp_in_flange_mm: Point3::from(scene.job.tool.tcp_in_flange),
+            // The physics step, the servo gains and the recording: the same for every arm
+            // (the motors' gains set accelerations, whatever the links weigh).
             ..SimArmConfig::arc_mate_100ib()
         })?;
         let arm = SharedSimArm::new(arm);
@@ -431,7 +442,7 @@ impl SimCell {
                 renderer.upload_mesh(&render_mesh(&mesh, BodyKind::Arm, 0.45))?,
             ));
         }
-        let (torch, markers) = tool_meshes(&scene.tool, &Isometry3::identity());
+        let (torch, markers) = tool_meshes(&scene.job.tool, &Isometry3::identity());
         let mut flange = vec![renderer.upload_mesh(&render_mesh(&torch, BodyKind::Tool, 0.3))?];
         if !markers.triangles.is_empty() {
             flange.push(renderer.upload_mesh(&render_mesh(&markers, BodyKind::Marker, 1.0))?);
@@ -439,7 +450,9 @@ impl SimCell {
 
         let controller = LockstepController::new(
             ControllerConfig {
+                model: scene.job.arm.geometry.clone(),
                 reading_model: geometry.clone(),
+                limits: scene.job.arm.limits.clone(),
                 tool: tool.clone(),
                 initial_joints: home,
                 ..ControllerConfig::default()
@@ -663,6 +676,19 @@ impl SimCell {
         seed[8..16].copy_from_slice(&index.to_le_bytes());
         ChaCha8Rng::from_seed(seed).next_u64()
     }
+
+    /// Ground truth for a tracker outside the cell (`geoloop serve`, where motion runs through
+    /// the controller's own session rather than [`Cell::execute`]): the arm's raw samples
+    /// recorded since the last call (or the last execution), handed over.
+    pub fn take_arm_samples(&mut self) -> Vec<TcpSample> {
+        self.arm.lock().take_samples()
+    }
+
+    /// The index the next frame of camera `camera` will have (it seeds that frame's sensor
+    /// noise); `None` for a camera the twin does not have.
+    pub fn next_frame_index(&self, camera: usize) -> Option<u64> {
+        self.frames_captured.get(camera).copied()
+    }
 }
 
 impl Cell for SimCell {
@@ -728,7 +754,7 @@ impl Cell for SimCell {
     }
 
     fn execute(&mut self, trajectory: &JointTrajectory) -> Result<ExecutionReport, CellError> {
-        check_joint_limits(trajectory, &JointLimits::arcmate_100ib())?;
+        check_joint_limits(trajectory, &self.scene.job.arm.limits)?;
         // Start a fresh recording of the true tool path.
         drop(self.arm.lock().take_samples());
         let admitted_before = self.admitted_instructions().len();

@@ -1,5 +1,6 @@
 //! The command line: argument structs (clap), validated settings, and one file per command.
 
+pub mod cell_run;
 pub mod new_scene;
 pub mod plan;
 pub mod render;
@@ -22,7 +23,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Run the twin's RMI controller alone, for any RMI client.
+    /// Serve the whole twin cell of a scene: the arm over Fanuc RMI, the cameras as HTTP
+    /// snapshot URLs, in lock-step with the client.
     Serve(serve::ServeArgs),
     /// Map a CAD path onto an analytic surface and report the closure.
     Plan(plan::PlanArgs),

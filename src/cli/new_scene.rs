@@ -1,8 +1,11 @@
 //! `geoloop new-scene (--part FILE.stl|FILE.obj | --sphere R | --cylinder-plate W,L,T,R |
 //! --dome-plate W,L,T,RX,RY | --saddle-plate W,L,T,RX,RY) --path PATH.toml --out SCENE.toml
-//! [--layout paper|front-side|ring3] [--robot MODEL] [--at X,Y] [--heading DEG] [--yaw DEG]`
-//! (issue 12 item 1): a complete, commented scene for a part the user brings, ready for
-//! `geoloop run SCENE.toml` ([`crate::scene::author`] composes it).
+//! [--job JOB.toml] [--layout paper|front-side|ring3] [--robot MODEL] [--at X,Y] [--heading DEG]
+//! [--yaw DEG]` (issue 12 item 1, issue 13 item 3): a complete, commented scene and its job for
+//! a part the user brings and the arm the user names, ready for `geoloop run SCENE.toml`
+//! ([`crate::scene::author`] composes them). The scene (`--out`) holds the twin's truth and
+//! names the job; the job (`--job`, by default `jobs/` beside the scene with the same name)
+//! holds all the planner may read.
 
 use std::path::PathBuf;
 
@@ -13,6 +16,9 @@ use crate::scene::{AuthorOptions, CameraLayout, PartSource, write_scene};
 
 /// Arguments of `geoloop new-scene`.
 #[derive(Debug, clap::Args)]
+#[command(
+    after_help = "Writes two files: the scene (--out, the twin's truth: part, table, true arm, cameras, laser) naming its job with `job = \"jobs/x.toml\"`, and the job (--job; default: jobs/ beside the scene, the same file name: --out scenes/x.toml writes scenes/x.toml and scenes/jobs/x.toml) with all the planner may read: the arm, the CAD path, the tool, the clicks, the regions, the calibration box, the lenses and outputs. The part is placed within the arm's reach: the shipped table (850 mm in front of the ArcMate 100iB) in proportion to the arm's reach."
+)]
 #[command(group(
     clap::ArgGroup::new("shape")
         .required(true)
@@ -37,14 +43,19 @@ pub struct NewSceneArgs {
     /// The CAD path file (TOML).
     #[arg(long, value_name = "PATH.toml")]
     pub path: PathBuf,
-    /// Where to write the scene (its folder is made if needed).
+    /// Where to write the scene, the twin's truth (its folder is made if needed).
     #[arg(long, value_name = "SCENE.toml")]
     pub out: PathBuf,
+    /// Where to write the job, what the planner may read (default: jobs/ beside the scene,
+    /// the same file name: --out scenes/x.toml writes the job scenes/jobs/x.toml).
+    #[arg(long, value_name = "JOB.toml")]
+    pub job: Option<PathBuf>,
     /// The cameras: paper (the shipped scenes' two, either side), front-side (two, 90 degrees
     /// apart) or ring3 (three around the part).
     #[arg(long, default_value = "paper")]
     pub layout: String,
-    /// The arm model: a built-in name or a URDF file (default arcmate_100ib).
+    /// The arm model: a built-in name (arcmate_100ib, m6ib, lrmate200id7l, m10ia, m20ia) or a
+    /// URDF file; the twin simulates it and the part is placed within its reach.
     #[arg(long, value_name = "MODEL", default_value = "arcmate_100ib")]
     pub robot: String,
     /// The work point on the part, (x, y) in the part's own frame, mm (default: its highest
@@ -134,6 +145,9 @@ impl NewSceneArgs {
             );
         };
         let mut options = AuthorOptions::new(part, &self.path, &self.out);
+        if let Some(job) = &self.job {
+            options.job_file = job.clone();
+        }
         options.layout = CameraLayout::preset(&self.layout)?;
         options.robot = self.robot.clone();
         options.work_point_in_part_mm = match &self.at {
@@ -151,7 +165,11 @@ pub fn run(args: &NewSceneArgs) -> anyhow::Result<()> {
     let options = args.options()?;
     let authored =
         write_scene(&options).with_context(|| format!("new-scene {}", args.out.display()))?;
-    println!("wrote {}", args.out.display());
+    println!(
+        "wrote {} and its job {}",
+        args.out.display(),
+        authored.job_file.display()
+    );
     println!("placed {}", authored.summary());
     Ok(())
 }

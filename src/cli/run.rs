@@ -1,6 +1,7 @@
 //! `geoloop run [SCENE] [--strategy naive|paper|balanced] [--record FILE.rrd] [--json]
 //! [--images DIR] [--seed S [--vary KEYS]] [--timings]`: the whole maneuver on the twin of a
-//! scene (issue 6 item 4), evaluated against its ground truth; `--record` writes a rerun
+//! scene; with `--job JOB --robot HOST[:PORT] --camera URI ...` on a real cell instead
+//! ([`super::cell_run`]). On the twin: the whole maneuver (issue 6 item 4), evaluated against its ground truth; `--record` writes a rerun
 //! recording of it (item 5, `src/record/`); `--seed` perturbs the twin as a sweep's run of that
 //! seed does (`src/sweep/`). The same scene and seed give the same JSON, byte for byte
 //! (wall timings only with `--timings`).
@@ -19,13 +20,15 @@ use crate::cell::{Frame, JointsRad};
 use crate::maneuver::{ManeuverObserver, ManeuverReport, Step};
 use crate::plan::Strategy;
 use crate::record::Recorder;
-use crate::scene::Scene;
+use crate::scene::{Job, Scene};
 use crate::sweep::{Perturbation, PerturbationRanges, VarySet, run_trial};
 use crate::vision::{Blob, Detection};
 
 /// The built-in default scene and its CAD path.
 const DEFAULT_SCENE_FILE: &str = "scenes/sphere_square30.toml";
 const DEFAULT_SCENE: &str = include_str!("../../scenes/sphere_square30.toml");
+const DEFAULT_JOB_FILE: &str = "scenes/jobs/sphere_square30.toml";
+const DEFAULT_JOB: &str = include_str!("../../scenes/jobs/sphere_square30.toml");
 const DEFAULT_PATH: &str = include_str!("../../scenes/paths/square30.toml");
 
 /// Arguments of `geoloop run`.
@@ -58,16 +61,52 @@ pub struct RunArgs {
     /// run; everything else is the same for the same scene and seed).
     #[arg(long)]
     pub timings: bool,
+    /// Real cell: the job file (TOML: arm, tool, path, clicks, regions, calibration region,
+    /// lenses, outputs, speeds); needs --robot and --camera.
+    #[arg(long, value_name = "JOB.toml")]
+    pub job: Option<PathBuf>,
+    /// Real cell: the controller's RMI address (HOST or HOST:PORT, port default 16001).
+    #[arg(long, value_name = "HOST[:PORT]")]
+    pub robot: Option<String>,
+    /// Real cell: one camera source per camera of the job, in order: v4l2:/dev/video0[?size=WxH],
+    /// folder:DIR (replayed PNG frames) or http://host[:port]/path (one PNG or JPEG per GET).
+    #[arg(long = "camera", value_name = "URI")]
+    pub cameras: Vec<String>,
+    /// Real cell: trace the path. Without it the run is a dry run: calibration poses and
+    /// correction visits only (torch off), the planned path and joint trajectory printed.
+    #[arg(long)]
+    pub execute: bool,
+    /// Real cell: the controller's speed override, percent (FRC_SetOverRide), set before any
+    /// motion.
+    #[arg(long, value_name = "PCT")]
+    pub speed_override: Option<u32>,
+    /// Real cell: write the JSON report here too, also when the run fails midway.
+    #[arg(long, value_name = "FILE.json")]
+    pub report: Option<PathBuf>,
 }
 
 /// Progress on stderr and optional PNG frames.
-struct Progress {
+pub(super) struct Progress {
     bar: indicatif::ProgressBar,
     images: Option<PathBuf>,
     error: Option<String>,
 }
 
 impl Progress {
+    /// A progress line on `bar`, frames written into `images` when given.
+    pub(super) fn new(bar: indicatif::ProgressBar, images: Option<PathBuf>) -> Self {
+        Self {
+            bar,
+            images,
+            error: None,
+        }
+    }
+
+    /// Clears the progress line.
+    pub(super) fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+
     fn save(&mut self, name: String, frame: &Frame) {
         if let Some(folder) = &self.images
             && let Err(e) = frame.save(folder.join(&name))
@@ -115,6 +154,14 @@ impl ManeuverObserver for Progress {
 
 /// Run `geoloop run`.
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
+    if args.robot.is_some() || args.job.is_some() || !args.cameras.is_empty() {
+        return super::cell_run::run(args);
+    }
+    if args.execute || args.speed_override.is_some() || args.report.is_some() {
+        anyhow::bail!(
+            "--execute, --speed-override and --report are for a real cell (--job, --robot, --camera); the twin always executes"
+        );
+    }
     let strategy = args.strategy.unwrap_or(Strategy::Paper);
     let vary = match &args.vary {
         Some(keys) => VarySet::parse(keys)?,
@@ -133,11 +180,15 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let (scene, cad) = match &args.scene {
         Some(file) => {
             let scene = Scene::load(file)?;
-            let cad = CadPath::load(&scene.path_file)?;
+            let cad = CadPath::load(&scene.job.path_file)?;
             (scene, cad)
         }
         None => (
-            Scene::parse(DEFAULT_SCENE, Path::new(DEFAULT_SCENE_FILE))?,
+            Scene::parse_with_job(
+                DEFAULT_SCENE,
+                Path::new(DEFAULT_SCENE_FILE),
+                Job::parse(DEFAULT_JOB, Path::new(DEFAULT_JOB_FILE))?,
+            )?,
             CadPath::from_toml_str(DEFAULT_PATH, "scenes/paths/square30.toml (built in)")?,
         ),
     };

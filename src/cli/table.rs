@@ -12,8 +12,9 @@ use serde_json::Value;
 
 use crate::plan::Strategy;
 
-/// The scenes the repository ships, relative to the repository root.
-pub const SHIPPED_SCENES: [&str; 8] = [
+/// The scenes the repository ships, relative to the repository root: the ArcMate 100iB's eight,
+/// then the what-if on the LR Mate 200iD/7L (issue 13).
+pub const SHIPPED_SCENES: [&str; 9] = [
     "scenes/sphere_square30.toml",
     "scenes/sphere_square60.toml",
     "scenes/plate_cylinder.toml",
@@ -22,12 +23,13 @@ pub const SHIPPED_SCENES: [&str; 8] = [
     "scenes/wavy_plate.toml",
     "scenes/ridged_panel.toml",
     "scenes/pipe_elbow.toml",
+    "scenes/lrmate_dome.toml",
 ];
 
 /// Arguments of `geoloop table`.
 #[derive(Debug, clap::Args)]
 pub struct TableArgs {
-    /// Scene files (TOML); default: the eight shipped scenes (run from the repository root).
+    /// Scene files (TOML); default: the nine shipped scenes (run from the repository root).
     pub scenes: Vec<PathBuf>,
     /// Strategies, comma-separated (default naive,paper,balanced).
     #[arg(long, value_delimiter = ',')]

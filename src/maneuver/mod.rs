@@ -161,6 +161,16 @@ pub enum ManeuverError {
         "{scene}: no [calibration] table: the maneuver needs the work region the view calibration samples (centre_in_base_mm, size_mm, poses)"
     )]
     NoCalibrationRegion { scene: String },
+    /// A speed of the job exceeds its TCP speed cap. Nothing was sent. Slow the CAD segment or
+    /// the approach down, or raise `[speeds] max_tcp_speed_mm_s` if the process allows.
+    #[error(
+        "{what} runs at {speed_mm_s} mm/s, faster than the job's max_tcp_speed_mm_s = {cap_mm_s} mm/s: nothing was sent"
+    )]
+    TooFast {
+        what: String,
+        speed_mm_s: f64,
+        cap_mm_s: f64,
+    },
     /// The CAD path is invalid, or does not close while the strategy must close it. Fix the
     /// path file, or use `--strategy naive`.
     #[error("CAD path: {0}")]
@@ -259,6 +269,17 @@ impl ManeuverError {
     }
 }
 
+/// Whether the maneuver traces the path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RunMode {
+    /// Every step, the path traced with the process on.
+    #[default]
+    Execute,
+    /// A dry run: calibration poses and correction visits only (torch off); the path is planned
+    /// to the joint trajectory and not sent.
+    DryRun,
+}
+
 /// Everything the maneuver measured and planned.
 #[derive(Debug, Clone)]
 pub struct ManeuverReport {
@@ -274,12 +295,32 @@ pub struct ManeuverReport {
     pub start: StartSelection,
     pub mapped: MappedPath,
     pub motion: PlannedMotion,
-    pub execution: ExecutionReport,
+    /// What the cell reported after tracing; `None` in a dry run.
+    pub execution: Option<ExecutionReport>,
     /// Wall time of each step, in order.
     pub timings: Vec<(Step, Duration)>,
     /// Robot time of each step, in order, s: the cell's robot clock where it has one (the
     /// twin's simulated controller time: arm motion and waits; captures and computing take
     /// none of it), else the step's wall time.
+    pub cycle_s: Vec<(Step, f64)>,
+}
+
+/// What a maneuver had measured and planned when it stopped, step by step: a failed run loses
+/// nothing ([`run_maneuver_recorded`]).
+#[derive(Debug, Clone, Default)]
+pub struct ManeuverRecord {
+    pub home_rad: Option<JointsRad>,
+    pub calibration: Option<Calibration>,
+    pub region_blobs: Vec<usize>,
+    pub spots: Option<Vec<LocatedSpot>>,
+    pub fit: Option<SurfaceFit>,
+    pub start: Option<StartSelection>,
+    pub mapped: Option<MappedPath>,
+    pub motion: Option<PlannedMotion>,
+    pub execution: Option<ExecutionReport>,
+    /// The step that failed, if one did.
+    pub failed_step: Option<Step>,
+    pub timings: Vec<(Step, Duration)>,
     pub cycle_s: Vec<(Step, f64)>,
 }
 
@@ -304,11 +345,12 @@ impl ManeuverReport {
     }
 }
 
-/// Times a step and tells the observer.
+/// Times a step, tells the observer, and notes the step that failed.
 struct StepClock<'a> {
     observer: &'a mut dyn ManeuverObserver,
     timings: Vec<(Step, Duration)>,
     cycle_s: Vec<(Step, f64)>,
+    failed: Option<Step>,
 }
 
 impl StepClock<'_> {
@@ -333,6 +375,9 @@ impl StepClock<'_> {
         self.timings.push((step, elapsed));
         self.cycle_s.push((step, robot_s));
         self.observer.step_finished(step, elapsed);
+        if out.is_err() {
+            self.failed = Some(step);
+        }
         out
     }
 }
@@ -348,6 +393,59 @@ pub fn run_maneuver<B: Cell>(
     settings: &ManeuverSettings,
     observer: &mut dyn ManeuverObserver,
 ) -> Result<ManeuverReport, ManeuverError> {
+    let mut record = ManeuverRecord::default();
+    run_maneuver_recorded(session, settings, RunMode::Execute, observer, &mut record)
+}
+
+/// [`run_maneuver`] in a [`RunMode`], keeping in `record` everything measured and planned
+/// as it goes: when a step fails, `record` holds every earlier step's results and names the
+/// step that failed.
+pub fn run_maneuver_recorded<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    mode: RunMode,
+    observer: &mut dyn ManeuverObserver,
+    record: &mut ManeuverRecord,
+) -> Result<ManeuverReport, ManeuverError> {
+    let mut clock = StepClock {
+        observer,
+        timings: Vec::new(),
+        cycle_s: Vec::new(),
+        failed: None,
+    };
+    let result = run_steps(session, settings, mode, &mut clock, record);
+    record.timings = clock.timings;
+    record.cycle_s = clock.cycle_s;
+    record.failed_step = clock.failed;
+    let () = result?;
+    let missing = || ManeuverError::Cameras {
+        cameras: 0,
+        detail: "internal: a step left no result".into(),
+    };
+    Ok(ManeuverReport {
+        name: settings.name.clone(),
+        strategy: settings.strategy,
+        home_rad: record.home_rad.ok_or_else(missing)?,
+        calibration: record.calibration.clone().ok_or_else(missing)?,
+        region_blobs: record.region_blobs.clone(),
+        spots: record.spots.clone().ok_or_else(missing)?,
+        fit: record.fit.clone().ok_or_else(missing)?,
+        start: record.start.clone().ok_or_else(missing)?,
+        mapped: record.mapped.clone().ok_or_else(missing)?,
+        motion: record.motion.clone().ok_or_else(missing)?,
+        execution: record.execution.clone(),
+        timings: record.timings.clone(),
+        cycle_s: record.cycle_s.clone(),
+    })
+}
+
+fn run_steps<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    mode: RunMode,
+    clock: &mut StepClock<'_>,
+    record: &mut ManeuverRecord,
+) -> Result<(), ManeuverError> {
     let cameras = session.describe().camera_sizes_px.len();
     if cameras < 2 {
         return Err(ManeuverError::Cameras {
@@ -367,32 +465,35 @@ pub fn run_maneuver<B: Cell>(
     let home_rad = session
         .read_joints()
         .map_err(ManeuverError::cell("read joints"))?;
-    let mut clock = StepClock {
-        observer,
-        timings: Vec::new(),
-        cycle_s: Vec::new(),
-    };
+    record.home_rad = Some(home_rad);
     let frames = clock.run(Step::CaptureSpots, session, |session, obs| {
         let frames = characterize::capture_spots(session, settings, obs)?;
-        characterize::check_region_counts(&frames, settings.min_spots)?;
         Ok(frames)
     })?;
+    record.region_blobs = frames.in_region.iter().map(Vec::len).collect();
+    if let Err(error) = characterize::check_region_counts(&frames, settings.min_spots) {
+        clock.failed = Some(Step::CaptureSpots);
+        return Err(error);
+    }
     let calibration = clock.run(Step::Calibrate, session, |session, obs| {
         let calibration = calibrate::calibrate(session, settings, &home_rad, obs)?;
         obs.views(&calibration);
         Ok(calibration)
     })?;
+    let calibration = record.calibration.insert(calibration);
     let spots = clock.run(Step::Locate, session, |_session, obs| {
         let spots = characterize::locate_spots(&frames, &calibration.views, settings)?;
         obs.located_spots(&spots);
         Ok(spots)
     })?;
+    let spots = record.spots.insert(spots);
     let fit = clock.run(Step::Fit, session, |_session, obs| {
         let points: Vec<_> = spots.iter().map(|s| s.point_in_base).collect();
         let fit = fit::fit_surface(&points, &settings.fit)?;
         obs.surface(&fit);
         Ok(fit)
     })?;
+    let fit = record.fit.insert(fit);
     let start = clock.run(Step::Start, session, |_session, obs| {
         let start = start::select_start_in_camera(
             &calibration.views[0],
@@ -403,11 +504,13 @@ pub fn run_maneuver<B: Cell>(
         obs.start(&start);
         Ok(start)
     })?;
+    let start = record.start.insert(start);
     let mapped = clock.run(Step::Map, session, |_session, obs| {
-        let mapped = mapping::map(&fit.surface, &start, settings)?;
+        let mapped = mapping::map(&fit.surface, start, settings)?;
         obs.mapped_path(&mapped);
         Ok(mapped)
     })?;
+    let mapped = record.mapped.insert(mapped);
     let tool_poses = match &settings.local_correction {
         Some(correction) => clock.run(Step::Correct, session, |session, obs| {
             // The uncorrected path planned first: an unreachable pose is refused before the
@@ -431,6 +534,10 @@ pub fn run_maneuver<B: Cell>(
         obs.trajectory(&motion);
         Ok(motion)
     })?;
+    let motion = record.motion.insert(motion);
+    if mode == RunMode::DryRun {
+        return Ok(());
+    }
     let execution = clock.run(Step::Execute, session, |session, obs| {
         let report = session
             .execute(&motion.trajectory)
@@ -438,21 +545,8 @@ pub fn run_maneuver<B: Cell>(
         obs.execution(&report);
         Ok(report)
     })?;
-    Ok(ManeuverReport {
-        name: settings.name.clone(),
-        strategy: settings.strategy,
-        home_rad,
-        calibration,
-        region_blobs: frames.in_region.iter().map(Vec::len).collect(),
-        spots,
-        fit,
-        start,
-        mapped,
-        motion,
-        execution,
-        timings: clock.timings,
-        cycle_s: clock.cycle_s,
-    })
+    record.execution = Some(execution);
+    Ok(())
 }
 
 #[cfg(test)]

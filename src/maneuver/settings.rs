@@ -1,5 +1,6 @@
-//! The maneuver's settings, built from a scene file: only what the user of a real cell knows
-//! (DESIGN section 1). The nominal arm, the tool and its marker layout, the CAD path, the start
+//! The maneuver's settings, built from a [`Job`] alone: only what the user of a real cell knows
+//! (DESIGN sections 1 and 9), so that the planner's blindness to the twin's truth is a fact of
+//! the types. The nominal arm, the tool and its marker layout, the CAD path, the start
 //! and direction pixels of camera 0 (the paper's GUI click, Fig. 6), the camera-space regions
 //! (Fig. 5), the rough lens figures of each camera (focal length and image centre, for the
 //! flattening correction of the orthographic model of eq 1, 2), the calibration work region and
@@ -10,7 +11,7 @@ use nalgebra::{Point2, Point3, Vector3};
 use crate::cad::CadPath;
 use crate::plan::{PlanSettings, Strategy};
 use crate::robot::{ArmGeometry, JointLimits, Tool};
-use crate::scene::Scene;
+use crate::scene::{Job, Scene};
 use crate::vision::{
     CameraRegion, DetectorSettings, FlatteningOptions, IdentificationSettings, Intrinsics,
     MarkerLayout, MatchOptions, Threshold,
@@ -136,32 +137,50 @@ pub struct ManeuverSettings {
 }
 
 impl ManeuverSettings {
-    /// Settings from a scene, loading its CAD path file.
+    /// Settings from a scene's job, loading its CAD path file.
     pub fn from_scene(scene: &Scene, strategy: Strategy) -> Result<Self, ManeuverError> {
-        let cad = CadPath::load(&scene.path_file)?;
+        let cad = CadPath::load(&scene.job.path_file)?;
         Self::from_scene_with_cad(scene, cad, strategy)
     }
 
-    /// Settings from a scene and an already loaded CAD path (for built-in scenes). A strategy
-    /// that closes the path (`paper`, `balanced`) refuses a path that does not close in the
-    /// plane, here, before the cell is touched.
+    /// Settings from a scene's job and an already loaded CAD path (for built-in scenes).
     pub fn from_scene_with_cad(
         scene: &Scene,
         cad: CadPath,
         strategy: Strategy,
     ) -> Result<Self, ManeuverError> {
-        let name = scene.file.display().to_string();
-        cad.validate(&scene.path_file.display().to_string())?;
+        let mut settings = Self::from_job_with_cad(&scene.job, cad, strategy)?;
+        settings.name = scene.file.display().to_string();
+        Ok(settings)
+    }
+
+    /// Settings from a job, loading its CAD path file.
+    pub fn from_job(job: &Job, strategy: Strategy) -> Result<Self, ManeuverError> {
+        let cad = CadPath::load(&job.path_file)?;
+        Self::from_job_with_cad(job, cad, strategy)
+    }
+
+    /// Settings from a job and an already loaded CAD path. A strategy that closes the path
+    /// (`paper`, `balanced`) refuses a path that does not close in the plane, and a path or an
+    /// approach faster than the job's `max_tcp_speed_mm_s` is refused, here, before the cell
+    /// is touched.
+    pub fn from_job_with_cad(
+        job: &Job,
+        cad: CadPath,
+        strategy: Strategy,
+    ) -> Result<Self, ManeuverError> {
+        let name = job.file.display().to_string();
+        cad.validate(&job.path_file.display().to_string())?;
         if strategy != Strategy::Naive {
             cad.check_closed()?;
         }
-        let Some(cal) = &scene.calibration else {
+        let Some(cal) = &job.calibration else {
             return Err(ManeuverError::NoCalibrationRegion { scene: name });
         };
-        let tool = scene.tool.tool();
+        check_speeds(job, &cad)?;
+        let tool = job.tool.tool();
         let marker_layout = MarkerLayout::new(
-            scene
-                .tool
+            job.tool
                 .markers
                 .iter()
                 .map(|m| crate::vision::Marker {
@@ -172,8 +191,8 @@ impl ManeuverSettings {
                 .collect(),
         )
         .map_err(|source| ManeuverError::MarkerLayout { source })?;
-        let mut regions: Vec<Option<CameraRegion>> = vec![None; scene.cameras.len()];
-        for (index, region) in scene.regions.iter().enumerate() {
+        let mut regions: Vec<Option<CameraRegion>> = vec![None; job.cameras.len()];
+        for (index, region) in job.regions.iter().enumerate() {
             let built = CameraRegion::new(region.polygon_px.clone()).map_err(|source| {
                 ManeuverError::Region {
                     index,
@@ -185,7 +204,7 @@ impl ManeuverSettings {
                 *slot = Some(built);
             }
         }
-        let intrinsics = scene
+        let intrinsics = job
             .cameras
             .iter()
             .map(|camera| Intrinsics {
@@ -198,13 +217,13 @@ impl ManeuverSettings {
             .collect();
         Ok(Self {
             name,
-            arm: ArmGeometry::arcmate_100ib(),
-            limits: JointLimits::arcmate_100ib(),
+            arm: job.arm.geometry.clone(),
+            limits: job.arm.limits.clone(),
             tool,
             marker_layout,
             cad,
-            start_pixel: scene.start.pixel,
-            direction_pixel: scene.start.direction_pixel,
+            start_pixel: job.start.pixel,
+            direction_pixel: job.start.direction_pixel,
             regions,
             intrinsics,
             view_model: ViewModel::Flattened,
@@ -222,7 +241,11 @@ impl ManeuverSettings {
             strategy,
             plan: PlanSettings::default(),
             fit: FitChoice::Auto { bandwidth_mm: 25.0 },
-            motion: MotionSettings::default(),
+            motion: MotionSettings {
+                approach_speed_mm_s: job.speeds.approach_speed_mm_s,
+                joint_speed_fraction: job.speeds.joint_speed_fraction,
+                ..MotionSettings::default()
+            },
             local_correction: Some(super::refine::LocalCorrection::default()),
             min_spots: MIN_SPOTS,
             // A round spot seen at `g` degrees from the surface images as an ellipse of
@@ -266,4 +289,32 @@ impl ManeuverSettings {
             flattening: FlatteningOptions::default(),
         })
     }
+}
+
+/// Refuses a CAD segment or an approach faster than the job's `max_tcp_speed_mm_s`.
+fn check_speeds(job: &Job, cad: &CadPath) -> Result<(), ManeuverError> {
+    let cap = job.speeds.max_tcp_speed_mm_s;
+    let too_fast = |what: String, speed_mm_s: f64| ManeuverError::TooFast {
+        what,
+        speed_mm_s,
+        cap_mm_s: cap,
+    };
+    if job.speeds.approach_speed_mm_s > cap {
+        return Err(too_fast(
+            "the approach".into(),
+            job.speeds.approach_speed_mm_s,
+        ));
+    }
+    if let Some((i, segment)) = cad
+        .segments
+        .iter()
+        .enumerate()
+        .find(|(_, segment)| segment.speed_mm_s > cap)
+    {
+        return Err(too_fast(
+            format!("segment {} of {}", i + 1, job.path_file.display()),
+            segment.speed_mm_s,
+        ));
+    }
+    Ok(())
 }

@@ -157,6 +157,17 @@ impl ArmGeometry {
         }
     }
 
+    /// The arm's reach, mm: from J1's axis to the wrist centre with the arm stretched out, the
+    /// shoulder offset (J2's origin) plus the upper arm (J3's) plus the forearm (J4's and J5's
+    /// origins together). The data sheets' figure: 1373 mm for the ArcMate 100iB / M-6iB
+    /// (150 + 600 + 623), 911 mm for the LR Mate 200iD/7L (50 + 440 + 421).
+    pub fn reach_mm(&self) -> f64 {
+        let [_, shoulder, upper_arm, elbow, forearm, _] = &self.joints;
+        shoulder.origin_mm.norm()
+            + upper_arm.origin_mm.norm()
+            + (elbow.origin_mm + forearm.origin_mm).norm()
+    }
+
     /// The twin's true arm: the nominal ArcMate 100iB with seeded errors (see
     /// [`Self::perturbed`]); the defaults are [`DEFAULT_LINK_ERROR_MM`] and
     /// [`DEFAULT_ZERO_OFFSET_DEG`].

@@ -1,12 +1,19 @@
-//! `geoloop new-scene` (issue 12 item 1): a complete, commented scene for a part the user
-//! brings, so that a what-if run on a new part is one command.
+//! `geoloop new-scene` (issue 12 item 1, issue 13 item 3): a complete, commented scene for a
+//! part the user brings and an arm the user names, so that a what-if run on a new part or arm
+//! is one command.
 //!
 //! [`compose`] builds the cell around the part the way the shipped scenes are built
-//! (`scenes/sphere_square30.toml` is the reference), and [`scene_text`] writes it as TOML with
-//! a comment above each table saying where its numbers came from:
+//! (`scenes/sphere_square30.toml` is the reference), and writes it as two TOML files
+//! (DESIGN section 9) with a comment above each table saying where its numbers came from: the
+//! job ([`job_text`]: the arm, the CAD path, the tool, the clicks, the regions, the calibration
+//! box, the lenses and outputs: all the planner may read) and the scene ([`scene_text`]: the
+//! twin's truth, naming its job with `job = "jobs/x.toml"`). [`default_job_file`]: the job of
+//! `scenes/x.toml` is `scenes/jobs/x.toml` unless the options name another.
 //!
 //! 1. **Part.** The part ([`PartSource`]) is turned by its yaw about the vertical and rests on
-//!    the table (600 x 600 mm, top at z 400, centred 850 mm in front of the robot): its lowest
+//!    the table placed for the arm (for the ArcMate 100iB 600 x 600 mm, top at z 400, centred
+//!    850 mm in front of the robot; for another arm those distances and the top's size scaled
+//!    by its reach over the ArcMate's, the top as far below its J2 axis in proportion): its lowest
 //!    point on the table top (the sphere's bottom; the plates' lowest edge or corner, the ends of
 //!    their bent axis; a mesh's lowest vertex). It is moved so that the work point (given in the
 //!    part's own frame, or by default its highest point: the top centre of the analytic shapes,
@@ -35,32 +42,37 @@
 //!    normal) must have an inverse-kinematics solution inside the arm model's joint limits.
 //!
 //! The tool and its markers, the camera sensors and the true arm's errors are those of every
-//! shipped scene. The twin simulates the ArcMate 100iB / M-6iB kinematics only, so other arm
-//! models are refused ([`AuthorError::RobotNotSimulated`]).
+//! shipped scene. Any arm [`crate::robot::RobotModel::load`] reads is accepted (a built-in name
+//! or a URDF file): the twin simulates the arm the job names.
 
 mod place;
 mod text;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{Point3, Vector2, Vector3};
 
 pub use place::relative_path;
-pub use text::scene_text;
+pub use text::{job_text, scene_text};
 
+use super::job::{JobFile, LensFile, OutputsFile};
 use super::schema::{
     CylinderPlateFile, DoublePlateFile, MeshFile, SceneFile, SphereFile, WorkpieceFile,
 };
 use super::{Scene, SceneError};
 use crate::cad::{CadError, CadPath};
 use crate::maneuver::ManeuverError;
-use crate::robot::{BUILTIN_ROBOTS, KinematicsError, RobotDescriptionError};
+use crate::robot::{BUILTIN_ROBOTS, KinematicsError, RobotDescriptionError, RobotModel};
 use crate::sim::world::{World, WorldError};
 
-/// The table's top face centre, world frame, mm (every shipped scene's table).
+/// The table's top face centre, world frame, mm (every shipped scene's table, for the ArcMate
+/// 100iB; other arms get it scaled to their reach).
 pub const TABLE_TOP_CENTRE_MM: [f64; 3] = [850.0, 0.0, 400.0];
-/// The table's size: x, y and thickness, mm.
+/// The table's size: x, y and thickness, mm (for the ArcMate 100iB).
 pub const TABLE_SIZE_MM: [f64; 3] = [600.0, 600.0, 40.0];
+/// How far the table's top lies below the arm's J2 axis, mm (for the ArcMate 100iB: J2 450 mm
+/// above the floor, the top at 400).
+pub const TABLE_BELOW_J2_MM: f64 = 50.0;
 /// The laser head's height above the work point, mm.
 pub const LASER_ABOVE_WORK_POINT_MM: f64 = 400.0;
 /// The steepest accepted surface at the work point: the angle of its normal from vertical, deg.
@@ -271,9 +283,12 @@ pub struct AuthorOptions {
     pub part: PartSource,
     /// The CAD path file.
     pub path_file: PathBuf,
-    /// Where the scene will be written: the part's mesh file and the path file are written
-    /// relative to its folder.
+    /// Where the scene will be written: the job and the part's mesh file are written relative
+    /// to its folder.
     pub scene_file: PathBuf,
+    /// Where the job will be written (default [`default_job_file`]): the CAD path and a URDF
+    /// arm are written relative to its folder.
+    pub job_file: PathBuf,
     pub layout: CameraLayout,
     /// The arm model: a built-in name or a URDF file ([`crate::robot::RobotModel::load`]).
     pub robot: String,
@@ -287,17 +302,19 @@ pub struct AuthorOptions {
 }
 
 impl AuthorOptions {
-    /// The options with the defaults: paper layout, the ArcMate 100iB, the highest point, no
-    /// heading, no yaw.
+    /// The options with the defaults: the job beside the scene ([`default_job_file`]), paper
+    /// layout, the ArcMate 100iB, the highest point, no heading, no yaw.
     pub fn new(
         part: PartSource,
         path_file: impl Into<PathBuf>,
         scene_file: impl Into<PathBuf>,
     ) -> Self {
+        let scene_file = scene_file.into();
         Self {
             part,
             path_file: path_file.into(),
-            scene_file: scene_file.into(),
+            job_file: default_job_file(&scene_file),
+            scene_file,
             layout: CameraLayout::Paper,
             robot: BUILTIN_ROBOTS[0].to_string(),
             work_point_in_part_mm: None,
@@ -305,6 +322,16 @@ impl AuthorOptions {
             part_yaw_deg: 0.0,
         }
     }
+}
+
+/// The job file of a scene file when none is named: `jobs/` beside it, the same file name
+/// (`scenes/x.toml` -> `scenes/jobs/x.toml`).
+pub fn default_job_file(scene_file: &Path) -> PathBuf {
+    let folder = scene_file.parent().unwrap_or(Path::new(""));
+    let name = scene_file
+        .file_name()
+        .map_or_else(|| "job.toml".into(), |n| n.to_os_string());
+    folder.join("jobs").join(name)
 }
 
 /// Why a scene could not be composed or written. Each variant says what was wrong and what is
@@ -325,15 +352,12 @@ pub enum AuthorError {
     /// The CAD path file could not be read or is not a valid path.
     #[error("--path: {0}")]
     Path(#[from] CadError),
-    /// The arm model is unknown (or its URDF unreadable).
+    /// The arm model is unknown (or its URDF unreadable). Fix: a built-in name or a URDF file.
     #[error("--robot: {0}")]
     Robot(#[from] RobotDescriptionError),
-    /// The arm model is known, but the twin does not simulate its kinematics yet. Fix: use one
-    /// of the accepted models.
-    #[error(
-        "--robot {name}: the twin simulates only the ArcMate 100iB / M-6iB kinematics today (accepted: {accepted}); other arms are not in the twin yet"
-    )]
-    RobotNotSimulated { name: String, accepted: String },
+    /// The job file would be the scene file itself. Fix: name another job file (`--job`).
+    #[error("--job {file}: the job must be a file of its own, not the scene file")]
+    JobIsScene { file: PathBuf },
     /// The part's dimensions are out of range (the scene's rules for its shape table).
     #[error("the part is not valid: {0}")]
     BadPart(#[source] SceneError),
@@ -416,8 +440,8 @@ pub enum AuthorError {
     /// The composed scene does not validate (should not happen: a bug here).
     #[error("the composed scene does not validate: {0}")]
     Composed(#[source] SceneError),
-    /// The scene file could not be written. Fix: check the folder and its permissions.
-    #[error("{file}: cannot write the scene: {source}")]
+    /// The scene or job file could not be written. Fix: check the folder and its permissions.
+    #[error("{file}: cannot write it: {source}")]
     Write {
         file: PathBuf,
         #[source]
@@ -469,11 +493,19 @@ pub struct AuthorNotes {
     pub calibration_floor_z_mm: f64,
 }
 
-/// A composed scene: the file as it will be written (paths relative to its folder), the
-/// validated scene (paths resolved) and the notes its comments are made of.
+/// A composed scene: the scene and job files as they will be written (paths relative to
+/// their folders), the validated scene (paths resolved) and the notes their comments are made
+/// of.
 #[derive(Debug, Clone)]
 pub struct AuthoredScene {
+    /// The scene file: the twin's truth and `job = ...`, no job keys.
     pub file: SceneFile,
+    /// The job file.
+    pub job: JobFile,
+    /// Where the job goes (as the options name it).
+    pub job_file: PathBuf,
+    /// The scene, validated with its job inline (what [`Scene::load`] of the written pair
+    /// gives, but for the files it names).
     pub scene: Scene,
     pub notes: AuthorNotes,
 }
@@ -495,7 +527,7 @@ impl AuthoredScene {
             n.placements.len(),
             n.layout,
             self.file.laser.pitch_deg,
-            self.file
+            self.job
                 .calibration
                 .map(|c| c.centre_in_base_mm)
                 .unwrap_or_default(),
@@ -554,13 +586,19 @@ fn check_options(options: &AuthorOptions) -> Result<(), AuthorError> {
 /// Compose the scene of `options` (nothing is written: see [`write_scene`]).
 pub fn compose(options: &AuthorOptions) -> Result<AuthoredScene, AuthorError> {
     check_options(options)?;
-    let model = place::twin_arm(&options.robot)?;
+    let model = RobotModel::load(&options.robot)?;
     let cad = CadPath::load(&options.path_file)?;
-    let files = place::Files::new(options);
+    let files = place::Files::new(options, &model);
+    if files.job_file == files.scene_file {
+        return Err(AuthorError::JobIsScene {
+            file: options.job_file.clone(),
+        });
+    }
 
-    // 1. The part on the table, its work point above the table's centre.
+    // 1. The part on the table placed for the arm, its work point above the table's centre.
     let probe = place::probe(options, &files)?;
-    let on_table = place::on_table(&probe)?;
+    let table = place::table_file(&model);
+    let on_table = place::on_table(&probe, &table)?;
 
     // 2, 3. The cameras around the work point, the laser head above it.
     let placements = options.layout.placements();
@@ -573,9 +611,10 @@ pub fn compose(options: &AuthorOptions) -> Result<AuthoredScene, AuthorError> {
         place::round_to(options.part_yaw_deg, 6),
     );
     let mut file = place::draft(
+        &files.arm_absolute,
         &files.path_absolute,
         workpiece,
-        Some(place::table_file()),
+        Some(table),
         model.base_above_plate_mm(),
         place::cameras(&placements, &on_table.work_point),
         place::laser_file(&on_table.work_point, pitch_deg),
@@ -601,7 +640,7 @@ pub fn compose(options: &AuthorOptions) -> Result<AuthoredScene, AuthorError> {
         &work_point,
         &normal,
     )?;
-    file.start = clicks.start;
+    file.start = Some(clicks.start);
 
     // 5. The regions around the spots each camera sees.
     let regions = place::regions(&world, &scene, &placements)?;
@@ -653,26 +692,65 @@ pub fn compose(options: &AuthorOptions) -> Result<AuthoredScene, AuthorError> {
         spots_seen: regions.spots_seen,
         calibration_floor_z_mm,
     };
-    file.path = files.path_written;
+    // The job: what the planner may read, paths relative to its folder; the scene keeps the
+    // twin's truth and names the job.
+    let job = JobFile {
+        arm: Some(files.arm_written.clone()),
+        path: files.path_written.clone(),
+        strategy: None,
+        tool: file.tool.take().unwrap_or_else(place::shipped_tool),
+        start: clicks.start,
+        regions: std::mem::take(&mut file.regions),
+        calibration: file.calibration.take(),
+        cameras: file
+            .cameras
+            .iter()
+            .map(|camera| LensFile {
+                width_px: camera.width_px,
+                height_px: camera.height_px,
+                focal_px: camera.focal_px,
+                fov_deg: camera.fov_deg,
+            })
+            .collect(),
+        outputs: OutputsFile {
+            laser_dout: file.laser.dout,
+            process_dout: None,
+        },
+        speeds: None,
+    };
+    file.job = Some(files.job_written);
+    file.arm = None;
+    file.path = None;
+    file.start = None;
     if let Some(mesh) = &mut file.workpiece.mesh {
         mesh.file = files.mesh_written;
     }
-    Ok(AuthoredScene { file, scene, notes })
+    Ok(AuthoredScene {
+        file,
+        job,
+        job_file: options.job_file.clone(),
+        scene,
+        notes,
+    })
 }
 
-/// Compose the scene of `options` and write it to `options.scene_file` (its folder is made
-/// if needed).
+/// Compose the scene of `options` and write its job to `options.job_file` and the scene to
+/// `options.scene_file` (their folders are made if needed).
 pub fn write_scene(options: &AuthorOptions) -> Result<AuthoredScene, AuthorError> {
     let authored = compose(options)?;
-    let file = &options.scene_file;
-    let write_error = |source| AuthorError::Write {
-        file: file.clone(),
-        source,
-    };
-    if let Some(folder) = file.parent().filter(|f| !f.as_os_str().is_empty()) {
-        std::fs::create_dir_all(folder).map_err(write_error)?;
+    for (file, text) in [
+        (&options.job_file, job_text(&authored)),
+        (&options.scene_file, scene_text(&authored)),
+    ] {
+        let write_error = |source| AuthorError::Write {
+            file: file.clone(),
+            source,
+        };
+        if let Some(folder) = file.parent().filter(|f| !f.as_os_str().is_empty()) {
+            std::fs::create_dir_all(folder).map_err(write_error)?;
+        }
+        std::fs::write(file, text).map_err(write_error)?;
     }
-    std::fs::write(file, scene_text(&authored)).map_err(write_error)?;
     Ok(authored)
 }
 
@@ -700,5 +778,17 @@ mod tests {
         }
         let error = CameraLayout::preset("ring4").unwrap_err().to_string();
         assert!(error.contains("paper, front-side, ring3"), "{error}");
+    }
+
+    #[test]
+    fn the_job_of_a_scene_goes_to_jobs_beside_it() {
+        assert_eq!(
+            default_job_file(Path::new("scenes/lrmate.toml")),
+            Path::new("scenes/jobs/lrmate.toml")
+        );
+        assert_eq!(
+            default_job_file(Path::new("x.toml")),
+            Path::new("jobs/x.toml")
+        );
     }
 }

@@ -2,6 +2,7 @@
 //!
 //! Map of the module:
 //! - [`schema`]: the file as written (serde structs, mm and degrees, unknown keys refused);
+//! - [`job`]: job files, what the cell's user knows and the planner may read;
 //! - [`validate`]: raw file to the validated [`Scene`] (nalgebra poses, radians, resolved paths),
 //!   with errors that name the file, the field, the value and what is accepted;
 //! - [`author`]: a new scene composed around a part the user brings (`geoloop new-scene`);
@@ -12,10 +13,12 @@
 //! +z with x right and y down (OpenCV); the laser head shoots its central beam along its +z.
 
 pub mod author;
+pub mod job;
 pub mod operator;
 pub mod schema;
 pub mod validate;
 
+pub use job::{Job, JobFile, LensSpec, SpeedSpec};
 pub use author::{
     AuthorError, AuthorOptions, AuthoredScene, CameraLayout, CameraPlacement, PartSource, compose,
     scene_text, write_scene,
@@ -53,26 +56,21 @@ pub enum SceneError {
     },
 }
 
-/// The validated scene, ready for the twin (and, without its ground truth, the real cell).
+/// The validated scene: the twin's truth and the job. The planner reads only [`Scene::job`]
+/// (`ManeuverSettings` is built from a [`Job`] alone).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scene {
     /// The scene file this came from (as given to [`Scene::load`]).
     pub file: PathBuf,
     pub seed: u64,
-    /// The CAD path, as written in the file.
-    pub path: String,
-    /// The CAD path file, resolved against the scene file's folder.
-    pub path_file: PathBuf,
+    /// What the cell's user knows: the arm, the tool, the CAD path, the clicks, the regions,
+    /// the calibration region, the lenses, the outputs, the speeds.
+    pub job: Job,
     pub workpiece: WorkpieceSpec,
     pub table: Option<TableSpec>,
     pub robot: RobotSpec,
     pub cameras: Vec<CameraSpec>,
     pub laser: LaserSpec,
-    pub tool: ToolSpec,
-    pub start: StartSpec,
-    pub regions: Vec<RegionSpec>,
-    /// The view-calibration work region, when the file gives one (the maneuver needs it).
-    pub calibration: Option<CalibrationSpec>,
 }
 
 /// The shape of the workpiece in its own frame (mm).
@@ -231,6 +229,16 @@ impl Scene {
             message: e.to_string().trim_end().to_string(),
         })?;
         validate::validate(&raw, file)
+    }
+
+    /// [`Scene::parse`] for a scene whose job is given already (a built-in scene and its
+    /// embedded job); the scene must name a job.
+    pub fn parse_with_job(text: &str, file: &Path, job: Job) -> Result<Scene, SceneError> {
+        let raw: schema::SceneFile = toml::from_str(text).map_err(|e| SceneError::Parse {
+            file: file.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        validate::validate_with_job(&raw, file, Some(job))
     }
 
     /// The folder relative paths in the scene are resolved against.

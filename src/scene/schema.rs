@@ -5,7 +5,7 @@
 //!
 //! ```toml
 //! seed = 1
-//! path = "paths/square30.toml"
+//! path = "paths/square30.toml"    # or job = "jobs/x.toml" instead of the job's keys
 //! [workpiece]                 # one shape table, and either a pose or a placement
 //! sphere = { radius_mm = 120.0 }
 //! position_mm = [850.0, 0.0, 520.0]
@@ -51,15 +51,30 @@
 
 use serde::{Deserialize, Serialize};
 
-/// The whole scene file.
+/// The whole scene file: the twin's truth, and the job (what the cell's user knows) either
+/// named by `job` or inline in the keys `arm`, `path`, `strategy`, `[tool]`, `[start]`,
+/// `[[region]]`, `[calibration]`, `[outputs]`, `[speeds]` (see [`super::job`]). An inline job
+/// takes its cameras' lens figures from the scene's `[[camera]]` tables and its laser output
+/// from `[laser] dout`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SceneFile {
     /// Master seed for the twin's other random draws (dynamics noise, ...).
     #[serde(default)]
     pub seed: u64,
-    /// The CAD path file, relative to the scene file (e.g. "paths/square30.toml").
-    pub path: String,
+    /// The job file, relative to the scene file (e.g. "jobs/sphere_square30.toml"); absent:
+    /// the job's tables are inline.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub job: Option<String>,
+    /// Inline job: the arm (a built-in name or a URDF file; default arcmate_100ib).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm: Option<String>,
+    /// Inline job: the CAD path file, relative to the scene file (e.g. "paths/square30.toml").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path: Option<String>,
+    /// Inline job: naive, paper or balanced.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strategy: Option<String>,
     pub workpiece: WorkpieceFile,
     /// The table the workpiece rests on; none when absent.
     #[serde(default)]
@@ -69,15 +84,25 @@ pub struct SceneFile {
     #[serde(rename = "camera")]
     pub cameras: Vec<CameraFile>,
     pub laser: LaserFile,
-    pub tool: ToolFile,
-    pub start: StartFile,
-    /// Camera-space regions (paper Fig. 5): spots outside them are ignored.
-    #[serde(default, rename = "region")]
+    /// Inline job: the tool and its markers.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tool: Option<ToolFile>,
+    /// Inline job: the start and direction pixels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<StartFile>,
+    /// Inline job: camera-space regions (paper Fig. 5): spots outside them are ignored.
+    #[serde(default, rename = "region", skip_serializing_if = "Vec::is_empty")]
     pub regions: Vec<RegionFile>,
-    /// The work region the view calibration samples (what the user knows of where the part
-    /// lies, in the robot's base frame); the maneuver needs it.
+    /// Inline job: the work region the view calibration samples (what the user knows of where
+    /// the part lies, in the robot's base frame); the maneuver needs it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub calibration: Option<CalibrationFile>,
+    /// Inline job: the digital outputs (default: the laser's `[laser] dout`, the torch the next).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outputs: Option<super::job::OutputsFile>,
+    /// Inline job: speeds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speeds: Option<super::job::SpeedsFile>,
 }
 
 /// A rigid pose: position and roll, pitch, yaw.

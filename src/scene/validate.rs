@@ -10,21 +10,25 @@ use nalgebra::{
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::schema::{CameraFile, DoublePlateFile, LaserFile, PoseFile, SceneFile, WorkpieceFile};
+use super::job::{JobFile, LensFile, OutputsFile, validate_job};
+use super::schema::{
+    CalibrationFile, CameraFile, DoublePlateFile, LaserFile, PoseFile, RegionFile, SceneFile,
+    ToolFile, WorkpieceFile,
+};
 use super::{
-    CalibrationSpec, CameraSpec, LaserSpec, MarkerSpec, RegionSpec, RobotSpec, Scene, SceneError,
-    StartSpec, TableSpec, ToolSpec, WorkpieceShape, WorkpieceSpec,
+    CalibrationSpec, CameraSpec, Job, LaserSpec, MarkerSpec, RegionSpec, RobotSpec, Scene,
+    SceneError, TableSpec, ToolSpec, WorkpieceShape, WorkpieceSpec,
 };
 
 /// Largest coordinate accepted anywhere, mm (a cell is a few metres).
 const MAX_COORD_MM: f64 = 100_000.0;
 
-struct Check<'a> {
-    file: &'a Path,
+pub(super) struct Check<'a> {
+    pub(super) file: &'a Path,
 }
 
 impl Check<'_> {
-    fn err(&self, field: &str, value: impl std::fmt::Display, accepted: &str) -> SceneError {
+    pub(super) fn err(&self, field: &str, value: impl std::fmt::Display, accepted: &str) -> SceneError {
         SceneError::Invalid {
             file: self.file.to_path_buf(),
             field: field.to_string(),
@@ -33,7 +37,7 @@ impl Check<'_> {
         }
     }
 
-    fn point(&self, field: &str, v: [f64; 3]) -> Result<Point3<f64>, SceneError> {
+    pub(super) fn point(&self, field: &str, v: [f64; 3]) -> Result<Point3<f64>, SceneError> {
         if v.iter().all(|c| c.is_finite() && c.abs() <= MAX_COORD_MM) {
             Ok(Point3::new(v[0], v[1], v[2]))
         } else {
@@ -58,7 +62,7 @@ impl Check<'_> {
     }
 
     /// `lo < v <= hi` (open below) or `lo <= v <= hi` (closed).
-    fn range(
+    pub(super) fn range(
         &self,
         field: &str,
         v: f64,
@@ -142,26 +146,29 @@ pub fn look_at_frame(
     ))
 }
 
-fn fmt3(v: [f64; 3]) -> String {
+pub(super) fn fmt3(v: [f64; 3]) -> String {
     format!("[{}, {}, {}]", v[0], v[1], v[2])
 }
 
-fn fmt2(v: [f64; 2]) -> String {
+pub(super) fn fmt2(v: [f64; 2]) -> String {
     format!("[{}, {}]", v[0], v[1])
 }
 
 /// Validate a parsed scene; `file` names it in errors and anchors relative paths.
 pub fn validate(raw: &SceneFile, file: &Path) -> Result<Scene, SceneError> {
+    validate_with_job(raw, file, None)
+}
+
+/// [`validate`] with the job the scene names already loaded (`job`: a built-in scene whose
+/// job file is embedded too); `None`: loaded from the file the scene names.
+pub fn validate_with_job(
+    raw: &SceneFile,
+    file: &Path,
+    job: Option<Job>,
+) -> Result<Scene, SceneError> {
     let c = Check { file };
     let folder = file.parent().unwrap_or(Path::new(""));
 
-    if raw.path.trim().is_empty() {
-        return Err(c.err(
-            "path",
-            "\"\"",
-            "must name a CAD path file, e.g. \"paths/square30.toml\"",
-        ));
-    }
     let workpiece = workpiece(&c, &raw.workpiece, folder)?;
     let table = match &raw.table {
         None => None,
@@ -186,6 +193,17 @@ pub fn validate(raw: &SceneFile, file: &Path) -> Result<Scene, SceneError> {
             })
         }
     };
+    if raw.cameras.is_empty() {
+        return Err(c.err("camera", "[]", "at least one [[camera]] table is needed"));
+    }
+    let cameras = raw
+        .cameras
+        .iter()
+        .enumerate()
+        .map(|(i, cam)| camera(&c, i, cam))
+        .collect::<Result<Vec<_>, _>>()?;
+    let laser = laser(&c, &raw.laser)?;
+    let job = scene_job(&c, raw, folder, &cameras, &laser, job)?;
     let robot = RobotSpec {
         world_from_base: c.pose("robot.world_from_base", &raw.robot.world_from_base)?,
         error_seed: raw.robot.error_seed,
@@ -208,7 +226,7 @@ pub fn validate(raw: &SceneFile, file: &Path) -> Result<Scene, SceneError> {
         home_joints_rad: match raw.robot.home_joints_deg {
             None => None,
             Some(deg) => {
-                let limits = crate::robot::JointLimits::arcmate_100ib();
+                let limits = &job.arm.limits;
                 let mut rad = [0.0; 6];
                 for (j, value) in deg.iter().enumerate() {
                     rad[j] = c
@@ -225,52 +243,143 @@ pub fn validate(raw: &SceneFile, file: &Path) -> Result<Scene, SceneError> {
             }
         },
     };
-    if raw.cameras.is_empty() {
-        return Err(c.err("camera", "[]", "at least one [[camera]] table is needed"));
-    }
-    let cameras = raw
-        .cameras
-        .iter()
-        .enumerate()
-        .map(|(i, cam)| camera(&c, i, cam))
-        .collect::<Result<Vec<_>, _>>()?;
-    let laser = laser(&c, &raw.laser)?;
-    let tool = tool(&c, raw)?;
-    let cam0 = &cameras[0];
-    let in_frame = |field: &str, p: [f64; 2]| -> Result<Point2<f64>, SceneError> {
-        let (w, h) = (cam0.width_px as f64, cam0.height_px as f64);
-        if p[0].is_finite()
-            && p[1].is_finite()
-            && (0.0..w).contains(&p[0])
-            && (0.0..h).contains(&p[1])
-        {
-            Ok(Point2::new(p[0], p[1]))
-        } else {
-            Err(c.err(
-                field,
-                fmt2(p),
-                &format!("must lie inside camera 0's frame: u in [0, {w}), v in [0, {h})"),
-            ))
-        }
+    Ok(Scene {
+        file: file.to_path_buf(),
+        seed: raw.seed,
+        job,
+        workpiece,
+        table,
+        robot,
+        cameras,
+        laser,
+    })
+}
+
+/// The scene's job: the file `job` names (and nothing of the job inline), or the inline keys
+/// with the lenses of the scene's cameras and the laser's output. A named job must describe
+/// the scene's cameras (count and frame sizes) and its laser output.
+fn scene_job(
+    c: &Check,
+    raw: &SceneFile,
+    folder: &Path,
+    cameras: &[CameraSpec],
+    laser: &LaserSpec,
+    preloaded: Option<Job>,
+) -> Result<Job, SceneError> {
+    let Some(job_file) = &raw.job else {
+        let missing = |key: &str, example: &str| {
+            c.err(
+                key,
+                "missing",
+                &format!("give {key} ({example}) or name a job file with job = \"jobs/x.toml\""),
+            )
+        };
+        let inline = JobFile {
+            arm: raw.arm.clone(),
+            path: raw
+                .path
+                .clone()
+                .ok_or_else(|| missing("path", "path = \"paths/square30.toml\""))?,
+            strategy: raw.strategy.clone(),
+            tool: raw
+                .tool
+                .clone()
+                .ok_or_else(|| missing("tool", "a [tool] table with its markers"))?,
+            start: raw
+                .start
+                .ok_or_else(|| missing("start", "a [start] table: pixel, direction_pixel"))?,
+            regions: raw.regions.clone(),
+            calibration: raw.calibration,
+            cameras: cameras
+                .iter()
+                .map(|cam| LensFile {
+                    width_px: cam.width_px,
+                    height_px: cam.height_px,
+                    focal_px: Some(cam.focal_px),
+                    fov_deg: None,
+                })
+                .collect(),
+            outputs: raw.outputs.unwrap_or(OutputsFile {
+                laser_dout: laser.dout,
+                process_dout: None,
+            }),
+            speeds: raw.speeds,
+        };
+        return validate_job(&inline, c.file);
     };
-    let start = StartSpec {
-        pixel: in_frame("start.pixel", raw.start.pixel)?,
-        direction_pixel: in_frame("start.direction_pixel", raw.start.direction_pixel)?,
-    };
-    if (start.direction_pixel - start.pixel).norm() < 1.0 {
+    let inline_keys = [
+        ("arm", raw.arm.is_some()),
+        ("path", raw.path.is_some()),
+        ("strategy", raw.strategy.is_some()),
+        ("tool", raw.tool.is_some()),
+        ("start", raw.start.is_some()),
+        ("region", !raw.regions.is_empty()),
+        ("calibration", raw.calibration.is_some()),
+        ("outputs", raw.outputs.is_some()),
+        ("speeds", raw.speeds.is_some()),
+    ];
+    if let Some((key, _)) = inline_keys.iter().find(|(_, given)| *given) {
         return Err(c.err(
-            "start.direction_pixel",
-            fmt2(raw.start.direction_pixel),
-            "must lie at least 1 px away from start.pixel",
+            key,
+            "given",
+            &format!(
+                "the scene names the job {job_file}: the job's keys belong there, not in the scene"
+            ),
         ));
     }
+    let job = match preloaded {
+        Some(job) => job,
+        None => Job::load(folder.join(job_file))?,
+    };
+    if job.cameras.len() != cameras.len() {
+        return Err(c.err(
+            "job",
+            job_file,
+            &format!(
+                "the job describes {} camera(s), the scene has {}: one [[camera]] each, in order",
+                job.cameras.len(),
+                cameras.len()
+            ),
+        ));
+    }
+    for (i, (lens, cam)) in job.cameras.iter().zip(cameras).enumerate() {
+        if (lens.width_px, lens.height_px) != (cam.width_px, cam.height_px) {
+            return Err(c.err(
+                &format!("camera[{i}].width_px"),
+                format!("{}x{}", cam.width_px, cam.height_px),
+                &format!(
+                    "the job {job_file} says camera {i} gives {}x{} frames",
+                    lens.width_px, lens.height_px
+                ),
+            ));
+        }
+    }
+    if job.laser_dout != laser.dout {
+        return Err(c.err(
+            "laser.dout",
+            laser.dout,
+            &format!(
+                "the job {job_file} switches the laser on DOUT {}: wire the twin's laser to it",
+                job.laser_dout
+            ),
+        ));
+    }
+    Ok(job)
+}
+
+/// The camera-space regions, each checked against the camera count.
+pub(super) fn regions(
+    c: &Check,
+    raw: &[RegionFile],
+    cameras: usize,
+) -> Result<Vec<RegionSpec>, SceneError> {
     let mut regions = Vec::new();
-    for (i, r) in raw.regions.iter().enumerate() {
-        if r.camera >= cameras.len() {
+    for (i, r) in raw.iter().enumerate() {
+        if r.camera >= cameras {
             return Err(c.err(
                 &format!("region[{i}].camera"),
                 r.camera,
-                &format!("must be a camera index below {}", cameras.len()),
+                &format!("must be a camera index below {}", cameras),
             ));
         }
         let field = format!("region[{i}].polygon_px");
@@ -306,46 +415,31 @@ pub fn validate(raw: &SceneFile, file: &Path) -> Result<Scene, SceneError> {
             polygon_px: poly,
         });
     }
-    let calibration = match &raw.calibration {
-        None => None,
-        Some(cal) => {
-            let centre_in_base = c.point("calibration.centre_in_base_mm", cal.centre_in_base_mm)?;
-            let s = cal.size_mm;
-            if !s.iter().all(|v| v.is_finite() && *v >= 0.0 && *v <= 2000.0) {
-                return Err(c.err(
-                    "calibration.size_mm",
-                    fmt3(s),
-                    "each size must be finite, at least 0 and at most 2000 mm",
-                ));
-            }
-            if !(6..=200).contains(&cal.poses) {
-                return Err(c.err(
-                    "calibration.poses",
-                    cal.poses,
-                    "must be 6 ..= 200 sample poses",
-                ));
-            }
-            Some(CalibrationSpec {
-                centre_in_base,
-                size_mm: Vector3::new(s[0], s[1], s[2]),
-                poses: cal.poses,
-            })
-        }
-    };
-    Ok(Scene {
-        file: file.to_path_buf(),
-        seed: raw.seed,
-        path: raw.path.clone(),
-        path_file: folder.join(&raw.path),
-        workpiece,
-        table,
-        robot,
-        cameras,
-        laser,
-        tool,
-        start,
-        regions,
-        calibration,
+    Ok(regions)
+}
+
+/// The view-calibration work region.
+pub(super) fn calibration(c: &Check, cal: &CalibrationFile) -> Result<CalibrationSpec, SceneError> {
+    let centre_in_base = c.point("calibration.centre_in_base_mm", cal.centre_in_base_mm)?;
+    let s = cal.size_mm;
+    if !s.iter().all(|v| v.is_finite() && *v >= 0.0 && *v <= 2000.0) {
+        return Err(c.err(
+            "calibration.size_mm",
+            fmt3(s),
+            "each size must be finite, at least 0 and at most 2000 mm",
+        ));
+    }
+    if !(6..=200).contains(&cal.poses) {
+        return Err(c.err(
+            "calibration.poses",
+            cal.poses,
+            "must be 6 ..= 200 sample poses",
+        ));
+    }
+    Ok(CalibrationSpec {
+        centre_in_base,
+        size_mm: Vector3::new(s[0], s[1], s[2]),
+        poses: cal.poses,
     })
 }
 
@@ -690,8 +784,7 @@ fn laser(c: &Check, l: &LaserFile) -> Result<LaserSpec, SceneError> {
     })
 }
 
-fn tool(c: &Check, raw: &SceneFile) -> Result<ToolSpec, SceneError> {
-    let t = &raw.tool;
+pub(super) fn tool(c: &Check, t: &ToolFile) -> Result<ToolSpec, SceneError> {
     let tcp = c.point("tool.tcp_in_flange_mm", t.tcp_in_flange_mm)?;
     if tcp.coords.norm() > 2000.0 {
         return Err(c.err(

@@ -40,8 +40,8 @@ pub fn scene_with_cameras(
             Ok(camera)
         })
         .collect::<Result<_, PerturbError>>()?;
-    let had_regions = !scene.regions.is_empty();
-    out.regions = if had_regions {
+    let had_regions = !scene.job.regions.is_empty();
+    out.job.regions = if had_regions {
         (0..placements.len())
             .map(|camera| crate::scene::RegionSpec {
                 camera,
@@ -53,7 +53,7 @@ pub fn scene_with_cameras(
     };
     intent.redo(&mut out)?;
     redraw_regions(&mut out)?;
-    out.regions.retain(|r| r.polygon_px.len() >= 3);
+    out.job.regions.retain(|r| r.polygon_px.len() >= 3);
     Ok(out)
 }
 

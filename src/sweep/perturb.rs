@@ -28,7 +28,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde_json::json;
 
-use crate::robot::{ArmGeometry, Joints};
+use crate::robot::Joints;
 use crate::scene::{Scene, operator};
 use crate::sim::render::PinholeCamera;
 use crate::sim::world::{BodyKind, World, WorldError};
@@ -485,8 +485,8 @@ impl Perturbation {
             redraw_regions(&mut out)?;
         }
         if let Some([start, direction]) = &self.clicks_px {
-            out.start.pixel += nalgebra::Vector2::new(start[0], start[1]);
-            out.start.direction_pixel += nalgebra::Vector2::new(direction[0], direction[1]);
+            out.job.start.pixel += nalgebra::Vector2::new(start[0], start[1]);
+            out.job.start.direction_pixel += nalgebra::Vector2::new(direction[0], direction[1]);
         }
         Ok(out)
     }
@@ -495,15 +495,17 @@ impl Perturbation {
 /// How far the true arm's tool point lies from the nominal one with the torch down in front of
 /// the robot (J5 at -90 degrees, all other joints 0), mm: one number for the arm draw.
 fn arm_tcp_error_mm(scene: &Scene, seed: u64, robot: &crate::scene::RobotSpec) -> f64 {
-    let tool = scene.tool.tool();
+    let tool = scene.job.tool.tool();
     let joints: Joints = [0.0, 0.0, 0.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.0];
-    let nominal = ArmGeometry::arcmate_100ib().base_from_tcp(&joints, &tool);
-    let true_arm = ArmGeometry::with_errors(
-        seed,
-        robot.link_error_mm,
-        robot.zero_offset_rad.to_degrees(),
-    )
-    .base_from_tcp(&joints, &tool);
+    let arm = &scene.job.arm.geometry;
+    let nominal = arm.base_from_tcp(&joints, &tool);
+    let true_arm = arm
+        .perturbed(
+            seed,
+            robot.link_error_mm,
+            robot.zero_offset_rad.to_degrees(),
+        )
+        .base_from_tcp(&joints, &tool);
     (true_arm.translation.vector - nominal.translation.vector).norm()
 }
 
@@ -526,7 +528,7 @@ pub use crate::scene::operator::REGION_MARGIN_PX;
 pub fn redraw_regions(scene: &mut Scene) -> Result<(), PerturbError> {
     let world = World::from_scene(scene)?;
     let spots = operator::workpiece_spots(&world);
-    for region in &mut scene.regions {
+    for region in &mut scene.job.regions {
         let camera = &scene.cameras[region.camera];
         if let Some(polygon_px) = operator::region_around_seen_spots(&world, camera, &spots) {
             region.polygon_px = polygon_px;
@@ -557,8 +559,8 @@ impl OperatorIntent {
                 _ => Err(off()),
             }
         };
-        let start_in_workpiece = on_part("pixel", &scene.start.pixel)?;
-        let direction_in_workpiece = on_part("direction_pixel", &scene.start.direction_pixel)?;
+        let start_in_workpiece = on_part("pixel", &scene.job.start.pixel)?;
+        let direction_in_workpiece = on_part("direction_pixel", &scene.job.start.direction_pixel)?;
         Ok(Self {
             start_in_workpiece,
             direction_in_workpiece,
@@ -586,8 +588,8 @@ impl OperatorIntent {
             &(world_from_workpiece * self.direction_in_workpiece),
             "direction point",
         )?;
-        scene.start.pixel = start;
-        scene.start.direction_pixel = direction;
+        scene.job.start.pixel = start;
+        scene.job.start.direction_pixel = direction;
         Ok(())
     }
 }
@@ -666,11 +668,11 @@ mod tests {
         let vary = VarySet::parse("placement,cameras").unwrap();
         let p = Perturbation::draw(5, &vary, 2, &PerturbationRanges::default());
         let moved = p.apply(&scene).unwrap();
-        assert_ne!(moved.start.pixel, scene.start.pixel);
+        assert_ne!(moved.job.start.pixel, scene.job.start.pixel);
         let hit = |scene: &Scene| {
             let world = World::from_scene(scene).unwrap();
             let camera = PinholeCamera::from(&scene.cameras[0]);
-            let (o, d) = camera.ray_through(&scene.start.pixel);
+            let (o, d) = camera.ray_through(&scene.job.start.pixel);
             let hit = world.cast_ray(&o, &d, 1e5).unwrap();
             scene.workpiece.world_from_workpiece.inverse() * hit.point_in_world
         };
@@ -683,7 +685,7 @@ mod tests {
         let pixel = PinholeCamera::from(&moved.cameras[1])
             .project(&grid_centre)
             .unwrap();
-        let region = &moved.regions[1].polygon_px;
+        let region = &moved.job.regions[1].polygon_px;
         let (min_u, max_u) = region
             .iter()
             .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.x), b.max(p.x)));

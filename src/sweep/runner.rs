@@ -341,7 +341,7 @@ pub fn run_sweep_measured(
         .iter()
         .map(|name| {
             let scene = Scene::load(name)?;
-            let cad = CadPath::load(&scene.path_file)?;
+            let cad = CadPath::load(&scene.job.path_file)?;
             Ok(LoadedScene {
                 name: name.clone(),
                 scene,

@@ -1,6 +1,7 @@
 //! The geometry of [`super::compose`], one step per function: the part probed at its frame's
 //! origin, put on the table, the path laid on it and clicked in camera 0, the regions, the
-//! calibration box and the reach check; and the tables every shipped scene shares.
+//! calibration box and the reach check; the table placed for the arm; and the tables every
+//! shipped scene shares.
 
 use std::path::{Component, Path, PathBuf};
 
@@ -9,19 +10,20 @@ use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector2,
 use super::{
     AuthorError, AuthorOptions, CALIBRATION_ABOVE_PART_MM, CALIBRATION_POSES, CALIBRATION_SIZE_MM,
     CameraPlacement, DIRECTION_AHEAD_MM, LASER_ABOVE_WORK_POINT_MM, MAX_WORK_POINT_TILT_DEG,
-    MIN_PITCH_DEG, PartSource, TABLE_SIZE_MM, TABLE_TOP_CENTRE_MM,
+    MIN_PITCH_DEG, PartSource, TABLE_BELOW_J2_MM, TABLE_SIZE_MM, TABLE_TOP_CENTRE_MM,
 };
 use crate::cad::CadPath;
 use crate::maneuver::settings::MIN_SPOTS;
 use crate::maneuver::{ManeuverSettings, calibration_poses};
 use crate::plan::Strategy;
-use crate::robot::{ArmGeometry, BASE_ABOVE_PLATE_MM, BUILTIN_ROBOTS, Joints, RobotModel, Tool};
+use crate::robot::{Joints, RobotModel, Tool};
 use crate::scene::operator;
 use crate::scene::schema::{
     CalibrationFile, CameraFile, LaserFile, MarkerFile, PoseFile, RegionFile, RobotFile, SceneFile,
     StartFile, TableFile, ToolFile, WorkpieceFile,
 };
 use crate::scene::{Scene, SceneError, validate};
+use crate::sim::arm::model::size_scale;
 use crate::sim::render::PinholeCamera;
 use crate::sim::world::{BodyKind, RayHit, Visibility, World};
 
@@ -107,47 +109,62 @@ pub fn relative_path(folder: &Path, target: &Path) -> String {
     }
 }
 
-/// The files a scene names: as written (relative to the scene's folder) and as the
-/// composition reads them (absolute, so that they resolve before the folder exists).
+/// The files a scene and its job name: as written (the job relative to the scene's folder,
+/// the part's mesh too; the CAD path and a URDF arm relative to the job's folder) and as the
+/// composition reads them (absolute, so that they resolve before the folders exist).
 pub(super) struct Files {
     pub scene_file: PathBuf,
+    pub job_file: PathBuf,
+    pub job_written: String,
     pub path_written: String,
     pub path_absolute: String,
     pub mesh_written: String,
     pub mesh_absolute: String,
+    /// The arm: a built-in name as it is, a URDF file relative to the job's folder ...
+    pub arm_written: String,
+    /// ... and absolute.
+    pub arm_absolute: String,
 }
 
 impl Files {
-    pub fn new(options: &AuthorOptions) -> Self {
+    pub fn new(options: &AuthorOptions, model: &RobotModel) -> Self {
+        let folder_of = |file: &Path| file.parent().map(Path::to_path_buf).unwrap_or_default();
         let scene_file = resolved(&options.scene_file);
-        let folder = scene_file
-            .parent()
-            .map(Path::to_path_buf)
-            .unwrap_or_default();
-        let both = |file: &Path| {
+        let job_file = resolved(&options.job_file);
+        let (scene_folder, job_folder) = (folder_of(&scene_file), folder_of(&job_file));
+        let both = |folder: &Path, file: &Path| {
             let absolute = resolved(file);
             (
-                relative_path(&folder, &absolute),
+                relative_path(folder, &absolute),
                 absolute.display().to_string(),
             )
         };
-        let (path_written, path_absolute) = both(&options.path_file);
+        let (path_written, path_absolute) = both(&job_folder, &options.path_file);
         let (mesh_written, mesh_absolute) = match &options.part {
-            PartSource::Mesh { file } => both(file),
+            PartSource::Mesh { file } => both(&scene_folder, file),
             _ => (String::new(), String::new()),
         };
+        let (arm_written, arm_absolute) = if RobotModel::builtin(&options.robot).is_ok() {
+            (model.name.clone(), model.name.clone())
+        } else {
+            both(&job_folder, Path::new(&options.robot))
+        };
         Self {
+            job_written: relative_path(&scene_folder, &job_file),
             scene_file,
+            job_file,
             path_written,
             path_absolute,
             mesh_written,
             mesh_absolute,
+            arm_written,
+            arm_absolute,
         }
     }
 }
 
 /// The tool and its four markers of every shipped scene.
-fn shipped_tool() -> ToolFile {
+pub(super) fn shipped_tool() -> ToolFile {
     let marker = |id: u32, position_in_flange_mm: [f64; 3], radius_mm: f64| MarkerFile {
         id,
         position_in_flange_mm,
@@ -207,18 +224,36 @@ pub(super) fn laser_file(work_point: &Point3<f64>, pitch_deg: f64) -> LaserFile 
     }
 }
 
-/// The shipped scenes' table.
-pub(super) fn table_file() -> TableFile {
+/// The shipped scenes' table, placed for `model` standing on the floor at the world origin:
+/// for the ArcMate 100iB its top's centre [`TABLE_TOP_CENTRE_MM`] (850 mm in front of J1's
+/// axis, [`TABLE_BELOW_J2_MM`] below J2's) and its size [`TABLE_SIZE_MM`]; for another arm the
+/// distance in front, the depth below J2 and the top's size times the arm's size
+/// ([`size_scale`]: its reach over the ArcMate's), to whole millimetres, so that the part lies
+/// as far inside the arm's reach as it does for the ArcMate. The LR Mate 200iD/7L (911 mm
+/// reach, base 330 mm above its plate): a 398 x 398 mm top centred 564 mm in front, at z 297.
+pub(super) fn table_file(model: &RobotModel) -> TableFile {
+    let scale = size_scale(&model.geometry);
+    let base_z_mm = model.base_above_plate_mm();
     TableFile {
-        top_center_mm: TABLE_TOP_CENTRE_MM,
-        size_mm: TABLE_SIZE_MM,
+        top_center_mm: [
+            (TABLE_TOP_CENTRE_MM[0] * scale).round(),
+            (TABLE_TOP_CENTRE_MM[1] * scale).round(),
+            (base_z_mm - TABLE_BELOW_J2_MM * scale).round(),
+        ],
+        size_mm: [
+            (TABLE_SIZE_MM[0] * scale).round(),
+            (TABLE_SIZE_MM[1] * scale).round(),
+            TABLE_SIZE_MM[2],
+        ],
         albedo: Some(0.35),
     }
 }
 
-/// A scene with the shipped robot errors, tool and seed around `workpiece`, the start pixels
-/// in the middle of camera 0 and no regions nor calibration box yet.
+/// A scene with its job inline: the arm, the shipped robot errors, tool and seed around
+/// `workpiece`, the start pixels in the middle of camera 0 and no regions nor calibration box
+/// yet.
 pub(super) fn draft(
+    arm: &str,
     path: &str,
     workpiece: WorkpieceFile,
     table: Option<TableFile>,
@@ -228,7 +263,10 @@ pub(super) fn draft(
 ) -> SceneFile {
     SceneFile {
         seed: 1,
-        path: path.to_string(),
+        job: None,
+        arm: Some(arm.to_string()),
+        path: Some(path.to_string()),
+        strategy: None,
         workpiece,
         table,
         robot: RobotFile {
@@ -243,54 +281,21 @@ pub(super) fn draft(
         },
         cameras,
         laser,
-        tool: shipped_tool(),
-        start: StartFile {
+        tool: Some(shipped_tool()),
+        start: Some(StartFile {
             pixel: [320.0, 240.0],
             direction_pixel: [340.0, 240.0],
-        },
+        }),
         regions: Vec::new(),
         calibration: None,
+        outputs: None,
+        speeds: None,
     }
 }
 
 /// Validate a composed file as if it were at `scene_file`.
 pub(super) fn validated(file: &SceneFile, scene_file: &Path) -> Result<Scene, SceneError> {
     validate::validate(file, scene_file)
-}
-
-/// The arm model, if the twin simulates its kinematics (the ArcMate 100iB / M-6iB table).
-pub(super) fn twin_arm(name: &str) -> Result<RobotModel, AuthorError> {
-    let model = RobotModel::load(name)?;
-    if simulated_by_the_twin(&model) {
-        return Ok(model);
-    }
-    let accepted: Vec<&str> = BUILTIN_ROBOTS
-        .into_iter()
-        .filter(|n| RobotModel::builtin(n).is_ok_and(|m| simulated_by_the_twin(&m)))
-        .collect();
-    Err(AuthorError::RobotNotSimulated {
-        name: name.to_string(),
-        accepted: accepted.join(", "),
-    })
-}
-
-/// Whether a model's nominal kinematics and mounting are the twin's arm (within a micrometre).
-fn simulated_by_the_twin(model: &RobotModel) -> bool {
-    let twin = ArmGeometry::arcmate_100ib();
-    let joints_match = model
-        .geometry
-        .joints
-        .iter()
-        .zip(&twin.joints)
-        .all(|(a, b)| {
-            (a.origin_mm - b.origin_mm).norm() < 1e-3
-                && (a.axis.into_inner() - b.axis.into_inner()).norm() < 1e-6
-        });
-    let flange = &model.geometry.link6_from_flange;
-    joints_match
-        && flange.translation.vector.norm() < 1e-3
-        && flange.rotation.angle_to(&twin.link6_from_flange.rotation) < 1e-6
-        && (model.base_above_plate_mm() - BASE_ABOVE_PLATE_MM).abs() < 1e-3
 }
 
 /// The path laid out in the plane around its centre (the centroid of its corners at the
@@ -418,7 +423,15 @@ pub(super) fn probe(options: &AuthorOptions, files: &Files) -> Result<Probe, Aut
         .workpiece(&files.mesh_absolute, [0.0; 3], options.part_yaw_deg);
     let far = camera_file([1000.0, 0.0, 1000.0], [0.0; 3], FIRST_CAMERA_SEED);
     let laser = laser_file(&Point3::origin(), MIN_PITCH_DEG);
-    let file = draft(&files.path_absolute, workpiece, None, 0.0, vec![far], laser);
+    let file = draft(
+        &files.arm_absolute,
+        &files.path_absolute,
+        workpiece,
+        None,
+        0.0,
+        vec![far],
+        laser,
+    );
     let scene = validated(&file, &files.scene_file).map_err(AuthorError::BadPart)?;
     let world = World::from_scene(&scene)?;
     let in_part = &world.workpiece.mesh_in_workpiece;
@@ -523,17 +536,18 @@ pub(super) struct OnTable {
     pub work_point: Point3<f64>,
 }
 
-/// The part resting on the table, its work point above the table's centre or as near as keeps
+/// The part resting on `table`, its work point above the table's centre or as near as keeps
 /// its footprint on the table; a part larger than the table is refused.
-pub(super) fn on_table(probe: &Probe) -> Result<OnTable, AuthorError> {
-    let centre = Vector2::new(TABLE_TOP_CENTRE_MM[0], TABLE_TOP_CENTRE_MM[1]);
+pub(super) fn on_table(probe: &Probe, table: &TableFile) -> Result<OnTable, AuthorError> {
+    let centre = Vector2::new(table.top_center_mm[0], table.top_center_mm[1]);
     let to_centre = centre - probe.work_point.xy().coords;
     let (low, high) = (
         probe.footprint_min_mm + to_centre,
         probe.footprint_max_mm + to_centre,
     );
     let size = high - low;
-    let table = Vector2::new(TABLE_SIZE_MM[0], TABLE_SIZE_MM[1]);
+    let table_top_z_mm = table.top_center_mm[2];
+    let table = Vector2::new(table.size_mm[0], table.size_mm[1]);
     if size.x > table.x || size.y > table.y {
         return Err(AuthorError::TooBig {
             footprint_x_mm: size.x,
@@ -553,7 +567,7 @@ pub(super) fn on_table(probe: &Probe) -> Result<OnTable, AuthorError> {
     }
     let shift = to_centre + table_shift_mm;
     let position_mm = round3(
-        Vector3::new(shift.x, shift.y, TABLE_TOP_CENTRE_MM[2] - probe.lowest_z_mm),
+        Vector3::new(shift.x, shift.y, table_top_z_mm - probe.lowest_z_mm),
         2,
     );
     Ok(OnTable {
@@ -768,7 +782,7 @@ pub(super) fn check_reach(
 ) -> Result<(), AuthorError> {
     let settings = ManeuverSettings::from_scene_with_cad(scene, cad.clone(), Strategy::Naive)
         .map_err(|e| AuthorError::Settings(Box::new(e)))?;
-    let tool = scene.tool.tool();
+    let tool = scene.job.tool.tool();
     for (k, base_from_tcp) in calibration_poses(&settings.calibration).iter().enumerate() {
         let t = base_from_tcp.translation.vector;
         let what = format!(
@@ -828,14 +842,22 @@ mod tests {
     }
 
     #[test]
-    fn the_m6ib_urdf_is_the_twins_arm_and_the_lr_mate_is_not() {
-        assert!(twin_arm("arcmate_100ib").is_ok());
-        assert!(twin_arm("m6ib").is_ok());
-        let error = twin_arm("lrmate200id7l").unwrap_err().to_string();
-        assert!(
-            error.contains("simulates only the ArcMate 100iB"),
-            "{error}"
+    fn the_table_is_the_shipped_one_for_the_arcmate_and_scaled_for_the_lr_mate() {
+        let arcmate = table_file(&RobotModel::arcmate_100ib());
+        assert_eq!(arcmate.top_center_mm, TABLE_TOP_CENTRE_MM);
+        assert_eq!(arcmate.size_mm, TABLE_SIZE_MM);
+        // The M-6iB URDF is the ArcMate's table to a micrometre: the same table.
+        let m6ib = table_file(&RobotModel::builtin("m6ib").unwrap());
+        assert_eq!(m6ib.top_center_mm, TABLE_TOP_CENTRE_MM);
+        // The LR Mate 200iD/7L: 911.46 / 1373.08 of the ArcMate's distances (the data sheets'
+        // reaches), its J2 330 mm above the floor (the URDF's base_link to base).
+        let scale = (50.0 + 440.0 + 420.0f64.hypot(35.0)) / (150.0 + 600.0 + 615.0f64.hypot(100.0));
+        let lrmate = table_file(&RobotModel::builtin("lrmate200id7l").unwrap());
+        assert_eq!(
+            lrmate.top_center_mm,
+            [(850.0 * scale).round(), 0.0, (330.0 - 50.0 * scale).round()]
         );
-        assert!(error.contains("accepted: arcmate_100ib, m6ib"), "{error}");
+        assert_eq!(lrmate.top_center_mm, [564.0, 0.0, 297.0]);
+        assert_eq!(lrmate.size_mm, [398.0, 398.0, 40.0]);
     }
 }

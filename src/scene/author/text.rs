@@ -1,10 +1,11 @@
-//! The composed scene as TOML in the shipped scenes' style: a comment above each table saying
-//! what it is and where its numbers came from.
+//! The composed scene and its job as TOML in the shipped scenes' style: a comment above each
+//! table saying what it is and where its numbers came from. The scene ([`scene_text`]) holds
+//! the twin's truth and names the job; the job ([`job_text`]) all the planner may read.
 
 use super::place::{LASER_GRID, round_to};
 use super::{
     AuthoredScene, CALIBRATION_ABOVE_PART_MM, DIRECTION_AHEAD_MM, LASER_ABOVE_WORK_POINT_MM,
-    TABLE_TOP_CENTRE_MM,
+    TABLE_BELOW_J2_MM,
 };
 use crate::scene::operator::REGION_MARGIN_PX;
 
@@ -22,7 +23,17 @@ fn string(text: &str) -> String {
     toml::Value::String(text.to_string()).to_string()
 }
 
-/// The scene as commented TOML, in the shipped scenes' style.
+/// How far in front of the robot the table's centre stands, mm (0 without a table).
+fn table_distance_mm(authored: &AuthoredScene) -> f64 {
+    authored
+        .file
+        .table
+        .as_ref()
+        .map_or(0.0, |t| t.top_center_mm[0].hypot(t.top_center_mm[1]))
+}
+
+/// The scene as commented TOML, in the shipped scenes' style: the twin's truth, and the job
+/// it names.
 pub fn scene_text(authored: &AuthoredScene) -> String {
     let f = &authored.file;
     let n = &authored.notes;
@@ -34,22 +45,34 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
     };
 
     line(&format!(
-        "# {} on the table 850 mm in front of the robot, seen by {} camera(s) (layout {}), the 7x7 laser",
+        "# {} on the table {} mm in front of the robot, seen by {} camera(s) (layout {}), the 7x7 laser",
         capitalised(&n.part),
+        num(table_distance_mm(authored)),
         n.placements.len(),
         n.layout
     ));
+    let path_name = std::path::Path::new(&n.path).file_name().map_or_else(
+        || n.path.clone(),
+        |name| name.to_string_lossy().into_owned(),
+    );
     line(&format!(
-        "# head {LASER_ABOVE_WORK_POINT_MM} mm above the work point, and the path {} ({} segments, {:.1} mm) centred on it.",
-        n.path, n.segments, n.path_length_mm
+        "# head {LASER_ABOVE_WORK_POINT_MM} mm above the work point, and the job's path {path_name} ({} segments, {:.1} mm) centred on it.",
+        n.segments, n.path_length_mm
     ));
     line(&format!(
-        "# Written by `geoloop new-scene` for the {} arm: the twin played the operator who clicks the",
+        "# Written by `geoloop new-scene` for the {} arm: the twin's truth (part, table, true arm, cameras,",
         n.robot
     ));
-    line("# start and draws the regions; edit any number, the comments say where each came from.");
+    line(
+        "# laser); what the planner may read is in the job. Edit any number, the comments say where each came from.",
+    );
     line(&format!("seed = {}", f.seed));
-    line(&format!("path = {}", string(&f.path)));
+    if let Some(job) = &f.job {
+        line(&format!(
+            "job = {}   # the arm, the path, the tool, the clicks, the regions, the calibration box",
+            string(job)
+        ));
+    }
     line("");
 
     let wp = &f.workpiece;
@@ -107,11 +130,12 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
         ));
     }
     let origin_word = &n.part_origin;
+    let table_top_z_mm = f.table.as_ref().map_or(0.0, |t| t.top_center_mm[2]);
     line(&format!(
         "position_mm = {}   # {origin_word}; the part's lowest point, {:.2} mm below it, rests on the table top (z {})",
         arr(&wp.position_mm.unwrap_or_default()),
         n.lowest_below_origin_mm + 0.0,
-        num(TABLE_TOP_CENTRE_MM[2])
+        num(table_top_z_mm)
     ));
     line(&format!(
         "rpy_deg = {}",
@@ -123,9 +147,17 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
     line("");
 
     if let Some(t) = &f.table {
-        line(
-            "# The table of every shipped scene: 600 x 600 mm, top at z 400, centred 850 mm in front of the robot.",
-        );
+        line(&format!(
+            "# The table of every shipped scene placed for the {} arm: {} x {} mm, top at z {}, centred {} mm in front of",
+            n.robot,
+            num(t.size_mm[0]),
+            num(t.size_mm[1]),
+            num(t.top_center_mm[2]),
+            num(table_distance_mm(authored))
+        ));
+        line(&format!(
+            "# the robot (for the ArcMate 100iB 600 x 600 mm, 850 mm in front, {TABLE_BELOW_J2_MM} mm below J2; other arms in proportion to their reach)."
+        ));
         line("[table]");
         line(&format!("top_center_mm = {}", arr(&t.top_center_mm)));
         line(&format!("size_mm = {}", arr(&t.size_mm)));
@@ -137,11 +169,13 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
 
     let r = &f.robot;
     line(&format!(
-        "# The arm ({}): its base frame {} mm above the floor at the world origin; the twin's true arm",
+        "# The arm the job names ({}): its base frame {} mm above the floor at the world origin (its base",
         n.robot,
         num(r.world_from_base.position_mm[2])
     ));
-    line("# differs from the nominal one by these seeded errors (as in every shipped scene).");
+    line(
+        "# plate on the floor); the twin's true arm differs from the nominal one by these seeded errors (as in every shipped scene).",
+    );
     line("[robot]");
     line(&format!(
         "world_from_base = {{ position_mm = {}, rpy_deg = {} }}",
@@ -196,7 +230,43 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
     line(&format!("dout = {}", l.dout));
     line("");
 
-    let t = &f.tool;
+    out
+}
+
+/// The job as commented TOML: all the planner may read (DESIGN section 9), paths relative to
+/// the job's folder.
+pub fn job_text(authored: &AuthoredScene) -> String {
+    let j = &authored.job;
+    let n = &authored.notes;
+    let mut out = String::new();
+    let mut line = |text: &str| {
+        out.push_str(text);
+        out.push('\n');
+    };
+
+    line(&format!(
+        "# The job for {}: what the cell's user knows and the planner may read. Written by",
+        n.part
+    ));
+    line(
+        "# `geoloop new-scene` with its scene (the twin's truth); the clicks and regions are the twin's, playing",
+    );
+    line("# the operator. Paths are relative to this file.");
+    if let Some(arm) = &j.arm {
+        line(&format!(
+            "arm = {}   # a built-in name (arcmate_100ib, m6ib, lrmate200id7l, m10ia, m20ia) or a URDF file",
+            string(arm)
+        ));
+    }
+    line(&format!(
+        "path = {}   # {} segments, {:.1} mm",
+        string(&j.path),
+        n.segments,
+        n.path_length_mm
+    ));
+    line("");
+
+    let t = &j.tool;
     line("# The torch and its four markers, the same in every shipped scene (flange frame, mm).");
     line("[tool]");
     line(&format!("tcp_in_flange_mm = {}", arr(&t.tcp_in_flange_mm)));
@@ -238,11 +308,12 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
         "# reference direction, at world ({:.2}, {:.2}, {:.2}) mm.",
         d.x, d.y, d.z
     ));
+    let start = j.start;
     line("[start]");
-    line(&format!("pixel = {}", arr(&f.start.pixel)));
+    line(&format!("pixel = {}", arr(&start.pixel)));
     line(&format!(
         "direction_pixel = {}",
-        arr(&f.start.direction_pixel)
+        arr(&start.direction_pixel)
     ));
     line("");
 
@@ -251,7 +322,7 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
         n.spots_on_part,
         LASER_GRID * LASER_GRID
     ));
-    for (region, seen) in f.regions.iter().zip(&n.spots_seen) {
+    for (region, seen) in j.regions.iter().zip(&n.spots_seen) {
         line("[[region]]");
         line(&format!("camera = {}   # sees {seen} spots", region.camera));
         let corners: Vec<String> = region.polygon_px.iter().map(|p| arr(p)).collect();
@@ -259,7 +330,7 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
         line("");
     }
 
-    if let Some(cal) = &f.calibration {
+    if let Some(cal) = &j.calibration {
         line(&format!(
             "# View calibration (camera-space manipulation): the tool point visits {} poses in this box",
             cal.poses
@@ -278,6 +349,30 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
         ));
         line(&format!("size_mm = {}", arr(&cal.size_mm)));
         line(&format!("poses = {}", cal.poses));
+    }
+    line("");
+
+    for (i, lens) in j.cameras.iter().enumerate() {
+        line(&format!(
+            "# Camera {i} as the user knows it: the frame size and the lens's field of view (data sheet)."
+        ));
+        line("[[camera]]");
+        line(&format!("width_px = {}", lens.width_px));
+        line(&format!("height_px = {}", lens.height_px));
+        if let Some(fov) = lens.fov_deg {
+            line(&format!("fov_deg = {}", num(fov)));
+        }
+        if let Some(focal) = lens.focal_px {
+            line(&format!("focal_px = {}", num(focal)));
+        }
+        line("");
+    }
+
+    line("# The controller's digital outputs: the laser head's (the torch on the next one).");
+    line("[outputs]");
+    line(&format!("laser_dout = {}", j.outputs.laser_dout));
+    if let Some(process) = j.outputs.process_dout {
+        line(&format!("process_dout = {process}"));
     }
     out
 }

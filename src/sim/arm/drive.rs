@@ -4,7 +4,8 @@
 //! while the controller's thread drives it. Also the one conversion from the arm's true
 //! geometry as `robot` describes it ([`ArmGeometry`], seeded errors included) to the
 //! multibody's [`ArmModel`], so that the rapier arm and the controller's Cartesian readout use
-//! the same true geometry.
+//! the same true geometry: [`ArmModel::from_geometry`] with the ArcMate's limits and inertias,
+//! [`ArmModel::for_arm`] with those of the arm a job names.
 //!
 //! Mapping of the controller's calls onto the arm's setpoint generator:
 //! - `command(target, speeds)`: one synchronized rest-to-rest move whose speed fraction is the
@@ -17,8 +18,9 @@
 
 use std::sync::{Arc, Mutex, MutexGuard};
 
+use super::model::{FULL_SPEED_RAMP_S, mass_scale, size_scale};
 use super::{ArmModel, SimArm, Timing};
-use crate::robot::{ArmGeometry, Joints};
+use crate::robot::{ArmGeometry, Joints, RobotModel};
 use crate::sim::controller::{ArmDrive, TICK_S};
 
 /// How close to its target (rad, every joint) the rapier arm must be, and how still, to count
@@ -40,6 +42,31 @@ impl ArmModel {
         }
         model.flange_offset_mm = geometry.link6_from_flange.translation.vector;
         model.flange_rotation = geometry.link6_from_flange.rotation;
+        model
+    }
+
+    /// The multibody model of the arm a job names, as the twin's true arm: the joint table of
+    /// `true_geometry` (the nominal one of `arm` with the scene's seeded errors), the joint
+    /// limits and rated speeds of `arm`, accelerations that reach full speed in
+    /// [`FULL_SPEED_RAMP_S`] (the ArcMate's rule), the base `arm.base_above_plate_mm()` above
+    /// its plate, and the ArcMate's link inertias scaled to the arm's size: centres of mass by
+    /// [`size_scale`], masses by [`mass_scale`], moments by the mass scale times the size scale
+    /// squared. For the ArcMate 100iB both scales are exactly 1, so its figures are unchanged.
+    pub fn for_arm(arm: &RobotModel, true_geometry: &ArmGeometry) -> ArmModel {
+        let mut model = ArmModel::from_geometry(true_geometry);
+        let limits = &arm.limits;
+        model.joint_min_rad = limits.min_rad;
+        model.joint_max_rad = limits.max_rad;
+        model.speed_limits_rad_s = limits.speed_rad_s;
+        model.accel_limits_rad_s2 = limits.speed_rad_s.map(|v| v / FULL_SPEED_RAMP_S);
+        model.base_above_plate_mm = arm.base_above_plate_mm();
+        let length = size_scale(&arm.geometry);
+        let mass = mass_scale(&arm.geometry);
+        for link in &mut model.links {
+            link.mass_kg *= mass;
+            link.com_mm *= length;
+            link.principal_inertia_kg_mm2 *= mass * length * length;
+        }
         model
     }
 }

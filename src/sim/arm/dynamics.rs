@@ -5,13 +5,15 @@
 //!
 //! World and frames: `world` is Z up in mm, gravity -9810 mm/s^2 along -Z (set explicitly:
 //! rapier's default is -Y in metres). The multibody root is the base plate, a fixed body at
-//! `world_from_base * (0, 0, -450 mm)`; `base` (the Fanuc world frame) is 450 mm above it, on
+//! `world_from_base * (0, 0, -h)`; `base` (the Fanuc world frame) is h above it
+//! ([`ArmModel::base_above_plate_mm`]: 450 mm on the ArcMate, 330 on the LR Mate 200iD/7L), on
 //! the J1 axis at J2's height. Each link body's frame is its joint frame (unrotated at zero
 //! joints, as the ROS-Industrial table); each revolute joint's free axis (rapier `AngX`) is
 //! mapped onto the joint axis. Masses in kg, inertias in kg mm^2, no colliders.
 //!
 //! Servo (PD with feed-forward per joint): each joint's rapier motor (acceleration based,
-//! solved implicitly) gets, for the step from t to t + h, the position target q_cmd(t) and a
+//! solved implicitly: the gains set the joint's acceleration whatever its inertia, so one set
+//! of gains serves a heavy arm and a light one alike) gets, for the step from t to t + h, the position target q_cmd(t) and a
 //! velocity target: the feed-forward v = (q_cmd(t + h) - q_cmd(t)) / h plus an acceleration
 //! feed-forward c (v - v_prev), where c = 1 / (h^2 k + h d) is the motor's compliance (a soft
 //! motor achieves 1 / (1 + c) of a velocity change per step). Stiffness k = w^2, damping
@@ -252,7 +254,7 @@ impl SimArm {
         // without substeps, and with substeps rapier's motors lag by 0.4 v h at speed v.
         world.integration_parameters.num_solver_iterations = 1;
 
-        let base_from_plate = Isometry3::translation(0.0, 0.0, -BASE_ABOVE_PLATE_MM);
+        let base_from_plate = Isometry3::translation(0.0, 0.0, -model.base_above_plate_mm);
         let plate = world.insert_body(
             RigidBodyBuilder::fixed()
                 .pose(pose_from_isometry(&(world_from_base * base_from_plate))),

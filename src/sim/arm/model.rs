@@ -1,13 +1,17 @@
 //! The twin's arm as plain data: joint origins and axes (the ROS-Industrial table of the
-//! ArcMate 100iB / M-6iB), joint zero offsets, joint limits and link inertias, plus the
-//! forward kinematics that composes the joint transforms with nalgebra. This forward
-//! kinematics is the independent reference the rapier multibody is checked against; it is
-//! not the planner's kinematics (that lives in `robot`, which never sees the twin).
+//! ArcMate 100iB / M-6iB, or of any arm a job names), joint zero offsets, joint limits and link
+//! inertias, plus the forward kinematics that composes the joint transforms with nalgebra. This
+//! forward kinematics is the independent reference the rapier multibody is checked against; it
+//! is not the planner's kinematics (that lives in `robot`, which never sees the twin).
+//!
+//! Other arms than the ArcMate (`ArmModel::for_arm`, in `drive.rs`): the joint table, limits and rated
+//! speeds come from the job's [`RobotModel`]; the link masses, centres of mass and inertias are
+//! the ArcMate's scaled by the arm's size ([`size_scale`], [`mass_scale`]).
 //!
 //! Conventions (all joint frames unrotated at zero, as in the ROS-Industrial table):
 //! - `joint_origins_mm[0]` is J1's origin in `base` (the Fanuc world frame, on the J1 axis at
-//!   J2's height, 450 mm above the base plate: so it is zero); `joint_origins_mm[i]` is joint
-//!   i's origin in joint frame i-1.
+//!   J2's height, [`ArmModel::base_above_plate_mm`] above the base plate: 450 mm on the
+//!   ArcMate, so it is zero); `joint_origins_mm[i]` is joint i's origin in joint frame i-1.
 //! - joint i rotates its frame about `joint_axes[i]` by `q_i + joint_zero_offsets_rad[i]`, where
 //!   `q_i` is the joint reading (ROS-Industrial convention: J3 independent of J2; the Fanuc
 //!   J2/J3 coupling belongs to the wire).
@@ -20,6 +24,7 @@
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use super::ArmError;
+use crate::robot::ArmGeometry;
 
 /// Height of `base` (the Fanuc world frame) above the base plate, mm.
 pub const BASE_ABOVE_PLATE_MM: f64 = 450.0;
@@ -28,6 +33,22 @@ pub const BASE_ABOVE_PLATE_MM: f64 = 450.0;
 /// Our choice (no datasheet value): it makes a stop from full speed take 70 ms, leaving the
 /// servo 30 ms to settle within the 100 ms a stop may take.
 pub const FULL_SPEED_RAMP_S: f64 = 0.07;
+
+/// The arm's size against the ArcMate 100iB's: the reach of its nominal joint table
+/// ([`ArmGeometry::reach_mm`]: 911 mm for the LR Mate 200iD/7L, as its data sheet gives) over
+/// the ArcMate's (1373 mm, the M-6iB's data sheet). Exactly 1 for the ArcMate's own table.
+pub fn size_scale(nominal: &ArmGeometry) -> f64 {
+    nominal.reach_mm() / ArmGeometry::arcmate_100ib().reach_mm()
+}
+
+/// How much heavier than the ArcMate 100iB an arm of this size is: [`size_scale`] to the fourth
+/// power. The data sheets: the LR Mate 200iD/7L weighs about 27 kg at 911 mm reach, the M-6iB
+/// 135 kg at 1373 mm: 27 / 135 = 0.200, (911 / 1373)^4 = 0.194 (the cube, geometric
+/// similarity, would give 0.292: small arms are built lighter than scaled-down large ones).
+/// Exactly 1 for the ArcMate's own table.
+pub fn mass_scale(nominal: &ArmGeometry) -> f64 {
+    size_scale(nominal).powi(4)
+}
 
 /// Mass properties of one link, in its joint frame (the frame of the joint that moves it).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -63,6 +84,8 @@ pub struct ArmModel {
     pub accel_limits_rad_s2: [f64; 6],
     /// Link inertias, J1's link (turret) first.
     pub links: [LinkInertia; 6],
+    /// Height of `base` above the base plate (the multibody's fixed root), mm.
+    pub base_above_plate_mm: f64,
 }
 
 fn link(mass_kg: f64, com_mm: [f64; 3], inertia_kg_mm2: [f64; 3]) -> LinkInertia {
@@ -110,6 +133,7 @@ impl ArmModel {
                 link(3.0, [50.0, 0.0, 0.0], [4.0e3, 6.0e3, 6.0e3]),
                 link(3.0, [80.0, 0.0, 0.0], [4.0e3, 1.2e4, 1.2e4]),
             ],
+            base_above_plate_mm: BASE_ABOVE_PLATE_MM,
         }
     }
 
@@ -186,6 +210,13 @@ impl ArmModel {
                     ));
                 }
             }
+        }
+        if !self.base_above_plate_mm.is_finite() {
+            return Err(bad(
+                "base_above_plate_mm".to_string(),
+                self.base_above_plate_mm,
+                "a finite value",
+            ));
         }
         for (k, c) in self.flange_offset_mm.iter().enumerate() {
             if !c.is_finite() {

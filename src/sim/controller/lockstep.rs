@@ -185,6 +185,18 @@ impl LockstepTransport {
     fn down(&self) -> bool {
         self.shared.down.load(Ordering::SeqCst)
     }
+
+    /// The next reply already queued, without ticking the core (time does not advance): what
+    /// a bridge to a socket writes out before it decides whether the client is waiting.
+    pub fn ready_line(&mut self) -> Option<String> {
+        self.replies.pop_front()
+    }
+
+    /// Whether the session is still open (not ended by FRC_Disconnect, nor the controller
+    /// shut down).
+    pub fn is_open(&self) -> bool {
+        !self.closed && !self.down()
+    }
 }
 
 impl RmiTransport for LockstepTransport {

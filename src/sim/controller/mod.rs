@@ -19,4 +19,4 @@ pub use self::core::{
 };
 pub use drive::{ArmDrive, KinematicArm, TICK_S};
 pub use lockstep::{LockstepController, LockstepError, LockstepTransport, SETTLE_LIMIT_S};
-pub use server::{DEFAULT_STARTUP_PORT, RmiServer, ServerConfig, ServerError};
+pub use server::{DEFAULT_STARTUP_PORT, RmiServer, ServerConfig, ServerError, startup_reply};

@@ -313,42 +313,46 @@ fn answer_startup(shared: &Shared, mut stream: TcpStream, session_port: u16) {
     };
     let mut reader = LineReader::new(read_half);
     let reply = match reader.read_line() {
-        Ok(Some(line)) => match parse_request(&line) {
-            Ok(Request::Communication(Communication::Connect)) => {
-                if shared.session_active.load(Ordering::SeqCst) {
-                    startup_refusal(
-                        shared,
-                        error_id::BUSY,
-                        "another client holds the session; try again later".into(),
-                        &line,
-                    )
-                } else {
-                    reply_object(
-                        "Communication",
-                        "FRC_Connect",
-                        0,
-                        json!({"PortNumber": session_port, "MajorVersion": 1, "MinorVersion": 0}),
-                    )
-                }
-            }
-            Ok(_) => startup_refusal(
-                shared,
-                error_id::UNKNOWN_PACKET,
-                "the startup port only answers FRC_Connect".into(),
-                &line,
-            ),
-            Err(error) => startup_refusal(shared, error.error_id(), error.to_string(), &line),
-        },
+        Ok(Some(line)) => {
+            let busy = shared.session_active.load(Ordering::SeqCst);
+            startup_reply(&mut lock(&shared.core), &line, busy, session_port)
+        }
         Ok(None) => return,
         Err(error) => lock(&shared.core).framing_refusal(&error),
     };
     let _ = write_packet(&mut stream, &reply);
 }
 
-fn startup_refusal(shared: &Shared, code: u32, text: String, line: &str) -> ReplyObject {
-    let mut core = lock(&shared.core);
-    let (reply, _) = core.refuse_line("Communication", "FRC_Connect", code, text, line);
-    reply
+/// The startup port's answer to one line: FRC_Connect is answered with the session port, or
+/// refused with BUSY while `session_busy`; any other packet is refused (the core logs every
+/// refusal). Shared by this server and `geoloop serve`'s twin cell.
+pub fn startup_reply(
+    core: &mut ControllerCore,
+    line: &str,
+    session_busy: bool,
+    session_port: u16,
+) -> ReplyObject {
+    let mut refuse = |code: u32, text: String| {
+        core.refuse_line("Communication", "FRC_Connect", code, text, line)
+            .0
+    };
+    match parse_request(line) {
+        Ok(Request::Communication(Communication::Connect)) if session_busy => refuse(
+            error_id::BUSY,
+            "another client holds the session; try again later".into(),
+        ),
+        Ok(Request::Communication(Communication::Connect)) => reply_object(
+            "Communication",
+            "FRC_Connect",
+            0,
+            json!({"PortNumber": session_port, "MajorVersion": 1, "MinorVersion": 0}),
+        ),
+        Ok(_) => refuse(
+            error_id::UNKNOWN_PACKET,
+            "the startup port only answers FRC_Connect".into(),
+        ),
+        Err(error) => refuse(error.error_id(), error.to_string()),
+    }
 }
 
 fn session_loop(shared: &Shared, listener: &TcpListener, session_port: u16) {

@@ -534,7 +534,7 @@ pub fn evaluate_on_twin(
         .map(|mesh| MeshWalker::new(mesh, base_from_workpiece));
     let start_ray_in_world = scene.cameras.first().map(|spec| {
         let camera = PinholeCamera::from(spec);
-        camera.ray_through(&Point2::new(scene.start.pixel.x, scene.start.pixel.y))
+        camera.ray_through(&Point2::new(scene.job.start.pixel.x, scene.job.start.pixel.y))
     });
     evaluate(
         &EvaluationInputs {
@@ -554,10 +554,10 @@ pub fn evaluate_on_twin(
     )
 }
 
-/// The true arm of the scene's twin (the nominal arm with the scene's seeded errors, each
+/// The true arm of the scene's twin (the job's nominal arm with the scene's seeded errors, each
 /// scaled by `error_scale`: 2 doubles them).
 pub fn true_arm(scene: &Scene, error_scale: f64) -> ArmGeometry {
-    ArmGeometry::with_errors(
+    scene.job.arm.geometry.perturbed(
         scene.robot.error_seed,
         scene.robot.link_error_mm * error_scale,
         scene.robot.zero_offset_rad.to_degrees() * error_scale,

@@ -9,6 +9,8 @@
 //!   paths walked on a mesh as the `naive` strategy walks them on a surface model;
 //! - [`mesh_walker`]: that tracer as a `geodesic::SurfaceWalker`, so `naive`, `paper` and
 //!   `balanced` run on the true mesh (the ideal path on mesh workpieces);
+//! - [`tracker`]: a run judged as an external laser tracker would, from the arm's true motion
+//!   and the torch alone (the trace, its sides found geometrically), for `geoloop serve`;
 //! - [`parts`]: generated mesh workpieces (ridged panel, pipe elbow) shipped in
 //!   `scenes/meshes/`.
 
@@ -17,3 +19,4 @@ pub mod exact_surface;
 pub mod mesh_geodesic;
 pub mod mesh_walker;
 pub mod parts;
+pub mod tracker;

@@ -265,7 +265,7 @@ impl World {
             bodies,
             cameras: scene.cameras.iter().map(PinholeCamera::from).collect(),
             laser: scene.laser.clone(),
-            tool: scene.tool.clone(),
+            tool: scene.job.tool.clone(),
         })
     }
 

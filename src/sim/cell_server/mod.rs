@@ -1,0 +1,269 @@
+//! The whole twin cell in a process of its own (`geoloop serve SCENE`, DESIGN section 9): one
+//! [`SimCell`] (world, wgpu renderer, rapier arm, its lock-step controller) reachable only
+//! through the protocols a real cell offers, so that a planner in another process
+//! (`FanucCell` with `HttpCameraSource`s) gets the figures the in-process run gets.
+//!
+//! | file | what |
+//! |---|---|
+//! | `rmi_bridge.rs` | the RMI startup and session ports, bridged to the controller's lock-step session |
+//! | `cameras.rs` | `GET` / `HEAD /camera/<i>.png` with `tiny_http` |
+//! | `crate::sim::truth::tracker` | the report: the run judged from the arm's true motion and the torch alone |
+//!
+//! Everything runs on the caller's thread, in one loop ([`CellServer::serve`]): accept and
+//! answer the RMI ports, hand the session's lines to the controller and write every reply
+//! that is ready, answer the camera requests waiting, and only then, when the client waits,
+//! advance time.
+//!
+//! Time: as in-process, simulated time advances only while the client waits for a motion
+//! reply. The controller is ticked (250 Hz, the rapier arm stepped with it) only when
+//! instructions are in flight and the client has sent nothing for [`DEFAULT_QUIET`] of wall
+//! time (a streaming client sends its next instruction within microseconds of a reply, so it
+//! keeps its 8 in flight as it does in-process), and then only until an instruction
+//! completes. While the client captures frames, plans or sleeps, the arm is frozen where it
+//! is; the wall clock never enters the simulation, so a run gives the figures of the same run
+//! in-process whatever the machines' load.
+//!
+//! A dropped client connection stops the arm and brings it to rest, as the lock-step
+//! transport's drop does. When a session ends (FRC_Disconnect or dropped), the report (if
+//! asked for) is written: [`crate::sim::truth::tracker`] on the torch-on samples of the
+//! session.
+
+mod cameras;
+mod rmi_bridge;
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use crate::cell::SimCell;
+use crate::plan::Strategy;
+use crate::sim::controller::DEFAULT_STARTUP_PORT;
+use crate::sim::truth::tracker::{TorchTracker, judge, report_json, write_json_atomically};
+
+pub use cameras::{camera_of_path, camera_path};
+pub use rmi_bridge::SessionEnd;
+
+/// How long the client must have sent nothing, with instructions in flight, before time
+/// advances (wall time).
+pub const DEFAULT_QUIET: Duration = Duration::from_millis(30);
+
+/// Simulated time one advance may run without an instruction completing, before the loop
+/// looks at its sockets again.
+const ADVANCE_CHUNK: Duration = Duration::from_millis(250);
+
+/// How often [`CellServer::serve`] hands its caller a [`ServerEvent::Poll`] (wall time).
+const POLL_EVENT_EVERY: Duration = Duration::from_millis(10);
+
+/// Settings of the server beyond the cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellServerConfig {
+    /// RMI startup port on 127.0.0.1; the session port is the next one. 0: free ports.
+    pub rmi_port: u16,
+    /// The cameras' HTTP port on 127.0.0.1 (0: a free one).
+    pub http_port: u16,
+    /// Where to write the report when a session ends (`None`: no report).
+    pub report: Option<PathBuf>,
+    /// The strategy the report's ideal path is mapped with.
+    pub strategy: Strategy,
+    /// See [`DEFAULT_QUIET`].
+    pub quiet: Duration,
+}
+
+impl Default for CellServerConfig {
+    fn default() -> Self {
+        Self {
+            rmi_port: DEFAULT_STARTUP_PORT,
+            http_port: 8080,
+            report: None,
+            strategy: Strategy::Paper,
+            quiet: DEFAULT_QUIET,
+        }
+    }
+}
+
+/// Why the server could not start.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CellServerError {
+    /// A port is taken (or not allowed): choose another (`--port`, `--http-port`; 0 picks a
+    /// free one) or stop the other server.
+    #[error("cannot listen for {what} on {addr}: {message}")]
+    Bind {
+        what: &'static str,
+        addr: SocketAddr,
+        message: String,
+    },
+    /// The startup port is the last one, so there is no session port after it: choose a
+    /// lower one.
+    #[error("RMI startup port {port}: the session port {port} + 1 does not exist")]
+    NoSessionPort { port: u16 },
+}
+
+/// The report written at the end of a session.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReportOutcome {
+    pub file: PathBuf,
+    /// "ok: closure gap ..., trace error ..." or "failed: why".
+    pub summary: String,
+    /// Whether the file was written (the operating system's message if not).
+    pub written: Result<(), String>,
+}
+
+/// What the server tells its caller.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ServerEvent {
+    /// About every 10 ms of wall time: the caller may look at the cell (logs) or stop.
+    Poll,
+    /// A client opened the RMI session.
+    SessionOpened { peer: SocketAddr },
+    /// The session ended; the report, when one is written.
+    SessionEnded {
+        end: SessionEnd,
+        report: Option<ReportOutcome>,
+    },
+}
+
+/// A twin cell serving RMI and HTTP cameras on loopback.
+pub struct CellServer {
+    cell: SimCell,
+    config: CellServerConfig,
+    rmi: rmi_bridge::RmiBridge,
+    cameras: cameras::CameraServer,
+    tracker: TorchTracker,
+}
+
+impl std::fmt::Debug for CellServer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CellServer")
+            .field("cell", &self.cell)
+            .field("rmi", &self.rmi.startup_addr())
+            .field("http", &self.cameras.addr())
+            .finish_non_exhaustive()
+    }
+}
+
+impl CellServer {
+    /// Binds the ports (the cell must not be connected: its controller's session is the
+    /// server's to open).
+    pub fn bind(cell: SimCell, config: CellServerConfig) -> Result<Self, CellServerError> {
+        let rmi = rmi_bridge::RmiBridge::bind(config.rmi_port)?;
+        let cameras = cameras::CameraServer::bind(config.http_port)?;
+        let tracker = TorchTracker::new(cell.process_dout(), cell.truth().tool.flange_from_tcp);
+        Ok(Self {
+            cell,
+            config,
+            rmi,
+            cameras,
+            tracker,
+        })
+    }
+
+    /// The RMI startup port's address (where clients send FRC_Connect).
+    pub fn rmi_addr(&self) -> SocketAddr {
+        self.rmi.startup_addr()
+    }
+
+    /// The RMI session port's address.
+    pub fn session_addr(&self) -> SocketAddr {
+        self.rmi.session_addr()
+    }
+
+    /// One snapshot URL per camera, in order.
+    pub fn camera_urls(&self) -> Vec<String> {
+        let count = self.cell.scene().cameras.len();
+        (0..count)
+            .map(|i| format!("http://{}{}", self.cameras.addr(), camera_path(i)))
+            .collect()
+    }
+
+    /// The cell (its controller's logs, its ground truth).
+    pub fn cell(&self) -> &SimCell {
+        &self.cell
+    }
+
+    /// Serves until `on_event` returns false (it sees every event, and a
+    /// [`ServerEvent::Poll`] about every 10 ms).
+    pub fn serve(&mut self, mut on_event: impl FnMut(&SimCell, &ServerEvent) -> bool) {
+        let mut last_poll = Instant::now();
+        loop {
+            let (busy, events) = self.step();
+            for event in &events {
+                if !on_event(&self.cell, event) {
+                    return;
+                }
+            }
+            if last_poll.elapsed() >= POLL_EVENT_EVERY {
+                last_poll = Instant::now();
+                if !on_event(&self.cell, &ServerEvent::Poll) {
+                    return;
+                }
+            }
+            if !busy {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
+    }
+
+    /// One round of the loop: whether anything happened, and the events.
+    fn step(&mut self) -> (bool, Vec<ServerEvent>) {
+        let controller = self.cell.controller().clone();
+        let mut activity = self.rmi.poll(&controller);
+        if let Some(peer) = activity.opened {
+            // A fresh recording of the true motion for this session.
+            drop(self.cell.take_arm_samples());
+            self.tracker.clear();
+            activity.opened = Some(peer);
+        }
+        let answered = self.cameras.poll(&mut self.cell);
+        if answered == 0 && self.rmi.client_waits(&controller, self.config.quiet) {
+            activity.merge(self.rmi.advance(ADVANCE_CHUNK));
+            self.absorb();
+        }
+        let mut events = Vec::new();
+        if let Some(peer) = activity.opened {
+            events.push(ServerEvent::SessionOpened { peer });
+        }
+        if let Some(end) = activity.ended {
+            self.absorb();
+            let report = self.write_report();
+            events.push(ServerEvent::SessionEnded { end, report });
+        }
+        (activity.busy || answered > 0, events)
+    }
+
+    /// Takes the arm's samples since the last call into the tracker.
+    fn absorb(&mut self) {
+        let samples = self.cell.take_arm_samples();
+        if !samples.is_empty() {
+            self.tracker.absorb(&samples, &self.cell.output_writes());
+        }
+    }
+
+    fn write_report(&self) -> Option<ReportOutcome> {
+        let file = self.config.report.clone()?;
+        let scene = self.cell.scene();
+        let judged = judge(scene, self.config.strategy, &self.tracker);
+        let summary = match &judged {
+            Ok(e) => format!(
+                "ok: closure gap {:.4} mm, trace error {} over {} torch-on samples",
+                e.closure_gap_mm,
+                e.trace_error_mm
+                    .map_or("n/a".to_string(), |t| format!("{t:.4} mm")),
+                self.tracker.trace().len()
+            ),
+            Err(error) => format!("failed: {error}"),
+        };
+        let value = report_json(
+            scene,
+            self.config.strategy,
+            self.tracker.trace().len(),
+            &judged,
+        );
+        let written = write_json_atomically(&file, &value)
+            .map_err(|e| format!("cannot write {}: {e}", file.display()));
+        Some(ReportOutcome {
+            file,
+            summary,
+            written,
+        })
+    }
+}

@@ -1,0 +1,327 @@
+//! The twin cell's RMI ports: a startup port that answers FRC_Connect with the session port
+//! (the same answers as [`crate::sim::controller::RmiServer`]'s, through [`startup_reply`]),
+//! and a session port whose lines are handed to a [`LockstepTransport`] of the twin's
+//! controller, one client at a time. All sockets are non-blocking: the server's one loop
+//! polls them between camera requests.
+//!
+//! Time advances only in [`RmiBridge::advance`] (the transport's read, which ticks the
+//! controller until an instruction completes), which the loop calls only when
+//! [`RmiBridge::client_waits`]: instructions are in flight and the client has been quiet for
+//! the grace period, so every line it sends before it waits is in before a tick.
+
+use std::io::{ErrorKind, Write};
+use std::net::{Ipv4Addr, Shutdown, SocketAddr, TcpListener, TcpStream};
+use std::time::{Duration, Instant};
+
+use super::CellServerError;
+use crate::rmi::{FramingError, LineReader, RmiTransport, write_packet};
+use crate::sim::controller::{LockstepController, LockstepTransport, ReplyObject, startup_reply};
+
+/// How long a startup connection may take to send its FRC_Connect line.
+const STARTUP_LINE_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// Startup connections waiting for their line at most (more are closed at once).
+const MAX_PENDING_STARTUP: usize = 16;
+
+/// Longest a reply may wait for room in the client's socket before the client counts as lost.
+const WRITE_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// How a session ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SessionEnd {
+    /// The client sent FRC_Disconnect (the arm was brought to rest).
+    Disconnected,
+    /// The connection broke or closed without FRC_Disconnect: the arm was stopped, as a real
+    /// controller stops it.
+    Dropped(String),
+}
+
+/// What one poll of the ports did.
+#[derive(Debug, Default)]
+pub(super) struct Activity {
+    /// Something came in or went out.
+    pub busy: bool,
+    /// A session opened (from this peer).
+    pub opened: Option<SocketAddr>,
+    pub ended: Option<SessionEnd>,
+}
+
+impl Activity {
+    pub(super) fn merge(&mut self, other: Activity) {
+        self.busy |= other.busy;
+        self.opened = self.opened.or(other.opened);
+        self.ended = self.ended.take().or(other.ended);
+    }
+}
+
+struct Startup {
+    stream: TcpStream,
+    reader: LineReader<TcpStream>,
+    since: Instant,
+}
+
+struct Session {
+    stream: TcpStream,
+    reader: LineReader<TcpStream>,
+    transport: LockstepTransport,
+    last_input: Instant,
+}
+
+/// The startup and session ports.
+pub(super) struct RmiBridge {
+    startup: TcpListener,
+    session_listener: TcpListener,
+    startup_addr: SocketAddr,
+    session_addr: SocketAddr,
+    pending: Vec<Startup>,
+    session: Option<Session>,
+}
+
+pub(super) fn bind(what: &'static str, port: u16) -> Result<TcpListener, CellServerError> {
+    let addr = SocketAddr::from((Ipv4Addr::LOCALHOST, port));
+    let error = |e: std::io::Error| CellServerError::Bind {
+        what,
+        addr,
+        message: e.to_string(),
+    };
+    let listener = TcpListener::bind(addr).map_err(error)?;
+    listener.set_nonblocking(true).map_err(error)?;
+    Ok(listener)
+}
+
+pub(super) fn local_addr(
+    what: &'static str,
+    listener: &TcpListener,
+) -> Result<SocketAddr, CellServerError> {
+    listener.local_addr().map_err(|e| CellServerError::Bind {
+        what,
+        addr: SocketAddr::from((Ipv4Addr::LOCALHOST, 0)),
+        message: e.to_string(),
+    })
+}
+
+/// Writes one line and its CRLF on a non-blocking socket.
+fn write_line(mut stream: &TcpStream, line: &[u8]) -> std::io::Result<()> {
+    let mut bytes = line.to_vec();
+    if !bytes.ends_with(b"\n") {
+        bytes.extend_from_slice(b"\r\n");
+    }
+    let started = Instant::now();
+    let mut written = 0;
+    while written < bytes.len() {
+        match stream.write(&bytes[written..]) {
+            Ok(0) => return Err(ErrorKind::WriteZero.into()),
+            Ok(n) => written += n,
+            Err(e) if e.kind() == ErrorKind::WouldBlock && started.elapsed() < WRITE_TIMEOUT => {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            Err(e) if e.kind() == ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
+}
+
+fn write_reply(stream: &TcpStream, reply: &ReplyObject) -> std::io::Result<()> {
+    let mut line = Vec::new();
+    write_packet(&mut line, reply)?;
+    write_line(stream, &line)
+}
+
+/// A non-blocking stream and a line reader on a clone of it.
+fn prepare(stream: TcpStream) -> Option<(TcpStream, LineReader<TcpStream>)> {
+    stream.set_nonblocking(true).ok()?;
+    stream.set_nodelay(true).ok()?;
+    let reader = LineReader::new(stream.try_clone().ok()?);
+    Some((stream, reader))
+}
+
+impl RmiBridge {
+    /// Binds the startup port on 127.0.0.1 (0: a free one) and the session port after it
+    /// (a free one when the startup port is 0).
+    pub(super) fn bind(port: u16) -> Result<Self, CellServerError> {
+        let session_port = match port {
+            0 => 0,
+            _ => port
+                .checked_add(1)
+                .ok_or(CellServerError::NoSessionPort { port })?,
+        };
+        let startup = bind("RMI startup", port)?;
+        let session_listener = bind("RMI session", session_port)?;
+        Ok(Self {
+            startup_addr: local_addr("RMI startup", &startup)?,
+            session_addr: local_addr("RMI session", &session_listener)?,
+            startup,
+            session_listener,
+            pending: Vec::new(),
+            session: None,
+        })
+    }
+
+    pub(super) fn startup_addr(&self) -> SocketAddr {
+        self.startup_addr
+    }
+
+    pub(super) fn session_addr(&self) -> SocketAddr {
+        self.session_addr
+    }
+
+    /// Accepts and answers startup connections, accepts a session, hands the session's lines
+    /// to the controller and writes every reply that is ready. Never advances time.
+    pub(super) fn poll(&mut self, controller: &LockstepController) -> Activity {
+        let mut activity = Activity::default();
+        while let Ok((stream, _)) = self.startup.accept() {
+            activity.busy = true;
+            if self.pending.len() < MAX_PENDING_STARTUP
+                && let Some((stream, reader)) = prepare(stream)
+            {
+                self.pending.push(Startup {
+                    stream,
+                    reader,
+                    since: Instant::now(),
+                });
+            }
+        }
+        let busy = self.session.is_some();
+        let session_port = self.session_addr.port();
+        self.pending.retain_mut(|startup| {
+            let reply = match startup.reader.read_line() {
+                Ok(Some(line)) => {
+                    controller.with_core(|core| startup_reply(core, &line, busy, session_port))
+                }
+                Err(FramingError::Timeout) => {
+                    return startup.since.elapsed() < STARTUP_LINE_TIMEOUT;
+                }
+                Err(error @ (FramingError::TooLong { .. } | FramingError::NotUtf8 { .. })) => {
+                    controller.with_core(|core| core.framing_refusal(&error))
+                }
+                Ok(None) | Err(_) => return false,
+            };
+            activity.busy = true;
+            let _ = write_reply(&startup.stream, &reply);
+            false
+        });
+        while let Ok((stream, peer)) = self.session_listener.accept() {
+            activity.busy = true;
+            if self.session.is_some() {
+                // One client at a time: the startup port said so (BUSY).
+                let _ = stream.shutdown(Shutdown::Both);
+                continue;
+            }
+            let (Some((stream, reader)), Ok(transport)) =
+                (prepare(stream), controller.open_session())
+            else {
+                continue;
+            };
+            self.session = Some(Session {
+                stream,
+                reader,
+                transport,
+                last_input: Instant::now(),
+            });
+            activity.opened = Some(peer);
+        }
+        activity.merge(self.serve_session(controller));
+        activity
+    }
+
+    fn serve_session(&mut self, controller: &LockstepController) -> Activity {
+        let mut activity = Activity::default();
+        let Some(session) = self.session.as_mut() else {
+            return activity;
+        };
+        let ended = loop {
+            match session.reader.read_line() {
+                Ok(Some(line)) => {
+                    activity.busy = true;
+                    session.last_input = Instant::now();
+                    let mut bytes = line.into_bytes();
+                    bytes.extend_from_slice(b"\r\n");
+                    let sent = session.transport.send_line(&bytes);
+                    if let Err(end) = flush(session) {
+                        break Some(end);
+                    }
+                    if sent.is_err() || !session.transport.is_open() {
+                        break Some(SessionEnd::Disconnected);
+                    }
+                }
+                Err(FramingError::Timeout) => break None,
+                Err(error @ (FramingError::TooLong { .. } | FramingError::NotUtf8 { .. })) => {
+                    activity.busy = true;
+                    session.last_input = Instant::now();
+                    let reply = controller.with_core(|core| core.framing_refusal(&error));
+                    if let Err(e) = write_reply(&session.stream, &reply) {
+                        break Some(SessionEnd::Dropped(format!("writing a reply: {e}")));
+                    }
+                }
+                Ok(None) => {
+                    break Some(SessionEnd::Dropped(
+                        "the client closed the connection without FRC_Disconnect".into(),
+                    ));
+                }
+                Err(error) => break Some(SessionEnd::Dropped(error.to_string())),
+            }
+        };
+        if ended.is_some() {
+            activity.busy = true;
+            self.close();
+        }
+        activity.ended = ended;
+        activity
+    }
+
+    /// Whether the client waits for motion: the session is open, instructions are in flight
+    /// and nothing came in for `quiet`.
+    pub(super) fn client_waits(&self, controller: &LockstepController, quiet: Duration) -> bool {
+        self.session.as_ref().is_some_and(|session| {
+            session.transport.is_open()
+                && session.last_input.elapsed() >= quiet
+                && controller.with_core(|core| core.in_flight()) > 0
+        })
+    }
+
+    /// Advances simulated time until an instruction completes (at most `chunk` of simulated
+    /// time) and writes the replies.
+    pub(super) fn advance(&mut self, chunk: Duration) -> Activity {
+        let mut activity = Activity {
+            busy: true,
+            ..Activity::default()
+        };
+        let Some(session) = self.session.as_mut() else {
+            return activity;
+        };
+        let ended = match session.transport.read_line(chunk) {
+            Ok(Some(line)) => write_line(&session.stream, line.as_bytes())
+                .map_err(|e| SessionEnd::Dropped(format!("writing a reply: {e}")))
+                .and_then(|()| flush(session))
+                .err(),
+            // The controller closed the session (shut down).
+            Ok(None) => Some(SessionEnd::Disconnected),
+            // No instruction completed within the chunk; the next round goes on.
+            Err(_) => None,
+        };
+        if ended.is_some() {
+            self.close();
+        }
+        activity.ended = ended;
+        activity
+    }
+
+    /// Ends the session: dropping the transport stops the arm unless FRC_Disconnect already
+    /// did, and brings it to rest.
+    fn close(&mut self) {
+        if let Some(session) = self.session.take() {
+            let _ = session.stream.shutdown(Shutdown::Both);
+            drop(session.transport);
+        }
+    }
+}
+
+/// Writes every reply that is ready.
+fn flush(session: &mut Session) -> Result<(), SessionEnd> {
+    while let Some(reply) = session.transport.ready_line() {
+        write_line(&session.stream, reply.as_bytes())
+            .map_err(|e| SessionEnd::Dropped(format!("writing a reply: {e}")))?;
+    }
+    Ok(())
+}
