@@ -191,9 +191,17 @@ fn process_flags_switch_their_output_between_phases_and_off_after_a_refusal() {
     assert!(
         error
             .to_string()
-            .ends_with("failed with ErrorID 2556: MOTN-017 Limit error"),
+            .contains("failed with ErrorID 2556: MOTN-017 Limit error"),
         "{error}"
     );
+    // The error names how far the arm got: the fault refused the third waypoint.
+    assert!(
+        error
+            .to_string()
+            .ends_with("(after 2 of 6 waypoints: waypoint 3 was not reached)"),
+        "{error}"
+    );
+    assert_eq!(active.backend().last_waypoints_done(), 2);
     let torch: Vec<bool> = server
         .output_writes()
         .iter()

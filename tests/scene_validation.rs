@@ -66,8 +66,11 @@ fn shipped_scenes_load() {
         );
         assert_eq!(scene.laser.grid, 7, "{name}");
         assert_eq!(scene.job.regions.len(), 2, "{name}");
+        // Inline jobs resolve the CAD path against the scene's folder, job files against
+        // theirs (scenes/jobs/../paths/...): either way the file is there.
         assert!(
-            scene.job.path_file.starts_with("scenes/paths"),
+            scene.job.path_file.is_file()
+                && scene.job.path_file.parent().unwrap().ends_with("paths"),
             "{name}: {:?}",
             scene.job.path_file
         );
@@ -483,7 +486,11 @@ fn error_empty_path_and_no_camera() {
     );
     let cams_start = base().find("[[camera]]").unwrap();
     let cams_end = base().find("[laser]").unwrap();
-    let text = format!("camera = []\n{}{}", &base()[..cams_start], &base()[cams_end..]);
+    let text = format!(
+        "camera = []\n{}{}",
+        &base()[..cams_start],
+        &base()[cams_end..]
+    );
     let e = Scene::parse(&text, Path::new(FILE))
         .unwrap_err()
         .to_string();

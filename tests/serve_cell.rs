@@ -6,11 +6,8 @@
 //! Then: a garbage RMI line is refused without motion, HEAD takes no frame index, an unknown
 //! camera is a 404 that names the cameras there are.
 
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{SocketAddr, TcpStream};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc::{Receiver, channel};
-use std::sync::{Arc, Mutex};
+use std::io::Write;
+use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
 use geoloop::cad::CadPath;
@@ -27,111 +24,8 @@ use geoloop::sweep::run_trial;
 
 const SCENE: &str = "scenes/sphere_square30.toml";
 
-/// The server process, killed when dropped.
-struct Served {
-    child: Child,
-    lines: Receiver<String>,
-    stderr: Arc<Mutex<String>>,
-    rmi: SocketAddr,
-    cameras: Vec<String>,
-}
-
-impl Drop for Served {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-impl Served {
-    fn start(report: &std::path::Path) -> Served {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_geoloop"))
-            .args(["serve", SCENE, "--port", "0", "--http-port", "0", "--report"])
-            .arg(report)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        // Both pipes drained on threads of their own, so the server never blocks on them.
-        let (sender, lines) = channel();
-        let stdout = BufReader::new(child.stdout.take().unwrap());
-        std::thread::spawn(move || {
-            for line in stdout.lines().map_while(Result::ok) {
-                if sender.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        let stderr = Arc::new(Mutex::new(String::new()));
-        let sink = Arc::clone(&stderr);
-        let mut pipe = child.stderr.take().unwrap();
-        std::thread::spawn(move || {
-            let mut chunk = [0u8; 4096];
-            while let Ok(n) = pipe.read(&mut chunk) {
-                if n == 0 {
-                    break;
-                }
-                sink.lock()
-                    .unwrap()
-                    .push_str(&String::from_utf8_lossy(&chunk[..n]));
-            }
-        });
-        let mut served = Served {
-            child,
-            lines,
-            stderr,
-            rmi: "127.0.0.1:1".parse().unwrap(),
-            cameras: Vec::new(),
-        };
-        let first = served.wait_for("serve: RMI controller on ");
-        served.rmi = first
-            .split("controller on ")
-            .nth(1)
-            .and_then(|rest| rest.split(' ').next())
-            .unwrap()
-            .parse()
-            .unwrap();
-        loop {
-            let line = served.next_line();
-            if line == "serve: ready" {
-                break;
-            }
-            if let Some(url) = line.split(": ").nth(1).filter(|_| line.starts_with("serve: camera ")) {
-                served.cameras.push(url.to_string());
-            }
-        }
-        served
-    }
-
-    fn next_line(&self) -> String {
-        match self.lines.recv_timeout(Duration::from_secs(300)) {
-            Ok(line) => line,
-            Err(e) => panic!(
-                "serve printed nothing more ({e}); stderr:\n{}",
-                self.stderr.lock().unwrap()
-            ),
-        }
-    }
-
-    /// The next stdout line that starts with `prefix` (the lines before it are skipped).
-    fn wait_for(&self, prefix: &str) -> String {
-        loop {
-            let line = self.next_line();
-            if line.starts_with(prefix) {
-                return line;
-            }
-        }
-    }
-
-    fn http_addr(&self) -> String {
-        self.cameras[0]
-            .trim_start_matches("http://")
-            .split('/')
-            .next()
-            .unwrap()
-            .to_string()
-    }
-}
+mod serve_support;
+use serve_support::Served;
 
 /// One raw HTTP request.
 fn http(addr: &str, method: &str, path: &str) -> HttpResponse {
@@ -150,11 +44,8 @@ fn http(addr: &str, method: &str, path: &str) -> HttpResponse {
 /// The planner's side: its motion through the true arm (what the cell would do if it reached
 /// every waypoint), evaluated against the truth.
 fn client_view(scene: &Scene, settings: &ManeuverSettings, report: &ManeuverReport) -> Evaluation {
-    let executed = executed_path_from_waypoints(
-        &true_arm(scene, 1.0),
-        &settings.tool,
-        &report.motion,
-    );
+    let executed =
+        executed_path_from_waypoints(&true_arm(scene, 1.0), &settings.tool, &report.motion);
     evaluate_on_twin(scene, settings, report, &executed).unwrap()
 }
 
@@ -170,7 +61,7 @@ fn a_planner_in_another_process_gets_the_in_process_figures() {
     let scene = Scene::load(SCENE).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let report_file = dir.path().join("R.json");
-    let served = Served::start(&report_file);
+    let mut served = Served::start(SCENE, &report_file, &[]);
     println!(
         "serve up after {:.1} s: RMI {}, cameras {:?}",
         started.elapsed().as_secs_f64(),
@@ -186,6 +77,10 @@ fn a_planner_in_another_process_gets_the_in_process_figures() {
             let cad = CadPath::load(&scene.job.path_file).unwrap();
             let trial = run_trial(&scene, cad, Strategy::Paper, &mut NoObserver, None).unwrap();
             let view = client_view(&scene, &trial.settings, &trial.report);
+            println!(
+                "in-process run and evaluation: {:.1} s",
+                started.elapsed().as_secs_f64()
+            );
             (trial, view)
         })
     };
@@ -221,16 +116,18 @@ fn a_planner_in_another_process_gets_the_in_process_figures() {
     let truth = &trial.evaluation;
     println!("{report_line}\nreport {report:#}");
     println!(
-        "in-process: gap {:.4} mm, trace {:?} mm, {} spots, fit rms {:.5} mm; client view: gap {:.4} mm, trace {:?} mm",
+        "in-process: gap {:.6} mm, trace {:?} mm, sides {:?} mm, turns {:?} deg, {} spots, fit rms {:.5} mm; client view: gap {:.6} mm, trace {:?} mm",
         truth.closure_gap_mm,
         truth.trace_error_mm,
+        truth.side_errors_mm,
+        truth.turn_errors_deg,
         trial.report.spots_used(),
         trial.report.fit.rms_mm,
         in_process_view.closure_gap_mm,
         in_process_view.trace_error_mm
     );
     println!(
-        "two-process: {} spots, fit rms {:.5} mm; client view: gap {:.4} mm, trace {:?} mm; maneuver done {two_process_s:.1} s after the start",
+        "two-process: {} spots, fit rms {:.5} mm; client view: gap {:.6} mm, trace {:?} mm; maneuver done {two_process_s:.1} s after the start",
         two_process.spots_used(),
         two_process.fit.rms_mm,
         view.closure_gap_mm,
@@ -250,7 +147,11 @@ fn a_planner_in_another_process_gets_the_in_process_figures() {
         truth.trace_error_mm.unwrap(),
         "report trace",
     );
-    close(view.closure_gap_mm, in_process_view.closure_gap_mm, "client gap");
+    close(
+        view.closure_gap_mm,
+        in_process_view.closure_gap_mm,
+        "client gap",
+    );
     close(
         view.trace_error_mm.unwrap(),
         in_process_view.trace_error_mm.unwrap(),
@@ -298,7 +199,10 @@ fn a_planner_in_another_process_gets_the_in_process_figures() {
     assert_eq!(first.header("content-type"), Some("image/png"));
     let frame = image::load_from_memory(&first.body).unwrap();
     let lens = &job.cameras[1];
-    assert_eq!((frame.width(), frame.height()), (lens.width_px, lens.height_px));
+    assert_eq!(
+        (frame.width(), frame.height()),
+        (lens.width_px, lens.height_px)
+    );
     for _ in 0..3 {
         let head = http(&addr, "HEAD", "/camera/1.png");
         assert_eq!((head.status, head.body.len()), (200, 0));
@@ -322,8 +226,5 @@ fn a_planner_in_another_process_gets_the_in_process_figures() {
     assert!(matches!(error, CameraError::HttpStatus { status: 404, .. }));
     assert!(error.to_string().contains(said), "{error}");
     assert_eq!(http(&addr, "POST", "/camera/0.png").status, 405);
-    println!(
-        "test wall time {:.1} s",
-        started.elapsed().as_secs_f64()
-    );
+    println!("test wall time {:.1} s", started.elapsed().as_secs_f64());
 }
