@@ -14,7 +14,7 @@ use geoloop::rmi::{ClientConfig, RmiClient};
 mod serve_support;
 use serve_support::Served;
 
-fn geoloop(args: &[&str]) -> Output {
+fn geoloop<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_geoloop"))
         .args(args)
         .env("XDG_RUNTIME_DIR", std::env::temp_dir())
@@ -39,13 +39,13 @@ fn number(value: &serde_json::Value, key: &str) -> f64 {
 }
 
 /// The client's arguments against a served twin.
-fn client_args<'a>(job: &'a str, served: &'a Served, extra: &[&'a str]) -> Vec<&'a str> {
-    let mut args = vec!["run", "--job", job, "--robot"];
-    args.push(Box::leak(served.rmi.to_string().into_boxed_str()));
+fn client_args(job: &str, served: &Served, extra: &[&str]) -> Vec<String> {
+    let mut args: Vec<String> = ["run", "--job", job, "--robot"].map(String::from).to_vec();
+    args.push(served.rmi.to_string());
     for url in &served.cameras {
-        args.extend(["--camera", url.as_str()]);
+        args.extend(["--camera".to_owned(), url.clone()]);
     }
-    args.extend_from_slice(extra);
+    args.extend(extra.iter().map(|a| a.to_string()));
     args
 }
 

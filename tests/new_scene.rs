@@ -1,12 +1,15 @@
-//! `geoloop new-scene` (issue 12 item 1): a complete, commented scene for a part the user
-//! brings.
+//! `geoloop new-scene` (issue 12 item 1, issue 13 item 3): a complete, commented scene and its
+//! job for a part the user brings and the arm the user names.
 //!
-//! - The written file parses, has a comment above each table, and is what was composed.
+//! - The written files parse, have a comment above each table, and are what was composed: the
+//!   scene names its job and holds none of the job's keys; the job loads alone (`Job::load`).
 //! - Composed for the shipped set-ups (sphere R120 with the 30 mm square, the three bent plates
 //!   with their paths, the paper layout), it gives the shipped scenes' clicks, cameras, laser
 //!   and part pose: those were placed and clicked by hand (their comments say how).
 //! - Each refusal names its reason: a part larger than the table, a steep work point, a work
-//!   point out of the arm's reach, an arm the twin does not simulate.
+//!   point out of the arm's reach, an unknown arm.
+//! - Any built-in arm or URDF file: the LR Mate 200iD/7L's job, by name or by its URDF file,
+//!   with the table placed within its reach; `--job` writes the job where asked.
 //! - The acceptance: three parts this test makes itself (an ellipsoid cap and a torus segment
 //!   as STL files, a bent plate turned 30 degrees), each with its own path and layout, written
 //!   by the binary and run unchanged by `geoloop run` with the paper and balanced strategies:
@@ -16,9 +19,10 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use geoloop::scene::author::job_text;
 use geoloop::scene::schema::{CylinderPlateFile, DoublePlateFile, SceneFile};
 use geoloop::scene::{
-    AuthorError, AuthorOptions, PartSource, Scene, compose, scene_text, write_scene,
+    AuthorError, AuthorOptions, Job, JobFile, PartSource, Scene, compose, scene_text, write_scene,
 };
 use geoloop::sim::world::Mesh;
 use geoloop::sim::world::mesh_file::stl_binary_bytes;
@@ -265,12 +269,33 @@ fn the_written_scene_parses_is_commented_and_is_what_was_composed() {
     assert_eq!(parsed, authored.file, "the file holds what was composed");
     assert_eq!(uncommented_tables(&text), Vec::<String>::new(), "{text}");
     assert!(
-        text.lines().filter(|l| l.starts_with('#')).count() >= 20,
+        text.lines().filter(|l| l.starts_with('#')).count() >= 15,
         "{text}"
     );
-    // The CAD path is written relative to the scene's folder and resolves from there.
-    assert!(parsed.path.as_deref().is_some_and(|p| p.starts_with("../")), "{:?}", parsed.path);
+    // The scene names its job beside it in jobs/ and holds none of the job's keys.
+    assert_eq!(parsed.job.as_deref(), Some("jobs/sphere.toml"));
+    assert!(parsed.path.is_none() && parsed.tool.is_none() && parsed.start.is_none());
+    assert!(parsed.regions.is_empty() && parsed.calibration.is_none());
+    let job_file = dir.path().join("scenes/jobs/sphere.toml");
+    let job_written = std::fs::read_to_string(&job_file).unwrap();
+    println!("{job_written}");
+    assert_eq!(job_written, job_text(&authored));
+    let parsed_job: JobFile = toml::from_str(&job_written).unwrap();
+    assert_eq!(parsed_job, authored.job, "the job holds what was composed");
+    assert_eq!(
+        uncommented_tables(&job_written),
+        Vec::<String>::new(),
+        "{job_written}"
+    );
+    // The CAD path is written relative to the job's folder and resolves from there; the job
+    // loads alone, as a real cell's planner reads it.
+    assert!(parsed_job.path.starts_with("../"), "{}", parsed_job.path);
+    assert_eq!(parsed_job.arm.as_deref(), Some("arcmate_100ib"));
+    let job = Job::load(&job_file).unwrap();
+    assert_eq!(job.arm.name, "arcmate_100ib");
+    assert_eq!(job.cameras.len(), 2);
     let scene = Scene::load(&out).unwrap();
+    assert_eq!(scene.job, job);
     assert_eq!(
         scene.job.path_file.canonicalize().unwrap(),
         repo("scenes/paths/square30.toml").canonicalize().unwrap()
@@ -326,7 +351,8 @@ fn composing_the_shipped_set_ups_gives_their_clicks_cameras_and_placement() {
         );
         let composed = compose(&options).unwrap().scene;
         let start_px = (composed.job.start.pixel - shipped.job.start.pixel).norm();
-        let direction_px = (composed.job.start.direction_pixel - shipped.job.start.direction_pixel).norm();
+        let direction_px =
+            (composed.job.start.direction_pixel - shipped.job.start.direction_pixel).norm();
         println!(
             "{name}: start {} vs {} ({start_px:.3} px), direction {} vs {} ({direction_px:.3} px)",
             composed.job.start.pixel,
@@ -357,10 +383,15 @@ fn composing_the_shipped_set_ups_gives_their_clicks_cameras_and_placement() {
             .norm();
         assert!(laser_mm < 0.02, "{name}: laser {laser_mm} mm off");
         assert_eq!(composed.job.tool, shipped.job.tool, "{name}");
+        assert_eq!(composed.job.arm, shipped.job.arm, "{name}");
         assert_eq!(composed.robot, shipped.robot, "{name}");
+        assert_eq!(composed.table, shipped.table, "{name}");
         // The sphere's box: 40 mm above its top, in the base frame (z 230 in the shipped scene).
         if name == "sphere_square30" {
-            let (c, s) = (composed.calibration.unwrap(), shipped.calibration.unwrap());
+            let (c, s) = (
+                composed.job.calibration.unwrap(),
+                shipped.job.calibration.unwrap(),
+            );
             assert!(
                 (c.centre_in_base - s.centre_in_base).norm() < 1e-9,
                 "{name}"
@@ -459,7 +490,7 @@ fn a_steep_work_point_or_one_off_the_part_is_refused() {
 }
 
 #[test]
-fn a_work_point_out_of_reach_or_an_arm_the_twin_lacks_is_refused() {
+fn a_work_point_out_of_reach_or_an_unknown_arm_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     // A column 900 mm tall: its top lies 1300 mm above the floor, where the wrist cannot go
     // with the torch pointing down.
@@ -484,19 +515,149 @@ fn a_work_point_out_of_reach_or_an_arm_the_twin_lacks_is_refused() {
         error.to_string().contains("out of reach for arcmate_100ib"),
         "{error}"
     );
-    options.part = PartSource::Sphere { radius_mm: 120.0 };
+    // On the LR Mate's table (lower, z 297, and nearer, 564 mm) the column's top lies 1197 mm
+    // up: out of its reach too.
     options.robot = "lrmate200id7l".into();
     let error = refusal(&options);
     assert!(
-        matches!(error, AuthorError::RobotNotSimulated { .. }),
-        "{error:?}"
-    );
-    assert!(
-        error.to_string().contains("accepted: arcmate_100ib, m6ib"),
+        error.to_string().contains("out of reach for lrmate200id7l"),
         "{error}"
     );
+    options.part = PartSource::Sphere { radius_mm: 120.0 };
     options.robot = "ur5".into();
-    assert!(matches!(refusal(&options), AuthorError::Robot(_)));
+    let error = refusal(&options);
+    assert!(matches!(error, AuthorError::Robot(_)), "{error:?}");
+    assert!(
+        error
+            .to_string()
+            .contains("arcmate_100ib, m6ib, lrmate200id7l"),
+        "{error}"
+    );
+    options.robot = "lrmate200id7l".into();
+    options.job_file = options.scene_file.clone();
+    assert!(matches!(refusal(&options), AuthorError::JobIsScene { .. }));
+}
+
+#[test]
+fn an_lr_mate_job_by_name_or_by_urdf_file_loads_alone_with_the_part_in_its_reach() {
+    // The LR Mate 200iD/7L (reach 911 mm against the ArcMate's 1373 mm): the table in
+    // proportion, 564 mm in front, 398 mm square, its top 33 mm below J2 (330 mm up); a small
+    // dome on it, every calibration pose and the tool on the work point within the arm's joint
+    // limits (compose refuses otherwise).
+    let dir = tempfile::tempdir().unwrap();
+    let plate = PartSource::DomePlate(DoublePlateFile {
+        width_mm: 100.0,
+        length_mm: 120.0,
+        thickness_mm: 3.0,
+        radius_x_mm: 200.0,
+        radius_y_mm: 200.0,
+    });
+    let lr_mate = geoloop::robot::RobotModel::builtin("lrmate200id7l").unwrap();
+    let urdf = repo("robots/lrmate200id7l.urdf");
+    for (name, robot) in [
+        ("by_name", "lrmate200id7l".to_string()),
+        ("by_urdf", urdf.display().to_string()),
+    ] {
+        let mut options = AuthorOptions::new(
+            plate.clone(),
+            repo("scenes/paths/square30.toml"),
+            dir.path().join(format!("scenes/{name}.toml")),
+        );
+        options.job_file = dir.path().join(format!("jobs_elsewhere/{name}_job.toml"));
+        options.robot = robot;
+        let authored = write_scene(&options).unwrap();
+        println!("{name}: {}", authored.summary());
+        assert_eq!(
+            authored.file.job.as_deref(),
+            Some(format!("../jobs_elsewhere/{name}_job.toml").as_str())
+        );
+        let job = Job::load(&options.job_file).unwrap();
+        assert_eq!(job.arm.geometry, lr_mate.geometry, "{name}");
+        assert_eq!(job.arm.limits, lr_mate.limits, "{name}");
+        let arm = authored.job.arm.as_deref().unwrap();
+        if name == "by_urdf" {
+            // Written relative to the job's folder, resolved from there.
+            assert!(
+                arm.starts_with("../") && arm.ends_with("robots/lrmate200id7l.urdf"),
+                "{arm}"
+            );
+        } else {
+            assert_eq!(arm, "lrmate200id7l");
+        }
+        let scene = Scene::load(&options.scene_file).unwrap();
+        // The scene's job is that file (reached through the scene's folder: `scenes/../`).
+        let mut through_scene = scene.job.clone();
+        assert_eq!(
+            through_scene.file.canonicalize().unwrap(),
+            job.file.canonicalize().unwrap()
+        );
+        (through_scene.file, through_scene.path_file) = (job.file.clone(), job.path_file.clone());
+        assert_eq!(through_scene, job);
+        let table = scene.table.unwrap();
+        let top = table.top_center_in_world;
+        assert!(
+            (top - nalgebra::Point3::new(564.0, 0.0, 297.0)).norm() < 1e-9,
+            "{table:?}"
+        );
+        assert!((scene.robot.world_from_base.translation.z - 330.0).abs() < 1e-9);
+        // The work point lies well inside the arm's reach: from J2's axis (50 mm out, 330 mm
+        // up) at most 440 + 421.5 mm to the wrist centre, which sits 300 mm above the tool
+        // point with the torch down.
+        let work = authored.notes.work_point_in_world;
+        let wrist = work + Vector3::new(0.0, 0.0, 220.0 + 80.0 + 3.0);
+        let from_j2 = (wrist - nalgebra::Point3::new(50.0, 0.0, 330.0)).norm();
+        assert!(
+            from_j2 < 0.9 * (440.0 + 420.0f64.hypot(35.0)),
+            "{from_j2} mm"
+        );
+    }
+}
+
+#[test]
+fn the_command_line_writes_the_job_where_asked_for_any_built_in_arm() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.toml");
+    let job = dir.path().join("elsewhere/by_hand.toml");
+    let report = new_scene(&[
+        "--dome-plate",
+        "100,120,3,200,200",
+        "--robot",
+        "lrmate200id7l",
+        "--path",
+        "scenes/paths/square30.toml",
+        "--out",
+        out.to_str().unwrap(),
+        "--job",
+        job.to_str().unwrap(),
+    ])
+    .unwrap();
+    assert!(report.contains("by_hand.toml"), "{report}");
+    assert_eq!(Job::load(&job).unwrap().arm.name, "lrmate200id7l");
+    assert_eq!(Scene::load(&out).unwrap().job.arm.name, "lrmate200id7l");
+    // Without --job: jobs/ beside the scene, the same name.
+    let out = dir.path().join("y.toml");
+    new_scene(&[
+        "--sphere",
+        "120",
+        "--robot",
+        "m6ib",
+        "--path",
+        "scenes/paths/square30.toml",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap();
+    let job = Job::load(dir.path().join("jobs/y.toml")).unwrap();
+    assert_eq!(job.arm.name, "m6ib");
+    let help = Command::new(EXE)
+        .args(["new-scene", "--help"])
+        .output()
+        .unwrap();
+    let help = String::from_utf8_lossy(&help.stdout);
+    assert!(
+        help.contains("--job") && help.contains("scenes/jobs/x.toml"),
+        "{help}"
+    );
 }
 
 #[test]

@@ -21,13 +21,13 @@ fn every_shipped_scene_runs_without_its_regions_and_gives_the_same_figures() {
     for file in &scenes {
         let with = Scene::load(file).unwrap();
         assert!(
-            !with.regions.is_empty(),
+            !with.job.regions.is_empty(),
             "{} has no regions",
             file.display()
         );
         let mut without = with.clone();
-        without.regions.clear();
-        let cad = geoloop::cad::CadPath::load(&with.path_file).unwrap();
+        without.job.regions.clear();
+        let cad = geoloop::cad::CadPath::load(&with.job.path_file).unwrap();
         let run = |scene: &Scene| {
             run_trial(scene, cad.clone(), Strategy::Paper, &mut NoObserver, None)
                 .unwrap_or_else(|e| panic!("{}: {e}", file.display()))

@@ -33,7 +33,10 @@ fn serve_drives_the_twin_and_logs_refusals() {
     });
     let next = || lines.recv_timeout(Duration::from_secs(300)).unwrap();
     let first = next();
-    assert!(first.contains("laser on DOUT[1], torch on DOUT[2]"), "{first}");
+    assert!(
+        first.contains("laser on DOUT[1], torch on DOUT[2]"),
+        "{first}"
+    );
     let addr: SocketAddr = first
         .split("controller on ")
         .nth(1)
@@ -53,13 +56,19 @@ fn serve_drives_the_twin_and_logs_refusals() {
     client.joint_motion(&target, 100.0, Term::Fine).unwrap();
     client.wait_all().unwrap();
     let reached = client.read_joints().unwrap();
-    assert!((reached[0] - target[0]).abs() < 1e-3, "{reached:?} vs {target:?}");
+    assert!(
+        (reached[0] - target[0]).abs() < 1e-3,
+        "{reached:?} vs {target:?}"
+    );
     let reply = client.send_raw_line("{\"Command\":\"FRC_Dance\"}").unwrap();
     assert_ne!(reply.error_id, 0);
     client.disconnect().unwrap();
 
     let mut seen = Vec::new();
-    while !seen.iter().any(|l: &String| l.starts_with("serve: session ended")) {
+    while !seen
+        .iter()
+        .any(|l: &String| l.starts_with("serve: session ended"))
+    {
         seen.push(next());
     }
     child.kill().unwrap();

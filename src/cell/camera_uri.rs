@@ -65,13 +65,13 @@ pub fn open_camera(
     };
     let source: Box<dyn CameraSource> = if let Some(rest) = uri.strip_prefix("folder:") {
         if rest.is_empty() {
-            return Err(malformed("folder: needs a folder, e.g. folder:captures/cam0"));
+            return Err(malformed(
+                "folder: needs a folder, e.g. folder:captures/cam0",
+            ));
         }
         Box::new(ImageFolderSource::open(Path::new(rest)).map_err(open)?)
     } else if uri.starts_with("http://") || uri.starts_with("https://") {
-        Box::new(
-            HttpCameraSource::open(uri, Some(expected_px), HTTP_CAMERA_TIMEOUT).map_err(open)?,
-        )
+        Box::new(HttpCameraSource::open(uri, Some(expected_px), HTTP_CAMERA_TIMEOUT).map_err(open)?)
     } else if let Some(rest) = uri.strip_prefix("v4l2:") {
         let (device, size) = parse_v4l2(rest).map_err(|detail| malformed(&detail))?;
         open_v4l2(device, size.unwrap_or(expected_px)).map_err(open)?

@@ -45,8 +45,9 @@ use super::{Cell, CellDescription, CellError, ExecutionReport, Frame, JointTraje
 use crate::rmi::{ClientConfig, Term};
 use crate::robot::{ArmGeometry, Tool};
 use crate::scene::{Scene, SceneError};
-use crate::sim::arm::model::size_scale;
-use crate::sim::arm::{ArmError, ArmModel, SharedSimArm, SimArm, SimArmConfig, TcpSample};
+use crate::sim::arm::{
+    ArmError, ArmModel, SharedSimArm, SimArm, SimArmConfig, TcpSample, size_scale,
+};
 use crate::sim::controller::{
     AdmittedInstruction, ControllerConfig, InjectedFault, LockstepController, OutputWrite,
 };
@@ -149,8 +150,8 @@ struct LinkCylinder {
 /// The arm as cylinders: a column from the base plate ([`ArmModel::base_above_plate_mm`]
 /// below `base`) to J1, then from each joint's origin to the next one's (rigid in the first
 /// joint's frame). Radii of the ArcMate 100iB's links (90 mm column to 40 mm wrist) times
-/// `size_scale` ([`crate::sim::arm::model::size_scale`]: its reach over the ArcMate's, 0.66
-/// for the LR Mate 200iD/7L, whose links are about 60 mm to 30 mm).
+/// `size_scale` ([`crate::sim::arm::size_scale`]: the arm's reach over the ArcMate's, 0.66
+/// for the LR Mate 200iD/7L: a 60 mm column to a 27 mm wrist).
 fn arm_cylinders(model: &ArmModel, size_scale: f64) -> Vec<LinkCylinder> {
     const ARC_MATE_RADII_MM: [f64; 6] = [90.0, 70.0, 60.0, 55.0, 45.0, 40.0];
     let radii_mm = ARC_MATE_RADII_MM.map(|r| r * size_scale);
@@ -223,8 +224,8 @@ pub fn true_geometry(scene: &Scene) -> ArmGeometry {
 /// back from the part's centre towards the robot: the arm stays behind the part as the
 /// cameras (on the far side) see it, the torch and markers in view, out of the laser's cone.
 /// Solved with the job's nominal arm and its joint limits (the closed-form IK needs the nominal
-/// structure), so the true arm lands within about a millimetre of it. Falls back to J5 at -90 degrees, all other
-/// joints at zero, when that pose is out of reach.
+/// structure), so the true arm lands within about a millimetre of it. Falls back to J5 at -90
+/// degrees, all other joints at zero, when that pose is out of reach.
 pub fn default_home_joints(scene: &Scene, world: &World) -> JointsRad {
     let fallback = [0.0, 0.0, 0.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.0];
     let world_from_base = scene.robot.world_from_base;

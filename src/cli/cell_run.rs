@@ -17,7 +17,6 @@
 //! and every figure measured until then; the recording keeps what it had logged.
 
 use std::net::{SocketAddr, ToSocketAddrs};
-use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::Context;
@@ -27,8 +26,7 @@ use crate::cell::camera_uri::open_camera;
 use crate::cell::rmi_link::RmiLink;
 use crate::cell::{CameraSource, CellSession, FanucCell};
 use crate::maneuver::{
-    ManeuverError, ManeuverRecord, ManeuverSettings, RunMode, Step,
-    run_maneuver_recorded,
+    ManeuverError, ManeuverRecord, ManeuverSettings, RunMode, Step, run_maneuver_recorded,
 };
 use crate::plan::Strategy;
 use crate::record::Recorder;
@@ -128,9 +126,6 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     // FRC_Abort (the arm at rest) and FRC_Disconnect; a lost connection has nothing to close.
     let closed = session.deactivate().and_then(|s| s.disconnect().map(drop));
-    if let Some(recorder) = recorder {
-        recorder.finish()?;
-    }
     let object = report_json(
         &job,
         strategy,
@@ -140,12 +135,17 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         waypoints_done,
     );
     if let Some(file) = &args.report {
-        write_atomically(file, &format!("{object:#}\n"))?;
+        crate::report::write_json_atomically(file, &object)
+            .with_context(|| format!("--report {}: cannot write the report", file.display()))?;
     }
     if args.json {
         println!("{object}");
     } else {
         print_text(&job, strategy, mode, &record);
+    }
+    // After the report: a recording that cannot be finished loses no figure.
+    if let Some(recorder) = recorder {
+        recorder.finish()?;
     }
     match result {
         Ok(_) => {
@@ -164,7 +164,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
 
 /// `HOST[:PORT]` (default port 16001, the RMI startup port) into one socket address.
 pub fn robot_address(robot: &str) -> anyhow::Result<SocketAddr> {
-    let with_port = if robot.rsplit_once(':').is_some_and(|(_, p)| p.parse::<u16>().is_ok()) {
+    let with_port = if robot
+        .rsplit_once(':')
+        .is_some_and(|(_, p)| p.parse::<u16>().is_ok())
+    {
         robot.to_owned()
     } else {
         format!("{robot}:{DEFAULT_STARTUP_PORT}")
@@ -180,7 +183,11 @@ pub fn robot_address(robot: &str) -> anyhow::Result<SocketAddr> {
 /// it still answers, else over a fresh RMI connection. Best effort: a cell that answers on
 /// neither is left as its controller left it (a real controller stops the program and the
 /// motion when its RMI client goes away).
-fn switch_off(session: &mut CellSession<FanucCell, crate::cell::Active>, at: SocketAddr, job: &Job) {
+fn switch_off(
+    session: &mut CellSession<FanucCell, crate::cell::Active>,
+    at: SocketAddr,
+    job: &Job,
+) {
     let outputs = [job.process_dout, job.laser_dout];
     let on_session = outputs
         .iter()
@@ -332,17 +339,6 @@ fn print_text(job: &Job, strategy: Strategy, mode: RunMode, record: &ManeuverRec
             );
         }
     }
-}
-
-/// Writes `text` to `file` through a temporary file in the same folder and a rename, so a
-/// reader never sees half a report.
-pub fn write_atomically(file: &Path, text: &str) -> anyhow::Result<()> {
-    let mut temporary = PathBuf::from(file);
-    temporary.set_extension("tmp");
-    std::fs::write(&temporary, text)
-        .with_context(|| format!("cannot write {}", temporary.display()))?;
-    std::fs::rename(&temporary, file)
-        .with_context(|| format!("cannot write {}", file.display()))
 }
 
 #[cfg(test)]

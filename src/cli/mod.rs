@@ -40,8 +40,8 @@ pub enum Command {
     Sweep(sweep::SweepArgs),
     /// Write the summary, plots and page of sweep results.
     Report(report::ReportArgs),
-    /// Write a complete, commented scene for a part you bring (a mesh file or an analytic
-    /// shape), ready for `geoloop run`.
+    /// Write a complete, commented scene and its job for a part you bring (a mesh file or an
+    /// analytic shape) and the arm you name, ready for `geoloop run`.
     NewScene(new_scene::NewSceneArgs),
 }
 

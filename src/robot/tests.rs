@@ -353,3 +353,18 @@ fn jacobian_matches_finite_differences() {
         }
     }
 }
+
+#[test]
+fn reach_is_the_data_sheets_1373_mm_and_911_mm() {
+    // Fanuc's data sheets: the M-6iB / ArcMate 100iB reaches 1373 mm, the LR Mate 200iD/7L
+    // 911 mm (J1's axis to the wrist centre).
+    let arcmate = ArmGeometry::arcmate_100ib().reach_mm();
+    assert!((arcmate - 1373.0).abs() < 0.5, "{arcmate}");
+    let lr_mate = RobotModel::builtin("lrmate200id7l")
+        .unwrap()
+        .geometry
+        .reach_mm();
+    assert!((lr_mate - 911.0).abs() < 0.5, "{lr_mate}");
+    let m6ib = RobotModel::builtin("m6ib").unwrap().geometry.reach_mm();
+    assert!((m6ib - arcmate).abs() < 1e-6, "{m6ib}");
+}

@@ -28,7 +28,12 @@ pub(super) struct Check<'a> {
 }
 
 impl Check<'_> {
-    pub(super) fn err(&self, field: &str, value: impl std::fmt::Display, accepted: &str) -> SceneError {
+    pub(super) fn err(
+        &self,
+        field: &str,
+        value: impl std::fmt::Display,
+        accepted: &str,
+    ) -> SceneError {
         SceneError::Invalid {
             file: self.file.to_path_buf(),
             field: field.to_string(),

@@ -244,14 +244,13 @@ pub fn job_text(authored: &AuthoredScene) -> String {
         out.push('\n');
     };
 
-    line(&format!(
-        "# The job for {}: what the cell's user knows and the planner may read. Written by",
-        n.part
-    ));
+    line(&format!("# The job for {}:", n.part));
     line(
-        "# `geoloop new-scene` with its scene (the twin's truth); the clicks and regions are the twin's, playing",
+        "# what the cell's user knows and the planner may read. Written by `geoloop new-scene` with its scene",
     );
-    line("# the operator. Paths are relative to this file.");
+    line(
+        "# (the twin's truth); the clicks and regions are the twin's, playing the operator. Paths are relative to this file.",
+    );
     if let Some(arm) = &j.arm {
         line(&format!(
             "arm = {}   # a built-in name (arcmate_100ib, m6ib, lrmate200id7l, m10ia, m20ia) or a URDF file",

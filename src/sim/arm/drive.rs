@@ -236,19 +236,23 @@ mod tests {
         assert_eq!(speed_fraction(&[f64::NAN; 6], &limits), 1.0);
     }
 
-    #[test]
-    fn the_controller_drives_the_rapier_arm_onto_a_joint_target() {
-        // The controller's FINE joint move, ticked at 250 Hz, ends settled on the target within
-        // 0.001 degrees (issue 5's read-back figure), in about the trapezoid's time.
-        let geometry = ArmGeometry::with_errors(11, 0.5, 0.05);
+    /// The controller's FINE joint move of (20, 10, -5, 30, -20, 45) Fanuc degrees, ticked at
+    /// 250 Hz, on the rapier arm `model` read back through `geometry` and checked against
+    /// `limits`: the joints reached (ours: J3 + J2) and the time it took, s.
+    fn drive_onto_joint_target(
+        model: ArmModel,
+        geometry: ArmGeometry,
+        limits: crate::robot::JointLimits,
+    ) -> (Joints, f64) {
         let arm = SimArm::new(SimArmConfig {
-            model: ArmModel::from_geometry(&geometry),
+            model,
             ..SimArmConfig::arc_mate_100ib()
         })
         .unwrap();
         let shared = SharedSimArm::new(arm);
         let config = ControllerConfig {
             reading_model: geometry,
+            limits,
             tool: Tool::default(),
             ..ControllerConfig::default()
         };
@@ -268,15 +272,103 @@ mod tests {
             }
         }
         let done_s = done_s.expect("the move never completed");
-        // Fanuc J3 is against the horizon: ours is J3 + J2.
-        let target = [20.0, 10.0, 5.0, 30.0, -20.0, 45.0].map(f64::to_radians);
+        assert!(!core.is_busy());
         let joints = shared.lock().joints_rad();
+        (joints, done_s)
+    }
+
+    /// Fanuc (20, 10, -5, 30, -20, 45) degrees in our convention (J3 + J2), rad.
+    const TARGET_DEG: [f64; 6] = [20.0, 10.0, 5.0, 30.0, -20.0, 45.0];
+
+    #[test]
+    fn the_controller_drives_the_rapier_arm_onto_a_joint_target() {
+        // The controller's FINE joint move ends settled on the target within 0.001 degrees
+        // (issue 5's read-back figure), in about the trapezoid's time.
+        let geometry = ArmGeometry::with_errors(11, 0.5, 0.05);
+        let (joints, done_s) = drive_onto_joint_target(
+            ArmModel::from_geometry(&geometry),
+            geometry,
+            crate::robot::JointLimits::arcmate_100ib(),
+        );
         for j in 0..6 {
-            let error_deg = (joints[j] - target[j]).abs().to_degrees();
+            let error_deg = (joints[j] - TARGET_DEG[j].to_radians()).abs().to_degrees();
             assert!(error_deg < 0.001, "J{} off by {error_deg} deg", j + 1);
         }
         // J6 moves 45 deg, the limiting joint at half speed: about 0.3 s plus ramps.
         assert!(done_s < 1.5, "took {done_s} s");
-        assert!(!core.is_busy());
+    }
+
+    /// The data sheets' reaches, mm: J1's axis to the wrist centre stretched out.
+    fn reach_ratio_lr_mate_over_arcmate() -> f64 {
+        (50.0 + 440.0 + 420.0f64.hypot(35.0)) / (150.0 + 600.0 + 615.0f64.hypot(100.0))
+    }
+
+    #[test]
+    fn the_arcmate_for_its_own_job_is_the_arcmate_bit_for_bit() {
+        // The shipped scenes' results must not move: the ArcMate named by a job gives exactly
+        // the model of its own table (both scales exactly 1).
+        let geometry = ArmGeometry::with_errors(11, 0.5, 0.05);
+        let for_job = ArmModel::for_arm(&RobotModel::arcmate_100ib(), &geometry);
+        assert_eq!(for_job, ArmModel::from_geometry(&geometry));
+        assert_eq!(size_scale(&ArmGeometry::arcmate_100ib()), 1.0);
+        assert_eq!(mass_scale(&ArmGeometry::arcmate_100ib()), 1.0);
+    }
+
+    #[test]
+    fn the_lr_mate_model_has_its_urdf_limits_and_links_scaled_to_its_size() {
+        let lr_mate = RobotModel::builtin("lrmate200id7l").unwrap();
+        let geometry = lr_mate.geometry.perturbed(11, 0.5, 0.05);
+        let model = ArmModel::for_arm(&lr_mate, &geometry);
+        assert!(model.validate().is_ok());
+        // Limits and rated speeds from the URDF (J3 -70 .. 213 deg, J6 1000 deg/s), the base
+        // 330 mm above its plate.
+        assert_eq!(model.joint_min_rad, lr_mate.limits.min_rad);
+        assert_eq!(model.joint_max_rad, lr_mate.limits.max_rad);
+        assert!((model.joint_max_rad[2].to_degrees() - 213.0).abs() < 1e-9);
+        assert!((model.speed_limits_rad_s[5].to_degrees() - 1000.0).abs() < 1e-9);
+        assert!((model.base_above_plate_mm - 330.0).abs() < 1e-12);
+        // Masses: the ArcMate's 89 kg of moving links times (911 / 1373)^4 = 0.194, near the
+        // data sheets' 27 / 135 kg = 0.2; moments by mass times length squared.
+        let scale = reach_ratio_lr_mate_over_arcmate();
+        let arcmate = ArmModel::arc_mate_100ib();
+        let mass = |m: &ArmModel| m.links.iter().map(|l| l.mass_kg).sum::<f64>();
+        let ratio = mass(&model) / mass(&arcmate);
+        assert!((ratio - scale.powi(4)).abs() < 1e-6, "{ratio}");
+        assert!((ratio - 27.0 / 135.0).abs() < 0.02, "{ratio}");
+        let moment_ratio =
+            model.links[1].principal_inertia_kg_mm2.x / arcmate.links[1].principal_inertia_kg_mm2.x;
+        assert!(
+            (moment_ratio - scale.powi(6)).abs() < 1e-6,
+            "{moment_ratio}"
+        );
+        // The multibody's forward kinematics is the perturbed URDF table's.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..100 {
+            let q: Joints = std::array::from_fn(|j| {
+                rng.random_range(model.joint_min_rad[j]..model.joint_max_rad[j])
+            });
+            let p = nalgebra::Point3::new(0.0, 0.0, 220.0);
+            let error_mm =
+                (geometry.base_from_flange(&q) * p - model.base_from_flange(&q) * p).norm();
+            assert!(error_mm < 1e-9, "{error_mm} mm");
+        }
+    }
+
+    #[test]
+    fn the_controller_drives_the_light_lr_mate_onto_a_joint_target() {
+        // One fifth of the ArcMate's mass and the same servo gains (rapier's motors set
+        // accelerations): the same 0.001 degree settling.
+        let lr_mate = RobotModel::builtin("lrmate200id7l").unwrap();
+        let geometry = lr_mate.geometry.perturbed(11, 0.5, 0.05);
+        let (joints, done_s) = drive_onto_joint_target(
+            ArmModel::for_arm(&lr_mate, &geometry),
+            geometry,
+            lr_mate.limits.clone(),
+        );
+        for j in 0..6 {
+            let error_deg = (joints[j] - TARGET_DEG[j].to_radians()).abs().to_degrees();
+            assert!(error_deg < 0.001, "J{} off by {error_deg} deg", j + 1);
+        }
+        assert!(done_s < 1.5, "took {done_s} s");
     }
 }

@@ -1,7 +1,7 @@
-//! The twin's arm dynamics: the ArcMate as a rapier multibody (fixed base plate, six
-//! motorized revolute joints), stepped at a fixed physics rate (500 Hz by default), its joint
-//! servos fed each step by the [`SetpointGenerator`], and the tool point's true path recorded
-//! from the multibody's own link poses.
+//! The twin's arm dynamics: the arm (the ArcMate, or the one a job names) as a rapier
+//! multibody (fixed base plate, six motorized revolute joints), stepped at a fixed physics rate
+//! (500 Hz by default), its joint servos fed each step by the [`SetpointGenerator`], and the
+//! tool point's true path recorded from the multibody's own link poses.
 //!
 //! World and frames: `world` is Z up in mm, gravity -9810 mm/s^2 along -Z (set explicitly:
 //! rapier's default is -Y in metres). The multibody root is the base plate, a fixed body at

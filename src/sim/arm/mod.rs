@@ -1,17 +1,21 @@
-//! The twin's arm: joint dynamics of the ArcMate 100iB / M-6iB as a rapier multibody with
-//! motorized revolute joints, driven by a velocity- and acceleration-limited setpoint
+//! The twin's arm: joint dynamics of the arm a job names (the ArcMate 100iB / M-6iB by
+//! default, the LR Mate 200iD/7L or any arm of the family from its URDF) as a rapier multibody
+//! with motorized revolute joints, driven by a velocity- and acceleration-limited setpoint
 //! generator, with the tool point's true path recorded for evaluation (issue 5, item 3).
 //!
 //! Map of the module:
 //! - [`model`]: [`ArmModel`], the plain-data geometry, limits and inertias, and the forward
 //!   kinematics that composes the joint transforms (the independent check of the multibody);
+//!   [`size_scale`] and [`mass_scale`], an arm's size and weight against the ArcMate's;
 //! - [`setpoint`]: [`SetpointGenerator`], the commanded joint trajectory (queued waypoints,
 //!   [`Timing`]) sampled at the physics rate within the limits, and the stop;
 //! - [`dynamics`]: [`SimArm`], the multibody stepped at 500 Hz, its servo, the recording of
 //!   [`TcpSample`]s;
 //! - [`drive`]: [`SimArm`] as the RMI controller's [`crate::sim::controller::ArmDrive`] (also
 //!   shared behind a mutex, so the twin reads its true pose while the controller drives it),
-//!   and [`ArmModel::from_geometry`], the one conversion from the true [`crate::robot::ArmGeometry`].
+//!   and the conversion from the true [`crate::robot::ArmGeometry`]: [`ArmModel::for_arm`] (the
+//!   job's arm: its limits, speeds and size-scaled inertias), [`ArmModel::from_geometry`] (the
+//!   ArcMate's).
 //!
 //! Joint angles are radians in the ROS-Industrial convention (J3 independent of J2); the
 //! Fanuc J2/J3 coupling and degrees belong to the RMI wire, not here.
@@ -23,7 +27,9 @@ pub mod setpoint;
 
 pub use drive::{SETTLED_TOLERANCE_RAD, SharedSimArm};
 pub use dynamics::{ServoGains, SimArm, SimArmConfig, TcpSample};
-pub use model::{ArmModel, BASE_ABOVE_PLATE_MM, FULL_SPEED_RAMP_S, LinkInertia};
+pub use model::{
+    ArmModel, BASE_ABOVE_PLATE_MM, FULL_SPEED_RAMP_S, LinkInertia, mass_scale, size_scale,
+};
 pub use setpoint::{Setpoint, SetpointGenerator, Timing};
 
 /// Errors of the twin's arm. Each variant's doc says how to fix it.

@@ -5,19 +5,28 @@
 //! renders nothing and takes no frame index, so a client that probes its cameras does not
 //! shift the noise seeds of the frames it then takes. An unknown camera: 404, naming the
 //! cameras there are; another method: 405.
+//!
+//! The frame faults ([`super::faults`]) act here: after `camera-down-after:N`'s N-th frame the
+//! server is dropped (its port closes, connections are refused), after
+//! `wrong-size-after:N`'s every frame is scaled to half of each side.
 
 use std::net::SocketAddr;
 
 use tiny_http::{Header, Method, Request, Response, StatusCode};
 
 use super::CellServerError;
+use super::faults::{CellFault, FaultHit, FrameFaults, half_size};
 use super::rmi_bridge::{bind, local_addr};
 use crate::cell::{Cell, SimCell};
 
 /// The HTTP side of the server.
 pub(super) struct CameraServer {
-    http: tiny_http::Server,
+    /// `None` once `camera-down-after` took effect.
+    http: Option<tiny_http::Server>,
     addr: SocketAddr,
+    frames: FrameFaults,
+    /// Frame faults that took effect, not yet taken by [`Self::take_faults`].
+    hits: Vec<FaultHit>,
 }
 
 fn header(name: &str, value: &str) -> Option<Header> {
@@ -59,7 +68,9 @@ pub fn camera_path(camera: usize) -> String {
 }
 
 impl CameraServer {
-    pub(super) fn bind(port: u16) -> Result<Self, CellServerError> {
+    /// Binds the port on 127.0.0.1 (0: a free one); the frame faults among `faults` count the
+    /// frames served.
+    pub(super) fn bind(port: u16, faults: &[CellFault]) -> Result<Self, CellServerError> {
         let listener = bind("HTTP cameras", port)?;
         let addr = local_addr("HTTP cameras", &listener)?;
         // tiny_http accepts on threads of its own, blocking.
@@ -77,7 +88,12 @@ impl CameraServer {
                 message: e.to_string(),
             }
         })?;
-        Ok(Self { http, addr })
+        Ok(Self {
+            http: Some(http),
+            addr,
+            frames: FrameFaults::new(faults),
+            hits: Vec::new(),
+        })
     }
 
     pub(super) fn addr(&self) -> SocketAddr {
@@ -87,15 +103,29 @@ impl CameraServer {
     /// Answers every request waiting; returns how many.
     pub(super) fn poll(&mut self, cell: &mut SimCell) -> usize {
         let mut answered = 0;
-        while let Ok(Some(request)) = self.http.try_recv() {
-            answer(cell, request);
+        while let Some(http) = &self.http
+            && let Ok(Some(request)) = http.try_recv()
+        {
+            if let Some(hit) = answer(cell, request, &mut self.frames) {
+                self.hits.push(hit);
+            }
             answered += 1;
+            if self.frames.down() {
+                // The listener closes with the server: connections are refused from now on.
+                self.http = None;
+            }
         }
         answered
     }
+
+    /// The frame faults that took effect since the last call.
+    pub(super) fn take_faults(&mut self) -> Vec<FaultHit> {
+        std::mem::take(&mut self.hits)
+    }
 }
 
-fn answer(cell: &mut SimCell, request: Request) {
+/// Answers one request; a frame fault that takes effect from the next frame on.
+fn answer(cell: &mut SimCell, request: Request, faults: &mut FrameFaults) -> Option<FaultHit> {
     let count = cell.describe().camera_sizes_px.len();
     let method = request.method().clone();
     let camera = camera_of_path(request.url()).filter(|&i| i < count);
@@ -107,7 +137,7 @@ fn answer(cell: &mut SimCell, request: Request) {
             served.join(", ")
         );
         let _ = request.respond(text(404, body, &[]));
-        return;
+        return None;
     };
     let no_store = [("Cache-Control", "no-store")];
     match method {
@@ -119,10 +149,25 @@ fn answer(cell: &mut SimCell, request: Request) {
                 &[&[("Content-Type", "image/png")][..], &no_store].concat(),
             );
             let _ = request.respond(response);
+            None
         }
         Method::Get => {
             let index = cell.next_frame_index(camera).unwrap_or(0).to_string();
+            let wrong_size = faults.wrong_size();
+            let mut size_px = (0, 0);
             let png = cell.capture(camera).and_then(|frame| {
+                size_px = frame.dimensions();
+                let frame = if wrong_size {
+                    let (width, height) = half_size(size_px);
+                    image::imageops::resize(
+                        &frame,
+                        width,
+                        height,
+                        image::imageops::FilterType::Triangle,
+                    )
+                } else {
+                    frame
+                };
                 let mut bytes = Vec::new();
                 frame
                     .write_to(
@@ -135,6 +180,7 @@ fn answer(cell: &mut SimCell, request: Request) {
                         detail: e.to_string(),
                     })
             });
+            let hit = png.as_ref().ok().and_then(|_| faults.served(size_px));
             let response = match png {
                 Ok(bytes) => with_headers(
                     Response::from_data(bytes).with_chunked_threshold(usize::MAX),
@@ -150,10 +196,12 @@ fn answer(cell: &mut SimCell, request: Request) {
                 Err(error) => text(503, error.to_string(), &[]),
             };
             let _ = request.respond(response);
+            hit
         }
         other => {
             let body = format!("{other} is not served: cameras answer GET and HEAD");
             let _ = request.respond(text(405, body, &[("Allow", "GET, HEAD")]));
+            None
         }
     }
 }

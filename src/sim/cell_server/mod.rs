@@ -7,6 +7,7 @@
 //! |---|---|
 //! | `rmi_bridge.rs` | the RMI startup and session ports, bridged to the controller's lock-step session |
 //! | `cameras.rs` | `GET` / `HEAD /camera/<i>.png` with `tiny_http` |
+//! | `faults.rs` | [`CellFault`]: one-shot faults in the middle of a run (`--fault`: a dropped connection or a motion alarm with the torch on, cameras that go down or change size) |
 //! | `crate::sim::truth::tracker` | the report: the run judged from the arm's true motion and the torch alone |
 //!
 //! Everything runs on the caller's thread, in one loop ([`CellServer::serve`]): accept and
@@ -16,10 +17,11 @@
 //!
 //! Time: as in-process, simulated time advances only while the client waits for a motion
 //! reply. The controller is ticked (250 Hz, the rapier arm stepped with it) only when
-//! instructions are in flight and the client has sent nothing for [`DEFAULT_QUIET`] of wall
-//! time (a streaming client sends its next instruction within microseconds of a reply, so it
-//! keeps its 8 in flight as it does in-process), and then only until an instruction
-//! completes. While the client captures frames, plans or sleeps, the arm is frozen where it
+//! instructions are in flight and either the client has sent nothing for [`DEFAULT_QUIET`] of
+//! wall time (a client sends the instructions of a phase, or its next one after a reply,
+//! within microseconds, so it keeps its 8 in flight as it does in-process) or 8 are in flight
+//! (the controller takes no more, so the client can only wait); and then only until an
+//! instruction completes. While the client captures frames, plans or sleeps, the arm is frozen where it
 //! is; the wall clock never enters the simulation, so a run gives the figures of the same run
 //! in-process whatever the machines' load.
 //!
@@ -27,8 +29,13 @@
 //! transport's drop does. When a session ends (FRC_Disconnect or dropped), the report (if
 //! asked for) is written: [`crate::sim::truth::tracker`] on the torch-on samples of the
 //! session.
+//!
+//! Faults ([`CellServerConfig::faults`]) take effect where a real cell's would: the RMI
+//! session's lines (the trace faults, in `rmi_bridge.rs`) and the camera requests (the frame
+//! faults, in `cameras.rs`); each is told to the caller once as a [`ServerEvent::Fault`].
 
 mod cameras;
+mod faults;
 mod rmi_bridge;
 
 use std::net::SocketAddr;
@@ -41,6 +48,10 @@ use crate::sim::controller::DEFAULT_STARTUP_PORT;
 use crate::sim::truth::tracker::{TorchTracker, judge, report_json, write_json_atomically};
 
 pub use cameras::{camera_of_path, camera_path};
+pub use faults::{
+    ALARM_ERROR_ID, ALARM_TEXT, CellFault, DEFAULT_TRACE_MOTION, FAULT_FORMS, FaultHit,
+    FaultParseError,
+};
 pub use rmi_bridge::SessionEnd;
 
 /// How long the client must have sent nothing, with instructions in flight, before time
@@ -67,6 +78,8 @@ pub struct CellServerConfig {
     pub strategy: Strategy,
     /// See [`DEFAULT_QUIET`].
     pub quiet: Duration,
+    /// Faults to raise in the middle of a run, each once (at most one of each kind).
+    pub faults: Vec<CellFault>,
 }
 
 impl Default for CellServerConfig {
@@ -77,6 +90,7 @@ impl Default for CellServerConfig {
             report: None,
             strategy: Strategy::Paper,
             quiet: DEFAULT_QUIET,
+            faults: Vec::new(),
         }
     }
 }
@@ -96,6 +110,9 @@ pub enum CellServerError {
     /// lower one.
     #[error("RMI startup port {port}: the session port {port} + 1 does not exist")]
     NoSessionPort { port: u16 },
+    /// A kind of fault was given twice: give each kind once, with one count.
+    #[error("{detail}")]
+    Faults { detail: String },
 }
 
 /// The report written at the end of a session.
@@ -120,6 +137,9 @@ pub enum ServerEvent {
         end: SessionEnd,
         report: Option<ReportOutcome>,
     },
+    /// A fault of [`CellServerConfig::faults`] took effect (before the session's end it
+    /// causes, when it ends one).
+    Fault(FaultHit),
 }
 
 /// A twin cell serving RMI and HTTP cameras on loopback.
@@ -145,8 +165,10 @@ impl CellServer {
     /// Binds the ports (the cell must not be connected: its controller's session is the
     /// server's to open).
     pub fn bind(cell: SimCell, config: CellServerConfig) -> Result<Self, CellServerError> {
-        let rmi = rmi_bridge::RmiBridge::bind(config.rmi_port)?;
-        let cameras = cameras::CameraServer::bind(config.http_port)?;
+        faults::check_faults(&config.faults)
+            .map_err(|detail| CellServerError::Faults { detail })?;
+        let rmi = rmi_bridge::RmiBridge::bind(config.rmi_port, cell.process_dout(), &config.faults)?;
+        let cameras = cameras::CameraServer::bind(config.http_port, &config.faults)?;
         let tracker = TorchTracker::new(cell.process_dout(), cell.truth().tool.flange_from_tcp);
         Ok(Self {
             cell,
@@ -207,11 +229,10 @@ impl CellServer {
     fn step(&mut self) -> (bool, Vec<ServerEvent>) {
         let controller = self.cell.controller().clone();
         let mut activity = self.rmi.poll(&controller);
-        if let Some(peer) = activity.opened {
+        if activity.opened.is_some() {
             // A fresh recording of the true motion for this session.
             drop(self.cell.take_arm_samples());
             self.tracker.clear();
-            activity.opened = Some(peer);
         }
         let answered = self.cameras.poll(&mut self.cell);
         if answered == 0 && self.rmi.client_waits(&controller, self.config.quiet) {
@@ -222,6 +243,8 @@ impl CellServer {
         if let Some(peer) = activity.opened {
             events.push(ServerEvent::SessionOpened { peer });
         }
+        let hits = activity.faults.drain(..).chain(self.cameras.take_faults());
+        events.extend(hits.map(ServerEvent::Fault));
         if let Some(end) = activity.ended {
             self.absorb();
             let report = self.write_report();

@@ -7,15 +7,24 @@
 //! Time advances only in [`RmiBridge::advance`] (the transport's read, which ticks the
 //! controller until an instruction completes), which the loop calls only when
 //! [`RmiBridge::client_waits`]: instructions are in flight and the client has been quiet for
-//! the grace period, so every line it sends before it waits is in before a tick.
+//! the grace period (so every line it sends before it waits is in before a tick), or the
+//! controller holds the most instructions it takes, when a client can only wait.
+//!
+//! The torch-triggered faults ([`super::faults`]) act here, on the session's lines as they
+//! come in: `drop-in-trace` closes the connection instead of handing the line on,
+//! `alarm-in-trace` stops the motion (as FRC_Abort does) and has the controller refuse the
+//! line with the alarm.
 
 use std::io::{ErrorKind, Write};
 use std::net::{Ipv4Addr, Shutdown, SocketAddr, TcpListener, TcpStream};
 use std::time::{Duration, Instant};
 
 use super::CellServerError;
-use crate::rmi::{FramingError, LineReader, RmiTransport, write_packet};
-use crate::sim::controller::{LockstepController, LockstepTransport, ReplyObject, startup_reply};
+use super::faults::{ALARM_ERROR_ID, ALARM_TEXT, CellFault, FaultHit, TraceFaults};
+use crate::rmi::{FramingError, LineReader, MAX_IN_FLIGHT, RmiTransport, write_packet};
+use crate::sim::controller::{
+    FaultAction, InjectedFault, LockstepController, LockstepTransport, ReplyObject, startup_reply,
+};
 
 /// How long a startup connection may take to send its FRC_Connect line.
 const STARTUP_LINE_TIMEOUT: Duration = Duration::from_secs(2);
@@ -44,6 +53,8 @@ pub(super) struct Activity {
     /// A session opened (from this peer).
     pub opened: Option<SocketAddr>,
     pub ended: Option<SessionEnd>,
+    /// Faults that took effect.
+    pub faults: Vec<FaultHit>,
 }
 
 impl Activity {
@@ -51,6 +62,7 @@ impl Activity {
         self.busy |= other.busy;
         self.opened = self.opened.or(other.opened);
         self.ended = self.ended.take().or(other.ended);
+        self.faults.extend(other.faults);
     }
 }
 
@@ -75,6 +87,9 @@ pub(super) struct RmiBridge {
     session_addr: SocketAddr,
     pending: Vec<Startup>,
     session: Option<Session>,
+    /// The digital output of the process (the torch), which arms the trace faults.
+    process_dout: u32,
+    trace_faults: TraceFaults,
 }
 
 pub(super) fn bind(what: &'static str, port: u16) -> Result<TcpListener, CellServerError> {
@@ -138,8 +153,13 @@ fn prepare(stream: TcpStream) -> Option<(TcpStream, LineReader<TcpStream>)> {
 
 impl RmiBridge {
     /// Binds the startup port on 127.0.0.1 (0: a free one) and the session port after it
-    /// (a free one when the startup port is 0).
-    pub(super) fn bind(port: u16) -> Result<Self, CellServerError> {
+    /// (a free one when the startup port is 0). The trace faults among `faults` count motion
+    /// instructions while DOUT `process_dout` is on.
+    pub(super) fn bind(
+        port: u16,
+        process_dout: u32,
+        faults: &[CellFault],
+    ) -> Result<Self, CellServerError> {
         let session_port = match port {
             0 => 0,
             _ => port
@@ -155,6 +175,8 @@ impl RmiBridge {
             session_listener,
             pending: Vec::new(),
             session: None,
+            process_dout,
+            trace_faults: TraceFaults::new(faults),
         })
     }
 
@@ -235,6 +257,25 @@ impl RmiBridge {
                 Ok(Some(line)) => {
                     activity.busy = true;
                     session.last_input = Instant::now();
+                    let torch_on = controller.dout(self.process_dout);
+                    if let Some(hit) = self.trace_faults.on_line(&line, torch_on) {
+                        if let CellFault::DropInTrace { .. } = hit.fault {
+                            let detail = hit.describe("the server dropped the RMI connection");
+                            let end = SessionEnd::Dropped(format!("fault {}: {detail}", hit.fault));
+                            activity.faults.push(FaultHit {
+                                fault: hit.fault,
+                                detail,
+                            });
+                            break Some(end);
+                        }
+                        raise_alarm(controller, hit.packet, self.session_addr.port());
+                        activity.faults.push(FaultHit {
+                            fault: hit.fault,
+                            detail: hit.describe(&format!(
+                                "the motion stops and the controller refuses, ErrorID {ALARM_ERROR_ID} {ALARM_TEXT},"
+                            )),
+                        });
+                    }
                     let mut bytes = line.into_bytes();
                     bytes.extend_from_slice(b"\r\n");
                     let sent = session.transport.send_line(&bytes);
@@ -270,13 +311,15 @@ impl RmiBridge {
         activity
     }
 
-    /// Whether the client waits for motion: the session is open, instructions are in flight
-    /// and nothing came in for `quiet`.
+    /// Whether the client waits for motion: the session is open and instructions are in
+    /// flight, and either nothing came in for `quiet` or [`MAX_IN_FLIGHT`] are in flight (the
+    /// controller takes no more: a streaming client can only wait for a completion).
     pub(super) fn client_waits(&self, controller: &LockstepController, quiet: Duration) -> bool {
         self.session.as_ref().is_some_and(|session| {
+            let in_flight = controller.with_core(|core| core.in_flight());
             session.transport.is_open()
-                && session.last_input.elapsed() >= quiet
-                && controller.with_core(|core| core.in_flight()) > 0
+                && in_flight > 0
+                && (in_flight >= MAX_IN_FLIGHT || session.last_input.elapsed() >= quiet)
         })
     }
 
@@ -315,6 +358,24 @@ impl RmiBridge {
             drop(session.transport);
         }
     }
+}
+
+/// A STOP-class motion alarm on the instruction `packet` that comes next: the motion stops
+/// and the queue is dropped (the controller's FRC_Abort path; its log shows `Aborted` at the
+/// alarm's time), and the instruction is refused with [`ALARM_ERROR_ID`] and [`ALARM_TEXT`].
+fn raise_alarm(controller: &LockstepController, packet: &str, session_port: u16) {
+    controller.with_core(|core| {
+        // The reply is the controller's to itself: the client gets the refusal alone.
+        let _ = core.handle_line(r#"{"Command": "FRC_Abort"}"#, session_port);
+        core.inject_fault(InjectedFault {
+            packet: packet.to_string(),
+            skip: 0,
+            action: FaultAction::Refuse {
+                error_id: ALARM_ERROR_ID,
+                text: ALARM_TEXT.to_string(),
+            },
+        });
+    });
 }
 
 /// Writes every reply that is ready.

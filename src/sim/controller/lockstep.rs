@@ -2,9 +2,10 @@
 //! its [`ControllerCore`] through an [`RmiTransport`] that hands each packet line straight to
 //! the core and advances simulated time only while the client waits for a reply. Nothing runs
 //! on a thread of its own and nothing reads the wall clock, so the same scene and seeds give
-//! the same motion, samples and figures whatever the machine's load (DESIGN section 9). The
-//! threaded TCP server ([`super::RmiServer`]) stays for `geoloop serve`, where a client in
-//! another process sets the pace.
+//! the same motion, samples and figures whatever the machine's load (DESIGN section 9).
+//! `geoloop serve` bridges a TCP session to the same transport (`sim::cell_server`), so a
+//! client in another process drives the twin in the same lock-step; the threaded TCP server
+//! ([`super::RmiServer`], real time or faster) stays for tests of RMI clients.
 //!
 //! Time: a read that finds no reply queued ticks the core (250 Hz) until an instruction
 //! completes, the controller has nothing left to do (the read times out at once), or the

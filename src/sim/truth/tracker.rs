@@ -15,7 +15,6 @@
 //!   twin's truth gives (exact surface or true mesh, the start pixel's true ray):
 //!   [`evaluate_trace`].
 
-use std::path::Path;
 
 use nalgebra::{Isometry3, Point2, Point3};
 use serde_json::{Value, json};
@@ -326,18 +325,7 @@ pub fn report_json(
     report
 }
 
-/// Writes `value` to `file` atomically: into a temporary file beside it, then renamed over it.
-pub fn write_json_atomically(file: &Path, value: &Value) -> std::io::Result<()> {
-    let mut name = file.file_name().unwrap_or_default().to_os_string();
-    name.push(format!(".tmp{}", std::process::id()));
-    let temporary = file.with_file_name(name);
-    let mut text = serde_json::to_string_pretty(value).map_err(std::io::Error::other)?;
-    text.push('\n');
-    std::fs::write(&temporary, text)?;
-    std::fs::rename(&temporary, file).inspect_err(|_| {
-        let _ = std::fs::remove_file(&temporary);
-    })
-}
+pub use crate::report::write_json_atomically;
 
 #[cfg(test)]
 mod tests {
