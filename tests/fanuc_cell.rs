@@ -194,14 +194,24 @@ fn process_flags_switch_their_output_between_phases_and_off_after_a_refusal() {
             .contains("failed with ErrorID 2556: MOTN-017 Limit error"),
         "{error}"
     );
-    // The error names how far the arm got: the fault refused the third waypoint.
+    // The error names how far the arm got, as the controller saw it: the moves of this
+    // trajectory that completed (the first; the second was under way when the third was
+    // refused, and the abort stopped it).
+    let reached = server
+        .admitted_instructions()
+        .iter()
+        .skip(6)
+        .filter(|i| i.completed_s.is_some())
+        .count();
+    assert_eq!(reached, 1);
     assert!(
-        error
-            .to_string()
-            .ends_with("(after 2 of 6 waypoints: waypoint 3 was not reached)"),
+        error.to_string().ends_with(&format!(
+            "(after {reached} of 6 waypoints: waypoint {} was not reached)",
+            reached + 1
+        )),
         "{error}"
     );
-    assert_eq!(active.backend().last_waypoints_done(), 2);
+    assert_eq!(active.backend().last_waypoints_done(), reached);
     let torch: Vec<bool> = server
         .output_writes()
         .iter()

@@ -4,7 +4,7 @@
 //! |---|---|
 //! | `v4l2:/dev/video0?size=1280x960` | a V4L2 camera (cargo feature `v4l2`, Linux); size default: the job's |
 //! | `folder:DIR` | PNG frames replayed in file-name order ([`ImageFolderSource`]) |
-//! | `http://host[:port]/path` | one HTTP GET, one PNG or JPEG frame (IP camera snapshots, `geoloop serve`) |
+//! | `http://host[:port]/path` | one HTTP GET, one PNG frame (IP camera snapshots, `geoloop serve`; JPEG would need the `image` crate's jpeg feature) |
 //!
 //! Every source is opened (and an HTTP camera asked whether it answers) before the arm moves.
 
@@ -91,8 +91,11 @@ pub fn open_camera(
     Ok(source)
 }
 
+/// A frame size, pixels (width, height).
+type SizePx = (u32, u32);
+
 /// `/dev/video0?size=1280x960` into the device and the size.
-fn parse_v4l2(rest: &str) -> Result<(&str, Option<(u32, u32)>), String> {
+fn parse_v4l2(rest: &str) -> Result<(&str, Option<SizePx>), String> {
     let (device, query) = match rest.split_once('?') {
         Some((device, query)) => (device, Some(query)),
         None => (rest, None),

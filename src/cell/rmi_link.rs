@@ -238,7 +238,9 @@ impl RmiLink {
         })();
         let total = trajectory.waypoints.len();
         if let Err(error) = streamed {
-            let done = sent.saturating_sub(client.in_flight());
+            // A refused instruction has left the in-flight queue without being reached.
+            let refused = usize::from(matches!(error, RmiError::InstructionFailed { .. }));
+            let done = sent.saturating_sub(client.in_flight() + refused);
             let mut cell = cell_error("execute", error);
             let at = format!(
                 " (after {done} of {total} waypoints: waypoint {} was not reached)",

@@ -104,7 +104,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     bar.enable_steady_tick(Duration::from_millis(120));
     let mut progress = Progress::new(bar, args.images.clone());
     let mut record = ManeuverRecord::default();
-    let result = match &recorder {
+    // A recording error is told after the outputs are off and the arm is at rest.
+    let (result, recorded) = match &recorder {
         Some(recorder) => {
             let mut recording = crate::record::RecordingObserver::new(recorder);
             let result = run_maneuver_recorded(
@@ -114,13 +115,21 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 &mut crate::sweep::BothObservers(&mut progress, &mut recording),
                 &mut record,
             );
-            recording.finish()?;
-            result
+            (result, recording.finish())
         }
-        None => run_maneuver_recorded(&mut session, &settings, mode, &mut progress, &mut record),
+        None => (
+            run_maneuver_recorded(&mut session, &settings, mode, &mut progress, &mut record),
+            Ok(()),
+        ),
     };
     progress.finish();
-    let waypoints_done = session.backend().last_waypoints_done();
+    // The path's waypoints: the backend counts the last trajectory it executed, which is a
+    // calibration or correction move when the run stopped before the execute step.
+    let traced = record.execution.is_some() || record.failed_step == Some(Step::Execute);
+    let waypoints_done = match traced {
+        true => session.backend().last_waypoints_done(),
+        false => 0,
+    };
     if result.is_err() {
         switch_off(&mut session, controller, &job);
     }
@@ -144,6 +153,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         print_text(&job, strategy, mode, &record);
     }
     // After the report: a recording that cannot be finished loses no figure.
+    recorded?;
     if let Some(recorder) = recorder {
         recorder.finish()?;
     }
@@ -259,7 +269,14 @@ fn report_json(
         "status": if error.is_some() { "failed" } else { "ok" },
         "failed_step": record.failed_step.map(Step::name),
         "error": error.map(|e| e.to_string()),
-        "steps_done": record.timings.iter().map(|(s, _)| s.name()).collect::<Vec<_>>(),
+        // The timings include the failed step's.
+        "steps_done": record
+            .timings
+            .iter()
+            .map(|&(s, _)| s)
+            .filter(|&s| Some(s) != record.failed_step)
+            .map(Step::name)
+            .collect::<Vec<_>>(),
         "waypoints_done": waypoints_done,
         "view_rms_px": views,
         "region_blobs": record.region_blobs,

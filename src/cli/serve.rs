@@ -1,15 +1,31 @@
-//! `geoloop serve SCENE [--port P] [--http-port P] [--report FILE.json] [--strategy S]`: the
-//! whole twin cell of a scene in this process ([`crate::sim::cell_server`]), reachable only as
-//! a real cell is: the arm over Fanuc RMI (startup port P, session port P + 1) and the cameras
-//! as HTTP snapshot URLs, all on 127.0.0.1. Time advances in lock-step with the client (the
-//! module doc of `sim::cell_server` says how), so a planner in another process gets the
-//! figures of the same run in-process.
+//! `geoloop serve SCENE [--port P] [--http-port P] [--report FILE.json] [--strategy S]
+//! [--fault KIND ...]`: the whole twin cell of a scene in this process
+//! ([`crate::sim::cell_server`]), reachable only as a real cell is: the arm over Fanuc RMI
+//! (startup port P, session port P + 1) and the cameras as HTTP snapshot URLs, all on
+//! 127.0.0.1. Time advances in lock-step with the client (the module doc of
+//! `sim::cell_server` says how), so a planner in another process gets the figures of the
+//! same run in-process.
 //!
 //! On start it prints, on stdout and flushed, the RMI address and one line per camera URL
 //! (`serve: camera 0: http://127.0.0.1:8080/camera/0.png`), then `serve: ready`. It logs every
-//! refused packet and why on stderr, the sessions, the laser and the torch on stdout. With
-//! `--report`, each session's end writes the run judged from the arm's true motion and the
-//! torch alone (the keys of `geoloop run --json`, plus `status` and `detail`).
+//! refused packet and why on stderr; on stdout, the sessions, the laser and the torch
+//! (`serve: t = 5.556 s: torch ON`), every digital output written with its simulated time
+//! (`serve: t = 5.556 s: DOUT[2] written ON`), every instruction admitted
+//! (`serve: t = 5.560 s: admitted FRC_JointMotionJRep SequenceID 3`), the faults as they take
+//! effect (`serve: t = 9.120 s: fault drop-in-trace:20: ...`), every frame served
+//! (`serve: t = 0.000 s: camera 1 frame 0 served (640x480 px)`), and at each session's end what
+//! it admitted and whether the arm is at rest (`serve: session: 138 instructions admitted; arm
+//! at rest`). With `--report`, each session's end writes the run judged from the arm's true
+//! motion and the torch alone (the keys of `geoloop run --json`, plus `status` and `detail`).
+//!
+//! `--fault KIND` (repeatable, each kind once) raises one fault in the middle of a run, to
+//! test a client's failure path against the whole cell ([`crate::sim::cell_server`]'s
+//! `faults.rs` says exactly what each does): `drop-in-trace[:N]` drops the RMI connection at
+//! the N-th motion instruction (default 20) with the torch on; `alarm-in-trace[:N]` refuses
+//! that instruction with a motion alarm (ErrorID 15017, "MOTN-017 Limit error") and stops the
+//! motion; `camera-down-after:N` closes the cameras' port after N frames served in all
+//! (connections refused); `wrong-size-after:N` serves every later frame at half the width and
+//! half the height.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -20,7 +36,9 @@ use anyhow::Context;
 use crate::cell::{SimCell, SimCellConfig};
 use crate::plan::Strategy;
 use crate::scene::Scene;
-use crate::sim::cell_server::{CellServer, CellServerConfig, DEFAULT_QUIET, ServerEvent};
+use crate::sim::cell_server::{
+    CellFault, CellServer, CellServerConfig, DEFAULT_QUIET, ServerEvent, check_faults,
+};
 use crate::sim::controller::{ControllerEvent, DEFAULT_STARTUP_PORT};
 
 /// Arguments of `geoloop serve`.
@@ -45,28 +63,66 @@ pub struct ServeArgs {
     /// Stop after this many real seconds (tests); runs until killed when absent.
     #[arg(long)]
     pub exit_after_s: Option<f64>,
+    /// Raise a fault in the middle of a run, once (repeatable, each kind once):
+    /// drop-in-trace:N (drop the RMI connection at the N-th motion instruction with the torch
+    /// on), alarm-in-trace:N (refuse that instruction with the alarm MOTN-017 and stop the
+    /// motion), both N = 20 when ":N" is left out; camera-down-after:N (the cameras' port
+    /// closes after N frames served in all), wrong-size-after:N (frames at half the width and
+    /// height after N frames).
+    #[arg(long = "fault", value_name = "KIND")]
+    pub faults: Vec<CellFault>,
 }
 
 /// What the log has printed so far.
 #[derive(Debug, Default)]
 struct Log {
     events_seen: usize,
+    writes_seen: usize,
+    admitted_seen: usize,
+    /// Instructions admitted before the session that is open now.
+    admitted_before_session: usize,
     laser_on: bool,
     torch_on: bool,
 }
 
+fn onoff(on: bool) -> &'static str {
+    if on { "ON" } else { "OFF" }
+}
+
 impl Log {
-    /// Prints the controller's new events and the laser's and torch's switches.
+    /// Prints the controller's new events, digital output writes and admitted instructions,
+    /// and the laser's and torch's switches.
     fn follow(&mut self, cell: &SimCell) {
-        let events = cell.controller().events();
-        for (time_s, event) in events.iter().skip(self.events_seen) {
+        let (events, writes, admitted) = cell.controller().with_core(|core| {
+            (
+                core.events()[self.events_seen..].to_vec(),
+                core.output_writes()[self.writes_seen..].to_vec(),
+                core.admitted_instructions()[self.admitted_seen..].to_vec(),
+            )
+        });
+        for (time_s, event) in &events {
             if !matches!(event, ControllerEvent::Refused(..)) {
                 println!("serve: t = {time_s:.3} s: {event:?}");
             }
         }
-        self.events_seen = events.len();
+        for write in &writes {
+            println!(
+                "serve: t = {:.3} s: DOUT[{}] written {}",
+                write.time_s,
+                write.port,
+                onoff(write.on)
+            );
+        }
+        for instruction in &admitted {
+            println!(
+                "serve: t = {:.3} s: admitted {} SequenceID {}",
+                instruction.time_s, instruction.name, instruction.sequence_id
+            );
+        }
+        self.events_seen += events.len();
+        self.writes_seen += writes.len();
+        self.admitted_seen += admitted.len();
         let time_s = cell.sim_time_s();
-        let onoff = |on: bool| if on { "ON" } else { "OFF" };
         if cell.laser_on() != self.laser_on {
             self.laser_on = !self.laser_on;
             println!("serve: t = {time_s:.3} s: laser {}", onoff(self.laser_on));
@@ -75,6 +131,28 @@ impl Log {
             self.torch_on = !self.torch_on;
             println!("serve: t = {time_s:.3} s: torch {}", onoff(self.torch_on));
         }
+    }
+
+    /// What the session that just ended admitted, and whether the arm is at rest.
+    fn session_summary(&mut self, cell: &SimCell) {
+        let admitted = self.admitted_seen - self.admitted_before_session;
+        self.admitted_before_session = self.admitted_seen;
+        let (busy, fastest_rad_s) = cell.controller().with_core(|core| {
+            let fastest = core
+                .velocities()
+                .iter()
+                .fold(0.0_f64, |m, v| m.max(v.abs()));
+            (core.is_busy(), fastest)
+        });
+        let arm = if busy {
+            format!(
+                "arm still moving (fastest joint {:.3} deg/s)",
+                fastest_rad_s.to_degrees()
+            )
+        } else {
+            "arm at rest".to_string()
+        };
+        println!("serve: session: {admitted} instructions admitted; {arm}");
     }
 }
 
@@ -86,6 +164,8 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
             "--exit-after-s {limit_s}: accepted a number of seconds > 0"
         );
     }
+    // Before the twin is built (seconds).
+    check_faults(&args.faults).map_err(anyhow::Error::msg)?;
     let scene = Scene::load(&args.scene)?;
     let strategy = args
         .strategy
@@ -102,6 +182,7 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
         report: args.report.clone(),
         strategy,
         quiet: DEFAULT_QUIET,
+        faults: args.faults.clone(),
     };
     let mut server = CellServer::bind(cell, config)?;
     println!(
@@ -114,6 +195,9 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
     for (camera, url) in server.camera_urls().iter().enumerate() {
         println!("serve: camera {camera}: {url}");
     }
+    for fault in &args.faults {
+        println!("serve: fault armed: {fault}");
+    }
     println!("serve: ready");
     std::io::stdout().flush().context("writing to stdout")?;
     let started = Instant::now();
@@ -125,9 +209,30 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
                 log.follow(cell);
                 println!("serve: session opened by {peer}");
             }
+            ServerEvent::LineHandled => log.follow(cell),
+            ServerEvent::FrameServed {
+                camera,
+                frame_index,
+                size_px: (width, height),
+            } => println!(
+                "serve: t = {:.3} s: camera {camera} frame {frame_index} served ({width}x{height} px)",
+                cell.sim_time_s()
+            ),
+            ServerEvent::Fault(hit) => {
+                // What came before the fault, then the fault (an alarm's stop is logged as
+                // the controller's `Aborted` just after it).
+                log.follow(cell);
+                println!(
+                    "serve: t = {:.3} s: fault {}: {}",
+                    cell.sim_time_s(),
+                    hit.fault,
+                    hit.detail
+                );
+            }
             ServerEvent::SessionEnded { end, report } => {
                 log.follow(cell);
                 println!("serve: session ended: {end:?}");
+                log.session_summary(cell);
                 if let Some(report) = report {
                     match &report.written {
                         Ok(()) => println!(

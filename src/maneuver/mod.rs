@@ -430,7 +430,7 @@ pub fn run_maneuver_recorded<B: Cell>(
         region_blobs: record.region_blobs.clone(),
         spots: record.spots.clone().ok_or_else(missing)?,
         fit: record.fit.clone().ok_or_else(missing)?,
-        start: record.start.clone().ok_or_else(missing)?,
+        start: record.start.ok_or_else(missing)?,
         mapped: record.mapped.clone().ok_or_else(missing)?,
         motion: record.motion.clone().ok_or_else(missing)?,
         execution: record.execution.clone(),

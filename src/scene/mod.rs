@@ -18,11 +18,11 @@ pub mod operator;
 pub mod schema;
 pub mod validate;
 
-pub use job::{Job, JobFile, LensSpec, SpeedSpec};
 pub use author::{
     AuthorError, AuthorOptions, AuthoredScene, CameraLayout, CameraPlacement, PartSource, compose,
     scene_text, write_scene,
 };
+pub use job::{Job, JobFile, LensSpec, SpeedSpec};
 
 use std::path::{Path, PathBuf};
 

@@ -14,9 +14,9 @@ use std::net::SocketAddr;
 
 use tiny_http::{Header, Method, Request, Response, StatusCode};
 
-use super::CellServerError;
-use super::faults::{CellFault, FaultHit, FrameFaults, half_size};
+use super::faults::{CellFault, FrameFaults, half_size};
 use super::rmi_bridge::{bind, local_addr};
+use super::{CellServerError, ServerEvent};
 use crate::cell::{Cell, SimCell};
 
 /// The HTTP side of the server.
@@ -25,8 +25,9 @@ pub(super) struct CameraServer {
     http: Option<tiny_http::Server>,
     addr: SocketAddr,
     frames: FrameFaults,
-    /// Frame faults that took effect, not yet taken by [`Self::take_faults`].
-    hits: Vec<FaultHit>,
+    /// Frames served and frame faults that took effect, in order, not yet taken by
+    /// [`Self::take_events`].
+    events: Vec<ServerEvent>,
 }
 
 fn header(name: &str, value: &str) -> Option<Header> {
@@ -92,7 +93,7 @@ impl CameraServer {
             http: Some(http),
             addr,
             frames: FrameFaults::new(faults),
-            hits: Vec::new(),
+            events: Vec::new(),
         })
     }
 
@@ -106,9 +107,7 @@ impl CameraServer {
         while let Some(http) = &self.http
             && let Ok(Some(request)) = http.try_recv()
         {
-            if let Some(hit) = answer(cell, request, &mut self.frames) {
-                self.hits.push(hit);
-            }
+            answer(cell, request, &mut self.frames, &mut self.events);
             answered += 1;
             if self.frames.down() {
                 // The listener closes with the server: connections are refused from now on.
@@ -118,14 +117,20 @@ impl CameraServer {
         answered
     }
 
-    /// The frame faults that took effect since the last call.
-    pub(super) fn take_faults(&mut self) -> Vec<FaultHit> {
-        std::mem::take(&mut self.hits)
+    /// The frames served and the frame faults that took effect since the last call.
+    pub(super) fn take_events(&mut self) -> Vec<ServerEvent> {
+        std::mem::take(&mut self.events)
     }
 }
 
-/// Answers one request; a frame fault that takes effect from the next frame on.
-fn answer(cell: &mut SimCell, request: Request, faults: &mut FrameFaults) -> Option<FaultHit> {
+/// Answers one request; a frame served, and a frame fault that takes effect from the next
+/// frame on, go to `events`.
+fn answer(
+    cell: &mut SimCell,
+    request: Request,
+    faults: &mut FrameFaults,
+    events: &mut Vec<ServerEvent>,
+) {
     let count = cell.describe().camera_sizes_px.len();
     let method = request.method().clone();
     let camera = camera_of_path(request.url()).filter(|&i| i < count);
@@ -137,7 +142,7 @@ fn answer(cell: &mut SimCell, request: Request, faults: &mut FrameFaults) -> Opt
             served.join(", ")
         );
         let _ = request.respond(text(404, body, &[]));
-        return None;
+        return;
     };
     let no_store = [("Cache-Control", "no-store")];
     match method {
@@ -149,10 +154,10 @@ fn answer(cell: &mut SimCell, request: Request, faults: &mut FrameFaults) -> Opt
                 &[&[("Content-Type", "image/png")][..], &no_store].concat(),
             );
             let _ = request.respond(response);
-            None
         }
         Method::Get => {
-            let index = cell.next_frame_index(camera).unwrap_or(0).to_string();
+            let frame_index = cell.next_frame_index(camera).unwrap_or(0);
+            let index = frame_index.to_string();
             let wrong_size = faults.wrong_size();
             let mut size_px = (0, 0);
             let png = cell.capture(camera).and_then(|frame| {
@@ -180,7 +185,20 @@ fn answer(cell: &mut SimCell, request: Request, faults: &mut FrameFaults) -> Opt
                         detail: e.to_string(),
                     })
             });
-            let hit = png.as_ref().ok().and_then(|_| faults.served(size_px));
+            let sent_px = match wrong_size {
+                true => half_size(size_px),
+                false => size_px,
+            };
+            if png.is_ok() {
+                events.push(ServerEvent::FrameServed {
+                    camera,
+                    frame_index,
+                    size_px: sent_px,
+                });
+                if let Some(hit) = faults.served(size_px) {
+                    events.push(ServerEvent::Fault(hit));
+                }
+            }
             let response = match png {
                 Ok(bytes) => with_headers(
                     Response::from_data(bytes).with_chunked_threshold(usize::MAX),
@@ -196,12 +214,10 @@ fn answer(cell: &mut SimCell, request: Request, faults: &mut FrameFaults) -> Opt
                 Err(error) => text(503, error.to_string(), &[]),
             };
             let _ = request.respond(response);
-            hit
         }
         other => {
             let body = format!("{other} is not served: cameras answer GET and HEAD");
             let _ = request.respond(text(405, body, &[("Allow", "GET, HEAD")]));
-            None
         }
     }
 }

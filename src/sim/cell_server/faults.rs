@@ -74,9 +74,10 @@ impl fmt::Display for CellFault {
 
 /// A `--fault` value that is not one of [`FAULT_FORMS`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("--fault {given}: {detail}; accepted: {FAULT_FORMS}")]
+#[error("{detail}; accepted: {FAULT_FORMS}")]
 pub struct FaultParseError {
-    given: String,
+    /// The value given.
+    pub given: String,
     detail: String,
 }
 
@@ -98,7 +99,7 @@ impl FromStr for CellFault {
                 Ok(n) if n >= 1 => Some(n),
                 _ => {
                     return Err(error(format!(
-                        "the count \"{text}\" is not a whole number >= 1"
+                        "the count \"{text}\" of \"{given}\" is not a whole number >= 1"
                     )));
                 }
             },
@@ -124,12 +125,22 @@ impl FromStr for CellFault {
     }
 }
 
-/// Refuses a kind of fault given twice (each is one shot, with one count).
-pub(super) fn check_faults(faults: &[CellFault]) -> Result<(), String> {
+/// Refuses a kind of fault given twice (each is one shot, with one count), and two trace
+/// faults on the same instruction: the message names both.
+pub fn check_faults(faults: &[CellFault]) -> Result<(), String> {
+    let in_trace = |f: &CellFault| f.kind().ends_with("-in-trace");
     for (i, fault) in faults.iter().enumerate() {
         if let Some(other) = faults[..i].iter().find(|f| f.kind() == fault.kind()) {
             return Err(format!(
                 "--fault {other} and --fault {fault}: each kind of fault may be given once"
+            ));
+        }
+        if let Some(other) = faults[..i]
+            .iter()
+            .find(|f| in_trace(f) && in_trace(fault) && f.count() == fault.count())
+        {
+            return Err(format!(
+                "--fault {other} and --fault {fault} hit the same instruction: give them different counts"
             ));
         }
     }
@@ -153,10 +164,11 @@ pub(super) struct TraceHit {
 }
 
 impl TraceHit {
-    /// What happened, for the server's log.
-    pub(super) fn describe(&self, what: &str) -> String {
+    /// Where it hit, for the server's log; `in_flight`: the instructions the controller held
+    /// when the line came in (admitted, not yet completed).
+    pub(super) fn at(&self, in_flight: usize) -> String {
         format!(
-            "{what} at {} SequenceID {}, motion instruction {} with the torch on",
+            "at {} SequenceID {} (motion instruction {} with the torch on, {in_flight} instructions in flight)",
             self.packet,
             self.sequence_id,
             self.fault.count()
@@ -218,7 +230,6 @@ pub(super) struct FrameFaults {
     wrong_size_after: Option<usize>,
     served: usize,
 }
-
 
 impl FrameFaults {
     pub(super) fn new(faults: &[CellFault]) -> Self {
@@ -299,13 +310,13 @@ mod tests {
         let error = parsed("camera-down-after").unwrap_err().to_string();
         assert_eq!(
             error,
-            "--fault camera-down-after: camera-down-after needs a frame count, e.g. camera-down-after:30; accepted: drop-in-trace[:N], alarm-in-trace[:N], camera-down-after:N or wrong-size-after:N"
+            "camera-down-after needs a frame count, e.g. camera-down-after:30; accepted: drop-in-trace[:N], alarm-in-trace[:N], camera-down-after:N or wrong-size-after:N"
         );
         assert!(
             parsed("drop-in-trace:0")
                 .unwrap_err()
                 .to_string()
-                .contains("the count \"0\" is not a whole number >= 1")
+                .starts_with("the count \"0\" of \"drop-in-trace:0\" is not a whole number >= 1")
         );
         assert!(
             parsed("unplug")
@@ -318,6 +329,21 @@ mod tests {
             CellFault::DropInTrace { motion: 5 },
         ];
         assert!(check_faults(&twice).unwrap_err().contains("once"));
+        let same = [
+            CellFault::DropInTrace { motion: 5 },
+            CellFault::AlarmInTrace { motion: 5 },
+        ];
+        assert!(
+            check_faults(&same)
+                .unwrap_err()
+                .contains("same instruction")
+        );
+        let apart = [
+            CellFault::DropInTrace { motion: 5 },
+            CellFault::AlarmInTrace { motion: 6 },
+            CellFault::CameraDownAfter { frames: 5 },
+        ];
+        assert_eq!(check_faults(&apart), Ok(()));
     }
 
     fn motion(sequence_id: u32) -> String {

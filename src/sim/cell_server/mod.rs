@@ -50,7 +50,7 @@ use crate::sim::truth::tracker::{TorchTracker, judge, report_json, write_json_at
 pub use cameras::{camera_of_path, camera_path};
 pub use faults::{
     ALARM_ERROR_ID, ALARM_TEXT, CellFault, DEFAULT_TRACE_MOTION, FAULT_FORMS, FaultHit,
-    FaultParseError,
+    FaultParseError, check_faults,
 };
 pub use rmi_bridge::SessionEnd;
 
@@ -132,13 +132,25 @@ pub enum ServerEvent {
     Poll,
     /// A client opened the RMI session.
     SessionOpened { peer: SocketAddr },
+    /// The controller handled one line of the session: its logs (events, output writes,
+    /// admitted instructions) may have grown, and a caller that follows them after each such
+    /// event prints them in the order they happened.
+    LineHandled,
     /// The session ended; the report, when one is written.
     SessionEnded {
         end: SessionEnd,
         report: Option<ReportOutcome>,
     },
-    /// A fault of [`CellServerConfig::faults`] took effect (before the session's end it
-    /// causes, when it ends one).
+    /// A camera answered a GET with a frame: the frame's index (its sensor-noise seed) and
+    /// the size sent.
+    FrameServed {
+        camera: usize,
+        frame_index: u64,
+        size_px: (u32, u32),
+    },
+    /// A fault of [`CellServerConfig::faults`] takes effect: a trace fault is told before
+    /// the line it hits is handled (and before the session's end it causes), a frame fault
+    /// after the frame it counted last.
     Fault(FaultHit),
 }
 
@@ -165,9 +177,9 @@ impl CellServer {
     /// Binds the ports (the cell must not be connected: its controller's session is the
     /// server's to open).
     pub fn bind(cell: SimCell, config: CellServerConfig) -> Result<Self, CellServerError> {
-        faults::check_faults(&config.faults)
-            .map_err(|detail| CellServerError::Faults { detail })?;
-        let rmi = rmi_bridge::RmiBridge::bind(config.rmi_port, cell.process_dout(), &config.faults)?;
+        check_faults(&config.faults).map_err(|detail| CellServerError::Faults { detail })?;
+        let rmi =
+            rmi_bridge::RmiBridge::bind(config.rmi_port, cell.process_dout(), &config.faults)?;
         let cameras = cameras::CameraServer::bind(config.http_port, &config.faults)?;
         let tracker = TorchTracker::new(cell.process_dout(), cell.truth().tool.flange_from_tcp);
         Ok(Self {
@@ -207,7 +219,11 @@ impl CellServer {
     pub fn serve(&mut self, mut on_event: impl FnMut(&SimCell, &ServerEvent) -> bool) {
         let mut last_poll = Instant::now();
         loop {
-            let (busy, events) = self.step();
+            let mut go_on = true;
+            let (busy, events) = self.step(&mut |cell, event| go_on &= on_event(cell, event));
+            if !go_on {
+                return;
+            }
             for event in &events {
                 if !on_event(&self.cell, event) {
                     return;
@@ -225,10 +241,16 @@ impl CellServer {
         }
     }
 
-    /// One round of the loop: whether anything happened, and the events.
-    fn step(&mut self) -> (bool, Vec<ServerEvent>) {
+    /// One round of the loop: whether anything happened, and the events left to tell (those
+    /// that must be told as they happen go to `now`).
+    fn step(&mut self, now: &mut dyn FnMut(&SimCell, &ServerEvent)) -> (bool, Vec<ServerEvent>) {
         let controller = self.cell.controller().clone();
-        let mut activity = self.rmi.poll(&controller);
+        let cell = &self.cell;
+        let mut activity = self.rmi.poll(&controller, &mut |note| match note {
+            rmi_bridge::Note::Opened(peer) => now(cell, &ServerEvent::SessionOpened { peer }),
+            rmi_bridge::Note::Line => now(cell, &ServerEvent::LineHandled),
+            rmi_bridge::Note::Fault(hit) => now(cell, &ServerEvent::Fault(hit)),
+        });
         if activity.opened.is_some() {
             // A fresh recording of the true motion for this session.
             drop(self.cell.take_arm_samples());
@@ -239,12 +261,7 @@ impl CellServer {
             activity.merge(self.rmi.advance(ADVANCE_CHUNK));
             self.absorb();
         }
-        let mut events = Vec::new();
-        if let Some(peer) = activity.opened {
-            events.push(ServerEvent::SessionOpened { peer });
-        }
-        let hits = activity.faults.drain(..).chain(self.cameras.take_faults());
-        events.extend(hits.map(ServerEvent::Fault));
+        let mut events = self.cameras.take_events();
         if let Some(end) = activity.ended {
             self.absorb();
             let report = self.write_report();

@@ -53,8 +53,17 @@ pub(super) struct Activity {
     /// A session opened (from this peer).
     pub opened: Option<SocketAddr>,
     pub ended: Option<SessionEnd>,
-    /// Faults that took effect.
-    pub faults: Vec<FaultHit>,
+}
+
+/// What the bridge tells the server as it happens, in order (so that a log follows the
+/// controller line by line).
+pub(super) enum Note {
+    /// A session opened, from this peer.
+    Opened(SocketAddr),
+    /// The controller handled one line of the session.
+    Line,
+    /// A trace fault hit the line that came in; told before it takes effect.
+    Fault(FaultHit),
 }
 
 impl Activity {
@@ -62,7 +71,6 @@ impl Activity {
         self.busy |= other.busy;
         self.opened = self.opened.or(other.opened);
         self.ended = self.ended.take().or(other.ended);
-        self.faults.extend(other.faults);
     }
 }
 
@@ -189,8 +197,13 @@ impl RmiBridge {
     }
 
     /// Accepts and answers startup connections, accepts a session, hands the session's lines
-    /// to the controller and writes every reply that is ready. Never advances time.
-    pub(super) fn poll(&mut self, controller: &LockstepController) -> Activity {
+    /// to the controller and writes every reply that is ready, telling `note` as it goes. Never
+    /// advances time.
+    pub(super) fn poll(
+        &mut self,
+        controller: &LockstepController,
+        note: &mut dyn FnMut(Note),
+    ) -> Activity {
         let mut activity = Activity::default();
         while let Ok((stream, _)) = self.startup.accept() {
             activity.busy = true;
@@ -242,12 +255,17 @@ impl RmiBridge {
                 last_input: Instant::now(),
             });
             activity.opened = Some(peer);
+            note(Note::Opened(peer));
         }
-        activity.merge(self.serve_session(controller));
+        activity.merge(self.serve_session(controller, note));
         activity
     }
 
-    fn serve_session(&mut self, controller: &LockstepController) -> Activity {
+    fn serve_session(
+        &mut self,
+        controller: &LockstepController,
+        note: &mut dyn FnMut(Note),
+    ) -> Activity {
         let mut activity = Activity::default();
         let Some(session) = self.session.as_mut() else {
             return activity;
@@ -259,26 +277,29 @@ impl RmiBridge {
                     session.last_input = Instant::now();
                     let torch_on = controller.dout(self.process_dout);
                     if let Some(hit) = self.trace_faults.on_line(&line, torch_on) {
+                        let in_flight = controller.with_core(|core| core.in_flight());
+                        let at = hit.at(in_flight);
                         if let CellFault::DropInTrace { .. } = hit.fault {
-                            let detail = hit.describe("the server dropped the RMI connection");
+                            let detail = format!("the server drops the RMI connection {at}");
                             let end = SessionEnd::Dropped(format!("fault {}: {detail}", hit.fault));
-                            activity.faults.push(FaultHit {
+                            note(Note::Fault(FaultHit {
                                 fault: hit.fault,
                                 detail,
-                            });
+                            }));
                             break Some(end);
                         }
-                        raise_alarm(controller, hit.packet, self.session_addr.port());
-                        activity.faults.push(FaultHit {
+                        note(Note::Fault(FaultHit {
                             fault: hit.fault,
-                            detail: hit.describe(&format!(
-                                "the motion stops and the controller refuses, ErrorID {ALARM_ERROR_ID} {ALARM_TEXT},"
-                            )),
-                        });
+                            detail: format!(
+                                "alarm {ALARM_TEXT} (ErrorID {ALARM_ERROR_ID}) {at}: the motion stops and the instruction is refused"
+                            ),
+                        }));
+                        raise_alarm(controller, hit.packet, self.session_addr.port());
                     }
                     let mut bytes = line.into_bytes();
                     bytes.extend_from_slice(b"\r\n");
                     let sent = session.transport.send_line(&bytes);
+                    note(Note::Line);
                     if let Err(end) = flush(session) {
                         break Some(end);
                     }
@@ -291,6 +312,7 @@ impl RmiBridge {
                     activity.busy = true;
                     session.last_input = Instant::now();
                     let reply = controller.with_core(|core| core.framing_refusal(&error));
+                    note(Note::Line);
                     if let Err(e) = write_reply(&session.stream, &reply) {
                         break Some(SessionEnd::Dropped(format!("writing a reply: {e}")));
                     }
@@ -361,8 +383,8 @@ impl RmiBridge {
 }
 
 /// A STOP-class motion alarm on the instruction `packet` that comes next: the motion stops
-/// and the queue is dropped (the controller's FRC_Abort path; its log shows `Aborted` at the
-/// alarm's time), and the instruction is refused with [`ALARM_ERROR_ID`] and [`ALARM_TEXT`].
+/// and the queue is dropped (the controller's FRC_Abort path; its log shows `Aborted` just
+/// after the fault), and the instruction is refused with [`ALARM_ERROR_ID`] and [`ALARM_TEXT`].
 fn raise_alarm(controller: &LockstepController, packet: &str, session_port: u16) {
     controller.with_core(|core| {
         // The reply is the controller's to itself: the client gets the refusal alone.

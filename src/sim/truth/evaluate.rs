@@ -534,7 +534,10 @@ pub fn evaluate_on_twin(
         .map(|mesh| MeshWalker::new(mesh, base_from_workpiece));
     let start_ray_in_world = scene.cameras.first().map(|spec| {
         let camera = PinholeCamera::from(spec);
-        camera.ray_through(&Point2::new(scene.job.start.pixel.x, scene.job.start.pixel.y))
+        camera.ray_through(&Point2::new(
+            scene.job.start.pixel.x,
+            scene.job.start.pixel.y,
+        ))
     });
     evaluate(
         &EvaluationInputs {

@@ -15,7 +15,6 @@
 //!   twin's truth gives (exact surface or true mesh, the start pixel's true ray):
 //!   [`evaluate_trace`].
 
-
 use nalgebra::{Isometry3, Point2, Point3};
 use serde_json::{Value, json};
 
