@@ -22,6 +22,7 @@ use geoloop::sim::controller::{FaultAction, InjectedFault};
 
 const SCENE: &str = "scenes/sphere_square30.toml";
 const PATH: &str = "scenes/paths/square30.toml";
+const JOB: &str = "scenes/jobs/sphere_square30.toml";
 
 /// Calibration sample poses of sphere_square30.
 const CALIBRATION_POSES: usize = 12;
@@ -33,17 +34,28 @@ fn scene_variant(
     path_edits: &[(&str, &str)],
 ) -> (tempfile::TempDir, Scene) {
     let dir = tempfile::tempdir().unwrap();
-    let edit = |mut text: String, edits: &[(&str, &str)]| {
-        for (from, to) in edits {
-            assert!(text.contains(from), "the scene text has no {from:?}");
-            text = text.replacen(from, to, 1);
+    let mut path = std::fs::read_to_string(PATH).unwrap();
+    for (from, to) in path_edits {
+        assert!(path.contains(from), "the path text has no {from:?}");
+        path = path.replacen(from, to, 1);
+    }
+    // The scene names its job (scenes/jobs/sphere_square30.toml): an edit goes to whichever
+    // of the two holds its text.
+    let mut scene = std::fs::read_to_string(SCENE).unwrap();
+    let mut job = std::fs::read_to_string(JOB).unwrap();
+    for (from, to) in scene_edits {
+        if scene.contains(from) {
+            scene = scene.replacen(from, to, 1);
+        } else {
+            assert!(job.contains(from), "the scene text has no {from:?}");
+            job = job.replacen(from, to, 1);
         }
-        text
-    };
-    std::fs::create_dir(dir.path().join("paths")).unwrap();
-    let path = edit(std::fs::read_to_string(PATH).unwrap(), path_edits);
+    }
+    for folder in ["paths", "jobs"] {
+        std::fs::create_dir(dir.path().join(folder)).unwrap();
+    }
     std::fs::write(dir.path().join("paths/square30.toml"), path).unwrap();
-    let scene = edit(std::fs::read_to_string(SCENE).unwrap(), scene_edits);
+    std::fs::write(dir.path().join("jobs/sphere_square30.toml"), job).unwrap();
     let file = dir.path().join("scene.toml");
     std::fs::write(&file, scene).unwrap();
     let scene = Scene::load(&file).unwrap();
@@ -260,13 +272,15 @@ fn a_controller_that_refuses_the_path_stops_it_before_it_moves() {
     });
     let text = error.to_string();
     println!("{text}");
-    // SequenceIDs run on from the calibration's 13 moves.
-    assert_eq!(
-        text,
-        format!(
-            "execute the path: execute refused, the arm is stopped: instruction FRC_JointMotionJRep (SequenceID {}) failed with ErrorID 2556: MOTN-017 Limit error (G:1^A:2 hex)",
-            CALIBRATION_POSES + 2
-        )
+    // SequenceIDs run on from the calibration's 13 moves; no waypoint of the path was reached.
+    let expected = format!(
+        "execute the path: execute refused, the arm is stopped: instruction FRC_JointMotionJRep (SequenceID {}) failed with ErrorID 2556: MOTN-017 Limit error (G:1^A:2 hex) (after 0 of ",
+        CALIBRATION_POSES + 2
+    );
+    assert!(text.starts_with(&expected), "{text}");
+    assert!(
+        text.ends_with(" waypoints: waypoint 1 was not reached)"),
+        "{text}"
     );
     // The instructions streamed behind the refused one were refused too (out of sequence),
     // none admitted.
