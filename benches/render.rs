@@ -7,7 +7,7 @@
 //! twin's own sphere_square30 frame (camera 0, 640x480, its 16k-triangle render mesh, no arm).
 //! Run: `cargo bench --bench render -- --warm-up-time 1 --measurement-time 3`.
 
-#[path = "../tests/render_support/mod.rs"]
+#[path = "../tests/suite/render_support/mod.rs"]
 mod render_support;
 
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -121,18 +121,19 @@ fn parse_v4l2(rest: &str) -> Result<(&str, Option<SizePx>), String> {
     Ok((device, size))
 }
 
-#[cfg(all(feature = "v4l2", target_os = "linux"))]
+#[cfg(target_os = "linux")]
 fn open_v4l2(device: &str, size: (u32, u32)) -> Result<Box<dyn CameraSource>, CameraError> {
     Ok(Box::new(super::v4l2::V4l2Source::open(
         device, size.0, size.1,
     )?))
 }
 
-#[cfg(not(all(feature = "v4l2", target_os = "linux")))]
+#[cfg(not(target_os = "linux"))]
 fn open_v4l2(device: &str, _size: (u32, u32)) -> Result<Box<dyn CameraSource>, CameraError> {
     Err(CameraError::Device {
         device: device.to_owned(),
-        message: "this geoloop was built without V4L2: build it with `cargo build --release --features v4l2` (Linux)".into(),
+        message: "V4L2 cameras exist on Linux only; on this system use http: or folder: cameras"
+            .into(),
     })
 }
 

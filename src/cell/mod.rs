@@ -24,13 +24,13 @@ pub mod fanuc;
 pub mod http_camera;
 pub mod rmi_link;
 pub mod sim;
-#[cfg(all(feature = "v4l2", target_os = "linux"))]
+#[cfg(target_os = "linux")]
 pub mod v4l2;
 
 pub use fanuc::{CameraError, CameraSource, FanucCell, ImageFolderSource};
 pub use http_camera::HttpCameraSource;
 pub use sim::{SimCell, SimCellConfig, SimCellError, SimTruth, TrueToolSample};
-#[cfg(all(feature = "v4l2", target_os = "linux"))]
+#[cfg(target_os = "linux")]
 pub use v4l2::V4l2Source;
 
 use std::marker::PhantomData;

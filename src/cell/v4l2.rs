@@ -1,4 +1,4 @@
-//! A V4L2 camera ([`V4l2Source`], cargo feature `v4l2`, Linux only) for [`super::FanucCell`]:
+//! A V4L2 camera ([`V4l2Source`], Linux only, built on every Linux) for [`super::FanucCell`]:
 //! plain `libc` ioctls on `/dev/videoN`, no V4L2 crate.
 //!
 //! Opening: `VIDIOC_QUERYCAP` (a video capture device?), then `VIDIOC_S_FMT` asking for 8-bit

@@ -1,5 +1,5 @@
 //! `HttpCameraSource`: a camera reached by its snapshot URL, `http://host[:port]/path`, the
-//! snapshot interface of IP cameras (and of `geoloop serve`): one GET answers one frame, PNG.
+//! snapshot interface of IP cameras (and of `geoloop serve`): one GET answers one frame, PNG or JPEG.
 //!
 //! The HTTP/1.1 client is written here on `std::net::TcpStream` (one request per connection,
 //! `Connection: close`): a request line and a `Host` header out; a status line, headers and a
@@ -33,9 +33,13 @@ use super::fanuc::{CameraError, CameraSource};
 pub use response::{HttpResponse, read_response};
 pub use url::SnapshotUrl;
 
-/// The frame formats this build decodes (the `image` crate's features in Cargo.toml: JPEG
-/// needs its `jpeg` feature).
-pub const ACCEPTED_FORMATS: &str = "PNG";
+/// The frame formats decoded, whatever else the `image` crate was built with (other crates in
+/// the tree may switch more of its decoders on): PNG and JPEG, the snapshot formats of IP
+/// cameras. Cargo.toml enables both of `image`'s features.
+pub const ACCEPTED: [image::ImageFormat; 2] = [image::ImageFormat::Png, image::ImageFormat::Jpeg];
+
+/// [`ACCEPTED`] for error messages.
+pub const ACCEPTED_FORMATS: &str = "PNG, JPEG";
 
 /// A stream whose reads give up at a deadline.
 struct DeadlineReader<'a> {
@@ -221,33 +225,31 @@ impl HttpCameraSource {
     }
 
     fn decode(&self, body: &[u8]) -> Result<GrayImage, CameraError> {
-        let format = image::guess_format(body).ok();
-        match image::load_from_memory(body) {
-            Ok(frame) => Ok(frame.to_luma8()),
-            Err(error) => match format {
-                None => {
-                    let shown: String = String::from_utf8_lossy(&body[..body.len().min(40)])
-                        .chars()
-                        .filter(|c| !c.is_control())
-                        .collect();
-                    Err(self.http(format!(
-                        "the answer ({} bytes, starting {shown:?}) is not an image; accepted: {ACCEPTED_FORMATS}",
-                        body.len()
-                    )))
-                }
-                Some(format) if matches!(error, image::ImageError::Unsupported(_)) => {
-                    Err(CameraError::UnsupportedFormat {
-                        device: self.url.clone(),
-                        format: format!("{format:?}"),
-                        accepted: ACCEPTED_FORMATS.into(),
-                    })
-                }
-                Some(format) => Err(self.http(format!(
+        let Ok(format) = image::guess_format(body) else {
+            let shown: String = String::from_utf8_lossy(&body[..body.len().min(40)])
+                .chars()
+                .filter(|c| !c.is_control())
+                .collect();
+            return Err(self.http(format!(
+                "the answer ({} bytes, starting {shown:?}) is not an image; accepted: {ACCEPTED_FORMATS}",
+                body.len()
+            )));
+        };
+        if !ACCEPTED.contains(&format) {
+            return Err(CameraError::UnsupportedFormat {
+                device: self.url.clone(),
+                format: format!("{format:?}"),
+                accepted: ACCEPTED_FORMATS.into(),
+            });
+        }
+        image::load_from_memory_with_format(body, format)
+            .map(|frame| frame.to_luma8())
+            .map_err(|error| {
+                self.http(format!(
                     "the {format:?} frame ({} bytes) is not readable: {error}",
                     body.len()
-                ))),
-            },
-        }
+                ))
+            })
     }
 }
 

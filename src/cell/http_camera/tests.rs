@@ -207,6 +207,11 @@ fn bodies_that_are_not_frames_are_named() {
         with_length("200 OK", "Content-Type: text/html", b"<html>login</html>"),
         with_length(
             "200 OK",
+            "Content-Type: image/gif",
+            b"GIF89a\x04\x00\x04\x00",
+        ),
+        with_length(
+            "200 OK",
             "Content-Type: image/jpeg",
             &[0xFF, 0xD8, 0xFF, 0xE0, 0, 0],
         ),
@@ -215,8 +220,12 @@ fn bodies_that_are_not_frames_are_named() {
     ]);
     let mut camera = HttpCameraSource::open(&format!("{base}/x"), Some((4, 4)), TIMEOUT).unwrap();
     let error = camera.capture().unwrap_err().to_string();
-    assert!(error.ends_with("is not an image; accepted: PNG"), "{error}");
+    assert!(
+        error.ends_with("is not an image; accepted: PNG, JPEG"),
+        "{error}"
+    );
     assert!(error.contains("starting \"<html>login</html>\""), "{error}");
+    // A GIF is refused by name whatever decoders the `image` crate was built with.
     let error = camera.capture().unwrap_err();
     assert!(
         matches!(error, CameraError::UnsupportedFormat { .. }),
@@ -225,7 +234,12 @@ fn bodies_that_are_not_frames_are_named() {
     assert!(
         error
             .to_string()
-            .ends_with("delivers Jpeg frames; accepted: PNG"),
+            .ends_with("delivers Gif frames; accepted: PNG, JPEG"),
+        "{error}"
+    );
+    let error = camera.capture().unwrap_err().to_string();
+    assert!(
+        error.contains("the Jpeg frame (6 bytes) is not readable"),
         "{error}"
     );
     let error = camera.capture().unwrap_err().to_string();
@@ -235,6 +249,31 @@ fn bodies_that_are_not_frames_are_named() {
     );
     let error = camera.capture().unwrap_err().to_string();
     assert!(error.contains("not an HTTP/1.x answer"), "{error}");
+}
+
+#[test]
+fn jpeg_snapshots_decode_to_gray() {
+    // A flat gray frame survives JPEG's quantisation to within a level or two.
+    let frame = GrayImage::from_pixel(16, 8, image::Luma([120]));
+    let mut jpeg = Vec::new();
+    frame
+        .write_to(
+            &mut std::io::Cursor::new(&mut jpeg),
+            image::ImageFormat::Jpeg,
+        )
+        .unwrap();
+    let (base, _server) = serve(vec![
+        with_length("200 OK", "Content-Type: image/jpeg", b""),
+        with_length("200 OK", "Content-Type: image/jpeg", &jpeg),
+    ]);
+    let mut camera =
+        HttpCameraSource::open(&format!("{base}/snap.jpg"), Some((16, 8)), TIMEOUT).unwrap();
+    let captured = camera.capture().unwrap();
+    assert_eq!(captured.dimensions(), (16, 8));
+    assert!(
+        captured.pixels().all(|p| p.0[0].abs_diff(120) <= 2),
+        "{captured:?}"
+    );
 }
 
 #[test]

@@ -17,7 +17,7 @@
 //! - [`noise`] holds [`add_sensor_noise`] and [`with_sensor_noise`];
 //! - [`error`] holds [`RenderError`].
 //!
-//! Shaders: `shaders/scene.wgsl`, `shaders/spot.wgsl` (validated by naga in `tests/render_shaders.rs`).
+//! Shaders: `shaders/scene.wgsl`, `shaders/spot.wgsl` (validated by naga in `tests/suite/render_shaders.rs`).
 //!
 //! Render meshes need not be as fine as the raycast meshes: with the spots' default size, a
 //! sphere of radius 120 mm tessellated to a chord error of 0.064 / 0.14 / 0.26 / 0.58 mm gave

@@ -24,7 +24,7 @@ use geoloop::sweep::run_trial;
 
 const SCENE: &str = "scenes/sphere_square30.toml";
 
-mod serve_support;
+use crate::serve_support;
 use serve_support::Served;
 
 /// One raw HTTP request.

@@ -1,7 +1,7 @@
 //! The client's typed errors: refused connection, timeout, garbage, a closed peer, and a refused
 //! instruction surfacing as `InstructionFailed`.
 
-mod rmi_common;
+use crate::rmi_common;
 
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpListener};

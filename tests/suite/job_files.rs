@@ -8,7 +8,7 @@ use geoloop::maneuver::ManeuverSettings;
 use geoloop::plan::Strategy;
 use geoloop::scene::{Job, Scene};
 
-const JOB: &str = include_str!("../scenes/jobs/sphere_square30.toml");
+const JOB: &str = include_str!("../../scenes/jobs/sphere_square30.toml");
 const JOB_FILE: &str = "scenes/jobs/sphere_square30.toml";
 
 fn job_with(from: &str, to: &str) -> Result<Job, String> {

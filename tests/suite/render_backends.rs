@@ -2,7 +2,7 @@
 //! CPU-only machine), when both adapters are present; frames are deterministic, and so is the
 //! sensor noise for a seed.
 
-mod render_support;
+use crate::render_support;
 
 use geoloop::sim::render::{RenderError, RenderSettings, Renderer, with_sensor_noise};
 use render_support::SyntheticScene;

@@ -4,7 +4,7 @@
 //! of full white, and stays as it was where the lamp reaches; without shadows nothing is
 //! darkened.
 
-mod render_support;
+use crate::render_support;
 
 use geoloop::sim::render::{RenderSettings, Renderer};
 use nalgebra::Point3;

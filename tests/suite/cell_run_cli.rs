@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use geoloop::rmi::{ClientConfig, RmiClient};
 
-mod serve_support;
+use crate::serve_support;
 use serve_support::Served;
 
 fn geoloop<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Output {

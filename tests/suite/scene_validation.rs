@@ -7,8 +7,8 @@ use std::path::Path;
 use geoloop::scene::{Scene, SceneError, WorkpieceShape};
 use nalgebra::{Point3, Vector3};
 
-const SCENE: &str = include_str!("../scenes/sphere_square30.toml");
-const JOB: &str = include_str!("../scenes/jobs/sphere_square30.toml");
+const SCENE: &str = include_str!("../../scenes/sphere_square30.toml");
+const JOB: &str = include_str!("../../scenes/jobs/sphere_square30.toml");
 
 /// The shipped sphere_square30 scene with its job's tables inline (the form of the other
 /// shipped scenes): the scene's `job = ...` line becomes the CAD path, and the job's tables

@@ -1,4 +1,4 @@
-//! Diagnosis of issue 6 (ignored; run with `cargo test --test csm_diagnosis -- --nocapture
+//! Diagnosis of issue 6 (ignored; run with `cargo test --test suite csm_diagnosis -- --nocapture
 //! --include-ignored`): true-minus-nominal TCP and marker errors at the calibration poses and at
 //! the executed path's poses, what a best affine map fitted to the calibration markers leaves
 //! (what one set of orthographic views can absorb at best), what one fitted to the path's own

@@ -9,7 +9,7 @@
 //! matches the Gaussian's integral foreshortened by cos(incidence). A spot on the far side of
 //! the sphere adds nothing to either frame.
 
-mod render_support;
+use crate::render_support;
 
 use geoloop::sim::render::{RenderSettings, Renderer};
 use nalgebra::{Point2, Point3, Vector3};

@@ -2,7 +2,7 @@
 //! off and on, gray with sensor noise and RGB, lamp shadows on, for a person to look at:
 //! `target/tmp/render_synthetic_{gray_laser_off,gray_laser_on,rgb_laser_on}.png`.
 
-mod render_support;
+use crate::render_support;
 
 use geoloop::sim::render::{LaserSpot, RenderSettings, Renderer, with_sensor_noise};
 use render_support::SyntheticScene;

@@ -1,7 +1,7 @@
 //! Every bad input of issue 5 is refused with a non-zero ErrorID and moves nothing (one test
 //! each), and the server survives seeded garbage.
 
-mod rmi_common;
+use crate::rmi_common;
 
 use geoloop::rmi::{Reply, RmiClient, Term, error_id};
 use geoloop::sim::controller::RmiServer;

@@ -1,6 +1,6 @@
 //! Every error of the renderer that bad input or a missing adapter can cause, with its message.
 
-mod render_support;
+use crate::render_support;
 
 use geoloop::sim::render::{Draw, LaserSpot, PinholeCamera, RenderError, RenderSettings, Renderer};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};

@@ -17,7 +17,7 @@ use std::time::Instant;
 use geoloop::scene::Job;
 use serde_json::Value;
 
-mod serve_support;
+use crate::serve_support;
 use serve_support::Served;
 
 const SCENE: &str = "scenes/sphere_square30.toml";

@@ -144,7 +144,7 @@ fn sphere_mesh_paper_and_balanced_agree_with_the_exact_sphere() {
         );
     }
     // The polyhedral allowance: geodesics on this mesh stay within 0.2 mm of great circles
-    // after 100 mm (tests/truth_mesh_geodesic.rs), 2e-3 mm per mm of path.
+    // after 100 mm (truth_mesh_geodesic.rs), 2e-3 mm per mm of path.
     for (strategy, worst) in Strategy::ALL.into_iter().zip(worst_vertex) {
         assert!(worst < 2e-3, "{strategy}: {worst} mm per mm");
     }

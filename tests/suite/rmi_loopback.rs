@@ -1,7 +1,7 @@
 //! Client and twin controller over loopback: a 200-point joint trajectory, Cartesian motion and
 //! readings, digital outputs, every command, and a client dropped mid-motion.
 
-mod rmi_common;
+use crate::rmi_common;
 
 use std::time::{Duration, Instant};
 
