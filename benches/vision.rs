@@ -122,6 +122,7 @@ fn bench_flattened(c: &mut Criterion) {
     let intrinsics = Intrinsics {
         principal_point_px: Point2::new(640.0, 480.0),
         focal_length_px: 640.0 / 12.5f64.to_radians().tan(),
+        radial_k1: 0.0,
     };
     let options = FlatteningOptions::default();
     let views: Vec<_> = cameras

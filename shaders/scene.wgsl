@@ -1,5 +1,7 @@
 // Scene pass of the twin's cameras (src/sim/render): Lambert-shaded meshes under one
-// directional light (with a shadow map) plus ambient, plus emission (bright markers).
+// directional light (with a shadow map) plus ambient, a Blinn-Phong highlight of the lamp
+// (metal parts; it moves with the view), plus emission (bright markers). Linear light: a
+// highlight may exceed 1, the sensor saturates it.
 // Output: rgb for recordings, alpha = the gray value the monochrome camera sees. vs_main also
 // feeds the depth-only prepass (one sample per pixel centre) that the spot pass reads.
 // Frames: positions come in the mesh frame (mm); `clip_from_mesh` is composed on the CPU in f64
@@ -22,6 +24,7 @@ struct DrawUniform {
     world_from_mesh: mat4x4<f32>,
     surface_rgb_albedo: vec4<f32>, // xyz: colour * albedo, w: albedo
     emissive: vec4<f32>,           // x: emission
+    specular: vec4<f32>,           // x: specular reflectance, y: Blinn-Phong exponent
 };
 
 // Whether the lamp casts shadows (RenderSettings::shadows), set when the pipeline is built:
@@ -98,13 +101,20 @@ fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
     if (dot(normal, face) < 0.0) {
         normal = -normal;
     }
-    var lambert = max(dot(normal, frame.light_towards_in_world.xyz), 0.0);
+    let towards_light = frame.light_towards_in_world.xyz;
+    var lamp = 1.0;
     if (SHADOWS) {
-        lambert *= lamp_visibility(in.point_in_world_mm, normal);
+        lamp = lamp_visibility(in.point_in_world_mm, normal);
     }
+    let lambert = max(dot(normal, towards_light), 0.0) * lamp;
     let shade = frame.shading.x + frame.shading.y * lambert;
+    // Blinn-Phong: the half vector between the lamp and the eye; only on the lit side.
+    let half_vector = normalize(towards_light + normalize(towards_camera));
+    let facing = select(0.0, 1.0, dot(normal, towards_light) > 0.0);
+    let highlight = draw.specular.x * frame.shading.y * lamp * facing
+        * pow(max(dot(normal, half_vector), 1e-6), draw.specular.y);
     let emission = draw.emissive.x;
-    let gray = draw.surface_rgb_albedo.w * shade + emission;
-    let rgb = draw.surface_rgb_albedo.xyz * shade + vec3<f32>(emission);
+    let gray = draw.surface_rgb_albedo.w * shade + highlight + emission;
+    let rgb = draw.surface_rgb_albedo.xyz * shade + vec3<f32>(highlight + emission);
     return vec4<f32>(rgb, gray);
 }

@@ -52,14 +52,10 @@ use crate::sim::controller::{
     AdmittedInstruction, ControllerConfig, InjectedFault, LockstepController, OutputWrite,
 };
 use crate::sim::render::{
-    Draw, LaserSpot, MeshId, PinholeCamera, RenderError, RenderSettings, Renderer, add_sensor_noise,
+    Draw, LaserSpot, MeshId, PinholeCamera, RenderError, RenderSettings, Renderer,
 };
 use crate::sim::world::occluder::{LinkSegment, cylinder_mesh};
 use crate::sim::world::{BodyKind, World, WorldError, render_mesh, tool_meshes};
-
-/// Peak brightness of a laser spot, in units of full white (a well-resolved spot's peak just
-/// reaches white on the clay).
-pub const SPOT_INTENSITY: f64 = 1.0;
 
 /// Height of the torch tip above the workpiece's highest point in the default home pose, mm.
 pub const HOME_HEIGHT_ABOVE_PART_MM: f64 = 20.0;
@@ -97,10 +93,8 @@ pub struct SimCellConfig {
     /// The arm's power-on joints, rad; `None`: the scene's `robot.home_joints_deg`, or else
     /// [`default_home_joints`].
     pub home_joints_rad: Option<JointsRad>,
-    /// The renderer's lamp and clipping.
+    /// The renderer's lamp and clipping (the scene's workshop light is added to its ambient).
     pub render: RenderSettings,
-    /// Peak brightness of the laser spots (units of full white).
-    pub spot_intensity: f64,
     /// Blending between streamed waypoints (the last is FINE).
     pub blend: Term,
     /// Timeouts of the RMI client.
@@ -118,7 +112,6 @@ impl Default for SimCellConfig {
         Self {
             home_joints_rad: None,
             render: RenderSettings::default(),
-            spot_intensity: SPOT_INTENSITY,
             blend: super::rmi_link::DEFAULT_BLEND,
             client: ClientConfig::default(),
             process_dout: None,
@@ -427,12 +420,24 @@ impl SimCell {
         })?;
         let arm = SharedSimArm::new(arm);
 
+        // The workshop's light, in units of the lamp's direct light, adds to the ambient.
+        let mut settings = config.render.clone();
+        settings.ambient =
+            (settings.ambient + scene.lighting.workshop_ambient * settings.diffuse).min(1.0);
         let mut renderer = match config.backends {
-            Some(backends) => Renderer::with_backends(backends, config.render.clone())?,
-            None => Renderer::new(config.render.clone())?,
+            Some(backends) => Renderer::with_backends(backends, settings)?,
+            None => Renderer::new(settings)?,
         };
         let mut fixed = Vec::new();
-        for (_, mesh) in world.render_meshes() {
+        for (kind, mesh) in world.render_meshes() {
+            let mesh = if kind == BodyKind::Workpiece {
+                mesh.with_specular(
+                    scene.workpiece.specular as f32,
+                    scene.workpiece.shininess as f32,
+                )
+            } else {
+                mesh
+            };
             fixed.push(renderer.upload_mesh(&mesh)?);
         }
         let mut links = Vec::new();
@@ -446,7 +451,12 @@ impl SimCell {
         let (torch, markers) = tool_meshes(&scene.job.tool, &Isometry3::identity());
         let mut flange = vec![renderer.upload_mesh(&render_mesh(&torch, BodyKind::Tool, 0.3))?];
         if !markers.triangles.is_empty() {
-            flange.push(renderer.upload_mesh(&render_mesh(&markers, BodyKind::Marker, 1.0))?);
+            flange.push(
+                renderer.upload_mesh(
+                    &render_mesh(&markers, BodyKind::Marker, 1.0)
+                        .with_emissive(scene.lighting.marker_peak as f32),
+                )?,
+            );
         }
 
         let controller = LockstepController::new(
@@ -556,7 +566,7 @@ impl SimCell {
         let pose = self.arm_pose();
         self.pose_occluders(&pose)?;
         Ok(if self.laser_on() {
-            self.world.laser_spots(self.config.spot_intensity)
+            self.world.laser_spots(self.scene.laser.spot_peak)
         } else {
             Vec::new()
         })
@@ -629,7 +639,8 @@ impl SimCell {
             })
     }
 
-    /// Renders camera `camera` now, without sensor noise (tests, recordings).
+    /// Renders camera `camera` now through its lens, before the sensor (linear light; tests,
+    /// recordings).
     pub fn render_clean(&mut self, camera: usize) -> Result<crate::sim::render::Frame, CellError> {
         let invalid = |detail: String| CellError::InvalidRequest {
             operation: "capture".into(),
@@ -733,17 +744,12 @@ impl Cell for SimCell {
         let spec = &self.scene.cameras[camera];
         let index = self.frames_captured[camera];
         self.frames_captured[camera] += 1;
-        let mut gray = frame.gray();
-        add_sensor_noise(
-            &mut gray,
-            spec.noise_sigma,
-            Self::noise_seed(spec.seed, index),
-        )
-        .map_err(|e| CellError::InvalidRequest {
-            operation: "capture".into(),
-            detail: e.to_string(),
-        })?;
-        Ok(gray)
+        spec.sensor_with_noise()
+            .expose(&frame, Self::noise_seed(spec.seed, index))
+            .map_err(|e| CellError::InvalidRequest {
+                operation: "capture".into(),
+                detail: e.to_string(),
+            })
     }
 
     fn read_joints(&mut self) -> Result<JointsRad, CellError> {

@@ -20,6 +20,7 @@ use crate::cell::{Frame, JointsRad};
 use crate::maneuver::{ManeuverObserver, ManeuverReport, Step};
 use crate::plan::Strategy;
 use crate::record::Recorder;
+use crate::scene::realism::Effects;
 use crate::scene::{Job, Scene};
 use crate::sweep::{Perturbation, PerturbationRanges, VarySet, run_trial};
 use crate::vision::{Blob, Detection};
@@ -57,6 +58,11 @@ pub struct RunArgs {
     /// none (default: none without --seed, all with it).
     #[arg(long, value_name = "KEYS")]
     pub vary: Option<String>,
+    /// Which of the scene's camera and light effects the twin keeps: all (default), none
+    /// (ideal pinholes, clay, no workshop light), distortion (lens distortion only) or
+    /// photometry (all but distortion).
+    #[arg(long, value_name = "NAME")]
+    pub effects: Option<String>,
     /// With --json, add the wall time of each step (`timings_ms`, which differs from run to
     /// run; everything else is the same for the same scene and seed).
     #[arg(long)]
@@ -177,7 +183,14 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         ),
         None => None,
     };
-    let (scene, cad) = match &args.scene {
+    let effects_name = args.effects.as_deref().unwrap_or("all");
+    let effects = Effects::parse(effects_name).ok_or_else(|| {
+        anyhow::anyhow!(
+            "--effects {effects_name:?}: unknown; accepted: {}",
+            Effects::NAMES
+        )
+    })?;
+    let (mut scene, cad) = match &args.scene {
         Some(file) => {
             let scene = Scene::load(file)?;
             let cad = CadPath::load(&scene.job.path_file)?;
@@ -192,6 +205,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             CadPath::from_toml_str(DEFAULT_PATH, "scenes/paths/square30.toml (built in)")?,
         ),
     };
+    effects.restrict(&mut scene);
     let perturbation = Perturbation::draw(
         args.seed.unwrap_or(0),
         &vary,
@@ -228,6 +242,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             "seed": args.seed,
             "vary": vary.names(),
             "perturbation": perturbation.values(),
+            "effects": effects_name,
             "adapter": trial.adapter,
         });
         if let (Some(map), Ok(serde_json::Value::Object(metrics))) = (

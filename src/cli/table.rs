@@ -37,6 +37,11 @@ pub struct TableArgs {
     /// Also write the table to this Markdown file.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Camera and light effects, comma-separated (all, none, distortion, photometry: see
+    /// `geoloop run --effects`); each scene runs once per name, its rows named
+    /// "scene (effects)". Default: the scenes as they are, rows named by the scene alone.
+    #[arg(long, value_delimiter = ',')]
+    pub effects: Vec<String>,
 }
 
 /// One cell of the table: a run's figures or why it failed.
@@ -60,16 +65,36 @@ pub fn run(args: &TableArgs) -> anyhow::Result<()> {
     } else {
         args.strategies.clone()
     };
+    for name in &args.effects {
+        if crate::scene::realism::Effects::parse(name).is_none() {
+            anyhow::bail!(
+                "--effects {name:?}: unknown; accepted: {}",
+                crate::scene::realism::Effects::NAMES
+            );
+        }
+    }
+    let effects: Vec<Option<&str>> = if args.effects.is_empty() {
+        vec![None]
+    } else {
+        args.effects.iter().map(|e| Some(e.as_str())).collect()
+    };
     let exe = std::env::current_exe().context("cannot find the geoloop executable to run")?;
     let mut lines = vec![HEADER.to_string()];
     for scene in &scenes {
-        for &strategy in &strategies {
-            eprintln!("geoloop table: {} ({strategy})", scene.display());
-            let started = Instant::now();
-            let outcome = run_one(&exe, scene, strategy)?;
-            let line = table_line(scene, strategy, &outcome, started.elapsed().as_secs_f64());
-            println!("{line}");
-            lines.push(line);
+        for &effect in &effects {
+            for &strategy in &strategies {
+                eprintln!("geoloop table: {} ({strategy})", scene.display());
+                let started = Instant::now();
+                let outcome = run_one(&exe, scene, strategy, effect)?;
+                let line = table_line(
+                    &row_name(scene, effect),
+                    strategy,
+                    &outcome,
+                    started.elapsed().as_secs_f64(),
+                );
+                println!("{line}");
+                lines.push(line);
+            }
         }
     }
     let table = lines.join("\n") + "\n";
@@ -82,15 +107,37 @@ pub fn run(args: &TableArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Run `geoloop run SCENE --strategy S --json` as a child; a run that fails is a row, not an
-/// error (only failing to start the child is).
-pub fn run_one(exe: &Path, scene: &Path, strategy: Strategy) -> anyhow::Result<RowOutcome> {
-    let output = Command::new(exe)
+/// A row's name: the scene file's stem, with the effects in parentheses when given.
+pub fn row_name(scene: &Path, effects: Option<&str>) -> String {
+    let stem = scene
+        .file_stem()
+        .map(|stem| stem.to_string_lossy().into_owned())
+        .unwrap_or_else(|| scene.display().to_string());
+    match effects {
+        Some(effects) => format!("{stem} ({effects})"),
+        None => stem,
+    }
+}
+
+/// Run `geoloop run SCENE --strategy S --json [--effects E]` as a child; a run that fails is a
+/// row, not an error (only failing to start the child is).
+pub fn run_one(
+    exe: &Path,
+    scene: &Path,
+    strategy: Strategy,
+    effects: Option<&str>,
+) -> anyhow::Result<RowOutcome> {
+    let mut command = Command::new(exe);
+    command
         .arg("run")
         .arg(scene)
         .arg("--strategy")
         .arg(strategy.name())
-        .arg("--json")
+        .arg("--json");
+    if let Some(effects) = effects {
+        command.arg("--effects").arg(effects);
+    }
+    let output = command
         .output()
         .with_context(|| format!("cannot start {}", exe.display()))?;
     if !output.status.success() {
@@ -113,11 +160,7 @@ pub fn run_one(exe: &Path, scene: &Path, strategy: Strategy) -> anyhow::Result<R
 }
 
 /// One Markdown row.
-pub fn table_line(scene: &Path, strategy: Strategy, outcome: &RowOutcome, run_s: f64) -> String {
-    let name = scene
-        .file_stem()
-        .map(|stem| stem.to_string_lossy().into_owned())
-        .unwrap_or_else(|| scene.display().to_string());
+pub fn table_line(name: &str, strategy: Strategy, outcome: &RowOutcome, run_s: f64) -> String {
     match outcome {
         RowOutcome::Failed(reason) => {
             let reason = reason.replace('|', "/");
@@ -167,7 +210,7 @@ mod tests {
             "spots_used": 49, "view_rms_px": [0.12, 0.345],
         });
         let line = table_line(
-            Path::new("scenes/sphere_square30.toml"),
+            &row_name(Path::new("scenes/sphere_square30.toml"), None),
             Strategy::Paper,
             &RowOutcome::Measured(object),
             2.04,
@@ -182,14 +225,17 @@ mod tests {
     fn a_missing_figure_reads_n_a_and_a_failure_keeps_the_table_shape() {
         let object = json!({ "closure_gap_mm": 1.5, "trace_error_mm": null });
         let line = table_line(
-            Path::new("x.toml"),
+            &row_name(Path::new("x.toml"), Some("none")),
             Strategy::Naive,
             &RowOutcome::Measured(object),
             1.0,
         );
-        assert!(line.starts_with("| x | naive | 1.5000 | n/a |"), "{line}");
+        assert!(
+            line.starts_with("| x (none) | naive | 1.5000 | n/a |"),
+            "{line}"
+        );
         let failed = table_line(
-            Path::new("x.toml"),
+            &row_name(Path::new("x.toml"), None),
             Strategy::Naive,
             &RowOutcome::Failed("a | b".into()),
             1.0,

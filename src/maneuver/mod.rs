@@ -343,6 +343,19 @@ impl ManeuverReport {
             .map(|v| v.estimate().rms_residual_px)
             .collect()
     }
+
+    /// The lens's radial term k1 each camera's view estimated (0 for an orthographic view or
+    /// with the estimate off).
+    pub fn lens_k1(&self) -> Vec<f64> {
+        self.calibration
+            .views
+            .iter()
+            .map(|v| match v {
+                calibrate::CameraView::Flattened(view) => view.intrinsics.radial_k1,
+                calibrate::CameraView::Orthographic(_) => 0.0,
+            })
+            .collect()
+    }
 }
 
 /// Times a step, tells the observer, and notes the step that failed.

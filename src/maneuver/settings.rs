@@ -17,9 +17,12 @@ use crate::vision::{
     MarkerLayout, MatchOptions, Threshold,
 };
 
-/// Gray level above which a pixel belongs to a marker: between the brightest diffuse part
-/// (about 170) and the saturated, self-lit markers (255).
-pub const MARKER_LEVEL_GRAY: u8 = 200;
+/// Gray level above which a pixel belongs to a marker: between the brightest lit part and
+/// the saturated, self-lit markers (255). A matte metal part's highlight under a lit
+/// workshop reaches about 190 to 205 at the nominal exposure (issue 14: at 200 its pixels
+/// merged with the markers seen over it, and a sphere's correction visits put the torch 3 mm
+/// off); LED markers saturate at any exposure set for the part.
+pub const MARKER_LEVEL_GRAY: u8 = 235;
 
 use super::ManeuverError;
 
@@ -213,6 +216,7 @@ impl ManeuverSettings {
                     f64::from(camera.height_px) / 2.0,
                 ),
                 focal_length_px: camera.focal_px,
+                radial_k1: 0.0,
             })
             .collect();
         Ok(Self {
@@ -286,7 +290,10 @@ impl ManeuverSettings {
                 max_residual_px: 4.0,
                 ..MatchOptions::default()
             },
-            flattening: FlatteningOptions::default(),
+            flattening: FlatteningOptions {
+                radial_distortion: cal.estimate_distortion,
+                ..FlatteningOptions::default()
+            },
         })
     }
 }

@@ -138,11 +138,11 @@ impl PartSource {
         }
     }
 
-    /// Its diffuse reflectance: clay for the sphere (as the paper's), metal for the rest.
-    fn albedo(&self) -> f64 {
+    /// Its material: clay for the sphere (as the paper's), matte metal for the rest.
+    fn material(&self) -> &'static str {
         match self {
-            PartSource::Sphere { .. } => 0.7,
-            _ => 0.6,
+            PartSource::Sphere { .. } => "clay",
+            _ => "matte_metal",
         }
     }
 
@@ -152,7 +152,7 @@ impl PartSource {
         let mut w = WorkpieceFile {
             position_mm: Some(position_mm),
             rpy_deg: Some([0.0, 0.0, yaw_deg]),
-            albedo: Some(self.albedo()),
+            material: Some(self.material().to_string()),
             ..WorkpieceFile::default()
         };
         match self {

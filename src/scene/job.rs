@@ -418,6 +418,7 @@ pub fn job_file_of(job: &Job, job_file: &Path) -> JobFile {
             centre_in_base_mm: cal.centre_in_base.coords.into(),
             size_mm: cal.size_mm.into(),
             poses: cal.poses,
+            estimate_distortion: (!cal.estimate_distortion).then_some(false),
         }),
         cameras: job
             .cameras

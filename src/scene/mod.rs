@@ -15,6 +15,7 @@
 pub mod author;
 pub mod job;
 pub mod operator;
+pub mod realism;
 pub mod schema;
 pub mod validate;
 
@@ -71,6 +72,17 @@ pub struct Scene {
     pub robot: RobotSpec,
     pub cameras: Vec<CameraSpec>,
     pub laser: LaserSpec,
+    /// The light beside the lamp.
+    pub lighting: LightingSpec,
+}
+
+/// The light beside the cell's lamp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LightingSpec {
+    /// Ambient light of the workshop, in units of the lamp's direct light.
+    pub workshop_ambient: f64,
+    /// Brightness of the tool's LED markers, units of full scale at exposure 1.
+    pub marker_peak: f64,
 }
 
 /// The shape of the workpiece in its own frame (mm).
@@ -106,6 +118,10 @@ pub struct WorkpieceSpec {
     pub world_from_workpiece: Isometry3<f64>,
     /// Diffuse reflectance 0..1.
     pub albedo: f64,
+    /// Specular reflectance 0..1 (Blinn-Phong).
+    pub specular: f64,
+    /// Blinn-Phong exponent.
+    pub shininess: f64,
 }
 
 /// A box table, axis-aligned in the world.
@@ -135,9 +151,24 @@ pub struct CameraSpec {
     pub width_px: u32,
     pub height_px: u32,
     pub focal_px: f64,
-    /// Gray levels (0..255 scale).
+    /// Read noise, gray levels (0..255 scale): the sensor's `read_noise_gray` at capture.
     pub noise_sigma: f64,
     pub seed: u64,
+    /// Distortion and vignetting ([`crate::sim::render::Lens::IDEAL`] for an ideal camera).
+    pub lens: crate::sim::render::Lens,
+    /// Exposure, blooming, shot noise ([`crate::sim::render::Sensor::IDEAL`] for an ideal
+    /// camera); its read noise is `noise_sigma` ([`CameraSpec::sensor_with_noise`]).
+    pub sensor: crate::sim::render::Sensor,
+}
+
+impl CameraSpec {
+    /// The sensor with its read noise from `noise_sigma`.
+    pub fn sensor_with_noise(&self) -> crate::sim::render::Sensor {
+        crate::sim::render::Sensor {
+            read_noise_gray: self.noise_sigma,
+            ..self.sensor
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -148,6 +179,8 @@ pub struct LaserSpec {
     pub grid: u32,
     pub pitch_rad: f64,
     pub spot_radius_mm: f64,
+    /// Peak brightness of a spot, units of full scale at exposure 1.
+    pub spot_peak: f64,
     pub dout: u32,
 }
 
@@ -209,6 +242,9 @@ pub struct CalibrationSpec {
     pub size_mm: Vector3<f64>,
     /// Sample poses (6 ..= 200).
     pub poses: usize,
+    /// Estimate each lens's radial distortion with its view (default true; false: the views
+    /// assume distortion-free lenses).
+    pub estimate_distortion: bool,
 }
 
 impl Scene {

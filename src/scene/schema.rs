@@ -84,6 +84,9 @@ pub struct SceneFile {
     #[serde(rename = "camera")]
     pub cameras: Vec<CameraFile>,
     pub laser: LaserFile,
+    /// The workshop's light beside the lamp (default: a lit workshop).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lighting: Option<LightingFile>,
     /// Inline job: the tool and its markers.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tool: Option<ToolFile>,
@@ -138,9 +141,18 @@ pub struct WorkpieceFile {
     /// Seeded random placement instead of a pose.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub placement: Option<PlacementFile>,
-    /// Diffuse reflectance of the part, 0..1 (clay: 0.7).
+    /// The part's surface: clay, matte_metal (default) or polished_metal.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub material: Option<String>,
+    /// Diffuse reflectance of the part, 0..1 (default: the material's; clay 0.7).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub albedo: Option<f64>,
+    /// Specular reflectance 0..1 (Blinn-Phong; default: the material's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub specular: Option<f64>,
+    /// Blinn-Phong exponent 1..=1000 (default: the material's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shininess: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -242,11 +254,69 @@ pub struct CameraFile {
     pub fov_deg: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub focal_px: Option<f64>,
-    /// Sensor noise, standard deviation in gray levels (0..255 scale).
+    /// Sensor noise, standard deviation in gray levels (0..255 scale): the read noise.
     #[serde(default)]
     pub noise_sigma: f64,
     #[serde(default)]
     pub seed: u64,
+    /// Today's ideal camera: a pinhole with read noise only, no lens or sensor effects
+    /// (default false: the realistic defaults of `scene::realism`, with `[camera.lens]` and
+    /// `[camera.sensor]` overriding them).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub ideal: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lens: Option<CameraLensFile>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<SensorFile>,
+}
+
+/// A camera's lens: Brown-Conrady coefficients as OpenCV writes them (normalized image
+/// coordinates) and the cos^n vignetting exponent; each absent key takes the default.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraLensFile {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k1: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k2: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k3: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p1: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p2: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vignetting_exponent: Option<f64>,
+}
+
+/// A camera's sensor; each absent key takes the default (the read noise is `noise_sigma`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorFile {
+    /// Relative to the scene's nominal exposure.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exposure: Option<f64>,
+    /// Electrons of a full well (0: no shot noise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub full_well_e: Option<f64>,
+    /// Share of the charge above a full well that spills into the neighbours.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bloom_fraction: Option<f64>,
+    /// Reach of the spill, Gaussian sigma, px.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bloom_sigma_px: Option<f64>,
+}
+
+/// The light beside the cell's lamp.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightingFile {
+    /// Ambient light of the workshop, in units of the lamp's direct light (default 0.12).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub workshop_ambient: Option<f64>,
+    /// Brightness of the tool's LED markers, units of full scale at exposure 1 (default 3).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub marker_peak: Option<f64>,
 }
 
 fn default_grid() -> u32 {
@@ -272,6 +342,10 @@ pub struct LaserFile {
     /// Angle between neighbouring beams.
     pub pitch_deg: f64,
     pub spot_radius_mm: f64,
+    /// Peak brightness of a spot, units of full scale at exposure 1 (default 3: the cores
+    /// saturate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spot_peak: Option<f64>,
     /// The digital output (DOUT) index that switches the laser.
     pub dout: u32,
 }
@@ -326,4 +400,7 @@ pub struct CalibrationFile {
     pub size_mm: [f64; 3],
     #[serde(default = "default_calibration_poses")]
     pub poses: usize,
+    /// Estimate each lens's radial distortion with its view (default true).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimate_distortion: Option<bool>,
 }

@@ -11,14 +11,19 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::job::{JobFile, LensFile, OutputsFile, validate_job};
+use super::realism::{
+    DEFAULT_MARKER_PEAK, DEFAULT_MATERIAL, DEFAULT_SENSOR, DEFAULT_SPOT_PEAK,
+    DEFAULT_WORKSHOP_AMBIENT, Material, default_lens,
+};
 use super::schema::{
     CalibrationFile, CameraFile, DoublePlateFile, LaserFile, PoseFile, RegionFile, SceneFile,
     ToolFile, WorkpieceFile,
 };
 use super::{
-    CalibrationSpec, CameraSpec, Job, LaserSpec, MarkerSpec, RegionSpec, RobotSpec, Scene,
-    SceneError, TableSpec, ToolSpec, WorkpieceShape, WorkpieceSpec,
+    CalibrationSpec, CameraSpec, Job, LaserSpec, LightingSpec, MarkerSpec, RegionSpec, RobotSpec,
+    Scene, SceneError, TableSpec, ToolSpec, WorkpieceShape, WorkpieceSpec,
 };
+use crate::sim::render::{BrownConrady, Lens, PinholeCamera, Sensor};
 
 /// Largest coordinate accepted anywhere, mm (a cell is a few metres).
 const MAX_COORD_MM: f64 = 100_000.0;
@@ -208,6 +213,26 @@ pub fn validate_with_job(
         .map(|(i, cam)| camera(&c, i, cam))
         .collect::<Result<Vec<_>, _>>()?;
     let laser = laser(&c, &raw.laser)?;
+    let lighting = LightingSpec {
+        workshop_ambient: c.range(
+            "lighting.workshop_ambient",
+            raw.lighting
+                .and_then(|l| l.workshop_ambient)
+                .unwrap_or(DEFAULT_WORKSHOP_AMBIENT),
+            0.0,
+            1.0,
+            false,
+        )?,
+        marker_peak: c.range(
+            "lighting.marker_peak",
+            raw.lighting
+                .and_then(|l| l.marker_peak)
+                .unwrap_or(DEFAULT_MARKER_PEAK),
+            0.5,
+            100.0,
+            false,
+        )?,
+    };
     let job = scene_job(&c, raw, folder, &cameras, &laser, job)?;
     let robot = RobotSpec {
         world_from_base: c.pose("robot.world_from_base", &raw.robot.world_from_base)?,
@@ -257,6 +282,7 @@ pub fn validate_with_job(
         robot,
         cameras,
         laser,
+        lighting,
     })
 }
 
@@ -445,6 +471,7 @@ pub(super) fn calibration(c: &Check, cal: &CalibrationFile) -> Result<Calibratio
         centre_in_base,
         size_mm: Vector3::new(s[0], s[1], s[2]),
         poses: cal.poses,
+        estimate_distortion: cal.estimate_distortion.unwrap_or(true),
     })
 }
 
@@ -596,11 +623,41 @@ fn workpiece(c: &Check, w: &WorkpieceFile, folder: &Path) -> Result<WorkpieceSpe
             return Err(c.err("workpiece.position_mm", "missing", "give either position_mm (and rpy_deg) or placement = { seed, reach_box_min_mm, reach_box_max_mm }"));
         }
     };
-    let albedo = c.range("workpiece.albedo", w.albedo.unwrap_or(0.7), 0.0, 1.0, false)?;
+    let material_name = w.material.as_deref().unwrap_or(DEFAULT_MATERIAL);
+    let material = Material::preset(material_name).ok_or_else(|| {
+        c.err(
+            "workpiece.material",
+            format!("{material_name:?}"),
+            &format!("one of {}", Material::names()),
+        )
+    })?;
+    let albedo = c.range(
+        "workpiece.albedo",
+        w.albedo.unwrap_or(material.albedo),
+        0.0,
+        1.0,
+        false,
+    )?;
+    let specular = c.range(
+        "workpiece.specular",
+        w.specular.unwrap_or(material.specular),
+        0.0,
+        1.0,
+        false,
+    )?;
+    let shininess = c.range(
+        "workpiece.shininess",
+        w.shininess.unwrap_or(material.shininess),
+        1.0,
+        1000.0,
+        false,
+    )?;
     Ok(WorkpieceSpec {
         shape,
         world_from_workpiece,
         albedo,
+        specular,
+        shininess,
     })
 }
 
@@ -713,6 +770,62 @@ fn camera(c: &Check, i: usize, cam: &CameraFile) -> Result<CameraSpec, SceneErro
         64.0,
         false,
     )?;
+    let (lens, sensor) = if cam.ideal {
+        if cam.lens.is_some() || cam.sensor.is_some() {
+            return Err(c.err(
+                &format!("{f}.ideal"),
+                "true with [lens] or [sensor]",
+                "an ideal camera has neither: drop ideal = true, or the tables",
+            ));
+        }
+        (Lens::IDEAL, Sensor::IDEAL)
+    } else {
+        let defaults = default_lens();
+        let l = cam.lens.unwrap_or_default();
+        let lens = Lens {
+            distortion: BrownConrady {
+                k1: l.k1.unwrap_or(defaults.distortion.k1),
+                k2: l.k2.unwrap_or(defaults.distortion.k2),
+                k3: l.k3.unwrap_or(defaults.distortion.k3),
+                p1: l.p1.unwrap_or(defaults.distortion.p1),
+                p2: l.p2.unwrap_or(defaults.distortion.p2),
+            },
+            vignetting_exponent: l
+                .vignetting_exponent
+                .unwrap_or(defaults.vignetting_exponent),
+        };
+        let s = cam.sensor.unwrap_or_default();
+        let sensor = Sensor {
+            exposure: s.exposure.unwrap_or(DEFAULT_SENSOR.exposure),
+            full_well_e: s.full_well_e.unwrap_or(DEFAULT_SENSOR.full_well_e),
+            read_noise_gray: noise_sigma,
+            bloom_fraction: s.bloom_fraction.unwrap_or(DEFAULT_SENSOR.bloom_fraction),
+            bloom_sigma_px: s.bloom_sigma_px.unwrap_or(DEFAULT_SENSOR.bloom_sigma_px),
+        };
+        (lens, sensor)
+    };
+    // The lens and the sensor are checked by the renderer's own rules, named for the scene.
+    let pinhole = PinholeCamera {
+        world_from_camera,
+        width_px: cam.width_px,
+        height_px: cam.height_px,
+        focal_px,
+        lens,
+    };
+    pinhole.validate().map_err(|e| {
+        c.err(
+            &format!("{f}.lens"),
+            format!("{:?}", lens.distortion),
+            &e.to_string(),
+        )
+    })?;
+    sensor.validate().map_err(|e| {
+        c.err(
+            &format!("{f}.sensor"),
+            format!("{sensor:?}"),
+            &e.to_string(),
+        )
+    })?;
     Ok(CameraSpec {
         world_from_camera,
         width_px: cam.width_px,
@@ -720,6 +833,8 @@ fn camera(c: &Check, i: usize, cam: &CameraFile) -> Result<CameraSpec, SceneErro
         focal_px,
         noise_sigma,
         seed: cam.seed,
+        lens,
+        sensor,
     })
 }
 
@@ -780,11 +895,19 @@ fn laser(c: &Check, l: &LaserFile) -> Result<LaserSpec, SceneError> {
             "must be a digital output index from 1 to 512",
         ));
     }
+    let spot_peak = c.range(
+        "laser.spot_peak",
+        l.spot_peak.unwrap_or(DEFAULT_SPOT_PEAK),
+        0.05,
+        100.0,
+        false,
+    )?;
     Ok(LaserSpec {
         world_from_head,
         grid: l.grid,
         pitch_rad: pitch.to_radians(),
         spot_radius_mm,
+        spot_peak,
         dout: l.dout,
     })
 }

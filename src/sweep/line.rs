@@ -71,6 +71,9 @@ pub struct RunMetrics {
     pub spots_used: usize,
     /// View-estimation RMS residual per camera, px.
     pub view_rms_px: Vec<f64>,
+    /// The lens's radial term each camera's view estimated (0: none estimated).
+    #[serde(default)]
+    pub lens_k1: Vec<f64>,
     /// The surface model's kind.
     pub fit: String,
     /// RMS residual of the surface fit, mm.

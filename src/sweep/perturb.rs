@@ -13,6 +13,9 @@
 //! | `cameras` | each camera's position and orientation (they are uncalibrated) | 30 mm (in a ball), 2 degrees |
 //! | `laser` | the laser head's position and orientation | 5 mm, 0.5 degrees |
 //! | `start` | the operator's start and direction clicks | 3 px (in a disc) |
+//! | `lens` | each camera's distortion (Brown-Conrady k1, k2, p1, p2) | k1 -0.20 to 0.02, k2 -0.02 to 0.08, p +-5e-4 |
+//! | `exposure` | each camera's exposure, a factor of the scene's | 0.6 to 1.6 |
+//! | `ambient` | the workshop's ambient light (units of the lamp's direct light) | 0 to 0.3 |
 //!
 //! The twin plays the operator again after the set-up moved: the start and direction pixels
 //! are the scene's start and direction points on the part (where the scene's pixels' rays hit
@@ -30,7 +33,7 @@ use serde_json::json;
 
 use crate::robot::Joints;
 use crate::scene::{Scene, operator};
-use crate::sim::render::PinholeCamera;
+use crate::sim::render::{BrownConrady, PinholeCamera};
 use crate::sim::world::{BodyKind, World, WorldError};
 
 /// One kind of perturbation a sweep can vary.
@@ -42,17 +45,23 @@ pub enum Vary {
     Cameras,
     Laser,
     Start,
+    Lens,
+    Exposure,
+    Ambient,
 }
 
 impl Vary {
     /// Every kind, in canonical order.
-    pub const ALL: [Vary; 6] = [
+    pub const ALL: [Vary; 9] = [
         Vary::Arm,
         Vary::Noise,
         Vary::Placement,
         Vary::Cameras,
         Vary::Laser,
         Vary::Start,
+        Vary::Lens,
+        Vary::Exposure,
+        Vary::Ambient,
     ];
 
     /// Its key on the command line and in the results.
@@ -64,6 +73,9 @@ impl Vary {
             Vary::Cameras => "cameras",
             Vary::Laser => "laser",
             Vary::Start => "start",
+            Vary::Lens => "lens",
+            Vary::Exposure => "exposure",
+            Vary::Ambient => "ambient",
         }
     }
 }
@@ -73,7 +85,7 @@ impl Vary {
 pub enum PerturbError {
     /// An unknown `--vary` key. Fix: use the accepted keys.
     #[error(
-        "--vary {key:?}: unknown perturbation; accepted: arm, noise, placement, cameras, laser, start (comma-separated), or all, or none"
+        "--vary {key:?}: unknown perturbation; accepted: arm, noise, placement, cameras, laser, start, lens, exposure, ambient (comma-separated), or all, or none"
     )]
     UnknownKey { key: String },
     /// The scene's world could not be built (a broken mesh file).
@@ -166,6 +178,16 @@ pub struct PerturbationRanges {
     pub laser_deg: f64,
     /// Operator's click error, px (uniform in a disc), for the start and the direction pixel.
     pub click_px: f64,
+    /// Radial distortion k1 (uniform).
+    pub lens_k1: (f64, f64),
+    /// Radial distortion k2 (uniform).
+    pub lens_k2: (f64, f64),
+    /// Tangential distortion p1, p2 (uniform in +-).
+    pub lens_p: f64,
+    /// Exposure, a factor of the scene's (uniform).
+    pub exposure_factor: (f64, f64),
+    /// Workshop ambient light (uniform).
+    pub workshop_ambient: (f64, f64),
 }
 
 impl Default for PerturbationRanges {
@@ -179,6 +201,11 @@ impl Default for PerturbationRanges {
             laser_mm: 5.0,
             laser_deg: 0.5,
             click_px: 3.0,
+            lens_k1: (-0.20, 0.02),
+            lens_k2: (-0.02, 0.08),
+            lens_p: 5e-4,
+            exposure_factor: (0.6, 1.6),
+            workshop_ambient: (0.0, 0.3),
         }
     }
 }
@@ -240,6 +267,17 @@ pub struct Perturbation {
     pub laser: Option<Nudge>,
     /// The click errors of the start and the direction pixel, px (`start`).
     pub clicks_px: Option<[[f64; 2]; 2]>,
+    /// Per camera: the distortion (`lens`).
+    pub lenses: Option<Vec<BrownConrady>>,
+    /// Per camera: the exposure factor (`exposure`).
+    pub exposures: Option<Vec<f64>>,
+    /// The workshop's ambient light (`ambient`).
+    pub workshop_ambient: Option<f64>,
+}
+
+/// Uniform in `[low, high]`.
+fn uniform(rng: &mut ChaCha8Rng, (low, high): (f64, f64)) -> f64 {
+    low + (high - low) * rng.random::<f64>()
 }
 
 /// The seed of one perturbation's stream for a run: splitmix64 of the run seed mixed with the
@@ -341,6 +379,27 @@ impl Perturbation {
                 in_disc(&mut r, ranges.click_px),
             ]
         });
+        let lenses = vary.contains(Vary::Lens).then(|| {
+            let mut r = rng(Vary::Lens);
+            (0..cameras)
+                .map(|_| BrownConrady {
+                    k1: uniform(&mut r, ranges.lens_k1),
+                    k2: uniform(&mut r, ranges.lens_k2),
+                    k3: 0.0,
+                    p1: uniform(&mut r, (-ranges.lens_p, ranges.lens_p)),
+                    p2: uniform(&mut r, (-ranges.lens_p, ranges.lens_p)),
+                })
+                .collect()
+        });
+        let exposures = vary.contains(Vary::Exposure).then(|| {
+            let mut r = rng(Vary::Exposure);
+            (0..cameras)
+                .map(|_| uniform(&mut r, ranges.exposure_factor))
+                .collect()
+        });
+        let workshop_ambient = vary
+            .contains(Vary::Ambient)
+            .then(|| uniform(&mut rng(Vary::Ambient), ranges.workshop_ambient));
         Self {
             seed,
             vary: vary.clone(),
@@ -350,6 +409,9 @@ impl Perturbation {
             cameras: camera_nudges,
             laser,
             clicks_px,
+            lenses,
+            exposures,
+            workshop_ambient,
         }
     }
 
@@ -393,6 +455,23 @@ impl Perturbation {
                 "start".into(),
                 json!({"start_click_px": clicks[0], "direction_click_px": clicks[1]}),
             );
+        }
+        if let Some(lenses) = &self.lenses {
+            out.insert(
+                "lens".into(),
+                json!(
+                    lenses
+                        .iter()
+                        .map(|d| json!({"k1": d.k1, "k2": d.k2, "p1": d.p1, "p2": d.p2}))
+                        .collect::<Vec<_>>()
+                ),
+            );
+        }
+        if let Some(exposures) = &self.exposures {
+            out.insert("exposure".into(), json!(exposures));
+        }
+        if let Some(ambient) = self.workshop_ambient {
+            out.insert("ambient".into(), json!({ "workshop_ambient": ambient }));
         }
         out
     }
@@ -444,6 +523,23 @@ impl Perturbation {
                 clicks.iter().map(|[u, v]| u.hypot(*v)).fold(0.0, f64::max),
             );
         }
+        if let Some(lenses) = &self.lenses {
+            // The strongest barrel (most negative k1) of the cameras.
+            out.insert(
+                "lens_k1".into(),
+                lenses.iter().map(|d| d.k1).fold(f64::INFINITY, f64::min),
+            );
+        }
+        if let Some(exposures) = &self.exposures {
+            // The largest departure from the scene's exposure, as a factor >= 1.
+            out.insert(
+                "exposure_factor".into(),
+                exposures.iter().map(|e| e.max(1.0 / e)).fold(1.0, f64::max),
+            );
+        }
+        if let Some(ambient) = self.workshop_ambient {
+            out.insert("workshop_ambient".into(), ambient);
+        }
         out
     }
 
@@ -460,7 +556,22 @@ impl Perturbation {
                 camera.noise_sigma *= factor;
             }
         }
-        let moves_setup = self.placement.is_some() || self.cameras.is_some();
+        if let Some(exposures) = &self.exposures {
+            for (camera, factor) in out.cameras.iter_mut().zip(exposures) {
+                camera.sensor.exposure *= factor;
+            }
+        }
+        if let Some(ambient) = self.workshop_ambient {
+            out.lighting.workshop_ambient = ambient;
+        }
+        if let Some(lenses) = &self.lenses {
+            for (camera, distortion) in out.cameras.iter_mut().zip(lenses) {
+                camera.lens.distortion = *distortion;
+            }
+        }
+        // A new lens moves where the operator's points appear, as a moved camera does.
+        let moves_setup =
+            self.placement.is_some() || self.cameras.is_some() || self.lenses.is_some();
         if !moves_setup && self.laser.is_none() && self.clicks_px.is_none() {
             return Ok(out);
         }
@@ -614,8 +725,45 @@ mod tests {
         assert_eq!(set.names(), ["arm", "start"]);
         assert_eq!(VarySet::parse("all").unwrap(), VarySet::all());
         assert!(VarySet::parse("none").unwrap().is_empty());
-        let error = VarySet::parse("arm,lens").unwrap_err().to_string();
-        assert!(error.contains("\"lens\"") && error.contains("accepted: arm, noise"));
+        let error = VarySet::parse("arm,lenses").unwrap_err().to_string();
+        assert!(error.contains("\"lenses\"") && error.contains("accepted: arm, noise"));
+        let optics = VarySet::parse("ambient,lens,exposure").unwrap();
+        assert_eq!(optics.names(), ["lens", "exposure", "ambient"]);
+    }
+
+    #[test]
+    fn lens_exposure_and_ambient_draws_stay_in_their_ranges_and_reach_the_scene() {
+        let ranges = PerturbationRanges::default();
+        let scene = Scene::load("scenes/sphere_square30.toml").unwrap();
+        let vary = VarySet::parse("lens,exposure,ambient").unwrap();
+        for seed in 0..20 {
+            let p = Perturbation::draw(seed, &vary, scene.cameras.len(), &ranges);
+            let lenses = p.lenses.clone().unwrap();
+            let exposures = p.exposures.clone().unwrap();
+            let ambient = p.workshop_ambient.unwrap();
+            for (d, e) in lenses.iter().zip(&exposures) {
+                assert!((ranges.lens_k1.0..=ranges.lens_k1.1).contains(&d.k1));
+                assert!((ranges.lens_k2.0..=ranges.lens_k2.1).contains(&d.k2));
+                assert!(d.p1.abs() <= ranges.lens_p && d.p2.abs() <= ranges.lens_p);
+                assert!((ranges.exposure_factor.0..=ranges.exposure_factor.1).contains(e));
+            }
+            assert!((ranges.workshop_ambient.0..=ranges.workshop_ambient.1).contains(&ambient));
+            let moved = p.apply(&scene).unwrap();
+            for ((camera, before), (d, e)) in moved
+                .cameras
+                .iter()
+                .zip(&scene.cameras)
+                .zip(lenses.iter().zip(&exposures))
+            {
+                assert_eq!(camera.lens.distortion, *d);
+                assert!((camera.sensor.exposure - before.sensor.exposure * e).abs() < 1e-12);
+            }
+            assert_eq!(moved.lighting.workshop_ambient, ambient);
+            // The operator clicks the same point of the part through the new lens: the start
+            // pixel moved with the distortion (unless both lenses agree there).
+            let size = p.sizes(&scene);
+            assert!(size.contains_key("lens_k1") && size.contains_key("exposure_factor"));
+        }
     }
 
     #[test]

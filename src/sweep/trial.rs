@@ -58,6 +58,7 @@ impl RunMetrics {
             start_error_mm: evaluation.start_error_mm,
             spots_used: report.spots_used(),
             view_rms_px: report.view_rms_px(),
+            lens_k1: report.lens_k1(),
             fit: report.fit.surface.kind().to_string(),
             fit_rms_mm: report.fit.rms_mm,
         }

@@ -14,6 +14,16 @@
 //! Flattening needs two rough lens figures per camera ([`Intrinsics`]): the principal point
 //! (the image centre will do) and the focal length in pixels (lens focal length over pixel
 //! pitch). Neither the camera pose nor a calibration is needed.
+//!
+//! Lens distortion: a real lens bends the image away from the pinhole's (barrel distortion of
+//! about 1 % at the corners of a 12 mm lens), which no orthographic view absorbs (it is not a
+//! similarity). Like the camera-space manipulation literature's added terms, the view fit
+//! estimates one radial term k1 with the six view parameters from the same marker samples
+//! ([`FlatteningOptions::radial_distortion`]): pixels are undistorted by k1 about the
+//! principal point before flattening (x_d = x (1 + k1 r^2), r in units of the focal length),
+//! and k1 is the value whose fit predicts the raw pixels best (a golden-section search; each
+//! step a full flatten-and-fit). No lens is calibrated: k1 is whatever makes the samples'
+//! own view consistent.
 
 use nalgebra::{Point2, Point3};
 
@@ -31,6 +41,53 @@ pub struct Intrinsics {
     pub principal_point_px: Point2<f64>,
     /// Focal length, px (lens focal length / pixel pitch).
     pub focal_length_px: f64,
+    /// First radial distortion term about the principal point (x_d = x (1 + k1 r^2), r in
+    /// units of the focal length); 0 for none. Estimated with the view, not given.
+    pub radial_k1: f64,
+}
+
+impl Intrinsics {
+    /// The rough figures of a `width_px` x `height_px` camera with focal length
+    /// `focal_length_px`: the principal point at the image centre, no distortion yet.
+    pub fn centred(width_px: u32, height_px: u32, focal_length_px: f64) -> Self {
+        Self {
+            principal_point_px: Point2::new(f64::from(width_px) / 2.0, f64::from(height_px) / 2.0),
+            focal_length_px,
+            radial_k1: 0.0,
+        }
+    }
+
+    /// The pixel a distortion-free lens would have shown for the observed `pixel`.
+    pub fn undistort(&self, pixel: &Point2<f64>) -> Point2<f64> {
+        if self.radial_k1 == 0.0 {
+            return *pixel;
+        }
+        let offset = (pixel - self.principal_point_px) / self.focal_length_px;
+        let r_distorted = offset.norm();
+        if r_distorted == 0.0 {
+            return *pixel;
+        }
+        // r (1 + k1 r^2) = r_distorted, Newton from r_distorted.
+        let mut r = r_distorted;
+        for _ in 0..12 {
+            let slope = 1.0 + 3.0 * self.radial_k1 * r * r;
+            if slope <= 0.0 {
+                break;
+            }
+            r -= (r * (1.0 + self.radial_k1 * r * r) - r_distorted) / slope;
+        }
+        self.principal_point_px + offset * (r / r_distorted) * self.focal_length_px
+    }
+
+    /// Where the lens shows a point a distortion-free lens shows at `ideal_pixel`.
+    pub fn distort(&self, ideal_pixel: &Point2<f64>) -> Point2<f64> {
+        if self.radial_k1 == 0.0 {
+            return *ideal_pixel;
+        }
+        let offset = ideal_pixel - self.principal_point_px;
+        let r2 = offset.norm_squared() / (self.focal_length_px * self.focal_length_px);
+        self.principal_point_px + offset * (1.0 + self.radial_k1 * r2)
+    }
 }
 
 /// Settings of flattening.
@@ -42,6 +99,11 @@ pub struct FlatteningOptions {
     pub tolerance_px: f64,
     /// Settings of each view fit.
     pub view: ViewEstimationOptions,
+    /// Estimate the lens's radial term k1 with the view ([`Intrinsics::radial_k1`]).
+    pub radial_distortion: bool,
+    /// The range k1 is searched in (normalized units: -0.5 is a strong barrel, a fisheye's
+    /// start).
+    pub radial_k1_range: (f64, f64),
 }
 
 impl Default for FlatteningOptions {
@@ -50,6 +112,8 @@ impl Default for FlatteningOptions {
             max_iterations: 30,
             tolerance_px: 1e-7,
             view: ViewEstimationOptions::default(),
+            radial_distortion: true,
+            radial_k1_range: (-0.5, 0.3),
         }
     }
 }
@@ -123,18 +187,32 @@ impl FlattenedView {
         )
     }
 
-    /// The flattened (orthographic-equivalent) pixel of an observed pixel of a point.
+    /// The flattened (orthographic-equivalent) pixel of an observed pixel of a point: the
+    /// lens's distortion undone, then the perspective.
     pub fn flatten(&self, pixel: &Point2<f64>, point_in_base: &Point3<f64>) -> Point2<f64> {
         let ratio = self.depth_mm(point_in_base) / self.reference_depth_mm();
         let centre = self.intrinsics.principal_point_px;
-        centre + (pixel - centre) * ratio
+        centre + (self.intrinsics.undistort(pixel) - centre) * ratio
     }
 
-    /// The perspective pixel the model predicts for a base-frame point (flattening inverted).
+    /// The observed pixel the model predicts for a base-frame point (flattening and the
+    /// undistortion inverted).
     pub fn project(&self, point_in_base: &Point3<f64>) -> Point2<f64> {
         let ratio = self.reference_depth_mm() / self.depth_mm(point_in_base);
         let centre = self.intrinsics.principal_point_px;
-        centre + (self.estimate.params.project(point_in_base) - centre) * ratio
+        self.intrinsics
+            .distort(&(centre + (self.estimate.params.project(point_in_base) - centre) * ratio))
+    }
+
+    /// Weighted RMS distance of the observed pixels from the model's prediction, px.
+    pub fn observed_rms_px(&self, samples: &[ViewSample], weights: Option<&[f64]>) -> f64 {
+        let (mut sum, mut total) = (0.0, 0.0);
+        for (k, sample) in samples.iter().enumerate() {
+            let w = weights.map_or(1.0, |w| w[k]);
+            sum += w * (self.project(&sample.point_in_base) - sample.pixel).norm_squared();
+            total += w;
+        }
+        (sum / total.max(f64::MIN_POSITIVE)).sqrt()
     }
 }
 
@@ -160,7 +238,16 @@ fn check_intrinsics(intrinsics: &Intrinsics) -> Result<(), FlatteningError> {
     Ok(())
 }
 
-/// Estimate the view parameters of a perspective camera through flattening.
+/// Fewest samples for which the radial term is estimated (below, k1 stays as given).
+pub const MIN_RADIAL_SAMPLES: usize = 12;
+
+/// Golden-section steps of the k1 search (the bracket shrinks to 0.618^n: 1e-4 of a 0.8 wide
+/// range after 20).
+const RADIAL_SEARCH_STEPS: usize = 22;
+
+/// Estimate the view parameters of a perspective camera through flattening, and the lens's
+/// radial term with them when [`FlatteningOptions::radial_distortion`] asks (see the module
+/// doc); `intrinsics.radial_k1` is the starting value otherwise kept.
 pub fn estimate_view_flattened(
     samples: &[ViewSample],
     weights: Option<&[f64]>,
@@ -168,6 +255,64 @@ pub fn estimate_view_flattened(
     options: &FlatteningOptions,
 ) -> Result<FlattenedView, FlatteningError> {
     check_intrinsics(intrinsics)?;
+    if !options.radial_distortion || samples.len() < MIN_RADIAL_SAMPLES {
+        return fit_flattened(samples, weights, intrinsics, options);
+    }
+    let with_k1 = |radial_k1: f64| Intrinsics {
+        radial_k1,
+        ..*intrinsics
+    };
+    let cost = |radial_k1: f64| {
+        fit_flattened(samples, weights, &with_k1(radial_k1), options)
+            .map_or(f64::INFINITY, |view| view.observed_rms_px(samples, weights))
+    };
+    let (mut low, mut high) = options.radial_k1_range;
+    let ratio = 0.5 * (5f64.sqrt() - 1.0);
+    let mut a = high - ratio * (high - low);
+    let mut b = low + ratio * (high - low);
+    let (mut cost_a, mut cost_b) = (cost(a), cost(b));
+    for _ in 0..RADIAL_SEARCH_STEPS {
+        if cost_a <= cost_b {
+            high = b;
+            b = a;
+            cost_b = cost_a;
+            a = high - ratio * (high - low);
+            cost_a = cost(a);
+        } else {
+            low = a;
+            a = b;
+            cost_a = cost_b;
+            b = low + ratio * (high - low);
+            cost_b = cost(b);
+        }
+    }
+    let best = if cost_a <= cost_b { a } else { b };
+    // The search's best, unless the given value fits better (a flat cost far from the bracket).
+    let given = cost(intrinsics.radial_k1);
+    let k1 = if given <= cost_a.min(cost_b) {
+        intrinsics.radial_k1
+    } else {
+        best
+    };
+    fit_flattened(samples, weights, &with_k1(k1), options)
+}
+
+/// The flatten-and-fit rounds with the lens's radial term fixed at `intrinsics.radial_k1`.
+fn fit_flattened(
+    samples: &[ViewSample],
+    weights: Option<&[f64]>,
+    intrinsics: &Intrinsics,
+    options: &FlatteningOptions,
+) -> Result<FlattenedView, FlatteningError> {
+    // The pixels a distortion-free lens would have shown.
+    let undistorted: Vec<ViewSample> = samples
+        .iter()
+        .map(|s| ViewSample {
+            pixel: intrinsics.undistort(&s.pixel),
+            ..*s
+        })
+        .collect();
+    let samples = &undistorted[..];
     let mut estimate = estimate_view(samples, weights, &options.view)?;
     let total_weight: f64 = weights.map_or(samples.len() as f64, |w| w.iter().sum());
     let reference_in_base = Point3::from(
@@ -269,7 +414,7 @@ pub fn locate_flattened_with(
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use nalgebra::{Matrix3, Rotation3, Vector3};
+    use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, Normal};
@@ -299,6 +444,7 @@ pub(crate) mod tests {
                 intrinsics: Intrinsics {
                     principal_point_px: Point2::new(640.0, 480.0),
                     focal_length_px,
+                    radial_k1: 0.0,
                 },
             }
         }
@@ -446,6 +592,57 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn the_radial_term_is_found_from_the_samples_and_removes_the_lens_error() {
+        // A pinhole behind a barrel lens of k1 = -0.12 (1.7 px at the edge of a 300 mm cube
+        // at 1 m): the fit finds k1 and its prediction of the observed pixels drops to the
+        // noise, while the view without the term leaves the lens's curvature.
+        let target = Point3::new(800.0, 0.0, 100.0);
+        let camera = Pinhole::looking_at(&target, 0.4, 1000.0);
+        let lens = Intrinsics {
+            radial_k1: -0.12,
+            ..camera.intrinsics
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let noise = Normal::new(0.0, 0.05).unwrap();
+        let samples: Vec<ViewSample> = cube(&mut rng, &target, 300.0, 120)
+            .into_iter()
+            .map(|p| {
+                let pixel = lens.distort(&camera.project(&p));
+                ViewSample {
+                    point_in_base: p,
+                    pixel: pixel + Vector2::new(noise.sample(&mut rng), noise.sample(&mut rng)),
+                }
+            })
+            .collect();
+        let plain = FlatteningOptions {
+            radial_distortion: false,
+            ..FlatteningOptions::default()
+        };
+        let without = estimate_view_flattened(&samples, None, &camera.intrinsics, &plain).unwrap();
+        let with = estimate_view_flattened(
+            &samples,
+            None,
+            &camera.intrinsics,
+            &FlatteningOptions::default(),
+        )
+        .unwrap();
+        let (rms_without, rms_with) = (
+            without.observed_rms_px(&samples, None),
+            with.observed_rms_px(&samples, None),
+        );
+        assert!(
+            (with.intrinsics.radial_k1 + 0.12).abs() < 0.01,
+            "k1 {}",
+            with.intrinsics.radial_k1
+        );
+        assert!(rms_with < 0.08, "rms with k1 {rms_with}");
+        assert!(rms_without > 4.0 * rms_with, "{rms_without} vs {rms_with}");
+        // Undistort inverts distort.
+        let pixel = Point2::new(1100.0, 130.0);
+        assert!((lens.undistort(&lens.distort(&pixel)) - pixel).norm() < 1e-9);
+    }
+
+    #[test]
     fn flattening_errors() {
         let samples: Vec<ViewSample> = (0..10)
             .map(|k| ViewSample {
@@ -456,6 +653,7 @@ pub(crate) mod tests {
         let bad = Intrinsics {
             principal_point_px: Point2::new(640.0, 480.0),
             focal_length_px: -1.0,
+            radial_k1: 0.0,
         };
         assert_eq!(
             estimate_view_flattened(&samples, None, &bad, &Default::default())

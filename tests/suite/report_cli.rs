@@ -49,6 +49,7 @@ fn ok_line(
         start_error_mm: Some(0.2),
         spots_used: 49,
         view_rms_px: vec![0.3, 0.4],
+        lens_k1: Vec::new(),
         fit: "quadric".into(),
         fit_rms_mm: 0.02,
     };

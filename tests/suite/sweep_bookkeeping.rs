@@ -40,6 +40,7 @@ fn stand_in(
             start_error_mm: None,
             spots_used: 49,
             view_rms_px: vec![0.1, 0.2],
+            lens_k1: Vec::new(),
             fit: "stand-in".into(),
             fit_rms_mm: 0.0,
         },

@@ -162,6 +162,7 @@ fn camera() -> PinholeCamera {
         width_px: 640,
         height_px: 480,
         focal_px: 800.0,
+        lens: geoloop::sim::render::Lens::IDEAL,
     }
 }
 

@@ -194,6 +194,9 @@ fn camera_file(eye: [f64; 3], look_at: [f64; 3], seed: u64) -> CameraFile {
         focal_px: None,
         noise_sigma: CAMERA_NOISE_SIGMA,
         seed,
+        ideal: false,
+        lens: None,
+        sensor: None,
     }
 }
 
@@ -220,6 +223,7 @@ pub(super) fn laser_file(work_point: &Point3<f64>, pitch_deg: f64) -> LaserFile 
         grid: LASER_GRID,
         pitch_deg,
         spot_radius_mm: 1.5,
+        spot_peak: None,
         dout: 1,
     }
 }
@@ -281,6 +285,7 @@ pub(super) fn draft(
         },
         cameras,
         laser,
+        lighting: None,
         tool: Some(shipped_tool()),
         start: Some(StartFile {
             pixel: [320.0, 240.0],
@@ -748,6 +753,7 @@ pub(super) fn calibration_box(
             centre_in_base_mm: round3(centre_in_base.coords, 0),
             size_mm: CALIBRATION_SIZE_MM,
             poses: CALIBRATION_POSES,
+            estimate_distortion: None,
         },
         floor_z_mm,
     )

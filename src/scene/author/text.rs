@@ -141,6 +141,12 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
         "rpy_deg = {}",
         arr(&wp.rpy_deg.unwrap_or_default())
     ));
+    if let Some(material) = &wp.material {
+        line(&format!(
+            "material = {}   # clay, matte_metal or polished_metal: albedo and highlight",
+            string(material)
+        ));
+    }
     if let Some(albedo) = wp.albedo {
         line(&format!("albedo = {}", num(albedo)));
     }
@@ -206,7 +212,10 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
         if let Some(fov) = c.fov_deg {
             line(&format!("fov_deg = {}", num(fov)));
         }
-        line(&format!("noise_sigma = {}", num(c.noise_sigma)));
+        line(&format!(
+            "noise_sigma = {}   # read noise, gray levels; lens and sensor: the realistic defaults",
+            num(c.noise_sigma)
+        ));
         line(&format!("seed = {}", c.seed));
         line("");
     }

@@ -7,19 +7,24 @@
 //! of the top-left pixel is (0.5, 0.5) and the principal point, at the image centre, is
 //! (width_px / 2, height_px / 2). A point (x, y, z) in the camera frame lands at
 //! u = focal_px x / z + width_px / 2, v = focal_px y / z + height_px / 2.
+//! With a [`Lens`] the point goes through Brown-Conrady distortion between x / z, y / z and the
+//! pixel ([`super::lens`]); [`PinholeCamera::project`] and [`PinholeCamera::ray_through`]
+//! include it (the twin's ground truth), the GPU matrix does not (the renderer draws the ideal
+//! pinhole and remaps, [`super::lens::LensRemap`]).
 //! This is not the paper's orthographic camera-space model (eq 1, 2): that model is what the
 //! planner fits to these images; this camera is the twin's ground truth.
 
 use nalgebra::{
     Isometry3, Matrix3, Matrix4, Point2, Point3, Rotation3, Translation3, Unit, UnitQuaternion,
-    Vector3,
+    Vector2, Vector3,
 };
 
 use super::RenderError;
+use super::lens::Lens;
 use crate::scene::CameraSpec;
 
-/// A perspective pinhole camera without distortion, principal point at the image centre,
-/// square pixels (fx = fy = `focal_px`).
+/// A perspective pinhole camera, principal point at the image centre, square pixels
+/// (fx = fy = `focal_px`), with a lens (distortion, vignetting; [`Lens::IDEAL`] for none).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PinholeCamera {
     /// Pose of the camera in the world: `point_in_world = world_from_camera * point_in_camera`.
@@ -30,6 +35,8 @@ pub struct PinholeCamera {
     pub height_px: u32,
     /// Focal length in pixels (fx = fy).
     pub focal_px: f64,
+    /// Distortion and vignetting.
+    pub lens: Lens,
 }
 
 impl From<&CameraSpec> for PinholeCamera {
@@ -40,6 +47,7 @@ impl From<&CameraSpec> for PinholeCamera {
             width_px: spec.width_px,
             height_px: spec.height_px,
             focal_px: spec.focal_px,
+            lens: spec.lens,
         }
     }
 }
@@ -57,6 +65,7 @@ impl PinholeCamera {
             width_px,
             height_px,
             focal_px,
+            lens: Lens::IDEAL,
         };
         camera.validate()?;
         Ok(camera)
@@ -99,6 +108,18 @@ impl PinholeCamera {
         Self::new(world_from_camera, width_px, height_px, focal_px)
     }
 
+    /// The camera with `lens`, checked for this frame.
+    pub fn with_lens(mut self, lens: Lens) -> Result<Self, RenderError> {
+        self.lens = lens;
+        self.validate()?;
+        Ok(self)
+    }
+
+    /// Distance of the frame's corner from the axis, normalized (x / z).
+    pub fn corner_radius(&self) -> f64 {
+        0.5 * f64::from(self.width_px).hypot(f64::from(self.height_px)) / self.focal_px
+    }
+
     /// The focal length in pixels that gives a horizontal field of view of `fov_rad`.
     pub fn focal_from_horizontal_fov(width_px: u32, fov_rad: f64) -> f64 {
         0.5 * f64::from(width_px) / (0.5 * fov_rad).tan()
@@ -137,7 +158,7 @@ impl PinholeCamera {
                 accepted: "a finite pose",
             });
         }
-        Ok(())
+        self.lens.validate(self.corner_radius())
     }
 
     /// The principal point (image centre) in pixels: (width_px / 2, height_px / 2).
@@ -163,6 +184,20 @@ impl PinholeCamera {
         if point_in_camera.z <= 0.0 {
             return None;
         }
+        let ideal = Vector2::new(
+            point_in_camera.x / point_in_camera.z,
+            point_in_camera.y / point_in_camera.z,
+        );
+        let distorted = self.lens.distortion.distort(&ideal);
+        Some(self.principal_point_px() + distorted * self.focal_px)
+    }
+
+    /// Where the ideal pinhole (no distortion) puts a point of the camera frame: what the
+    /// GPU matrix [`Self::clip_from_camera`] draws.
+    pub fn project_ideal_from_camera(&self, point_in_camera: &Point3<f64>) -> Option<Point2<f64>> {
+        if point_in_camera.z <= 0.0 {
+            return None;
+        }
         let centre = self.principal_point_px();
         Some(Point2::new(
             self.focal_px * point_in_camera.x / point_in_camera.z + centre.x,
@@ -182,15 +217,18 @@ impl PinholeCamera {
         Point3::from(self.world_from_camera.translation.vector)
     }
 
-    /// The viewing ray through pixel position `pixel` (the inverse of [`Self::project`]):
-    /// (optical centre, unit direction), world frame.
+    /// The viewing ray through pixel position `pixel` (the inverse of [`Self::project`],
+    /// the lens's distortion undone): (optical centre, unit direction), world frame.
     pub fn ray_through(&self, pixel: &Point2<f64>) -> (Point3<f64>, Unit<Vector3<f64>>) {
-        let centre = self.principal_point_px();
-        let direction_in_camera = Vector3::new(
-            (pixel.x - centre.x) / self.focal_px,
-            (pixel.y - centre.y) / self.focal_px,
-            1.0,
-        );
+        let distorted = (pixel - self.principal_point_px()) / self.focal_px;
+        // Inside the validated field the inverse exists; far outside it, the distorted
+        // coordinates are the best there is.
+        let ideal = self
+            .lens
+            .distortion
+            .undistort(&distorted)
+            .unwrap_or(distorted);
+        let direction_in_camera = Vector3::new(ideal.x, ideal.y, 1.0);
         (
             self.centre_in_world(),
             Unit::new_normalize(self.world_from_camera * direction_in_camera),
@@ -210,9 +248,9 @@ impl PinholeCamera {
             && pixel.y < f64::from(self.height_px)
     }
 
-    /// The projection as a wgpu clip-space matrix: clip = M (x, y, z, 1) in the camera frame,
+    /// The ideal pinhole's projection (no lens) as a wgpu clip-space matrix: clip = M (x, y, z, 1) in the camera frame,
     /// with clip w = z, so that NDC x = 2 u / width - 1, NDC y = 1 - 2 v / height (exactly the
-    /// pixels of [`Self::project`] under wgpu's viewport transform) and depth
+    /// pixels of [`Self::project_ideal_from_camera`] under wgpu's viewport transform) and depth
     /// = depth_scale (1 - near / z) in [0, 1] from `near_mm` to `far_mm`, depth_scale =
     /// far / (far - near).
     pub fn clip_from_camera(&self, near_mm: f64, far_mm: f64) -> Matrix4<f64> {

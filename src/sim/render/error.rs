@@ -94,6 +94,16 @@ pub enum RenderError {
         accepted: &'static str,
     },
 
+    /// The camera's lens distortion is not one a real lens has (it folds the image, or
+    /// cannot be inverted in the frame): fix the scene's `[camera.lens]`.
+    #[error(
+        "camera lens: {detail}; accepted: Brown-Conrady coefficients of a real lens (|k1| < about 0.5, |p1|, |p2| < 0.01) that grow monotonically to the frame's corners"
+    )]
+    InvalidLens {
+        /// What is wrong.
+        detail: String,
+    },
+
     /// A laser spot is unusable. Fix: the field named.
     #[error("laser spot {index} {field} = {value} is invalid; accepted: {accepted}")]
     InvalidSpot {
@@ -125,6 +135,17 @@ pub enum RenderError {
     InvalidNoise {
         /// The sigma given.
         sigma_gray: f64,
+    },
+
+    /// The camera's sensor is unusable. Fix: the field named in the scene's `[camera.sensor]`.
+    #[error("camera sensor {field} = {value} is invalid; accepted: {accepted}")]
+    InvalidSensor {
+        /// The field.
+        field: &'static str,
+        /// What was found.
+        value: String,
+        /// What would be accepted.
+        accepted: &'static str,
     },
 
     /// The GPU reported an error while rendering or reading back (a driver fault, a lost

@@ -26,6 +26,11 @@ pub struct RenderMesh {
     /// Colour of the surface for RGB frames (recordings), each 0..=1; the gray frame ignores
     /// it. White by default.
     pub color_rgb: [f32; 3],
+    /// Specular reflectance (Blinn-Phong), 0..=1: the peak of a highlight under the full
+    /// light (0: matte).
+    pub specular: f32,
+    /// Blinn-Phong exponent of the highlight (larger: smaller, sharper), >= 1.
+    pub shininess: f32,
 }
 
 impl RenderMesh {
@@ -41,6 +46,8 @@ impl RenderMesh {
             indices,
             albedo: 0.8,
             emissive: 0.0,
+            specular: 0.0,
+            shininess: 1.0,
             color_rgb: [1.0, 1.0, 1.0],
         }
     }
@@ -48,6 +55,14 @@ impl RenderMesh {
     /// The same mesh with another albedo.
     pub fn with_albedo(mut self, albedo: f32) -> Self {
         self.albedo = albedo;
+        self
+    }
+
+    /// The same mesh with a specular highlight (Blinn-Phong: `specular` 0..=1, `shininess`
+    /// >= 1).
+    pub fn with_specular(mut self, specular: f32, shininess: f32) -> Self {
+        self.specular = specular;
+        self.shininess = shininess;
         self
     }
 

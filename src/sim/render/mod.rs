@@ -1,9 +1,11 @@
 //! The twin's cameras: an offscreen wgpu renderer of perspective pinhole cameras (DESIGN 6).
 //!
-//! It draws what a real camera of the cell would see, as 8-bit gray frames (and RGB for
-//! recordings): Lambert-shaded meshes (workpiece, table, arm, tool) under a fixed lamp, bright
+//! It draws what a real camera of the cell would see: Lambert-shaded meshes (workpiece,
+//! table, arm, tool) with a Blinn-Phong highlight under a fixed lamp and ambient light, bright
 //! markers, and the laser spots as Gaussian dots visible only where the camera sees the hit;
-//! 4x MSAA; sensor noise added on the CPU from a seed. It runs on any adapter, CPU ones
+//! 4x MSAA, in linear light (half floats: nothing clips on the GPU). A lens distorts and
+//! vignettes the picture (a per-pixel remap on the CPU), and the sensor (exposure, blooming,
+//! shot and read noise from a seed, saturation) reads it out as 8-bit gray. It runs on any adapter, CPU ones
 //! included (Mesa llvmpipe through GL, lavapipe through Vulkan), respecting `WGPU_BACKEND`.
 //! The planner never sees this module; it only gets the frames.
 //!
@@ -14,7 +16,10 @@
 //! - [`spot`] holds [`LaserSpot`] and says how spots are drawn;
 //! - [`settings`] holds [`RenderSettings`] (lamp, background, clipping, spot colour);
 //! - [`renderer`] holds [`Renderer`] (adapter, upload, render, readback) and [`Frame`];
-//! - [`noise`] holds [`add_sensor_noise`] and [`with_sensor_noise`];
+//! - [`lens`] holds [`Lens`] (Brown-Conrady distortion, cos^n vignetting) and [`LensRemap`],
+//!   which turns the ideal render into the frame the lens forms;
+//! - [`sensor`] holds [`Sensor`]: exposure, blooming, shot and read noise, saturation, 8 bits;
+//! - [`noise`] holds [`add_sensor_noise`] and [`with_sensor_noise`] (the ideal sensor's noise);
 //! - [`error`] holds [`RenderError`].
 //!
 //! Shaders: `shaders/scene.wgsl`, `shaders/spot.wgsl` (validated by naga in `tests/suite/render_shaders.rs`).
@@ -62,16 +67,20 @@
 
 pub mod camera;
 pub mod error;
+pub mod lens;
 pub mod mesh;
 pub mod noise;
 pub mod renderer;
+pub mod sensor;
 pub mod settings;
 pub mod spot;
 
 pub use camera::PinholeCamera;
 pub use error::RenderError;
+pub use lens::{BrownConrady, Lens, LensRemap};
 pub use mesh::{Draw, MeshId, RenderMesh};
 pub use noise::{add_sensor_noise, with_sensor_noise};
 pub use renderer::{AdapterSummary, Frame, Renderer};
+pub use sensor::Sensor;
 pub use settings::RenderSettings;
 pub use spot::LaserSpot;

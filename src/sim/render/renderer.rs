@@ -12,6 +12,7 @@ use image::{GrayImage, RgbImage};
 use nalgebra::Matrix4;
 use wgpu::util::DeviceExt;
 
+use super::lens::LensRemap;
 use super::mesh::Sidedness;
 use super::{Draw, LaserSpot, MeshId, PinholeCamera, RenderError, RenderMesh, RenderSettings};
 
@@ -20,7 +21,11 @@ const SCENE_WGSL: &str = include_str!("../../../shaders/scene.wgsl");
 /// The WGSL of the laser spot pass.
 const SPOT_WGSL: &str = include_str!("../../../shaders/spot.wgsl");
 
-const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+/// Linear light, half floats: spots and highlights beyond full scale survive to the sensor
+/// ([`super::sensor`]), which saturates them.
+const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+/// Bytes of one pixel of [`COLOR_FORMAT`].
+const COLOR_PIXEL_BYTES: u32 = 8;
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// MSAA samples per pixel (the spot shader's `MSAA_SAMPLES`).
 const MSAA_SAMPLES: u32 = 4;
@@ -51,6 +56,8 @@ struct DrawUniform {
     world_from_mesh: [f32; 16],
     surface_rgb_albedo: [f32; 4],
     emissive: [f32; 4],
+    /// x: specular reflectance, y: Blinn-Phong exponent.
+    specular: [f32; 4],
 }
 
 /// One vertex as the scene pass reads it.
@@ -77,6 +84,7 @@ struct GpuMesh {
     culled: bool,
     surface_rgb_albedo: [f32; 4],
     emissive: f32,
+    specular: [f32; 2],
     /// Bounding sphere in the mesh frame: centre and radius, mm.
     bound_centre_in_mesh_mm: nalgebra::Point3<f64>,
     bound_radius_mm: f64,
@@ -119,13 +127,33 @@ impl std::fmt::Display for AdapterSummary {
     }
 }
 
-/// One rendered frame: tightly packed RGBA rows, top row first; RGB is the colour picture
-/// (recordings), A the gray value of the monochrome camera.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// One rendered frame: linear light in units of full scale (at exposure 1), tightly packed
+/// RGBA rows, top row first; RGB is the colour picture (recordings), A what the monochrome
+/// camera's sensor receives ([`super::Sensor::expose`] reads it out).
+#[derive(Debug, Clone, PartialEq)]
 pub struct Frame {
     width_px: u32,
     height_px: u32,
-    rgba: Vec<u8>,
+    rgba: Vec<f32>,
+}
+
+/// Full scale of a linear value, rounded and clamped to 8 bits (what an Rgba8Unorm target
+/// stores).
+fn to_8_bits(value: f32) -> u8 {
+    (value * 255.0).round().clamp(0.0, 255.0) as u8
+}
+
+/// An IEEE half float's bits as f32 (normals, subnormals, infinities, NaN).
+fn f16_to_f32(bits: u16) -> f32 {
+    let sign = if bits & 0x8000 != 0 { -1.0 } else { 1.0 };
+    let exponent = i32::from((bits >> 10) & 0x1f);
+    let mantissa = f32::from(bits & 0x3ff);
+    match exponent {
+        0 => sign * mantissa * (2.0f32).powi(-24),
+        31 if mantissa == 0.0 => sign * f32::INFINITY,
+        31 => f32::NAN,
+        _ => sign * (1.0 + mantissa / 1024.0) * (2.0f32).powi(exponent - 15),
+    }
 }
 
 impl Frame {
@@ -139,14 +167,30 @@ impl Frame {
         self.height_px
     }
 
-    /// The raw RGBA bytes (A = gray), rows top to bottom.
-    pub fn rgba(&self) -> &[u8] {
+    /// A frame from linear RGBA values (tests, other renderers); `None` when their count is
+    /// not 4 x width x height.
+    pub fn from_linear_rgba(width_px: u32, height_px: u32, rgba: Vec<f32>) -> Option<Frame> {
+        (rgba.len() == 4 * width_px as usize * height_px as usize).then_some(Frame {
+            width_px,
+            height_px,
+            rgba,
+        })
+    }
+
+    /// The linear RGBA values (A = gray), rows top to bottom.
+    pub fn linear_rgba(&self) -> &[f32] {
         &self.rgba
     }
 
-    /// The 8-bit gray picture the camera sees (no noise: see [`super::add_sensor_noise`]).
+    /// The linear gray values the sensor receives, rows top to bottom.
+    pub fn linear_gray(&self) -> impl Iterator<Item = f32> + '_ {
+        self.rgba.chunks_exact(4).map(|p| p[3])
+    }
+
+    /// The 8-bit gray picture of an ideal sensor at exposure 1 (clamped at full scale, no
+    /// noise: see [`super::Sensor`]).
     pub fn gray(&self) -> GrayImage {
-        let gray = self.rgba.chunks_exact(4).map(|p| p[3]).collect();
+        let gray = self.linear_gray().map(to_8_bits).collect();
         GrayImage::from_raw(self.width_px, self.height_px, gray)
             .unwrap_or_else(|| GrayImage::new(self.width_px, self.height_px))
     }
@@ -156,7 +200,7 @@ impl Frame {
         let rgb = self
             .rgba
             .chunks_exact(4)
-            .flat_map(|p| [p[0], p[1], p[2]])
+            .flat_map(|p| [to_8_bits(p[0]), to_8_bits(p[1]), to_8_bits(p[2])])
             .collect();
         RgbImage::from_raw(self.width_px, self.height_px, rgb)
             .unwrap_or_else(|| RgbImage::new(self.width_px, self.height_px))
@@ -193,7 +237,21 @@ pub struct Renderer {
     targets: Option<Targets>,
     max_texture_px: u32,
     uncaptured: Arc<Mutex<Option<String>>>,
+    /// Lens remaps of the cameras drawn, newest last.
+    remaps: Vec<(RemapKey, Arc<LensRemap>)>,
 }
+
+/// What a [`LensRemap`] depends on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct RemapKey {
+    width_px: u32,
+    height_px: u32,
+    focal_px: f64,
+    lens: super::lens::Lens,
+}
+
+/// Remaps kept (one per camera of a cell is plenty).
+const REMAP_CACHE_SIZE: usize = 8;
 
 impl Renderer {
     /// A renderer on the best adapter of the backends in `WGPU_BACKEND` (all by default), or
@@ -380,6 +438,7 @@ impl Renderer {
             targets: None,
             max_texture_px: limits.max_texture_dimension_2d,
             uncaptured,
+            remaps: Vec::new(),
         })
     }
 
@@ -450,6 +509,7 @@ impl Renderer {
             culled: sidedness != Sidedness::TwoSided,
             surface_rgb_albedo: [c[0] * a, c[1] * a, c[2] * a, a],
             emissive: mesh.emissive,
+            specular: [mesh.specular, mesh.shininess],
             bound_centre_in_mesh_mm,
             bound_radius_mm,
         });
@@ -457,8 +517,49 @@ impl Renderer {
     }
 
     /// Renders one frame of `camera`: the meshes of `draws` at their poses, then `spots` (an
-    /// empty list for the laser off). Reads it back to the CPU.
+    /// empty list for the laser off). Reads it back to the CPU. A camera with a lens is drawn
+    /// as the ideal pinhole with a margin and remapped through its distortion and vignetting
+    /// ([`LensRemap`], cached per camera size, focal length and lens).
     pub fn render(
+        &mut self,
+        camera: &PinholeCamera,
+        draws: &[Draw],
+        spots: &[LaserSpot],
+    ) -> Result<Frame, RenderError> {
+        camera.validate()?;
+        if camera.lens.is_ideal() {
+            return self.render_pinhole(camera, draws, spots);
+        }
+        let remap = self.remap_for(camera)?;
+        let ideal = self.render_pinhole(&remap.render_camera(camera), draws, spots)?;
+        Ok(Frame {
+            width_px: camera.width_px,
+            height_px: camera.height_px,
+            rgba: remap.apply(&ideal.rgba, 4),
+        })
+    }
+
+    /// The remap of `camera`'s lens, from the cache or built (and cached).
+    fn remap_for(&mut self, camera: &PinholeCamera) -> Result<Arc<LensRemap>, RenderError> {
+        let key = RemapKey {
+            width_px: camera.width_px,
+            height_px: camera.height_px,
+            focal_px: camera.focal_px,
+            lens: camera.lens,
+        };
+        if let Some((_, remap)) = self.remaps.iter().find(|(k, _)| *k == key) {
+            return Ok(Arc::clone(remap));
+        }
+        let remap = Arc::new(LensRemap::new(camera)?);
+        if self.remaps.len() >= REMAP_CACHE_SIZE {
+            self.remaps.remove(0);
+        }
+        self.remaps.push((key, Arc::clone(&remap)));
+        Ok(remap)
+    }
+
+    /// [`Self::render`] of an ideal pinhole.
+    fn render_pinhole(
         &mut self,
         camera: &PinholeCamera,
         draws: &[Draw],
@@ -537,6 +638,7 @@ impl Renderer {
                     world_from_mesh: to_f32_columns(&draw.world_from_mesh.to_homogeneous()),
                     surface_rgb_albedo: mesh.surface_rgb_albedo,
                     emissive: [mesh.emissive, 0.0, 0.0, 0.0],
+                    specular: [mesh.specular[0], mesh.specular[1], 0.0, 0.0],
                 };
                 (draw.mesh.0, uniform)
             })
@@ -552,7 +654,7 @@ impl Renderer {
                 if !(c.z > settings.near_mm && spot.intensity > 0.0) {
                     return None;
                 }
-                let centre_px = camera.project_from_camera(&c)?;
+                let centre_px = camera.project_ideal_from_camera(&c)?;
                 let reach_mm = SPOT_REACH_SIGMAS * spot.sigma_mm;
                 let half_px = SPOT_QUAD_STRETCH * camera.focal_px * reach_mm
                     / (c.z - reach_mm).max(settings.near_mm)
@@ -791,14 +893,18 @@ impl Renderer {
             Ok(Err(err)) => return Err(self.gpu_error("readback map", err.to_string())),
             Err(err) => return Err(self.gpu_error("readback map", err.to_string())),
         }
-        let row_bytes = width_px as usize * 4;
-        let mut rgba = Vec::with_capacity(row_bytes * height_px as usize);
+        let row_bytes = (width_px * COLOR_PIXEL_BYTES) as usize;
+        let mut rgba = Vec::with_capacity(4 * width_px as usize * height_px as usize);
         {
             let mapped = slice
                 .get_mapped_range()
                 .map_err(|err| self.gpu_error("readback view", err.to_string()))?;
             for row in mapped.chunks_exact(targets.padded_bytes_per_row as usize) {
-                rgba.extend_from_slice(&row[..row_bytes]);
+                rgba.extend(
+                    row[..row_bytes]
+                        .chunks_exact(2)
+                        .map(|b| f16_to_f32(u16::from_le_bytes([b[0], b[1]]))),
+                );
             }
         }
         targets.readback.unmap();
@@ -1430,7 +1536,8 @@ fn make_targets(
             },
         ],
     });
-    let padded_bytes_per_row = (width_px * 4).div_ceil(COPY_ROW_ALIGNMENT) * COPY_ROW_ALIGNMENT;
+    let padded_bytes_per_row =
+        (width_px * COLOR_PIXEL_BYTES).div_ceil(COPY_ROW_ALIGNMENT) * COPY_ROW_ALIGNMENT;
     let readback = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("readback"),
         size: u64::from(padded_bytes_per_row) * u64::from(height_px),

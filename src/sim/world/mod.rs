@@ -446,6 +446,8 @@ pub fn render_mesh(mesh: &Mesh, kind: BodyKind, albedo: f64) -> RenderMesh {
         albedo: albedo.clamp(0.0, 1.0) as f32,
         emissive,
         color_rgb,
+        specular: 0.0,
+        shininess: 1.0,
     }
 }
 

@@ -1,0 +1,346 @@
+//! The twin's image sensor: what turns the irradiance the lens forms into 8-bit gray levels.
+//!
+//! The renderer's frame is linear light in units of full scale at exposure 1 (a white,
+//! lamp-facing surface reads about 0.9). The sensor, pixel by pixel:
+//! 1. multiplies by the exposure (integration time x gain, relative to the scene's nominal);
+//! 2. blooms: the charge above a full well spills into the neighbours, a share
+//!    `bloom_fraction` of the excess spread over a Gaussian of `bloom_sigma_px` (charge that
+//!    the anti-blooming drain does not catch, and the lens's veiling glare around bright
+//!    points); the halo grows with the exposure, since the excess does;
+//! 3. adds noise: shot noise of the collected electrons (variance in gray levels = level / K,
+//!    K = full_well_e / 255 electrons per level) and read noise (`read_noise_gray`), one
+//!    Gaussian draw per pixel from a seeded ChaCha8 stream;
+//! 4. saturates at 255 and rounds.
+//!
+//! [`Sensor::IDEAL`] is today's camera: no exposure change, no blooming, no shot noise, the
+//! read noise added to the rounded frame ([`super::add_sensor_noise`]).
+
+use image::GrayImage;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use super::RenderError;
+use super::noise::add_sensor_noise;
+use super::renderer::Frame;
+
+/// The sensor of one camera.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sensor {
+    /// Exposure relative to the scene's nominal (1: a white lamp-facing surface near full
+    /// scale).
+    pub exposure: f64,
+    /// Electrons of a full well (255 gray levels); 0: no shot noise.
+    pub full_well_e: f64,
+    /// Read noise, gray levels (standard deviation).
+    pub read_noise_gray: f64,
+    /// Share of the charge above a full well that spills into the neighbours (0..=1).
+    pub bloom_fraction: f64,
+    /// Reach of the spill, Gaussian sigma in pixels.
+    pub bloom_sigma_px: f64,
+}
+
+impl Sensor {
+    /// The ideal sensor of the shipped tests: no blooming, no shot noise, no read noise.
+    pub const IDEAL: Sensor = Sensor {
+        exposure: 1.0,
+        full_well_e: 0.0,
+        read_noise_gray: 0.0,
+        bloom_fraction: 0.0,
+        bloom_sigma_px: 1.0,
+    };
+
+    /// Whether the sensor only adds read noise to the rounded frame (the ideal camera).
+    pub fn is_ideal(&self) -> bool {
+        self.exposure == 1.0 && self.full_well_e == 0.0 && self.bloom_fraction == 0.0
+    }
+
+    /// Checks the fields.
+    pub fn validate(&self) -> Result<(), RenderError> {
+        let checks: [(&'static str, f64, bool, &'static str); 5] = [
+            (
+                "exposure",
+                self.exposure,
+                self.exposure > 0.0 && self.exposure <= 100.0,
+                "a finite factor in (0, 100]",
+            ),
+            (
+                "full_well_e",
+                self.full_well_e,
+                self.full_well_e == 0.0 || (100.0..=1e7).contains(&self.full_well_e),
+                "0 (no shot noise) or 100 ..= 1e7 electrons",
+            ),
+            (
+                "read_noise_gray",
+                self.read_noise_gray,
+                (0.0..=50.0).contains(&self.read_noise_gray),
+                "0 ..= 50 gray levels",
+            ),
+            (
+                "bloom_fraction",
+                self.bloom_fraction,
+                (0.0..=1.0).contains(&self.bloom_fraction),
+                "0 ..= 1",
+            ),
+            (
+                "bloom_sigma_px",
+                self.bloom_sigma_px,
+                (0.3..=30.0).contains(&self.bloom_sigma_px),
+                "0.3 ..= 30 px",
+            ),
+        ];
+        for (field, value, ok, accepted) in checks {
+            if !(value.is_finite() && ok) {
+                return Err(RenderError::InvalidSensor {
+                    field,
+                    value: value.to_string(),
+                    accepted,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The 8-bit gray frame this sensor reads from `frame`, noise drawn from `seed`.
+    pub fn expose(&self, frame: &Frame, seed: u64) -> Result<GrayImage, RenderError> {
+        self.validate()?;
+        let (width, height) = (frame.width_px(), frame.height_px());
+        if self.is_ideal() {
+            let mut gray = frame.gray();
+            add_sensor_noise(&mut gray, self.read_noise_gray, seed)?;
+            return Ok(gray);
+        }
+        let mut signal: Vec<f32> = frame
+            .linear_gray()
+            .map(|v| v * self.exposure as f32)
+            .collect();
+        if self.bloom_fraction > 0.0 {
+            bloom(
+                &mut signal,
+                width as usize,
+                height as usize,
+                self.bloom_fraction as f32,
+                self.bloom_sigma_px,
+            );
+        }
+        let electrons_per_level = self.full_well_e / 255.0;
+        let read_variance = self.read_noise_gray * self.read_noise_gray;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let levels = signal
+            .iter()
+            .map(|&s| {
+                let mean = 255.0 * f64::from(s.max(0.0));
+                let shot_variance = if electrons_per_level > 0.0 {
+                    mean.min(255.0) / electrons_per_level
+                } else {
+                    0.0
+                };
+                let z: f64 = StandardNormal.sample(&mut rng);
+                let level = mean + (shot_variance + read_variance).sqrt() * z;
+                level.round().clamp(0.0, 255.0) as u8
+            })
+            .collect();
+        GrayImage::from_raw(width, height, levels).ok_or(RenderError::InvalidSensor {
+            field: "frame",
+            value: format!("{width} x {height}"),
+            accepted: "a frame whose size matches its pixels",
+        })
+    }
+}
+
+/// Adds the spill of the charge above a full well (1.0): `fraction` of the excess, spread by
+/// a Gaussian of `sigma_px` (separable, truncated at 3 sigma, normalized); the well itself
+/// keeps reading full.
+fn bloom(signal: &mut [f32], width: usize, height: usize, fraction: f32, sigma_px: f64) {
+    let excess: Vec<f32> = signal.iter().map(|&s| (s - 1.0).max(0.0)).collect();
+    if excess.iter().all(|&e| e == 0.0) {
+        return;
+    }
+    let reach = (3.0 * sigma_px).ceil() as isize;
+    let mut kernel: Vec<f32> = (-reach..=reach)
+        .map(|d| (-(d * d) as f64 / (2.0 * sigma_px * sigma_px)).exp() as f32)
+        .collect();
+    let total: f32 = kernel.iter().sum();
+    kernel.iter_mut().for_each(|k| *k /= total);
+    let blur_rows = |input: &[f32]| -> Vec<f32> {
+        let mut out = vec![0.0f32; input.len()];
+        for row in 0..height {
+            let line = &input[row * width..(row + 1) * width];
+            if line.iter().all(|&e| e == 0.0) {
+                continue;
+            }
+            for (x, &value) in line.iter().enumerate() {
+                if value == 0.0 {
+                    continue;
+                }
+                for (k, weight) in kernel.iter().enumerate() {
+                    let target = x as isize + k as isize - reach;
+                    if (0..width as isize).contains(&target) {
+                        out[row * width + target as usize] += value * weight;
+                    }
+                }
+            }
+        }
+        out
+    };
+    let along_rows = blur_rows(&excess);
+    // Columns: the same blur on the transposed picture.
+    let mut transposed = vec![0.0f32; along_rows.len()];
+    for y in 0..height {
+        for x in 0..width {
+            transposed[x * height + y] = along_rows[y * width + x];
+        }
+    }
+    let (w, h) = (width, height);
+    let blurred_columns = {
+        let mut out = vec![0.0f32; transposed.len()];
+        for col in 0..w {
+            let line = &transposed[col * h..(col + 1) * h];
+            if line.iter().all(|&e| e == 0.0) {
+                continue;
+            }
+            for (y, &value) in line.iter().enumerate() {
+                if value == 0.0 {
+                    continue;
+                }
+                for (k, weight) in kernel.iter().enumerate() {
+                    let target = y as isize + k as isize - reach;
+                    if (0..h as isize).contains(&target) {
+                        out[col * h + target as usize] += value * weight;
+                    }
+                }
+            }
+        }
+        out
+    };
+    for y in 0..height {
+        for x in 0..width {
+            signal[y * width + x] += fraction * blurred_columns[x * height + y];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(width: u32, height: u32, value: impl Fn(u32, u32) -> f32) -> Frame {
+        let mut rgba = Vec::new();
+        for y in 0..height {
+            for x in 0..width {
+                let v = value(x, y);
+                rgba.extend_from_slice(&[v, v, v, v]);
+            }
+        }
+        Frame::from_linear_rgba(width, height, rgba).unwrap()
+    }
+
+    fn realistic() -> Sensor {
+        Sensor {
+            exposure: 1.0,
+            full_well_e: 10_000.0,
+            read_noise_gray: 0.5,
+            bloom_fraction: 0.2,
+            bloom_sigma_px: 2.0,
+        }
+    }
+
+    #[test]
+    fn shot_noise_grows_with_the_level_as_the_electrons_say() {
+        // K = 10000 / 255 = 39.2 e- per level: at level 200 the shot noise is sqrt(200 / K)
+        // = 2.26 levels, at level 20 it is 0.71 (read noise 0.5 beside both).
+        let sensor = Sensor {
+            bloom_fraction: 0.0,
+            ..realistic()
+        };
+        for (level, expected) in [(200.0f64, 2.258f64), (20.0, 0.714)] {
+            let picture = frame(300, 300, |_, _| (level / 255.0) as f32);
+            let gray = sensor.expose(&picture, 9).unwrap();
+            let n = gray.len() as f64;
+            let mean = gray.iter().map(|&v| f64::from(v)).sum::<f64>() / n;
+            let sd = (gray
+                .iter()
+                .map(|&v| (f64::from(v) - mean).powi(2))
+                .sum::<f64>()
+                / n)
+                .sqrt();
+            // Rounding adds 1/12 to the variance.
+            let predicted = (expected * expected + 0.25 + 1.0 / 12.0).sqrt();
+            assert!((mean - level).abs() < 0.05, "mean {mean} at {level}");
+            assert!(
+                (sd - predicted).abs() / predicted < 0.03,
+                "sd {sd} vs {predicted}"
+            );
+        }
+    }
+
+    #[test]
+    fn saturation_reads_255_and_exposure_scales_the_signal() {
+        let picture = frame(64, 64, |x, _| if x < 32 { 0.3 } else { 3.0 });
+        let sensor = Sensor {
+            bloom_fraction: 0.0,
+            read_noise_gray: 0.0,
+            full_well_e: 0.0,
+            exposure: 2.0,
+            bloom_sigma_px: 1.0,
+        };
+        let gray = sensor.expose(&picture, 1).unwrap();
+        assert_eq!(gray.get_pixel(10, 10).0[0], 153);
+        assert_eq!(gray.get_pixel(50, 10).0[0], 255);
+    }
+
+    #[test]
+    fn blooming_spreads_the_excess_and_grows_with_exposure() {
+        // One over-exposed pixel on a background of 51 levels: its neighbours light up, more
+        // at the higher exposure, and the spill carries the asked share of the excess.
+        let picture = frame(41, 41, |x, y| if (x, y) == (20, 20) { 4.0 } else { 0.2 });
+        let sensor = Sensor {
+            read_noise_gray: 0.0,
+            full_well_e: 0.0,
+            ..realistic()
+        };
+        let low = sensor.expose(&picture, 1).unwrap();
+        let high = Sensor {
+            exposure: 2.0,
+            ..sensor
+        }
+        .expose(&picture, 1)
+        .unwrap();
+        // Halo 2 px from the spot, above each exposure's background (51 and 102 levels).
+        let halo_low = f64::from(low.get_pixel(22, 20).0[0]) - 51.0;
+        let halo_high = f64::from(high.get_pixel(22, 20).0[0]) - 102.0;
+        // Exposure 1: excess 3, 20 % spills, the 2D Gaussian's weight there 0.0242: 3.7.
+        assert!((halo_low - 3.7).abs() <= 1.0, "{halo_low}");
+        assert!(halo_high > 2.0 * halo_low, "{halo_high} vs {halo_low}");
+        // The whole spill outside the spot's pixel: 0.6 of full scale times the 96 % of the
+        // Gaussian that lies outside the centre pixel.
+        let spill: f64 = low
+            .enumerate_pixels()
+            .filter(|(x, y, _)| (*x, *y) != (20, 20))
+            .map(|(_, _, p)| (f64::from(p.0[0]) - 51.0) / 255.0)
+            .sum();
+        assert!((spill - 0.576).abs() < 0.03, "spill {spill}");
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_frame_and_bad_fields_are_named() {
+        let picture = frame(32, 32, |x, y| (x + y) as f32 / 64.0);
+        let sensor = realistic();
+        assert_eq!(
+            sensor.expose(&picture, 5).unwrap(),
+            sensor.expose(&picture, 5).unwrap()
+        );
+        assert_ne!(
+            sensor.expose(&picture, 5).unwrap(),
+            sensor.expose(&picture, 6).unwrap()
+        );
+        let bad = Sensor {
+            exposure: 0.0,
+            ..realistic()
+        };
+        assert_eq!(
+            bad.validate().unwrap_err().to_string(),
+            "camera sensor exposure = 0 is invalid; accepted: a finite factor in (0, 100]"
+        );
+    }
+}
