@@ -81,14 +81,17 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         let truth = session.backend().truth();
         let spots = operator::workpiece_spots(truth.world);
         let detector = BlobDetector::new(settings.spot_detector.clone())?;
-        for camera in 0..cameras {
-            let seen = operator::seen_spot_pixels(
-                truth.world,
-                &session.backend().scene().cameras[camera],
-                &spots,
-            );
-            let detection =
-                detector.detect(&laser_difference(&frames[1][camera], &frames[0][camera]))?;
+        let [dark, lit] = &frames;
+        for (camera, (spec, (off, on))) in session
+            .backend()
+            .scene()
+            .cameras
+            .iter()
+            .zip(dark.iter().zip(lit))
+            .enumerate()
+        {
+            let seen = operator::seen_spot_pixels(truth.world, spec, &spots);
+            let detection = detector.detect(&laser_difference(on, off))?;
             let errors = spot_errors(
                 &detection
                     .blobs

@@ -126,7 +126,7 @@ fn rendered_spots_land_where_the_lens_puts_them() {
         .iter()
         .map(|p| LaserSpot {
             centre_in_world_mm: *p,
-            sigma_mm: 0.9,
+            sigma_mm: 1.5,
             intensity: 0.5,
         })
         .collect();

@@ -239,9 +239,9 @@ fn the_sweep_command_refuses_bad_keys_and_shards_before_running() {
         assert!(!output.status.success());
         String::from_utf8_lossy(&output.stderr).to_string()
     };
-    let error = run(&["--vary", "arm,lens"]);
+    let error = run(&["--vary", "arm,lenses"]);
     assert!(
-        error.contains("--vary \"lens\": unknown perturbation; accepted: arm, noise"),
+        error.contains("--vary \"lenses\": unknown perturbation; accepted: arm, noise"),
         "{error}"
     );
     let error = run(&["--shard", "5/4"]);
