@@ -75,18 +75,18 @@ pub struct Material {
 }
 
 impl Material {
+    /// Matte, no highlight: the ideal twin's part.
+    pub const CLAY: Material = Material {
+        albedo: 0.7,
+        specular: 0.0,
+        shininess: 1.0,
+    };
+
     /// The presets by name: `clay` (matte, no highlight: the ideal twin's part),
     /// `matte_metal` (bead-blasted steel or aluminium: a broad highlight), `polished_metal`
     /// (a small bright one).
     pub const PRESETS: [(&'static str, Material); 3] = [
-        (
-            "clay",
-            Material {
-                albedo: 0.7,
-                specular: 0.0,
-                shininess: 1.0,
-            },
-        ),
+        ("clay", Material::CLAY),
         (
             "matte_metal",
             Material {
@@ -180,13 +180,8 @@ impl Effects {
             scene.lighting.workshop_ambient = 0.0;
             scene.lighting.marker_peak = IDEAL_MARKER_PEAK;
             scene.laser.spot_peak = IDEAL_SPOT_PEAK;
-            let clay = Material::preset("clay").unwrap_or(Material {
-                albedo: 0.7,
-                specular: 0.0,
-                shininess: 1.0,
-            });
-            scene.workpiece.specular = clay.specular;
-            scene.workpiece.shininess = clay.shininess;
+            scene.workpiece.specular = Material::CLAY.specular;
+            scene.workpiece.shininess = Material::CLAY.shininess;
         }
     }
 }

@@ -558,14 +558,14 @@ impl Renderer {
         Ok(remap)
     }
 
-    /// [`Self::render`] of an ideal pinhole.
+    /// [`Self::render`] of an ideal pinhole (validated by `render`, or derived from one that
+    /// was).
     fn render_pinhole(
         &mut self,
         camera: &PinholeCamera,
         draws: &[Draw],
         spots: &[LaserSpot],
     ) -> Result<Frame, RenderError> {
-        camera.validate()?;
         for (what, value) in [
             ("width_px", camera.width_px),
             ("height_px", camera.height_px),

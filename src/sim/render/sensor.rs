@@ -156,68 +156,53 @@ fn bloom(signal: &mut [f32], width: usize, height: usize, fraction: f32, sigma_p
     if excess.iter().all(|&e| e == 0.0) {
         return;
     }
-    let reach = (3.0 * sigma_px).ceil() as isize;
-    let mut kernel: Vec<f32> = (-reach..=reach)
-        .map(|d| (-(d * d) as f64 / (2.0 * sigma_px * sigma_px)).exp() as f32)
+    let reach = (3.0 * sigma_px).ceil() as usize;
+    let mut kernel: Vec<f32> = (0..=2 * reach)
+        .map(|k| {
+            let d = k as f64 - reach as f64;
+            (-(d * d) / (2.0 * sigma_px * sigma_px)).exp() as f32
+        })
         .collect();
     let total: f32 = kernel.iter().sum();
     kernel.iter_mut().for_each(|k| *k /= total);
-    let blur_rows = |input: &[f32]| -> Vec<f32> {
-        let mut out = vec![0.0f32; input.len()];
-        for row in 0..height {
-            let line = &input[row * width..(row + 1) * width];
-            if line.iter().all(|&e| e == 0.0) {
+    // Along the rows (neighbours 1 apart, rows `width` apart), then along the columns.
+    let along_rows = blur_lines(&excess, &kernel, height, width, width, 1);
+    let spread = blur_lines(&along_rows, &kernel, width, height, 1, width);
+    for (s, e) in signal.iter_mut().zip(spread) {
+        *s += fraction * e;
+    }
+}
+
+/// `input` blurred by `kernel` (odd length, centred) along `lines` lines of `length` values,
+/// line k starting at `k * line_step` with its values `step` apart; lines of zeros skipped.
+fn blur_lines(
+    input: &[f32],
+    kernel: &[f32],
+    lines: usize,
+    length: usize,
+    line_step: usize,
+    step: usize,
+) -> Vec<f32> {
+    let reach = kernel.len() / 2;
+    let mut out = vec![0.0f32; input.len()];
+    for line in 0..lines {
+        let at = |i: usize| line * line_step + i * step;
+        if (0..length).all(|i| input[at(i)] == 0.0) {
+            continue;
+        }
+        for i in 0..length {
+            let value = input[at(i)];
+            if value == 0.0 {
                 continue;
             }
-            for (x, &value) in line.iter().enumerate() {
-                if value == 0.0 {
-                    continue;
-                }
-                for (k, weight) in kernel.iter().enumerate() {
-                    let target = x as isize + k as isize - reach;
-                    if (0..width as isize).contains(&target) {
-                        out[row * width + target as usize] += value * weight;
-                    }
+            for (k, weight) in kernel.iter().enumerate() {
+                if let Some(target) = (i + k).checked_sub(reach).filter(|t| *t < length) {
+                    out[at(target)] += value * weight;
                 }
             }
-        }
-        out
-    };
-    let along_rows = blur_rows(&excess);
-    // Columns: the same blur on the transposed picture.
-    let mut transposed = vec![0.0f32; along_rows.len()];
-    for y in 0..height {
-        for x in 0..width {
-            transposed[x * height + y] = along_rows[y * width + x];
         }
     }
-    let (w, h) = (width, height);
-    let blurred_columns = {
-        let mut out = vec![0.0f32; transposed.len()];
-        for col in 0..w {
-            let line = &transposed[col * h..(col + 1) * h];
-            if line.iter().all(|&e| e == 0.0) {
-                continue;
-            }
-            for (y, &value) in line.iter().enumerate() {
-                if value == 0.0 {
-                    continue;
-                }
-                for (k, weight) in kernel.iter().enumerate() {
-                    let target = y as isize + k as isize - reach;
-                    if (0..h as isize).contains(&target) {
-                        out[col * h + target as usize] += value * weight;
-                    }
-                }
-            }
-        }
-        out
-    };
-    for y in 0..height {
-        for x in 0..width {
-            signal[y * width + x] += fraction * blurred_columns[x * height + y];
-        }
-    }
+    out
 }
 
 #[cfg(test)]
