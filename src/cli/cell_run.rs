@@ -44,10 +44,14 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             "a real cell needs --job JOB.toml, --robot HOST[:PORT] and one --camera URI per camera of the job"
         );
     };
-    if args.scene.is_some() || args.seed.is_some() || args.vary.is_some() || args.effects.is_some()
+    if args.scene.is_some()
+        || args.seed.is_some()
+        || args.vary.is_some()
+        || args.effects.is_some()
+        || args.ideal.is_some()
     {
         anyhow::bail!(
-            "--robot runs the job on a real cell: a SCENE, --seed, --vary and --effects are for the twin (`geoloop run SCENE`)"
+            "--robot runs the job on a real cell: a SCENE, --seed, --vary, --effects and --ideal are for the twin (`geoloop run SCENE`)"
         );
     }
     let job = Job::load(job_file)?;

@@ -1,5 +1,6 @@
 //! The command line: argument structs (clap), validated settings, and one file per command.
 
+pub mod budget;
 pub mod cell_run;
 pub mod new_scene;
 pub mod plan;
@@ -36,6 +37,8 @@ pub enum Command {
     Run(run::RunArgs),
     /// Run every scene with every strategy and print the results as one Markdown table.
     Table(table::TableArgs),
+    /// The error budget: the maneuver on the twin with each stage replaced by the truth in turn.
+    Budget(budget::BudgetArgs),
     /// Monte Carlo runs of the maneuver with drawn perturbations, one JSON line per run.
     Sweep(sweep::SweepArgs),
     /// Write the summary, plots and page of sweep results.
@@ -74,6 +77,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             Command::Trace(args) => trace::run(&args),
             Command::Run(args) => run::run(&args),
             Command::Table(args) => table::run(&args),
+            Command::Budget(args) => budget::run(&args),
             Command::Report(args) => report::run(&args),
             Command::Sweep(args) => sweep::run(&args),
             Command::NewScene(args) => new_scene::run(&args),

@@ -1,5 +1,5 @@
 //! `geoloop run [SCENE] [--strategy naive|paper|balanced] [--record FILE.rrd] [--json]
-//! [--images DIR] [--seed S [--vary KEYS]] [--timings]`: the whole maneuver on the twin of a
+//! [--images DIR] [--seed S [--vary KEYS]] [--effects E] [--ideal STAGES] [--timings]`: the whole maneuver on the twin of a
 //! scene; with `--job JOB --robot HOST[:PORT] --camera URI ...` on a real cell instead
 //! ([`super::cell_run`]). On the twin: the whole maneuver (issue 6 item 4), evaluated against its ground truth; `--record` writes a rerun
 //! recording of it (item 5, `src/record/`); `--seed` perturbs the twin as a sweep's run of that
@@ -22,7 +22,9 @@ use crate::plan::Strategy;
 use crate::record::Recorder;
 use crate::scene::realism::Effects;
 use crate::scene::{Job, Scene};
-use crate::sweep::{Perturbation, PerturbationRanges, VarySet, run_trial};
+use crate::cell::SimCellConfig;
+use crate::maneuver::IdealStages;
+use crate::sweep::{Perturbation, PerturbationRanges, VarySet, run_trial_ideal};
 use crate::vision::{Blob, Detection};
 
 /// The built-in default scene and its CAD path.
@@ -63,6 +65,10 @@ pub struct RunArgs {
     /// photometry (all but distortion).
     #[arg(long, value_name = "NAME")]
     pub effects: Option<String>,
+    /// Twin only: replace stages with the twin's truth (the error budget): arm, noise, views,
+    /// spots, surface, start, all or none, comma separated (see `geoloop budget`).
+    #[arg(long, value_name = "STAGES")]
+    pub ideal: Option<String>,
     /// With --json, add the wall time of each step (`timings_ms`, which differs from run to
     /// run; everything else is the same for the same scene and seed).
     #[arg(long)]
@@ -169,6 +175,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         );
     }
     let strategy = args.strategy.unwrap_or(Strategy::Paper);
+    let ideal = match &args.ideal {
+        Some(list) => IdealStages::parse(list).context("--ideal")?,
+        None => IdealStages::NONE,
+    };
     let vary = match &args.vary {
         Some(keys) => VarySet::parse(keys)?,
         None if args.seed.is_some() => VarySet::all(),
@@ -224,7 +234,15 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         images: args.images.clone(),
         error: None,
     };
-    let result = run_trial(&twin_scene, cad, strategy, &mut progress, recorder.as_ref());
+    let result = run_trial_ideal(
+        &twin_scene,
+        cad,
+        strategy,
+        SimCellConfig::default(),
+        ideal,
+        &mut progress,
+        recorder.as_ref(),
+    );
     progress.bar.finish_and_clear();
     if let Some(error) = progress.error {
         anyhow::bail!("writing frames: {error}");
@@ -243,6 +261,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             "vary": vary.names(),
             "perturbation": perturbation.values(),
             "effects": effects_name,
+            "ideal": ideal.names(),
             "adapter": trial.adapter,
         });
         if let (Some(map), Ok(serde_json::Value::Object(metrics))) = (
@@ -266,6 +285,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             );
         }
         println!("render:      {}", trial.adapter);
+        if !ideal.is_empty() {
+            println!("ideal:       {ideal} (the twin's truth replaced these stages)");
+        }
         println!();
         println!("step        time_ms   robot_s");
         for ((step, elapsed), (_, robot_s)) in report.timings.iter().zip(&report.cycle_s) {

@@ -18,6 +18,7 @@ use crate::vision::{
 
 use super::motion::{joint_move_duration_s, solve_tool_pose};
 use super::refine::MAX_MARKER_ELONGATION;
+use super::ideal::StageTruth;
 use super::settings::{CalibrationRegion, ManeuverSettings, ViewModel};
 use super::{ManeuverError, ManeuverObserver, Step};
 
@@ -165,6 +166,7 @@ pub fn calibrate<B: Cell>(
     settings: &ManeuverSettings,
     home_rad: &JointsRad,
     observer: &mut dyn ManeuverObserver,
+    truth: &dyn StageTruth,
 ) -> Result<Calibration, ManeuverError> {
     let region = &settings.calibration;
     let targets = solve_poses(settings, &calibration_poses(region), home_rad, 0)?;
@@ -198,7 +200,7 @@ pub fn calibrate<B: Cell>(
         .map(|m| m.position_in_flange)
         .collect();
     let (mut samples, mut weights): (Vec<Vec<ViewSample>>, Vec<Vec<f64>>) = (0..cameras)
-        .map(|camera| camera_samples(&mut visits, camera, &markers, settings))
+        .map(|camera| camera_samples(&mut visits, camera, &markers, settings, truth))
         .unzip();
     let short: Vec<usize> = (0..cameras)
         .filter(|&c| samples[c].len() < MIN_CALIBRATION_SAMPLES)
@@ -213,7 +215,7 @@ pub fn calibrate<B: Cell>(
         }
         for &camera in &short {
             (samples[camera], weights[camera]) =
-                camera_samples(&mut visits, camera, &markers, settings);
+                camera_samples(&mut visits, camera, &markers, settings, truth);
         }
     }
     move_to(
@@ -340,6 +342,7 @@ impl PoseVisitor<'_> {
                 .vector,
         );
         let mut visit = Visit {
+            joints_rad: *current,
             base_from_flange,
             weight: weight(region, &tcp_in_base),
             blobs: Vec::with_capacity(cameras),
@@ -396,10 +399,11 @@ fn camera_samples(
     camera: usize,
     markers: &[Point3<f64>],
     settings: &ManeuverSettings,
+    truth: &dyn StageTruth,
 ) -> (Vec<ViewSample>, Vec<f64>) {
     let (mut samples_in, mut weights_in) = (Vec::new(), Vec::new());
     let (samples, weights) = (&mut samples_in, &mut weights_in);
-    collect_samples(visits, camera, samples, weights);
+    collect_samples(visits, camera, samples, weights, truth);
     // Too few poses showed every marker (the torch hides one from this camera in most
     // poses), or the view they give explains too few of the blobs (one pose identified
     // wrongly under a nearly symmetric view): a first view from two poses of three or more
@@ -433,7 +437,7 @@ fn camera_samples(
                 markers,
             );
         }
-        collect_samples(visits, camera, samples, weights);
+        collect_samples(visits, camera, samples, weights, truth);
     }
     // Every pose reassigned: markers to the blobs nearest the pixels a first view, fitted
     // to the identified poses, predicts (fixes ambiguous or wrong identifications, and
@@ -444,7 +448,7 @@ fn camera_samples(
         for visit in visits.iter_mut() {
             visit.pixels[camera] = assign_by_prediction(&first.params, visit, camera, markers);
         }
-        collect_samples(visits, camera, samples, weights);
+        collect_samples(visits, camera, samples, weights, truth);
     }
     (samples_in, weights_in)
 }
@@ -454,6 +458,8 @@ pub(super) type MarkerPixels = Vec<(Point3<f64>, Point2<f64>)>;
 
 /// What one sample pose gave.
 struct Visit {
+    /// The joints read back.
+    joints_rad: JointsRad,
     /// Nominal FK of the joints read back.
     base_from_flange: Isometry3<f64>,
     weight: f64,
@@ -463,12 +469,14 @@ struct Visit {
     pixels: Vec<Option<MarkerPixels>>,
 }
 
-/// The samples and weights of one camera over all visits.
+/// The samples and weights of one camera over all visits (each identified marker's pixel
+/// the true one where `truth` makes the views ideal).
 fn collect_samples(
     visits: &[Visit],
     camera: usize,
     samples: &mut Vec<ViewSample>,
     weights: &mut Vec<f64>,
+    truth: &dyn StageTruth,
 ) {
     samples.clear();
     weights.clear();
@@ -476,7 +484,10 @@ fn collect_samples(
         for (marker, pixel) in visit.pixels[camera].iter().flatten() {
             samples.push(ViewSample {
                 point_in_base: visit.base_from_flange * marker,
-                pixel: *pixel,
+                pixel: truth
+                    .marker_pixel(camera, &visit.joints_rad, marker)
+                    .inspect(|t| if std::env::var("GEOLOOP_DEBUG_MARKERS").is_ok() { eprintln!("DBG cam {camera} marker {:.1} {:.1} {:.1} det {:.3} {:.3} true {:.3} {:.3} d {:.3} {:.3}", marker.x, marker.y, marker.z, pixel.x, pixel.y, t.x, t.y, pixel.x - t.x, pixel.y - t.y) })
+                    .unwrap_or(*pixel),
             });
             weights.push(visit.weight);
         }
@@ -745,6 +756,7 @@ mod tests {
 
     fn visit(blobs: Vec<Point2<f64>>) -> Visit {
         Visit {
+            joints_rad: [0.0; 6],
             base_from_flange: Isometry3::identity(),
             weight: 1.0,
             blobs: vec![blobs],
@@ -855,6 +867,7 @@ mod tests {
                     .collect();
                 blobs.rotate_left(k % 3);
                 Visit {
+                    joints_rad: [0.0; 6],
                     base_from_flange,
                     weight: 1.0,
                     blobs: vec![blobs],

@@ -1,7 +1,8 @@
 //! The surface model (paper eq 6) fitted to the located spots: one quadratic patch, as in the
 //! paper, or a moving local quadratic (DESIGN section 1, step 4). With [`FitChoice::Auto`] the
 //! measured accuracy decides: each model's leave-one-out error (every spot predicted by the
-//! model fitted without it, height along the model's local z) is compared, the smaller wins.
+//! model fitted without it, height along the model's local z) is compared, the smaller wins;
+//! the moving fit's bandwidth is chosen the same way among [`AUTO_BANDWIDTH_FACTORS`].
 
 use nalgebra::{Isometry3, Point3};
 
@@ -102,6 +103,9 @@ fn leave_one_out_mm<M: SurfaceModel>(
     (count > 0).then(|| (sum / count as f64).sqrt())
 }
 
+/// The bandwidths [`FitChoice::Auto`] tries, as fractions of its bandwidth.
+pub const AUTO_BANDWIDTH_FACTORS: [f64; 5] = [0.3, 0.4, 0.5, 0.7, 1.0];
+
 /// Fit eq 6 to the spots as `choice` says.
 pub fn fit_surface(
     points_in_base: &[Point3<f64>],
@@ -128,12 +132,34 @@ pub fn fit_surface(
         ),
         FitChoice::Auto { bandwidth_mm } => {
             let quadratic = fit_quadratic(points_in_base, &quadratic_options)?;
-            let moving: MovingQuadraticFit =
-                fit_moving_quadratic(points_in_base, &moving_options(bandwidth_mm))?;
             let loo_q = leave_one_out_mm(points_in_base, |p| fit_quadratic(p, &quadratic_options));
-            let loo_m = leave_one_out_mm(points_in_base, |p| {
-                fit_moving_quadratic(p, &moving_options(bandwidth_mm))
-            });
+            // The moving fit's bandwidth chosen by the same measure: a narrower one follows
+            // what the grid resolves (a ridged panel's flanks), a wider one averages the spots'
+            // noise (a sphere); the spots say which they need.
+            let mut best: Option<(MovingQuadraticFit, Option<f64>)> = None;
+            for factor in AUTO_BANDWIDTH_FACTORS {
+                let options = moving_options(bandwidth_mm * factor);
+                let Ok(moving) = fit_moving_quadratic(points_in_base, &options) else {
+                    continue;
+                };
+                let loo = leave_one_out_mm(points_in_base, |p| fit_moving_quadratic(p, &options));
+                let better = match (&best, loo) {
+                    (None, _) => true,
+                    (Some((_, Some(b))), Some(l)) => l < *b,
+                    (Some((_, None)), Some(_)) => true,
+                    _ => false,
+                };
+                if better {
+                    best = Some((moving, loo));
+                }
+            }
+            let (moving, loo_m) = match best {
+                Some(best) => best,
+                None => (
+                    fit_moving_quadratic(points_in_base, &moving_options(bandwidth_mm))?,
+                    None,
+                ),
+            };
             let moving_wins = matches!((loo_q, loo_m), (Some(q), Some(m)) if m < q);
             let surface = if moving_wins {
                 FittedSurface::Moving(moving)

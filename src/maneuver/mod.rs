@@ -25,6 +25,7 @@
 pub mod calibrate;
 pub mod characterize;
 pub mod fit;
+pub mod ideal;
 pub mod mapping;
 pub mod motion;
 pub mod refine;
@@ -36,6 +37,7 @@ use std::time::{Duration, Instant};
 pub use calibrate::{Calibration, CameraView, calibration_poses};
 pub use characterize::{LocatedSpot, SpotFrames};
 pub use fit::{FittedSurface, SurfaceFit};
+pub use ideal::{IdealStage, IdealStages, NoTruth, StageTruth};
 pub use motion::{PlannedMotion, WaypointRole};
 pub use settings::{CalibrationRegion, FitChoice, ManeuverSettings, MotionSettings, ViewModel};
 
@@ -303,6 +305,8 @@ pub struct ManeuverReport {
     /// twin's simulated controller time: arm motion and waits; captures and computing take
     /// none of it), else the step's wall time.
     pub cycle_s: Vec<(Step, f64)>,
+    /// The stages replaced by the truth ([`ideal`]; none in an ordinary run).
+    pub ideal: IdealStages,
 }
 
 /// What a maneuver had measured and planned when it stopped, step by step: a failed run loses
@@ -420,13 +424,26 @@ pub fn run_maneuver_recorded<B: Cell>(
     observer: &mut dyn ManeuverObserver,
     record: &mut ManeuverRecord,
 ) -> Result<ManeuverReport, ManeuverError> {
+    run_maneuver_with_truth(session, settings, mode, observer, record, &NoTruth)
+}
+
+/// [`run_maneuver_recorded`] with some stages replaced by `truth` (the twin's error budget,
+/// [`ideal`]); [`NoTruth`] replaces none.
+pub fn run_maneuver_with_truth<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    mode: RunMode,
+    observer: &mut dyn ManeuverObserver,
+    record: &mut ManeuverRecord,
+    truth: &dyn StageTruth,
+) -> Result<ManeuverReport, ManeuverError> {
     let mut clock = StepClock {
         observer,
         timings: Vec::new(),
         cycle_s: Vec::new(),
         failed: None,
     };
-    let result = run_steps(session, settings, mode, &mut clock, record);
+    let result = run_steps(session, settings, mode, &mut clock, record, truth);
     record.timings = clock.timings;
     record.cycle_s = clock.cycle_s;
     record.failed_step = clock.failed;
@@ -449,6 +466,7 @@ pub fn run_maneuver_recorded<B: Cell>(
         execution: record.execution.clone(),
         timings: record.timings.clone(),
         cycle_s: record.cycle_s.clone(),
+        ideal: truth.stages(),
     })
 }
 
@@ -458,6 +476,7 @@ fn run_steps<B: Cell>(
     mode: RunMode,
     clock: &mut StepClock<'_>,
     record: &mut ManeuverRecord,
+    truth: &dyn StageTruth,
 ) -> Result<(), ManeuverError> {
     let cameras = session.describe().camera_sizes_px.len();
     if cameras < 2 {
@@ -489,13 +508,18 @@ fn run_steps<B: Cell>(
         return Err(error);
     }
     let calibration = clock.run(Step::Calibrate, session, |session, obs| {
-        let calibration = calibrate::calibrate(session, settings, &home_rad, obs)?;
+        let calibration = calibrate::calibrate(session, settings, &home_rad, obs, truth)?;
         obs.views(&calibration);
         Ok(calibration)
     })?;
     let calibration = record.calibration.insert(calibration);
     let spots = clock.run(Step::Locate, session, |_session, obs| {
-        let spots = characterize::locate_spots(&frames, &calibration.views, settings)?;
+        let mut spots = characterize::locate_spots(&frames, &calibration.views, settings)?;
+        for spot in &mut spots {
+            if let Some(hit) = truth.laser_hit(&spot.point_in_base) {
+                spot.point_in_base = hit;
+            }
+        }
         obs.located_spots(&spots);
         Ok(spots)
     })?;
@@ -508,18 +532,25 @@ fn run_steps<B: Cell>(
     })?;
     let fit = record.fit.insert(fit);
     let start = clock.run(Step::Start, session, |_session, obs| {
-        let start = start::select_start_in_camera(
+        let start = start::select_start_with_truth(
             &calibration.views[0],
             &settings.start_pixel,
             &settings.direction_pixel,
             &fit.surface,
+            truth,
         )?;
         obs.start(&start);
         Ok(start)
     })?;
     let start = record.start.insert(start);
     let mapped = clock.run(Step::Map, session, |_session, obs| {
-        let mapped = mapping::map(&fit.surface, start, settings)?;
+        let mapped = match truth.map(start, &settings.cad, settings.strategy, &settings.plan) {
+            Some(mapped) => mapped.map_err(|source| ManeuverError::Plan {
+                strategy: settings.strategy,
+                source,
+            })?,
+            None => mapping::map(&fit.surface, start, settings)?,
+        };
         obs.mapped_path(&mapped);
         Ok(mapped)
     })?;
@@ -537,6 +568,7 @@ fn run_steps<B: Cell>(
                 &home_rad,
                 &mapped.tool_poses(),
                 obs,
+                truth,
             )
             .map(|corrected| corrected.tool_poses)
         })?,

@@ -17,6 +17,7 @@ use crate::plan::ToolPose;
 use crate::vision::{Blob, BlobDetector, ViewParams, identify_markers, locate, locate_flattened};
 
 use super::calibrate::{CameraView, assign_by_prediction_with, move_to};
+use super::ideal::StageTruth;
 use super::motion::{solve_tool_pose, with_fixed_yaw};
 use super::settings::ManeuverSettings;
 use super::{ManeuverError, ManeuverObserver, Step};
@@ -31,7 +32,7 @@ pub const MIN_MARKER_AREA_FRACTION: f64 = 0.7;
 
 /// One visit: the path index, the nominal flange pose of the joints read back, and per camera
 /// the blob of each marker (None: not found there).
-type Observed = (usize, Isometry3<f64>, Vec<Vec<Option<Blob>>>);
+type Observed = (usize, JointsRad, Isometry3<f64>, Vec<Vec<Option<Blob>>>);
 
 /// How the path is corrected locally.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,6 +51,13 @@ impl Default for LocalCorrection {
         }
     }
 }
+
+/// Gaussian width of the smoothing of the visits' offsets along the path, as a multiple of
+/// the visits' spacing. The arm's errors change smoothly with its pose along the path, while
+/// each visit's offset carries the markers' location noise (on sphere_square60, 0.15 mm of
+/// trace error with a perfect arm and only the views measured): a locally weighted line
+/// through the neighbouring visits keeps the first and averages the second.
+pub const CORRECTION_SMOOTHING: f64 = 1.5;
 
 /// A path whose last pose lies this close to its first is closed, mm.
 pub const CLOSED_PATH_MM: f64 = 0.5;
@@ -102,6 +110,7 @@ pub fn correct_path<B: Cell>(
     home_rad: &JointsRad,
     tool_poses: &[ToolPose],
     observer: &mut dyn ManeuverObserver,
+    truth: &dyn StageTruth,
 ) -> Result<PathCorrection, ManeuverError> {
     let mut s_mm = Vec::with_capacity(tool_poses.len());
     let mut total = 0.0;
@@ -229,7 +238,7 @@ pub fn correct_path<B: Cell>(
                     .collect(),
             );
         }
-        observed.push((index, base_from_flange, marker_blobs));
+        observed.push((index, current, base_from_flange, marker_blobs));
         observer.progress(Step::Correct, n + 1, targets.len());
     }
     move_to(
@@ -243,7 +252,7 @@ pub fn correct_path<B: Cell>(
     // whose centroid is off: only whole blobs are used.
     let cameras = views.len();
     let mut largest_px = vec![vec![0u32; markers.len()]; cameras];
-    for (_, _, blobs) in &observed {
+    for (_, _, _, blobs) in &observed {
         for (camera, per_marker) in blobs.iter().enumerate() {
             for (k, blob) in per_marker.iter().enumerate() {
                 if let Some(blob) = blob {
@@ -257,7 +266,7 @@ pub fn correct_path<B: Cell>(
             && f64::from(blob.area_px)
                 >= MIN_MARKER_AREA_FRACTION * f64::from(largest_px[camera][k])
     };
-    for (index, base_from_flange, blobs) in &observed {
+    for (index, joints_rad, base_from_flange, blobs) in &observed {
         let mut per_marker = vec![None; markers.len()];
         for (k, marker) in markers.iter().enumerate() {
             let pixels: Option<Vec<Point2<f64>>> = blobs
@@ -266,7 +275,11 @@ pub fn correct_path<B: Cell>(
                 .map(|(camera, per_marker)| {
                     per_marker[k]
                         .filter(|blob| whole(camera, k, blob))
-                        .map(|blob| blob.centroid_px)
+                        .map(|blob| {
+                            truth
+                                .marker_pixel(camera, joints_rad, marker)
+                                .unwrap_or(blob.centroid_px)
+                        })
                 })
                 .collect();
             let Some(pixels) = pixels else { continue };
@@ -279,7 +292,11 @@ pub fn correct_path<B: Cell>(
             marker_offsets.push(per_marker);
         }
     }
-    let offsets = visit_offsets(&marker_offsets, markers.len());
+    let offsets = smooth_offsets(
+        &visited_s_mm,
+        &visit_offsets(&marker_offsets, markers.len()),
+        CORRECTION_SMOOTHING * spacing,
+    );
     // A closed path starts and ends on one point, so it gets one offset there: the mean of the
     // two ends' offsets, the difference spread linearly along the path. (The two visits see
     // the torch turned differently, and their offsets differ by the location's own error: up
@@ -320,6 +337,39 @@ pub fn correct_path<B: Cell>(
         offsets_in_base: offsets,
         tool_poses: corrected,
     })
+}
+
+/// The offsets smoothed along the path: at each visit, the value at its arc length of a line
+/// fitted by least squares to every visit's offset, weighted by a Gaussian of width
+/// `sigma_mm` in arc length (a line, so that the first and last visits are not pulled
+/// inward). With `sigma_mm` at 0 or fewer than three visits the offsets are returned as they
+/// are.
+fn smooth_offsets(s_mm: &[f64], offsets: &[Vector3<f64>], sigma_mm: f64) -> Vec<Vector3<f64>> {
+    if sigma_mm <= 0.0 || offsets.len() < 3 {
+        return offsets.to_vec();
+    }
+    s_mm.iter()
+        .enumerate()
+        .map(|(i, &at)| {
+            let (mut sw, mut sx, mut sxx) = (0.0, 0.0, 0.0);
+            let (mut sy, mut sxy) = (Vector3::zeros(), Vector3::zeros());
+            for (&s, offset) in s_mm.iter().zip(offsets) {
+                let x = s - at;
+                let w = (-0.5 * (x / sigma_mm).powi(2)).exp();
+                sw += w;
+                sx += w * x;
+                sxx += w * x * x;
+                sy += offset * w;
+                sxy += offset * (w * x);
+            }
+            let det = sw * sxx - sx * sx;
+            if det.abs() < 1e-12 * sw * sw.max(1.0) {
+                return offsets[i];
+            }
+            // The line's value at x = 0.
+            (sy * sxx - sxy * sx) / det
+        })
+        .collect()
 }
 
 /// Each visit's offset from its markers' offsets `d[v][k] = b[k] + c[v]`: `b` a bias of each
@@ -391,6 +441,26 @@ fn locate_marker(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn smoothing_keeps_a_line_and_averages_alternating_noise() {
+        let s: Vec<f64> = (0..20).map(|k| 5.0 * f64::from(k)).collect();
+        let line: Vec<Vector3<f64>> = s
+            .iter()
+            .map(|&x| Vector3::new(0.01 * x, -0.3 + 0.002 * x, 0.1))
+            .collect();
+        for (a, b) in smooth_offsets(&s, &line, 7.5).iter().zip(&line) {
+            assert!((a - b).norm() < 1e-9, "{a} {b}");
+        }
+        let noisy: Vec<Vector3<f64>> = (0..20)
+            .map(|k| Vector3::new(if k % 2 == 0 { 0.1 } else { -0.1 }, 0.0, 0.0))
+            .collect();
+        let smoothed = smooth_offsets(&s, &noisy, 7.5);
+        for value in &smoothed[2..18] {
+            assert!(value.x.abs() < 0.02, "{value}");
+        }
+        assert_eq!(smooth_offsets(&s, &noisy, 0.0), noisy);
+    }
 
     #[test]
     fn interpolation_is_linear_between_visits_and_held_beyond() {

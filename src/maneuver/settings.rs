@@ -24,6 +24,10 @@ use crate::vision::{
 /// off); LED markers saturate at any exposure set for the part.
 pub const MARKER_LEVEL_GRAY: u8 = 235;
 
+/// Gray level a marker's centroid is weighted from: above the brightest lit part (190 to 205),
+/// so that only the saturated disk and its edge weigh, not what lies behind it.
+pub const MARKER_CENTROID_FLOOR_GRAY: f64 = 215.0;
+
 use super::ManeuverError;
 
 /// Where the view calibration samples: the tool point visits `poses` poses in a box of the
@@ -278,6 +282,7 @@ impl ManeuverSettings {
                 threshold: Threshold::Fixed {
                     level_gray: MARKER_LEVEL_GRAY,
                 },
+                centroid_floor_gray: Some(MARKER_CENTROID_FLOOR_GRAY),
                 ..DetectorSettings::for_markers()
             },
             // A near tie between two assignments is accepted here: the calibration reassigns

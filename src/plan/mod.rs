@@ -30,7 +30,7 @@ mod tool_pose;
 use std::fmt;
 use std::str::FromStr;
 
-use nalgebra::{Point3, Unit, Vector3};
+use nalgebra::{Isometry3, Point3, Unit, Vector3};
 
 pub use balanced::BalancedSettings;
 pub use tool_pose::ToolPose;
@@ -209,6 +209,35 @@ pub struct MappedPath {
 }
 
 impl MappedPath {
+    /// The same path moved rigidly by `frame` (base-frame points and directions; the local
+    /// coordinates stay those of the surface it was mapped on).
+    pub fn transformed(&self, frame: &Isometry3<f64>) -> MappedPath {
+        let vertex = |v: &PathVertex| PathVertex {
+            in_local: v.in_local,
+            in_base: frame * v.in_base,
+        };
+        let vertices = |list: &[PathVertex]| list.iter().map(vertex).collect::<Vec<_>>();
+        MappedPath {
+            vertices: vertices(&self.vertices),
+            points: self
+                .points
+                .iter()
+                .map(|p| PathPoint {
+                    in_base: frame * p.in_base,
+                    tangent_in_base: frame * p.tangent_in_base,
+                    normal_in_base: frame * p.normal_in_base,
+                    ..*p
+                })
+                .collect(),
+            paper: self.paper.as_ref().map(|paper| PaperVertices {
+                forward: vertices(&paper.forward),
+                reverse: vertices(&paper.reverse),
+                interpolated: vertices(&paper.interpolated),
+            }),
+            ..self.clone()
+        }
+    }
+
     /// Side length minus CAD length, mm, per side.
     pub fn side_errors_mm(&self) -> Vec<f64> {
         self.side_lengths_mm

@@ -78,6 +78,9 @@ pub struct RunMetrics {
     pub fit: String,
     /// RMS residual of the surface fit, mm.
     pub fit_rms_mm: f64,
+    /// The moving fit's Gaussian bandwidth, mm (`None` for the single quadratic).
+    #[serde(default)]
+    pub fit_bandwidth_mm: Option<f64>,
 }
 
 /// One finished run of a sweep.

@@ -9,9 +9,10 @@ use crate::cad::CadPath;
 use crate::cell::{
     CellError, CellSession, ExecutionReport, Frame, JointsRad, SimCell, SimCellConfig, SimCellError,
 };
+use crate::maneuver::ideal::{IdealStages, NoTruth, StageTruth};
 use crate::maneuver::{
-    Calibration, LocatedSpot, ManeuverError, ManeuverObserver, ManeuverReport, ManeuverSettings,
-    PlannedMotion, Step, SurfaceFit, run_maneuver,
+    Calibration, LocatedSpot, ManeuverError, ManeuverObserver, ManeuverRecord, ManeuverReport,
+    ManeuverSettings, PlannedMotion, RunMode, Step, SurfaceFit, run_maneuver_with_truth,
 };
 use crate::plan::{MappedPath, Strategy};
 use crate::record::{
@@ -20,6 +21,7 @@ use crate::record::{
 };
 use crate::scene::Scene;
 use crate::sim::truth::evaluate::{Evaluation, EvaluationError, evaluate_on_twin};
+use crate::sim::truth::oracle::{TwinTruth, ideal_scene};
 use crate::vision::{Blob, Detection, StartSelection};
 
 use super::line::RunMetrics;
@@ -61,6 +63,10 @@ impl RunMetrics {
             lens_k1: report.lens_k1(),
             fit: report.fit.surface.kind().to_string(),
             fit_rms_mm: report.fit.rms_mm,
+            fit_bandwidth_mm: match &report.fit.surface {
+                crate::maneuver::FittedSurface::Moving(fit) => Some(fit.bandwidth_mm()),
+                crate::maneuver::FittedSurface::Quadratic(_) => None,
+            },
         }
     }
 }
@@ -218,8 +224,42 @@ pub fn run_trial_with(
     observer: &mut dyn ManeuverObserver,
     recorder: Option<&Recorder>,
 ) -> Result<Trial, TrialError> {
+    run_trial_ideal(
+        scene,
+        cad,
+        strategy,
+        config,
+        IdealStages::NONE,
+        observer,
+        recorder,
+    )
+}
+
+/// [`run_trial_with`] with the error budget's `ideal` stages replaced by the twin's truth
+/// ([`crate::maneuver::ideal`]): the twin is built from [`ideal_scene`], and the maneuver
+/// asks a [`TwinTruth`] at the stages it replaces (with none, nothing is asked).
+pub fn run_trial_ideal(
+    scene: &Scene,
+    cad: CadPath,
+    strategy: Strategy,
+    config: SimCellConfig,
+    ideal: IdealStages,
+    observer: &mut dyn ManeuverObserver,
+    recorder: Option<&Recorder>,
+) -> Result<Trial, TrialError> {
+    let ideal_twin = ideal_scene(scene, ideal);
+    let scene = &ideal_twin;
     let settings = ManeuverSettings::from_scene_with_cad(scene, cad, strategy)
         .map_err(|e| TrialError::Settings(Box::new(e)))?;
+    let twin_truth = if ideal.is_empty() {
+        None
+    } else {
+        Some(TwinTruth::new(scene, &settings, ideal)?)
+    };
+    let truth: &dyn StageTruth = match &twin_truth {
+        Some(truth) => truth,
+        None => &NoTruth,
+    };
     let cell = SimCell::new(scene.clone(), config)?;
     let adapter = cell.adapter();
     let mut session = CellSession::connect(cell)
@@ -232,15 +272,25 @@ pub fn run_trial_with(
         Some(recorder) => {
             record_twin_cell(recorder, &session.backend().truth())?;
             let mut recording = RecordingObserver::new(recorder);
-            let result = run_maneuver(
+            let result = run_maneuver_with_truth(
                 &mut session,
                 &settings,
+                RunMode::Execute,
                 &mut BothObservers(&mut observed, &mut recording),
+                &mut ManeuverRecord::default(),
+                truth,
             );
             recording.finish()?;
             result
         }
-        None => run_maneuver(&mut session, &settings, &mut observed),
+        None => run_maneuver_with_truth(
+            &mut session,
+            &settings,
+            RunMode::Execute,
+            &mut observed,
+            &mut ManeuverRecord::default(),
+            truth,
+        ),
     };
     let report = result.map_err(|source| TrialError::Maneuver {
         step: tracker.current,

@@ -69,6 +69,12 @@ pub struct DetectorSettings {
     pub border_margin_px: u32,
     /// Margin added to the blob's equivalent radius for the centroid disk, pixels (0..=10).
     pub centroid_margin_px: f64,
+    /// The centroid's weights: `None`, each pixel's gray level above the tile background
+    /// (spots: a Gaussian's tails carry its centre); `Some(level)`, above this fixed gray
+    /// level, 0 below (self-lit markers: a saturated disk over whatever lies behind it, whose
+    /// brightness differs from side to side, the torch on one and a lit part on the other;
+    /// weighting it pulled the centroids 0.1 to 0.3 px towards the brighter side).
+    pub centroid_floor_gray: Option<f64>,
 }
 
 impl Default for DetectorSettings {
@@ -93,6 +99,7 @@ impl DetectorSettings {
             max_elongation: 1.3,
             border_margin_px: 2,
             centroid_margin_px: 1.5,
+            centroid_floor_gray: None,
         }
     }
 
@@ -571,8 +578,17 @@ impl BlobDetector {
 
         let start = Point2::new(u0 + mu, v0 + mv);
         let radius_px = (area as f64 / std::f64::consts::PI).sqrt() + s.centroid_margin_px;
-        let (centroid_index_px, signal_gray) =
-            disk_centroid(pixels, width, height, background, start, radius_px);
+        let (centroid_index_px, signal_gray) = disk_centroid(
+            pixels,
+            width,
+            height,
+            match s.centroid_floor_gray {
+                Some(level) => Floor::Level(level),
+                None => Floor::Background(background),
+            },
+            start,
+            radius_px,
+        );
         // Pixel (i, j) covers [i, i+1) x [j, j+1): its centre is (i + 0.5, j + 0.5), the
         // convention of the twin's cameras and renderer.
         let centroid_px = centroid_index_px + Vector2::new(0.5, 0.5);
@@ -588,13 +604,22 @@ impl BlobDetector {
     }
 }
 
-/// Background-subtracted intensity-weighted centroid over a disk of `radius_px` about
-/// `start`, re-centred up to three times. Returns the centroid and the signal in the disk.
+/// What a centroid's weights are measured from.
+enum Floor<'a> {
+    /// The tile background (weights may be negative: noise averages out).
+    Background(&'a Background),
+    /// A fixed gray level, weights clamped at 0.
+    Level(f64),
+}
+
+/// Intensity-weighted centroid over a disk of `radius_px` about `start`, each pixel weighted
+/// by its gray level above the `floor`, re-centred up to three times. Returns the centroid and
+/// the signal in the disk.
 fn disk_centroid(
     pixels: &[u8],
     width: u32,
     height: u32,
-    background: &Background,
+    floor: Floor<'_>,
     start: Point2<f64>,
     radius_px: f64,
 ) -> (Point2<f64>, f64) {
@@ -615,7 +640,11 @@ fn disk_centroid(
                 if du * du + dv * dv > r2 {
                     continue;
                 }
-                let weight = f64::from(pixels[v * w + u]) - background.at(u, v);
+                let gray = f64::from(pixels[v * w + u]);
+                let weight = match floor {
+                    Floor::Background(background) => gray - background.at(u, v),
+                    Floor::Level(level) => (gray - level).max(0.0),
+                };
                 sw += weight;
                 su += weight * du;
                 sv += weight * dv;

@@ -8,6 +8,7 @@ mod backend_sensitivity;
 mod cell_faults;
 mod cell_run_cli;
 mod csm_diagnosis;
+mod error_budget;
 mod fanuc_cell;
 mod job_files;
 mod layout_grid;

@@ -18,5 +18,6 @@ pub mod evaluate;
 pub mod exact_surface;
 pub mod mesh_geodesic;
 pub mod mesh_walker;
+pub mod oracle;
 pub mod parts;
 pub mod tracker;

@@ -1,0 +1,329 @@
+//! The twin's answers for the error budget's ideal stages ([`crate::maneuver::ideal`]): the
+//! true marker pixels, laser hits, surface and start, from the scene the twin was built from.
+//! Only `geoloop run --ideal` and `geoloop budget` hand it to the maneuver; every other run
+//! passes [`crate::maneuver::NoTruth`].
+//!
+//! Camera-space manipulation works in the frame the nominal kinematics and the cameras agree
+//! on, not in the true base frame: with the arm's errors, the nominal forward kinematics puts
+//! the tool about a millimetre from where it truly is, the same way for the views, the spots
+//! and the path, so that the offset cancels. A true point handed to the planner as it is would
+//! break that agreement (on sphere_square30 the ideal spots alone gave a 0.9 mm start error).
+//! So the truths are handed over in the planner's frame: the rigid motion that best carries
+//! the true markers onto their nominal positions over the calibration poses (Kabsch), the one
+//! average map the views absorb; what it leaves, the errors that change with the arm's pose,
+//! stays the arm's (the `arm` stage, which makes this map the identity).
+
+use nalgebra::{Isometry3, Point2, Point3, Unit, Vector3};
+
+use crate::cad::CadPath;
+use crate::cell::JointsRad;
+use crate::cell::sim::true_geometry;
+use crate::geodesic::ChartWalker;
+use crate::maneuver::{IdealStage, IdealStages, ManeuverSettings, StageTruth, calibration_poses};
+use crate::plan::{MappedPath, PlanError, PlanSettings, Strategy, map_path_on_in_base};
+use crate::robot::ArmGeometry;
+use crate::scene::{Scene, WorkpieceShape};
+use crate::sim::render::PinholeCamera;
+use crate::sim::world::{BodyKind, World};
+use crate::surface::SurfaceModel;
+use crate::vision::StartSelection;
+
+use super::evaluate::EvaluationError;
+use super::exact_surface::exact_surface_in_base;
+use super::mesh_geodesic::MeshSurface;
+use super::mesh_walker::MeshWalker;
+
+/// A located spot stands for the true laser hit nearest it within this distance, mm (the
+/// grid's hits lie several mm apart; a spot located farther off keeps its location).
+const SPOT_MATCH_MM: f64 = 3.0;
+
+/// How far back along a line of sight the ray onto the true surface starts, mm.
+const RAY_BACK_MM: f64 = 300.0;
+
+/// The scene with the twin-side ideal stages applied: `arm` (the true arm is the nominal one)
+/// and `noise` (no read noise, no shot noise).
+pub fn ideal_scene(scene: &Scene, stages: IdealStages) -> Scene {
+    let mut out = scene.clone();
+    if stages.contains(IdealStage::Arm) {
+        out.robot.link_error_mm = 0.0;
+        out.robot.zero_offset_rad = 0.0;
+    }
+    if stages.contains(IdealStage::Noise) {
+        for camera in &mut out.cameras {
+            camera.noise_sigma = 0.0;
+            camera.sensor.full_well_e = 0.0;
+        }
+    }
+    out
+}
+
+/// The twin's truth for the ideal stages of one run.
+pub struct TwinTruth {
+    stages: IdealStages,
+    /// The planner's frame from the true base frame (see the module's notes).
+    planner_from_true: Isometry3<f64>,
+    world: World,
+    world_from_base: Isometry3<f64>,
+    arm: ArmGeometry,
+    cameras: Vec<PinholeCamera>,
+    laser_hits_in_base: Vec<Point3<f64>>,
+    exact: Option<Box<dyn SurfaceModel>>,
+    mesh: Option<(MeshSurface, Isometry3<f64>)>,
+    start_pixels: (Point2<f64>, Point2<f64>),
+}
+
+impl std::fmt::Debug for TwinTruth {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TwinTruth")
+            .field("stages", &self.stages)
+            .finish_non_exhaustive()
+    }
+}
+
+impl TwinTruth {
+    /// The truth of the twin of `scene` (the scene the twin runs, [`ideal_scene`] applied)
+    /// for `stages`, handed to a planner with `settings`.
+    pub fn new(
+        scene: &Scene,
+        settings: &ManeuverSettings,
+        stages: IdealStages,
+    ) -> Result<TwinTruth, EvaluationError> {
+        let arm = true_geometry(scene);
+        let world = World::from_scene(scene)?;
+        let world_from_base = scene.robot.world_from_base;
+        let base_from_world = world_from_base.inverse();
+        let laser_hits_in_base = world
+            .laser_beams()
+            .iter()
+            .filter_map(|beam| beam.hit)
+            .filter(|hit| hit.body == BodyKind::Workpiece)
+            .map(|hit| base_from_world * hit.point_in_world)
+            .collect();
+        let exact = exact_surface_in_base(scene)?;
+        let mesh = match scene.workpiece.shape {
+            WorkpieceShape::Mesh { ref file } => Some((
+                MeshSurface::new(
+                    &world.workpiece.mesh_in_workpiece,
+                    &file.display().to_string(),
+                )?,
+                base_from_world * scene.workpiece.world_from_workpiece,
+            )),
+            _ => None,
+        };
+        Ok(TwinTruth {
+            stages,
+            planner_from_true: planner_from_true(settings, &arm),
+            cameras: scene.cameras.iter().map(PinholeCamera::from).collect(),
+            world,
+            world_from_base,
+            arm,
+            laser_hits_in_base,
+            exact,
+            mesh,
+            start_pixels: (scene.job.start.pixel, scene.job.start.direction_pixel),
+        })
+    }
+
+    /// Where the ray from `origin_in_world` along `direction_in_world` first meets the
+    /// workpiece, with the true outward normal there, base frame.
+    fn workpiece_hit(
+        &self,
+        origin_in_world: &Point3<f64>,
+        direction_in_world: &Unit<Vector3<f64>>,
+    ) -> Option<(Point3<f64>, Unit<Vector3<f64>>)> {
+        let hit = self
+            .world
+            .cast_ray(origin_in_world, direction_in_world, 1e5)?;
+        if hit.body != BodyKind::Workpiece {
+            return None;
+        }
+        let surface = self.world.workpiece_surface_point(&hit.point_in_world);
+        let base_from_world = self.world_from_base.inverse();
+        Some((
+            base_from_world * surface.foot,
+            base_from_world * surface.normal,
+        ))
+    }
+
+    /// The true hit of camera 0's ray through `pixel`.
+    fn pixel_hit(&self, pixel: &Point2<f64>) -> Option<(Point3<f64>, Unit<Vector3<f64>>)> {
+        let (origin, direction) = self.cameras.first()?.ray_through(pixel);
+        self.workpiece_hit(&origin, &direction)
+    }
+}
+
+impl StageTruth for TwinTruth {
+    fn stages(&self) -> IdealStages {
+        self.stages
+    }
+
+    fn marker_pixel(
+        &self,
+        camera: usize,
+        joints_rad: &JointsRad,
+        marker_in_flange: &Point3<f64>,
+    ) -> Option<Point2<f64>> {
+        if !self.stages.contains(IdealStage::Views) {
+            return None;
+        }
+        let in_world = self.world_from_base * self.arm.base_from_flange(joints_rad) * marker_in_flange;
+        self.cameras.get(camera)?.project(&in_world)
+    }
+
+    fn laser_hit(&self, located_in_base: &Point3<f64>) -> Option<Point3<f64>> {
+        if std::env::var("GEOLOOP_DEBUG_SPOTS").is_ok() {
+            let d = self.laser_hits_in_base.iter().map(|hit| (self.planner_from_true * hit - located_in_base).norm()).fold(f64::INFINITY, f64::min);
+            eprintln!("DBG spot {:.2} {:.2} {:.2} nearest {d:.3}", located_in_base.x, located_in_base.y, located_in_base.z);
+        }
+        if !self.stages.contains(IdealStage::Spots) {
+            return None;
+        }
+        self.laser_hits_in_base
+            .iter()
+            .map(|hit| self.planner_from_true * hit)
+            .map(|hit| (hit, (hit - located_in_base).norm()))
+            .filter(|(_, d)| *d < SPOT_MATCH_MM)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(hit, _)| hit)
+    }
+
+    fn surface_hit(
+        &self,
+        point_in_base: &Point3<f64>,
+        line_in_base: &Unit<Vector3<f64>>,
+    ) -> Option<(Point3<f64>, Unit<Vector3<f64>>)> {
+        if !self.stages.contains(IdealStage::Surface) {
+            return None;
+        }
+        let true_from_planner = self.planner_from_true.inverse();
+        let (point, line) = (
+            true_from_planner * point_in_base,
+            true_from_planner * *line_in_base,
+        );
+        let origin = self.world_from_base * (point - line.into_inner() * RAY_BACK_MM);
+        let (hit, normal) = self.workpiece_hit(&origin, &(self.world_from_base * line))?;
+        Some((self.planner_from_true * hit, self.planner_from_true * normal))
+    }
+
+    fn start(&self) -> Option<(Point3<f64>, Unit<Vector3<f64>>, Point3<f64>)> {
+        if !self.stages.contains(IdealStage::Start) {
+            return None;
+        }
+        let (start, normal) = self.pixel_hit(&self.start_pixels.0)?;
+        let (ahead, _) = self.pixel_hit(&self.start_pixels.1)?;
+        let to = &self.planner_from_true;
+        Some((to * start, to * normal, to * ahead))
+    }
+
+    fn map(
+        &self,
+        start: &StartSelection,
+        cad: &CadPath,
+        strategy: Strategy,
+        plan: &PlanSettings,
+    ) -> Option<Result<MappedPath, PlanError>> {
+        if !self.stages.contains(IdealStage::Surface) {
+            return None;
+        }
+        let true_from_planner = self.planner_from_true.inverse();
+        let from = &(true_from_planner * start.start_in_base);
+        let towards = &(true_from_planner * start.direction_in_base.into_inner());
+        let mapped = match (&self.exact, &self.mesh) {
+            (Some(model), _) => map_path_on_in_base(
+                &ChartWalker::new(model.as_ref(), plan.integrator),
+                from,
+                towards,
+                cad,
+                strategy,
+                plan,
+            ),
+            (None, Some((mesh, base_from_mesh))) => map_path_on_in_base(
+                &MeshWalker::new(mesh, *base_from_mesh),
+                from,
+                towards,
+                cad,
+                strategy,
+                plan,
+            ),
+            (None, None) => return None,
+        };
+        Some(mapped.map(|path| path.transformed(&self.planner_from_true)))
+    }
+}
+
+/// The rigid motion that best carries the true markers onto their nominal positions over the
+/// calibration poses (least squares, Kabsch), solved with the planner's nominal arm; the
+/// identity where a pose is out of reach.
+fn planner_from_true(settings: &ManeuverSettings, true_arm: &ArmGeometry) -> Isometry3<f64> {
+    let mut pairs: Vec<(Point3<f64>, Point3<f64>)> = Vec::new();
+    let mut previous = [0.0, 0.0, 0.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.0];
+    for pose in calibration_poses(&settings.calibration) {
+        let Ok(joints) =
+            settings
+                .arm
+                .inverse_tcp_nearest(&pose, &settings.tool, &settings.limits, &previous)
+        else {
+            continue;
+        };
+        previous = joints;
+        let (nominal, truly) = (
+            settings.arm.base_from_flange(&joints),
+            true_arm.base_from_flange(&joints),
+        );
+        for marker in settings.marker_layout.markers() {
+            let m = marker.position_in_flange;
+            pairs.push((truly * m, nominal * m));
+        }
+    }
+    kabsch(&pairs).unwrap_or_else(Isometry3::identity)
+}
+
+/// The rigid motion `T` minimising the sum of |T a - b|^2 over the pairs (a, b); `None` for
+/// fewer than three pairs or a degenerate set.
+pub fn kabsch(pairs: &[(Point3<f64>, Point3<f64>)]) -> Option<Isometry3<f64>> {
+    if pairs.len() < 3 {
+        return None;
+    }
+    let n = pairs.len() as f64;
+    let ca = pairs.iter().map(|(a, _)| a.coords).sum::<Vector3<f64>>() / n;
+    let cb = pairs.iter().map(|(_, b)| b.coords).sum::<Vector3<f64>>() / n;
+    let h = pairs
+        .iter()
+        .map(|(a, b)| (a.coords - ca) * (b.coords - cb).transpose())
+        .sum::<nalgebra::Matrix3<f64>>();
+    let svd = h.svd(true, true);
+    let (u, v_t) = (svd.u?, svd.v_t?);
+    let mut d = nalgebra::Matrix3::identity();
+    if (v_t.transpose() * u.transpose()).determinant() < 0.0 {
+        d[(2, 2)] = -1.0;
+    }
+    let r = v_t.transpose() * d * u.transpose();
+    let rotation = nalgebra::UnitQuaternion::from_matrix(&r);
+    let translation = cb - rotation * ca;
+    Some(Isometry3::from_parts(translation.into(), rotation))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kabsch_recovers_a_rigid_motion() {
+        let motion = Isometry3::new(
+            Vector3::new(1.2, -0.4, 0.7),
+            Vector3::new(0.01, -0.02, 0.015),
+        );
+        let points = [
+            Point3::new(900.0, 0.0, 100.0),
+            Point3::new(950.0, 40.0, 120.0),
+            Point3::new(870.0, -30.0, 160.0),
+            Point3::new(920.0, 25.0, 90.0),
+        ];
+        let pairs: Vec<_> = points.iter().map(|p| (*p, motion * p)).collect();
+        let found = kabsch(&pairs).unwrap();
+        for p in &points {
+            assert!((found * p - motion * p).norm() < 1e-9);
+        }
+        assert!(kabsch(&pairs[..2]).is_none());
+    }
+}
