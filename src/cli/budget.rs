@@ -134,11 +134,7 @@ pub fn markdown(rows: &[BudgetRow]) -> String {
         }
     }
     out.push('\n');
-    for (name, unit) in [
-        ("trace", "mm"),
-        ("height", "mm"),
-        ("orientation", "deg"),
-    ] {
+    for (name, unit) in [("trace", "mm"), ("height", "mm"), ("orientation", "deg")] {
         match dominant(rows, name) {
             Some((stage, measured, ideal)) => out.push_str(&format!(
                 "dominant {name} term: {stage} ({measured:.3} {unit} measured, {ideal:.3} {unit} with {stage} ideal)\n"
@@ -188,9 +184,10 @@ pub fn run(args: &BudgetArgs) -> anyhow::Result<()> {
                 .map(|name| {
                     (
                         name.to_string(),
-                        dominant(&rows, name).map_or(serde_json::Value::Null, |(s, m, i)| {
-                            json!({"stage": s, "measured": m, "ideal": i})
-                        }),
+                        dominant(&rows, name).map_or(
+                            serde_json::Value::Null,
+                            |(s, m, i)| json!({"stage": s, "measured": m, "ideal": i}),
+                        ),
                     )
                 })
                 .collect();

@@ -16,14 +16,14 @@ use anyhow::Context;
 use serde_json::json;
 
 use crate::cad::CadPath;
+use crate::cell::SimCellConfig;
 use crate::cell::{Frame, JointsRad};
+use crate::maneuver::IdealStages;
 use crate::maneuver::{ManeuverObserver, ManeuverReport, Step};
 use crate::plan::Strategy;
 use crate::record::Recorder;
 use crate::scene::realism::Effects;
 use crate::scene::{Job, Scene};
-use crate::cell::SimCellConfig;
-use crate::maneuver::IdealStages;
 use crate::sweep::{Perturbation, PerturbationRanges, VarySet, run_trial_ideal};
 use crate::vision::{Blob, Detection};
 

@@ -16,9 +16,9 @@ use crate::vision::{
     estimate_view, estimate_view_flattened, fit_scaled_orthographic, identify_markers,
 };
 
+use super::ideal::StageTruth;
 use super::motion::{joint_move_duration_s, solve_tool_pose};
 use super::refine::MAX_MARKER_ELONGATION;
-use super::ideal::StageTruth;
 use super::settings::{CalibrationRegion, ManeuverSettings, ViewModel};
 use super::{ManeuverError, ManeuverObserver, Step};
 
@@ -486,7 +486,6 @@ fn collect_samples(
                 point_in_base: visit.base_from_flange * marker,
                 pixel: truth
                     .marker_pixel(camera, &visit.joints_rad, marker)
-                    .inspect(|t| if std::env::var("GEOLOOP_DEBUG_MARKERS").is_ok() { eprintln!("DBG cam {camera} marker {:.1} {:.1} {:.1} det {:.3} {:.3} true {:.3} {:.3} d {:.3} {:.3}", marker.x, marker.y, marker.z, pixel.x, pixel.y, t.x, t.y, pixel.x - t.x, pixel.y - t.y) })
                     .unwrap_or(*pixel),
             });
             weights.push(visit.weight);

@@ -103,8 +103,35 @@ fn leave_one_out_mm<M: SurfaceModel>(
     (count > 0).then(|| (sum / count as f64).sqrt())
 }
 
+/// Grid lines per side of the support check of [`answers_over_support`].
+const SUPPORT_CHECK_LINES: usize = 15;
+
+/// Whether a moving fit gives a jet at every spot and on a grid over its whole support.
+fn answers_over_support(fit: &MovingQuadraticFit) -> bool {
+    let points = fit.global().points_in_local();
+    if fit.rms_mm().is_err() {
+        return false;
+    }
+    let (mut low, mut high) = (
+        nalgebra::Point2::new(f64::INFINITY, f64::INFINITY),
+        nalgebra::Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY),
+    );
+    for p in points {
+        low = low.inf(&p.xy());
+        high = high.sup(&p.xy());
+    }
+    let footprint = fit.global().footprint();
+    let step = (high - low) / (SUPPORT_CHECK_LINES - 1) as f64;
+    (0..SUPPORT_CHECK_LINES).all(|i| {
+        (0..SUPPORT_CHECK_LINES).all(|j| {
+            let at = low + nalgebra::Vector2::new(step.x * i as f64, step.y * j as f64);
+            !footprint.contains(&at) || fit.jet(at.x, at.y).is_ok()
+        })
+    })
+}
+
 /// The bandwidths [`FitChoice::Auto`] tries, as fractions of its bandwidth.
-pub const AUTO_BANDWIDTH_FACTORS: [f64; 5] = [0.3, 0.4, 0.5, 0.7, 1.0];
+pub const AUTO_BANDWIDTH_FACTORS: [f64; 6] = [0.22, 0.3, 0.4, 0.5, 0.7, 1.0];
 
 /// Fit eq 6 to the spots as `choice` says.
 pub fn fit_surface(
@@ -142,6 +169,11 @@ pub fn fit_surface(
                 let Ok(moving) = fit_moving_quadratic(points_in_base, &options) else {
                     continue;
                 };
+                // A bandwidth too narrow for the spots' spacing leaves parts of the support
+                // ill-conditioned: the path may cross them anywhere.
+                if !answers_over_support(&moving) {
+                    continue;
+                }
                 let loo = leave_one_out_mm(points_in_base, |p| fit_moving_quadratic(p, &options));
                 let better = match (&best, loo) {
                     (None, _) => true,

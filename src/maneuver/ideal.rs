@@ -62,7 +62,10 @@ pub struct IdealStages(u8);
 
 /// A `--ideal` list that names no known stage.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("ideal stage {given:?} is unknown; accepted: {}, all or none (comma separated)", IdealStages::accepted())]
+#[error(
+    "ideal stage {given:?} is unknown; accepted: {}, all or none (comma separated)",
+    IdealStages::accepted()
+)]
 pub struct UnknownStage {
     pub given: String,
 }

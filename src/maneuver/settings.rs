@@ -24,9 +24,11 @@ use crate::vision::{
 /// off); LED markers saturate at any exposure set for the part.
 pub const MARKER_LEVEL_GRAY: u8 = 235;
 
-/// Gray level a marker's centroid is weighted from: above the brightest lit part (190 to 205),
-/// so that only the saturated disk and its edge weigh, not what lies behind it.
-pub const MARKER_CENTROID_FLOOR_GRAY: f64 = 215.0;
+/// Gray level a marker's centroid is weighted from: above the brightest lit part (190 to 205)
+/// and close to saturation, so that only the saturated disk and the outermost edge weigh, not
+/// what lies behind it (an edge pixel clears a floor f when the disk covers (f - b) / (255 - b)
+/// of it over a background b: the closer f to 255, the less b moves the edge).
+pub const MARKER_CENTROID_FLOOR_GRAY: f64 = 245.0;
 
 use super::ManeuverError;
 

@@ -55,7 +55,11 @@ fn line_of_sight(view: &CameraView, point_in_base: &Point3<f64>) -> Option<Unit<
         (view.project(&(point_in_base + axis * h)) - view.project(&(point_in_base - axis * h)))
             / (2.0 * h)
     };
-    let (dx, dy, dz) = (column(Vector3::x()), column(Vector3::y()), column(Vector3::z()));
+    let (dx, dy, dz) = (
+        column(Vector3::x()),
+        column(Vector3::y()),
+        column(Vector3::z()),
+    );
     let rows = (
         Vector3::new(dx.x, dy.x, dz.x),
         Vector3::new(dx.y, dy.y, dz.y),

@@ -22,6 +22,7 @@ mod forward;
 mod geometry;
 mod inverse;
 mod model;
+mod rigid;
 mod tool;
 mod urdf;
 
@@ -33,6 +34,7 @@ pub use geometry::{
 };
 pub use inverse::{SHOULDER_SINGULAR_MM, WRIST_SINGULAR_SIN};
 pub use model::{BUILTIN_ROBOTS, RobotModel};
+pub use rigid::best_rigid_motion;
 pub use tool::{Marker, Tool};
 
 #[cfg(test)]

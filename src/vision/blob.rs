@@ -870,6 +870,50 @@ mod tests {
         centroid_rms_px(&spots, &detection.blobs)
     }
 
+    /// A saturated disk of radius 9 px centred at (`cu`, `cv`) (edges antialiased by 8x8
+    /// supersampling) over a background of 200 gray left of u = 100 and 60 right of it: a lit
+    /// part on one side of an LED marker, the dark torch on the other.
+    fn marker_over_a_split_background(cu: f64, cv: f64) -> GrayImage {
+        GrayImage::from_fn(200, 160, |u, v| {
+            let background: f64 = if u < 100 { 200.0 } else { 60.0 };
+            let mut covered: f64 = 0.0;
+            for i in 0..8 {
+                for j in 0..8 {
+                    let x = f64::from(u) + (f64::from(i) + 0.5) / 8.0;
+                    let y = f64::from(v) + (f64::from(j) + 0.5) / 8.0;
+                    if (x - cu).powi(2) + (y - cv).powi(2) <= 81.0 {
+                        covered += 1.0 / 64.0;
+                    }
+                }
+            }
+            image::Luma([(background + (255.0 - background) * covered).round() as u8])
+        })
+    }
+
+    #[test]
+    fn a_marker_weighted_above_a_fixed_floor_ignores_what_lies_behind_it() {
+        let markers = |floor: Option<f64>| {
+            BlobDetector::new(DetectorSettings {
+                threshold: Threshold::Fixed { level_gray: 235 },
+                centroid_floor_gray: floor,
+                ..DetectorSettings::for_markers()
+            })
+            .unwrap()
+        };
+        let (cu, cv) = (100.3, 80.6);
+        let frame = marker_over_a_split_background(cu, cv);
+        let error = |detector: &BlobDetector| {
+            let detection = detector.detect(&frame).unwrap();
+            assert_eq!(detection.blobs.len(), 1, "{detection:?}");
+            (detection.blobs[0].centroid_px - Point2::new(cu, cv)).norm()
+        };
+        let floored = error(&markers(Some(245.0)));
+        let background = error(&markers(None));
+        println!("centroid error: floor {floored:.4} px, tile background {background:.4} px");
+        assert!(floored < 0.08, "{floored}");
+        assert!(background > 5.0 * floored, "{background} vs {floored}");
+    }
+
     #[test]
     fn gaussian_spots_on_flat_background_centroid_rms_below_0_05_px() {
         let rms = rms_on(Shading::Flat(40.0), 100.0..160.0, 1);
@@ -1361,6 +1405,7 @@ mod tests {
                 max_elongation,
                 border_margin_px: border,
                 centroid_margin_px: margin,
+                centroid_floor_gray: None,
             };
             let detector = BlobDetector::new(settings.clone()).unwrap();
             match detector.detect(&frame) {

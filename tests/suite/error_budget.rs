@@ -69,8 +69,14 @@ fn the_budget_of_sphere_square30_runs_every_row_and_all_ideal_leaves_only_the_ex
     // servo's following and the samples (the ideal path is analytic: eq 4 on the sphere).
     let all = &rows[7];
     assert!(trace(all) < 0.02, "all ideal: {all}");
-    assert!(all["metrics"]["max_height_error_mm"].as_f64().unwrap() < 0.03, "{all}");
-    assert!(trace(&rows[0]) > 3.0 * trace(all), "measured vs ideal: {budget}");
+    assert!(
+        all["metrics"]["max_height_error_mm"].as_f64().unwrap() < 0.03,
+        "{all}"
+    );
+    assert!(
+        trace(&rows[0]) > 3.0 * trace(all),
+        "measured vs ideal: {budget}"
+    );
     // Some stage is named as the dominant trace term, with its two figures.
     let dominant = &budget["dominant"]["trace"];
     assert!(dominant["stage"].is_string(), "{budget}");
@@ -79,7 +85,11 @@ fn the_budget_of_sphere_square30_runs_every_row_and_all_ideal_leaves_only_the_ex
         "{budget}"
     );
     let table = std::fs::read_to_string(&out).unwrap();
-    assert_eq!(table.lines().filter(|l| l.starts_with("| ")).count(), 9, "{table}");
+    assert_eq!(
+        table.lines().filter(|l| l.starts_with("| ")).count(),
+        9,
+        "{table}"
+    );
     assert!(table.contains("dominant trace term:"), "{table}");
 }
 
@@ -90,7 +100,10 @@ fn unknown_ideal_stages_and_ideal_stages_on_a_real_cell_are_refused() {
     assert!(!output.status.success());
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("\"lens\""), "{stderr}");
-    assert!(stderr.contains("arm, noise, views, spots, surface, start"), "{stderr}");
+    assert!(
+        stderr.contains("arm, noise, views, spots, surface, start"),
+        "{stderr}"
+    );
     let output = geoloop(
         dir.path(),
         &[

@@ -4,6 +4,7 @@
 //! by its name; `-- --ignored` runs the long ones (`layout_grid`, `csm_diagnosis`,
 //! `backend_sensitivity`).
 
+mod accuracy_targets;
 mod backend_sensitivity;
 mod cell_faults;
 mod cell_run_cli;

@@ -52,6 +52,7 @@ fn ok_line(
         lens_k1: Vec::new(),
         fit: "quadric".into(),
         fit_rms_mm: 0.02,
+        fit_bandwidth_mm: None,
     };
     SweepLine {
         sweep: sweep.clone(),

@@ -43,6 +43,7 @@ fn stand_in(
             lens_k1: Vec::new(),
             fit: "stand-in".into(),
             fit_rms_mm: 0.0,
+            fit_bandwidth_mm: None,
         },
         12.5,
     ))

@@ -21,7 +21,7 @@ use crate::cell::sim::true_geometry;
 use crate::geodesic::ChartWalker;
 use crate::maneuver::{IdealStage, IdealStages, ManeuverSettings, StageTruth, calibration_poses};
 use crate::plan::{MappedPath, PlanError, PlanSettings, Strategy, map_path_on_in_base};
-use crate::robot::ArmGeometry;
+use crate::robot::{ArmGeometry, best_rigid_motion};
 use crate::scene::{Scene, WorkpieceShape};
 use crate::sim::render::PinholeCamera;
 use crate::sim::world::{BodyKind, World};
@@ -166,15 +166,12 @@ impl StageTruth for TwinTruth {
         if !self.stages.contains(IdealStage::Views) {
             return None;
         }
-        let in_world = self.world_from_base * self.arm.base_from_flange(joints_rad) * marker_in_flange;
+        let in_world =
+            self.world_from_base * self.arm.base_from_flange(joints_rad) * marker_in_flange;
         self.cameras.get(camera)?.project(&in_world)
     }
 
     fn laser_hit(&self, located_in_base: &Point3<f64>) -> Option<Point3<f64>> {
-        if std::env::var("GEOLOOP_DEBUG_SPOTS").is_ok() {
-            let d = self.laser_hits_in_base.iter().map(|hit| (self.planner_from_true * hit - located_in_base).norm()).fold(f64::INFINITY, f64::min);
-            eprintln!("DBG spot {:.2} {:.2} {:.2} nearest {d:.3}", located_in_base.x, located_in_base.y, located_in_base.z);
-        }
         if !self.stages.contains(IdealStage::Spots) {
             return None;
         }
@@ -202,7 +199,10 @@ impl StageTruth for TwinTruth {
         );
         let origin = self.world_from_base * (point - line.into_inner() * RAY_BACK_MM);
         let (hit, normal) = self.workpiece_hit(&origin, &(self.world_from_base * line))?;
-        Some((self.planner_from_true * hit, self.planner_from_true * normal))
+        Some((
+            self.planner_from_true * hit,
+            self.planner_from_true * normal,
+        ))
     }
 
     fn start(&self) -> Option<(Point3<f64>, Unit<Vector3<f64>>, Point3<f64>)> {
@@ -275,55 +275,5 @@ fn planner_from_true(settings: &ManeuverSettings, true_arm: &ArmGeometry) -> Iso
             pairs.push((truly * m, nominal * m));
         }
     }
-    kabsch(&pairs).unwrap_or_else(Isometry3::identity)
-}
-
-/// The rigid motion `T` minimising the sum of |T a - b|^2 over the pairs (a, b); `None` for
-/// fewer than three pairs or a degenerate set.
-pub fn kabsch(pairs: &[(Point3<f64>, Point3<f64>)]) -> Option<Isometry3<f64>> {
-    if pairs.len() < 3 {
-        return None;
-    }
-    let n = pairs.len() as f64;
-    let ca = pairs.iter().map(|(a, _)| a.coords).sum::<Vector3<f64>>() / n;
-    let cb = pairs.iter().map(|(_, b)| b.coords).sum::<Vector3<f64>>() / n;
-    let h = pairs
-        .iter()
-        .map(|(a, b)| (a.coords - ca) * (b.coords - cb).transpose())
-        .sum::<nalgebra::Matrix3<f64>>();
-    let svd = h.svd(true, true);
-    let (u, v_t) = (svd.u?, svd.v_t?);
-    let mut d = nalgebra::Matrix3::identity();
-    if (v_t.transpose() * u.transpose()).determinant() < 0.0 {
-        d[(2, 2)] = -1.0;
-    }
-    let r = v_t.transpose() * d * u.transpose();
-    let rotation = nalgebra::UnitQuaternion::from_matrix(&r);
-    let translation = cb - rotation * ca;
-    Some(Isometry3::from_parts(translation.into(), rotation))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn kabsch_recovers_a_rigid_motion() {
-        let motion = Isometry3::new(
-            Vector3::new(1.2, -0.4, 0.7),
-            Vector3::new(0.01, -0.02, 0.015),
-        );
-        let points = [
-            Point3::new(900.0, 0.0, 100.0),
-            Point3::new(950.0, 40.0, 120.0),
-            Point3::new(870.0, -30.0, 160.0),
-            Point3::new(920.0, 25.0, 90.0),
-        ];
-        let pairs: Vec<_> = points.iter().map(|p| (*p, motion * p)).collect();
-        let found = kabsch(&pairs).unwrap();
-        for p in &points {
-            assert!((found * p - motion * p).norm() < 1e-9);
-        }
-        assert!(kabsch(&pairs[..2]).is_none());
-    }
+    best_rigid_motion(&pairs).unwrap_or_else(Isometry3::identity)
 }
