@@ -141,6 +141,16 @@ impl std::fmt::Display for IdealStages {
     }
 }
 
+/// The true start: where the start and direction pixels' true rays meet the true surface.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrueStart {
+    pub start_in_base: Point3<f64>,
+    /// The true outward normal at the start.
+    pub normal_in_base: Unit<Vector3<f64>>,
+    /// The point the direction pixel stands for.
+    pub ahead_in_base: Point3<f64>,
+}
+
 /// What a caller that knows the truth answers at each replaceable step. Every method answers
 /// `None` (measure as usual) unless its stage is ideal.
 pub trait StageTruth {
@@ -175,9 +185,8 @@ pub trait StageTruth {
         None
     }
 
-    /// `start`: the true start point, its true normal and a true point the direction pixel
-    /// stands for, base frame.
-    fn start(&self) -> Option<(Point3<f64>, Unit<Vector3<f64>>, Point3<f64>)> {
+    /// `start`: the true start, base frame.
+    fn start(&self) -> Option<TrueStart> {
         None
     }
 

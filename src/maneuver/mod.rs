@@ -564,11 +564,13 @@ fn run_steps<B: Cell>(
                 session,
                 settings,
                 correction,
-                &calibration.views,
+                refine::Sight {
+                    views: &calibration.views,
+                    truth,
+                },
                 &home_rad,
                 &mapped.tool_poses(),
                 obs,
-                truth,
             )
             .map(|corrected| corrected.tool_poses)
         })?,

@@ -99,6 +99,17 @@ fn interpolate(visited_s_mm: &[f64], offsets: &[Vector3<f64>], s_mm: f64) -> Vec
     }
 }
 
+/// What the correction sees the markers with: the calibrated views, and the truth that
+/// replaces the marker pixels when the error budget makes the views ideal ([`NoTruth`]:
+/// none).
+///
+/// [`NoTruth`]: super::ideal::NoTruth
+#[derive(Clone, Copy)]
+pub struct Sight<'a> {
+    pub views: &'a [CameraView],
+    pub truth: &'a dyn StageTruth,
+}
+
 /// Visit poses of the path, measure the markers' local offsets, return home, and shift every
 /// tool pose by the negative interpolated offset. Poses where fewer than two markers are
 /// located give no offset; with none at all the path is returned unchanged.
@@ -106,12 +117,12 @@ pub fn correct_path<B: Cell>(
     session: &mut CellSession<B, Active>,
     settings: &ManeuverSettings,
     correction: &LocalCorrection,
-    views: &[CameraView],
+    sight: Sight<'_>,
     home_rad: &JointsRad,
     tool_poses: &[ToolPose],
     observer: &mut dyn ManeuverObserver,
-    truth: &dyn StageTruth,
 ) -> Result<PathCorrection, ManeuverError> {
+    let Sight { views, truth } = sight;
     let mut s_mm = Vec::with_capacity(tool_poses.len());
     let mut total = 0.0;
     for (index, pose) in tool_poses.iter().enumerate() {

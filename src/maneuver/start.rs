@@ -80,8 +80,13 @@ pub fn select_start_with_truth<S: SurfaceModel + ?Sized>(
     truth: &dyn StageTruth,
 ) -> Result<StartSelection, StartError> {
     let frame = surface.base_from_local();
-    if let Some((start, normal, ahead)) = truth.start()
-        && let Some(selection) = start_from_points(&start, &normal, &ahead, &frame)
+    if let Some(t) = truth.start()
+        && let Some(selection) = start_from_points(
+            &t.start_in_base,
+            &t.normal_in_base,
+            &t.ahead_in_base,
+            &frame,
+        )
     {
         return Ok(selection);
     }

@@ -17,6 +17,7 @@ use geoloop::scene::Scene;
 use geoloop::sweep::{Perturbation, PerturbationRanges, RunMetrics, VarySet, run_trial};
 
 /// A scene's targets: trace error, height error and orientation error.
+#[derive(Clone, Copy)]
 struct Targets {
     scene: &'static str,
     trace_mm: f64,

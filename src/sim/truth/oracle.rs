@@ -19,6 +19,7 @@ use crate::cad::CadPath;
 use crate::cell::JointsRad;
 use crate::cell::sim::true_geometry;
 use crate::geodesic::ChartWalker;
+use crate::maneuver::ideal::TrueStart;
 use crate::maneuver::{IdealStage, IdealStages, ManeuverSettings, StageTruth, calibration_poses};
 use crate::plan::{MappedPath, PlanError, PlanSettings, Strategy, map_path_on_in_base};
 use crate::robot::{ArmGeometry, best_rigid_motion};
@@ -205,14 +206,18 @@ impl StageTruth for TwinTruth {
         ))
     }
 
-    fn start(&self) -> Option<(Point3<f64>, Unit<Vector3<f64>>, Point3<f64>)> {
+    fn start(&self) -> Option<TrueStart> {
         if !self.stages.contains(IdealStage::Start) {
             return None;
         }
         let (start, normal) = self.pixel_hit(&self.start_pixels.0)?;
         let (ahead, _) = self.pixel_hit(&self.start_pixels.1)?;
         let to = &self.planner_from_true;
-        Some((to * start, to * normal, to * ahead))
+        Some(TrueStart {
+            start_in_base: to * start,
+            normal_in_base: to * normal,
+            ahead_in_base: to * ahead,
+        })
     }
 
     fn map(
