@@ -24,11 +24,13 @@ use crate::vision::{
 /// off); LED markers saturate at any exposure set for the part.
 pub const MARKER_LEVEL_GRAY: u8 = 235;
 
-/// Gray level a marker's centroid is weighted from: above the brightest lit part (190 to 205)
-/// and close to saturation, so that only the saturated disk and the outermost edge weigh, not
-/// what lies behind it (an edge pixel clears a floor f when the disk covers (f - b) / (255 - b)
-/// of it over a background b: the closer f to 255, the less b moves the edge).
-pub const MARKER_CENTROID_FLOOR_GRAY: f64 = 245.0;
+/// A marker's centroid is weighted above its peak minus this many gray levels (245 for a
+/// saturated LED): above the brightest lit part (190 to 205; the marker level is 235) and close
+/// to the plateau, so that only the disk and its outermost edge weigh, not what lies behind it
+/// (an edge pixel clears a floor f when the disk covers (f - b) / (255 - b) of it over a
+/// background b: the closer f to the plateau, the less b moves the edge). Relative to the peak,
+/// so that a marker that does not saturate (a dim LED, a short exposure) keeps its disk.
+pub const MARKER_CENTROID_BELOW_PEAK_GRAY: f64 = 10.0;
 
 use super::ManeuverError;
 
@@ -284,7 +286,7 @@ impl ManeuverSettings {
                 threshold: Threshold::Fixed {
                     level_gray: MARKER_LEVEL_GRAY,
                 },
-                centroid_floor_gray: Some(MARKER_CENTROID_FLOOR_GRAY),
+                centroid_below_peak_gray: Some(MARKER_CENTROID_BELOW_PEAK_GRAY),
                 ..DetectorSettings::for_markers()
             },
             // A near tie between two assignments is accepted here: the calibration reassigns

@@ -70,11 +70,12 @@ pub struct DetectorSettings {
     /// Margin added to the blob's equivalent radius for the centroid disk, pixels (0..=10).
     pub centroid_margin_px: f64,
     /// The centroid's weights: `None`, each pixel's gray level above the tile background
-    /// (spots: a Gaussian's tails carry its centre); `Some(level)`, above this fixed gray
-    /// level, 0 below (self-lit markers: a saturated disk over whatever lies behind it, whose
-    /// brightness differs from side to side, the torch on one and a lit part on the other;
-    /// weighting it pulled the centroids 0.1 to 0.3 px towards the brighter side).
-    pub centroid_floor_gray: Option<f64>,
+    /// (spots: a Gaussian's tails carry its centre); `Some(d)`, above the blob's peak minus
+    /// `d` gray levels, 0 below (self-lit markers: a saturated disk over whatever lies behind
+    /// it, whose brightness differs from side to side, the torch on one and a lit part on the
+    /// other; weighting it pulled the centroids 0.1 to 0.3 px towards the brighter side).
+    /// Finite, 1 to 255.
+    pub centroid_below_peak_gray: Option<f64>,
 }
 
 impl Default for DetectorSettings {
@@ -99,7 +100,7 @@ impl DetectorSettings {
             max_elongation: 1.3,
             border_margin_px: 2,
             centroid_margin_px: 1.5,
-            centroid_floor_gray: None,
+            centroid_below_peak_gray: None,
         }
     }
 
@@ -277,6 +278,11 @@ pub enum BlobError {
         /// The value given.
         margin_px: f64,
     },
+    /// Use a finite centroid floor of 1 to 255 gray levels below the peak, or none.
+    #[error(
+        "centroid_below_peak_gray = {below_gray} is not accepted: it must be finite and in 1..=255"
+    )]
+    InvalidCentroidFloor { below_gray: f64 },
     /// The frame must be larger than twice the border margin in both directions.
     #[error(
         "frame of {width_px}x{height_px} pixels is too small: with border_margin_px = {border_margin_px} it needs more than {min_px} pixels in each direction"
@@ -356,6 +362,11 @@ impl BlobDetector {
             return Err(BlobError::InvalidCentroidMargin {
                 margin_px: settings.centroid_margin_px,
             });
+        }
+        if let Some(below_gray) = settings.centroid_below_peak_gray
+            && !(below_gray.is_finite() && (1.0..=255.0).contains(&below_gray))
+        {
+            return Err(BlobError::InvalidCentroidFloor { below_gray });
         }
         Ok(Self { settings })
     }
@@ -582,8 +593,8 @@ impl BlobDetector {
             pixels,
             width,
             height,
-            match s.centroid_floor_gray {
-                Some(level) => Floor::Level(level),
+            match s.centroid_below_peak_gray {
+                Some(below) => Floor::Level(f64::from(peak) - below),
                 None => Floor::Background(background),
             },
             start,
@@ -895,7 +906,7 @@ mod tests {
         let markers = |floor: Option<f64>| {
             BlobDetector::new(DetectorSettings {
                 threshold: Threshold::Fixed { level_gray: 235 },
-                centroid_floor_gray: floor,
+                centroid_below_peak_gray: floor,
                 ..DetectorSettings::for_markers()
             })
             .unwrap()
@@ -907,7 +918,13 @@ mod tests {
             assert_eq!(detection.blobs.len(), 1, "{detection:?}");
             (detection.blobs[0].centroid_px - Point2::new(cu, cv)).norm()
         };
-        let floored = error(&markers(Some(245.0)));
+        let refused = BlobDetector::new(DetectorSettings {
+            centroid_below_peak_gray: Some(f64::NAN),
+            ..DetectorSettings::for_markers()
+        })
+        .unwrap_err();
+        assert!(refused.to_string().contains("1..=255"), "{refused}");
+        let floored = error(&markers(Some(10.0)));
         let background = error(&markers(None));
         println!("centroid error: floor {floored:.4} px, tile background {background:.4} px");
         assert!(floored < 0.08, "{floored}");
@@ -1405,7 +1422,7 @@ mod tests {
                 max_elongation,
                 border_margin_px: border,
                 centroid_margin_px: margin,
-                centroid_floor_gray: None,
+                centroid_below_peak_gray: None,
             };
             let detector = BlobDetector::new(settings.clone()).unwrap();
             match detector.detect(&frame) {
