@@ -76,30 +76,32 @@ pub fn run_budget(
         .collect()
 }
 
-/// A figure of a run's metrics by name: trace, height, orientation, closure.
-fn figure(metrics: &RunMetrics, name: &str) -> Option<f64> {
-    match name {
-        "trace" => metrics.trace_error_mm,
-        "height" => Some(metrics.max_height_error_mm),
-        "orientation" => Some(metrics.max_orientation_error_deg),
-        "closure" => Some(metrics.closure_gap_mm),
-        _ => None,
-    }
-}
+/// The figures whose dominant term the budget names: name, unit, and how to read it.
+type Figure = (&'static str, &'static str, fn(&RunMetrics) -> Option<f64>);
+
+/// Trace, height and orientation errors.
+const FIGURES: [Figure; 3] = [
+    ("trace", "mm", |m| m.trace_error_mm),
+    ("height", "mm", |m| Some(m.max_height_error_mm)),
+    ("orientation", "deg", |m| Some(m.max_orientation_error_deg)),
+];
 
 /// For a figure, the single stage whose truth lowers it most: (stage, figure measured,
 /// figure with that stage ideal). `None` if the measured run failed or no stage lowers it.
-pub fn dominant(rows: &[BudgetRow], name: &str) -> Option<(&'static str, f64, f64)> {
+pub fn dominant(
+    rows: &[BudgetRow],
+    figure: fn(&RunMetrics) -> Option<f64>,
+) -> Option<(&'static str, f64, f64)> {
     let measured = rows
         .iter()
         .find(|r| r.ideal.is_empty())
         .and_then(|r| r.outcome.as_ref().ok())
-        .and_then(|(m, _)| figure(m, name))?;
+        .and_then(|(m, _)| figure(m))?;
     rows.iter()
         .filter(|r| r.ideal.names().len() == 1)
         .filter_map(|r| {
             let (metrics, _) = r.outcome.as_ref().ok()?;
-            Some((r.ideal.names()[0], figure(metrics, name)?))
+            Some((r.ideal.names()[0], figure(metrics)?))
         })
         .filter(|(_, value)| *value < measured)
         .min_by(|a, b| a.1.total_cmp(&b.1))
@@ -134,8 +136,8 @@ pub fn markdown(rows: &[BudgetRow]) -> String {
         }
     }
     out.push('\n');
-    for (name, unit) in [("trace", "mm"), ("height", "mm"), ("orientation", "deg")] {
-        match dominant(rows, name) {
+    for (name, unit, figure) in FIGURES {
+        match dominant(rows, figure) {
             Some((stage, measured, ideal)) => out.push_str(&format!(
                 "dominant {name} term: {stage} ({measured:.3} {unit} measured, {ideal:.3} {unit} with {stage} ideal)\n"
             )),
@@ -178,19 +180,18 @@ pub fn run(args: &BudgetArgs) -> anyhow::Result<()> {
                 Err(why) => json!({"ideal": row.ideal.names(), "error": why}),
             })
             .collect();
-        let dominant_json: serde_json::Map<String, serde_json::Value> =
-            ["trace", "height", "orientation"]
-                .iter()
-                .map(|name| {
-                    (
-                        name.to_string(),
-                        dominant(&rows, name).map_or(
-                            serde_json::Value::Null,
-                            |(s, m, i)| json!({"stage": s, "measured": m, "ideal": i}),
-                        ),
-                    )
-                })
-                .collect();
+        let dominant_json: serde_json::Map<String, serde_json::Value> = FIGURES
+            .iter()
+            .map(|(name, _, figure)| {
+                (
+                    name.to_string(),
+                    dominant(&rows, *figure).map_or(
+                        serde_json::Value::Null,
+                        |(s, m, i)| json!({"stage": s, "measured": m, "ideal": i}),
+                    ),
+                )
+            })
+            .collect();
         println!(
             "{}",
             json!({

@@ -175,13 +175,8 @@ pub fn fit_surface(
                     continue;
                 }
                 let loo = leave_one_out_mm(points_in_base, |p| fit_moving_quadratic(p, &options));
-                let better = match (&best, loo) {
-                    (None, _) => true,
-                    (Some((_, Some(b))), Some(l)) => l < *b,
-                    (Some((_, None)), Some(_)) => true,
-                    _ => false,
-                };
-                if better {
+                let score = |loo: Option<f64>| loo.unwrap_or(f64::INFINITY);
+                if best.as_ref().is_none_or(|(_, b)| score(loo) < score(*b)) {
                     best = Some((moving, loo));
                 }
             }

@@ -268,33 +268,34 @@ pub fn run_trial_ideal(
         .map_err(|(_, error)| TrialError::Connect(error))?;
     let mut tracker = StepTracker::default();
     let mut observed = BothObservers(&mut tracker, observer);
-    let result = match recorder {
+    let mut recording = match recorder {
         Some(recorder) => {
             record_twin_cell(recorder, &session.backend().truth())?;
-            let mut recording = RecordingObserver::new(recorder);
-            let result = run_maneuver_with_truth(
-                &mut session,
-                &settings,
-                RunMode::Execute,
-                &mut BothObservers(&mut observed, &mut recording),
-                &mut ManeuverRecord::default(),
-                truth,
-            );
-            recording.finish()?;
-            result
+            Some(RecordingObserver::new(recorder))
         }
-        None => run_maneuver_with_truth(
+        None => None,
+    };
+    let mut run = |observer: &mut dyn ManeuverObserver| {
+        run_maneuver_with_truth(
             &mut session,
             &settings,
             RunMode::Execute,
-            &mut observed,
+            observer,
             &mut ManeuverRecord::default(),
             truth,
-        ),
+        )
+        .map_err(Box::new)
     };
+    let result = match &mut recording {
+        Some(recording) => run(&mut BothObservers(&mut observed, recording)),
+        None => run(&mut observed),
+    };
+    if let Some(recording) = recording {
+        recording.finish()?;
+    }
     let report = result.map_err(|source| TrialError::Maneuver {
         step: tracker.current,
-        source: Box::new(source),
+        source,
     })?;
     let truth = session.backend().truth();
     let executed = truth.executed_path(&report.motion);

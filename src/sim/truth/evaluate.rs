@@ -510,6 +510,24 @@ pub fn evaluate(
     })
 }
 
+/// A mesh workpiece's true mesh, ready to walk, and where it lies in the base frame (`None`
+/// for an analytic workpiece).
+pub fn true_mesh_in_base(
+    scene: &Scene,
+    world: &World,
+) -> Result<Option<(MeshSurface, Isometry3<f64>)>, MeshGeodesicError> {
+    Ok(match scene.workpiece.shape {
+        WorkpieceShape::Mesh { ref file } => Some((
+            MeshSurface::new(
+                &world.workpiece.mesh_in_workpiece,
+                &file.display().to_string(),
+            )?,
+            scene.robot.world_from_base.inverse() * scene.workpiece.world_from_workpiece,
+        )),
+        _ => None,
+    })
+}
+
 /// Evaluate a maneuver run on the twin of `scene`: builds the world, the exact surface and the
 /// start pixel's true ray from the scene (ground truth the planner never saw).
 pub fn evaluate_on_twin(
@@ -520,18 +538,10 @@ pub fn evaluate_on_twin(
 ) -> Result<Evaluation, EvaluationError> {
     let world = World::from_scene(scene)?;
     let exact = exact_surface_in_base(scene)?;
-    let true_mesh = match scene.workpiece.shape {
-        WorkpieceShape::Mesh { ref file } => Some(MeshSurface::new(
-            &world.workpiece.mesh_in_workpiece,
-            &file.display().to_string(),
-        )?),
-        _ => None,
-    };
-    let base_from_workpiece =
-        scene.robot.world_from_base.inverse() * scene.workpiece.world_from_workpiece;
+    let true_mesh = true_mesh_in_base(scene, &world)?;
     let mesh_walker = true_mesh
         .as_ref()
-        .map(|mesh| MeshWalker::new(mesh, base_from_workpiece));
+        .map(|(mesh, base_from_mesh)| MeshWalker::new(mesh, *base_from_mesh));
     let start_ray_in_world = scene.cameras.first().map(|spec| {
         let camera = PinholeCamera::from(spec);
         camera.ray_through(&Point2::new(

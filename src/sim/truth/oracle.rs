@@ -23,13 +23,13 @@ use crate::maneuver::ideal::TrueStart;
 use crate::maneuver::{IdealStage, IdealStages, ManeuverSettings, StageTruth, calibration_poses};
 use crate::plan::{MappedPath, PlanError, PlanSettings, Strategy, map_path_on_in_base};
 use crate::robot::{ArmGeometry, best_rigid_motion};
-use crate::scene::{Scene, WorkpieceShape};
+use crate::scene::Scene;
 use crate::sim::render::PinholeCamera;
 use crate::sim::world::{BodyKind, World};
 use crate::surface::SurfaceModel;
 use crate::vision::StartSelection;
 
-use super::evaluate::EvaluationError;
+use super::evaluate::{EvaluationError, true_mesh_in_base};
 use super::exact_surface::exact_surface_in_base;
 use super::mesh_geodesic::MeshSurface;
 use super::mesh_walker::MeshWalker;
@@ -101,16 +101,7 @@ impl TwinTruth {
             .map(|hit| base_from_world * hit.point_in_world)
             .collect();
         let exact = exact_surface_in_base(scene)?;
-        let mesh = match scene.workpiece.shape {
-            WorkpieceShape::Mesh { ref file } => Some((
-                MeshSurface::new(
-                    &world.workpiece.mesh_in_workpiece,
-                    &file.display().to_string(),
-                )?,
-                base_from_world * scene.workpiece.world_from_workpiece,
-            )),
-            _ => None,
-        };
+        let mesh = true_mesh_in_base(scene, &world)?;
         Ok(TwinTruth {
             stages,
             planner_from_true: planner_from_true(settings, &arm),
