@@ -19,6 +19,7 @@
 //! | arm kinematics | [`robot`] |
 //! | the whole maneuver over a cell, steps and timings | [`maneuver`] |
 //! | recordings | [`record`] |
+//! | the operator's page in the browser | [`console`] |
 //! | sweep results files, their summary and plots | [`sweep`], [`report`] |
 //!
 //! Units: millimetres and radians in code; frames are named in identifiers
@@ -28,6 +29,7 @@
 pub mod cad;
 pub mod cell;
 pub mod cli;
+pub mod console;
 pub mod geodesic;
 pub mod maneuver;
 pub mod plan;

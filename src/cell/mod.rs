@@ -136,6 +136,15 @@ pub trait Cell {
     fn robot_time_s(&self) -> Option<f64> {
         None
     }
+
+    /// A frame for a person to look at (the operator's console), not for the maneuver. A
+    /// real camera gives its next frame ([`Cell::capture`], the default); the twin draws its
+    /// sensor noise from a stream of its own, so that looking at the cell changes nothing the
+    /// maneuver measures afterwards (the same scene gives the same figures however often the
+    /// page was refreshed).
+    fn capture_preview(&mut self, camera: usize) -> Result<Frame, CellError> {
+        self.capture(camera)
+    }
 }
 
 /// Lifecycle state: connected, states readable, commands refused (by the type system).
@@ -230,6 +239,18 @@ impl<B: Cell, S> CellSession<B, S> {
             });
         }
         self.backend.capture(camera)
+    }
+
+    /// Capture one frame for a person to look at ([`Cell::capture_preview`]).
+    pub fn capture_preview(&mut self, camera: usize) -> Result<Frame, CellError> {
+        let count = self.backend.describe().camera_sizes_px.len();
+        if camera >= count {
+            return Err(CellError::InvalidRequest {
+                operation: "capture".into(),
+                detail: format!("camera {camera} does not exist: the cell has cameras 0..{count}"),
+            });
+        }
+        self.backend.capture_preview(camera)
     }
 
     /// Read the joints, radians.

@@ -376,6 +376,8 @@ pub struct SimCell {
     controller: LockstepController,
     link: RmiLink,
     frames_captured: Vec<u64>,
+    /// Per camera, the preview frames captured ([`Cell::capture_preview`]).
+    previews_captured: Vec<u64>,
     last_samples: Vec<TcpSample>,
     last_tool_samples: Vec<TrueToolSample>,
     process_dout: u32,
@@ -492,6 +494,7 @@ impl SimCell {
             arm,
             controller,
             link,
+            previews_captured: frames_captured.clone(),
             frames_captured,
             last_samples: Vec::new(),
             last_tool_samples: Vec::new(),
@@ -696,6 +699,18 @@ impl SimCell {
         self.arm.lock().take_samples()
     }
 
+    /// Camera `camera`'s view rendered and exposed with the sensor noise of frame `index`.
+    fn exposed(&mut self, camera: usize, index: u64) -> Result<Frame, CellError> {
+        let frame = self.render_clean(camera)?;
+        let spec = &self.scene.cameras[camera];
+        spec.sensor_with_noise()
+            .expose(&frame, Self::noise_seed(spec.seed, index))
+            .map_err(|e| CellError::InvalidRequest {
+                operation: "capture".into(),
+                detail: e.to_string(),
+            })
+    }
+
     /// The index the next frame of camera `camera` will have (it seeds that frame's sensor
     /// noise); `None` for a camera the twin does not have.
     pub fn next_frame_index(&self, camera: usize) -> Option<u64> {
@@ -740,16 +755,16 @@ impl Cell for SimCell {
     }
 
     fn capture(&mut self, camera: usize) -> Result<Frame, CellError> {
-        let frame = self.render_clean(camera)?;
-        let spec = &self.scene.cameras[camera];
         let index = self.frames_captured[camera];
         self.frames_captured[camera] += 1;
-        spec.sensor_with_noise()
-            .expose(&frame, Self::noise_seed(spec.seed, index))
-            .map_err(|e| CellError::InvalidRequest {
-                operation: "capture".into(),
-                detail: e.to_string(),
-            })
+        self.exposed(camera, index)
+    }
+
+    fn capture_preview(&mut self, camera: usize) -> Result<Frame, CellError> {
+        let index = self.previews_captured[camera];
+        self.previews_captured[camera] += 1;
+        // The top bit keeps the preview stream apart from the maneuver's frame indices.
+        self.exposed(camera, index | 1 << 63)
     }
 
     fn read_joints(&mut self) -> Result<JointsRad, CellError> {

@@ -2,6 +2,7 @@
 
 pub mod budget;
 pub mod cell_run;
+pub mod console;
 pub mod new_scene;
 pub mod plan;
 pub mod render;
@@ -43,6 +44,9 @@ pub enum Command {
     Sweep(sweep::SweepArgs),
     /// Write the summary, plots and page of sweep results.
     Report(report::ReportArgs),
+    /// The operator's page in the browser: click the start, draw the regions, run and review,
+    /// on the twin of a scene or on a real cell.
+    Console(console::ConsoleArgs),
     /// Write a complete, commented scene and its job for a part you bring (a mesh file or an
     /// analytic shape) and the arm you name, ready for `geoloop run`.
     NewScene(new_scene::NewSceneArgs),
@@ -78,6 +82,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             Command::Run(args) => run::run(&args),
             Command::Table(args) => table::run(&args),
             Command::Budget(args) => budget::run(&args),
+            Command::Console(args) => console::run(&args),
             Command::Report(args) => report::run(&args),
             Command::Sweep(args) => sweep::run(&args),
             Command::NewScene(args) => new_scene::run(&args),

@@ -14,7 +14,7 @@ use crate::cell::{Active, Cell, CellSession, Frame};
 use crate::surface::SurfaceModel;
 use crate::surface::quadratic_fit::{QuadraticFitOptions, fit_quadratic, quadratic_jet};
 use crate::vision::{
-    Blob, BlobDetector, Detection, FlattenedView, locate_flattened, match_spots,
+    Blob, BlobDetector, CameraRegion, Detection, FlattenedView, locate_flattened, match_spots,
     match_spots_flattened,
 };
 
@@ -290,7 +290,6 @@ pub fn capture_spots<B: Cell>(
             "characterization: capture with the laser off",
         ))?;
     let mut detections = Vec::with_capacity(cameras);
-    let mut in_region = Vec::with_capacity(cameras);
     for (camera, (frame, dark)) in frames.iter().zip(&dark_frames).enumerate() {
         let detection = detector
             .detect(&laser_difference(frame, dark))
@@ -299,20 +298,42 @@ pub fn capture_spots<B: Cell>(
                 camera,
                 source,
             })?;
-        let kept = match settings.regions.get(camera).and_then(Option::as_ref) {
-            Some(region) => region.filter_blobs(&detection.blobs).0,
-            None => detection.blobs.clone(),
-        };
-        observer.spot_frame(camera, frame, &detection, &kept);
         detections.push(detection);
-        in_region.push(kept);
     }
-    Ok(SpotFrames {
+    let mut spot_frames = SpotFrames {
         frames,
         dark_frames,
         detections,
-        in_region,
-    })
+        in_region: Vec::new(),
+    };
+    spot_frames.restrict(&settings.regions);
+    for (camera, (frame, (detection, kept))) in spot_frames
+        .frames
+        .iter()
+        .zip(spot_frames.detections.iter().zip(&spot_frames.in_region))
+        .enumerate()
+    {
+        observer.spot_frame(camera, frame, detection, kept);
+    }
+    Ok(spot_frames)
+}
+
+impl SpotFrames {
+    /// Keep, per camera, the detected blobs inside its region of `regions` (all of them where
+    /// it has none): at the capture, and again when the operator redraws a region after it.
+    pub fn restrict(&mut self, regions: &[Option<CameraRegion>]) {
+        self.in_region = self
+            .detections
+            .iter()
+            .enumerate()
+            .map(
+                |(camera, detection)| match regions.get(camera).and_then(Option::as_ref) {
+                    Some(region) => region.filter_blobs(&detection.blobs).0,
+                    None => detection.blobs.clone(),
+                },
+            )
+            .collect();
+    }
 }
 
 fn per_camera_counts(frames: &SpotFrames) -> String {

@@ -262,6 +262,9 @@ pub enum ManeuverError {
         strategy: Strategy,
         source: PlanError,
     },
+    /// A step's result that an earlier step should have left is missing: a bug in geoloop.
+    #[error("internal: {0} missing (a bug in geoloop: please report it with the run's log)")]
+    Internal(String),
 }
 
 impl ManeuverError {
@@ -314,6 +317,8 @@ pub struct ManeuverReport {
 #[derive(Debug, Clone, Default)]
 pub struct ManeuverRecord {
     pub home_rad: Option<JointsRad>,
+    /// The laser frames and their detections (step [`Step::CaptureSpots`]).
+    pub frames: Option<SpotFrames>,
     pub calibration: Option<Calibration>,
     pub region_blobs: Vec<usize>,
     pub spots: Option<Vec<LocatedSpot>>,
@@ -437,43 +442,131 @@ pub fn run_maneuver_with_truth<B: Cell>(
     record: &mut ManeuverRecord,
     truth: &dyn StageTruth,
 ) -> Result<ManeuverReport, ManeuverError> {
+    *record = ManeuverRecord::default();
+    let last = match mode {
+        RunMode::Execute => Step::Execute,
+        RunMode::DryRun => Step::Motion,
+    };
+    advance_maneuver(session, settings, last, observer, record, truth)?;
+    record.report(settings, truth.stages())
+}
+
+/// Run the maneuver's steps up to and including `last`, skipping each one whose result
+/// `record` holds already: the same steps as [`run_maneuver_with_truth`], in parts (the
+/// operator's console runs Calibrate, Characterize, Plan, Dry run and Execute one at a time).
+/// A step is run again after its result is cleared from `record` ([`ManeuverRecord::clear_from`]).
+/// Timings are appended; on error `record` names the step that failed.
+pub fn advance_maneuver<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    last: Step,
+    observer: &mut dyn ManeuverObserver,
+    record: &mut ManeuverRecord,
+    truth: &dyn StageTruth,
+) -> Result<(), ManeuverError> {
     let mut clock = StepClock {
         observer,
-        timings: Vec::new(),
-        cycle_s: Vec::new(),
+        timings: std::mem::take(&mut record.timings),
+        cycle_s: std::mem::take(&mut record.cycle_s),
         failed: None,
     };
-    let result = run_steps(session, settings, mode, &mut clock, record, truth);
+    record.failed_step = None;
+    let result = run_steps(session, settings, last, &mut clock, record, truth);
     record.timings = clock.timings;
     record.cycle_s = clock.cycle_s;
     record.failed_step = clock.failed;
-    let () = result?;
-    let missing = || ManeuverError::Cameras {
-        cameras: 0,
-        detail: "internal: a step left no result".into(),
-    };
-    Ok(ManeuverReport {
-        name: settings.name.clone(),
-        strategy: settings.strategy,
-        home_rad: record.home_rad.ok_or_else(missing)?,
-        calibration: record.calibration.clone().ok_or_else(missing)?,
-        region_blobs: record.region_blobs.clone(),
-        spots: record.spots.clone().ok_or_else(missing)?,
-        fit: record.fit.clone().ok_or_else(missing)?,
-        start: record.start.ok_or_else(missing)?,
-        mapped: record.mapped.clone().ok_or_else(missing)?,
-        motion: record.motion.clone().ok_or_else(missing)?,
-        execution: record.execution.clone(),
-        timings: record.timings.clone(),
-        cycle_s: record.cycle_s.clone(),
-        ideal: truth.stages(),
-    })
+    result
+}
+
+impl ManeuverRecord {
+    /// Forget the results of `step` and every later step (and their timings), so that
+    /// [`advance_maneuver`] runs them again: the operator moved a click or a region.
+    pub fn clear_from(&mut self, step: Step) {
+        let index = Step::ALL.iter().position(|&s| s == step).unwrap_or(0);
+        let cleared = &Step::ALL[index..];
+        if index == 0 {
+            self.frames = None;
+            self.region_blobs.clear();
+        }
+        let from = |s: Step| cleared.contains(&s);
+        if from(Step::Calibrate) {
+            self.calibration = None;
+        }
+        if from(Step::Locate) {
+            self.spots = None;
+        }
+        if from(Step::Fit) {
+            self.fit = None;
+        }
+        if from(Step::Start) {
+            self.start = None;
+        }
+        if from(Step::Map) {
+            self.mapped = None;
+        }
+        if from(Step::Correct) || from(Step::Motion) {
+            self.motion = None;
+        }
+        self.execution = None;
+        self.timings.retain(|(s, _)| !cleared.contains(s));
+        self.cycle_s.retain(|(s, _)| !cleared.contains(s));
+        self.failed_step = None;
+    }
+
+    /// The latest step whose result is held, if any.
+    pub fn last_done(&self) -> Option<Step> {
+        let held = [
+            (Step::Execute, self.execution.is_some()),
+            (Step::Motion, self.motion.is_some()),
+            (Step::Map, self.mapped.is_some()),
+            (Step::Start, self.start.is_some()),
+            (Step::Fit, self.fit.is_some()),
+            (Step::Locate, self.spots.is_some()),
+            (Step::Calibrate, self.calibration.is_some()),
+            (Step::CaptureSpots, self.frames.is_some()),
+        ];
+        held.iter().find(|(_, done)| *done).map(|(s, _)| *s)
+    }
+
+    /// The report of a maneuver that went through [`Step::Motion`] at least.
+    pub fn report(
+        &self,
+        settings: &ManeuverSettings,
+        ideal: IdealStages,
+    ) -> Result<ManeuverReport, ManeuverError> {
+        let missing = |what: &str| ManeuverError::Internal(format!("the {what} of the record"));
+        Ok(ManeuverReport {
+            name: settings.name.clone(),
+            strategy: settings.strategy,
+            home_rad: self.home_rad.ok_or_else(|| missing("home"))?,
+            calibration: self
+                .calibration
+                .clone()
+                .ok_or_else(|| missing("calibration"))?,
+            region_blobs: self.region_blobs.clone(),
+            spots: self.spots.clone().ok_or_else(|| missing("spots"))?,
+            fit: self.fit.clone().ok_or_else(|| missing("fit"))?,
+            start: self.start.ok_or_else(|| missing("start"))?,
+            mapped: self.mapped.clone().ok_or_else(|| missing("mapped path"))?,
+            motion: self.motion.clone().ok_or_else(|| missing("motion"))?,
+            execution: self.execution.clone(),
+            timings: self.timings.clone(),
+            cycle_s: self.cycle_s.clone(),
+            ideal,
+        })
+    }
+}
+
+/// Whether `step` comes after `last` (and so is not run).
+fn beyond(step: Step, last: Step) -> bool {
+    let at = |s: Step| Step::ALL.iter().position(|&x| x == s);
+    at(step) > at(last)
 }
 
 fn run_steps<B: Cell>(
     session: &mut CellSession<B, Active>,
     settings: &ManeuverSettings,
-    mode: RunMode,
+    last: Step,
     clock: &mut StepClock<'_>,
     record: &mut ManeuverRecord,
     truth: &dyn StageTruth,
@@ -494,95 +587,154 @@ fn run_steps<B: Cell>(
             ),
         });
     }
-    let home_rad = session
-        .read_joints()
-        .map_err(ManeuverError::cell("read joints"))?;
-    record.home_rad = Some(home_rad);
-    let frames = clock.run(Step::CaptureSpots, session, |session, obs| {
-        let frames = characterize::capture_spots(session, settings, obs)?;
-        Ok(frames)
-    })?;
-    record.region_blobs = frames.in_region.iter().map(Vec::len).collect();
-    if let Err(error) = characterize::check_region_counts(&frames, settings.min_spots) {
+    let home_rad = match record.home_rad {
+        Some(home) => home,
+        None => {
+            let home = session
+                .read_joints()
+                .map_err(ManeuverError::cell("read joints"))?;
+            *record.home_rad.insert(home)
+        }
+    };
+    if record.frames.is_none() {
+        let frames = clock.run(Step::CaptureSpots, session, |session, obs| {
+            characterize::capture_spots(session, settings, obs)
+        })?;
+        record.region_blobs = frames.in_region.iter().map(Vec::len).collect();
+        record.frames = Some(frames);
+    }
+    let Some(frames) = &record.frames else {
+        return Err(ManeuverError::Internal("the laser frames".into()));
+    };
+    if let Err(error) = characterize::check_region_counts(frames, settings.min_spots) {
         clock.failed = Some(Step::CaptureSpots);
         return Err(error);
     }
-    let calibration = clock.run(Step::Calibrate, session, |session, obs| {
-        let calibration = calibrate::calibrate(session, settings, &home_rad, obs, truth)?;
-        obs.views(&calibration);
-        Ok(calibration)
-    })?;
-    let calibration = record.calibration.insert(calibration);
-    let spots = clock.run(Step::Locate, session, |_session, obs| {
-        let mut spots = characterize::locate_spots(&frames, &calibration.views, settings)?;
-        for spot in &mut spots {
-            if let Some(hit) = truth.laser_hit(&spot.point_in_base) {
-                spot.point_in_base = hit;
-            }
-        }
-        obs.located_spots(&spots);
-        Ok(spots)
-    })?;
-    let spots = record.spots.insert(spots);
-    let fit = clock.run(Step::Fit, session, |_session, obs| {
-        let points: Vec<_> = spots.iter().map(|s| s.point_in_base).collect();
-        let fit = fit::fit_surface(&points, &settings.fit)?;
-        obs.surface(&fit);
-        Ok(fit)
-    })?;
-    let fit = record.fit.insert(fit);
-    let start = clock.run(Step::Start, session, |_session, obs| {
-        let start = start::select_start_with_truth(
-            &calibration.views[0],
-            &settings.start_pixel,
-            &settings.direction_pixel,
-            &fit.surface,
-            truth,
-        )?;
-        obs.start(&start);
-        Ok(start)
-    })?;
-    let start = record.start.insert(start);
-    let mapped = clock.run(Step::Map, session, |_session, obs| {
-        let mapped = match truth.map(start, &settings.cad, settings.strategy, &settings.plan) {
-            Some(mapped) => mapped.map_err(|source| ManeuverError::Plan {
-                strategy: settings.strategy,
-                source,
-            })?,
-            None => mapping::map(&fit.surface, start, settings)?,
-        };
-        obs.mapped_path(&mapped);
-        Ok(mapped)
-    })?;
-    let mapped = record.mapped.insert(mapped);
-    let tool_poses = match &settings.local_correction {
-        Some(correction) => clock.run(Step::Correct, session, |session, obs| {
-            // The uncorrected path planned first: an unreachable pose is refused before the
-            // arm moves for the correction.
-            motion::plan_path_motion(settings, &home_rad, &mapped.tool_poses())?;
-            refine::correct_path(
-                session,
-                settings,
-                correction,
-                refine::Sight {
-                    views: &calibration.views,
-                    truth,
-                },
-                &home_rad,
-                &mapped.tool_poses(),
-                obs,
-            )
-            .map(|corrected| corrected.tool_poses)
-        })?,
-        None => mapped.tool_poses(),
+    if beyond(Step::Calibrate, last) {
+        return Ok(());
+    }
+    if record.calibration.is_none() {
+        let calibration = clock.run(Step::Calibrate, session, |session, obs| {
+            let calibration = calibrate::calibrate(session, settings, &home_rad, obs, truth)?;
+            obs.views(&calibration);
+            Ok(calibration)
+        })?;
+        record.calibration = Some(calibration);
+    }
+    let Some(calibration) = &record.calibration else {
+        return Err(ManeuverError::Internal("calibration".into()));
     };
-    let motion = clock.run(Step::Motion, session, |_session, obs| {
-        let motion = motion::plan_path_motion(settings, &home_rad, &tool_poses)?;
-        obs.trajectory(&motion);
-        Ok(motion)
-    })?;
-    let motion = record.motion.insert(motion);
-    if mode == RunMode::DryRun {
+    if beyond(Step::Locate, last) {
+        return Ok(());
+    }
+    if record.spots.is_none() {
+        let spots = clock.run(Step::Locate, session, |_session, obs| {
+            let mut spots = characterize::locate_spots(frames, &calibration.views, settings)?;
+            for spot in &mut spots {
+                if let Some(hit) = truth.laser_hit(&spot.point_in_base) {
+                    spot.point_in_base = hit;
+                }
+            }
+            obs.located_spots(&spots);
+            Ok(spots)
+        })?;
+        record.spots = Some(spots);
+    }
+    let Some(spots) = &record.spots else {
+        return Err(ManeuverError::Internal("located spots".into()));
+    };
+    if beyond(Step::Fit, last) {
+        return Ok(());
+    }
+    if record.fit.is_none() {
+        let fit = clock.run(Step::Fit, session, |_session, obs| {
+            let points: Vec<_> = spots.iter().map(|s| s.point_in_base).collect();
+            let fit = fit::fit_surface(&points, &settings.fit)?;
+            obs.surface(&fit);
+            Ok(fit)
+        })?;
+        record.fit = Some(fit);
+    }
+    let Some(fit) = &record.fit else {
+        return Err(ManeuverError::Internal("surface fit".into()));
+    };
+    if beyond(Step::Start, last) {
+        return Ok(());
+    }
+    if record.start.is_none() {
+        let start = clock.run(Step::Start, session, |_session, obs| {
+            let start = start::select_start_with_truth(
+                &calibration.views[0],
+                &settings.start_pixel,
+                &settings.direction_pixel,
+                &fit.surface,
+                truth,
+            )?;
+            obs.start(&start);
+            Ok(start)
+        })?;
+        record.start = Some(start);
+    }
+    let Some(start) = &record.start else {
+        return Err(ManeuverError::Internal("start".into()));
+    };
+    if beyond(Step::Map, last) {
+        return Ok(());
+    }
+    if record.mapped.is_none() {
+        let mapped = clock.run(Step::Map, session, |_session, obs| {
+            let mapped = match truth.map(start, &settings.cad, settings.strategy, &settings.plan)
+            {
+                Some(mapped) => mapped.map_err(|source| ManeuverError::Plan {
+                    strategy: settings.strategy,
+                    source,
+                })?,
+                None => mapping::map(&fit.surface, start, settings)?,
+            };
+            obs.mapped_path(&mapped);
+            Ok(mapped)
+        })?;
+        record.mapped = Some(mapped);
+    }
+    let Some(mapped) = &record.mapped else {
+        return Err(ManeuverError::Internal("mapped path".into()));
+    };
+    if beyond(Step::Correct, last) {
+        return Ok(());
+    }
+    if record.motion.is_none() {
+        let tool_poses = match &settings.local_correction {
+            Some(correction) => clock.run(Step::Correct, session, |session, obs| {
+                // The uncorrected path planned first: an unreachable pose is refused before
+                // the arm moves for the correction.
+                motion::plan_path_motion(settings, &home_rad, &mapped.tool_poses())?;
+                refine::correct_path(
+                    session,
+                    settings,
+                    correction,
+                    refine::Sight {
+                        views: &calibration.views,
+                        truth,
+                    },
+                    &home_rad,
+                    &mapped.tool_poses(),
+                    obs,
+                )
+                .map(|corrected| corrected.tool_poses)
+            })?,
+            None => mapped.tool_poses(),
+        };
+        let motion = clock.run(Step::Motion, session, |_session, obs| {
+            let motion = motion::plan_path_motion(settings, &home_rad, &tool_poses)?;
+            obs.trajectory(&motion);
+            Ok(motion)
+        })?;
+        record.motion = Some(motion);
+    }
+    let Some(motion) = &record.motion else {
+        return Err(ManeuverError::Internal("motion".into()));
+    };
+    if beyond(Step::Execute, last) || record.execution.is_some() {
         return Ok(());
     }
     let execution = clock.run(Step::Execute, session, |session, obs| {

@@ -8,6 +8,7 @@ mod accuracy_targets;
 mod backend_sensitivity;
 mod cell_faults;
 mod cell_run_cli;
+mod console_browser;
 mod csm_diagnosis;
 mod error_budget;
 mod fanuc_cell;

@@ -24,7 +24,7 @@
 //! - start error: the executed start against the point the start pixel's true camera ray hits
 //!   on the true surface (placement, kept apart from shape).
 
-use nalgebra::{Isometry3, Point2, Point3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Unit, UnitQuaternion, Vector3};
 
 use crate::cad::{CadPath, normalize_turn_rad};
 use crate::cell::TrueToolSample;
@@ -544,10 +544,8 @@ pub fn evaluate_on_twin(
         .map(|(mesh, base_from_mesh)| MeshWalker::new(mesh, *base_from_mesh));
     let start_ray_in_world = scene.cameras.first().map(|spec| {
         let camera = PinholeCamera::from(spec);
-        camera.ray_through(&Point2::new(
-            scene.job.start.pixel.x,
-            scene.job.start.pixel.y,
-        ))
+        // The pixel the planner was given (the job's, or the operator's click in the console).
+        camera.ray_through(&settings.start_pixel)
     });
     evaluate(
         &EvaluationInputs {
