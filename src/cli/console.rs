@@ -86,7 +86,9 @@ pub fn run(args: &ConsoleArgs) -> anyhow::Result<()> {
     };
     // The page works on whether anybody reads this or not (a closed stdout is no error).
     let mut stdout = std::io::stdout();
-    let _ = stdout.write_all(banner.as_bytes()).and_then(|()| stdout.flush());
+    let _ = stdout
+        .write_all(banner.as_bytes())
+        .and_then(|()| stdout.flush());
     server.run(&shared, &commands);
     Ok(())
 }
@@ -134,7 +136,10 @@ fn workspace(args: &ConsoleArgs, default: &Path, job: &Job) -> anyhow::Result<Wo
     Ok(workspace)
 }
 
-type Started = (Arc<Shared>, std::sync::mpsc::Sender<crate::console::driver::Command>);
+type Started = (
+    Arc<Shared>,
+    std::sync::mpsc::Sender<crate::console::driver::Command>,
+);
 
 fn twin(args: &ConsoleArgs, scene_file: &Path) -> anyhow::Result<Started> {
     if args.speed_override.is_some() {
@@ -143,9 +148,12 @@ fn twin(args: &ConsoleArgs, scene_file: &Path) -> anyhow::Result<Started> {
     let scene = Scene::load(scene_file)?;
     let text = std::fs::read_to_string(scene_file)
         .with_context(|| format!("{}: cannot be read", scene_file.display()))?;
-    let scene_toml: toml::Table = toml::from_str(&text)
-        .with_context(|| format!("{}: not TOML", scene_file.display()))?;
-    let strategy = args.strategy.or(scene.job.strategy).unwrap_or(Strategy::Paper);
+    let scene_toml: toml::Table =
+        toml::from_str(&text).with_context(|| format!("{}: not TOML", scene_file.display()))?;
+    let strategy = args
+        .strategy
+        .or(scene.job.strategy)
+        .unwrap_or(Strategy::Paper);
     let folder = scene_file.parent().unwrap_or(Path::new(""));
     let workspace = workspace(args, folder, &scene.job)?;
     let cell = ConsoleCell::Twin {
@@ -155,7 +163,8 @@ fn twin(args: &ConsoleArgs, scene_file: &Path) -> anyhow::Result<Started> {
     let console = Console::new(workspace, cell, scene.job.clone(), strategy);
     let shared = Arc::new(Shared::new(console));
     let commands = spawn_driver(Arc::clone(&shared), move || {
-        let cell = SimCell::new(scene.clone(), SimCellConfig::default()).map_err(|e| e.to_string())?;
+        let cell =
+            SimCell::new(scene.clone(), SimCellConfig::default()).map_err(|e| e.to_string())?;
         let session = CellSession::connect(cell)
             .map_err(|e| e.to_string())?
             .activate()

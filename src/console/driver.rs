@@ -11,9 +11,7 @@ use serde_json::{Value, json};
 
 use crate::cell::{Active, Cell, CellSession, Frame};
 use crate::maneuver::ideal::NoTruth;
-use crate::maneuver::{
-    ManeuverObserver, ManeuverReport, ManeuverSettings, Step, advance_maneuver,
-};
+use crate::maneuver::{ManeuverObserver, ManeuverReport, ManeuverSettings, Step, advance_maneuver};
 
 use super::state::{Preview, Shared};
 use super::{ConsoleError, Stage};
@@ -32,7 +30,8 @@ pub enum Command {
 #[allow(clippy::type_complexity)]
 pub struct CellHooks<B> {
     /// The figures of an executed maneuver (the twin: the evaluation against its truth).
-    pub measure: Option<Box<dyn Fn(&B, &ManeuverSettings, &ManeuverReport) -> Result<Value, String>>>,
+    pub measure:
+        Option<Box<dyn Fn(&B, &ManeuverSettings, &ManeuverReport) -> Result<Value, String>>>,
     /// The cell's log (the twin: motions admitted and outputs written).
     pub log: Option<Box<dyn Fn(&B) -> Value>>,
     /// The torch's digital output, switched off (with the laser) when a stage fails.
@@ -249,7 +248,11 @@ fn finished(shared: &Shared, stage: Stage, error: Option<String>) {
 
 /// Hand a command to the cell's thread after checking that the cell is there and idle; the
 /// stage is marked busy before the thread takes it, so that edits are refused from now on.
-pub fn submit(shared: &Shared, commands: &Sender<Command>, command: Command) -> Result<(), ConsoleError> {
+pub fn submit(
+    shared: &Shared,
+    commands: &Sender<Command>,
+    command: Command,
+) -> Result<(), ConsoleError> {
     let mut console = shared.lock();
     if let Some(error) = &console.cell_error {
         return Err(ConsoleError::CellGone(error.clone()));

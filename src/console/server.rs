@@ -72,10 +72,13 @@ pub fn serve(address: SocketAddr) -> Result<ConsoleServer, ConsoleError> {
         file: address.to_string(),
         detail: format!("cannot listen there: {e}"),
     })?;
-    let address = http.server_addr().to_ip().ok_or_else(|| ConsoleError::File {
-        file: address.to_string(),
-        detail: "not an IP address".into(),
-    })?;
+    let address = http
+        .server_addr()
+        .to_ip()
+        .ok_or_else(|| ConsoleError::File {
+            file: address.to_string(),
+            detail: "not an IP address".into(),
+        })?;
     Ok(ConsoleServer {
         http: Arc::new(http),
         address,
@@ -104,13 +107,20 @@ fn respond_json(request: Request, status: u16, body: &Value) {
 }
 
 fn respond_error(request: Request, error: &ConsoleError) {
-    respond_json(request, error.status(), &json!({ "error": error.to_string() }));
+    respond_json(
+        request,
+        error.status(),
+        &json!({ "error": error.to_string() }),
+    );
 }
 
 fn respond_bytes(request: Request, content_type: &str, bytes: Vec<u8>) {
     let response = with_headers(
         Response::from_data(bytes),
-        &[("Content-Type", content_type), ("Cache-Control", "no-store")],
+        &[
+            ("Content-Type", content_type),
+            ("Cache-Control", "no-store"),
+        ],
     );
     let _ = request.respond(response);
 }
@@ -149,7 +159,9 @@ fn handle(shared: &Shared, commands: &Sender<Command>, mut request: Request) {
                 .trim_start_matches("/api/frame/")
                 .trim_end_matches(".png")
                 .parse::<usize>();
-            let png = camera.ok().and_then(|c| shared.lock().previews.get(c).map(|p| p.png.clone()));
+            let png = camera
+                .ok()
+                .and_then(|c| shared.lock().previews.get(c).map(|p| p.png.clone()));
             match png {
                 Some(png) => respond_bytes(request, "image/png", png),
                 None => respond_error(
@@ -182,7 +194,9 @@ fn handle(shared: &Shared, commands: &Sender<Command>, mut request: Request) {
             match result {
                 Ok(answer) => respond_json(request, 200, &answer),
                 Err(error) => {
-                    shared.publish(json!({ "kind": "refused", "request": path, "error": error.to_string() }));
+                    shared.publish(
+                        json!({ "kind": "refused", "request": path, "error": error.to_string() }),
+                    );
                     respond_error(request, &error)
                 }
             }
@@ -269,7 +283,10 @@ fn command(
 ) -> Result<Value, ConsoleError> {
     match path {
         "/api/click" => {
-            let click: Click = parse(body, r#"{"what": "start" or "direction", "camera": 0, "x": px, "y": px}"#)?;
+            let click: Click = parse(
+                body,
+                r#"{"what": "start" or "direction", "camera": 0, "x": px, "y": px}"#,
+            )?;
             let direction = match click.what.as_str() {
                 "start" => false,
                 "direction" => true,
@@ -285,13 +302,16 @@ fn command(
             Ok(json!({}))
         }
         "/api/region" => {
-            let region: RegionRequest =
-                parse(body, r#"{"camera": index, "polygon": [[x, y], ...] or null}"#)?;
+            let region: RegionRequest = parse(
+                body,
+                r#"{"camera": index, "polygon": [[x, y], ...] or null}"#,
+            )?;
             shared.lock().set_region(region.camera, region.polygon)?;
             Ok(json!({}))
         }
         "/api/path" => {
-            let file: FileRequest = parse(body, r#"{"file": "a path file inside the job's folder"}"#)?;
+            let file: FileRequest =
+                parse(body, r#"{"file": "a path file inside the job's folder"}"#)?;
             shared.lock().set_path(&file.file)?;
             Ok(json!({}))
         }
@@ -302,7 +322,13 @@ fn command(
         }
         "/api/frames" => {
             let frames: FramesRequest = parse(body, r#"{"laser": true or false}"#)?;
-            submit(shared, commands, Command::Refresh { laser: frames.laser })?;
+            submit(
+                shared,
+                commands,
+                Command::Refresh {
+                    laser: frames.laser,
+                },
+            )?;
             Ok(json!({}))
         }
         "/api/stage" => {
@@ -316,12 +342,14 @@ fn command(
             Ok(json!({ "stage": stage.name() }))
         }
         "/api/job/save" => {
-            let file: FileRequest = parse(body, r#"{"file": "a .toml name inside the job's folder"}"#)?;
+            let file: FileRequest =
+                parse(body, r#"{"file": "a .toml name inside the job's folder"}"#)?;
             let written = shared.lock().save_job(&file.file)?;
             Ok(json!({ "written": written }))
         }
         "/api/job/load" => {
-            let file: FileRequest = parse(body, r#"{"file": "a job file inside the job's folder"}"#)?;
+            let file: FileRequest =
+                parse(body, r#"{"file": "a job file inside the job's folder"}"#)?;
             shared.lock().load_job(&file.file)?;
             Ok(json!({}))
         }
@@ -336,7 +364,11 @@ fn command(
 fn stream_events(shared: &Shared, request: Request) {
     let mut writer = request.into_writer();
     let head = "HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n";
-    if writer.write_all(head.as_bytes()).and_then(|()| writer.flush()).is_err() {
+    if writer
+        .write_all(head.as_bytes())
+        .and_then(|()| writer.flush())
+        .is_err()
+    {
         return;
     }
     let mut next = shared.event_count();
@@ -347,7 +379,11 @@ fn stream_events(shared: &Shared, request: Request) {
             true => ": still here\n\n".into(),
             false => events.iter().map(|e| format!("data: {e}\n\n")).collect(),
         };
-        if writer.write_all(text.as_bytes()).and_then(|()| writer.flush()).is_err() {
+        if writer
+            .write_all(text.as_bytes())
+            .and_then(|()| writer.flush())
+            .is_err()
+        {
             return;
         }
     }

@@ -113,7 +113,9 @@ impl Shared {
 
     /// The console, locked (a thread that panicked while holding it left plain data).
     pub fn lock(&self) -> MutexGuard<'_, Console> {
-        self.console.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+        self.console
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
     }
 
     /// Append an event (one JSON object) for the pages.
@@ -130,7 +132,10 @@ impl Shared {
             .new_event
             .wait_timeout_while(events, timeout, |events| events.len() <= from)
             .unwrap_or_else(|p| p.into_inner());
-        events.get(from..).map(<[String]>::to_vec).unwrap_or_default()
+        events
+            .get(from..)
+            .map(<[String]>::to_vec)
+            .unwrap_or_default()
     }
 
     /// How many events there are.
@@ -208,7 +213,9 @@ impl Console {
     /// Refuse an edit while a stage runs.
     pub fn check_idle(&self) -> Result<(), ConsoleError> {
         match self.busy {
-            Some(stage) => Err(ConsoleError::Busy { stage: stage.name() }),
+            Some(stage) => Err(ConsoleError::Busy {
+                stage: stage.name(),
+            }),
             None => Ok(()),
         }
     }
@@ -269,21 +276,24 @@ impl Console {
         if camera >= cameras {
             return Err(ConsoleError::NoSuchCamera { camera, cameras });
         }
-        self.job.regions.retain(|r| r.camera != camera);
-        if let Some(points) = polygon_px {
+        if let Some(points) = &polygon_px {
             if points.len() < 3 {
                 return Err(ConsoleError::RegionTooFewPoints {
                     camera,
                     points: points.len(),
                 });
             }
-            for [x, y] in &points {
+            for [x, y] in points {
                 self.check_pixel(camera, *x, *y)?;
             }
-            CameraRegion::from_pixels(&points).map_err(|e| ConsoleError::Region {
+            CameraRegion::from_pixels(points).map_err(|e| ConsoleError::Region {
                 camera,
                 detail: e.to_string(),
             })?;
+        }
+        // Checked: now the old region goes.
+        self.job.regions.retain(|r| r.camera != camera);
+        if let Some(points) = polygon_px {
             self.job.regions.push(RegionSpec {
                 camera,
                 polygon_px: points.iter().map(|&[x, y]| Point2::new(x, y)).collect(),
@@ -366,7 +376,9 @@ impl Console {
                 .workspace
                 .resolve(&self.workspace.name_of(&scene_out), false)?;
             let mut scene = scene_toml.clone();
-            let real_folder = folder.canonicalize().unwrap_or_else(|_| folder.to_path_buf());
+            let real_folder = folder
+                .canonicalize()
+                .unwrap_or_else(|_| folder.to_path_buf());
             scene.insert(
                 "job".into(),
                 toml::Value::String(crate::scene::job::relative_path(&file, &real_folder)),
@@ -392,7 +404,8 @@ impl Console {
                 self.camera_sizes_px.len()
             )));
         }
-        self.workspace.resolve(&self.workspace.name_of(&job.path_file), true)?;
+        self.workspace
+            .resolve(&self.workspace.name_of(&job.path_file), true)?;
         let strategy = job.strategy.unwrap_or(self.strategy);
         ManeuverSettings::from_job(&job, strategy)?;
         self.job = job;
@@ -439,7 +452,11 @@ impl Console {
             ConsoleCell::Real {
                 robot,
                 speed_override,
-            } => ("real", Some(robot.clone()), Some(speed_text(*speed_override))),
+            } => (
+                "real",
+                Some(robot.clone()),
+                Some(speed_text(*speed_override)),
+            ),
         };
         let commander = match (&self.commander, token) {
             (None, _) => "nobody",
@@ -514,7 +531,11 @@ impl Console {
         let record = &self.record;
         let spots: Vec<Value> = match &record.frames {
             Some(frames) => {
-                let kept = frames.in_region.get(camera).map(Vec::as_slice).unwrap_or(&[]);
+                let kept = frames
+                    .in_region
+                    .get(camera)
+                    .map(Vec::as_slice)
+                    .unwrap_or(&[]);
                 frames
                     .detections
                     .get(camera)
@@ -647,6 +668,166 @@ fn convex_hull(points: &[Point2<f64>]) -> Vec<Point2<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A console on a copy of sphere_square30's job, scene and path in a temporary folder,
+    /// for a cell of two 640 x 480 cameras.
+    fn console(dir: &Path) -> Console {
+        let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+        std::fs::create_dir_all(dir.join("jobs")).unwrap();
+        std::fs::create_dir_all(dir.join("paths")).unwrap();
+        for file in [
+            "jobs/sphere_square30.toml",
+            "paths/square30.toml",
+            "paths/ell.toml",
+        ] {
+            std::fs::copy(repo.join(file), dir.join(file)).unwrap();
+        }
+        let scene_text = std::fs::read_to_string(repo.join("sphere_square30.toml")).unwrap();
+        std::fs::write(dir.join("sphere_square30.toml"), &scene_text).unwrap();
+        let job = Job::load(dir.join("jobs/sphere_square30.toml")).unwrap();
+        let cell = ConsoleCell::Twin {
+            scene_file: dir.join("sphere_square30.toml"),
+            scene_toml: toml::from_str(&scene_text).unwrap(),
+        };
+        let mut console = Console::new(Workspace::new(dir).unwrap(), cell, job, Strategy::Paper);
+        console.camera_sizes_px = vec![(640, 480), (640, 480)];
+        console
+    }
+
+    #[test]
+    fn one_browser_commands_until_it_releases_or_falls_silent() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut console = console(dir.path());
+        let t0 = Instant::now();
+        console.claim("a", t0).unwrap();
+        let refused = console.claim("b", t0 + Duration::from_secs(5)).unwrap_err();
+        assert!(
+            refused.to_string().contains("another browser commands"),
+            "{refused}"
+        );
+        assert!(console.touch(Some("a"), t0 + Duration::from_secs(20)));
+        assert!(!console.touch(Some("b"), t0 + Duration::from_secs(20)));
+        // Silent for less than COMMAND_IDLE_S since its last request: still refused.
+        assert!(console.claim("b", t0 + Duration::from_secs(45)).is_err());
+        console
+            .claim("b", t0 + Duration::from_secs(20 + COMMAND_IDLE_S + 1))
+            .unwrap();
+        console.release("a");
+        assert!(
+            console.touch(Some("b"), t0 + Duration::from_secs(60)),
+            "a cannot release b"
+        );
+        console.release("b");
+        console.claim("c", t0 + Duration::from_secs(61)).unwrap();
+    }
+
+    #[test]
+    fn clicks_and_regions_are_checked_and_nothing_changes_on_a_refusal() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut console = console(dir.path());
+        let start = console.job.start.clone();
+        for (camera, x, y, needle) in [
+            (0, 640.0, 10.0, "outside camera 0's image"),
+            (0, -0.5, 10.0, "outside camera 0's image"),
+            (0, f64::NAN, 10.0, "outside camera 0's image"),
+            (1, 10.0, 10.0, "clicked on camera 0"),
+            (2, 10.0, 10.0, "camera 2 does not exist"),
+        ] {
+            let error = console
+                .set_click(false, camera, Point2::new(x, y))
+                .unwrap_err();
+            assert!(error.to_string().contains(needle), "{error}");
+        }
+        assert_eq!(console.job.start, start);
+        console
+            .set_click(true, 0, Point2::new(300.5, 250.25))
+            .unwrap();
+        assert_eq!(
+            console.job.start.direction_pixel,
+            Point2::new(300.5, 250.25)
+        );
+
+        let regions = console.job.regions.clone();
+        let two = console
+            .set_region(1, Some(vec![[1.0, 1.0], [5.0, 5.0]]))
+            .unwrap_err();
+        assert!(
+            two.to_string().contains("at least 3 points, got 2"),
+            "{two}"
+        );
+        let outside = console
+            .set_region(1, Some(vec![[1.0, 1.0], [700.0, 5.0], [5.0, 9.0]]))
+            .unwrap_err();
+        assert!(
+            outside.to_string().contains("outside camera 1's image"),
+            "{outside}"
+        );
+        let bowtie = vec![[0.0, 0.0], [10.0, 10.0], [10.0, 0.0], [0.0, 10.0]];
+        let crossed = console.set_region(0, Some(bowtie)).unwrap_err();
+        assert!(
+            crossed.to_string().contains("region of camera 0"),
+            "{crossed}"
+        );
+        assert_eq!(
+            console.job.regions, regions,
+            "the refused regions changed nothing"
+        );
+        console.set_region(0, None).unwrap();
+        assert!(console.job.regions.iter().all(|r| r.camera != 0));
+        console
+            .set_region(0, Some(vec![[10.0, 10.0], [100.0, 10.0], [50.0, 90.0]]))
+            .unwrap();
+        assert_eq!(console.job.regions.len(), 2);
+    }
+
+    #[test]
+    fn files_outside_the_folder_and_paths_that_do_not_close_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut console = console(dir.path());
+        let outside = console.set_path("../paths/square30.toml").unwrap_err();
+        assert!(
+            outside.to_string().contains("outside the job's folder"),
+            "{outside}"
+        );
+        let open = console.set_path("paths/ell.toml");
+        if let Err(error) = &open {
+            // An open path is refused by the closing strategies, by name.
+            assert!(error.to_string().contains("CAD path"), "{error}");
+        }
+        console.set_path("paths/square30.toml").unwrap();
+        let strategy = console.set_strategy("fastest").unwrap_err();
+        assert!(strategy.to_string().contains("fastest"), "{strategy}");
+        assert!(console.save_job("/tmp/x.toml").is_err());
+        assert!(console.save_job("jobs/x.txt").is_err());
+        assert!(console.load_job("../../etc/passwd").is_err());
+    }
+
+    #[test]
+    fn a_saved_job_loads_back_with_the_clicks_and_a_scene_that_runs_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut console = console(dir.path());
+        console
+            .set_click(false, 0, Point2::new(301.25, 244.5))
+            .unwrap();
+        console
+            .set_region(
+                1,
+                Some(vec![[200.0, 150.0], [420.0, 150.0], [420.0, 330.0]]),
+            )
+            .unwrap();
+        console.set_strategy("balanced").unwrap();
+        let written = console.save_job("jobs/mine.toml").unwrap();
+        assert_eq!(written, ["jobs/mine.toml", "mine.scene.toml"]);
+        let scene = crate::scene::Scene::load(dir.path().join("mine.scene.toml")).unwrap();
+        assert_eq!(scene.job.start.pixel, Point2::new(301.25, 244.5));
+        assert_eq!(scene.job.strategy, Some(Strategy::Balanced));
+        let mut other = self::console(dir.path());
+        other.load_job("jobs/mine.toml").unwrap();
+        assert_eq!(other.job.start, console.job.start);
+        assert_eq!(other.job.regions, console.job.regions);
+        assert_eq!(other.strategy, Strategy::Balanced);
+        assert_eq!(other.job.path_file, console.job.path_file);
+    }
 
     #[test]
     fn the_hull_of_a_square_grid_is_its_four_corners() {

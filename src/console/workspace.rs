@@ -139,8 +139,11 @@ mod tests {
         let outside = tempfile::tempdir().unwrap();
         std::fs::write(outside.path().join("secret.toml"), "x").unwrap();
         let dir = tempfile::tempdir().unwrap();
-        std::os::unix::fs::symlink(outside.path().join("secret.toml"), dir.path().join("l.toml"))
-            .unwrap();
+        std::os::unix::fs::symlink(
+            outside.path().join("secret.toml"),
+            dir.path().join("l.toml"),
+        )
+        .unwrap();
         let workspace = Workspace::new(dir.path()).unwrap();
         assert!(matches!(
             workspace.resolve("l.toml", true),

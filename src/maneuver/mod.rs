@@ -683,8 +683,7 @@ fn run_steps<B: Cell>(
     }
     if record.mapped.is_none() {
         let mapped = clock.run(Step::Map, session, |_session, obs| {
-            let mapped = match truth.map(start, &settings.cad, settings.strategy, &settings.plan)
-            {
+            let mapped = match truth.map(start, &settings.cad, settings.strategy, &settings.plan) {
                 Some(mapped) => mapped.map_err(|source| ManeuverError::Plan {
                     strategy: settings.strategy,
                     source,

@@ -22,8 +22,18 @@ const SCENE: &str = "scenes/sphere_square30.toml";
 /// The scene's clicks and regions (scenes/jobs/sphere_square30.toml), in camera pixels.
 const START_PX: [f64; 2] = [296.61, 249.02];
 const DIRECTION_PX: [f64; 2] = [319.13, 254.57];
-const REGION_0: [[f64; 2]; 4] = [[243.0, 191.0], [395.0, 191.0], [395.0, 311.0], [243.0, 311.0]];
-const REGION_1: [[f64; 2]; 4] = [[245.0, 191.0], [397.0, 191.0], [397.0, 311.0], [245.0, 311.0]];
+const REGION_0: [[f64; 2]; 4] = [
+    [243.0, 191.0],
+    [395.0, 191.0],
+    [395.0, 311.0],
+    [243.0, 311.0],
+];
+const REGION_1: [[f64; 2]; 4] = [
+    [245.0, 191.0],
+    [397.0, 191.0],
+    [397.0, 311.0],
+    [245.0, 311.0],
+];
 
 fn repo(file: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(file)
@@ -35,7 +45,11 @@ fn workspace(dir: &Path) -> PathBuf {
     std::fs::create_dir_all(dir.join("paths")).unwrap();
     std::fs::copy(repo(SCENE), dir.join("sphere_square30.toml")).unwrap();
     for path in ["square30.toml", "hexagon25.toml"] {
-        std::fs::copy(repo(&format!("scenes/paths/{path}")), dir.join("paths").join(path)).unwrap();
+        std::fs::copy(
+            repo(&format!("scenes/paths/{path}")),
+            dir.join("paths").join(path),
+        )
+        .unwrap();
     }
     let job = std::fs::read_to_string(repo("scenes/jobs/sphere_square30.toml")).unwrap();
     let mut table: toml::Table = toml::from_str(&job).unwrap();
@@ -104,7 +118,8 @@ fn start_console(runtime: &Path, scene: &Path) -> Console {
 
 /// The page's state, fetched by the page.
 fn state(page: &Page) -> Value {
-    page.evaluate("fetch('/api/state').then(r => r.json())").unwrap()
+    page.evaluate("fetch('/api/state').then(r => r.json())")
+        .unwrap()
 }
 
 /// Click image pixel `px` of camera `camera`'s canvas (shown at its natural size).
@@ -153,7 +168,9 @@ fn motions_admitted(page: &Page) -> u64 {
         Duration::from_secs(60),
     )
     .unwrap();
-    state(page)["cell"]["log"]["motions_admitted"].as_u64().unwrap()
+    state(page)["cell"]["log"]["motions_admitted"]
+        .as_u64()
+        .unwrap()
 }
 
 fn run_stage(page: &Page, stage: &str) {
@@ -218,7 +235,11 @@ fn the_console_clicks_draws_runs_and_reads_the_figures_of_geoloop_run() {
     click(&watcher, "button[data-stage=calibrate]");
     let told = message_containing(&watcher, "another browser commands this cell");
     assert!(told.contains("watches"), "{told}");
-    assert_eq!(state(&page)["busy"], Value::Null, "the watcher started nothing");
+    assert_eq!(
+        state(&page)["busy"],
+        Value::Null,
+        "the watcher started nothing"
+    );
 
     // The clicks on camera 0 and the two regions.
     click(&page, "input[name=mode][value=start]");
@@ -262,7 +283,10 @@ fn the_console_clicks_draws_runs_and_reads_the_figures_of_geoloop_run() {
         .unwrap();
     message_containing(&page, "outside the job's folder");
     let after = state(&page);
-    assert_eq!(after["start_px"], clicked["start_px"], "a refused click changed nothing");
+    assert_eq!(
+        after["start_px"], clicked["start_px"],
+        "a refused click changed nothing"
+    );
     assert_eq!(after["path"], "paths/square30.toml");
     assert_eq!(
         motions_admitted(&page),
@@ -274,7 +298,10 @@ fn the_console_clicks_draws_runs_and_reads_the_figures_of_geoloop_run() {
         let got: Vec<[f64; 2]> =
             serde_json::from_value(regions["cameras"][camera]["region"].clone()).unwrap();
         for (g, w) in got.iter().zip(region) {
-            assert!((g[0] - w[0]).abs() < 0.005 && (g[1] - w[1]).abs() < 0.005, "{got:?}");
+            assert!(
+                (g[0] - w[0]).abs() < 0.005 && (g[1] - w[1]).abs() < 0.005,
+                "{got:?}"
+            );
         }
     }
 
@@ -298,7 +325,10 @@ fn the_console_clicks_draws_runs_and_reads_the_figures_of_geoloop_run() {
         (start_error_mm, "start_error_mm"),
     ] {
         let want = reference[key].as_f64().unwrap();
-        assert!((got - want).abs() < 0.01, "{key}: page {got}, geoloop run {want}");
+        assert!(
+            (got - want).abs() < 0.01,
+            "{key}: page {got}, geoloop run {want}"
+        );
     }
 
     // Save job, then `geoloop run` on the scene written beside it.
@@ -312,6 +342,9 @@ fn the_console_clicks_draws_runs_and_reads_the_figures_of_geoloop_run() {
         (trace_error_mm, "trace_error_mm"),
     ] {
         let want = saved[key].as_f64().unwrap();
-        assert!((got - want).abs() < 0.01, "saved job, {key}: page {got}, geoloop run {want}");
+        assert!(
+            (got - want).abs() < 0.01,
+            "saved job, {key}: page {got}, geoloop run {want}"
+        );
     }
 }
