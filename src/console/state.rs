@@ -803,6 +803,29 @@ mod tests {
     }
 
     #[test]
+    fn execute_on_a_real_cell_needs_the_confirmation_that_shows_the_speed_override() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut console = console(dir.path());
+        for stage in Stage::ALL {
+            console.check_confirmed(stage, false).unwrap();
+        }
+        console.cell = ConsoleCell::Real {
+            robot: "192.168.0.10".into(),
+            speed_override: Some(20),
+        };
+        let refused = console.check_confirmed(Stage::Execute, false).unwrap_err();
+        assert!(
+            refused.to_string().contains("speed override 20 %"),
+            "{refused}"
+        );
+        console.check_confirmed(Stage::Execute, true).unwrap();
+        console.check_confirmed(Stage::DryRun, false).unwrap();
+        let state = console.state_json(None);
+        assert_eq!(state["cell"]["kind"], "real");
+        assert_eq!(state["cell"]["speed_override"], "20 %");
+    }
+
+    #[test]
     fn a_saved_job_loads_back_with_the_clicks_and_a_scene_that_runs_it() {
         let dir = tempfile::tempdir().unwrap();
         let mut console = console(dir.path());

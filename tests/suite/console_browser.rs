@@ -348,3 +348,86 @@ fn the_console_clicks_draws_runs_and_reads_the_figures_of_geoloop_run() {
         );
     }
 }
+
+/// The console on a real cell: the twin in another process (`geoloop serve`) reached as a
+/// Fanuc controller and HTTP cameras, exactly as a workshop's cell. Its frames are shown, and
+/// Execute asks for the confirmation that shows the speed override; without it the server
+/// refuses and nothing runs.
+#[test]
+fn on_a_real_cell_the_console_shows_the_frames_and_asks_before_executing() {
+    let dir = tempfile::tempdir().unwrap();
+    let served = super::serve_support::Served::start(SCENE, &dir.path().join("served.json"), &[]);
+    let rmi = served.rmi.to_string();
+    let mut args = vec![
+        "console".to_string(),
+        "--job".into(),
+        "scenes/jobs/sphere_square30.toml".into(),
+        "--folder".into(),
+        "scenes".into(),
+        "--robot".into(),
+        rmi,
+        "--speed-override".into(),
+        "20".into(),
+        "--port".into(),
+        "0".into(),
+    ];
+    for camera in &served.cameras {
+        args.push("--camera".into());
+        args.push(camera.clone());
+    }
+    let mut child = Command::new(env!("CARGO_BIN_EXE_geoloop"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("XDG_RUNTIME_DIR", dir.path())
+        .args(&args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    stdout.read_line(&mut line).unwrap();
+    std::thread::spawn(move || std::io::copy(&mut stdout, &mut std::io::sink()));
+    let console = Console {
+        child,
+        url: line
+            .trim()
+            .strip_prefix("geoloop console: ")
+            .unwrap_or_else(|| panic!("the console printed {line:?}"))
+            .to_owned(),
+    };
+    let browser = Browser::launch(&dir.path().join("browser")).unwrap();
+    let page = browser.new_page(&console.url).unwrap();
+    page.wait_for(
+        "document.body.dataset.ready === 'true' && document.getElementById('commander').className === 'you'",
+        Duration::from_secs(60),
+    )
+    .unwrap();
+    let first = state(&page);
+    assert_eq!(first["cell"]["kind"], "real", "{first}");
+    assert_eq!(first["cell"]["speed_override"], "20 %");
+    // Both frames came from the cell's HTTP cameras and are drawn.
+    let sizes = page
+        .wait_for(
+            "Promise.all([0, 1].map(i => new Promise(ok => { const im = new Image(); im.onload = () => ok([im.naturalWidth, im.naturalHeight]); im.onerror = () => ok(null); im.src = '/api/frame/' + i + '.png'; }))).then(s => s.every(x => x) ? s : null)",
+            Duration::from_secs(30),
+        )
+        .unwrap();
+    assert_eq!(sizes, serde_json::json!([[640, 480], [640, 480]]));
+    click(&page, "button[data-stage=execute]");
+    let asked = page
+        .wait_for(
+            "!document.getElementById('confirm').hidden && document.getElementById('confirm').textContent",
+            Duration::from_secs(10),
+        )
+        .unwrap();
+    assert!(asked.as_str().unwrap().contains("20 %"), "{asked}");
+    click(&page, "#confirm-no");
+    message_containing(&page, "execute cancelled: nothing moved");
+    page.evaluate("api('/api/stage', {stage: 'execute'})")
+        .unwrap();
+    let refused = message_containing(&page, "needs the operator's confirmation");
+    assert!(refused.contains("speed override 20 %"), "{refused}");
+    let after = state(&page);
+    assert_eq!(after["busy"], Value::Null, "{after}");
+    assert_eq!(after["done"], Value::Null, "nothing ran: {after}");
+}
