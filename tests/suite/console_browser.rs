@@ -135,6 +135,36 @@ fn click_pixel(page: &Page, camera: usize, px: [f64; 2]) {
     page.click_at(left + px[0], top + px[1]).unwrap();
 }
 
+/// Drag a region corner of camera `camera` from image pixel `from` to `to` (mouse down, move,
+/// up: pointer events, as a hand would).
+fn drag_pixel(page: &Page, camera: usize, from: [f64; 2], to: [f64; 2]) {
+    let rect = page
+        .evaluate(&format!(
+            "(() => {{ const r = document.getElementById('camera-{camera}').getBoundingClientRect(); return [r.left, r.top]; }})()"
+        ))
+        .unwrap();
+    let (left, top) = (rect[0].as_f64().unwrap(), rect[1].as_f64().unwrap());
+    for (kind, px, buttons) in [
+        ("mousePressed", from, 1),
+        (
+            "mouseMoved",
+            [(from[0] + to[0]) / 2.0, (from[1] + to[1]) / 2.0],
+            1,
+        ),
+        ("mouseMoved", to, 1),
+        ("mouseReleased", to, 0),
+    ] {
+        page.call(
+            "Input.dispatchMouseEvent",
+            serde_json::json!({
+                "type": kind, "x": left + px[0], "y": top + px[1],
+                "button": "left", "buttons": buttons, "clickCount": 1,
+            }),
+        )
+        .unwrap();
+    }
+}
+
 fn click(page: &Page, selector: &str) {
     let (x, y) = element_center(page, selector).unwrap();
     page.click_at(x, y).unwrap();
@@ -274,6 +304,24 @@ fn the_console_clicks_draws_runs_and_reads_the_figures_of_geoloop_run() {
         click(&page, &format!("#finish-region-{camera}"));
         message_containing(&page, &format!("region of camera {camera} set (4 points)"));
     }
+    // Move a corner away and back (drag), delete camera 1's region and draw it again.
+    drag_pixel(&page, 0, REGION_0[2], [400.0, 318.0]);
+    message_containing(&page, "region of camera 0 moved");
+    let moved = state(&page)["cameras"][0]["region"][2].clone();
+    assert!(
+        (moved[0].as_f64().unwrap() - 400.0).abs() < 0.01
+            && (moved[1].as_f64().unwrap() - 318.0).abs() < 0.01,
+        "{moved}"
+    );
+    drag_pixel(&page, 0, [400.0, 318.0], REGION_0[2]);
+    click(&page, "#delete-region-1");
+    message_containing(&page, "region of camera 1 deleted");
+    assert_eq!(state(&page)["cameras"][1]["region"], Value::Null);
+    for corner in REGION_1 {
+        click_pixel(&page, 1, corner);
+    }
+    click(&page, "#finish-region-1");
+    message_containing(&page, "region of camera 1 set (4 points)");
     // A click outside the image and a path outside the job's folder, sent as the page sends.
     page.evaluate("api('/api/click', {what: 'start', camera: 0, x: 700.0, y: 100.0})")
         .unwrap();
