@@ -57,6 +57,8 @@ impl ConsoleServer {
     pub fn run(&self, shared: &Arc<Shared>, commands: &Sender<Command>) {
         loop {
             let Ok(request) = self.http.recv() else {
+                // A failed accept: try again shortly rather than spin.
+                std::thread::sleep(Duration::from_millis(50));
                 continue;
             };
             let shared = Arc::clone(shared);

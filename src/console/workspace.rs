@@ -93,11 +93,17 @@ impl Workspace {
     }
 }
 
+/// The most files the page's lists show (a folder far larger than a job's is cut there).
+const MAX_LISTED_FILES: usize = 500;
+
 fn collect_toml(folder: &Path, depth: usize, found: &mut Vec<PathBuf>) {
     let Ok(entries) = std::fs::read_dir(folder) else {
         return;
     };
     for entry in entries.flatten() {
+        if found.len() >= MAX_LISTED_FILES {
+            return;
+        }
         let path = entry.path();
         if path.is_dir() && depth < 3 {
             collect_toml(&path, depth + 1, found);
