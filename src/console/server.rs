@@ -375,8 +375,8 @@ fn stream_events(shared: &Shared, request: Request) {
     }
     let mut next = shared.event_count();
     loop {
-        let events = shared.events_since(next, Duration::from_secs(15));
-        next += events.len();
+        let (events, after) = shared.events_since(next, Duration::from_secs(15));
+        next = after;
         let text: String = match events.is_empty() {
             true => ": still here\n\n".into(),
             false => events.iter().map(|e| format!("data: {e}\n\n")).collect(),

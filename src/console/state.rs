@@ -93,11 +93,22 @@ pub struct Console {
     commander: Option<Commander>,
 }
 
+/// The most events kept for the pages (a page that falls further behind skips the oldest).
+const MAX_EVENTS: usize = 10_000;
+
+/// The events so far: the latest [`MAX_EVENTS`], numbered from the first ever published.
+#[derive(Debug, Default)]
+struct EventLog {
+    /// The number of the first event kept.
+    first: usize,
+    kept: std::collections::VecDeque<String>,
+}
+
 /// The console under a mutex, with the event log the pages follow.
 #[derive(Debug)]
 pub struct Shared {
     console: Mutex<Console>,
-    events: Mutex<Vec<String>>,
+    events: Mutex<EventLog>,
     new_event: Condvar,
 }
 
@@ -106,7 +117,7 @@ impl Shared {
     pub fn new(console: Console) -> Shared {
         Shared {
             console: Mutex::new(console),
-            events: Mutex::new(Vec::new()),
+            events: Mutex::new(EventLog::default()),
             new_event: Condvar::new(),
         }
     }
@@ -121,26 +132,31 @@ impl Shared {
     /// Append an event (one JSON object) for the pages.
     pub fn publish(&self, event: Value) {
         let mut events = self.events.lock().unwrap_or_else(|p| p.into_inner());
-        events.push(event.to_string());
+        events.kept.push_back(event.to_string());
+        if events.kept.len() > MAX_EVENTS {
+            events.kept.pop_front();
+            events.first += 1;
+        }
         self.new_event.notify_all();
     }
 
-    /// The events from index `from` on, waiting up to `timeout` for one when there are none.
-    pub fn events_since(&self, from: usize, timeout: Duration) -> Vec<String> {
+    /// The events numbered `from` on (or the oldest kept, if those are gone) and the number of
+    /// the next one, waiting up to `timeout` for one when there are none.
+    pub fn events_since(&self, from: usize, timeout: Duration) -> (Vec<String>, usize) {
         let events = self.events.lock().unwrap_or_else(|p| p.into_inner());
         let (events, _) = self
             .new_event
-            .wait_timeout_while(events, timeout, |events| events.len() <= from)
+            .wait_timeout_while(events, timeout, |e| e.first + e.kept.len() <= from)
             .unwrap_or_else(|p| p.into_inner());
-        events
-            .get(from..)
-            .map(<[String]>::to_vec)
-            .unwrap_or_default()
+        let skip = from.saturating_sub(events.first);
+        let next = events.first + events.kept.len();
+        (events.kept.iter().skip(skip).cloned().collect(), next)
     }
 
-    /// How many events there are.
+    /// The number the next event will have.
     pub fn event_count(&self) -> usize {
-        self.events.lock().unwrap_or_else(|p| p.into_inner()).len()
+        let events = self.events.lock().unwrap_or_else(|p| p.into_inner());
+        events.first + events.kept.len()
     }
 }
 
@@ -850,6 +866,25 @@ mod tests {
         assert_eq!(other.job.regions, console.job.regions);
         assert_eq!(other.strategy, Strategy::Balanced);
         assert_eq!(other.job.path_file, console.job.path_file);
+    }
+
+    #[test]
+    fn the_event_log_keeps_the_latest_and_numbers_them_from_the_first() {
+        let dir = tempfile::tempdir().unwrap();
+        let shared = Shared::new(console(dir.path()));
+        for i in 0..MAX_EVENTS + 5 {
+            shared.publish(json!({ "n": i }));
+        }
+        assert_eq!(shared.event_count(), MAX_EVENTS + 5);
+        let (old, next) = shared.events_since(0, Duration::ZERO);
+        assert_eq!(old.len(), MAX_EVENTS, "a page far behind gets what is kept");
+        assert_eq!(old[0], json!({ "n": 5 }).to_string());
+        assert_eq!(next, MAX_EVENTS + 5);
+        let (new, _) = shared.events_since(MAX_EVENTS + 3, Duration::ZERO);
+        assert_eq!(new.len(), 2);
+        let (none, same) = shared.events_since(next, Duration::from_millis(10));
+        assert!(none.is_empty());
+        assert_eq!(same, next);
     }
 
     #[test]
