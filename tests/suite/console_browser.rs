@@ -314,9 +314,19 @@ fn the_console_clicks_draws_runs_and_reads_the_figures_of_geoloop_run() {
         "{moved}"
     );
     drag_pixel(&page, 0, [400.0, 318.0], REGION_0[2]);
+    page.wait_for(
+        "state.cameras[0].region[2][0] === 395 && state.cameras[0].region[2][1] === 311",
+        Duration::from_secs(10),
+    )
+    .unwrap();
     click(&page, "#delete-region-1");
     message_containing(&page, "region of camera 1 deleted");
     assert_eq!(state(&page)["cameras"][1]["region"], Value::Null);
+    // The page itself holds the new state once it says so (a click on an old corner would drag it).
+    assert_eq!(
+        page.evaluate("state.cameras[1].region").unwrap(),
+        Value::Null
+    );
     for corner in REGION_1 {
         click_pixel(&page, 1, corner);
     }

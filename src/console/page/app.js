@@ -142,6 +142,9 @@ function loadFrames(version) {
   });
 }
 
+// The ok messages are shown after the page's state is fetched again: what the page shows then
+// is what the console holds (a click right after a message acts on the new state).
+
 // Image pixels (u right, v down, the top-left pixel covering [0, 1) x [0, 1)) of an event.
 function pixelOf(camera, e) {
   const canvas = $("camera-" + camera);
@@ -165,8 +168,8 @@ async function pointerDown(camera, e) {
   const m = mode();
   if (m === "start" || m === "direction") {
     if (await api("/api/click", { what: m, camera: camera, x: x, y: y })) {
-      show(m + " set at (" + x.toFixed(2) + ", " + y.toFixed(2) + ") px", "ok");
       await refreshState();
+      show(m + " set at (" + x.toFixed(2) + ", " + y.toFixed(2) + ") px", "ok");
     }
     return;
   }
@@ -193,27 +196,24 @@ async function pointerUp(camera, e) {
   const moved = dragging;
   dragging = null;
   moved.polygon[moved.index] = pixelOf(camera, e);
-  if (await api("/api/region", { camera: camera, polygon: moved.polygon })) {
-    show("region of camera " + camera + " moved", "ok");
-  }
+  const ok = await api("/api/region", { camera: camera, polygon: moved.polygon });
   await refreshState();
+  if (ok) show("region of camera " + camera + " moved", "ok");
 }
 
 async function finishRegion(camera) {
   const points = drafts[camera] || [];
-  if (await api("/api/region", { camera: camera, polygon: points })) {
-    show("region of camera " + camera + " set (" + points.length + " points)", "ok");
-    drafts[camera] = [];
-  }
+  const ok = await api("/api/region", { camera: camera, polygon: points });
+  if (ok) drafts[camera] = [];
   await refreshState();
+  if (ok) show("region of camera " + camera + " set (" + points.length + " points)", "ok");
 }
 
 async function deleteRegion(camera) {
   drafts[camera] = [];
-  if (await api("/api/region", { camera: camera, polygon: null })) {
-    show("region of camera " + camera + " deleted", "ok");
-  }
+  const ok = await api("/api/region", { camera: camera, polygon: null });
   await refreshState();
+  if (ok) show("region of camera " + camera + " deleted", "ok");
 }
 
 function polyline(ctx, points, close) {
