@@ -231,18 +231,18 @@ impl<B: Cell, S> CellSession<B, S> {
 
     /// Capture one frame.
     pub fn capture(&mut self, camera: usize) -> Result<Frame, CellError> {
-        let count = self.backend.describe().camera_sizes_px.len();
-        if camera >= count {
-            return Err(CellError::InvalidRequest {
-                operation: "capture".into(),
-                detail: format!("camera {camera} does not exist: the cell has cameras 0..{count}"),
-            });
-        }
+        self.check_camera(camera)?;
         self.backend.capture(camera)
     }
 
     /// Capture one frame for a person to look at ([`Cell::capture_preview`]).
     pub fn capture_preview(&mut self, camera: usize) -> Result<Frame, CellError> {
+        self.check_camera(camera)?;
+        self.backend.capture_preview(camera)
+    }
+
+    /// Refuse a camera the cell does not have.
+    fn check_camera(&self, camera: usize) -> Result<(), CellError> {
         let count = self.backend.describe().camera_sizes_px.len();
         if camera >= count {
             return Err(CellError::InvalidRequest {
@@ -250,7 +250,7 @@ impl<B: Cell, S> CellSession<B, S> {
                 detail: format!("camera {camera} does not exist: the cell has cameras 0..{count}"),
             });
         }
-        self.backend.capture_preview(camera)
+        Ok(())
     }
 
     /// Read the joints, radians.

@@ -57,19 +57,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let job = Job::load(job_file)?;
     let strategy = args.strategy.or(job.strategy).unwrap_or(Strategy::Paper);
     let settings = ManeuverSettings::from_job(&job, strategy)?;
-    if args.cameras.len() != job.cameras.len() {
-        anyhow::bail!(
-            "{} --camera URI(s) given, the job {} describes {} camera(s): give one per [[camera]] table, in order",
-            args.cameras.len(),
-            job_file.display(),
-            job.cameras.len()
-        );
-    }
-    if let Some(percent) = args.speed_override
-        && !(1..=100).contains(&percent)
-    {
-        anyhow::bail!("--speed-override {percent}: accepted 1 ..= 100 (percent)");
-    }
+    check_cell_args(&job, &args.cameras, args.speed_override)?;
     // Opened first, so that a build without the `record` feature or a bad path is refused
     // before anything moves.
     let recorder = match &args.record {
@@ -175,6 +163,29 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 .unwrap_or_default()
         ))),
     }
+}
+
+/// Refuse, before anything opens, camera URIs that are not one per camera of `job` and a speed
+/// override outside 1 ..= 100 percent.
+pub fn check_cell_args(
+    job: &Job,
+    cameras: &[String],
+    speed_override: Option<u32>,
+) -> anyhow::Result<()> {
+    if cameras.len() != job.cameras.len() {
+        anyhow::bail!(
+            "{} --camera URI(s) given, the job {} describes {} camera(s): give one per [[camera]] table, in order",
+            cameras.len(),
+            job.file.display(),
+            job.cameras.len()
+        );
+    }
+    if let Some(percent) = speed_override
+        && !(1..=100).contains(&percent)
+    {
+        anyhow::bail!("--speed-override {percent}: accepted 1 ..= 100 (percent)");
+    }
+    Ok(())
 }
 
 /// `HOST[:PORT]` (default port 16001, the RMI startup port) into one socket address.

@@ -25,7 +25,7 @@ use crate::scene::{Job, Scene};
 use crate::sim::truth::evaluate::evaluate_on_twin;
 use crate::sweep::RunMetrics;
 
-use super::cell_run::robot_address;
+use super::cell_run::{check_cell_args, robot_address};
 
 /// Arguments of `geoloop console`.
 #[derive(Debug, clap::Args)]
@@ -199,19 +199,7 @@ fn real_cell(args: &ConsoleArgs) -> anyhow::Result<Started> {
         );
     };
     let job = Job::load(job_file)?;
-    if args.cameras.len() != job.cameras.len() {
-        anyhow::bail!(
-            "{} --camera URI(s) given, the job {} describes {} camera(s): give one per [[camera]] table, in order",
-            args.cameras.len(),
-            job_file.display(),
-            job.cameras.len()
-        );
-    }
-    if let Some(percent) = args.speed_override
-        && !(1..=100).contains(&percent)
-    {
-        anyhow::bail!("--speed-override {percent}: accepted 1 ..= 100 (percent)");
-    }
+    check_cell_args(&job, &args.cameras, args.speed_override)?;
     let strategy = args.strategy.or(job.strategy).unwrap_or(Strategy::Paper);
     let controller = robot_address(robot)?;
     let folder = job_file.parent().unwrap_or(Path::new(""));
