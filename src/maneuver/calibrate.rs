@@ -76,6 +76,21 @@ pub struct Calibration {
     pub poses: usize,
     /// Poses where a camera could not identify the markers: (pose, camera, why).
     pub skipped: Vec<(usize, usize, String)>,
+    /// What each pose showed of each marker, for the local correction's tool point
+    /// ([`super::refine`]): the markers' pattern of offsets is the same at these poses as along
+    /// the path.
+    pub marker_poses: Vec<MarkerPose>,
+}
+
+/// One pose's marker pixels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarkerPose {
+    /// The joints read back.
+    pub joints_rad: JointsRad,
+    /// Nominal FK of the joints read back.
+    pub base_from_flange: Isometry3<f64>,
+    /// Per camera, per marker of the layout (in its order), the pixel (`None`: not identified).
+    pub pixels: Vec<Vec<Option<Point2<f64>>>>,
 }
 
 /// Halton radical inverse of `index` in `base`.
@@ -259,11 +274,37 @@ pub fn calibrate<B: Cell>(
         }
     }
     let views = estimate_views(&samples, &weights, settings)?;
+    let marker_poses = visits
+        .iter()
+        .map(|visit| MarkerPose {
+            joints_rad: visit.joints_rad,
+            base_from_flange: visit.base_from_flange,
+            pixels: (0..cameras)
+                .map(|camera| {
+                    markers
+                        .iter()
+                        .map(|m| {
+                            let (_, pixel) = visit.pixels[camera]
+                                .iter()
+                                .flatten()
+                                .find(|(a, _)| (a - m).norm() < 1e-9)?;
+                            Some(
+                                truth
+                                    .marker_pixel(camera, &visit.joints_rad, m)
+                                    .unwrap_or(*pixel),
+                            )
+                        })
+                        .collect()
+                })
+                .collect(),
+        })
+        .collect();
     Ok(Calibration {
         views,
         samples,
         poses: visits.len(),
         skipped,
+        marker_poses,
     })
 }
 

@@ -713,6 +713,7 @@ fn run_steps<B: Cell>(
                     correction,
                     refine::Sight {
                         views: &calibration.views,
+                        marker_poses: &calibration.marker_poses,
                         truth,
                     },
                     &home_rad,

@@ -6,17 +6,19 @@
 //! after the mapping, the arm visits poses of the mapped path lifted a few mm off the surface,
 //! process off; the cameras see the markers; each marker is located by eq 3 with the calibrated
 //! views, and its offset from the nominal forward kinematics of the joints read back is the
-//! local error the views did not absorb. Every path pose is shifted by the negative of the
-//! offset interpolated along the path (arc length, nominal only), so that the tool point lands
-//! where camera space puts the path. Only images and the nominal kinematics are used.
+//! local error the views did not absorb. The markers' offsets are carried to the tool point
+//! by the linear map their spread shows ([`lever_offset`]). Every path pose is shifted by the
+//! negative of the offset interpolated along the path (arc length, nominal only), so that the
+//! tool point lands where camera space puts the path. Only images and the nominal kinematics
+//! are used.
 
-use nalgebra::{Isometry3, Point2, Point3, Translation3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point2, Point3, Translation3, Vector3};
 
 use crate::cell::{Active, Cell, CellSession, JointsRad};
 use crate::plan::ToolPose;
 use crate::vision::{Blob, BlobDetector, ViewParams, identify_markers, locate, locate_flattened};
 
-use super::calibrate::{CameraView, assign_by_prediction_with, move_to};
+use super::calibrate::{CameraView, MarkerPose, assign_by_prediction_with, move_to};
 use super::ideal::StageTruth;
 use super::motion::{solve_tool_pose, with_fixed_yaw};
 use super::settings::ManeuverSettings;
@@ -67,8 +69,11 @@ pub const CLOSED_PATH_MM: f64 = 0.5;
 pub struct PathCorrection {
     /// Arc length of each visited pose along the path, mm.
     pub visited_s_mm: Vec<f64>,
-    /// Marker offset (camera space located minus nominal FK), base frame, mm, per visit.
+    /// The tool point's offset (camera space minus nominal FK), base frame, mm, per visit:
+    /// the markers' offset, smoothed, plus `tool_offset_in_base`.
     pub offsets_in_base: Vec<Vector3<f64>>,
+    /// What the markers' layout adds at the tool point ([`lever_offset`]), base frame, mm.
+    pub tool_offset_in_base: Vector3<f64>,
     /// The corrected tool poses (same order as the input).
     pub tool_poses: Vec<ToolPose>,
 }
@@ -107,8 +112,15 @@ fn interpolate(visited_s_mm: &[f64], offsets: &[Vector3<f64>], s_mm: f64) -> Vec
 #[derive(Clone, Copy)]
 pub struct Sight<'a> {
     pub views: &'a [CameraView],
+    /// The calibration's poses and what they showed of the markers.
+    pub marker_poses: &'a [MarkerPose],
     pub truth: &'a dyn StageTruth,
 }
+
+/// A calibration pose joins the visits in the estimate of the markers' pattern when its flange
+/// is turned less than this from the first visit's (the pattern turns with the flange; the
+/// turned poses of a camera short of samples do not join).
+pub const POOLED_POSE_TURN_RAD: f64 = std::f64::consts::FRAC_PI_4;
 
 /// Visit poses of the path, measure the markers' local offsets, return home, and shift every
 /// tool pose by the negative interpolated offset. Poses where fewer than two markers are
@@ -122,7 +134,11 @@ pub fn correct_path<B: Cell>(
     tool_poses: &[ToolPose],
     observer: &mut dyn ManeuverObserver,
 ) -> Result<PathCorrection, ManeuverError> {
-    let Sight { views, truth } = sight;
+    let Sight {
+        views,
+        marker_poses,
+        truth,
+    } = sight;
     let mut s_mm = Vec::with_capacity(tool_poses.len());
     let mut total = 0.0;
     for (index, pose) in tool_poses.iter().enumerate() {
@@ -303,11 +319,48 @@ pub fn correct_path<B: Cell>(
             marker_offsets.push(per_marker);
         }
     }
-    let offsets = smooth_offsets(
-        &visited_s_mm,
-        &visit_offsets(&marker_offsets, markers.len()),
-        CORRECTION_SMOOTHING * spacing,
+    // The calibration's poses near the path's orientation measure the same pattern of the
+    // markers' offsets (their biases): with them the biases carry about half the noise.
+    let path_rows = marker_offsets.len();
+    if let Some((_, _, reference, _)) = observed.first() {
+        for pose in marker_poses {
+            if pose.base_from_flange.rotation.angle_to(&reference.rotation) > POOLED_POSE_TURN_RAD {
+                continue;
+            }
+            let row: Vec<Option<Vector3<f64>>> = markers
+                .iter()
+                .enumerate()
+                .map(|(k, marker)| {
+                    let pixels: Option<Vec<Point2<f64>>> = pose
+                        .pixels
+                        .iter()
+                        .map(|per_marker| per_marker.get(k).copied().flatten())
+                        .collect();
+                    let located = locate_marker(views, &pixels?, settings)?;
+                    Some(located - (pose.base_from_flange * marker).coords)
+                })
+                .collect();
+            if row.iter().flatten().count() >= 2 {
+                marker_offsets.push(row);
+            }
+        }
+    }
+    let (mut per_visit, biases) = visit_offsets(&marker_offsets, markers.len());
+    // The visits' offsets hold at the markers' centroid; the tool point lies tens of mm
+    // beyond it along the torch, where the views' frame is carried by their linear part.
+    let tool_offset_in_base = tool_offset(
+        &marker_offsets,
+        &per_visit,
+        &biases,
+        &markers,
+        &Point3::from(settings.tool.flange_from_tcp.translation.vector),
     );
+    per_visit.truncate(path_rows);
+    marker_offsets.truncate(path_rows);
+    let mut offsets = smooth_offsets(&visited_s_mm, &per_visit, CORRECTION_SMOOTHING * spacing);
+    for offset in &mut offsets {
+        *offset += tool_offset_in_base;
+    }
     // A closed path starts and ends on one point, so it gets one offset there: the mean of the
     // two ends' offsets, the difference spread linearly along the path. (The two visits see
     // the torch turned differently, and their offsets differ by the location's own error: up
@@ -346,6 +399,7 @@ pub fn correct_path<B: Cell>(
     Ok(PathCorrection {
         visited_s_mm,
         offsets_in_base: offsets,
+        tool_offset_in_base,
         tool_poses: corrected,
     })
 }
@@ -388,7 +442,10 @@ fn smooth_offsets(s_mm: &[f64], offsets: &[Vector3<f64>], sigma_mm: f64) -> Vec<
 /// markers) and `c` the visit's offset, by alternating least squares. Separating the biases
 /// keeps a visit that sees a different subset of markers (one hidden by the torch) from
 /// jumping by the difference of their biases.
-fn visit_offsets(offsets: &[Vec<Option<Vector3<f64>>>], markers: usize) -> Vec<Vector3<f64>> {
+fn visit_offsets(
+    offsets: &[Vec<Option<Vector3<f64>>>],
+    markers: usize,
+) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
     let mut bias = vec![Vector3::zeros(); markers];
     let mut visit = vec![Vector3::zeros(); offsets.len()];
     for _ in 0..50 {
@@ -419,7 +476,111 @@ fn visit_offsets(offsets: &[Vec<Option<Vector3<f64>>>], markers: usize) -> Vec<V
             *c += mean;
         }
     }
-    visit
+    (visit, bias)
+}
+
+/// The offset at the tool point beyond what the visits measured at the markers' centroid: each
+/// marker's bias `b_k` (its offset minus its visit's, the same at every visit) read as a
+/// linear map of the layout about the centroid `m`, `L (m_k - m) = b_k` by least squares,
+/// carried to the tool point: `L (tcp - m) = sum_k w_k b_k` ([`lever_weights`]); then each
+/// component shrunk by its own noise (below).
+///
+/// Why: the views absorb the arm's errors over the calibration poses as one average map, whose
+/// linear part is not the identity (the errors change with the pose); a point located with the
+/// views, a laser spot, lies in that map's frame, and so must the tool point. The visits put
+/// the markers where the views say; the tool point, 60 mm and more beyond them along the torch,
+/// is carried there by the nominal layout, not by the map: a linear part of 0.3 % makes 0.2 mm
+/// at the tool point (the pipe elbow's tool ran 0.22 mm low along its whole path). The
+/// markers' spread shows the linear part: this is it, extrapolated.
+///
+/// The extrapolation multiplies the biases' noise (the weights' norm is 2.4 for the shipped
+/// layout; a marker's depth from two cameras carries about 0.1 mm of noise per visit): each
+/// component `x` with variance `v` (the residuals' variance over the rows, through the
+/// weights) becomes `x max(0, 1 - v / x^2)`, so that an offset not above its noise is not
+/// applied, and a clear one nearly whole. `rows[r][k]` is marker k's offset in row r,
+/// `visits[r]` the row's offset. Zero with fewer than four markers seen or a flat layout.
+fn tool_offset(
+    rows: &[Vec<Option<Vector3<f64>>>],
+    visits: &[Vector3<f64>],
+    biases: &[Vector3<f64>],
+    markers_in_flange: &[Point3<f64>],
+    tcp_in_flange: &Point3<f64>,
+) -> Vector3<f64> {
+    let seen_count: Vec<usize> = (0..markers_in_flange.len())
+        .map(|k| rows.iter().filter(|row| row[k].is_some()).count())
+        .collect();
+    let seen: Vec<usize> = (0..markers_in_flange.len())
+        .filter(|&k| seen_count[k] > 0)
+        .collect();
+    let layout: Vec<Point3<f64>> = seen.iter().map(|&k| markers_in_flange[k]).collect();
+    let Some(weights) = lever_weights(&layout, tcp_in_flange) else {
+        return Vector3::zeros();
+    };
+    let lever: Vector3<f64> = seen
+        .iter()
+        .zip(&weights)
+        .map(|(&k, w)| biases[k] * *w)
+        .sum();
+    // The residuals' variance per component, with the degrees of freedom the fit used.
+    let (mut squares, mut observations) = (Vector3::zeros(), 0usize);
+    for (row, visit) in rows.iter().zip(visits) {
+        for (offset, bias) in row.iter().zip(biases) {
+            if let Some(offset) = offset {
+                squares += (offset - visit - bias).component_mul(&(offset - visit - bias));
+                observations += 1;
+            }
+        }
+    }
+    let freedom = observations.saturating_sub(rows.len() + seen.len().saturating_sub(1));
+    if freedom == 0 {
+        return lever;
+    }
+    let residual_variance = squares / freedom as f64;
+    let spread: f64 = seen
+        .iter()
+        .zip(&weights)
+        .map(|(&k, w)| w * w / seen_count[k] as f64)
+        .sum();
+    lever.zip_map(&(residual_variance * spread), |x, variance| {
+        if x == 0.0 {
+            0.0
+        } else {
+            x * (1.0 - variance / (x * x)).max(0.0)
+        }
+    })
+}
+
+/// The weights that carry the markers' biases to the tool point:
+/// `w_k = (m_k - m)^T S^-1 (tcp - m)`, `S = sum_k (m_k - m)(m_k - m)^T`, so that `sum_k w_k b_k = L (tcp - m)` for the
+/// least-squares `L` of `L (m_k - m) = b_k`. `None` with fewer than four markers or a flat
+/// layout (the smallest spread under 1 % of the largest: nothing is known along its normal).
+fn lever_weights(
+    markers_in_flange: &[Point3<f64>],
+    tcp_in_flange: &Point3<f64>,
+) -> Option<Vec<f64>> {
+    if markers_in_flange.len() < 4 {
+        return None;
+    }
+    let centroid = markers_in_flange
+        .iter()
+        .map(|m| m.coords)
+        .sum::<Vector3<f64>>()
+        / markers_in_flange.len() as f64;
+    let spread: Matrix3<f64> = markers_in_flange
+        .iter()
+        .map(|m| (m.coords - centroid) * (m.coords - centroid).transpose())
+        .sum();
+    let eigen = spread.symmetric_eigenvalues();
+    if eigen.min() < 1e-2 * eigen.max() {
+        return None;
+    }
+    let towards_tcp = spread.try_inverse()? * (tcp_in_flange.coords - centroid);
+    Some(
+        markers_in_flange
+            .iter()
+            .map(|m| (m.coords - centroid).dot(&towards_tcp))
+            .collect(),
+    )
 }
 
 /// A marker located by eq 3 from its pixel in every camera (`None`: eq 3 failed).
@@ -471,6 +632,104 @@ mod tests {
             assert!(value.x.abs() < 0.02, "{value}");
         }
         assert_eq!(smooth_offsets(&s, &noisy, 0.0), noisy);
+    }
+
+    /// The shipped scenes' marker layout (flange frame, mm) and tool point.
+    fn layout() -> (Vec<Point3<f64>>, Point3<f64>) {
+        (
+            vec![
+                Point3::new(50.0, 0.0, 160.0),
+                Point3::new(0.0, 50.0, 190.0),
+                Point3::new(-40.0, 0.0, 130.0),
+                Point3::new(0.0, -50.0, 150.0),
+            ],
+            Point3::new(0.0, 0.0, 220.0),
+        )
+    }
+
+    #[test]
+    fn a_linear_map_of_the_markers_is_carried_to_the_tool_point() {
+        let (markers, tcp) = layout();
+        // A 0.3 % stretch along the torch with a small shear and turn.
+        let map = Matrix3::new(
+            0.001, -0.0005, 0.0002, 0.0004, -0.0008, 0.0011, 0.0003, 0.0002, 0.003,
+        );
+        let centroid = Point3::new(2.5, 0.0, 157.5);
+        // Visits at three offsets, each marker offset by the map about the centroid; the
+        // second visit does not see marker 3.
+        let visits = [
+            Vector3::new(0.4, -1.2, 0.9),
+            Vector3::new(0.5, -1.1, 0.8),
+            Vector3::new(0.3, -1.3, 1.0),
+        ];
+        let rows: Vec<Vec<Option<Vector3<f64>>>> = visits
+            .iter()
+            .enumerate()
+            .map(|(v, c)| {
+                markers
+                    .iter()
+                    .enumerate()
+                    .map(|(k, m)| (v != 1 || k != 3).then(|| c + map * (m - centroid)))
+                    .collect()
+            })
+            .collect();
+        let (per_visit, biases) = visit_offsets(&rows, markers.len());
+        for (got, want) in per_visit.iter().zip(&visits) {
+            assert!((got - want).norm() < 1e-9, "{got} {want}");
+        }
+        // No residuals: nothing to shrink, the map's value at the tool point.
+        let want = map * (tcp - centroid);
+        let got = tool_offset(&rows, &per_visit, &biases, &markers, &tcp);
+        assert!((got - want).norm() < 1e-9, "{got} {want}");
+        // 0.3 % of the 62.5 mm from the centroid to the tool point, along the torch.
+        assert!((want.z - (0.003 * 62.5 + 0.0003 * -2.5)).abs() < 1e-12);
+        // Three markers, or four in one plane, say nothing beyond their plane.
+        assert_eq!(lever_weights(&markers[..3], &tcp), None);
+        let flat: Vec<_> = markers
+            .iter()
+            .map(|m| Point3::new(m.x, m.y, 160.0))
+            .collect();
+        assert_eq!(lever_weights(&flat, &tcp), None);
+    }
+
+    #[test]
+    fn an_offset_within_the_markers_noise_is_not_carried_to_the_tool_point() {
+        let (markers, tcp) = layout();
+        // 24 visits, each marker's offset the visit's plus 0.1 mm of noise in depth, no
+        // pattern: the biases are noise, and so is their extrapolation.
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let noise = Normal::new(0.0, 0.1).unwrap();
+        let rows: Vec<Vec<Option<Vector3<f64>>>> = (0..24)
+            .map(|_| {
+                (0..markers.len())
+                    .map(|_| Some(Vector3::new(0.2, -0.4, 0.3 + noise.sample(&mut rng))))
+                    .collect()
+            })
+            .collect();
+        let (per_visit, biases) = visit_offsets(&rows, markers.len());
+        let weights = lever_weights(&markers, &tcp).unwrap();
+        let raw: f64 = weights.iter().zip(&biases).map(|(w, b)| w * b.z).sum();
+        let shrunk = tool_offset(&rows, &per_visit, &biases, &markers, &tcp);
+        assert!(shrunk.z.abs() < raw.abs(), "{shrunk} against {raw}");
+        // A clear pattern (0.2 mm at the tool point, over the same noise) is kept nearly whole.
+        let map = Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2 / 62.5);
+        let centroid = Point3::new(2.5, 0.0, 157.5);
+        let patterned: Vec<Vec<Option<Vector3<f64>>>> = rows
+            .iter()
+            .map(|row| {
+                row.iter()
+                    .zip(&markers)
+                    .map(|(d, m)| d.map(|d| d + map * (m - centroid)))
+                    .collect()
+            })
+            .collect();
+        let (per_visit, biases) = visit_offsets(&patterned, markers.len());
+        let raw: f64 = weights.iter().zip(&biases).map(|(w, b)| w * b.z).sum();
+        let kept = tool_offset(&patterned, &per_visit, &biases, &markers, &tcp);
+        assert!(kept.z > 0.85 * raw && kept.z <= raw, "{kept} of {raw}");
+        assert!(kept.z > 0.15, "{kept}");
     }
 
     #[test]

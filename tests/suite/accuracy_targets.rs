@@ -6,7 +6,7 @@
 //!
 //! The scenes as shipped run on every `cargo test`; the statistical check (the 95th
 //! percentile over 12 seeds of the arm's errors and the cameras' noise, every shipped scene,
-//! both strategies: 216 runs, about an hour) runs with `-- --ignored`.
+//! both strategies: 216 runs, about 20 minutes on 2 cores) runs with `-- --ignored`.
 
 use std::path::Path;
 
@@ -100,20 +100,9 @@ fn the_targets_hold_on_the_hardest_shipped_scenes() {
             &[Strategy::Paper, Strategy::Balanced][..],
         ),
         ("ridged_panel", &[Strategy::Paper][..]),
-        ("pipe_elbow", &[Strategy::Paper][..]),
+        ("pipe_elbow", &[Strategy::Paper, Strategy::Balanced][..]),
     ] {
-        let shipped = SHIPPED.iter().find(|t| t.scene == scene).unwrap();
-        // Open: the pipe elbow traces 0.224 mm with `paper` (0.175 with `balanced`); its
-        // budget names the spots (0.071 mm with them ideal). Held at 0.25 mm so that it gets
-        // no worse; every other figure at the target.
-        let t = &Targets {
-            trace_mm: if scene == "pipe_elbow" {
-                0.25
-            } else {
-                shipped.trace_mm
-            },
-            ..*shipped
-        };
+        let t = SHIPPED.iter().find(|t| t.scene == scene).unwrap();
         for &strategy in strategies {
             let m = run(scene, strategy, None);
             println!(
@@ -134,13 +123,43 @@ fn p95(values: &mut [f64]) -> f64 {
 }
 
 #[test]
-#[ignore = "216 runs, about an hour: cargo test --test suite accuracy_targets -- --ignored"]
+#[ignore = "216 runs, about 20 minutes on 2 cores: cargo test --test suite accuracy_targets -- --ignored"]
 fn the_targets_hold_at_the_95th_percentile_over_12_seeds_on_every_shipped_scene() {
+    let strategies = [Strategy::Paper, Strategy::Balanced];
+    let jobs: Vec<(usize, Strategy, u64)> = (0..SHIPPED.len())
+        .flat_map(|t| {
+            strategies
+                .iter()
+                .flat_map(move |&s| (1..=12).map(move |seed| (t, s, seed)))
+        })
+        .collect();
+    // The runs on every core (each its own twin and renderer), gathered in the jobs' order.
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let done = std::sync::Mutex::new(Vec::new());
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(&(t, strategy, seed)) = jobs.get(k) else {
+                        break;
+                    };
+                    let m = run(SHIPPED[t].scene, strategy, Some(seed));
+                    done.lock().unwrap().push((k, m));
+                }
+            });
+        }
+    });
+    let mut done = done.into_inner().unwrap();
+    done.sort_by_key(|(k, _)| *k);
     let mut misses = Vec::new();
-    for t in &SHIPPED {
-        for strategy in [Strategy::Paper, Strategy::Balanced] {
-            let runs: Vec<RunMetrics> = (1..=12)
-                .map(|seed| run(t.scene, strategy, Some(seed)))
+    for (t, targets) in SHIPPED.iter().enumerate() {
+        for strategy in strategies {
+            let runs: Vec<&RunMetrics> = done
+                .iter()
+                .filter(|(k, _)| jobs[*k].0 == t && jobs[*k].1 == strategy)
+                .map(|(_, m)| m)
                 .collect();
             let mut trace: Vec<f64> = runs
                 .iter()
@@ -156,10 +175,14 @@ fn the_targets_hold_at_the_95th_percentile_over_12_seeds_on_every_shipped_scene(
                 ..runs[0].clone()
             };
             println!(
-                "{} {strategy}: p95 trace {:?} mm, height {:.3} mm, orientation {:.3} deg",
-                t.scene, p95.trace_error_mm, p95.max_height_error_mm, p95.max_orientation_error_deg
+                "{} {strategy}: p95 over {} seeds: trace {:?} mm, height {:.3} mm, orientation {:.3} deg",
+                targets.scene,
+                runs.len(),
+                p95.trace_error_mm,
+                p95.max_height_error_mm,
+                p95.max_orientation_error_deg
             );
-            misses.extend(check(t, strategy, &p95));
+            misses.extend(check(targets, strategy, &p95));
         }
     }
     assert!(misses.is_empty(), "p95 targets missed: {misses:#?}");

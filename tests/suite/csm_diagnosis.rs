@@ -210,4 +210,5 @@ fn diagnose(file: &str, doubled: bool) {
 fn diagnosis() {
     diagnose("scenes/sphere_square30.toml", true);
     diagnose("scenes/sphere_square60.toml", false);
+    diagnose("scenes/pipe_elbow.toml", false);
 }

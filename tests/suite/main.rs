@@ -45,6 +45,7 @@ mod scene_validation;
 mod serve_cell;
 mod serve_support;
 mod sim_cell;
+mod spot_diagnosis;
 mod sweep_bookkeeping;
 mod sweep_twin;
 mod table_cli;
