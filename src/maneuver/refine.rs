@@ -7,7 +7,7 @@
 //! process off; the cameras see the markers; each marker is located by eq 3 with the calibrated
 //! views, and its offset from the nominal forward kinematics of the joints read back is the
 //! local error the views did not absorb. The markers' offsets are carried to the tool point
-//! by the linear map their spread shows ([`lever_offset`]). Every path pose is shifted by the
+//! by the linear map their spread shows ([`tool_offset`]). Every path pose is shifted by the
 //! negative of the offset interpolated along the path (arc length, nominal only), so that the
 //! tool point lands where camera space puts the path. Only images and the nominal kinematics
 //! are used.
@@ -72,7 +72,7 @@ pub struct PathCorrection {
     /// The tool point's offset (camera space minus nominal FK), base frame, mm, per visit:
     /// the markers' offset, smoothed, plus `tool_offset_in_base`.
     pub offsets_in_base: Vec<Vector3<f64>>,
-    /// What the markers' layout adds at the tool point ([`lever_offset`]), base frame, mm.
+    /// What the markers' layout adds at the tool point ([`tool_offset`]), base frame, mm.
     pub tool_offset_in_base: Vector3<f64>,
     /// The corrected tool poses (same order as the input).
     pub tool_poses: Vec<ToolPose>,
