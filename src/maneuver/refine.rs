@@ -294,26 +294,15 @@ pub fn correct_path<B: Cell>(
                 >= MIN_MARKER_AREA_FRACTION * f64::from(largest_px[camera][k])
     };
     for (index, joints_rad, base_from_flange, blobs) in &observed {
-        let mut per_marker = vec![None; markers.len()];
-        for (k, marker) in markers.iter().enumerate() {
-            let pixels: Option<Vec<Point2<f64>>> = blobs
-                .iter()
-                .enumerate()
-                .map(|(camera, per_marker)| {
-                    per_marker[k]
-                        .filter(|blob| whole(camera, k, blob))
-                        .map(|blob| {
-                            truth
-                                .marker_pixel(camera, joints_rad, marker)
-                                .unwrap_or(blob.centroid_px)
-                        })
+        let per_marker = offsets_row(views, settings, &markers, base_from_flange, |camera, k| {
+            blobs[camera][k]
+                .filter(|blob| whole(camera, k, blob))
+                .map(|blob| {
+                    truth
+                        .marker_pixel(camera, joints_rad, &markers[k])
+                        .unwrap_or(blob.centroid_px)
                 })
-                .collect();
-            let Some(pixels) = pixels else { continue };
-            if let Some(located) = locate_marker(views, &pixels, settings) {
-                per_marker[k] = Some(located - (base_from_flange * marker).coords);
-            }
-        }
+        });
         if per_marker.iter().flatten().count() >= 2 {
             visited_s_mm.push(s_mm[*index]);
             marker_offsets.push(per_marker);
@@ -327,19 +316,13 @@ pub fn correct_path<B: Cell>(
             if pose.base_from_flange.rotation.angle_to(&reference.rotation) > POOLED_POSE_TURN_RAD {
                 continue;
             }
-            let row: Vec<Option<Vector3<f64>>> = markers
-                .iter()
-                .enumerate()
-                .map(|(k, marker)| {
-                    let pixels: Option<Vec<Point2<f64>>> = pose
-                        .pixels
-                        .iter()
-                        .map(|per_marker| per_marker.get(k).copied().flatten())
-                        .collect();
-                    let located = locate_marker(views, &pixels?, settings)?;
-                    Some(located - (pose.base_from_flange * marker).coords)
-                })
-                .collect();
+            let row = offsets_row(
+                views,
+                settings,
+                &markers,
+                &pose.base_from_flange,
+                |camera, k| pose.pixels.get(camera)?.get(k).copied().flatten(),
+            );
             if row.iter().flatten().count() >= 2 {
                 marker_offsets.push(row);
             }
@@ -356,7 +339,6 @@ pub fn correct_path<B: Cell>(
         &Point3::from(settings.tool.flange_from_tcp.translation.vector),
     );
     per_visit.truncate(path_rows);
-    marker_offsets.truncate(path_rows);
     let mut offsets = smooth_offsets(&visited_s_mm, &per_visit, CORRECTION_SMOOTHING * spacing);
     for offset in &mut offsets {
         *offset += tool_offset_in_base;
@@ -581,6 +563,28 @@ fn lever_weights(
             .map(|m| (m.coords - centroid).dot(&towards_tcp))
             .collect(),
     )
+}
+
+/// Each marker's offset at one pose (located by eq 3 from `pixel(camera, marker)` in every
+/// camera, minus the nominal FK of `base_from_flange`); `None` where a camera lacks its pixel
+/// or eq 3 fails.
+fn offsets_row(
+    views: &[CameraView],
+    settings: &ManeuverSettings,
+    markers_in_flange: &[Point3<f64>],
+    base_from_flange: &Isometry3<f64>,
+    pixel: impl Fn(usize, usize) -> Option<Point2<f64>>,
+) -> Vec<Option<Vector3<f64>>> {
+    markers_in_flange
+        .iter()
+        .enumerate()
+        .map(|(k, marker)| {
+            let pixels: Option<Vec<Point2<f64>>> =
+                (0..views.len()).map(|camera| pixel(camera, k)).collect();
+            let located = locate_marker(views, &pixels?, settings)?;
+            Some(located - (base_from_flange * marker).coords)
+        })
+        .collect()
 }
 
 /// A marker located by eq 3 from its pixel in every camera (`None`: eq 3 failed).

@@ -198,55 +198,51 @@ fn diagnose(file: &str, scene: &Scene, ideal: IdealStages) {
             .point_in_base
             - settings.arm.base_from_flange(joints) * p
     };
-    let (mut bias_sum, mut lever_sum, mut n_lever) =
-        (vec![Vector3::zeros(); markers.len()], Vector3::zeros(), 0.0);
-    for index in report.motion.path_indices().into_iter().step_by(10) {
-        let joints = report.motion.trajectory.waypoints[index].joints_rad;
-        let d: Vec<Vector3<f64>> = markers.iter().map(|m| locate_true(&joints, m)).collect();
-        let c = d.iter().sum::<Vector3<f64>>() / d.len() as f64;
-        for (b, dk) in bias_sum.iter_mut().zip(&d) {
-            *b += dk - c;
+    // Over a set of poses: each marker's mean offset from the markers' mean, and the tool
+    // point's.
+    let pattern = |poses: &[geoloop::cell::JointsRad], label: &str| {
+        let mut biases = vec![Vector3::zeros(); markers.len()];
+        let mut lever = Vector3::zeros();
+        for joints in poses {
+            let d: Vec<Vector3<f64>> = markers.iter().map(|m| locate_true(joints, m)).collect();
+            let c = d.iter().sum::<Vector3<f64>>() / d.len() as f64;
+            for (b, dk) in biases.iter_mut().zip(&d) {
+                *b += dk - c;
+            }
+            lever += locate_true(joints, &tcp_in_flange) - c;
         }
-        lever_sum += locate_true(&joints, &tcp_in_flange) - c;
-        n_lever += 1.0;
-    }
-    // The same at the calibration poses.
+        let n = poses.len() as f64;
+        eprintln!(
+            "perfect pixels{label}: marker biases {:.4?}; tool point minus the markers' mean {:.4?}",
+            biases
+                .iter()
+                .map(|b| (b / n).as_slice().to_vec())
+                .collect::<Vec<_>>(),
+            (lever / n).as_slice()
+        );
+    };
+    // The calibration poses, solved as the calibration solves them.
     let mut prev = report.home_rad;
-    let (mut cal_sum, mut cal_lever, mut n_cal) =
-        (vec![Vector3::zeros(); markers.len()], Vector3::zeros(), 0.0);
-    for pose in geoloop::maneuver::calibration_poses(&settings.calibration) {
-        let Ok(joints) =
-            settings
+    let calibration: Vec<_> = geoloop::maneuver::calibration_poses(&settings.calibration)
+        .iter()
+        .filter_map(|pose| {
+            let joints = settings
                 .arm
-                .inverse_tcp_nearest(&pose, &settings.tool, &settings.limits, &prev)
-        else {
-            continue;
-        };
-        prev = joints;
-        let d: Vec<Vector3<f64>> = markers.iter().map(|m| locate_true(&joints, m)).collect();
-        let c = d.iter().sum::<Vector3<f64>>() / d.len() as f64;
-        for (b, dk) in cal_sum.iter_mut().zip(&d) {
-            *b += dk - c;
-        }
-        cal_lever += locate_true(&joints, &tcp_in_flange) - c;
-        n_cal += 1.0;
-    }
-    eprintln!(
-        "perfect pixels at the calibration poses: marker biases {:.4?}; tool point minus the markers' mean {:.4?}",
-        cal_sum
-            .iter()
-            .map(|b| (b / n_cal).as_slice().to_vec())
-            .collect::<Vec<_>>(),
-        (cal_lever / n_cal).as_slice()
-    );
-    eprintln!(
-        "perfect pixels: marker biases {:.4?}; tool point minus the markers' mean {:.4?}",
-        bias_sum
-            .iter()
-            .map(|b| (b / n_lever).as_slice().to_vec())
-            .collect::<Vec<_>>(),
-        (lever_sum / n_lever).as_slice()
-    );
+                .inverse_tcp_nearest(pose, &settings.tool, &settings.limits, &prev)
+                .ok()?;
+            prev = joints;
+            Some(joints)
+        })
+        .collect();
+    pattern(&calibration, " at the calibration poses");
+    let path: Vec<_> = report
+        .motion
+        .path_indices()
+        .into_iter()
+        .step_by(10)
+        .map(|index| report.motion.trajectory.waypoints[index].joints_rad)
+        .collect();
+    pattern(&path, "");
     eprintln!(
         "tool over the path: height above the fit in the views' frame {:+.4} mm, above the true surface {:+.4} mm (mean of {count})",
         h_view / count,
