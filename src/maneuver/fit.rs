@@ -1,5 +1,7 @@
 //! The surface model (paper eq 6) fitted to the located spots: one quadratic patch, as in the
-//! paper, or a moving local quadratic (DESIGN section 1, step 4). With [`FitChoice::Auto`] the
+//! paper, a moving local quadratic, or eq 6 plus a penalised correction whose smoothing the
+//! spots choose ([`crate::surface::spline_fit`], the default: [`FitChoice::Spline`]) (DESIGN
+//! section 1, step 4). With [`FitChoice::Auto`] the
 //! measured accuracy decides: each model's leave-one-out error (every spot predicted by the
 //! model fitted without it, height along the model's local z) is compared, the smaller wins;
 //! the moving fit's bandwidth is chosen the same way among [`AUTO_BANDWIDTH_FACTORS`].
@@ -8,6 +10,7 @@ use nalgebra::{Isometry3, Point3};
 
 use crate::surface::moving_fit::{MovingFitOptions, MovingQuadraticFit, fit_moving_quadratic};
 use crate::surface::quadratic_fit::{QuadraticFit, QuadraticFitOptions, fit_quadratic};
+use crate::surface::spline_fit::{SplineFit, SplineFitOptions, fit_smoothing_spline};
 use crate::surface::{SurfaceError, SurfaceJet, SurfaceModel};
 
 use super::settings::FitChoice;
@@ -17,14 +20,16 @@ use super::settings::FitChoice;
 pub enum FittedSurface {
     Quadratic(QuadraticFit),
     Moving(MovingQuadraticFit),
+    Spline(SplineFit),
 }
 
 impl FittedSurface {
-    /// "quadratic" or "moving".
+    /// "quadratic", "moving" or "spline".
     pub fn kind(&self) -> &'static str {
         match self {
             FittedSurface::Quadratic(_) => "quadratic",
             FittedSurface::Moving(_) => "moving",
+            FittedSurface::Spline(_) => "spline",
         }
     }
 
@@ -33,14 +38,16 @@ impl FittedSurface {
         match self {
             FittedSurface::Quadratic(fit) => Ok(fit.rms_mm()),
             FittedSurface::Moving(fit) => fit.rms_mm(),
+            FittedSurface::Spline(fit) => Ok(fit.rms_mm()),
         }
     }
 
-    /// The global quadratic (the moving fit's frame and support come from it).
+    /// The global quadratic (the moving fit's and the spline's frame and support come from it).
     pub fn global(&self) -> &QuadraticFit {
         match self {
             FittedSurface::Quadratic(fit) => fit,
             FittedSurface::Moving(fit) => fit.global(),
+            FittedSurface::Spline(fit) => fit.global(),
         }
     }
 }
@@ -50,6 +57,7 @@ impl SurfaceModel for FittedSurface {
         match self {
             FittedSurface::Quadratic(fit) => fit.base_from_local(),
             FittedSurface::Moving(fit) => fit.base_from_local(),
+            FittedSurface::Spline(fit) => fit.base_from_local(),
         }
     }
 
@@ -57,6 +65,7 @@ impl SurfaceModel for FittedSurface {
         match self {
             FittedSurface::Quadratic(fit) => fit.jet(x_mm, y_mm),
             FittedSurface::Moving(fit) => fit.jet(x_mm, y_mm),
+            FittedSurface::Spline(fit) => fit.jet(x_mm, y_mm),
         }
     }
 }
@@ -146,6 +155,17 @@ pub fn fit_surface(
     let (surface, loo_quadratic_mm, loo_moving_mm) = match *choice {
         FitChoice::Quadratic => (
             FittedSurface::Quadratic(fit_quadratic(points_in_base, &quadratic_options)?),
+            None,
+            None,
+        ),
+        FitChoice::Spline => (
+            FittedSurface::Spline(fit_smoothing_spline(
+                points_in_base,
+                &SplineFitOptions {
+                    global: quadratic_options,
+                    ..SplineFitOptions::default()
+                },
+            )?),
             None,
             None,
         ),

@@ -11,6 +11,7 @@
 pub mod analytic;
 pub mod moving_fit;
 pub mod quadratic_fit;
+pub mod spline_fit;
 
 pub use analytic::{AnalyticQuadratic, Cylinder, SphereCap};
 

@@ -78,7 +78,7 @@ pub struct RunMetrics {
     pub fit: String,
     /// RMS residual of the surface fit, mm.
     pub fit_rms_mm: f64,
-    /// The moving fit's Gaussian bandwidth, mm (`None` for the single quadratic).
+    /// The moving fit's Gaussian bandwidth, mm (`None` for the single quadratic and the spline).
     #[serde(default)]
     pub fit_bandwidth_mm: Option<f64>,
 }

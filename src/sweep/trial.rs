@@ -65,7 +65,8 @@ impl RunMetrics {
             fit_rms_mm: report.fit.rms_mm,
             fit_bandwidth_mm: match &report.fit.surface {
                 crate::maneuver::FittedSurface::Moving(fit) => Some(fit.bandwidth_mm()),
-                crate::maneuver::FittedSurface::Quadratic(_) => None,
+                crate::maneuver::FittedSurface::Quadratic(_)
+                | crate::maneuver::FittedSurface::Spline(_) => None,
             },
         }
     }

@@ -1,0 +1,504 @@
+//! A smoothing spline over the spots: eq 6's quadratic plus a penalised correction,
+//!
+//! z(x, y) = a0 + a1 u + a2 v + a3 u² + a4 u v + a5 v² + sum_j w_j phi(|(u, v) - (u_j, v_j)|),
+//!
+//! in the local frame of the global fit ([`super::quadratic_fit`]), u = x / s, v = y / s with s
+//! the footprint's radius, phi(r) = -r⁴ ln r (the polyharmonic kernel whose null space is the
+//! quadratics: the weights are orthogonal to every quadratic over the spots). It minimises
+//!
+//! sum_i (z_i - z(x_i))² + mu J(z), J = the integral of the squared third derivatives,
+//!
+//! so the penalty charges only what eq 6 cannot hold: with mu large the spline is the paper's
+//! single quadratic, with mu small it interpolates the spots. Between the spots it bends like a
+//! cubic, so a surface whose curvature changes within a spot spacing (a ridge's flank) keeps its
+//! slope there, where a local quadratic's slope is off by about h² f''' / 2.
+//!
+//! mu is chosen from the spots: the exact leave-one-out residuals of a linear smoother,
+//! e_i = r_i / (1 - A_ii), over a grid of mu, and then the smoothest mu whose mean squared
+//! leave-one-out error lies within one standard error of the smallest (the one-standard-error
+//! rule). The leave-one-out error measures heights at the spots; the tool's orientation needs
+//! the slope, whose noise grows faster than the height's as mu falls, so among the mu the
+//! heights cannot tell apart the smoothest is taken.
+//!
+//! The solve: with Z an orthonormal basis of the vectors orthogonal to the quadratics over the
+//! spots and Z^T K Z = U diag(l) U^T, the residual is r = Z U diag(mu / (l + mu)) U^T Z^T z and
+//! 1 - A_ii = sum_k (Z U)_ik² mu / (l_k + mu): one eigen decomposition serves every mu.
+//!
+//! Jets are C² (phi is C³ at the nodes), so geodesic integration sees continuous curvature.
+
+use nalgebra::{DMatrix, DVector, Isometry3, Point2, Point3};
+
+use super::quadratic_fit::{QuadraticFit, QuadraticFitOptions, check_points, fit_quadratic};
+use super::{SurfaceError, SurfaceJet, SurfaceModel};
+
+/// The smoothing grid: mu = 10^(k / 4) times the mean eigenvalue of Z^T K Z, k in this range.
+const SMOOTHING_STEPS: std::ops::RangeInclusive<i32> = -40..=16;
+
+/// Leave-one-out errors (root mean square) closer than this are ties, mm: a nanometre, far below
+/// any spot's noise, above the rounding of exact data.
+const LOO_TIE_MM: f64 = 1e-6;
+
+/// What the fit's errors call it.
+const WHAT: &str = "smoothing spline fit";
+
+/// Settings of [`fit_smoothing_spline`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SplineFitOptions {
+    /// Frame, support and conditioning settings shared with the global fit.
+    pub global: QuadraticFitOptions,
+    /// How many standard errors of the smallest leave-one-out error a smoother mu may give
+    /// away (the one-standard-error rule: 1; 0 takes the smallest error).
+    pub standard_errors: f64,
+}
+
+impl Default for SplineFitOptions {
+    fn default() -> Self {
+        Self {
+            global: QuadraticFitOptions::default(),
+            standard_errors: 1.0,
+        }
+    }
+}
+
+/// Eq 6 plus the penalised correction, over the global fit's frame and support.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SplineFit {
+    global: QuadraticFit,
+    scale_mm: f64,
+    nodes: Vec<Point2<f64>>,
+    weights: Vec<f64>,
+    quadratic: [f64; 6],
+    smoothing_log10: f64,
+    loo_mm: f64,
+    rms_mm: f64,
+}
+
+/// phi(r) = -r⁴ ln r at the offset (du, dv) and its derivatives: [phi, d/du, d/dv, d²/du²,
+/// d²/du dv, d²/dv²]. With rho = r²: phi = -rho² ln(rho) / 2.
+fn kernel_jet(du: f64, dv: f64) -> [f64; 6] {
+    let rho = du * du + dv * dv;
+    if rho < 1e-300 {
+        return [0.0; 6];
+    }
+    let ln = rho.ln();
+    let d1 = -(rho * ln + rho / 2.0);
+    let d2 = -(ln + 1.5);
+    [
+        -rho * rho * ln / 2.0,
+        2.0 * du * d1,
+        2.0 * dv * d1,
+        2.0 * d1 + 4.0 * du * du * d2,
+        4.0 * du * dv * d2,
+        2.0 * d1 + 4.0 * dv * dv * d2,
+    ]
+}
+
+/// The six quadratic monomials at (u, v).
+fn quadratic_row(u: f64, v: f64) -> [f64; 6] {
+    [1.0, u, v, u * u, u * v, v * v]
+}
+
+/// Fit the smoothing spline to points in the base frame (at least six; the global quadratic
+/// fixes frame and support and must itself be well-conditioned).
+pub fn fit_smoothing_spline(
+    points_in_base: &[Point3<f64>],
+    options: &SplineFitOptions,
+) -> Result<SplineFit, SurfaceError> {
+    check_points(points_in_base, WHAT)?;
+    if !(options.standard_errors.is_finite() && options.standard_errors >= 0.0) {
+        return Err(SurfaceError::InvalidParameter {
+            name: "standard_errors".to_string(),
+            value: options.standard_errors,
+            accepted: "finite and >= 0".to_string(),
+        });
+    }
+    let global = fit_quadratic(points_in_base, &options.global)?;
+    let local = global.points_in_local().to_vec();
+    let n = local.len();
+    let scale_mm = global.footprint().radius_mm().max(1e-9);
+    let nodes: Vec<Point2<f64>> = local
+        .iter()
+        .map(|p| Point2::new(p.x / scale_mm, p.y / scale_mm))
+        .collect();
+    let z = DVector::from_iterator(n, local.iter().map(|p| p.z));
+    let kernel = DMatrix::from_fn(n, n, |i, j| {
+        kernel_jet(nodes[i].x - nodes[j].x, nodes[i].y - nodes[j].y)[0]
+    });
+    let polynomial = DMatrix::from_fn(n, 6, |i, c| quadratic_row(nodes[i].x, nodes[i].y)[c]);
+
+    // Z: the eigenvectors of the projector onto the quadratics' orthogonal complement.
+    let thin_q = polynomial.clone().qr().q();
+    let complement = DMatrix::identity(n, n) - &thin_q * thin_q.transpose();
+    let eigen = complement.symmetric_eigen();
+    let columns: Vec<DVector<f64>> = (0..n)
+        .filter(|&k| eigen.eigenvalues[k] > 0.5)
+        .map(|k| eigen.eigenvectors.column(k).into_owned())
+        .collect();
+
+    let (weights, smoothing_log10, loo_mm) = if columns.is_empty() {
+        // Six spots: the quadratic interpolates them, nothing is left to correct.
+        (DVector::zeros(n), f64::INFINITY, 0.0)
+    } else {
+        let basis = DMatrix::from_columns(&columns);
+        let reduced = (basis.transpose() * &kernel * &basis).symmetric_eigen();
+        let zu = &basis * &reduced.eigenvectors;
+        let projected = zu.transpose() * &z;
+        let modes = reduced.eigenvalues.len();
+        let mean_eigenvalue = reduced.eigenvalues.iter().sum::<f64>() / modes as f64;
+        if !(mean_eigenvalue.is_finite() && mean_eigenvalue > 0.0) {
+            return Err(SurfaceError::IllConditioned {
+                what: WHAT.to_string(),
+                detail: format!("the kernel's mean eigenvalue is {mean_eigenvalue:.3e}"),
+            });
+        }
+        // Mean squared leave-one-out error and its standard error, per mu.
+        let scores: Vec<(f64, f64, f64)> = SMOOTHING_STEPS
+            .map(|k| {
+                let mu = 10f64.powf(k as f64 / 4.0) * mean_eigenvalue;
+                let gains: Vec<f64> = reduced
+                    .eigenvalues
+                    .iter()
+                    .map(|l| mu / (l.max(0.0) + mu))
+                    .collect();
+                let squares: Vec<f64> = (0..n)
+                    .map(|i| {
+                        let (mut residual, mut diagonal) = (0.0, 0.0);
+                        for m in 0..modes {
+                            residual += zu[(i, m)] * gains[m] * projected[m];
+                            diagonal += zu[(i, m)] * zu[(i, m)] * gains[m];
+                        }
+                        (residual / diagonal.max(1e-300)).powi(2)
+                    })
+                    .collect();
+                let mean = squares.iter().sum::<f64>() / n as f64;
+                let spread = squares.iter().map(|s| (s - mean).powi(2)).sum::<f64>()
+                    / ((n - 1).max(1) as f64);
+                (mu, mean, (spread / n as f64).sqrt())
+            })
+            .collect();
+        let Some(&(_, best_mean, best_se)) = scores
+            .iter()
+            .filter(|s| s.1.is_finite())
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+        else {
+            return Err(SurfaceError::IllConditioned {
+                what: WHAT.to_string(),
+                detail: "no smoothing gives a finite leave-one-out error".to_string(),
+            });
+        };
+        let (mu, mean) = scores
+            .iter()
+            .filter(|s| s.1 <= best_mean + options.standard_errors * best_se + LOO_TIE_MM.powi(2))
+            .map(|s| (s.0, s.1))
+            .fold((0.0, best_mean), |acc, s| if s.0 > acc.0 { s } else { acc });
+        let coefficients = DVector::from_iterator(
+            modes,
+            (0..modes).map(|m| projected[m] / (reduced.eigenvalues[m].max(0.0) + mu)),
+        );
+        (
+            &zu * coefficients,
+            (mu / mean_eigenvalue).log10(),
+            mean.sqrt(),
+        )
+    };
+    // The quadratic part: least squares of what the kernel part leaves (exact: the residual
+    // mu w is orthogonal to the quadratics).
+    let rest = &z - &kernel * &weights;
+    let normal = polynomial.transpose() * &polynomial;
+    let Some(cholesky) = normal.cholesky() else {
+        return Err(SurfaceError::IllConditioned {
+            what: WHAT.to_string(),
+            detail: "the quadratic part's normal matrix is not positive definite".to_string(),
+        });
+    };
+    let b = cholesky.solve(&(polynomial.transpose() * rest));
+    let mut fit = SplineFit {
+        global,
+        scale_mm,
+        nodes,
+        weights: weights.iter().copied().collect(),
+        quadratic: [b[0], b[1], b[2], b[3], b[4], b[5]],
+        smoothing_log10,
+        loo_mm,
+        rms_mm: 0.0,
+    };
+    let mut sum = 0.0;
+    for p in &local {
+        sum += (p.z - fit.height_at(p.x, p.y)[0]).powi(2);
+    }
+    fit.rms_mm = (sum / n as f64).sqrt();
+    Ok(fit)
+}
+
+impl SplineFit {
+    /// The global fit that fixes frame and support.
+    pub fn global(&self) -> &QuadraticFit {
+        &self.global
+    }
+
+    /// log10 of the chosen mu over the mean eigenvalue of Z^T K Z (the smoothing's strength;
+    /// infinite for six spots).
+    pub fn smoothing_log10(&self) -> f64 {
+        self.smoothing_log10
+    }
+
+    /// Root mean squared leave-one-out error of the spots at the chosen smoothing, mm.
+    pub fn loo_mm(&self) -> f64 {
+        self.loo_mm
+    }
+
+    /// RMS of the spots' height residuals, mm.
+    pub fn rms_mm(&self) -> f64 {
+        self.rms_mm
+    }
+
+    /// [z, dz/du, dz/dv, d²z/du², d²z/du dv, d²z/dv²] at local (x, y), u and v scaled.
+    fn height_at(&self, x_mm: f64, y_mm: f64) -> [f64; 6] {
+        let (u, v) = (x_mm / self.scale_mm, y_mm / self.scale_mm);
+        let mut jet = [0.0; 6];
+        for (node, w) in self.nodes.iter().zip(&self.weights) {
+            let k = kernel_jet(u - node.x, v - node.y);
+            for (j, kk) in jet.iter_mut().zip(k) {
+                *j += w * kk;
+            }
+        }
+        let a = &self.quadratic;
+        let row = quadratic_row(u, v);
+        jet[0] += (0..6).map(|c| a[c] * row[c]).sum::<f64>();
+        jet[1] += a[1] + 2.0 * a[3] * u + a[4] * v;
+        jet[2] += a[2] + a[4] * u + 2.0 * a[5] * v;
+        jet[3] += 2.0 * a[3];
+        jet[4] += a[4];
+        jet[5] += 2.0 * a[5];
+        jet
+    }
+}
+
+impl SurfaceModel for SplineFit {
+    fn base_from_local(&self) -> Isometry3<f64> {
+        self.global.base_from_local()
+    }
+
+    fn jet(&self, x_mm: f64, y_mm: f64) -> Result<SurfaceJet, SurfaceError> {
+        let footprint = self.global.footprint();
+        if !footprint.contains(&Point2::new(x_mm, y_mm)) {
+            return Err(footprint.outside_error(x_mm, y_mm));
+        }
+        let j = self.height_at(x_mm, y_mm);
+        let (s, s2) = (self.scale_mm, self.scale_mm * self.scale_mm);
+        Ok(SurfaceJet {
+            z_mm: j[0],
+            p: j[1] / s,
+            q: j[2] / s,
+            r: j[3] / s2,
+            s: j[4] / s2,
+            t: j[5] / s2,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+
+    /// A 7x7 laser grid (the shipped head: `pitch_deg` from 400 mm above the origin) on the
+    /// surface z = height(x, y), with seeded Gaussian height noise.
+    fn grid_spots(
+        height: &impl Fn(f64, f64) -> f64,
+        pitch_deg: f64,
+        noise_mm: f64,
+        seed: u64,
+    ) -> Vec<Point3<f64>> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let noise = Normal::new(0.0, noise_mm.max(1e-12)).unwrap();
+        let pitch = pitch_deg.to_radians();
+        let mut spots = Vec::new();
+        for row in -3..=3 {
+            for col in -3..=3 {
+                let (kx, ky) = ((col as f64 * pitch).sin(), (row as f64 * pitch).sin());
+                let beam = Vector3::new(kx, ky, -(1.0 - kx * kx - ky * ky).sqrt());
+                let head = Point3::new(0.0, 0.0, 400.0);
+                let mut t = 400.0;
+                for _ in 0..40 {
+                    let p = head + beam * t;
+                    t -= (p.z - height(p.x, p.y)) / beam.z;
+                }
+                let p = head + beam * t;
+                spots.push(Point3::new(p.x, p.y, p.z + noise.sample(&mut rng)));
+            }
+        }
+        spots
+    }
+
+    /// The largest normal error (degrees) and height error (mm) of a model against the truth,
+    /// along the square of half side `half_mm` about the origin.
+    fn square_errors(
+        model: &impl SurfaceModel,
+        height: &impl Fn(f64, f64) -> f64,
+        half_mm: f64,
+    ) -> (f64, f64) {
+        let corners = [
+            (-half_mm, -half_mm),
+            (half_mm, -half_mm),
+            (half_mm, half_mm),
+            (-half_mm, half_mm),
+        ];
+        let (mut normal_deg, mut height_mm): (f64, f64) = (0.0, 0.0);
+        for k in 0..4 {
+            let (a, b) = (corners[k], corners[(k + 1) % 4]);
+            for step in 0..=60 {
+                let f = step as f64 / 60.0;
+                let (x, y) = (a.0 + (b.0 - a.0) * f, a.1 + (b.1 - a.1) * f);
+                let e = 1e-5;
+                let p = (height(x + e, y) - height(x - e, y)) / (2.0 * e);
+                let q = (height(x, y + e) - height(x, y - e)) / (2.0 * e);
+                let truth = Vector3::new(-p, -q, 1.0).normalize();
+                let local = model.local_from_base_point(&Point3::new(x, y, height(x, y)));
+                let normal = model.normal_in_base(local.x, local.y).unwrap();
+                let jet = model.jet(local.x, local.y).unwrap();
+                normal_deg = normal_deg.max(normal.angle(&truth).to_degrees());
+                height_mm = height_mm.max((local.z - jet.z_mm).abs());
+            }
+        }
+        (normal_deg, height_mm)
+    }
+
+    #[test]
+    fn the_kernel_derivatives_match_finite_differences() {
+        let e = 1e-6;
+        for (u, v) in [(0.3, -0.2), (-0.7, 0.45), (0.05, 0.9)] {
+            let k = kernel_jet(u, v);
+            let at = |du: f64, dv: f64| kernel_jet(u + du, v + dv);
+            let checks = [
+                (k[1], (at(e, 0.0)[0] - at(-e, 0.0)[0]) / (2.0 * e)),
+                (k[2], (at(0.0, e)[0] - at(0.0, -e)[0]) / (2.0 * e)),
+                (k[3], (at(e, 0.0)[1] - at(-e, 0.0)[1]) / (2.0 * e)),
+                (k[4], (at(0.0, e)[1] - at(0.0, -e)[1]) / (2.0 * e)),
+                (k[5], (at(0.0, e)[2] - at(0.0, -e)[2]) / (2.0 * e)),
+            ];
+            for (analytic, numeric) in checks {
+                assert!((analytic - numeric).abs() < 1e-7, "{analytic} vs {numeric}");
+            }
+        }
+        // phi = -r⁴ ln r.
+        let r: f64 = 0.5;
+        assert!((kernel_jet(0.3, 0.4)[0] + r.powi(4) * r.ln()).abs() < 1e-15);
+        assert_eq!(kernel_jet(0.0, 0.0), [0.0; 6]);
+    }
+
+    #[test]
+    fn quadratic_spots_give_the_quadratic_exactly() {
+        // z = 2 + 0.003 x² - 0.001 x y - 0.002 y² on the symmetric grid: the spots' plane is
+        // z = const, so the local frame is the base's shifted, eq 6 holds the surface exactly,
+        // no correction is left (at any smoothing), and the jet is the analytic one. (A tilted
+        // quadratic is no quadratic in its plane's frame.)
+        let height = |x: f64, y: f64| 2.0 + 0.003 * x * x - 0.001 * x * y - 0.002 * y * y;
+        let spots = grid_spots(&height, 1.67, 0.0, 1);
+        let fit = fit_smoothing_spline(&spots, &SplineFitOptions::default()).unwrap();
+        assert!(fit.rms_mm() < 1e-9, "{}", fit.rms_mm());
+        let (normal_deg, height_mm) = square_errors(&fit, &height, 25.0);
+        // Rounding only (the least smoothing amplifies it; 1e-3 deg is 2e-5 rad).
+        assert!(normal_deg < 1e-3, "{normal_deg}");
+        assert!(height_mm < 1e-6, "{height_mm}");
+    }
+
+    /// The ridged panel's top (`crate::sim::truth::parts::RidgedPanel`), turned 15 degrees
+    /// under the grid as in the shipped scene.
+    fn ridge() -> impl Fn(f64, f64) -> f64 {
+        let panel = crate::sim::truth::parts::RidgedPanel::default();
+        let (c, s) = (15f64.to_radians().cos(), 15f64.to_radians().sin());
+        move |x: f64, y: f64| panel.height_mm(c * x + s * y, -s * x + c * y)
+    }
+
+    #[test]
+    fn the_spline_keeps_a_ridge_flanks_slope_the_quadratics_miss() {
+        let height = ridge();
+        for (noise_mm, seed, within_deg) in [(0.0, 1, 0.5), (0.03, 2, 1.0)] {
+            let spots = grid_spots(&height, 1.67, noise_mm, seed);
+            let spline = fit_smoothing_spline(&spots, &SplineFitOptions::default()).unwrap();
+            let (spline_deg, _) = square_errors(&spline, &height, 15.0);
+            // The paper's single quadratic, and the best moving local quadratic.
+            let single = fit_quadratic(&spots, &QuadraticFitOptions::default()).unwrap();
+            let (single_deg, _) = square_errors(&single, &height, 15.0);
+            let moving_deg = [4.0, 5.5, 7.5, 10.0]
+                .iter()
+                .map(|&bandwidth_mm| {
+                    let options = crate::surface::moving_fit::MovingFitOptions {
+                        bandwidth_mm,
+                        ..Default::default()
+                    };
+                    let fit =
+                        crate::surface::moving_fit::fit_moving_quadratic(&spots, &options).unwrap();
+                    square_errors(&fit, &height, 15.0).0
+                })
+                .fold(f64::INFINITY, f64::min);
+            println!(
+                "ridge, noise {noise_mm} mm: spline {spline_deg:.3} deg (smoothing 10^{:.2}), \
+                 single quadratic {single_deg:.3}, best moving quadratic {moving_deg:.3}",
+                spline.smoothing_log10()
+            );
+            assert!(spline_deg < within_deg, "{spline_deg}");
+            assert!(moving_deg > 1.2, "{moving_deg}");
+            assert!(single_deg > 3.0, "{single_deg}");
+        }
+    }
+
+    #[test]
+    fn noise_on_a_sphere_is_smoothed_towards_eq_6() {
+        // A 120 mm sphere (the shipped spheres) under 0.05 mm of height noise: the spline's
+        // normal stays within half a degree over a 60 mm square, and the smoothing is strong.
+        let height = |x: f64, y: f64| (120f64.powi(2) - x * x - y * y).sqrt() - 120.0;
+        let spots = grid_spots(&height, 1.9, 0.05, 3);
+        let fit = fit_smoothing_spline(&spots, &SplineFitOptions::default()).unwrap();
+        let (normal_deg, height_mm) = square_errors(&fit, &height, 30.0);
+        println!(
+            "sphere, 0.05 mm noise: normal {normal_deg:.3} deg, height {height_mm:.3} mm, \
+             smoothing 10^{:.2}, leave-one-out {:.4} mm",
+            fit.smoothing_log10(),
+            fit.loo_mm()
+        );
+        assert!(normal_deg < 0.5, "{normal_deg}");
+        assert!(height_mm < 0.1, "{height_mm}");
+        // The leave-one-out error is the noise and the error of predicting a spot from the
+        // others (the rim's by extrapolation): between one and three times the noise.
+        assert!((0.05..0.15).contains(&fit.loo_mm()), "{}", fit.loo_mm());
+    }
+
+    #[test]
+    fn bad_input_is_refused_with_what_is_accepted() {
+        let height = ridge();
+        let spots = grid_spots(&height, 1.67, 0.0, 1);
+        assert_eq!(
+            fit_smoothing_spline(&spots[..5], &SplineFitOptions::default())
+                .unwrap_err()
+                .to_string(),
+            "smoothing spline fit: 5 points given, at least 6 are needed"
+        );
+        let options = SplineFitOptions {
+            standard_errors: -1.0,
+            ..Default::default()
+        };
+        assert_eq!(
+            fit_smoothing_spline(&spots, &options)
+                .unwrap_err()
+                .to_string(),
+            "invalid surface parameter standard_errors = -1: finite and >= 0"
+        );
+        let fit = fit_smoothing_spline(&spots, &SplineFitOptions::default()).unwrap();
+        assert!(
+            fit.jet(0.0, 60.0)
+                .unwrap_err()
+                .to_string()
+                .contains("outside the surface model's support"),
+        );
+        // Six spots (four corners, the centre, a mid-edge: on no conic): the quadratic through
+        // them, no correction.
+        let six: Vec<Point3<f64>> = [0, 6, 42, 48, 24, 3].iter().map(|&k| spots[k]).collect();
+        let fit = fit_smoothing_spline(&six, &SplineFitOptions::default()).unwrap();
+        assert!(fit.rms_mm() < 1e-9, "{}", fit.rms_mm());
+        assert!(fit.smoothing_log10().is_infinite());
+    }
+}
