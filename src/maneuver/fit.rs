@@ -1,10 +1,13 @@
 //! The surface model (paper eq 6) fitted to the located spots: one quadratic patch, as in the
 //! paper, a moving local quadratic, or eq 6 plus a penalised correction whose smoothing the
-//! spots choose ([`crate::surface::spline_fit`], the default: [`FitChoice::Spline`]) (DESIGN
-//! section 1, step 4). With [`FitChoice::Auto`] the
-//! measured accuracy decides: each model's leave-one-out error (every spot predicted by the
-//! model fitted without it, height along the model's local z) is compared, the smaller wins;
-//! the moving fit's bandwidth is chosen the same way among [`AUTO_BANDWIDTH_FACTORS`].
+//! spots choose ([`crate::surface::spline_fit`]) (DESIGN section 1, step 4). With
+//! [`FitChoice::Auto`] (the default) the measured accuracy decides: each model's leave-one-out
+//! error (every spot predicted by the model fitted without it, height along the model's local
+//! z) is compared, the smallest wins; the moving fit's bandwidth is chosen the same way among
+//! [`AUTO_BANDWIDTH_FACTORS`], the spline by its best smoothing's error (exact for a linear
+//! smoother, over every spot, the rim's included: the other models' skip the rim spots their
+//! reduced fit does not cover, so the comparison leans to them). When the spline wins, its
+//! smoothing is then the one-standard-error rule's, for the slope's sake (see its module).
 
 use nalgebra::{Isometry3, Point3};
 
@@ -80,6 +83,8 @@ pub struct SurfaceFit {
     pub loo_quadratic_mm: Option<f64>,
     /// Leave-one-out RMS of the moving fit, mm (when computed).
     pub loo_moving_mm: Option<f64>,
+    /// Leave-one-out RMS of the spline at its best smoothing, mm (when computed).
+    pub loo_spline_mm: Option<f64>,
 }
 
 /// Height of `point` above `model` along the model's local z, mm.
@@ -152,20 +157,20 @@ pub fn fit_surface(
         bandwidth_mm,
         global: quadratic_options,
     };
-    let (surface, loo_quadratic_mm, loo_moving_mm) = match *choice {
+    let spline_options = SplineFitOptions {
+        global: quadratic_options,
+        ..SplineFitOptions::default()
+    };
+    let (surface, loo_quadratic_mm, loo_moving_mm, loo_spline_mm) = match *choice {
         FitChoice::Quadratic => (
             FittedSurface::Quadratic(fit_quadratic(points_in_base, &quadratic_options)?),
             None,
             None,
+            None,
         ),
         FitChoice::Spline => (
-            FittedSurface::Spline(fit_smoothing_spline(
-                points_in_base,
-                &SplineFitOptions {
-                    global: quadratic_options,
-                    ..SplineFitOptions::default()
-                },
-            )?),
+            FittedSurface::Spline(fit_smoothing_spline(points_in_base, &spline_options)?),
+            None,
             None,
             None,
         ),
@@ -176,8 +181,11 @@ pub fn fit_surface(
             )?),
             None,
             None,
+            None,
         ),
         FitChoice::Auto { bandwidth_mm } => {
+            // The spline: its best smoothing's error enters the comparison.
+            let spline = fit_smoothing_spline(points_in_base, &spline_options).ok();
             let quadratic = fit_quadratic(points_in_base, &quadratic_options)?;
             let loo_q = leave_one_out_mm(points_in_base, |p| fit_quadratic(p, &quadratic_options));
             // The moving fit's bandwidth chosen by the same measure: a narrower one follows
@@ -208,12 +216,18 @@ pub fn fit_surface(
                 ),
             };
             let moving_wins = matches!((loo_q, loo_m), (Some(q), Some(m)) if m < q);
-            let surface = if moving_wins {
-                FittedSurface::Moving(moving)
-            } else {
-                FittedSurface::Quadratic(quadratic)
+            let best_other = match (loo_q, loo_m) {
+                (Some(q), Some(m)) => q.min(m),
+                (Some(v), None) | (None, Some(v)) => v,
+                (None, None) => f64::INFINITY,
             };
-            (surface, loo_q, loo_m)
+            let loo_s = spline.as_ref().map(SplineFit::best_loo_mm);
+            let surface = match spline {
+                Some(spline) if spline.best_loo_mm() < best_other => FittedSurface::Spline(spline),
+                _ if moving_wins => FittedSurface::Moving(moving),
+                _ => FittedSurface::Quadratic(quadratic),
+            };
+            (surface, loo_q, loo_m, loo_s)
         }
     };
     let rms_mm = surface.rms_mm()?;
@@ -222,6 +236,7 @@ pub fn fit_surface(
         rms_mm,
         loo_quadratic_mm,
         loo_moving_mm,
+        loo_spline_mm,
     })
 }
 
@@ -266,6 +281,45 @@ mod tests {
         let points = sphere_spots(40.0, 25.0, 0.0, 1);
         let fit = fit_surface(&points, &FitChoice::Auto { bandwidth_mm: 8.0 }).unwrap();
         assert_eq!(fit.surface.kind(), "moving", "{fit:?}");
+    }
+
+    #[test]
+    fn the_spline_wins_on_a_ridge_and_follows_its_flanks() {
+        // The ridged panel's analytic top (`RidgedPanel`), a 7x7 grid of 11.7 mm, turned 15
+        // degrees, 0.03 mm of noise: the moving quadratics' slope between the spots is off by
+        // more than a degree (h² f''' / 2), the spline's is not, and the spots' leave-one-out
+        // error says so.
+        let panel = crate::sim::truth::parts::RidgedPanel::default();
+        let (c, s) = (15f64.to_radians().cos(), 15f64.to_radians().sin());
+        let height = |x: f64, y: f64| panel.height_mm(c * x + s * y, -s * x + c * y);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let noise = Normal::new(0.0, 0.03).unwrap();
+        let mut spots = Vec::new();
+        for i in -3..=3 {
+            for j in -3..=3 {
+                let (x, y) = (i as f64 * 11.7, j as f64 * 11.7);
+                spots.push(Point3::new(x, y, height(x, y) + noise.sample(&mut rng)));
+            }
+        }
+        let fit = fit_surface(&spots, &FitChoice::Auto { bandwidth_mm: 25.0 }).unwrap();
+        assert_eq!(fit.surface.kind(), "spline", "{fit:?}");
+        let (spline, moving) = (fit.loo_spline_mm.unwrap(), fit.loo_moving_mm.unwrap());
+        assert!(spline < moving, "{spline} {moving}");
+        let mut worst_deg: f64 = 0.0;
+        for k in 0..=60 {
+            // Along the flank, across the ridge: x from -15 to 15 mm at y = 15.
+            let (x, y) = (-15.0 + k as f64 * 0.5, 15.0);
+            let e = 1e-5;
+            let p = (height(x + e, y) - height(x - e, y)) / (2.0 * e);
+            let q = (height(x, y + e) - height(x, y - e)) / (2.0 * e);
+            let truth = nalgebra::Vector3::new(-p, -q, 1.0).normalize();
+            let local = fit
+                .surface
+                .local_from_base_point(&Point3::new(x, y, height(x, y)));
+            let normal = fit.surface.normal_in_base(local.x, local.y).unwrap();
+            worst_deg = worst_deg.max(normal.angle(&truth).to_degrees());
+        }
+        assert!(worst_deg < 1.0, "{worst_deg}");
     }
 
     #[test]

@@ -67,11 +67,9 @@ pub enum FitChoice {
     Quadratic,
     /// A moving local quadratic with this Gaussian bandwidth, mm.
     Moving { bandwidth_mm: f64 },
-    /// Both; the one with the smaller leave-one-out height error on the spots wins.
-    ///
-    /// The leave-one-out error is a height at the spots: on a 7x7 grid it is blind to the odd
-    /// terms that turn a local quadratic's slope between the spots, and over its seven
-    /// candidates it now and then picks a narrow, noisy one.
+    /// The single quadratic, the moving fit at the bandwidths
+    /// [`super::fit::AUTO_BANDWIDTH_FACTORS`] makes of this one, and the spline: the smallest
+    /// leave-one-out height error on the spots wins ([`super::fit::fit_surface`]).
     Auto { bandwidth_mm: f64 },
     /// Eq 6 plus a penalised correction, its smoothing chosen by the spots' exact
     /// leave-one-out error and the one-standard-error rule ([`crate::surface::spline_fit`]):
@@ -260,7 +258,7 @@ impl ManeuverSettings {
             },
             strategy,
             plan: PlanSettings::default(),
-            fit: FitChoice::Spline,
+            fit: FitChoice::Auto { bandwidth_mm: 25.0 },
             motion: MotionSettings {
                 approach_speed_mm_s: job.speeds.approach_speed_mm_s,
                 joint_speed_fraction: job.speeds.joint_speed_fraction,

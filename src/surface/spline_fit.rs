@@ -70,6 +70,7 @@ pub struct SplineFit {
     quadratic: [f64; 6],
     smoothing_log10: f64,
     loo_mm: f64,
+    best_loo_mm: f64,
     rms_mm: f64,
 }
 
@@ -135,9 +136,9 @@ pub fn fit_smoothing_spline(
         .map(|k| eigen.eigenvectors.column(k).into_owned())
         .collect();
 
-    let (weights, smoothing_log10, loo_mm) = if columns.is_empty() {
+    let (weights, smoothing_log10, loo_mm, best_loo_mm) = if columns.is_empty() {
         // Six spots: the quadratic interpolates them, nothing is left to correct.
-        (DVector::zeros(n), f64::INFINITY, 0.0)
+        (DVector::zeros(n), f64::INFINITY, 0.0, 0.0)
     } else {
         let basis = DMatrix::from_columns(&columns);
         let reduced = (basis.transpose() * &kernel * &basis).symmetric_eigen();
@@ -199,6 +200,7 @@ pub fn fit_smoothing_spline(
             &zu * coefficients,
             (mu / mean_eigenvalue).log10(),
             mean.sqrt(),
+            best_mean.sqrt(),
         )
     };
     // The quadratic part: least squares of what the kernel part leaves (exact: the residual
@@ -220,6 +222,7 @@ pub fn fit_smoothing_spline(
         quadratic: [b[0], b[1], b[2], b[3], b[4], b[5]],
         smoothing_log10,
         loo_mm,
+        best_loo_mm,
         rms_mm: 0.0,
     };
     let mut sum = 0.0;
@@ -245,6 +248,12 @@ impl SplineFit {
     /// Root mean squared leave-one-out error of the spots at the chosen smoothing, mm.
     pub fn loo_mm(&self) -> f64 {
         self.loo_mm
+    }
+
+    /// The smallest root mean squared leave-one-out error over the smoothing grid, mm (what
+    /// the family does at its best on heights; [`SplineFit::loo_mm`] is at the chosen mu).
+    pub fn best_loo_mm(&self) -> f64 {
+        self.best_loo_mm
     }
 
     /// RMS of the spots' height residuals, mm.
