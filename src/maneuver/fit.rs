@@ -184,9 +184,13 @@ pub fn fit_surface(
             None,
         ),
         FitChoice::Auto { bandwidth_mm } => {
-            // The spline: its best smoothing's error enters the comparison.
+            // The spline: its best smoothing's error enters the comparison. Its frame is the
+            // single quadratic, fitted with the same options.
             let spline = fit_smoothing_spline(points_in_base, &spline_options).ok();
-            let quadratic = fit_quadratic(points_in_base, &quadratic_options)?;
+            let quadratic = match &spline {
+                Some(spline) => spline.global().clone(),
+                None => fit_quadratic(points_in_base, &quadratic_options)?,
+            };
             let loo_q = leave_one_out_mm(points_in_base, |p| fit_quadratic(p, &quadratic_options));
             // The moving fit's bandwidth chosen by the same measure: a narrower one follows
             // what the grid resolves (a ridged panel's flanks), a wider one averages the spots'
