@@ -87,6 +87,7 @@ fn bench_identification(c: &mut Criterion) {
         peak_above_background_gray: 150.0,
         signal_gray: 1e4,
         elongation: 1.0,
+        fitted: false,
         bounding_box: PixelBox {
             u_min: 0,
             v_min: 0,

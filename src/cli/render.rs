@@ -91,7 +91,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
             .enumerate()
         {
             let seen = operator::seen_spot_pixels(truth.world, spec, &spots);
-            let detection = detector.detect(&laser_difference(on, off))?;
+            let detection = detector.detect_clipped(&laser_difference(on, off), Some(on))?;
             let errors = spot_errors(
                 &detection
                     .blobs

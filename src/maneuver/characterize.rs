@@ -292,7 +292,7 @@ pub fn capture_spots<B: Cell>(
     let mut detections = Vec::with_capacity(cameras);
     for (camera, (frame, dark)) in frames.iter().zip(&dark_frames).enumerate() {
         let detection = detector
-            .detect(&laser_difference(frame, dark))
+            .detect_clipped(&laser_difference(frame, dark), Some(frame))
             .map_err(|source| ManeuverError::Detection {
                 step: "characterization",
                 camera,

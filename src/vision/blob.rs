@@ -25,7 +25,9 @@
 //! so the centre of the top-left pixel is (0.5, 0.5), as in the twin's cameras. Output blobs are sorted by v, then u.
 
 use image::GrayImage;
-use nalgebra::{Point2, Vector2};
+use nalgebra::{Matrix2, Point2, Vector2};
+
+use super::spot_fit::{SpotSample, fit_gaussian_spot};
 
 /// How the foreground threshold is chosen.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,6 +78,21 @@ pub struct DetectorSettings {
     /// other; weighting it pulled the centroids 0.1 to 0.3 px towards the brighter side).
     /// Finite, 1 to 255.
     pub centroid_below_peak_gray: Option<f64>,
+    /// How the subpixel centre is found once the moments have placed the blob.
+    pub centroid_method: CentroidMethod,
+}
+
+/// How a blob's subpixel centre is measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CentroidMethod {
+    /// The intensity-weighted mean over the centroid disk (see the module's notes): right for
+    /// blobs several pixels across (markers).
+    Moments,
+    /// An elliptical Gaussian fitted to the disk's unclipped pixels, started from the moments
+    /// ([`super::spot_fit`]); the moments' centre where the fit is refused. Right for laser
+    /// spots a pixel or two across, whose moments lock to the pixel grid and whose cores
+    /// saturate.
+    GaussianFit,
 }
 
 impl Default for DetectorSettings {
@@ -101,6 +118,7 @@ impl DetectorSettings {
             border_margin_px: 2,
             centroid_margin_px: 1.5,
             centroid_below_peak_gray: None,
+            centroid_method: CentroidMethod::GaussianFit,
         }
     }
 
@@ -113,6 +131,7 @@ impl DetectorSettings {
             min_area_px: 20,
             max_area_px: 5000,
             max_elongation: 1.5,
+            centroid_method: CentroidMethod::Moments,
             ..Self::for_laser_spots()
         }
     }
@@ -131,6 +150,9 @@ pub struct Blob {
     pub peak_above_background_gray: f64,
     /// Sum of gray level minus background over the centroid disk (the blob's brightness).
     pub signal_gray: f64,
+    /// Whether `centroid_px` is the Gaussian fit's ([`CentroidMethod::GaussianFit`]; false:
+    /// the moments', as asked or because the fit was refused).
+    pub fitted: bool,
     /// Square root of the ratio of the second-moment eigenvalues (1 = round).
     pub elongation: f64,
     /// Inclusive bounding box of the thresholded pixels.
@@ -376,8 +398,23 @@ impl BlobDetector {
         &self.settings
     }
 
-    /// Detects the blobs of one frame.
+    /// Detects the blobs of one frame (a pixel at 255 is clipped: the Gaussian fit leaves it
+    /// out).
     pub fn detect(&self, frame: &GrayImage) -> Result<Detection, BlobError> {
+        self.detect_clipped(frame, None)
+    }
+
+    /// [`Self::detect`] on a frame derived from a sensor's frame (laser on minus laser off):
+    /// a pixel is also clipped where `sensor_frame`, of the same size, reads 255 (a frame of
+    /// another size is not used).
+    pub fn detect_clipped(
+        &self,
+        frame: &GrayImage,
+        sensor_frame: Option<&GrayImage>,
+    ) -> Result<Detection, BlobError> {
+        let sensor = sensor_frame
+            .filter(|f| f.dimensions() == frame.dimensions())
+            .map(|f| f.as_raw().as_slice());
         let s = &self.settings;
         let (width, height) = frame.dimensions();
         let min_px = 2 * s.border_margin_px;
@@ -410,7 +447,7 @@ impl BlobDetector {
                 continue;
             }
             flood_fill(&mut mask, width, height, start, &mut stack, &mut component);
-            match self.measure(pixels, width, height, &background, &component) {
+            match self.measure(pixels, sensor, width, height, &background, &component) {
                 Ok(blob) => blobs.push(blob),
                 Err(reason) => {
                     rejection_counts.count(reason);
@@ -514,6 +551,7 @@ impl BlobDetector {
     fn measure(
         &self,
         pixels: &[u8],
+        sensor: Option<&[u8]>,
         width: u32,
         height: u32,
         background: &Background,
@@ -600,11 +638,36 @@ impl BlobDetector {
             start,
             radius_px,
         );
+        let fit = match s.centroid_method {
+            CentroidMethod::Moments => None,
+            CentroidMethod::GaussianFit => {
+                let clipped =
+                    |i: usize| pixels[i] == u8::MAX || sensor.is_some_and(|f| f[i] == u8::MAX);
+                let samples = disk_samples(
+                    pixels,
+                    width,
+                    height,
+                    background,
+                    centroid_index_px,
+                    radius_px,
+                    clipped,
+                );
+                fit_gaussian_spot(
+                    &samples,
+                    centroid_index_px,
+                    &Matrix2::new(cuu, cuv, cuv, cvv),
+                    peak_above,
+                )
+            }
+        };
+        let fitted = fit.is_some();
+        let centre_index_px = fit.map_or(centroid_index_px, |f| f.centre_px);
         // Pixel (i, j) covers [i, i+1) x [j, j+1): its centre is (i + 0.5, j + 0.5), the
         // convention of the twin's cameras and renderer.
-        let centroid_px = centroid_index_px + Vector2::new(0.5, 0.5);
+        let centroid_px = centre_index_px + Vector2::new(0.5, 0.5);
         Ok(Blob {
             centroid_px,
+            fitted,
             area_px: area as u32,
             peak,
             peak_above_background_gray: peak_above,
@@ -613,6 +676,40 @@ impl BlobDetector {
             bounding_box: bbox,
         })
     }
+}
+
+/// The pixels of the disk of `radius_px` about `centre` (pixel index coordinates: pixel (i, j)
+/// at (i, j)), each with its gray level above the background, the `clipped` ones left out.
+fn disk_samples(
+    pixels: &[u8],
+    width: u32,
+    height: u32,
+    background: &Background,
+    centre: Point2<f64>,
+    radius_px: f64,
+    clipped: impl Fn(usize) -> bool,
+) -> Vec<SpotSample> {
+    let w = width as usize;
+    let r2 = radius_px * radius_px;
+    let u_lo = (centre.x - radius_px).ceil().max(0.0) as usize;
+    let u_hi = ((centre.x + radius_px).floor().max(0.0) as usize).min(w - 1);
+    let v_lo = (centre.y - radius_px).ceil().max(0.0) as usize;
+    let v_hi = ((centre.y + radius_px).floor().max(0.0) as usize).min(height as usize - 1);
+    let mut samples = Vec::new();
+    for v in v_lo..=v_hi {
+        for u in u_lo..=u_hi {
+            let (du, dv) = (u as f64 - centre.x, v as f64 - centre.y);
+            let i = v * w + u;
+            if du * du + dv * dv > r2 || clipped(i) {
+                continue;
+            }
+            samples.push(SpotSample {
+                centre_px: Point2::new(u as f64, v as f64),
+                gray: f64::from(pixels[i]) - background.at(u, v),
+            });
+        }
+    }
+    samples
 }
 
 /// What a centroid's weights are measured from.
@@ -1006,9 +1103,17 @@ mod tests {
             amplitude_gray: 100.0,
         };
         let frame = render(200, 160, Shading::Flat(40.0), &[], &[disk], 0.0, &mut rng);
-        let d = detector().detect(&frame).unwrap();
+        // A flat disk is a marker's shape: its centre is the moments' (a Gaussian fits it
+        // loosely).
+        let moments = BlobDetector::new(DetectorSettings {
+            centroid_method: CentroidMethod::Moments,
+            ..DetectorSettings::default()
+        })
+        .unwrap();
+        let d = moments.detect(&frame).unwrap();
         assert_eq!(d.blobs.len(), 1);
         let b = d.blobs[0];
+        assert!(!b.fitted);
         assert_eq!(b.peak, 140);
         // The histogram median spreads the tied gray level 40 over its bin: within 0.5.
         assert!((b.peak_above_background_gray - 100.0).abs() < 0.5);
@@ -1406,6 +1511,7 @@ mod tests {
             max_elongation in 1.0f64..3.0,
             border in 1u32..5,
             margin in 0.0f64..10.0,
+            gaussian in proptest::bool::ANY,
         ) {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let raw: Vec<u8> = (0..width * height).map(|_| rng.random::<u8>() / 4 * (rng.random::<u8>() % 5)).collect();
@@ -1423,6 +1529,7 @@ mod tests {
                 border_margin_px: border,
                 centroid_margin_px: margin,
                 centroid_below_peak_gray: None,
+                centroid_method: if gaussian { CentroidMethod::GaussianFit } else { CentroidMethod::Moments },
             };
             let detector = BlobDetector::new(settings.clone()).unwrap();
             match detector.detect(&frame) {

@@ -763,6 +763,7 @@ mod tests {
             peak_above_background_gray: 180.0,
             signal_gray: 1.0e4,
             elongation: 1.0,
+            fitted: false,
             bounding_box: PixelBox {
                 u_min: 0,
                 v_min: 0,

@@ -10,6 +10,7 @@
 //! | [`matching`] | [`match_spots`]: which blob in each camera is the same laser spot (assignment, 7x7 lattice) |
 //! | [`start`] | [`select_start`]: start and direction pixels lifted onto a surface model (Fig. 6) |
 //! | [`blob`] | [`BlobDetector`]: bright spots and markers in 8-bit frames, subpixel centroids |
+//! | [`spot_fit`] | [`spot_fit::fit_gaussian_spot`]: a laser spot's centre by an elliptical Gaussian fit |
 //! | [`region`] | [`CameraRegion`]: the user's camera-space polygon (Fig. 5) |
 //! | [`markers`] | [`identify_markers`]: which blob is which tool marker |
 //! | [`flattening`] | perspective correction of samples and spots for the orthographic model |
@@ -44,12 +45,13 @@ pub use view_estimation::{
 pub mod blob;
 pub mod markers;
 pub mod region;
+pub mod spot_fit;
 #[cfg(test)]
 mod synthetic;
 
 pub use blob::{
-    Blob, BlobDetector, BlobError, Detection, DetectorSettings, PixelBox, RejectReason,
-    RejectedBlob, RejectionCounts, Threshold,
+    Blob, BlobDetector, BlobError, CentroidMethod, Detection, DetectorSettings, PixelBox,
+    RejectReason, RejectedBlob, RejectionCounts, Threshold,
 };
 pub use markers::{
     IdentificationSettings, Marker, MarkerError, MarkerIdentification, MarkerLayout,

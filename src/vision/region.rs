@@ -363,6 +363,7 @@ mod tests {
             peak_above_background_gray: 160.0,
             signal_gray: 1000.0,
             elongation: 1.0,
+            fitted: false,
             bounding_box: crate::vision::blob::PixelBox {
                 u_min: 0,
                 v_min: 0,
