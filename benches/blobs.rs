@@ -1,6 +1,7 @@
 //! Blob detection benchmark: 49 laser spots (a jittered 7x7 grid, Gaussian sigma 1.5 px) in
 //! each of two 1280x960 frames on a shaded background with gray-level noise sigma 2; also the
-//! identification of 4 tool markers among 6 blobs.
+//! identification of 4 tool markers among 6 blobs. Detection is measured with the laser spots'
+//! Gaussian centre fit (the default) and with the moments only.
 //!
 //! Run: `cargo bench --bench blobs -- --warm-up-time 1 --measurement-time 3`.
 
@@ -8,8 +9,8 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use geoloop::vision::{
-    Blob, BlobDetector, DetectorSettings, IdentificationSettings, Marker, MarkerLayout, PixelBox,
-    identify_markers,
+    Blob, BlobDetector, CentroidMethod, DetectorSettings, IdentificationSettings, Marker,
+    MarkerLayout, PixelBox, identify_markers,
 };
 use image::GrayImage;
 use nalgebra::{Point2, Point3};
@@ -64,6 +65,23 @@ fn bench_detection(c: &mut Criterion) {
             }
         })
     });
+    // The same with the moments' centroids only (the laser spots' Gaussian fit left out):
+    // what the fit costs.
+    let moments = BlobDetector::new(DetectorSettings {
+        centroid_method: CentroidMethod::Moments,
+        ..DetectorSettings::default()
+    })
+    .unwrap();
+    c.bench_function(
+        "detect 49 spots in two 1280x960 frames, moments only",
+        |b| {
+            b.iter(|| {
+                for f in &frames {
+                    black_box(moments.detect(black_box(f)).unwrap());
+                }
+            })
+        },
+    );
 }
 
 fn bench_identification(c: &mut Criterion) {

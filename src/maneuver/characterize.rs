@@ -79,14 +79,23 @@ pub const OFF_SURFACE_FACTOR: f64 = 6.0;
 pub const OFF_SURFACE_FLOOR_MM: f64 = 3.0;
 
 /// Two located spots closer than this fraction of the grid's spacing (the median distance to
-/// the nearest spot, across the surface) cannot both be laser spots.
-pub const CROWDED_FRACTION: f64 = 0.5;
+/// the nearest spot, across the surface) cannot both be laser spots. The beams fan out from
+/// the laser head, so across the surface (seen from above) neighbouring hits lie one spacing
+/// apart to within the part's relief over the head's distance: a few per cent on the shipped
+/// cells, 10 % for a flank 40 mm high under a head 400 mm above it. A pair of blobs that are
+/// not one spot (a spot of one camera paired with its neighbour's in another) lands between
+/// the two true spots, half a spacing or a little more from one of them (a torus flank seen by
+/// three cameras: 0.57 of the spacing, and 4.5 mm above the flank).
+pub const CROWDED_FRACTION: f64 = 0.7;
 
 /// Keeps one spot of every crowd: located spots closer together across the surface than
 /// [`CROWDED_FRACTION`] of the grid's spacing are one spot located once right and again from a
-/// mismatched pair (a corner blob of one camera paired with its neighbour's in the other),
-/// and the one kept is the one whose height is nearest the median height of the spots around
-/// the crowd (within two spacings, the crowd left out).
+/// mismatched pair (a corner blob of one camera paired with its neighbour's in the other).
+/// The one kept is the one whose height lies nearest the surface the spots around the crowd
+/// describe (within two spacings, the crowd left out): the least squares plane through them,
+/// at its own place, where at least three of them span one; else their median height. (A
+/// median height alone is the surface's height at the crowd only where the part is level:
+/// on a flank it favours whichever spot lies nearer the middle of the spots' heights.)
 fn drop_crowded_spots(spots: &mut Vec<LocatedSpot>) {
     let points: Vec<Point3<f64>> = spots.iter().map(|s| s.point_in_base).collect();
     if points.len() < 4 {
@@ -116,23 +125,18 @@ fn drop_crowded_spots(spots: &mut Vec<LocatedSpot>) {
         if crowd.len() < 2 || dropped[a] {
             continue;
         }
-        let mut around: Vec<f64> = (0..local.len())
+        let around: Vec<Point3<f64>> = (0..local.len())
             .filter(|b| !crowd.contains(b) && !dropped[*b] && across(a, *b) < 2.0 * spacing)
-            .map(|b| local[b].z)
+            .map(|b| local[b])
             .collect();
-        if around.is_empty() {
+        let Some(reference) = surface_around(&around) else {
             continue;
-        }
-        around.sort_by(f64::total_cmp);
-        let reference = around[around.len() / 2];
+        };
+        let off = |x: usize| (local[x].z - reference(&local[x])).abs();
         let keep = crowd
             .iter()
             .copied()
-            .min_by(|&x, &y| {
-                (local[x].z - reference)
-                    .abs()
-                    .total_cmp(&(local[y].z - reference).abs())
-            })
+            .min_by(|&x, &y| off(x).total_cmp(&off(y)))
             .unwrap_or(a);
         for &b in &crowd {
             if b != keep {
@@ -146,6 +150,75 @@ fn drop_crowded_spots(spots: &mut Vec<LocatedSpot>) {
         index += 1;
         keep
     });
+}
+
+/// A located spot whose nearest neighbour across the surface lies farther than this many
+/// times the grid's spacing (the median distance to the nearest spot) is not one of the grid's
+/// hits: the grid's hits are neighbours, and a spot whose neighbours were all lost (hidden
+/// from a camera, or dropped) still has a diagonal one within 1.5 spacings, or, at a corner,
+/// one within 2.3.
+pub const ISOLATED_FACTOR: f64 = 2.5;
+
+/// Drops the spots far from every other: a pair of blobs that are not one spot, in cameras
+/// whose epipolar lines happen to agree, can land anywhere (the torus quarter of the new-scene
+/// test: one 100 mm beyond the grid, 0.01 px of eq 3 residual, which a consensus quadratic
+/// through the flank can pass through as well as through the grid).
+fn drop_isolated_spots(spots: &mut Vec<LocatedSpot>) {
+    let points: Vec<Point3<f64>> = spots.iter().map(|s| s.point_in_base).collect();
+    if points.len() < 4 {
+        return;
+    }
+    let nearest: Vec<f64> = (0..points.len())
+        .map(|a| {
+            (0..points.len())
+                .filter(|&b| b != a)
+                .map(|b| (points[a].xy() - points[b].xy()).norm())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    let mut sorted = nearest.clone();
+    sorted.sort_by(f64::total_cmp);
+    let limit = ISOLATED_FACTOR * sorted[sorted.len() / 2];
+    let mut index = 0;
+    spots.retain(|_| {
+        let keep = nearest[index] <= limit;
+        index += 1;
+        keep
+    });
+}
+
+/// The height of the surface `around` describes, as a function of a point across it: the least
+/// squares plane z = a + b x + c y through them where at least three span one, else their
+/// median height; `None` without any.
+fn surface_around(around: &[Point3<f64>]) -> Option<impl Fn(&Point3<f64>) -> f64> {
+    if around.is_empty() {
+        return None;
+    }
+    let mut heights: Vec<f64> = around.iter().map(|p| p.z).collect();
+    heights.sort_by(f64::total_cmp);
+    let median = heights[heights.len() / 2];
+    let n = around.len() as f64;
+    let centre = around
+        .iter()
+        .fold(nalgebra::Vector3::zeros(), |sum, p| sum + p.coords)
+        / n;
+    let mut normal = nalgebra::Matrix3::zeros();
+    let mut rhs = nalgebra::Vector3::zeros();
+    for p in around {
+        let row = nalgebra::Vector3::new(1.0, p.x - centre.x, p.y - centre.y);
+        normal += row * row.transpose();
+        rhs += row * (p.z - centre.z);
+    }
+    // Three spots in a line leave the plane's tilt across them free.
+    let plane = (around.len() >= 3)
+        .then(|| normal.cholesky())
+        .flatten()
+        .filter(|c| c.l().diagonal().min() > 1e-3 * c.l().diagonal().max())
+        .map(|c| c.solve(&rhs));
+    Some(move |p: &Point3<f64>| match plane {
+        Some(k) => centre.z + k[0] + k[1] * (p.x - centre.x) + k[2] * (p.y - centre.y),
+        None => median,
+    })
 }
 
 /// Spots per candidate quadratic of the consensus search.
@@ -435,6 +508,7 @@ pub fn locate_spots(
         });
     }
     drop_residual_outliers(&mut spots);
+    drop_isolated_spots(&mut spots);
     drop_crowded_spots(&mut spots);
     drop_off_surface_spots(&mut spots);
     if spots.len() < settings.min_spots {
@@ -511,9 +585,78 @@ mod tests {
     #[test]
     fn a_true_grid_keeps_every_spot() {
         let mut located = spots(&sphere_grid());
+        drop_isolated_spots(&mut located);
         drop_crowded_spots(&mut located);
         drop_off_surface_spots(&mut located);
         assert_eq!(located.len(), 49);
+    }
+
+    #[test]
+    fn mismatched_pairs_on_a_flank_are_dropped_and_their_true_neighbours_kept() {
+        // The spots of the torus quarter of the new-scene test (R 250, r 80 mm, its flank 30
+        // degrees from level, three cameras), in the fit's frame, as located: a 5 x 7 grid
+        // 11 to 14 mm apart and three spots at x = 30.3 mm, 0.57 of the spacing beyond the
+        // last column and 4.5 mm above the flank (one camera's blob paired with its
+        // neighbour's in another). The consensus quadratic misfits the flank by 1.7 mm, so
+        // the three pass its 6 robust sigmas.
+        let located_mm: [[f64; 3]; 38] = [
+            [-3.55, 35.07, 1.407],
+            [9.53, 35.59, 0.240],
+            [-15.60, 34.79, 0.573],
+            [-26.97, 34.67, -1.923],
+            [24.26, 36.45, -3.827],
+            [-3.68, 23.31, 1.862],
+            [9.26, 23.69, 0.942],
+            [-15.62, 23.13, 0.846],
+            [-26.91, 23.07, -1.801],
+            [23.79, 24.21, -2.785],
+            [-3.74, 11.65, 2.137],
+            [30.26, 11.68, 2.221],
+            [9.14, 11.82, 1.300],
+            [-15.64, 11.56, 1.015],
+            [-26.89, 11.52, -1.714],
+            [23.51, 12.08, -2.184],
+            [30.36, 0.00, 2.428],
+            [-3.73, -0.02, 2.214],
+            [9.10, 0.02, 1.428],
+            [-15.61, -0.02, 1.038],
+            [-26.86, -0.01, -1.702],
+            [23.44, 0.06, -1.987],
+            [30.33, -12.06, 2.256],
+            [-3.70, -11.64, 2.104],
+            [9.16, -11.76, 1.319],
+            [-15.61, -11.55, 1.018],
+            [-26.84, -11.53, -1.737],
+            [23.52, -12.02, -2.182],
+            [-3.61, -23.29, 1.856],
+            [-15.58, -23.14, 0.854],
+            [9.33, -23.59, 0.918],
+            [-26.85, -23.09, -1.801],
+            [23.87, -24.15, -2.775],
+            [-3.45, -35.05, 1.393],
+            [-15.52, -34.80, 0.558],
+            [9.64, -35.54, 0.226],
+            [-26.88, -34.69, -1.922],
+            [24.34, -36.40, -3.810],
+        ];
+        let mut points: Vec<Point3<f64>> = located_mm
+            .iter()
+            .map(|p| Point3::new(850.0 + p[0], p[1], 500.0 + p[2]))
+            .collect();
+        let grid_and_crowds = points.clone();
+        // And the same run's spot 100 mm beyond the grid, with an eq 3 residual of 0.01 px.
+        points.push(Point3::new(850.0 + 123.2, 0.1, 500.0 - 30.8));
+        let mut located = spots(&points);
+        drop_isolated_spots(&mut located);
+        drop_crowded_spots(&mut located);
+        drop_off_surface_spots(&mut located);
+        let kept: Vec<Point3<f64>> = located.iter().map(|s| s.point_in_base).collect();
+        let expected: Vec<Point3<f64>> = grid_and_crowds
+            .iter()
+            .copied()
+            .filter(|p| p.x < 850.0 + 30.0)
+            .collect();
+        assert_eq!(kept, expected);
     }
 
     #[test]
@@ -531,6 +674,7 @@ mod tests {
         points.push(Point3::new(corner.x - 3.9, corner.y - 3.6, corner.z - 65.0));
         points.push(Point3::new(corner.x - 2.8, corner.y - 2.5, corner.z - 50.0));
         let mut located = spots(&points);
+        drop_isolated_spots(&mut located);
         drop_crowded_spots(&mut located);
         drop_off_surface_spots(&mut located);
         let kept: Vec<Point3<f64>> = located.iter().map(|s| s.point_in_base).collect();
