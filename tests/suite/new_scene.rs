@@ -806,13 +806,11 @@ fn new_scenes_on_three_new_parts_close_and_trace_within_the_paper_tolerance() {
                     println!(
                         "{name} {strategy}: closure gap {gap_mm:.4} mm, trace error {trace_mm:.4} mm"
                     );
-                    // Issue 14: with the realistic camera model the ellipsoid cap traces 0.60 mm
-                    // (0.35 mm with ideal cameras, `--effects none`); the cause is open (its
-                    // views' residual grows from 0.17 to 0.24 px with the photometry on; it is
-                    // not the highlight nor the markers' blooming). Held at 0.65 mm so that it
-                    // gets no worse; every other part keeps the paper's 0.5 mm.
-                    let trace_limit_mm = if *name == "ellipsoid_cap" { 0.65 } else { 0.5 };
-                    if !(gap_mm < 0.1 && trace_mm < trace_limit_mm) {
+                    // Issue 14's camera model put the ellipsoid cap at 0.60 mm (its saturated
+                    // spots' centroids locked to the pixel grid); with the spots' Gaussian fit
+                    // (docs/accuracy.md, change 6) it traces 0.10 mm, and every part keeps the
+                    // paper's 0.5 mm.
+                    if !(gap_mm < 0.1 && trace_mm < 0.5) {
                         failures.push(format!(
                             "{name} {strategy}: gap {gap_mm:.4} mm, trace {trace_mm:.4} mm"
                         ));
