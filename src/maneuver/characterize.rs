@@ -106,16 +106,7 @@ fn drop_crowded_spots(spots: &mut Vec<LocatedSpot>) {
     // all the spots would tilt towards the mismatched ones.
     let local = points;
     let across = |a: usize, b: usize| (local[a].xy() - local[b].xy()).norm();
-    let mut nearest: Vec<f64> = (0..local.len())
-        .map(|a| {
-            (0..local.len())
-                .filter(|&b| b != a)
-                .map(|b| across(a, b))
-                .fold(f64::INFINITY, f64::min)
-        })
-        .collect();
-    nearest.sort_by(f64::total_cmp);
-    let spacing = nearest[nearest.len() / 2];
+    let (_, spacing) = nearest_across_mm(&local);
     let crowded = CROWDED_FRACTION * spacing;
     let mut dropped = vec![false; local.len()];
     for a in 0..local.len() {
@@ -168,6 +159,20 @@ fn drop_isolated_spots(spots: &mut Vec<LocatedSpot>) {
     if points.len() < 4 {
         return;
     }
+    let (nearest, spacing) = nearest_across_mm(&points);
+    let limit = ISOLATED_FACTOR * spacing;
+    let mut index = 0;
+    spots.retain(|_| {
+        let keep = nearest[index] <= limit;
+        index += 1;
+        keep
+    });
+}
+
+/// Each point's distance to its nearest neighbour across the surface (in the base x-y plane,
+/// as [`drop_crowded_spots`] explains), and the grid's spacing: their median. At least two
+/// points.
+fn nearest_across_mm(points: &[Point3<f64>]) -> (Vec<f64>, f64) {
     let nearest: Vec<f64> = (0..points.len())
         .map(|a| {
             (0..points.len())
@@ -178,13 +183,8 @@ fn drop_isolated_spots(spots: &mut Vec<LocatedSpot>) {
         .collect();
     let mut sorted = nearest.clone();
     sorted.sort_by(f64::total_cmp);
-    let limit = ISOLATED_FACTOR * sorted[sorted.len() / 2];
-    let mut index = 0;
-    spots.retain(|_| {
-        let keep = nearest[index] <= limit;
-        index += 1;
-        keep
-    });
+    let spacing = sorted[sorted.len() / 2];
+    (nearest, spacing)
 }
 
 /// The height of the surface `around` describes, as a function of a point across it: the least

@@ -200,8 +200,27 @@ mod tests {
     use rand_distr::{Distribution, StandardNormal};
 
     /// A point-sampled elliptical Gaussian (the twin's spot pass samples at pixel centres),
-    /// peak `peak` gray levels above the background, clipped at `clip` and rounded; the
-    /// samples of a 9x9 window around pixel (20, 20), the clipped ones left out.
+    /// peak `peak` gray levels above the background, over a 9x9 window around pixel (20, 20):
+    /// each pixel centre and the profile's value there, in raster order.
+    fn window_profile(
+        centre: Point2<f64>,
+        sigma_px: (f64, f64),
+        peak: f64,
+    ) -> impl Iterator<Item = (Point2<f64>, f64)> {
+        (16..25).flat_map(move |j| {
+            (16..25).map(move |i| {
+                let x = Point2::new(f64::from(i) + 0.5, f64::from(j) + 0.5);
+                let d = x - centre;
+                let value = peak
+                    * (-0.5 * (d.x * d.x / sigma_px.0.powi(2) + d.y * d.y / sigma_px.1.powi(2)))
+                        .exp();
+                (x, value)
+            })
+        })
+    }
+
+    /// [`window_profile`] with noise, rounded, clipped at `clip`: the samples, the clipped ones
+    /// left out.
     fn spot_samples(
         centre: Point2<f64>,
         sigma_px: (f64, f64),
@@ -211,20 +230,13 @@ mod tests {
         rng: &mut ChaCha8Rng,
     ) -> Vec<SpotSample> {
         let mut samples = Vec::new();
-        for j in 16..25 {
-            for i in 16..25 {
-                let x = Point2::new(f64::from(i) + 0.5, f64::from(j) + 0.5);
-                let d = x - centre;
-                let value = peak
-                    * (-0.5 * (d.x * d.x / sigma_px.0.powi(2) + d.y * d.y / sigma_px.1.powi(2)))
-                        .exp();
-                let n: f64 = StandardNormal.sample(rng);
-                let gray = (value + noise * n).round();
-                if gray >= clip {
-                    continue;
-                }
-                samples.push(SpotSample { centre_px: x, gray });
+        for (x, value) in window_profile(centre, sigma_px, peak) {
+            let n: f64 = StandardNormal.sample(rng);
+            let gray = (value + noise * n).round();
+            if gray >= clip {
+                continue;
             }
+            samples.push(SpotSample { centre_px: x, gray });
         }
         samples
     }
@@ -237,19 +249,11 @@ mod tests {
         clip: f64,
     ) -> Point2<f64> {
         let (mut sw, mut su, mut sv) = (0.0, 0.0, 0.0);
-        for j in 16..25 {
-            for i in 16..25 {
-                let x = Point2::new(f64::from(i) + 0.5, f64::from(j) + 0.5);
-                let d = x - centre;
-                let value = (peak
-                    * (-0.5 * (d.x * d.x / sigma_px.0.powi(2) + d.y * d.y / sigma_px.1.powi(2)))
-                        .exp())
-                .round()
-                .min(clip);
-                sw += value;
-                su += value * x.x;
-                sv += value * x.y;
-            }
+        for (x, value) in window_profile(centre, sigma_px, peak) {
+            let value = value.round().min(clip);
+            sw += value;
+            su += value * x.x;
+            sv += value * x.y;
         }
         Point2::new(su / sw, sv / sw)
     }
