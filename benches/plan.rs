@@ -1,6 +1,7 @@
 //! Planner benchmarks: the `paper` strategy on the R = 120 mm sphere with the 30 mm square
-//! (target median < 1 ms), the other strategies for comparison, and the naive tracing cost per
-//! millimetre of path (a 100 mm geodesic traced with the default integrator).
+//! (target median < 1 ms), the other strategies for comparison, the naive tracing cost per
+//! millimetre of path (a 100 mm geodesic traced with the default integrator), and the surface
+//! fits of 49 spots on that sphere (each model's fit, and the `paper` square mapped on it).
 
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -8,9 +9,11 @@ use std::path::PathBuf;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use geoloop::cad::CadPath;
 use geoloop::geodesic::{Integrator, state_from_direction, trace};
+use geoloop::maneuver::FitChoice;
+use geoloop::maneuver::fit::fit_surface;
 use geoloop::plan::{PlanSettings, Strategy, map_path};
 use geoloop::surface::SphereCap;
-use nalgebra::Vector3;
+use nalgebra::{Point3, Vector3};
 
 fn square30() -> CadPath {
     let file = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/paths/square30.toml");
@@ -66,5 +69,58 @@ fn tracing_per_mm(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, strategies, tracing_per_mm);
+/// 49 spots on the R = 120 mm sphere, the 14 mm grid of `sphere_square60`, with a fixed
+/// pseudo-random height scatter of up to 0.03 mm.
+fn sphere_spots() -> Vec<Point3<f64>> {
+    let radius_mm = 120.0f64;
+    let mut spots = Vec::new();
+    for i in -3..=3 {
+        for j in -3..=3 {
+            let (x, y) = (f64::from(i) * 14.0, f64::from(j) * 14.0);
+            let scatter_mm = 0.03 * (f64::from(7 * i + j) * 12.9898).sin();
+            let z = (radius_mm * radius_mm - x * x - y * y).sqrt() - radius_mm;
+            spots.push(Point3::new(x, y, z + scatter_mm));
+        }
+    }
+    spots
+}
+
+fn surface_fits(c: &mut Criterion) {
+    let spots = sphere_spots();
+    let cad = square30();
+    let settings = PlanSettings::default();
+    let choices = [
+        ("spline", FitChoice::Spline),
+        ("quadratic", FitChoice::Quadratic),
+        ("moving_15mm", FitChoice::Moving { bandwidth_mm: 15.0 }),
+        ("auto", FitChoice::Auto { bandwidth_mm: 25.0 }),
+    ];
+    let mut group = c.benchmark_group("fit_49_spots");
+    for (name, choice) in choices {
+        group.bench_function(name, |b| {
+            b.iter(|| fit_surface(black_box(&spots), &choice).expect("fit"))
+        });
+    }
+    group.finish();
+    let mut group = c.benchmark_group("paper_square30_on_the_fit");
+    for (name, choice) in choices.iter().take(3) {
+        let fit = fit_surface(&spots, choice).expect("fit");
+        group.bench_function(*name, |b| {
+            b.iter(|| {
+                map_path(
+                    &fit.surface,
+                    [0.0, 0.0],
+                    &Vector3::x(),
+                    black_box(&cad),
+                    Strategy::Paper,
+                    &settings,
+                )
+                .expect("map")
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, strategies, tracing_per_mm, surface_fits);
 criterion_main!(benches);

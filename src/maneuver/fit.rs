@@ -1,13 +1,22 @@
 //! The surface model (paper eq 6) fitted to the located spots: one quadratic patch, as in the
 //! paper, a moving local quadratic, or eq 6 plus a penalised correction whose smoothing the
-//! spots choose ([`crate::surface::spline_fit`]) (DESIGN section 1, step 4). With
-//! [`FitChoice::Auto`] (the default) the measured accuracy decides: each model's leave-one-out
-//! error (every spot predicted by the model fitted without it, height along the model's local
-//! z) is compared, the smallest wins; the moving fit's bandwidth is chosen the same way among
+//! spots choose ([`crate::surface::spline_fit`]) (DESIGN section 1, step 4).
+//!
+//! The maneuver's default is the spline ([`FitChoice::Spline`]). It is one family from the
+//! paper's single quadratic (the strongest smoothing) to an interpolant of the spots, and its
+//! smoothing is chosen by the spots' exact leave-one-out error and then the one-standard-error
+//! rule, for the slope's sake: the trace is walked on the model's slope and curvature, and the
+//! tool is turned by its normal, while the spots measure only heights.
+//!
+//! [`FitChoice::Auto`] races the models instead: each model's leave-one-out error (every spot
+//! predicted by the model fitted without it, height along the model's local z) is compared,
+//! and the smallest wins; the moving fit's bandwidth is chosen the same way among
 //! [`AUTO_BANDWIDTH_FACTORS`], the spline by its best smoothing's error (exact for a linear
 //! smoother, over every spot, the rim's included: the other models' skip the rim spots their
 //! reduced fit does not cover, so the comparison leans to them). When the spline wins, its
-//! smoothing is then the one-standard-error rule's, for the slope's sake (see its module).
+//! smoothing is then the one-standard-error rule's. The race sees heights only. On a sphere
+//! it picks a narrow moving fit whose normals and curvature along the path are worse than the
+//! spline's, noise or none (the tests below). That is why it is not the default.
 
 use nalgebra::{Isometry3, Point3};
 
@@ -168,12 +177,11 @@ pub fn fit_surface(
             None,
             None,
         ),
-        FitChoice::Spline => (
-            FittedSurface::Spline(fit_smoothing_spline(points_in_base, &spline_options)?),
-            None,
-            None,
-            None,
-        ),
+        FitChoice::Spline => {
+            let spline = fit_smoothing_spline(points_in_base, &spline_options)?;
+            let loo_s = Some(spline.best_loo_mm());
+            (FittedSurface::Spline(spline), None, None, loo_s)
+        }
         FitChoice::Moving { bandwidth_mm } => (
             FittedSurface::Moving(fit_moving_quadratic(
                 points_in_base,
@@ -324,6 +332,64 @@ mod tests {
             worst_deg = worst_deg.max(normal.angle(&truth).to_degrees());
         }
         assert!(worst_deg < 1.0, "{worst_deg}");
+    }
+
+    /// The worst normal error (degrees) and height error (mm) of `choice`'s fit along the
+    /// 60 mm square about the apex of the R120 sphere, spots on the 14 mm grid of
+    /// `sphere_square60`, over `draws` draws of `noise_mm`.
+    fn worst_on_the_square(choice: &FitChoice, noise_mm: f64, draws: u64) -> (f64, f64, String) {
+        let radius_mm = 120.0;
+        let height = |x: f64, y: f64| (radius_mm * radius_mm - x * x - y * y).sqrt() - radius_mm;
+        let (mut normal_deg, mut height_mm, mut kinds): (f64, f64, Vec<&str>) = (0.0, 0.0, vec![]);
+        for draw in 0..draws {
+            let spots = sphere_spots(radius_mm, 42.0, noise_mm, 100 + draw);
+            let fit = fit_surface(&spots, choice).unwrap();
+            kinds.push(fit.surface.kind());
+            let corners = [(-30.0, -30.0), (30.0, -30.0), (30.0, 30.0), (-30.0, 30.0)];
+            for (k, from) in corners.iter().enumerate() {
+                let to = corners[(k + 1) % 4];
+                for step in 0..=30 {
+                    let f = step as f64 / 30.0;
+                    let (x, y) = (from.0 + (to.0 - from.0) * f, from.1 + (to.1 - from.1) * f);
+                    let truth = Point3::new(x, y, height(x, y));
+                    let normal = (truth - Point3::new(0.0, 0.0, -radius_mm)).normalize();
+                    let local = fit.surface.local_from_base_point(&truth);
+                    let fitted = fit.surface.normal_in_base(local.x, local.y).unwrap();
+                    normal_deg = normal_deg.max(fitted.angle(&normal).to_degrees());
+                    let z_mm = fit.surface.jet(local.x, local.y).unwrap().z_mm;
+                    height_mm = height_mm.max((local.z - z_mm).abs());
+                }
+            }
+        }
+        kinds.dedup();
+        (normal_deg, height_mm, kinds.join(","))
+    }
+
+    #[test]
+    fn on_a_sphere_the_height_race_picks_a_moving_fit_and_the_spline_is_truer() {
+        // The default (the spline) against the race of heights (Auto), on the analytic sphere
+        // of `sphere_square60`: exact spots, then the twin's height scatter (0.035 mm, about
+        // what its located spots show) over 12 draws.
+        let race = FitChoice::Auto { bandwidth_mm: 25.0 };
+        for (noise_mm, draws) in [(0.0, 1), (0.035, 12)] {
+            let (spline_deg, spline_mm, kind) =
+                worst_on_the_square(&FitChoice::Spline, noise_mm, draws);
+            assert_eq!(kind, "spline");
+            let (race_deg, race_mm, kinds) = worst_on_the_square(&race, noise_mm, draws);
+            assert!(kinds.contains("moving"), "{kinds}");
+            assert!(
+                spline_deg < race_deg && spline_mm < race_mm,
+                "noise {noise_mm} mm: spline {spline_deg:.3} deg {spline_mm:.4} mm, \
+                 race ({kinds}) {race_deg:.3} deg {race_mm:.4} mm"
+            );
+            eprintln!(
+                "noise {noise_mm} mm: spline {spline_deg:.3} deg {spline_mm:.4} mm, race ({kinds}) {race_deg:.3} deg {race_mm:.4} mm"
+            );
+        }
+        // Exact spots: the sphere's quartic term is what eq 6 cannot hold, and the spline's
+        // cubic bending between the spots holds it to a tenth of a degree.
+        let (exact_deg, _, _) = worst_on_the_square(&FitChoice::Spline, 0.0, 1);
+        assert!(exact_deg < 0.1, "{exact_deg}");
     }
 
     #[test]

@@ -11,7 +11,7 @@ use nalgebra::{Point2, Point3, Vector3};
 use crate::cad::CadPath;
 use crate::plan::{PlanSettings, Strategy};
 use crate::robot::{ArmGeometry, JointLimits, Tool};
-use crate::scene::{Job, Scene};
+use crate::scene::{Job, Scene, SurfaceSpec};
 use crate::vision::{
     CameraRegion, DetectorSettings, FlatteningOptions, IdentificationSettings, Intrinsics,
     MarkerLayout, MatchOptions, Threshold,
@@ -69,11 +69,13 @@ pub enum FitChoice {
     Moving { bandwidth_mm: f64 },
     /// The single quadratic, the moving fit at the bandwidths
     /// [`super::fit::AUTO_BANDWIDTH_FACTORS`] makes of this one, and the spline: the smallest
-    /// leave-one-out height error on the spots wins ([`super::fit::fit_surface`]).
+    /// leave-one-out height error on the spots wins ([`super::fit::fit_surface`]). Heights only:
+    /// the race cannot see what a model's slope costs the trace.
     Auto { bandwidth_mm: f64 },
     /// Eq 6 plus a penalised correction, its smoothing chosen by the spots' exact
     /// leave-one-out error and the one-standard-error rule ([`crate::surface::spline_fit`]):
     /// one family from the paper's single quadratic (strongest smoothing) to an interpolant.
+    /// The default.
     Spline,
 }
 
@@ -258,7 +260,15 @@ impl ManeuverSettings {
             },
             strategy,
             plan: PlanSettings::default(),
-            fit: FitChoice::Auto { bandwidth_mm: 25.0 },
+            // The job's `[surface]` model; by default the spline, not the leave-one-out race of
+            // every model (auto): the race compares heights at the spots, and a narrow moving
+            // fit wins it with a slope worse than the spline's (docs/accuracy.md, change 8).
+            fit: match job.surface {
+                SurfaceSpec::Spline => FitChoice::Spline,
+                SurfaceSpec::Quadratic => FitChoice::Quadratic,
+                SurfaceSpec::Moving { bandwidth_mm } => FitChoice::Moving { bandwidth_mm },
+                SurfaceSpec::Auto { bandwidth_mm } => FitChoice::Auto { bandwidth_mm },
+            },
             motion: MotionSettings {
                 approach_speed_mm_s: job.speeds.approach_speed_mm_s,
                 joint_speed_fraction: job.speeds.joint_speed_fraction,

@@ -717,6 +717,7 @@ pub fn compose(options: &AuthorOptions) -> Result<AuthoredScene, AuthorError> {
             process_dout: None,
         },
         speeds: None,
+        surface: None,
     };
     file.job = Some(files.job_written);
     file.arm = None;

@@ -35,6 +35,9 @@
 //! approach_speed_mm_s = 40.0
 //! joint_speed_fraction = 0.3
 //! max_tcp_speed_mm_s = 100.0   # paths faster than this are refused before any motion
+//! [surface]                    # optional: the surface model of eq 6 the spots are fitted with
+//! model = "spline"             # spline (default), quadratic (the paper's), moving or auto
+//! bandwidth_mm = 15.0          # moving: its Gaussian bandwidth; auto: the widest tried
 //! ```
 //!
 //! Paths (the CAD path, a URDF file) are relative to the job file.
@@ -79,6 +82,108 @@ pub struct JobFile {
     pub outputs: OutputsFile,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speeds: Option<SpeedsFile>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface: Option<SurfaceFile>,
+}
+
+/// The surface model the spots are fitted with, as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SurfaceFile {
+    /// spline, quadratic, moving or auto.
+    pub model: String,
+    /// The moving fit's bandwidth, or the widest that auto tries, mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bandwidth_mm: Option<f64>,
+}
+
+/// The surface model of eq 6 the maneuver fits to the spots (the `[surface]` table).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SurfaceSpec {
+    /// Eq 6 plus a penalised correction, its smoothing chosen by the spots (the default).
+    Spline,
+    /// The paper's single quadratic patch.
+    Quadratic,
+    /// A moving local quadratic of this Gaussian bandwidth, mm.
+    Moving { bandwidth_mm: f64 },
+    /// The smallest leave-one-out height error among the quadratic, the moving fit at fractions
+    /// of this bandwidth and the spline.
+    Auto { bandwidth_mm: f64 },
+}
+
+/// The moving fit's bandwidth when the job gives none, mm (about one and a half spot
+/// spacings of a 7x7 grid over 60 mm).
+pub const DEFAULT_MOVING_BANDWIDTH_MM: f64 = 15.0;
+
+/// The widest bandwidth auto tries when the job gives none, mm.
+pub const DEFAULT_AUTO_BANDWIDTH_MM: f64 = 25.0;
+
+impl SurfaceSpec {
+    /// The name as a job writes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            SurfaceSpec::Spline => "spline",
+            SurfaceSpec::Quadratic => "quadratic",
+            SurfaceSpec::Moving { .. } => "moving",
+            SurfaceSpec::Auto { .. } => "auto",
+        }
+    }
+
+    /// The bandwidth it carries, if any, mm.
+    pub fn bandwidth_mm(self) -> Option<f64> {
+        match self {
+            SurfaceSpec::Moving { bandwidth_mm } | SurfaceSpec::Auto { bandwidth_mm } => {
+                Some(bandwidth_mm)
+            }
+            SurfaceSpec::Spline | SurfaceSpec::Quadratic => None,
+        }
+    }
+}
+
+/// The `[surface]` table, validated.
+fn surface(c: &Check, raw: Option<&SurfaceFile>) -> Result<SurfaceSpec, SceneError> {
+    let Some(raw) = raw else {
+        return Ok(SurfaceSpec::Spline);
+    };
+    let bandwidth = |default_mm: f64| {
+        c.range(
+            "surface.bandwidth_mm",
+            raw.bandwidth_mm.unwrap_or(default_mm),
+            1.0,
+            500.0,
+            false,
+        )
+    };
+    let spec = match raw.model.as_str() {
+        "spline" => SurfaceSpec::Spline,
+        "quadratic" => SurfaceSpec::Quadratic,
+        "moving" => SurfaceSpec::Moving {
+            bandwidth_mm: bandwidth(DEFAULT_MOVING_BANDWIDTH_MM)?,
+        },
+        "auto" => SurfaceSpec::Auto {
+            bandwidth_mm: bandwidth(DEFAULT_AUTO_BANDWIDTH_MM)?,
+        },
+        other => {
+            return Err(c.err(
+                "surface.model",
+                format!("\"{other}\""),
+                "must be spline, quadratic, moving or auto",
+            ));
+        }
+    };
+    if spec.bandwidth_mm().is_none()
+        && let Some(given) = raw.bandwidth_mm
+    {
+        return Err(c.err(
+            "surface.bandwidth_mm",
+            given,
+            &format!(
+                "only a moving or auto model takes a bandwidth; {} has none",
+                spec.name()
+            ),
+        ));
+    }
+    Ok(spec)
 }
 
 /// What the user knows of a camera: its frame size and its lens (from the data sheets).
@@ -158,6 +263,8 @@ pub struct Job {
     pub laser_dout: u32,
     pub process_dout: u32,
     pub speeds: SpeedSpec,
+    /// The surface model the spots are fitted with.
+    pub surface: SurfaceSpec,
 }
 
 impl Job {
@@ -304,6 +411,7 @@ pub fn validate_job(raw: &JobFile, file: &Path) -> Result<Job, SceneError> {
             true,
         )?,
     };
+    let surface = surface(&c, raw.surface.as_ref())?;
     Ok(Job {
         file: file.to_path_buf(),
         arm_name,
@@ -319,6 +427,7 @@ pub fn validate_job(raw: &JobFile, file: &Path) -> Result<Job, SceneError> {
         laser_dout,
         process_dout,
         speeds,
+        surface,
     })
 }
 
@@ -438,6 +547,11 @@ pub fn job_file_of(job: &Job, job_file: &Path) -> JobFile {
             approach_speed_mm_s: Some(job.speeds.approach_speed_mm_s),
             joint_speed_fraction: Some(job.speeds.joint_speed_fraction),
             max_tcp_speed_mm_s: Some(job.speeds.max_tcp_speed_mm_s),
+        }),
+        // The default model is left unwritten, so that a saved job follows the default.
+        surface: (job.surface != SurfaceSpec::Spline).then(|| SurfaceFile {
+            model: job.surface.name().to_owned(),
+            bandwidth_mm: job.surface.bandwidth_mm(),
         }),
     }
 }

@@ -53,7 +53,7 @@ use serde::{Deserialize, Serialize};
 
 /// The whole scene file: the twin's truth, and the job (what the cell's user knows) either
 /// named by `job` or inline in the keys `arm`, `path`, `strategy`, `[tool]`, `[start]`,
-/// `[[region]]`, `[calibration]`, `[outputs]`, `[speeds]` (see [`super::job`]). An inline job
+/// `[[region]]`, `[calibration]`, `[outputs]`, `[speeds]`, `[surface]` (see [`super::job`]). An inline job
 /// takes its cameras' lens figures from the scene's `[[camera]]` tables and its laser output
 /// from `[laser] dout`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -106,6 +106,9 @@ pub struct SceneFile {
     /// Inline job: speeds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speeds: Option<super::job::SpeedsFile>,
+    /// Inline job: the surface model fitted to the spots.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface: Option<super::job::SurfaceFile>,
 }
 
 /// A rigid pose: position and roll, pitch, yaw.

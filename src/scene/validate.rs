@@ -335,6 +335,7 @@ fn scene_job(
                 process_dout: None,
             }),
             speeds: raw.speeds,
+            surface: raw.surface.clone(),
         };
         return validate_job(&inline, c.file);
     };
@@ -348,6 +349,7 @@ fn scene_job(
         ("calibration", raw.calibration.is_some()),
         ("outputs", raw.outputs.is_some()),
         ("speeds", raw.speeds.is_some()),
+        ("surface", raw.surface.is_some()),
     ];
     if let Some((key, _)) = inline_keys.iter().find(|(_, given)| *given) {
         return Err(c.err(

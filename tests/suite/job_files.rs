@@ -161,3 +161,77 @@ fn a_scene_that_names_a_job_keeps_the_jobs_keys_out_and_must_match_it() {
     .to_string();
     assert!(error.contains("jobs/none.toml"), "{error}");
 }
+
+#[test]
+fn the_surface_table_picks_the_fit_and_refuses_what_it_does_not_know() {
+    use geoloop::maneuver::FitChoice;
+    use geoloop::scene::job::job_file_of;
+    use geoloop::scene::{JobFile, SurfaceSpec};
+    let settings = |job: &Job| {
+        ManeuverSettings::from_job(job, Strategy::Paper)
+            .unwrap()
+            .fit
+    };
+    // No [surface] table: the spline.
+    let plain = Job::load(JOB_FILE).unwrap();
+    assert_eq!(plain.surface, SurfaceSpec::Spline);
+    assert_eq!(settings(&plain), FitChoice::Spline);
+
+    let with = |table: &str| job_with("[outputs]", &format!("{table}\n[outputs]"));
+    let cases = [
+        ("[surface]\nmodel = \"quadratic\"", FitChoice::Quadratic),
+        (
+            "[surface]\nmodel = \"moving\"",
+            FitChoice::Moving { bandwidth_mm: 15.0 },
+        ),
+        (
+            "[surface]\nmodel = \"moving\"\nbandwidth_mm = 9.5",
+            FitChoice::Moving { bandwidth_mm: 9.5 },
+        ),
+        (
+            "[surface]\nmodel = \"auto\"",
+            FitChoice::Auto { bandwidth_mm: 25.0 },
+        ),
+        ("[surface]\nmodel = \"spline\"", FitChoice::Spline),
+    ];
+    for (table, fit) in cases {
+        let job = with(table).unwrap();
+        assert_eq!(settings(&job), fit, "{table}");
+        // Saved and read back, the job keeps its model.
+        let saved: JobFile = job_file_of(&job, Path::new(JOB_FILE));
+        let text = toml::to_string(&saved).unwrap();
+        let again = Job::parse(&text, Path::new(JOB_FILE)).unwrap();
+        assert_eq!(again.surface, job.surface, "{text}");
+    }
+
+    let error = with("[surface]\nmodel = \"nurbs\"").unwrap_err();
+    assert!(error.contains("surface.model = \"nurbs\""), "{error}");
+    assert!(
+        error.contains("spline, quadratic, moving or auto"),
+        "{error}"
+    );
+    let error = with("[surface]\nmodel = \"moving\"\nbandwidth_mm = 0.0").unwrap_err();
+    assert!(error.contains("surface.bandwidth_mm = 0"), "{error}");
+    assert!(error.contains("between 1 and 500"), "{error}");
+    let error = with("[surface]\nmodel = \"spline\"\nbandwidth_mm = 10.0").unwrap_err();
+    assert!(error.contains("only a moving or auto model"), "{error}");
+    let error = with("[surface]\nbandwidth_mm = 10.0").unwrap_err();
+    assert!(error.contains("missing field `model`"), "{error}");
+
+    // A scene that names a job keeps [surface] out; an inline job takes it.
+    let scene_text = std::fs::read_to_string("scenes/sphere_square30.toml").unwrap();
+    let error = Scene::parse(
+        &format!("{scene_text}\n[surface]\nmodel = \"quadratic\"\n"),
+        Path::new("scenes/x.toml"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(error.contains("surface = given"), "{error}");
+    let inline = std::fs::read_to_string("scenes/sphere_square60.toml").unwrap();
+    let scene = Scene::parse(
+        &format!("{inline}\n[surface]\nmodel = \"quadratic\"\n"),
+        Path::new("scenes/sphere_square60.toml"),
+    )
+    .unwrap();
+    assert_eq!(scene.job.surface, SurfaceSpec::Quadratic);
+}

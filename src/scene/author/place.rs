@@ -295,6 +295,7 @@ pub(super) fn draft(
         calibration: None,
         outputs: None,
         speeds: None,
+        surface: None,
     }
 }
 
