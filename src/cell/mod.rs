@@ -137,6 +137,16 @@ pub trait Cell {
         None
     }
 
+    /// Set camera `camera`'s exposure (integration time times gain) to `scale` times the one
+    /// it was set up with (1 restores it) for the frames captured after. Returns whether the
+    /// cell applied it: `false` (the default) for a cell whose cameras take no exposure
+    /// setting. The maneuver shortens the exposure of a camera whose laser-off frame
+    /// saturates over the laser's region, where the spots would be lost.
+    fn set_exposure_scale(&mut self, camera: usize, scale: f64) -> Result<bool, CellError> {
+        let _ = (camera, scale);
+        Ok(false)
+    }
+
     /// A frame for a person to look at (the operator's console), not for the maneuver. A
     /// real camera gives its next frame ([`Cell::capture`], the default); the twin draws its
     /// sensor noise from a stream of its own, so that looking at the cell changes nothing the
@@ -146,6 +156,9 @@ pub trait Cell {
         self.capture(camera)
     }
 }
+
+/// The largest exposure scale [`CellSession::set_exposure_scale`] accepts.
+pub const MAX_EXPOSURE_GAIN: f64 = 4.0;
 
 /// Lifecycle state: connected, states readable, commands refused (by the type system).
 #[derive(Debug)]
@@ -239,6 +252,22 @@ impl<B: Cell, S> CellSession<B, S> {
     pub fn capture_preview(&mut self, camera: usize) -> Result<Frame, CellError> {
         self.check_camera(camera)?;
         self.backend.capture_preview(camera)
+    }
+
+    /// Set a camera's exposure relative to its own ([`Cell::set_exposure_scale`]); a scale
+    /// outside (0, 1] times [`MAX_EXPOSURE_GAIN`] is refused before the backend sees it.
+    pub fn set_exposure_scale(&mut self, camera: usize, scale: f64) -> Result<bool, CellError> {
+        self.check_camera(camera)?;
+        if !(scale.is_finite() && scale > 0.0 && scale <= MAX_EXPOSURE_GAIN) {
+            return Err(CellError::InvalidRequest {
+                operation: "set exposure".into(),
+                detail: format!(
+                    "scale {scale} of camera {camera}'s exposure: accepted a finite scale in \
+                     (0, {MAX_EXPOSURE_GAIN}]"
+                ),
+            });
+        }
+        self.backend.set_exposure_scale(camera, scale)
     }
 
     /// Refuse a camera the cell does not have.

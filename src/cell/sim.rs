@@ -376,6 +376,8 @@ pub struct SimCell {
     controller: LockstepController,
     link: RmiLink,
     frames_captured: Vec<u64>,
+    /// Per camera, the exposure relative to the scene's ([`Cell::set_exposure_scale`]).
+    exposure_scales: Vec<f64>,
     /// Per camera, the preview frames captured ([`Cell::capture_preview`]).
     previews_captured: Vec<u64>,
     last_samples: Vec<TcpSample>,
@@ -495,6 +497,7 @@ impl SimCell {
             controller,
             link,
             previews_captured: frames_captured.clone(),
+            exposure_scales: vec![1.0; scene.cameras.len()],
             frames_captured,
             last_samples: Vec::new(),
             last_tool_samples: Vec::new(),
@@ -703,7 +706,9 @@ impl SimCell {
     fn exposed(&mut self, camera: usize, index: u64) -> Result<Frame, CellError> {
         let frame = self.render_clean(camera)?;
         let spec = &self.scene.cameras[camera];
-        spec.sensor_with_noise()
+        let mut sensor = spec.sensor_with_noise();
+        sensor.exposure *= self.exposure_scales[camera];
+        sensor
             .expose(&frame, Self::noise_seed(spec.seed, index))
             .map_err(|e| CellError::InvalidRequest {
                 operation: "capture".into(),
@@ -758,6 +763,17 @@ impl Cell for SimCell {
         let index = self.frames_captured[camera];
         self.frames_captured[camera] += 1;
         self.exposed(camera, index)
+    }
+
+    fn set_exposure_scale(&mut self, camera: usize, scale: f64) -> Result<bool, CellError> {
+        let Some(slot) = self.exposure_scales.get_mut(camera) else {
+            return Err(CellError::InvalidRequest {
+                operation: "set exposure".into(),
+                detail: format!("camera {camera} does not exist"),
+            });
+        };
+        *slot = scale;
+        Ok(true)
     }
 
     fn capture_preview(&mut self, camera: usize) -> Result<Frame, CellError> {

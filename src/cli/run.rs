@@ -305,6 +305,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             list(&report.view_rms_px(), 3)
         );
         println!("spots used:            {}", report.spots_used());
+        if report.exposure_scales.iter().any(|s| *s != 1.0) {
+            println!(
+                "laser exposure:        {:?} of each camera's own (shortened: its laser-off frame saturated)",
+                report.exposure_scales
+            );
+        }
         println!(
             "fit:                   {} (rms {:.4} mm)",
             report.fit.surface.kind(),

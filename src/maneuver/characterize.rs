@@ -315,6 +315,9 @@ pub struct SpotFrames {
     pub detections: Vec<Detection>,
     /// Per camera, the blobs inside its region (all blobs where it has none).
     pub in_region: Vec<Vec<Blob>>,
+    /// Per camera, the exposure its laser frames were taken at, relative to the cell's own (1:
+    /// not shortened).
+    pub exposure_scales: Vec<f64>,
 }
 
 /// One located laser spot.
@@ -328,21 +331,59 @@ pub struct LocatedSpot {
     pub pixels: Vec<Option<Point2<f64>>>,
 }
 
-/// Laser on, capture every camera, laser off (also when a capture fails), capture every
-/// camera again, detect in the difference, restrict to the regions.
-pub fn capture_spots<B: Cell>(
-    session: &mut CellSession<B, Active>,
-    settings: &ManeuverSettings,
-    observer: &mut dyn ManeuverObserver,
-) -> Result<SpotFrames, ManeuverError> {
-    let cameras = session.describe().camera_sizes_px.len();
-    let detector = BlobDetector::new(settings.spot_detector.clone()).map_err(|source| {
-        ManeuverError::Detection {
-            step: "characterization",
-            camera: 0,
-            source,
+/// A camera whose laser-off frame reads 255 over more than this share of its region (its whole
+/// frame where it has none) gets a shorter exposure for the laser capture: a spot adds nothing
+/// to a saturated background, and is lost there.
+pub const SATURATED_SHARE_SHORTENED: f64 = 0.01;
+
+/// Refused when, at the shortest exposure the cell gives, more than this share is still
+/// saturated: that much of the region shows no spot.
+pub const SATURATED_SHARE_REFUSED: f64 = 0.1;
+
+/// Each shortening multiplies the camera's exposure by this.
+pub const EXPOSURE_STEP: f64 = 0.6;
+
+/// At most this many shortenings (0.6^4: 0.13 of the exposure; the spots, at a few times full
+/// scale at the nominal exposure, stay above the noise).
+pub const MAX_SHORTENINGS: usize = 4;
+
+/// The share of `frame`'s pixels inside `region` (the whole frame without one) that read 255.
+pub fn saturated_share(frame: &Frame, region: Option<&CameraRegion>) -> f64 {
+    let (width, height) = frame.dimensions();
+    let (mut x0, mut y0, mut x1, mut y1) = (0u32, 0u32, width, height);
+    if let Some(region) = region {
+        let clamp = |v: f64, hi: u32| v.clamp(0.0, f64::from(hi)) as u32;
+        let xs = region.vertices_px().iter().map(|p| p.x);
+        let ys = region.vertices_px().iter().map(|p| p.y);
+        x0 = clamp(xs.clone().fold(f64::INFINITY, f64::min).floor(), width);
+        x1 = clamp(xs.fold(f64::NEG_INFINITY, f64::max).ceil(), width);
+        y0 = clamp(ys.clone().fold(f64::INFINITY, f64::min).floor(), height);
+        y1 = clamp(ys.fold(f64::NEG_INFINITY, f64::max).ceil(), height);
+    }
+    let (mut inside, mut saturated) = (0usize, 0usize);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let centre = Point2::new(f64::from(x) + 0.5, f64::from(y) + 0.5);
+            if region.is_none_or(|r| r.contains(&centre)) {
+                inside += 1;
+                saturated += usize::from(frame.get_pixel(x, y)[0] == u8::MAX);
+            }
         }
-    })?;
+    }
+    if inside == 0 {
+        0.0
+    } else {
+        saturated as f64 / inside as f64
+    }
+}
+
+/// Laser on, capture every camera, laser off (also when a capture fails), capture every camera
+/// again.
+fn capture_laser_pair<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    cameras: usize,
+    observer: &mut dyn ManeuverObserver,
+) -> Result<(Vec<Frame>, Vec<Frame>), ManeuverError> {
     session
         .set_laser(true)
         .map_err(ManeuverError::cell("characterization: laser on"))?;
@@ -362,6 +403,98 @@ pub fn capture_spots<B: Cell>(
         .map_err(ManeuverError::cell(
             "characterization: capture with the laser off",
         ))?;
+    Ok((frames, dark_frames))
+}
+
+/// The laser frames, each camera's exposure shortened (through the cell, where it can) while
+/// its laser-off frame saturates over its region; returns the frames and the exposure scale
+/// each camera's were taken at. `scales` holds what the cell was set to, for the caller to
+/// restore whatever happens.
+fn capture_unsaturated<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    observer: &mut dyn ManeuverObserver,
+    scales: &mut [f64],
+) -> Result<(Vec<Frame>, Vec<Frame>), ManeuverError> {
+    let cameras = scales.len();
+    let mut adjustable = vec![true; cameras];
+    let mut shortenings = 0;
+    loop {
+        let (frames, dark_frames) = capture_laser_pair(session, cameras, observer)?;
+        let shares: Vec<f64> = dark_frames
+            .iter()
+            .enumerate()
+            .map(|(camera, dark)| {
+                let region = settings.regions.get(camera).and_then(Option::as_ref);
+                saturated_share(dark, region)
+            })
+            .collect();
+        let mut shortened = false;
+        if shortenings < MAX_SHORTENINGS {
+            for camera in 0..cameras {
+                if shares[camera] > SATURATED_SHARE_SHORTENED && adjustable[camera] {
+                    let next = scales[camera] * EXPOSURE_STEP;
+                    adjustable[camera] = session
+                        .set_exposure_scale(camera, next)
+                        .map_err(ManeuverError::cell("characterization: exposure"))?;
+                    if adjustable[camera] {
+                        scales[camera] = next;
+                        shortened = true;
+                    }
+                }
+            }
+        }
+        if shortened {
+            shortenings += 1;
+            continue;
+        }
+        if let Some((camera, &share)) = shares
+            .iter()
+            .enumerate()
+            .find(|(_, share)| **share > SATURATED_SHARE_REFUSED)
+        {
+            return Err(ManeuverError::Saturated {
+                camera,
+                saturated_percent: 100.0 * share,
+                accepted_percent: 100.0 * SATURATED_SHARE_REFUSED,
+                exposure_scale: scales[camera],
+                adjustable: adjustable[camera],
+            });
+        }
+        return Ok((frames, dark_frames));
+    }
+}
+
+/// Laser on, capture every camera, laser off (also when a capture fails), capture every
+/// camera again, detect in the difference, restrict to the regions. A camera whose laser-off
+/// frame saturates over its region is captured again at a shorter exposure (up to
+/// [`MAX_SHORTENINGS`] times [`EXPOSURE_STEP`]), and every camera's exposure is restored after.
+pub fn capture_spots<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    observer: &mut dyn ManeuverObserver,
+) -> Result<SpotFrames, ManeuverError> {
+    let cameras = session.describe().camera_sizes_px.len();
+    let detector = BlobDetector::new(settings.spot_detector.clone()).map_err(|source| {
+        ManeuverError::Detection {
+            step: "characterization",
+            camera: 0,
+            source,
+        }
+    })?;
+    let mut scales = vec![1.0; cameras];
+    let captured = capture_unsaturated(session, settings, observer, &mut scales);
+    // Restore every shortened exposure, whatever the capture did (the markers are seen at the
+    // exposure the cell was set up with).
+    let mut restored = Ok(());
+    for (camera, scale) in scales.iter().enumerate() {
+        if *scale != 1.0 {
+            let result = session.set_exposure_scale(camera, 1.0).map(|_| ());
+            restored = restored.and(result);
+        }
+    }
+    let (frames, dark_frames) = captured?;
+    restored.map_err(ManeuverError::cell("characterization: exposure restored"))?;
     let mut detections = Vec::with_capacity(cameras);
     for (camera, (frame, dark)) in frames.iter().zip(&dark_frames).enumerate() {
         let detection = detector
@@ -378,6 +511,7 @@ pub fn capture_spots<B: Cell>(
         dark_frames,
         detections,
         in_region: Vec::new(),
+        exposure_scales: scales,
     };
     spot_frames.restrict(&settings.regions);
     for (camera, (frame, (detection, kept))) in spot_frames

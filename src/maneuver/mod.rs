@@ -246,6 +246,26 @@ pub enum ManeuverError {
         /// Per camera counts, already formatted (", camera 0: 4 in region of 49, ...").
         per_camera: String,
     },
+    /// A camera's laser-off frame saturates over its region: the spots there cannot be seen.
+    #[error(
+        "characterization: camera {camera}: {saturated_percent:.0} % of its region reads 255 with \
+         the laser off (accepted: at most {accepted_percent:.0} %), so the laser spots there \
+         cannot be seen; {}",
+        if *adjustable {
+            format!("still so at {exposure_scale:.2} of its exposure: lower the lamp or the camera's aperture")
+        } else {
+            "the cell takes no exposure setting: lower the camera's exposure or gain".to_string()
+        }
+    )]
+    Saturated {
+        camera: usize,
+        saturated_percent: f64,
+        accepted_percent: f64,
+        /// The exposure the last frames were taken at, relative to the cell's own.
+        exposure_scale: f64,
+        /// Whether the cell could shorten the exposure.
+        adjustable: bool,
+    },
     /// Matching the spots across cameras failed.
     #[error("characterization: {0}")]
     Matching(#[from] MatchingError),
@@ -295,6 +315,8 @@ pub struct ManeuverReport {
     pub calibration: Calibration,
     /// In-region blob counts per camera in the laser frames.
     pub region_blobs: Vec<usize>,
+    /// Per camera, the exposure the laser frames were taken at, relative to the cell's own.
+    pub exposure_scales: Vec<f64>,
     pub spots: Vec<LocatedSpot>,
     pub fit: SurfaceFit,
     pub start: StartSelection,
@@ -544,6 +566,11 @@ impl ManeuverRecord {
                 .clone()
                 .ok_or_else(|| missing("calibration"))?,
             region_blobs: self.region_blobs.clone(),
+            exposure_scales: self
+                .frames
+                .as_ref()
+                .map(|f| f.exposure_scales.clone())
+                .unwrap_or_default(),
             spots: self.spots.clone().ok_or_else(|| missing("spots"))?,
             fit: self.fit.clone().ok_or_else(|| missing("fit"))?,
             start: self.start.ok_or_else(|| missing("start"))?,

@@ -69,6 +69,10 @@ pub struct RunMetrics {
     pub start_error_mm: Option<f64>,
     /// Spots the surface fit used.
     pub spots_used: usize,
+    /// Per camera, the exposure the laser frames were taken at, relative to the cell's own
+    /// (below 1 where the laser-off frame saturated over the camera's region).
+    #[serde(default)]
+    pub exposure_scales: Vec<f64>,
     /// View-estimation RMS residual per camera, px.
     pub view_rms_px: Vec<f64>,
     /// The lens's radial term each camera's view estimated (0: none estimated).

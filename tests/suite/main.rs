@@ -13,6 +13,7 @@ mod csm_diagnosis;
 mod error_budget;
 mod fanuc_cell;
 mod job_files;
+mod laser_exposure;
 mod layout_grid;
 mod lrmate_scene;
 mod maneuver_bad_input;

@@ -53,6 +53,7 @@ fn ok_line(
         fit: "quadric".into(),
         fit_rms_mm: 0.02,
         fit_bandwidth_mm: None,
+        exposure_scales: Vec::new(),
     };
     SweepLine {
         sweep: sweep.clone(),

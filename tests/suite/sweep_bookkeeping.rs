@@ -44,6 +44,7 @@ fn stand_in(
             fit: "stand-in".into(),
             fit_rms_mm: 0.0,
             fit_bandwidth_mm: None,
+            exposure_scales: Vec::new(),
         },
         12.5,
     ))
