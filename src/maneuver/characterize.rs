@@ -337,8 +337,9 @@ pub struct LocatedSpot {
 pub const SATURATED_SHARE_SHORTENED: f64 = 0.01;
 
 /// Refused when, at the shortest exposure the cell gives, more than this share is still
-/// saturated: that much of the region shows no spot.
-pub const SATURATED_SHARE_REFUSED: f64 = 0.1;
+/// saturated: a quarter of the region, about a dozen of a 7x7 grid's spots, shows none (below
+/// it the run goes on with the spots it sees).
+pub const SATURATED_SHARE_REFUSED: f64 = 0.25;
 
 /// Each shortening multiplies the camera's exposure by this.
 pub const EXPOSURE_STEP: f64 = 0.6;

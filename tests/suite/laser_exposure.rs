@@ -146,7 +146,7 @@ fn a_cell_without_exposure_control_is_refused_with_the_camera_named_before_the_a
     assert!(
         text.starts_with("characterization: camera 0: ")
             && text
-                .contains("% of its region reads 255 with the laser off (accepted: at most 10 %)")
+                .contains("% of its region reads 255 with the laser off (accepted: at most 25 %)")
             && text.ends_with(
                 "the cell takes no exposure setting: lower the camera's exposure or gain"
             ),
