@@ -5,9 +5,9 @@
 //! | file | step |
 //! |---|---|
 //! | [`settings`] | [`ManeuverSettings`] from a scene: what a real cell's user knows |
-//! | [`characterize`] | laser on, capture, detect, restrict to the regions (Fig. 5); match and locate (eq 3) |
+//! | [`characterize`] | laser on, capture (a saturating camera's exposure shortened), detect, restrict to the regions (Fig. 5); match and locate (eq 3) |
 //! | [`calibrate`] | sample poses, markers, view parameters per camera (eq 1, 2) with residuals |
-//! | [`fit`] | eq 6: one quadratic or a moving fit, chosen by leave-one-out accuracy |
+//! | [`fit`] | eq 6: the smoothing spline (default), one quadratic, a moving fit, or the leave-one-out race of the three (the job's `[surface]`) |
 //! | [`start`] | start and direction pixels of camera 0 lifted onto the fit |
 //! | [`mapping`] | the CAD path mapped with the chosen strategy |
 //! | [`refine`] | the mapped path corrected from marker views at its own poses (local skewing) |

@@ -384,6 +384,11 @@ fn serve_session(shared: &Shared, stream: TcpStream, session_port: u16) {
         match reader.read_line() {
             Ok(Some(line)) => {
                 let (reply, disconnect) = lock(&shared.core).handle_line(&line, session_port);
+                if disconnect {
+                    // The session is free before FRC_Disconnect's reply goes out: a client that
+                    // connects again on that reply must not find it held.
+                    shared.session_active.store(false, Ordering::SeqCst);
+                }
                 if let Some(reply) = reply {
                     shared.write(generation, &reply);
                 }
