@@ -407,10 +407,10 @@ fn capture_laser_pair<B: Cell>(
     Ok((frames, dark_frames))
 }
 
-/// The laser frames, each camera's exposure shortened (through the cell, where it can) while
-/// its laser-off frame saturates over its region; returns the frames and the exposure scale
-/// each camera's were taken at. `scales` holds what the cell was set to, for the caller to
-/// restore whatever happens.
+/// The laser frames (on, off), each camera's exposure shortened (through the cell, where it
+/// can) while its laser-off frame saturates over its region. `scales` holds what each camera
+/// was set to, which is what its returned frames were taken at, and what the caller restores
+/// whatever happens.
 fn capture_unsaturated<B: Cell>(
     session: &mut CellSession<B, Active>,
     settings: &ManeuverSettings,

@@ -11,7 +11,7 @@ use nalgebra::{Point2, Point3, Vector3};
 use crate::cad::CadPath;
 use crate::plan::{PlanSettings, Strategy};
 use crate::robot::{ArmGeometry, JointLimits, Tool};
-use crate::scene::{Job, Scene, SurfaceSpec};
+use crate::scene::{Job, Scene};
 use crate::vision::{
     CameraRegion, DetectorSettings, FlatteningOptions, IdentificationSettings, Intrinsics,
     MarkerLayout, MatchOptions, Threshold,
@@ -77,6 +77,28 @@ pub enum FitChoice {
     /// one family from the paper's single quadratic (strongest smoothing) to an interpolant.
     /// The default.
     Spline,
+}
+
+impl FitChoice {
+    /// The name a job's `[surface] model` gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            FitChoice::Spline => "spline",
+            FitChoice::Quadratic => "quadratic",
+            FitChoice::Moving { .. } => "moving",
+            FitChoice::Auto { .. } => "auto",
+        }
+    }
+
+    /// The bandwidth it carries, if any, mm.
+    pub fn bandwidth_mm(self) -> Option<f64> {
+        match self {
+            FitChoice::Moving { bandwidth_mm } | FitChoice::Auto { bandwidth_mm } => {
+                Some(bandwidth_mm)
+            }
+            FitChoice::Spline | FitChoice::Quadratic => None,
+        }
+    }
 }
 
 /// Moves outside the path: approach, retreat, calibration, return home.
@@ -263,12 +285,7 @@ impl ManeuverSettings {
             // The job's `[surface]` model; by default the spline, not the leave-one-out race of
             // every model (auto): the race compares heights at the spots, and a narrow moving
             // fit wins it with a slope worse than the spline's (docs/accuracy.md, change 8).
-            fit: match job.surface {
-                SurfaceSpec::Spline => FitChoice::Spline,
-                SurfaceSpec::Quadratic => FitChoice::Quadratic,
-                SurfaceSpec::Moving { bandwidth_mm } => FitChoice::Moving { bandwidth_mm },
-                SurfaceSpec::Auto { bandwidth_mm } => FitChoice::Auto { bandwidth_mm },
-            },
+            fit: job.surface,
             motion: MotionSettings {
                 approach_speed_mm_s: job.speeds.approach_speed_mm_s,
                 joint_speed_fraction: job.speeds.joint_speed_fraction,

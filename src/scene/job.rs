@@ -49,6 +49,7 @@ use serde::{Deserialize, Serialize};
 use super::schema::{CalibrationFile, RegionFile, StartFile, ToolFile};
 use super::validate::{Check, calibration, fmt2, regions, tool};
 use super::{CalibrationSpec, RegionSpec, SceneError, StartSpec, ToolSpec};
+use crate::maneuver::FitChoice;
 use crate::plan::Strategy;
 use crate::robot::RobotModel;
 
@@ -97,20 +98,6 @@ pub struct SurfaceFile {
     pub bandwidth_mm: Option<f64>,
 }
 
-/// The surface model of eq 6 the maneuver fits to the spots (the `[surface]` table).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum SurfaceSpec {
-    /// Eq 6 plus a penalised correction, its smoothing chosen by the spots (the default).
-    Spline,
-    /// The paper's single quadratic patch.
-    Quadratic,
-    /// A moving local quadratic of this Gaussian bandwidth, mm.
-    Moving { bandwidth_mm: f64 },
-    /// The smallest leave-one-out height error among the quadratic, the moving fit at fractions
-    /// of this bandwidth and the spline.
-    Auto { bandwidth_mm: f64 },
-}
-
 /// The moving fit's bandwidth when the job gives none, mm (about one and a half spot
 /// spacings of a 7x7 grid over 60 mm).
 pub const DEFAULT_MOVING_BANDWIDTH_MM: f64 = 15.0;
@@ -118,32 +105,10 @@ pub const DEFAULT_MOVING_BANDWIDTH_MM: f64 = 15.0;
 /// The widest bandwidth auto tries when the job gives none, mm.
 pub const DEFAULT_AUTO_BANDWIDTH_MM: f64 = 25.0;
 
-impl SurfaceSpec {
-    /// The name as a job writes it.
-    pub fn name(self) -> &'static str {
-        match self {
-            SurfaceSpec::Spline => "spline",
-            SurfaceSpec::Quadratic => "quadratic",
-            SurfaceSpec::Moving { .. } => "moving",
-            SurfaceSpec::Auto { .. } => "auto",
-        }
-    }
-
-    /// The bandwidth it carries, if any, mm.
-    pub fn bandwidth_mm(self) -> Option<f64> {
-        match self {
-            SurfaceSpec::Moving { bandwidth_mm } | SurfaceSpec::Auto { bandwidth_mm } => {
-                Some(bandwidth_mm)
-            }
-            SurfaceSpec::Spline | SurfaceSpec::Quadratic => None,
-        }
-    }
-}
-
 /// The `[surface]` table, validated.
-fn surface(c: &Check, raw: Option<&SurfaceFile>) -> Result<SurfaceSpec, SceneError> {
+fn surface(c: &Check, raw: Option<&SurfaceFile>) -> Result<FitChoice, SceneError> {
     let Some(raw) = raw else {
-        return Ok(SurfaceSpec::Spline);
+        return Ok(FitChoice::Spline);
     };
     let bandwidth = |default_mm: f64| {
         c.range(
@@ -155,12 +120,12 @@ fn surface(c: &Check, raw: Option<&SurfaceFile>) -> Result<SurfaceSpec, SceneErr
         )
     };
     let spec = match raw.model.as_str() {
-        "spline" => SurfaceSpec::Spline,
-        "quadratic" => SurfaceSpec::Quadratic,
-        "moving" => SurfaceSpec::Moving {
+        "spline" => FitChoice::Spline,
+        "quadratic" => FitChoice::Quadratic,
+        "moving" => FitChoice::Moving {
             bandwidth_mm: bandwidth(DEFAULT_MOVING_BANDWIDTH_MM)?,
         },
-        "auto" => SurfaceSpec::Auto {
+        "auto" => FitChoice::Auto {
             bandwidth_mm: bandwidth(DEFAULT_AUTO_BANDWIDTH_MM)?,
         },
         other => {
@@ -264,7 +229,7 @@ pub struct Job {
     pub process_dout: u32,
     pub speeds: SpeedSpec,
     /// The surface model the spots are fitted with.
-    pub surface: SurfaceSpec,
+    pub surface: FitChoice,
 }
 
 impl Job {
@@ -549,7 +514,7 @@ pub fn job_file_of(job: &Job, job_file: &Path) -> JobFile {
             max_tcp_speed_mm_s: Some(job.speeds.max_tcp_speed_mm_s),
         }),
         // The default model is left unwritten, so that a saved job follows the default.
-        surface: (job.surface != SurfaceSpec::Spline).then(|| SurfaceFile {
+        surface: (job.surface != FitChoice::Spline).then(|| SurfaceFile {
             model: job.surface.name().to_owned(),
             bandwidth_mm: job.surface.bandwidth_mm(),
         }),

@@ -23,7 +23,7 @@ pub use author::{
     AuthorError, AuthorOptions, AuthoredScene, CameraLayout, CameraPlacement, PartSource, compose,
     scene_text, write_scene,
 };
-pub use job::{Job, JobFile, LensSpec, SpeedSpec, SurfaceFile, SurfaceSpec};
+pub use job::{Job, JobFile, LensSpec, SpeedSpec, SurfaceFile};
 
 use std::path::{Path, PathBuf};
 

@@ -165,8 +165,8 @@ fn a_scene_that_names_a_job_keeps_the_jobs_keys_out_and_must_match_it() {
 #[test]
 fn the_surface_table_picks_the_fit_and_refuses_what_it_does_not_know() {
     use geoloop::maneuver::FitChoice;
+    use geoloop::scene::JobFile;
     use geoloop::scene::job::job_file_of;
-    use geoloop::scene::{JobFile, SurfaceSpec};
     let settings = |job: &Job| {
         ManeuverSettings::from_job(job, Strategy::Paper)
             .unwrap()
@@ -174,7 +174,7 @@ fn the_surface_table_picks_the_fit_and_refuses_what_it_does_not_know() {
     };
     // No [surface] table: the spline.
     let plain = Job::load(JOB_FILE).unwrap();
-    assert_eq!(plain.surface, SurfaceSpec::Spline);
+    assert_eq!(plain.surface, FitChoice::Spline);
     assert_eq!(settings(&plain), FitChoice::Spline);
 
     let with = |table: &str| job_with("[outputs]", &format!("{table}\n[outputs]"));
@@ -233,5 +233,5 @@ fn the_surface_table_picks_the_fit_and_refuses_what_it_does_not_know() {
         Path::new("scenes/sphere_square60.toml"),
     )
     .unwrap();
-    assert_eq!(scene.job.surface, SurfaceSpec::Quadratic);
+    assert_eq!(scene.job.surface, FitChoice::Quadratic);
 }
