@@ -29,7 +29,7 @@ pub mod v4l2;
 
 pub use fanuc::{CameraError, CameraSource, FanucCell, ImageFolderSource};
 pub use http_camera::HttpCameraSource;
-pub use sim::{SimCell, SimCellConfig, SimCellError, SimTruth, TrueToolSample};
+pub use sim::{FrameInputs, SimCell, SimCellConfig, SimCellError, SimTruth, TrueToolSample};
 #[cfg(target_os = "linux")]
 pub use v4l2::V4l2Source;
 

@@ -52,7 +52,7 @@ use crate::sim::controller::{
     AdmittedInstruction, ControllerConfig, InjectedFault, LockstepController, OutputWrite,
 };
 use crate::sim::render::{
-    Draw, LaserSpot, MeshId, PinholeCamera, RenderError, RenderSettings, Renderer,
+    Draw, GrayFrame, LaserSpot, MeshId, PinholeCamera, RenderError, RenderSettings, Renderer,
 };
 use crate::sim::world::occluder::{LinkSegment, cylinder_mesh};
 use crate::sim::world::{BodyKind, World, WorldError, render_mesh, tool_meshes};
@@ -182,6 +182,27 @@ impl ArmPose {
             ArmFrame::Link(i) => self.base_from_links[i],
             ArmFrame::Flange => self.base_from_flange,
         }
+    }
+}
+
+/// What one camera of the twin draws at one moment.
+#[derive(Debug, Clone)]
+pub struct FrameInputs {
+    /// The camera, its lens included.
+    pub camera: PinholeCamera,
+    /// The meshes that never move: the workpiece and the table.
+    pub fixed: Vec<Draw>,
+    /// The arm's links and the tool with its markers, at the arm's true pose.
+    pub moving: Vec<Draw>,
+    /// The laser's spots (none with the laser off).
+    pub spots: Vec<LaserSpot>,
+}
+
+/// A frame the renderer refused: worth a retry.
+fn render_failed(error: RenderError) -> CellError {
+    CellError::Retry {
+        operation: "capture".into(),
+        detail: error.to_string(),
     }
 }
 
@@ -568,14 +589,14 @@ impl SimCell {
 
     /// The laser spots a capture now would draw (empty with the laser off): the beams' hits
     /// with the arm at its true pose now.
+    /// The arm's occluders are posed only with the laser on (they shadow nothing else).
     pub fn laser_spots_now(&mut self) -> Result<Vec<LaserSpot>, CellError> {
+        if !self.laser_on() {
+            return Ok(Vec::new());
+        }
         let pose = self.arm_pose();
         self.pose_occluders(&pose)?;
-        Ok(if self.laser_on() {
-            self.world.laser_spots(self.scene.laser.spot_peak)
-        } else {
-            Vec::new()
-        })
+        Ok(self.world.laser_spots(self.scene.laser.spot_peak))
     }
 
     /// The digital output the process flags switch.
@@ -648,43 +669,83 @@ impl SimCell {
     /// Renders camera `camera` now through its lens, before the sensor (linear light; tests,
     /// recordings).
     pub fn render_clean(&mut self, camera: usize) -> Result<crate::sim::render::Frame, CellError> {
-        let invalid = |detail: String| CellError::InvalidRequest {
-            operation: "capture".into(),
-            detail,
-        };
+        let (pinhole, draws, spots) = self.scene_now(camera)?;
+        self.renderer
+            .render(&pinhole, &draws, &spots)
+            .map_err(render_failed)
+    }
+
+    /// [`Self::render_clean`]'s gray channel alone: what the sensor reads.
+    /// The part and the table are drawn once per camera ([`Renderer::render_gray_over_fixed`]).
+    fn render_clean_gray(&mut self, camera: usize) -> Result<GrayFrame, CellError> {
+        let inputs = self.frame_inputs(camera)?;
+        self.renderer
+            .render_gray_over_fixed(&inputs.camera, &inputs.fixed, &inputs.moving, &inputs.spots)
+            .map_err(render_failed)
+    }
+
+    /// What camera `camera` would draw now: its pinhole, the meshes at the arm's true pose and
+    /// the laser's spots.
+    fn scene_now(
+        &mut self,
+        camera: usize,
+    ) -> Result<(PinholeCamera, Vec<Draw>, Vec<LaserSpot>), CellError> {
+        let FrameInputs {
+            camera,
+            mut fixed,
+            moving,
+            spots,
+        } = self.frame_inputs(camera)?;
+        fixed.extend(moving);
+        Ok((camera, fixed, spots))
+    }
+
+    /// What camera `camera` would draw now, split into what never moves (the part, the table)
+    /// and what does (the arm and the tool at their true pose), and the laser's spots
+    /// (benchmarks of the renderer's stages, [`Self::renderer_mut`]).
+    pub fn frame_inputs(&mut self, camera: usize) -> Result<FrameInputs, CellError> {
         let Some(pinhole) = self.world.cameras.get(camera).cloned() else {
-            return Err(invalid(format!(
-                "camera {camera} does not exist: the twin has cameras 0..{}",
-                self.world.cameras.len()
-            )));
+            return Err(CellError::InvalidRequest {
+                operation: "capture".into(),
+                detail: format!(
+                    "camera {camera} does not exist: the twin has cameras 0..{}",
+                    self.world.cameras.len()
+                ),
+            });
         };
         let pose = self.arm_pose();
         let spots = self.laser_spots_now()?;
         let world_from_base = self.scene.robot.world_from_base;
-        let mut draws: Vec<Draw> = self
+        let fixed = self
             .uploaded
             .fixed
             .iter()
             .map(|&id| Draw::at_rest(id))
             .collect();
+        let mut moving = Vec::new();
         for &(frame, id) in &self.uploaded.links {
-            draws.push(Draw {
+            moving.push(Draw {
                 mesh: id,
                 world_from_mesh: world_from_base * pose.base_from(frame),
             });
         }
         for &id in &self.uploaded.flange {
-            draws.push(Draw {
+            moving.push(Draw {
                 mesh: id,
                 world_from_mesh: world_from_base * pose.base_from(ArmFrame::Flange),
             });
         }
-        self.renderer
-            .render(&pinhole, &draws, &spots)
-            .map_err(|e| CellError::Retry {
-                operation: "capture".into(),
-                detail: e.to_string(),
-            })
+        Ok(FrameInputs {
+            camera: pinhole,
+            fixed,
+            moving,
+            spots,
+        })
+    }
+
+    /// The cameras' renderer, its meshes uploaded (benchmarks of its stages).
+    pub fn renderer_mut(&mut self) -> &mut Renderer {
+        &mut self.renderer
     }
 
     /// The noise seed of frame `index` of a camera with seed `camera_seed`.
@@ -704,12 +765,12 @@ impl SimCell {
 
     /// Camera `camera`'s view rendered and exposed with the sensor noise of frame `index`.
     fn exposed(&mut self, camera: usize, index: u64) -> Result<Frame, CellError> {
-        let frame = self.render_clean(camera)?;
+        let frame = self.render_clean_gray(camera)?;
         let spec = &self.scene.cameras[camera];
         let mut sensor = spec.sensor_with_noise();
         sensor.exposure *= self.exposure_scales[camera];
         sensor
-            .expose(&frame, Self::noise_seed(spec.seed, index))
+            .expose_gray(&frame, Self::noise_seed(spec.seed, index))
             .map_err(|e| CellError::InvalidRequest {
                 operation: "capture".into(),
                 detail: e.to_string(),

@@ -309,16 +309,22 @@ impl LensRemap {
     /// first, [`Self::render_camera`]'s size).
     pub fn apply(&self, ideal: &[f32], channels: usize) -> Vec<f32> {
         let source_width = (self.width_px + 2 * self.margin_px.0) as usize;
+        let at = |k: usize| ideal.get(k).copied().unwrap_or(0.0);
         let mut out = Vec::with_capacity(self.taps.len() * channels);
         for tap in &self.taps {
-            let i = tap.index as usize;
-            let corners = [i, i + 1, i + source_width, i + source_width + 1];
+            let i = tap.index as usize * channels;
+            let below = i + source_width * channels;
+            let [w0, w1, w2, w3] = tap.weights;
             for c in 0..channels {
-                let value = corners
-                    .iter()
-                    .zip(tap.weights)
-                    .map(|(&k, w)| ideal.get(k * channels + c).copied().unwrap_or(0.0) * w)
-                    .sum();
+                // Summed in this order, from -0.0 as `Iterator::sum` does.
+                let value: f32 = [
+                    at(i + c) * w0,
+                    at(i + channels + c) * w1,
+                    at(below + c) * w2,
+                    at(below + channels + c) * w3,
+                ]
+                .into_iter()
+                .sum();
                 out.push(value);
             }
         }

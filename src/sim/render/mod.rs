@@ -80,7 +80,7 @@ pub use error::RenderError;
 pub use lens::{BrownConrady, Lens, LensRemap};
 pub use mesh::{Draw, MeshId, RenderMesh};
 pub use noise::{add_sensor_noise, with_sensor_noise};
-pub use renderer::{AdapterSummary, Frame, Renderer};
+pub use renderer::{AdapterSummary, Frame, GrayFrame, Renderer};
 pub use sensor::Sensor;
 pub use settings::RenderSettings;
 pub use spot::LaserSpot;

@@ -94,15 +94,33 @@ struct GpuMesh {
 struct Targets {
     width_px: u32,
     height_px: u32,
+    msaa: wgpu::Texture,
     msaa_view: wgpu::TextureView,
     resolved: wgpu::Texture,
     resolved_view: wgpu::TextureView,
+    depth: wgpu::Texture,
     depth_view: wgpu::TextureView,
+    centre_depth: wgpu::Texture,
     centre_depth_view: wgpu::TextureView,
     spot_bind_group: wgpu::BindGroup,
     readback: wgpu::Buffer,
     padded_bytes_per_row: u32,
 }
+
+/// The fixed meshes of one camera drawn once: the scene pass's MSAA colour and depth and the
+/// pixel-centre depth as they stand after those meshes, copied into a frame's targets before
+/// its moving meshes are drawn over them ([`Renderer::render_gray_over_fixed`]).
+struct FixedLayer {
+    /// The pinhole drawn and the fixed draws: the layer holds for exactly these.
+    camera: PinholeCamera,
+    draws: Vec<Draw>,
+    msaa: wgpu::Texture,
+    depth: wgpu::Texture,
+    centre_depth: wgpu::Texture,
+}
+
+/// Fixed layers kept (one per camera of a cell).
+const FIXED_LAYER_CACHE_SIZE: usize = 4;
 
 /// What adapter a renderer runs on.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -141,6 +159,13 @@ pub struct Frame {
 /// stores).
 fn to_8_bits(value: f32) -> u8 {
     (value * 255.0).round().clamp(0.0, 255.0) as u8
+}
+
+/// Every IEEE half float's value as f32, by its bits ([`f16_to_f32`] tabulated once: the
+/// readback converts a frame's values by lookup).
+fn f16_table() -> &'static [f32] {
+    static TABLE: std::sync::OnceLock<Vec<f32>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| (0..=u16::MAX).map(f16_to_f32).collect())
 }
 
 /// An IEEE half float's bits as f32 (normals, subnormals, infinities, NaN).
@@ -207,6 +232,78 @@ impl Frame {
     }
 }
 
+/// One rendered frame's gray channel alone (the A of [`Frame`], value for value): what a
+/// monochrome camera's sensor receives, linear light in units of full scale at exposure 1,
+/// rows top first. [`Renderer::render_gray`] reads back and remaps only this channel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GrayFrame {
+    width_px: u32,
+    height_px: u32,
+    linear: Vec<f32>,
+}
+
+impl GrayFrame {
+    /// A gray frame from linear values (tests, other renderers); `None` when their count is
+    /// not width x height.
+    pub fn from_linear(width_px: u32, height_px: u32, linear: Vec<f32>) -> Option<GrayFrame> {
+        (linear.len() == width_px as usize * height_px as usize).then_some(GrayFrame {
+            width_px,
+            height_px,
+            linear,
+        })
+    }
+
+    /// Width in pixels.
+    pub fn width_px(&self) -> u32 {
+        self.width_px
+    }
+
+    /// Height in pixels.
+    pub fn height_px(&self) -> u32 {
+        self.height_px
+    }
+
+    /// The linear values, rows top to bottom.
+    pub fn linear(&self) -> &[f32] {
+        &self.linear
+    }
+
+    /// The 8-bit picture of an ideal sensor at exposure 1 (as [`Frame::gray`]).
+    pub fn gray(&self) -> GrayImage {
+        let gray = self.linear.iter().copied().map(to_8_bits).collect();
+        GrayImage::from_raw(self.width_px, self.height_px, gray)
+            .unwrap_or_else(|| GrayImage::new(self.width_px, self.height_px))
+    }
+}
+
+impl From<&Frame> for GrayFrame {
+    fn from(frame: &Frame) -> Self {
+        GrayFrame {
+            width_px: frame.width_px,
+            height_px: frame.height_px,
+            linear: frame.linear_gray().collect(),
+        }
+    }
+}
+
+/// Which channels a frame's readback converts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Readback {
+    /// All four (RGB for pictures, A the gray).
+    Rgba,
+    /// A alone (what the sensor reads).
+    Gray,
+}
+
+impl Readback {
+    fn channels(self) -> usize {
+        match self {
+            Readback::Rgba => 4,
+            Readback::Gray => 1,
+        }
+    }
+}
+
 /// The offscreen renderer of the twin's cameras. One per process is enough: it renders any
 /// number of cameras of any size; meshes are uploaded once and placed per frame.
 pub struct Renderer {
@@ -239,6 +336,8 @@ pub struct Renderer {
     uncaptured: Arc<Mutex<Option<String>>>,
     /// Lens remaps of the cameras drawn, newest last.
     remaps: Vec<(RemapKey, Arc<LensRemap>)>,
+    /// Fixed layers of the cameras drawn over fixed meshes, newest last.
+    fixed_layers: Vec<FixedLayer>,
 }
 
 /// What a [`LensRemap`] depends on.
@@ -439,6 +538,7 @@ impl Renderer {
             max_texture_px: limits.max_texture_dimension_2d,
             uncaptured,
             remaps: Vec::new(),
+            fixed_layers: Vec::new(),
         })
     }
 
@@ -526,17 +626,92 @@ impl Renderer {
         draws: &[Draw],
         spots: &[LaserSpot],
     ) -> Result<Frame, RenderError> {
+        let (width_px, height_px, rgba) =
+            self.render_values(camera, draws, 0, spots, Readback::Rgba)?;
+        Ok(Frame {
+            width_px,
+            height_px,
+            rgba,
+        })
+    }
+
+    /// [`Self::render`]'s gray channel alone, the same values: only it is read back and
+    /// remapped (a quarter of the conversion and the lens's work). What the twin's sensor reads.
+    pub fn render_gray(
+        &mut self,
+        camera: &PinholeCamera,
+        draws: &[Draw],
+        spots: &[LaserSpot],
+    ) -> Result<GrayFrame, RenderError> {
+        let (width_px, height_px, linear) =
+            self.render_values(camera, draws, 0, spots, Readback::Gray)?;
+        Ok(GrayFrame {
+            width_px,
+            height_px,
+            linear,
+        })
+    }
+
+    /// [`Self::render_gray`] of `fixed` and then `moving` draws, the same values, with the
+    /// fixed meshes drawn once per camera: the scene pass's samples and the pixel-centre depth
+    /// after them are kept (for as long as the camera and `fixed` stay the same) and copied
+    /// into each frame before `moving` is drawn over them. The twin's part and table never
+    /// move while the arm does. Shadows (the arm's fall on the part) and a GL adapter (whose
+    /// multisampled copies Mesa does not offer for renderbuffers) draw everything each frame.
+    pub fn render_gray_over_fixed(
+        &mut self,
+        camera: &PinholeCamera,
+        fixed: &[Draw],
+        moving: &[Draw],
+        spots: &[LaserSpot],
+    ) -> Result<GrayFrame, RenderError> {
+        let draws: Vec<Draw> = fixed.iter().chain(moving).cloned().collect();
+        let layered = if self.layers_fixed_meshes() {
+            fixed.len()
+        } else {
+            0
+        };
+        let (width_px, height_px, linear) =
+            self.render_values(camera, &draws, layered, spots, Readback::Gray)?;
+        Ok(GrayFrame {
+            width_px,
+            height_px,
+            linear,
+        })
+    }
+
+    /// Whether [`Self::render_gray_over_fixed`] keeps the fixed meshes' layer.
+    fn layers_fixed_meshes(&self) -> bool {
+        !self.settings.shadows && self.adapter.backend != wgpu::Backend::Gl
+    }
+
+    /// A frame's size and its `readback` channels, interleaved, through the lens; the first
+    /// `layered` draws from the camera's fixed layer (0: none).
+    fn render_values(
+        &mut self,
+        camera: &PinholeCamera,
+        draws: &[Draw],
+        layered: usize,
+        spots: &[LaserSpot],
+        readback: Readback,
+    ) -> Result<(u32, u32, Vec<f32>), RenderError> {
         camera.validate()?;
         if camera.lens.is_ideal() {
-            return self.render_pinhole(camera, draws, spots);
+            return self.render_pinhole(camera, draws, layered, spots, readback);
         }
         let remap = self.remap_for(camera)?;
-        let ideal = self.render_pinhole(&remap.render_camera(camera), draws, spots)?;
-        Ok(Frame {
-            width_px: camera.width_px,
-            height_px: camera.height_px,
-            rgba: remap.apply(&ideal.rgba, 4),
-        })
+        let (_, _, ideal) = self.render_pinhole(
+            &remap.render_camera(camera),
+            draws,
+            layered,
+            spots,
+            readback,
+        )?;
+        Ok((
+            camera.width_px,
+            camera.height_px,
+            remap.apply(&ideal, readback.channels()),
+        ))
     }
 
     /// The remap of `camera`'s lens, from the cache or built (and cached).
@@ -564,8 +739,10 @@ impl Renderer {
         &mut self,
         camera: &PinholeCamera,
         draws: &[Draw],
+        layered: usize,
         spots: &[LaserSpot],
-    ) -> Result<Frame, RenderError> {
+        readback: Readback,
+    ) -> Result<(u32, u32, Vec<f32>), RenderError> {
         for (what, value) in [
             ("width_px", camera.width_px),
             ("height_px", camera.height_px),
@@ -678,8 +855,10 @@ impl Renderer {
             camera,
             &frame_uniform,
             &draw_uniforms,
+            (layered > 0).then(|| &draws[..layered.min(draws.len())]),
             &spot_instances,
             &spot_region,
+            readback,
         );
         let internal = pollster::block_on(internal.pop());
         let oom = pollster::block_on(out_of_memory.pop());
@@ -698,9 +877,11 @@ impl Renderer {
         camera: &PinholeCamera,
         frame_uniform: &FrameUniform,
         draw_uniforms: &[(usize, DrawUniform)],
+        fixed: Option<&[Draw]>,
         spot_instances: &[SpotInstance],
         spot_region: &PixelBox,
-    ) -> Result<Frame, RenderError> {
+        readback: Readback,
+    ) -> Result<(u32, u32, Vec<f32>), RenderError> {
         if draw_uniforms.len() > self.draw_capacity {
             self.draw_capacity = draw_uniforms.len().next_power_of_two();
             let (buffer, bind_group) = make_draw_buffer(
@@ -724,8 +905,28 @@ impl Renderer {
                 &self.frame_buffer,
                 width_px,
                 height_px,
+                self.layers_fixed_meshes(),
             ));
         }
+        // The fixed layer to start from: found, or made (and drawn below).
+        let layer = fixed.map(|fixed| {
+            let found = self
+                .fixed_layers
+                .iter()
+                .position(|layer| layer.camera == *camera && layer.draws == fixed);
+            match found {
+                Some(at) => (at, false),
+                None => {
+                    if self.fixed_layers.len() >= FIXED_LAYER_CACHE_SIZE {
+                        self.fixed_layers.remove(0);
+                    }
+                    self.fixed_layers
+                        .push(make_fixed_layer(&self.device, camera, fixed));
+                    (self.fixed_layers.len() - 1, true)
+                }
+            }
+        });
+        let first_drawn = fixed.map_or(0, <[Draw]>::len);
         let Some(targets) = self.targets.as_ref() else {
             return Err(self.gpu_error("render", "render targets missing".into()));
         };
@@ -767,15 +968,55 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            self.draw_meshes(&mut pass, &self.shadow_pipeline, draw_uniforms);
+            self.draw_meshes(
+                &mut pass,
+                &self.shadow_pipeline,
+                draw_uniforms,
+                0..draw_uniforms.len(),
+            );
         }
-        if !spot_instances.is_empty() {
-            // Depth prepass, one sample per pixel centre, for the spot pass to read.
+        let drawn = first_drawn.min(draw_uniforms.len())..draw_uniforms.len();
+        if let Some((at, true)) = layer {
+            // The fixed layer, drawn once: the scene pass's samples and the pixel-centre
+            // depth over the whole frame after the fixed meshes.
+            let layer = &self.fixed_layers[at];
+            let (msaa, depth, centre) = (
+                layer
+                    .msaa
+                    .create_view(&wgpu::TextureViewDescriptor::default()),
+                layer
+                    .depth
+                    .create_view(&wgpu::TextureViewDescriptor::default()),
+                layer
+                    .centre_depth
+                    .create_view(&wgpu::TextureViewDescriptor::default()),
+            );
+            {
+                let mut pass = encoder.begin_render_pass(&depth_pass(
+                    "fixed layer centre depth",
+                    &centre,
+                    wgpu::LoadOp::Clear(1.0),
+                ));
+                self.draw_meshes(
+                    &mut pass,
+                    &self.depth_pipeline,
+                    draw_uniforms,
+                    0..first_drawn,
+                );
+            }
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("pixel-centre depth"),
-                color_attachments: &[],
+                label: Some("fixed layer"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &msaa,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(self.background()),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &targets.centre_depth_view,
+                    view: &depth,
                     depth_ops: Some(wgpu::Operations {
                         load: wgpu::LoadOp::Clear(1.0),
                         store: wgpu::StoreOp::Store,
@@ -786,6 +1027,46 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
+            pass.set_bind_group(2, &self.shadow_bind_group, &[]);
+            self.draw_meshes(
+                &mut pass,
+                &self.scene_pipeline,
+                draw_uniforms,
+                0..first_drawn,
+            );
+        }
+        if let Some((at, _)) = layer {
+            let layer = &self.fixed_layers[at];
+            let whole = wgpu::Extent3d {
+                width: width_px,
+                height: height_px,
+                depth_or_array_layers: 1,
+            };
+            let mut copy = |from: &wgpu::Texture, to: &wgpu::Texture| {
+                encoder.copy_texture_to_texture(from.as_image_copy(), to.as_image_copy(), whole);
+            };
+            copy(&layer.msaa, &targets.msaa);
+            copy(&layer.depth, &targets.depth);
+            if !spot_instances.is_empty() {
+                copy(&layer.centre_depth, &targets.centre_depth);
+            }
+        }
+        // Without a layer every target starts cleared; with one, from the layer's copy.
+        let (colour_load, depth_load) = if layer.is_some() {
+            (wgpu::LoadOp::Load, wgpu::LoadOp::Load)
+        } else {
+            (
+                wgpu::LoadOp::Clear(self.background()),
+                wgpu::LoadOp::Clear(1.0),
+            )
+        };
+        if !spot_instances.is_empty() {
+            // Depth prepass, one sample per pixel centre, for the spot pass to read.
+            let mut pass = encoder.begin_render_pass(&depth_pass(
+                "pixel-centre depth",
+                &targets.centre_depth_view,
+                depth_load,
+            ));
             // Only where the spot quads are: the rest of this depth is never read.
             pass.set_scissor_rect(
                 spot_region.x0,
@@ -793,11 +1074,15 @@ impl Renderer {
                 spot_region.x1 - spot_region.x0,
                 spot_region.y1 - spot_region.y0,
             );
-            self.draw_meshes(&mut pass, &self.depth_pipeline, draw_uniforms);
+            self.draw_meshes(
+                &mut pass,
+                &self.depth_pipeline,
+                draw_uniforms,
+                drawn.clone(),
+            );
         }
         {
             // Scene pass: resolves at its end unless the spot pass follows and resolves.
-            let background = self.settings.background_gray;
             let spots_follow = !spot_instances.is_empty();
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("scene"),
@@ -806,12 +1091,7 @@ impl Renderer {
                     depth_slice: None,
                     resolve_target: (!spots_follow).then_some(&targets.resolved_view),
                     ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color {
-                            r: background,
-                            g: background,
-                            b: background,
-                            a: background,
-                        }),
+                        load: colour_load,
                         store: if spots_follow {
                             wgpu::StoreOp::Store
                         } else {
@@ -822,7 +1102,7 @@ impl Renderer {
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &targets.depth_view,
                     depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
+                        load: depth_load,
                         store: wgpu::StoreOp::Discard,
                     }),
                     stencil_ops: None,
@@ -832,7 +1112,7 @@ impl Renderer {
                 multiview_mask: None,
             });
             pass.set_bind_group(2, &self.shadow_bind_group, &[]);
-            self.draw_meshes(&mut pass, &self.scene_pipeline, draw_uniforms);
+            self.draw_meshes(&mut pass, &self.scene_pipeline, draw_uniforms, drawn);
         }
         if !spot_instances.is_empty() {
             // Spot pass: additive over the scene, reading its depth; resolves.
@@ -894,25 +1174,25 @@ impl Renderer {
             Err(err) => return Err(self.gpu_error("readback map", err.to_string())),
         }
         let row_bytes = (width_px * COLOR_PIXEL_BYTES) as usize;
-        let mut rgba = Vec::with_capacity(4 * width_px as usize * height_px as usize);
+        let channels = readback.channels();
+        let mut values = Vec::with_capacity(channels * width_px as usize * height_px as usize);
         {
             let mapped = slice
                 .get_mapped_range()
                 .map_err(|err| self.gpu_error("readback view", err.to_string()))?;
+            let table = f16_table();
+            let half = |b: &[u8]| table[usize::from(u16::from_le_bytes([b[0], b[1]]))];
             for row in mapped.chunks_exact(targets.padded_bytes_per_row as usize) {
-                rgba.extend(
-                    row[..row_bytes]
-                        .chunks_exact(2)
-                        .map(|b| f16_to_f32(u16::from_le_bytes([b[0], b[1]]))),
-                );
+                let pixels = row[..row_bytes].chunks_exact(COLOR_PIXEL_BYTES as usize);
+                match readback {
+                    Readback::Rgba => values.extend(row[..row_bytes].chunks_exact(2).map(half)),
+                    // A: the pixel's last half float.
+                    Readback::Gray => values.extend(pixels.map(|p| half(&p[6..8]))),
+                }
             }
         }
         targets.readback.unmap();
-        Ok(Frame {
-            width_px,
-            height_px,
-            rgba,
-        })
+        Ok((width_px, height_px, values))
     }
 
     /// The lamp's orthographic projection: looking along the light, covering the bounding
@@ -971,16 +1251,22 @@ impl Renderer {
         m
     }
 
-    /// Draws every mesh at its slot of the draw uniforms, with the two-sided (0) or culled (1)
-    /// pipeline of `pipelines` as the mesh needs.
+    /// Draws the meshes of `slots` of the draw uniforms, each at its slot, with the two-sided
+    /// (0) or culled (1) pipeline of `pipelines` as the mesh needs.
     fn draw_meshes(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
         pipelines: &[wgpu::RenderPipeline; 2],
         draw_uniforms: &[(usize, DrawUniform)],
+        slots: std::ops::Range<usize>,
     ) {
         pass.set_bind_group(0, &self.frame_bind_group, &[]);
-        for (slot, (mesh_index, _)) in draw_uniforms.iter().enumerate() {
+        for (slot, (mesh_index, _)) in draw_uniforms
+            .iter()
+            .enumerate()
+            .take(slots.end)
+            .skip(slots.start)
+        {
             let Some(mesh) = self.meshes.get(*mesh_index) else {
                 continue;
             };
@@ -990,6 +1276,17 @@ impl Renderer {
             pass.set_vertex_buffer(0, mesh.vertices.slice(..));
             pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
             pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+        }
+    }
+
+    /// The clear colour: the background's gray in every channel.
+    fn background(&self) -> wgpu::Color {
+        let gray = self.settings.background_gray;
+        wgpu::Color {
+            r: gray,
+            g: gray,
+            b: gray,
+            a: gray,
         }
     }
 
@@ -1467,12 +1764,63 @@ fn make_spot_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
     })
 }
 
+/// A depth-only pass into `view`, starting from `load`.
+fn depth_pass<'a>(
+    label: &'static str,
+    view: &'a wgpu::TextureView,
+    load: wgpu::LoadOp<f32>,
+) -> wgpu::RenderPassDescriptor<'a> {
+    wgpu::RenderPassDescriptor {
+        label: Some(label),
+        color_attachments: &[],
+        depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+            view,
+            depth_ops: Some(wgpu::Operations {
+                load,
+                store: wgpu::StoreOp::Store,
+            }),
+            stencil_ops: None,
+        }),
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    }
+}
+
+/// The textures of a fixed layer for `camera`'s frame size, and what it holds.
+fn make_fixed_layer(device: &wgpu::Device, camera: &PinholeCamera, fixed: &[Draw]) -> FixedLayer {
+    let texture = |label, samples, format| {
+        device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width: camera.width_px,
+                height: camera.height_px,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: samples,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        })
+    };
+    FixedLayer {
+        camera: camera.clone(),
+        draws: fixed.to_vec(),
+        msaa: texture("fixed layer msaa colour", MSAA_SAMPLES, COLOR_FORMAT),
+        depth: texture("fixed layer msaa depth", MSAA_SAMPLES, DEPTH_FORMAT),
+        centre_depth: texture("fixed layer pixel-centre depth", 1, DEPTH_FORMAT),
+    }
+}
+
 fn make_targets(
     device: &wgpu::Device,
     spot_layout: &wgpu::BindGroupLayout,
     frame_buffer: &wgpu::Buffer,
     width_px: u32,
     height_px: u32,
+    layered: bool,
 ) -> Targets {
     let size = wgpu::Extent3d {
         width: width_px,
@@ -1491,15 +1839,16 @@ fn make_targets(
             view_formats: &[],
         })
     };
-    let msaa_view = texture(
-        "msaa colour",
-        MSAA_SAMPLES,
-        COLOR_FORMAT,
-        // Render attachment only: on GL a multisampled texture with TEXTURE_BINDING breaks
-        // the resolve (llvmpipe, Mesa 22.3), a renderbuffer does not.
-        wgpu::TextureUsages::RENDER_ATTACHMENT,
-    )
-    .create_view(&wgpu::TextureViewDescriptor::default());
+    // On GL, render attachments only: there a multisampled texture with TEXTURE_BINDING
+    // breaks the resolve (llvmpipe, Mesa 22.3), a renderbuffer does not; elsewhere the fixed
+    // layer is copied in.
+    let copied_into = if layered {
+        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_DST
+    } else {
+        wgpu::TextureUsages::RENDER_ATTACHMENT
+    };
+    let msaa = texture("msaa colour", MSAA_SAMPLES, COLOR_FORMAT, copied_into);
+    let msaa_view = msaa.create_view(&wgpu::TextureViewDescriptor::default());
     let resolved = texture(
         "resolved colour",
         1,
@@ -1507,21 +1856,16 @@ fn make_targets(
         wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
     );
     let resolved_view = resolved.create_view(&wgpu::TextureViewDescriptor::default());
-    let depth_view = texture(
-        "msaa depth",
-        MSAA_SAMPLES,
-        DEPTH_FORMAT,
-        wgpu::TextureUsages::RENDER_ATTACHMENT,
-    )
-    .create_view(&wgpu::TextureViewDescriptor::default());
+    let depth = texture("msaa depth", MSAA_SAMPLES, DEPTH_FORMAT, copied_into);
+    let depth_view = depth.create_view(&wgpu::TextureViewDescriptor::default());
     // One sample per pixel, at its centre: the surface the spot pass lights.
-    let centre_depth_view = texture(
+    let centre_depth = texture(
         "pixel-centre depth",
         1,
         DEPTH_FORMAT,
-        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
-    )
-    .create_view(&wgpu::TextureViewDescriptor::default());
+        copied_into | wgpu::TextureUsages::TEXTURE_BINDING,
+    );
+    let centre_depth_view = centre_depth.create_view(&wgpu::TextureViewDescriptor::default());
     let spot_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("spot bind group"),
         layout: spot_layout,
@@ -1547,10 +1891,13 @@ fn make_targets(
     Targets {
         width_px,
         height_px,
+        msaa,
         msaa_view,
         resolved,
         resolved_view,
+        depth,
         depth_view,
+        centre_depth,
         centre_depth_view,
         spot_bind_group,
         readback,

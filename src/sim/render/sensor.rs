@@ -22,7 +22,7 @@ use rand_distr::{Distribution, StandardNormal};
 
 use super::RenderError;
 use super::noise::add_sensor_noise;
-use super::renderer::Frame;
+use super::renderer::{Frame, GrayFrame};
 
 /// The sensor of one camera.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -103,6 +103,11 @@ impl Sensor {
 
     /// The 8-bit gray frame this sensor reads from `frame`, noise drawn from `seed`.
     pub fn expose(&self, frame: &Frame, seed: u64) -> Result<GrayImage, RenderError> {
+        self.expose_gray(&GrayFrame::from(frame), seed)
+    }
+
+    /// [`Self::expose`] of a frame's gray channel alone ([`super::Renderer::render_gray`]).
+    pub fn expose_gray(&self, frame: &GrayFrame, seed: u64) -> Result<GrayImage, RenderError> {
         self.validate()?;
         let (width, height) = (frame.width_px(), frame.height_px());
         if self.is_ideal() {
@@ -110,10 +115,8 @@ impl Sensor {
             add_sensor_noise(&mut gray, self.read_noise_gray, seed)?;
             return Ok(gray);
         }
-        let mut signal: Vec<f32> = frame
-            .linear_gray()
-            .map(|v| v * self.exposure as f32)
-            .collect();
+        let exposure = self.exposure as f32;
+        let mut signal: Vec<f32> = frame.linear().iter().map(|&v| v * exposure).collect();
         if self.bloom_fraction > 0.0 {
             bloom(
                 &mut signal,
