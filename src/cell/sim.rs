@@ -53,6 +53,7 @@ use crate::sim::controller::{
 };
 use crate::sim::render::{
     Draw, GrayFrame, LaserSpot, MeshId, PinholeCamera, RenderError, RenderSettings, Renderer,
+    standard_normals,
 };
 use crate::sim::world::occluder::{LinkSegment, cylinder_mesh};
 use crate::sim::world::{BodyKind, World, WorldError, render_mesh, tool_meshes};
@@ -196,6 +197,31 @@ pub struct FrameInputs {
     pub moving: Vec<Draw>,
     /// The laser's spots (none with the laser off).
     pub spots: Vec<LaserSpot>,
+}
+
+/// One frame's sensor noise ([`standard_normals`]) drawn on a thread of its own.
+struct NoiseAhead {
+    seed: u64,
+    pixels: usize,
+    drawing: std::thread::JoinHandle<Vec<f64>>,
+}
+
+impl NoiseAhead {
+    fn start(seed: u64, pixels: usize) -> Self {
+        Self {
+            seed,
+            pixels,
+            drawing: std::thread::spawn(move || standard_normals(seed, pixels)),
+        }
+    }
+
+    /// The draws, when they are those of `seed` for `pixels` (a frame of another size, or a
+    /// thread that failed, gives `None`: they are drawn again).
+    fn take(self, seed: u64, pixels: usize) -> Option<Vec<f64>> {
+        (self.seed == seed && self.pixels == pixels)
+            .then(|| self.drawing.join().ok())
+            .flatten()
+    }
 }
 
 /// A frame the renderer refused: worth a retry.
@@ -397,6 +423,8 @@ pub struct SimCell {
     controller: LockstepController,
     link: RmiLink,
     frames_captured: Vec<u64>,
+    /// Per camera: the next capture's noise, being drawn.
+    noise_ahead: Vec<Option<NoiseAhead>>,
     /// Per camera, the exposure relative to the scene's ([`Cell::set_exposure_scale`]).
     exposure_scales: Vec<f64>,
     /// Per camera, the preview frames captured ([`Cell::capture_preview`]).
@@ -518,6 +546,7 @@ impl SimCell {
             controller,
             link,
             previews_captured: frames_captured.clone(),
+            noise_ahead: (0..scene.cameras.len()).map(|_| None).collect(),
             exposure_scales: vec![1.0; scene.cameras.len()],
             frames_captured,
             last_samples: Vec::new(),
@@ -764,13 +793,32 @@ impl SimCell {
     }
 
     /// Camera `camera`'s view rendered and exposed with the sensor noise of frame `index`.
-    fn exposed(&mut self, camera: usize, index: u64) -> Result<Frame, CellError> {
+    /// The noise of a capture is drawn ahead, while the arm moves to the next pose: frame
+    /// `index + 1`'s draws are started on a thread of their own as frame `index` is returned
+    /// (they depend on the seed alone, so the frame is the same either way).
+    fn exposed(&mut self, camera: usize, index: u64, ahead: bool) -> Result<Frame, CellError> {
         let frame = self.render_clean_gray(camera)?;
         let spec = &self.scene.cameras[camera];
         let mut sensor = spec.sensor_with_noise();
         sensor.exposure *= self.exposure_scales[camera];
+        let pixels = frame.linear().len();
+        let seed = Self::noise_seed(spec.seed, index);
+        let draws = if sensor.draws_noise() {
+            let drawn = self.noise_ahead[camera]
+                .take()
+                .and_then(|ahead| ahead.take(seed, pixels));
+            if ahead {
+                self.noise_ahead[camera] = Some(NoiseAhead::start(
+                    Self::noise_seed(spec.seed, index + 1),
+                    pixels,
+                ));
+            }
+            drawn.unwrap_or_else(|| standard_normals(seed, pixels))
+        } else {
+            Vec::new()
+        };
         sensor
-            .expose_gray(&frame, Self::noise_seed(spec.seed, index))
+            .expose_gray_drawn(&frame, &draws)
             .map_err(|e| CellError::InvalidRequest {
                 operation: "capture".into(),
                 detail: e.to_string(),
@@ -823,7 +871,7 @@ impl Cell for SimCell {
     fn capture(&mut self, camera: usize) -> Result<Frame, CellError> {
         let index = self.frames_captured[camera];
         self.frames_captured[camera] += 1;
-        self.exposed(camera, index)
+        self.exposed(camera, index, true)
     }
 
     fn set_exposure_scale(&mut self, camera: usize, scale: f64) -> Result<bool, CellError> {
@@ -841,7 +889,7 @@ impl Cell for SimCell {
         let index = self.previews_captured[camera];
         self.previews_captured[camera] += 1;
         // The top bit keeps the preview stream apart from the maneuver's frame indices.
-        self.exposed(camera, index | 1 << 63)
+        self.exposed(camera, index | 1 << 63, false)
     }
 
     fn read_joints(&mut self) -> Result<JointsRad, CellError> {

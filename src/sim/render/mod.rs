@@ -19,7 +19,8 @@
 //! - [`lens`] holds [`Lens`] (Brown-Conrady distortion, cos^n vignetting) and [`LensRemap`],
 //!   which turns the ideal render into the frame the lens forms;
 //! - [`sensor`] holds [`Sensor`]: exposure, blooming, shot and read noise, saturation, 8 bits;
-//! - [`noise`] holds [`add_sensor_noise`] and [`with_sensor_noise`] (the ideal sensor's noise);
+//! - [`noise`] holds [`add_sensor_noise`] and [`with_sensor_noise`] (the ideal sensor's noise)
+//!   and [`standard_normals`], a frame's draws, which depend on its seed alone;
 //! - [`error`] holds [`RenderError`].
 //!
 //! Shaders: `shaders/scene.wgsl`, `shaders/spot.wgsl` (validated by naga in `tests/suite/render_shaders.rs`).
@@ -79,7 +80,7 @@ pub use camera::PinholeCamera;
 pub use error::RenderError;
 pub use lens::{BrownConrady, Lens, LensRemap};
 pub use mesh::{Draw, MeshId, RenderMesh};
-pub use noise::{add_sensor_noise, with_sensor_noise};
+pub use noise::{add_drawn_noise, add_sensor_noise, standard_normals, with_sensor_noise};
 pub use renderer::{AdapterSummary, Frame, GrayFrame, Renderer};
 pub use sensor::Sensor;
 pub use settings::RenderSettings;

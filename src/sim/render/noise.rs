@@ -5,7 +5,7 @@
 use image::GrayImage;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+use rand_distr::{Distribution, Normal, StandardNormal};
 
 use super::RenderError;
 
@@ -18,14 +18,40 @@ pub fn add_sensor_noise(values: &mut [u8], sigma_gray: f64, seed: u64) -> Result
     if sigma_gray == 0.0 {
         return Ok(());
     }
+    let draws = standard_normals(seed, values.len());
+    add_drawn_noise(values, sigma_gray, &draws)
+}
+
+/// [`add_sensor_noise`] with its draws made beforehand ([`standard_normals`] of the seed, one
+/// per value).
+pub fn add_drawn_noise(
+    values: &mut [u8],
+    sigma_gray: f64,
+    draws: &[f64],
+) -> Result<(), RenderError> {
+    if !(sigma_gray.is_finite() && sigma_gray >= 0.0) {
+        return Err(RenderError::InvalidNoise { sigma_gray });
+    }
+    if sigma_gray == 0.0 {
+        return Ok(());
+    }
     let normal =
         Normal::new(0.0, sigma_gray).map_err(|_| RenderError::InvalidNoise { sigma_gray })?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    for value in values.iter_mut() {
-        let noisy: f64 = f64::from(*value) + normal.sample(&mut rng);
-        *value = noisy.round().clamp(0.0, 255.0) as u8;
+    for (value, &z) in values.iter_mut().zip(draws) {
+        let noisy: f64 = f64::from(*value) + normal.from_zscore(z);
+        *value = super::sensor::gray_level(noisy);
     }
     Ok(())
+}
+
+/// The first `count` standard normal draws of `seed`'s ChaCha8 stream, in order: the noise of
+/// one frame, which depends on its seed alone, so that it can be drawn before the frame is
+/// rendered (the twin draws the next frame's while the arm moves).
+pub fn standard_normals(seed: u64, count: usize) -> Vec<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..count)
+        .map(|_| StandardNormal.sample(&mut rng))
+        .collect()
 }
 
 /// A copy of `image` with sensor noise (see [`add_sensor_noise`]).

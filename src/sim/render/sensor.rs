@@ -15,14 +15,10 @@
 //! [`Sensor::IDEAL`] is today's camera: no exposure change, no blooming, no shot noise, the
 //! read noise added to the rounded frame ([`super::add_sensor_noise`]).
 
-use image::GrayImage;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
-
 use super::RenderError;
-use super::noise::add_sensor_noise;
+use super::noise::{add_drawn_noise, standard_normals};
 use super::renderer::{Frame, GrayFrame};
+use image::GrayImage;
 
 /// The sensor of one camera.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -108,11 +104,39 @@ impl Sensor {
 
     /// [`Self::expose`] of a frame's gray channel alone ([`super::Renderer::render_gray`]).
     pub fn expose_gray(&self, frame: &GrayFrame, seed: u64) -> Result<GrayImage, RenderError> {
+        let pixels = frame.linear().len();
+        let draws = if self.draws_noise() {
+            standard_normals(seed, pixels)
+        } else {
+            Vec::new()
+        };
+        self.expose_gray_drawn(frame, &draws)
+    }
+
+    /// Whether exposing a frame draws noise (one standard normal per pixel, in order).
+    pub fn draws_noise(&self) -> bool {
+        !self.is_ideal() || self.read_noise_gray > 0.0
+    }
+
+    /// [`Self::expose_gray`] with the noise drawn beforehand: `draws` is
+    /// [`standard_normals`]`(seed, pixels)` when [`Self::draws_noise`], else may be empty.
+    pub fn expose_gray_drawn(
+        &self,
+        frame: &GrayFrame,
+        draws: &[f64],
+    ) -> Result<GrayImage, RenderError> {
         self.validate()?;
         let (width, height) = (frame.width_px(), frame.height_px());
+        if self.draws_noise() && draws.len() != frame.linear().len() {
+            return Err(RenderError::InvalidSensor {
+                field: "noise draws",
+                value: format!("{} for {width} x {height} pixels", draws.len()),
+                accepted: "one draw per pixel",
+            });
+        }
         if self.is_ideal() {
             let mut gray = frame.gray();
-            add_sensor_noise(&mut gray, self.read_noise_gray, seed)?;
+            add_drawn_noise(&mut gray, self.read_noise_gray, draws)?;
             return Ok(gray);
         }
         let exposure = self.exposure as f32;
@@ -128,19 +152,17 @@ impl Sensor {
         }
         let electrons_per_level = self.full_well_e / 255.0;
         let read_variance = self.read_noise_gray * self.read_noise_gray;
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let levels = signal
             .iter()
-            .map(|&s| {
+            .zip(draws)
+            .map(|(&s, &z)| {
                 let mean = 255.0 * f64::from(s.max(0.0));
                 let shot_variance = if electrons_per_level > 0.0 {
                     mean.min(255.0) / electrons_per_level
                 } else {
                     0.0
                 };
-                let z: f64 = StandardNormal.sample(&mut rng);
-                let level = mean + (shot_variance + read_variance).sqrt() * z;
-                level.round().clamp(0.0, 255.0) as u8
+                gray_level(mean + (shot_variance + read_variance).sqrt() * z)
             })
             .collect();
         GrayImage::from_raw(width, height, levels).ok_or(RenderError::InvalidSensor {
@@ -148,6 +170,26 @@ impl Sensor {
             value: format!("{width} x {height}"),
             accepted: "a frame whose size matches its pixels",
         })
+    }
+}
+
+/// `level` rounded half away from zero and clamped to 0..=255: `level.round().clamp(0.0,
+/// 255.0) as u8` to the bit (NaN reads 0), without the library call `round` is on a CPU
+/// without SSE4.1.
+pub(super) fn gray_level(level: f64) -> u8 {
+    if !(level >= 0.5) {
+        0
+    } else if level >= 254.5 {
+        255
+    } else {
+        // Positive, so the cast truncates to the floor; x + 0.5 may round up to the next
+        // integer just below a half (0.5 - 2^-54 + 0.5 = 1.0): that one is taken back.
+        let up = (level + 0.5) as u8;
+        if f64::from(up) - level > 0.5 {
+            up - 1
+        } else {
+            up
+        }
     }
 }
 
@@ -211,6 +253,8 @@ fn blur_lines(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
 
     fn frame(width: u32, height: u32, value: impl Fn(u32, u32) -> f32) -> Frame {
         let mut rgba = Vec::new();
@@ -230,6 +274,24 @@ mod tests {
             read_noise_gray: 0.5,
             bloom_fraction: 0.2,
             bloom_sigma_px: 2.0,
+        }
+    }
+
+    #[test]
+    fn gray_levels_round_as_the_library_does() {
+        let reference = |x: f64| x.round().clamp(0.0, 255.0) as u8;
+        let mut values = vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -0.0, 0.0, 1e300];
+        for k in -2..=258 {
+            let half = f64::from(k) + 0.5;
+            for x in [f64::from(k), half] {
+                values.extend([x, x.next_up(), x.next_down()]);
+                values.extend([x.next_up().next_up(), x.next_down().next_down()]);
+            }
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        values.extend((0..200_000).map(|_| rand::Rng::random_range(&mut rng, -10.0..270.0)));
+        for x in values {
+            assert_eq!(gray_level(x), reference(x), "level {x:e}");
         }
     }
 

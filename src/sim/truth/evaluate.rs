@@ -66,10 +66,9 @@ fn best_fit_heading_offset_rad(
     let rms = |offset_rad: f64| -> Result<f64, EvaluationError> {
         let ideal = ideal_at(offset_rad)?;
         let points: Vec<Point3<f64>> = ideal.points.iter().map(|p| p.in_base).collect();
-        let sum: f64 = feet
-            .iter()
-            .map(|f| distance_to_polyline(f, &points).powi(2))
-            .sum();
+        let line = PolylineDistance::new(&points);
+        let mut hint = 0;
+        let sum: f64 = feet.iter().map(|f| line.to(f, &mut hint).powi(2)).sum();
         Ok((sum / feet.len().max(1) as f64).sqrt())
     };
     let ratio = (5f64.sqrt() - 1.0) / 2.0;
@@ -305,22 +304,69 @@ fn arc_length_mm(points: &[Point3<f64>]) -> f64 {
     length + (last - kept).norm()
 }
 
-/// Distance from `point` to the polyline `line`.
-fn distance_to_polyline(point: &Point3<f64>, line: &[Point3<f64>]) -> f64 {
-    if line.len() == 1 {
-        return (point - line[0]).norm();
+/// Distances from points to one polyline, each the least over its segments (as if every segment were
+/// measured): a segment whose bounding ball lies farther than the best so far is skipped, and
+/// the search starts at the segment nearest the previous point (`hint`), as points along a
+/// path come one after another.
+struct PolylineDistance<'a> {
+    line: &'a [Point3<f64>],
+    /// Each segment's midpoint and half length.
+    balls: Vec<(Point3<f64>, f64)>,
+}
+
+impl<'a> PolylineDistance<'a> {
+    fn new(line: &'a [Point3<f64>]) -> Self {
+        let balls = line
+            .windows(2)
+            .map(|w| (nalgebra::center(&w[0], &w[1]), 0.5 * (w[1] - w[0]).norm()))
+            .collect();
+        Self { line, balls }
     }
-    line.windows(2)
-        .map(|w| {
-            let d = w[1] - w[0];
-            let t = if d.norm_squared() > 0.0 {
-                ((point - w[0]).dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            (point - (w[0] + d * t)).norm()
-        })
-        .fold(f64::INFINITY, f64::min)
+
+    /// The distance of segment `k` from `point`, squared.
+    fn squared(&self, point: &Point3<f64>, k: usize) -> f64 {
+        let (a, b) = (self.line[k], self.line[k + 1]);
+        let d = b - a;
+        let t = if d.norm_squared() > 0.0 {
+            ((point - a).dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (point - (a + d * t)).norm_squared()
+    }
+
+    /// The distance from `point` to the polyline; `hint` is the segment to try first, and
+    /// becomes the nearest.
+    fn to(&self, point: &Point3<f64>, hint: &mut usize) -> f64 {
+        if self.balls.is_empty() {
+            return self
+                .line
+                .first()
+                .map_or(f64::INFINITY, |only| (point - only).norm());
+        }
+        let first = (*hint).min(self.balls.len() - 1);
+        let mut best = self.squared(point, first);
+        let mut nearest = first;
+        // Skipped only when beyond the best by far more than rounding: the least is the one
+        // every segment's measure gives (the square root is monotone).
+        for (k, (centre, half_length)) in self.balls.iter().enumerate() {
+            if k == first {
+                continue;
+            }
+            let reach = best.sqrt() * (1.0 + 1e-9) + half_length + 1e-9;
+            if (point - centre).norm_squared() > reach * reach {
+                continue;
+            }
+            let squared = self.squared(point, k);
+            // As `f64::min`, a NaN gives way to any number.
+            if squared < best || best.is_nan() {
+                best = squared;
+                nearest = k;
+            }
+        }
+        *hint = nearest;
+        best.sqrt()
+    }
 }
 
 /// The true surface the ideal path is mapped on.
@@ -480,13 +526,19 @@ pub fn evaluate(
             let offset_rad = best_fit_heading_offset_rad(&feet, &ideal_at)?;
             let ideal = ideal_at(offset_rad)?;
             let ideal_points: Vec<Point3<f64>> = ideal.points.iter().map(|p| p.in_base).collect();
+            let (to_ideal, to_feet) = (
+                PolylineDistance::new(&ideal_points),
+                PolylineDistance::new(&feet),
+            );
+            let mut hint = 0;
             let forward = feet
                 .iter()
-                .map(|f| distance_to_polyline(f, &ideal_points))
+                .map(|f| to_ideal.to(f, &mut hint))
                 .fold(0.0, f64::max);
+            let mut hint = 0;
             let backward = ideal_points
                 .iter()
-                .map(|p| distance_to_polyline(p, &feet))
+                .map(|p| to_feet.to(p, &mut hint))
                 .fold(0.0, f64::max);
             (
                 Some(forward.max(backward)),
