@@ -51,14 +51,14 @@ fn bench_frame(c: &mut Criterion) {
     let mut group = c.benchmark_group("frame");
     group.bench_function("rgba_path_640x480_laser_off", |b| {
         b.iter(|| {
-            let renderer = cell.renderer_mut();
+            let mut renderer = cell.renderer_mut();
             let frame = renderer.render(&camera, &all, &spots).unwrap();
             black_box(sensor.expose(&frame, 7).unwrap())
         })
     });
     group.bench_function("gray_path_640x480_laser_off", |b| {
         b.iter(|| {
-            let renderer = cell.renderer_mut();
+            let mut renderer = cell.renderer_mut();
             let frame = renderer
                 .render_gray_over_fixed(&camera, &fixed, &moving, &spots)
                 .unwrap();
@@ -76,20 +76,20 @@ fn bench_frame(c: &mut Criterion) {
     ] {
         group.bench_function(format!("{name}_rgba_{size}"), |b| {
             b.iter(|| {
-                let renderer = cell.renderer_mut();
+                let mut renderer = cell.renderer_mut();
                 black_box(renderer.render(&ideal, draws, &spots).unwrap())
             })
         });
         group.bench_function(format!("{name}_gray_{size}"), |b| {
             b.iter(|| {
-                let renderer = cell.renderer_mut();
+                let mut renderer = cell.renderer_mut();
                 black_box(renderer.render_gray(&ideal, draws, &spots).unwrap())
             })
         });
     }
     group.bench_function(format!("all_gray_over_fixed_layer_{size}"), |b| {
         b.iter(|| {
-            let renderer = cell.renderer_mut();
+            let mut renderer = cell.renderer_mut();
             black_box(
                 renderer
                     .render_gray_over_fixed(&ideal, &fixed, &moving, &spots)
@@ -99,8 +99,7 @@ fn bench_frame(c: &mut Criterion) {
     });
     group.finish();
 
-    let renderer = cell.renderer_mut();
-    let ideal_rgba = renderer.render(&ideal, &all, &spots).unwrap();
+    let ideal_rgba = cell.renderer_mut().render(&ideal, &all, &spots).unwrap();
     let ideal_gray = GrayFrame::from(&ideal_rgba);
     let mut group = c.benchmark_group("lens");
     group.bench_function("remap_1_channel_640x480", |b| {

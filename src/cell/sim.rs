@@ -35,6 +35,7 @@
 //! motion logs, fault injection, and a few direct readings.
 
 use std::path::Path;
+use std::sync::Mutex;
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand::{RngCore, SeedableRng};
@@ -221,6 +222,45 @@ impl NoiseAhead {
         (self.seed == seed && self.pixels == pixels)
             .then(|| self.drawing.join().ok())
             .flatten()
+    }
+}
+
+/// Renderers of twins that are gone, kept warm (device, pipelines, lens remaps) for the next
+/// twin in this process: a sweep's worker builds one twin per run. A twin holds its renderer
+/// and puts it here when dropped; one held by nobody else is free.
+static WARM_RENDERERS: Mutex<Vec<(Option<wgpu::Backends>, SharedRenderer)>> =
+    Mutex::new(Vec::new());
+
+/// A renderer as twins share it over their lives.
+type SharedRenderer = std::sync::Arc<Mutex<Renderer>>;
+
+/// A free warm renderer with these backends and settings, its meshes cleared; `None`: make
+/// one.
+fn warm_renderer(
+    backends: Option<wgpu::Backends>,
+    settings: &RenderSettings,
+) -> Option<SharedRenderer> {
+    let mut pool = WARM_RENDERERS.lock().ok()?;
+    let at = pool.iter().position(|(b, r)| {
+        *b == backends
+            && std::sync::Arc::strong_count(r) == 1
+            && r.lock().is_ok_and(|r| r.settings() == settings)
+    })?;
+    let (_, renderer) = pool.swap_remove(at);
+    renderer.lock().ok()?.clear_meshes();
+    Some(renderer)
+}
+
+impl Drop for SimCell {
+    /// The renderer goes back to the pool, for the next twin (at most one per core is kept).
+    fn drop(&mut self) {
+        let Ok(mut pool) = WARM_RENDERERS.lock() else {
+            return;
+        };
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        if pool.len() < cores {
+            pool.push((self.backends, std::sync::Arc::clone(&self.renderer)));
+        }
     }
 }
 
@@ -414,7 +454,11 @@ pub struct SimCell {
     scene: Scene,
     config: SimCellConfig,
     world: World,
-    renderer: Renderer,
+    renderer: SharedRenderer,
+    /// The adapter the renderer runs on.
+    adapter: String,
+    /// The backends the renderer was asked for (for the pool it returns to).
+    backends: Option<wgpu::Backends>,
     uploaded: Uploaded,
     cylinders: Vec<LinkCylinder>,
     geometry: ArmGeometry,
@@ -438,7 +482,7 @@ impl std::fmt::Debug for SimCell {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("SimCell")
             .field("scene", &self.scene.file)
-            .field("adapter", self.renderer.adapter())
+            .field("adapter", &self.adapter)
             .field("sim_time_s", &self.controller.sim_time_s())
             .finish_non_exhaustive()
     }
@@ -477,10 +521,14 @@ impl SimCell {
         let mut settings = config.render.clone();
         settings.ambient =
             (settings.ambient + scene.lighting.workshop_ambient * settings.diffuse).min(1.0);
-        let mut renderer = match config.backends {
-            Some(backends) => Renderer::with_backends(backends, settings)?,
-            None => Renderer::new(settings)?,
+        let shared = match warm_renderer(config.backends, &settings) {
+            Some(renderer) => renderer,
+            None => std::sync::Arc::new(Mutex::new(match config.backends {
+                Some(backends) => Renderer::with_backends(backends, settings)?,
+                None => Renderer::new(settings)?,
+            })),
         };
+        let mut renderer = shared.lock().unwrap_or_else(|p| p.into_inner());
         let mut fixed = Vec::new();
         for (kind, mesh) in world.render_meshes() {
             let mesh = if kind == BodyKind::Workpiece {
@@ -511,6 +559,8 @@ impl SimCell {
                 )?,
             );
         }
+        let adapter = renderer.adapter().to_string();
+        drop(renderer);
 
         let controller = LockstepController::new(
             ControllerConfig {
@@ -533,7 +583,9 @@ impl SimCell {
         let frames_captured = vec![0; scene.cameras.len()];
         Ok(SimCell {
             world,
-            renderer,
+            renderer: shared,
+            adapter,
+            backends: config.backends,
             uploaded: Uploaded {
                 fixed,
                 links,
@@ -569,7 +621,7 @@ impl SimCell {
 
     /// The adapter the cameras render on.
     pub fn adapter(&self) -> String {
-        self.renderer.adapter().to_string()
+        self.adapter.clone()
     }
 
     /// The twin's controller (tests: open a session of its own while the cell is
@@ -699,7 +751,7 @@ impl SimCell {
     /// recordings).
     pub fn render_clean(&mut self, camera: usize) -> Result<crate::sim::render::Frame, CellError> {
         let (pinhole, draws, spots) = self.scene_now(camera)?;
-        self.renderer
+        self.renderer_mut()
             .render(&pinhole, &draws, &spots)
             .map_err(render_failed)
     }
@@ -708,7 +760,7 @@ impl SimCell {
     /// The part and the table are drawn once per camera ([`Renderer::render_gray_over_fixed`]).
     fn render_clean_gray(&mut self, camera: usize) -> Result<GrayFrame, CellError> {
         let inputs = self.frame_inputs(camera)?;
-        self.renderer
+        self.renderer_mut()
             .render_gray_over_fixed(&inputs.camera, &inputs.fixed, &inputs.moving, &inputs.spots)
             .map_err(render_failed)
     }
@@ -773,8 +825,9 @@ impl SimCell {
     }
 
     /// The cameras' renderer, its meshes uploaded (benchmarks of its stages).
-    pub fn renderer_mut(&mut self) -> &mut Renderer {
-        &mut self.renderer
+    pub fn renderer_mut(&mut self) -> std::sync::MutexGuard<'_, Renderer> {
+        // A frame that panicked leaves nothing half done that the next one reads.
+        self.renderer.lock().unwrap_or_else(|p| p.into_inner())
     }
 
     /// The noise seed of frame `index` of a camera with seed `camera_seed`.

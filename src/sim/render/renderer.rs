@@ -616,6 +616,14 @@ impl Renderer {
         Ok(MeshId(self.meshes.len() - 1))
     }
 
+    /// Forgets every uploaded mesh (and the fixed layers drawn from them), keeping the device,
+    /// the pipelines, the targets and the lens remaps: a renderer made once serves one twin
+    /// after another (a sweep's runs), each uploading its own meshes from id 0.
+    pub fn clear_meshes(&mut self) {
+        self.meshes.clear();
+        self.fixed_layers.clear();
+    }
+
     /// Renders one frame of `camera`: the meshes of `draws` at their poses, then `spots` (an
     /// empty list for the laser off). Reads it back to the CPU. A camera with a lens is drawn
     /// as the ideal pinhole with a margin and remapped through its distortion and vignetting

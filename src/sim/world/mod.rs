@@ -34,7 +34,7 @@ pub use mesh::{Mesh, MeshError};
 pub use occluder::LinkSegment;
 pub use shape::{AnalyticSurface, SurfacePoint};
 
-use crate::scene::{LaserSpec, Scene, TableSpec, ToolSpec, WorkpieceShape};
+use crate::scene::{LaserSpec, Scene, TableSpec, ToolSpec, WorkpieceShape, WorkpieceSpec};
 use crate::sim::render::{LaserSpot, PinholeCamera, RenderMesh};
 use mesh::{to_dvec, to_point, vec_to_dvec};
 use tessellate::{SphereTessellation, plate_mesh, plate_steps_mm, sphere_mesh};
@@ -224,6 +224,12 @@ fn tessellate_shape(
     })
 }
 
+/// The parts built by [`World::from_scene`], by the scene's workpiece and table, newest last.
+type BuiltParts = Vec<((WorkpieceSpec, Option<TableSpec>), (Workpiece, Vec<Body>))>;
+static BUILT_PARTS: std::sync::Mutex<BuiltParts> = std::sync::Mutex::new(Vec::new());
+/// Parts kept (the scenes of a sweep, each with a placement or two).
+const BUILT_PARTS_KEPT: usize = 4;
+
 /// The twin's world.
 #[derive(Debug, Clone)]
 pub struct World {
@@ -237,7 +243,46 @@ pub struct World {
 
 impl World {
     /// Build the world of a scene: workpiece and table; no arm until [`World::set_arm`].
+    ///
+    /// The workpiece and the table are built once per process for each analytic workpiece and
+    /// table (the twin and its judge both build the world of a run; a sweep builds one per
+    /// run, of few distinct parts): later calls copy them.
     pub fn from_scene(scene: &Scene) -> Result<World, WorldError> {
+        let cacheable = !matches!(scene.workpiece.shape, WorkpieceShape::Mesh { .. });
+        let key = (scene.workpiece.clone(), scene.table.clone());
+        let cached = cacheable
+            .then(|| {
+                let built = BUILT_PARTS.lock().ok()?;
+                built
+                    .iter()
+                    .find(|(k, _)| *k == key)
+                    .map(|(_, w)| w.clone())
+            })
+            .flatten();
+        let (workpiece, bodies) = match cached {
+            Some(parts) => parts,
+            None => {
+                let parts = Self::build_parts(scene)?;
+                if cacheable && let Ok(mut built) = BUILT_PARTS.lock() {
+                    if built.len() >= BUILT_PARTS_KEPT {
+                        built.remove(0);
+                    }
+                    built.push((key, parts.clone()));
+                }
+                parts
+            }
+        };
+        Ok(World {
+            workpiece,
+            bodies,
+            cameras: scene.cameras.iter().map(PinholeCamera::from).collect(),
+            laser: scene.laser.clone(),
+            tool: scene.job.tool.clone(),
+        })
+    }
+
+    /// The workpiece and the bodies of the workpiece and the table.
+    fn build_parts(scene: &Scene) -> Result<(Workpiece, Vec<Body>), WorldError> {
         let wp = &scene.workpiece;
         let workpiece = Workpiece::new(&wp.shape, wp.world_from_workpiece)?;
         let mut bodies = Vec::new();
@@ -260,13 +305,7 @@ impl World {
                 "table",
             )?);
         }
-        Ok(World {
-            workpiece,
-            bodies,
-            cameras: scene.cameras.iter().map(PinholeCamera::from).collect(),
-            laser: scene.laser.clone(),
-            tool: scene.job.tool.clone(),
-        })
+        Ok((workpiece, bodies))
     }
 
     /// Place the arm (one cylinder per link segment, world frame) and, given the flange pose,
