@@ -308,20 +308,34 @@ impl LensRemap {
     /// The lens's frame from the ideal render's `channels`-interleaved values (rows top
     /// first, [`Self::render_camera`]'s size).
     pub fn apply(&self, ideal: &[f32], channels: usize) -> Vec<f32> {
+        match channels {
+            1 => self.apply_channels::<1>(ideal),
+            4 => self.apply_channels::<4>(ideal),
+            _ => self.apply_any(ideal, channels),
+        }
+    }
+
+    /// [`Self::apply`] of `N` channels, the four source pixels of a tap read as two rows.
+    fn apply_channels<const N: usize>(&self, ideal: &[f32]) -> Vec<f32> {
         let source_width = (self.width_px + 2 * self.margin_px.0) as usize;
-        let at = |k: usize| ideal.get(k).copied().unwrap_or(0.0);
-        let mut out = Vec::with_capacity(self.taps.len() * channels);
+        let mut out = Vec::with_capacity(self.taps.len() * N);
         for tap in &self.taps {
-            let i = tap.index as usize * channels;
-            let below = i + source_width * channels;
+            let i = tap.index as usize * N;
+            let below = i + source_width * N;
+            let rows = (ideal.get(i..i + 2 * N), ideal.get(below..below + 2 * N));
+            let (Some(top), Some(bottom)) = rows else {
+                // A tap at the very end of a short buffer: the general path's zeros.
+                out.extend(self.apply_tap(ideal, tap, N, source_width));
+                continue;
+            };
             let [w0, w1, w2, w3] = tap.weights;
-            for c in 0..channels {
+            for c in 0..N {
                 // Summed in this order, from -0.0 as `Iterator::sum` does.
                 let value: f32 = [
-                    at(i + c) * w0,
-                    at(i + channels + c) * w1,
-                    at(below + c) * w2,
-                    at(below + channels + c) * w3,
+                    top[c] * w0,
+                    top[N + c] * w1,
+                    bottom[c] * w2,
+                    bottom[N + c] * w3,
                 ]
                 .into_iter()
                 .sum();
@@ -329,6 +343,40 @@ impl LensRemap {
             }
         }
         out
+    }
+
+    /// [`Self::apply`] of any number of channels.
+    fn apply_any(&self, ideal: &[f32], channels: usize) -> Vec<f32> {
+        let source_width = (self.width_px + 2 * self.margin_px.0) as usize;
+        let mut out = Vec::with_capacity(self.taps.len() * channels);
+        for tap in &self.taps {
+            out.extend(self.apply_tap(ideal, tap, channels, source_width));
+        }
+        out
+    }
+
+    /// One tap's `channels` values; a source pixel past the buffer reads 0.
+    fn apply_tap<'a>(
+        &self,
+        ideal: &'a [f32],
+        tap: &'a Tap,
+        channels: usize,
+        source_width: usize,
+    ) -> impl Iterator<Item = f32> + 'a {
+        let at = |k: usize| ideal.get(k).copied().unwrap_or(0.0);
+        let i = tap.index as usize * channels;
+        let below = i + source_width * channels;
+        let [w0, w1, w2, w3] = tap.weights;
+        (0..channels).map(move |c| {
+            [
+                at(i + c) * w0,
+                at(i + channels + c) * w1,
+                at(below + c) * w2,
+                at(below + channels + c) * w3,
+            ]
+            .into_iter()
+            .sum::<f32>()
+        })
     }
 }
 

@@ -286,6 +286,13 @@ impl From<&Frame> for GrayFrame {
     }
 }
 
+/// How a frame is drawn and read: the draws taken from the camera's fixed layer (the first
+/// ones; `None`: every draw drawn), and the channels read back.
+struct Plan<'a> {
+    fixed: Option<&'a [Draw]>,
+    readback: Readback,
+}
+
 /// Which channels a frame's readback converts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Readback {
@@ -863,10 +870,11 @@ impl Renderer {
             camera,
             &frame_uniform,
             &draw_uniforms,
-            (layered > 0).then(|| &draws[..layered.min(draws.len())]),
-            &spot_instances,
-            &spot_region,
-            readback,
+            (&spot_instances, &spot_region),
+            Plan {
+                fixed: (layered > 0).then(|| &draws[..layered.min(draws.len())]),
+                readback,
+            },
         );
         let internal = pollster::block_on(internal.pop());
         let oom = pollster::block_on(out_of_memory.pop());
@@ -885,10 +893,8 @@ impl Renderer {
         camera: &PinholeCamera,
         frame_uniform: &FrameUniform,
         draw_uniforms: &[(usize, DrawUniform)],
-        fixed: Option<&[Draw]>,
-        spot_instances: &[SpotInstance],
-        spot_region: &PixelBox,
-        readback: Readback,
+        (spot_instances, spot_region): (&[SpotInstance], &PixelBox),
+        Plan { fixed, readback }: Plan<'_>,
     ) -> Result<(u32, u32, Vec<f32>), RenderError> {
         if draw_uniforms.len() > self.draw_capacity {
             self.draw_capacity = draw_uniforms.len().next_power_of_two();
