@@ -6,10 +6,13 @@
 //!   of four channels, remap of four, sensor) beside the gray path captures take (the gray
 //!   channel alone read back and remapped, the fixed meshes' layer kept per camera);
 //! - `gpu/*`: the GPU passes and the readback of the ideal pinhole the lens remap reads (the
-//!   frame grown by the lens's margin): everything, the fixed meshes alone, the arm alone;
+//!   frame grown by the lens's margin): everything, the fixed meshes alone, the arm alone,
+//!   everything with the laser's spots (the depth prepass and the spot pass);
 //! - `lens/*`: the remap through the distortion and vignetting, one and four channels;
 //! - `sensor/*`: exposure, blooming, shot and read noise, saturation; the noise draws alone;
-//! - `detect/*`: marker blobs in the exposed frame, laser spot blobs in a laser-on frame.
+//! - `detect/*`: marker blobs in the exposed frame, laser spot blobs in a laser-on frame;
+//! - `startup/*`: the twin's start-up (world, meshes uploaded, arm, controller), the renderer
+//!   taken warm from the pool.
 //!
 //! Run: `cargo bench --bench frame -- --warm-up-time 1 --measurement-time 3`; `docs/performance.md`
 //! has the figures.
@@ -21,13 +24,14 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use geoloop::cell::{CellSession, FrameInputs, SimCell, SimCellConfig};
 use geoloop::scene::Scene;
 use geoloop::sim::render::{GrayFrame, LensRemap, Sensor};
+use geoloop::sim::world::World;
 use geoloop::vision::{BlobDetector, DetectorSettings};
 
 fn bench_frame(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let scene = Scene::load(root.join("scenes/sphere_square30.toml")).unwrap();
     let spec = scene.cameras[0].clone();
-    let mut cell = match SimCell::new(scene, SimCellConfig::default()) {
+    let mut cell = match SimCell::new(scene.clone(), SimCellConfig::default()) {
         Ok(cell) => cell,
         Err(err) => {
             eprintln!("frame benchmark skipped: {err}");
@@ -87,6 +91,21 @@ fn bench_frame(c: &mut Criterion) {
             })
         });
     }
+    // The laser's 49 spots (cast without the arm): the pixel-centre depth prepass and the
+    // spot pass come in.
+    let laser_spots_in_world = World::from_scene(&scene)
+        .unwrap()
+        .laser_spots(scene.laser.spot_peak);
+    group.bench_function(format!("all_gray_with_spots_{size}"), |b| {
+        b.iter(|| {
+            let mut renderer = cell.renderer_mut();
+            black_box(
+                renderer
+                    .render_gray(&ideal, &all, &laser_spots_in_world)
+                    .unwrap(),
+            )
+        })
+    });
     group.bench_function(format!("all_gray_over_fixed_layer_{size}"), |b| {
         b.iter(|| {
             let mut renderer = cell.renderer_mut();
@@ -158,5 +177,18 @@ fn bench_frame(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_frame);
+/// The twin's start-up: world, meshes uploaded, arm, controller; the renderer from the pool of
+/// warm ones after the first.
+fn bench_startup(c: &mut Criterion) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scene = Scene::load(root.join("scenes/sphere_square30.toml")).unwrap();
+    let mut group = c.benchmark_group("startup");
+    group.sample_size(20);
+    group.bench_function("sim_cell_new_warm_renderer", |b| {
+        b.iter(|| black_box(SimCell::new(scene.clone(), SimCellConfig::default()).unwrap()))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_frame, bench_startup);
 criterion_main!(benches);

@@ -28,6 +28,7 @@ mod record_run;
 mod regions_optional;
 mod render_backends;
 mod render_errors;
+mod render_layers;
 mod render_lens;
 mod render_png;
 mod render_scene;

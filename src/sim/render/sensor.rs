@@ -177,7 +177,7 @@ impl Sensor {
 /// 255.0) as u8` to the bit (NaN reads 0), without the library call `round` is on a CPU
 /// without SSE4.1.
 pub(super) fn gray_level(level: f64) -> u8 {
-    if !(level >= 0.5) {
+    if level.is_nan() || level < 0.5 {
         0
     } else if level >= 254.5 {
         255
