@@ -184,9 +184,9 @@ fn a_planner_in_another_process_gets_the_in_process_figures() {
         "{report}"
     );
     assert!(
-        served.stderr.lock().unwrap().contains("serve: refused"),
+        served.stderr_shows("serve: refused", Duration::from_secs(10)),
         "{}",
-        served.stderr.lock().unwrap()
+        served.stderr.lock().unwrap_or_else(|p| p.into_inner())
     );
 
     // HEAD takes no frame index; GET takes the next one.

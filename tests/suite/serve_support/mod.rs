@@ -119,6 +119,23 @@ impl Served {
         }
     }
 
+    /// Whether serve's stderr holds `needle` within `timeout` (its reader thread may lag
+    /// behind the stdout lines serve printed after it, on a loaded machine).
+    pub fn stderr_shows(&self, needle: &str, timeout: Duration) -> bool {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            let shown = self
+                .stderr
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .contains(needle);
+            if shown || std::time::Instant::now() > deadline {
+                return shown;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
     /// The next stdout line that starts with `prefix` (the lines before it are skipped).
     pub fn wait_for(&mut self, prefix: &str) -> String {
         loop {
