@@ -6,7 +6,7 @@
 //!
 //! The scenes as shipped run on every `cargo test`; the statistical check (the 95th
 //! percentile over 12 seeds of the arm's errors and the cameras' noise, every shipped scene,
-//! both strategies: 216 runs, about 20 minutes on 2 cores) runs with `-- --ignored`.
+//! both strategies: 216 runs, about 2 minutes on 2 cores) runs with `-- --ignored`.
 
 use std::path::Path;
 
@@ -123,7 +123,7 @@ fn p95(values: &mut [f64]) -> f64 {
 }
 
 #[test]
-#[ignore = "216 runs, about 20 minutes on 2 cores: cargo test --test suite accuracy_targets -- --ignored"]
+#[ignore = "216 runs, about 2 minutes on 2 cores: cargo test --test suite accuracy_targets -- --ignored"]
 fn the_targets_hold_at_the_95th_percentile_over_12_seeds_on_every_shipped_scene() {
     let strategies = [Strategy::Paper, Strategy::Balanced];
     let jobs: Vec<(usize, Strategy, u64)> = (0..SHIPPED.len())

@@ -15,7 +15,7 @@
 //! - 70 degrees up, azimuths -150 and -90: the local correction's two visits of the closed
 //!   path's start and end disagreed by 0.75 mm (one offset at the closing point).
 //!
-//! The whole grid (72 pairs, 144 runs) is `the_whole_layout_grid`, ignored here (about 8
+//! The whole grid (72 pairs, 144 runs) is `the_whole_layout_grid`, ignored here (about 2
 //! minutes on 2 cores); `cargo run --release --example layout_grid` prints it as a table.
 
 use geoloop::cad::CadPath;
@@ -112,7 +112,7 @@ fn a_camera_turned_away_from_the_work_is_named_before_any_motion() {
 }
 
 #[test]
-#[ignore = "the whole grid: 144 runs, about 8 minutes on 2 cores"]
+#[ignore = "the whole grid: 144 runs, about 2 minutes on 2 cores"]
 fn the_whole_layout_grid() {
     let grid = layout_grid();
     let mut passed = 0;

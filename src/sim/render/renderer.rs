@@ -2,7 +2,11 @@
 //! and `WGPU_ADAPTER_NAME` respected), mesh upload, and frames: with spots, a depth prepass at
 //! one sample per pixel centre; a scene pass into 4x MSAA colour and depth; with spots, a
 //! laser spot pass that reads the prepass depth (see [`super::spot`]); the MSAA resolve; then
-//! readback to 8-bit (rows padded to 256 bytes on the GPU side, unpadded here).
+//! readback of half floats (rows padded to 256 bytes on the GPU side, unpadded here), all four
+//! channels ([`Renderer::render`]) or the gray one alone ([`Renderer::render_gray`]). Meshes
+//! that do not move can be drawn once per camera: [`Renderer::render_gray_over_fixed`] keeps
+//! the scene pass's samples and the pixel-centre depth after them (a `FixedLayer`) and draws
+//! only the moving meshes over a copy, which gives the same frame to the bit.
 
 use std::borrow::Cow;
 use std::num::NonZeroU64;
