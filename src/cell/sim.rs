@@ -212,7 +212,10 @@ impl NoiseAhead {
         Self {
             seed,
             pixels,
-            drawing: std::thread::spawn(move || standard_normals(seed, pixels)),
+            drawing: std::thread::spawn(move || {
+                yield_to_foreground();
+                standard_normals(seed, pixels)
+            }),
         }
     }
 
@@ -261,6 +264,19 @@ impl Drop for SimCell {
         if pool.len() < cores {
             pool.push((self.backends, std::sync::Arc::clone(&self.renderer)));
         }
+    }
+}
+
+/// Lowers the calling thread's priority (Linux threads have their own nice value): the noise
+/// drawn ahead is background work, and it should not take a core from a controller's or a
+/// renderer's thread that runs in time (it still runs on any idle core; the capture that needs
+/// it waits for it). Elsewhere a no-op.
+fn yield_to_foreground() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: setpriority with PRIO_PROCESS and who = 0 changes the calling thread's nice value
+    // only; it reads and writes no memory of ours.
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, 0, 10);
     }
 }
 

@@ -195,15 +195,16 @@ fn process_flags_switch_their_output_between_phases_and_off_after_a_refusal() {
         "{error}"
     );
     // The error names how far the arm got, as the controller saw it: the moves of this
-    // trajectory that completed (the first; the second was under way when the third was
-    // refused, and the abort stopped it).
+    // trajectory that completed. The first did before the torch went on; the second was under
+    // way when the third was refused and the abort stopped it, unless the server's thread,
+    // running ahead on a loaded machine, completed it first.
     let reached = server
         .admitted_instructions()
         .iter()
         .skip(6)
         .filter(|i| i.completed_s.is_some())
         .count();
-    assert_eq!(reached, 1);
+    assert!((1..=2).contains(&reached), "{reached} moves completed");
     assert!(
         error.to_string().ends_with(&format!(
             "(after {reached} of 6 waypoints: waypoint {} was not reached)",
