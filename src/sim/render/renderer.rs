@@ -676,7 +676,8 @@ impl Renderer {
     /// after them are kept (for as long as the camera and `fixed` stay the same) and copied
     /// into each frame before `moving` is drawn over them. The twin's part and table never
     /// move while the arm does. Shadows (the arm's fall on the part) and a GL adapter (whose
-    /// multisampled copies Mesa does not offer for renderbuffers) draw everything each frame.
+    /// multisampled targets stay renderbuffers; copying them is not tried) draw everything
+    /// each frame.
     pub fn render_gray_over_fixed(
         &mut self,
         camera: &PinholeCamera,
