@@ -35,7 +35,7 @@
 //! motion logs, fault injection, and a few direct readings.
 
 use std::path::Path;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand::{RngCore, SeedableRng};
@@ -235,7 +235,7 @@ static WARM_RENDERERS: Mutex<Vec<(Option<wgpu::Backends>, SharedRenderer)>> =
     Mutex::new(Vec::new());
 
 /// A renderer as twins share it over their lives.
-type SharedRenderer = std::sync::Arc<Mutex<Renderer>>;
+type SharedRenderer = Arc<Mutex<Renderer>>;
 
 /// A free warm renderer with these backends and settings, its meshes cleared; `None`: make
 /// one.
@@ -246,7 +246,7 @@ fn warm_renderer(
     let mut pool = WARM_RENDERERS.lock().ok()?;
     let at = pool.iter().position(|(b, r)| {
         *b == backends
-            && std::sync::Arc::strong_count(r) == 1
+            && Arc::strong_count(r) == 1
             && r.lock().is_ok_and(|r| r.settings() == settings)
     })?;
     let (_, renderer) = pool.swap_remove(at);
@@ -262,7 +262,7 @@ impl Drop for SimCell {
         };
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         if pool.len() < cores {
-            pool.push((self.backends, std::sync::Arc::clone(&self.renderer)));
+            pool.push((self.backends, Arc::clone(&self.renderer)));
         }
     }
 }
@@ -539,7 +539,7 @@ impl SimCell {
             (settings.ambient + scene.lighting.workshop_ambient * settings.diffuse).min(1.0);
         let shared = match warm_renderer(config.backends, &settings) {
             Some(renderer) => renderer,
-            None => std::sync::Arc::new(Mutex::new(match config.backends {
+            None => Arc::new(Mutex::new(match config.backends {
                 Some(backends) => Renderer::with_backends(backends, settings)?,
                 None => Renderer::new(settings)?,
             })),

@@ -311,7 +311,13 @@ impl LensRemap {
         match channels {
             1 => self.apply_channels::<1>(ideal),
             4 => self.apply_channels::<4>(ideal),
-            _ => self.apply_any(ideal, channels),
+            _ => {
+                let source_width = (self.width_px + 2 * self.margin_px.0) as usize;
+                self.taps
+                    .iter()
+                    .flat_map(|tap| self.apply_tap(ideal, tap, channels, source_width))
+                    .collect()
+            }
         }
     }
 
@@ -341,16 +347,6 @@ impl LensRemap {
                 .sum();
                 out.push(value);
             }
-        }
-        out
-    }
-
-    /// [`Self::apply`] of any number of channels.
-    fn apply_any(&self, ideal: &[f32], channels: usize) -> Vec<f32> {
-        let source_width = (self.width_px + 2 * self.margin_px.0) as usize;
-        let mut out = Vec::with_capacity(self.taps.len() * channels);
-        for tap in &self.taps {
-            out.extend(self.apply_tap(ideal, tap, channels, source_width));
         }
         out
     }

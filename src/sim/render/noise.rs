@@ -12,14 +12,13 @@ use super::RenderError;
 /// Adds Gaussian noise of `sigma_gray` gray levels to every byte of `values` (a gray image, or
 /// an RGB image's channels), rounding and clamping to 0..=255. `sigma_gray = 0` leaves them.
 pub fn add_sensor_noise(values: &mut [u8], sigma_gray: f64, seed: u64) -> Result<(), RenderError> {
-    if !(sigma_gray.is_finite() && sigma_gray >= 0.0) {
-        return Err(RenderError::InvalidNoise { sigma_gray });
+    match noise_of(sigma_gray)? {
+        Some(normal) => {
+            add_noise(values, &normal, &standard_normals(seed, values.len()));
+            Ok(())
+        }
+        None => Ok(()),
     }
-    if sigma_gray == 0.0 {
-        return Ok(());
-    }
-    let draws = standard_normals(seed, values.len());
-    add_drawn_noise(values, sigma_gray, &draws)
 }
 
 /// [`add_sensor_noise`] with its draws made beforehand ([`standard_normals`] of the seed, one
@@ -29,19 +28,31 @@ pub fn add_drawn_noise(
     sigma_gray: f64,
     draws: &[f64],
 ) -> Result<(), RenderError> {
+    if let Some(normal) = noise_of(sigma_gray)? {
+        add_noise(values, &normal, draws);
+    }
+    Ok(())
+}
+
+/// The noise of `sigma_gray` gray levels; `None` for none (0), refused when not finite and >= 0.
+fn noise_of(sigma_gray: f64) -> Result<Option<Normal<f64>>, RenderError> {
     if !(sigma_gray.is_finite() && sigma_gray >= 0.0) {
         return Err(RenderError::InvalidNoise { sigma_gray });
     }
     if sigma_gray == 0.0 {
-        return Ok(());
+        return Ok(None);
     }
-    let normal =
-        Normal::new(0.0, sigma_gray).map_err(|_| RenderError::InvalidNoise { sigma_gray })?;
+    Normal::new(0.0, sigma_gray)
+        .map(Some)
+        .map_err(|_| RenderError::InvalidNoise { sigma_gray })
+}
+
+/// Each value plus `normal` at its draw, rounded and clamped.
+fn add_noise(values: &mut [u8], normal: &Normal<f64>, draws: &[f64]) {
     for (value, &z) in values.iter_mut().zip(draws) {
         let noisy: f64 = f64::from(*value) + normal.from_zscore(z);
         *value = super::sensor::gray_level(noisy);
     }
-    Ok(())
 }
 
 /// The first `count` standard normal draws of `seed`'s ChaCha8 stream, in order: the noise of

@@ -165,6 +165,13 @@ fn to_8_bits(value: f32) -> u8 {
     (value * 255.0).round().clamp(0.0, 255.0) as u8
 }
 
+/// The 8-bit picture of linear gray values (rows top first), each [`to_8_bits`].
+fn eight_bit_gray(width_px: u32, height_px: u32, linear: impl Iterator<Item = f32>) -> GrayImage {
+    let gray = linear.map(to_8_bits).collect();
+    GrayImage::from_raw(width_px, height_px, gray)
+        .unwrap_or_else(|| GrayImage::new(width_px, height_px))
+}
+
 /// Every IEEE half float's value as f32, by its bits ([`f16_to_f32`] tabulated once: the
 /// readback converts a frame's values by lookup).
 fn f16_table() -> &'static [f32] {
@@ -219,9 +226,7 @@ impl Frame {
     /// The 8-bit gray picture of an ideal sensor at exposure 1 (clamped at full scale, no
     /// noise: see [`super::Sensor`]).
     pub fn gray(&self) -> GrayImage {
-        let gray = self.linear_gray().map(to_8_bits).collect();
-        GrayImage::from_raw(self.width_px, self.height_px, gray)
-            .unwrap_or_else(|| GrayImage::new(self.width_px, self.height_px))
+        eight_bit_gray(self.width_px, self.height_px, self.linear_gray())
     }
 
     /// The colour picture, for recordings.
@@ -274,9 +279,7 @@ impl GrayFrame {
 
     /// The 8-bit picture of an ideal sensor at exposure 1 (as [`Frame::gray`]).
     pub fn gray(&self) -> GrayImage {
-        let gray = self.linear.iter().copied().map(to_8_bits).collect();
-        GrayImage::from_raw(self.width_px, self.height_px, gray)
-            .unwrap_or_else(|| GrayImage::new(self.width_px, self.height_px))
+        eight_bit_gray(self.width_px, self.height_px, self.linear.iter().copied())
     }
 }
 

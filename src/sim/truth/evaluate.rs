@@ -349,11 +349,13 @@ impl<'a> PolylineDistance<'a> {
         let mut nearest = first;
         // Skipped only when beyond the best by far more than rounding: the least is the one
         // every segment's measure gives (the square root is monotone).
+        let margin = |best: f64| best.sqrt() * (1.0 + 1e-9) + 1e-9;
+        let mut best_mm = margin(best);
         for (k, (centre, half_length)) in self.balls.iter().enumerate() {
             if k == first {
                 continue;
             }
-            let reach = best.sqrt() * (1.0 + 1e-9) + half_length + 1e-9;
+            let reach = best_mm + half_length;
             if (point - centre).norm_squared() > reach * reach {
                 continue;
             }
@@ -361,6 +363,7 @@ impl<'a> PolylineDistance<'a> {
             // As `f64::min`, a NaN gives way to any number.
             if squared < best || best.is_nan() {
                 best = squared;
+                best_mm = margin(best);
                 nearest = k;
             }
         }
