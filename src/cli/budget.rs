@@ -14,7 +14,7 @@ use crate::cell::SimCellConfig;
 use crate::maneuver::{IdealStage, IdealStages, NoObserver};
 use crate::plan::Strategy;
 use crate::scene::Scene;
-use crate::sweep::{RunMetrics, run_trial_ideal};
+use crate::sweep::{RunMetrics, TrialSetup, run_trial_ideal};
 
 /// Arguments of `geoloop budget`.
 #[derive(Debug, clap::Args)]
@@ -62,8 +62,12 @@ pub fn run_budget(
                 scene,
                 cad.clone(),
                 strategy,
-                SimCellConfig::default(),
-                ideal,
+                // The budget measures every row, within the tolerance or not.
+                TrialSetup {
+                    config: SimCellConfig::default(),
+                    ideal,
+                    force: true,
+                },
                 &mut NoObserver,
                 None,
             )

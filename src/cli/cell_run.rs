@@ -56,7 +56,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     let job = Job::load(job_file)?;
     let strategy = args.strategy.or(job.strategy).unwrap_or(Strategy::Paper);
-    let settings = ManeuverSettings::from_job(&job, strategy)?;
+    let mut settings = ManeuverSettings::from_job(&job, strategy)?;
+    settings.force = args.force;
     check_cell_args(&job, &args.cameras, args.speed_override)?;
     // Opened first, so that a build without the `record` feature or a bad path is refused
     // before anything moves.

@@ -24,7 +24,7 @@ use crate::plan::Strategy;
 use crate::record::Recorder;
 use crate::scene::realism::Effects;
 use crate::scene::{Job, Scene};
-use crate::sweep::{Perturbation, PerturbationRanges, VarySet, run_trial_ideal};
+use crate::sweep::{Perturbation, PerturbationRanges, TrialSetup, VarySet, run_trial_ideal};
 use crate::vision::{Blob, Detection};
 
 /// The built-in default scene and its CAD path.
@@ -88,6 +88,10 @@ pub struct RunArgs {
     /// correction visits only (torch off), the planned path and joint trajectory printed.
     #[arg(long)]
     pub execute: bool,
+    /// Trace even when the self-check predicts an error beyond the job's `[tolerance]` (the
+    /// report says it was forced). Without it such a run stops after planning, the torch off.
+    #[arg(long)]
+    pub force: bool,
     /// Real cell: the controller's speed override, percent (FRC_SetOverRide), set before any
     /// motion.
     #[arg(long, value_name = "PCT")]
@@ -238,8 +242,11 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         &twin_scene,
         cad,
         strategy,
-        SimCellConfig::default(),
-        ideal,
+        TrialSetup {
+            config: SimCellConfig::default(),
+            ideal,
+            force: args.force,
+        },
         &mut progress,
         recorder.as_ref(),
     );

@@ -12,6 +12,7 @@
 //! | [`mapping`] | the CAD path mapped with the chosen strategy |
 //! | [`refine`] | the mapped path corrected from marker views at its own poses (local skewing) |
 //! | [`motion`] | tool poses, nominal IK, the joint trajectory with approach and retreat |
+//! | [`assess`] | the run's predicted error from what the planner knows, and the gate before the torch |
 //! | this file | [`run_maneuver`], [`ManeuverObserver`], [`ManeuverError`], [`ManeuverReport`] |
 //!
 //! The laser frames are captured first, with the arm at home (out of view), so that a region
@@ -22,6 +23,7 @@
 // The error carries the failing pose and the cell's answer by value; it is made once per run.
 #![allow(clippy::result_large_err)]
 
+pub mod assess;
 pub mod calibrate;
 pub mod characterize;
 pub mod fit;
@@ -34,6 +36,7 @@ pub mod start;
 
 use std::time::{Duration, Instant};
 
+pub use assess::{Cause, Prediction, Tolerance};
 pub use calibrate::{Calibration, CameraView, calibration_poses};
 pub use characterize::{LocatedSpot, SpotFrames};
 pub use fit::{FittedSurface, SurfaceFit};
@@ -70,13 +73,15 @@ pub enum Step {
     Correct,
     /// Tool poses, IK, joint trajectory.
     Motion,
+    /// The run's error predicted and held against the job's tolerance ([`assess`]).
+    Check,
     /// The trajectory executed by the cell.
     Execute,
 }
 
 impl Step {
     /// Every step, in order.
-    pub const ALL: [Step; 9] = [
+    pub const ALL: [Step; 10] = [
         Step::CaptureSpots,
         Step::Calibrate,
         Step::Locate,
@@ -85,6 +90,7 @@ impl Step {
         Step::Map,
         Step::Correct,
         Step::Motion,
+        Step::Check,
         Step::Execute,
     ];
 
@@ -99,6 +105,7 @@ impl Step {
             Step::Map => "map",
             Step::Correct => "correct",
             Step::Motion => "motion",
+            Step::Check => "check",
             Step::Execute => "execute",
         }
     }
@@ -282,9 +289,62 @@ pub enum ManeuverError {
         strategy: Strategy,
         source: PlanError,
     },
+    /// The predicted error exceeds the job's tolerance: the run stopped after planning, the
+    /// torch never on. The message names the cause, the remedy and the unsupported stretch.
+    #[error("{0}")]
+    BeyondTolerance(Box<Refusal>),
     /// A step's result that an earlier step should have left is missing: a bug in geoloop.
     #[error("internal: {0} missing (a bug in geoloop: please report it with the run's log)")]
     Internal(String),
+}
+
+/// Why the self-check stopped a run: its prediction against the job's tolerance.
+#[derive(Debug, Clone)]
+pub struct Refusal {
+    pub prediction: Prediction,
+    pub tolerance: Tolerance,
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (p, t) = (&self.prediction, &self.tolerance);
+        write!(
+            f,
+            "the predicted error exceeds the job's tolerance: position {:.2} mm (height \
+             {:.2}, trace {:.2}; accepted {:.2}), orientation {:.2} deg (accepted {:.2}); nothing \
+             was traced, the torch stayed off. Cause ({}): {}",
+            p.position_mm(),
+            p.height_mm,
+            p.trace_mm,
+            t.position_mm,
+            p.orientation_deg,
+            t.orientation_deg,
+            p.cause(t).name(),
+            p.remedy(t)
+        )?;
+        let spans = p.unsupported_spans(t);
+        if let Some(worst) = spans.first() {
+            let (first, last) = (
+                worst.pixels_in_camera0.first(),
+                worst.pixels_in_camera0.last(),
+            );
+            if let (Some(a), Some(b)) = (first, last) {
+                write!(
+                    f,
+                    ". Beyond the tolerance: {} stretch(es) of the path, the first from {:.0} to \
+                     {:.0} mm along it, from camera 0 pixel ({:.0}, {:.0}) to ({:.0}, {:.0})",
+                    spans.len(),
+                    worst.from_s_mm,
+                    worst.to_s_mm,
+                    a.x,
+                    a.y,
+                    b.x,
+                    b.y
+                )?;
+            }
+        }
+        write!(f, ". `--force` runs it anyway")
+    }
 }
 
 impl ManeuverError {
@@ -301,7 +361,7 @@ pub enum RunMode {
     #[default]
     Execute,
     /// A dry run: calibration poses and correction visits only (torch off); the path is planned
-    /// to the joint trajectory and not sent.
+    /// to the joint trajectory and checked against the tolerance, and not sent.
     DryRun,
 }
 
@@ -322,6 +382,14 @@ pub struct ManeuverReport {
     pub start: StartSelection,
     pub mapped: MappedPath,
     pub motion: PlannedMotion,
+    /// The correction visits' offsets (`None`: no local correction).
+    pub correction: Option<refine::PathCorrection>,
+    /// The run's predicted error, before the trace ([`assess`]).
+    pub prediction: Prediction,
+    /// The tolerance the prediction was held against.
+    pub tolerance: Tolerance,
+    /// Whether the run was traced although the prediction exceeded the tolerance (`--force`).
+    pub forced: bool,
     /// What the cell reported after tracing; `None` in a dry run.
     pub execution: Option<ExecutionReport>,
     /// Wall time of each step, in order.
@@ -348,6 +416,8 @@ pub struct ManeuverRecord {
     pub start: Option<StartSelection>,
     pub mapped: Option<MappedPath>,
     pub motion: Option<PlannedMotion>,
+    pub correction: Option<refine::PathCorrection>,
+    pub prediction: Option<Prediction>,
     pub execution: Option<ExecutionReport>,
     /// The step that failed, if one did.
     pub failed_step: Option<Step>,
@@ -467,7 +537,7 @@ pub fn run_maneuver_with_truth<B: Cell>(
     *record = ManeuverRecord::default();
     let last = match mode {
         RunMode::Execute => Step::Execute,
-        RunMode::DryRun => Step::Motion,
+        RunMode::DryRun => Step::Check,
     };
     advance_maneuver(session, settings, last, observer, record, truth)?;
     record.report(settings, truth.stages())
@@ -528,6 +598,10 @@ impl ManeuverRecord {
         }
         if from(Step::Correct) || from(Step::Motion) {
             self.motion = None;
+            self.correction = None;
+        }
+        if from(Step::Check) {
+            self.prediction = None;
         }
         self.execution = None;
         self.timings.retain(|(s, _)| !cleared.contains(s));
@@ -539,6 +613,7 @@ impl ManeuverRecord {
     pub fn last_done(&self) -> Option<Step> {
         let held = [
             (Step::Execute, self.execution.is_some()),
+            (Step::Check, self.prediction.is_some()),
             (Step::Motion, self.motion.is_some()),
             (Step::Map, self.mapped.is_some()),
             (Step::Start, self.start.is_some()),
@@ -550,7 +625,7 @@ impl ManeuverRecord {
         held.iter().find(|(_, done)| *done).map(|(s, _)| *s)
     }
 
-    /// The report of a maneuver that went through [`Step::Motion`] at least.
+    /// The report of a maneuver that went through [`Step::Check`] at least.
     pub fn report(
         &self,
         settings: &ManeuverSettings,
@@ -576,6 +651,17 @@ impl ManeuverRecord {
             start: self.start.ok_or_else(|| missing("start"))?,
             mapped: self.mapped.clone().ok_or_else(|| missing("mapped path"))?,
             motion: self.motion.clone().ok_or_else(|| missing("motion"))?,
+            correction: self.correction.clone(),
+            prediction: self
+                .prediction
+                .clone()
+                .ok_or_else(|| missing("prediction"))?,
+            tolerance: settings.tolerance,
+            forced: self.execution.is_some()
+                && self
+                    .prediction
+                    .as_ref()
+                    .is_some_and(|p| !p.within(&settings.tolerance)),
             execution: self.execution.clone(),
             timings: self.timings.clone(),
             cycle_s: self.cycle_s.clone(),
@@ -729,7 +815,7 @@ fn run_steps<B: Cell>(
         return Ok(());
     }
     if record.motion.is_none() {
-        let tool_poses = match &settings.local_correction {
+        let (tool_poses, correction) = match &settings.local_correction {
             Some(correction) => clock.run(Step::Correct, session, |session, obs| {
                 // The uncorrected path planned first: an unreachable pose is refused before
                 // the arm moves for the correction.
@@ -747,9 +833,9 @@ fn run_steps<B: Cell>(
                     &mapped.tool_poses(),
                     obs,
                 )
-                .map(|corrected| corrected.tool_poses)
+                .map(|corrected| (corrected.tool_poses.clone(), Some(corrected)))
             })?,
-            None => mapped.tool_poses(),
+            None => (mapped.tool_poses(), None),
         };
         let motion = clock.run(Step::Motion, session, |_session, obs| {
             let motion = motion::plan_path_motion(settings, &home_rad, &tool_poses)?;
@@ -757,12 +843,42 @@ fn run_steps<B: Cell>(
             Ok(motion)
         })?;
         record.motion = Some(motion);
+        record.correction = correction;
     }
     let Some(motion) = &record.motion else {
         return Err(ManeuverError::Internal("motion".into()));
     };
+    if beyond(Step::Check, last) {
+        return Ok(());
+    }
+    if record.prediction.is_none() {
+        let prediction = clock.run(Step::Check, session, |_session, _obs| {
+            Ok(assess::predict(&assess::Evidence {
+                spots,
+                region_blobs: &record.region_blobs,
+                fit,
+                views: &calibration.views,
+                samples: &calibration.samples,
+                mapped,
+                correction: record.correction.as_ref(),
+                marker_spread_mm: settings.marker_layout.spread_mm(),
+            }))
+        })?;
+        record.prediction = Some(prediction);
+    }
+    let Some(prediction) = &record.prediction else {
+        return Err(ManeuverError::Internal("prediction".into()));
+    };
     if beyond(Step::Execute, last) || record.execution.is_some() {
         return Ok(());
+    }
+    // The gate: a run that cannot hold its tolerance stops here, before the torch.
+    if !settings.force && !prediction.within(&settings.tolerance) {
+        clock.failed = Some(Step::Check);
+        return Err(ManeuverError::BeyondTolerance(Box::new(Refusal {
+            prediction: prediction.clone(),
+            tolerance: settings.tolerance,
+        })));
     }
     let execution = clock.run(Step::Execute, session, |session, obs| {
         let report = session

@@ -72,6 +72,13 @@ pub struct PathCorrection {
     /// The tool point's offset (camera space minus nominal FK), base frame, mm, per visit:
     /// the markers' offset, smoothed, plus `tool_offset_in_base`.
     pub offsets_in_base: Vec<Vector3<f64>>,
+    /// Each visit's offset as measured, before the smoothing along the path (plus
+    /// `tool_offset_in_base`), base frame, mm: its scatter about `offsets_in_base` is the
+    /// markers' location noise at the path's poses.
+    pub measured_offsets_in_base: Vec<Vector3<f64>>,
+    /// A closed path's two end visits' offsets apart, mm (0 for an open one): what the
+    /// correction spreads along the path.
+    pub closure_mismatch_mm: f64,
     /// What the markers' layout adds at the tool point ([`tool_offset`]), base frame, mm.
     pub tool_offset_in_base: Vector3<f64>,
     /// The corrected tool poses (same order as the input).
@@ -354,14 +361,15 @@ pub fn correct_path<B: Cell>(
         }
         _ => false,
     };
-    let (start_fix, end_fix) = if closes && !offsets.is_empty() {
+    let (start_fix, end_fix, closure_mismatch_mm) = if closes && !offsets.is_empty() {
         let at_start = interpolate(&visited_s_mm, &offsets, 0.0);
         let at_end = interpolate(&visited_s_mm, &offsets, total);
         let mean = 0.5 * (at_start + at_end);
-        (mean - at_start, mean - at_end)
+        (mean - at_start, mean - at_end, (at_end - at_start).norm())
     } else {
-        (Vector3::zeros(), Vector3::zeros())
+        (Vector3::zeros(), Vector3::zeros(), 0.0)
     };
+    let measured_offsets_in_base = per_visit.iter().map(|o| o + tool_offset_in_base).collect();
     let corrected = tool_poses
         .iter()
         .zip(&s_mm)
@@ -381,6 +389,8 @@ pub fn correct_path<B: Cell>(
     Ok(PathCorrection {
         visited_s_mm,
         offsets_in_base: offsets,
+        measured_offsets_in_base,
+        closure_mismatch_mm,
         tool_offset_in_base,
         tool_poses: corrected,
     })

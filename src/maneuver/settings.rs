@@ -175,6 +175,11 @@ pub struct ManeuverSettings {
     pub identification: IdentificationSettings,
     pub matching: MatchOptions,
     pub flattening: FlatteningOptions,
+    /// What the run must hold (the job's `[tolerance]`): beyond it the run stops before the
+    /// torch ([`super::assess`]).
+    pub tolerance: super::assess::Tolerance,
+    /// Trace even when the prediction exceeds the tolerance (`--force`; the report says so).
+    pub force: bool,
 }
 
 impl ManeuverSettings {
@@ -336,6 +341,8 @@ impl ManeuverSettings {
                 radial_distortion: cal.estimate_distortion,
                 ..FlatteningOptions::default()
             },
+            tolerance: job.tolerance,
+            force: false,
         })
     }
 }

@@ -718,6 +718,7 @@ pub fn compose(options: &AuthorOptions) -> Result<AuthoredScene, AuthorError> {
         },
         speeds: None,
         surface: None,
+        tolerance: None,
     };
     file.job = Some(files.job_written);
     file.arm = None;

@@ -38,6 +38,9 @@
 //! [surface]                    # optional: the surface model of eq 6 the spots are fitted with
 //! model = "spline"             # spline (default), quadratic (the paper's), moving or auto
 //! bandwidth_mm = 15.0          # moving: its Gaussian bandwidth; auto: the widest tried
+//! [tolerance]                  # optional: what the run must hold, or it stops before the torch
+//! position_mm = 1.0            # height, trace and start error (default 1 mm: the paper's cutting figure)
+//! orientation_deg = 1.0        # the torch's tilt from the normal (default 1 degree)
 //! ```
 //!
 //! Paths (the CAD path, a URDF file) are relative to the job file.
@@ -49,7 +52,7 @@ use serde::{Deserialize, Serialize};
 use super::schema::{CalibrationFile, RegionFile, StartFile, ToolFile};
 use super::validate::{Check, calibration, fmt2, regions, tool};
 use super::{CalibrationSpec, RegionSpec, SceneError, StartSpec, ToolSpec};
-use crate::maneuver::FitChoice;
+use crate::maneuver::{FitChoice, Tolerance};
 use crate::plan::Strategy;
 use crate::robot::RobotModel;
 
@@ -85,6 +88,44 @@ pub struct JobFile {
     pub speeds: Option<SpeedsFile>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub surface: Option<SurfaceFile>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<ToleranceFile>,
+}
+
+/// What the run must hold, as written (`[tolerance]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ToleranceFile {
+    /// The largest height, trace or start error accepted, mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_mm: Option<f64>,
+    /// The largest tilt of the tool from the surface normal accepted, degrees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub orientation_deg: Option<f64>,
+}
+
+/// The `[tolerance]` table, validated (defaults: [`Tolerance::default`]).
+fn tolerance(c: &Check, raw: Option<&ToleranceFile>) -> Result<Tolerance, SceneError> {
+    let default = Tolerance::default();
+    let Some(raw) = raw else {
+        return Ok(default);
+    };
+    Ok(Tolerance {
+        position_mm: c.range(
+            "tolerance.position_mm",
+            raw.position_mm.unwrap_or(default.position_mm),
+            0.0,
+            100.0,
+            true,
+        )?,
+        orientation_deg: c.range(
+            "tolerance.orientation_deg",
+            raw.orientation_deg.unwrap_or(default.orientation_deg),
+            0.0,
+            45.0,
+            true,
+        )?,
+    })
 }
 
 /// The surface model the spots are fitted with, as written.
@@ -230,6 +271,8 @@ pub struct Job {
     pub speeds: SpeedSpec,
     /// The surface model the spots are fitted with.
     pub surface: FitChoice,
+    /// What the run must hold: beyond it the run stops before the torch.
+    pub tolerance: Tolerance,
 }
 
 impl Job {
@@ -377,6 +420,7 @@ pub fn validate_job(raw: &JobFile, file: &Path) -> Result<Job, SceneError> {
         )?,
     };
     let surface = surface(&c, raw.surface.as_ref())?;
+    let tolerance = tolerance(&c, raw.tolerance.as_ref())?;
     Ok(Job {
         file: file.to_path_buf(),
         arm_name,
@@ -393,6 +437,7 @@ pub fn validate_job(raw: &JobFile, file: &Path) -> Result<Job, SceneError> {
         process_dout,
         speeds,
         surface,
+        tolerance,
     })
 }
 
@@ -517,6 +562,10 @@ pub fn job_file_of(job: &Job, job_file: &Path) -> JobFile {
         surface: (job.surface != FitChoice::Spline).then(|| SurfaceFile {
             model: job.surface.name().to_owned(),
             bandwidth_mm: job.surface.bandwidth_mm(),
+        }),
+        tolerance: (job.tolerance != Tolerance::default()).then_some(ToleranceFile {
+            position_mm: Some(job.tolerance.position_mm),
+            orientation_deg: Some(job.tolerance.orientation_deg),
         }),
     }
 }

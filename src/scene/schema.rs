@@ -109,6 +109,9 @@ pub struct SceneFile {
     /// Inline job: the surface model fitted to the spots.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub surface: Option<super::job::SurfaceFile>,
+    /// Inline job: what the run must hold.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<super::job::ToleranceFile>,
 }
 
 /// A rigid pose: position and roll, pitch, yaw.

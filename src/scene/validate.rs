@@ -336,6 +336,7 @@ fn scene_job(
             }),
             speeds: raw.speeds,
             surface: raw.surface.clone(),
+            tolerance: raw.tolerance,
         };
         return validate_job(&inline, c.file);
     };
@@ -350,6 +351,7 @@ fn scene_job(
         ("outputs", raw.outputs.is_some()),
         ("speeds", raw.speeds.is_some()),
         ("surface", raw.surface.is_some()),
+        ("tolerance", raw.tolerance.is_some()),
     ];
     if let Some((key, _)) = inline_keys.iter().find(|(_, given)| *given) {
         return Err(c.err(

@@ -72,6 +72,12 @@ pub struct SplineFit {
     loo_mm: f64,
     best_loo_mm: f64,
     rms_mm: f64,
+    /// The smoother's map from the spots' local heights to the kernel weights (n x n).
+    weights_from_heights: DMatrix<f64>,
+    /// ... and to the quadratic part's coefficients (6 x n).
+    quadratic_from_heights: DMatrix<f64>,
+    /// Each spot's height minus the fit without it at its place, mm (chosen smoothing).
+    loo_residuals_mm: Vec<f64>,
 }
 
 /// phi(r) = -r⁴ ln r at the offset (du, dv) and its derivatives: [phi, d/du, d/dv, d²/du²,
@@ -136,9 +142,17 @@ pub fn fit_smoothing_spline(
         .map(|k| eigen.eigenvectors.column(k).into_owned())
         .collect();
 
-    let (weights, smoothing_log10, loo_mm, best_loo_mm) = if columns.is_empty() {
+    let (weights, weights_from_heights, smoothing_log10, loo_mm, best_loo_mm) = if columns
+        .is_empty()
+    {
         // Six spots: the quadratic interpolates them, nothing is left to correct.
-        (DVector::zeros(n), f64::INFINITY, 0.0, 0.0)
+        (
+            DVector::zeros(n),
+            DMatrix::zeros(n, n),
+            f64::INFINITY,
+            0.0,
+            0.0,
+        )
     } else {
         let basis = DMatrix::from_columns(&columns);
         let reduced = (basis.transpose() * &kernel * &basis).symmetric_eigen();
@@ -196,8 +210,15 @@ pub fn fit_smoothing_spline(
             modes,
             (0..modes).map(|m| projected[m] / (reduced.eigenvalues[m].max(0.0) + mu)),
         );
+        // The weights are Z U diag(1 / (l + mu)) U^T Z^T z: linear in the heights.
+        let mut scaled = zu.clone();
+        for m in 0..modes {
+            let gain = 1.0 / (reduced.eigenvalues[m].max(0.0) + mu);
+            scaled.column_mut(m).scale_mut(gain);
+        }
         (
             &zu * coefficients,
+            scaled * zu.transpose(),
             (mu / mean_eigenvalue).log10(),
             mean.sqrt(),
             best_mean.sqrt(),
@@ -213,6 +234,9 @@ pub fn fit_smoothing_spline(
             detail: "the quadratic part's normal matrix is not positive definite".to_string(),
         });
     };
+    let quadratic_from_heights = cholesky.solve(
+        &(polynomial.transpose() * (DMatrix::identity(n, n) - &kernel * &weights_from_heights)),
+    );
     let b = cholesky.solve(&(polynomial.transpose() * rest));
     let mut fit = SplineFit {
         global,
@@ -224,12 +248,20 @@ pub fn fit_smoothing_spline(
         loo_mm,
         best_loo_mm,
         rms_mm: 0.0,
+        weights_from_heights,
+        quadratic_from_heights,
+        loo_residuals_mm: Vec::new(),
     };
     let mut sum = 0.0;
-    for p in &local {
-        sum += (p.z - fit.height_at(p.x, p.y)[0]).powi(2);
+    let mut loo_residuals_mm = Vec::with_capacity(n);
+    for (i, p) in local.iter().enumerate() {
+        let residual = p.z - fit.height_at(p.x, p.y)[0];
+        sum += residual.powi(2);
+        let own = fit.influence_at(p.x, p.y)[0][i];
+        loo_residuals_mm.push(residual / (1.0 - own).max(1e-12));
     }
     fit.rms_mm = (sum / n as f64).sqrt();
+    fit.loo_residuals_mm = loo_residuals_mm;
     Ok(fit)
 }
 
@@ -259,6 +291,40 @@ impl SplineFit {
     /// RMS of the spots' height residuals, mm.
     pub fn rms_mm(&self) -> f64 {
         self.rms_mm
+    }
+
+    /// How each spot's local height moves the fit at local (x, y), anywhere (no support
+    /// check): the rows of the linear smoother for [z, dz/dx, dz/dy], one entry per spot in
+    /// the order fitted (mm per mm). The fit at (x, y) is each row times the spots' heights.
+    pub fn influence_at(&self, x_mm: f64, y_mm: f64) -> [DVector<f64>; 3] {
+        let (u, v) = (x_mm / self.scale_mm, y_mm / self.scale_mm);
+        let n = self.nodes.len();
+        let mut kernel = [DVector::zeros(n), DVector::zeros(n), DVector::zeros(n)];
+        for (j, node) in self.nodes.iter().enumerate() {
+            let k = kernel_jet(u - node.x, v - node.y);
+            kernel[0][j] = k[0];
+            kernel[1][j] = k[1];
+            kernel[2][j] = k[2];
+        }
+        let row = quadratic_row(u, v);
+        let rows_q = [
+            row,
+            [0.0, 1.0, 0.0, 2.0 * u, v, 0.0],
+            [0.0, 0.0, 1.0, 0.0, u, 2.0 * v],
+        ];
+        let scale = [1.0, 1.0 / self.scale_mm, 1.0 / self.scale_mm];
+        std::array::from_fn(|d| {
+            let q = nalgebra::RowDVector::from_row_slice(&rows_q[d]);
+            let row = kernel[d].transpose() * &self.weights_from_heights
+                + q * &self.quadratic_from_heights;
+            row.transpose() * scale[d]
+        })
+    }
+
+    /// Each spot's height minus the height there of the fit without it, at the chosen
+    /// smoothing and the same frame, mm (exact for this linear smoother: r_i / (1 - A_ii)).
+    pub fn loo_residuals_mm(&self) -> &[f64] {
+        &self.loo_residuals_mm
     }
 
     /// [z, dz/du, dz/dv, d²z/du², d²z/du dv, d²z/dv²] at local (x, y), u and v scaled.
@@ -312,6 +378,48 @@ mod tests {
     use nalgebra::Vector3;
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
+
+    #[test]
+    fn the_influence_rows_give_the_fit_and_the_loo_residuals_the_refit_without_each_spot() {
+        // A dome with a bump, noisy: the spline smooths, so every row matters.
+        let height = |x: f64, y: f64| -(x * x + 0.5 * y * y) / 400.0 + 0.3 * (x / 9.0).sin();
+        let spots = grid_spots(&height, 1.4, 0.05, 7);
+        let fit = fit_smoothing_spline(&spots, &SplineFitOptions::default()).unwrap();
+        let local = fit.global().points_in_local().to_vec();
+        let z = DVector::from_iterator(local.len(), local.iter().map(|p| p.z));
+        for (x, y) in [(0.0, 0.0), (7.3, -4.1), (-15.0, 12.0), (20.0, 3.0)] {
+            let jet = fit.jet(x, y).unwrap();
+            let rows = fit.influence_at(x, y);
+            assert!(
+                (rows[0].dot(&z) - jet.z_mm).abs() < 1e-9,
+                "height at ({x}, {y})"
+            );
+            assert!(
+                (rows[1].dot(&z) - jet.p).abs() < 1e-9,
+                "dz/dx at ({x}, {y})"
+            );
+            assert!(
+                (rows[2].dot(&z) - jet.q).abs() < 1e-9,
+                "dz/dy at ({x}, {y})"
+            );
+        }
+        // The leave-one-out residual: the spot's height minus the smoother's value there
+        // without it, by the smoother's own equations solved for the other spots with the
+        // same smoothing: the fit of z' (spot i's height replaced by that value) must give
+        // that value back at spot i.
+        for i in [0, 10, 24, 48] {
+            let e = fit.loo_residuals_mm()[i];
+            let mut replaced = z.clone();
+            replaced[i] = z[i] - e;
+            let row = fit.influence_at(local[i].x, local[i].y);
+            assert!(
+                (row[0].dot(&replaced) - replaced[i]).abs() < 1e-9,
+                "spot {i}: {} against {}",
+                row[0].dot(&replaced),
+                replaced[i]
+            );
+        }
+    }
 
     /// A 7x7 laser grid (the shipped head: `pitch_deg` from 400 mm above the origin) on the
     /// surface z = height(x, y), with seeded Gaussian height noise.

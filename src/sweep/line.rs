@@ -85,6 +85,66 @@ pub struct RunMetrics {
     /// The moving fit's Gaussian bandwidth, mm (`None` for the single quadratic and the spline).
     #[serde(default)]
     pub fit_bandwidth_mm: Option<f64>,
+    /// The self-check's prediction before the trace (what the planner alone knew).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub predicted: Option<PredictedBounds>,
+    /// Whether the run was traced although the prediction exceeded its tolerance (`--force`).
+    #[serde(default)]
+    pub forced: bool,
+}
+
+/// The self-check's bounds and what they were made of ([`crate::maneuver::assess`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PredictedBounds {
+    /// Bound on the height error, mm.
+    pub height_mm: f64,
+    /// Bound on the orientation error, degrees.
+    pub orientation_deg: f64,
+    /// Bound on the trace and start error, mm.
+    pub trace_mm: f64,
+    /// The fit's largest jackknife height and tilt error along the path (one standard error).
+    pub fit_height_mm: f64,
+    pub fit_tilt_deg: f64,
+    /// The fit's leave-one-out RMS, mm.
+    pub fit_loo_mm: f64,
+    /// The farthest mapped point beyond the located spots' hull, mm.
+    pub outside_support_mm: f64,
+    /// The views' location error, mm.
+    pub view_error_mm: f64,
+    /// The correction visits' scatter and closed-path mismatch, mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub correction_scatter_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub correction_closure_mm: Option<f64>,
+    /// The steepest slope along the path (tan of its tilt in the fit's frame).
+    pub max_slope: f64,
+    /// Calibration samples near the path, per camera.
+    pub marker_samples_near_path: Vec<usize>,
+    /// The most spots a camera saw in its region.
+    pub spots_seen: usize,
+}
+
+impl PredictedBounds {
+    /// The bounds of a prediction.
+    pub fn of(prediction: &crate::maneuver::Prediction) -> Option<Self> {
+        let t = &prediction.terms;
+        Some(Self {
+            height_mm: prediction.height_mm,
+            orientation_deg: prediction.orientation_deg,
+            trace_mm: prediction.trace_mm,
+            fit_height_mm: t.fit_height_mm,
+            fit_tilt_deg: t.fit_tilt_deg,
+            fit_loo_mm: t.fit_loo_mm,
+            outside_support_mm: t.outside_support_mm,
+            view_error_mm: t.view_error_mm,
+            correction_scatter_mm: t.correction_scatter_mm,
+            correction_closure_mm: t.correction_closure_mm,
+            max_slope: t.max_slope,
+            marker_samples_near_path: t.marker_samples_near_path.clone(),
+            spots_seen: t.spots_seen,
+        })
+    }
 }
 
 /// One finished run of a sweep.

@@ -29,4 +29,6 @@ pub use runner::{
     read_results, run_sweep, run_sweep_measured,
 };
 pub use shard::{Shard, ShardError};
-pub use trial::{BothObservers, Trial, TrialError, run_trial, run_trial_ideal, run_trial_with};
+pub use trial::{
+    BothObservers, Trial, TrialError, TrialSetup, run_trial, run_trial_ideal, run_trial_with,
+};

@@ -24,7 +24,7 @@ use crate::sim::truth::evaluate::{Evaluation, EvaluationError, evaluate_on_twin}
 use crate::sim::truth::oracle::{TwinTruth, ideal_scene};
 use crate::vision::{Blob, Detection, StartSelection};
 
-use super::line::RunMetrics;
+use super::line::{PredictedBounds, RunMetrics};
 
 /// A run that was evaluated.
 #[derive(Debug)]
@@ -69,6 +69,8 @@ impl RunMetrics {
                 crate::maneuver::FittedSurface::Quadratic(_)
                 | crate::maneuver::FittedSurface::Spline(_) => None,
             },
+            predicted: PredictedBounds::of(&report.prediction),
+            forced: report.forced,
         }
     }
 }
@@ -230,11 +232,24 @@ pub fn run_trial_with(
         scene,
         cad,
         strategy,
-        config,
-        IdealStages::NONE,
+        TrialSetup {
+            config,
+            ideal: IdealStages::NONE,
+            force: false,
+        },
         observer,
         recorder,
     )
+}
+
+/// How a trial runs beyond its scene: the twin's settings, the stages the truth replaces, and
+/// whether a run beyond its tolerance is traced anyway.
+#[derive(Debug, Clone, Default)]
+pub struct TrialSetup {
+    pub config: SimCellConfig,
+    pub ideal: IdealStages,
+    /// Trace even when the self-check predicts an error beyond the job's tolerance (`--force`).
+    pub force: bool,
 }
 
 /// [`run_trial_with`] with the error budget's `ideal` stages replaced by the twin's truth
@@ -244,15 +259,20 @@ pub fn run_trial_ideal(
     scene: &Scene,
     cad: CadPath,
     strategy: Strategy,
-    config: SimCellConfig,
-    ideal: IdealStages,
+    setup: TrialSetup,
     observer: &mut dyn ManeuverObserver,
     recorder: Option<&Recorder>,
 ) -> Result<Trial, TrialError> {
+    let TrialSetup {
+        config,
+        ideal,
+        force,
+    } = setup;
     let ideal_twin = ideal_scene(scene, ideal);
     let scene = &ideal_twin;
-    let settings = ManeuverSettings::from_scene_with_cad(scene, cad, strategy)
+    let mut settings = ManeuverSettings::from_scene_with_cad(scene, cad, strategy)
         .map_err(|e| TrialError::Settings(Box::new(e)))?;
+    settings.force = force;
     let twin_truth = if ideal.is_empty() {
         None
     } else {

@@ -298,6 +298,21 @@ impl MarkerLayout {
         })
     }
 
+    /// The markers' RMS distance from their centroid, mm.
+    pub fn spread_mm(&self) -> f64 {
+        let markers = self.markers();
+        let n = markers.len().max(1) as f64;
+        let centroid = markers.iter().fold(nalgebra::Vector3::zeros(), |acc, m| {
+            acc + m.position_in_flange.coords
+        }) / n;
+        (markers
+            .iter()
+            .map(|m| (m.position_in_flange.coords - centroid).norm_squared())
+            .sum::<f64>()
+            / n)
+            .sqrt()
+    }
+
     /// The markers, in the order given.
     pub fn markers(&self) -> &[Marker] {
         &self.markers

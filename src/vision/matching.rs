@@ -203,7 +203,11 @@ fn hungarian_rows_le_cols(cost: &DMatrix<f64>) -> Vec<usize> {
 /// The basis is the most common nearest-neighbour step and the most common step not parallel to
 /// it (so it is right-handed in the image); coordinates are assigned by a best-first walk over
 /// neighbour steps within `tolerance` (lattice units) of an integer step with entries in
-/// {-1, 0, 1}, from the blob with the most clean lattice neighbours.
+/// {-1, 0, 1}, from the blob with the most clean lattice neighbours. The walk carries a local
+/// basis: each blob placed takes its parent's, corrected by the step that reached it (the
+/// least change that maps the integer step onto the observed one), so a grid foreshortened
+/// across a curved part (rows twice as far apart on the slope facing a camera as on the one
+/// turning away) keeps its rows: a single global basis rounds a stretched row step to two.
 pub fn lattice_coordinates(blobs: &[Point2<f64>], tolerance: f64) -> Vec<Option<[i32; 2]>> {
     let count = blobs.len();
     let mut coordinates = vec![None; count];
@@ -254,14 +258,16 @@ pub fn lattice_coordinates(blobs: &[Point2<f64>], tolerance: f64) -> Vec<Option<
         return coordinates;
     };
     // The integer step from blob a to blob b and how far it is from integer (lattice units),
-    // when it is a unit step (entries in {-1, 0, 1}, not zero) within the tolerance.
-    let unit_step = |a: usize, b: usize| -> Option<([i32; 2], f64)> {
+    // when it is a unit step (entries in {-1, 0, 1}, not zero) within the tolerance, under the
+    // inverse basis `to_lattice`.
+    let unit_step_in = |to_lattice: &Matrix2<f64>, a: usize, b: usize| -> Option<([i32; 2], f64)> {
         let f = to_lattice * (blobs[b] - blobs[a]);
         let step = [f.x.round(), f.y.round()];
         let off = (f.x - step[0]).abs().max((f.y - step[1]).abs());
         let unit = step[0].abs() <= 1.0 && step[1].abs() <= 1.0 && step != [0.0, 0.0];
         (unit && off <= tolerance).then_some(([step[0] as i32, step[1] as i32], off))
     };
+    let unit_step = |a: usize, b: usize| unit_step_in(&to_lattice, a, b);
     // Seed: the blob with the most neighbours at clean unit steps, then nearest the centroid
     // (a spurious blob rarely sits cleanly among lattice neighbours).
     let centroid = blobs.iter().fold(Vector2::zeros(), |acc, p| acc + p.coords) / count as f64;
@@ -284,22 +290,36 @@ pub fn lattice_coordinates(blobs: &[Point2<f64>], tolerance: f64) -> Vec<Option<
     // reaches it from a blob already placed. Two blobs may share a coordinate (a spurious blob
     // next to a spot): matching settles that by the eq 3 residual.
     let key = |off: f64| std::cmp::Reverse((off * 1e9) as u64);
+    let global_basis = Matrix2::from_columns(&[e1, e2]);
+    let mut local_basis = vec![global_basis; count];
     let mut heap = std::collections::BinaryHeap::new();
-    heap.push((key(0.0), seed, [0i32, 0i32]));
-    while let Some((_, current, coordinate)) = heap.pop() {
+    heap.push((key(0.0), seed, [0i32, 0i32], seed));
+    while let Some((_, current, coordinate, parent)) = heap.pop() {
         if coordinates[current].is_some() {
             continue;
         }
         coordinates[current] = Some(coordinate);
+        if parent != current {
+            local_basis[current] = corrected_basis(
+                &local_basis[parent],
+                blobs[current] - blobs[parent],
+                coordinate,
+                coordinates[parent].unwrap_or(coordinate),
+            );
+        }
+        let Some(to_local) = local_basis[current].try_inverse() else {
+            continue;
+        };
         for &next in &neighbours[current] {
             if coordinates[next].is_some() {
                 continue;
             }
-            if let Some((step, off)) = unit_step(current, next) {
+            if let Some((step, off)) = unit_step_in(&to_local, current, next) {
                 heap.push((
                     key(off),
                     next,
                     [coordinate[0] + step[0], coordinate[1] + step[1]],
+                    current,
                 ));
             }
         }
@@ -311,7 +331,7 @@ pub fn lattice_coordinates(blobs: &[Point2<f64>], tolerance: f64) -> Vec<Option<
             groups.entry(*c).or_default().push(blob);
         }
     }
-    let basis = Matrix2::from_columns(&[e1, e2]);
+    let basis = global_basis;
     let mut losers = Vec::new();
     for (coordinate, members) in &groups {
         if members.len() < 2 {
@@ -371,6 +391,22 @@ pub fn lattice_coordinates(blobs: &[Point2<f64>], tolerance: f64) -> Vec<Option<
         coordinates[blob] = None;
     }
     coordinates
+}
+
+/// `basis` corrected by the least change (in the Frobenius norm) that maps the integer step
+/// from `from` to `to` onto the observed pixel step.
+fn corrected_basis(
+    basis: &Matrix2<f64>,
+    observed_px: Vector2<f64>,
+    to: [i32; 2],
+    from: [i32; 2],
+) -> Matrix2<f64> {
+    let step = Vector2::new((to[0] - from[0]) as f64, (to[1] - from[1]) as f64);
+    let length_squared = step.norm_squared();
+    if length_squared == 0.0 {
+        return *basis;
+    }
+    basis + (observed_px - basis * step) * step.transpose() / length_squared
 }
 
 /// A shared lattice coordinate goes to the blob nearest its predicted position alone if the next

@@ -204,6 +204,7 @@ fn check_failure_path(run: &FaultRun, step: &str) {
         "map",
         "correct",
         "motion",
+        "check",
         "execute",
     ];
     let before: Vec<&str> = all.iter().copied().take_while(|s| *s != step).collect();

@@ -159,7 +159,8 @@ fn a_dry_run_moves_no_trace_switches_no_torch_and_prints_the_trajectory() {
         .iter()
         .filter_map(|s| s.as_str())
         .collect();
-    assert_eq!(steps.last(), Some(&"motion"), "{report}");
+    // The dry run plans the motion and holds its prediction against the tolerance.
+    assert_eq!(steps.last(), Some(&"check"), "{report}");
     assert!(!steps.contains(&"execute"), "{report}");
     let trajectory = report["trajectory"].as_array().unwrap();
     assert!(trajectory.iter().any(|w| w["process"] == true));

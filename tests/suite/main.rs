@@ -44,6 +44,7 @@ mod rmi_refusals;
 mod rmi_serve_cli;
 mod robot_urdf;
 mod scene_validation;
+mod self_check;
 mod serve_cell;
 mod serve_support;
 mod sim_cell;

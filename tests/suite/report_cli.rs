@@ -53,6 +53,8 @@ fn ok_line(
         fit: "quadric".into(),
         fit_rms_mm: 0.02,
         fit_bandwidth_mm: None,
+        predicted: None,
+        forced: false,
         exposure_scales: Vec::new(),
     };
     SweepLine {

@@ -44,6 +44,8 @@ fn stand_in(
             fit: "stand-in".into(),
             fit_rms_mm: 0.0,
             fit_bandwidth_mm: None,
+            predicted: None,
+            forced: false,
             exposure_scales: Vec::new(),
         },
         12.5,
@@ -103,8 +105,9 @@ fn four_shards_of_a_16_run_sweep_equal_the_unsharded_sweep_line_for_line() {
     );
     assert_eq!(sorted_text(three), sorted_text(whole.clone()));
     // Draws differ from one another, strategies of one draw share them.
-    assert_ne!(whole[0].perturbation, whole[2].perturbation);
+    // (By index: the lines come in the order the workers finish them.)
     let by_index = |i: usize| whole.iter().find(|l| l.index == i).unwrap();
+    assert_ne!(by_index(0).perturbation, by_index(2).perturbation);
     assert_eq!(by_index(0).perturbation, by_index(1).perturbation);
     assert_eq!(by_index(0).seed, by_index(1).seed);
 }

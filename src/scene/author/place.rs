@@ -296,6 +296,7 @@ pub(super) fn draft(
         outputs: None,
         speeds: None,
         surface: None,
+        tolerance: None,
     }
 }
 

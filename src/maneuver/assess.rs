@@ -1,0 +1,663 @@
+//! The run's own accuracy, predicted before the torch, and the gate that stops a run that
+//! cannot hold the job's tolerance (DESIGN section 1, the step between the motion plan and
+//! the execution).
+//!
+//! Everything here is what the planner alone knows: the located spots, the fit, the views and
+//! their residuals, the mapped path, the correction visits. Never the twin's truth.
+//!
+//! **The fit's own uncertainty along the path.** The spline (and the single quadratic) is a
+//! linear smoother: its height and slope at a point are rows of weights times the spots'
+//! heights ([`SplineFit::influence_at`]). Leaving spot i out moves the fit at x by
+//! `-e_i L_i(x)`, with `e_i` the spot's exact leave-one-out residual (a penalised least-squares
+//! fit without a spot is the fit with that spot's height replaced by the reduced fit's own
+//! value there). The jackknife over the spots turns these into a standard error of the height
+//! and of the slope at every mapped point: small where many spots agree around the path,
+//! large where the path leans on a few spots (the hull's edge, beyond it, a mismatched spot
+//! the fit bends to). Beyond the spots' hull the data say nothing of the curvature: a point
+//! `d` mm outside is charged a share of the fit's own curvature `k`, `s k d² / 2` of height
+//! and `s k d` of tilt ([`EXTRAPOLATION_SHARE`]).
+//!
+//! **The views and the correction.** A camera's view residual in pixels over its scale (eq 1)
+//! is its location error in mm; the correction visits' scatter about their smoothed offsets
+//! and, on a closed path, the two end visits' mismatch are the markers' own location error at
+//! the path's poses.
+//!
+//! **The bounds.** At each mapped point, height = `COVERAGE` x the root sum of squares of the
+//! fit's height error, the views' and the correction's, plus the extrapolation charge;
+//! orientation = `TILT_COVERAGE` x the root sum of squares of the fit's tilt error and the
+//! views' (their location error over the markers' spread: how far the views can turn the
+//! tool's frame), plus its charge. The trace (the tool point
+//! across the path) moves with the views, the correction, the closure and, where the path
+//! climbs a slope, with the height error times the slope; the start with the height error
+//! along camera 0's line of sight. Each bound is the largest along the path. `COVERAGE` and
+//! the floors were calibrated on the twin over random what-if scenes (`docs/accuracy.md`:
+//! the self-check's calibration), not on the shipped scenes.
+
+use nalgebra::{DMatrix, DVector, Point2, Point3, Vector3};
+
+use super::calibrate::CameraView;
+use super::characterize::LocatedSpot;
+use super::fit::{FittedSurface, SurfaceFit};
+use super::refine::PathCorrection;
+use crate::plan::MappedPath;
+use crate::surface::SurfaceModel;
+use crate::surface::quadratic_fit::QuadraticFit;
+use crate::vision::ViewSample;
+
+/// What a run must hold (the job's `[tolerance]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerance {
+    /// The largest height, trace or start error accepted, mm.
+    pub position_mm: f64,
+    /// The largest tilt of the tool from the surface normal accepted, degrees.
+    pub orientation_deg: f64,
+}
+
+impl Default for Tolerance {
+    /// The paper's cutting requirement: 1 mm and 1 degree.
+    fn default() -> Self {
+        Self {
+            position_mm: 1.0,
+            orientation_deg: 1.0,
+        }
+    }
+}
+
+/// How many standard errors a height or trace bound spans.
+pub const COVERAGE: f64 = 3.0;
+
+/// How many standard errors the orientation bound spans. The jackknife's slope error is itself
+/// generous (a slope is a difference of heights, and the jackknife of a difference
+/// overstates it): on the calibration scenes the measured tilt stayed below 1.5 of it in 114
+/// of 116 runs, and 3 of them would refuse runs that tilted 0.2 to 0.4 degrees.
+pub const TILT_COVERAGE: f64 = 1.5;
+
+/// The smallest height and trace bound, mm: what the twin measures with every stage ideal but
+/// the arm's execution (its tracking and the judge's sampling).
+pub const FLOOR_MM: f64 = 0.05;
+
+/// The smallest orientation bound, degrees (a meshed part's facets, the arm's tracking).
+pub const FLOOR_DEG: f64 = 0.1;
+
+/// The share of the fit's own curvature a point beyond the spots' hull is charged (per mm of
+/// tilt, half per mm² of height). The mapping never goes beyond the footprint's 5 mm margin,
+/// and beyond the hull the jackknife grows by itself (the reduced fits disagree there); this
+/// charge is what no spot can tell: a curvature that changes by a tenth past the last spot
+/// (on new-scene's torus quarter, 4.8 mm beyond the hull, the spline's tilt there was 0.37
+/// degrees off against a bound of 0.82 with this share).
+pub const EXTRAPOLATION_SHARE: f64 = 0.1;
+
+/// One mapped path point's prediction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointPrediction {
+    /// Arc length along the whole path from its start, mm.
+    pub s_mm: f64,
+    pub point_in_base: Point3<f64>,
+    /// How far beyond the located spots' hull, mm (0 inside).
+    pub outside_support_mm: f64,
+    /// Predicted height error bound, mm.
+    pub height_mm: f64,
+    /// Predicted orientation error bound, degrees.
+    pub orientation_deg: f64,
+    /// Where camera 0 sees the point (the views' model), px.
+    pub pixel_in_camera0: Point2<f64>,
+}
+
+/// The terms the bounds are made of, for the report and the calibration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PredictionTerms {
+    /// Located spots the fit used.
+    pub spots_used: usize,
+    /// The most spots a camera saw in its region.
+    pub spots_seen: usize,
+    /// The fit's leave-one-out RMS at its chosen smoothing, mm.
+    pub fit_loo_mm: f64,
+    /// The fit's largest jackknife height error along the path, mm (one standard error).
+    pub fit_height_mm: f64,
+    /// The fit's largest jackknife tilt error along the path, degrees (one standard error).
+    pub fit_tilt_deg: f64,
+    /// The farthest mapped point beyond the located spots' hull, mm.
+    pub outside_support_mm: f64,
+    /// The extrapolation charge there: height mm and tilt degrees.
+    pub extrapolation_mm: f64,
+    pub extrapolation_deg: f64,
+    /// Per camera, the view residual (RMS px) and that in mm at the camera's scale.
+    pub view_rms_px: Vec<f64>,
+    pub view_error_mm: f64,
+    /// Per camera, the calibration samples within the path's reach (its centre's distance plus
+    /// the calibration's own spread).
+    pub marker_samples_near_path: Vec<usize>,
+    /// The correction visits' RMS scatter about their smoothed offsets, mm (None: no
+    /// correction).
+    pub correction_scatter_mm: Option<f64>,
+    /// The closed path's two end visits apart, mm.
+    pub correction_closure_mm: Option<f64>,
+    /// The mapped path's own closure gap, mm.
+    pub closure_gap_mm: f64,
+    /// The steepest slope along the path in the fit's frame (tan of the tilt).
+    pub max_slope: f64,
+}
+
+/// What stands between the run and its tolerance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cause {
+    /// The path reaches beyond the located spots.
+    Unsupported,
+    /// The spots around the path disagree, or too few carry it.
+    FitUncertain,
+    /// The views locate too coarsely.
+    Views,
+    /// The correction visits disagree.
+    Correction,
+    /// The mapped path does not close.
+    Closure,
+}
+
+impl Cause {
+    /// A short name for reports and JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Cause::Unsupported => "unsupported",
+            Cause::FitUncertain => "fit",
+            Cause::Views => "views",
+            Cause::Correction => "correction",
+            Cause::Closure => "closure",
+        }
+    }
+}
+
+/// A stretch of the path whose predicted error exceeds the tolerance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UnsupportedSpan {
+    pub from_s_mm: f64,
+    pub to_s_mm: f64,
+    /// The stretch's points in camera 0, px (for the console to draw).
+    pub pixels_in_camera0: Vec<Point2<f64>>,
+}
+
+/// The predicted error of a run, before the trace.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    /// Bound on the largest height error along the path, mm.
+    pub height_mm: f64,
+    /// Bound on the largest tilt of the tool from the true normal, degrees.
+    pub orientation_deg: f64,
+    /// Bound on the trace error (the tool point across the path) and the start error, mm.
+    pub trace_mm: f64,
+    pub terms: PredictionTerms,
+    /// Every mapped point's prediction.
+    pub points: Vec<PointPrediction>,
+}
+
+impl Prediction {
+    /// The position bound the tolerance's `position_mm` is held against: the larger of the
+    /// height and the trace bound.
+    pub fn position_mm(&self) -> f64 {
+        self.height_mm.max(self.trace_mm)
+    }
+
+    /// Whether the bounds lie within `tolerance`.
+    pub fn within(&self, tolerance: &Tolerance) -> bool {
+        self.position_mm() <= tolerance.position_mm
+            && self.orientation_deg <= tolerance.orientation_deg
+    }
+
+    /// The term that weighs most in the largest excess over `tolerance`.
+    pub fn cause(&self, tolerance: &Tolerance) -> Cause {
+        let t = &self.terms;
+        let position_excess = self.position_mm() / tolerance.position_mm;
+        let orientation_excess = self.orientation_deg / tolerance.orientation_deg;
+        if orientation_excess >= position_excess {
+            if t.extrapolation_deg >= TILT_COVERAGE * t.fit_tilt_deg {
+                return Cause::Unsupported;
+            }
+            return Cause::FitUncertain;
+        }
+        let candidates = [
+            (Cause::Unsupported, t.extrapolation_mm),
+            (Cause::FitUncertain, COVERAGE * t.fit_height_mm),
+            (Cause::Views, COVERAGE * t.view_error_mm),
+            (
+                Cause::Correction,
+                COVERAGE * t.correction_scatter_mm.unwrap_or(0.0)
+                    + t.correction_closure_mm.unwrap_or(0.0),
+            ),
+            (Cause::Closure, t.closure_gap_mm),
+        ];
+        candidates
+            .iter()
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map_or(Cause::FitUncertain, |c| c.0)
+    }
+
+    /// The stretches of the path whose point bounds exceed `tolerance` or lie beyond the spots.
+    pub fn unsupported_spans(&self, tolerance: &Tolerance) -> Vec<UnsupportedSpan> {
+        let mut spans: Vec<UnsupportedSpan> = Vec::new();
+        let mut open = false;
+        for point in &self.points {
+            let bad = point.outside_support_mm > 0.0
+                || point.height_mm > tolerance.position_mm
+                || point.orientation_deg > tolerance.orientation_deg;
+            match (bad, open, spans.last_mut()) {
+                (true, true, Some(span)) => {
+                    span.to_s_mm = point.s_mm;
+                    span.pixels_in_camera0.push(point.pixel_in_camera0);
+                }
+                (true, _, _) => spans.push(UnsupportedSpan {
+                    from_s_mm: point.s_mm,
+                    to_s_mm: point.s_mm,
+                    pixels_in_camera0: vec![point.pixel_in_camera0],
+                }),
+                _ => {}
+            }
+            open = bad;
+        }
+        spans
+    }
+
+    /// What to change, in words, for `cause`.
+    pub fn remedy(&self, tolerance: &Tolerance) -> String {
+        let t = &self.terms;
+        match self.cause(tolerance) {
+            Cause::Unsupported => format!(
+                "the path runs up to {:.1} mm beyond the {} located spots: aim the laser grid at the \
+                 path's centre, widen its pitch, move the cameras so that both see the grid's \
+                 outer rows, or choose a smaller outline",
+                t.outside_support_mm, t.spots_used
+            ),
+            Cause::FitUncertain => format!(
+                "{} of {} spots carry the fit and they disagree near the path (jackknife: {:.2} mm, \
+                 {:.2} deg; leave-one-out {:.2} mm): more spots along the path (re-aim the laser, \
+                 move the cameras so both see the grid), a smaller outline, or a second patch",
+                t.spots_used, t.spots_seen, t.fit_height_mm, t.fit_tilt_deg, t.fit_loo_mm
+            ),
+            Cause::Views => format!(
+                "the views locate to {:.2} mm (residuals {} px): calibrate over a box nearer the \
+                 path, with more poses, or move the cameras closer",
+                t.view_error_mm,
+                t.view_rms_px
+                    .iter()
+                    .map(|r| format!("{r:.2}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            Cause::Correction => format!(
+                "the correction visits disagree by {:.2} mm (closure {:.2} mm): check that every \
+                 camera sees the markers along the path",
+                t.correction_scatter_mm.unwrap_or(0.0),
+                t.correction_closure_mm.unwrap_or(0.0)
+            ),
+            Cause::Closure => format!(
+                "the mapped path leaves a {:.2} mm closure gap: try --strategy balanced",
+                t.closure_gap_mm
+            ),
+        }
+    }
+}
+
+/// What the prediction reads.
+pub struct Evidence<'a> {
+    pub spots: &'a [LocatedSpot],
+    /// In-region blob counts per camera.
+    pub region_blobs: &'a [usize],
+    pub fit: &'a SurfaceFit,
+    pub views: &'a [CameraView],
+    /// Calibration samples per camera.
+    pub samples: &'a [Vec<ViewSample>],
+    pub mapped: &'a MappedPath,
+    pub correction: Option<&'a PathCorrection>,
+    /// The tool markers' RMS distance from their centroid, mm.
+    pub marker_spread_mm: f64,
+}
+
+/// A linear smoother's rows at a point and the spots' leave-one-out residuals.
+enum Smoother<'a> {
+    Spline(&'a crate::surface::spline_fit::SplineFit),
+    Quadratic(QuadraticSmoother),
+}
+
+/// The single quadratic of eq 6 as a linear smoother (scaled coordinates).
+struct QuadraticSmoother {
+    scale_mm: f64,
+    /// (P^T P)^-1 P^T, 6 x n.
+    coefficients_from_heights: DMatrix<f64>,
+    loo_residuals_mm: Vec<f64>,
+}
+
+impl QuadraticSmoother {
+    fn new(fit: &QuadraticFit) -> Option<Self> {
+        let points = fit.points_in_local();
+        let n = points.len();
+        let scale_mm = fit.footprint().radius_mm().max(1e-9);
+        let row = |p: &Point3<f64>| {
+            let (u, v) = (p.x / scale_mm, p.y / scale_mm);
+            [1.0, u, v, u * u, u * v, v * v]
+        };
+        let design = DMatrix::from_fn(n, 6, |i, c| row(&points[i])[c]);
+        let normal = (design.transpose() * &design).try_inverse()?;
+        let coefficients_from_heights = &normal * design.transpose();
+        let heights = DVector::from_iterator(n, points.iter().map(|p| p.z));
+        let coefficients = &coefficients_from_heights * &heights;
+        let loo_residuals_mm = (0..n)
+            .map(|i| {
+                let r = row(&points[i]);
+                let fitted: f64 = (0..6).map(|c| r[c] * coefficients[c]).sum();
+                let own: f64 = (0..6)
+                    .map(|c| r[c] * coefficients_from_heights[(c, i)])
+                    .sum();
+                (points[i].z - fitted) / (1.0 - own).max(1e-12)
+            })
+            .collect();
+        Some(Self {
+            scale_mm,
+            coefficients_from_heights,
+            loo_residuals_mm,
+        })
+    }
+
+    fn influence_at(&self, x_mm: f64, y_mm: f64) -> [DVector<f64>; 3] {
+        let (u, v) = (x_mm / self.scale_mm, y_mm / self.scale_mm);
+        let s = self.scale_mm;
+        let rows = [
+            [1.0, u, v, u * u, u * v, v * v],
+            [0.0, 1.0 / s, 0.0, 2.0 * u / s, v / s, 0.0],
+            [0.0, 0.0, 1.0 / s, 0.0, u / s, 2.0 * v / s],
+        ];
+        std::array::from_fn(|d| {
+            let r = nalgebra::RowDVector::from_row_slice(&rows[d]);
+            (r * &self.coefficients_from_heights).transpose()
+        })
+    }
+}
+
+impl Smoother<'_> {
+    fn influence_at(&self, x_mm: f64, y_mm: f64) -> [DVector<f64>; 3] {
+        match self {
+            Smoother::Spline(fit) => fit.influence_at(x_mm, y_mm),
+            Smoother::Quadratic(fit) => fit.influence_at(x_mm, y_mm),
+        }
+    }
+
+    fn loo_residuals_mm(&self) -> &[f64] {
+        match self {
+            Smoother::Spline(fit) => fit.loo_residuals_mm(),
+            Smoother::Quadratic(fit) => &fit.loo_residuals_mm,
+        }
+    }
+}
+
+/// Jackknife standard errors of the height (mm) and of the slope (per mm) at a point, from the
+/// smoother's rows there and the spots' leave-one-out residuals.
+fn jackknife(rows: &[DVector<f64>; 3], loo_mm: &[f64]) -> (f64, f64) {
+    let n = loo_mm.len();
+    if n < 2 {
+        return (0.0, 0.0);
+    }
+    let shifts = |d: usize| -> Vec<f64> { (0..n).map(|i| -loo_mm[i] * rows[d][i]).collect() };
+    let spread = |values: &[f64]| {
+        let mean = values.iter().sum::<f64>() / n as f64;
+        values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() * (n - 1) as f64 / n as f64
+    };
+    let height = spread(&shifts(0)).sqrt();
+    let slope = (spread(&shifts(1)) + spread(&shifts(2))).sqrt();
+    (height, slope)
+}
+
+/// The largest principal curvature's magnitude of a jet, 1/mm.
+fn curvature_per_mm(jet: &crate::surface::SurfaceJet) -> f64 {
+    let grow = 1.0 + jet.p * jet.p + jet.q * jet.q;
+    let (r, s, t) = (jet.r, jet.s, jet.t);
+    let mean = 0.5 * (r + t);
+    let radius = (0.25 * (r - t).powi(2) + s * s).sqrt();
+    (mean.abs() + radius) / grow.powf(1.5)
+}
+
+/// Predict the run's errors from what the planner knows ([`Evidence`]).
+pub fn predict(evidence: &Evidence<'_>) -> Prediction {
+    let fit = &evidence.fit.surface;
+    // The moving fit is smoothed by the global quadratic's rows here (its own are local).
+    let smoother = match fit {
+        FittedSurface::Spline(spline) => Some(Smoother::Spline(spline)),
+        other => QuadraticSmoother::new(other.global()).map(Smoother::Quadratic),
+    };
+    let local_from_base = fit.base_from_local().inverse();
+    let footprint = fit.global().footprint();
+    // The views: residual over scale, the worst camera.
+    let view_rms_px: Vec<f64> = evidence
+        .views
+        .iter()
+        .map(|v| v.estimate().rms_residual_px)
+        .collect();
+    let view_error_mm = evidence
+        .views
+        .iter()
+        .zip(&view_rms_px)
+        .map(|(v, rms)| rms / v.params().scale_px_per_mm().max(1e-9))
+        .fold(0.0, f64::max);
+    // The correction.
+    let (correction_scatter_mm, correction_closure_mm) = match evidence.correction {
+        Some(c) if !c.offsets_in_base.is_empty() => {
+            let n = c
+                .offsets_in_base
+                .len()
+                .min(c.measured_offsets_in_base.len());
+            let sum: f64 = (0..n)
+                .map(|i| (c.measured_offsets_in_base[i] - c.offsets_in_base[i]).norm_squared())
+                .sum();
+            (
+                Some((sum / n.max(1) as f64).sqrt()),
+                Some(c.closure_mismatch_mm),
+            )
+        }
+        _ => (None, None),
+    };
+    let correction_mm = correction_scatter_mm.unwrap_or(0.0);
+    let closure_mm = correction_closure_mm.unwrap_or(0.0);
+    // An open (naive) path's gap is the surface's own (the ideal path has it too): only a
+    // strategy that closes the path owes it.
+    let closure_gap_mm = if evidence.mapped.strategy == crate::plan::Strategy::Naive {
+        0.0
+    } else {
+        evidence.mapped.closure_gap_mm
+    };
+    // Along the path.
+    let loo = smoother.as_ref().map(Smoother::loo_residuals_mm);
+    let mut points = Vec::with_capacity(evidence.mapped.points.len());
+    let (mut fit_height_mm, mut fit_tilt_deg) = (0.0f64, 0.0f64);
+    let (mut outside_support_mm, mut extrapolation_mm, mut extrapolation_deg) = (0.0f64, 0.0, 0.0);
+    let mut max_slope = 0.0f64;
+    let global_jet = |x: f64, y: f64| {
+        crate::surface::quadratic_fit::quadratic_jet(&fit.global().coefficients(), x, y)
+    };
+    let mut s_mm = 0.0;
+    let mut previous: Option<Point3<f64>> = None;
+    for point in &evidence.mapped.points {
+        s_mm += previous.map_or(0.0, |p| (point.in_base - p).norm());
+        previous = Some(point.in_base);
+        let local = local_from_base * point.in_base;
+        let outside = footprint.distance_outside_mm(&Point2::new(local.x, local.y));
+        let jet = fit
+            .jet(local.x, local.y)
+            .unwrap_or_else(|_| global_jet(local.x, local.y));
+        let slope = (jet.p * jet.p + jet.q * jet.q).sqrt();
+        let (height_se, slope_se) = match (&smoother, loo) {
+            (Some(smoother), Some(loo)) => jackknife(&smoother.influence_at(local.x, local.y), loo),
+            _ => (evidence.fit.rms_mm, 0.0),
+        };
+        let tilt_se_rad = slope_se / (1.0 + slope * slope);
+        let curvature = curvature_per_mm(&jet);
+        let extra_mm = EXTRAPOLATION_SHARE * 0.5 * curvature * outside * outside;
+        let extra_rad = EXTRAPOLATION_SHARE * curvature * outside;
+        let height_mm = COVERAGE
+            * (height_se.powi(2) + view_error_mm.powi(2) + correction_mm.powi(2)).sqrt()
+            + extra_mm
+            + FLOOR_MM;
+        let view_tilt_rad = view_error_mm / evidence.marker_spread_mm.max(1.0);
+        let orientation_deg =
+            (TILT_COVERAGE * tilt_se_rad.hypot(view_tilt_rad) + extra_rad).to_degrees() + FLOOR_DEG;
+        fit_height_mm = fit_height_mm.max(height_se);
+        fit_tilt_deg = fit_tilt_deg.max(tilt_se_rad.to_degrees());
+        outside_support_mm = outside_support_mm.max(outside);
+        extrapolation_mm = f64::max(extrapolation_mm, extra_mm);
+        extrapolation_deg = f64::max(extrapolation_deg, extra_rad.to_degrees());
+        max_slope = max_slope.max(slope);
+        points.push(PointPrediction {
+            s_mm,
+            point_in_base: point.in_base,
+            outside_support_mm: outside,
+            height_mm,
+            orientation_deg,
+            pixel_in_camera0: evidence
+                .views
+                .first()
+                .map_or(Point2::origin(), |v| v.project(&point.in_base)),
+        });
+    }
+    let height_bound = points.iter().map(|p| p.height_mm).fold(0.0, f64::max);
+    let orientation_bound = points.iter().map(|p| p.orientation_deg).fold(0.0, f64::max);
+    // The trace: the views, the correction and the closure across the path; a height error
+    // where the path climbs moves the tool point along the slope.
+    let height_part = height_bound - FLOOR_MM;
+    let trace_mm = COVERAGE * (view_error_mm.powi(2) + correction_mm.powi(2)).sqrt()
+        + closure_mm
+        + closure_gap_mm
+        + height_part * max_slope.min(1.0)
+        + FLOOR_MM;
+    // Marker samples near the path: within the path's radius plus the samples' own spread of
+    // its centre (horizontal, base frame).
+    let centre = evidence
+        .mapped
+        .points
+        .iter()
+        .fold(Vector3::zeros(), |acc, p| acc + p.in_base.coords)
+        / evidence.mapped.points.len().max(1) as f64;
+    let reach_mm = evidence
+        .mapped
+        .points
+        .iter()
+        .map(|p| (p.in_base.coords - centre).xy().norm())
+        .fold(0.0, f64::max)
+        + NEAR_PATH_MM;
+    let marker_samples_near_path = evidence
+        .samples
+        .iter()
+        .map(|samples| {
+            samples
+                .iter()
+                .filter(|s| (s.point_in_base.coords - centre).xy().norm() <= reach_mm)
+                .count()
+        })
+        .collect();
+    Prediction {
+        height_mm: height_bound,
+        orientation_deg: orientation_bound,
+        trace_mm,
+        terms: PredictionTerms {
+            spots_used: evidence.spots.len(),
+            spots_seen: evidence.region_blobs.iter().copied().max().unwrap_or(0),
+            fit_loo_mm: match fit {
+                FittedSurface::Spline(spline) => spline.loo_mm(),
+                _ => loo.map_or(evidence.fit.rms_mm, |l| {
+                    (l.iter().map(|e| e * e).sum::<f64>() / l.len().max(1) as f64).sqrt()
+                }),
+            },
+            fit_height_mm,
+            fit_tilt_deg,
+            outside_support_mm,
+            extrapolation_mm,
+            extrapolation_deg,
+            view_rms_px,
+            view_error_mm,
+            marker_samples_near_path,
+            correction_scatter_mm,
+            correction_closure_mm,
+            closure_gap_mm,
+            max_slope,
+        },
+        points,
+    }
+}
+
+/// A calibration sample counts as near the path within the path's own radius plus this, mm.
+pub const NEAR_PATH_MM: f64 = 20.0;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::quadratic_fit::{QuadraticFitOptions, fit_quadratic};
+
+    /// A noisy paraboloid's spots on a 7 x 7 grid, 10 mm apart.
+    fn spots(noise_mm: f64) -> Vec<Point3<f64>> {
+        let mut spots = Vec::new();
+        for (k, (i, j)) in (-3..=3)
+            .flat_map(|i| (-3..=3).map(move |j| (i, j)))
+            .enumerate()
+        {
+            let (x, y) = (10.0 * i as f64, 10.0 * j as f64);
+            // A deterministic spread of +-noise (no generator needed).
+            let wobble = noise_mm * ((k * 7919 % 13) as f64 / 6.0 - 1.0);
+            spots.push(Point3::new(x, y, 300.0 - (x * x + y * y) / 240.0 + wobble));
+        }
+        spots
+    }
+
+    #[test]
+    fn the_quadratic_leave_one_out_residuals_are_the_refits_without_each_spot() {
+        let fit = fit_quadratic(&spots(0.05), &QuadraticFitOptions::default()).unwrap();
+        let smoother = QuadraticSmoother::new(&fit).unwrap();
+        let local = fit.points_in_local();
+        let scale = smoother.scale_mm;
+        let row = |p: &Point3<f64>| {
+            let (u, v) = (p.x / scale, p.y / scale);
+            [1.0, u, v, u * u, u * v, v * v]
+        };
+        for i in [0, 17, 24, 48] {
+            // Least squares over the other spots, in the same frame, by the normal equations.
+            let rest: Vec<&Point3<f64>> = local
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| *k != i)
+                .map(|(_, p)| p)
+                .collect();
+            let design = DMatrix::from_fn(rest.len(), 6, |r, c| row(rest[r])[c]);
+            let heights = DVector::from_iterator(rest.len(), rest.iter().map(|p| p.z));
+            let coefficients = (design.transpose() * &design).try_inverse().unwrap()
+                * design.transpose()
+                * heights;
+            let at: f64 = (0..6).map(|c| row(&local[i])[c] * coefficients[c]).sum();
+            let expected = local[i].z - at;
+            let got = smoother.loo_residuals_mm[i];
+            assert!(
+                (got - expected).abs() < 1e-9,
+                "spot {i}: {got} against {expected}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_jackknife_grows_beyond_the_spots_and_with_their_noise() {
+        let quiet = fit_quadratic(&spots(0.01), &QuadraticFitOptions::default()).unwrap();
+        let noisy = fit_quadratic(&spots(0.1), &QuadraticFitOptions::default()).unwrap();
+        let error_at = |fit: &QuadraticFit, x: f64, y: f64| {
+            let smoother = QuadraticSmoother::new(fit).unwrap();
+            jackknife(&smoother.influence_at(x, y), &smoother.loo_residuals_mm)
+        };
+        let (inside_h, inside_s) = error_at(&noisy, 0.0, 0.0);
+        let (edge_h, edge_s) = error_at(&noisy, 30.0, 30.0);
+        let (beyond_h, beyond_s) = error_at(&noisy, 45.0, 45.0);
+        assert!(
+            inside_h < edge_h && edge_h < beyond_h,
+            "{inside_h} {edge_h} {beyond_h}"
+        );
+        assert!(
+            inside_s < edge_s && edge_s < beyond_s,
+            "{inside_s} {edge_s} {beyond_s}"
+        );
+        // Ten times the noise, ten times the error (the smoother is linear).
+        let (quiet_h, _) = error_at(&quiet, 0.0, 0.0);
+        assert!(
+            (inside_h / quiet_h - 10.0).abs() < 0.5,
+            "{inside_h} / {quiet_h}"
+        );
+    }
+}
