@@ -72,7 +72,14 @@ pub struct SplineFit {
     loo_mm: f64,
     best_loo_mm: f64,
     rms_mm: f64,
-    /// The smoother's map from the spots' local heights to the kernel weights (n x n).
+    /// The smoother as a linear map of the spots' heights.
+    smoother: Box<Smoother>,
+}
+
+/// The spline as a linear smoother: what the heights of the spots make of it.
+#[derive(Debug, Clone, PartialEq)]
+struct Smoother {
+    /// The map from the spots' local heights to the kernel weights (n x n).
     weights_from_heights: DMatrix<f64>,
     /// ... and to the quadratic part's coefficients (6 x n).
     quadratic_from_heights: DMatrix<f64>,
@@ -248,9 +255,11 @@ pub fn fit_smoothing_spline(
         loo_mm,
         best_loo_mm,
         rms_mm: 0.0,
-        weights_from_heights,
-        quadratic_from_heights,
-        loo_residuals_mm: Vec::new(),
+        smoother: Box::new(Smoother {
+            weights_from_heights,
+            quadratic_from_heights,
+            loo_residuals_mm: Vec::new(),
+        }),
     };
     let mut sum = 0.0;
     let mut loo_residuals_mm = Vec::with_capacity(n);
@@ -261,7 +270,7 @@ pub fn fit_smoothing_spline(
         loo_residuals_mm.push(residual / (1.0 - own).max(1e-12));
     }
     fit.rms_mm = (sum / n as f64).sqrt();
-    fit.loo_residuals_mm = loo_residuals_mm;
+    fit.smoother.loo_residuals_mm = loo_residuals_mm;
     Ok(fit)
 }
 
@@ -315,8 +324,8 @@ impl SplineFit {
         let scale = [1.0, 1.0 / self.scale_mm, 1.0 / self.scale_mm];
         std::array::from_fn(|d| {
             let q = nalgebra::RowDVector::from_row_slice(&rows_q[d]);
-            let row = kernel[d].transpose() * &self.weights_from_heights
-                + q * &self.quadratic_from_heights;
+            let row = kernel[d].transpose() * &self.smoother.weights_from_heights
+                + q * &self.smoother.quadratic_from_heights;
             row.transpose() * scale[d]
         })
     }
@@ -324,7 +333,7 @@ impl SplineFit {
     /// Each spot's height minus the height there of the fit without it, at the chosen
     /// smoothing and the same frame, mm (exact for this linear smoother: r_i / (1 - A_ii)).
     pub fn loo_residuals_mm(&self) -> &[f64] {
-        &self.loo_residuals_mm
+        &self.smoother.loo_residuals_mm
     }
 
     /// [z, dz/du, dz/dv, d²z/du², d²z/du dv, d²z/dv²] at local (x, y), u and v scaled.
