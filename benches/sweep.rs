@@ -27,6 +27,7 @@ fn bench_sweep(c: &mut Criterion) {
         strategies: vec![Strategy::Paper],
         ranges: PerturbationRanges::default(),
         shard: Shard::whole(),
+        force: false,
     };
     let dir = tempfile::tempdir().unwrap();
     let mut group = c.benchmark_group("sweep");

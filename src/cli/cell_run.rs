@@ -34,6 +34,7 @@ use crate::rmi::ClientConfig;
 use crate::robot::{XyzWpr, fanuc_deg_from_joints};
 use crate::scene::Job;
 use crate::sim::controller::DEFAULT_STARTUP_PORT;
+use crate::sweep::PredictedBounds;
 
 use super::run::{Progress, RunArgs};
 
@@ -300,6 +301,10 @@ fn report_json(
         "spots_used": record.spots.as_ref().map(Vec::len),
         "fit_rms_mm": record.fit.as_ref().map(|f| f.rms_mm),
         "mapped_closure_gap_mm": record.mapped.as_ref().map(|m| m.closure_gap_mm),
+        "predicted": record
+            .prediction
+            .as_ref()
+            .and_then(|p| PredictedBounds::of(p, &job.tolerance)),
         "planned_path_in_base_mm": planned_path,
         "trajectory": trajectory,
         "cycle_s": cycle,
@@ -332,6 +337,9 @@ fn print_text(job: &Job, strategy: Strategy, mode: RunMode, record: &ManeuverRec
             fit.rms_mm,
             record.spots.as_ref().map_or(0, Vec::len)
         );
+    }
+    if let Some(prediction) = &record.prediction {
+        println!("predicted:   {}", prediction.summary(&job.tolerance));
     }
     if let Some(mapped) = &record.mapped {
         println!(

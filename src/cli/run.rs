@@ -323,6 +323,15 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             report.fit.surface.kind(),
             report.fit.rms_mm
         );
+        println!(
+            "predicted:             {}{}",
+            report.prediction.summary(&report.tolerance),
+            if report.forced {
+                " (traced with --force)"
+            } else {
+                ""
+            }
+        );
         println!("closure gap:           {:.4} mm", evaluation.closure_gap_mm);
         println!(
             "trace error:           {}",

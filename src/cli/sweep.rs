@@ -45,6 +45,11 @@ pub struct SweepArgs {
     /// No progress bar (for batch logs).
     #[arg(long)]
     pub quiet: bool,
+    /// Trace the runs the self-check refuses too (their lines say `"forced": true`), so that
+    /// every run is measured: predicted against measured, for `geoloop report`'s calibration
+    /// plot.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Run `geoloop sweep`.
@@ -83,6 +88,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         strategies,
         ranges: PerturbationRanges::default(),
         shard,
+        force: args.force,
     };
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()

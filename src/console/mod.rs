@@ -82,7 +82,7 @@ impl Stage {
             Stage::Calibrate => Step::Calibrate,
             Stage::Characterize => Step::Fit,
             Stage::Plan => Step::Map,
-            Stage::DryRun => Step::Motion,
+            Stage::DryRun => Step::Check,
             Stage::Execute => Step::Execute,
         }
     }

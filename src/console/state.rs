@@ -536,6 +536,8 @@ impl Console {
             "fit_rms_mm": record.fit.as_ref().map(|f| f.rms_mm),
             "mapped_closure_gap_mm": record.mapped.as_ref().map(|m| m.closure_gap_mm),
             "trajectory_waypoints": record.motion.as_ref().map(|m| m.trajectory.waypoints.len()),
+            "predicted": record.prediction.as_ref().map(|p| p.summary(&self.job.tolerance)),
+            "within_tolerance": record.prediction.as_ref().map(|p| p.within(&self.job.tolerance)),
             "executed": record.execution.is_some(),
         })
     }
@@ -604,12 +606,20 @@ impl Console {
             .mapped
             .as_ref()
             .map(|m| m.points.iter().map(|p| project(&p.in_base)).collect());
+        // The stretches of the path the self-check finds beyond the job's tolerance.
+        let unsupported: Option<Vec<Vec<Value>>> = record.prediction.as_ref().map(|p| {
+            p.unsupported_spans(&self.job.tolerance)
+                .iter()
+                .map(|span| span.points_in_base.iter().map(&project).collect())
+                .collect()
+        });
         json!({
             "spots": spots,
             "footprint": footprint,
             "start": lifted.map(|s| project(&s.start_in_base)),
             "direction": lifted.map(|s| project(&(s.start_in_base + s.direction_in_base.into_inner() * 10.0))),
             "path": path,
+            "unsupported": unsupported,
         })
     }
 }

@@ -26,7 +26,15 @@
 //! fit's height error, the views' and the correction's, plus the extrapolation charge;
 //! orientation = `TILT_COVERAGE` x the root sum of squares of the fit's tilt error and the
 //! views' (their location error over the markers' spread: how far the views can turn the
-//! tool's frame), plus its charge. The trace (the tool point
+//! tool's frame), plus its charge.
+//!
+//! **The smoothing's bias.** The spline's smoothing is the one-standard-error rule's: the
+//! smoothest whose leave-one-out error the spots cannot tell from the smallest. What it may
+//! have smoothed away of the shape is the difference, at each point, between the chosen fit
+//! and the fit of the smallest leave-one-out error. That difference holds the less smoothed
+//! fit's own noise too, so it is not added to the jackknife's term: each bound takes the
+//! larger of the two (on a 73 mm sphere whose grid lost half its spots, the jackknife said
+//! 0.7 degrees of tilt, the difference 3.9, and the run tilted 3.5). The trace (the tool point
 //! across the path) moves with the views, the correction, the closure and, where the path
 //! climbs a slope, with the height error times the slope; the start with the height error
 //! along camera 0's line of sight. Each bound is the largest along the path. `COVERAGE` and
@@ -67,17 +75,20 @@ impl Default for Tolerance {
 pub const COVERAGE: f64 = 3.0;
 
 /// How many standard errors the orientation bound spans. The jackknife's slope error is itself
-/// generous (a slope is a difference of heights, and the jackknife of a difference
-/// overstates it): on the calibration scenes the measured tilt stayed below 1.5 of it in 114
-/// of 116 runs, and 3 of them would refuse runs that tilted 0.2 to 0.4 degrees.
-pub const TILT_COVERAGE: f64 = 1.5;
+/// generous (a slope is a difference of heights, and the jackknife overstates the spread of a
+/// difference): one standard error, or the smoothing's bias where that is larger, covered the
+/// measured tilt in 136 of 138 calibration runs (docs/accuracy.md, "The self-check").
+pub const TILT_COVERAGE: f64 = 1.0;
 
 /// The smallest height and trace bound, mm: what the twin measures with every stage ideal but
 /// the arm's execution (its tracking and the judge's sampling).
 pub const FLOOR_MM: f64 = 0.05;
 
-/// The smallest orientation bound, degrees (a meshed part's facets, the arm's tracking).
-pub const FLOOR_DEG: f64 = 0.1;
+/// The tilt no term of the planner's sees, degrees, added in quadrature: the arm's own
+/// orientation error (its kinematic errors turn the tool by tenths of a degree, and the
+/// correction moves the tool point only), a meshed part's facets, the arm's tracking. It sets
+/// the bound of a well-supported run (0.3 to 0.4 degrees) and hardly moves one near 1 degree.
+pub const FLOOR_DEG: f64 = 0.3;
 
 /// The share of the fit's own curvature a point beyond the spots' hull is charged (per mm of
 /// tilt, half per mm² of height). The mapping never goes beyond the footprint's 5 mm margin,
@@ -116,6 +127,10 @@ pub struct PredictionTerms {
     pub fit_height_mm: f64,
     /// The fit's largest jackknife tilt error along the path, degrees (one standard error).
     pub fit_tilt_deg: f64,
+    /// The largest difference along the path between the chosen spline and the one of the
+    /// smallest leave-one-out error: height mm and tilt degrees.
+    pub fit_bias_mm: f64,
+    pub fit_bias_deg: f64,
     /// The farthest mapped point beyond the located spots' hull, mm.
     pub outside_support_mm: f64,
     /// The extrapolation charge there: height mm and tilt degrees.
@@ -171,8 +186,10 @@ impl Cause {
 pub struct UnsupportedSpan {
     pub from_s_mm: f64,
     pub to_s_mm: f64,
-    /// The stretch's points in camera 0, px (for the console to draw).
+    /// The stretch's points in camera 0, px.
     pub pixels_in_camera0: Vec<Point2<f64>>,
+    /// The stretch's mapped points, base frame (for the console to draw in every camera).
+    pub points_in_base: Vec<Point3<f64>>,
 }
 
 /// The predicted error of a run, before the trace.
@@ -242,17 +259,36 @@ impl Prediction {
                 (true, true, Some(span)) => {
                     span.to_s_mm = point.s_mm;
                     span.pixels_in_camera0.push(point.pixel_in_camera0);
+                    span.points_in_base.push(point.point_in_base);
                 }
                 (true, _, _) => spans.push(UnsupportedSpan {
                     from_s_mm: point.s_mm,
                     to_s_mm: point.s_mm,
                     pixels_in_camera0: vec![point.pixel_in_camera0],
+                    points_in_base: vec![point.point_in_base],
                 }),
                 _ => {}
             }
             open = bad;
         }
         spans
+    }
+
+    /// One line: the bounds against `tolerance` and the verdict.
+    pub fn summary(&self, tolerance: &Tolerance) -> String {
+        format!(
+            "height {:.2} mm, trace {:.2} mm, orientation {:.2} deg against {:.2} mm and {:.2} deg: {}",
+            self.height_mm,
+            self.trace_mm,
+            self.orientation_deg,
+            tolerance.position_mm,
+            tolerance.orientation_deg,
+            if self.within(tolerance) {
+                "within".to_string()
+            } else {
+                format!("beyond ({})", self.cause(tolerance).name())
+            }
+        )
     }
 
     /// What to change, in words, for `cause`.
@@ -464,6 +500,7 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
     let loo = smoother.as_ref().map(Smoother::loo_residuals_mm);
     let mut points = Vec::with_capacity(evidence.mapped.points.len());
     let (mut fit_height_mm, mut fit_tilt_deg) = (0.0f64, 0.0f64);
+    let (mut fit_bias_mm, mut fit_bias_deg) = (0.0f64, 0.0f64);
     let (mut outside_support_mm, mut extrapolation_mm, mut extrapolation_deg) = (0.0f64, 0.0, 0.0);
     let mut max_slope = 0.0f64;
     let global_jet = |x: f64, y: f64| {
@@ -485,16 +522,33 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
             _ => (evidence.fit.rms_mm, 0.0),
         };
         let tilt_se_rad = slope_se / (1.0 + slope * slope);
+        // What the chosen smoothing may have smoothed away: the spline at its smallest
+        // leave-one-out error against the chosen one (a bias: added, not squared in).
+        let (bias_mm, bias_rad) = match fit {
+            FittedSurface::Spline(spline) => {
+                let [chosen, least] = spline.chosen_and_least_smoothed_at(local.x, local.y);
+                (
+                    (least[0] - chosen[0]).abs(),
+                    (least[1] - chosen[1]).hypot(least[2] - chosen[2]) / (1.0 + slope * slope),
+                )
+            }
+            _ => (0.0, 0.0),
+        };
+        fit_bias_mm = fit_bias_mm.max(bias_mm);
+        fit_bias_deg = fit_bias_deg.max(bias_rad.to_degrees());
         let curvature = curvature_per_mm(&jet);
         let extra_mm = EXTRAPOLATION_SHARE * 0.5 * curvature * outside * outside;
         let extra_rad = EXTRAPOLATION_SHARE * curvature * outside;
-        let height_mm = COVERAGE
-            * (height_se.powi(2) + view_error_mm.powi(2) + correction_mm.powi(2)).sqrt()
+        let height_mm = (COVERAGE
+            * (height_se.powi(2) + view_error_mm.powi(2) + correction_mm.powi(2)).sqrt())
+        .max(bias_mm)
             + extra_mm
             + FLOOR_MM;
         let view_tilt_rad = view_error_mm / evidence.marker_spread_mm.max(1.0);
-        let orientation_deg =
-            (TILT_COVERAGE * tilt_se_rad.hypot(view_tilt_rad) + extra_rad).to_degrees() + FLOOR_DEG;
+        let orientation_deg = ((TILT_COVERAGE * tilt_se_rad.hypot(view_tilt_rad)).max(bias_rad)
+            + extra_rad)
+            .to_degrees()
+            .hypot(FLOOR_DEG);
         fit_height_mm = fit_height_mm.max(height_se);
         fit_tilt_deg = fit_tilt_deg.max(tilt_se_rad.to_degrees());
         outside_support_mm = outside_support_mm.max(outside);
@@ -563,6 +617,8 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
             },
             fit_height_mm,
             fit_tilt_deg,
+            fit_bias_mm,
+            fit_bias_deg,
             outside_support_mm,
             extrapolation_mm,
             extrapolation_deg,
@@ -632,6 +688,62 @@ mod tests {
                 "spot {i}: {got} against {expected}"
             );
         }
+    }
+
+    fn point(s_mm: f64, outside_support_mm: f64, orientation_deg: f64) -> PointPrediction {
+        PointPrediction {
+            s_mm,
+            point_in_base: Point3::new(s_mm, 0.0, 0.0),
+            outside_support_mm,
+            height_mm: 0.2,
+            orientation_deg,
+            pixel_in_camera0: Point2::new(s_mm, 1.0),
+        }
+    }
+
+    #[test]
+    fn the_stretches_beyond_the_tolerance_are_the_runs_of_points_beyond_it() {
+        let points = vec![
+            point(0.0, 0.0, 0.3),
+            point(1.0, 2.0, 0.3),
+            point(2.0, 0.0, 1.5),
+            point(3.0, 0.0, 0.3),
+            point(4.0, 0.0, 2.0),
+        ];
+        let prediction = Prediction {
+            height_mm: 0.2,
+            orientation_deg: 2.0,
+            trace_mm: 0.3,
+            terms: PredictionTerms {
+                spots_used: 30,
+                spots_seen: 49,
+                fit_loo_mm: 0.1,
+                fit_height_mm: 0.02,
+                fit_tilt_deg: 0.5,
+                fit_bias_mm: 0.0,
+                fit_bias_deg: 0.0,
+                outside_support_mm: 2.0,
+                extrapolation_mm: 0.0,
+                extrapolation_deg: 0.0,
+                view_rms_px: vec![0.1, 0.1],
+                view_error_mm: 0.1,
+                marker_samples_near_path: vec![10, 10],
+                correction_scatter_mm: None,
+                correction_closure_mm: None,
+                closure_gap_mm: 0.0,
+                max_slope: 0.2,
+            },
+            points,
+        };
+        let tolerance = Tolerance::default();
+        assert!(!prediction.within(&tolerance));
+        assert_eq!(prediction.cause(&tolerance), Cause::FitUncertain);
+        let spans = prediction.unsupported_spans(&tolerance);
+        let ranges: Vec<(f64, f64)> = spans.iter().map(|s| (s.from_s_mm, s.to_s_mm)).collect();
+        assert_eq!(ranges, [(1.0, 2.0), (4.0, 4.0)]);
+        assert_eq!(spans[0].points_in_base.len(), 2);
+        assert_eq!(spans[0].pixels_in_camera0[1], Point2::new(2.0, 1.0));
+        assert!(prediction.summary(&tolerance).contains("beyond (fit)"));
     }
 
     #[test]

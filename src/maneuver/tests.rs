@@ -324,3 +324,62 @@ fn calibration_poses_stay_in_their_box_and_point_down() {
         assert!(axis.z < -(region.max_tilt_rad * 1.5).cos(), "{axis:?}");
     }
 }
+
+#[test]
+fn a_run_beyond_its_tolerance_stops_before_the_torch_and_force_traces_it() {
+    // The toy sphere traces within a few tenths (the test above); a tolerance of 0.05 mm
+    // and 0.05 degrees is beyond what any prediction of it can hold.
+    let tight = Tolerance {
+        position_mm: 0.05,
+        orientation_deg: 0.05,
+    };
+    let cell = ToyCell::new("scenes/sphere_square30.toml");
+    let scene = cell.scene.clone();
+    let mut settings = ManeuverSettings::from_scene(&scene, crate::plan::Strategy::Paper).unwrap();
+    settings.tolerance = tight;
+    let mut session = active(cell);
+    let mut record = ManeuverRecord::default();
+    let error = run_maneuver_recorded(
+        &mut session,
+        &settings,
+        RunMode::Execute,
+        &mut NoObserver,
+        &mut record,
+    )
+    .unwrap_err();
+    let ManeuverError::BeyondTolerance(refusal) = &error else {
+        panic!("{error}");
+    };
+    assert!(!refusal.prediction.within(&tight));
+    let message = error.to_string();
+    for needed in [
+        "exceeds the job's tolerance",
+        "Cause (",
+        "--force",
+        "torch stayed off",
+    ] {
+        assert!(message.contains(needed), "{needed}: {message}");
+    }
+    // Nothing was sent with the torch on (the calibration and correction moves only); the
+    // record keeps every measured step and the prediction.
+    let torch_moves = |cell: &ToyCell| {
+        cell.executed
+            .iter()
+            .filter(|t| t.waypoints.iter().any(|w| w.process))
+            .count()
+    };
+    assert_eq!(torch_moves(session.backend()), 0);
+    assert_eq!(record.failed_step, Some(Step::Check));
+    assert!(record.motion.is_some() && record.prediction.is_some());
+    assert!(record.execution.is_none());
+    // Within the default tolerance the same run traces, not forced; forced, it traces and
+    // says so.
+    settings.force = true;
+    let report = run_maneuver(&mut session, &settings, &mut NoObserver).unwrap();
+    assert!(report.forced);
+    assert_eq!(torch_moves(session.backend()), 1);
+    settings.force = false;
+    settings.tolerance = Tolerance::default();
+    let report = run_maneuver(&mut session, &settings, &mut NoObserver).unwrap();
+    assert!(!report.forced && report.prediction.within(&settings.tolerance));
+}

@@ -5,7 +5,11 @@
 //!   the paper's 0.5 mm marked;
 //! - `closure_gap_vs_path_length`: closure gap against the CAD path's length, all scenes;
 //! - `trace_error_vs_<key>`: trace error against each perturbation size present
-//!   (`placement_mm`, `cameras_deg`, ...), all scenes.
+//!   (`placement_mm`, `cameras_deg`, ...), all scenes;
+//! - `predicted_<height|orientation|trace>`: the self-check's calibration, each traced run's
+//!   measured error against the bound it predicted before the trace, with the diagonal (a run
+//!   below it was covered; the title counts them). A sweep with `--force` traces the runs the
+//!   check refuses too, so that every run is on the plot.
 //!
 //! Points and curves are coloured by strategy, the same colour in every plot. Text is drawn
 //! with DejaVu Sans (a Latin subset in `assets/fonts/`, embedded), so nothing depends on the
@@ -51,6 +55,8 @@ pub enum PlotKind {
     Cdf,
     /// Points.
     Scatter,
+    /// Points and the diagonal y = x (measured against predicted).
+    Calibration,
 }
 
 /// One strategy's points in a plot.
@@ -151,6 +157,40 @@ pub fn plots(runs: &[SweepLine]) -> Vec<Plot> {
         });
     }
 
+    type Pair = fn(&crate::sweep::RunMetrics) -> Option<(f64, f64)>;
+    let calibrations: [(&str, &str, &str, Pair); 3] = [
+        ("height", "height error", "mm", |m| {
+            Some((m.predicted.as_ref()?.height_mm, m.max_height_error_mm))
+        }),
+        ("orientation", "orientation error", "deg", |m| {
+            Some((
+                m.predicted.as_ref()?.orientation_deg,
+                m.max_orientation_error_deg,
+            ))
+        }),
+        ("trace", "trace and start error", "mm", |m| {
+            let measured = m.trace_error_mm?.max(m.start_error_mm.unwrap_or(0.0));
+            Some((m.predicted.as_ref()?.trace_mm, measured))
+        }),
+    ];
+    for (name, what, unit, pair) in calibrations {
+        let series = scatter(runs, &strategies, |r| pair(r.metrics.as_ref()?));
+        let total: usize = series.iter().map(|s| s.points.len()).sum();
+        let covered: usize = series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|(predicted, measured)| measured <= predicted)
+            .count();
+        plots.push(Plot {
+            stem: unique_stem(&mut stems, &format!("predicted_{name}")),
+            title: format!("Measured {what} against predicted ({covered} of {total} covered)"),
+            x_desc: format!("predicted bound, {unit}"),
+            y_desc: format!("measured, {unit}"),
+            kind: PlotKind::Calibration,
+            series,
+        });
+    }
+
     plots.retain(|plot| plot.series.iter().any(|s| !s.points.is_empty()));
     plots
 }
@@ -240,6 +280,13 @@ fn draw<DB: DrawingBackend>(
         x_range = 0.0..x_range.end.max(1.1 * TRACE_TOLERANCE_MM);
         y_range = 0.0..1.02;
     }
+    if plot.kind == PlotKind::Calibration {
+        // One scale on both axes from 0, so that the diagonal is the bound.
+        let end = x_range.end.max(y_range.end);
+        x_range = 0.0..end;
+        y_range = 0.0..end;
+    }
+    let diagonal_end = x_range.end;
     let mut chart = ChartBuilder::on(root)
         .caption(&plot.title, ("sans-serif", 22))
         .margin(12)
@@ -265,6 +312,15 @@ fn draw<DB: DrawingBackend>(
             .label("paper's 0.5 mm")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.mix(0.5)));
     }
+    if plot.kind == PlotKind::Calibration {
+        chart
+            .draw_series(LineSeries::new(
+                [(0.0, 0.0), (diagonal_end, diagonal_end)],
+                BLACK.mix(0.5).stroke_width(1),
+            ))?
+            .label("measured = predicted")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.mix(0.5)));
+    }
     for series in plot.series.iter().filter(|s| !s.points.is_empty()) {
         let color = color_of(strategies, &series.strategy);
         let label = format!("{} ({})", series.strategy, runs_in(plot.kind, series));
@@ -273,7 +329,7 @@ fn draw<DB: DrawingBackend>(
                 series.points.iter().copied(),
                 color.stroke_width(2),
             ))?,
-            PlotKind::Scatter => chart.draw_series(
+            PlotKind::Scatter | PlotKind::Calibration => chart.draw_series(
                 series
                     .points
                     .iter()
@@ -289,6 +345,7 @@ fn draw<DB: DrawingBackend>(
         .position(match plot.kind {
             PlotKind::Cdf => SeriesLabelPosition::LowerRight,
             PlotKind::Scatter => SeriesLabelPosition::UpperRight,
+            PlotKind::Calibration => SeriesLabelPosition::UpperLeft,
         })
         .label_font(("sans-serif", 14))
         .background_style(WHITE.mix(0.85))
@@ -301,7 +358,7 @@ fn draw<DB: DrawingBackend>(
 fn runs_in(kind: PlotKind, series: &Series) -> usize {
     match kind {
         PlotKind::Cdf => series.points.len() / 2,
-        PlotKind::Scatter => series.points.len(),
+        PlotKind::Scatter | PlotKind::Calibration => series.points.len(),
     }
 }
 

@@ -85,6 +85,10 @@ struct Smoother {
     quadratic_from_heights: DMatrix<f64>,
     /// Each spot's height minus the fit without it at its place, mm (chosen smoothing).
     loo_residuals_mm: Vec<f64>,
+    /// The kernel weights and the quadratic at the smoothing of the smallest leave-one-out
+    /// error (the one-standard-error rule chose a smoother one).
+    best_weights: Vec<f64>,
+    best_quadratic: [f64; 6],
 }
 
 /// phi(r) = -r⁴ ln r at the offset (du, dv) and its derivatives: [phi, d/du, d/dv, d²/du²,
@@ -149,88 +153,95 @@ pub fn fit_smoothing_spline(
         .map(|k| eigen.eigenvectors.column(k).into_owned())
         .collect();
 
-    let (weights, weights_from_heights, smoothing_log10, loo_mm, best_loo_mm) = if columns
-        .is_empty()
-    {
-        // Six spots: the quadratic interpolates them, nothing is left to correct.
-        (
-            DVector::zeros(n),
-            DMatrix::zeros(n, n),
-            f64::INFINITY,
-            0.0,
-            0.0,
-        )
-    } else {
-        let basis = DMatrix::from_columns(&columns);
-        let reduced = (basis.transpose() * &kernel * &basis).symmetric_eigen();
-        let zu = &basis * &reduced.eigenvectors;
-        let projected = zu.transpose() * &z;
-        let modes = reduced.eigenvalues.len();
-        let mean_eigenvalue = reduced.eigenvalues.iter().sum::<f64>() / modes as f64;
-        if !(mean_eigenvalue.is_finite() && mean_eigenvalue > 0.0) {
-            return Err(SurfaceError::IllConditioned {
-                what: WHAT.to_string(),
-                detail: format!("the kernel's mean eigenvalue is {mean_eigenvalue:.3e}"),
-            });
-        }
-        // Mean squared leave-one-out error and its standard error, per mu.
-        let scores: Vec<(f64, f64, f64)> = SMOOTHING_STEPS
-            .map(|k| {
-                let mu = 10f64.powf(k as f64 / 4.0) * mean_eigenvalue;
-                let gains: Vec<f64> = reduced
-                    .eigenvalues
-                    .iter()
-                    .map(|l| mu / (l.max(0.0) + mu))
-                    .collect();
-                let squares: Vec<f64> = (0..n)
-                    .map(|i| {
-                        let (mut residual, mut diagonal) = (0.0, 0.0);
-                        for m in 0..modes {
-                            residual += zu[(i, m)] * gains[m] * projected[m];
-                            diagonal += zu[(i, m)] * zu[(i, m)] * gains[m];
-                        }
-                        (residual / diagonal.max(1e-300)).powi(2)
-                    })
-                    .collect();
-                let mean = squares.iter().sum::<f64>() / n as f64;
-                let spread = squares.iter().map(|s| (s - mean).powi(2)).sum::<f64>()
-                    / ((n - 1).max(1) as f64);
-                (mu, mean, (spread / n as f64).sqrt())
-            })
-            .collect();
-        let Some(&(_, best_mean, best_se)) = scores
-            .iter()
-            .filter(|s| s.1.is_finite())
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-        else {
-            return Err(SurfaceError::IllConditioned {
-                what: WHAT.to_string(),
-                detail: "no smoothing gives a finite leave-one-out error".to_string(),
-            });
+    let (weights, best_weights, weights_from_heights, smoothing_log10, loo_mm, best_loo_mm) =
+        if columns.is_empty() {
+            // Six spots: the quadratic interpolates them, nothing is left to correct.
+            (
+                DVector::zeros(n),
+                DVector::zeros(n),
+                DMatrix::zeros(n, n),
+                f64::INFINITY,
+                0.0,
+                0.0,
+            )
+        } else {
+            let basis = DMatrix::from_columns(&columns);
+            let reduced = (basis.transpose() * &kernel * &basis).symmetric_eigen();
+            let zu = &basis * &reduced.eigenvectors;
+            let projected = zu.transpose() * &z;
+            let modes = reduced.eigenvalues.len();
+            let mean_eigenvalue = reduced.eigenvalues.iter().sum::<f64>() / modes as f64;
+            if !(mean_eigenvalue.is_finite() && mean_eigenvalue > 0.0) {
+                return Err(SurfaceError::IllConditioned {
+                    what: WHAT.to_string(),
+                    detail: format!("the kernel's mean eigenvalue is {mean_eigenvalue:.3e}"),
+                });
+            }
+            // Mean squared leave-one-out error and its standard error, per mu.
+            let scores: Vec<(f64, f64, f64)> = SMOOTHING_STEPS
+                .map(|k| {
+                    let mu = 10f64.powf(k as f64 / 4.0) * mean_eigenvalue;
+                    let gains: Vec<f64> = reduced
+                        .eigenvalues
+                        .iter()
+                        .map(|l| mu / (l.max(0.0) + mu))
+                        .collect();
+                    let squares: Vec<f64> = (0..n)
+                        .map(|i| {
+                            let (mut residual, mut diagonal) = (0.0, 0.0);
+                            for m in 0..modes {
+                                residual += zu[(i, m)] * gains[m] * projected[m];
+                                diagonal += zu[(i, m)] * zu[(i, m)] * gains[m];
+                            }
+                            (residual / diagonal.max(1e-300)).powi(2)
+                        })
+                        .collect();
+                    let mean = squares.iter().sum::<f64>() / n as f64;
+                    let spread = squares.iter().map(|s| (s - mean).powi(2)).sum::<f64>()
+                        / ((n - 1).max(1) as f64);
+                    (mu, mean, (spread / n as f64).sqrt())
+                })
+                .collect();
+            let Some(&(best_mu, best_mean, best_se)) = scores
+                .iter()
+                .filter(|s| s.1.is_finite())
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+            else {
+                return Err(SurfaceError::IllConditioned {
+                    what: WHAT.to_string(),
+                    detail: "no smoothing gives a finite leave-one-out error".to_string(),
+                });
+            };
+            let (mu, mean) = scores
+                .iter()
+                .filter(|s| {
+                    s.1 <= best_mean + options.standard_errors * best_se + LOO_TIE_MM.powi(2)
+                })
+                .map(|s| (s.0, s.1))
+                .fold((0.0, best_mean), |acc, s| if s.0 > acc.0 { s } else { acc });
+            let coefficients = DVector::from_iterator(
+                modes,
+                (0..modes).map(|m| projected[m] / (reduced.eigenvalues[m].max(0.0) + mu)),
+            );
+            // The weights are Z U diag(1 / (l + mu)) U^T Z^T z: linear in the heights.
+            let mut scaled = zu.clone();
+            for m in 0..modes {
+                let gain = 1.0 / (reduced.eigenvalues[m].max(0.0) + mu);
+                scaled.column_mut(m).scale_mut(gain);
+            }
+            let best_coefficients = DVector::from_iterator(
+                modes,
+                (0..modes).map(|m| projected[m] / (reduced.eigenvalues[m].max(0.0) + best_mu)),
+            );
+            (
+                &zu * coefficients,
+                &zu * best_coefficients,
+                scaled * zu.transpose(),
+                (mu / mean_eigenvalue).log10(),
+                mean.sqrt(),
+                best_mean.sqrt(),
+            )
         };
-        let (mu, mean) = scores
-            .iter()
-            .filter(|s| s.1 <= best_mean + options.standard_errors * best_se + LOO_TIE_MM.powi(2))
-            .map(|s| (s.0, s.1))
-            .fold((0.0, best_mean), |acc, s| if s.0 > acc.0 { s } else { acc });
-        let coefficients = DVector::from_iterator(
-            modes,
-            (0..modes).map(|m| projected[m] / (reduced.eigenvalues[m].max(0.0) + mu)),
-        );
-        // The weights are Z U diag(1 / (l + mu)) U^T Z^T z: linear in the heights.
-        let mut scaled = zu.clone();
-        for m in 0..modes {
-            let gain = 1.0 / (reduced.eigenvalues[m].max(0.0) + mu);
-            scaled.column_mut(m).scale_mut(gain);
-        }
-        (
-            &zu * coefficients,
-            scaled * zu.transpose(),
-            (mu / mean_eigenvalue).log10(),
-            mean.sqrt(),
-            best_mean.sqrt(),
-        )
-    };
     // The quadratic part: least squares of what the kernel part leaves (exact: the residual
     // mu w is orthogonal to the quadratics).
     let rest = &z - &kernel * &weights;
@@ -245,6 +256,7 @@ pub fn fit_smoothing_spline(
         &(polynomial.transpose() * (DMatrix::identity(n, n) - &kernel * &weights_from_heights)),
     );
     let b = cholesky.solve(&(polynomial.transpose() * rest));
+    let best_b = cholesky.solve(&(polynomial.transpose() * (&z - &kernel * &best_weights)));
     let mut fit = SplineFit {
         global,
         scale_mm,
@@ -259,6 +271,10 @@ pub fn fit_smoothing_spline(
             weights_from_heights,
             quadratic_from_heights,
             loo_residuals_mm: Vec::new(),
+            best_weights: best_weights.iter().copied().collect(),
+            best_quadratic: [
+                best_b[0], best_b[1], best_b[2], best_b[3], best_b[4], best_b[5],
+            ],
         }),
     };
     let mut sum = 0.0;
@@ -338,15 +354,38 @@ impl SplineFit {
 
     /// [z, dz/du, dz/dv, d²z/du², d²z/du dv, d²z/dv²] at local (x, y), u and v scaled.
     fn height_at(&self, x_mm: f64, y_mm: f64) -> [f64; 6] {
+        self.height_with(&self.weights, &self.quadratic, x_mm, y_mm)
+    }
+
+    /// [z, dz/dx, dz/dy] at local (x, y) anywhere (no support check), mm and mm per mm: of the
+    /// chosen fit, and of the spline at the smoothing of the smallest leave-one-out error.
+    /// Their difference is what the one-standard-error rule's smoothing may have taken from
+    /// the shape.
+    pub fn chosen_and_least_smoothed_at(&self, x_mm: f64, y_mm: f64) -> [[f64; 3]; 2] {
+        let chosen = self.height_at(x_mm, y_mm);
+        let least = self.height_with(
+            &self.smoother.best_weights,
+            &self.smoother.best_quadratic,
+            x_mm,
+            y_mm,
+        );
+        let s = self.scale_mm;
+        [
+            [chosen[0], chosen[1] / s, chosen[2] / s],
+            [least[0], least[1] / s, least[2] / s],
+        ]
+    }
+
+    /// [`Self::height_at`] with the given kernel weights and quadratic.
+    fn height_with(&self, weights: &[f64], a: &[f64; 6], x_mm: f64, y_mm: f64) -> [f64; 6] {
         let (u, v) = (x_mm / self.scale_mm, y_mm / self.scale_mm);
         let mut jet = [0.0; 6];
-        for (node, w) in self.nodes.iter().zip(&self.weights) {
+        for (node, w) in self.nodes.iter().zip(weights) {
             let k = kernel_jet(u - node.x, v - node.y);
             for (j, kk) in jet.iter_mut().zip(k) {
                 *j += w * kk;
             }
         }
-        let a = &self.quadratic;
         let row = quadratic_row(u, v);
         jet[0] += (0..6).map(|c| a[c] * row[c]).sum::<f64>();
         jet[1] += a[1] + 2.0 * a[3] * u + a[4] * v;

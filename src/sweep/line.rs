@@ -21,6 +21,9 @@ pub struct SweepKey {
     pub vary: Vec<String>,
     /// The strategies run on each draw, in order.
     pub strategies: Vec<String>,
+    /// Whether runs the self-check refuses were traced anyway (`--force`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub force: bool,
 }
 
 /// How a run ended.
@@ -108,6 +111,11 @@ pub struct PredictedBounds {
     pub fit_tilt_deg: f64,
     /// The fit's leave-one-out RMS, mm.
     pub fit_loo_mm: f64,
+    /// The chosen spline against the least smoothed one along the path: mm and degrees.
+    #[serde(default)]
+    pub fit_bias_mm: f64,
+    #[serde(default)]
+    pub fit_bias_deg: f64,
     /// The farthest mapped point beyond the located spots' hull, mm.
     pub outside_support_mm: f64,
     /// The views' location error, mm.
@@ -123,11 +131,22 @@ pub struct PredictedBounds {
     pub marker_samples_near_path: Vec<usize>,
     /// The most spots a camera saw in its region.
     pub spots_seen: usize,
+    /// The tolerance the bounds were held against: position mm, orientation degrees.
+    pub tolerance_position_mm: f64,
+    pub tolerance_orientation_deg: f64,
+    /// Whether every bound lies within the tolerance (else the run stops before the torch,
+    /// unless forced).
+    pub within_tolerance: bool,
+    /// What weighs most against the tolerance ([`crate::maneuver::Cause::name`]).
+    pub cause: String,
 }
 
 impl PredictedBounds {
-    /// The bounds of a prediction.
-    pub fn of(prediction: &crate::maneuver::Prediction) -> Option<Self> {
+    /// The bounds of a prediction held against `tolerance`.
+    pub fn of(
+        prediction: &crate::maneuver::Prediction,
+        tolerance: &crate::maneuver::Tolerance,
+    ) -> Option<Self> {
         let t = &prediction.terms;
         Some(Self {
             height_mm: prediction.height_mm,
@@ -136,6 +155,8 @@ impl PredictedBounds {
             fit_height_mm: t.fit_height_mm,
             fit_tilt_deg: t.fit_tilt_deg,
             fit_loo_mm: t.fit_loo_mm,
+            fit_bias_mm: t.fit_bias_mm,
+            fit_bias_deg: t.fit_bias_deg,
             outside_support_mm: t.outside_support_mm,
             view_error_mm: t.view_error_mm,
             correction_scatter_mm: t.correction_scatter_mm,
@@ -143,6 +164,10 @@ impl PredictedBounds {
             max_slope: t.max_slope,
             marker_samples_near_path: t.marker_samples_near_path.clone(),
             spots_seen: t.spots_seen,
+            tolerance_position_mm: tolerance.position_mm,
+            tolerance_orientation_deg: tolerance.orientation_deg,
+            within_tolerance: prediction.within(tolerance),
+            cause: prediction.cause(tolerance).name().to_string(),
         })
     }
 }

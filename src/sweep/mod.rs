@@ -19,7 +19,7 @@ mod runner;
 mod shard;
 mod trial;
 
-pub use line::{RunFailure, RunMetrics, RunStatus, SweepKey, SweepLine};
+pub use line::{PredictedBounds, RunFailure, RunMetrics, RunStatus, SweepKey, SweepLine};
 pub use perturb::{
     Nudge, OperatorIntent, PerturbError, Perturbation, PerturbationRanges, REGION_MARGIN_PX, Vary,
     VarySet, redraw_regions, splitmix64,

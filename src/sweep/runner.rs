@@ -23,7 +23,7 @@ use crate::scene::{Scene, SceneError};
 use super::line::{RunFailure, RunMetrics, RunStatus, SweepKey, SweepLine};
 use super::perturb::{Perturbation, PerturbationRanges, VarySet, splitmix64};
 use super::shard::Shard;
-use super::trial::run_trial;
+use super::trial::run_trial_ideal;
 
 /// Why a sweep could not run (a failed run is a line, never an error).
 #[derive(Debug, thiserror::Error)]
@@ -84,6 +84,8 @@ pub struct SweepPlan {
     pub strategies: Vec<Strategy>,
     pub ranges: PerturbationRanges,
     pub shard: Shard,
+    /// Trace the runs the self-check refuses too, so that each is measured (`--force`).
+    pub force: bool,
 }
 
 impl SweepPlan {
@@ -98,6 +100,7 @@ impl SweepPlan {
                 .iter()
                 .map(|s| s.name().to_string())
                 .collect(),
+            force: self.force,
         }
     }
 
@@ -221,7 +224,21 @@ pub fn measure_on_twin(
     cad: &CadPath,
     strategy: Strategy,
 ) -> Result<(RunMetrics, f64), RunFailure> {
-    run_trial(scene, cad.clone(), strategy, &mut NoObserver, None)
+    measure_on_twin_with(scene, cad, strategy, false)
+}
+
+/// [`measure_on_twin`], the runs the self-check refuses traced anyway when `force`.
+pub fn measure_on_twin_with(
+    scene: &Scene,
+    cad: &CadPath,
+    strategy: Strategy,
+    force: bool,
+) -> Result<(RunMetrics, f64), RunFailure> {
+    let setup = super::trial::TrialSetup {
+        force,
+        ..Default::default()
+    };
+    run_trial_ideal(scene, cad.clone(), strategy, setup, &mut NoObserver, None)
         .map(|trial| (trial.metrics(), trial.report.cycle_total_s()))
         .map_err(|e| RunFailure {
             step: e.step().map(str::to_string),
@@ -317,7 +334,14 @@ pub fn run_sweep(
     on_start: &dyn Fn(usize, usize),
     on_line: &(dyn Fn(&SweepLine) + Sync),
 ) -> Result<SweepOutcome, SweepError> {
-    run_sweep_measured(plan, out, jobs, &measure_on_twin, on_start, on_line)
+    if plan.force {
+        let forced = |scene: &Scene, cad: &CadPath, strategy: Strategy| {
+            measure_on_twin_with(scene, cad, strategy, true)
+        };
+        run_sweep_measured(plan, out, jobs, &forced, on_start, on_line)
+    } else {
+        run_sweep_measured(plan, out, jobs, &measure_on_twin, on_start, on_line)
+    }
 }
 
 /// [`run_sweep`] with another way to measure a run (tests of the sweep's bookkeeping).
@@ -470,6 +494,7 @@ mod tests {
             strategies: vec![Strategy::Paper, Strategy::Balanced],
             ranges: PerturbationRanges::default(),
             shard: Shard::whole(),
+            force: false,
         }
     }
 

@@ -69,7 +69,7 @@ impl RunMetrics {
                 crate::maneuver::FittedSurface::Quadratic(_)
                 | crate::maneuver::FittedSurface::Spline(_) => None,
             },
-            predicted: PredictedBounds::of(&report.prediction),
+            predicted: PredictedBounds::of(&report.prediction, &report.tolerance),
             forced: report.forced,
         }
     }

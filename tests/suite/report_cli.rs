@@ -27,6 +27,7 @@ fn key(scene: &str, strategies: &[&str]) -> SweepKey {
         scenes: vec![scene.to_string()],
         vary: vec!["cameras".into(), "placement".into()],
         strategies: strategies.iter().map(|s| s.to_string()).collect(),
+        force: false,
     }
 }
 

@@ -200,6 +200,7 @@ fn what_if_scenes_never_trace_beyond_their_tolerance_silently() {
     results.sort_by_key(|r| r.0);
     let (mut ok, mut silent, mut refused, mut refused_within, mut failed) = (0, 0, 0, 0, 0);
     let (mut traced, mut covered) = (0, 0);
+    let mut uncovered = Vec::new();
     let mut lines = Vec::new();
     for (index, plain, forced) in &results {
         let what = &scenes[*index].1;
@@ -218,6 +219,10 @@ fn what_if_scenes_never_trace_beyond_their_tolerance_silently() {
                 traced += 1;
                 if measured.iter().zip(predicted).all(|(m, p)| m <= p) {
                     covered += 1;
+                } else {
+                    uncovered.push(format!(
+                        "{short}: measured {measured:.2?} against predicted {predicted:.2?}"
+                    ));
                 }
             }
         };
@@ -276,6 +281,9 @@ fn what_if_scenes_never_trace_beyond_their_tolerance_silently() {
         refused - refused_within
     );
     eprintln!("bounds cover the measured errors in {covered} of {traced} traced runs");
+    for line in &uncovered {
+        eprintln!("  not covered (height mm, orientation deg, trace mm): {line}");
+    }
     std::fs::remove_dir_all(&folder).ok();
     assert_eq!(silent, 0, "runs that exit 0 beyond the tolerance");
     assert!(

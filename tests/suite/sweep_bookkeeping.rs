@@ -61,6 +61,7 @@ fn plan(runs: usize, shard: Shard) -> SweepPlan {
         strategies: vec![Strategy::Paper, Strategy::Balanced],
         ranges: PerturbationRanges::default(),
         shard,
+        force: false,
     }
 }
 

@@ -251,6 +251,11 @@ function draw(camera) {
   polyline(ctx, overlay.footprint, true);
   ctx.strokeStyle = "#f0f";
   polyline(ctx, overlay.path, true);
+  // The stretches the self-check finds beyond the tolerance, over the path.
+  ctx.strokeStyle = "#f22";
+  ctx.lineWidth = 4;
+  (overlay.unsupported || []).forEach((span) => polyline(ctx, span, false));
+  ctx.lineWidth = 1.5;
   const region = dragging && dragging.camera === camera ? dragging.polygon : info.region;
   ctx.strokeStyle = "#fc0";
   polyline(ctx, region, true);
@@ -303,6 +308,7 @@ function renderReport() {
   row(table, ["fit", fmt(report.fit) + ", rms " + fmt(report.fit_rms_mm) + " mm"], "report-fit_rms_mm", report.fit_rms_mm);
   row(table, ["mapped closure gap mm", fmt(report.mapped_closure_gap_mm)], "report-mapped_closure_gap_mm", report.mapped_closure_gap_mm);
   row(table, ["trajectory waypoints", fmt(report.trajectory_waypoints, 0)], "report-trajectory_waypoints", report.trajectory_waypoints);
+  row(table, ["predicted error", fmt(report.predicted)], "report-predicted", report.predicted);
   const metrics = $("metrics-table");
   metrics.innerHTML = "";
   if (!state.metrics) {
