@@ -783,6 +783,9 @@ fn run_steps<B: Cell>(
                 &fit.surface,
                 truth,
             )?;
+            if truth.start().is_none() {
+                start::check_start_on_spots(&start, &settings.start_pixel, &fit.surface)?;
+            }
             obs.start(&start);
             Ok(start)
         })?;

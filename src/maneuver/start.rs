@@ -10,6 +10,27 @@ use crate::vision::{StartError, StartSelection, lift_pixel, select_start};
 use super::calibrate::CameraView;
 use super::ideal::{IdealStage, StageTruth, start_from_points};
 
+/// Refuses a start that lies beyond the hull of the spots `fit` was fitted to (the fit's
+/// support margin lets it lift there, but no spot carries the surface there).
+pub fn check_start_on_spots(
+    selection: &StartSelection,
+    start_pixel: &Point2<f64>,
+    fit: &super::fit::FittedSurface,
+) -> Result<(), StartError> {
+    let local = fit.local_from_base_point(&selection.start_in_base);
+    let footprint = fit.global().footprint();
+    let distance_mm = footprint.distance_outside_mm(&Point2::new(local.x, local.y));
+    if distance_mm > 0.0 {
+        return Err(StartError::BeyondSpots {
+            u: start_pixel.x,
+            v: start_pixel.y,
+            distance_mm,
+            spots: footprint.point_count,
+        });
+    }
+    Ok(())
+}
+
 /// Rounds of flatten-and-lift.
 const FLATTEN_ROUNDS: usize = 20;
 
@@ -106,5 +127,44 @@ pub fn select_start_with_truth<S: SurfaceModel + ?Sized>(
             Ok(start_from_points(&start, &normal, &ahead, &frame).unwrap_or(on_fit))
         }
         _ => Ok(on_fit),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::maneuver::FitChoice;
+    use crate::maneuver::fit::fit_surface;
+
+    #[test]
+    fn a_start_beyond_the_spots_hull_is_refused_and_one_inside_kept() {
+        // A 7 x 7 grid, 10 mm apart, on a dome: the hull is the square of side 60 mm.
+        let spots: Vec<Point3<f64>> = (-3..=3)
+            .flat_map(|i| (-3..=3).map(move |j| (10.0 * i as f64, 10.0 * j as f64)))
+            .map(|(x, y)| Point3::new(x, y, 300.0 - (x * x + y * y) / 400.0))
+            .collect();
+        let fit = fit_surface(&spots, &FitChoice::Spline).unwrap().surface;
+        let at = |x: f64, y: f64| {
+            let jet = fit.jet(x, y).unwrap();
+            StartSelection {
+                start_in_base: fit.base_from_local() * Point3::new(x, y, jet.z_mm),
+                start_in_local: Point2::new(x, y),
+                direction_in_base: Vector3::x_axis(),
+                heading_in_local_rad: 0.0,
+                normal_in_base: Vector3::z_axis(),
+            }
+        };
+        let pixel = Point2::new(320.0, 240.0);
+        // The local frame is centred on the spots, x along base x.
+        assert_eq!(check_start_on_spots(&at(25.0, 0.0), &pixel, &fit), Ok(()));
+        match check_start_on_spots(&at(33.0, 0.0), &pixel, &fit) {
+            Err(StartError::BeyondSpots {
+                distance_mm, spots, ..
+            }) => {
+                assert!((distance_mm - 3.0).abs() < 0.1, "{distance_mm}");
+                assert_eq!(spots, 49);
+            }
+            other => panic!("{other:?}"),
+        }
     }
 }

@@ -77,6 +77,18 @@ pub enum StartError {
         #[source]
         source: SurfaceError,
     },
+    /// The start lifts onto the fit beyond the located spots' hull, where the fit extrapolates
+    /// (within its support margin): click inside the region the laser spots cover, or aim the
+    /// laser at the start.
+    #[error(
+        "start selection: pixel ({u:.2}, {v:.2}) lifts {distance_mm:.1} mm beyond the hull of the {spots} located spots, where the fit only extrapolates: click inside the region the laser spots cover, or aim the laser grid at the start"
+    )]
+    BeyondSpots {
+        u: f64,
+        v: f64,
+        distance_mm: f64,
+        spots: usize,
+    },
     /// The direction pixel lifts onto the start point (or along the normal from it). Click the
     /// direction pixel some distance away from the start pixel.
     #[error(
