@@ -76,6 +76,9 @@ pub struct Calibration {
     pub poses: usize,
     /// Poses where a camera could not identify the markers: (pose, camera, why).
     pub skipped: Vec<(usize, usize, String)>,
+    /// Per camera, the exposure its marker frames were taken at, relative to the cell's own
+    /// (below 1 where the part saturated its frames around the markers).
+    pub marker_exposure_scales: Vec<f64>,
     /// What each pose showed of each marker, for the local correction's tool point
     /// ([`super::refine`]): the markers' pattern of offsets is the same at these poses as along
     /// the path.
@@ -176,12 +179,35 @@ pub fn estimate_views(
 /// other cameras' views come from the first poses only (the arm's wrist errors turn with J6,
 /// and no view absorbs them: view RMS 0.15 px on sphere_square30 with the torch turned up to
 /// 30 degrees, 0.2 px up to 90).
+///
+/// A camera whose marker frames saturate is shortened for them ([`marker_frame`]); every
+/// camera's exposure is restored after, whatever happened, and the scales are kept in
+/// [`Calibration::marker_exposure_scales`].
 pub fn calibrate<B: Cell>(
     session: &mut CellSession<B, Active>,
     settings: &ManeuverSettings,
     home_rad: &JointsRad,
     observer: &mut dyn ManeuverObserver,
     truth: &dyn StageTruth,
+) -> Result<Calibration, ManeuverError> {
+    let cameras = session.describe().camera_sizes_px.len();
+    let mut scales = vec![1.0; cameras];
+    let result = calibrate_at(session, settings, home_rad, observer, truth, &mut scales);
+    let restored = restore_exposures(session, &scales, "calibration: exposure");
+    let mut calibration = result?;
+    restored?;
+    calibration.marker_exposure_scales = scales;
+    Ok(calibration)
+}
+
+/// [`calibrate`], the marker frames' exposures kept in `exposure_scales`.
+fn calibrate_at<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    home_rad: &JointsRad,
+    observer: &mut dyn ManeuverObserver,
+    truth: &dyn StageTruth,
+    exposure_scales: &mut [f64],
 ) -> Result<Calibration, ManeuverError> {
     let region = &settings.calibration;
     let targets = solve_poses(settings, &calibration_poses(region), home_rad, 0)?;
@@ -202,6 +228,7 @@ pub fn calibrate<B: Cell>(
     let mut pose = PoseVisitor {
         detector: &detector,
         cameras,
+        exposure_scales,
         skipped: &mut skipped,
     };
     for (index, target) in targets.iter().enumerate() {
@@ -305,6 +332,7 @@ pub fn calibrate<B: Cell>(
         poses: visits.len(),
         skipped,
         marker_poses,
+        marker_exposure_scales: Vec::new(),
     })
 }
 
@@ -353,9 +381,63 @@ fn solve_poses(
 }
 
 /// Moves to sample poses and records what every camera saw there.
+/// A marker frame whose share of saturated pixels exceeds this is taken again at a shorter
+/// exposure: the LED markers (a few times full scale, and some 0.2 % of a frame) survive it,
+/// the part that saturates around them does not (on `ridged_panel` at 1.6 of its exposure one
+/// camera's frames read 255 over 11 %, at 1.0 over 0.2 %).
+pub const MARKER_SATURATED_SHARE: f64 = 0.01;
+
+/// A marker frame of `camera` at `scale` of its exposure (the cell's own at 1), shortened by
+/// [`super::characterize::EXPOSURE_STEP`] (up to [`super::characterize::MAX_SHORTENINGS`]
+/// times) while it saturates over more than [`MARKER_SATURATED_SHARE`] of the frame; `scale`
+/// keeps what the frame was taken at, for the next pose. A cell that takes no exposure setting
+/// gives the frame as it is.
+pub(crate) fn marker_frame<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    camera: usize,
+    scale: &mut f64,
+    step: &'static str,
+) -> Result<crate::cell::Frame, ManeuverError> {
+    use super::characterize::{EXPOSURE_STEP, MAX_SHORTENINGS, saturated_share};
+    let mut frame = session.capture(camera).map_err(ManeuverError::cell(step))?;
+    for _ in 0..MAX_SHORTENINGS {
+        if saturated_share(&frame, None) <= MARKER_SATURATED_SHARE {
+            break;
+        }
+        let next = *scale * EXPOSURE_STEP;
+        if !session
+            .set_exposure_scale(camera, next)
+            .map_err(ManeuverError::cell(step))?
+        {
+            break;
+        }
+        *scale = next;
+        frame = session.capture(camera).map_err(ManeuverError::cell(step))?;
+    }
+    Ok(frame)
+}
+
+/// Every camera back at the cell's own exposure where a marker frame shortened it.
+pub(crate) fn restore_exposures<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    scales: &[f64],
+    step: &'static str,
+) -> Result<(), ManeuverError> {
+    for (camera, &scale) in scales.iter().enumerate() {
+        if scale != 1.0 {
+            session
+                .set_exposure_scale(camera, 1.0)
+                .map_err(ManeuverError::cell(step))?;
+        }
+    }
+    Ok(())
+}
+
 struct PoseVisitor<'a> {
     detector: &'a BlobDetector,
     cameras: usize,
+    /// Per camera, the exposure its marker frames are taken at (sticky over the poses).
+    exposure_scales: &'a mut [f64],
     /// (pose, camera, why) of every failed identification.
     skipped: &'a mut Vec<(usize, usize, String)>,
 }
@@ -390,9 +472,12 @@ impl PoseVisitor<'_> {
             pixels: Vec::with_capacity(cameras),
         };
         for camera in 0..cameras {
-            let frame = session
-                .capture(camera)
-                .map_err(ManeuverError::cell("calibration: capture"))?;
+            let frame = marker_frame(
+                session,
+                camera,
+                &mut self.exposure_scales[camera],
+                "calibration: capture",
+            )?;
             let detection = detector
                 .detect(&frame)
                 .map_err(|source| ManeuverError::Detection {

@@ -830,6 +830,7 @@ fn run_steps<B: Cell>(
                     refine::Sight {
                         views: &calibration.views,
                         marker_poses: &calibration.marker_poses,
+                        marker_exposure_scales: &calibration.marker_exposure_scales,
                         truth,
                     },
                     &home_rad,

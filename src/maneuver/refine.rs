@@ -121,6 +121,9 @@ pub struct Sight<'a> {
     pub views: &'a [CameraView],
     /// The calibration's poses and what they showed of the markers.
     pub marker_poses: &'a [MarkerPose],
+    /// Per camera, the exposure the calibration's marker frames were taken at (the visits start
+    /// there and shorten further where a frame still saturates).
+    pub marker_exposure_scales: &'a [f64],
     pub truth: &'a dyn StageTruth,
 }
 
@@ -144,8 +147,51 @@ pub fn correct_path<B: Cell>(
     let Sight {
         views,
         marker_poses,
+        marker_exposure_scales,
         truth,
     } = sight;
+    let mut scales: Vec<f64> = (0..views.len())
+        .map(|camera| marker_exposure_scales.get(camera).copied().unwrap_or(1.0))
+        .collect();
+    for (camera, &scale) in scales.iter().enumerate() {
+        if scale != 1.0 {
+            session
+                .set_exposure_scale(camera, scale)
+                .map_err(ManeuverError::cell("local correction: exposure"))?;
+        }
+    }
+    let visited = visit_and_correct(
+        session,
+        settings,
+        correction,
+        (views, marker_poses, truth),
+        home_rad,
+        tool_poses,
+        observer,
+        &mut scales,
+    );
+    let restored =
+        super::calibrate::restore_exposures(session, &scales, "local correction: exposure");
+    let corrected = visited?;
+    restored?;
+    Ok(corrected)
+}
+
+/// The views, the calibration's marker poses and the truth the correction sees with.
+type SightParts<'a> = (&'a [CameraView], &'a [MarkerPose], &'a dyn StageTruth);
+
+/// [`correct_path`] with each camera's marker exposure in `scales` (set on the cell).
+#[allow(clippy::too_many_arguments)]
+fn visit_and_correct<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    correction: &LocalCorrection,
+    (views, marker_poses, truth): SightParts<'_>,
+    home_rad: &JointsRad,
+    tool_poses: &[ToolPose],
+    observer: &mut dyn ManeuverObserver,
+    scales: &mut [f64],
+) -> Result<PathCorrection, ManeuverError> {
     let mut s_mm = Vec::with_capacity(tool_poses.len());
     let mut total = 0.0;
     for (index, pose) in tool_poses.iter().enumerate() {
@@ -225,9 +271,12 @@ pub fn correct_path<B: Cell>(
         // Per camera, the blob of each marker (None: not found there).
         let mut marker_blobs: Vec<Vec<Option<Blob>>> = Vec::with_capacity(views.len());
         for (camera, view) in views.iter().enumerate() {
-            let frame = session
-                .capture(camera)
-                .map_err(ManeuverError::cell("local correction: capture"))?;
+            let frame = super::calibrate::marker_frame(
+                session,
+                camera,
+                &mut scales[camera],
+                "local correction: capture",
+            )?;
             let detection = detector
                 .detect(&frame)
                 .map_err(|source| ManeuverError::Detection {

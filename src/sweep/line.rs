@@ -76,6 +76,10 @@ pub struct RunMetrics {
     /// (below 1 where the laser-off frame saturated over the camera's region).
     #[serde(default)]
     pub exposure_scales: Vec<f64>,
+    /// Per camera, the exposure the marker frames (calibration, correction visits) were taken
+    /// at, relative to the cell's own (below 1 where the part saturated them).
+    #[serde(default)]
+    pub marker_exposure_scales: Vec<f64>,
     /// View-estimation RMS residual per camera, px.
     pub view_rms_px: Vec<f64>,
     /// The lens's radial term each camera's view estimated (0: none estimated).

@@ -60,6 +60,7 @@ impl RunMetrics {
             start_error_mm: evaluation.start_error_mm,
             spots_used: report.spots_used(),
             exposure_scales: report.exposure_scales.clone(),
+            marker_exposure_scales: report.calibration.marker_exposure_scales.clone(),
             view_rms_px: report.view_rms_px(),
             lens_k1: report.lens_k1(),
             fit: report.fit.surface.kind().to_string(),

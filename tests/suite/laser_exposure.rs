@@ -12,6 +12,7 @@ use geoloop::cell::{
     Cell, CellDescription, CellError, CellSession, ExecutionReport, Frame, JointTrajectory,
     JointsRad, SimCell,
 };
+use geoloop::maneuver::calibrate::MARKER_SATURATED_SHARE;
 use geoloop::maneuver::characterize::{SATURATED_SHARE_SHORTENED, saturated_share};
 use geoloop::maneuver::{ManeuverError, ManeuverSettings, NoObserver, run_maneuver};
 use geoloop::plan::Strategy;
@@ -20,11 +21,58 @@ use geoloop::sim::truth::evaluate::evaluate_on_twin;
 
 /// sphere_square30 with every camera's exposure `factor` times the scene's.
 fn exposed_scene(factor: f64) -> Scene {
-    let mut scene = Scene::load("scenes/sphere_square30.toml").unwrap();
+    exposed("scenes/sphere_square30.toml", factor)
+}
+
+/// A shipped scene with every camera's exposure `factor` times the scene's.
+fn exposed(file: &str, factor: f64) -> Scene {
+    let mut scene = Scene::load(file).unwrap();
     for camera in &mut scene.cameras {
         camera.sensor.exposure *= factor;
     }
     scene
+}
+
+/// The marker frames too: at 1.6 of its exposure, one camera of `ridged_panel` reads 255 over
+/// 11 % of its calibration frames (the part around the markers) and `sphere_square30`'s both;
+/// their views lost a third of their accuracy (trace 0.35 and 0.23 mm, against the shipped
+/// scenes' target of 0.2). Calibration and the correction visits now shorten a saturating
+/// camera's marker frames (the LED markers stay), restore it after, and trace within the
+/// targets again.
+#[test]
+fn over_exposed_marker_frames_are_shortened_and_the_runs_trace_within_the_targets() {
+    for file in ["scenes/ridged_panel.toml", "scenes/sphere_square30.toml"] {
+        let scene = exposed(file, 1.6);
+        let settings = ManeuverSettings::from_scene(&scene, Strategy::Paper).unwrap();
+        let mut session = active(SimCell::new(scene.clone(), Default::default()).unwrap());
+        let report = run_maneuver(&mut session, &settings, &mut NoObserver).unwrap();
+        let executed = session.backend().truth().executed_path(&report.motion);
+        let evaluation = evaluate_on_twin(&scene, &settings, &report, &executed).unwrap();
+        let trace_mm = evaluation.trace_error_mm.unwrap();
+        let scales = &report.calibration.marker_exposure_scales;
+        eprintln!(
+            "{file} at 1.6: marker exposure scales {scales:?}, view rms {:?} px, trace {trace_mm:.3} mm, height {:.3} mm",
+            report.view_rms_px(),
+            evaluation.max_height_error_mm
+        );
+        assert!(scales.iter().any(|s| *s < 1.0), "{file}: {scales:?}");
+        assert!(trace_mm < 0.2, "{file}: {evaluation:?}");
+        assert!(
+            evaluation.max_height_error_mm < 0.3,
+            "{file}: {evaluation:?}"
+        );
+        // Restored after the correction visits: the shortened camera saturates again.
+        let shortened = scales.iter().position(|s| *s < 1.0).unwrap();
+        let after = session.capture(shortened).unwrap();
+        let share = saturated_share(&after, None);
+        assert!(share > MARKER_SATURATED_SHARE, "{file}: {share}");
+    }
+    // At the scene's own exposure the marker frames are not shortened.
+    let scene = Scene::load("scenes/ridged_panel.toml").unwrap();
+    let settings = ManeuverSettings::from_scene(&scene, Strategy::Paper).unwrap();
+    let mut session = active(SimCell::new(scene, Default::default()).unwrap());
+    let report = run_maneuver(&mut session, &settings, &mut NoObserver).unwrap();
+    assert_eq!(report.calibration.marker_exposure_scales, [1.0, 1.0]);
 }
 
 fn active<B: Cell>(cell: B) -> CellSession<B, geoloop::cell::Active> {

@@ -57,6 +57,7 @@ fn ok_line(
         predicted: None,
         forced: false,
         exposure_scales: Vec::new(),
+        marker_exposure_scales: Vec::new(),
     };
     SweepLine {
         sweep: sweep.clone(),

@@ -47,6 +47,7 @@ fn stand_in(
             predicted: None,
             forced: false,
             exposure_scales: Vec::new(),
+            marker_exposure_scales: Vec::new(),
         },
         12.5,
     ))
