@@ -18,15 +18,23 @@
 //! and `s k d` of tilt ([`EXTRAPOLATION_SHARE`]).
 //!
 //! **The views and the correction.** A camera's view residual in pixels over its scale (eq 1)
-//! is its location error in mm; the correction visits' scatter about their smoothed offsets
-//! and, on a closed path, the two end visits' mismatch are the markers' own location error at
-//! the path's poses.
+//! is its misfit in mm. Where the correction visits measured the path's own poses, the misfit
+//! there is absorbed (the local skewing), and what is left is the cameras' misfit combined by
+//! eq 3: their root sum of squares over their count. Without visits it is `COVERAGE` times the
+//! worst camera's. The visits' scatter about their smoothed offsets and, on a closed path, the
+//! two end visits' mismatch are the markers' own location error at the path's poses.
 //!
 //! **The bounds.** At each mapped point, height = `COVERAGE` x the root sum of squares of the
-//! fit's height error, the views' and the correction's, plus the extrapolation charge;
-//! orientation = `TILT_COVERAGE` x the root sum of squares of the fit's tilt error and the
-//! views' (their location error over the markers' spread: how far the views can turn the
-//! tool's frame), plus its charge.
+//! fit's height error and the correction's (or the smoothing's bias, where larger), plus the
+//! views' term and the extrapolation charge, and [`FLOOR_MM`] in quadrature; orientation =
+//! `TILT_COVERAGE` x the root sum of squares of the fit's tilt error and the views' (their
+//! term over the markers' spread: how far the views can turn the tool's frame), or the bias,
+//! plus the extrapolation charge, and [`FLOOR_DEG`] in quadrature. The trace (the tool point
+//! across the path, and the start) moves with the views, the correction, the closure and,
+//! where the path climbs a slope, with the height error times the slope, [`FLOOR_MM`] in
+//! quadrature. Each bound is the largest along the path. The constants were calibrated on the
+//! twin over random what-if scenes (`docs/accuracy.md`, "The self-check"), not on the shipped
+//! scenes.
 //!
 //! **The smoothing's bias.** The spline's smoothing is the one-standard-error rule's: the
 //! smoothest whose leave-one-out error the spots cannot tell from the smallest. What it may
@@ -34,12 +42,7 @@
 //! and the fit of the smallest leave-one-out error. That difference holds the less smoothed
 //! fit's own noise too, so it is not added to the jackknife's term: each bound takes the
 //! larger of the two (on a 73 mm sphere whose grid lost half its spots, the jackknife said
-//! 0.7 degrees of tilt, the difference 3.9, and the run tilted 3.5). The trace (the tool point
-//! across the path) moves with the views, the correction, the closure and, where the path
-//! climbs a slope, with the height error times the slope; the start with the height error
-//! along camera 0's line of sight. Each bound is the largest along the path. `COVERAGE` and
-//! the floors were calibrated on the twin over random what-if scenes (`docs/accuracy.md`:
-//! the self-check's calibration), not on the shipped scenes.
+//! 0.7 degrees of tilt, the difference 3.9, and the run tilted 3.5).
 
 use nalgebra::{DMatrix, DVector, Point2, Point3, Vector3};
 
@@ -80,9 +83,11 @@ pub const COVERAGE: f64 = 3.0;
 /// measured tilt in 136 of 138 calibration runs (docs/accuracy.md, "The self-check").
 pub const TILT_COVERAGE: f64 = 1.0;
 
-/// The smallest height and trace bound, mm: what the twin measures with every stage ideal but
-/// the arm's execution (its tracking and the judge's sampling).
-pub const FLOOR_MM: f64 = 0.05;
+/// The height and trace error no term of the planner's sees, mm, added in quadrature: the
+/// arm's tracking and repeatability, the views' misfit between the correction visits, the
+/// judge's sampling. It sets the bound of a well-supported run (0.3 to 0.4 mm) and hardly
+/// moves one near 1 mm.
+pub const FLOOR_MM: f64 = 0.3;
 
 /// The tilt no term of the planner's sees, degrees, added in quadrature: the arm's own
 /// orientation error (its kinematic errors turn the tool by tenths of a degree, and the
@@ -136,8 +141,11 @@ pub struct PredictionTerms {
     /// The extrapolation charge there: height mm and tilt degrees.
     pub extrapolation_mm: f64,
     pub extrapolation_deg: f64,
-    /// Per camera, the view residual (RMS px) and that in mm at the camera's scale.
+    /// Per camera, the view residual (RMS px).
     pub view_rms_px: Vec<f64>,
+    /// What the views' misfit (residual over scale) leaves at the path, mm: with correction
+    /// visits, the cameras' root sum of squares over their count; without, `COVERAGE` times
+    /// the worst camera's.
     pub view_error_mm: f64,
     /// Per camera, the calibration samples within the path's reach (its centre's distance plus
     /// the calibration's own spread).
@@ -233,7 +241,7 @@ impl Prediction {
         let candidates = [
             (Cause::Unsupported, t.extrapolation_mm),
             (Cause::FitUncertain, COVERAGE * t.fit_height_mm),
-            (Cause::Views, COVERAGE * t.view_error_mm),
+            (Cause::Views, t.view_error_mm),
             (
                 Cause::Correction,
                 COVERAGE * t.correction_scatter_mm.unwrap_or(0.0)
@@ -458,18 +466,18 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
     };
     let local_from_base = fit.base_from_local().inverse();
     let footprint = fit.global().footprint();
-    // The views: residual over scale, the worst camera.
+    // The views: each camera's residual over its scale.
     let view_rms_px: Vec<f64> = evidence
         .views
         .iter()
         .map(|v| v.estimate().rms_residual_px)
         .collect();
-    let view_error_mm = evidence
+    let camera_errors_mm: Vec<f64> = evidence
         .views
         .iter()
         .zip(&view_rms_px)
         .map(|(v, rms)| rms / v.params().scale_px_per_mm().max(1e-9))
-        .fold(0.0, f64::max);
+        .collect();
     // The correction.
     let (correction_scatter_mm, correction_closure_mm) = match evidence.correction {
         Some(c) if !c.offsets_in_base.is_empty() => {
@@ -489,6 +497,19 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
     };
     let correction_mm = correction_scatter_mm.unwrap_or(0.0);
     let closure_mm = correction_closure_mm.unwrap_or(0.0);
+    // What the views' misfit leaves at the path. Where correction visits measured the path's
+    // own poses, the misfit there is absorbed (camera-space manipulation's local skewing) and
+    // what is left is the cameras' misfit combined by eq 3, their root sum of squares over
+    // their count, once; without them, the worst camera's misfit, `COVERAGE` times.
+    let corrected = evidence
+        .correction
+        .is_some_and(|c| c.offsets_in_base.len() >= 2);
+    let view_error_mm = if corrected {
+        camera_errors_mm.iter().map(|e| e * e).sum::<f64>().sqrt()
+            / camera_errors_mm.len().max(1) as f64
+    } else {
+        COVERAGE * camera_errors_mm.iter().copied().fold(0.0, f64::max)
+    };
     // An open (naive) path's gap is the surface's own (the ideal path has it too): only a
     // strategy that closes the path owes it.
     let closure_gap_mm = if evidence.mapped.strategy == crate::plan::Strategy::Naive {
@@ -501,6 +522,7 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
     let mut points = Vec::with_capacity(evidence.mapped.points.len());
     let (mut fit_height_mm, mut fit_tilt_deg) = (0.0f64, 0.0f64);
     let (mut fit_bias_mm, mut fit_bias_deg) = (0.0f64, 0.0f64);
+    let mut height_core_max_mm = 0.0f64;
     let (mut outside_support_mm, mut extrapolation_mm, mut extrapolation_deg) = (0.0f64, 0.0, 0.0);
     let mut max_slope = 0.0f64;
     let global_jet = |x: f64, y: f64| {
@@ -539,11 +561,10 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
         let curvature = curvature_per_mm(&jet);
         let extra_mm = EXTRAPOLATION_SHARE * 0.5 * curvature * outside * outside;
         let extra_rad = EXTRAPOLATION_SHARE * curvature * outside;
-        let height_mm = (COVERAGE
-            * (height_se.powi(2) + view_error_mm.powi(2) + correction_mm.powi(2)).sqrt())
-        .max(bias_mm)
-            + extra_mm
-            + FLOOR_MM;
+        let height_core_mm =
+            (COVERAGE * height_se.hypot(correction_mm)).max(bias_mm) + view_error_mm + extra_mm;
+        let height_mm = height_core_mm.hypot(FLOOR_MM);
+        height_core_max_mm = height_core_max_mm.max(height_core_mm);
         let view_tilt_rad = view_error_mm / evidence.marker_spread_mm.max(1.0);
         let orientation_deg = ((TILT_COVERAGE * tilt_se_rad.hypot(view_tilt_rad)).max(bias_rad)
             + extra_rad)
@@ -571,12 +592,12 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
     let orientation_bound = points.iter().map(|p| p.orientation_deg).fold(0.0, f64::max);
     // The trace: the views, the correction and the closure across the path; a height error
     // where the path climbs moves the tool point along the slope.
-    let height_part = height_bound - FLOOR_MM;
-    let trace_mm = COVERAGE * (view_error_mm.powi(2) + correction_mm.powi(2)).sqrt()
+    let trace_mm = (view_error_mm
+        + COVERAGE * correction_mm
         + closure_mm
         + closure_gap_mm
-        + height_part * max_slope.min(1.0)
-        + FLOOR_MM;
+        + height_core_max_mm * max_slope.min(1.0))
+    .hypot(FLOOR_MM);
     // Marker samples near the path: within the path's radius plus the samples' own spread of
     // its centre (horizontal, base frame).
     let centre = evidence
