@@ -323,6 +323,23 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             report.fit.surface.kind(),
             report.fit.rms_mm
         );
+        if let Some(correction) = &report.correction {
+            println!(
+                "correction visits:     {} ({} dropped: fewer than two markers located)",
+                correction.visits, correction.visits_dropped
+            );
+        }
+        if report
+            .calibration
+            .marker_exposure_scales
+            .iter()
+            .any(|s| *s != 1.0)
+        {
+            println!(
+                "marker exposure:       {:?} of each camera's own (shortened: its marker frames saturated)",
+                report.calibration.marker_exposure_scales
+            );
+        }
         println!(
             "predicted:             {}{}",
             report.prediction.summary(&report.tolerance),

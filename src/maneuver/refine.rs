@@ -79,6 +79,10 @@ pub struct PathCorrection {
     /// A closed path's two end visits' offsets apart, mm (0 for an open one): what the
     /// correction spreads along the path.
     pub closure_mismatch_mm: f64,
+    /// The poses visited, and those of them dropped because fewer than two markers were
+    /// located there (the offsets are interpolated across them).
+    pub visits: usize,
+    pub visits_dropped: usize,
     /// What the markers' layout adds at the tool point ([`tool_offset`]), base frame, mm.
     pub tool_offset_in_base: Vector3<f64>,
     /// The corrected tool poses (same order as the input).
@@ -349,6 +353,7 @@ fn visit_and_correct<B: Cell>(
             && f64::from(blob.area_px)
                 >= MIN_MARKER_AREA_FRACTION * f64::from(largest_px[camera][k])
     };
+    let mut visits_dropped = 0;
     for (index, joints_rad, base_from_flange, blobs) in &observed {
         let per_marker = offsets_row(views, settings, &markers, base_from_flange, |camera, k| {
             blobs[camera][k]
@@ -362,6 +367,8 @@ fn visit_and_correct<B: Cell>(
         if per_marker.iter().flatten().count() >= 2 {
             visited_s_mm.push(s_mm[*index]);
             marker_offsets.push(per_marker);
+        } else {
+            visits_dropped += 1;
         }
     }
     // The calibration's poses near the path's orientation measure the same pattern of the
@@ -440,6 +447,8 @@ fn visit_and_correct<B: Cell>(
         offsets_in_base: offsets,
         measured_offsets_in_base,
         closure_mismatch_mm,
+        visits: observed.len(),
+        visits_dropped,
         tool_offset_in_base,
         tool_poses: corrected,
     })

@@ -80,6 +80,12 @@ pub struct RunMetrics {
     /// at, relative to the cell's own (below 1 where the part saturated them).
     #[serde(default)]
     pub marker_exposure_scales: Vec<f64>,
+    /// The correction's visits, and those dropped for fewer than two markers located (`None`:
+    /// no local correction).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub correction_visits: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub correction_visits_dropped: Option<usize>,
     /// View-estimation RMS residual per camera, px.
     pub view_rms_px: Vec<f64>,
     /// The lens's radial term each camera's view estimated (0: none estimated).

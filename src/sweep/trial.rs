@@ -61,6 +61,8 @@ impl RunMetrics {
             spots_used: report.spots_used(),
             exposure_scales: report.exposure_scales.clone(),
             marker_exposure_scales: report.calibration.marker_exposure_scales.clone(),
+            correction_visits: report.correction.as_ref().map(|c| c.visits),
+            correction_visits_dropped: report.correction.as_ref().map(|c| c.visits_dropped),
             view_rms_px: report.view_rms_px(),
             lens_k1: report.lens_k1(),
             fit: report.fit.surface.kind().to_string(),

@@ -58,6 +58,8 @@ fn ok_line(
         forced: false,
         exposure_scales: Vec::new(),
         marker_exposure_scales: Vec::new(),
+        correction_visits: None,
+        correction_visits_dropped: None,
     };
     SweepLine {
         sweep: sweep.clone(),

@@ -48,6 +48,8 @@ fn stand_in(
             forced: false,
             exposure_scales: Vec::new(),
             marker_exposure_scales: Vec::new(),
+            correction_visits: None,
+            correction_visits_dropped: None,
         },
         12.5,
     ))
