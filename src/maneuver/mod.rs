@@ -323,10 +323,10 @@ impl std::fmt::Display for Refusal {
             p.remedy(t)
         )?;
         let spans = p.unsupported_spans(t);
-        if let Some(worst) = spans.first() {
+        if let Some(first_span) = spans.first() {
             let (first, last) = (
-                worst.pixels_in_camera0.first(),
-                worst.pixels_in_camera0.last(),
+                first_span.pixels_in_camera0.first(),
+                first_span.pixels_in_camera0.last(),
             );
             if let (Some(a), Some(b)) = (first, last) {
                 write!(
@@ -334,8 +334,8 @@ impl std::fmt::Display for Refusal {
                     ". Beyond the tolerance: {} stretch(es) of the path, the first from {:.0} to \
                      {:.0} mm along it, from camera 0 pixel ({:.0}, {:.0}) to ({:.0}, {:.0})",
                     spans.len(),
-                    worst.from_s_mm,
-                    worst.to_s_mm,
+                    first_span.from_s_mm,
+                    first_span.to_s_mm,
                     a.x,
                     a.y,
                     b.x,
