@@ -1,6 +1,6 @@
 //! `geoloop new-scene (--part FILE.stl|FILE.obj | --sphere R | --cylinder-plate W,L,T,R |
 //! --dome-plate W,L,T,RX,RY | --saddle-plate W,L,T,RX,RY) --path PATH.toml --out SCENE.toml
-//! [--job JOB.toml] [--layout paper|front-side|ring3] [--robot MODEL] [--at X,Y] [--heading DEG]
+//! [--job JOB.toml] [--layout paper|front-side|ring3 | --cameras AZ:EL[:D],...] [--robot MODEL] [--at X,Y] [--heading DEG]
 //! [--yaw DEG]` (issue 12 item 1, issue 13 item 3): a complete, commented scene and its job for
 //! a part the user brings and the arm the user names, ready for `geoloop run SCENE.toml`
 //! ([`crate::scene::author`] composes them). The scene (`--out`) holds the twin's truth and
@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use crate::scene::schema::{CylinderPlateFile, DoublePlateFile};
-use crate::scene::{AuthorOptions, CameraLayout, PartSource, write_scene};
+use crate::scene::{AuthorOptions, CameraLayout, CameraPlacement, PartSource, write_scene};
 
 /// Arguments of `geoloop new-scene`.
 #[derive(Debug, clap::Args)]
@@ -52,8 +52,14 @@ pub struct NewSceneArgs {
     pub job: Option<PathBuf>,
     /// The cameras: paper (the shipped scenes' two, either side), front-side (two, 90 degrees
     /// apart) or ring3 (three around the part).
-    #[arg(long, default_value = "paper")]
+    #[arg(long, default_value = "paper", conflicts_with = "cameras")]
     pub layout: String,
+    /// Any camera placements instead of a layout, camera 0 first (the start pixels are in its
+    /// picture): azimuth and elevation in degrees and optionally the distance in mm (default
+    /// 1000) per camera, colon-separated, cameras comma-separated; azimuth 0 is the part's side
+    /// away from the robot, positive towards world +y. Example: `--cameras -60:40,75:65:1200`.
+    #[arg(long, value_name = "AZ:EL[:D],...", allow_hyphen_values = true)]
+    pub cameras: Option<String>,
     /// The arm model: a built-in name (arcmate_100ib, m6ib, lrmate200id7l, m10ia, m20ia) or a
     /// URDF file; the twin simulates it and the part is placed within its reach.
     #[arg(long, value_name = "MODEL", default_value = "arcmate_100ib")]
@@ -98,6 +104,41 @@ fn numbers<const N: usize>(option: &str, text: &str, names: &str) -> anyhow::Res
             values.len()
         )
     })
+}
+
+/// The placements of `--cameras`, or an error naming the camera and what is accepted.
+fn placements(text: &str) -> anyhow::Result<Vec<CameraPlacement>> {
+    const ACCEPTED: &str = "AZ:EL or AZ:EL:D per camera (azimuth and elevation in degrees, distance in mm), cameras separated by commas";
+    text.split(',')
+        .enumerate()
+        .map(|(camera, item)| {
+            let values: Vec<f64> = item
+                .split(':')
+                .map(|v| v.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .ok()
+                .filter(|v: &Vec<f64>| v.iter().all(|x| x.is_finite()))
+                .with_context(|| {
+                    format!("--cameras {text:?}: camera {camera} {item:?} is not numbers; accepted: {ACCEPTED}")
+                })?;
+            match values[..] {
+                [azimuth_deg, elevation_deg] => Ok(CameraPlacement {
+                    azimuth_deg,
+                    elevation_deg,
+                    distance_mm: 1000.0,
+                }),
+                [azimuth_deg, elevation_deg, distance_mm] => Ok(CameraPlacement {
+                    azimuth_deg,
+                    elevation_deg,
+                    distance_mm,
+                }),
+                _ => anyhow::bail!(
+                    "--cameras {text:?}: camera {camera} {item:?} has {} numbers; accepted: {ACCEPTED}",
+                    values.len()
+                ),
+            }
+        })
+        .collect()
 }
 
 impl NewSceneArgs {
@@ -148,7 +189,10 @@ impl NewSceneArgs {
         if let Some(job) = &self.job {
             options.job_file = job.clone();
         }
-        options.layout = CameraLayout::preset(&self.layout)?;
+        options.layout = match &self.cameras {
+            Some(text) => CameraLayout::Custom(placements(text)?),
+            None => CameraLayout::preset(&self.layout)?,
+        };
         options.robot = self.robot.clone();
         options.work_point_in_part_mm = match &self.at {
             Some(text) => Some(numbers("--at", text, "X,Y (mm, the part's frame)")?),

@@ -56,8 +56,9 @@ pub struct RunArgs {
     /// that line); without --vary every perturbation is drawn.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// The perturbations drawn from --seed: arm,noise,placement,cameras,laser,start, all or
-    /// none (default: none without --seed, all with it).
+    /// The perturbations drawn from --seed: arm, noise, placement, cameras, laser, start, lens,
+    /// exposure, ambient (comma-separated), all or none (default: none without --seed, all
+    /// with it).
     #[arg(long, value_name = "KEYS")]
     pub vary: Option<String>,
     /// Which of the scene's camera and light effects the twin keeps: all (default), none
@@ -323,10 +324,14 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             report.fit.surface.kind(),
             report.fit.rms_mm
         );
+        println!(
+            "calibration poses:     {} ({} replacing poses a camera did not see)",
+            report.calibration.poses, report.calibration.replacement_poses
+        );
         if let Some(correction) = &report.correction {
             println!(
-                "correction visits:     {} ({} dropped: fewer than two markers located)",
-                correction.visits, correction.visits_dropped
+                "correction visits:     {} ({} dropped: fewer than two markers located), marker exposure {:?}",
+                correction.visits, correction.visits_dropped, correction.marker_exposure_scales
             );
         }
         if report
@@ -336,7 +341,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             .any(|s| *s != 1.0)
         {
             println!(
-                "marker exposure:       {:?} of each camera's own (shortened: its marker frames saturated)",
+                "marker exposure:       {:?} of each camera's own (shortened: the part shone as bright as the markers)",
                 report.calibration.marker_exposure_scales
             );
         }

@@ -23,7 +23,8 @@ pub struct SweepArgs {
     /// The results file (JSON Lines); runs already in it are skipped.
     #[arg(long, value_name = "RESULTS.jsonl")]
     pub out: PathBuf,
-    /// What each draw perturbs: arm,noise,placement,cameras,laser,start, all or none.
+    /// What each draw perturbs: arm, noise, placement, cameras, laser, start, lens, exposure,
+    /// ambient (comma-separated), all or none.
     #[arg(long, default_value = "all", value_name = "KEYS")]
     pub vary: String,
     /// Strategies run on each draw, comma-separated.

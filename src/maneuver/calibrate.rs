@@ -74,6 +74,9 @@ pub struct Calibration {
     pub samples: Vec<Vec<ViewSample>>,
     /// Poses visited.
     pub poses: usize,
+    /// Of them, poses visited to replace ones where a camera saw too few markers (raised or
+    /// pulled into the box).
+    pub replacement_poses: usize,
     /// Poses where a camera could not identify the markers: (pose, camera, why).
     pub skipped: Vec<(usize, usize, String)>,
     /// Per camera, the exposure its marker frames were taken at, relative to the cell's own
@@ -260,6 +263,58 @@ fn calibrate_at<B: Cell>(
                 camera_samples(&mut visits, camera, &markers, settings, truth);
         }
     }
+    // A camera still short: each pose where it saw too few markers is replaced by one nearby
+    // that it sees (raised above what hides them, pulled into the box), within the arm's
+    // limits.
+    let short: Vec<usize> = (0..cameras)
+        .filter(|&c| samples[c].len() < MIN_CALIBRATION_SAMPLES)
+        .collect();
+    let mut replacement_poses = 0;
+    if !short.is_empty() {
+        let poses = calibration_poses(region);
+        let unseen: Vec<usize> = (0..poses.len())
+            .filter(|&k| {
+                short
+                    .iter()
+                    .any(|&c| visits[k].blobs[c].len() < MIN_MARKERS_PER_POSE)
+            })
+            .collect();
+        let mut nudges = replacement_nudges(region);
+        for k in unseen {
+            if replacement_poses >= region.poses {
+                break;
+            }
+            for n in 0..nudges.len() {
+                if replacement_poses >= region.poses {
+                    break;
+                }
+                let mut moved = poses[k];
+                moved.translation.vector +=
+                    nudges[n].in_base_mm(&moved.translation.vector, &region.centre_in_base);
+                let index = visits.len();
+                let Ok(target) = solve_poses(settings, &[moved], &current, index) else {
+                    continue;
+                };
+                replacement_poses += 1;
+                let visit =
+                    pose.visit(session, settings, index, &target[0], &mut current, observer)?;
+                let seen = short
+                    .iter()
+                    .all(|&c| visit.blobs[c].len() >= MIN_MARKERS_PER_POSE);
+                visits.push(visit);
+                if seen {
+                    // The nudge that worked goes first for the next pose.
+                    let worked = nudges.remove(n);
+                    nudges.insert(0, worked);
+                    break;
+                }
+            }
+        }
+        for &camera in &short {
+            (samples[camera], weights[camera]) =
+                camera_samples(&mut visits, camera, &markers, settings, truth);
+        }
+    }
     move_to(
         session,
         settings,
@@ -267,37 +322,17 @@ fn calibrate_at<B: Cell>(
         home_rad,
         "calibration: return home",
     )?;
+    let exposure_scales = pose.exposure_scales.to_vec();
     for (camera, found) in samples.iter().enumerate() {
         if found.len() < MIN_CALIBRATION_SAMPLES {
-            let seen: Vec<String> = visits
-                .iter()
-                .enumerate()
-                .map(|(pose, visit)| {
-                    format!(
-                        "{}: {}/{}",
-                        pose + 1,
-                        visit.blobs[camera].len(),
-                        visit.pixels[camera].as_ref().map_or(0, Vec::len)
-                    )
-                })
-                .collect();
-            let why = skipped
-                .iter()
-                .find(|(_, c, _)| *c == camera)
-                .map(|(pose, _, why)| format!("; pose {}: {why}", pose + 1))
-                .unwrap_or_default();
-            let detail = format!(
-                "; per pose, marker blobs seen / markers used: {}{why}; every camera must see at least {MIN_MARKERS_PER_POSE} of the tool's markers in most poses (check that the calibration box is in its view and that the arm, the torch or the part does not hide the markers)",
-                seen.join(", ")
-            );
-            return Err(ManeuverError::TooFewViewSamples {
+            return Err(too_few_samples(
+                settings,
+                &visits,
+                &skipped,
                 camera,
-                poses_seen: visits.iter().filter(|v| v.pixels[camera].is_some()).count(),
-                poses: visits.len(),
-                samples: found.len(),
-                needed: MIN_CALIBRATION_SAMPLES,
-                detail,
-            });
+                found.len(),
+                exposure_scales[camera],
+            ));
         }
     }
     let views = estimate_views(&samples, &weights, settings)?;
@@ -330,10 +365,146 @@ fn calibrate_at<B: Cell>(
         views,
         samples,
         poses: visits.len(),
+        replacement_poses,
         skipped,
         marker_poses,
         marker_exposure_scales: Vec::new(),
     })
+}
+
+/// How a replacement pose moves from the pose it replaces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Nudge {
+    /// Raised along base +z, mm (above the part or the arm that hides the markers).
+    raise_mm: f64,
+    /// The share of the way to the box's centre in x and y (back into a camera's frame).
+    inward: f64,
+}
+
+impl Nudge {
+    fn in_base_mm(&self, position: &Vector3<f64>, centre: &Point3<f64>) -> Vector3<f64> {
+        let towards = centre.coords - position;
+        Vector3::new(
+            self.inward * towards.x,
+            self.inward * towards.y,
+            self.raise_mm,
+        )
+    }
+}
+
+/// The nudges tried in turn for a pose a camera does not see: raised by one and two steps
+/// (half the box's height, 30 mm at least), pulled halfway in, both.
+fn replacement_nudges(region: &CalibrationRegion) -> Vec<Nudge> {
+    let step_mm = (region.size_mm.z / 2.0).max(30.0);
+    vec![
+        Nudge {
+            raise_mm: step_mm,
+            inward: 0.0,
+        },
+        Nudge {
+            raise_mm: 0.0,
+            inward: 0.5,
+        },
+        Nudge {
+            raise_mm: step_mm,
+            inward: 0.5,
+        },
+        Nudge {
+            raise_mm: 2.0 * step_mm,
+            inward: 0.5,
+        },
+    ]
+}
+
+/// The error for a camera left with too few samples: what it saw per pose, and the remedy
+/// with numbers (where the poses it saw lie, to centre the box there; or, where it saw none,
+/// the box, the camera and the exposure to check).
+fn too_few_samples(
+    settings: &ManeuverSettings,
+    visits: &[Visit],
+    skipped: &[(usize, usize, String)],
+    camera: usize,
+    samples: usize,
+    exposure_scale: f64,
+) -> ManeuverError {
+    let region = &settings.calibration;
+    let seen: Vec<String> = visits
+        .iter()
+        .enumerate()
+        .map(|(pose, visit)| {
+            format!(
+                "{}: {}/{}",
+                pose + 1,
+                visit.blobs[camera].len(),
+                visit.pixels[camera].as_ref().map_or(0, Vec::len)
+            )
+        })
+        .collect();
+    let why = skipped
+        .iter()
+        .find(|(_, c, _)| *c == camera)
+        .map(|(pose, _, why)| format!("; pose {}: {why}", pose + 1))
+        .unwrap_or_default();
+    let tcp = |visit: &Visit| {
+        (visit.base_from_flange * settings.tool.flange_from_tcp)
+            .translation
+            .vector
+    };
+    let good: Vec<Vector3<f64>> = visits
+        .iter()
+        .filter(|v| v.pixels[camera].is_some())
+        .map(tcp)
+        .collect();
+    let c = region.centre_in_base;
+    let remedy = if good.is_empty() {
+        format!(
+            "no pose showed it the tool's markers: the calibration box (centre_in_base_mm [{:.0}, {:.0}, {:.0}], size_mm [{:.0}, {:.0}, {:.0}], poses raised and pulled in tried too) is out of its view or hidden from it; move the box or the camera so that it sees the torch there, or, if its frames are bright, shorten its exposure (its marker frames were taken down to {exposure_scale:.2} of the cell's)",
+            c.x, c.y, c.z, region.size_mm.x, region.size_mm.y, region.size_mm.z
+        )
+    } else {
+        let mean = good.iter().sum::<Vector3<f64>>() / good.len() as f64;
+        let (lo, hi) = good.iter().fold(
+            (
+                Vector3::repeat(f64::INFINITY),
+                Vector3::repeat(f64::NEG_INFINITY),
+            ),
+            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+        );
+        let span = (hi - lo).sup(&Vector3::repeat(20.0));
+        format!(
+            "it identified the markers in {} pose(s), around base ({:.0}, {:.0}, {:.0}) mm over ({:.0}, {:.0}, {:.0}) mm, against the box's centre ({:.0}, {:.0}, {:.0}) mm and size ({:.0}, {:.0}, {:.0}) mm: move the box there ([calibration] centre_in_base_mm = [{:.0}, {:.0}, {:.0}], size_mm = [{:.0}, {:.0}, {:.0}]) or the camera towards the box",
+            good.len(),
+            mean.x,
+            mean.y,
+            mean.z,
+            span.x,
+            span.y,
+            span.z,
+            c.x,
+            c.y,
+            c.z,
+            region.size_mm.x,
+            region.size_mm.y,
+            region.size_mm.z,
+            mean.x,
+            mean.y,
+            mean.z,
+            span.x,
+            span.y,
+            span.z,
+        )
+    };
+    ManeuverError::TooFewViewSamples {
+        camera,
+        poses_seen: visits.iter().filter(|v| v.pixels[camera].is_some()).count(),
+        poses: visits.len(),
+        samples,
+        needed: MIN_CALIBRATION_SAMPLES,
+        detail: format!(
+            "; per pose, marker blobs seen / markers used: {}{why}; {remedy}",
+            seen.join(", ")
+        ),
+    }
 }
 
 /// Extra sample poses for a camera the first ones left short: the first poses' positions,
@@ -380,41 +551,152 @@ fn solve_poses(
     Ok(targets)
 }
 
-/// Moves to sample poses and records what every camera saw there.
-/// A marker frame whose share of saturated pixels exceeds this is taken again at a shorter
-/// exposure: the LED markers (a few times full scale, and some 0.2 % of a frame) survive it,
-/// the part that saturates around them does not (on `ridged_panel` at 1.6 of its exposure one
-/// camera's frames read 255 over 11 %, at 1.0 over 0.2 %).
-pub const MARKER_SATURATED_SHARE: f64 = 0.01;
+/// A marker frame with more than this share of its pixels at the markers' gray level (the
+/// detector's, [`marker_level_gray`]) and fewer markers found than the tool has is taken again at
+/// a shorter exposure: the LED markers (a few times full scale, and some 0.2 % of a frame)
+/// survive it, the part that shines as bright as they do around them does not (a cylinder
+/// plate seen from 65 degrees up at 1.55 of its exposure reads above the level over 6.5 % of
+/// its calibration frames but 255 over 0.3 %, and its camera found no marker in 20 poses).
+pub const MARKER_BRIGHT_SHARE: f64 = 0.01;
 
-/// A marker frame of `camera` at `scale` of its exposure (the cell's own at 1), shortened by
-/// [`super::characterize::EXPOSURE_STEP`] (up to [`super::characterize::MAX_SHORTENINGS`]
-/// times) while it saturates over more than [`MARKER_SATURATED_SHARE`] of the frame; `scale`
-/// keeps what the frame was taken at, for the next pose. A cell that takes no exposure setting
-/// gives the frame as it is.
-pub(crate) fn marker_frame<B: Cell>(
+/// The gray level at which the marker detector takes a pixel for a marker: its fixed level, or
+/// full scale under the auto threshold.
+pub(crate) fn marker_level_gray(settings: &ManeuverSettings) -> u8 {
+    match settings.marker_detector.threshold {
+        crate::vision::Threshold::Fixed { level_gray } => level_gray,
+        crate::vision::Threshold::Auto { .. } => u8::MAX,
+    }
+}
+
+/// `camera`'s exposure shortened by [`super::characterize::EXPOSURE_STEP`] from `scale`
+/// (updated); false where the cell takes no exposure setting or the shortest
+/// ([`super::characterize::EXPOSURE_STEP`] to the power
+/// [`super::characterize::MAX_SHORTENINGS`]) is reached.
+pub(crate) fn shorten_exposure<B: Cell>(
     session: &mut CellSession<B, Active>,
     camera: usize,
     scale: &mut f64,
     step: &'static str,
-) -> Result<crate::cell::Frame, ManeuverError> {
-    use super::characterize::{EXPOSURE_STEP, MAX_SHORTENINGS, saturated_share};
-    let mut frame = session.capture(camera).map_err(ManeuverError::cell(step))?;
-    for _ in 0..MAX_SHORTENINGS {
-        if saturated_share(&frame, None) <= MARKER_SATURATED_SHARE {
-            break;
-        }
-        let next = *scale * EXPOSURE_STEP;
-        if !session
-            .set_exposure_scale(camera, next)
-            .map_err(ManeuverError::cell(step))?
-        {
-            break;
-        }
-        *scale = next;
-        frame = session.capture(camera).map_err(ManeuverError::cell(step))?;
+) -> Result<bool, ManeuverError> {
+    use super::characterize::{EXPOSURE_STEP, MAX_SHORTENINGS};
+    let next = *scale * EXPOSURE_STEP;
+    let shortest = EXPOSURE_STEP.powi(MAX_SHORTENINGS as i32);
+    if next < shortest * (1.0 - 1e-9) {
+        return Ok(false);
     }
-    Ok(frame)
+    if !session
+        .set_exposure_scale(camera, next)
+        .map_err(ManeuverError::cell(step))?
+    {
+        return Ok(false);
+    }
+    *scale = next;
+    Ok(true)
+}
+
+/// Where a camera should see the tool's markers: each one's pixel and radius in pixels, from
+/// the nominal kinematics through the camera's current view.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExpectedMarkers {
+    pub centres_px: Vec<Point2<f64>>,
+    pub radii_px: Vec<f64>,
+}
+
+impl ExpectedMarkers {
+    /// The markers of `layout` on the flange at `base_from_flange`, seen through `view`.
+    pub fn new(
+        view: &CameraView,
+        layout: &crate::vision::MarkerLayout,
+        base_from_flange: &Isometry3<f64>,
+    ) -> Self {
+        let scale_px_per_mm = view.params().scale_px_per_mm();
+        let (centres_px, radii_px) = layout
+            .markers()
+            .iter()
+            .map(|m| {
+                (
+                    view.project(&(base_from_flange * m.position_in_flange)),
+                    m.radius_mm * scale_px_per_mm,
+                )
+            })
+            .unzip();
+        Self {
+            centres_px,
+            radii_px,
+        }
+    }
+
+    /// How many of them fall inside a `width` x `height` frame.
+    pub fn inside(&self, width: u32, height: u32) -> usize {
+        self.centres_px
+            .iter()
+            .filter(|c| {
+                (0.0..f64::from(width)).contains(&c.x) && (0.0..f64::from(height)).contains(&c.y)
+            })
+            .count()
+    }
+}
+
+/// The ring around an expected marker whose saturation is measured: from
+/// `RING_INNER_RADII` radii plus [`RING_MARGIN_PX`] (the marker's own disk and the views'
+/// error kept out) to `RING_OUTER_RADII` radii plus twice that.
+const RING_INNER_RADII: f64 = 1.5;
+const RING_OUTER_RADII: f64 = 4.0;
+const RING_MARGIN_PX: f64 = 4.0;
+
+/// A marker frame whose rings around the expected markers reach the markers' gray level over
+/// more than this share is taken again at a shorter exposure when a marker is missing: the
+/// part behind the markers is as bright as they are and swallows their blobs.
+pub const MARKER_RING_BRIGHT_SHARE: f64 = 0.03;
+
+/// The share of pixels at `level_gray` or above (what the marker detector takes for a marker)
+/// in the rings around the expected markers (0 when no ring lies in the frame), the accepted
+/// `blobs` (the markers found, whatever their size) left out with a margin.
+pub fn bright_around_markers(
+    frame: &crate::cell::Frame,
+    expected: &ExpectedMarkers,
+    blobs: &[crate::vision::Blob],
+    level_gray: u8,
+) -> f64 {
+    let found: Vec<(Point2<f64>, f64)> = blobs
+        .iter()
+        .map(|b| {
+            let radius_px = (f64::from(b.area_px) / std::f64::consts::PI).sqrt();
+            (b.centroid_px, radius_px + RING_MARGIN_PX)
+        })
+        .collect();
+    let (width, height) = frame.dimensions();
+    let (mut inside, mut bright) = (0usize, 0usize);
+    for (centre, &radius_px) in expected.centres_px.iter().zip(&expected.radii_px) {
+        let inner = RING_INNER_RADII * radius_px + RING_MARGIN_PX;
+        let outer = RING_OUTER_RADII * radius_px + 2.0 * RING_MARGIN_PX;
+        let clamp = |v: f64, hi: u32| v.clamp(0.0, f64::from(hi)) as u32;
+        let (x0, x1) = (
+            clamp((centre.x - outer).floor(), width),
+            clamp((centre.x + outer).ceil(), width),
+        );
+        let (y0, y1) = (
+            clamp((centre.y - outer).floor(), height),
+            clamp((centre.y + outer).ceil(), height),
+        );
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let pixel = Point2::new(f64::from(x) + 0.5, f64::from(y) + 0.5);
+                let distance = (pixel - centre).norm();
+                if (inner..=outer).contains(&distance)
+                    && found.iter().all(|(c, r)| (pixel - c).norm() > *r)
+                {
+                    inside += 1;
+                    bright += usize::from(frame.get_pixel(x, y)[0] >= level_gray);
+                }
+            }
+        }
+    }
+    if inside == 0 {
+        0.0
+    } else {
+        bright as f64 / inside as f64
+    }
 }
 
 /// Every camera back at the cell's own exposure where a marker frame shortened it.
@@ -433,6 +715,7 @@ pub(crate) fn restore_exposures<B: Cell>(
     Ok(())
 }
 
+/// Moves to sample poses and records what every camera saw there.
 struct PoseVisitor<'a> {
     detector: &'a BlobDetector,
     cameras: usize,
@@ -471,29 +754,47 @@ impl PoseVisitor<'_> {
             blobs: Vec::with_capacity(cameras),
             pixels: Vec::with_capacity(cameras),
         };
+        let level_gray = marker_level_gray(settings);
+        let markers = settings.marker_layout.markers().len();
         for camera in 0..cameras {
-            let frame = marker_frame(
-                session,
-                camera,
-                &mut self.exposure_scales[camera],
-                "calibration: capture",
-            )?;
-            let detection = detector
-                .detect(&frame)
-                .map_err(|source| ManeuverError::Detection {
-                    step: "calibration",
-                    camera,
-                    source,
-                })?;
+            // Fewer whole blobs than markers in a frame bright at the markers' level: the part
+            // swallows them; again at a shorter exposure (the LEDs stay, the part dims).
+            let (frame, detection, whole) = loop {
+                let frame = session
+                    .capture(camera)
+                    .map_err(ManeuverError::cell("calibration: capture"))?;
+                let detection =
+                    detector
+                        .detect(&frame)
+                        .map_err(|source| ManeuverError::Detection {
+                            step: "calibration",
+                            camera,
+                            source,
+                        })?;
+                // A marker the torch or the arm cuts images as a clipped disk whose centroid
+                // is off its centre: it is no sample (the markers are balls, round from any
+                // side).
+                let whole: Vec<crate::vision::Blob> = detection
+                    .blobs
+                    .iter()
+                    .filter(|b| b.elongation <= MAX_MARKER_ELONGATION)
+                    .copied()
+                    .collect();
+                if whole.len() < markers
+                    && super::characterize::share_at_or_above(&frame, None, level_gray)
+                        > MARKER_BRIGHT_SHARE
+                    && shorten_exposure(
+                        session,
+                        camera,
+                        &mut self.exposure_scales[camera],
+                        "calibration: exposure",
+                    )?
+                {
+                    continue;
+                }
+                break (frame, detection, whole);
+            };
             observer.calibration_frame(index, camera, current, &frame, &detection);
-            // A marker the torch or the arm cuts images as a clipped disk whose centroid is
-            // off its centre: it is no sample (the markers are balls, round from any side).
-            let whole: Vec<crate::vision::Blob> = detection
-                .blobs
-                .iter()
-                .filter(|b| b.elongation <= MAX_MARKER_ELONGATION)
-                .copied()
-                .collect();
             let identified =
                 match identify_markers(&settings.marker_layout, &whole, &settings.identification) {
                     Ok(found) => Some(
@@ -1120,5 +1421,65 @@ mod tests {
             .detect(&frame)
             .unwrap();
         assert_eq!(auto.blobs.len(), 3, "{:?}", auto.blobs);
+    }
+
+    /// Four markers of radius 6 px over a dark part, then over one at the markers' level: the
+    /// rings read 0 (the markers' own disks, found as blobs, left out, and their halos within
+    /// the margin) and then nearly 1; the same frame over a part at 230 reads 0.
+    #[test]
+    fn the_rings_around_the_markers_read_the_part_behind_them() {
+        let centres = [
+            (300.0, 200.0),
+            (360.0, 210.0),
+            (320.0, 260.0),
+            (280.0, 240.0),
+        ];
+        let expected = ExpectedMarkers {
+            centres_px: centres.iter().map(|&(u, v)| Point2::new(u, v)).collect(),
+            radii_px: vec![6.0; 4],
+        };
+        let scene = Scene::load("scenes/plate_cylinder.toml").unwrap();
+        let settings = ManeuverSettings::from_scene(&scene, Strategy::Naive).unwrap();
+        let level = marker_level_gray(&settings);
+        let detector = BlobDetector::new(settings.marker_detector.clone()).unwrap();
+        let share = |part: u8| {
+            let mut frame = GrayImage::from_pixel(640, 480, Luma([60]));
+            for (x, y, pixel) in frame.enumerate_pixels_mut() {
+                if (200..460).contains(&x) && (150..330).contains(&y) {
+                    *pixel = Luma([part]);
+                }
+            }
+            for (u, v) in centres {
+                // Each marker 1.5 px off its prediction, as a view's error puts it.
+                disk(&mut frame, u + 1.5, v, 6.0, 255);
+            }
+            let found = detector.detect(&frame).unwrap();
+            bright_around_markers(&frame, &expected, &found.blobs, level)
+        };
+        assert_eq!(share(120), 0.0);
+        assert_eq!(share(230), 0.0);
+        assert!(share(level) > 0.9, "{}", share(level));
+        assert!(share(level) > MARKER_RING_BRIGHT_SHARE);
+    }
+
+    #[test]
+    fn replacement_nudges_raise_and_pull_in_by_the_box() {
+        let region = CalibrationRegion {
+            centre_in_base: Point3::new(850.0, 0.0, 230.0),
+            size_mm: Vector3::new(100.0, 100.0, 100.0),
+            poses: 12,
+            max_yaw_rad: 0.0,
+            max_tilt_rad: 0.0,
+        };
+        let nudges = replacement_nudges(&region);
+        let corner = Vector3::new(900.0, 50.0, 200.0);
+        let moved: Vec<Vector3<f64>> = nudges
+            .iter()
+            .map(|n| corner + n.in_base_mm(&corner, &region.centre_in_base))
+            .collect();
+        assert_eq!(moved[0], Vector3::new(900.0, 50.0, 250.0));
+        assert_eq!(moved[1], Vector3::new(875.0, 25.0, 200.0));
+        assert_eq!(moved[2], Vector3::new(875.0, 25.0, 250.0));
+        assert_eq!(moved[3], Vector3::new(875.0, 25.0, 300.0));
     }
 }

@@ -331,10 +331,19 @@ pub struct LocatedSpot {
     pub pixels: Vec<Option<Point2<f64>>>,
 }
 
-/// A camera whose laser-off frame reads 255 over more than this share of its region (its whole
-/// frame where it has none) gets a shorter exposure for the laser capture: a spot adds nothing
-/// to a saturated background, and is lost there.
+/// A camera whose laser-off frame reads within [`SPOT_HEADROOM_GRAY`] of full scale over more
+/// than this share of its region (its whole frame where it has none) gets a shorter exposure
+/// for the laser capture: a spot adds nothing to a saturated background, and too little to a
+/// nearly saturated one, and is lost there.
 pub const SATURATED_SHARE_SHORTENED: f64 = 0.01;
+
+/// The room a spot needs above its background, gray levels: the spot detector's threshold on
+/// the laser-on minus laser-off difference (6 / sqrt 2 times the difference's noise, 12 to 17
+/// gray at the twin's read noise of 2 to 3) and a level or two of profile. A plate under a
+/// workshop lamp at 1.4 of its exposure read 235 to 254 over half its region but 255 over 0.1 %
+/// of it, and its camera found 11 of the 49 spots; the shipped scenes at their exposure read
+/// below 235 everywhere.
+pub const SPOT_HEADROOM_GRAY: u8 = 20;
 
 /// Refused when, at the shortest exposure the cell gives, more than this share is still
 /// saturated: a quarter of the region, about a dozen of a 7x7 grid's spots, shows none (below
@@ -350,6 +359,12 @@ pub const MAX_SHORTENINGS: usize = 4;
 
 /// The share of `frame`'s pixels inside `region` (the whole frame without one) that read 255.
 pub fn saturated_share(frame: &Frame, region: Option<&CameraRegion>) -> f64 {
+    share_at_or_above(frame, region, u8::MAX)
+}
+
+/// The share of `frame`'s pixels inside `region` (the whole frame without one) that read
+/// `level_gray` or more.
+pub fn share_at_or_above(frame: &Frame, region: Option<&CameraRegion>, level_gray: u8) -> f64 {
     let (width, height) = frame.dimensions();
     let (mut x0, mut y0, mut x1, mut y1) = (0u32, 0u32, width, height);
     if let Some(region) = region {
@@ -367,7 +382,7 @@ pub fn saturated_share(frame: &Frame, region: Option<&CameraRegion>) -> f64 {
             let centre = Point2::new(f64::from(x) + 0.5, f64::from(y) + 0.5);
             if region.is_none_or(|r| r.contains(&centre)) {
                 inside += 1;
-                saturated += usize::from(frame.get_pixel(x, y)[0] == u8::MAX);
+                saturated += usize::from(frame.get_pixel(x, y)[0] >= level_gray);
             }
         }
     }
@@ -427,7 +442,7 @@ fn capture_unsaturated<B: Cell>(
             .enumerate()
             .map(|(camera, dark)| {
                 let region = settings.regions.get(camera).and_then(Option::as_ref);
-                saturated_share(dark, region)
+                share_at_or_above(dark, region, u8::MAX - SPOT_HEADROOM_GRAY)
             })
             .collect();
         let mut shortened = false;

@@ -255,9 +255,10 @@ pub enum ManeuverError {
     },
     /// A camera's laser-off frame saturates over its region: the spots there cannot be seen.
     #[error(
-        "characterization: camera {camera}: {saturated_percent:.0} % of its region reads 255 with \
-         the laser off (accepted: at most {accepted_percent:.0} %), so the laser spots there \
+        "characterization: camera {camera}: {saturated_percent:.0} % of its region reads {} or more \
+         with the laser off (accepted: at most {accepted_percent:.0} %), so the laser spots there \
          cannot be seen; {}",
+        u8::MAX - characterize::SPOT_HEADROOM_GRAY,
         if *adjustable {
             format!("still so at {exposure_scale:.2} of its exposure: lower the lamp or the camera's aperture")
         } else {

@@ -18,7 +18,10 @@ use crate::cell::{Active, Cell, CellSession, JointsRad};
 use crate::plan::ToolPose;
 use crate::vision::{Blob, BlobDetector, ViewParams, identify_markers, locate, locate_flattened};
 
-use super::calibrate::{CameraView, MarkerPose, assign_by_prediction_with, move_to};
+use super::calibrate::{
+    CameraView, ExpectedMarkers, MARKER_RING_BRIGHT_SHARE, MarkerPose, assign_by_prediction_with,
+    bright_around_markers, move_to,
+};
 use super::ideal::StageTruth;
 use super::motion::{solve_tool_pose, with_fixed_yaw};
 use super::settings::ManeuverSettings;
@@ -34,7 +37,15 @@ pub const MIN_MARKER_AREA_FRACTION: f64 = 0.7;
 
 /// One visit: the path index, the nominal flange pose of the joints read back, and per camera
 /// the blob of each marker (None: not found there).
-type Observed = (usize, JointsRad, Isometry3<f64>, Vec<Vec<Option<Blob>>>);
+/// A correction visit: the path index, the joints read back, the nominal flange pose, per camera
+/// the blob of each marker (None: not found there) and the exposure scale it was taken at.
+type Observed = (
+    usize,
+    JointsRad,
+    Isometry3<f64>,
+    Vec<Vec<Option<Blob>>>,
+    Vec<f64>,
+);
 
 /// How the path is corrected locally.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -83,6 +94,10 @@ pub struct PathCorrection {
     /// located there (the offsets are interpolated across them).
     pub visits: usize,
     pub visits_dropped: usize,
+    /// Per camera, the exposure the last visit's marker frames were taken at, relative to the
+    /// cell's own (below the calibration's where the part around the markers shone as bright
+    /// as they do).
+    pub marker_exposure_scales: Vec<f64>,
     /// What the markers' layout adds at the tool point ([`tool_offset`]), base frame, mm.
     pub tool_offset_in_base: Vector3<f64>,
     /// The corrected tool poses (same order as the input).
@@ -176,8 +191,9 @@ pub fn correct_path<B: Cell>(
     );
     let restored =
         super::calibrate::restore_exposures(session, &scales, "local correction: exposure");
-    let corrected = visited?;
+    let mut corrected = visited?;
     restored?;
+    corrected.marker_exposure_scales = scales;
     Ok(corrected)
 }
 
@@ -275,42 +291,15 @@ fn visit_and_correct<B: Cell>(
         // Per camera, the blob of each marker (None: not found there).
         let mut marker_blobs: Vec<Vec<Option<Blob>>> = Vec::with_capacity(views.len());
         for (camera, view) in views.iter().enumerate() {
-            let frame = super::calibrate::marker_frame(
+            let (detection, assigned) = find_markers(
                 session,
-                camera,
+                settings,
+                &detector,
+                (camera, view),
                 &mut scales[camera],
-                "local correction: capture",
-            )?;
-            let detection = detector
-                .detect(&frame)
-                .map_err(|source| ManeuverError::Detection {
-                    step: "local correction",
-                    camera,
-                    source,
-                })?;
-            let blobs: Vec<Point2<f64>> = detection.blobs.iter().map(|b| b.centroid_px).collect();
-            let assigned = assign_by_prediction_with(
-                &|p: &Point3<f64>| view.project(p),
                 &base_from_flange,
-                &blobs,
                 &markers,
-            )
-            .or_else(|| {
-                identify_markers(
-                    &settings.marker_layout,
-                    &detection.blobs,
-                    &settings.identification,
-                )
-                .ok()
-                .map(|found| {
-                    found
-                        .observations
-                        .iter()
-                        .map(|o| (o.marker_in_flange, o.pixel_px))
-                        .collect()
-                })
-            })
-            .unwrap_or_default();
+            )?;
             marker_blobs.push(
                 markers
                     .iter()
@@ -325,7 +314,13 @@ fn visit_and_correct<B: Cell>(
                     .collect(),
             );
         }
-        observed.push((index, current, base_from_flange, marker_blobs));
+        observed.push((
+            index,
+            current,
+            base_from_flange,
+            marker_blobs,
+            scales.to_vec(),
+        ));
         observer.progress(Step::Correct, n + 1, targets.len());
     }
     move_to(
@@ -336,34 +331,41 @@ fn visit_and_correct<B: Cell>(
         "local correction: return home",
     )?;
     // A marker partly hidden (by the torch or the part) gives a cut, elongated, smaller blob
-    // whose centroid is off: only whole blobs are used.
-    let cameras = views.len();
-    let mut largest_px = vec![vec![0u32; markers.len()]; cameras];
-    for (_, _, _, blobs) in &observed {
+    // whose centroid is off: only whole blobs are used, whole against the largest blob of the
+    // marker in the camera at the same exposure (a shorter one images a smaller disk).
+    let mut largest_px: std::collections::BTreeMap<(usize, usize, u64), u32> = Default::default();
+    for (_, _, _, blobs, exposures) in &observed {
         for (camera, per_marker) in blobs.iter().enumerate() {
             for (k, blob) in per_marker.iter().enumerate() {
                 if let Some(blob) = blob {
-                    largest_px[camera][k] = largest_px[camera][k].max(blob.area_px);
+                    let largest = largest_px
+                        .entry((camera, k, exposures[camera].to_bits()))
+                        .or_default();
+                    *largest = (*largest).max(blob.area_px);
                 }
             }
         }
     }
-    let whole = |camera: usize, k: usize, blob: &Blob| {
+    let whole = |camera: usize, k: usize, exposure: f64, blob: &Blob| {
+        let largest = largest_px
+            .get(&(camera, k, exposure.to_bits()))
+            .copied()
+            .unwrap_or(0);
         blob.elongation <= MAX_MARKER_ELONGATION
-            && f64::from(blob.area_px)
-                >= MIN_MARKER_AREA_FRACTION * f64::from(largest_px[camera][k])
+            && f64::from(blob.area_px) >= MIN_MARKER_AREA_FRACTION * f64::from(largest)
     };
     let mut visits_dropped = 0;
-    for (index, joints_rad, base_from_flange, blobs) in &observed {
+    for (index, joints_rad, base_from_flange, blobs, exposures) in &observed {
         let per_marker = offsets_row(views, settings, &markers, base_from_flange, |camera, k| {
             blobs[camera][k]
-                .filter(|blob| whole(camera, k, blob))
+                .filter(|blob| whole(camera, k, exposures[camera], blob))
                 .map(|blob| {
                     truth
                         .marker_pixel(camera, joints_rad, &markers[k])
                         .unwrap_or(blob.centroid_px)
                 })
         });
+        let per_marker = without_outliers(per_marker);
         if per_marker.iter().flatten().count() >= 2 {
             visited_s_mm.push(s_mm[*index]);
             marker_offsets.push(per_marker);
@@ -374,7 +376,7 @@ fn visit_and_correct<B: Cell>(
     // The calibration's poses near the path's orientation measure the same pattern of the
     // markers' offsets (their biases): with them the biases carry about half the noise.
     let path_rows = marker_offsets.len();
-    if let Some((_, _, reference, _)) = observed.first() {
+    if let Some((_, _, reference, _, _)) = observed.first() {
         for pose in marker_poses {
             if pose.base_from_flange.rotation.angle_to(&reference.rotation) > POOLED_POSE_TURN_RAD {
                 continue;
@@ -449,9 +451,74 @@ fn visit_and_correct<B: Cell>(
         closure_mismatch_mm,
         visits: observed.len(),
         visits_dropped,
+        marker_exposure_scales: Vec::new(),
         tool_offset_in_base,
         tool_poses: corrected,
     })
+}
+
+/// One camera's look at the markers in a correction visit: its blobs, and the markers assigned
+/// to them by the pixels the view predicts (or identified from the blobs alone). Where the rings
+/// around the expected markers reach the markers' gray level (the part behind them shines as
+/// bright as they do: a marker seen over it is lost in it or its centroid pulled towards it),
+/// the frame is taken again at a shorter exposure ([`super::calibrate::shorten_exposure`];
+/// `scale` keeps it for the next visit).
+fn find_markers<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    detector: &BlobDetector,
+    (camera, view): (usize, &CameraView),
+    scale: &mut f64,
+    base_from_flange: &Isometry3<f64>,
+    markers: &[Point3<f64>],
+) -> Result<(crate::vision::Detection, super::calibrate::MarkerPixels), ManeuverError> {
+    const STEP: &str = "local correction: capture";
+    let expected = ExpectedMarkers::new(view, &settings.marker_layout, base_from_flange);
+    loop {
+        let frame = session.capture(camera).map_err(ManeuverError::cell(STEP))?;
+        let detection = detector
+            .detect(&frame)
+            .map_err(|source| ManeuverError::Detection {
+                step: "local correction",
+                camera,
+                source,
+            })?;
+        let blobs: Vec<Point2<f64>> = detection.blobs.iter().map(|b| b.centroid_px).collect();
+        let assigned = assign_by_prediction_with(
+            &|p: &Point3<f64>| view.project(p),
+            base_from_flange,
+            &blobs,
+            markers,
+        )
+        .or_else(|| {
+            identify_markers(
+                &settings.marker_layout,
+                &detection.blobs,
+                &settings.identification,
+            )
+            .ok()
+            .map(|found| {
+                found
+                    .observations
+                    .iter()
+                    .map(|o| (o.marker_in_flange, o.pixel_px))
+                    .collect()
+            })
+        })
+        .unwrap_or_default();
+        let ring = bright_around_markers(
+            &frame,
+            &expected,
+            &detection.blobs,
+            super::calibrate::marker_level_gray(settings),
+        );
+        if ring > MARKER_RING_BRIGHT_SHARE
+            && super::calibrate::shorten_exposure(session, camera, scale, STEP)?
+        {
+            continue;
+        }
+        return Ok((detection, assigned));
+    }
 }
 
 /// The offsets smoothed along the path: at each visit, the value at its arc length of a line
@@ -633,9 +700,37 @@ fn lever_weights(
     )
 }
 
-/// Each marker's offset at one pose (located by eq 3 from `pixel(camera, marker)` in every
-/// camera, minus the nominal FK of `base_from_flange`); `None` where a camera lacks its pixel
-/// or eq 3 fails.
+/// A marker's offset farther than this from its visit's median (per component) is taken for a
+/// marker confused with another blob (a highlight, another marker): the markers of one visit
+/// share one offset, give or take their biases and noise (a tenth of a millimetre or two).
+pub const MARKER_OFFSET_OUTLIER_MM: f64 = 1.0;
+
+/// One visit's marker offsets without those farther than [`MARKER_OFFSET_OUTLIER_MM`] from the
+/// componentwise median (of two, both go when they disagree).
+fn without_outliers(offsets: Vec<Option<Vector3<f64>>>) -> Vec<Option<Vector3<f64>>> {
+    let found: Vec<Vector3<f64>> = offsets.iter().flatten().copied().collect();
+    if found.len() < 2 {
+        return offsets;
+    }
+    let median = Vector3::from_fn(|axis, _| {
+        let mut values: Vec<f64> = found.iter().map(|o| o[axis]).collect();
+        values.sort_by(f64::total_cmp);
+        let n = values.len();
+        if n % 2 == 1 {
+            values[n / 2]
+        } else {
+            0.5 * (values[n / 2 - 1] + values[n / 2])
+        }
+    });
+    offsets
+        .into_iter()
+        .map(|o| o.filter(|o| (o - median).amax() <= MARKER_OFFSET_OUTLIER_MM))
+        .collect()
+}
+
+/// Each marker's offset at one pose (located by eq 3 from `pixel(camera, marker)` in the
+/// cameras that have it, minus the nominal FK of `base_from_flange`); `None` where fewer than two
+/// cameras have its pixel or eq 3 fails.
 fn offsets_row(
     views: &[CameraView],
     settings: &ManeuverSettings,
@@ -647,9 +742,17 @@ fn offsets_row(
         .iter()
         .enumerate()
         .map(|(k, marker)| {
-            let pixels: Option<Vec<Point2<f64>>> =
-                (0..views.len()).map(|camera| pixel(camera, k)).collect();
-            let located = locate_marker(views, &pixels?, settings)?;
+            // Located by the cameras that see it (two at least): with three cameras and more,
+            // the torch hides the markers from one of them on some stretch of most paths.
+            let (seen_by, pixels): (Vec<CameraView>, Vec<Point2<f64>>) = views
+                .iter()
+                .enumerate()
+                .filter_map(|(camera, view)| Some((view.clone(), pixel(camera, k)?)))
+                .unzip();
+            if seen_by.len() < 2 {
+                return None;
+            }
+            let located = locate_marker(&seen_by, &pixels, settings)?;
             Some(located - (base_from_flange * marker).coords)
         })
         .collect()
@@ -816,5 +919,29 @@ mod tests {
         assert!((interpolate(&s, &o, 15.0) - Vector3::new(1.0, 1.0, 0.0)).norm() < 1e-12);
         assert!((interpolate(&s, &o, 30.0) - o[2]).norm() < 1e-12);
         assert!((interpolate(&s, &o, -1.0) - o[0]).norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_marker_far_from_its_visits_median_is_dropped() {
+        let offset = |x: f64, y: f64, z: f64| Some(Vector3::new(x, y, z));
+        // Four markers, one confused with a highlight 33 mm away (a case seen on a 3-camera
+        // what-if scene): it goes, the others stay.
+        let row = vec![
+            offset(0.9, 1.3, -0.9),
+            offset(0.95, 1.25, -0.85),
+            offset(33.2, 45.0, -32.8),
+            offset(0.92, 1.33, -0.88),
+        ];
+        let kept = without_outliers(row.clone());
+        assert_eq!(kept[2], None);
+        assert_eq!(kept[0], row[0]);
+        assert_eq!(kept[1], row[1]);
+        assert_eq!(kept[3], row[3]);
+        // Two that disagree by more than the limit: neither can be trusted.
+        let two = vec![offset(0.0, 0.0, 0.0), None, offset(2.5, 0.0, 0.0), None];
+        assert!(without_outliers(two).iter().all(Option::is_none));
+        // Within the limit nothing goes.
+        let close = vec![offset(0.0, 0.0, 0.0), offset(0.4, -0.3, 0.2), None, None];
+        assert_eq!(without_outliers(close.clone()), close);
     }
 }

@@ -80,12 +80,20 @@ pub struct RunMetrics {
     /// at, relative to the cell's own (below 1 where the part saturated them).
     #[serde(default)]
     pub marker_exposure_scales: Vec<f64>,
+    /// The calibration's poses, and those of them that replaced a pose a camera did not see.
+    #[serde(default)]
+    pub calibration_poses: usize,
+    #[serde(default)]
+    pub calibration_replacement_poses: usize,
     /// The correction's visits, and those dropped for fewer than two markers located (`None`:
     /// no local correction).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub correction_visits: Option<usize>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub correction_visits_dropped: Option<usize>,
+    /// Per camera, the exposure the correction's last marker frames were taken at.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub correction_exposure_scales: Option<Vec<f64>>,
     /// View-estimation RMS residual per camera, px.
     pub view_rms_px: Vec<f64>,
     /// The lens's radial term each camera's view estimated (0: none estimated).

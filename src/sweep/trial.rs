@@ -61,8 +61,14 @@ impl RunMetrics {
             spots_used: report.spots_used(),
             exposure_scales: report.exposure_scales.clone(),
             marker_exposure_scales: report.calibration.marker_exposure_scales.clone(),
+            calibration_poses: report.calibration.poses,
+            calibration_replacement_poses: report.calibration.replacement_poses,
             correction_visits: report.correction.as_ref().map(|c| c.visits),
             correction_visits_dropped: report.correction.as_ref().map(|c| c.visits_dropped),
+            correction_exposure_scales: report
+                .correction
+                .as_ref()
+                .map(|c| c.marker_exposure_scales.clone()),
             view_rms_px: report.view_rms_px(),
             lens_k1: report.lens_k1(),
             fit: report.fit.surface.kind().to_string(),

@@ -12,8 +12,11 @@ use geoloop::cell::{
     Cell, CellDescription, CellError, CellSession, ExecutionReport, Frame, JointTrajectory,
     JointsRad, SimCell,
 };
-use geoloop::maneuver::calibrate::MARKER_SATURATED_SHARE;
-use geoloop::maneuver::characterize::{SATURATED_SHARE_SHORTENED, saturated_share};
+use geoloop::maneuver::calibrate::MARKER_BRIGHT_SHARE;
+use geoloop::maneuver::characterize::{
+    SATURATED_SHARE_SHORTENED, saturated_share, share_at_or_above,
+};
+use geoloop::maneuver::settings::MARKER_LEVEL_GRAY;
 use geoloop::maneuver::{ManeuverError, ManeuverSettings, NoObserver, run_maneuver};
 use geoloop::plan::Strategy;
 use geoloop::scene::Scene;
@@ -34,10 +37,11 @@ fn exposed(file: &str, factor: f64) -> Scene {
 }
 
 /// The marker frames too: at 1.6 of its exposure, one camera of `ridged_panel` reads 255 over
-/// 11 % of its calibration frames (the part around the markers) and `sphere_square30`'s both;
+/// 11 % of its calibration frames (the part around the markers) and `sphere_square30`'s both
+/// (and above the markers' level, 235, over more);
 /// their views lost a third of their accuracy (trace 0.35 and 0.23 mm, against the shipped
-/// scenes' target of 0.2). Calibration and the correction visits now shorten a saturating
-/// camera's marker frames (the LED markers stay), restore it after, and trace within the
+/// scenes' target of 0.2). Calibration and the correction visits now shorten the marker frames
+/// of a camera that finds too few markers in a frame that bright (the LED markers stay), restore it after, and trace within the
 /// targets again.
 #[test]
 fn over_exposed_marker_frames_are_shortened_and_the_runs_trace_within_the_targets() {
@@ -61,11 +65,11 @@ fn over_exposed_marker_frames_are_shortened_and_the_runs_trace_within_the_target
             evaluation.max_height_error_mm < 0.3,
             "{file}: {evaluation:?}"
         );
-        // Restored after the correction visits: the shortened camera saturates again.
+        // Restored after the correction visits: the shortened camera is bright again.
         let shortened = scales.iter().position(|s| *s < 1.0).unwrap();
         let after = session.capture(shortened).unwrap();
-        let share = saturated_share(&after, None);
-        assert!(share > MARKER_SATURATED_SHARE, "{file}: {share}");
+        let share = share_at_or_above(&after, None, MARKER_LEVEL_GRAY);
+        assert!(share > MARKER_BRIGHT_SHARE, "{file}: {share}");
     }
     // At the scene's own exposure the marker frames are not shortened.
     let scene = Scene::load("scenes/ridged_panel.toml").unwrap();
@@ -193,8 +197,9 @@ fn a_cell_without_exposure_control_is_refused_with_the_camera_named_before_the_a
     assert_eq!((camera, adjustable, exposure_scale), (0, false, 1.0));
     assert!(
         text.starts_with("characterization: camera 0: ")
-            && text
-                .contains("% of its region reads 255 with the laser off (accepted: at most 25 %)")
+            && text.contains(
+                "% of its region reads 235 or more with the laser off (accepted: at most 25 %)"
+            )
             && text.ends_with(
                 "the cell takes no exposure setting: lower the camera's exposure or gain"
             ),

@@ -19,6 +19,7 @@ mod lrmate_scene;
 mod maneuver_bad_input;
 mod maneuver_twin;
 mod maneuver_twin_mesh;
+mod marker_sight;
 mod new_scene;
 mod plan_cad;
 mod plan_cli;

@@ -50,6 +50,9 @@ fn stand_in(
             marker_exposure_scales: Vec::new(),
             correction_visits: None,
             correction_visits_dropped: None,
+            correction_exposure_scales: None,
+            calibration_poses: 12,
+            calibration_replacement_poses: 0,
         },
         12.5,
     ))
