@@ -21,10 +21,11 @@ use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use geoloop::cell::{CellSession, FrameInputs, SimCell, SimCellConfig};
+use geoloop::cell::CellSession;
 use geoloop::scene::Scene;
 use geoloop::sim::render::{GrayFrame, LensRemap, Sensor};
 use geoloop::sim::world::World;
+use geoloop::sim::{FrameInputs, SimCell, SimCellConfig};
 use geoloop::vision::{BlobDetector, DetectorSettings};
 
 fn bench_frame(c: &mut Criterion) {

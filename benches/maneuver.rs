@@ -9,11 +9,12 @@ use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use geoloop::cad::CadPath;
-use geoloop::cell::{CellSession, SimCell, SimCellConfig};
+use geoloop::cell::CellSession;
 use geoloop::maneuver::{ManeuverSettings, NoObserver, run_maneuver};
 use geoloop::plan::Strategy;
 use geoloop::scene::Scene;
 use geoloop::sim::truth::evaluate::evaluate_on_twin;
+use geoloop::sim::{SimCell, SimCellConfig};
 
 fn bench_maneuver(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));

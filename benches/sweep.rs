@@ -1,4 +1,4 @@
-//! Sweep throughput (issue 11): a 4-run sweep of `sphere_square30` (`paper`, every perturbation
+//! Sweep throughput: a 4-run sweep of `sphere_square30` (`paper`, every perturbation
 //! drawn) with one worker and with two, into a fresh results file each time, so criterion's
 //! median gives the seconds per 4 runs (runs per minute = 240 / median s) and the ratio of the
 //! two is the speed-up of `--jobs 2`. Run: `cargo bench --bench sweep -- --warm-up-time 1`

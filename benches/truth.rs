@@ -1,4 +1,4 @@
-//! Polyhedral geodesic tracing cost on a mesh of about 200k triangles (issue 7): a sphere of
+//! Polyhedral geodesic tracing cost on a mesh of about 200k triangles: a sphere of
 //! radius 120 mm cut with 1.34 mm edges (fine cap 150 degrees: a fine cap of 180 degrees gives
 //! a degenerate triangle at the far pole); 100 mm geodesics from seeded starts and headings.
 //! Criterion reports the time per 100 mm trace and, as elements/s, millimetres per second.

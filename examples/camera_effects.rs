@@ -1,4 +1,4 @@
-//! What each camera effect costs (issue 14): every scene given (default: sphere_square30,
+//! What each camera effect costs: every scene given (default: sphere_square30,
 //! sphere_square60, plate_saddle) with no effects (ideal pinholes), lens distortion only,
 //! photometry only and all of them, for `paper` and `balanced`; where the lens distorts, also
 //! with the views' radial term switched off (`[calibration] estimate_distortion = false`),

@@ -1,4 +1,4 @@
-//! Issue 12's layout grid: the R120 sphere with the 30 mm square seen by camera pairs at
+//! The layout grid: the R120 sphere with the 30 mm square seen by camera pairs at
 //! azimuths every 30 degrees from -150 to +150, 60 to 120 degrees apart, at elevations 40, 55
 //! and 70 degrees, 1 m from the sphere's top; each pair run with `paper` and `balanced`.
 //! Prints one line per pair and run. Run: `cargo run --release --example layout_grid

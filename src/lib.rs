@@ -30,6 +30,7 @@ pub mod cad;
 pub mod cell;
 pub mod cli;
 pub mod console;
+pub mod files;
 pub mod geodesic;
 pub mod maneuver;
 pub mod plan;

@@ -16,20 +16,20 @@
 //! Errors are a small enum, [`CellError`], that tells the caller what it may do next: retry,
 //! the cell stopped itself safely, or the cell is lost.
 //!
-//! Implementations: the twin's `SimCell` and the real `FanucCell` (RMI plus real cameras).
+//! Implementations: the real `FanucCell` (RMI plus real cameras) here, and the twin's
+//! `crate::sim::SimCell`, which implements the trait from the simulator (this module knows
+//! nothing of the twin).
 //! Nothing here knows which one it talks to.
 
 pub mod camera_uri;
 pub mod fanuc;
 pub mod http_camera;
 pub mod rmi_link;
-pub mod sim;
 #[cfg(target_os = "linux")]
 pub mod v4l2;
 
 pub use fanuc::{CameraError, CameraSource, FanucCell, ImageFolderSource};
 pub use http_camera::HttpCameraSource;
-pub use sim::{FrameInputs, SimCell, SimCellConfig, SimCellError, SimTruth, TrueToolSample};
 #[cfg(target_os = "linux")]
 pub use v4l2::V4l2Source;
 

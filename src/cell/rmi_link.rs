@@ -1,4 +1,4 @@
-//! The RMI side of a cell, shared by the twin ([`super::SimCell`]) and the real cell
+//! The RMI side of a cell, shared by the twin ([`crate::sim::SimCell`], in the twin) and the real cell
 //! ([`super::FanucCell`]): one [`RmiClient`] session through the lifecycle, joint trajectories
 //! streamed as FRC_JointMotionJRep instructions (speed given as the waypoint's duration, up to
 //! 8 in flight, blended between waypoints, FINE at the last; cut into phases where the

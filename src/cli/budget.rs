@@ -10,10 +10,10 @@ use anyhow::Context;
 use serde_json::json;
 
 use crate::cad::CadPath;
-use crate::cell::SimCellConfig;
 use crate::maneuver::{IdealStage, IdealStages, NoObserver};
 use crate::plan::Strategy;
 use crate::scene::Scene;
+use crate::sim::SimCellConfig;
 use crate::sweep::{RunMetrics, TrialSetup, run_trial_ideal};
 
 /// Arguments of `geoloop budget`.

@@ -139,7 +139,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         waypoints_done,
     );
     if let Some(file) = &args.report {
-        crate::report::write_json_atomically(file, &object)
+        crate::files::write_json_atomically(file, &object)
             .with_context(|| format!("--report {}: cannot write the report", file.display()))?;
     }
     if args.json {

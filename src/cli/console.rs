@@ -15,7 +15,7 @@ use anyhow::Context;
 use serde_json::json;
 
 use crate::cell::camera_uri::open_camera;
-use crate::cell::{CameraSource, CellSession, FanucCell, SimCell, SimCellConfig};
+use crate::cell::{CameraSource, CellSession, FanucCell};
 use crate::console::state::ConsoleCell;
 use crate::console::workspace::Workspace;
 use crate::console::{CellHooks, Console, Shared, serve, spawn_driver};
@@ -23,6 +23,7 @@ use crate::plan::Strategy;
 use crate::rmi::ClientConfig;
 use crate::scene::{Job, Scene};
 use crate::sim::truth::evaluate::evaluate_on_twin;
+use crate::sim::{SimCell, SimCellConfig};
 use crate::sweep::RunMetrics;
 
 use super::cell_run::{check_cell_args, robot_address};

@@ -1,7 +1,7 @@
 //! `geoloop new-scene (--part FILE.stl|FILE.obj | --sphere R | --cylinder-plate W,L,T,R |
 //! --dome-plate W,L,T,RX,RY | --saddle-plate W,L,T,RX,RY) --path PATH.toml --out SCENE.toml
 //! [--job JOB.toml] [--layout paper|front-side|ring3 | --cameras AZ:EL[:D],...] [--robot MODEL] [--at X,Y] [--heading DEG]
-//! [--yaw DEG]` (issue 12 item 1, issue 13 item 3): a complete, commented scene and its job for
+//! [--yaw DEG]`: a complete, commented scene and its job for
 //! a part the user brings and the arm the user names, ready for `geoloop run SCENE.toml`
 //! ([`crate::scene::author`] composes them). The scene (`--out`) holds the twin's truth and
 //! names the job; the job (`--job`, by default `jobs/` beside the scene with the same name)

@@ -227,7 +227,7 @@ impl PlanFile {
     }
 }
 
-/// The JSON report (the keys of issue 2, item 7).
+/// The JSON report.
 #[derive(Debug, Serialize)]
 struct PlanReport {
     strategy: String,

@@ -1,7 +1,7 @@
 //! `geoloop run [SCENE] [--strategy naive|paper|balanced] [--record FILE.rrd] [--json]
 //! [--images DIR] [--seed S [--vary KEYS]] [--effects E] [--ideal STAGES] [--timings]`: the whole maneuver on the twin of a
 //! scene; with `--job JOB --robot HOST[:PORT] --camera URI ...` on a real cell instead
-//! ([`super::cell_run`]). On the twin: the whole maneuver (issue 6 item 4), evaluated against its ground truth; `--record` writes a rerun
+//! ([`super::cell_run`]). On the twin: the whole maneuver, evaluated against its ground truth; `--record` writes a rerun
 //! recording of it (item 5, `src/record/`); `--seed` perturbs the twin as a sweep's run of that
 //! seed does (`src/sweep/`). The same scene and seed give the same JSON, byte for byte
 //! (wall timings only with `--timings`).
@@ -16,7 +16,6 @@ use anyhow::Context;
 use serde_json::json;
 
 use crate::cad::CadPath;
-use crate::cell::SimCellConfig;
 use crate::cell::{Frame, JointsRad};
 use crate::maneuver::IdealStages;
 use crate::maneuver::{ManeuverObserver, ManeuverReport, Step};
@@ -24,6 +23,7 @@ use crate::plan::Strategy;
 use crate::record::Recorder;
 use crate::scene::realism::Effects;
 use crate::scene::{Job, Scene};
+use crate::sim::SimCellConfig;
 use crate::sweep::{Perturbation, PerturbationRanges, TrialSetup, VarySet, run_trial_ideal};
 use crate::vision::{Blob, Detection};
 

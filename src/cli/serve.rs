@@ -33,13 +33,13 @@ use std::time::Instant;
 
 use anyhow::Context;
 
-use crate::cell::{SimCell, SimCellConfig};
 use crate::plan::Strategy;
 use crate::scene::Scene;
 use crate::sim::cell_server::{
     CellFault, CellServer, CellServerConfig, DEFAULT_QUIET, ServerEvent, check_faults,
 };
 use crate::sim::controller::{ControllerEvent, DEFAULT_STARTUP_PORT};
+use crate::sim::{SimCell, SimCellConfig};
 
 /// Arguments of `geoloop serve`.
 #[derive(Debug, Clone, clap::Args)]

@@ -1,6 +1,6 @@
 //! `geoloop sweep SCENE... --runs N --out RESULTS.jsonl [--vary KEYS] [--strategies LIST]
 //! [--jobs J] [--seed S] [--shard K/N | --shards N]`: Monte Carlo runs of the maneuver on the
-//! twin (issue 11 item 2, `src/sweep/`), one JSON line per finished run, resumable, sliced for
+//! twin (`src/sweep/`), one JSON line per finished run, resumable, sliced for
 //! a cluster's job array (`SLURM_ARRAY_TASK_ID`, `JOB_COMPLETION_INDEX`).
 
 use std::path::PathBuf;

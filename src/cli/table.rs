@@ -13,7 +13,7 @@ use serde_json::Value;
 use crate::plan::Strategy;
 
 /// The scenes the repository ships, relative to the repository root: the ArcMate 100iB's eight,
-/// then the what-if on the LR Mate 200iD/7L (issue 13).
+/// then the what-if on the LR Mate 200iD/7L.
 pub const SHIPPED_SCENES: [&str; 9] = [
     "scenes/sphere_square30.toml",
     "scenes/sphere_square60.toml",

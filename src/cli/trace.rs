@@ -1,6 +1,6 @@
 //! `geoloop trace MESH --from X,Y,Z --dir DX,DY,DZ --length L [--json]`: one polyhedral
 //! geodesic on a mesh file (STL or OBJ, mm), for users who want to check a path on their part
-//! (issue 7). The start is projected onto the mesh, the direction onto the tangent plane of the
+//!. The start is projected onto the mesh, the direction onto the tangent plane of the
 //! face there; the geodesic is traced exactly by unfolding (`sim::truth::mesh_geodesic`).
 //!
 //! `--json` prints one object: `end_mm` ([x, y, z]), `end_dir` (unit vector), `points_mm` (the

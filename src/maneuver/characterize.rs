@@ -34,7 +34,7 @@ pub const OUTLIER_FLOOR_PX: f64 = 0.25;
 
 /// Drops the spots whose residual stands far above the others': a pair of blobs that are not
 /// one spot (a lattice coordinate walked wrong at the grid's edge) can pass the matching gate
-/// with a residual ten times the true pairs' and lands millimetres off the surface (issue 11:
+/// with a residual ten times the true pairs' and lands millimetres off the surface (
 /// one such spot, 0.62 px against a median of 0.04 px, put 5.5 mm of error into the fit and
 /// 1.5 mm of height error into the trace).
 fn drop_residual_outliers(spots: &mut Vec<LocatedSpot>) {
@@ -231,7 +231,7 @@ const CONSENSUS_TRIALS: usize = 200;
 /// Drops the spots that lie far off the surface the others describe: two cameras at the same
 /// elevation share their epipolar planes with whole rows of the grid, and a row paired with
 /// its neighbour's blobs passes eq 3 with residuals like the true pairs' while landing tens of
-/// millimetres under the part (issue 12: cameras at azimuths -90 and 0 degrees, 40 degrees
+/// millimetres under the part (cameras at azimuths -90 and 0 degrees, 40 degrees
 /// up, six such spots 25 to 75 mm deep among 40). A least squares quadratic through all the
 /// spots bends towards such spots (at the grid's corners it fits them exactly), so the
 /// reference is found by consensus: quadratics (eq 6) through random samples of
@@ -811,7 +811,7 @@ mod tests {
 
     #[test]
     fn mismatched_spots_under_the_part_are_dropped() {
-        // Issue 12's failure: six spots of a row paired with the wrong blobs, 25 to 75 mm
+        // A failure seen on a camera layout: six spots of a row paired with the wrong blobs, 25 to 75 mm
         // under the part, and two phantoms a few mm from a corner spot (the corner's mismatch
         // in the other camera), 50 and 65 mm deep.
         let grid = sphere_grid();

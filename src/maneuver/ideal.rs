@@ -1,4 +1,4 @@
-//! The error budget's ideal stages (issue 15): a caller that knows the truth (the twin) may
+//! The error budget's ideal stages: a caller that knows the truth (the twin) may
 //! replace one step's measurement with it, so that what remains of the trace error is what the
 //! other steps contribute. The planner asks a [`StageTruth`] at each replaceable step; every
 //! method answers `None` by default, and the [`NoTruth`] every ordinary run passes answers

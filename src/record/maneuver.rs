@@ -17,11 +17,12 @@ use super::{
     BASE_EXECUTED, BASE_SPOTS, BASE_SURFACE, PATH_FINAL, PATH_FORWARD, PATH_INTERPOLATED,
     PATH_REVERSE, RecordError, Recorder, blobs_entity, frame_entity, scalar_entity,
 };
-use crate::cell::{ExecutionReport, Frame, JointsRad, SimTruth};
+use crate::cell::{ExecutionReport, Frame, JointsRad};
 use crate::maneuver::{
     Calibration, LocatedSpot, ManeuverObserver, ManeuverReport, PlannedMotion, Step, SurfaceFit,
 };
 use crate::plan::{MappedPath, PathVertex};
+use crate::sim::SimTruth;
 use crate::sim::arm::TcpSample;
 use crate::sim::truth::evaluate::{Evaluation, ExecutedPath};
 use crate::sim::world::{BodyKind, Mesh};

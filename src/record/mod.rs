@@ -39,7 +39,7 @@
 //!
 //! [`RecordingObserver`] writes the planner's entities as the maneuver runs;
 //! [`record_twin_cell`], [`record_twin_execution`] and [`record_metrics`] write the twin's
-//! ground truth and evaluation from [`crate::cell::SimTruth`], never through the planner.
+//! ground truth and evaluation from [`crate::sim::SimTruth`], never through the planner.
 //!
 //! Timelines: `step`, a sequence the caller advances with [`Recorder::set_step`] (one value per
 //! maneuver step or capture); `time`, simulated seconds since the start of execution, set by

@@ -1,4 +1,4 @@
-//! `geoloop report`: the summary, plots and page of one or more sweep results files (issue 11).
+//! `geoloop report`: the summary, plots and page of one or more sweep results files.
 //! Lines are grouped by scene and strategy, whichever sweep or shard they came from.
 //!
 //! | file | what |
@@ -105,18 +105,5 @@ fn write(path: &Path, text: &str) -> Result<(), ReportError> {
     std::fs::write(path, text).map_err(|source| ReportError::Write {
         path: path.to_path_buf(),
         source,
-    })
-}
-
-/// Writes `value` to `file` atomically: into a temporary file beside it, then renamed over it.
-pub fn write_json_atomically(file: &Path, value: &serde_json::Value) -> std::io::Result<()> {
-    let mut name = file.file_name().unwrap_or_default().to_os_string();
-    name.push(format!(".tmp{}", std::process::id()));
-    let temporary = file.with_file_name(name);
-    let mut text = serde_json::to_string_pretty(value).map_err(std::io::Error::other)?;
-    text.push('\n');
-    std::fs::write(&temporary, text)?;
-    std::fs::rename(&temporary, file).inspect_err(|_| {
-        let _ = std::fs::remove_file(&temporary);
     })
 }

@@ -1,4 +1,4 @@
-//! `geoloop new-scene` (issue 12 item 1, issue 13 item 3): a complete, commented scene for a
+//! `geoloop new-scene`: a complete, commented scene for a
 //! part the user brings and an arm the user names, so that a what-if run on a new part or arm
 //! is one command.
 //!

@@ -17,6 +17,7 @@ pub mod job;
 pub mod operator;
 pub mod realism;
 pub mod schema;
+pub mod settings;
 pub mod validate;
 
 pub use author::{

@@ -3,8 +3,11 @@
 //! `geoloop serve`) and ground truth. Only tests, the evaluator and recordings read it.
 
 pub mod arm;
+pub mod cell;
 pub mod cell_server;
 pub mod controller;
 pub mod render;
 pub mod truth;
 pub mod world;
+
+pub use cell::{FrameInputs, SimCell, SimCellConfig, SimCellError, SimTruth, TrueToolSample};

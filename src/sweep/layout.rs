@@ -1,6 +1,6 @@
 //! Camera layouts around a scene's work point: the same part, path and laser with the cameras
 //! moved to given azimuths and elevations, the operator's clicks and regions redone for them
-//! (the twin plays the operator). The layout grid of issue 12 (camera pairs all around the
+//! (the twin plays the operator). The layout grid (camera pairs all around the
 //! R120 sphere) is built from these.
 
 use nalgebra::{Point3, Vector3};
@@ -76,7 +76,7 @@ impl LayoutPair {
     }
 }
 
-/// Issue 12's grid: camera pairs at azimuths every 30 degrees from -150 to +150, 60, 90 or 120
+/// The layout grid: camera pairs at azimuths every 30 degrees from -150 to +150, 60, 90 or 120
 /// degrees apart, at elevations 40, 55 and 70 degrees (72 pairs).
 pub fn layout_grid() -> Vec<LayoutPair> {
     let azimuths: Vec<f64> = (-5..=5).map(|k| 30.0 * f64::from(k)).collect();

@@ -1,4 +1,4 @@
-//! Monte Carlo sweeps over the twin (issue 11): many runs of the maneuver, each drawing its
+//! Monte Carlo sweeps over the twin: many runs of the maneuver, each drawing its
 //! perturbations (arm errors, camera noise, placement, camera poses, laser head, start click)
 //! from its own seed, one JSON line per finished run, resumable and sliced into shards for a
 //! cluster's own scheduler.

@@ -6,9 +6,7 @@
 use std::time::Duration;
 
 use crate::cad::CadPath;
-use crate::cell::{
-    CellError, CellSession, ExecutionReport, Frame, JointsRad, SimCell, SimCellConfig, SimCellError,
-};
+use crate::cell::{CellError, CellSession, ExecutionReport, Frame, JointsRad};
 use crate::maneuver::ideal::{IdealStages, NoTruth, StageTruth};
 use crate::maneuver::{
     Calibration, LocatedSpot, ManeuverError, ManeuverObserver, ManeuverRecord, ManeuverReport,
@@ -22,6 +20,7 @@ use crate::record::{
 use crate::scene::Scene;
 use crate::sim::truth::evaluate::{Evaluation, EvaluationError, evaluate_on_twin};
 use crate::sim::truth::oracle::{TwinTruth, ideal_scene};
+use crate::sim::{SimCell, SimCellConfig, SimCellError};
 use crate::vision::{Blob, Detection, StartSelection};
 
 use super::line::{PredictedBounds, RunMetrics};

@@ -641,7 +641,7 @@ const VOTE_MARGIN: f64 = 2.0;
 /// epipolar line counts little. With counts alone (every pair 1), a map shifted by one lattice
 /// row along the epipolar direction ties with the true one whenever a camera misses a row of
 /// the grid, and matching fell back to eq 3 alone and dropped almost every spot as ambiguous
-/// (issue 11: 1 of 45 spots located under another noise seed of `sphere_square30`).
+/// (1 of 45 spots located under another noise seed of `sphere_square30`).
 fn lattice_map(
     lattice_a: &[Option<[i32; 2]>],
     lattice_b: &[Option<[i32; 2]>],

@@ -1,4 +1,4 @@
-//! Issue 15's accuracy targets, held on the twin with its default noise and arm errors: trace
+//! The accuracy targets, held on the twin with its default noise and arm errors: trace
 //! error under 0.2 mm for `paper` and `balanced`, the largest height error under 0.3 mm, the
 //! ridged panel's orientation error under 1.5 degrees and the pipe elbow's under 1 degree. The
 //! figures are the twin's ground truth (`sim::truth::evaluate`: the executed tool path of the

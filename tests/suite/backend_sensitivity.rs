@@ -1,15 +1,15 @@
-//! Issue 11 item 1: which step amplifies the one-gray-level difference between Mesa's GL and
+//! Which step amplifies the one-gray-level difference between Mesa's GL and
 //! Vulkan frames into a different trace error? The same scene and seeds, run once per backend
 //! on the deterministic twin; every stage's output compared. A printing diagnosis (ignored:
 //! needs both Mesa backends; run with `cargo test --test suite backend_sensitivity -- --ignored
 //! --nocapture`), plus the acceptance check that the trace errors agree within 0.02 mm.
 
 use geoloop::cad::CadPath;
-use geoloop::cell::SimCellConfig;
 use geoloop::maneuver::NoObserver;
 use geoloop::plan::Strategy;
 use geoloop::robot::ArmGeometry;
 use geoloop::scene::Scene;
+use geoloop::sim::SimCellConfig;
 use geoloop::sweep::{Trial, run_trial_with};
 use nalgebra::Point3;
 

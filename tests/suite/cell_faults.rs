@@ -1,5 +1,5 @@
-//! Faults in the middle of a run, against the twin cell in a process of its own (issue 13 item
-//! 5): `geoloop serve SCENE --fault KIND` raises one fault once (a dropped RMI connection or a
+//! Faults in the middle of a run, against the twin cell in a process of its own:
+//! `geoloop serve SCENE --fault KIND` raises one fault once (a dropped RMI connection or a
 //! motion alarm with the torch on, cameras that go down or change size), and
 //! `geoloop run --job JOB --robot ... --camera ... --execute --report --record` runs the job on
 //! it as on a real cell. Each run must fail naming the step (and, in the trace, the waypoint),

@@ -1,6 +1,6 @@
 //! `geoloop run --job JOB --robot HOST:PORT --camera URI ...` against `geoloop serve SCENE`: the
 //! planner and the twin as two processes that share nothing but RMI and HTTP, as the planner
-//! and a real cell do (issue 13). The server's report (judged from the arm's true motion and
+//! and a real cell do. The server's report (judged from the arm's true motion and
 //! the torch alone) gives the figures of the in-process `geoloop run SCENE`; a dry run moves
 //! the arm without tracing or switching the torch and prints the planned trajectory; bad input
 //! is refused before the arm moves.

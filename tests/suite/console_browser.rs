@@ -1,4 +1,4 @@
-//! Issue 16: the operator's console, driven in a real browser (Debian's headless Chromium over
+//! The operator's console, driven in a real browser (Debian's headless Chromium over
 //! the DevTools protocol, `console_support/cdp.rs`). On the twin of sphere_square30 whose job
 //! has lost its clicks and regions, the page clicks the start and the direction at the scene's
 //! pixels, draws both regions, runs Calibrate to Execute, and must read the closure gap and the

@@ -1,16 +1,17 @@
-//! Diagnosis of issue 6 (ignored; run with `cargo test --test suite csm_diagnosis -- --nocapture
+//! Diagnosis of camera-space manipulation (ignored; run with `cargo test --test suite csm_diagnosis -- --nocapture
 //! --include-ignored`): true-minus-nominal TCP and marker errors at the calibration poses and at
 //! the executed path's poses, what a best affine map fitted to the calibration markers leaves
 //! (what one set of orthographic views can absorb at best), what one fitted to the path's own
 //! markers leaves, and what a local, per-pose marker offset leaves (maneuver::refine). Prints
 //! only; the maneuver_twin tests assert the outcome.
 
-use geoloop::cell::{CellSession, SimCell, SimCellConfig};
+use geoloop::cell::CellSession;
 use geoloop::maneuver::{
     ManeuverSettings, NoObserver, WaypointRole, calibration_poses, run_maneuver,
 };
 use geoloop::plan::Strategy;
 use geoloop::scene::Scene;
+use geoloop::sim::{SimCell, SimCellConfig};
 use nalgebra::{DMatrix, Point3, Vector3};
 
 fn fit_affine(from: &[Point3<f64>], to: &[Point3<f64>]) -> DMatrix<f64> {

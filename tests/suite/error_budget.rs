@@ -1,4 +1,4 @@
-//! Issue 15's error budget: `geoloop budget` runs the maneuver with no stage, each stage and
+//! The error budget: `geoloop budget` runs the maneuver with no stage, each stage and
 //! every stage replaced by the twin's truth; `geoloop run --ideal` names the stages it
 //! replaced and refuses unknown ones.
 

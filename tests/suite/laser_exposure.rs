@@ -10,7 +10,7 @@
 
 use geoloop::cell::{
     Cell, CellDescription, CellError, CellSession, ExecutionReport, Frame, JointTrajectory,
-    JointsRad, SimCell,
+    JointsRad,
 };
 use geoloop::maneuver::calibrate::MARKER_BRIGHT_SHARE;
 use geoloop::maneuver::characterize::{
@@ -20,6 +20,7 @@ use geoloop::maneuver::settings::MARKER_LEVEL_GRAY;
 use geoloop::maneuver::{ManeuverError, ManeuverSettings, NoObserver, run_maneuver};
 use geoloop::plan::Strategy;
 use geoloop::scene::Scene;
+use geoloop::sim::SimCell;
 use geoloop::sim::truth::evaluate::evaluate_on_twin;
 
 /// sphere_square30 with every camera's exposure `factor` times the scene's.

@@ -1,10 +1,10 @@
-//! Issue 12: any sensible camera layout. The R120 sphere with the 30 mm square seen by camera
+//! Any sensible camera layout. The R120 sphere with the 30 mm square seen by camera
 //! pairs all around it (`geoloop::sweep::layout`), no camera-space regions (the planner finds
 //! the laser grid in laser on minus laser off), the operator's clicks redone by the twin for
 //! each layout. A pair either runs with closure gap < 0.1 mm and trace error < 0.5 mm for
 //! `paper` and `balanced`, or fails before any trace with an error that names the camera.
 //!
-//! In CI: four pairs of the grid that failed before issue 12, one per defect found:
+//! In CI: four pairs of the grid that once failed, one per defect found:
 //! - 40 degrees up, azimuths 0 and 90: the torch hides one marker of four from the camera at 90
 //!   in most calibration poses (identification from three markers, the torch turned all
 //!   around), two markers nearly behind one another shrank every marker's tolerance, and whole

@@ -1,26 +1,25 @@
-//! The shipped what-if scene on another arm (issue 13 item 3): `scenes/lrmate_dome.toml`, whose
+//! The shipped what-if scene on another arm: `scenes/lrmate_dome.toml`, whose
 //! job names the LR Mate 200iD/7L, a 100 x 120 mm plate bent to a dome of radius 200 mm within
 //! its reach, the 30 mm square. The twin simulates the arm the job names:
 //!
 //! - the whole maneuver on the twin closes and traces within the paper's tolerance with the
 //!   paper and balanced strategies (gap < 0.1 mm, trace < 0.5 mm, orientation < 1 degree,
-//!   height < 0.5 mm), as issue 6 asks of the ArcMate's scenes;
+//!   height < 0.5 mm), as the ArcMate's scenes must;
 //! - the true arm is the LR Mate's URDF table with the scene's seeded errors (not the
 //!   ArcMate's), the home pose is solved with it, and the twin refuses what the LR Mate's
 //!   joint limits refuse (J5 at 130 degrees: the LR Mate stops at 125, the ArcMate at 140).
 
-use geoloop::cell::sim::{
-    HOME_HEIGHT_ABOVE_PART_MM, HOME_SETBACK_MM, default_home_joints, tool_from_scene, true_geometry,
-};
-use geoloop::cell::{
-    Cell, CellError, CellSession, JointTrajectory, JointWaypoint, SimCell, SimCellConfig,
-};
+use geoloop::cell::{Cell, CellError, CellSession, JointTrajectory, JointWaypoint};
 use geoloop::maneuver::{ManeuverSettings, NoObserver, run_maneuver};
 use geoloop::plan::Strategy;
 use geoloop::robot::{ArmGeometry, RobotModel};
 use geoloop::scene::Scene;
+use geoloop::sim::cell::{
+    HOME_HEIGHT_ABOVE_PART_MM, HOME_SETBACK_MM, default_home_joints, tool_from_scene, true_geometry,
+};
 use geoloop::sim::truth::evaluate::{Evaluation, evaluate_on_twin};
 use geoloop::sim::world::{BodyKind, World};
+use geoloop::sim::{SimCell, SimCellConfig};
 use nalgebra::{Point3, Vector3};
 
 const SCENE: &str = "scenes/lrmate_dome.toml";
@@ -50,7 +49,7 @@ fn run(strategy: Strategy) -> Evaluation {
     evaluation
 }
 
-/// Issue 6's acceptance: gap < 0.1 mm, trace error < 0.5 mm, orientation < 1 degree, height
+/// The closed strategies' targets: gap < 0.1 mm, trace error < 0.5 mm, orientation < 1 degree, height
 /// < 0.5 mm.
 fn assert_closes_and_traces(evaluation: &Evaluation) {
     assert!(

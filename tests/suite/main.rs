@@ -20,6 +20,7 @@ mod maneuver_bad_input;
 mod maneuver_twin;
 mod maneuver_twin_mesh;
 mod marker_sight;
+mod module_layers;
 mod new_scene;
 mod plan_cad;
 mod plan_cli;

@@ -1,4 +1,4 @@
-//! Bad input end to end on the twin (issue 6 acceptance): a CAD path that does not close, a
+//! Bad input end to end on the twin: a CAD path that does not close, a
 //! region with fewer than 6 laser spots, an unreachable start, and a controller that refuses
 //! (a non-zero ErrorID, a dropped connection). Each gives an error that names what was wrong
 //! and what is accepted, and the arm does not move on it.
@@ -14,10 +14,11 @@
 //!
 //! Scene variants are sphere_square30 with edits, written to a temporary folder.
 
-use geoloop::cell::{CellError, CellSession, JointsRad, SimCell};
+use geoloop::cell::{CellError, CellSession, JointsRad};
 use geoloop::maneuver::{ManeuverError, ManeuverSettings, NoObserver, run_maneuver};
 use geoloop::plan::Strategy;
 use geoloop::scene::Scene;
+use geoloop::sim::SimCell;
 use geoloop::sim::controller::{FaultAction, InjectedFault};
 
 const SCENE: &str = "scenes/sphere_square30.toml";

@@ -1,10 +1,11 @@
 //! The whole maneuver on the twin (SimCell through its RMI server), evaluated against ground
-//! truth (issue 6 acceptance). Prints every figure it measures.
+//! truth. Prints every figure it measures.
 
-use geoloop::cell::{CellSession, SimCell, SimCellConfig};
+use geoloop::cell::CellSession;
 use geoloop::maneuver::{
     Calibration, LocatedSpot, ManeuverObserver, ManeuverSettings, run_maneuver,
 };
+use geoloop::sim::{SimCell, SimCellConfig};
 
 /// Prints what each step found (diagnosis when a step fails).
 struct Print;
@@ -77,7 +78,7 @@ fn run_scene(scene: Scene, strategy: Strategy) -> geoloop::sim::truth::evaluate:
     evaluation
 }
 
-/// The closed strategies' acceptance on the twin (issue 6): gap < 0.1 mm, trace error < 0.5 mm,
+/// The closed strategies' acceptance on the twin: gap < 0.1 mm, trace error < 0.5 mm,
 /// orientation < 1 degree, height < 0.5 mm.
 fn assert_closes_and_traces(evaluation: &geoloop::sim::truth::evaluate::Evaluation) {
     assert!(
@@ -179,15 +180,15 @@ fn arm_errors(geometry: &ArmGeometry) -> (f64, f64) {
 #[test]
 fn sphere_square30_paper_traces_with_the_arm_errors_doubled() {
     // Camera-space manipulation absorbs the arm's geometric errors: with every link and zero
-    // error of the seeded true arm twice as large, the traced shape still holds (issue 6).
+    // error of the seeded true arm twice as large, the traced shape still holds.
     // Without the local correction of the path (maneuver::refine) the trace error is 0.69 mm:
     // the tool point's error changes with the wrist's configuration along the path by 0.35 mm,
     // which one set of views cannot absorb.
     let mut scene = Scene::load("scenes/sphere_square30.toml").unwrap();
-    let default_errors = arm_errors(&geoloop::cell::sim::true_geometry(&scene));
+    let default_errors = arm_errors(&geoloop::sim::cell::true_geometry(&scene));
     scene.robot.link_error_mm *= 2.0;
     scene.robot.zero_offset_rad *= 2.0;
-    let doubled_errors = arm_errors(&geoloop::cell::sim::true_geometry(&scene));
+    let doubled_errors = arm_errors(&geoloop::sim::cell::true_geometry(&scene));
     eprintln!(
         "largest link / zero error: default {:.3} mm / {:.4} deg, doubled {:.3} mm / {:.4} deg",
         default_errors.0, default_errors.1, doubled_errors.0, doubled_errors.1

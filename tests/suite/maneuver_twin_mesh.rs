@@ -1,11 +1,12 @@
-//! The whole maneuver on the twin of the mesh scenes (issue 7 item 3): the wavy plate, the
+//! The whole maneuver on the twin of the mesh scenes: the wavy plate, the
 //! ridged panel and the pipe elbow, evaluated against their true meshes, the trace error
 //! against the same strategy run on the true mesh (`sim::truth::mesh_walker`). Prints every
 //! figure it measures.
 
-use geoloop::cell::{CellSession, SimCell};
+use geoloop::cell::CellSession;
 use geoloop::maneuver::{ManeuverSettings, NoObserver, run_maneuver};
 use geoloop::plan::Strategy;
+use geoloop::sim::SimCell;
 use geoloop::sim::truth::evaluate::{Evaluation, evaluate_on_twin};
 
 fn run(scene_file: &str, strategy: Strategy) -> Evaluation {

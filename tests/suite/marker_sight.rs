@@ -9,12 +9,13 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use geoloop::cell::{Active, Cell, CellSession, SimCell};
+use geoloop::cell::{Active, Cell, CellSession};
 use geoloop::maneuver::{
     ManeuverError, ManeuverReport, ManeuverSettings, NoObserver, run_maneuver,
 };
 use geoloop::plan::Strategy;
 use geoloop::scene::Scene;
+use geoloop::sim::SimCell;
 use geoloop::sim::truth::evaluate::{Evaluation, evaluate_on_twin};
 
 const EXE: &str = env!("CARGO_BIN_EXE_geoloop");

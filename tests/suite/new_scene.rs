@@ -1,4 +1,4 @@
-//! `geoloop new-scene` (issue 12 item 1, issue 13 item 3): a complete, commented scene and its
+//! `geoloop new-scene`: a complete, commented scene and its
 //! job for a part the user brings and the arm the user names.
 //!
 //! - The written files parse, have a comment above each table, and are what was composed: the
@@ -806,7 +806,7 @@ fn new_scenes_on_three_new_parts_close_and_trace_within_the_paper_tolerance() {
                     println!(
                         "{name} {strategy}: closure gap {gap_mm:.4} mm, trace error {trace_mm:.4} mm"
                     );
-                    // Issue 14's camera model put the ellipsoid cap at 0.60 mm (its saturated
+                    // The camera model put the ellipsoid cap at 0.60 mm (its saturated
                     // spots' centroids locked to the pixel grid); with the spots' Gaussian fit
                     // (docs/accuracy.md, change 6) it traces 0.10 mm, and every part keeps the
                     // paper's 0.5 mm.

@@ -1,4 +1,4 @@
-//! `geoloop run --record FILE.rrd` (issue 6 item 5 and its acceptance "a recording opens"):
+//! `geoloop run --record FILE.rrd` (a recording opens):
 //! the whole maneuver on `sphere_square30` recorded, the `.rrd` read back with rerun's own
 //! decoder, and every entity of the documented layout found with its archetype, timelines and
 //! the number of rows the scene implies (12 calibration poses + 1 laser frame per camera, one

@@ -1,4 +1,4 @@
-//! Issue 12: camera-space regions are optional. Every shipped scene (nine, with issue 13's
+//! Camera-space regions are optional. Every shipped scene (nine, with
 //! lrmate_dome) with its regions removed still runs, and its figures stay within 0.05 mm of the run with regions: the planner finds
 //! the laser grid in laser on minus laser off, and the cameras agree on which blobs are spots
 //! (eq 3 and the grid's lattice), so a region only saves work.

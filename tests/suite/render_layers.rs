@@ -5,10 +5,10 @@
 //! beforehand equals the noise drawn inline. Checked on the default scene's two cameras, lens
 //! and all, on whatever adapter wgpu picks (lavapipe on a CPU-only machine).
 
-use geoloop::cell::{FrameInputs, SimCell};
 use geoloop::scene::Scene;
 use geoloop::sim::render::{Draw, GrayFrame, standard_normals};
 use geoloop::sim::world::World;
+use geoloop::sim::{FrameInputs, SimCell};
 use nalgebra::{Translation3, Vector3};
 
 const SCENE: &str = "scenes/sphere_square30.toml";

@@ -1,11 +1,12 @@
-//! Issue 4 acceptance on the twin itself: `scenes/sphere_square30.toml` captured through the
+//! The renderer on the twin itself: `scenes/sphere_square30.toml` captured through the
 //! `SimCell` (renderer, arm at its home pose, laser switched on over RMI, sensor noise), laser
 //! spots detected with `vision::BlobDetector`, each detection matched to the pinhole
 //! projection of a true laser hit the camera sees (the world's own visibility test): median
 //! error < 0.2 px and maximum < 0.5 px in both cameras; at least 40 of the 49 spots visible to
 //! both. Also `geoloop render` writes the four PNGs.
 
-use geoloop::cell::{CellSession, SimCell};
+use geoloop::cell::CellSession;
+use geoloop::sim::SimCell;
 use geoloop::sim::world::Visibility;
 use geoloop::vision::{BlobDetector, DetectorSettings};
 use nalgebra::Point2;

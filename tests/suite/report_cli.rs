@@ -1,4 +1,4 @@
-//! `geoloop report` (issue 11, item 4) on synthetic results files: the table's figures against
+//! `geoloop report` on synthetic results files: the table's figures against
 //! values this test computes itself (a sort and its own reading of the type-7 percentile, plus
 //! one group checked by hand), the plots' files, the page, and the refusals.
 

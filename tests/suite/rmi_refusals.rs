@@ -1,4 +1,4 @@
-//! Every bad input of issue 5 is refused with a non-zero ErrorID and moves nothing (one test
+//! Every bad RMI input is refused with a non-zero ErrorID and moves nothing (one test
 //! each), and the server survives seeded garbage.
 
 use crate::rmi_common;

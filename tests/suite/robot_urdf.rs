@@ -1,4 +1,4 @@
-//! Arms from URDF (issue 13, item 3): the M-6iB file against the hand-written ArcMate 100iB
+//! Arms from URDF: the M-6iB file against the hand-written ArcMate 100iB
 //! table (forward kinematics to 1e-9 mm on 1,000 seeded joint sets, the data sheet's limits and
 //! plate height), closed-form IK round trips on 1,000 seeded poses for each of the four
 //! ROS-Industrial arms, the generalizations (flipped axes, rotated URDF frames, a wrist whose

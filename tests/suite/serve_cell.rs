@@ -1,4 +1,4 @@
-//! `geoloop serve` as a whole twin cell in a process of its own (issue 13 item 4): a planner in
+//! `geoloop serve` as a whole twin cell in a process of its own: a planner in
 //! this process drives it only as it would drive a real cell (`FanucCell`: RMI to the printed
 //! address, `HttpCameraSource`s on the printed URLs) and gets the figures of the in-process
 //! run of the same scene, both as the server's own report (from the arm's true motion and the

@@ -8,7 +8,8 @@
 // Joint-indexed checks read best with one index running over several arrays.
 #![allow(clippy::needless_range_loop)]
 
-use geoloop::cell::{CellError, CellSession, JointTrajectory, JointWaypoint, SimCell};
+use geoloop::cell::{CellError, CellSession, JointTrajectory, JointWaypoint};
+use geoloop::sim::SimCell;
 use geoloop::sim::world::Visibility;
 use nalgebra::{Point2, Point3};
 
@@ -222,7 +223,7 @@ fn a_dropped_controller_is_reported_as_lost_and_frames_stay_readable() {
     );
 }
 
-/// Item 3 of issue 6: the process flags switch the torch output through FRC_WriteDOUT, and the
+/// The process flags switch the torch output through FRC_WriteDOUT, and the
 /// twin's DOUT log shows it on exactly while the arm traces the path. Also the executed path
 /// from the rapier arm's true samples against the true FK of the commanded waypoints.
 #[test]

@@ -1,13 +1,13 @@
-//! Diagnosis of the laser spots' location (issue 15; ignored, prints only: `cargo test --test
+//! Diagnosis of the laser spots' location (ignored, prints only: `cargo test --test
 //! suite spot_diagnosis -- --ignored --nocapture`): each located spot against the true laser
 //! hit it stands for, in the image (detected centroid minus the true projection of the hit)
 //! and in space (located point minus the hit, in the planner's frame), split into the
 //! surface's normal and its tangent plane; then the views' own part: their prediction of the
 //! hit's pixels, and eq 3 on the true pixels. Each scene runs as shipped, with the arm ideal,
-//! and with the arm and the noise ideal. What it showed (issue 15): the pixels are within
+//! and with the arm and the noise ideal. What it showed: the pixels are within
 //! 0.05 px, the spots' error is the views' frame, and most of it goes with the arm.
 
-use geoloop::cell::{CellSession, SimCell, SimCellConfig};
+use geoloop::cell::CellSession;
 use geoloop::maneuver::CameraView;
 use geoloop::maneuver::{
     IdealStage, IdealStages, ManeuverSettings, NoObserver, StageTruth, run_maneuver,
@@ -15,6 +15,7 @@ use geoloop::maneuver::{
 use geoloop::plan::Strategy;
 use geoloop::scene::Scene;
 use geoloop::sim::truth::oracle::{TwinTruth, ideal_scene};
+use geoloop::sim::{SimCell, SimCellConfig};
 use geoloop::surface::SurfaceModel;
 use geoloop::sweep::{Perturbation, PerturbationRanges, VarySet};
 use geoloop::vision::flattening::{FlattenedView, locate_flattened};

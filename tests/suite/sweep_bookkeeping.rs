@@ -1,4 +1,4 @@
-//! The sweep's bookkeeping (issue 11 items 2 and 3), with a stand-in for the twin's maneuver so
+//! The sweep's bookkeeping, with a stand-in for the twin's maneuver so
 //! that many runs cost nothing: the perturbations, shards, resume, failed runs and refusals are
 //! the real ones; only the measuring is replaced by a function of the perturbed scene.
 

@@ -1,4 +1,4 @@
-//! Issue 11 on the real twin: the closure-accuracy test as statistics over seeded sweeps
+//! Sweeps on the real twin: the closure-accuracy test as statistics over seeded sweeps
 //! (item 5), one sweep line reproduced by `geoloop run --seed` (item 1), and the same run twice
 //! while the machine is loaded giving byte-identical JSON.
 //!

@@ -1,4 +1,4 @@
-//! Polyhedral geodesics on meshes (issue 7): exact against closed forms where the surface
+//! Polyhedral geodesics on meshes: exact against closed forms where the surface
 //! unfolds (a cube, a prism, a flat grid, a cylinder plate), near great circles on a fine sphere
 //! mesh, the naive square30 gap of DESIGN section 5, exact vertex and edge hits (seeded), the
 //! boundary error and broken meshes.

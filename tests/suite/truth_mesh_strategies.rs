@@ -1,4 +1,4 @@
-//! The planner's strategies on true meshes through the twin's mesh walker (issue 7 item 2):
+//! The planner's strategies on true meshes through the twin's mesh walker:
 //! `paper` and `balanced` on a fine sphere mesh (R 120 mm, edges <= 1.5 mm) against the same
 //! strategies on the exact sphere, closure on the shipped mesh parts, the walker's naive path
 //! against `MeshSurface::walk_cad` (an independent walk), and the errors.

@@ -1,4 +1,4 @@
-//! The generated mesh scenes of issue 7 (`scenes/ridged_panel.toml`, `scenes/pipe_elbow.toml`):
+//! The generated mesh scenes (`scenes/ridged_panel.toml`, `scenes/pipe_elbow.toml`):
 //! the shipped STL files match their generators byte for byte, the meshes are manifold
 //! surfaces the geodesic tracer accepts, at least 40 laser spots hit each part and are seen by
 //! both cameras, the start pixels look at the part, the regions hold every seen spot, and the

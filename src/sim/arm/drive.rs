@@ -283,7 +283,7 @@ mod tests {
     #[test]
     fn the_controller_drives_the_rapier_arm_onto_a_joint_target() {
         // The controller's FINE joint move ends settled on the target within 0.001 degrees
-        // (issue 5's read-back figure), in about the trapezoid's time.
+        // (the read-back figure), in about the trapezoid's time.
         let geometry = ArmGeometry::with_errors(11, 0.5, 0.05);
         let (joints, done_s) = drive_onto_joint_target(
             ArmModel::from_geometry(&geometry),

@@ -1,7 +1,7 @@
 //! The twin's arm: joint dynamics of the arm a job names (the ArcMate 100iB / M-6iB by
 //! default, the LR Mate 200iD/7L or any arm of the family from its URDF) as a rapier multibody
 //! with motorized revolute joints, driven by a velocity- and acceleration-limited setpoint
-//! generator, with the tool point's true path recorded for evaluation (issue 5, item 3).
+//! generator, with the tool point's true path recorded for evaluation.
 //!
 //! Map of the module:
 //! - [`model`]: [`ArmModel`], the plain-data geometry, limits and inertias, and the forward

@@ -17,7 +17,8 @@ use tiny_http::{Header, Method, Request, Response, StatusCode};
 use super::faults::{CellFault, FrameFaults, half_size};
 use super::rmi_bridge::{bind, local_addr};
 use super::{CellServerError, ServerEvent};
-use crate::cell::{Cell, SimCell};
+use crate::cell::Cell;
+use crate::sim::SimCell;
 
 /// The HTTP side of the server.
 pub(super) struct CameraServer {

@@ -42,8 +42,8 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use crate::cell::SimCell;
 use crate::plan::Strategy;
+use crate::sim::SimCell;
 use crate::sim::controller::DEFAULT_STARTUP_PORT;
 use crate::sim::truth::tracker::{TorchTracker, judge, report_json, write_json_atomically};
 

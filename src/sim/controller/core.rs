@@ -27,7 +27,7 @@ const FEED_RAMP_S: f64 = 0.1;
 const PATH_RAMP_S: f64 = 0.1;
 
 /// FINE in-position band, rad (every joint): a FINE motion completes once the arm has settled
-/// this close to its target. 1e-5 rad (0.0006 degrees) keeps read-backs within issue 5's
+/// this close to its target. 1e-5 rad (0.0006 degrees) keeps read-backs within the
 /// 0.001 degrees; the kinematic arm lands exactly, the rapier arm within its settling band.
 pub const FINE_IN_POSITION_RAD: f64 = 1e-5;
 

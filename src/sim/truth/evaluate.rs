@@ -1,8 +1,8 @@
-//! The twin's evaluation of an executed maneuver (DESIGN section 8, issue 6 items 2 and 3): the
+//! The twin's evaluation of an executed maneuver (DESIGN section 8): the
 //! tool path the *true* arm executed, against the *true* surface.
 //!
 //! The executed path: the simulated (rapier) arm's true tool samples during the trace
-//! ([`executed_path_from_samples`], from [`crate::cell::SimTruth::tool_samples`]), or, as a
+//! ([`executed_path_from_samples`], from [`crate::sim::SimTruth::tool_samples`]), or, as a
 //! reference, the true arm's FK of the commanded path waypoints
 //! ([`executed_path_from_waypoints`]). Every figure below is computed from it.
 //!
@@ -27,12 +27,12 @@
 use nalgebra::{Isometry3, Point3, Unit, UnitQuaternion, Vector3};
 
 use crate::cad::{CadPath, normalize_turn_rad};
-use crate::cell::TrueToolSample;
 use crate::geodesic::ChartWalker;
 use crate::maneuver::{ManeuverReport, ManeuverSettings, PlannedMotion, WaypointRole};
 use crate::plan::{MappedPath, PlanError, PlanSettings, Strategy, map_path_on_in_base};
 use crate::robot::{ArmGeometry, Tool};
 use crate::scene::{Scene, WorkpieceShape};
+use crate::sim::TrueToolSample;
 use crate::sim::render::PinholeCamera;
 use crate::sim::world::{BodyKind, SurfacePoint, World, WorldError};
 use crate::surface::{SurfaceError, SurfaceModel};
@@ -57,7 +57,7 @@ const HEADING_TOLERANCE_RAD: f64 = 3.5e-7;
 /// section search on the RMS distance, within +-[`HEADING_SEARCH_RAD`]). The first 3 mm of a
 /// servoing arm's samples wobble by hundredths of a millimetre, which turns their heading by a
 /// few tenths of a degree and the far side of a 60 mm path by several hundredths of a
-/// millimetre (issue 11: the GL and Vulkan frames' 0.01 mm apart executions gave trace errors
+/// millimetre (the GL and Vulkan frames' 0.01 mm apart executions gave trace errors
 /// 0.04 mm apart); a heading fitted to every sample does not.
 fn best_fit_heading_offset_rad(
     feet: &[Point3<f64>],
@@ -199,7 +199,7 @@ pub enum EvaluationError {
     },
 }
 
-/// The figures of DESIGN section 8 and issue 6 item 3.
+/// The figures of DESIGN section 8.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Evaluation {
     pub closure_gap_mm: f64,

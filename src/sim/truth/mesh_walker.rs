@@ -1,6 +1,6 @@
 //! The exact polyhedral tracer ([`super::mesh_geodesic`]) as a [`SurfaceWalker`], so that the
 //! planner's own `naive`, `paper` (eq 7, 8, 9, shooting included) and `balanced` run on the
-//! true mesh of a workpiece: the twin's ideal path on mesh scenes (issue 7).
+//! true mesh of a workpiece: the twin's ideal path on mesh scenes.
 //!
 //! - A state is a point on a face, the unit direction it arrived along (in that face's plane)
 //!   and the turn still to apply: a turn is applied when the next trace leaves, by the tracer's
@@ -29,7 +29,7 @@ use crate::geodesic::{GeodesicError, GeodesicSample, SurfaceWalker, Trace};
 /// The closure a mesh walker promises by default, mm (module doc; ten times below the 0.1 mm
 /// closure the strategies must reach on meshes). A leg of length L passing a vertex of angle
 /// defect d on the other side moves by about d L; with d about (edge / R)^2 that is 1.7e-3 mm
-/// for 1.5 mm edges, R 200 mm and a 30 mm leg (issue 12: an ellipsoid cap of 16,640
+/// for 1.5 mm edges, R 200 mm and a 30 mm leg (an ellipsoid cap of 16,640
 /// triangles stalled at 3.7e-3 mm under a 1e-3 mm promise).
 pub const DEFAULT_RESOLUTION_MM: f64 = 1e-2;
 

@@ -17,13 +17,13 @@ use nalgebra::{Isometry3, Point2, Point3, Unit, Vector3};
 
 use crate::cad::CadPath;
 use crate::cell::JointsRad;
-use crate::cell::sim::true_geometry;
 use crate::geodesic::ChartWalker;
 use crate::maneuver::ideal::TrueStart;
 use crate::maneuver::{IdealStage, IdealStages, ManeuverSettings, StageTruth, calibration_poses};
 use crate::plan::{MappedPath, PlanError, PlanSettings, Strategy, map_path_on_in_base};
 use crate::robot::{ArmGeometry, best_rigid_motion};
 use crate::scene::Scene;
+use crate::sim::cell::true_geometry;
 use crate::sim::render::PinholeCamera;
 use crate::sim::world::{BodyKind, World};
 use crate::surface::SurfaceModel;

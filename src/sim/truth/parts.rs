@@ -1,5 +1,5 @@
 //! Generated mesh workpieces unlike the analytic ones, shipped as `scenes/meshes/*.stl` for
-//! what-if runs on mesh scenes (issue 7):
+//! what-if runs on mesh scenes:
 //!
 //! - [`RidgedPanel`]: a plate whose top carries parallel ridges along y of height growing
 //!   along y: z = A(y) (r(x) - 1), r(x) = ((1 + cos(2 pi x / L)) / 2)^2,

@@ -324,7 +324,7 @@ pub fn report_json(
     report
 }
 
-pub use crate::report::write_json_atomically;
+pub use crate::files::write_json_atomically;
 
 #[cfg(test)]
 mod tests {

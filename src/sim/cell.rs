@@ -41,8 +41,10 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::rmi_link::{RmiLink, check_joint_limits};
-use super::{Cell, CellDescription, CellError, ExecutionReport, Frame, JointTrajectory, JointsRad};
+use crate::cell::rmi_link::{RmiLink, check_joint_limits};
+use crate::cell::{
+    Cell, CellDescription, CellError, ExecutionReport, Frame, JointTrajectory, JointsRad,
+};
 use crate::rmi::{ClientConfig, Term};
 use crate::robot::{ArmGeometry, Tool};
 use crate::scene::{Scene, SceneError};
@@ -114,7 +116,7 @@ impl Default for SimCellConfig {
         Self {
             home_joints_rad: None,
             render: RenderSettings::default(),
-            blend: super::rmi_link::DEFAULT_BLEND,
+            blend: crate::cell::rmi_link::DEFAULT_BLEND,
             client: ClientConfig::default(),
             process_dout: None,
             backends: None,
