@@ -26,6 +26,7 @@
 //! (`spot_in_base`, `base_from_tcp`). The planning modules (`cad`, `vision`, `surface`,
 //! `geodesic`, `plan`, `robot`) never import [`sim`]: the planner only gets what a real cell gives.
 
+pub mod author;
 pub mod cad;
 pub mod cell;
 pub mod cli;
@@ -33,6 +34,7 @@ pub mod console;
 pub mod files;
 pub mod geodesic;
 pub mod maneuver;
+pub mod optics;
 pub mod plan;
 pub mod record;
 pub mod report;

@@ -16,7 +16,7 @@
 //! `--json`) is still written with `"status": "failed"`, the failed step, the waypoints done
 //! and every figure measured until then; the recording keeps what it had logged.
 
-use std::net::{SocketAddr, ToSocketAddrs};
+use std::net::SocketAddr;
 use std::time::Duration;
 
 use anyhow::Context;
@@ -33,10 +33,10 @@ use crate::record::Recorder;
 use crate::rmi::ClientConfig;
 use crate::robot::{XyzWpr, fanuc_deg_from_joints};
 use crate::scene::Job;
-use crate::sim::controller::DEFAULT_STARTUP_PORT;
 use crate::sweep::PredictedBounds;
 
-use super::run::{Progress, RunArgs};
+use super::cell_args::{check_cell_args, robot_address};
+use super::run_args::{Progress, RunArgs};
 
 /// Run `geoloop run --job ... --robot ...`.
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
@@ -165,46 +165,6 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 .unwrap_or_default()
         ))),
     }
-}
-
-/// Refuse, before anything opens, camera URIs that are not one per camera of `job` and a speed
-/// override outside 1 ..= 100 percent.
-pub fn check_cell_args(
-    job: &Job,
-    cameras: &[String],
-    speed_override: Option<u32>,
-) -> anyhow::Result<()> {
-    if cameras.len() != job.cameras.len() {
-        anyhow::bail!(
-            "{} --camera URI(s) given, the job {} describes {} camera(s): give one per [[camera]] table, in order",
-            cameras.len(),
-            job.file.display(),
-            job.cameras.len()
-        );
-    }
-    if let Some(percent) = speed_override
-        && !(1..=100).contains(&percent)
-    {
-        anyhow::bail!("--speed-override {percent}: accepted 1 ..= 100 (percent)");
-    }
-    Ok(())
-}
-
-/// `HOST[:PORT]` (default port 16001, the RMI startup port) into one socket address.
-pub fn robot_address(robot: &str) -> anyhow::Result<SocketAddr> {
-    let with_port = if robot
-        .rsplit_once(':')
-        .is_some_and(|(_, p)| p.parse::<u16>().is_ok())
-    {
-        robot.to_owned()
-    } else {
-        format!("{robot}:{DEFAULT_STARTUP_PORT}")
-    };
-    with_port
-        .to_socket_addrs()
-        .with_context(|| format!("--robot {robot}: not a host name or address (HOST[:PORT])"))?
-        .next()
-        .with_context(|| format!("--robot {robot}: the name resolves to no address"))
 }
 
 /// The torch (process output) and the laser switched off after a failure: on the session if

@@ -26,7 +26,7 @@ use crate::sim::truth::evaluate::evaluate_on_twin;
 use crate::sim::{SimCell, SimCellConfig};
 use crate::sweep::RunMetrics;
 
-use super::cell_run::{check_cell_args, robot_address};
+use super::cell_args::{check_cell_args, robot_address};
 
 /// Arguments of `geoloop console`.
 #[derive(Debug, clap::Args)]

@@ -1,6 +1,7 @@
 //! The command line: argument structs (clap), validated settings, and one file per command.
 
 pub mod budget;
+pub mod cell_args;
 pub mod cell_run;
 pub mod console;
 pub mod new_scene;
@@ -8,6 +9,7 @@ pub mod plan;
 pub mod render;
 pub mod report;
 pub mod run;
+pub mod run_args;
 pub mod serve;
 pub mod sweep;
 pub mod table;
@@ -35,7 +37,7 @@ pub enum Command {
     /// Trace one geodesic on a mesh file (STL or OBJ) and print where it ends.
     Trace(trace::TraceArgs),
     /// Run the whole maneuver on the twin of a scene and report the metrics (the default).
-    Run(run::RunArgs),
+    Run(run_args::RunArgs),
     /// Run every scene with every strategy and print the results as one Markdown table.
     Table(table::TableArgs),
     /// The error budget: the maneuver on the twin with each stage replaced by the truth in turn.
@@ -73,12 +75,18 @@ pub fn error_report(error: &anyhow::Error) -> String {
 /// Run the command line: the binary's only call into the library.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        None => run::run(&run::RunArgs::default()),
+        None => run::run(&run_args::RunArgs::default()),
         Some(command) => match command {
             Command::Serve(args) => serve::run(&args),
             Command::Plan(args) => plan::run(&args),
             Command::Render(args) => render::run(&args),
             Command::Trace(args) => trace::run(&args),
+            // With a job, a controller or cameras named: a real cell.
+            Command::Run(args)
+                if args.robot.is_some() || args.job.is_some() || !args.cameras.is_empty() =>
+            {
+                cell_run::run(&args)
+            }
             Command::Run(args) => run::run(&args),
             Command::Table(args) => table::run(&args),
             Command::Budget(args) => budget::run(&args),

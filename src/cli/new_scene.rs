@@ -3,7 +3,7 @@
 //! [--job JOB.toml] [--layout paper|front-side|ring3 | --cameras AZ:EL[:D],...] [--robot MODEL] [--at X,Y] [--heading DEG]
 //! [--yaw DEG]`: a complete, commented scene and its job for
 //! a part the user brings and the arm the user names, ready for `geoloop run SCENE.toml`
-//! ([`crate::scene::author`] composes them). The scene (`--out`) holds the twin's truth and
+//! ([`crate::author`] composes them). The scene (`--out`) holds the twin's truth and
 //! names the job; the job (`--job`, by default `jobs/` beside the scene with the same name)
 //! holds all the planner may read.
 
@@ -11,8 +11,8 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
+use crate::author::{AuthorOptions, CameraLayout, CameraPlacement, PartSource, write_scene};
 use crate::scene::schema::{CylinderPlateFile, DoublePlateFile};
-use crate::scene::{AuthorOptions, CameraLayout, CameraPlacement, PartSource, write_scene};
 
 /// Arguments of `geoloop new-scene`.
 #[derive(Debug, clap::Args)]

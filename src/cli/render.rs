@@ -11,12 +11,13 @@ use std::path::PathBuf;
 use anyhow::Context;
 use nalgebra::Point2;
 
+use crate::author::operator;
 use crate::cell::CellSession;
 use crate::maneuver::ManeuverSettings;
 use crate::maneuver::characterize::laser_difference;
 use crate::plan::Strategy;
+use crate::scene::Scene;
 use crate::scene::realism::Effects;
-use crate::scene::{Scene, operator};
 use crate::sim::{SimCell, SimCellConfig};
 use crate::vision::BlobDetector;
 

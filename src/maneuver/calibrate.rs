@@ -271,45 +271,14 @@ fn calibrate_at<B: Cell>(
         .collect();
     let mut replacement_poses = 0;
     if !short.is_empty() {
-        let poses = calibration_poses(region);
-        let unseen: Vec<usize> = (0..poses.len())
-            .filter(|&k| {
-                short
-                    .iter()
-                    .any(|&c| visits[k].blobs[c].len() < MIN_MARKERS_PER_POSE)
-            })
-            .collect();
-        let mut nudges = replacement_nudges(region);
-        for k in unseen {
-            if replacement_poses >= region.poses {
-                break;
-            }
-            for n in 0..nudges.len() {
-                if replacement_poses >= region.poses {
-                    break;
-                }
-                let mut moved = poses[k];
-                moved.translation.vector +=
-                    nudges[n].in_base_mm(&moved.translation.vector, &region.centre_in_base);
-                let index = visits.len();
-                let Ok(target) = solve_poses(settings, &[moved], &current, index) else {
-                    continue;
-                };
-                replacement_poses += 1;
-                let visit =
-                    pose.visit(session, settings, index, &target[0], &mut current, observer)?;
-                let seen = short
-                    .iter()
-                    .all(|&c| visit.blobs[c].len() >= MIN_MARKERS_PER_POSE);
-                visits.push(visit);
-                if seen {
-                    // The nudge that worked goes first for the next pose.
-                    let worked = nudges.remove(n);
-                    nudges.insert(0, worked);
-                    break;
-                }
-            }
-        }
+        replacement_poses = pose.replace_unseen(
+            session,
+            settings,
+            &mut visits,
+            &short,
+            &mut current,
+            observer,
+        )?;
         for &camera in &short {
             (samples[camera], weights[camera]) =
                 camera_samples(&mut visits, camera, &markers, settings, truth);
@@ -815,6 +784,58 @@ impl PoseVisitor<'_> {
             visit.pixels.push(identified);
         }
         Ok(visit)
+    }
+
+    /// Each first pose where a camera of `short` saw fewer than [`MIN_MARKERS_PER_POSE`]
+    /// markers replaced by one nearby that they all see: the [`replacement_nudges`] tried in
+    /// turn (the one that worked first for the next pose), poses the arm cannot reach skipped,
+    /// at most as many as the job's poses. The visits join `visits`; returns how many.
+    fn replace_unseen<B: Cell>(
+        &mut self,
+        session: &mut CellSession<B, Active>,
+        settings: &ManeuverSettings,
+        visits: &mut Vec<Visit>,
+        short: &[usize],
+        current: &mut JointsRad,
+        observer: &mut dyn ManeuverObserver,
+    ) -> Result<usize, ManeuverError> {
+        let region = &settings.calibration;
+        let poses = calibration_poses(region);
+        let unseen: Vec<usize> = (0..poses.len())
+            .filter(|&k| {
+                short
+                    .iter()
+                    .any(|&c| visits[k].blobs[c].len() < MIN_MARKERS_PER_POSE)
+            })
+            .collect();
+        let mut nudges = replacement_nudges(region);
+        let mut replacement_poses = 0;
+        for k in unseen {
+            for n in 0..nudges.len() {
+                if replacement_poses >= region.poses {
+                    return Ok(replacement_poses);
+                }
+                let mut moved = poses[k];
+                moved.translation.vector +=
+                    nudges[n].in_base_mm(&moved.translation.vector, &region.centre_in_base);
+                let index = visits.len();
+                let Ok(target) = solve_poses(settings, &[moved], current, index) else {
+                    continue;
+                };
+                replacement_poses += 1;
+                let visit = self.visit(session, settings, index, &target[0], current, observer)?;
+                let seen = short
+                    .iter()
+                    .all(|&c| visit.blobs[c].len() >= MIN_MARKERS_PER_POSE);
+                visits.push(visit);
+                if seen {
+                    let worked = nudges.remove(n);
+                    nudges.insert(0, worked);
+                    break;
+                }
+            }
+        }
+        Ok(replacement_poses)
     }
 }
 

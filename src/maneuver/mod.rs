@@ -685,22 +685,7 @@ fn run_steps<B: Cell>(
     record: &mut ManeuverRecord,
     truth: &dyn StageTruth,
 ) -> Result<(), ManeuverError> {
-    let cameras = session.describe().camera_sizes_px.len();
-    if cameras < 2 {
-        return Err(ManeuverError::Cameras {
-            cameras,
-            detail: "eq 3 needs at least 2 cameras".into(),
-        });
-    }
-    if settings.intrinsics.len() != cameras || settings.regions.len() != cameras {
-        return Err(ManeuverError::Cameras {
-            cameras,
-            detail: format!(
-                "the settings describe {} camera(s)",
-                settings.intrinsics.len()
-            ),
-        });
-    }
+    check_cameras(session.describe().camera_sizes_px.len(), settings)?;
     let home_rad = match record.home_rad {
         Some(home) => home,
         None => {
@@ -743,14 +728,7 @@ fn run_steps<B: Cell>(
     }
     if record.spots.is_none() {
         let spots = clock.run(Step::Locate, session, |_session, obs| {
-            let mut spots = characterize::locate_spots(frames, &calibration.views, settings)?;
-            for spot in &mut spots {
-                if let Some(hit) = truth.laser_hit(&spot.point_in_base) {
-                    spot.point_in_base = hit;
-                }
-            }
-            obs.located_spots(&spots);
-            Ok(spots)
+            locate(frames, calibration, settings, truth, obs)
         })?;
         record.spots = Some(spots);
     }
@@ -777,18 +755,7 @@ fn run_steps<B: Cell>(
     }
     if record.start.is_none() {
         let start = clock.run(Step::Start, session, |_session, obs| {
-            let start = start::select_start_with_truth(
-                &calibration.views[0],
-                &settings.start_pixel,
-                &settings.direction_pixel,
-                &fit.surface,
-                truth,
-            )?;
-            if truth.start().is_none() {
-                start::check_start_on_spots(&start, &settings.start_pixel, &fit.surface)?;
-            }
-            obs.start(&start);
-            Ok(start)
+            lift_start(calibration, fit, settings, truth, obs)
         })?;
         record.start = Some(start);
     }
@@ -800,15 +767,7 @@ fn run_steps<B: Cell>(
     }
     if record.mapped.is_none() {
         let mapped = clock.run(Step::Map, session, |_session, obs| {
-            let mapped = match truth.map(start, &settings.cad, settings.strategy, &settings.plan) {
-                Some(mapped) => mapped.map_err(|source| ManeuverError::Plan {
-                    strategy: settings.strategy,
-                    source,
-                })?,
-                None => mapping::map(&fit.surface, start, settings)?,
-            };
-            obs.mapped_path(&mapped);
-            Ok(mapped)
+            map_path(fit, start, settings, truth, obs)
         })?;
         record.mapped = Some(mapped);
     }
@@ -821,24 +780,16 @@ fn run_steps<B: Cell>(
     if record.motion.is_none() {
         let (tool_poses, correction) = match &settings.local_correction {
             Some(correction) => clock.run(Step::Correct, session, |session, obs| {
-                // The uncorrected path planned first: an unreachable pose is refused before
-                // the arm moves for the correction.
-                motion::plan_path_motion(settings, &home_rad, &mapped.tool_poses())?;
-                refine::correct_path(
+                correct(
                     session,
                     settings,
                     correction,
-                    refine::Sight {
-                        views: &calibration.views,
-                        marker_poses: &calibration.marker_poses,
-                        marker_exposure_scales: &calibration.marker_exposure_scales,
-                        truth,
-                    },
+                    calibration,
                     &home_rad,
-                    &mapped.tool_poses(),
+                    mapped,
+                    truth,
                     obs,
                 )
-                .map(|corrected| (corrected.tool_poses.clone(), Some(corrected)))
             })?,
             None => (mapped.tool_poses(), None),
         };
@@ -878,12 +829,9 @@ fn run_steps<B: Cell>(
         return Ok(());
     }
     // The gate: a run that cannot hold its tolerance stops here, before the torch.
-    if !settings.force && !prediction.within(&settings.tolerance) {
+    if let Err(refusal) = gate(prediction, settings) {
         clock.failed = Some(Step::Check);
-        return Err(ManeuverError::BeyondTolerance(Box::new(Refusal {
-            prediction: prediction.clone(),
-            tolerance: settings.tolerance,
-        })));
+        return Err(refusal);
     }
     let execution = clock.run(Step::Execute, session, |session, obs| {
         let report = session
@@ -894,6 +842,129 @@ fn run_steps<B: Cell>(
     })?;
     record.execution = Some(execution);
     Ok(())
+}
+
+/// Refuse a cell with fewer than two cameras, or other than the settings describe.
+fn check_cameras(cameras: usize, settings: &ManeuverSettings) -> Result<(), ManeuverError> {
+    if cameras < 2 {
+        return Err(ManeuverError::Cameras {
+            cameras,
+            detail: "eq 3 needs at least 2 cameras".into(),
+        });
+    }
+    if settings.intrinsics.len() != cameras || settings.regions.len() != cameras {
+        return Err(ManeuverError::Cameras {
+            cameras,
+            detail: format!(
+                "the settings describe {} camera(s)",
+                settings.intrinsics.len()
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// The `locate` step: the spots matched and located by eq 3 (the true hits where the error
+/// budget makes the spots ideal).
+fn locate(
+    frames: &characterize::SpotFrames,
+    calibration: &calibrate::Calibration,
+    settings: &ManeuverSettings,
+    truth: &dyn StageTruth,
+    obs: &mut dyn ManeuverObserver,
+) -> Result<Vec<LocatedSpot>, ManeuverError> {
+    let mut spots = characterize::locate_spots(frames, &calibration.views, settings)?;
+    for spot in &mut spots {
+        if let Some(hit) = truth.laser_hit(&spot.point_in_base) {
+            spot.point_in_base = hit;
+        }
+    }
+    obs.located_spots(&spots);
+    Ok(spots)
+}
+
+/// The `start` step: the clicked pixels lifted onto the fit, refused beyond the spots' hull.
+fn lift_start(
+    calibration: &calibrate::Calibration,
+    fit: &fit::SurfaceFit,
+    settings: &ManeuverSettings,
+    truth: &dyn StageTruth,
+    obs: &mut dyn ManeuverObserver,
+) -> Result<StartSelection, ManeuverError> {
+    let start = start::select_start_with_truth(
+        &calibration.views[0],
+        &settings.start_pixel,
+        &settings.direction_pixel,
+        &fit.surface,
+        truth,
+    )?;
+    if truth.start().is_none() {
+        start::check_start_on_spots(&start, &settings.start_pixel, &fit.surface)?;
+    }
+    obs.start(&start);
+    Ok(start)
+}
+
+/// The `map` step: the CAD path mapped onto the fit by the strategy (onto the exact surface
+/// where the error budget makes the surface ideal).
+fn map_path(
+    fit: &fit::SurfaceFit,
+    start: &StartSelection,
+    settings: &ManeuverSettings,
+    truth: &dyn StageTruth,
+    obs: &mut dyn ManeuverObserver,
+) -> Result<MappedPath, ManeuverError> {
+    let mapped = match truth.map(start, &settings.cad, settings.strategy, &settings.plan) {
+        Some(mapped) => mapped.map_err(|source| ManeuverError::Plan {
+            strategy: settings.strategy,
+            source,
+        })?,
+        None => mapping::map(&fit.surface, start, settings)?,
+    };
+    obs.mapped_path(&mapped);
+    Ok(mapped)
+}
+
+/// The `correct` step: the uncorrected path planned first (an unreachable pose is refused
+/// before the arm moves for the correction), then the correction visits.
+#[allow(clippy::too_many_arguments)]
+fn correct<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    correction: &refine::LocalCorrection,
+    calibration: &calibrate::Calibration,
+    home_rad: &JointsRad,
+    mapped: &MappedPath,
+    truth: &dyn StageTruth,
+    obs: &mut dyn ManeuverObserver,
+) -> Result<(Vec<crate::plan::ToolPose>, Option<refine::PathCorrection>), ManeuverError> {
+    motion::plan_path_motion(settings, home_rad, &mapped.tool_poses())?;
+    refine::correct_path(
+        session,
+        settings,
+        correction,
+        refine::Sight {
+            views: &calibration.views,
+            marker_poses: &calibration.marker_poses,
+            marker_exposure_scales: &calibration.marker_exposure_scales,
+            truth,
+        },
+        home_rad,
+        &mapped.tool_poses(),
+        obs,
+    )
+    .map(|corrected| (corrected.tool_poses.clone(), Some(corrected)))
+}
+
+/// The refusal of a run whose prediction exceeds the tolerance (none with `--force`).
+fn gate(prediction: &Prediction, settings: &ManeuverSettings) -> Result<(), ManeuverError> {
+    if settings.force || prediction.within(&settings.tolerance) {
+        return Ok(());
+    }
+    Err(ManeuverError::BeyondTolerance(Box::new(Refusal {
+        prediction: prediction.clone(),
+        tolerance: settings.tolerance,
+    })))
 }
 
 #[cfg(test)]

@@ -200,7 +200,9 @@ pub fn correct_path<B: Cell>(
 /// The views, the calibration's marker poses and the truth the correction sees with.
 type SightParts<'a> = (&'a [CameraView], &'a [MarkerPose], &'a dyn StageTruth);
 
-/// [`correct_path`] with each camera's marker exposure in `scales` (set on the cell).
+/// [`correct_path`] with each camera's marker exposure in `scales` (set on the cell): the
+/// visits chosen along the path and solved, visited and seen, their markers' offsets measured,
+/// and the path shifted by them.
 #[allow(clippy::too_many_arguments)]
 fn visit_and_correct<B: Cell>(
     session: &mut CellSession<B, Active>,
@@ -212,6 +214,39 @@ fn visit_and_correct<B: Cell>(
     observer: &mut dyn ManeuverObserver,
     scales: &mut [f64],
 ) -> Result<PathCorrection, ManeuverError> {
+    let s_mm = arc_lengths_mm(tool_poses);
+    let spacing = correction.spacing_mm.max(0.1);
+    let chosen = visit_indices(&s_mm, spacing);
+    let targets = visit_targets(settings, correction, tool_poses, &chosen, home_rad)?;
+    let markers: Vec<Point3<f64>> = settings
+        .marker_layout
+        .markers()
+        .iter()
+        .map(|m| m.position_in_flange)
+        .collect();
+    let observed = observe_visits(
+        session,
+        settings,
+        views,
+        (&targets, &chosen),
+        home_rad,
+        observer,
+        scales,
+    )?;
+    let measured = measure_offsets(&observed, views, settings, &markers, truth, &s_mm);
+    Ok(corrected_path(
+        measured,
+        pooled_rows(&observed, marker_poses, views, settings, &markers),
+        settings,
+        &markers,
+        tool_poses,
+        (&s_mm, spacing),
+        observed.len(),
+    ))
+}
+
+/// Each tool pose's arc length along the path from the first, mm.
+fn arc_lengths_mm(tool_poses: &[ToolPose]) -> Vec<f64> {
     let mut s_mm = Vec::with_capacity(tool_poses.len());
     let mut total = 0.0;
     for (index, pose) in tool_poses.iter().enumerate() {
@@ -222,20 +257,36 @@ fn visit_and_correct<B: Cell>(
         }
         s_mm.push(total);
     }
+    s_mm
+}
+
+/// The poses visited: the first, each one at least `spacing_mm` of arc past the one before,
+/// and the last.
+fn visit_indices(s_mm: &[f64], spacing_mm: f64) -> Vec<usize> {
     let mut chosen: Vec<usize> = Vec::new();
-    let spacing = correction.spacing_mm.max(0.1);
     for (index, &s) in s_mm.iter().enumerate() {
-        let next = chosen.last().map_or(0.0, |&k| s_mm[k] + spacing);
+        let next = chosen.last().map_or(0.0, |&k| s_mm[k] + spacing_mm);
         if chosen.is_empty() || s >= next {
             chosen.push(index);
         }
     }
-    if let (Some(&last), Some(_)) = (chosen.last(), tool_poses.last())
-        && last + 1 < tool_poses.len()
+    if let Some(&last) = chosen.last()
+        && last + 1 < s_mm.len()
     {
-        chosen.push(tool_poses.len() - 1);
+        chosen.push(s_mm.len() - 1);
     }
-    // The visited poses as the path will be executed (fixed yaw), lifted; all solved first.
+    chosen
+}
+
+/// The joints of every visit, the poses as the path will be executed (fixed yaw) and lifted,
+/// each solved from the one before (the first from home): all solved before the arm moves.
+fn visit_targets(
+    settings: &ManeuverSettings,
+    correction: &LocalCorrection,
+    tool_poses: &[ToolPose],
+    chosen: &[usize],
+    home_rad: &JointsRad,
+) -> Result<Vec<JointsRad>, ManeuverError> {
     let executed = if settings.motion.fixed_tool_yaw {
         with_fixed_yaw(tool_poses)
     } else {
@@ -256,6 +307,19 @@ fn visit_and_correct<B: Cell>(
         targets.push(joints);
         previous = joints;
     }
+    Ok(targets)
+}
+
+/// The arm at every visit, each camera's blob of each marker there, and back home.
+fn observe_visits<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    settings: &ManeuverSettings,
+    views: &[CameraView],
+    (targets, chosen): (&[JointsRad], &[usize]),
+    home_rad: &JointsRad,
+    observer: &mut dyn ManeuverObserver,
+    scales: &mut [f64],
+) -> Result<Vec<Observed>, ManeuverError> {
     let detector = BlobDetector::new(settings.marker_detector.clone()).map_err(|source| {
         ManeuverError::Detection {
             step: "local correction",
@@ -269,14 +333,11 @@ fn visit_and_correct<B: Cell>(
         .iter()
         .map(|m| m.position_in_flange)
         .collect();
-    let mut visited_s_mm = Vec::new();
-    // Per visit, per marker: located minus nominal, mm (None: not located in every camera).
-    let mut marker_offsets: Vec<Vec<Option<Vector3<f64>>>> = Vec::new();
     let mut observed: Vec<Observed> = Vec::new();
     let mut current = session
         .read_joints()
         .map_err(ManeuverError::cell("local correction: read joints"))?;
-    for (n, (target, &index)) in targets.iter().zip(&chosen).enumerate() {
+    for (n, (target, &index)) in targets.iter().zip(chosen).enumerate() {
         move_to(
             session,
             settings,
@@ -330,11 +391,32 @@ fn visit_and_correct<B: Cell>(
         home_rad,
         "local correction: return home",
     )?;
-    // A marker partly hidden (by the torch or the part) gives a cut, elongated, smaller blob
-    // whose centroid is off: only whole blobs are used, whole against the largest blob of the
-    // marker in the camera at the same exposure (a shorter one images a smaller disk).
+    Ok(observed)
+}
+
+/// What the visits measured: the arc length of each visit that located two markers or more,
+/// its markers' offsets (located minus nominal, mm; None where not located), and the count of
+/// the others.
+struct Measured {
+    visited_s_mm: Vec<f64>,
+    marker_offsets: Vec<Vec<Option<Vector3<f64>>>>,
+    visits_dropped: usize,
+}
+
+/// The markers' offsets at every visit, from their whole blobs. A marker partly hidden (by the
+/// torch or the part) gives a cut, elongated, smaller blob whose centroid is off: only whole
+/// blobs are used, whole against the largest blob of the marker in the camera at the same
+/// exposure (a shorter one images a smaller disk).
+fn measure_offsets(
+    observed: &[Observed],
+    views: &[CameraView],
+    settings: &ManeuverSettings,
+    markers: &[Point3<f64>],
+    truth: &dyn StageTruth,
+    s_mm: &[f64],
+) -> Measured {
     let mut largest_px: std::collections::BTreeMap<(usize, usize, u64), u32> = Default::default();
-    for (_, _, _, blobs, exposures) in &observed {
+    for (_, _, _, blobs, exposures) in observed {
         for (camera, per_marker) in blobs.iter().enumerate() {
             for (k, blob) in per_marker.iter().enumerate() {
                 if let Some(blob) = blob {
@@ -354,9 +436,13 @@ fn visit_and_correct<B: Cell>(
         blob.elongation <= MAX_MARKER_ELONGATION
             && f64::from(blob.area_px) >= MIN_MARKER_AREA_FRACTION * f64::from(largest)
     };
-    let mut visits_dropped = 0;
-    for (index, joints_rad, base_from_flange, blobs, exposures) in &observed {
-        let per_marker = offsets_row(views, settings, &markers, base_from_flange, |camera, k| {
+    let mut measured = Measured {
+        visited_s_mm: Vec::new(),
+        marker_offsets: Vec::new(),
+        visits_dropped: 0,
+    };
+    for (index, joints_rad, base_from_flange, blobs, exposures) in observed {
+        let per_marker = offsets_row(views, settings, markers, base_from_flange, |camera, k| {
             blobs[camera][k]
                 .filter(|blob| whole(camera, k, exposures[camera], blob))
                 .map(|blob| {
@@ -367,32 +453,66 @@ fn visit_and_correct<B: Cell>(
         });
         let per_marker = without_outliers(per_marker);
         if per_marker.iter().flatten().count() >= 2 {
-            visited_s_mm.push(s_mm[*index]);
-            marker_offsets.push(per_marker);
+            measured.visited_s_mm.push(s_mm[*index]);
+            measured.marker_offsets.push(per_marker);
         } else {
-            visits_dropped += 1;
+            measured.visits_dropped += 1;
         }
     }
-    // The calibration's poses near the path's orientation measure the same pattern of the
-    // markers' offsets (their biases): with them the biases carry about half the noise.
-    let path_rows = marker_offsets.len();
-    if let Some((_, _, reference, _, _)) = observed.first() {
-        for pose in marker_poses {
-            if pose.base_from_flange.rotation.angle_to(&reference.rotation) > POOLED_POSE_TURN_RAD {
-                continue;
-            }
-            let row = offsets_row(
+    measured
+}
+
+/// The calibration's poses near the path's orientation measure the same pattern of the
+/// markers' offsets (their biases): with them the biases carry about half the noise. Their
+/// rows of marker offsets, as [`measure_offsets`] gives the visits'.
+fn pooled_rows(
+    observed: &[Observed],
+    marker_poses: &[MarkerPose],
+    views: &[CameraView],
+    settings: &ManeuverSettings,
+    markers: &[Point3<f64>],
+) -> Vec<Vec<Option<Vector3<f64>>>> {
+    let Some((_, _, reference, _, _)) = observed.first() else {
+        return Vec::new();
+    };
+    marker_poses
+        .iter()
+        .filter(|pose| {
+            pose.base_from_flange.rotation.angle_to(&reference.rotation) <= POOLED_POSE_TURN_RAD
+        })
+        .map(|pose| {
+            offsets_row(
                 views,
                 settings,
-                &markers,
+                markers,
                 &pose.base_from_flange,
                 |camera, k| pose.pixels.get(camera)?.get(k).copied().flatten(),
-            );
-            if row.iter().flatten().count() >= 2 {
-                marker_offsets.push(row);
-            }
-        }
-    }
+            )
+        })
+        .filter(|row| row.iter().flatten().count() >= 2)
+        .collect()
+}
+
+/// The tool poses shifted by the offsets the visits measured: each visit's offset (its
+/// markers' common part), carried to the tool point, smoothed along the path, interpolated
+/// between visits, and made one at a closed path's start and end.
+fn corrected_path(
+    measured: Measured,
+    pooled: Vec<Vec<Option<Vector3<f64>>>>,
+    settings: &ManeuverSettings,
+    markers: &[Point3<f64>],
+    tool_poses: &[ToolPose],
+    (s_mm, spacing): (&[f64], f64),
+    visits: usize,
+) -> PathCorrection {
+    let Measured {
+        visited_s_mm,
+        mut marker_offsets,
+        visits_dropped,
+    } = measured;
+    let total = s_mm.last().copied().unwrap_or(0.0);
+    let path_rows = marker_offsets.len();
+    marker_offsets.extend(pooled);
     let (mut per_visit, biases) = visit_offsets(&marker_offsets, markers.len());
     // The visits' offsets hold at the markers' centroid; the tool point lies tens of mm
     // beyond it along the torch, where the views' frame is carried by their linear part.
@@ -400,7 +520,7 @@ fn visit_and_correct<B: Cell>(
         &marker_offsets,
         &per_visit,
         &biases,
-        &markers,
+        markers,
         &Point3::from(settings.tool.flange_from_tcp.translation.vector),
     );
     per_visit.truncate(path_rows);
@@ -430,7 +550,7 @@ fn visit_and_correct<B: Cell>(
     let measured_offsets_in_base = per_visit.iter().map(|o| o + tool_offset_in_base).collect();
     let corrected = tool_poses
         .iter()
-        .zip(&s_mm)
+        .zip(s_mm)
         .map(|(pose, &s)| {
             if offsets.is_empty() {
                 return *pose;
@@ -444,17 +564,17 @@ fn visit_and_correct<B: Cell>(
             out
         })
         .collect();
-    Ok(PathCorrection {
+    PathCorrection {
         visited_s_mm,
         offsets_in_base: offsets,
         measured_offsets_in_base,
         closure_mismatch_mm,
-        visits: observed.len(),
+        visits,
         visits_dropped,
         marker_exposure_scales: Vec::new(),
         tool_offset_in_base,
         tool_poses: corrected,
-    })
+    }
 }
 
 /// One camera's look at the markers in a correction visit: its blobs, and the markers assigned

@@ -20,6 +20,10 @@ mod framing;
 mod packets;
 mod transport;
 
+/// The default startup port of a Fanuc RMI controller (the connection packet's; the session
+/// port is the one its reply names).
+pub const DEFAULT_STARTUP_PORT: u16 = 16001;
+
 pub use client::{ClientConfig, MAX_IN_FLIGHT, RmiClient, Term};
 pub use error::RmiError;
 pub use framing::{FramingError, LineReader, MAX_LINE_BYTES, write_packet};

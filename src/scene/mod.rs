@@ -12,18 +12,12 @@
 //! Frames: `world` (twin only, Z up, mm); `base` (the robot's frame); cameras look along their
 //! +z with x right and y down (OpenCV); the laser head shoots its central beam along its +z.
 
-pub mod author;
 pub mod job;
-pub mod operator;
 pub mod realism;
 pub mod schema;
 pub mod settings;
 pub mod validate;
 
-pub use author::{
-    AuthorError, AuthorOptions, AuthoredScene, CameraLayout, CameraPlacement, PartSource, compose,
-    scene_text, write_scene,
-};
 pub use job::{Job, JobFile, LensSpec, SpeedSpec, SurfaceFile};
 
 use std::path::{Path, PathBuf};
@@ -155,17 +149,17 @@ pub struct CameraSpec {
     /// Read noise, gray levels (0..255 scale): the sensor's `read_noise_gray` at capture.
     pub noise_sigma: f64,
     pub seed: u64,
-    /// Distortion and vignetting ([`crate::sim::render::Lens::IDEAL`] for an ideal camera).
-    pub lens: crate::sim::render::Lens,
-    /// Exposure, blooming, shot noise ([`crate::sim::render::Sensor::IDEAL`] for an ideal
+    /// Distortion and vignetting ([`crate::optics::Lens::IDEAL`] for an ideal camera).
+    pub lens: crate::optics::Lens,
+    /// Exposure, blooming, shot noise ([`crate::optics::Sensor::IDEAL`] for an ideal
     /// camera); its read noise is `noise_sigma` ([`CameraSpec::sensor_with_noise`]).
-    pub sensor: crate::sim::render::Sensor,
+    pub sensor: crate::optics::Sensor,
 }
 
 impl CameraSpec {
     /// The sensor with its read noise from `noise_sigma`.
-    pub fn sensor_with_noise(&self) -> crate::sim::render::Sensor {
-        crate::sim::render::Sensor {
+    pub fn sensor_with_noise(&self) -> crate::optics::Sensor {
+        crate::optics::Sensor {
             read_noise_gray: self.noise_sigma,
             ..self.sensor
         }

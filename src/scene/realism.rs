@@ -16,7 +16,7 @@
 //! the tables of what each effect costs).
 
 use super::Scene;
-use crate::sim::render::{BrownConrady, Lens, Sensor};
+use crate::optics::{BrownConrady, Lens, Sensor};
 
 /// Brown-Conrady coefficients (OpenCV's order) of the default lens: k1 -0.09, k2 0.04 give
 /// -0.95 % at r = 0.333 (the corner of a 1/2-inch sensor behind 12 mm), inside the -0.4 % to

@@ -3,6 +3,9 @@
 //! maneuver, which reads nothing else; their construction lives here, with the job it reads,
 //! so that the maneuver knows nothing of the job's files or of the twin's scene.
 
+// The maneuver's error carries the failing pose by value; it is made once per run.
+#![allow(clippy::result_large_err)]
+
 use crate::cad::CadPath;
 use crate::maneuver::ManeuverError;
 use crate::maneuver::settings::*;

@@ -23,7 +23,7 @@ use super::{
     CalibrationSpec, CameraSpec, Job, LaserSpec, LightingSpec, MarkerSpec, RegionSpec, RobotSpec,
     Scene, SceneError, TableSpec, ToolSpec, WorkpieceShape, WorkpieceSpec,
 };
-use crate::sim::render::{BrownConrady, Lens, PinholeCamera, Sensor};
+use crate::optics::{BrownConrady, Lens, Sensor};
 
 /// Largest coordinate accepted anywhere, mm (a cell is a few metres).
 const MAX_COORD_MM: f64 = 100_000.0;
@@ -808,15 +808,10 @@ fn camera(c: &Check, i: usize, cam: &CameraFile) -> Result<CameraSpec, SceneErro
         };
         (lens, sensor)
     };
-    // The lens and the sensor are checked by the renderer's own rules, named for the scene.
-    let pinhole = PinholeCamera {
-        world_from_camera,
-        width_px: cam.width_px,
-        height_px: cam.height_px,
-        focal_px,
-        lens,
-    };
-    pinhole.validate().map_err(|e| {
+    // The lens and the sensor are checked by the renderer's own rules, named for the scene:
+    // the lens out to the frame's corners (normalized: the half diagonal over the focal length).
+    let corner_radius = 0.5 * f64::from(cam.width_px).hypot(f64::from(cam.height_px)) / focal_px;
+    lens.validate(corner_radius).map_err(|e| {
         c.err(
             &format!("{f}.lens"),
             format!("{:?}", lens.distortion),

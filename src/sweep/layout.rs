@@ -5,8 +5,9 @@
 
 use nalgebra::{Point3, Vector3};
 
+use crate::author::CameraPlacement;
+use crate::scene::Scene;
 use crate::scene::validate::look_at_frame;
-use crate::scene::{CameraPlacement, Scene};
 
 use super::perturb::{OperatorIntent, PerturbError, redraw_regions};
 

@@ -31,8 +31,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde_json::json;
 
+use crate::author::operator;
 use crate::robot::Joints;
-use crate::scene::{Scene, operator};
+use crate::scene::Scene;
 use crate::sim::render::{BrownConrady, PinholeCamera};
 use crate::sim::world::{BodyKind, World, WorldError};
 
@@ -630,11 +631,11 @@ pub struct OperatorIntent {
     pub direction_in_workpiece: Point3<f64>,
 }
 
-pub use crate::scene::operator::REGION_MARGIN_PX;
+pub use crate::author::operator::REGION_MARGIN_PX;
 
 /// The scene's regions redrawn as its operator draws them, for the set-up as it now is: per
 /// region, the rectangle around the laser spots on the workpiece that camera sees, widened by
-/// [`REGION_MARGIN_PX`] and kept inside the frame ([`crate::scene::operator`]); a region whose
+/// [`REGION_MARGIN_PX`] and kept inside the frame ([`crate::author::operator`]); a region whose
 /// camera sees no spot is left as it was.
 pub fn redraw_regions(scene: &mut Scene) -> Result<(), PerturbError> {
     let world = World::from_scene(scene)?;

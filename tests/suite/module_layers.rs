@@ -3,9 +3,8 @@
 //! test code). The planning core knows nothing of the twin, the scene, the cell or the
 //! maneuver; the cell trait's module knows nothing of the twin, which implements it from `sim`.
 //!
-//! The imports that still point up are listed in [`UPWARD_DEBT`], each by file: one that
-//! appears anywhere else fails the test, and one that is gone must leave the list (the test
-//! says so), so that the list only shrinks.
+//! The rules, as the test reads them: every `crate::NAME` a file of module M names is M itself
+//! or a module of M's layer or one below; no chain of imports leads back to where it started.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -15,31 +14,18 @@ use std::path::{Path, PathBuf};
 const LAYERS: &[&[&str]] = &[
     &["files"],
     &[
-        "cad", "surface", "geodesic", "plan", "vision", "robot", "rmi",
+        "optics", "cad", "surface", "geodesic", "plan", "vision", "robot", "rmi",
     ],
     &["cell"],
     &["maneuver"],
     &["scene"],
     &["sim"],
+    &["author"],
     &["record"],
     &["sweep"],
     &["report"],
     &["console"],
     &["cli"],
-];
-
-/// Imports that point up a layer, by the file that makes them (module, imported module, file
-/// under `src/`): what is left of the knot between `scene` and `sim`. The scene's cameras hold
-/// the renderer's `Lens` and `Sensor` (and validation projects with its `PinholeCamera`), and
-/// `scene::author` and `scene::operator` (new-scene, the simulated operator's clicks) raycast
-/// the twin's `World`.
-const UPWARD_DEBT: &[(&str, &str, &str)] = &[
-    ("scene", "sim", "scene/author.rs"),
-    ("scene", "sim", "scene/author/place.rs"),
-    ("scene", "sim", "scene/mod.rs"),
-    ("scene", "sim", "scene/operator.rs"),
-    ("scene", "sim", "scene/realism.rs"),
-    ("scene", "sim", "scene/validate.rs"),
 ];
 
 fn layer(module: &str) -> Option<usize> {
@@ -61,13 +47,9 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-/// The source without comments and without its test module (everything from the first
-/// `#[cfg(test)]`).
+/// The source without comments, string literals and test-only items (each item after a
+/// `#[cfg(test)]`: to the end of its braces, or of its line for `mod tests;`).
 fn code(text: &str) -> String {
-    let text = match text.find("#[cfg(test)]") {
-        Some(at) => &text[..at],
-        None => text,
-    };
     let mut out = String::with_capacity(text.len());
     let mut rest = text;
     while !rest.is_empty() {
@@ -89,6 +71,43 @@ fn code(text: &str) -> String {
             rest = &rest[c.len_utf8()..];
         }
     }
+    without_test_items(&out)
+}
+
+/// `code` without the items that follow `#[cfg(test)]`.
+fn without_test_items(code: &str) -> String {
+    let mut out = String::with_capacity(code.len());
+    let mut rest = code;
+    while let Some(at) = rest.find("#[cfg(test)]") {
+        out.push_str(&rest[..at]);
+        let item = &rest[at + "#[cfg(test)]".len()..];
+        let brace = item.find('{');
+        let semicolon = item.find(';');
+        rest = match (brace, semicolon) {
+            (Some(b), Some(s)) if s < b => &item[s + 1..],
+            (Some(b), _) => {
+                let mut depth = 0usize;
+                let mut end = item.len();
+                for (i, c) in item[b..].char_indices() {
+                    match c {
+                        '{' => depth += 1,
+                        '}' => {
+                            depth -= 1;
+                            if depth == 0 {
+                                end = b + i + 1;
+                                break;
+                            }
+                        }
+                        _ => {}
+                    }
+                }
+                &item[end..]
+            }
+            (None, Some(s)) => &item[s + 1..],
+            (None, None) => "",
+        };
+    }
+    out.push_str(rest);
     out
 }
 
@@ -177,34 +196,17 @@ fn the_layers_point_one_way() {
             }
         }
     }
-    let debt: BTreeSet<(String, String, String)> = UPWARD_DEBT
-        .iter()
-        .map(|(a, b, f)| (a.to_string(), b.to_string(), f.to_string()))
-        .collect();
-    let new: Vec<_> = upward.difference(&debt).collect();
-    let paid: Vec<_> = debt.difference(&upward).collect();
     assert!(
-        new.is_empty(),
-        "imports that point up a layer (module, imports, file): {new:?}; the layers, bottom first: {LAYERS:?}"
+        upward.is_empty(),
+        "imports that point up a layer (module, imports, file): {upward:?}; the layers, bottom first: {LAYERS:?}"
     );
-    assert!(
-        paid.is_empty(),
-        "these imports are gone: take them off UPWARD_DEBT: {paid:?}"
-    );
-    // Within a layer (the core's modules import each other) no circle either: every module
-    // reaches itself through no chain of imports, the debt left aside.
-    let debt_edges: BTreeSet<(String, String)> = debt
-        .iter()
-        .map(|(a, b, _)| (a.clone(), b.clone()))
-        .collect();
+    // Within a layer (the core's modules import each other) no circle either: no module
+    // reaches itself through a chain of imports.
     for start in edges.keys() {
         let mut stack: Vec<String> = vec![start.clone()];
         let mut seen: BTreeSet<String> = BTreeSet::new();
         while let Some(at) = stack.pop() {
             for next in edges.get(&at).into_iter().flatten() {
-                if debt_edges.contains(&(at.clone(), next.clone())) {
-                    continue;
-                }
                 assert!(
                     next != start,
                     "`{start}` imports itself through `{at}`: a circle of modules"
@@ -216,7 +218,9 @@ fn the_layers_point_one_way() {
         }
     }
     // The rules the layers stand for, spelled out.
-    let core = ["cad", "surface", "geodesic", "plan", "vision", "robot"];
+    let core = [
+        "optics", "cad", "surface", "geodesic", "plan", "vision", "robot",
+    ];
     for module in core {
         for above in ["scene", "cell", "sim", "maneuver"] {
             assert!(
@@ -235,7 +239,57 @@ fn the_layers_point_one_way() {
 
 #[test]
 fn imports_are_read_as_the_compiler_reads_them() {
-    let text = "use crate::a::B; // crate::commented\n/* crate::block */\nuse crate::{c::D, e, f::{G, h::I}};\nlet s = \"crate::string\";\nx = crate::j::k();\n#[cfg(test)]\nmod tests { use crate::test_only; }";
+    let text = "use crate::a::B; // crate::commented\n/* crate::block */\nuse crate::{c::D, e, f::{G, h::I}};\nlet s = \"crate::string\";\nx = crate::j::k();\n#[cfg(test)]\nmod tests { use crate::test_only; fn f() { crate::deep(); } }\n#[cfg(test)]\nmod more;\nuse crate::after_tests::X;";
     let found: Vec<String> = imported(&code(text)).into_iter().collect();
-    assert_eq!(found, ["a", "c", "e", "f", "j"]);
+    assert_eq!(found, ["a", "after_tests", "c", "e", "f", "j"]);
+}
+
+/// `cli` is a thin edge: each command in its own file, no command file naming another (what
+/// two commands share lives in a file of its own: the run's arguments, the real cell's).
+#[test]
+fn no_command_imports_another() {
+    const SHARED: [&str; 2] = ["run_args", "cell_args"];
+    let dir = src().join("cli");
+    let mut files = Vec::new();
+    rust_files(&dir, &mut files);
+    let commands: BTreeSet<String> = files
+        .iter()
+        .filter_map(|f| f.file_stem().map(|s| s.to_string_lossy().to_string()))
+        .filter(|name| name != "mod" && !SHARED.contains(&name.as_str()))
+        .collect();
+    let mut crossings = Vec::new();
+    for file in &files {
+        let own = file.file_stem().unwrap().to_string_lossy().to_string();
+        if own == "mod" {
+            continue;
+        }
+        let text = code(&std::fs::read_to_string(file).unwrap());
+        let mut named = BTreeSet::new();
+        for prefix in ["super::", "crate::cli::"] {
+            for (at, _) in text.match_indices(prefix) {
+                let after = &text[at + prefix.len()..];
+                if let Some(group) = after.strip_prefix('{') {
+                    let group = group.split('}').next().unwrap_or("");
+                    named.extend(
+                        group
+                            .split(',')
+                            .map(|item| item.trim().split("::").next().unwrap_or("").to_string()),
+                    );
+                } else {
+                    named.insert(
+                        after
+                            .chars()
+                            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                            .collect::<String>(),
+                    );
+                }
+            }
+        }
+        for other in named {
+            if other != own && commands.contains(&other) {
+                crossings.push(format!("cli/{own}.rs names cli::{other}"));
+            }
+        }
+    }
+    assert!(crossings.is_empty(), "{crossings:?}");
 }

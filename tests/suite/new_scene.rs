@@ -19,11 +19,10 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use geoloop::scene::author::job_text;
+use geoloop::author::job_text;
+use geoloop::author::{AuthorError, AuthorOptions, PartSource, compose, scene_text, write_scene};
 use geoloop::scene::schema::{CylinderPlateFile, DoublePlateFile, SceneFile};
-use geoloop::scene::{
-    AuthorError, AuthorOptions, Job, JobFile, PartSource, Scene, compose, scene_text, write_scene,
-};
+use geoloop::scene::{Job, JobFile, Scene};
 use geoloop::sim::world::Mesh;
 use geoloop::sim::world::mesh_file::stl_binary_bytes;
 use nalgebra::{Point3, Vector3};

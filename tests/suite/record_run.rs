@@ -8,7 +8,8 @@
 
 use std::path::PathBuf;
 
-use geoloop::cli::run::{RunArgs, run};
+use geoloop::cli::run::run;
+use geoloop::cli::run_args::RunArgs;
 
 #[cfg(not(feature = "record"))]
 #[test]

@@ -22,8 +22,7 @@ use crate::rmi::{
 };
 use crate::robot::Joints;
 
-/// The default startup port of a Fanuc RMI controller.
-pub const DEFAULT_STARTUP_PORT: u16 = 16001;
+pub use crate::rmi::DEFAULT_STARTUP_PORT;
 
 /// Settings of the server.
 #[derive(Debug, Clone)]

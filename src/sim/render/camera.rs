@@ -158,7 +158,7 @@ impl PinholeCamera {
                 accepted: "a finite pose",
             });
         }
-        self.lens.validate(self.corner_radius())
+        Ok(self.lens.validate(self.corner_radius())?)
     }
 
     /// The principal point (image centre) in pixels: (width_px / 2, height_px / 2).

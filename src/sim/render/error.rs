@@ -160,3 +160,26 @@ pub enum RenderError {
         message: String,
     },
 }
+
+impl From<crate::optics::OpticsError> for RenderError {
+    fn from(error: crate::optics::OpticsError) -> Self {
+        use crate::optics::OpticsError;
+        match error {
+            OpticsError::InvalidVignetting { value } => RenderError::InvalidCamera {
+                field: "lens vignetting_exponent",
+                value,
+                accepted: "0 (none) ..= 8; 4 is natural vignetting (cos^4)",
+            },
+            OpticsError::InvalidLens { detail } => RenderError::InvalidLens { detail },
+            OpticsError::InvalidSensor {
+                field,
+                value,
+                accepted,
+            } => RenderError::InvalidSensor {
+                field,
+                value,
+                accepted,
+            },
+        }
+    }
+}

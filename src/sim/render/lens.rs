@@ -18,186 +18,12 @@
 //! image at its undistorted position, bilinearly, times the vignetting gain
 //! ([`LensRemap::apply`]).
 
-use nalgebra::{Matrix2, Point2, Vector2};
+use nalgebra::{Point2, Vector2};
+
+pub use crate::optics::{BrownConrady, Lens};
 
 use super::RenderError;
 use super::camera::PinholeCamera;
-
-/// Brown-Conrady distortion coefficients, OpenCV's order and meaning (normalized
-/// coordinates). All zero is a distortion-free lens.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct BrownConrady {
-    /// Radial, r^2.
-    pub k1: f64,
-    /// Radial, r^4.
-    pub k2: f64,
-    /// Radial, r^6.
-    pub k3: f64,
-    /// Tangential (decentering), OpenCV's p1.
-    pub p1: f64,
-    /// Tangential (decentering), OpenCV's p2.
-    pub p2: f64,
-}
-
-/// Most Newton steps of [`BrownConrady::undistort`].
-const UNDISTORT_STEPS: usize = 30;
-
-impl BrownConrady {
-    /// No distortion.
-    pub const NONE: BrownConrady = BrownConrady {
-        k1: 0.0,
-        k2: 0.0,
-        k3: 0.0,
-        p1: 0.0,
-        p2: 0.0,
-    };
-
-    /// Whether every coefficient is zero.
-    pub fn is_none(&self) -> bool {
-        *self == Self::NONE
-    }
-
-    /// Where the lens puts the undistorted normalized point `x`.
-    pub fn distort(&self, x: &Vector2<f64>) -> Vector2<f64> {
-        let (u, v) = (x.x, x.y);
-        let r2 = u * u + v * v;
-        let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
-        Vector2::new(
-            u * radial + 2.0 * self.p1 * u * v + self.p2 * (r2 + 2.0 * u * u),
-            v * radial + self.p1 * (r2 + 2.0 * v * v) + 2.0 * self.p2 * u * v,
-        )
-    }
-
-    /// d distort / d x at `x`.
-    fn jacobian(&self, x: &Vector2<f64>) -> Matrix2<f64> {
-        let (u, v) = (x.x, x.y);
-        let r2 = u * u + v * v;
-        let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
-        // d radial / d r^2.
-        let slope = self.k1 + r2 * (2.0 * self.k2 + 3.0 * r2 * self.k3);
-        let (dr_du, dr_dv) = (2.0 * u * slope, 2.0 * v * slope);
-        Matrix2::new(
-            radial + u * dr_du + 2.0 * self.p1 * v + 6.0 * self.p2 * u,
-            u * dr_dv + 2.0 * self.p1 * u + 2.0 * self.p2 * v,
-            v * dr_du + 2.0 * self.p1 * u + 2.0 * self.p2 * v,
-            radial + v * dr_dv + 6.0 * self.p1 * v + 2.0 * self.p2 * u,
-        )
-    }
-
-    /// The undistorted normalized point the lens puts at `distorted` (Newton's method from
-    /// `distorted`, to 1e-13); `None` where it does not converge (beyond the field where the
-    /// model is one-to-one).
-    pub fn undistort(&self, distorted: &Vector2<f64>) -> Option<Vector2<f64>> {
-        if self.is_none() {
-            return Some(*distorted);
-        }
-        let mut x = *distorted;
-        for _ in 0..UNDISTORT_STEPS {
-            let residual = self.distort(&x) - distorted;
-            if residual.norm() < 1e-13 {
-                return Some(x);
-            }
-            let step = self.jacobian(&x).try_inverse()? * residual;
-            x -= step;
-            if !x.iter().all(|v| v.is_finite()) {
-                return None;
-            }
-        }
-        ((self.distort(&x) - distorted).norm() < 1e-10).then_some(x)
-    }
-
-    /// Checks that the coefficients are finite and the radial part grows monotonically out
-    /// to `max_radius` (normalized; the frame's corner with some room): beyond a fold the
-    /// model maps two rays to one pixel and no real lens does that inside its field.
-    pub fn validate_over(&self, max_radius: f64) -> Result<(), String> {
-        for (name, value) in [
-            ("k1", self.k1),
-            ("k2", self.k2),
-            ("k3", self.k3),
-            ("p1", self.p1),
-            ("p2", self.p2),
-        ] {
-            if !value.is_finite() {
-                return Err(format!("{name} = {value} is not finite"));
-            }
-        }
-        for p in [self.p1, self.p2] {
-            if p.abs() > 0.05 {
-                return Err(format!(
-                    "tangential coefficient {p} is beyond +-0.05 (real lenses: |p| < 0.01)"
-                ));
-            }
-        }
-        const STEPS: usize = 200;
-        for i in 0..=STEPS {
-            let r = max_radius * i as f64 / STEPS as f64;
-            let r2 = r * r;
-            // d (r (1 + k1 r^2 + k2 r^4 + k3 r^6)) / dr.
-            let growth = 1.0 + r2 * (3.0 * self.k1 + r2 * (5.0 * self.k2 + 7.0 * r2 * self.k3));
-            if growth < 0.2 {
-                return Err(format!(
-                    "k1 = {}, k2 = {}, k3 = {} fold the image at r = {r:.3} (normalized) inside the frame: the radial distortion must grow monotonically to the corners",
-                    self.k1, self.k2, self.k3
-                ));
-            }
-        }
-        Ok(())
-    }
-}
-
-/// A lens: distortion and vignetting. [`Lens::IDEAL`] is the pinhole without either.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Lens {
-    /// Brown-Conrady distortion.
-    pub distortion: BrownConrady,
-    /// n of the cos^n vignetting law: 4 natural vignetting, 0 none.
-    pub vignetting_exponent: f64,
-}
-
-impl Default for Lens {
-    fn default() -> Self {
-        Self::IDEAL
-    }
-}
-
-impl Lens {
-    /// No distortion, no vignetting.
-    pub const IDEAL: Lens = Lens {
-        distortion: BrownConrady::NONE,
-        vignetting_exponent: 0.0,
-    };
-
-    /// Whether the lens neither distorts nor vignettes.
-    pub fn is_ideal(&self) -> bool {
-        self.distortion.is_none() && self.vignetting_exponent == 0.0
-    }
-
-    /// The share of the on-axis irradiance reaching the image of the ray through the
-    /// undistorted normalized point `x`: cos^n theta = (1 + r^2)^(-n / 2).
-    pub fn relative_illumination(&self, x: &Vector2<f64>) -> f64 {
-        if self.vignetting_exponent == 0.0 {
-            return 1.0;
-        }
-        (1.0 + x.norm_squared()).powf(-0.5 * self.vignetting_exponent)
-    }
-
-    /// Checks the lens for a frame whose corners lie `corner_radius` from the axis
-    /// (normalized).
-    pub fn validate(&self, corner_radius: f64) -> Result<(), RenderError> {
-        if !(self.vignetting_exponent.is_finite()
-            && (0.0..=8.0).contains(&self.vignetting_exponent))
-        {
-            return Err(RenderError::InvalidCamera {
-                field: "lens vignetting_exponent",
-                value: self.vignetting_exponent.to_string(),
-                accepted: "0 (none) ..= 8; 4 is natural vignetting (cos^4)",
-            });
-        }
-        self.distortion
-            .validate_over(1.25 * corner_radius)
-            .map_err(|detail| RenderError::InvalidLens { detail })
-    }
-}
 
 /// One output pixel's source: the four ideal-image pixels around its undistorted position
 /// and the bilinear weights, times the vignetting gain.
@@ -379,7 +205,7 @@ impl LensRemap {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Isometry3;
+    use nalgebra::{Isometry3, Matrix2};
 
     fn lens() -> BrownConrady {
         BrownConrady {

@@ -15,88 +15,14 @@
 //! [`Sensor::IDEAL`] is today's camera: no exposure change, no blooming, no shot noise, the
 //! read noise added to the rounded frame ([`super::add_sensor_noise`]).
 
+pub use crate::optics::Sensor;
+
 use super::RenderError;
 use super::noise::{add_drawn_noise, standard_normals};
 use super::renderer::{Frame, GrayFrame};
 use image::GrayImage;
 
-/// The sensor of one camera.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sensor {
-    /// Exposure relative to the scene's nominal (1: a white lamp-facing surface near full
-    /// scale).
-    pub exposure: f64,
-    /// Electrons of a full well (255 gray levels); 0: no shot noise.
-    pub full_well_e: f64,
-    /// Read noise, gray levels (standard deviation).
-    pub read_noise_gray: f64,
-    /// Share of the charge above a full well that spills into the neighbours (0..=1).
-    pub bloom_fraction: f64,
-    /// Reach of the spill, Gaussian sigma in pixels.
-    pub bloom_sigma_px: f64,
-}
-
 impl Sensor {
-    /// The ideal sensor of the shipped tests: no blooming, no shot noise, no read noise.
-    pub const IDEAL: Sensor = Sensor {
-        exposure: 1.0,
-        full_well_e: 0.0,
-        read_noise_gray: 0.0,
-        bloom_fraction: 0.0,
-        bloom_sigma_px: 1.0,
-    };
-
-    /// Whether the sensor only adds read noise to the rounded frame (the ideal camera).
-    pub fn is_ideal(&self) -> bool {
-        self.exposure == 1.0 && self.full_well_e == 0.0 && self.bloom_fraction == 0.0
-    }
-
-    /// Checks the fields.
-    pub fn validate(&self) -> Result<(), RenderError> {
-        let checks: [(&'static str, f64, bool, &'static str); 5] = [
-            (
-                "exposure",
-                self.exposure,
-                self.exposure > 0.0 && self.exposure <= 100.0,
-                "a finite factor in (0, 100]",
-            ),
-            (
-                "full_well_e",
-                self.full_well_e,
-                self.full_well_e == 0.0 || (100.0..=1e7).contains(&self.full_well_e),
-                "0 (no shot noise) or 100 ..= 1e7 electrons",
-            ),
-            (
-                "read_noise_gray",
-                self.read_noise_gray,
-                (0.0..=50.0).contains(&self.read_noise_gray),
-                "0 ..= 50 gray levels",
-            ),
-            (
-                "bloom_fraction",
-                self.bloom_fraction,
-                (0.0..=1.0).contains(&self.bloom_fraction),
-                "0 ..= 1",
-            ),
-            (
-                "bloom_sigma_px",
-                self.bloom_sigma_px,
-                (0.3..=30.0).contains(&self.bloom_sigma_px),
-                "0.3 ..= 30 px",
-            ),
-        ];
-        for (field, value, ok, accepted) in checks {
-            if !(value.is_finite() && ok) {
-                return Err(RenderError::InvalidSensor {
-                    field,
-                    value: value.to_string(),
-                    accepted,
-                });
-            }
-        }
-        Ok(())
-    }
-
     /// The 8-bit gray frame this sensor reads from `frame`, noise drawn from `seed`.
     pub fn expose(&self, frame: &Frame, seed: u64) -> Result<GrayImage, RenderError> {
         self.expose_gray(&GrayFrame::from(frame), seed)

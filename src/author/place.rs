@@ -7,6 +7,7 @@ use std::path::{Component, Path, PathBuf};
 
 use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
 
+use super::operator;
 use super::{
     AuthorError, AuthorOptions, CALIBRATION_ABOVE_PART_MM, CALIBRATION_POSES, CALIBRATION_SIZE_MM,
     CameraPlacement, DIRECTION_AHEAD_MM, LASER_ABOVE_WORK_POINT_MM, MAX_WORK_POINT_TILT_DEG,
@@ -17,7 +18,6 @@ use crate::maneuver::settings::MIN_SPOTS;
 use crate::maneuver::{ManeuverSettings, calibration_poses};
 use crate::plan::Strategy;
 use crate::robot::{Joints, RobotModel, Tool};
-use crate::scene::operator;
 use crate::scene::schema::{
     CalibrationFile, CameraFile, LaserFile, MarkerFile, PoseFile, RegionFile, RobotFile, SceneFile,
     StartFile, TableFile, ToolFile, WorkpieceFile,

@@ -2,12 +2,12 @@
 //! table saying what it is and where its numbers came from. The scene ([`scene_text`]) holds
 //! the twin's truth and names the job; the job ([`job_text`]) all the planner may read.
 
+use super::operator::REGION_MARGIN_PX;
 use super::place::{LASER_GRID, round_to};
 use super::{
     AuthoredScene, CALIBRATION_ABOVE_PART_MM, DIRECTION_AHEAD_MM, LASER_ABOVE_WORK_POINT_MM,
     TABLE_BELOW_J2_MM,
 };
-use crate::scene::operator::REGION_MARGIN_PX;
 
 /// A number as TOML writes it: always with a decimal point or exponent.
 fn num(v: f64) -> String {

@@ -45,6 +45,7 @@
 //! shipped scene. Any arm [`crate::robot::RobotModel::load`] reads is accepted (a built-in name
 //! or a URDF file): the twin simulates the arm the job names.
 
+pub mod operator;
 mod place;
 mod text;
 
@@ -55,14 +56,14 @@ use nalgebra::{Point3, Vector2, Vector3};
 pub use place::relative_path;
 pub use text::{job_text, scene_text};
 
-use super::job::{JobFile, LensFile, OutputsFile};
-use super::schema::{
-    CylinderPlateFile, DoublePlateFile, MeshFile, SceneFile, SphereFile, WorkpieceFile,
-};
-use super::{Scene, SceneError};
 use crate::cad::{CadError, CadPath};
 use crate::maneuver::ManeuverError;
 use crate::robot::{BUILTIN_ROBOTS, KinematicsError, RobotDescriptionError, RobotModel};
+use crate::scene::job::{JobFile, LensFile, OutputsFile};
+use crate::scene::schema::{
+    CylinderPlateFile, DoublePlateFile, MeshFile, SceneFile, SphereFile, WorkpieceFile,
+};
+use crate::scene::{Scene, SceneError};
 use crate::sim::world::{World, WorldError};
 
 /// The table's top face centre, world frame, mm (every shipped scene's table, for the ArcMate
