@@ -23,7 +23,7 @@ use crate::record::Recorder;
 use crate::scene::realism::Effects;
 use crate::scene::{Job, Scene};
 use crate::sim::SimCellConfig;
-use crate::sweep::{Perturbation, PerturbationRanges, TrialSetup, VarySet, run_trial_ideal};
+use crate::sweep::{Perturbation, PerturbationRanges, Trial, TrialSetup, VarySet, run_trial_ideal};
 
 use super::run_args::{Progress, RunArgs};
 
@@ -41,16 +41,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             "--execute, --speed-override and --report are for a real cell (--job, --robot, --camera); the twin always executes"
         );
     }
-    let strategy = args.strategy.unwrap_or(Strategy::Paper);
-    let ideal = match &args.ideal {
-        Some(list) => IdealStages::parse(list).context("--ideal")?,
-        None => IdealStages::NONE,
-    };
-    let vary = match &args.vary {
-        Some(keys) => VarySet::parse(keys)?,
-        None if args.seed.is_some() => VarySet::all(),
-        None => VarySet::none(),
-    };
+    let chosen = Chosen::of(args)?;
     // Opened first, so that a build without the `record` feature or a bad path is refused
     // before anything runs.
     let recorder = match &args.record {
@@ -60,32 +51,11 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         ),
         None => None,
     };
-    let effects_name = args.effects.as_deref().unwrap_or("all");
-    let effects = Effects::parse(effects_name).ok_or_else(|| {
-        anyhow::anyhow!(
-            "--effects {effects_name:?}: unknown; accepted: {}",
-            Effects::NAMES
-        )
-    })?;
-    let (mut scene, cad) = match &args.scene {
-        Some(file) => {
-            let scene = Scene::load(file)?;
-            let cad = CadPath::load(&scene.job.path_file)?;
-            (scene, cad)
-        }
-        None => (
-            Scene::parse_with_job(
-                DEFAULT_SCENE,
-                Path::new(DEFAULT_SCENE_FILE),
-                Job::parse(DEFAULT_JOB, Path::new(DEFAULT_JOB_FILE))?,
-            )?,
-            CadPath::from_toml_str(DEFAULT_PATH, "scenes/paths/square30.toml (built in)")?,
-        ),
-    };
-    effects.restrict(&mut scene);
+    let (mut scene, cad) = load_scene(args)?;
+    chosen.effects.restrict(&mut scene);
     let perturbation = Perturbation::draw(
         args.seed.unwrap_or(0),
-        &vary,
+        &chosen.vary,
         scene.cameras.len(),
         &PerturbationRanges::default(),
     );
@@ -104,10 +74,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let result = run_trial_ideal(
         &twin_scene,
         cad,
-        strategy,
+        chosen.strategy,
         TrialSetup {
             config: SimCellConfig::default(),
-            ideal,
+            ideal: chosen.ideal,
             force: args.force,
         },
         &mut progress,
@@ -121,128 +91,208 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     if let Some(recorder) = recorder {
         recorder.finish()?;
     }
-    let report = &trial.report;
-    let evaluation = &trial.evaluation;
     if args.json {
-        let mut object = json!({
-            "scene": scene.file.display().to_string(),
-            "strategy": strategy.name(),
-            "seed": args.seed,
-            "vary": vary.names(),
-            "perturbation": perturbation.values(),
-            "effects": effects_name,
-            "ideal": ideal.names(),
-            "adapter": trial.adapter,
-        });
-        if let (Some(map), Ok(serde_json::Value::Object(metrics))) = (
-            object.as_object_mut(),
-            serde_json::to_value(trial.metrics()),
-        ) {
-            map.extend(metrics);
-            map.insert("cycle_s".into(), cycle_json(report));
-            if args.timings {
-                map.insert("timings_ms".into(), timings_json(report));
-            }
-        }
-        println!("{object}");
+        print_json(args, &scene, &chosen, &perturbation, &trial);
     } else {
-        println!("geoloop run: {} ({strategy})", scene.file.display());
-        if !vary.is_empty() {
-            println!(
-                "perturbed:   {} (seed {})",
-                vary.names().join(","),
-                args.seed.unwrap_or(0)
-            );
-        }
-        println!("render:      {}", trial.adapter);
-        if !ideal.is_empty() {
-            println!("ideal:       {ideal} (the twin's truth replaced these stages)");
-        }
-        println!();
-        println!("step        time_ms   robot_s");
-        for ((step, elapsed), (_, robot_s)) in report.timings.iter().zip(&report.cycle_s) {
-            println!(
-                "{:<11} {:>8.1} {:>8.2}",
-                format!("{step:?}"),
-                elapsed.as_secs_f64() * 1e3,
-                robot_s
-            );
-        }
-        println!("cycle time:            {:.2} s", report.cycle_total_s());
-        println!();
-        println!(
-            "view rms:              {} px",
-            list(&report.view_rms_px(), 3)
-        );
-        println!("spots used:            {}", report.spots_used());
-        if report.exposure_scales.iter().any(|s| *s != 1.0) {
-            println!(
-                "laser exposure:        {:?} of each camera's own (shortened: its laser-off frame saturated)",
-                report.exposure_scales
-            );
-        }
-        println!(
-            "fit:                   {} (rms {:.4} mm)",
-            report.fit.surface.kind(),
-            report.fit.rms_mm
-        );
-        println!(
-            "calibration poses:     {} ({} replacing poses a camera did not see)",
-            report.calibration.poses, report.calibration.replacement_poses
-        );
-        if let Some(correction) = &report.correction {
-            println!(
-                "correction visits:     {} ({} dropped: fewer than two markers located), marker exposure {:?}",
-                correction.visits, correction.visits_dropped, correction.marker_exposure_scales
-            );
-        }
-        if report
-            .calibration
-            .marker_exposure_scales
-            .iter()
-            .any(|s| *s != 1.0)
-        {
-            println!(
-                "marker exposure:       {:?} of each camera's own (shortened: the part shone as bright as the markers)",
-                report.calibration.marker_exposure_scales
-            );
-        }
-        println!(
-            "predicted:             {}{}",
-            report.prediction.summary(&report.tolerance),
-            if report.forced {
-                " (traced with --force)"
-            } else {
-                ""
-            }
-        );
-        println!("closure gap:           {:.4} mm", evaluation.closure_gap_mm);
-        println!(
-            "trace error:           {}",
-            optional_mm(evaluation.trace_error_mm)
-        );
-        println!(
-            "start error:           {}",
-            optional_mm(evaluation.start_error_mm)
-        );
-        println!(
-            "side errors:           {} mm",
-            list(&evaluation.side_errors_mm, 4)
-        );
-        println!(
-            "turn errors:           {} deg",
-            list(&evaluation.turn_errors_deg, 3)
-        );
-        println!(
-            "max orientation error: {:.3} deg",
-            evaluation.max_orientation_error_deg
-        );
-        println!(
-            "max height error:      {:.4} mm",
-            evaluation.max_height_error_mm
-        );
+        print_text(args, &scene, &chosen, &trial);
     }
     Ok(())
+}
+
+/// What the options chose: the strategy, the ideal stages, the perturbations, the effects.
+struct Chosen<'a> {
+    strategy: Strategy,
+    ideal: IdealStages,
+    vary: VarySet,
+    effects_name: &'a str,
+    effects: Effects,
+}
+
+impl<'a> Chosen<'a> {
+    /// The options parsed, or an error naming the option and what it accepts.
+    fn of(args: &'a RunArgs) -> anyhow::Result<Self> {
+        let ideal = match &args.ideal {
+            Some(list) => IdealStages::parse(list).context("--ideal")?,
+            None => IdealStages::NONE,
+        };
+        let vary = match &args.vary {
+            Some(keys) => VarySet::parse(keys)?,
+            None if args.seed.is_some() => VarySet::all(),
+            None => VarySet::none(),
+        };
+        let effects_name = args.effects.as_deref().unwrap_or("all");
+        let effects = Effects::parse(effects_name).ok_or_else(|| {
+            anyhow::anyhow!(
+                "--effects {effects_name:?}: unknown; accepted: {}",
+                Effects::NAMES
+            )
+        })?;
+        Ok(Self {
+            strategy: args.strategy.unwrap_or(Strategy::Paper),
+            ideal,
+            vary,
+            effects_name,
+            effects,
+        })
+    }
+}
+
+/// The scene named, or the built-in default, and its CAD path.
+fn load_scene(args: &RunArgs) -> anyhow::Result<(Scene, CadPath)> {
+    Ok(match &args.scene {
+        Some(file) => {
+            let scene = Scene::load(file)?;
+            let cad = CadPath::load(&scene.job.path_file)?;
+            (scene, cad)
+        }
+        None => (
+            Scene::parse_with_job(
+                DEFAULT_SCENE,
+                Path::new(DEFAULT_SCENE_FILE),
+                Job::parse(DEFAULT_JOB, Path::new(DEFAULT_JOB_FILE))?,
+            )?,
+            CadPath::from_toml_str(DEFAULT_PATH, "scenes/paths/square30.toml (built in)")?,
+        ),
+    })
+}
+
+/// The run as one JSON object on stdout.
+fn print_json(
+    args: &RunArgs,
+    scene: &Scene,
+    chosen: &Chosen<'_>,
+    perturbation: &Perturbation,
+    trial: &Trial,
+) {
+    let (strategy, vary, ideal, effects_name) = (
+        chosen.strategy,
+        &chosen.vary,
+        chosen.ideal,
+        chosen.effects_name,
+    );
+    let report = &trial.report;
+    let mut object = json!({
+        "scene": scene.file.display().to_string(),
+        "strategy": strategy.name(),
+        "seed": args.seed,
+        "vary": vary.names(),
+        "perturbation": perturbation.values(),
+        "effects": effects_name,
+        "ideal": ideal.names(),
+        "adapter": trial.adapter,
+    });
+    if let (Some(map), Ok(serde_json::Value::Object(metrics))) = (
+        object.as_object_mut(),
+        serde_json::to_value(trial.metrics()),
+    ) {
+        map.extend(metrics);
+        map.insert("cycle_s".into(), cycle_json(report));
+        if args.timings {
+            map.insert("timings_ms".into(), timings_json(report));
+        }
+    }
+    println!("{object}");
+}
+
+/// The run as readable text on stdout.
+fn print_text(args: &RunArgs, scene: &Scene, chosen: &Chosen<'_>, trial: &Trial) {
+    let (strategy, vary, ideal) = (chosen.strategy, &chosen.vary, chosen.ideal);
+    let (report, evaluation) = (&trial.report, &trial.evaluation);
+    println!("geoloop run: {} ({strategy})", scene.file.display());
+    if !vary.is_empty() {
+        println!(
+            "perturbed:   {} (seed {})",
+            vary.names().join(","),
+            args.seed.unwrap_or(0)
+        );
+    }
+    println!("render:      {}", trial.adapter);
+    if !ideal.is_empty() {
+        println!("ideal:       {ideal} (the twin's truth replaced these stages)");
+    }
+    println!();
+    println!("step        time_ms   robot_s");
+    for ((step, elapsed), (_, robot_s)) in report.timings.iter().zip(&report.cycle_s) {
+        println!(
+            "{:<11} {:>8.1} {:>8.2}",
+            format!("{step:?}"),
+            elapsed.as_secs_f64() * 1e3,
+            robot_s
+        );
+    }
+    println!("cycle time:            {:.2} s", report.cycle_total_s());
+    println!();
+    println!(
+        "view rms:              {} px",
+        list(&report.view_rms_px(), 3)
+    );
+    println!("spots used:            {}", report.spots_used());
+    if report.exposure_scales.iter().any(|s| *s != 1.0) {
+        println!(
+            "laser exposure:        {:?} of each camera's own (shortened: its laser-off frame saturated)",
+            report.exposure_scales
+        );
+    }
+    println!(
+        "fit:                   {} (rms {:.4} mm)",
+        report.fit.surface.kind(),
+        report.fit.rms_mm
+    );
+    println!(
+        "calibration poses:     {} ({} replacing poses a camera did not see)",
+        report.calibration.poses, report.calibration.replacement_poses
+    );
+    if let Some(correction) = &report.correction {
+        println!(
+            "correction visits:     {} ({} dropped: fewer than two markers located), marker exposure {:?}",
+            correction.visits, correction.visits_dropped, correction.marker_exposure_scales
+        );
+    }
+    if report
+        .calibration
+        .marker_exposure_scales
+        .iter()
+        .any(|s| *s != 1.0)
+    {
+        println!(
+            "marker exposure:       {:?} of each camera's own (shortened: the part shone as bright as the markers)",
+            report.calibration.marker_exposure_scales
+        );
+    }
+    println!(
+        "predicted:             {}{}",
+        report.prediction.summary(&report.tolerance),
+        if report.forced {
+            " (traced with --force)"
+        } else {
+            ""
+        }
+    );
+    println!("closure gap:           {:.4} mm", evaluation.closure_gap_mm);
+    println!(
+        "trace error:           {}",
+        optional_mm(evaluation.trace_error_mm)
+    );
+    println!(
+        "start error:           {}",
+        optional_mm(evaluation.start_error_mm)
+    );
+    println!(
+        "side errors:           {} mm",
+        list(&evaluation.side_errors_mm, 4)
+    );
+    println!(
+        "turn errors:           {} deg",
+        list(&evaluation.turn_errors_deg, 3)
+    );
+    println!(
+        "max orientation error: {:.3} deg",
+        evaluation.max_orientation_error_deg
+    );
+    println!(
+        "max height error:      {:.4} mm",
+        evaluation.max_height_error_mm
+    );
 }
 
 /// The robot time of each step and in total, s (deterministic: the twin's simulated clock).

@@ -238,12 +238,7 @@ fn calibrate_at<B: Cell>(
         visits.push(pose.visit(session, settings, index, target, &mut current, observer)?);
         observer.progress(Step::Calibrate, index + 1, targets.len());
     }
-    let markers: Vec<Point3<f64>> = settings
-        .marker_layout
-        .markers()
-        .iter()
-        .map(|m| m.position_in_flange)
-        .collect();
+    let markers: Vec<Point3<f64>> = settings.marker_layout.positions_in_flange();
     let (mut samples, mut weights): (Vec<Vec<ViewSample>>, Vec<Vec<f64>>) = (0..cameras)
         .map(|camera| camera_samples(&mut visits, camera, &markers, settings, truth))
         .unzip();

@@ -218,12 +218,7 @@ fn visit_and_correct<B: Cell>(
     let spacing = correction.spacing_mm.max(0.1);
     let chosen = visit_indices(&s_mm, spacing);
     let targets = visit_targets(settings, correction, tool_poses, &chosen, home_rad)?;
-    let markers: Vec<Point3<f64>> = settings
-        .marker_layout
-        .markers()
-        .iter()
-        .map(|m| m.position_in_flange)
-        .collect();
+    let markers: Vec<Point3<f64>> = settings.marker_layout.positions_in_flange();
     let observed = observe_visits(
         session,
         settings,
@@ -327,12 +322,7 @@ fn observe_visits<B: Cell>(
             source,
         }
     })?;
-    let markers: Vec<Point3<f64>> = settings
-        .marker_layout
-        .markers()
-        .iter()
-        .map(|m| m.position_in_flange)
-        .collect();
+    let markers: Vec<Point3<f64>> = settings.marker_layout.positions_in_flange();
     let mut observed: Vec<Observed> = Vec::new();
     let mut current = session
         .read_joints()

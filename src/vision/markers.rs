@@ -318,6 +318,11 @@ impl MarkerLayout {
         &self.markers
     }
 
+    /// Each marker's centre in the flange frame, mm, in the layout's order.
+    pub fn positions_in_flange(&self) -> Vec<Point3<f64>> {
+        self.markers.iter().map(|m| m.position_in_flange).collect()
+    }
+
     /// Residual of one assignment (blob index per marker): position RMS and the scale, or None
     /// when the fitted map has rank below 2 (the blobs are collinear).
     fn position_fit(&self, pixels: &[Vector2<f64>]) -> Option<(f64, f64)> {

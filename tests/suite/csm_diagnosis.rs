@@ -54,12 +54,7 @@ fn diagnose(file: &str, doubled: bool) {
     let truth_arm = truth.true_geometry.clone();
     let nominal = &settings.arm;
     let tool = &settings.tool;
-    let markers: Vec<Point3<f64>> = settings
-        .marker_layout
-        .markers()
-        .iter()
-        .map(|m| m.position_in_flange)
-        .collect();
+    let markers: Vec<Point3<f64>> = settings.marker_layout.positions_in_flange();
     // calibration joints
     let mut prev = report.home_rad;
     let mut cal_joints = Vec::new();

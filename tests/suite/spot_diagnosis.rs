@@ -180,12 +180,7 @@ fn diagnose(file: &str, scene: &Scene, ideal: IdealStages) {
     }
     // The lever with perfect pixels: at every 10th path waypoint, the markers' and the tool
     // point's offsets (located from their true pixels with the views, minus nominal FK).
-    let markers: Vec<nalgebra::Point3<f64>> = settings
-        .marker_layout
-        .markers()
-        .iter()
-        .map(|m| m.position_in_flange)
-        .collect();
+    let markers: Vec<nalgebra::Point3<f64>> = settings.marker_layout.positions_in_flange();
     let tcp_in_flange = nalgebra::Point3::from(settings.tool.flange_from_tcp.translation.vector);
     let locate_true = |joints: &geoloop::cell::JointsRad, p: &nalgebra::Point3<f64>| {
         let world = truth.world_from_base * (truth.true_geometry.base_from_flange(joints) * p);
