@@ -456,17 +456,12 @@ fn curvature_per_mm(jet: &crate::surface::SurfaceJet) -> f64 {
     (mean.abs() + radius) / grow.powf(1.5)
 }
 
-/// Predict the run's errors from what the planner knows ([`Evidence`]).
-pub fn predict(evidence: &Evidence<'_>) -> Prediction {
-    let fit = &evidence.fit.surface;
-    // The moving fit is smoothed by the global quadratic's rows here (its own are local).
-    let smoother = match fit {
-        FittedSurface::Spline(spline) => Some(Smoother::Spline(spline)),
-        other => QuadraticSmoother::new(other.global()).map(Smoother::Quadratic),
-    };
-    let local_from_base = fit.base_from_local().inverse();
-    let footprint = fit.global().footprint();
-    // The views: each camera's residual over its scale.
+/// The views' terms: each camera's residual (px), and what their misfit leaves at the path
+/// (mm). Where correction visits measured the path's own poses, the misfit there is absorbed
+/// (camera-space manipulation's local skewing) and what is left is the cameras' misfit
+/// (residual over scale) combined by eq 3, their root sum of squares over their count, once;
+/// without them, the worst camera's misfit, `COVERAGE` times.
+fn view_terms(evidence: &Evidence<'_>) -> (Vec<f64>, f64) {
     let view_rms_px: Vec<f64> = evidence
         .views
         .iter()
@@ -478,8 +473,22 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
         .zip(&view_rms_px)
         .map(|(v, rms)| rms / v.params().scale_px_per_mm().max(1e-9))
         .collect();
-    // The correction.
-    let (correction_scatter_mm, correction_closure_mm) = match evidence.correction {
+    let corrected = evidence
+        .correction
+        .is_some_and(|c| c.offsets_in_base.len() >= 2);
+    let view_error_mm = if corrected {
+        camera_errors_mm.iter().map(|e| e * e).sum::<f64>().sqrt()
+            / camera_errors_mm.len().max(1) as f64
+    } else {
+        COVERAGE * camera_errors_mm.iter().copied().fold(0.0, f64::max)
+    };
+    (view_rms_px, view_error_mm)
+}
+
+/// The correction's terms: the visits' RMS scatter about their smoothed offsets, and the closed
+/// path's end mismatch (mm; `None` without visits).
+fn correction_terms(correction: Option<&PathCorrection>) -> (Option<f64>, Option<f64>) {
+    match correction {
         Some(c) if !c.offsets_in_base.is_empty() => {
             let n = c
                 .offsets_in_base
@@ -494,22 +503,77 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
             )
         }
         _ => (None, None),
+    }
+}
+
+/// What the chosen smoothing may have smoothed away at local (x, y): the spline at its
+/// smallest leave-one-out error against the chosen one, in height (mm) and tilt (rad) (0 for
+/// the other fits).
+fn smoothing_bias(fit: &FittedSurface, x_mm: f64, y_mm: f64, slope: f64) -> (f64, f64) {
+    match fit {
+        FittedSurface::Spline(spline) => {
+            let [chosen, least] = spline.chosen_and_least_smoothed_at(x_mm, y_mm);
+            (
+                (least[0] - chosen[0]).abs(),
+                (least[1] - chosen[1]).hypot(least[2] - chosen[2]) / (1.0 + slope * slope),
+            )
+        }
+        _ => (0.0, 0.0),
+    }
+}
+
+/// The fit's leave-one-out RMS, mm (its RMS residual where nothing was left out).
+fn fit_loo_mm(fit: &SurfaceFit, loo: Option<&[f64]>) -> f64 {
+    match &fit.surface {
+        FittedSurface::Spline(spline) => spline.loo_mm(),
+        _ => loo.map_or(fit.rms_mm, |l| {
+            (l.iter().map(|e| e * e).sum::<f64>() / l.len().max(1) as f64).sqrt()
+        }),
+    }
+}
+
+/// Per camera, the marker samples near the path: within the path's radius plus the samples'
+/// own spread of its centre (horizontal, base frame).
+fn marker_samples_near_path(evidence: &Evidence<'_>) -> Vec<usize> {
+    let centre = evidence
+        .mapped
+        .points
+        .iter()
+        .fold(Vector3::zeros(), |acc, p| acc + p.in_base.coords)
+        / evidence.mapped.points.len().max(1) as f64;
+    let reach_mm = evidence
+        .mapped
+        .points
+        .iter()
+        .map(|p| (p.in_base.coords - centre).xy().norm())
+        .fold(0.0, f64::max)
+        + NEAR_PATH_MM;
+    evidence
+        .samples
+        .iter()
+        .map(|samples| {
+            samples
+                .iter()
+                .filter(|s| (s.point_in_base.coords - centre).xy().norm() <= reach_mm)
+                .count()
+        })
+        .collect()
+}
+
+/// Predict the run's errors from what the planner knows ([`Evidence`]).
+pub fn predict(evidence: &Evidence<'_>) -> Prediction {
+    let fit = &evidence.fit.surface;
+    // The moving fit is smoothed by the global quadratic's rows here (its own are local).
+    let smoother = match fit {
+        FittedSurface::Spline(spline) => Some(Smoother::Spline(spline)),
+        other => QuadraticSmoother::new(other.global()).map(Smoother::Quadratic),
     };
+    let local_from_base = fit.base_from_local().inverse();
+    let footprint = fit.global().footprint();
+    let (correction_scatter_mm, correction_closure_mm) = correction_terms(evidence.correction);
     let correction_mm = correction_scatter_mm.unwrap_or(0.0);
     let closure_mm = correction_closure_mm.unwrap_or(0.0);
-    // What the views' misfit leaves at the path. Where correction visits measured the path's
-    // own poses, the misfit there is absorbed (camera-space manipulation's local skewing) and
-    // what is left is the cameras' misfit combined by eq 3, their root sum of squares over
-    // their count, once; without them, the worst camera's misfit, `COVERAGE` times.
-    let corrected = evidence
-        .correction
-        .is_some_and(|c| c.offsets_in_base.len() >= 2);
-    let view_error_mm = if corrected {
-        camera_errors_mm.iter().map(|e| e * e).sum::<f64>().sqrt()
-            / camera_errors_mm.len().max(1) as f64
-    } else {
-        COVERAGE * camera_errors_mm.iter().copied().fold(0.0, f64::max)
-    };
+    let (view_rms_px, view_error_mm) = view_terms(evidence);
     // An open (naive) path's gap is the surface's own (the ideal path has it too): only a
     // strategy that closes the path owes it.
     let closure_gap_mm = if evidence.mapped.strategy == crate::plan::Strategy::Naive {
@@ -546,16 +610,7 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
         let tilt_se_rad = slope_se / (1.0 + slope * slope);
         // What the chosen smoothing may have smoothed away: the spline at its smallest
         // leave-one-out error against the chosen one (a bias: added, not squared in).
-        let (bias_mm, bias_rad) = match fit {
-            FittedSurface::Spline(spline) => {
-                let [chosen, least] = spline.chosen_and_least_smoothed_at(local.x, local.y);
-                (
-                    (least[0] - chosen[0]).abs(),
-                    (least[1] - chosen[1]).hypot(least[2] - chosen[2]) / (1.0 + slope * slope),
-                )
-            }
-            _ => (0.0, 0.0),
-        };
+        let (bias_mm, bias_rad) = smoothing_bias(fit, local.x, local.y, slope);
         fit_bias_mm = fit_bias_mm.max(bias_mm);
         fit_bias_deg = fit_bias_deg.max(bias_rad.to_degrees());
         let curvature = curvature_per_mm(&jet);
@@ -598,31 +653,6 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
         + closure_gap_mm
         + height_core_max_mm * max_slope.min(1.0))
     .hypot(FLOOR_MM);
-    // Marker samples near the path: within the path's radius plus the samples' own spread of
-    // its centre (horizontal, base frame).
-    let centre = evidence
-        .mapped
-        .points
-        .iter()
-        .fold(Vector3::zeros(), |acc, p| acc + p.in_base.coords)
-        / evidence.mapped.points.len().max(1) as f64;
-    let reach_mm = evidence
-        .mapped
-        .points
-        .iter()
-        .map(|p| (p.in_base.coords - centre).xy().norm())
-        .fold(0.0, f64::max)
-        + NEAR_PATH_MM;
-    let marker_samples_near_path = evidence
-        .samples
-        .iter()
-        .map(|samples| {
-            samples
-                .iter()
-                .filter(|s| (s.point_in_base.coords - centre).xy().norm() <= reach_mm)
-                .count()
-        })
-        .collect();
     Prediction {
         height_mm: height_bound,
         orientation_deg: orientation_bound,
@@ -630,12 +660,7 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
         terms: PredictionTerms {
             spots_used: evidence.spots.len(),
             spots_seen: evidence.region_blobs.iter().copied().max().unwrap_or(0),
-            fit_loo_mm: match fit {
-                FittedSurface::Spline(spline) => spline.loo_mm(),
-                _ => loo.map_or(evidence.fit.rms_mm, |l| {
-                    (l.iter().map(|e| e * e).sum::<f64>() / l.len().max(1) as f64).sqrt()
-                }),
-            },
+            fit_loo_mm: fit_loo_mm(evidence.fit, loo),
             fit_height_mm,
             fit_tilt_deg,
             fit_bias_mm,
@@ -645,7 +670,7 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
             extrapolation_deg,
             view_rms_px,
             view_error_mm,
-            marker_samples_near_path,
+            marker_samples_near_path: marker_samples_near_path(evidence),
             correction_scatter_mm,
             correction_closure_mm,
             closure_gap_mm,
