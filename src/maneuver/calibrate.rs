@@ -302,28 +302,7 @@ fn calibrate_at<B: Cell>(
     let views = estimate_views(&samples, &weights, settings)?;
     let marker_poses = visits
         .iter()
-        .map(|visit| MarkerPose {
-            joints_rad: visit.joints_rad,
-            base_from_flange: visit.base_from_flange,
-            pixels: (0..cameras)
-                .map(|camera| {
-                    markers
-                        .iter()
-                        .map(|m| {
-                            let (_, pixel) = visit.pixels[camera]
-                                .iter()
-                                .flatten()
-                                .find(|(a, _)| (a - m).norm() < 1e-9)?;
-                            Some(
-                                truth
-                                    .marker_pixel(camera, &visit.joints_rad, m)
-                                    .unwrap_or(*pixel),
-                            )
-                        })
-                        .collect()
-                })
-                .collect(),
-        })
+        .map(|visit| marker_pose(visit, cameras, &markers, truth))
         .collect();
     Ok(Calibration {
         views,
@@ -468,6 +447,38 @@ fn too_few_samples(
             "; per pose, marker blobs seen / markers used: {}{why}; {remedy}",
             seen.join(", ")
         ),
+    }
+}
+
+/// What a visit showed of each marker in each camera (the true pixel where the error budget
+/// makes the views ideal), for the correction's pooled rows.
+fn marker_pose(
+    visit: &Visit,
+    cameras: usize,
+    markers: &[Point3<f64>],
+    truth: &dyn StageTruth,
+) -> MarkerPose {
+    MarkerPose {
+        joints_rad: visit.joints_rad,
+        base_from_flange: visit.base_from_flange,
+        pixels: (0..cameras)
+            .map(|camera| {
+                markers
+                    .iter()
+                    .map(|m| {
+                        let (_, pixel) = visit.pixels[camera]
+                            .iter()
+                            .flatten()
+                            .find(|(a, _)| (a - m).norm() < 1e-9)?;
+                        Some(
+                            truth
+                                .marker_pixel(camera, &visit.joints_rad, m)
+                                .unwrap_or(*pixel),
+                        )
+                    })
+                    .collect()
+            })
+            .collect(),
     }
 }
 

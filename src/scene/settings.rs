@@ -62,43 +62,9 @@ impl ManeuverSettings {
         };
         check_speeds(job, &cad)?;
         let tool = job.tool.tool();
-        let marker_layout = MarkerLayout::new(
-            job.tool
-                .markers
-                .iter()
-                .map(|m| crate::vision::Marker {
-                    id: m.id,
-                    position_in_flange: m.position_in_flange,
-                    radius_mm: m.radius_mm,
-                })
-                .collect(),
-        )
-        .map_err(|source| ManeuverError::MarkerLayout { source })?;
-        let mut regions: Vec<Option<CameraRegion>> = vec![None; job.cameras.len()];
-        for (index, region) in job.regions.iter().enumerate() {
-            let built = CameraRegion::new(region.polygon_px.clone()).map_err(|source| {
-                ManeuverError::Region {
-                    index,
-                    camera: region.camera,
-                    source,
-                }
-            })?;
-            if let Some(slot) = regions.get_mut(region.camera) {
-                *slot = Some(built);
-            }
-        }
-        let intrinsics = job
-            .cameras
-            .iter()
-            .map(|camera| Intrinsics {
-                principal_point_px: Point2::new(
-                    f64::from(camera.width_px) / 2.0,
-                    f64::from(camera.height_px) / 2.0,
-                ),
-                focal_length_px: camera.focal_px,
-                radial_k1: 0.0,
-            })
-            .collect();
+        let marker_layout = marker_layout(job)?;
+        let regions = regions(job)?;
+        let intrinsics = intrinsics(job);
         Ok(Self {
             name,
             arm: job.arm.geometry.clone(),
@@ -182,6 +148,56 @@ impl ManeuverSettings {
             force: false,
         })
     }
+}
+
+/// The job's tool markers as the vision side's layout.
+fn marker_layout(job: &Job) -> Result<MarkerLayout, ManeuverError> {
+    MarkerLayout::new(
+        job.tool
+            .markers
+            .iter()
+            .map(|m| crate::vision::Marker {
+                id: m.id,
+                position_in_flange: m.position_in_flange,
+                radius_mm: m.radius_mm,
+            })
+            .collect(),
+    )
+    .map_err(|source| ManeuverError::MarkerLayout { source })
+}
+
+/// Per camera, the job's camera-space region (`None` where it draws none).
+fn regions(job: &Job) -> Result<Vec<Option<CameraRegion>>, ManeuverError> {
+    let mut regions: Vec<Option<CameraRegion>> = vec![None; job.cameras.len()];
+    for (index, region) in job.regions.iter().enumerate() {
+        let built = CameraRegion::new(region.polygon_px.clone()).map_err(|source| {
+            ManeuverError::Region {
+                index,
+                camera: region.camera,
+                source,
+            }
+        })?;
+        if let Some(slot) = regions.get_mut(region.camera) {
+            *slot = Some(built);
+        }
+    }
+    Ok(regions)
+}
+
+/// Per camera, the rough lens figures the user knows: the focal length, the principal point at
+/// the image centre, no distortion (the views estimate its radial term).
+fn intrinsics(job: &Job) -> Vec<Intrinsics> {
+    job.cameras
+        .iter()
+        .map(|camera| Intrinsics {
+            principal_point_px: Point2::new(
+                f64::from(camera.width_px) / 2.0,
+                f64::from(camera.height_px) / 2.0,
+            ),
+            focal_length_px: camera.focal_px,
+            radial_k1: 0.0,
+        })
+        .collect()
 }
 
 /// Refuses a CAD segment or an approach faster than the job's `max_tcp_speed_mm_s`.
