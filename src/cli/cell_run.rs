@@ -69,26 +69,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         ),
         None => None,
     };
-    let controller = robot_address(robot)?;
-    let mut cameras: Vec<Box<dyn CameraSource>> = Vec::new();
-    for (index, (uri, lens)) in args.cameras.iter().zip(&job.cameras).enumerate() {
-        cameras.push(open_camera(uri, index, (lens.width_px, lens.height_px))?);
-    }
-    let mut cell = FanucCell::new(controller, cameras, job.laser_dout, ClientConfig::default());
-    cell.set_process_dout(Some(job.process_dout));
-    cell.set_joint_limits(job.arm.limits.clone());
-    cell.set_speed_override(args.speed_override);
-    let connected = CellSession::connect(cell)
-        .map_err(|e| anyhow::anyhow!(e))
-        .with_context(|| {
-            format!(
-                "robot {robot}: no RMI controller answers at {controller} (check the address, that the controller's RMI option runs, and the network)"
-            )
-        })?;
-    let mut session = connected
-        .activate()
-        .map_err(|(_, e)| anyhow::anyhow!(e))
-        .with_context(|| format!("robot {robot}: the controller refused to activate"))?;
+    let (mut session, controller) = open_cell(args, &job, robot)?;
 
     let mode = if args.execute {
         RunMode::Execute
@@ -165,6 +146,36 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 .unwrap_or_default()
         ))),
     }
+}
+
+/// The real cell of `job`: its controller at `robot` and one camera per `--camera`, connected
+/// and activated (an error names what does not answer).
+fn open_cell(
+    args: &RunArgs,
+    job: &Job,
+    robot: &str,
+) -> anyhow::Result<(CellSession<FanucCell, crate::cell::Active>, SocketAddr)> {
+    let controller = robot_address(robot)?;
+    let mut cameras: Vec<Box<dyn CameraSource>> = Vec::new();
+    for (index, (uri, lens)) in args.cameras.iter().zip(&job.cameras).enumerate() {
+        cameras.push(open_camera(uri, index, (lens.width_px, lens.height_px))?);
+    }
+    let mut cell = FanucCell::new(controller, cameras, job.laser_dout, ClientConfig::default());
+    cell.set_process_dout(Some(job.process_dout));
+    cell.set_joint_limits(job.arm.limits.clone());
+    cell.set_speed_override(args.speed_override);
+    let connected = CellSession::connect(cell)
+        .map_err(|e| anyhow::anyhow!(e))
+        .with_context(|| {
+            format!(
+                "robot {robot}: no RMI controller answers at {controller} (check the address, that the controller's RMI option runs, and the network)"
+            )
+        })?;
+    let session = connected
+        .activate()
+        .map_err(|(_, e)| anyhow::anyhow!(e))
+        .with_context(|| format!("robot {robot}: the controller refused to activate"))?;
+    Ok((session, controller))
 }
 
 /// The torch (process output) and the laser switched off after a failure: on the session if
