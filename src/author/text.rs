@@ -35,16 +35,32 @@ fn table_distance_mm(authored: &AuthoredScene) -> f64 {
 /// The scene as commented TOML, in the shipped scenes' style: the twin's truth, and the job
 /// it names.
 pub fn scene_text(authored: &AuthoredScene) -> String {
+    let mut out = Text::default();
+    header(&mut out, authored);
+    workpiece_section(&mut out, authored);
+    table_section(&mut out, authored);
+    robot_section(&mut out, authored);
+    cameras_section(&mut out, authored);
+    laser_section(&mut out, authored);
+    out.0
+}
+
+/// A file's text, line by line.
+#[derive(Default)]
+struct Text(String);
+
+impl Text {
+    fn line(&mut self, text: &str) {
+        self.0.push_str(text);
+        self.0.push('\n');
+    }
+}
+
+/// The header: what the scene is, its seed and its job.
+fn header(out: &mut Text, authored: &AuthoredScene) {
     let f = &authored.file;
     let n = &authored.notes;
-    let w = n.work_point_in_world;
-    let mut out = String::new();
-    let mut line = |text: &str| {
-        out.push_str(text);
-        out.push('\n');
-    };
-
-    line(&format!(
+    out.line(&format!(
         "# {} on the table {} mm in front of the robot, seen by {} camera(s) (layout {}), the 7x7 laser",
         capitalised(&n.part),
         num(table_distance_mm(authored)),
@@ -55,28 +71,34 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
         || n.path.clone(),
         |name| name.to_string_lossy().into_owned(),
     );
-    line(&format!(
+    out.line(&format!(
         "# head {LASER_ABOVE_WORK_POINT_MM} mm above the work point, and the job's path {path_name} ({} segments, {:.1} mm) centred on it.",
         n.segments, n.path_length_mm
     ));
-    line(&format!(
+    out.line(&format!(
         "# Written by `geoloop new-scene` for the {} arm: the twin's truth (part, table, true arm, cameras,",
         n.robot
     ));
-    line(
+    out.line(
         "# laser); what the planner may read is in the job. Edit any number, the comments say where each came from.",
     );
-    line(&format!("seed = {}", f.seed));
+    out.line(&format!("seed = {}", f.seed));
     if let Some(job) = &f.job {
-        line(&format!(
+        out.line(&format!(
             "job = {}   # the arm, the path, the tool, the clicks, the regions, the calibration box",
             string(job)
         ));
     }
-    line("");
+    out.line("");
+}
 
+/// The part and where it lies.
+fn workpiece_section(out: &mut Text, authored: &AuthoredScene) {
+    let f = &authored.file;
+    let n = &authored.notes;
+    let w = n.work_point_in_world;
     let wp = &f.workpiece;
-    line(&format!(
+    out.line(&format!(
         "# The part, turned {} deg about the vertical: its work point ({}, {}) mm of its own frame ({})",
         num(n.part_yaw_deg),
         num(round_to(n.work_point_in_part_mm[0], 2)),
@@ -91,16 +113,16 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
     } else {
         "above the table's centre".to_string()
     };
-    line(&format!(
+    out.line(&format!(
         "# lies at world ({:.2}, {:.2}, {:.2}) mm, {shift}; its surface normal there is {:.1} deg from vertical.",
         w.x, w.y, w.z, n.tilt_deg
     ));
-    line("[workpiece]");
+    out.line("[workpiece]");
     if let Some(s) = &wp.sphere {
-        line(&format!("sphere = {{ radius_mm = {} }}", num(s.radius_mm)));
+        out.line(&format!("sphere = {{ radius_mm = {} }}", num(s.radius_mm)));
     }
     if let Some(p) = &wp.cylinder_plate {
-        line(&format!(
+        out.line(&format!(
             "cylinder_plate = {{ width_mm = {}, length_mm = {}, thickness_mm = {}, bend_radius_mm = {} }}",
             num(p.width_mm),
             num(p.length_mm),
@@ -113,7 +135,7 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
         ("saddle_plate", &wp.saddle_plate),
     ] {
         if let Some(p) = plate {
-            line(&format!(
+            out.line(&format!(
                 "{key} = {{ width_mm = {}, length_mm = {}, thickness_mm = {}, radius_x_mm = {}, radius_y_mm = {} }}",
                 num(p.width_mm),
                 num(p.length_mm),
@@ -124,36 +146,41 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
         }
     }
     if let Some(m) = &wp.mesh {
-        line(&format!(
+        out.line(&format!(
             "mesh = {{ file = {} }}   # mm, relative to this file",
             string(&m.file)
         ));
     }
     let origin_word = &n.part_origin;
     let table_top_z_mm = f.table.as_ref().map_or(0.0, |t| t.top_center_mm[2]);
-    line(&format!(
+    out.line(&format!(
         "position_mm = {}   # {origin_word}; the part's lowest point, {:.2} mm below it, rests on the table top (z {})",
         arr(&wp.position_mm.unwrap_or_default()),
         n.lowest_below_origin_mm + 0.0,
         num(table_top_z_mm)
     ));
-    line(&format!(
+    out.line(&format!(
         "rpy_deg = {}",
         arr(&wp.rpy_deg.unwrap_or_default())
     ));
     if let Some(material) = &wp.material {
-        line(&format!(
+        out.line(&format!(
             "material = {}   # clay, matte_metal or polished_metal: albedo and highlight",
             string(material)
         ));
     }
     if let Some(albedo) = wp.albedo {
-        line(&format!("albedo = {}", num(albedo)));
+        out.line(&format!("albedo = {}", num(albedo)));
     }
-    line("");
+    out.line("");
+}
 
+/// The table, as every shipped scene has it.
+fn table_section(out: &mut Text, authored: &AuthoredScene) {
+    let f = &authored.file;
+    let n = &authored.notes;
     if let Some(t) = &f.table {
-        line(&format!(
+        out.line(&format!(
             "# The table of every shipped scene placed for the {} arm: {} x {} mm, top at z {}, centred {} mm in front of",
             n.robot,
             num(t.size_mm[0]),
@@ -161,125 +188,151 @@ pub fn scene_text(authored: &AuthoredScene) -> String {
             num(t.top_center_mm[2]),
             num(table_distance_mm(authored))
         ));
-        line(&format!(
+        out.line(&format!(
             "# the robot (for the ArcMate 100iB 600 x 600 mm, 850 mm in front, {TABLE_BELOW_J2_MM} mm below J2; other arms in proportion to their reach)."
         ));
-        line("[table]");
-        line(&format!("top_center_mm = {}", arr(&t.top_center_mm)));
-        line(&format!("size_mm = {}", arr(&t.size_mm)));
+        out.line("[table]");
+        out.line(&format!("top_center_mm = {}", arr(&t.top_center_mm)));
+        out.line(&format!("size_mm = {}", arr(&t.size_mm)));
         if let Some(albedo) = t.albedo {
-            line(&format!("albedo = {}", num(albedo)));
+            out.line(&format!("albedo = {}", num(albedo)));
         }
-        line("");
+        out.line("");
     }
+}
 
+/// The true arm: its base and its seeded errors.
+fn robot_section(out: &mut Text, authored: &AuthoredScene) {
+    let f = &authored.file;
+    let n = &authored.notes;
     let r = &f.robot;
-    line(&format!(
+    out.line(&format!(
         "# The arm the job names ({}): its base frame {} mm above the floor at the world origin (its base",
         n.robot,
         num(r.world_from_base.position_mm[2])
     ));
-    line(
+    out.line(
         "# plate on the floor); the twin's true arm differs from the nominal one by these seeded errors (as in every shipped scene).",
     );
-    line("[robot]");
-    line(&format!(
+    out.line("[robot]");
+    out.line(&format!(
         "world_from_base = {{ position_mm = {}, rpy_deg = {} }}",
         arr(&r.world_from_base.position_mm),
         arr(&r.world_from_base.rpy_deg)
     ));
-    line(&format!("error_seed = {}", r.error_seed));
-    line(&format!("link_error_mm = {}", num(r.link_error_mm)));
-    line(&format!("zero_offset_deg = {}", num(r.zero_offset_deg)));
-    line("");
+    out.line(&format!("error_seed = {}", r.error_seed));
+    out.line(&format!("link_error_mm = {}", num(r.link_error_mm)));
+    out.line(&format!("zero_offset_deg = {}", num(r.zero_offset_deg)));
+    out.line("");
+}
 
+/// Each camera, where the layout put it.
+fn cameras_section(out: &mut Text, authored: &AuthoredScene) {
+    let f = &authored.file;
+    let n = &authored.notes;
     for (i, (c, p)) in f.cameras.iter().zip(&n.placements).enumerate() {
-        line(&format!(
+        out.line(&format!(
             "# Camera {i} (layout {}): azimuth {:.1} deg, elevation {:.1} deg, {:.0} mm from the work point,",
             n.layout, p.azimuth_deg, p.elevation_deg, p.distance_mm
         ));
         if i == 0 {
-            line("# looking at it; the start pixels are in its picture.");
+            out.line("# looking at it; the start pixels are in its picture.");
         } else {
-            line("# looking at it.");
+            out.line("# looking at it.");
         }
-        line("[[camera]]");
-        line(&format!("position_mm = {}", arr(&c.position_mm)));
-        line(&format!("look_at_mm = {}", arr(&c.look_at_mm)));
-        line(&format!("up = {}", arr(&c.up)));
-        line(&format!("width_px = {}", c.width_px));
-        line(&format!("height_px = {}", c.height_px));
+        out.line("[[camera]]");
+        out.line(&format!("position_mm = {}", arr(&c.position_mm)));
+        out.line(&format!("look_at_mm = {}", arr(&c.look_at_mm)));
+        out.line(&format!("up = {}", arr(&c.up)));
+        out.line(&format!("width_px = {}", c.width_px));
+        out.line(&format!("height_px = {}", c.height_px));
         if let Some(fov) = c.fov_deg {
-            line(&format!("fov_deg = {}", num(fov)));
+            out.line(&format!("fov_deg = {}", num(fov)));
         }
-        line(&format!(
+        out.line(&format!(
             "noise_sigma = {}   # read noise, gray levels; lens and sensor: the realistic defaults",
             num(c.noise_sigma)
         ));
-        line(&format!("seed = {}", c.seed));
-        line("");
+        out.line(&format!("seed = {}", c.seed));
+        out.line("");
     }
+}
 
+/// The laser head above the work point.
+fn laser_section(out: &mut Text, authored: &AuthoredScene) {
+    let f = &authored.file;
+    let n = &authored.notes;
     let l = &f.laser;
-    line(&format!(
+    out.line(&format!(
         "# The 7x7 laser head {LASER_ABOVE_WORK_POINT_MM} mm above the work point, looking straight down. Pitch: 3 pitches span"
     ));
-    line(&format!(
+    out.line(&format!(
         "# {:.1} mm at the work point; 2.5 of them cover 1.15 x the path's largest distance from its centre ({:.1} mm) + 5 mm\n# (half a pitch to spare, for a camera that loses the outermost row at a grazing angle).",
         n.grid_half_span_mm, n.path_radius_mm
     ));
-    line("[laser]");
-    line(&format!("position_mm = {}", arr(&l.position_mm)));
+    out.line("[laser]");
+    out.line(&format!("position_mm = {}", arr(&l.position_mm)));
     if let Some(look_at) = l.look_at_mm {
-        line(&format!("look_at_mm = {}", arr(&look_at)));
+        out.line(&format!("look_at_mm = {}", arr(&look_at)));
     }
-    line(&format!("grid = {}", l.grid));
-    line(&format!("pitch_deg = {}", num(l.pitch_deg)));
-    line(&format!("spot_radius_mm = {}", num(l.spot_radius_mm)));
-    line(&format!("dout = {}", l.dout));
-    line("");
-
-    out
+    out.line(&format!("grid = {}", l.grid));
+    out.line(&format!("pitch_deg = {}", num(l.pitch_deg)));
+    out.line(&format!("spot_radius_mm = {}", num(l.spot_radius_mm)));
+    out.line(&format!("dout = {}", l.dout));
+    out.line("");
 }
 
 /// The job as commented TOML: all the planner may read (DESIGN section 9), paths relative to
 /// the job's folder.
 pub fn job_text(authored: &AuthoredScene) -> String {
+    let mut out = Text::default();
+    job_header(&mut out, authored);
+    tool_section(&mut out, authored);
+    start_section(&mut out, authored);
+    regions_section(&mut out, authored);
+    calibration_section(&mut out, authored);
+    lenses_section(&mut out, authored);
+    outputs_section(&mut out, authored);
+    out.0
+}
+
+/// The header: the arm and the path.
+fn job_header(out: &mut Text, authored: &AuthoredScene) {
     let j = &authored.job;
     let n = &authored.notes;
-    let mut out = String::new();
-    let mut line = |text: &str| {
-        out.push_str(text);
-        out.push('\n');
-    };
-
-    line(&format!("# The job for {}:", n.part));
-    line(
+    out.line(&format!("# The job for {}:", n.part));
+    out.line(
         "# what the cell's user knows and the planner may read. Written by `geoloop new-scene` with its scene",
     );
-    line(
+    out.line(
         "# (the twin's truth); the clicks and regions are the twin's, playing the operator. Paths are relative to this file.",
     );
     if let Some(arm) = &j.arm {
-        line(&format!(
+        out.line(&format!(
             "arm = {}   # a built-in name (arcmate_100ib, m6ib, lrmate200id7l, m10ia, m20ia) or a URDF file",
             string(arm)
         ));
     }
-    line(&format!(
+    out.line(&format!(
         "path = {}   # {} segments, {:.1} mm",
         string(&j.path),
         n.segments,
         n.path_length_mm
     ));
-    line("");
+    out.line("");
+}
 
+/// The torch and its markers.
+fn tool_section(out: &mut Text, authored: &AuthoredScene) {
+    let j = &authored.job;
     let t = &j.tool;
-    line("# The torch and its four markers, the same in every shipped scene (flange frame, mm).");
-    line("[tool]");
-    line(&format!("tcp_in_flange_mm = {}", arr(&t.tcp_in_flange_mm)));
+    out.line(
+        "# The torch and its four markers, the same in every shipped scene (flange frame, mm).",
+    );
+    out.line("[tool]");
+    out.line(&format!("tcp_in_flange_mm = {}", arr(&t.tcp_in_flange_mm)));
     if let Some(radius) = t.body_radius_mm {
-        line(&format!("body_radius_mm = {}", num(radius)));
+        out.line(&format!("body_radius_mm = {}", num(radius)));
     }
     let marker_notes = [
         "   # near the torch tip, so the cameras see them over the part",
@@ -287,102 +340,124 @@ pub fn job_text(authored: &AuthoredScene) -> String {
         "   # no mirror symmetry either",
     ];
     for (i, m) in t.markers.iter().enumerate() {
-        line("");
-        line("[[tool.marker]]");
-        line(&format!("id = {}", m.id));
-        line(&format!(
+        out.line("");
+        out.line("[[tool.marker]]");
+        out.line(&format!("id = {}", m.id));
+        out.line(&format!(
             "position_in_flange_mm = {}{}",
             arr(&m.position_in_flange_mm),
             marker_notes.get(i).copied().unwrap_or("")
         ));
-        line(&format!("radius_mm = {}", num(m.radius_mm)));
+        out.line(&format!("radius_mm = {}", num(m.radius_mm)));
     }
-    line("");
+    out.line("");
+}
 
+/// The operator's clicks: the start and direction pixels.
+fn start_section(out: &mut Text, authored: &AuthoredScene) {
+    let j = &authored.job;
+    let n = &authored.notes;
     let (s, d) = (n.start_in_world, n.direction_in_world);
-    line(&format!(
+    out.line(&format!(
         "# The operator's clicks, made by the twin: camera 0 pixels of the path's start, ({:.2}, {:.2}) mm",
         n.start_from_centre_mm.x, n.start_from_centre_mm.y
     ));
-    line(&format!(
+    out.line(&format!(
         "# from the path's centre along and across the reference direction ({} deg from the part's +x),",
         num(n.heading_deg)
     ));
-    line(&format!(
+    out.line(&format!(
         "# at world ({:.2}, {:.2}, {:.2}) mm; the direction pixel is {DIRECTION_AHEAD_MM} mm further along the",
         s.x, s.y, s.z
     ));
-    line(&format!(
+    out.line(&format!(
         "# reference direction, at world ({:.2}, {:.2}, {:.2}) mm.",
         d.x, d.y, d.z
     ));
     let start = j.start;
-    line("[start]");
-    line(&format!("pixel = {}", arr(&start.pixel)));
-    line(&format!(
+    out.line("[start]");
+    out.line(&format!("pixel = {}", arr(&start.pixel)));
+    out.line(&format!(
         "direction_pixel = {}",
         arr(&start.direction_pixel)
     ));
-    line("");
+    out.line("");
+}
 
-    line(&format!(
+/// The camera-space regions around the spots each camera sees.
+fn regions_section(out: &mut Text, authored: &AuthoredScene) {
+    let j = &authored.job;
+    let n = &authored.notes;
+    out.line(&format!(
         "# Camera-space regions: the laser grid's spots each camera sees ({} of {} land on the part), with a {REGION_MARGIN_PX} px margin.",
         n.spots_on_part,
         LASER_GRID * LASER_GRID
     ));
     for (region, seen) in j.regions.iter().zip(&n.spots_seen) {
-        line("[[region]]");
-        line(&format!("camera = {}   # sees {seen} spots", region.camera));
+        out.line("[[region]]");
+        out.line(&format!("camera = {}   # sees {seen} spots", region.camera));
         let corners: Vec<String> = region.polygon_px.iter().map(|p| arr(p)).collect();
-        line(&format!("polygon_px = [{}]", corners.join(", ")));
-        line("");
+        out.line(&format!("polygon_px = [{}]", corners.join(", ")));
+        out.line("");
     }
+}
 
+/// The calibration box.
+fn calibration_section(out: &mut Text, authored: &AuthoredScene) {
+    let j = &authored.job;
+    let n = &authored.notes;
     if let Some(cal) = &j.calibration {
-        line(&format!(
+        out.line(&format!(
             "# View calibration (camera-space manipulation): the tool point visits {} poses in this box",
             cal.poses
         ));
-        line(&format!(
+        out.line(&format!(
             "# (robot base frame, mm), torch pointing down; centred above the work point, {CALIBRATION_ABOVE_PART_MM} mm above"
         ));
-        line(&format!(
+        out.line(&format!(
             "# the highest point of the part under it (world z {:.1}).",
             n.calibration_floor_z_mm
         ));
-        line("[calibration]");
-        line(&format!(
+        out.line("[calibration]");
+        out.line(&format!(
             "centre_in_base_mm = {}",
             arr(&cal.centre_in_base_mm)
         ));
-        line(&format!("size_mm = {}", arr(&cal.size_mm)));
-        line(&format!("poses = {}", cal.poses));
+        out.line(&format!("size_mm = {}", arr(&cal.size_mm)));
+        out.line(&format!("poses = {}", cal.poses));
     }
-    line("");
+    out.line("");
+}
 
+/// What the user knows of each camera.
+fn lenses_section(out: &mut Text, authored: &AuthoredScene) {
+    let j = &authored.job;
     for (i, lens) in j.cameras.iter().enumerate() {
-        line(&format!(
+        out.line(&format!(
             "# Camera {i} as the user knows it: the frame size and the lens's field of view (data sheet)."
         ));
-        line("[[camera]]");
-        line(&format!("width_px = {}", lens.width_px));
-        line(&format!("height_px = {}", lens.height_px));
+        out.line("[[camera]]");
+        out.line(&format!("width_px = {}", lens.width_px));
+        out.line(&format!("height_px = {}", lens.height_px));
         if let Some(fov) = lens.fov_deg {
-            line(&format!("fov_deg = {}", num(fov)));
+            out.line(&format!("fov_deg = {}", num(fov)));
         }
         if let Some(focal) = lens.focal_px {
-            line(&format!("focal_px = {}", num(focal)));
+            out.line(&format!("focal_px = {}", num(focal)));
         }
-        line("");
+        out.line("");
     }
+}
 
-    line("# The controller's digital outputs: the laser head's (the torch on the next one).");
-    line("[outputs]");
-    line(&format!("laser_dout = {}", j.outputs.laser_dout));
+/// The controller's digital outputs.
+fn outputs_section(out: &mut Text, authored: &AuthoredScene) {
+    let j = &authored.job;
+    out.line("# The controller's digital outputs: the laser head's (the torch on the next one).");
+    out.line("[outputs]");
+    out.line(&format!("laser_dout = {}", j.outputs.laser_dout));
     if let Some(process) = j.outputs.process_dout {
-        line(&format!("process_dout = {process}"));
+        out.line(&format!("process_dout = {process}"));
     }
-    out
 }
 
 fn capitalised(text: &str) -> String {

@@ -20,7 +20,7 @@ use nalgebra::{
 };
 
 use super::RenderError;
-use super::lens::Lens;
+use crate::optics::Lens;
 use crate::scene::CameraSpec;
 
 /// A perspective pinhole camera, principal point at the image centre, square pixels
