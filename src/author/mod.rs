@@ -61,7 +61,7 @@ use crate::maneuver::ManeuverError;
 use crate::robot::{BUILTIN_ROBOTS, KinematicsError, RobotDescriptionError, RobotModel};
 use crate::scene::job::{JobFile, LensFile, OutputsFile};
 use crate::scene::schema::{
-    CylinderPlateFile, DoublePlateFile, MeshFile, SceneFile, SphereFile, WorkpieceFile,
+    CylinderPlateFile, DoublePlateFile, MeshFile, SceneFile, SphereFile, StartFile, WorkpieceFile,
 };
 use crate::scene::{Scene, SceneError};
 use crate::sim::world::{World, WorldError};
@@ -584,6 +584,45 @@ fn check_options(options: &AuthorOptions) -> Result<(), AuthorError> {
     Ok(())
 }
 
+/// The job split off the scene file: what the planner may read, paths relative to its folder;
+/// the scene keeps the twin's truth and names the job.
+fn split_job(file: &mut SceneFile, files: place::Files, start: StartFile) -> JobFile {
+    let job = JobFile {
+        arm: Some(files.arm_written.clone()),
+        path: files.path_written.clone(),
+        strategy: None,
+        tool: file.tool.take().unwrap_or_else(place::shipped_tool),
+        start,
+        regions: std::mem::take(&mut file.regions),
+        calibration: file.calibration.take(),
+        cameras: file
+            .cameras
+            .iter()
+            .map(|camera| LensFile {
+                width_px: camera.width_px,
+                height_px: camera.height_px,
+                focal_px: camera.focal_px,
+                fov_deg: camera.fov_deg,
+            })
+            .collect(),
+        outputs: OutputsFile {
+            laser_dout: file.laser.dout,
+            process_dout: None,
+        },
+        speeds: None,
+        surface: None,
+        tolerance: None,
+    };
+    file.job = Some(files.job_written);
+    file.arm = None;
+    file.path = None;
+    file.start = None;
+    if let Some(mesh) = &mut file.workpiece.mesh {
+        mesh.file = files.mesh_written;
+    }
+    job
+}
+
 /// Compose the scene of `options` (nothing is written: see [`write_scene`]).
 pub fn compose(options: &AuthorOptions) -> Result<AuthoredScene, AuthorError> {
     check_options(options)?;
@@ -693,41 +732,7 @@ pub fn compose(options: &AuthorOptions) -> Result<AuthoredScene, AuthorError> {
         spots_seen: regions.spots_seen,
         calibration_floor_z_mm,
     };
-    // The job: what the planner may read, paths relative to its folder; the scene keeps the
-    // twin's truth and names the job.
-    let job = JobFile {
-        arm: Some(files.arm_written.clone()),
-        path: files.path_written.clone(),
-        strategy: None,
-        tool: file.tool.take().unwrap_or_else(place::shipped_tool),
-        start: clicks.start,
-        regions: std::mem::take(&mut file.regions),
-        calibration: file.calibration.take(),
-        cameras: file
-            .cameras
-            .iter()
-            .map(|camera| LensFile {
-                width_px: camera.width_px,
-                height_px: camera.height_px,
-                focal_px: camera.focal_px,
-                fov_deg: camera.fov_deg,
-            })
-            .collect(),
-        outputs: OutputsFile {
-            laser_dout: file.laser.dout,
-            process_dout: None,
-        },
-        speeds: None,
-        surface: None,
-        tolerance: None,
-    };
-    file.job = Some(files.job_written);
-    file.arm = None;
-    file.path = None;
-    file.start = None;
-    if let Some(mesh) = &mut file.workpiece.mesh {
-        mesh.file = files.mesh_written;
-    }
+    let job = split_job(&mut file, files, clicks.start);
     Ok(AuthoredScene {
         file,
         job,

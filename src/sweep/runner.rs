@@ -344,6 +344,52 @@ pub fn run_sweep(
     }
 }
 
+/// Every scene of the plan loaded, with its CAD path.
+fn load_scenes(plan: &SweepPlan) -> Result<Vec<LoadedScene>, SweepError> {
+    plan.scene_files
+        .iter()
+        .map(|name| {
+            let scene = Scene::load(name)?;
+            let cad = CadPath::load(&scene.job.path_file)?;
+            Ok(LoadedScene {
+                name: name.clone(),
+                scene,
+                cad,
+            })
+        })
+        .collect()
+}
+
+/// The results file opened for appending (its folder made): a last line a kill cut at
+/// `cut_at` dropped (its run is redone), and a line end added where the file lacks one.
+fn open_results(out: &Path, cut_at: Option<u64>) -> std::io::Result<std::fs::File> {
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)?;
+    }
+    let mut file = OpenOptions::new()
+        .create(true)
+        .read(true)
+        .write(true)
+        .truncate(false)
+        .open(out)?;
+    if let Some(offset) = cut_at {
+        // The last line was cut by a kill: drop it (its run is redone).
+        file.set_len(offset)?;
+    }
+    // A file that does not end with a line end gets one before the first new line.
+    let length = file.seek(SeekFrom::End(0))?;
+    if length > 0 {
+        file.seek(SeekFrom::End(-1))?;
+        let mut last = [0u8; 1];
+        file.read_exact(&mut last)?;
+        file.seek(SeekFrom::End(0))?;
+        if last[0] != b'\n' {
+            file.write_all(b"\n")?;
+        }
+    }
+    Ok(file)
+}
+
 /// [`run_sweep`] with another way to measure a run (tests of the sweep's bookkeeping).
 pub fn run_sweep_measured(
     plan: &SweepPlan,
@@ -360,19 +406,7 @@ pub fn run_sweep_measured(
         return Err(SweepError::NoStrategies);
     }
     let key = plan.key();
-    let loaded = plan
-        .scene_files
-        .iter()
-        .map(|name| {
-            let scene = Scene::load(name)?;
-            let cad = CadPath::load(&scene.job.path_file)?;
-            Ok(LoadedScene {
-                name: name.clone(),
-                scene,
-                cad,
-            })
-        })
-        .collect::<Result<Vec<_>, SweepError>>()?;
+    let loaded = load_scenes(plan)?;
     let io = |source| SweepError::Io {
         file: out.to_path_buf(),
         source,
@@ -398,31 +432,7 @@ pub fn run_sweep_measured(
         .filter(|run| plan.shard.holds(run.index))
         .count()
         - todo.len();
-    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(io)?;
-    }
-    let mut file = OpenOptions::new()
-        .create(true)
-        .read(true)
-        .write(true)
-        .truncate(false)
-        .open(out)
-        .map_err(io)?;
-    if let Some(offset) = cut_at {
-        // The last line was cut by a kill: drop it (its run is redone).
-        file.set_len(offset).map_err(io)?;
-    }
-    // A file that does not end with a line end gets one before the first new line.
-    let length = file.seek(SeekFrom::End(0)).map_err(io)?;
-    if length > 0 {
-        file.seek(SeekFrom::End(-1)).map_err(io)?;
-        let mut last = [0u8; 1];
-        file.read_exact(&mut last).map_err(io)?;
-        file.seek(SeekFrom::End(0)).map_err(io)?;
-        if last[0] != b'\n' {
-            file.write_all(b"\n").map_err(io)?;
-        }
-    }
+    let file = open_results(out, cut_at).map_err(io)?;
     on_start(todo.len(), skipped);
     let file = Mutex::new(file);
     let next = AtomicUsize::new(0);
