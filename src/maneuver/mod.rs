@@ -26,6 +26,7 @@
 pub mod assess;
 pub mod calibrate;
 pub mod characterize;
+pub mod exposure;
 pub mod fit;
 pub mod ideal;
 pub mod mapping;

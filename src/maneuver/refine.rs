@@ -18,10 +18,8 @@ use crate::cell::{Active, Cell, CellSession, JointsRad};
 use crate::plan::ToolPose;
 use crate::vision::{Blob, BlobDetector, ViewParams, identify_markers, locate, locate_flattened};
 
-use super::calibrate::{
-    CameraView, ExpectedMarkers, MARKER_RING_BRIGHT_SHARE, MarkerPose, assign_by_prediction_with,
-    bright_around_markers, move_to,
-};
+use super::calibrate::{CameraView, MarkerPose, assign_by_prediction_with, move_to};
+use super::exposure::{ExpectedMarkers, MARKER_RING_BRIGHT_SHARE, bright_around_markers};
 use super::ideal::StageTruth;
 use super::motion::{solve_tool_pose, with_fixed_yaw};
 use super::settings::ManeuverSettings;
@@ -190,7 +188,7 @@ pub fn correct_path<B: Cell>(
         &mut scales,
     );
     let restored =
-        super::calibrate::restore_exposures(session, &scales, "local correction: exposure");
+        super::exposure::restore_exposures(session, &scales, "local correction: exposure");
     let mut corrected = visited?;
     restored?;
     corrected.marker_exposure_scales = scales;
@@ -571,7 +569,7 @@ fn corrected_path(
 /// to them by the pixels the view predicts (or identified from the blobs alone). Where the rings
 /// around the expected markers reach the markers' gray level (the part behind them shines as
 /// bright as they do: a marker seen over it is lost in it or its centroid pulled towards it),
-/// the frame is taken again at a shorter exposure ([`super::calibrate::shorten_exposure`];
+/// the frame is taken again at a shorter exposure ([`super::exposure::shorten_exposure`];
 /// `scale` keeps it for the next visit).
 fn find_markers<B: Cell>(
     session: &mut CellSession<B, Active>,
@@ -620,10 +618,10 @@ fn find_markers<B: Cell>(
             &frame,
             &expected,
             &detection.blobs,
-            super::calibrate::marker_level_gray(settings),
+            super::exposure::marker_level_gray(settings),
         );
         if ring > MARKER_RING_BRIGHT_SHARE
-            && super::calibrate::shorten_exposure(session, camera, scale, STEP)?
+            && super::exposure::shorten_exposure(session, camera, scale, STEP)?
         {
             continue;
         }

@@ -12,10 +12,10 @@ use geoloop::cell::{
     Cell, CellDescription, CellError, CellSession, ExecutionReport, Frame, JointTrajectory,
     JointsRad,
 };
-use geoloop::maneuver::calibrate::MARKER_BRIGHT_SHARE;
 use geoloop::maneuver::characterize::{
     SATURATED_SHARE_SHORTENED, saturated_share, share_at_or_above,
 };
+use geoloop::maneuver::exposure::MARKER_BRIGHT_SHARE;
 use geoloop::maneuver::settings::MARKER_LEVEL_GRAY;
 use geoloop::maneuver::{ManeuverError, ManeuverSettings, NoObserver, run_maneuver};
 use geoloop::plan::Strategy;
