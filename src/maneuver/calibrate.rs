@@ -362,6 +362,11 @@ fn replacement_nudges(region: &CalibrationRegion) -> Vec<Nudge> {
     ]
 }
 
+/// A vector as `[x, y, z]`, whole millimetres.
+fn mm3(v: &Vector3<f64>) -> String {
+    format!("[{:.0}, {:.0}, {:.0}]", v.x, v.y, v.z)
+}
+
 /// The error for a camera left with too few samples: what it saw per pose, and the remedy
 /// with numbers (where the poses it saw lie, to centre the box there; or, where it saw none,
 /// the box, the camera and the exposure to check).
@@ -404,8 +409,9 @@ fn too_few_samples(
     let c = region.centre_in_base;
     let remedy = if good.is_empty() {
         format!(
-            "no pose showed it the tool's markers: the calibration box (centre_in_base_mm [{:.0}, {:.0}, {:.0}], size_mm [{:.0}, {:.0}, {:.0}], poses raised and pulled in tried too) is out of its view or hidden from it; move the box or the camera so that it sees the torch there, or, if its frames are bright, shorten its exposure (its marker frames were taken down to {exposure_scale:.2} of the cell's)",
-            c.x, c.y, c.z, region.size_mm.x, region.size_mm.y, region.size_mm.z
+            "no pose showed it the tool's markers: the calibration box (centre_in_base_mm {}, size_mm {}, poses raised and pulled in tried too) is out of its view or hidden from it; move the box or the camera so that it sees the torch there, or, if its frames are bright, shorten its exposure (its marker frames were taken down to {exposure_scale:.2} of the cell's)",
+            mm3(&c.coords),
+            mm3(&region.size_mm)
         )
     } else {
         let mean = good.iter().sum::<Vector3<f64>>() / good.len() as f64;
@@ -417,27 +423,12 @@ fn too_few_samples(
             |(lo, hi), p| (lo.inf(p), hi.sup(p)),
         );
         let span = (hi - lo).sup(&Vector3::repeat(20.0));
+        let (centre, size) = (mm3(&mean), mm3(&span));
         format!(
-            "it identified the markers in {} pose(s), around base ({:.0}, {:.0}, {:.0}) mm over ({:.0}, {:.0}, {:.0}) mm, against the box's centre ({:.0}, {:.0}, {:.0}) mm and size ({:.0}, {:.0}, {:.0}) mm: move the box there ([calibration] centre_in_base_mm = [{:.0}, {:.0}, {:.0}], size_mm = [{:.0}, {:.0}, {:.0}]) or the camera towards the box",
+            "it identified the markers in {} pose(s), around base {centre} mm over {size} mm, against the box's centre {} mm and size {} mm: move the box there ([calibration] centre_in_base_mm = {centre}, size_mm = {size}) or the camera towards the box",
             good.len(),
-            mean.x,
-            mean.y,
-            mean.z,
-            span.x,
-            span.y,
-            span.z,
-            c.x,
-            c.y,
-            c.z,
-            region.size_mm.x,
-            region.size_mm.y,
-            region.size_mm.z,
-            mean.x,
-            mean.y,
-            mean.z,
-            span.x,
-            span.y,
-            span.z,
+            mm3(&c.coords),
+            mm3(&region.size_mm),
         )
     };
     ManeuverError::TooFewViewSamples {

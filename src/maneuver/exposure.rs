@@ -86,16 +86,6 @@ impl ExpectedMarkers {
             radii_px,
         }
     }
-
-    /// How many of them fall inside a `width` x `height` frame.
-    pub fn inside(&self, width: u32, height: u32) -> usize {
-        self.centres_px
-            .iter()
-            .filter(|c| {
-                (0.0..f64::from(width)).contains(&c.x) && (0.0..f64::from(height)).contains(&c.y)
-            })
-            .count()
-    }
 }
 
 /// The ring around an expected marker whose saturation is measured: from
