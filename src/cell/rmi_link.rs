@@ -199,7 +199,7 @@ impl RmiLink {
         let client = self.client("execute")?;
         let phases = process_phases(trajectory, process_dout.is_some());
         let mut process_on = false;
-        let mut sent = 0_usize;
+        let completed_before = client.completed();
         let streamed = (|| -> Result<(), RmiError> {
             for phase in &phases {
                 if let Some(dout) = process_dout
@@ -224,7 +224,6 @@ impl RmiLink {
                         term_type,
                         term_value,
                     })?;
-                    sent += 1;
                 }
                 client.wait_all()?;
             }
@@ -238,10 +237,22 @@ impl RmiLink {
         })();
         let total = trajectory.waypoints.len();
         if let Err(error) = streamed {
-            // A refused instruction has left the in-flight queue without being reached.
-            let refused = usize::from(matches!(error, RmiError::InstructionFailed { .. }));
-            let done = sent.saturating_sub(client.in_flight() + refused);
             let mut cell = cell_error("execute", error);
+            if !matches!(cell, CellError::Lost { .. }) {
+                // Leave the controller stopped, the process off, and ready for the next
+                // trajectory. The abort's reply comes after the completions of moves that
+                // finished before it, so the count below is the controller's.
+                let _ = client.abort();
+                if let Some(dout) = process_dout
+                    && process_on
+                {
+                    let _ = client.write_dout(dout, false);
+                }
+            }
+            let done = client.completed() - completed_before;
+            if !matches!(cell, CellError::Lost { .. }) {
+                let _ = client.initialize();
+            }
             let at = format!(
                 " (after {done} of {total} waypoints: waypoint {} was not reached)",
                 done + 1
@@ -251,17 +262,6 @@ impl RmiLink {
                 | CellError::Stopped { detail, .. }
                 | CellError::Lost { detail, .. }
                 | CellError::InvalidRequest { detail, .. } => detail.push_str(&at),
-            }
-            if !matches!(cell, CellError::Lost { .. }) {
-                // Leave the controller stopped, the process off, and ready for the next
-                // trajectory.
-                let _ = client.abort();
-                if let Some(dout) = process_dout
-                    && process_on
-                {
-                    let _ = client.write_dout(dout, false);
-                }
-                let _ = client.initialize();
             }
             self.waypoints_done = done;
             return Err(cell);

@@ -67,6 +67,8 @@ pub struct RmiClient {
     session_addr: Option<SocketAddr>,
     next_sequence_id: u32,
     in_flight: VecDeque<u32>,
+    /// Instructions of ours the controller confirmed completed (ErrorID 0), since connecting.
+    completed: usize,
     failures: VecDeque<RmiError>,
 }
 
@@ -160,6 +162,7 @@ impl RmiClient {
             session_addr: None,
             next_sequence_id: 1,
             in_flight: VecDeque::new(),
+            completed: 0,
             failures: VecDeque::new(),
         }
     }
@@ -175,6 +178,12 @@ impl RmiClient {
         self.in_flight.len()
     }
 
+    /// Instructions the controller has confirmed completed since connecting; replies that
+    /// arrive while a command is awaited (an abort's, say) are counted too.
+    pub fn completed(&self) -> usize {
+        self.completed
+    }
+
     /// The SequenceID the next instruction gets.
     pub fn next_sequence_id(&self) -> u32 {
         self.next_sequence_id
@@ -185,6 +194,9 @@ impl RmiClient {
             && let Some(at) = self.in_flight.iter().position(|&s| s == id)
         {
             self.in_flight.remove(at);
+            if reply.error_id == 0 {
+                self.completed += 1;
+            }
         }
         if reply.error_id != 0 {
             self.failures.push_back(RmiError::InstructionFailed {
