@@ -34,7 +34,7 @@
 //!    [`DIRECTION_AHEAD_MM`] further along the reference direction. The start and direction
 //!    pixels are those true points projected into camera 0 (the twin plays the operator who
 //!    clicks); every corner of the path must fall on the part.
-//! 5. **Regions**: the laser spots each camera sees, with a margin ([`super::operator`]).
+//! 5. **Regions**: the laser spots each camera sees, with a margin ([`operator`]).
 //! 6. **Calibration box**: [`CALIBRATION_SIZE_MM`] centred above the work point, its centre
 //!    [`CALIBRATION_ABOVE_PART_MM`] above the highest point of the part under it, in the robot's
 //!    base frame.

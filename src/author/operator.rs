@@ -4,7 +4,7 @@
 //!
 //! The spots are the laser's true hits on the workpiece; a camera shows a spot when it is in
 //! its frame, on a side of the part facing it, and nothing lies nearer on its viewing ray
-//! ([`World::visibility`]). `geoloop new-scene` ([`super::author`]) draws a new scene's
+//! ([`World::visibility`]). `geoloop new-scene` ([`crate::author`]) draws a new scene's
 //! regions so, and a sweep redraws them so after it moved the set-up
 //! ([`crate::sweep::redraw_regions`]).
 

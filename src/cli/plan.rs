@@ -31,7 +31,7 @@ use crate::surface::{AnalyticQuadratic, Cylinder, SphereCap, SurfaceModel};
 /// Arguments of `geoloop plan`.
 #[derive(Debug, clap::Args)]
 pub struct PlanArgs {
-    /// Plan file (TOML): [surface], [start], and `path = "..."` or inline [[segment]] tables.
+    /// Plan file (TOML): `[surface]`, `[start]`, and `path = "..."` or inline `[[segment]]` tables.
     pub file: PathBuf,
     /// Mapping strategy: naive, paper or balanced.
     #[arg(long, default_value = "paper")]

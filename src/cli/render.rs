@@ -118,7 +118,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
 }
 
 /// For each detected spot, the distance to the nearest true one, when within
-/// [`MATCH_RADIUS_PX`].
+/// `MATCH_RADIUS_PX`.
 pub fn spot_errors(detected: &[Point2<f64>], truth: &[Point2<f64>]) -> Vec<f64> {
     detected
         .iter()

@@ -57,7 +57,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "HOST[:PORT]")]
     pub robot: Option<String>,
     /// Real cell: one camera source per camera of the job, in order: v4l2:/dev/video0[?size=WxH],
-    /// folder:DIR (replayed PNG frames) or http://host[:port]/path (one PNG frame per GET).
+    /// folder:DIR (replayed PNG frames) or `http://host[:port]/path` (one PNG frame per GET).
     #[arg(long = "camera", value_name = "URI")]
     pub cameras: Vec<String>,
     /// Real cell: trace the path. Without it the run is a dry run: calibration poses and

@@ -4,7 +4,7 @@
 //! | request | answer |
 //! |---|---|
 //! | `GET /`, `/app.js`, `/style.css` | the page (shipped in the binary) |
-//! | `GET /api/state` | the state as JSON ([`Console::state_json`]) |
+//! | `GET /api/state` | the state as JSON ([`super::state::Console::state_json`]) |
 //! | `GET /api/frame/<camera>.png` | the camera's current frame |
 //! | `GET /api/events` | server-sent events: steps, progress, frames, stage results |
 //! | `POST /api/claim`, `/api/release` | take and give back command |

@@ -7,7 +7,7 @@
 //!
 //! **The fit's own uncertainty along the path.** The spline (and the single quadratic) is a
 //! linear smoother: its height and slope at a point are rows of weights times the spots'
-//! heights ([`SplineFit::influence_at`]). Leaving spot i out moves the fit at x by
+//! heights ([`crate::surface::spline_fit::SplineFit::influence_at`]). Leaving spot i out moves the fit at x by
 //! `-e_i L_i(x)`, with `e_i` the spot's exact leave-one-out residual (a penalised least-squares
 //! fit without a spot is the fit with that spot's height replaced by the reduced fit's own
 //! value there). The jackknife over the spots turns these into a standard error of the height

@@ -1,4 +1,4 @@
-//! View calibration (camera-space manipulation; paper eq 1, 2 and its ref. [6]): the arm moves
+//! View calibration (camera-space manipulation; paper eq 1, 2 and its ref. \[6\]): the arm moves
 //! the tool through sample poses over the work region, torch pointing down; every camera
 //! captures; the markers are detected and identified; each sample pairs a marker's point in
 //! the base frame, from the *nominal* forward kinematics of the joints read back, with its
@@ -186,7 +186,7 @@ pub fn estimate_views(
 /// and no view absorbs them: view RMS 0.15 px on sphere_square30 with the torch turned up to
 /// 30 degrees, 0.2 px up to 90).
 ///
-/// A camera whose marker frames saturate is shortened for them ([`marker_frame`]); every
+/// A camera whose marker frames saturate is shortened for them (`shorten_exposure`); every
 /// camera's exposure is restored after, whatever happened, and the scales are kept in
 /// [`Calibration::marker_exposure_scales`].
 pub fn calibrate<B: Cell>(

@@ -13,7 +13,7 @@ use super::calibrate::CameraView;
 use super::settings::ManeuverSettings;
 
 /// A marker frame with more than this share of its pixels at the markers' gray level (the
-/// detector's, [`marker_level_gray`]) and fewer markers found than the tool has is taken again at
+/// detector's, `marker_level_gray`) and fewer markers found than the tool has is taken again at
 /// a shorter exposure: the LED markers (a few times full scale, and some 0.2 % of a frame)
 /// survive it, the part that shines as bright as they do around them does not (a cylinder
 /// plate seen from 65 degrees up at 1.55 of its exposure reads above the level over 6.5 % of

@@ -1,5 +1,5 @@
 //! Local correction of the path (camera-space manipulation's "skewing" towards the maneuver's
-//! own configurations; the paper's eq 1, 2 views, its ref. [6]). One set of views per camera
+//! own configurations; the paper's eq 1, 2 views, its ref. \[6\]). One set of views per camera
 //! absorbs one average map between the nominal kinematics and camera space, but the arm's
 //! geometric errors move the tool point by amounts that change with the wrist's configuration
 //! along the path (on the twin, 0.35 mm over the 30 mm square with the errors doubled). So,
@@ -7,7 +7,7 @@
 //! process off; the cameras see the markers; each marker is located by eq 3 with the calibrated
 //! views, and its offset from the nominal forward kinematics of the joints read back is the
 //! local error the views did not absorb. The markers' offsets are carried to the tool point
-//! by the linear map their spread shows ([`tool_offset`]). Every path pose is shifted by the
+//! by the linear map their spread shows (`tool_offset`). Every path pose is shifted by the
 //! negative of the offset interpolated along the path (arc length, nominal only), so that the
 //! tool point lands where camera space puts the path. Only images and the nominal kinematics
 //! are used.
@@ -96,7 +96,7 @@ pub struct PathCorrection {
     /// cell's own (below the calibration's where the part around the markers shone as bright
     /// as they do).
     pub marker_exposure_scales: Vec<f64>,
-    /// What the markers' layout adds at the tool point ([`tool_offset`]), base frame, mm.
+    /// What the markers' layout adds at the tool point (`tool_offset`), base frame, mm.
     pub tool_offset_in_base: Vector3<f64>,
     /// The corrected tool poses (same order as the input).
     pub tool_poses: Vec<ToolPose>,

@@ -94,7 +94,7 @@ pub fn failure_kind(text: &str) -> String {
 }
 
 /// The most frequent kind of failure among `runs` (its text with the numbers masked,
-/// [`failure_kind`]) and its count (ties: the text that sorts first).
+/// `failure_kind`) and its count (ties: the text that sorts first).
 pub fn most_common_failure<'a>(
     runs: impl IntoIterator<Item = &'a SweepLine>,
 ) -> Option<(String, usize)> {
@@ -160,7 +160,7 @@ pub const LEGEND: &str = "Median and p95 interpolate linearly between closest ra
     +-0.5 mm over the ok runs that have a trace error (workpieces with an exact model).";
 
 impl GroupSummary {
-    /// The row's cells, in [`HEADER`] order, unescaped.
+    /// The row's cells, in `HEADER` order, unescaped.
     pub fn cells(&self) -> [String; 10] {
         let failure = match &self.most_common_failure {
             Some((text, count)) => format!("{} ({count} of {})", truncate(text), self.failures),

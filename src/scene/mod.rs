@@ -5,8 +5,8 @@
 //! - [`job`]: job files, what the cell's user knows and the planner may read;
 //! - [`validate`]: raw file to the validated [`Scene`] (nalgebra poses, radians, resolved paths),
 //!   with errors that name the file, the field, the value and what is accepted;
-//! - [`author`]: a new scene composed around a part the user brings (`geoloop new-scene`);
-//! - [`operator`]: the twin playing the operator who draws the camera-space regions;
+//! - [`crate::author`]: a new scene composed around a part the user brings (`geoloop new-scene`);
+//! - [`crate::author::operator`]: the twin playing the operator who draws the camera-space regions;
 //! - this file: the validated types and [`Scene::load`] / [`Scene::parse`].
 //!
 //! Frames: `world` (twin only, Z up, mm); `base` (the robot's frame); cameras look along their

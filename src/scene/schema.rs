@@ -395,7 +395,7 @@ fn default_calibration_poses() -> usize {
     12
 }
 
-/// The view-calibration work region (camera-space manipulation, paper ref. [6]): the tool
+/// The view-calibration work region (camera-space manipulation, paper ref. \[6\]): the tool
 /// point visits `poses` poses inside the box of `size_mm` centred on `centre_in_base_mm`
 /// (robot base frame), torch pointing down. Put the box just above the part, where the tool
 /// will work.

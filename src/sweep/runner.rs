@@ -218,7 +218,7 @@ struct LoadedScene {
 pub type Measure =
     dyn Fn(&Scene, &CadPath, Strategy) -> Result<(RunMetrics, f64), RunFailure> + Sync;
 
-/// The maneuver on the twin of `scene`, evaluated ([`run_trial`], no observer, no recording).
+/// The maneuver on the twin of `scene`, evaluated ([`super::trial::run_trial`], no observer, no recording).
 pub fn measure_on_twin(
     scene: &Scene,
     cad: &CadPath,

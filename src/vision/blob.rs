@@ -1,7 +1,7 @@
 //! Blob detection in 8-bit grayscale frames: laser spots and tool markers.
 //!
 //! The paper finds the centres of its laser spots with "simple image-analysis algorithms"
-//! (its references [7], [8]); this is ours, in four steps:
+//! (its references \[7\], \[8\]); this is ours, in four steps:
 //!
 //! 1. **Background.** The frame is cut into square tiles; each tile's median gray level (from
 //!    its histogram, interpolated within the bin) is the local background at the tile centre,

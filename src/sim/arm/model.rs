@@ -5,7 +5,7 @@
 //! is not the planner's kinematics (that lives in `robot`, which never sees the twin).
 //!
 //! Other arms than the ArcMate (`ArmModel::for_arm`, in `drive.rs`): the joint table, limits and rated
-//! speeds come from the job's [`RobotModel`]; the link masses, centres of mass and inertias are
+//! speeds come from the job's [`crate::robot::RobotModel`]; the link masses, centres of mass and inertias are
 //! the ArcMate's scaled by the arm's size ([`size_scale`], [`mass_scale`]).
 //!
 //! Conventions (all joint frames unrotated at zero, as in the ROS-Industrial table):
