@@ -1,9 +1,8 @@
 //! The geometry of [`super::compose`], one step per function: the part probed at its frame's
 //! origin, put on the table, the path laid on it and clicked in camera 0, the regions, the
-//! calibration box and the reach check; the table placed for the arm; and the tables every
-//! shipped scene shares.
-
-use std::path::{Component, Path, PathBuf};
+//! calibration box and the reach check. Beside it, `place/shipped.rs`: the tables every shipped
+//! scene shares and the table placed for the arm; `place/files.rs`: the files a scene and its
+//! job name, as read and as written.
 
 use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
 
@@ -11,21 +10,25 @@ use super::operator;
 use super::{
     AuthorError, AuthorOptions, CALIBRATION_ABOVE_PART_MM, CALIBRATION_POSES, CALIBRATION_SIZE_MM,
     CameraPlacement, DIRECTION_AHEAD_MM, LASER_ABOVE_WORK_POINT_MM, MAX_WORK_POINT_TILT_DEG,
-    MIN_PITCH_DEG, PartSource, TABLE_BELOW_J2_MM, TABLE_SIZE_MM, TABLE_TOP_CENTRE_MM,
+    MIN_PITCH_DEG, PartSource,
 };
 use crate::cad::CadPath;
 use crate::maneuver::settings::MIN_SPOTS;
 use crate::maneuver::{ManeuverSettings, calibration_poses};
 use crate::plan::Strategy;
 use crate::robot::{Joints, RobotModel, Tool};
-use crate::scene::schema::{
-    CalibrationFile, CameraFile, LaserFile, MarkerFile, PoseFile, RegionFile, RobotFile, SceneFile,
-    StartFile, TableFile, ToolFile, WorkpieceFile,
-};
-use crate::scene::{Scene, SceneError, validate};
-use crate::sim::arm::model::size_scale;
+use crate::scene::Scene;
+use crate::scene::schema::{CalibrationFile, RegionFile, StartFile, TableFile};
 use crate::sim::render::PinholeCamera;
 use crate::sim::world::{BodyKind, RayHit, Visibility, World};
+
+mod files;
+mod shipped;
+
+pub(super) use files::Files;
+pub use files::relative_path;
+use shipped::{FIRST_CAMERA_SEED, camera_file};
+pub(super) use shipped::{cameras, draft, laser_file, shipped_tool, table_file, validated};
 
 /// The grid must span this factor times the path's largest distance from its centre...
 const COVERAGE_FACTOR: f64 = 1.15;
@@ -33,12 +36,6 @@ const COVERAGE_FACTOR: f64 = 1.15;
 const COVERAGE_MARGIN_MM: f64 = 5.0;
 /// Beams per side of the laser head (the paper's 7x7).
 pub(super) const LASER_GRID: u32 = 7;
-/// The camera sensors of the shipped scenes.
-const CAMERA_WIDTH_PX: u32 = 640;
-const CAMERA_HEIGHT_PX: u32 = 480;
-const CAMERA_FOV_DEG: f64 = 30.0;
-const CAMERA_NOISE_SIGMA: f64 = 2.0;
-const FIRST_CAMERA_SEED: u64 = 101;
 /// The tool height above the surface at the work point for the reach check, mm (the shipped
 /// paths' height).
 const REACH_HEIGHT_MM: f64 = 3.0;
@@ -51,258 +48,6 @@ pub(super) fn round_to(v: f64, decimals: i32) -> f64 {
 
 fn round3(v: Vector3<f64>, decimals: i32) -> [f64; 3] {
     [v.x, v.y, v.z].map(|c| round_to(c, decimals))
-}
-
-/// A path made absolute and free of `.` and `..`, symbolic links resolved in the part of it
-/// that exists.
-fn resolved(path: &Path) -> PathBuf {
-    let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
-    let mut existing = absolute.as_path();
-    let mut rest = Vec::new();
-    loop {
-        if let Ok(real) = existing.canonicalize() {
-            let mut out = real;
-            for part in rest.iter().rev() {
-                match part {
-                    Component::ParentDir => {
-                        out.pop();
-                    }
-                    Component::CurDir => {}
-                    other => out.push(other.as_os_str()),
-                }
-            }
-            return out;
-        }
-        match (existing.parent(), existing.components().next_back()) {
-            (Some(parent), Some(last)) => {
-                rest.push(last);
-                existing = parent;
-            }
-            _ => return absolute,
-        }
-    }
-}
-
-/// `target` relative to `folder` (both absolute and resolved), with `/` separators; the
-/// absolute target where they share no root.
-pub fn relative_path(folder: &Path, target: &Path) -> String {
-    let from: Vec<Component> = folder.components().collect();
-    let to: Vec<Component> = target.components().collect();
-    let common = from.iter().zip(&to).take_while(|(a, b)| a == b).count();
-    let path = if common == 0 {
-        target.to_path_buf()
-    } else {
-        let mut out = PathBuf::new();
-        for _ in common..from.len() {
-            out.push("..");
-        }
-        for part in &to[common..] {
-            out.push(part.as_os_str());
-        }
-        out
-    };
-    let text = path.to_string_lossy().into_owned();
-    if cfg!(windows) {
-        text.replace('\\', "/")
-    } else {
-        text
-    }
-}
-
-/// The files a scene and its job name: as written (the job relative to the scene's folder,
-/// the part's mesh too; the CAD path and a URDF arm relative to the job's folder) and as the
-/// composition reads them (absolute, so that they resolve before the folders exist).
-pub(super) struct Files {
-    pub scene_file: PathBuf,
-    pub job_file: PathBuf,
-    pub job_written: String,
-    pub path_written: String,
-    pub path_absolute: String,
-    pub mesh_written: String,
-    pub mesh_absolute: String,
-    /// The arm: a built-in name as it is, a URDF file relative to the job's folder ...
-    pub arm_written: String,
-    /// ... and absolute.
-    pub arm_absolute: String,
-}
-
-impl Files {
-    pub fn new(options: &AuthorOptions, model: &RobotModel) -> Self {
-        let folder_of = |file: &Path| file.parent().map(Path::to_path_buf).unwrap_or_default();
-        let scene_file = resolved(&options.scene_file);
-        let job_file = resolved(&options.job_file);
-        let (scene_folder, job_folder) = (folder_of(&scene_file), folder_of(&job_file));
-        let both = |folder: &Path, file: &Path| {
-            let absolute = resolved(file);
-            (
-                relative_path(folder, &absolute),
-                absolute.display().to_string(),
-            )
-        };
-        let (path_written, path_absolute) = both(&job_folder, &options.path_file);
-        let (mesh_written, mesh_absolute) = match &options.part {
-            PartSource::Mesh { file } => both(&scene_folder, file),
-            _ => (String::new(), String::new()),
-        };
-        let (arm_written, arm_absolute) = if RobotModel::builtin(&options.robot).is_ok() {
-            (model.name.clone(), model.name.clone())
-        } else {
-            both(&job_folder, Path::new(&options.robot))
-        };
-        Self {
-            job_written: relative_path(&scene_folder, &job_file),
-            scene_file,
-            job_file,
-            path_written,
-            path_absolute,
-            mesh_written,
-            mesh_absolute,
-            arm_written,
-            arm_absolute,
-        }
-    }
-}
-
-/// The tool and its four markers of every shipped scene.
-pub(super) fn shipped_tool() -> ToolFile {
-    let marker = |id: u32, position_in_flange_mm: [f64; 3], radius_mm: f64| MarkerFile {
-        id,
-        position_in_flange_mm,
-        radius_mm,
-    };
-    ToolFile {
-        tcp_in_flange_mm: [0.0, 0.0, 220.0],
-        body_radius_mm: Some(15.0),
-        markers: vec![
-            marker(0, [50.0, 0.0, 160.0], 5.0),
-            marker(1, [0.0, 50.0, 190.0], 7.0),
-            marker(2, [-40.0, 0.0, 130.0], 3.5),
-            marker(3, [0.0, -50.0, 150.0], 5.5),
-        ],
-    }
-}
-
-/// The shipped scenes' camera at `eye` looking at `look_at`, image up towards +z.
-fn camera_file(eye: [f64; 3], look_at: [f64; 3], seed: u64) -> CameraFile {
-    CameraFile {
-        position_mm: eye,
-        look_at_mm: look_at,
-        up: [0.0, 0.0, 1.0],
-        width_px: CAMERA_WIDTH_PX,
-        height_px: CAMERA_HEIGHT_PX,
-        fov_deg: Some(CAMERA_FOV_DEG),
-        focal_px: None,
-        noise_sigma: CAMERA_NOISE_SIGMA,
-        seed,
-        ideal: false,
-        lens: None,
-        sensor: None,
-    }
-}
-
-/// One camera per placement around `work_point`, seeds from 101 up.
-pub(super) fn cameras(placements: &[CameraPlacement], work_point: &Point3<f64>) -> Vec<CameraFile> {
-    let look_at = round3(work_point.coords, 2);
-    placements
-        .iter()
-        .zip(FIRST_CAMERA_SEED..)
-        .map(|(p, seed)| camera_file(round3(p.eye(work_point).coords, 2), look_at, seed))
-        .collect()
-}
-
-/// The 7x7 head [`LASER_ABOVE_WORK_POINT_MM`] above `work_point`, looking straight down.
-pub(super) fn laser_file(work_point: &Point3<f64>, pitch_deg: f64) -> LaserFile {
-    LaserFile {
-        position_mm: round3(
-            work_point.coords + Vector3::z() * LASER_ABOVE_WORK_POINT_MM,
-            2,
-        ),
-        look_at_mm: Some(round3(work_point.coords, 2)),
-        rpy_deg: None,
-        up: None,
-        grid: LASER_GRID,
-        pitch_deg,
-        spot_radius_mm: 1.5,
-        spot_peak: None,
-        dout: 1,
-    }
-}
-
-/// The shipped scenes' table, placed for `model` standing on the floor at the world origin:
-/// for the ArcMate 100iB its top's centre [`TABLE_TOP_CENTRE_MM`] (850 mm in front of J1's
-/// axis, [`TABLE_BELOW_J2_MM`] below J2's) and its size [`TABLE_SIZE_MM`]; for another arm the
-/// distance in front, the depth below J2 and the top's size times the arm's size
-/// ([`size_scale`]: its reach over the ArcMate's), to whole millimetres, so that the part lies
-/// as far inside the arm's reach as it does for the ArcMate. The LR Mate 200iD/7L (911 mm
-/// reach, base 330 mm above its plate): a 398 x 398 mm top centred 564 mm in front, at z 297.
-pub(super) fn table_file(model: &RobotModel) -> TableFile {
-    let scale = size_scale(&model.geometry);
-    let base_z_mm = model.base_above_plate_mm();
-    TableFile {
-        top_center_mm: [
-            (TABLE_TOP_CENTRE_MM[0] * scale).round(),
-            (TABLE_TOP_CENTRE_MM[1] * scale).round(),
-            (base_z_mm - TABLE_BELOW_J2_MM * scale).round(),
-        ],
-        size_mm: [
-            (TABLE_SIZE_MM[0] * scale).round(),
-            (TABLE_SIZE_MM[1] * scale).round(),
-            TABLE_SIZE_MM[2],
-        ],
-        albedo: Some(0.35),
-    }
-}
-
-/// A scene with its job inline: the arm, the shipped robot errors, tool and seed around
-/// `workpiece`, the start pixels in the middle of camera 0 and no regions nor calibration box
-/// yet.
-pub(super) fn draft(
-    arm: &str,
-    path: &str,
-    workpiece: WorkpieceFile,
-    table: Option<TableFile>,
-    base_above_floor_mm: f64,
-    cameras: Vec<CameraFile>,
-    laser: LaserFile,
-) -> SceneFile {
-    SceneFile {
-        seed: 1,
-        job: None,
-        arm: Some(arm.to_string()),
-        path: Some(path.to_string()),
-        strategy: None,
-        workpiece,
-        table,
-        robot: RobotFile {
-            world_from_base: PoseFile {
-                position_mm: [0.0, 0.0, base_above_floor_mm],
-                rpy_deg: [0.0; 3],
-            },
-            error_seed: 11,
-            link_error_mm: 0.5,
-            zero_offset_deg: 0.05,
-            home_joints_deg: None,
-        },
-        cameras,
-        laser,
-        lighting: None,
-        tool: Some(shipped_tool()),
-        start: Some(StartFile {
-            pixel: [320.0, 240.0],
-            direction_pixel: [340.0, 240.0],
-        }),
-        regions: Vec::new(),
-        calibration: None,
-        outputs: None,
-        speeds: None,
-        surface: None,
-        tolerance: None,
-    }
-}
-
-/// Validate a composed file as if it were at `scene_file`.
-pub(super) fn validated(file: &SceneFile, scene_file: &Path) -> Result<Scene, SceneError> {
-    validate::validate(file, scene_file)
 }
 
 /// The path laid out in the plane around its centre (the centroid of its corners at the
@@ -818,22 +563,9 @@ pub(super) fn check_reach(
 
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use std::path::Path;
 
-    #[test]
-    fn relative_paths_climb_out_of_the_scene_folder() {
-        assert_eq!(
-            relative_path(
-                Path::new("/a/b/out"),
-                Path::new("/a/b/scenes/paths/square30.toml")
-            ),
-            "../scenes/paths/square30.toml"
-        );
-        assert_eq!(
-            relative_path(Path::new("/a/b"), Path::new("/a/b/part.stl")),
-            "part.stl"
-        );
-    }
+    use super::*;
 
     #[test]
     fn the_pitch_covers_the_square_with_margin() {
@@ -847,25 +579,5 @@ mod tests {
         assert!(covering >= 1.15 * radius + 5.0, "{covering}");
         assert!(covering < 1.15 * radius + 5.5, "{covering}");
         assert!(grid_half_span_mm(layout.pitch_deg()) > covering);
-    }
-
-    #[test]
-    fn the_table_is_the_shipped_one_for_the_arcmate_and_scaled_for_the_lr_mate() {
-        let arcmate = table_file(&RobotModel::arcmate_100ib());
-        assert_eq!(arcmate.top_center_mm, TABLE_TOP_CENTRE_MM);
-        assert_eq!(arcmate.size_mm, TABLE_SIZE_MM);
-        // The M-6iB URDF is the ArcMate's table to a micrometre: the same table.
-        let m6ib = table_file(&RobotModel::builtin("m6ib").unwrap());
-        assert_eq!(m6ib.top_center_mm, TABLE_TOP_CENTRE_MM);
-        // The LR Mate 200iD/7L: 911.46 / 1373.08 of the ArcMate's distances (the data sheets'
-        // reaches), its J2 330 mm above the floor (the URDF's base_link to base).
-        let scale = (50.0 + 440.0 + 420.0f64.hypot(35.0)) / (150.0 + 600.0 + 615.0f64.hypot(100.0));
-        let lrmate = table_file(&RobotModel::builtin("lrmate200id7l").unwrap());
-        assert_eq!(
-            lrmate.top_center_mm,
-            [(850.0 * scale).round(), 0.0, (330.0 - 50.0 * scale).round()]
-        );
-        assert_eq!(lrmate.top_center_mm, [564.0, 0.0, 297.0]);
-        assert_eq!(lrmate.size_mm, [398.0, 398.0, 40.0]);
     }
 }

@@ -2,17 +2,33 @@
 //!
 //! A path file holds `[[segment]]` tables with `length_mm`, `turn_deg`, `height_mm`,
 //! `speed_mm_s` and `process`; an optional `[defaults]` table gives `height_mm`, `speed_mm_s`
-//! and `process` to the segments that omit them. Segments are numbered from 1 in messages,
-//! as in the paper (Fig. 2).
+//! and `process` to the segments that omit them. An arc segment has
+//! `arc = { radius_mm = R, sweep_deg = A, side = "left" | "right" }` in place of `length_mm`
+//! (its length is R times the sweep). Segments are numbered from 1 in messages, as in the
+//! paper (Fig. 2).
 
 use std::path::Path;
 
-use super::{CadPath, Segment};
+use super::dxf::{DxfOptions, load_dxf};
+use super::{Arc, ArcSide, CadPath, Segment};
+
+impl From<super::dxf::DxfError> for CadError {
+    fn from(error: super::dxf::DxfError) -> CadError {
+        CadError::Dxf(Box::new(error))
+    }
+}
+
+/// Whether a path file is a DXF drawing: its name ends in `.dxf`, in any case.
+pub fn is_dxf(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|extension| extension.eq_ignore_ascii_case("dxf"))
+}
 
 /// Tolerance of the closedness check in the plane, mm.
 pub const CLOSED_TOLERANCE_MM: f64 = 1e-6;
 
-const SEGMENT_FIELDS: &str = "length_mm, turn_deg, height_mm, speed_mm_s, process";
+const SEGMENT_FIELDS: &str = "length_mm, turn_deg, height_mm, speed_mm_s, process, arc";
+const ARC_FIELDS: &str = "radius_mm, sweep_deg, side";
 const DEFAULT_FIELDS: &str = "height_mm, speed_mm_s, process";
 
 /// What can be wrong with a CAD path. `file` names the file (or "in-memory path"); `index`
@@ -86,6 +102,19 @@ pub enum CadError {
         index: usize,
         value: f64,
     },
+    /// An arc is malformed: its radius or sweep is out of range, its side unknown, a field
+    /// missing, or `length_mm` given beside it. Write `arc = { radius_mm, sweep_deg, side }`.
+    #[error("{file}: segment {index}: arc {detail}; accepted: {accepted}")]
+    InvalidArc {
+        file: String,
+        index: usize,
+        detail: String,
+        accepted: String,
+    },
+    /// A DXF drawing that is not one closed outline of supported entities (the message names
+    /// the entity and the place).
+    #[error(transparent)]
+    Dxf(Box<super::dxf::DxfError>),
     /// The path does not close in the plane, so no strategy can be asked to close it. Fix the
     /// lengths and turns so that the planar path ends on its start.
     #[error(
@@ -103,7 +132,8 @@ impl CadPath {
     }
 
     /// Check every rule of the format: at least one segment, finite numbers, length > 0,
-    /// turn in (-360, 360] degrees, speed > 0. `file` names the source in errors.
+    /// turn in (-360, 360] degrees, speed > 0, an arc's radius > 0 and sweep in (0, 360]
+    /// degrees. `file` names the source in errors.
     pub fn validate(&self, file: &str) -> Result<(), CadError> {
         if self.segments.is_empty() {
             return Err(CadError::Empty { file: file.into() });
@@ -147,12 +177,29 @@ impl CadPath {
                     value: segment.speed_mm_s,
                 });
             }
+            if let Some(arc) = segment.arc {
+                validate_arc(
+                    file,
+                    index,
+                    arc.radius_mm,
+                    segment.length_mm / arc.radius_mm,
+                )?;
+            }
         }
         Ok(())
     }
 
-    /// Load and validate a path file.
+    /// Load and validate a path file: TOML, or a DXF drawing (a name ending in `.dxf`, any
+    /// case) with the default [`DxfOptions`].
     pub fn load(path: &Path) -> Result<CadPath, CadError> {
+        CadPath::load_with(path, &DxfOptions::default())
+    }
+
+    /// [`Self::load`] with the options a DXF drawing is read with.
+    pub fn load_with(path: &Path, dxf_options: &DxfOptions) -> Result<CadPath, CadError> {
+        if is_dxf(path) {
+            return load_dxf(path, dxf_options).map_err(CadError::from);
+        }
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|error| CadError::Io {
             file: file.clone(),
@@ -243,6 +290,24 @@ impl CadPath {
     }
 }
 
+/// An arc's radius must be finite and > 0, its sweep (radians) in (0, 2 pi].
+fn validate_arc(file: &str, index: usize, radius_mm: f64, sweep_rad: f64) -> Result<(), CadError> {
+    let invalid = |detail: String| CadError::InvalidArc {
+        file: file.into(),
+        index,
+        detail,
+        accepted: "radius_mm > 0 and 0 < sweep_deg <= 360".into(),
+    };
+    if !(radius_mm.is_finite() && radius_mm > 0.0) {
+        return Err(invalid(format!("radius_mm = {radius_mm}")));
+    }
+    let sweep_deg = sweep_rad.to_degrees();
+    if !(sweep_deg.is_finite() && sweep_deg > 0.0 && sweep_deg <= 360.0 + 1e-9) {
+        return Err(invalid(format!("sweep_deg = {sweep_deg}")));
+    }
+    Ok(())
+}
+
 struct SegmentReader<'a> {
     file: &'a str,
     index: usize,
@@ -263,13 +328,67 @@ impl SegmentReader<'_> {
                 accepted: SEGMENT_FIELDS.into(),
             });
         }
+        let (length_mm, arc) = match segment.get("arc") {
+            None => (self.number(segment, "length_mm", false)?, None),
+            Some(value) => self.arc(segment, value)?,
+        };
         Ok(Segment {
-            length_mm: self.number(segment, "length_mm", false)?,
+            length_mm,
             turn_rad: self.number(segment, "turn_deg", false)?.to_radians(),
             height_mm: self.number(segment, "height_mm", true)?,
             speed_mm_s: self.number(segment, "speed_mm_s", true)?,
             process: self.flag(segment, "process")?,
+            arc,
         })
+    }
+
+    /// `arc = { radius_mm, sweep_deg, side }`: the arc length and the bend.
+    fn arc(
+        &self,
+        segment: &toml::Table,
+        value: &toml::Value,
+    ) -> Result<(f64, Option<Arc>), CadError> {
+        let invalid = |detail: String| CadError::InvalidArc {
+            file: self.file.into(),
+            index: self.index,
+            detail,
+            accepted: format!(
+                "arc = {{ {ARC_FIELDS} }} with radius_mm > 0, 0 < sweep_deg <= 360, side = \"left\" or \"right\", and no length_mm"
+            ),
+        };
+        if segment.contains_key("length_mm") {
+            return Err(invalid(
+                "given with length_mm (an arc's length is radius times sweep)".into(),
+            ));
+        }
+        let toml::Value::Table(table) = value else {
+            return Err(invalid(format!("= {value} is not a table")));
+        };
+        if let Some(key) = table
+            .keys()
+            .find(|key| !ARC_FIELDS.split(", ").any(|field| field == key.as_str()))
+        {
+            return Err(invalid(format!("has an unknown key `{key}`")));
+        }
+        let number = |field: &str| match table.get(field) {
+            None => Err(invalid(format!("has no `{field}`"))),
+            Some(toml::Value::Float(value)) => Ok(*value),
+            Some(toml::Value::Integer(value)) => Ok(*value as f64),
+            Some(other) => Err(invalid(format!("`{field}` = {other} is not a number"))),
+        };
+        let radius_mm = number("radius_mm")?;
+        let sweep_deg = number("sweep_deg")?;
+        let side = match table.get("side") {
+            None => return Err(invalid("has no `side`".into())),
+            Some(toml::Value::String(side)) if side == "left" => ArcSide::Left,
+            Some(toml::Value::String(side)) if side == "right" => ArcSide::Right,
+            Some(other) => return Err(invalid(format!("side = {other}"))),
+        };
+        validate_arc(self.file, self.index, radius_mm, sweep_deg.to_radians())?;
+        Ok((
+            radius_mm * sweep_deg.to_radians(),
+            Some(Arc { radius_mm, side }),
+        ))
     }
 
     fn lookup<'t>(

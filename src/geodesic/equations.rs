@@ -4,6 +4,11 @@
 //! State (x, y, x', y'), primes d/ds: x'' = -p Q / W2, y'' = -q Q / W2 with
 //! Q = r x'^2 + 2 s x' y' + t y'^2 and W2 = 1 + p^2 + q^2 (p, q, r, s, t of eq 5). The unit 3D
 //! tangent is (x', y', p x' + q y'); its length stays 1 along an exact solution.
+//!
+//! A curve of constant geodesic curvature k (a CAD arc on the surface) has X'' = k_n N +
+//! k (N x T) instead of X'' = k_n N: the tangent also turns by k ds about the unit normal N.
+//! With (a, b, c) = k (N x T), a tangent vector (so c = p a + q b), the same elimination gives
+//! x'' = -p Q / W2 + a, y'' = -q Q / W2 + b ([`curve_rhs`]); k = 0 is the geodesic.
 
 use nalgebra::{Vector3, Vector4};
 
@@ -42,6 +47,18 @@ pub fn arc_length_rhs(jet: &SurfaceJet, dx_ds: f64, dy_ds: f64) -> Vector4<f64> 
     let w2 = 1.0 + jet.p * jet.p + jet.q * jet.q;
     let scale = quadratic / w2;
     Vector4::new(dx_ds, dy_ds, -jet.p * scale, -jet.q * scale)
+}
+
+/// d/ds of (x, y, x', y') along the curve of constant geodesic curvature `curvature_per_mm`
+/// (positive: the tangent turns counter-clockwise seen from outside), module doc.
+pub fn curve_rhs(jet: &SurfaceJet, dx_ds: f64, dy_ds: f64, curvature_per_mm: f64) -> Vector4<f64> {
+    let geodesic = arc_length_rhs(jet, dx_ds, dy_ds);
+    if curvature_per_mm == 0.0 {
+        return geodesic;
+    }
+    let normal = jet.normal_in_local().into_inner();
+    let bend = normal.cross(&tangent_from_jet(jet, dx_ds, dy_ds)) * curvature_per_mm;
+    geodesic + Vector4::new(0.0, 0.0, bend.x, bend.y)
 }
 
 /// The 3D tangent (x', y', p x' + q y') of a state, local frame (unit along a geodesic).

@@ -1,10 +1,11 @@
 //! Integrators for the arc-length geodesic equations: classic RK4 with a fixed step (the
 //! paper's choice, ref. [11]) and the embedded Dormand-Prince 5(4) pair with step-size control
-//! (the default), and [`trace`], which follows a geodesic for a given length.
+//! (the default), and [`trace`], which follows a geodesic for a given length
+//! ([`trace_curve`]: a curve of constant geodesic curvature, a CAD arc).
 
 use nalgebra::Vector4;
 
-use super::equations::arc_length_rhs;
+use super::equations::curve_rhs;
 use super::{GeodesicError, GeodesicState};
 use crate::surface::SurfaceModel;
 
@@ -81,6 +82,8 @@ pub struct Trace<S = GeodesicState> {
 
 struct Tracer<'a, S: ?Sized> {
     surface: &'a S,
+    /// Signed geodesic curvature, 1/mm (0: a geodesic).
+    curvature_per_mm: f64,
     evaluations: usize,
 }
 
@@ -88,7 +91,7 @@ impl<S: SurfaceModel + ?Sized> Tracer<'_, S> {
     fn rhs(&mut self, y: &Vector4<f64>) -> Result<Vector4<f64>, GeodesicError> {
         self.evaluations += 1;
         let jet = self.surface.jet(y[0], y[1])?;
-        Ok(arc_length_rhs(&jet, y[2], y[3]))
+        Ok(curve_rhs(&jet, y[2], y[3], self.curvature_per_mm))
     }
 
     fn rk4_step(&mut self, y: &Vector4<f64>, h: f64) -> Result<Vector4<f64>, GeodesicError> {
@@ -138,7 +141,35 @@ pub fn trace(
     integrator: &Integrator,
     sample_spacing_mm: Option<f64>,
 ) -> Result<Trace, GeodesicError> {
+    trace_curve(
+        surface,
+        start,
+        length_mm,
+        0.0,
+        integrator,
+        sample_spacing_mm,
+    )
+}
+
+/// Follow the curve of constant geodesic curvature `curvature_per_mm` (1/R of an arc,
+/// positive turning counter-clockwise seen from outside; 0: [`trace`]'s geodesic) from `start`
+/// for `length_mm` of arc length, as [`trace`] does.
+pub fn trace_curve(
+    surface: &(impl SurfaceModel + ?Sized),
+    start: GeodesicState,
+    length_mm: f64,
+    curvature_per_mm: f64,
+    integrator: &Integrator,
+    sample_spacing_mm: Option<f64>,
+) -> Result<Trace, GeodesicError> {
     integrator.validate()?;
+    if !curvature_per_mm.is_finite() {
+        return Err(GeodesicError::InvalidSetting {
+            name: "curvature_per_mm".into(),
+            value: curvature_per_mm,
+            accepted: "a finite geodesic curvature".into(),
+        });
+    }
     if !(length_mm.is_finite() && length_mm >= 0.0) {
         return Err(GeodesicError::InvalidLength { length_mm });
     }
@@ -153,6 +184,7 @@ pub fn trace(
     }
     let mut tracer = Tracer {
         surface,
+        curvature_per_mm,
         evaluations: 0,
     };
     let mut samples = Vec::new();

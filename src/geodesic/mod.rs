@@ -7,7 +7,8 @@
 //!   W2 = 1 + p^2 + q^2 (eq 4 by arc length), unit 3D tangents and turns about the normal;
 //! - `integrate`: classic RK4 with a fixed step (the paper's integrator) and the embedded
 //!   Dormand-Prince 5(4) method with step-size control (the default), tracing a geodesic of a
-//!   given length;
+//!   given length, or a curve of constant geodesic curvature (a CAD arc: the same equations
+//!   with the tangent turning by ds / R about the normal);
 //! - `eq4`: eq 4 as the paper writes it, y(x) with d2y/dx2, for checks where dy/dx is bounded;
 //! - `shooting`: the boundary value problem from a point to a target point, solved for the
 //!   initial direction and the length by damped Newton iterations, once for every walker;
@@ -25,12 +26,14 @@ mod walker;
 
 pub use eq4::{Eq4End, slope_dy_dx, trace_eq4};
 pub use equations::{
-    GeodesicState, arc_length_rhs, rotate_about_normal, signed_turn_rad, state_from_direction,
-    tangent_in_local,
+    GeodesicState, arc_length_rhs, curve_rhs, rotate_about_normal, signed_turn_rad,
+    state_from_direction, tangent_in_local,
 };
-pub use integrate::{GeodesicSample, Integrator, Trace, trace};
-pub use shooting::{ShootingSettings, Shot, ShotGuess, shoot, shoot_between};
-pub use walker::{ChartWalker, StateFrame, SurfaceWalker};
+pub use integrate::{GeodesicSample, Integrator, Trace, trace, trace_curve};
+pub use shooting::{
+    Freedom, ShootingSettings, Shot, ShotGuess, shoot, shoot_between, shoot_curve_between,
+};
+pub use walker::{CHORD_STEP_MM, CHORD_STEP_RAD, ChartWalker, StateFrame, SurfaceWalker};
 
 use crate::surface::SurfaceError;
 

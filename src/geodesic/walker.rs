@@ -6,7 +6,9 @@
 //! traces the geodesic from a state for a length (end state, optional dense samples), turns a
 //! heading about the unit normal (counter-clockwise seen from outside, DESIGN section 5), and
 //! measures points, normals and tangents in its local frame, placed in the base frame by
-//! `base_from_local`. Shooting ([`super::shoot_between`]) is written once over this trait.
+//! `base_from_local`. It also traces curves of constant geodesic curvature (CAD arcs,
+//! [`SurfaceWalker::trace_curve`]): a chart integrates them, any other walker steps along them
+//! in chords. Shooting ([`super::shoot_between`]) is written once over this trait.
 //!
 //! Implementations: [`ChartWalker`], a [`SurfaceModel`] z = f(x, y) whose geodesics are
 //! integrated (eq 4 by arc length, `super::integrate`); the twin's exact polyhedral tracer on
@@ -20,7 +22,7 @@ use nalgebra::{Isometry3, Point2, Point3, Unit, Vector2, Vector3};
 use super::equations::{
     rotate_about_normal, state_from_direction, tangent_from_jet, tangent_in_local,
 };
-use super::{GeodesicError, GeodesicState, Integrator, Trace, trace};
+use super::{GeodesicError, GeodesicState, Integrator, Trace, trace, trace_curve};
 use crate::surface::SurfaceModel;
 
 /// A state's position, unit normal and unit tangent, local frame
@@ -90,6 +92,28 @@ pub trait SurfaceWalker {
         sample_spacing_mm: Option<f64>,
     ) -> Result<Trace<Self::State>, GeodesicError>;
 
+    /// The curve of constant geodesic curvature `curvature_per_mm` (positive: turning
+    /// counter-clockwise seen from outside; 0: [`Self::trace`]) from `start` for `length_mm`,
+    /// as [`Self::trace`] gives it.
+    ///
+    /// The default steps along the curve in chords: each step of arc length h (at most the
+    /// sample spacing, [`CHORD_STEP_MM`] and [`CHORD_STEP_RAD`] of turn) turns the heading by
+    /// k h / 2, follows the geodesic chord of length 2 sin(k h / 2) / k and turns by k h / 2
+    /// again: exact where the surface is developable along the step (a mesh's faces unfolded),
+    /// the error of order k h^2 times the surface's curvature elsewhere.
+    fn trace_curve(
+        &self,
+        start: &Self::State,
+        length_mm: f64,
+        curvature_per_mm: f64,
+        sample_spacing_mm: Option<f64>,
+    ) -> Result<Trace<Self::State>, GeodesicError> {
+        if curvature_per_mm == 0.0 {
+            return self.trace(start, length_mm, sample_spacing_mm);
+        }
+        trace_in_chords(self, start, length_mm, curvature_per_mm, sample_spacing_mm)
+    }
+
     /// Where `state` lies relative to `target` in two coordinates of the surface about the
     /// target (a chart: local x, y; a mesh: the target face's plane), mm, and the rate of those
     /// coordinates per mm travelled along the state's heading. Shooting and `balanced` drive
@@ -103,6 +127,74 @@ pub trait SurfaceWalker {
     fn resolution_mm(&self) -> f64 {
         0.0
     }
+}
+
+/// Longest arc length of one chord of [`SurfaceWalker::trace_curve`]'s default, mm.
+pub const CHORD_STEP_MM: f64 = 0.5;
+
+/// Largest turn along one chord of [`SurfaceWalker::trace_curve`]'s default, radians.
+pub const CHORD_STEP_RAD: f64 = 0.02;
+
+fn trace_in_chords<W: SurfaceWalker + ?Sized>(
+    walker: &W,
+    start: &W::State,
+    length_mm: f64,
+    curvature_per_mm: f64,
+    sample_spacing_mm: Option<f64>,
+) -> Result<Trace<W::State>, GeodesicError> {
+    if !(length_mm.is_finite() && length_mm >= 0.0) {
+        return Err(GeodesicError::InvalidLength { length_mm });
+    }
+    if !curvature_per_mm.is_finite() {
+        return Err(GeodesicError::InvalidSetting {
+            name: "curvature_per_mm".into(),
+            value: curvature_per_mm,
+            accepted: "a finite geodesic curvature".into(),
+        });
+    }
+    if let Some(spacing) = sample_spacing_mm
+        && !(spacing.is_finite() && spacing > 0.0)
+    {
+        return Err(GeodesicError::InvalidSetting {
+            name: "sample_spacing_mm".into(),
+            value: spacing,
+            accepted: "a finite spacing > 0 mm".into(),
+        });
+    }
+    let longest = sample_spacing_mm
+        .unwrap_or(f64::INFINITY)
+        .min(CHORD_STEP_MM)
+        .min(CHORD_STEP_RAD / curvature_per_mm.abs());
+    let steps = (length_mm / longest).ceil().max(1.0) as usize;
+    let h = length_mm / steps as f64;
+    let half_turn = curvature_per_mm * h / 2.0;
+    let chord_mm = 2.0 * half_turn.sin() / curvature_per_mm;
+    let mut samples = Vec::new();
+    if sample_spacing_mm.is_some() {
+        samples.push(super::GeodesicSample {
+            s_mm: 0.0,
+            state: *start,
+        });
+    }
+    let mut state = *start;
+    let mut evaluations = 0;
+    for step in 1..=steps {
+        let along = walker.rotate_about_normal(&state, half_turn)?;
+        let chord = walker.trace(&along, chord_mm, None)?;
+        evaluations += chord.evaluations;
+        state = walker.rotate_about_normal(&chord.end, half_turn)?;
+        if sample_spacing_mm.is_some() {
+            samples.push(super::GeodesicSample {
+                s_mm: h * step as f64,
+                state,
+            });
+        }
+    }
+    Ok(Trace {
+        end: state,
+        samples,
+        evaluations,
+    })
 }
 
 /// A surface model z = f(x, y) as a walker: geodesics integrated with `integrator`.
@@ -186,6 +278,23 @@ impl<S: SurfaceModel + ?Sized> SurfaceWalker for ChartWalker<'_, S> {
             self.surface,
             *start,
             length_mm,
+            &self.integrator,
+            sample_spacing_mm,
+        )
+    }
+
+    fn trace_curve(
+        &self,
+        start: &GeodesicState,
+        length_mm: f64,
+        curvature_per_mm: f64,
+        sample_spacing_mm: Option<f64>,
+    ) -> Result<Trace, GeodesicError> {
+        trace_curve(
+            self.surface,
+            *start,
+            length_mm,
+            curvature_per_mm,
             &self.integrator,
             sample_spacing_mm,
         )

@@ -13,6 +13,7 @@
 //! | [`refine`] | the mapped path corrected from marker views at its own poses (local skewing) |
 //! | [`motion`] | tool poses, nominal IK, the joint trajectory with approach and retreat |
 //! | [`assess`] | the run's predicted error from what the planner knows, and the gate before the torch |
+//! | `steps` | the step runner: each step run unless the [`ManeuverRecord`] holds its result, timed, its result kept |
 //! | this file | [`run_maneuver`], [`ManeuverObserver`], [`ManeuverError`], [`ManeuverReport`] |
 //!
 //! The laser frames are captured first, with the arm at home (out of view), so that a region
@@ -34,8 +35,9 @@ pub mod motion;
 pub mod refine;
 pub mod settings;
 pub mod start;
+mod steps;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 pub use assess::{Cause, Prediction, Tolerance};
 pub use calibrate::{Calibration, CameraView, calibration_poses};
@@ -44,6 +46,7 @@ pub use fit::{FittedSurface, SurfaceFit};
 pub use ideal::{IdealStage, IdealStages, NoTruth, StageTruth};
 pub use motion::{PlannedMotion, WaypointRole};
 pub use settings::{CalibrationRegion, FitChoice, ManeuverSettings, MotionSettings, ViewModel};
+use steps::{StepClock, run_steps};
 
 use crate::cad::CadError;
 use crate::cell::{Active, Cell, CellError, CellSession, ExecutionReport, Frame, JointsRad};
@@ -461,43 +464,6 @@ impl ManeuverReport {
     }
 }
 
-/// Times a step, tells the observer, and notes the step that failed.
-struct StepClock<'a> {
-    observer: &'a mut dyn ManeuverObserver,
-    timings: Vec<(Step, Duration)>,
-    cycle_s: Vec<(Step, f64)>,
-    failed: Option<Step>,
-}
-
-impl StepClock<'_> {
-    fn run<T, B: Cell>(
-        &mut self,
-        step: Step,
-        session: &mut CellSession<B, Active>,
-        body: impl FnOnce(
-            &mut CellSession<B, Active>,
-            &mut dyn ManeuverObserver,
-        ) -> Result<T, ManeuverError>,
-    ) -> Result<T, ManeuverError> {
-        self.observer.step_started(step);
-        let robot_started_s = session.robot_time_s();
-        let started = Instant::now();
-        let out = body(session, &mut *self.observer);
-        let elapsed = started.elapsed();
-        let robot_s = match (robot_started_s, session.robot_time_s()) {
-            (Some(from), Some(to)) => to - from,
-            _ => elapsed.as_secs_f64(),
-        };
-        self.timings.push((step, elapsed));
-        self.cycle_s.push((step, robot_s));
-        self.observer.step_finished(step, elapsed);
-        if out.is_err() {
-            self.failed = Some(step);
-        }
-        out
-    }
-}
-
 /// Run the whole maneuver on an active cell: capture the laser spots, calibrate the views,
 /// locate the spots, fit, select the start, map, plan the motion and execute it.
 ///
@@ -670,302 +636,6 @@ impl ManeuverRecord {
             ideal,
         })
     }
-}
-
-/// Whether `step` comes after `last` (and so is not run).
-fn beyond(step: Step, last: Step) -> bool {
-    let at = |s: Step| Step::ALL.iter().position(|&x| x == s);
-    at(step) > at(last)
-}
-
-fn run_steps<B: Cell>(
-    session: &mut CellSession<B, Active>,
-    settings: &ManeuverSettings,
-    last: Step,
-    clock: &mut StepClock<'_>,
-    record: &mut ManeuverRecord,
-    truth: &dyn StageTruth,
-) -> Result<(), ManeuverError> {
-    check_cameras(session.describe().camera_sizes_px.len(), settings)?;
-    let home_rad = match record.home_rad {
-        Some(home) => home,
-        None => {
-            let home = session
-                .read_joints()
-                .map_err(ManeuverError::cell("read joints"))?;
-            *record.home_rad.insert(home)
-        }
-    };
-    if record.frames.is_none() {
-        let frames = clock.run(Step::CaptureSpots, session, |session, obs| {
-            characterize::capture_spots(session, settings, obs)
-        })?;
-        record.region_blobs = frames.in_region.iter().map(Vec::len).collect();
-        record.frames = Some(frames);
-    }
-    let Some(frames) = &record.frames else {
-        return Err(ManeuverError::Internal("the laser frames".into()));
-    };
-    if let Err(error) = characterize::check_region_counts(frames, settings.min_spots) {
-        clock.failed = Some(Step::CaptureSpots);
-        return Err(error);
-    }
-    if beyond(Step::Calibrate, last) {
-        return Ok(());
-    }
-    if record.calibration.is_none() {
-        let calibration = clock.run(Step::Calibrate, session, |session, obs| {
-            let calibration = calibrate::calibrate(session, settings, &home_rad, obs, truth)?;
-            obs.views(&calibration);
-            Ok(calibration)
-        })?;
-        record.calibration = Some(calibration);
-    }
-    let Some(calibration) = &record.calibration else {
-        return Err(ManeuverError::Internal("calibration".into()));
-    };
-    if beyond(Step::Locate, last) {
-        return Ok(());
-    }
-    if record.spots.is_none() {
-        let spots = clock.run(Step::Locate, session, |_session, obs| {
-            locate(frames, calibration, settings, truth, obs)
-        })?;
-        record.spots = Some(spots);
-    }
-    let Some(spots) = &record.spots else {
-        return Err(ManeuverError::Internal("located spots".into()));
-    };
-    if beyond(Step::Fit, last) {
-        return Ok(());
-    }
-    if record.fit.is_none() {
-        let fit = clock.run(Step::Fit, session, |_session, obs| {
-            let points: Vec<_> = spots.iter().map(|s| s.point_in_base).collect();
-            let fit = fit::fit_surface(&points, &settings.fit)?;
-            obs.surface(&fit);
-            Ok(fit)
-        })?;
-        record.fit = Some(fit);
-    }
-    let Some(fit) = &record.fit else {
-        return Err(ManeuverError::Internal("surface fit".into()));
-    };
-    if beyond(Step::Start, last) {
-        return Ok(());
-    }
-    if record.start.is_none() {
-        let start = clock.run(Step::Start, session, |_session, obs| {
-            lift_start(calibration, fit, settings, truth, obs)
-        })?;
-        record.start = Some(start);
-    }
-    let Some(start) = &record.start else {
-        return Err(ManeuverError::Internal("start".into()));
-    };
-    if beyond(Step::Map, last) {
-        return Ok(());
-    }
-    if record.mapped.is_none() {
-        let mapped = clock.run(Step::Map, session, |_session, obs| {
-            map_path(fit, start, settings, truth, obs)
-        })?;
-        record.mapped = Some(mapped);
-    }
-    let Some(mapped) = &record.mapped else {
-        return Err(ManeuverError::Internal("mapped path".into()));
-    };
-    if beyond(Step::Correct, last) {
-        return Ok(());
-    }
-    if record.motion.is_none() {
-        let (tool_poses, correction) = match &settings.local_correction {
-            Some(correction) => clock.run(Step::Correct, session, |session, obs| {
-                correct(
-                    session,
-                    settings,
-                    correction,
-                    calibration,
-                    &home_rad,
-                    mapped,
-                    truth,
-                    obs,
-                )
-            })?,
-            None => (mapped.tool_poses(), None),
-        };
-        let motion = clock.run(Step::Motion, session, |_session, obs| {
-            let motion = motion::plan_path_motion(settings, &home_rad, &tool_poses)?;
-            obs.trajectory(&motion);
-            Ok(motion)
-        })?;
-        record.motion = Some(motion);
-        record.correction = correction;
-    }
-    let Some(motion) = &record.motion else {
-        return Err(ManeuverError::Internal("motion".into()));
-    };
-    if beyond(Step::Check, last) {
-        return Ok(());
-    }
-    if record.prediction.is_none() {
-        let prediction = clock.run(Step::Check, session, |_session, _obs| {
-            Ok(assess::predict(&assess::Evidence {
-                spots,
-                region_blobs: &record.region_blobs,
-                fit,
-                views: &calibration.views,
-                samples: &calibration.samples,
-                mapped,
-                correction: record.correction.as_ref(),
-                marker_spread_mm: settings.marker_layout.spread_mm(),
-            }))
-        })?;
-        record.prediction = Some(prediction);
-    }
-    let Some(prediction) = &record.prediction else {
-        return Err(ManeuverError::Internal("prediction".into()));
-    };
-    if beyond(Step::Execute, last) || record.execution.is_some() {
-        return Ok(());
-    }
-    // The gate: a run that cannot hold its tolerance stops here, before the torch.
-    if let Err(refusal) = gate(prediction, settings) {
-        clock.failed = Some(Step::Check);
-        return Err(refusal);
-    }
-    let execution = clock.run(Step::Execute, session, |session, obs| {
-        let report = session
-            .execute(&motion.trajectory)
-            .map_err(ManeuverError::cell("execute the path"))?;
-        obs.execution(&report);
-        Ok(report)
-    })?;
-    record.execution = Some(execution);
-    Ok(())
-}
-
-/// Refuse a cell with fewer than two cameras, or other than the settings describe.
-fn check_cameras(cameras: usize, settings: &ManeuverSettings) -> Result<(), ManeuverError> {
-    if cameras < 2 {
-        return Err(ManeuverError::Cameras {
-            cameras,
-            detail: "eq 3 needs at least 2 cameras".into(),
-        });
-    }
-    if settings.intrinsics.len() != cameras || settings.regions.len() != cameras {
-        return Err(ManeuverError::Cameras {
-            cameras,
-            detail: format!(
-                "the settings describe {} camera(s)",
-                settings.intrinsics.len()
-            ),
-        });
-    }
-    Ok(())
-}
-
-/// The `locate` step: the spots matched and located by eq 3 (the true hits where the error
-/// budget makes the spots ideal).
-fn locate(
-    frames: &characterize::SpotFrames,
-    calibration: &calibrate::Calibration,
-    settings: &ManeuverSettings,
-    truth: &dyn StageTruth,
-    obs: &mut dyn ManeuverObserver,
-) -> Result<Vec<LocatedSpot>, ManeuverError> {
-    let mut spots = characterize::locate_spots(frames, &calibration.views, settings)?;
-    for spot in &mut spots {
-        if let Some(hit) = truth.laser_hit(&spot.point_in_base) {
-            spot.point_in_base = hit;
-        }
-    }
-    obs.located_spots(&spots);
-    Ok(spots)
-}
-
-/// The `start` step: the clicked pixels lifted onto the fit, refused beyond the spots' hull.
-fn lift_start(
-    calibration: &calibrate::Calibration,
-    fit: &fit::SurfaceFit,
-    settings: &ManeuverSettings,
-    truth: &dyn StageTruth,
-    obs: &mut dyn ManeuverObserver,
-) -> Result<StartSelection, ManeuverError> {
-    let start = start::select_start_with_truth(
-        &calibration.views[0],
-        &settings.start_pixel,
-        &settings.direction_pixel,
-        &fit.surface,
-        truth,
-    )?;
-    if truth.start().is_none() {
-        start::check_start_on_spots(&start, &settings.start_pixel, &fit.surface)?;
-    }
-    obs.start(&start);
-    Ok(start)
-}
-
-/// The `map` step: the CAD path mapped onto the fit by the strategy (onto the exact surface
-/// where the error budget makes the surface ideal).
-fn map_path(
-    fit: &fit::SurfaceFit,
-    start: &StartSelection,
-    settings: &ManeuverSettings,
-    truth: &dyn StageTruth,
-    obs: &mut dyn ManeuverObserver,
-) -> Result<MappedPath, ManeuverError> {
-    let mapped = match truth.map(start, &settings.cad, settings.strategy, &settings.plan) {
-        Some(mapped) => mapped.map_err(|source| ManeuverError::Plan {
-            strategy: settings.strategy,
-            source,
-        })?,
-        None => mapping::map(&fit.surface, start, settings)?,
-    };
-    obs.mapped_path(&mapped);
-    Ok(mapped)
-}
-
-/// The `correct` step: the uncorrected path planned first (an unreachable pose is refused
-/// before the arm moves for the correction), then the correction visits.
-#[allow(clippy::too_many_arguments)]
-fn correct<B: Cell>(
-    session: &mut CellSession<B, Active>,
-    settings: &ManeuverSettings,
-    correction: &refine::LocalCorrection,
-    calibration: &calibrate::Calibration,
-    home_rad: &JointsRad,
-    mapped: &MappedPath,
-    truth: &dyn StageTruth,
-    obs: &mut dyn ManeuverObserver,
-) -> Result<(Vec<crate::plan::ToolPose>, Option<refine::PathCorrection>), ManeuverError> {
-    motion::plan_path_motion(settings, home_rad, &mapped.tool_poses())?;
-    refine::correct_path(
-        session,
-        settings,
-        correction,
-        refine::Sight {
-            views: &calibration.views,
-            marker_poses: &calibration.marker_poses,
-            marker_exposure_scales: &calibration.marker_exposure_scales,
-            truth,
-        },
-        home_rad,
-        &mapped.tool_poses(),
-        obs,
-    )
-    .map(|corrected| (corrected.tool_poses.clone(), Some(corrected)))
-}
-
-/// The refusal of a run whose prediction exceeds the tolerance (none with `--force`).
-fn gate(prediction: &Prediction, settings: &ManeuverSettings) -> Result<(), ManeuverError> {
-    if settings.force || prediction.within(&settings.tolerance) {
-        return Ok(());
-    }
-    Err(ManeuverError::BeyondTolerance(Box::new(Refusal {
-        prediction: prediction.clone(),
-        tolerance: settings.tolerance,
-    })))
 }
 
 #[cfg(test)]

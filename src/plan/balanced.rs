@@ -3,7 +3,8 @@
 //!
 //! Unknowns: the side lengths L_1 .. L_n and the turns theta_1 .. theta_n (theta_1 from the
 //! reference direction) of a polygon traced as geodesics from the start, as the naive mapping
-//! does. Closure is a hard constraint: the end of side n lies on the start (local x, y). The
+//! does (an arc side as the curve of its fixed geodesic curvature 1/R: its length varies, its
+//! curvature does not). Closure is a hard constraint: the end of side n lies on the start (local x, y). The
 //! objective is the weighted sum of squares
 //!
 //! sum ((L_i - r_i) / sigma_L)^2 + ((theta_1 - theta_1cad) / sigma_h)^2
@@ -69,6 +70,8 @@ struct Problem<'a, W: SurfaceWalker + ?Sized> {
     reference: &'a W::State,
     cad_lengths_mm: Vec<f64>,
     cad_turns_rad: Vec<f64>,
+    /// Each side's geodesic curvature, fixed (0 for a line; an arc keeps its 1/R).
+    curvatures_per_mm: Vec<f64>,
     cad_closing_rad: f64,
     inverse_sigmas: Vec<f64>,
     n: usize,
@@ -87,6 +90,7 @@ impl<W: SurfaceWalker + ?Sized> Problem<'_, W> {
             .map(|i| Leg {
                 length_mm: parameters[i],
                 turn_rad: parameters[self.n + i],
+                curvature_per_mm: self.curvatures_per_mm[i],
             })
             .collect()
     }
@@ -155,6 +159,198 @@ fn check_weight(name: &str, value: f64) -> Result<(), PlanError> {
     }
 }
 
+/// A step the line search accepted: the parameters, what they give, and the step's scale.
+struct Trial<S> {
+    parameters: DVector<f64>,
+    evaluation: Evaluation<S>,
+    scale: f64,
+}
+
+/// Where the Gauss-Newton iteration stopped.
+struct Solution<S> {
+    parameters: DVector<f64>,
+    current: Evaluation<S>,
+    iterations: usize,
+    last_step: f64,
+}
+
+impl<'a, W: SurfaceWalker + ?Sized> Problem<'a, W> {
+    /// The CAD targets and the weights (inverse tolerances) of the 2n + 1 residuals.
+    fn new(
+        walker: &'a W,
+        reference: &'a W::State,
+        cad: &CadPath,
+        weights: &BalancedSettings,
+    ) -> Self {
+        let n = cad.len();
+        let mut inverse_sigmas = vec![1.0 / weights.side_tolerance_mm; n];
+        inverse_sigmas.push(1.0 / weights.heading_tolerance_deg.to_radians());
+        inverse_sigmas.extend(std::iter::repeat_n(
+            1.0 / weights.turn_tolerance_deg.to_radians(),
+            n,
+        ));
+        let corner_turns = cad.corner_turns_rad();
+        Problem {
+            walker,
+            reference,
+            cad_lengths_mm: cad
+                .segments
+                .iter()
+                .map(|segment| segment.length_mm)
+                .collect(),
+            cad_turns_rad: cad
+                .segments
+                .iter()
+                .map(|segment| segment.turn_rad)
+                .collect(),
+            curvatures_per_mm: cad
+                .segments
+                .iter()
+                .map(|segment| segment.curvature_per_mm())
+                .collect(),
+            cad_closing_rad: corner_turns[n - 1],
+            inverse_sigmas,
+            n,
+        }
+    }
+
+    /// The starting point: the CAD lengths and turns.
+    fn initial_parameters(&self) -> DVector<f64> {
+        DVector::from_iterator(
+            2 * self.n,
+            self.cad_lengths_mm
+                .iter()
+                .chain(&self.cad_turns_rad)
+                .copied(),
+        )
+    }
+
+    /// Jacobians of the closure (2 x 2n) and of the closing corner's turn (1 x 2n), by forward
+    /// differences.
+    fn jacobians(
+        &self,
+        parameters: &DVector<f64>,
+        current: &Evaluation<W::State>,
+    ) -> Result<(DMatrix<f64>, DVector<f64>), PlanError> {
+        let n = self.n;
+        let mut closure_jacobian = DMatrix::zeros(2, 2 * n);
+        let mut closing_jacobian = DVector::zeros(2 * n);
+        for k in 0..2 * n {
+            let side = k % n;
+            let mut nudged = parameters.clone();
+            nudged[k] += DIFFERENCE_STEP;
+            let moved = self.evaluate(&nudged, Some((current, side)))?;
+            let column = (moved.gap - current.gap) / DIFFERENCE_STEP;
+            closure_jacobian[(0, k)] = column.x;
+            closure_jacobian[(1, k)] = column.y;
+            closing_jacobian[k] =
+                normalize_turn_rad(moved.closing_rad - current.closing_rad) / DIFFERENCE_STEP;
+        }
+        Ok((closure_jacobian, closing_jacobian))
+    }
+
+    /// The equality-constrained least squares step through its KKT system; `None` when the
+    /// system is singular.
+    fn constrained_step(
+        &self,
+        parameters: &DVector<f64>,
+        current: &Evaluation<W::State>,
+        closure_jacobian: &DMatrix<f64>,
+        closing_jacobian: &DVector<f64>,
+    ) -> Option<DVector<f64>> {
+        let n = self.n;
+        let residuals = self.residuals(parameters, current.closing_rad);
+        // Weighted residual Jacobian: diagonal for the parameters themselves, one dense row
+        // for the closing corner.
+        let mut jacobian = DMatrix::zeros(2 * n + 1, 2 * n);
+        for k in 0..2 * n {
+            jacobian[(k, k)] = self.inverse_sigmas[k];
+            jacobian[(2 * n, k)] = closing_jacobian[k] * self.inverse_sigmas[2 * n];
+        }
+        let mut kkt = DMatrix::zeros(2 * n + 2, 2 * n + 2);
+        kkt.view_mut((0, 0), (2 * n, 2 * n))
+            .copy_from(&(jacobian.transpose() * &jacobian));
+        kkt.view_mut((0, 2 * n), (2 * n, 2))
+            .copy_from(&closure_jacobian.transpose());
+        kkt.view_mut((2 * n, 0), (2, 2 * n))
+            .copy_from(closure_jacobian);
+        let mut right = DVector::zeros(2 * n + 2);
+        right
+            .rows_mut(0, 2 * n)
+            .copy_from(&(-(jacobian.transpose() * residuals)));
+        right[2 * n] = -current.gap.x;
+        right[2 * n + 1] = -current.gap.y;
+        let solution = kkt.lu().solve(&right)?;
+        Some(solution.rows(0, 2 * n).into_owned())
+    }
+
+    /// Full Gauss-Newton steps; halved only when a trial leaves the model's support. The
+    /// accepted trial, or the last trial's failure (`stalled` should there be none).
+    fn line_search(
+        &self,
+        parameters: &DVector<f64>,
+        step: &DVector<f64>,
+        stalled: impl FnOnce() -> PlanError,
+    ) -> Result<Trial<W::State>, PlanError> {
+        let mut scale = 1.0;
+        let mut failure = None;
+        for _ in 0..20 {
+            let trial = parameters + step * scale;
+            match self.evaluate(&trial, None) {
+                Ok(evaluation) => {
+                    return Ok(Trial {
+                        parameters: trial,
+                        evaluation,
+                        scale,
+                    });
+                }
+                Err(error) => failure = Some(error),
+            }
+            scale *= 0.5;
+        }
+        Err(failure.unwrap_or_else(stalled))
+    }
+
+    /// Gauss-Newton from the CAD parameters until closed and still, or out of iterations.
+    fn solve(&self, max_iterations: usize) -> Result<Solution<W::State>, PlanError> {
+        let mut parameters = self.initial_parameters();
+        let mut current = self.evaluate(&parameters, None)?;
+        let mut last_step = f64::INFINITY;
+        let mut iterations = 0;
+        for _ in 0..max_iterations {
+            if current.gap.norm() <= GAP_TOLERANCE_MM && last_step <= STEP_TOLERANCE {
+                break;
+            }
+            let (closure_jacobian, closing_jacobian) = self.jacobians(&parameters, &current)?;
+            let Some(step) =
+                self.constrained_step(&parameters, &current, &closure_jacobian, &closing_jacobian)
+            else {
+                break;
+            };
+            let Trial {
+                parameters: trial,
+                evaluation,
+                scale,
+            } = self.line_search(&parameters, &step, || PlanError::BalancedDidNotConverge {
+                iterations,
+                gap_mm: current.gap.norm(),
+                step: last_step,
+                tolerance_mm: GAP_TOLERANCE_MM,
+            })?;
+            iterations += 1;
+            last_step = step.amax() * scale;
+            parameters = trial;
+            current = evaluation;
+        }
+        Ok(Solution {
+            parameters,
+            current,
+            iterations,
+            last_step,
+        })
+    }
+}
+
 pub(crate) fn map<W: SurfaceWalker + ?Sized>(
     walker: &W,
     reference: &W::State,
@@ -166,113 +362,13 @@ pub(crate) fn map<W: SurfaceWalker + ?Sized>(
     check_weight("side_tolerance_mm", weights.side_tolerance_mm)?;
     check_weight("turn_tolerance_deg", weights.turn_tolerance_deg)?;
     check_weight("heading_tolerance_deg", weights.heading_tolerance_deg)?;
-    let n = cad.len();
-    let mut inverse_sigmas = vec![1.0 / weights.side_tolerance_mm; n];
-    inverse_sigmas.push(1.0 / weights.heading_tolerance_deg.to_radians());
-    inverse_sigmas.extend(std::iter::repeat_n(
-        1.0 / weights.turn_tolerance_deg.to_radians(),
-        n,
-    ));
-    let corner_turns = cad.corner_turns_rad();
-    let problem = Problem {
-        walker,
-        reference,
-        cad_lengths_mm: cad
-            .segments
-            .iter()
-            .map(|segment| segment.length_mm)
-            .collect(),
-        cad_turns_rad: cad
-            .segments
-            .iter()
-            .map(|segment| segment.turn_rad)
-            .collect(),
-        cad_closing_rad: corner_turns[n - 1],
-        inverse_sigmas,
-        n,
-    };
-    let mut parameters = DVector::from_iterator(
-        2 * n,
-        problem
-            .cad_lengths_mm
-            .iter()
-            .chain(&problem.cad_turns_rad)
-            .copied(),
-    );
-    let mut current = problem.evaluate(&parameters, None)?;
-    let mut last_step = f64::INFINITY;
-    let mut iterations = 0;
-    for _ in 0..weights.max_iterations {
-        if current.gap.norm() <= GAP_TOLERANCE_MM && last_step <= STEP_TOLERANCE {
-            break;
-        }
-        // Jacobians of the closure (2 x 2n) and of the closing corner's turn (1 x 2n).
-        let mut closure_jacobian = DMatrix::zeros(2, 2 * n);
-        let mut closing_jacobian = DVector::zeros(2 * n);
-        for k in 0..2 * n {
-            let side = k % n;
-            let mut nudged = parameters.clone();
-            nudged[k] += DIFFERENCE_STEP;
-            let moved = problem.evaluate(&nudged, Some((&current, side)))?;
-            let column = (moved.gap - current.gap) / DIFFERENCE_STEP;
-            closure_jacobian[(0, k)] = column.x;
-            closure_jacobian[(1, k)] = column.y;
-            closing_jacobian[k] =
-                normalize_turn_rad(moved.closing_rad - current.closing_rad) / DIFFERENCE_STEP;
-        }
-        let residuals = problem.residuals(&parameters, current.closing_rad);
-        // Weighted residual Jacobian: diagonal for the parameters themselves, one dense row
-        // for the closing corner.
-        let mut jacobian = DMatrix::zeros(2 * n + 1, 2 * n);
-        for k in 0..2 * n {
-            jacobian[(k, k)] = problem.inverse_sigmas[k];
-            jacobian[(2 * n, k)] = closing_jacobian[k] * problem.inverse_sigmas[2 * n];
-        }
-        let mut kkt = DMatrix::zeros(2 * n + 2, 2 * n + 2);
-        kkt.view_mut((0, 0), (2 * n, 2 * n))
-            .copy_from(&(jacobian.transpose() * &jacobian));
-        kkt.view_mut((0, 2 * n), (2 * n, 2))
-            .copy_from(&closure_jacobian.transpose());
-        kkt.view_mut((2 * n, 0), (2, 2 * n))
-            .copy_from(&closure_jacobian);
-        let mut right = DVector::zeros(2 * n + 2);
-        right
-            .rows_mut(0, 2 * n)
-            .copy_from(&(-(jacobian.transpose() * residuals)));
-        right[2 * n] = -current.gap.x;
-        right[2 * n + 1] = -current.gap.y;
-        let Some(solution) = kkt.lu().solve(&right) else {
-            break;
-        };
-        let step = solution.rows(0, 2 * n).into_owned();
-        // Full Gauss-Newton steps; halved only when a trial leaves the model's support.
-        let mut scale = 1.0;
-        let mut accepted = None;
-        let mut failure = None;
-        for _ in 0..20 {
-            let trial = &parameters + &step * scale;
-            match problem.evaluate(&trial, None) {
-                Ok(evaluation) => {
-                    accepted = Some((trial, evaluation));
-                    break;
-                }
-                Err(error) => failure = Some(error),
-            }
-            scale *= 0.5;
-        }
-        let Some((trial, evaluation)) = accepted else {
-            return Err(failure.unwrap_or(PlanError::BalancedDidNotConverge {
-                iterations,
-                gap_mm: current.gap.norm(),
-                step: last_step,
-                tolerance_mm: GAP_TOLERANCE_MM,
-            }));
-        };
-        iterations += 1;
-        last_step = step.amax() * scale;
-        parameters = trial;
-        current = evaluation;
-    }
+    let problem = Problem::new(walker, reference, cad, weights);
+    let Solution {
+        parameters,
+        current,
+        iterations,
+        last_step,
+    } = problem.solve(weights.max_iterations)?;
     let gap_mm = current.gap.norm();
     // A walker whose geodesics jump between neighbours (a mesh) can only promise its resolution.
     let accepted_mm = (GAP_TOLERANCE_MM * 100.0).max(walker.resolution_mm());

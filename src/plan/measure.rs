@@ -108,6 +108,7 @@ pub(crate) fn assemble<W: SurfaceWalker + ?Sized>(
         cad: cad.clone(),
         vertices,
         side_lengths_mm: sides.iter().map(|side| side.length_mm).collect(),
+        side_curvatures_per_mm: sides.iter().map(|side| side.curvature_per_mm).collect(),
         turns_rad,
         cad_turns_rad: cad.corner_turns_rad(),
         start_heading_error_rad,

@@ -193,6 +193,8 @@ pub struct MappedPath {
     pub vertices: Vec<PathVertex>,
     /// Geodesic length of each side, mm (n values).
     pub side_lengths_mm: Vec<f64>,
+    /// Geodesic curvature of each side, 1/mm (0 for a geodesic; an arc's as traced).
+    pub side_curvatures_per_mm: Vec<f64>,
     /// Turns at the n corners (vertices 1 .. n-1, then the closing corner), radians.
     pub turns_rad: Vec<f64>,
     /// The CAD turns at the same corners (`CadPath::corner_turns_rad`).
@@ -244,6 +246,15 @@ impl MappedPath {
             .iter()
             .zip(&self.cad.segments)
             .map(|(length, segment)| length - segment.length_mm)
+            .collect()
+    }
+
+    /// Side curvature minus CAD curvature (signed 1/R, 0 for lines), 1/mm, per side.
+    pub fn curvature_errors_per_mm(&self) -> Vec<f64> {
+        self.side_curvatures_per_mm
+            .iter()
+            .zip(&self.cad.segments)
+            .map(|(curvature, segment)| curvature - segment.curvature_per_mm())
             .collect()
     }
 

@@ -234,6 +234,21 @@ mod with_rerun {
         let recorder = Recorder::create(&path, "geoloop-test").unwrap();
         assert_eq!(recorder.path(), path.as_path());
 
+        log_the_cell(&recorder);
+        log_a_detection(&recorder);
+        log_the_surface_and_paths(&recorder);
+        log_the_execution(&recorder);
+        log_the_metrics(&recorder);
+        recorder.finish().unwrap();
+
+        let summary = read_recording(&path).unwrap();
+        assert_eq!(summary.application_id.as_deref(), Some("geoloop-test"));
+        assert_every_kind_is_read_back(&summary);
+        assert_each_entity_has_its_rows_and_timelines(&summary);
+    }
+
+    /// Step 0: the world's meshes, the base and a camera.
+    fn log_the_cell(recorder: &Recorder) {
         recorder.set_step(0);
         let up = [[0.0, 0.0, 1.0]; 4];
         recorder
@@ -264,7 +279,10 @@ mod with_rerun {
         recorder
             .log_camera("cam0", &world_from_camera, 640, 480, 800.0)
             .unwrap();
+    }
 
+    /// Step 1: a frame, its blobs, the located spots and a scalar.
+    fn log_a_detection(recorder: &Recorder) {
         recorder.set_step(1);
         let frame = GrayImage::from_fn(64, 48, |u, v| image::Luma([((u + v) % 256) as u8]));
         recorder.log_frame(&frame_entity("cam0"), &frame).unwrap();
@@ -278,7 +296,10 @@ mod with_rerun {
         recorder
             .log_scalar(&scalar_entity("view_rms_px"), 0.31)
             .unwrap();
+    }
 
+    /// Step 2: a fitted surface and the four mapped paths.
+    fn log_the_surface_and_paths(recorder: &Recorder) {
         recorder.set_step(2);
         let cap = SphereCap::new(150.0).unwrap().placed(placement());
         let triangles = recorder
@@ -295,7 +316,10 @@ mod with_rerun {
         for entity in [PATH_FORWARD, PATH_REVERSE, PATH_INTERPOLATED, PATH_FINAL] {
             recorder.log_path(entity, &circle(15.0, 40)).unwrap();
         }
+    }
 
+    /// Step 3: joints, tool poses and a scalar at three times, then the executed path.
+    fn log_the_execution(recorder: &Recorder) {
         recorder.set_step(3);
         for (i, t_s) in [0.0, 0.5, 1.0].into_iter().enumerate() {
             let angle = 0.1 * i as f64;
@@ -309,16 +333,19 @@ mod with_rerun {
                 .unwrap();
         }
         recorder.log_path(BASE_EXECUTED, &circle(15.1, 40)).unwrap();
+    }
 
+    /// Step 4: the metrics table and one metric.
+    fn log_the_metrics(recorder: &Recorder) {
         recorder.set_step(4);
         recorder
             .log_metrics_markdown("| metric | value |\n|---|---|\n| closure gap | 0.02 mm |")
             .unwrap();
         recorder.log_metric("closure_gap_mm", 0.02).unwrap();
-        recorder.finish().unwrap();
+    }
 
-        let summary = read_recording(&path).unwrap();
-        assert_eq!(summary.application_id.as_deref(), Some("geoloop-test"));
+    /// Every entity logged above holds its archetype.
+    fn assert_every_kind_is_read_back(summary: &RecordingSummary) {
         let expected: [(&str, &str); 23] = [
             (WORLD_WORKPIECE, "Mesh3D"),
             (WORLD_TABLE, "Mesh3D"),
@@ -357,6 +384,10 @@ mod with_rerun {
                 found.archetypes
             );
         }
+    }
+
+    /// The joints' rows and timelines, and data logged without a time kept off the time line.
+    fn assert_each_entity_has_its_rows_and_timelines(summary: &RecordingSummary) {
         for joint in 0..6 {
             let entity = &summary.entities[&joint_entity(joint)];
             assert_eq!(entity.rows, 3, "{}", joint_entity(joint));

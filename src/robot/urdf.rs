@@ -217,156 +217,259 @@ pub(crate) fn read_urdf(text: &str, file: &str) -> Result<UrdfArm, RobotDescript
 
 fn arm_from_robot<'a>(robot: &'a Robot, file: &'a str) -> Result<UrdfArm, RobotDescriptionError> {
     let reader = Reader::new(robot, file)?;
-    let missing_link = |link: &str, accepted: &str| RobotDescriptionError::MissingLink {
-        file: file.to_owned(),
-        robot: robot.name.clone(),
-        link: link.to_owned(),
-        accepted: accepted.to_owned(),
-    };
-    if !reader.links.contains(BASE_LINK) {
-        return Err(missing_link(
-            BASE_LINK,
-            "the arm's base frame is the ROS-Industrial `base` (Fanuc's World frame, a fixed joint from `base_link`)",
-        ));
+    let (end, end_from_faceplate) = reader.chain_end(robot)?;
+    let (base_up, end_up) = reader.paths_to_common_link(end)?;
+    let common_from_base = reader.mount(&base_up)?;
+    let (revolute, pending) = reader.revolute_chain(end, &end_up, common_from_base.inverse())?;
+    let link6_from_end = pending * end_from_faceplate;
+    let (geometry, urdf_limits) = reader.joint_table(&revolute, link6_from_end)?;
+    let joint_names = [0, 1, 2, 3, 4, 5].map(|i| revolute[i].2.name.clone());
+    check_family(file, &geometry, &joint_names)?;
+    Ok(UrdfArm {
+        robot_name: robot.name.clone(),
+        geometry,
+        limits: urdf_limits.joint_limits(),
+        joint_names,
+        plate_from_base: common_from_base,
+    })
+}
+
+/// A revolute joint of the chain: its origin (with the fixed joints before it folded in), its
+/// axis in its own frame, and the URDF joint.
+type ChainJoint<'a> = (Isometry3<f64>, Vector3<f64>, &'a Joint);
+
+/// J1..J6's limits as the URDF gives them.
+struct UrdfLimits {
+    min_rad: Joints,
+    max_rad: Joints,
+    speed_rad_s: Joints,
+    /// A URDF 1.2 acceleration, where given.
+    accel_rad_s2: [Option<f64>; 6],
+}
+
+impl UrdfLimits {
+    /// The limits with accelerations by the rule, each URDF acceleration replacing the normal
+    /// one (and raising the stop deceleration to it, if that is lower).
+    fn joint_limits(&self) -> JointLimits {
+        let mut limits =
+            JointLimits::from_positions_and_speeds(self.min_rad, self.max_rad, self.speed_rad_s);
+        for (i, accel) in self.accel_rad_s2.iter().enumerate() {
+            if let Some(accel) = *accel {
+                limits.accel_rad_s2[i] = accel;
+                limits.stop_decel_rad_s2[i] = limits.stop_decel_rad_s2[i].max(accel);
+            }
+        }
+        limits
     }
-    let (end, end_from_faceplate) = if reader.links.contains(TOOL0_LINK) {
-        (TOOL0_LINK, Isometry3::identity())
-    } else if reader.links.contains(FLANGE_LINK) {
-        (FLANGE_LINK, flange_from_tool0())
-    } else {
-        return Err(missing_link(
-            TOOL0_LINK,
-            "the faceplate is `tool0` (Fanuc's tool axes, z out of the faceplate) or `flange` (ROS axes, x out)",
-        ));
-    };
-    let (base_up, base_root) = reader.path_to_root(BASE_LINK)?;
-    let (end_up, end_root) = reader.path_to_root(end)?;
-    if base_root != end_root {
-        return Err(RobotDescriptionError::Disconnected {
-            file: file.to_owned(),
-            end: end.to_owned(),
-            base_root: base_root.to_owned(),
-            end_root: end_root.to_owned(),
-        });
+}
+
+impl<'a> Reader<'a> {
+    /// The end of the chain: `tool0`, or `flange` turned by the flange-to-tool0 rotation, and
+    /// the faceplate in its frame; a missing `base` or faceplate is refused.
+    fn chain_end(
+        &self,
+        robot: &Robot,
+    ) -> Result<(&'static str, Isometry3<f64>), RobotDescriptionError> {
+        let missing_link = |link: &str, accepted: &str| RobotDescriptionError::MissingLink {
+            file: self.file.to_owned(),
+            robot: robot.name.clone(),
+            link: link.to_owned(),
+            accepted: accepted.to_owned(),
+        };
+        if !self.links.contains(BASE_LINK) {
+            return Err(missing_link(
+                BASE_LINK,
+                "the arm's base frame is the ROS-Industrial `base` (Fanuc's World frame, a fixed joint from `base_link`)",
+            ));
+        }
+        if self.links.contains(TOOL0_LINK) {
+            Ok((TOOL0_LINK, Isometry3::identity()))
+        } else if self.links.contains(FLANGE_LINK) {
+            Ok((FLANGE_LINK, flange_from_tool0()))
+        } else {
+            Err(missing_link(
+                TOOL0_LINK,
+                "the faceplate is `tool0` (Fanuc's tool axes, z out of the faceplate) or `flange` (ROS axes, x out)",
+            ))
+        }
     }
-    // Ancestors, the link itself first: `ancestors[k]` is reached after the joints `up[..k]`.
-    let ancestors = |start: &'a str, up: &[&'a Joint]| -> Vec<&'a str> {
-        std::iter::once(start)
-            .chain(up.iter().map(|j| j.parent.link.as_str()))
-            .collect()
-    };
-    let base_ancestors = ancestors(BASE_LINK, &base_up);
-    let end_ancestors = ancestors(end, &end_up);
-    // Both paths end at the same root, so a common link exists; the root is the fallback.
-    let (end_index, common) = end_ancestors
-        .iter()
-        .enumerate()
-        .find(|(_, link)| base_ancestors.contains(link))
-        .map_or((end_up.len(), end_root), |(k, link)| (k, *link));
-    let base_index = base_ancestors
-        .iter()
-        .position(|link| *link == common)
-        .unwrap_or(base_up.len());
-    // `base` hangs from `common` through fixed joints only.
-    let mut common_from_base = Isometry3::identity();
-    for joint in base_up[..base_index].iter().rev() {
-        if joint.joint_type != JointType::Fixed {
-            return Err(RobotDescriptionError::MovingBase {
-                file: file.to_owned(),
-                joint: joint.name.clone(),
-                joint_type: joint_type_name(&joint.joint_type).to_owned(),
+
+    /// The joints from `base` up to the link that `base` and `end` share, and those from `end`
+    /// up to it, nearest first.
+    fn paths_to_common_link(
+        &self,
+        end: &'a str,
+    ) -> Result<(Vec<&'a Joint>, Vec<&'a Joint>), RobotDescriptionError> {
+        let (mut base_up, base_root) = self.path_to_root(BASE_LINK)?;
+        let (mut end_up, end_root) = self.path_to_root(end)?;
+        if base_root != end_root {
+            return Err(RobotDescriptionError::Disconnected {
+                file: self.file.to_owned(),
+                end: end.to_owned(),
+                base_root: base_root.to_owned(),
+                end_root: end_root.to_owned(),
             });
         }
-        common_from_base *= reader.origin_mm(joint)?;
+        // Ancestors, the link itself first: `ancestors[k]` is reached after the joints `up[..k]`.
+        let ancestors = |start: &'a str, up: &[&'a Joint]| -> Vec<&'a str> {
+            std::iter::once(start)
+                .chain(up.iter().map(|j| j.parent.link.as_str()))
+                .collect()
+        };
+        let base_ancestors = ancestors(BASE_LINK, &base_up);
+        let end_ancestors = ancestors(end, &end_up);
+        // Both paths end at the same root, so a common link exists; the root is the fallback.
+        let (end_index, common) = end_ancestors
+            .iter()
+            .enumerate()
+            .find(|(_, link)| base_ancestors.contains(link))
+            .map_or((end_up.len(), end_root), |(k, link)| (k, *link));
+        let base_index = base_ancestors
+            .iter()
+            .position(|link| *link == common)
+            .unwrap_or(base_up.len());
+        base_up.truncate(base_index);
+        end_up.truncate(end_index);
+        Ok((base_up, end_up))
     }
-    // Down the chain from `common` to the end frame: six revolute joints, fixed ones between.
-    let mut pending = common_from_base.inverse();
-    let mut revolute: Vec<(Isometry3<f64>, Vector3<f64>, &Joint)> = Vec::with_capacity(6);
-    for joint in end_up[..end_index].iter().rev() {
-        let origin = reader.origin_mm(joint)?;
-        match joint.joint_type {
-            JointType::Fixed => pending *= origin,
-            JointType::Revolute => {
-                if revolute.len() == 6 {
-                    return Err(RobotDescriptionError::ExtraJoint {
-                        file: file.to_owned(),
-                        end: end.to_owned(),
-                        joint: joint.name.clone(),
-                    });
-                }
-                let axis = reader.axis(joint)?;
-                revolute.push((pending * origin, axis, *joint));
-                pending = Isometry3::identity();
-            }
-            JointType::Continuous => {
-                return Err(RobotDescriptionError::UnsupportedJoint {
-                    file: file.to_owned(),
-                    joint: joint.name.clone(),
-                    joint_type: "continuous".to_owned(),
-                    accepted: "a continuous joint has no position limits; accepted are revolute joints with <limit lower=\"..\" upper=\"..\"> (J1 to J6) and fixed joints".to_owned(),
-                });
-            }
-            _ => {
-                return Err(RobotDescriptionError::UnsupportedJoint {
-                    file: file.to_owned(),
+
+    /// `base` in the frame of the common link (`base_up` its joints up to it), which it must
+    /// hang from through fixed joints only.
+    fn mount(&self, base_up: &[&'a Joint]) -> Result<Isometry3<f64>, RobotDescriptionError> {
+        let mut common_from_base = Isometry3::identity();
+        for joint in base_up.iter().rev() {
+            if joint.joint_type != JointType::Fixed {
+                return Err(RobotDescriptionError::MovingBase {
+                    file: self.file.to_owned(),
                     joint: joint.name.clone(),
                     joint_type: joint_type_name(&joint.joint_type).to_owned(),
-                    accepted: format!(
-                        "accepted in the chain from `base` to `{end}` are revolute joints (J1 to J6) and fixed joints"
-                    ),
                 });
             }
+            common_from_base *= self.origin_mm(joint)?;
         }
+        Ok(common_from_base)
     }
-    if revolute.len() < 6 {
-        return Err(RobotDescriptionError::MissingJoint {
-            file: file.to_owned(),
-            end: end.to_owned(),
-            found: revolute.len(),
-            joints: if revolute.is_empty() {
-                "none".to_owned()
-            } else {
-                revolute
-                    .iter()
-                    .map(|(_, _, j)| j.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            },
-            missing: revolute.len() + 1,
-        });
+
+    /// The six revolute joints down the chain from the common link to `end` (`end_up` the
+    /// joints from `end` up to it), fixed joints folded into the next origin starting from
+    /// `pending`, and the fixed joints left after J6.
+    fn revolute_chain(
+        &self,
+        end: &str,
+        end_up: &[&'a Joint],
+        mut pending: Isometry3<f64>,
+    ) -> Result<(Vec<ChainJoint<'a>>, Isometry3<f64>), RobotDescriptionError> {
+        // Down the chain from `common` to the end frame: six revolute joints, fixed ones between.
+        let mut revolute: Vec<ChainJoint<'a>> = Vec::with_capacity(6);
+        for joint in end_up.iter().rev() {
+            let origin = self.origin_mm(joint)?;
+            match joint.joint_type {
+                JointType::Fixed => pending *= origin,
+                JointType::Revolute => {
+                    if revolute.len() == 6 {
+                        return Err(RobotDescriptionError::ExtraJoint {
+                            file: self.file.to_owned(),
+                            end: end.to_owned(),
+                            joint: joint.name.clone(),
+                        });
+                    }
+                    let axis = self.axis(joint)?;
+                    revolute.push((pending * origin, axis, *joint));
+                    pending = Isometry3::identity();
+                }
+                JointType::Continuous => {
+                    return Err(RobotDescriptionError::UnsupportedJoint {
+                        file: self.file.to_owned(),
+                        joint: joint.name.clone(),
+                        joint_type: "continuous".to_owned(),
+                        accepted: "a continuous joint has no position limits; accepted are revolute joints with <limit lower=\"..\" upper=\"..\"> (J1 to J6) and fixed joints".to_owned(),
+                    });
+                }
+                _ => {
+                    return Err(RobotDescriptionError::UnsupportedJoint {
+                        file: self.file.to_owned(),
+                        joint: joint.name.clone(),
+                        joint_type: joint_type_name(&joint.joint_type).to_owned(),
+                        accepted: format!(
+                            "accepted in the chain from `base` to `{end}` are revolute joints (J1 to J6) and fixed joints"
+                        ),
+                    });
+                }
+            }
+        }
+        if revolute.len() < 6 {
+            return Err(RobotDescriptionError::MissingJoint {
+                file: self.file.to_owned(),
+                end: end.to_owned(),
+                found: revolute.len(),
+                joints: if revolute.is_empty() {
+                    "none".to_owned()
+                } else {
+                    revolute
+                        .iter()
+                        .map(|(_, _, j)| j.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                },
+                missing: revolute.len() + 1,
+            });
+        }
+        Ok((revolute, pending))
     }
-    let link6_from_end = pending * end_from_faceplate;
-    // Carry each origin's rotation down the chain (module doc): frames parallel to `base` at zero.
-    let mut carried = UnitQuaternion::identity();
-    let mut joints: [JointOrigin; 6] = std::array::from_fn(|_| JointOrigin {
-        origin_mm: Vector3::zeros(),
-        axis: Vector3::z_axis(),
-        zero_offset_rad: 0.0,
-    });
-    let mut min_rad: Joints = [0.0; 6];
-    let mut max_rad: Joints = [0.0; 6];
-    let mut speed_rad_s: Joints = [0.0; 6];
-    let mut accel_rad_s2: [Option<f64>; 6] = [None; 6];
-    for (i, (pre, axis, joint)) in revolute.iter().enumerate() {
-        let origin_mm = carried * pre.translation.vector;
-        carried *= pre.rotation;
-        joints[i] = JointOrigin {
-            origin_mm,
-            axis: Unit::new_normalize(carried * axis),
+
+    /// The nominal joint table from the chain (each origin's rotation carried down it) and the
+    /// joints' limits.
+    fn joint_table(
+        &self,
+        revolute: &[ChainJoint<'a>],
+        link6_from_end: Isometry3<f64>,
+    ) -> Result<(ArmGeometry, UrdfLimits), RobotDescriptionError> {
+        // Carry each origin's rotation down the chain (module doc): frames parallel to `base` at zero.
+        let mut carried = UnitQuaternion::identity();
+        let mut joints: [JointOrigin; 6] = std::array::from_fn(|_| JointOrigin {
+            origin_mm: Vector3::zeros(),
+            axis: Vector3::z_axis(),
             zero_offset_rad: 0.0,
+        });
+        let mut min_rad: Joints = [0.0; 6];
+        let mut max_rad: Joints = [0.0; 6];
+        let mut speed_rad_s: Joints = [0.0; 6];
+        let mut accel_rad_s2: [Option<f64>; 6] = [None; 6];
+        for (i, (pre, axis, joint)) in revolute.iter().enumerate() {
+            let origin_mm = carried * pre.translation.vector;
+            carried *= pre.rotation;
+            joints[i] = JointOrigin {
+                origin_mm,
+                axis: Unit::new_normalize(carried * axis),
+                zero_offset_rad: 0.0,
+            };
+            (min_rad[i], max_rad[i], speed_rad_s[i], accel_rad_s2[i]) = self.limits(joint)?;
+        }
+        let link6_from_flange = Isometry3::from_parts(
+            Translation3::from(carried * link6_from_end.translation.vector),
+            carried * link6_from_end.rotation,
+        );
+        let geometry = ArmGeometry {
+            joints,
+            link6_from_flange,
         };
-        (min_rad[i], max_rad[i], speed_rad_s[i], accel_rad_s2[i]) = reader.limits(joint)?;
+        let limits = UrdfLimits {
+            min_rad,
+            max_rad,
+            speed_rad_s,
+            accel_rad_s2,
+        };
+        Ok((geometry, limits))
     }
-    let link6_from_flange = Isometry3::from_parts(
-        Translation3::from(carried * link6_from_end.translation.vector),
-        carried * link6_from_end.rotation,
-    );
-    let geometry = ArmGeometry {
-        joints,
-        link6_from_flange,
-    };
-    let joint_names = [0, 1, 2, 3, 4, 5].map(|i| revolute[i].2.name.clone());
-    if let Err(mismatch) = family_structure(&geometry) {
+}
+
+/// Refuses a joint table that the closed-form IK's family does not fit, naming the URDF joint.
+fn check_family(
+    file: &str,
+    geometry: &ArmGeometry,
+    joint_names: &[String; 6],
+) -> Result<(), RobotDescriptionError> {
+    if let Err(mismatch) = family_structure(geometry) {
         let joint = joint_names[mismatch.joint].clone();
         let index = mismatch.joint + 1;
         return Err(match mismatch.kind {
@@ -384,18 +487,5 @@ fn arm_from_robot<'a>(robot: &'a Robot, file: &'a str) -> Result<UrdfArm, RobotD
             },
         });
     }
-    let mut limits = JointLimits::from_positions_and_speeds(min_rad, max_rad, speed_rad_s);
-    for (i, accel) in accel_rad_s2.iter().enumerate() {
-        if let Some(accel) = *accel {
-            limits.accel_rad_s2[i] = accel;
-            limits.stop_decel_rad_s2[i] = limits.stop_decel_rad_s2[i].max(accel);
-        }
-    }
-    Ok(UrdfArm {
-        robot_name: robot.name.clone(),
-        geometry,
-        limits,
-        joint_names,
-        plate_from_base: common_from_base,
-    })
+    Ok(())
 }

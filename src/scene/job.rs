@@ -312,6 +312,43 @@ pub fn validate_job(raw: &JobFile, file: &Path) -> Result<Job, SceneError> {
             "must name a CAD path file, e.g. \"paths/square30.toml\"",
         ));
     }
+    let (arm_name, arm) = job_arm(&c, raw, folder)?;
+    let strategy = job_strategy(&c, raw)?;
+    let cameras = lens_specs(&c, &raw.cameras)?;
+    let tool = tool(&c, &raw.tool)?;
+    let start = start_spec(&c, &raw.start, cameras[0])?;
+    let regions = regions(&c, &raw.regions, cameras.len())?;
+    let calibration = raw
+        .calibration
+        .as_ref()
+        .map(|cal| calibration(&c, cal))
+        .transpose()?;
+    let (laser_dout, process_dout) = dout_numbers(&c, &raw.outputs)?;
+    let speeds = speed_spec(&c, raw.speeds.unwrap_or_default())?;
+    let surface = surface(&c, raw.surface.as_ref())?;
+    let tolerance = tolerance(&c, raw.tolerance.as_ref())?;
+    Ok(Job {
+        file: file.to_path_buf(),
+        arm_name,
+        arm,
+        path: raw.path.clone(),
+        path_file: folder.join(&raw.path),
+        strategy,
+        tool,
+        start,
+        regions,
+        calibration,
+        cameras,
+        laser_dout,
+        process_dout,
+        speeds,
+        surface,
+        tolerance,
+    })
+}
+
+/// The arm's name (the default where the job names none) and the arm it names.
+fn job_arm(c: &Check, raw: &JobFile, folder: &Path) -> Result<(String, RobotModel), SceneError> {
     let arm_name = raw.arm.clone().unwrap_or_else(|| DEFAULT_ARM.to_owned());
     let arm = load_arm(&arm_name, folder).map_err(|error| {
         c.err(
@@ -323,6 +360,11 @@ pub fn validate_job(raw: &JobFile, file: &Path) -> Result<Job, SceneError> {
             ),
         )
     })?;
+    Ok((arm_name, arm))
+}
+
+/// The mapping strategy the job names, if any.
+fn job_strategy(c: &Check, raw: &JobFile) -> Result<Option<Strategy>, SceneError> {
     let strategy = match &raw.strategy {
         None => None,
         Some(name) => Some(name.parse::<Strategy>().map_err(|_| {
@@ -333,21 +375,28 @@ pub fn validate_job(raw: &JobFile, file: &Path) -> Result<Job, SceneError> {
             )
         })?),
     };
-    if raw.cameras.is_empty() {
+    Ok(strategy)
+}
+
+/// The `[[camera]]` tables, at least one.
+fn lens_specs(c: &Check, lenses: &[LensFile]) -> Result<Vec<LensSpec>, SceneError> {
+    if lenses.is_empty() {
         return Err(c.err(
             "camera",
-            format!("{} table(s)", raw.cameras.len()),
+            format!("{} table(s)", lenses.len()),
             "at least one [[camera]] table (width_px, height_px, focal_px or fov_deg) is needed",
         ));
     }
-    let cameras = raw
-        .cameras
+    let cameras = lenses
         .iter()
         .enumerate()
-        .map(|(i, lens)| lens_spec(&c, i, lens))
+        .map(|(i, lens)| lens_spec(c, i, lens))
         .collect::<Result<Vec<_>, _>>()?;
-    let tool = tool(&c, &raw.tool)?;
-    let cam0 = cameras[0];
+    Ok(cameras)
+}
+
+/// The operator's click and direction, inside camera 0's frame (`cam0`) and apart.
+fn start_spec(c: &Check, raw: &StartFile, cam0: LensSpec) -> Result<StartSpec, SceneError> {
     let in_frame = |field: &str, p: [f64; 2]| -> Result<nalgebra::Point2<f64>, SceneError> {
         let (w, h) = (f64::from(cam0.width_px), f64::from(cam0.height_px));
         if p[0].is_finite()
@@ -365,27 +414,27 @@ pub fn validate_job(raw: &JobFile, file: &Path) -> Result<Job, SceneError> {
         }
     };
     let start = StartSpec {
-        pixel: in_frame("start.pixel", raw.start.pixel)?,
-        direction_pixel: in_frame("start.direction_pixel", raw.start.direction_pixel)?,
+        pixel: in_frame("start.pixel", raw.pixel)?,
+        direction_pixel: in_frame("start.direction_pixel", raw.direction_pixel)?,
     };
     if (start.direction_pixel - start.pixel).norm() < 1.0 {
         return Err(c.err(
             "start.direction_pixel",
-            fmt2(raw.start.direction_pixel),
+            fmt2(raw.direction_pixel),
             "must lie at least 1 px away from start.pixel",
         ));
     }
-    let regions = regions(&c, &raw.regions, cameras.len())?;
-    let calibration = raw
-        .calibration
-        .as_ref()
-        .map(|cal| calibration(&c, cal))
-        .transpose()?;
-    let laser_dout = raw.outputs.laser_dout;
+    Ok(start)
+}
+
+/// (laser_dout, process_dout): two different DOUT numbers from 1, the torch's by default the
+/// one after the laser's.
+fn dout_numbers(c: &Check, outputs: &OutputsFile) -> Result<(u32, u32), SceneError> {
+    let laser_dout = outputs.laser_dout;
     if laser_dout == 0 {
         return Err(c.err("outputs.laser_dout", 0, "must be a DOUT number from 1"));
     }
-    let process_dout = raw.outputs.process_dout.unwrap_or(laser_dout + 1);
+    let process_dout = outputs.process_dout.unwrap_or(laser_dout + 1);
     if process_dout == 0 || process_dout == laser_dout {
         return Err(c.err(
             "outputs.process_dout",
@@ -393,8 +442,12 @@ pub fn validate_job(raw: &JobFile, file: &Path) -> Result<Job, SceneError> {
             "must be a DOUT number from 1, other than laser_dout",
         ));
     }
-    let speeds = raw.speeds.unwrap_or_default();
-    let speeds = SpeedSpec {
+    Ok((laser_dout, process_dout))
+}
+
+/// The speeds, each defaulted where the job leaves it out.
+fn speed_spec(c: &Check, speeds: SpeedsFile) -> Result<SpeedSpec, SceneError> {
+    Ok(SpeedSpec {
         approach_speed_mm_s: c.range(
             "speeds.approach_speed_mm_s",
             speeds.approach_speed_mm_s.unwrap_or(40.0),
@@ -418,26 +471,6 @@ pub fn validate_job(raw: &JobFile, file: &Path) -> Result<Job, SceneError> {
             2000.0,
             true,
         )?,
-    };
-    let surface = surface(&c, raw.surface.as_ref())?;
-    let tolerance = tolerance(&c, raw.tolerance.as_ref())?;
-    Ok(Job {
-        file: file.to_path_buf(),
-        arm_name,
-        arm,
-        path: raw.path.clone(),
-        path_file: folder.join(&raw.path),
-        strategy,
-        tool,
-        start,
-        regions,
-        calibration,
-        cameras,
-        laser_dout,
-        process_dout,
-        speeds,
-        surface,
-        tolerance,
     })
 }
 

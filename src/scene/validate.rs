@@ -7,23 +7,23 @@ use std::path::Path;
 use nalgebra::{
     Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector3,
 };
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 use super::job::{JobFile, LensFile, OutputsFile, validate_job};
 use super::realism::{
-    DEFAULT_MARKER_PEAK, DEFAULT_MATERIAL, DEFAULT_SENSOR, DEFAULT_SPOT_PEAK,
-    DEFAULT_WORKSHOP_AMBIENT, Material, default_lens,
+    DEFAULT_MARKER_PEAK, DEFAULT_SENSOR, DEFAULT_SPOT_PEAK, DEFAULT_WORKSHOP_AMBIENT, default_lens,
 };
 use super::schema::{
-    CalibrationFile, CameraFile, DoublePlateFile, LaserFile, PoseFile, RegionFile, SceneFile,
-    ToolFile, WorkpieceFile,
+    CalibrationFile, CameraFile, LaserFile, PoseFile, RegionFile, SceneFile, ToolFile,
 };
 use super::{
     CalibrationSpec, CameraSpec, Job, LaserSpec, LightingSpec, MarkerSpec, RegionSpec, RobotSpec,
-    Scene, SceneError, TableSpec, ToolSpec, WorkpieceShape, WorkpieceSpec,
+    Scene, SceneError, TableSpec, ToolSpec,
 };
 use crate::optics::{BrownConrady, Lens, Sensor};
+
+mod workpiece;
+
+use workpiece::workpiece;
 
 /// Largest coordinate accepted anywhere, mm (a cell is a few metres).
 const MAX_COORD_MM: f64 = 100_000.0;
@@ -489,247 +489,6 @@ pub fn polygon_area_px2(poly: &[Point2<f64>]) -> f64 {
         })
         .sum::<f64>()
         / 2.0
-}
-
-fn workpiece(c: &Check, w: &WorkpieceFile, folder: &Path) -> Result<WorkpieceSpec, SceneError> {
-    let given: Vec<&str> = [
-        ("sphere", w.sphere.is_some()),
-        ("cylinder_plate", w.cylinder_plate.is_some()),
-        ("dome_plate", w.dome_plate.is_some()),
-        ("saddle_plate", w.saddle_plate.is_some()),
-        ("mesh", w.mesh.is_some()),
-    ]
-    .into_iter()
-    .filter_map(|(n, g)| g.then_some(n))
-    .collect();
-    let wrong_count = || {
-        c.err(
-            "workpiece",
-            format!("{} shapes ({})", given.len(), given.join(", ")),
-            "exactly one of sphere, cylinder_plate, dome_plate, saddle_plate, mesh must be given",
-        )
-    };
-    if given.len() != 1 {
-        return Err(wrong_count());
-    }
-    let shape = if let Some(s) = &w.sphere {
-        WorkpieceShape::Sphere {
-            radius_mm: c.range(
-                "workpiece.sphere.radius_mm",
-                s.radius_mm,
-                1.0,
-                5000.0,
-                false,
-            )?,
-        }
-    } else if let Some(p) = &w.cylinder_plate {
-        let f = "workpiece.cylinder_plate";
-        let width_mm = c.range(&format!("{f}.width_mm"), p.width_mm, 0.0, 5000.0, true)?;
-        let length_mm = c.range(&format!("{f}.length_mm"), p.length_mm, 0.0, 5000.0, true)?;
-        let thickness_mm = c.range(
-            &format!("{f}.thickness_mm"),
-            p.thickness_mm,
-            0.0,
-            100.0,
-            true,
-        )?;
-        let r = p.bend_radius_mm;
-        if !(r.is_finite()
-            && r.abs() > 2.0 * thickness_mm
-            && r.abs() <= 1e6
-            && length_mm <= std::f64::consts::PI * r.abs())
-        {
-            return Err(c.err(
-                &format!("{f}.bend_radius_mm"),
-                r,
-                &format!(
-                    "its magnitude must exceed twice the thickness ({}) and length_mm / pi ({:.3}) and be at most 1e6 (sign: + bulges up, - hollow)",
-                    2.0 * thickness_mm,
-                    length_mm / std::f64::consts::PI
-                ),
-            ));
-        }
-        WorkpieceShape::CylinderPlate {
-            width_mm,
-            length_mm,
-            thickness_mm,
-            bend_radius_mm: r,
-        }
-    } else if let Some(p) = &w.dome_plate {
-        double_plate(c, "workpiece.dome_plate", p, true)?
-    } else if let Some(p) = &w.saddle_plate {
-        double_plate(c, "workpiece.saddle_plate", p, false)?
-    } else if let Some(m) = &w.mesh {
-        if m.file.trim().is_empty() {
-            return Err(c.err(
-                "workpiece.mesh.file",
-                "\"\"",
-                "must name an STL or OBJ file relative to the scene file",
-            ));
-        }
-        let lower = m.file.to_ascii_lowercase();
-        if !(lower.ends_with(".stl") || lower.ends_with(".obj")) {
-            return Err(c.err(
-                "workpiece.mesh.file",
-                format!("{:?}", m.file),
-                "must end in .stl or .obj",
-            ));
-        }
-        WorkpieceShape::Mesh {
-            file: folder.join(&m.file),
-        }
-    } else {
-        return Err(wrong_count());
-    };
-
-    let world_from_workpiece = match (&w.position_mm, &w.placement) {
-        (Some(p), None) => {
-            let t = c.point("workpiece.position_mm", *p)?;
-            let rpy = c.angles("workpiece.rpy_deg", w.rpy_deg.unwrap_or([0.0; 3]))?;
-            pose_from_rpy(t, rpy)
-        }
-        (None, Some(pl)) => {
-            if w.rpy_deg.is_some() {
-                return Err(c.err(
-                    "workpiece.rpy_deg",
-                    fmt3(w.rpy_deg.unwrap_or_default()),
-                    "must not be given with placement (the placement draws the yaw)",
-                ));
-            }
-            let lo = c.point("workpiece.placement.reach_box_min_mm", pl.reach_box_min_mm)?;
-            let hi = c.point("workpiece.placement.reach_box_max_mm", pl.reach_box_max_mm)?;
-            if (0..3).any(|k| hi[k] < lo[k]) {
-                return Err(c.err(
-                    "workpiece.placement.reach_box_max_mm",
-                    fmt3(pl.reach_box_max_mm),
-                    &format!(
-                        "must be at least reach_box_min_mm {} in every coordinate",
-                        fmt3(pl.reach_box_min_mm)
-                    ),
-                ));
-            }
-            let mut rng = ChaCha8Rng::seed_from_u64(pl.seed);
-            let mut t = Point3::origin();
-            for k in 0..3 {
-                t[k] = lo[k] + rng.random::<f64>() * (hi[k] - lo[k]);
-            }
-            let yaw = rng.random::<f64>() * std::f64::consts::TAU;
-            pose_from_rpy(t, Vector3::new(0.0, 0.0, yaw))
-        }
-        (Some(_), Some(_)) => {
-            return Err(c.err(
-                "workpiece.placement",
-                "given with position_mm",
-                "give either position_mm (and rpy_deg) or placement, not both",
-            ));
-        }
-        (None, None) => {
-            return Err(c.err("workpiece.position_mm", "missing", "give either position_mm (and rpy_deg) or placement = { seed, reach_box_min_mm, reach_box_max_mm }"));
-        }
-    };
-    let material_name = w.material.as_deref().unwrap_or(DEFAULT_MATERIAL);
-    let material = Material::preset(material_name).ok_or_else(|| {
-        c.err(
-            "workpiece.material",
-            format!("{material_name:?}"),
-            &format!("one of {}", Material::names()),
-        )
-    })?;
-    let albedo = c.range(
-        "workpiece.albedo",
-        w.albedo.unwrap_or(material.albedo),
-        0.0,
-        1.0,
-        false,
-    )?;
-    let specular = c.range(
-        "workpiece.specular",
-        w.specular.unwrap_or(material.specular),
-        0.0,
-        1.0,
-        false,
-    )?;
-    let shininess = c.range(
-        "workpiece.shininess",
-        w.shininess.unwrap_or(material.shininess),
-        1.0,
-        1000.0,
-        false,
-    )?;
-    Ok(WorkpieceSpec {
-        shape,
-        world_from_workpiece,
-        albedo,
-        specular,
-        shininess,
-    })
-}
-
-fn double_plate(
-    c: &Check,
-    f: &str,
-    p: &DoublePlateFile,
-    dome: bool,
-) -> Result<WorkpieceShape, SceneError> {
-    let width_mm = c.range(&format!("{f}.width_mm"), p.width_mm, 0.0, 5000.0, true)?;
-    let length_mm = c.range(&format!("{f}.length_mm"), p.length_mm, 0.0, 5000.0, true)?;
-    let thickness_mm = c.range(
-        &format!("{f}.thickness_mm"),
-        p.thickness_mm,
-        0.0,
-        100.0,
-        true,
-    )?;
-    let (rx, ry) = (p.radius_x_mm, p.radius_y_mm);
-    let pi = std::f64::consts::PI;
-    if !(rx.is_finite()
-        && rx.abs() > 2.0 * thickness_mm
-        && rx.abs() <= 1e6
-        && length_mm <= pi * rx.abs())
-    {
-        return Err(c.err(
-            &format!("{f}.radius_x_mm"),
-            rx,
-            &format!("its magnitude must exceed twice the thickness ({}) and length_mm / pi ({:.3}) and be at most 1e6", 2.0 * thickness_mm, length_mm / pi),
-        ));
-    }
-    if !(ry.is_finite()
-        && ry.abs() > 2.0 * thickness_mm
-        && ry.abs() <= 1e6
-        && width_mm <= pi * ry.abs())
-    {
-        return Err(c.err(
-            &format!("{f}.radius_y_mm"),
-            ry,
-            &format!("its magnitude must exceed twice the thickness ({}) and width_mm / pi ({:.3}) and be at most 1e6", 2.0 * thickness_mm, width_mm / pi),
-        ));
-    }
-    if dome != (rx.signum() == ry.signum()) {
-        let accepted = if dome {
-            "must have the sign of radius_x_mm for a dome (use saddle_plate for opposite signs)"
-        } else {
-            "must have the opposite sign of radius_x_mm for a saddle (use dome_plate for equal signs)"
-        };
-        return Err(c.err(&format!("{f}.radius_y_mm"), ry, accepted));
-    }
-    // The torus must not pinch across the width: the radius along x at the plate's edge keeps
-    // the sign of radius_x_mm and at least half its size.
-    let beta = width_mm / (2.0 * ry.abs());
-    let rho_edge = rx - ry + ry * beta.cos();
-    if rho_edge * rx.signum() < 0.5 * rx.abs() {
-        return Err(c.err(
-            &format!("{f}.width_mm"),
-            width_mm,
-            &format!("too wide for these radii: the x radius at the plate's edge ({rho_edge:.1} mm) must keep at least half of radius_x_mm ({rx})"),
-        ));
-    }
-    Ok(WorkpieceShape::DoublePlate {
-        width_mm,
-        length_mm,
-        thickness_mm,
-        radius_x_mm: rx,
-        radius_y_mm: ry,
-    })
 }
 
 fn camera(c: &Check, i: usize, cam: &CameraFile) -> Result<CameraSpec, SceneError> {

@@ -116,6 +116,38 @@ fn quadratic_row(u: f64, v: f64) -> [f64; 6] {
     [1.0, u, v, u * u, u * v, v * v]
 }
 
+/// The kernel part of the fit at the chosen smoothing (and at the smallest leave-one-out
+/// error's), with the smoothing's strength and its leave-one-out errors.
+struct KernelPart {
+    weights: DVector<f64>,
+    best_weights: DVector<f64>,
+    weights_from_heights: DMatrix<f64>,
+    smoothing_log10: f64,
+    loo_mm: f64,
+    best_loo_mm: f64,
+}
+
+impl KernelPart {
+    /// Six spots: the quadratic interpolates them, nothing is left to correct.
+    fn none(n: usize) -> Self {
+        KernelPart {
+            weights: DVector::zeros(n),
+            best_weights: DVector::zeros(n),
+            weights_from_heights: DMatrix::zeros(n, n),
+            smoothing_log10: f64::INFINITY,
+            loo_mm: 0.0,
+            best_loo_mm: 0.0,
+        }
+    }
+}
+
+/// The quadratic part's coefficients (chosen and best smoothing) and its map from the heights.
+struct QuadraticPart {
+    b: DVector<f64>,
+    best_b: DVector<f64>,
+    quadratic_from_heights: DMatrix<f64>,
+}
+
 /// Fit the smoothing spline to points in the base frame (at least six; the global quadratic
 /// fixes frame and support and must itself be well-conditioned).
 pub fn fit_smoothing_spline(
@@ -144,119 +176,26 @@ pub fn fit_smoothing_spline(
     });
     let polynomial = DMatrix::from_fn(n, 6, |i, c| quadratic_row(nodes[i].x, nodes[i].y)[c]);
 
-    // Z: the eigenvectors of the projector onto the quadratics' orthogonal complement.
-    let thin_q = polynomial.clone().qr().q();
-    let complement = DMatrix::identity(n, n) - &thin_q * thin_q.transpose();
-    let eigen = complement.symmetric_eigen();
-    let columns: Vec<DVector<f64>> = (0..n)
-        .filter(|&k| eigen.eigenvalues[k] > 0.5)
-        .map(|k| eigen.eigenvectors.column(k).into_owned())
-        .collect();
-
-    let (weights, best_weights, weights_from_heights, smoothing_log10, loo_mm, best_loo_mm) =
-        if columns.is_empty() {
-            // Six spots: the quadratic interpolates them, nothing is left to correct.
-            (
-                DVector::zeros(n),
-                DVector::zeros(n),
-                DMatrix::zeros(n, n),
-                f64::INFINITY,
-                0.0,
-                0.0,
-            )
-        } else {
-            let basis = DMatrix::from_columns(&columns);
-            let reduced = (basis.transpose() * &kernel * &basis).symmetric_eigen();
-            let zu = &basis * &reduced.eigenvectors;
-            let projected = zu.transpose() * &z;
-            let modes = reduced.eigenvalues.len();
-            let mean_eigenvalue = reduced.eigenvalues.iter().sum::<f64>() / modes as f64;
-            if !(mean_eigenvalue.is_finite() && mean_eigenvalue > 0.0) {
-                return Err(SurfaceError::IllConditioned {
-                    what: WHAT.to_string(),
-                    detail: format!("the kernel's mean eigenvalue is {mean_eigenvalue:.3e}"),
-                });
-            }
-            // Mean squared leave-one-out error and its standard error, per mu.
-            let scores: Vec<(f64, f64, f64)> = SMOOTHING_STEPS
-                .map(|k| {
-                    let mu = 10f64.powf(k as f64 / 4.0) * mean_eigenvalue;
-                    let gains: Vec<f64> = reduced
-                        .eigenvalues
-                        .iter()
-                        .map(|l| mu / (l.max(0.0) + mu))
-                        .collect();
-                    let squares: Vec<f64> = (0..n)
-                        .map(|i| {
-                            let (mut residual, mut diagonal) = (0.0, 0.0);
-                            for m in 0..modes {
-                                residual += zu[(i, m)] * gains[m] * projected[m];
-                                diagonal += zu[(i, m)] * zu[(i, m)] * gains[m];
-                            }
-                            (residual / diagonal.max(1e-300)).powi(2)
-                        })
-                        .collect();
-                    let mean = squares.iter().sum::<f64>() / n as f64;
-                    let spread = squares.iter().map(|s| (s - mean).powi(2)).sum::<f64>()
-                        / ((n - 1).max(1) as f64);
-                    (mu, mean, (spread / n as f64).sqrt())
-                })
-                .collect();
-            let Some(&(best_mu, best_mean, best_se)) = scores
-                .iter()
-                .filter(|s| s.1.is_finite())
-                .min_by(|a, b| a.1.total_cmp(&b.1))
-            else {
-                return Err(SurfaceError::IllConditioned {
-                    what: WHAT.to_string(),
-                    detail: "no smoothing gives a finite leave-one-out error".to_string(),
-                });
-            };
-            let (mu, mean) = scores
-                .iter()
-                .filter(|s| {
-                    s.1 <= best_mean + options.standard_errors * best_se + LOO_TIE_MM.powi(2)
-                })
-                .map(|s| (s.0, s.1))
-                .fold((0.0, best_mean), |acc, s| if s.0 > acc.0 { s } else { acc });
-            let coefficients = DVector::from_iterator(
-                modes,
-                (0..modes).map(|m| projected[m] / (reduced.eigenvalues[m].max(0.0) + mu)),
-            );
-            // The weights are Z U diag(1 / (l + mu)) U^T Z^T z: linear in the heights.
-            let mut scaled = zu.clone();
-            for m in 0..modes {
-                let gain = 1.0 / (reduced.eigenvalues[m].max(0.0) + mu);
-                scaled.column_mut(m).scale_mut(gain);
-            }
-            let best_coefficients = DVector::from_iterator(
-                modes,
-                (0..modes).map(|m| projected[m] / (reduced.eigenvalues[m].max(0.0) + best_mu)),
-            );
-            (
-                &zu * coefficients,
-                &zu * best_coefficients,
-                scaled * zu.transpose(),
-                (mu / mean_eigenvalue).log10(),
-                mean.sqrt(),
-                best_mean.sqrt(),
-            )
-        };
-    // The quadratic part: least squares of what the kernel part leaves (exact: the residual
-    // mu w is orthogonal to the quadratics).
-    let rest = &z - &kernel * &weights;
-    let normal = polynomial.transpose() * &polynomial;
-    let Some(cholesky) = normal.cholesky() else {
-        return Err(SurfaceError::IllConditioned {
-            what: WHAT.to_string(),
-            detail: "the quadratic part's normal matrix is not positive definite".to_string(),
-        });
+    let columns = complement_columns(&polynomial, n);
+    let kernel_part = if columns.is_empty() {
+        KernelPart::none(n)
+    } else {
+        fit_kernel_part(&columns, &kernel, &z, n, options.standard_errors)?
     };
-    let quadratic_from_heights = cholesky.solve(
-        &(polynomial.transpose() * (DMatrix::identity(n, n) - &kernel * &weights_from_heights)),
-    );
-    let b = cholesky.solve(&(polynomial.transpose() * rest));
-    let best_b = cholesky.solve(&(polynomial.transpose() * (&z - &kernel * &best_weights)));
+    let quadratic_part = fit_quadratic_part(&polynomial, &kernel, &z, &kernel_part, n)?;
+    let KernelPart {
+        weights,
+        best_weights,
+        weights_from_heights,
+        smoothing_log10,
+        loo_mm,
+        best_loo_mm,
+    } = kernel_part;
+    let QuadraticPart {
+        b,
+        best_b,
+        quadratic_from_heights,
+    } = quadratic_part;
     let mut fit = SplineFit {
         global,
         scale_mm,
@@ -277,17 +216,160 @@ pub fn fit_smoothing_spline(
             ],
         }),
     };
-    let mut sum = 0.0;
-    let mut loo_residuals_mm = Vec::with_capacity(n);
-    for (i, p) in local.iter().enumerate() {
-        let residual = p.z - fit.height_at(p.x, p.y)[0];
-        sum += residual.powi(2);
-        let own = fit.influence_at(p.x, p.y)[0][i];
-        loo_residuals_mm.push(residual / (1.0 - own).max(1e-12));
-    }
-    fit.rms_mm = (sum / n as f64).sqrt();
-    fit.smoother.loo_residuals_mm = loo_residuals_mm;
+    fit.fill_residuals(&local);
     Ok(fit)
+}
+
+/// Z: the eigenvectors of the projector onto the quadratics' orthogonal complement.
+fn complement_columns(polynomial: &DMatrix<f64>, n: usize) -> Vec<DVector<f64>> {
+    let thin_q = polynomial.clone().qr().q();
+    let complement = DMatrix::identity(n, n) - &thin_q * thin_q.transpose();
+    let eigen = complement.symmetric_eigen();
+    (0..n)
+        .filter(|&k| eigen.eigenvalues[k] > 0.5)
+        .map(|k| eigen.eigenvectors.column(k).into_owned())
+        .collect()
+}
+
+/// The kernel weights over the complement `columns`, mu chosen by the one-standard-error rule
+/// over the leave-one-out errors.
+fn fit_kernel_part(
+    columns: &[DVector<f64>],
+    kernel: &DMatrix<f64>,
+    z: &DVector<f64>,
+    n: usize,
+    standard_errors: f64,
+) -> Result<KernelPart, SurfaceError> {
+    let basis = DMatrix::from_columns(columns);
+    let reduced = (basis.transpose() * kernel * &basis).symmetric_eigen();
+    let zu = &basis * &reduced.eigenvectors;
+    let projected = zu.transpose() * z;
+    let modes = reduced.eigenvalues.len();
+    let mean_eigenvalue = reduced.eigenvalues.iter().sum::<f64>() / modes as f64;
+    if !(mean_eigenvalue.is_finite() && mean_eigenvalue > 0.0) {
+        return Err(SurfaceError::IllConditioned {
+            what: WHAT.to_string(),
+            detail: format!("the kernel's mean eigenvalue is {mean_eigenvalue:.3e}"),
+        });
+    }
+    let scores = loo_scores(&reduced.eigenvalues, &zu, &projected, mean_eigenvalue, n);
+    let Some(&(best_mu, best_mean, best_se)) = scores
+        .iter()
+        .filter(|s| s.1.is_finite())
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+    else {
+        return Err(SurfaceError::IllConditioned {
+            what: WHAT.to_string(),
+            detail: "no smoothing gives a finite leave-one-out error".to_string(),
+        });
+    };
+    let (mu, mean) = scores
+        .iter()
+        .filter(|s| s.1 <= best_mean + standard_errors * best_se + LOO_TIE_MM.powi(2))
+        .map(|s| (s.0, s.1))
+        .fold((0.0, best_mean), |acc, s| if s.0 > acc.0 { s } else { acc });
+    let coefficients = DVector::from_iterator(
+        modes,
+        (0..modes).map(|m| projected[m] / (reduced.eigenvalues[m].max(0.0) + mu)),
+    );
+    // The weights are Z U diag(1 / (l + mu)) U^T Z^T z: linear in the heights.
+    let mut scaled = zu.clone();
+    for m in 0..modes {
+        let gain = 1.0 / (reduced.eigenvalues[m].max(0.0) + mu);
+        scaled.column_mut(m).scale_mut(gain);
+    }
+    let best_coefficients = DVector::from_iterator(
+        modes,
+        (0..modes).map(|m| projected[m] / (reduced.eigenvalues[m].max(0.0) + best_mu)),
+    );
+    Ok(KernelPart {
+        weights: &zu * coefficients,
+        best_weights: &zu * best_coefficients,
+        weights_from_heights: scaled * zu.transpose(),
+        smoothing_log10: (mu / mean_eigenvalue).log10(),
+        loo_mm: mean.sqrt(),
+        best_loo_mm: best_mean.sqrt(),
+    })
+}
+
+/// Mean squared leave-one-out error and its standard error, per mu of the smoothing grid:
+/// (mu, mean, standard error).
+fn loo_scores(
+    eigenvalues: &DVector<f64>,
+    zu: &DMatrix<f64>,
+    projected: &DVector<f64>,
+    mean_eigenvalue: f64,
+    n: usize,
+) -> Vec<(f64, f64, f64)> {
+    let modes = eigenvalues.len();
+    SMOOTHING_STEPS
+        .map(|k| {
+            let mu = 10f64.powf(k as f64 / 4.0) * mean_eigenvalue;
+            let gains: Vec<f64> = eigenvalues.iter().map(|l| mu / (l.max(0.0) + mu)).collect();
+            let squares: Vec<f64> = (0..n)
+                .map(|i| {
+                    let (mut residual, mut diagonal) = (0.0, 0.0);
+                    for m in 0..modes {
+                        residual += zu[(i, m)] * gains[m] * projected[m];
+                        diagonal += zu[(i, m)] * zu[(i, m)] * gains[m];
+                    }
+                    (residual / diagonal.max(1e-300)).powi(2)
+                })
+                .collect();
+            let mean = squares.iter().sum::<f64>() / n as f64;
+            let spread =
+                squares.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / ((n - 1).max(1) as f64);
+            (mu, mean, (spread / n as f64).sqrt())
+        })
+        .collect()
+}
+
+/// The quadratic part: least squares of what the kernel part leaves (exact: the residual
+/// mu w is orthogonal to the quadratics).
+fn fit_quadratic_part(
+    polynomial: &DMatrix<f64>,
+    kernel: &DMatrix<f64>,
+    z: &DVector<f64>,
+    kernel_part: &KernelPart,
+    n: usize,
+) -> Result<QuadraticPart, SurfaceError> {
+    let rest = z - kernel * &kernel_part.weights;
+    let normal = polynomial.transpose() * polynomial;
+    let Some(cholesky) = normal.cholesky() else {
+        return Err(SurfaceError::IllConditioned {
+            what: WHAT.to_string(),
+            detail: "the quadratic part's normal matrix is not positive definite".to_string(),
+        });
+    };
+    let quadratic_from_heights = cholesky.solve(
+        &(polynomial.transpose()
+            * (DMatrix::identity(n, n) - kernel * &kernel_part.weights_from_heights)),
+    );
+    let b = cholesky.solve(&(polynomial.transpose() * rest));
+    let best_b =
+        cholesky.solve(&(polynomial.transpose() * (z - kernel * &kernel_part.best_weights)));
+    Ok(QuadraticPart {
+        b,
+        best_b,
+        quadratic_from_heights,
+    })
+}
+
+impl SplineFit {
+    /// The fit's RMS residual over the spots and each spot's leave-one-out residual.
+    fn fill_residuals(&mut self, local: &[Point3<f64>]) {
+        let n = local.len();
+        let mut sum = 0.0;
+        let mut loo_residuals_mm = Vec::with_capacity(n);
+        for (i, p) in local.iter().enumerate() {
+            let residual = p.z - self.height_at(p.x, p.y)[0];
+            sum += residual.powi(2);
+            let own = self.influence_at(p.x, p.y)[0][i];
+            loo_residuals_mm.push(residual / (1.0 - own).max(1e-12));
+        }
+        self.rms_mm = (sum / n as f64).sqrt();
+        self.smoother.loo_residuals_mm = loo_residuals_mm;
+    }
 }
 
 impl SplineFit {

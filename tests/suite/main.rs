@@ -6,6 +6,7 @@
 
 mod accuracy_targets;
 mod backend_sensitivity;
+mod cad_dxf;
 mod cell_faults;
 mod cell_run_cli;
 mod console_browser;
@@ -22,6 +23,7 @@ mod maneuver_twin_mesh;
 mod marker_sight;
 mod module_layers;
 mod new_scene;
+mod plan_arcs;
 mod plan_cad;
 mod plan_cli;
 mod plan_geodesic;

@@ -28,6 +28,7 @@ fn segment(length_mm: f64, turn_deg: f64) -> Segment {
         height_mm: 2.0,
         speed_mm_s: 10.0,
         process: true,
+        arc: None,
     }
 }
 

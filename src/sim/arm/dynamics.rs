@@ -206,140 +206,16 @@ impl SimArm {
         } = config;
         model.validate()?;
         let generator = SetpointGenerator::new(&model, initial_joints_rad, physics_step_s)?;
-        check_finite("tcp_in_flange_mm", tcp_in_flange_mm.coords.as_slice())?;
-        check_finite(
-            "world_from_base.translation",
-            world_from_base.translation.vector.as_slice(),
+        check_placement_and_servo(&tcp_in_flange_mm, &world_from_base, &servo)?;
+        let mut world = physics_world(physics_step_s);
+        let (joints, links) = insert_arm(
+            &mut world,
+            &model,
+            world_from_base,
+            &servo,
+            initial_joints_rad,
         )?;
-        check_finite(
-            "world_from_base.rotation",
-            world_from_base.rotation.coords.as_slice(),
-        )?;
-        for (field, value) in [
-            ("servo.stiffness_per_s2", servo.stiffness_per_s2),
-            ("servo.damping_per_s", servo.damping_per_s),
-        ] {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(ArmError::InvalidConfig {
-                    field: field.to_string(),
-                    value,
-                    accepted: "a finite value > 0",
-                });
-            }
-        }
-        let g = servo.gravity_compensation;
-        if !(g.is_finite() && (0.0..=2.0).contains(&g)) {
-            return Err(ArmError::InvalidConfig {
-                field: "servo.gravity_compensation".to_string(),
-                value: g,
-                accepted: "a fraction from 0 to 2",
-            });
-        }
-        let ki = servo.integral_per_s;
-        if !(ki.is_finite() && ki >= 0.0 && ki <= 0.1 * servo.stiffness_per_s2.sqrt()) {
-            return Err(ArmError::InvalidConfig {
-                field: "servo.integral_per_s".to_string(),
-                value: ki,
-                accepted: "a value from 0 to 0.1 sqrt(servo.stiffness_per_s2)",
-            });
-        }
-
-        let mut world = PhysicsWorld {
-            gravity: Vector::new(0.0, 0.0, -GRAVITY_MM_S2),
-            ..PhysicsWorld::default()
-        };
-        world.integration_parameters.dt = physics_step_s;
-        world.integration_parameters.length_unit = 1000.0;
-        // One solver pass per step: the multibody's reduced coordinates keep the joints exact
-        // without substeps, and with substeps rapier's motors lag by 0.4 v h at speed v.
-        world.integration_parameters.num_solver_iterations = 1;
-
-        let base_from_plate = Isometry3::translation(0.0, 0.0, -model.base_above_plate_mm);
-        let plate = world.insert_body(
-            RigidBodyBuilder::fixed()
-                .pose(pose_from_isometry(&(world_from_base * base_from_plate))),
-        );
-        let base_from_joints = model.base_from_joints(&initial_joints_rad);
-        let mut parent = plate;
-        let mut joints = Vec::with_capacity(6);
-        let mut links = Vec::with_capacity(6);
-        for i in 0..6 {
-            let inertia = &model.links[i];
-            let body = world.insert_body(
-                RigidBodyBuilder::dynamic()
-                    .pose(pose_from_isometry(&(world_from_base * base_from_joints[i])))
-                    .additional_mass_properties(MassProperties::new(
-                        vector(&inertia.com_mm),
-                        inertia.mass_kg,
-                        vector(&inertia.principal_inertia_kg_mm2),
-                    ))
-                    .can_sleep(false),
-            );
-            // Gravity feed-forward: the joint torques that hold the links' weight, applied as
-            // the equivalent lift at each link's centre of mass (the base is fixed).
-            world.bodies[body].add_force(
-                Vector::new(
-                    0.0,
-                    0.0,
-                    servo.gravity_compensation * inertia.mass_kg * GRAVITY_MM_S2,
-                ),
-                false,
-            );
-            let anchor_in_parent = if i == 0 {
-                base_from_plate.inverse() * Point3::from(model.joint_origins_mm[0])
-            } else {
-                Point3::from(model.joint_origins_mm[i])
-            };
-            let physical_rad = initial_joints_rad[i] + model.joint_zero_offsets_rad[i];
-            let joint = RevoluteJointBuilder::new(vector(&model.joint_axes[i]))
-                .local_anchor1(vector(&anchor_in_parent.coords))
-                .local_anchor2(Vector::ZERO)
-                .contacts_enabled(false)
-                .motor(
-                    physical_rad,
-                    0.0,
-                    servo.stiffness_per_s2,
-                    servo.damping_per_s,
-                );
-            let handle = world
-                .insert_multibody_joint(parent, body, joint)
-                .ok_or(ArmError::MultibodyRefused { joint: i + 1 })?;
-            joints.push(handle);
-            links.push(body);
-            parent = body;
-        }
-        let joints: [MultibodyJointHandle; 6] = std::array::from_fn(|i| joints[i]);
-        let links: [RigidBodyHandle; 6] = std::array::from_fn(|i| links[i]);
-
-        // Put the multibody's generalized coordinates at the initial joints (they start at 0).
-        let mut assembly_ids = [0usize; 6];
-        for i in 0..6 {
-            let (multibody, link_id) = world
-                .multibody_joints
-                .get_mut(joints[i])
-                .ok_or(ArmError::MultibodyRefused { joint: i + 1 })?;
-            if i == 0 {
-                // Settles the fixed root (no degrees of freedom) before the ids are read.
-                multibody.forward_kinematics(&world.bodies, true);
-            }
-            let link = multibody
-                .link(link_id)
-                .ok_or(ArmError::MultibodyRefused { joint: i + 1 })?;
-            assembly_ids[i] = link.assembly_id();
-        }
-        let (multibody, _) = world
-            .multibody_joints
-            .get_mut(joints[0])
-            .ok_or(ArmError::MultibodyRefused { joint: 1 })?;
-        let mut displacement = vec![0.0; multibody.ndofs()];
-        for i in 0..6 {
-            if let Some(d) = displacement.get_mut(assembly_ids[i]) {
-                *d = initial_joints_rad[i] + model.joint_zero_offsets_rad[i];
-            }
-        }
-        multibody.apply_displacements(&displacement);
-        multibody.forward_kinematics(&world.bodies, true);
-        multibody.update_rigid_bodies(&mut world.bodies, true);
+        assemble_at(&mut world, &joints, &model, initial_joints_rad)?;
 
         Ok(SimArm {
             world,
@@ -586,6 +462,173 @@ impl SimArm {
     pub fn time_s(&self) -> f64 {
         self.generator.time_s()
     }
+}
+
+/// Refuses a tool point or a base placement that is not finite, and servo gains out of range
+/// (stiffness and damping > 0, gravity compensation 0..2, the integral term 0 to
+/// 0.1 sqrt(stiffness)).
+fn check_placement_and_servo(
+    tcp_in_flange_mm: &Point3<f64>,
+    world_from_base: &Isometry3<f64>,
+    servo: &ServoGains,
+) -> Result<(), ArmError> {
+    check_finite("tcp_in_flange_mm", tcp_in_flange_mm.coords.as_slice())?;
+    check_finite(
+        "world_from_base.translation",
+        world_from_base.translation.vector.as_slice(),
+    )?;
+    check_finite(
+        "world_from_base.rotation",
+        world_from_base.rotation.coords.as_slice(),
+    )?;
+    for (field, value) in [
+        ("servo.stiffness_per_s2", servo.stiffness_per_s2),
+        ("servo.damping_per_s", servo.damping_per_s),
+    ] {
+        if !(value.is_finite() && value > 0.0) {
+            return Err(ArmError::InvalidConfig {
+                field: field.to_string(),
+                value,
+                accepted: "a finite value > 0",
+            });
+        }
+    }
+    let g = servo.gravity_compensation;
+    if !(g.is_finite() && (0.0..=2.0).contains(&g)) {
+        return Err(ArmError::InvalidConfig {
+            field: "servo.gravity_compensation".to_string(),
+            value: g,
+            accepted: "a fraction from 0 to 2",
+        });
+    }
+    let ki = servo.integral_per_s;
+    if !(ki.is_finite() && ki >= 0.0 && ki <= 0.1 * servo.stiffness_per_s2.sqrt()) {
+        return Err(ArmError::InvalidConfig {
+            field: "servo.integral_per_s".to_string(),
+            value: ki,
+            accepted: "a value from 0 to 0.1 sqrt(servo.stiffness_per_s2)",
+        });
+    }
+    Ok(())
+}
+
+/// An empty rapier world: gravity along -Z in mm/s^2, the physics step, one solver pass.
+fn physics_world(physics_step_s: f64) -> PhysicsWorld {
+    let mut world = PhysicsWorld {
+        gravity: Vector::new(0.0, 0.0, -GRAVITY_MM_S2),
+        ..PhysicsWorld::default()
+    };
+    world.integration_parameters.dt = physics_step_s;
+    world.integration_parameters.length_unit = 1000.0;
+    // One solver pass per step: the multibody's reduced coordinates keep the joints exact
+    // without substeps, and with substeps rapier's motors lag by 0.4 v h at speed v.
+    world.integration_parameters.num_solver_iterations = 1;
+    world
+}
+
+/// Inserts the base plate (fixed) and the six links, each on a motorized revolute joint at
+/// `initial_joints_rad` with the servo's gravity feed-forward: the joints' and links' handles.
+fn insert_arm(
+    world: &mut PhysicsWorld,
+    model: &ArmModel,
+    world_from_base: Isometry3<f64>,
+    servo: &ServoGains,
+    initial_joints_rad: [f64; 6],
+) -> Result<([MultibodyJointHandle; 6], [RigidBodyHandle; 6]), ArmError> {
+    let base_from_plate = Isometry3::translation(0.0, 0.0, -model.base_above_plate_mm);
+    let plate = world.insert_body(
+        RigidBodyBuilder::fixed().pose(pose_from_isometry(&(world_from_base * base_from_plate))),
+    );
+    let base_from_joints = model.base_from_joints(&initial_joints_rad);
+    let mut parent = plate;
+    let mut joints = Vec::with_capacity(6);
+    let mut links = Vec::with_capacity(6);
+    for i in 0..6 {
+        let inertia = &model.links[i];
+        let body = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(pose_from_isometry(&(world_from_base * base_from_joints[i])))
+                .additional_mass_properties(MassProperties::new(
+                    vector(&inertia.com_mm),
+                    inertia.mass_kg,
+                    vector(&inertia.principal_inertia_kg_mm2),
+                ))
+                .can_sleep(false),
+        );
+        // Gravity feed-forward: the joint torques that hold the links' weight, applied as
+        // the equivalent lift at each link's centre of mass (the base is fixed).
+        world.bodies[body].add_force(
+            Vector::new(
+                0.0,
+                0.0,
+                servo.gravity_compensation * inertia.mass_kg * GRAVITY_MM_S2,
+            ),
+            false,
+        );
+        let anchor_in_parent = if i == 0 {
+            base_from_plate.inverse() * Point3::from(model.joint_origins_mm[0])
+        } else {
+            Point3::from(model.joint_origins_mm[i])
+        };
+        let physical_rad = initial_joints_rad[i] + model.joint_zero_offsets_rad[i];
+        let joint = RevoluteJointBuilder::new(vector(&model.joint_axes[i]))
+            .local_anchor1(vector(&anchor_in_parent.coords))
+            .local_anchor2(Vector::ZERO)
+            .contacts_enabled(false)
+            .motor(
+                physical_rad,
+                0.0,
+                servo.stiffness_per_s2,
+                servo.damping_per_s,
+            );
+        let handle = world
+            .insert_multibody_joint(parent, body, joint)
+            .ok_or(ArmError::MultibodyRefused { joint: i + 1 })?;
+        joints.push(handle);
+        links.push(body);
+        parent = body;
+    }
+    let joints: [MultibodyJointHandle; 6] = std::array::from_fn(|i| joints[i]);
+    let links: [RigidBodyHandle; 6] = std::array::from_fn(|i| links[i]);
+    Ok((joints, links))
+}
+
+/// Puts the multibody's generalized coordinates at the initial joints (they start at 0).
+fn assemble_at(
+    world: &mut PhysicsWorld,
+    joints: &[MultibodyJointHandle; 6],
+    model: &ArmModel,
+    initial_joints_rad: [f64; 6],
+) -> Result<(), ArmError> {
+    let mut assembly_ids = [0usize; 6];
+    for i in 0..6 {
+        let (multibody, link_id) = world
+            .multibody_joints
+            .get_mut(joints[i])
+            .ok_or(ArmError::MultibodyRefused { joint: i + 1 })?;
+        if i == 0 {
+            // Settles the fixed root (no degrees of freedom) before the ids are read.
+            multibody.forward_kinematics(&world.bodies, true);
+        }
+        let link = multibody
+            .link(link_id)
+            .ok_or(ArmError::MultibodyRefused { joint: i + 1 })?;
+        assembly_ids[i] = link.assembly_id();
+    }
+    let (multibody, _) = world
+        .multibody_joints
+        .get_mut(joints[0])
+        .ok_or(ArmError::MultibodyRefused { joint: 1 })?;
+    let mut displacement = vec![0.0; multibody.ndofs()];
+    for i in 0..6 {
+        if let Some(d) = displacement.get_mut(assembly_ids[i]) {
+            *d = initial_joints_rad[i] + model.joint_zero_offsets_rad[i];
+        }
+    }
+    multibody.apply_displacements(&displacement);
+    multibody.forward_kinematics(&world.bodies, true);
+    multibody.update_rigid_bodies(&mut world.bodies, true);
+    Ok(())
 }
 
 #[cfg(test)]

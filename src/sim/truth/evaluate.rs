@@ -401,29 +401,7 @@ pub fn evaluate(
 ) -> Result<Evaluation, EvaluationError> {
     let n = inputs.cad.len();
     let samples = executed.base_from_tcp.len();
-    let sides_seen = executed.side.iter().max().map_or(0, |s| s + 1);
-    let side_ranges: Vec<Option<(usize, usize)>> = (0..n)
-        .map(|side| {
-            let first = executed.side.iter().position(|s| *s == side)?;
-            let last = executed.side.iter().rposition(|s| *s == side)?;
-            (last > first).then_some((first, last))
-        })
-        .collect();
-    if samples < 2 || side_ranges.iter().any(Option::is_none) {
-        return Err(EvaluationError::TooFewSamples {
-            samples,
-            sides: sides_seen,
-            segments: n,
-        });
-    }
-    // A side starts at the corner where the previous one ended (a corner sample whose pose
-    // repeats is sent once, tagged with the earlier side).
-    let ranges: Vec<(usize, usize)> = side_ranges
-        .into_iter()
-        .flatten()
-        .enumerate()
-        .map(|(side, (first, last))| (if side > 0 { first - 1 } else { first }, last))
-        .collect();
+    let ranges = side_ranges(executed, n, samples)?;
     let truth = TrueSurface {
         world: inputs.world,
         world_from_base: inputs.world_from_base,
@@ -443,111 +421,16 @@ pub fn evaluate(
         .map(|(&(first, last), segment)| arc_length_mm(&feet[first..=last]) - segment.length_mm)
         .collect();
 
-    let mut max_orientation_error_deg: f64 = 0.0;
-    let mut max_height_error_mm: f64 = 0.0;
-    for ((pose, surface), side) in executed
-        .base_from_tcp
-        .iter()
-        .zip(&projected)
-        .zip(&executed.side)
-    {
-        let axis = pose.rotation * Vector3::z();
-        let angle = axis.angle(&-surface.normal.into_inner());
-        max_orientation_error_deg = max_orientation_error_deg.max(angle.to_degrees());
-        let height = inputs.cad.segments.get(*side).map_or(0.0, |s| s.height_mm);
-        max_height_error_mm = max_height_error_mm.max((surface.height_mm - height).abs());
-    }
-
-    // Turns at vertices 1 .. n-1 (end of side i, start of side i + 1), then the closing corner
-    // (end of the last side, start of the first).
-    let cad_turns = inputs.cad.corner_turns_rad();
-    let mut turn_errors_deg = Vec::with_capacity(n);
-    for corner in 0..n {
-        let (incoming, outgoing) = (ranges[corner], ranges[(corner + 1) % n]);
-        let vertex = incoming.1;
-        let before = sample_at_length(&feet, vertex, false, incoming.0..=incoming.1, TURN_BASE_MM);
-        let after = sample_at_length(
-            &feet,
-            outgoing.0,
-            true,
-            outgoing.0..=outgoing.1,
-            TURN_BASE_MM,
-        );
-        let normal = projected[vertex].normal.into_inner();
-        let a = tangent(&(feet[vertex] - feet[before]), &normal);
-        let b = tangent(&(feet[after] - feet[outgoing.0]), &normal);
-        let turn = match (a, b) {
-            (Some(a), Some(b)) => a.cross(&b).dot(&normal).atan2(a.dot(&b)),
-            _ => f64::NAN,
-        };
-        let cad = cad_turns.get(corner).copied().unwrap_or(0.0);
-        turn_errors_deg.push(normalize_turn_rad(turn - cad).to_degrees());
-    }
-
-    let start_error_mm = inputs.start_ray_in_world.and_then(|(origin, direction)| {
-        let hit = inputs.world.cast_ray(&origin, &direction, 1e5)?;
-        (hit.body == BodyKind::Workpiece).then(|| {
-            let hit_in_base = inputs.world_from_base.inverse() * hit.point_in_world;
-            (feet[0] - hit_in_base).norm()
-        })
-    });
-
+    let (max_orientation_error_deg, max_height_error_mm) =
+        orientation_and_height_errors(inputs, executed, &projected);
+    let turn_errors_deg = turn_errors_deg(inputs, &ranges, &feet, &projected);
+    let start_error_mm = start_error_mm(inputs, &feet);
     let (trace_error_mm, trace_heading_fit_deg, ideal) = match inputs.exact {
         None => (None, None, None),
         Some(exact) => {
-            let start = feet[0];
-            let normal = projected[0].normal;
-            let ahead =
-                sample_at_length(&feet, 0, true, ranges[0].0..=ranges[0].1, HEADING_BASE_MM);
-            let heading =
-                tangent(&(feet[ahead] - start), &normal).map_or(Vector3::x(), |h| h.into_inner());
-            let theta_1 = inputs.cad.segments.first().map_or(0.0, |s| s.turn_rad);
-            let (cad, strategy, plan) = (inputs.cad, inputs.strategy, inputs.plan);
-            // The ideal path from the executed start, its reference direction turned by
-            // `offset_rad` about the normal from the heading of the first 3 mm.
-            let ideal_at = |offset_rad: f64| {
-                let reference =
-                    UnitQuaternion::from_axis_angle(&normal, -theta_1 + offset_rad) * heading;
-                match exact {
-                    ExactSurface::Model(model) => map_path_on_in_base(
-                        &ChartWalker::new(model, plan.integrator),
-                        &start,
-                        &reference,
-                        cad,
-                        strategy,
-                        plan,
-                    ),
-                    ExactSurface::Mesh(mesh) => {
-                        map_path_on_in_base(mesh, &start, &reference, cad, strategy, plan)
-                    }
-                }
-                .map_err(|source| EvaluationError::Ideal {
-                    strategy: inputs.strategy,
-                    source,
-                })
-            };
-            let offset_rad = best_fit_heading_offset_rad(&feet, &ideal_at)?;
-            let ideal = ideal_at(offset_rad)?;
-            let ideal_points: Vec<Point3<f64>> = ideal.points.iter().map(|p| p.in_base).collect();
-            let (to_ideal, to_feet) = (
-                PolylineDistance::new(&ideal_points),
-                PolylineDistance::new(&feet),
-            );
-            let mut hint = 0;
-            let forward = feet
-                .iter()
-                .map(|f| to_ideal.to(f, &mut hint))
-                .fold(0.0, f64::max);
-            let mut hint = 0;
-            let backward = ideal_points
-                .iter()
-                .map(|p| to_feet.to(p, &mut hint))
-                .fold(0.0, f64::max);
-            (
-                Some(forward.max(backward)),
-                Some(offset_rad.to_degrees()),
-                Some(ideal),
-            )
+            let (trace_mm, heading_fit_deg, ideal) =
+                trace_error(inputs, exact, ranges[0], &feet, &projected)?;
+            (Some(trace_mm), Some(heading_fit_deg), Some(ideal))
         }
     };
 
@@ -563,6 +446,168 @@ pub fn evaluate(
         ideal,
         executed_feet_in_base: feet,
     })
+}
+
+/// Each side's first and last sample, each side from the corner where the previous one ended;
+/// too few samples, or a side without two, is refused.
+fn side_ranges(
+    executed: &ExecutedPath,
+    n: usize,
+    samples: usize,
+) -> Result<Vec<(usize, usize)>, EvaluationError> {
+    let sides_seen = executed.side.iter().max().map_or(0, |s| s + 1);
+    let side_ranges: Vec<Option<(usize, usize)>> = (0..n)
+        .map(|side| {
+            let first = executed.side.iter().position(|s| *s == side)?;
+            let last = executed.side.iter().rposition(|s| *s == side)?;
+            (last > first).then_some((first, last))
+        })
+        .collect();
+    if samples < 2 || side_ranges.iter().any(Option::is_none) {
+        return Err(EvaluationError::TooFewSamples {
+            samples,
+            sides: sides_seen,
+            segments: n,
+        });
+    }
+    // A side starts at the corner where the previous one ended (a corner sample whose pose
+    // repeats is sent once, tagged with the earlier side).
+    Ok(side_ranges
+        .into_iter()
+        .flatten()
+        .enumerate()
+        .map(|(side, (first, last))| (if side > 0 { first - 1 } else { first }, last))
+        .collect())
+}
+
+/// The largest angle between the tool axis and the true inward normal, degrees, and the
+/// largest |tool height above the true surface - z_i|, mm.
+fn orientation_and_height_errors(
+    inputs: &EvaluationInputs<'_>,
+    executed: &ExecutedPath,
+    projected: &[SurfacePoint],
+) -> (f64, f64) {
+    let mut max_orientation_error_deg: f64 = 0.0;
+    let mut max_height_error_mm: f64 = 0.0;
+    for ((pose, surface), side) in executed
+        .base_from_tcp
+        .iter()
+        .zip(projected)
+        .zip(&executed.side)
+    {
+        let axis = pose.rotation * Vector3::z();
+        let angle = axis.angle(&-surface.normal.into_inner());
+        max_orientation_error_deg = max_orientation_error_deg.max(angle.to_degrees());
+        let height = inputs.cad.segments.get(*side).map_or(0.0, |s| s.height_mm);
+        max_height_error_mm = max_height_error_mm.max((surface.height_mm - height).abs());
+    }
+    (max_orientation_error_deg, max_height_error_mm)
+}
+
+/// Executed turn minus CAD turn at each corner, degrees: vertices 1 .. n-1 (end of side i,
+/// start of side i + 1), then the closing corner (end of the last side, start of the first).
+fn turn_errors_deg(
+    inputs: &EvaluationInputs<'_>,
+    ranges: &[(usize, usize)],
+    feet: &[Point3<f64>],
+    projected: &[SurfacePoint],
+) -> Vec<f64> {
+    let n = inputs.cad.len();
+    let cad_turns = inputs.cad.corner_turns_rad();
+    let mut turn_errors_deg = Vec::with_capacity(n);
+    for corner in 0..n {
+        let (incoming, outgoing) = (ranges[corner], ranges[(corner + 1) % n]);
+        let vertex = incoming.1;
+        let before = sample_at_length(feet, vertex, false, incoming.0..=incoming.1, TURN_BASE_MM);
+        let after = sample_at_length(
+            feet,
+            outgoing.0,
+            true,
+            outgoing.0..=outgoing.1,
+            TURN_BASE_MM,
+        );
+        let normal = projected[vertex].normal.into_inner();
+        let a = tangent(&(feet[vertex] - feet[before]), &normal);
+        let b = tangent(&(feet[after] - feet[outgoing.0]), &normal);
+        let turn = match (a, b) {
+            (Some(a), Some(b)) => a.cross(&b).dot(&normal).atan2(a.dot(&b)),
+            _ => f64::NAN,
+        };
+        let cad = cad_turns.get(corner).copied().unwrap_or(0.0);
+        turn_errors_deg.push(normalize_turn_rad(turn - cad).to_degrees());
+    }
+    turn_errors_deg
+}
+
+/// The executed start against the point the start pixel's true ray hits on the true surface
+/// (`None` without a ray, or where it misses the workpiece).
+fn start_error_mm(inputs: &EvaluationInputs<'_>, feet: &[Point3<f64>]) -> Option<f64> {
+    inputs.start_ray_in_world.and_then(|(origin, direction)| {
+        let hit = inputs.world.cast_ray(&origin, &direction, 1e5)?;
+        (hit.body == BodyKind::Workpiece).then(|| {
+            let hit_in_base = inputs.world_from_base.inverse() * hit.point_in_world;
+            (feet[0] - hit_in_base).norm()
+        })
+    })
+}
+
+/// The trace error on the exact surface: the same strategy run from the executed start, its
+/// heading fitted to the whole executed path (`first_side`: the first side's samples); the
+/// largest distance between the executed feet and the ideal path, both ways. Returns it, the
+/// heading fit in degrees, and the ideal path.
+fn trace_error(
+    inputs: &EvaluationInputs<'_>,
+    exact: ExactSurface<'_>,
+    first_side: (usize, usize),
+    feet: &[Point3<f64>],
+    projected: &[SurfacePoint],
+) -> Result<(f64, f64, MappedPath), EvaluationError> {
+    let start = feet[0];
+    let normal = projected[0].normal;
+    let ahead = sample_at_length(feet, 0, true, first_side.0..=first_side.1, HEADING_BASE_MM);
+    let heading = tangent(&(feet[ahead] - start), &normal).map_or(Vector3::x(), |h| h.into_inner());
+    let theta_1 = inputs.cad.segments.first().map_or(0.0, |s| s.turn_rad);
+    let (cad, strategy, plan) = (inputs.cad, inputs.strategy, inputs.plan);
+    // The ideal path from the executed start, its reference direction turned by
+    // `offset_rad` about the normal from the heading of the first 3 mm.
+    let ideal_at = |offset_rad: f64| {
+        let reference = UnitQuaternion::from_axis_angle(&normal, -theta_1 + offset_rad) * heading;
+        match exact {
+            ExactSurface::Model(model) => map_path_on_in_base(
+                &ChartWalker::new(model, plan.integrator),
+                &start,
+                &reference,
+                cad,
+                strategy,
+                plan,
+            ),
+            ExactSurface::Mesh(mesh) => {
+                map_path_on_in_base(mesh, &start, &reference, cad, strategy, plan)
+            }
+        }
+        .map_err(|source| EvaluationError::Ideal {
+            strategy: inputs.strategy,
+            source,
+        })
+    };
+    let offset_rad = best_fit_heading_offset_rad(feet, &ideal_at)?;
+    let ideal = ideal_at(offset_rad)?;
+    let ideal_points: Vec<Point3<f64>> = ideal.points.iter().map(|p| p.in_base).collect();
+    let (to_ideal, to_feet) = (
+        PolylineDistance::new(&ideal_points),
+        PolylineDistance::new(feet),
+    );
+    let mut hint = 0;
+    let forward = feet
+        .iter()
+        .map(|f| to_ideal.to(f, &mut hint))
+        .fold(0.0, f64::max);
+    let mut hint = 0;
+    let backward = ideal_points
+        .iter()
+        .map(|p| to_feet.to(p, &mut hint))
+        .fold(0.0, f64::max);
+    Ok((forward.max(backward), offset_rad.to_degrees(), ideal))
 }
 
 /// A mesh workpiece's true mesh, ready to walk, and where it lies in the base frame (`None`

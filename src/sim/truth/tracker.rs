@@ -338,6 +338,7 @@ mod tests {
             height_mm: 0.0,
             speed_mm_s: 10.0,
             process: true,
+            arc: None,
         };
         CadPath {
             segments: vec![segment(0.0), segment(90.0), segment(90.0), segment(90.0)],

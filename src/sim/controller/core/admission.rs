@@ -1,0 +1,350 @@
+//! Instructions into the queue: the checks every instruction passes (initialized, room in the
+//! queue, the next SequenceID), and the plan each is turned into (a joint target inside the
+//! limits, IK of a Cartesian target with the controller's model, a straight Cartesian path
+//! solved waypoint by waypoint and slowed to the joint speed limits, a wait).
+
+use nalgebra::{Isometry3, Translation3};
+
+use super::{
+    AdmittedInstruction, ControllerCore, JointSpeed, Plan, Queued, Refusal, max_abs_diff, refuse,
+};
+use crate::rmi::{Instruction, JointAngle, MAX_IN_FLIGHT, Position, SpeedType, TermType, error_id};
+use crate::robot::{Joints, XyzWpr};
+use crate::sim::controller::TICK_S;
+
+impl ControllerCore {
+    /// Refuses joints outside the limits, naming the first joint out.
+    fn check_joints(&self, joints: &Joints) -> Result<(), Refusal> {
+        let limits = &self.config.limits;
+        if let Some(i) = limits.first_violation(joints) {
+            return Err(refuse(
+                error_id::JOINT_OUT_OF_RANGE,
+                format!(
+                    "J{} target {:.4} deg (ROS-Industrial convention) is outside its limits {:.1}..{:.1} deg",
+                    i + 1,
+                    joints[i].to_degrees(),
+                    limits.min_rad[i].to_degrees(),
+                    limits.max_rad[i].to_degrees()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The IK solution of a tool pose with the controller's model, nearest `near`.
+    fn solve(&self, base_from_tcp: &Isometry3<f64>, near: &Joints) -> Result<Joints, Refusal> {
+        self.config
+            .model
+            .inverse_tcp_nearest(base_from_tcp, &self.config.tool, &self.config.limits, near)
+            .map_err(|e| refuse(error_id::UNREACHABLE, e.to_string()))
+    }
+
+    /// The speed of a joint motion from its SpeedType and Speed.
+    fn joint_speed(speed_type: SpeedType, speed: f64) -> Result<JointSpeed, Refusal> {
+        if !(speed.is_finite() && speed > 0.0) {
+            return Err(refuse(
+                error_id::BAD_VALUE,
+                format!("Speed {speed}; accepted a finite number > 0"),
+            ));
+        }
+        match speed_type {
+            SpeedType::Percent if speed <= 100.0 => Ok(JointSpeed::Fraction(speed / 100.0)),
+            SpeedType::Percent => Err(refuse(
+                error_id::BAD_VALUE,
+                format!("Speed {speed} percent; accepted 0 < Speed <= 100"),
+            )),
+            SpeedType::MSec => Ok(JointSpeed::Duration(speed / 1000.0)),
+            SpeedType::MmSec => Ok(JointSpeed::TcpMmS(speed)),
+        }
+    }
+
+    /// A straight Cartesian path from the planned end to `target`, solved waypoint by waypoint
+    /// (every 1 mm and 0.5 degrees) and timed at the requested speed, slowed to the joint speed
+    /// limits.
+    fn path(
+        &self,
+        target: &Isometry3<f64>,
+        speed_type: SpeedType,
+        speed: f64,
+    ) -> Result<Plan, Refusal> {
+        if !(speed.is_finite() && speed > 0.0) {
+            return Err(refuse(
+                error_id::BAD_VALUE,
+                format!("Speed {speed}; accepted a finite number > 0"),
+            ));
+        }
+        let start = self
+            .config
+            .model
+            .base_from_tcp(&self.planned_end, &self.config.tool);
+        let length_mm = (target.translation.vector - start.translation.vector).norm();
+        let angle_rad = start.rotation.angle_to(&target.rotation);
+        let steps =
+            ((length_mm / 1.0).max(angle_rad.to_degrees() / 0.5).ceil() as usize).clamp(1, 20_000);
+        let mut waypoints = Vec::with_capacity(steps + 1);
+        waypoints.push(self.planned_end);
+        let mut previous = self.planned_end;
+        for k in 1..=steps {
+            let s = k as f64 / steps as f64;
+            let position = start.translation.vector.lerp(&target.translation.vector, s);
+            let rotation = start.rotation.slerp(&target.rotation, s);
+            let pose = Isometry3::from_parts(Translation3::from(position), rotation);
+            let joints = self.solve(&pose, &previous)?;
+            if max_abs_diff(&joints, &previous) > 10f64.to_radians() {
+                return Err(refuse(
+                    error_id::UNREACHABLE,
+                    format!(
+                        "the straight line to {} passes a singularity (a joint jumps by more than 10 deg)",
+                        XyzWpr::from_isometry(target)
+                    ),
+                ));
+            }
+            waypoints.push(joints);
+            previous = joints;
+        }
+        let requested_s = match speed_type {
+            SpeedType::MmSec => (length_mm / speed).max(angle_rad.to_degrees() / 90.0),
+            SpeedType::MSec => speed / 1000.0,
+            SpeedType::Percent => {
+                return Err(refuse(
+                    error_id::BAD_VALUE,
+                    "SpeedType Percent for linear motion; accepted mmSec or mSec",
+                ));
+            }
+        };
+        // Slow down where a joint would exceed its speed limit.
+        let limits = &self.config.limits;
+        let mut feasible_s = 0.0_f64;
+        for pair in waypoints.windows(2) {
+            for ((b, a), speed) in pair[1].iter().zip(&pair[0]).zip(&limits.speed_rad_s) {
+                feasible_s = feasible_s.max((b - a).abs() / speed);
+            }
+        }
+        let duration_s = requested_s.max(feasible_s * steps as f64).max(TICK_S);
+        Ok(Plan::Path {
+            waypoints,
+            duration_s,
+        })
+    }
+
+    /// Admits an instruction into the queue, or refuses it (nothing queued, nothing moves).
+    pub(super) fn admit(&mut self, instruction: Instruction) -> Result<(), Refusal> {
+        let sequence_id = self.check_admissible(&instruction)?;
+        let name = instruction.name();
+        let (plan, term_type, term_value) = self.instruction_plan(instruction)?;
+        self.enqueue(name, sequence_id, plan, term_type, term_value);
+        Ok(())
+    }
+
+    /// An instruction is admitted once the controller is initialized, while the queue has
+    /// room, and with the next SequenceID (returned).
+    fn check_admissible(&self, instruction: &Instruction) -> Result<u32, Refusal> {
+        if !self.initialized {
+            return Err(refuse(
+                error_id::NOT_INITIALIZED,
+                "instruction before FRC_Initialize; send FRC_Initialize first",
+            ));
+        }
+        if self.queue.len() >= MAX_IN_FLIGHT {
+            return Err(refuse(
+                error_id::QUEUE_FULL,
+                format!("{MAX_IN_FLIGHT} instructions already in flight; wait for one to complete"),
+            ));
+        }
+        let sequence_id = instruction.sequence_id();
+        if sequence_id != self.next_sequence_id {
+            return Err(refuse(
+                error_id::SEQUENCE_GAP,
+                format!(
+                    "SequenceID {sequence_id} out of order; expected {}",
+                    self.next_sequence_id
+                ),
+            ));
+        }
+        Ok(sequence_id)
+    }
+
+    /// What an instruction does, and how it terminates (FINE or CNT, and the CNT value).
+    fn instruction_plan(&self, instruction: Instruction) -> Result<(Plan, TermType, u32), Refusal> {
+        Ok(match instruction {
+            Instruction::JointMotionJRep {
+                joint_angle,
+                speed_type,
+                speed,
+                term_type,
+                term_value,
+                ..
+            } => (
+                self.joint_angle_plan(&joint_angle, speed_type, speed)?,
+                term_type,
+                term_value,
+            ),
+            Instruction::JointMotion {
+                position,
+                speed_type,
+                speed,
+                term_type,
+                term_value,
+                ..
+            } => (
+                self.joint_position_plan(&position, speed_type, speed)?,
+                term_type,
+                term_value,
+            ),
+            Instruction::LinearMotion {
+                position,
+                speed_type,
+                speed,
+                term_type,
+                term_value,
+                ..
+            } => (
+                self.linear_plan(&position, speed_type, speed)?,
+                term_type,
+                term_value,
+            ),
+            Instruction::LinearRelative {
+                position,
+                speed_type,
+                speed,
+                term_type,
+                term_value,
+                ..
+            } => (
+                self.linear_relative_plan(&position, speed_type, speed)?,
+                term_type,
+                term_value,
+            ),
+            Instruction::WaitTime { time, .. } => {
+                if !(time.is_finite() && (0.0..=3600.0).contains(&time)) {
+                    return Err(refuse(
+                        error_id::BAD_VALUE,
+                        format!("Time {time} s; accepted 0..3600"),
+                    ));
+                }
+                (Plan::Wait { seconds: time }, TermType::Fine, 0)
+            }
+        })
+    }
+
+    /// FRC_JointMotionJRep: a joint move to joint angles inside the limits.
+    fn joint_angle_plan(
+        &self,
+        joint_angle: &JointAngle,
+        speed_type: SpeedType,
+        speed: f64,
+    ) -> Result<Plan, Refusal> {
+        if !joint_angle.is_finite() {
+            return Err(refuse(
+                error_id::BAD_VALUE,
+                "JointAngle holds a non-finite number",
+            ));
+        }
+        let target = joint_angle.to_joints();
+        self.check_joints(&target)?;
+        Ok(Plan::Joint {
+            target,
+            speed: Self::joint_speed(speed_type, speed)?,
+        })
+    }
+
+    /// FRC_JointMotion: a joint move to the IK solution of a Cartesian target nearest the
+    /// planned end.
+    fn joint_position_plan(
+        &self,
+        position: &Position,
+        speed_type: SpeedType,
+        speed: f64,
+    ) -> Result<Plan, Refusal> {
+        let pose = position.to_xyzwpr();
+        if !pose.is_finite() {
+            return Err(refuse(
+                error_id::BAD_VALUE,
+                "Position holds a non-finite number",
+            ));
+        }
+        let target = self.solve(&pose.to_isometry(), &self.planned_end)?;
+        Ok(Plan::Joint {
+            target,
+            speed: Self::joint_speed(speed_type, speed)?,
+        })
+    }
+
+    /// FRC_LinearMotion: a straight path to a Cartesian target.
+    fn linear_plan(
+        &self,
+        position: &Position,
+        speed_type: SpeedType,
+        speed: f64,
+    ) -> Result<Plan, Refusal> {
+        let pose = position.to_xyzwpr();
+        if !pose.is_finite() {
+            return Err(refuse(
+                error_id::BAD_VALUE,
+                "Position holds a non-finite number",
+            ));
+        }
+        self.path(&pose.to_isometry(), speed_type, speed)
+    }
+
+    /// FRC_LinearRelative: a straight path by a Cartesian offset from the planned end.
+    fn linear_relative_plan(
+        &self,
+        position: &Position,
+        speed_type: SpeedType,
+        speed: f64,
+    ) -> Result<Plan, Refusal> {
+        let delta = position.to_xyzwpr();
+        if !delta.is_finite() {
+            return Err(refuse(
+                error_id::BAD_VALUE,
+                "Position holds a non-finite number",
+            ));
+        }
+        let start = self
+            .config
+            .model
+            .base_from_tcp(&self.planned_end, &self.config.tool);
+        let delta = delta.to_isometry();
+        let target = Isometry3::from_parts(
+            Translation3::from(start.translation.vector + delta.translation.vector),
+            delta.rotation * start.rotation,
+        );
+        self.path(&target, speed_type, speed)
+    }
+
+    /// Queues an admitted instruction: the planned end moves to its target, the motion log
+    /// records it, and the next SequenceID follows.
+    fn enqueue(
+        &mut self,
+        name: &'static str,
+        sequence_id: u32,
+        plan: Plan,
+        term_type: TermType,
+        term_value: u32,
+    ) {
+        match &plan {
+            Plan::Joint { target, .. } => self.planned_end = *target,
+            Plan::Path { waypoints, .. } => {
+                if let Some(last) = waypoints.last() {
+                    self.planned_end = *last;
+                }
+            }
+            Plan::Wait { .. } => {}
+        }
+        self.admitted.push(AdmittedInstruction {
+            time_s: self.sim_time_s,
+            name,
+            sequence_id,
+            completed_s: None,
+        });
+        self.queue.push_back(Queued {
+            name,
+            sequence_id,
+            plan,
+            term_type,
+            term_value,
+        });
+        self.next_sequence_id = self.next_sequence_id.wrapping_add(1);
+    }
+}
