@@ -1,7 +1,8 @@
 //! Planner benchmarks: the `paper` strategy on the R = 120 mm sphere with the 30 mm square
 //! (target median < 1 ms), the other strategies for comparison, the naive tracing cost per
 //! millimetre of path (a 100 mm geodesic traced with the default integrator), and the surface
-//! fits of 49 spots on that sphere (each model's fit, and the `paper` square mapped on it).
+//! fits of 49 spots on that sphere (each model's fit, and the `paper` square mapped on it), and
+//! the Ø 50 mm circle against the 30 mm square on the spline fit.
 
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -122,5 +123,44 @@ fn surface_fits(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, strategies, tracing_per_mm, surface_fits);
+/// The Ø 50 mm circle (scenes/paths/circle50.dxf, one arc) against the 30 mm square, both
+/// mapped with `paper` on the spline fit of the 49 spots: the circle, centred on the grid, runs
+/// from (25, 0) mm. Target: the circle within 2x of the square.
+fn circle_against_square(c: &mut Criterion) {
+    let spots = sphere_spots();
+    let fit = fit_surface(&spots, &FitChoice::Spline).expect("fit");
+    let square = square30();
+    let circle =
+        CadPath::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/paths/circle50.dxf"))
+            .expect("scenes/paths/circle50.dxf");
+    let settings = PlanSettings::default();
+    let mut group = c.benchmark_group("paper_on_the_spline_fit");
+    for (name, cad, start) in [
+        ("square30", &square, [0.0, 0.0]),
+        ("circle50", &circle, [25.0, 0.0]),
+    ] {
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                map_path(
+                    &fit.surface,
+                    start,
+                    &Vector3::x(),
+                    black_box(cad),
+                    Strategy::Paper,
+                    &settings,
+                )
+                .expect("map")
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    strategies,
+    tracing_per_mm,
+    surface_fits,
+    circle_against_square
+);
 criterion_main!(benches);

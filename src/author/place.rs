@@ -50,10 +50,14 @@ fn round3(v: Vector3<f64>, decimals: i32) -> [f64; 3] {
     [v.x, v.y, v.z].map(|c| round_to(c, decimals))
 }
 
+/// How far apart the points that lay out a path with arcs are, mm.
+const ARC_LAYOUT_SPACING_MM: f64 = 2.0;
+
 /// The path laid out in the plane around its centre (the centroid of its corners at the
 /// origin), the reference direction at `heading_rad` from +x.
 pub(super) struct PathLayout {
-    /// The corners (n for a closed path, n + 1 for an open one), the start first, mm.
+    /// The corners (n for a closed path, n + 1 for an open one; with arcs, points at most
+    /// 2 mm apart along the path), the start first, mm.
     pub corners_mm: Vec<Vector2<f64>>,
     /// The direction point, mm.
     pub direction_mm: Vector2<f64>,
@@ -63,7 +67,15 @@ pub(super) struct PathLayout {
 
 impl PathLayout {
     pub fn new(cad: &CadPath, heading_rad: f64) -> Self {
-        let mut vertices = cad.planar_vertices(heading_rad);
+        // A path with arcs is laid out by points along it (an arc bulges past its ends).
+        let mut vertices = if cad.has_arcs() {
+            cad.planar_points(heading_rad, ARC_LAYOUT_SPACING_MM)
+                .iter()
+                .map(|p| p.position_mm)
+                .collect()
+        } else {
+            cad.planar_vertices(heading_rad)
+        };
         if cad.is_closed() && vertices.len() > 1 {
             vertices.pop();
         }

@@ -1,6 +1,12 @@
 //! `geoloop plan FILE [--strategy naive|paper|balanced] [--json]`: map a CAD path onto an
 //! analytic surface and report vertices, side lengths, turns and the closure gap.
 //!
+//! FILE is a plan file (below), or a CAD path file itself (TOML or DXF), then mapped onto the
+//! surface `--sphere R`, `--cylinder R` or (default) a plane, from the origin with the
+//! reference direction +x (a drawing's +X). `--list` lists a drawing's outlines; `--outline N`,
+//! `--layer NAME`, `--units U`, `--join-tolerance-mm` and `--curve-tolerance-mm` say how a
+//! drawing is read, also one a plan file names.
+//!
 //! FILE (TOML) holds, top-level keys first (TOML puts a bare key after a table into that table):
 //!
 //! ```toml
@@ -24,7 +30,10 @@ use anyhow::{Context, anyhow, bail};
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use crate::cad::CadPath;
+use crate::cad::dxf::{
+    CURVE_TOLERANCE_MM, DxfOptions, DxfUnits, JOIN_TOLERANCE_MM, OutlineChoice, list_outlines,
+};
+use crate::cad::{CadPath, is_dxf};
 use crate::plan::{MappedPath, PlanSettings, Strategy, map_path};
 use crate::surface::{AnalyticQuadratic, Cylinder, SphereCap, SurfaceModel};
 
@@ -39,6 +48,54 @@ pub struct PlanArgs {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// List the outlines of the DXF drawing (FILE, or the one a plan file names) and stop.
+    #[arg(long)]
+    pub list: bool,
+    #[command(flatten)]
+    pub dxf: DxfArgs,
+    /// With a path file: map onto a sphere cap of this radius, mm (default a plane).
+    #[arg(long, conflicts_with = "cylinder")]
+    pub sphere: Option<f64>,
+    /// With a path file: map onto a cylinder of this radius (axis along y), mm.
+    #[arg(long)]
+    pub cylinder: Option<f64>,
+}
+
+/// How a DXF drawing is read (every command that takes a CAD path).
+#[derive(Debug, Clone, clap::Args)]
+pub struct DxfArgs {
+    /// The drawing's outline to use, by its number in `--list` (default: its only one).
+    #[arg(long, conflicts_with = "layer")]
+    pub outline: Option<usize>,
+    /// The drawing's layer whose outline to use (only that layer is read).
+    #[arg(long)]
+    pub layer: Option<String>,
+    /// The drawing's unit, overriding its $INSUNITS: mm, cm, m or inch.
+    #[arg(long)]
+    pub units: Option<DxfUnits>,
+    /// Entity ends closer than this are joined, mm.
+    #[arg(long, default_value_t = JOIN_TOLERANCE_MM)]
+    pub join_tolerance_mm: f64,
+    /// Ellipses and splines become arcs and lines within this, mm.
+    #[arg(long, default_value_t = CURVE_TOLERANCE_MM)]
+    pub curve_tolerance_mm: f64,
+}
+
+impl DxfArgs {
+    /// The reading options these arguments give.
+    pub fn options(&self) -> DxfOptions {
+        DxfOptions {
+            units: self.units,
+            outline: match (&self.outline, &self.layer) {
+                (Some(number), _) => OutlineChoice::Number(*number),
+                (None, Some(layer)) => OutlineChoice::Layer(layer.clone()),
+                (None, None) => OutlineChoice::Only,
+            },
+            join_tolerance_mm: self.join_tolerance_mm,
+            curve_tolerance_mm: self.curve_tolerance_mm,
+            ..DxfOptions::default()
+        }
+    }
 }
 
 /// The analytic surface a plan file names.
@@ -114,6 +171,25 @@ fn check_keys(
 impl PlanFile {
     /// Read and validate a plan file.
     pub fn load(path: &Path) -> anyhow::Result<PlanFile> {
+        PlanFile::load_with(path, &DxfOptions::default())
+    }
+
+    /// A CAD path file itself (TOML or DXF) on `surface`, from the origin heading +x.
+    pub fn of_path(
+        path: &Path,
+        surface: PlanSurface,
+        dxf: &DxfOptions,
+    ) -> anyhow::Result<PlanFile> {
+        Ok(PlanFile {
+            surface,
+            start_xy_mm: [0.0, 0.0],
+            heading_deg: 0.0,
+            cad: CadPath::load_with(path, dxf)?,
+        })
+    }
+
+    /// [`Self::load`], a DXF drawing it names read with `dxf`.
+    pub fn load_with(path: &Path, dxf: &DxfOptions) -> anyhow::Result<PlanFile> {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("{file}: cannot read the plan file"))?;
@@ -190,7 +266,7 @@ impl PlanFile {
             ),
             (Some(toml::Value::String(relative)), false) => {
                 let path_file = path.parent().unwrap_or(Path::new(".")).join(relative);
-                CadPath::load(&path_file)?
+                CadPath::load_with(&path_file, dxf)?
             }
             (Some(other), false) => bail!("{file}: path = {other}: accepted: a file name string"),
             (None, true) => CadPath::from_toml_table(&top, &file)?,
@@ -319,9 +395,89 @@ fn table_text(plan: &PlanFile, mapped: &MappedPath, file: &Path) -> String {
     out
 }
 
+/// Whether `file` is a CAD path file itself rather than a plan file: a drawing, or TOML with
+/// `[[segment]]` tables and no `[surface]`.
+fn is_path_file(file: &Path) -> bool {
+    is_dxf(file)
+        || std::fs::read_to_string(file)
+            .ok()
+            .and_then(|text| text.parse::<toml::Table>().ok())
+            .is_some_and(|top| top.contains_key("segment") && !top.contains_key("surface"))
+}
+
+/// The outlines of a drawing, one line each.
+fn outline_list(file: &Path, dxf: &DxfOptions) -> anyhow::Result<String> {
+    let mut out = format!(
+        "{}: outlines (pick one with --outline N or --layer NAME)\n",
+        file.display()
+    );
+    for o in list_outlines(file, dxf)? {
+        out += &format!(
+            "{:>3}  layer \"{}\"  {} pieces  {}  length {:.3} mm  extent {:.3} x {:.3} mm  starts at ({:.3}, {:.3}) mm heading {:.2} deg with {}\n",
+            o.number,
+            o.layer,
+            o.entities,
+            if o.closed {
+                "closed".to_string()
+            } else {
+                format!("open (gap {:.4} mm)", o.gap_mm)
+            },
+            o.length_mm,
+            o.extent_mm[0],
+            o.extent_mm[1],
+            o.start_mm[0],
+            o.start_mm[1],
+            o.start_heading_deg,
+            o.first_entity
+        );
+    }
+    Ok(out)
+}
+
 /// Run `geoloop plan`.
 pub fn run(args: &PlanArgs) -> anyhow::Result<()> {
-    let plan = PlanFile::load(&args.file)?;
+    let dxf = args.dxf.options();
+    let path_file = is_path_file(&args.file);
+    if args.list {
+        let drawing = if path_file {
+            args.file.clone()
+        } else {
+            let top: toml::Table = std::fs::read_to_string(&args.file)?.parse()?;
+            match top.get("path") {
+                Some(toml::Value::String(relative)) => {
+                    args.file.parent().unwrap_or(Path::new(".")).join(relative)
+                }
+                _ => bail!(
+                    "{}: --list lists a DXF drawing's outlines; this plan file names none",
+                    args.file.display()
+                ),
+            }
+        };
+        if !is_dxf(&drawing) {
+            bail!(
+                "{}: --list lists a DXF drawing's outlines; accepted: a .dxf file",
+                drawing.display()
+            );
+        }
+        print!("{}", outline_list(&drawing, &dxf)?);
+        return Ok(());
+    }
+    let plan = if path_file {
+        let surface = match (args.sphere, args.cylinder) {
+            (Some(radius), _) => PlanSurface::Sphere(SphereCap::new(radius)?),
+            (None, Some(radius)) => PlanSurface::Cylinder(Cylinder::new(radius)?),
+            (None, None) => PlanSurface::Quadratic(AnalyticQuadratic::new([0.0; 6])?),
+        };
+        PlanFile::of_path(&args.file, surface, &dxf)?
+    } else {
+        if args.sphere.is_some() || args.cylinder.is_some() {
+            bail!(
+                "{}: a plan file names its surface; --sphere and --cylinder go with a path file",
+                args.file.display()
+            );
+        }
+        PlanFile::load_with(&args.file, &dxf)?
+    };
     let mapped = plan
         .map(args.strategy)
         .with_context(|| format!("{}: strategy {}", args.file.display(), args.strategy))?;

@@ -13,8 +13,9 @@ use serde_json::Value;
 use crate::plan::Strategy;
 
 /// The scenes the repository ships, relative to the repository root: the ArcMate 100iB's eight,
-/// then the what-if on the LR Mate 200iD/7L.
-pub const SHIPPED_SCENES: [&str; 9] = [
+/// the what-if on the LR Mate 200iD/7L, then the outlines drawn in CAD (DXF) on the sphere and
+/// the bent plate.
+pub const SHIPPED_SCENES: [&str; 15] = [
     "scenes/sphere_square30.toml",
     "scenes/sphere_square60.toml",
     "scenes/plate_cylinder.toml",
@@ -24,12 +25,18 @@ pub const SHIPPED_SCENES: [&str; 9] = [
     "scenes/ridged_panel.toml",
     "scenes/pipe_elbow.toml",
     "scenes/lrmate_dome.toml",
+    "scenes/sphere_circle50.toml",
+    "scenes/sphere_slot50x20.toml",
+    "scenes/sphere_rounded_rect44x30.toml",
+    "scenes/plate_circle50.toml",
+    "scenes/plate_slot50x20.toml",
+    "scenes/plate_rounded_rect44x30.toml",
 ];
 
 /// Arguments of `geoloop table`.
 #[derive(Debug, clap::Args)]
 pub struct TableArgs {
-    /// Scene files (TOML); default: the nine shipped scenes (run from the repository root).
+    /// Scene files (TOML); default: the fifteen shipped scenes (run from the repository root).
     pub scenes: Vec<PathBuf>,
     /// Strategies, comma-separated (default naive,paper,balanced).
     #[arg(long, value_delimiter = ',')]

@@ -490,7 +490,7 @@ impl Console {
             },
             "commander": commander,
             "folder": self.workspace.folder().display().to_string(),
-            "files": self.workspace.toml_files(),
+            "files": self.workspace.path_and_job_files(),
             "job": self.workspace.name_of(&self.job.file),
             "path": self.workspace.name_of(&self.job.path_file),
             "strategy": self.strategy.name(),

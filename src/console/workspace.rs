@@ -82,11 +82,11 @@ impl Workspace {
         }
     }
 
-    /// The TOML files under the folder (three levels deep at most), by name: the page's list
-    /// of CAD paths and jobs to pick from.
-    pub fn toml_files(&self) -> Vec<String> {
+    /// The TOML and DXF files under the folder (three levels deep at most), by name: the
+    /// page's list of CAD paths (TOML or DXF drawings) and jobs to pick from.
+    pub fn path_and_job_files(&self) -> Vec<String> {
         let mut found = Vec::new();
-        collect_toml(&self.folder, 0, &mut found);
+        collect_files(&self.folder, 0, &mut found);
         let mut names: Vec<String> = found.iter().map(|f| self.name_of(f)).collect();
         names.sort();
         names
@@ -96,7 +96,7 @@ impl Workspace {
 /// The most files the page's lists show (a folder far larger than a job's is cut there).
 const MAX_LISTED_FILES: usize = 500;
 
-fn collect_toml(folder: &Path, depth: usize, found: &mut Vec<PathBuf>) {
+fn collect_files(folder: &Path, depth: usize, found: &mut Vec<PathBuf>) {
     let Ok(entries) = std::fs::read_dir(folder) else {
         return;
     };
@@ -106,8 +106,11 @@ fn collect_toml(folder: &Path, depth: usize, found: &mut Vec<PathBuf>) {
         }
         let path = entry.path();
         if path.is_dir() && depth < 3 {
-            collect_toml(&path, depth + 1, found);
-        } else if path.extension().is_some_and(|e| e == "toml") {
+            collect_files(&path, depth + 1, found);
+        } else if path
+            .extension()
+            .is_some_and(|e| e == "toml" || e.eq_ignore_ascii_case("dxf"))
+        {
             found.push(path);
         }
     }
@@ -122,6 +125,8 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         std::fs::create_dir(dir.path().join("paths")).unwrap();
         std::fs::write(dir.path().join("paths/a.toml"), "x").unwrap();
+        std::fs::write(dir.path().join("paths/b.DXF"), "x").unwrap();
+        std::fs::write(dir.path().join("paths/c.png"), "x").unwrap();
         let workspace = Workspace::new(dir.path()).unwrap();
         assert!(workspace.resolve("paths/a.toml", true).is_ok());
         assert!(workspace.resolve("./paths/a.toml", true).is_ok());
@@ -136,7 +141,10 @@ mod tests {
         }
         assert!(workspace.resolve("missing/x.toml", false).is_err());
         assert!(workspace.resolve("", false).is_err());
-        assert_eq!(workspace.toml_files(), vec!["paths/a.toml".to_string()]);
+        assert_eq!(
+            workspace.path_and_job_files(),
+            vec!["paths/a.toml".to_string(), "paths/b.DXF".to_string()]
+        );
     }
 
     #[cfg(unix)]

@@ -358,6 +358,10 @@ pub(crate) fn map<W: SurfaceWalker + ?Sized>(
     settings: &PlanSettings,
 ) -> Result<MappedPath, PlanError> {
     cad.check_closed()?;
+    if super::circle::is_single_circle(cad) {
+        // A full circle alone: its heading is no unknown for closure (`super::circle`).
+        return super::circle::map(walker, reference, cad, Strategy::Balanced, settings);
+    }
     let weights = &settings.balanced;
     check_weight("side_tolerance_mm", weights.side_tolerance_mm)?;
     check_weight("turn_tolerance_deg", weights.turn_tolerance_deg)?;

@@ -13,6 +13,7 @@
 //!   one to the start;
 //! - `balanced`: the closed geodesic polygon nearest the CAD path in weighted least squares,
 //!   closure a hard constraint;
+//! - `circle`: a full circle alone, closed by its length (`paper` and `balanced` both);
 //! - `measure`: vertices, side lengths, turns at all n corners, closure gap, dense points;
 //! - `tool_pose`: `base_from_tcp` poses along the dense points.
 //!
@@ -22,6 +23,7 @@
 
 mod balanced;
 mod chain;
+mod circle;
 mod measure;
 mod naive;
 mod paper;

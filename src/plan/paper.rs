@@ -19,9 +19,8 @@
 //! turned back by half the CAD sweep. An arc of at most [`CURVATURE_FREE_SWEEP_DEG`], and a
 //! full circle, keeps its curvature 1/R and its length is solved for, as a line's is (its side
 //! error is its length error; a circle closes as the curve of constant geodesic curvature 1/R
-//! does, on a sphere the small circle of circumference 2 pi R_s sin(r / R_s); a path of one
-//! segment has nothing to blend, and its closure is solved for its start heading and length as
-//! in `balanced`); a longer arc
+//! does, on a sphere the small circle of circumference 2 pi R_s sin(r / R_s); a full circle
+//! alone has nothing to blend, and its length closes it: `super::circle`); a longer arc
 //! keeps its CAD length and its curvature is solved for
 //! (`crate::geodesic::Freedom::Curvature`), because the chord of a fixed-curvature arc is
 //! stationary in its length at a half circle (d chord / d L = cos(sweep / 2)): a slot's ends
@@ -120,13 +119,9 @@ pub(crate) fn map<W: SurfaceWalker + ?Sized>(
     }
     interpolated.push(forward[0]);
     interpolated_points.push(start_point);
-    if n == 1 {
-        // One segment (a circle): nothing to blend, and its one side closes on its own start.
-        // A shot from a point to itself is degenerate where the curves from the start focus
-        // near it (a mesh's facets do that), so the closure is solved as `balanced` solves it:
-        // the start heading and the length, two unknowns for the two closure equations.
-        let mut mapped = super::balanced::map(walker, reference, cad, settings)?;
-        mapped.strategy = Strategy::Paper;
+    if super::circle::is_single_circle(cad) {
+        // One segment closing on itself: nothing to blend (`super::circle`).
+        let mut mapped = super::circle::map(walker, reference, cad, Strategy::Paper, settings)?;
         mapped.paper = Some(PaperVertices {
             forward,
             reverse,

@@ -377,3 +377,95 @@ fn every_refusal_names_the_entity_and_the_place() {
         "{missing}"
     );
 }
+
+/// `geoloop plan` with `args`: exit success, stdout, stderr.
+fn plan(args: &[&str]) -> (bool, String, String) {
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_geoloop"))
+        .arg("plan")
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    (
+        output.status.success(),
+        String::from_utf8_lossy(&output.stdout).into_owned(),
+        String::from_utf8_lossy(&output.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn the_binary_lists_maps_and_refuses_drawings_naming_the_entity() {
+    let d = "tests/fixtures/dxf";
+    let (ok, out, _) = plan(&[&format!("{d}/two_outlines.dxf"), "--list"]);
+    assert!(ok);
+    assert!(
+        out.contains("  1  layer \"HOLES\"  1 pieces  closed  length 62.832 mm"),
+        "{out}"
+    );
+    assert!(
+        out.contains(
+            "  2  layer \"CUT\"  8 pieces  closed  length 137.699 mm  extent 44.000 x 30.000 mm"
+        ),
+        "{out}"
+    );
+    let (ok, out, _) = plan(&[
+        &format!("{d}/two_outlines.dxf"),
+        "--layer",
+        "CUT",
+        "--sphere",
+        "120",
+        "--json",
+    ]);
+    assert!(ok);
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(report["closure_gap_mm"].as_f64().unwrap() < 1e-6);
+    assert_eq!(report["side_lengths_mm"].as_array().unwrap().len(), 8);
+    // The shipped circle on a plane, from the binary: one arc of 50 pi mm, closed.
+    let (ok, out, _) = plan(&["scenes/paths/circle50.dxf", "--strategy", "naive", "--json"]);
+    assert!(ok);
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(
+        (report["side_lengths_mm"][0].as_f64().unwrap() - 50.0 * std::f64::consts::PI).abs() < 1e-9
+    );
+    assert!(report["closure_gap_mm"].as_f64().unwrap() < 1e-6);
+    for (file, expected) in [
+        (
+            "two_outlines.dxf",
+            "2 outlines in the drawing; pick one with --outline N or --layer NAME",
+        ),
+        (
+            "open_gap.dxf",
+            "the outline is open: it ends at (0.0000, 0.5000) mm, after LWPOLYLINE (handle",
+        ),
+        (
+            "bow_tie.dxf",
+            "the outline crosses itself at (15.0000, 15.0000) mm, where LWPOLYLINE (handle",
+        ),
+        ("with_text.dxf", "is text, which is not part of an outline"),
+        (
+            "with_block.dxf",
+            "is a block reference; blocks are not expanded: explode it in CAD",
+        ),
+        (
+            "zero_length.dxf",
+            "has length 0.000e0 mm; accepted: at least 0.01 mm",
+        ),
+        ("with_point.dxf", "POINT (handle"),
+        (
+            "feet.dxf",
+            "the drawing's unit ($INSUNITS) is Feet; accepted: mm, cm, m, inch",
+        ),
+    ] {
+        let (ok, out, err) = plan(&[&format!("{d}/{file}")]);
+        assert!(!ok && out.is_empty(), "{file}: {out}");
+        assert!(err.contains(expected), "{file}: {err}");
+    }
+    // Feet are read once the unit is given.
+    let (ok, _, err) = plan(&[&format!("{d}/feet.dxf"), "--units", "mm"]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = plan(&[&format!("{d}/feet.dxf"), "--units", "yard"]);
+    assert!(
+        !ok && err.contains("unknown DXF unit `yard`; accepted: mm, cm, m, inch"),
+        "{err}"
+    );
+}

@@ -17,6 +17,7 @@ mod job_files;
 mod laser_exposure;
 mod layout_grid;
 mod lrmate_scene;
+mod maneuver_arcs;
 mod maneuver_bad_input;
 mod maneuver_twin;
 mod maneuver_twin_mesh;

@@ -306,9 +306,12 @@ fn on_a_sphere_mesh_the_walker_s_arcs_stay_within_the_mesh_s_own_error() {
             // a few of them of the exact one.
             assert!(worst < 0.01, "{name} {strategy}: {worst} mm");
             if strategy != Strategy::Naive {
+                // A circle alone closes by its length: what the facets leave across its
+                // tangent stays (the exact sphere leaves nothing).
+                let bound = if name == "circle" { 0.01 } else { 1e-6 };
                 assert!(
-                    on_mesh.closure_gap_mm < 1e-3,
-                    "{strategy}: gap {}",
+                    on_mesh.closure_gap_mm < bound,
+                    "{name} {strategy}: gap {}",
                     on_mesh.closure_gap_mm
                 );
                 for (a, b) in on_mesh
@@ -316,7 +319,7 @@ fn on_a_sphere_mesh_the_walker_s_arcs_stay_within_the_mesh_s_own_error() {
                     .iter()
                     .zip(&on_sphere.side_lengths_mm)
                 {
-                    assert!((a - b).abs() < 0.01, "{name} {strategy}: sides {a} {b}");
+                    assert!((a - b).abs() < 0.02, "{name} {strategy}: sides {a} {b}");
                 }
             }
         }

@@ -237,7 +237,7 @@ fn error_missing_field_wrong_type_unknown_key_and_syntax() {
         parse_error(
             "[[segment]]\nlength = 5.0\nturn_deg = 0.0\nheight_mm = 1.0\nspeed_mm_s = 1.0\nprocess = true\n"
         ),
-        "test.toml: unknown key `length` in segment 1; accepted: length_mm, turn_deg, height_mm, speed_mm_s, process"
+        "test.toml: unknown key `length` in segment 1; accepted: length_mm, turn_deg, height_mm, speed_mm_s, process, arc"
     );
     assert!(parse_error("[[segment]\n").starts_with("test.toml: not a valid TOML CAD path: "));
     let missing = CadPath::load(std::path::Path::new("/nonexistent/path.toml"))

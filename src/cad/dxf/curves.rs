@@ -1,7 +1,7 @@
 //! Free-form curves (ELLIPSE, SPLINE) as arcs and lines within a tolerance.
 //!
 //! A curve is split until each piece is matched by the circular arc through its ends and its
-//! middle point (a line where those three are in line) to within the tolerance at seven more
+//! middle point (a line where those three are in line) to within the tolerance at fifteen more
 //! points between them; an arc has second-order contact with the curve, so a 50 mm ellipse
 //! needs tens of pieces at 0.01 mm, not the hundreds that chords would. The pieces meet end to
 //! end (positions exact at every split), with a small turn between neighbours where the
@@ -12,6 +12,9 @@ use std::f64::consts::PI;
 use nalgebra::Vector2;
 
 use super::piece::Shape;
+
+/// A piece is checked at the points dividing its parameter range into this many parts.
+const CHECKS: usize = 16;
 
 /// Deepest split of one curve (2^20 pieces at most).
 const MAX_DEPTH: usize = 20;
@@ -39,8 +42,9 @@ fn split(
 ) {
     let shape = through_three(point_at(t0), point_at((t0 + t1) / 2.0), point_at(t1));
     let fits = shape.is_some_and(|shape| {
-        (1..8).filter(|k| *k != 4).all(|k| {
-            deviation_mm(&shape, &point_at(t0 + (t1 - t0) * k as f64 / 8.0)) <= tolerance_mm
+        (1..CHECKS).filter(|k| 2 * k != CHECKS).all(|k| {
+            deviation_mm(&shape, &point_at(t0 + (t1 - t0) * k as f64 / CHECKS as f64))
+                <= tolerance_mm
         })
     });
     match shape {
@@ -178,12 +182,32 @@ mod tests {
         // Every curve point lies within the tolerance of some piece (a dense check).
         for k in 0..2000 {
             let p = ellipse(2.0 * PI * k as f64 / 2000.0);
+            // The distance to each piece: to its circle or line where the point's foot falls
+            // on the piece, else to its nearer end.
             let nearest = shapes
                 .iter()
-                .flat_map(|s| (0..=200).map(move |j| s.point_at(j as f64 / 200.0)))
-                .map(|q| (q - p).norm())
+                .map(|s| {
+                    let ends = (s.start_mm() - p).norm().min((s.end_mm() - p).norm());
+                    match *s {
+                        Shape::Arc {
+                            centre_mm,
+                            start_rad,
+                            sweep_rad,
+                            ..
+                        } => {
+                            let d = p - centre_mm;
+                            let along = (d.y.atan2(d.x) - start_rad) * sweep_rad.signum();
+                            if along.rem_euclid(2.0 * PI) <= sweep_rad.abs() {
+                                deviation_mm(s, &p)
+                            } else {
+                                ends
+                            }
+                        }
+                        Shape::Line { .. } => deviation_mm(s, &p).max(0.0).min(ends),
+                    }
+                })
                 .fold(f64::INFINITY, f64::min);
-            assert!(nearest < 0.011, "{nearest} at {k}");
+            assert!(nearest <= 0.01, "{nearest} at {k}");
         }
         assert!(shapes.len() < 64, "{} pieces", shapes.len());
     }

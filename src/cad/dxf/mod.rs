@@ -259,6 +259,7 @@ pub struct OutlineSummary {
     /// From 1, in the order of the outlines' first entities in the file.
     pub number: usize,
     pub layer: String,
+    /// Its lines and arcs (a polyline gives one per span).
     pub entities: usize,
     pub closed: bool,
     /// Distance between its end and its start, mm (0 for a closed one).

@@ -529,10 +529,21 @@ fn turn_errors_deg(
         let normal = projected[vertex].normal.into_inner();
         let a = tangent(&(feet[vertex] - feet[before]), &normal);
         let b = tangent(&(feet[after] - feet[outgoing.0]), &normal);
-        let turn = match (a, b) {
+        let mut turn = match (a, b) {
             (Some(a), Some(b)) => a.cross(&b).dot(&normal).atan2(a.dot(&b)),
             _ => f64::NAN,
         };
+        // Along an arc a chord leaves the tangent by half the heading it sweeps: the chords
+        // either side of the corner turn by that much more than the tangents at it.
+        let (k_in, k_out) = (
+            inputs.cad.segments[corner].curvature_per_mm(),
+            inputs.cad.segments[(corner + 1) % n].curvature_per_mm(),
+        );
+        if k_in != 0.0 || k_out != 0.0 {
+            turn -= (k_in * (feet[vertex] - feet[before]).norm()
+                + k_out * (feet[after] - feet[outgoing.0]).norm())
+                / 2.0;
+        }
         let cad = cad_turns.get(corner).copied().unwrap_or(0.0);
         turn_errors_deg.push(normalize_turn_rad(turn - cad).to_degrees());
     }
@@ -565,7 +576,18 @@ fn trace_error(
     let start = feet[0];
     let normal = projected[0].normal;
     let ahead = sample_at_length(feet, 0, true, first_side.0..=first_side.1, HEADING_BASE_MM);
-    let heading = tangent(&(feet[ahead] - start), &normal).map_or(Vector3::x(), |h| h.into_inner());
+    let mut heading =
+        tangent(&(feet[ahead] - start), &normal).map_or(Vector3::x(), |h| h.into_inner());
+    // On an arc the chord of the first 3 mm leaves the start tangent by half its sweep.
+    let k_1 = inputs
+        .cad
+        .segments
+        .first()
+        .map_or(0.0, |s| s.curvature_per_mm());
+    if k_1 != 0.0 {
+        let half_sweep = k_1 * (feet[ahead] - start).norm() / 2.0;
+        heading = UnitQuaternion::from_axis_angle(&normal, -half_sweep) * heading;
+    }
     let theta_1 = inputs.cad.segments.first().map_or(0.0, |s| s.turn_rad);
     let (cad, strategy, plan) = (inputs.cad, inputs.strategy, inputs.plan);
     // The ideal path from the executed start, its reference direction turned by
