@@ -55,7 +55,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             "--robot runs the job on a real cell: a SCENE, --seed, --vary, --effects and --ideal are for the twin (`geoloop run SCENE`)"
         );
     }
-    let job = Job::load(job_file)?;
+    let mut job = Job::load(job_file)?;
+    if let Some(path) = &args.path {
+        job.path_file = path.clone();
+    }
     let strategy = args.strategy.or(job.strategy).unwrap_or(Strategy::Paper);
     let mut settings = ManeuverSettings::from_job(&job, strategy)?;
     settings.force = args.force;

@@ -141,18 +141,30 @@ impl<'a> Chosen<'a> {
 fn load_scene(args: &RunArgs) -> anyhow::Result<(Scene, CadPath)> {
     Ok(match &args.scene {
         Some(file) => {
-            let scene = Scene::load(file)?;
+            let mut scene = Scene::load(file)?;
+            if let Some(path) = &args.path {
+                scene.job.path_file = path.clone();
+            }
             let cad = CadPath::load(&scene.job.path_file)?;
             (scene, cad)
         }
-        None => (
-            Scene::parse_with_job(
+        None => {
+            let mut scene = Scene::parse_with_job(
                 DEFAULT_SCENE,
                 Path::new(DEFAULT_SCENE_FILE),
                 Job::parse(DEFAULT_JOB, Path::new(DEFAULT_JOB_FILE))?,
-            )?,
-            CadPath::from_toml_str(DEFAULT_PATH, "scenes/paths/square30.toml (built in)")?,
-        ),
+            )?;
+            let cad = match &args.path {
+                Some(path) => {
+                    scene.job.path_file = path.clone();
+                    CadPath::load(path)?
+                }
+                None => {
+                    CadPath::from_toml_str(DEFAULT_PATH, "scenes/paths/square30.toml (built in)")?
+                }
+            };
+            (scene, cad)
+        }
     })
 }
 

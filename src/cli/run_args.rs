@@ -49,6 +49,9 @@ pub struct RunArgs {
     /// run; everything else is the same for the same scene and seed).
     #[arg(long)]
     pub timings: bool,
+    /// The CAD path to trace instead of the job's (TOML, or a DXF drawing with one outline).
+    #[arg(long, value_name = "PATH.toml|PATH.dxf")]
+    pub path: Option<PathBuf>,
     /// Real cell: the job file (TOML: arm, tool, path, clicks, regions, calibration region,
     /// lenses, outputs, speeds); needs --robot and --camera.
     #[arg(long, value_name = "JOB.toml")]

@@ -469,3 +469,33 @@ fn the_binary_lists_maps_and_refuses_drawings_naming_the_entity() {
         "{err}"
     );
 }
+
+#[test]
+fn a_run_takes_the_path_from_the_command_line_as_toml_or_dxf() {
+    // The slot as TOML in place of the scene's DXF: the same outline, the same figures.
+    let run = |extra: &[&str]| {
+        let output = std::process::Command::new(env!("CARGO_BIN_EXE_geoloop"))
+            .args(["run", "scenes/sphere_slot50x20.toml", "--json"])
+            .args(extra)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+            .output()
+            .unwrap();
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+        (
+            report["closure_gap_mm"].as_f64().unwrap(),
+            report["trace_error_mm"].as_f64().unwrap(),
+        )
+    };
+    let (dxf, toml) = (run(&[]), run(&["--path", "scenes/paths/slot50x20.toml"]));
+    assert!(
+        (dxf.0 - toml.0).abs() < 1e-6 && (dxf.1 - toml.1).abs() < 1e-6,
+        "{dxf:?} {toml:?}"
+    );
+    assert!(dxf.0 < 0.1 && dxf.1 < 0.25, "{dxf:?}");
+}
