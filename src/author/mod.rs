@@ -590,6 +590,7 @@ fn split_job(file: &mut SceneFile, files: place::Files, start: StartFile) -> Job
     let job = JobFile {
         arm: Some(files.arm_written.clone()),
         path: files.path_written.clone(),
+        drawing: None,
         strategy: None,
         tool: file.tool.take().unwrap_or_else(place::shipped_tool),
         start,

@@ -159,7 +159,7 @@ pub fn run(args: &BudgetArgs) -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("scenes/sphere_square30.toml"));
     let scene = Scene::load(&file)?;
-    let cad = CadPath::load(&scene.job.path_file)?;
+    let cad = scene.job.load_path()?;
     let strategy = args.strategy.unwrap_or(Strategy::Paper);
     let rows = run_budget(&scene, &cad, strategy, &mut |row| {
         let figure = match &row.outcome {

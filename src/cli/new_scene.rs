@@ -40,8 +40,8 @@ pub struct NewSceneArgs {
     /// A plate bent to a saddle: width, length, thickness, radius along x and along y, mm.
     #[arg(long, value_name = "W,L,T,RX,RY", allow_hyphen_values = true)]
     pub saddle_plate: Option<String>,
-    /// The CAD path file (TOML).
-    #[arg(long, value_name = "PATH.toml")]
+    /// The CAD path file (TOML, or a DXF drawing with one outline).
+    #[arg(long, value_name = "PATH.toml|PATH.dxf")]
     pub path: PathBuf,
     /// Where to write the scene, the twin's truth (its folder is made if needed).
     #[arg(long, value_name = "SCENE.toml")]

@@ -145,7 +145,7 @@ fn load_scene(args: &RunArgs) -> anyhow::Result<(Scene, CadPath)> {
             if let Some(path) = &args.path {
                 scene.job.path_file = path.clone();
             }
-            let cad = CadPath::load(&scene.job.path_file)?;
+            let cad = scene.job.load_path()?;
             (scene, cad)
         }
         None => {
@@ -157,7 +157,7 @@ fn load_scene(args: &RunArgs) -> anyhow::Result<(Scene, CadPath)> {
             let cad = match &args.path {
                 Some(path) => {
                     scene.job.path_file = path.clone();
-                    CadPath::load(path)?
+                    scene.job.load_path()?
                 }
                 None => {
                     CadPath::from_toml_str(DEFAULT_PATH, "scenes/paths/square30.toml (built in)")?

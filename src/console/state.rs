@@ -12,7 +12,6 @@ use std::time::{Duration, Instant};
 use nalgebra::{Point2, Point3};
 use serde_json::{Value, json};
 
-use crate::cad::CadPath;
 use crate::maneuver::ideal::NoTruth;
 use crate::maneuver::start::select_start_with_truth;
 use crate::maneuver::{CameraView, ManeuverRecord, ManeuverSettings, Step};
@@ -355,7 +354,9 @@ impl Console {
 
     /// The planner's settings from the job as edited.
     pub fn settings(&self) -> Result<ManeuverSettings, ConsoleError> {
-        let cad = CadPath::load(&self.job.path_file)
+        let cad = self
+            .job
+            .load_path()
             .map_err(|e| ConsoleError::Settings(format!("CAD path: {e}")))?;
         let mut settings = ManeuverSettings::from_job_with_cad(&self.job, cad, self.strategy)?;
         if let ConsoleCell::Twin { scene_file, .. } = &self.cell {

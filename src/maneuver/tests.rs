@@ -281,7 +281,7 @@ fn an_unreachable_approach_is_refused_before_the_path_is_sent() {
 #[test]
 fn a_path_that_does_not_close_is_refused_by_the_closing_strategies() {
     let scene = Scene::load("scenes/sphere_square30.toml").unwrap();
-    let mut cad = crate::cad::CadPath::load(&scene.job.path_file).unwrap();
+    let mut cad = scene.job.load_path().unwrap();
     cad.segments.pop();
     let error =
         ManeuverSettings::from_scene_with_cad(&scene, cad.clone(), crate::plan::Strategy::Paper)

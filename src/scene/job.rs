@@ -52,6 +52,8 @@ use serde::{Deserialize, Serialize};
 use super::schema::{CalibrationFile, RegionFile, StartFile, ToolFile};
 use super::validate::{Check, calibration, fmt2, regions, tool};
 use super::{CalibrationSpec, RegionSpec, SceneError, StartSpec, ToolSpec};
+use crate::cad::dxf::{DxfOptions, DxfUnits, OutlineChoice};
+use crate::cad::{CadError, CadPath};
 use crate::maneuver::{FitChoice, Tolerance};
 use crate::plan::Strategy;
 use crate::robot::RobotModel;
@@ -69,8 +71,11 @@ pub struct JobFile {
     /// A built-in arm name or a URDF file (relative to the job file); default arcmate_100ib.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub arm: Option<String>,
-    /// The CAD path file, relative to the job file.
+    /// The CAD path file (TOML or a DXF drawing), relative to the job file.
     pub path: String,
+    /// How a DXF drawing `path` is read (`[drawing]`: outline, layer, units, tolerances).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drawing: Option<DrawingFile>,
     /// naive, paper or balanced (default: the command line's, or paper).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub strategy: Option<String>,
@@ -90,6 +95,94 @@ pub struct JobFile {
     pub surface: Option<SurfaceFile>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tolerance: Option<ToleranceFile>,
+}
+
+/// How the job's DXF drawing is read, as written (`[drawing]`; every key optional).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DrawingFile {
+    /// The outline by its number in `geoloop plan FILE.dxf --list`, from 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outline: Option<usize>,
+    /// The layer whose only outline to use.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layer: Option<String>,
+    /// mm, cm, m or inch, overriding the drawing's $INSUNITS.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub units: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub join_tolerance_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub curve_tolerance_mm: Option<f64>,
+}
+
+/// The `[drawing]` table, validated into the options the path is read with.
+fn drawing(c: &Check, raw: Option<&DrawingFile>) -> Result<DxfOptions, SceneError> {
+    let default = DxfOptions::default();
+    let Some(raw) = raw else {
+        return Ok(default);
+    };
+    let outline = match (raw.outline, &raw.layer) {
+        (Some(_), Some(_)) => {
+            return Err(c.err(
+                "drawing",
+                "outline and layer",
+                "name the outline by number or by layer, not both",
+            ));
+        }
+        (Some(0), None) => {
+            return Err(c.err("drawing.outline", 0, "must be 1 or more"));
+        }
+        (Some(number), None) => OutlineChoice::Number(number),
+        (None, Some(layer)) => OutlineChoice::Layer(layer.clone()),
+        (None, None) => OutlineChoice::Only,
+    };
+    let units = match &raw.units {
+        None => None,
+        Some(name) => Some(
+            name.parse::<DxfUnits>()
+                .map_err(|_| c.err("drawing.units", name, "must be mm, cm, m or inch"))?,
+        ),
+    };
+    let tolerance = |field: &str, value: Option<f64>, fallback: f64| match value {
+        None => Ok(fallback),
+        Some(v) => c.range(field, v, 0.0, 1.0, true),
+    };
+    Ok(DxfOptions {
+        units,
+        outline,
+        join_tolerance_mm: tolerance(
+            "drawing.join_tolerance_mm",
+            raw.join_tolerance_mm,
+            default.join_tolerance_mm,
+        )?,
+        curve_tolerance_mm: tolerance(
+            "drawing.curve_tolerance_mm",
+            raw.curve_tolerance_mm,
+            default.curve_tolerance_mm,
+        )?,
+        ..default
+    })
+}
+
+/// The options as the job file writes them (`None` for the defaults).
+fn drawing_file(options: &DxfOptions) -> Option<DrawingFile> {
+    let default = DxfOptions::default();
+    (*options != default).then(|| DrawingFile {
+        outline: match options.outline {
+            OutlineChoice::Number(number) => Some(number),
+            _ => None,
+        },
+        layer: match &options.outline {
+            OutlineChoice::Layer(layer) => Some(layer.clone()),
+            _ => None,
+        },
+        units: options.units.map(|u| u.name().to_owned()),
+        join_tolerance_mm: (options.join_tolerance_mm != default.join_tolerance_mm)
+            .then_some(options.join_tolerance_mm),
+        curve_tolerance_mm: (options.curve_tolerance_mm != default.curve_tolerance_mm)
+            .then_some(options.curve_tolerance_mm),
+    })
 }
 
 /// What the run must hold, as written (`[tolerance]`).
@@ -258,6 +351,8 @@ pub struct Job {
     /// The CAD path as written, and resolved against the job file's folder.
     pub path: String,
     pub path_file: PathBuf,
+    /// How the path is read when it is a DXF drawing (`[drawing]`).
+    pub drawing: DxfOptions,
     /// The job's strategy, when it names one.
     pub strategy: Option<Strategy>,
     pub tool: ToolSpec,
@@ -295,6 +390,11 @@ impl Job {
         validate_job(&raw, file)
     }
 
+    /// The job's CAD path, a drawing read with its `[drawing]` options.
+    pub fn load_path(&self) -> Result<CadPath, CadError> {
+        CadPath::load_with(&self.path_file, &self.drawing)
+    }
+
     /// The folder relative paths in the job are resolved against.
     pub fn folder(&self) -> &Path {
         self.file.parent().unwrap_or(Path::new(""))
@@ -327,12 +427,14 @@ pub fn validate_job(raw: &JobFile, file: &Path) -> Result<Job, SceneError> {
     let speeds = speed_spec(&c, raw.speeds.unwrap_or_default())?;
     let surface = surface(&c, raw.surface.as_ref())?;
     let tolerance = tolerance(&c, raw.tolerance.as_ref())?;
+    let drawing = drawing(&c, raw.drawing.as_ref())?;
     Ok(Job {
         file: file.to_path_buf(),
         arm_name,
         arm,
         path: raw.path.clone(),
         path_file: folder.join(&raw.path),
+        drawing,
         strategy,
         tool,
         start,
@@ -539,6 +641,7 @@ pub fn job_file_of(job: &Job, job_file: &Path) -> JobFile {
     JobFile {
         arm: Some(arm),
         path: relative(&job.path_file),
+        drawing: drawing_file(&job.drawing),
         strategy: job.strategy.map(|s| s.name().to_owned()),
         tool: ToolFile {
             tcp_in_flange_mm: job.tool.tcp_in_flange.into(),

@@ -22,7 +22,7 @@ use super::{Job, Scene};
 impl ManeuverSettings {
     /// Settings from a scene's job, loading its CAD path file.
     pub fn from_scene(scene: &Scene, strategy: Strategy) -> Result<Self, ManeuverError> {
-        let cad = CadPath::load(&scene.job.path_file)?;
+        let cad = scene.job.load_path()?;
         Self::from_scene_with_cad(scene, cad, strategy)
     }
 
@@ -39,7 +39,7 @@ impl ManeuverSettings {
 
     /// Settings from a job, loading its CAD path file.
     pub fn from_job(job: &Job, strategy: Strategy) -> Result<Self, ManeuverError> {
-        let cad = CadPath::load(&job.path_file)?;
+        let cad = job.load_path()?;
         Self::from_job_with_cad(job, cad, strategy)
     }
 

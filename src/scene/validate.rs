@@ -311,6 +311,7 @@ fn scene_job(
                 .path
                 .clone()
                 .ok_or_else(|| missing("path", "path = \"paths/square30.toml\""))?,
+            drawing: None,
             strategy: raw.strategy.clone(),
             tool: raw
                 .tool

@@ -350,7 +350,7 @@ fn load_scenes(plan: &SweepPlan) -> Result<Vec<LoadedScene>, SweepError> {
         .iter()
         .map(|name| {
             let scene = Scene::load(name)?;
-            let cad = CadPath::load(&scene.job.path_file)?;
+            let cad = scene.job.load_path()?;
             Ok(LoadedScene {
                 name: name.clone(),
                 scene,

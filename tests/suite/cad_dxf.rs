@@ -499,3 +499,42 @@ fn a_run_takes_the_path_from_the_command_line_as_toml_or_dxf() {
     );
     assert!(dxf.0 < 0.1 && dxf.1 < 0.25, "{dxf:?}");
 }
+
+#[test]
+fn a_job_names_the_drawing_s_outline_layer_and_units_in_its_drawing_table() {
+    use geoloop::scene::Job;
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let file = root.join("scenes/jobs/plate_slot50x20.toml");
+    let text = std::fs::read_to_string(&file).unwrap().replace(
+        "../paths/slot50x20.dxf",
+        "../../tests/fixtures/dxf/two_outlines.dxf",
+    );
+    let job = |extra: &str| Job::parse(&format!("{text}\n{extra}"), &file);
+    // Two outlines and no [drawing]: the job loads, its path is refused with the remedy.
+    let error = job("").unwrap().load_path().unwrap_err().to_string();
+    assert!(
+        error.contains("2 outlines in the drawing; pick one"),
+        "{error}"
+    );
+    let by_layer = job("[drawing]\nlayer = \"CUT\"\n").unwrap();
+    assert_same_outline(&by_layer.load_path().unwrap(), &rounded_rect(), 1e-9);
+    let by_number = job("[drawing]\noutline = 1\nunits = \"cm\"\n").unwrap();
+    let circle = by_number.load_path().unwrap();
+    assert!((circle.segments[0].arc.unwrap().radius_mm - 100.0).abs() < 1e-9);
+    // What the job file writes back reads the same options.
+    let written = toml::to_string(&geoloop::scene::job::job_file_of(&by_layer, &file)).unwrap();
+    assert!(written.contains("[drawing]\nlayer = \"CUT\""), "{written}");
+    for (extra, expected) in [
+        ("[drawing]\noutline = 0\n", "drawing.outline"),
+        ("[drawing]\noutline = 1\nlayer = \"CUT\"\n", "not both"),
+        ("[drawing]\nunits = \"yard\"\n", "must be mm, cm, m or inch"),
+        (
+            "[drawing]\njoin_tolerance_mm = 5.0\n",
+            "drawing.join_tolerance_mm",
+        ),
+        ("[drawing]\nlayers = \"CUT\"\n", "layers"),
+    ] {
+        let error = job(extra).unwrap_err().to_string();
+        assert!(error.contains(expected), "{extra}: {error}");
+    }
+}

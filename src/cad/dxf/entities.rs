@@ -230,6 +230,13 @@ impl EntityReader<'_> {
         mirror: f64,
     ) -> Result<Shape, DxfError> {
         let centre_mm = self.world(source, centre, mirror)?;
+        if !(start_rad.is_finite() && sweep_rad.is_finite()) {
+            return Err(DxfError::BadCurve {
+                file: self.file.into(),
+                entity: source.clone(),
+                detail: "its angles are not finite numbers".into(),
+            });
+        }
         let radius_mm = radius * self.scale_mm;
         if !(radius_mm.is_finite() && radius_mm > 0.0) {
             return Err(DxfError::ZeroLength {
@@ -310,8 +317,22 @@ impl EntityReader<'_> {
         }
         // The minor axis: the normal cross the major axis, scaled by the ratio (the normal
         // -Z reverses it, and with it the sense of the parameter).
-        let minor = Vector2::new(-major.y, major.x) * (ellipse.minor_axis_ratio * mirror);
+        let ratio = ellipse.minor_axis_ratio;
         let (t0, mut t1) = (ellipse.start_parameter, ellipse.end_parameter);
+        if !(major.norm().is_finite() && major.norm() > 0.0)
+            || !(ratio.is_finite() && ratio > 0.0 && ratio <= 1.0)
+            || !(t0.is_finite() && t1.is_finite())
+        {
+            return Err(DxfError::BadCurve {
+                file: self.file.into(),
+                entity: source.clone(),
+                detail: format!(
+                    "major axis ({}, {}), ratio {ratio}, parameters {t0} .. {t1}; accepted: a finite major axis of some length, 0 < ratio <= 1, finite parameters",
+                    major.x, major.y
+                ),
+            });
+        }
+        let minor = Vector2::new(-major.y, major.x) * (ratio * mirror);
         if t1 <= t0 {
             t1 += 2.0 * PI;
         }
@@ -329,7 +350,7 @@ impl EntityReader<'_> {
         source: &EntityRef,
         spline: &dxf::entities::Spline,
     ) -> Result<Vec<Shape>, DxfError> {
-        let invalid = |detail: String| DxfError::BadSpline {
+        let invalid = |detail: String| DxfError::BadCurve {
             file: self.file.into(),
             entity: source.clone(),
             detail,

@@ -189,9 +189,9 @@ pub enum DxfError {
         length_mm: f64,
         tolerance_mm: f64,
     },
-    /// A SPLINE that cannot be evaluated.
+    /// An ELLIPSE or SPLINE that cannot be evaluated.
     #[error("{file}: {entity}: {detail}")]
-    BadSpline {
+    BadCurve {
         file: String,
         entity: EntityRef,
         detail: String,

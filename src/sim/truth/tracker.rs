@@ -287,7 +287,7 @@ pub fn judge(
             dout: tracker.process_dout(),
         });
     }
-    let cad = CadPath::load(&scene.job.path_file)?;
+    let cad = scene.job.load_path()?;
     Ok(evaluate_trace(scene, &cad, strategy, tracker.trace())?)
 }
 
