@@ -319,10 +319,15 @@ impl EntityReader<'_> {
         // -Z reverses it, and with it the sense of the parameter).
         let ratio = ellipse.minor_axis_ratio;
         let (t0, mut t1) = (ellipse.start_parameter, ellipse.end_parameter);
-        if !(major.norm().is_finite() && major.norm() > 0.0)
-            || !(ratio.is_finite() && ratio > 0.0 && ratio <= 1.0)
-            || !(t0.is_finite() && t1.is_finite())
-        {
+        let length_mm = major.norm();
+        let valid = length_mm.is_finite()
+            && length_mm > 0.0
+            && ratio.is_finite()
+            && ratio > 0.0
+            && ratio <= 1.0
+            && t0.is_finite()
+            && t1.is_finite();
+        if !valid {
             return Err(DxfError::BadCurve {
                 file: self.file.into(),
                 entity: source.clone(),
