@@ -5,9 +5,13 @@
 //! as the curve closes, so the heading is no unknown for closure (a circle of constant
 //! geodesic curvature on a sphere or a cylinder closes from any heading). The circle keeps the
 //! CAD heading and curvature, and its length is solved by Newton iterations on the end's offset
-//! along its own tangent (the rate of the end per mm of length). What is left across the
-//! tangent is the surface's own: 0 on a sphere, a cylinder or any surface of revolution about
-//! the start's normal; it is reported as the closure gap.
+//! along its own tangent (the rate of the end per mm of length), each iteration moving the end
+//! on along the curve (or back along it, reversed with its curvature) by the step rather than
+//! tracing the whole circle again. What is left across the tangent is the surface's own: 0 on a
+//! sphere, a cylinder or any surface of revolution about the start's normal; it is reported as
+//! the closure gap.
+
+use std::f64::consts::PI;
 
 use super::chain::{Leg, trace_chain};
 use super::measure::assemble;
@@ -36,17 +40,36 @@ pub(crate) fn map<W: SurfaceWalker + ?Sized>(
 ) -> Result<MappedPath, PlanError> {
     let segment = &cad.segments[0];
     let start_point = walker.point_of(reference);
+    let curvature = segment.curvature_per_mm();
     let mut leg = Leg {
         turn_rad: segment.turn_rad,
         length_mm: segment.length_mm,
-        curvature_per_mm: segment.curvature_per_mm(),
+        curvature_per_mm: curvature,
     };
+    let closure_error = |source| PlanError::Segment {
+        stage: "closure",
+        segment: 1,
+        source,
+    };
+    let mut end = trace_chain(walker, reference, &[leg], None, "closure", 1)?[0].end;
     for _ in 0..MAX_ITERATIONS {
-        let side = trace_chain(walker, reference, &[leg], None, "closure", 1)?;
-        let (offset, rate) = walker.offset(&start_point, &side[0].end);
+        let (offset, rate) = walker.offset(&start_point, &end);
         let step = -offset.dot(&rate) / rate.norm_squared().max(1e-300);
         // Never more than a quarter of the length at once.
-        leg.length_mm += step.clamp(-leg.length_mm / 4.0, leg.length_mm / 4.0);
+        let step = step.clamp(-leg.length_mm / 4.0, leg.length_mm / 4.0);
+        end = if step >= 0.0 {
+            walker
+                .trace_curve(&end, step, curvature, None)
+                .map(|on| on.end)
+        } else {
+            // Back along the curve: the heading reversed, the curvature too.
+            walker
+                .rotate_about_normal(&end, PI)
+                .and_then(|back| walker.trace_curve(&back, -step, -curvature, None))
+                .and_then(|back| walker.rotate_about_normal(&back.end, PI))
+        }
+        .map_err(closure_error)?;
+        leg.length_mm += step;
         if step.abs() < STEP_TOLERANCE_MM {
             break;
         }
