@@ -79,6 +79,9 @@ pub struct DxfArgs {
     /// Ellipses and splines become arcs and lines within this, mm.
     #[arg(long, default_value_t = CURVE_TOLERANCE_MM)]
     pub curve_tolerance_mm: f64,
+    /// Start the path at this vertex of the outline, from 1 (vertex K: where its piece K starts).
+    #[arg(long, value_name = "K")]
+    pub start_vertex: Option<usize>,
 }
 
 impl DxfArgs {
@@ -93,6 +96,7 @@ impl DxfArgs {
             },
             join_tolerance_mm: self.join_tolerance_mm,
             curve_tolerance_mm: self.curve_tolerance_mm,
+            start_vertex: self.start_vertex,
             ..DxfOptions::default()
         }
     }

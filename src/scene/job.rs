@@ -114,6 +114,9 @@ pub struct DrawingFile {
     pub join_tolerance_mm: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub curve_tolerance_mm: Option<f64>,
+    /// The outline's vertex the path starts at, from 1 (where its piece K starts).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start_vertex: Option<usize>,
 }
 
 /// The `[drawing]` table, validated into the options the path is read with.
@@ -161,6 +164,10 @@ fn drawing(c: &Check, raw: Option<&DrawingFile>) -> Result<DxfOptions, SceneErro
             raw.curve_tolerance_mm,
             default.curve_tolerance_mm,
         )?,
+        start_vertex: match raw.start_vertex {
+            Some(0) => return Err(c.err("drawing.start_vertex", 0, "must be 1 or more")),
+            other => other,
+        },
         ..default
     })
 }
@@ -182,6 +189,7 @@ fn drawing_file(options: &DxfOptions) -> Option<DrawingFile> {
             .then_some(options.join_tolerance_mm),
         curve_tolerance_mm: (options.curve_tolerance_mm != default.curve_tolerance_mm)
             .then_some(options.curve_tolerance_mm),
+        start_vertex: options.start_vertex,
     })
 }
 

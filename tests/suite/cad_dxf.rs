@@ -182,6 +182,40 @@ turn_deg = 0.0
 "#,
     );
     assert_same_outline(&shuffled, &expected, 1e-9);
+    // The slot started at its second vertex: the right half circle first, heading +X.
+    let second = DxfOptions {
+        start_vertex: Some(2),
+        ..DxfOptions::default()
+    };
+    let from_second = load_dxf(&shipped("slot50x20.dxf"), &second).unwrap();
+    let expected = toml_path(
+        r#"
+[[segment]]
+arc = { radius_mm = 10.0, sweep_deg = 180.0, side = "left" }
+turn_deg = 0.0
+[[segment]]
+length_mm = 30.0
+turn_deg = 0.0
+[[segment]]
+arc = { radius_mm = 10.0, sweep_deg = 180.0, side = "left" }
+turn_deg = 0.0
+[[segment]]
+length_mm = 30.0
+turn_deg = 0.0
+"#,
+    );
+    assert_same_outline(&from_second, &expected, 1e-9);
+    let beyond = DxfOptions {
+        start_vertex: Some(5),
+        ..DxfOptions::default()
+    };
+    let error = load_dxf(&shipped("slot50x20.dxf"), &beyond)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        error.contains("start_vertex = 5; accepted: 1 ..= 4"),
+        "{error}"
+    );
 }
 
 fn reference_points(name: &str) -> Vec<Vector2<f64>> {

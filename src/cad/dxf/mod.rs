@@ -119,6 +119,9 @@ pub struct DxfOptions {
     pub height_mm: f64,
     pub speed_mm_s: f64,
     pub process: bool,
+    /// The vertex the path starts at, from 1 (vertex k: where the outline's piece k starts, in
+    /// `--list`'s order from its first entity); default the first.
+    pub start_vertex: Option<usize>,
 }
 
 impl Default for DxfOptions {
@@ -131,6 +134,7 @@ impl Default for DxfOptions {
             height_mm: 3.0,
             speed_mm_s: 10.0,
             process: true,
+            start_vertex: None,
         }
     }
 }

@@ -9,7 +9,8 @@
 //! a line becomes the chord, an arc keeps its sweep, `Shape::between`); then segment i is the
 //! line's length or the arc's radius, sweep and side, with the turn from the previous piece's
 //! end heading to its start heading (theta_1: the first piece's heading from the drawing's +X,
-//! which the job's reference direction stands for). The planar path then closes to rounding.
+//! which the job's reference direction stands for; the outline may start at another vertex,
+//! [`DxfOptions::start_vertex`]). The planar path then closes to rounding.
 
 use nalgebra::Vector2;
 
@@ -140,19 +141,28 @@ pub fn to_cad_path(
         });
     }
     let n = outline.pieces.len();
+    // The outline from its start vertex: vertex k (from 1) is where piece k starts.
+    let first = match options.start_vertex {
+        None => 0,
+        Some(k) if (1..=n).contains(&k) => k - 1,
+        Some(k) => {
+            return Err(DxfError::InvalidOption {
+                name: "start_vertex".into(),
+                value: k.to_string(),
+                accepted: format!("1 ..= {n}, the outline's vertices"),
+            });
+        }
+    };
+    let pieces: Vec<&Piece> = (0..n).map(|i| &outline.pieces[(first + i) % n]).collect();
     // The joints: joint i is where piece i - 1 ends and piece i starts (joint 0: the start).
     let joints: Vec<Vector2<f64>> = (0..n)
         .map(|i| {
-            let before = outline.pieces[(i + n - 1) % n].shape.end_mm();
-            (before + outline.pieces[i].shape.start_mm()) / 2.0
+            let before = pieces[(i + n - 1) % n].shape.end_mm();
+            (before + pieces[i].shape.start_mm()) / 2.0
         })
         .collect();
     let shapes: Vec<Shape> = (0..n)
-        .map(|i| {
-            outline.pieces[i]
-                .shape
-                .between(joints[i], joints[(i + 1) % n])
-        })
+        .map(|i| pieces[i].shape.between(joints[i], joints[(i + 1) % n]))
         .collect();
     let mut segments = Vec::with_capacity(n);
     let mut heading = 0.0;
@@ -183,8 +193,9 @@ pub fn to_cad_path(
         });
         heading = shape.heading_at(1.0);
     }
-    let entities = outline.pieces.iter().map(|p| p.entity.clone()).collect();
-    check_simple(file, &shapes, &outline.pieces)?;
+    let entities = pieces.iter().map(|p| p.entity.clone()).collect();
+    let pieces: Vec<Piece> = pieces.into_iter().cloned().collect();
+    check_simple(file, &shapes, &pieces)?;
     let path = CadPath { segments };
     path.validate(file).map_err(|e| DxfError::Path {
         file: file.into(),
