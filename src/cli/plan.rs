@@ -61,7 +61,7 @@ pub struct PlanArgs {
     pub cylinder: Option<f64>,
 }
 
-/// How a DXF drawing is read (every command that takes a CAD path).
+/// How `geoloop plan` reads a DXF drawing (a job says the same in its `[drawing]` table).
 #[derive(Debug, Clone, clap::Args)]
 pub struct DxfArgs {
     /// The drawing's outline to use, by its number in `--list` (default: its only one).

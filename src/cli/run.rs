@@ -139,33 +139,23 @@ impl<'a> Chosen<'a> {
 
 /// The scene named, or the built-in default, and its CAD path.
 fn load_scene(args: &RunArgs) -> anyhow::Result<(Scene, CadPath)> {
-    Ok(match &args.scene {
-        Some(file) => {
-            let mut scene = Scene::load(file)?;
-            if let Some(path) = &args.path {
-                scene.job.path_file = path.clone();
-            }
-            let cad = scene.job.load_path()?;
-            (scene, cad)
-        }
-        None => {
-            let mut scene = Scene::parse_with_job(
-                DEFAULT_SCENE,
-                Path::new(DEFAULT_SCENE_FILE),
-                Job::parse(DEFAULT_JOB, Path::new(DEFAULT_JOB_FILE))?,
-            )?;
-            let cad = match &args.path {
-                Some(path) => {
-                    scene.job.path_file = path.clone();
-                    scene.job.load_path()?
-                }
-                None => {
-                    CadPath::from_toml_str(DEFAULT_PATH, "scenes/paths/square30.toml (built in)")?
-                }
-            };
-            (scene, cad)
-        }
-    })
+    let mut scene = match &args.scene {
+        Some(file) => Scene::load(file)?,
+        None => Scene::parse_with_job(
+            DEFAULT_SCENE,
+            Path::new(DEFAULT_SCENE_FILE),
+            Job::parse(DEFAULT_JOB, Path::new(DEFAULT_JOB_FILE))?,
+        )?,
+    };
+    if let Some(path) = &args.path {
+        scene.job.path_file = path.clone();
+    }
+    let cad = if args.scene.is_none() && args.path.is_none() {
+        CadPath::from_toml_str(DEFAULT_PATH, "scenes/paths/square30.toml (built in)")?
+    } else {
+        scene.job.load_path()?
+    };
+    Ok((scene, cad))
 }
 
 /// The run as one JSON object on stdout.
