@@ -613,6 +613,7 @@ fn split_job(file: &mut SceneFile, files: place::Files, start: StartFile) -> Job
         speeds: None,
         surface: None,
         tolerance: None,
+        scan: None,
     };
     file.job = Some(files.job_written);
     file.arm = None;

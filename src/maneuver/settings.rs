@@ -178,4 +178,7 @@ pub struct ManeuverSettings {
     pub tolerance: super::assess::Tolerance,
     /// Trace even when the prediction exceeds the tolerance (`--force`; the report says so).
     pub force: bool,
+    /// Where the laser head sits (the job's `[scan]`): a fixed head gives one patch, a
+    /// tool-mounted one patches along the outline ([`super::scan`]).
+    pub scan: crate::scene::job::ScanSpec,
 }

@@ -146,6 +146,7 @@ impl ManeuverSettings {
             },
             tolerance: job.tolerance,
             force: false,
+            scan: job.scan,
         })
     }
 }

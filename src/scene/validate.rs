@@ -338,6 +338,7 @@ fn scene_job(
             speeds: raw.speeds,
             surface: raw.surface.clone(),
             tolerance: raw.tolerance,
+            scan: raw.scan.clone(),
         };
         return validate_job(&inline, c.file);
     };
@@ -353,6 +354,7 @@ fn scene_job(
         ("speeds", raw.speeds.is_some()),
         ("surface", raw.surface.is_some()),
         ("tolerance", raw.tolerance.is_some()),
+        ("scan", raw.scan.is_some()),
     ];
     if let Some((key, _)) = inline_keys.iter().find(|(_, given)| *given) {
         return Err(c.err(

@@ -163,6 +163,7 @@ pub(in crate::author) fn draft(
         speeds: None,
         surface: None,
         tolerance: None,
+        scan: None,
     }
 }
 
