@@ -271,7 +271,9 @@ fn laser_section(out: &mut Text, authored: &AuthoredScene) {
         n.grid_half_span_mm, n.path_radius_mm
     ));
     out.line("[laser]");
-    out.line(&format!("position_mm = {}", arr(&l.position_mm)));
+    if let Some(position) = l.position_mm {
+        out.line(&format!("position_mm = {}", arr(&position)));
+    }
     if let Some(look_at) = l.look_at_mm {
         out.line(&format!("look_at_mm = {}", arr(&look_at)));
     }

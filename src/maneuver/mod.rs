@@ -33,6 +33,7 @@ pub mod ideal;
 pub mod mapping;
 pub mod motion;
 pub mod refine;
+pub mod scan;
 pub mod settings;
 pub mod start;
 mod steps;

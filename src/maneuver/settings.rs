@@ -180,5 +180,5 @@ pub struct ManeuverSettings {
     pub force: bool,
     /// Where the laser head sits (the job's `[scan]`): a fixed head gives one patch, a
     /// tool-mounted one patches along the outline ([`super::scan`]).
-    pub scan: crate::scene::job::ScanSpec,
+    pub scan: super::scan::ScanSpec,
 }

@@ -332,10 +332,22 @@ fn default_grid() -> u32 {
     7
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LaserFile {
-    pub position_mm: [f64; 3],
+    /// fixed (default: the head stands in the cell at `position_mm`) or tool (the arm carries
+    /// it at `position_in_flange_mm`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mount: Option<String>,
+    /// fixed: the head's position in the world, mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_mm: Option<[f64; 3]>,
+    /// tool: the head's origin in the flange frame, mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_in_flange_mm: Option<[f64; 3]>,
+    /// tool: the central beam's direction in the flange frame (default +z, along the torch).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub direction_in_flange: Option<[f64; 3]>,
     /// The grid's central ray points here; give this or `rpy_deg` (head +z is the central ray).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub look_at_mm: Option<[f64; 3]>,

@@ -600,7 +600,14 @@ fn camera(c: &Check, i: usize, cam: &CameraFile) -> Result<CameraSpec, SceneErro
 }
 
 fn laser(c: &Check, l: &LaserFile) -> Result<LaserSpec, SceneError> {
-    let eye = c.point("laser.position_mm", l.position_mm)?;
+    let Some(position_mm) = l.position_mm else {
+        return Err(c.err(
+            "laser.position_mm",
+            "missing",
+            "a fixed head needs its position in the world, mm",
+        ));
+    };
+    let eye = c.point("laser.position_mm", position_mm)?;
     let world_from_head = match (l.look_at_mm, l.rpy_deg) {
         (Some(t), None) => {
             let target = c.point("laser.look_at_mm", t)?;

@@ -79,10 +79,13 @@ pub(in crate::author) fn cameras(
 /// The 7x7 head [`LASER_ABOVE_WORK_POINT_MM`] above `work_point`, looking straight down.
 pub(in crate::author) fn laser_file(work_point: &Point3<f64>, pitch_deg: f64) -> LaserFile {
     LaserFile {
-        position_mm: round3(
+        mount: None,
+        position_mm: Some(round3(
             work_point.coords + Vector3::z() * LASER_ABOVE_WORK_POINT_MM,
             2,
-        ),
+        )),
+        position_in_flange_mm: None,
+        direction_in_flange: None,
         look_at_mm: Some(round3(work_point.coords, 2)),
         rpy_deg: None,
         up: None,
