@@ -166,10 +166,18 @@ impl CameraSpec {
     }
 }
 
+/// The laser head: where it is, its beam grid, its spots and the output that switches it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LaserSpec {
-    /// The head shoots its central beam along its +z.
+    /// The head frame in the world; the head shoots its central beam along its +z. A fixed
+    /// head: where the cell put it. A tool-mounted head ([`LaserMount::Tool`]): where the arm
+    /// held it at the last flange pose the twin set ([`LaserSpec::world_from_head_at`], which
+    /// `World::set_arm` applies); until then, as validated, its `flange_from_head` (the
+    /// flange at the world origin), which is nowhere in particular: cast a tool-mounted head's
+    /// beams only once the arm is posed.
     pub world_from_head: Isometry3<f64>,
+    /// Whether the head stands in the cell or rides on the arm.
+    pub mount: LaserMount,
     /// Spots per side (odd).
     pub grid: u32,
     pub pitch_rad: f64,
@@ -177,6 +185,66 @@ pub struct LaserSpec {
     /// Peak brightness of a spot, units of full scale at exposure 1.
     pub spot_peak: f64,
     pub dout: u32,
+}
+
+/// How the laser head is mounted (`[laser] mount`): the twin casts the beams from
+/// [`LaserSpec::world_from_head`] for a fixed head, and from the arm's true flange pose at each
+/// capture for a tool-mounted one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LaserMount {
+    /// In the cell at `position_mm`, aimed once (the default, and the paper's set-up).
+    Fixed,
+    /// Carried by the arm: the head frame in the flange frame, fixed by the mounting bracket
+    /// (from `position_in_flange_mm` and `direction_in_flange`, built by
+    /// [`flange_from_head`]). This is the twin's truth; the job's `[scan]` holds the nominal
+    /// figures the planner knows, which may differ from it.
+    Tool { flange_from_head: Isometry3<f64> },
+}
+
+impl LaserMount {
+    /// The word the scene file and the job's `[scan] mount` use: "fixed" or "tool".
+    pub fn name(&self) -> &'static str {
+        match self {
+            LaserMount::Fixed => "fixed",
+            LaserMount::Tool { .. } => "tool",
+        }
+    }
+}
+
+impl LaserSpec {
+    /// The head frame in the world with the flange at `world_from_flange`: a fixed head stays
+    /// where it is ([`LaserSpec::world_from_head`]); a tool-mounted head is at
+    /// `world_from_flange * flange_from_head`.
+    pub fn world_from_head_at(&self, world_from_flange: &Isometry3<f64>) -> Isometry3<f64> {
+        match &self.mount {
+            LaserMount::Fixed => self.world_from_head,
+            LaserMount::Tool { flange_from_head } => world_from_flange * flange_from_head,
+        }
+    }
+}
+
+/// The head frame of a tool-mounted laser in the flange frame: origin at `origin_in_flange`,
+/// +z (the central beam) along `direction_in_flange` normalised, +x the flange's +x made
+/// perpendicular to the beam (the flange's +y where the beam runs along the flange's x), +y
+/// completing a right-handed frame. Fixing the roll about the beam so, from the flange's own
+/// axes, makes the grid's rows and columns follow the flange as the bracket holds them, with
+/// no extra key in the scene file. `None` when the direction is zero or not finite.
+pub fn flange_from_head(
+    origin_in_flange: &Point3<f64>,
+    direction_in_flange: &Vector3<f64>,
+) -> Option<Isometry3<f64>> {
+    if !direction_in_flange.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let z = direction_in_flange.try_normalize(1e-12)?;
+    let perpendicular = |axis: Vector3<f64>| (axis - z * axis.dot(&z)).try_normalize(1e-6);
+    let x = perpendicular(Vector3::x()).or_else(|| perpendicular(Vector3::y()))?;
+    let y = z.cross(&x);
+    let rotation = nalgebra::Rotation3::from_basis_unchecked(&[x, y, z]);
+    Some(Isometry3::from_parts(
+        nalgebra::Translation3::from(origin_in_flange.coords),
+        nalgebra::UnitQuaternion::from_rotation_matrix(&rotation),
+    ))
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -16,9 +16,10 @@ use super::schema::{
     CalibrationFile, CameraFile, LaserFile, PoseFile, RegionFile, SceneFile, ToolFile,
 };
 use super::{
-    CalibrationSpec, CameraSpec, Job, LaserSpec, LightingSpec, MarkerSpec, RegionSpec, RobotSpec,
-    Scene, SceneError, TableSpec, ToolSpec,
+    CalibrationSpec, CameraSpec, Job, LaserMount, LaserSpec, LightingSpec, MarkerSpec, RegionSpec,
+    RobotSpec, Scene, SceneError, TableSpec, ToolSpec, flange_from_head,
 };
+use crate::maneuver::scan::ScanSpec;
 use crate::optics::{BrownConrady, Lens, Sensor};
 
 mod workpiece;
@@ -340,7 +341,9 @@ fn scene_job(
             tolerance: raw.tolerance,
             scan: raw.scan.clone(),
         };
-        return validate_job(&inline, c.file);
+        let job = validate_job(&inline, c.file)?;
+        laser_mount_agrees(c, &job, laser, "the scene's [scan] table")?;
+        return Ok(job);
     };
     let inline_keys = [
         ("arm", raw.arm.is_some()),
@@ -402,7 +405,41 @@ fn scene_job(
             ),
         ));
     }
+    laser_mount_agrees(c, &job, laser, &format!("the [scan] table of the job {job_file}"))?;
     Ok(job)
+}
+
+/// The scene's laser and its job's `[scan]` must agree on how the head is mounted: the planner
+/// plans patches only for a head the arm carries, and a twin that held the head elsewhere than
+/// the job says would run a maneuver that cannot work. Only the kind is compared: the job's
+/// in-flange pose is the nominal one the planner knows, the scene's the twin's truth, and they
+/// may differ as a real bracket differs from its drawing. `scan_table` names where the job's
+/// `[scan]` lives, for the message.
+fn laser_mount_agrees(
+    c: &Check,
+    job: &Job,
+    laser: &LaserSpec,
+    scan_table: &str,
+) -> Result<(), SceneError> {
+    match (&laser.mount, &job.scan) {
+        (LaserMount::Fixed, ScanSpec::Fixed) | (LaserMount::Tool { .. }, ScanSpec::Tool(_)) => {
+            Ok(())
+        }
+        (LaserMount::Tool { .. }, ScanSpec::Fixed) => Err(c.err(
+            "laser.mount",
+            "\"tool\"",
+            &format!(
+                "the scene's laser is mounted on the tool but the job's [scan] says fixed (no [scan], or mount = \"fixed\", in {scan_table}): give the job [scan] mount = \"tool\" with laser_in_flange_mm, or set [laser] mount = \"fixed\" with position_mm and look_at_mm"
+            ),
+        )),
+        (LaserMount::Fixed, ScanSpec::Tool(_)) => Err(c.err(
+            "laser.mount",
+            "\"fixed\"",
+            &format!(
+                "the scene's laser is fixed in the cell but the job's [scan] says tool (mount = \"tool\" in {scan_table}): set [laser] mount = \"tool\" with position_in_flange_mm, or drop the job's [scan] table for a fixed head"
+            ),
+        )),
+    }
 }
 
 /// The camera-space regions, each checked against the camera count.
@@ -599,44 +636,25 @@ fn camera(c: &Check, i: usize, cam: &CameraFile) -> Result<CameraSpec, SceneErro
     })
 }
 
+/// The largest distance of a tool-mounted laser head from the flange, mm (as for the TCP).
+const MAX_HEAD_IN_FLANGE_MM: f64 = 2000.0;
+
+/// `[laser]`: the mount and the head's pose (a fixed head in the world, a tool-mounted one in
+/// the flange), then the grid, the spots and the output.
 fn laser(c: &Check, l: &LaserFile) -> Result<LaserSpec, SceneError> {
-    let Some(position_mm) = l.position_mm else {
-        return Err(c.err(
-            "laser.position_mm",
-            "missing",
-            "a fixed head needs its position in the world, mm",
-        ));
-    };
-    let eye = c.point("laser.position_mm", position_mm)?;
-    let world_from_head = match (l.look_at_mm, l.rpy_deg) {
-        (Some(t), None) => {
-            let target = c.point("laser.look_at_mm", t)?;
-            let up = match l.up {
-                Some(u) => u,
-                None => {
-                    let d = target - eye;
-                    if d.cross(&Vector3::z()).norm() < 1e-6 * d.norm() {
-                        [1.0, 0.0, 0.0]
-                    } else {
-                        [0.0, 0.0, 1.0]
-                    }
-                }
-            };
-            c.look_at("laser", eye, target, up)?
+    let (world_from_head, mount) = match l.mount.as_deref().unwrap_or("fixed") {
+        "fixed" => (fixed_head(c, l)?, LaserMount::Fixed),
+        "tool" => {
+            let flange_from_head = tool_head(c, l)?;
+            // Until the twin poses the arm the head stands as if the flange were at the world
+            // origin (see `LaserSpec::world_from_head`).
+            (flange_from_head, LaserMount::Tool { flange_from_head })
         }
-        (None, Some(rpy)) => pose_from_rpy(eye, c.angles("laser.rpy_deg", rpy)?),
-        (Some(_), Some(rpy)) => {
+        other => {
             return Err(c.err(
-                "laser.rpy_deg",
-                fmt3(rpy),
-                "give either look_at_mm or rpy_deg, not both",
-            ));
-        }
-        (None, None) => {
-            return Err(c.err(
-                "laser.look_at_mm",
-                "missing",
-                "give look_at_mm or rpy_deg for the head's aim",
+                "laser.mount",
+                format!("\"{other}\""),
+                "must be \"fixed\" (the head stands in the cell at position_mm) or \"tool\" (the arm carries it at position_in_flange_mm)",
             ));
         }
     };
@@ -672,11 +690,106 @@ fn laser(c: &Check, l: &LaserFile) -> Result<LaserSpec, SceneError> {
     )?;
     Ok(LaserSpec {
         world_from_head,
+        mount,
         grid: l.grid,
         pitch_rad: pitch.to_radians(),
         spot_radius_mm,
         spot_peak,
         dout: l.dout,
+    })
+}
+
+/// A fixed head (`mount = "fixed"`): its pose in the world, from `position_mm` and
+/// `look_at_mm` (with `up`) or `rpy_deg`; the tool mount's keys are refused.
+fn fixed_head(c: &Check, l: &LaserFile) -> Result<Isometry3<f64>, SceneError> {
+    let refused = [
+        ("position_in_flange_mm", l.position_in_flange_mm),
+        ("direction_in_flange", l.direction_in_flange),
+    ];
+    if let Some((key, Some(v))) = refused.iter().find(|(_, v)| v.is_some()) {
+        return Err(c.err(
+            &format!("laser.{key}"),
+            fmt3(*v),
+            "only a tool-mounted head (mount = \"tool\") takes it: a fixed head is placed by position_mm and aimed by look_at_mm or rpy_deg",
+        ));
+    }
+    let Some(position_mm) = l.position_mm else {
+        return Err(c.err(
+            "laser.position_mm",
+            "missing",
+            "a fixed head needs its position in the world, mm (or set mount = \"tool\" and position_in_flange_mm for a head the arm carries)",
+        ));
+    };
+    let eye = c.point("laser.position_mm", position_mm)?;
+    match (l.look_at_mm, l.rpy_deg) {
+        (Some(t), None) => {
+            let target = c.point("laser.look_at_mm", t)?;
+            let up = match l.up {
+                Some(u) => u,
+                None => {
+                    let d = target - eye;
+                    if d.cross(&Vector3::z()).norm() < 1e-6 * d.norm() {
+                        [1.0, 0.0, 0.0]
+                    } else {
+                        [0.0, 0.0, 1.0]
+                    }
+                }
+            };
+            c.look_at("laser", eye, target, up)
+        }
+        (None, Some(rpy)) => Ok(pose_from_rpy(eye, c.angles("laser.rpy_deg", rpy)?)),
+        (Some(_), Some(rpy)) => Err(c.err(
+            "laser.rpy_deg",
+            fmt3(rpy),
+            "give either look_at_mm or rpy_deg, not both",
+        )),
+        (None, None) => Err(c.err(
+            "laser.look_at_mm",
+            "missing",
+            "give look_at_mm or rpy_deg for the head's aim",
+        )),
+    }
+}
+
+/// A tool-mounted head (`mount = "tool"`): its frame in the flange, from
+/// `position_in_flange_mm` and `direction_in_flange` (default +z, along the torch); the fixed
+/// head's keys are refused (the arm aims a tool-mounted head).
+fn tool_head(c: &Check, l: &LaserFile) -> Result<Isometry3<f64>, SceneError> {
+    let refused = [
+        ("position_mm", l.position_mm),
+        ("look_at_mm", l.look_at_mm),
+        ("rpy_deg", l.rpy_deg),
+        ("up", l.up),
+    ];
+    if let Some((key, Some(v))) = refused.iter().find(|(_, v)| v.is_some()) {
+        return Err(c.err(
+            &format!("laser.{key}"),
+            fmt3(*v),
+            "a tool-mounted head (mount = \"tool\") takes position_in_flange_mm and direction_in_flange instead: the arm places and aims it",
+        ));
+    }
+    let Some(position) = l.position_in_flange_mm else {
+        return Err(c.err(
+            "laser.position_in_flange_mm",
+            "missing",
+            "a tool-mounted head needs its origin in the flange frame, mm, e.g. [90.0, 0.0, 60.0]",
+        ));
+    };
+    let origin = c.point("laser.position_in_flange_mm", position)?;
+    if origin.coords.norm() > MAX_HEAD_IN_FLANGE_MM {
+        return Err(c.err(
+            "laser.position_in_flange_mm",
+            fmt3(position),
+            "must lie within 2000 mm of the flange",
+        ));
+    }
+    let direction = l.direction_in_flange.unwrap_or([0.0, 0.0, 1.0]);
+    flange_from_head(&origin, &Vector3::from(direction)).ok_or_else(|| {
+        c.err(
+            "laser.direction_in_flange",
+            fmt3(direction),
+            "must be a finite, non-zero direction in the flange frame (default [0, 0, 1], along the torch)",
+        )
     })
 }
 

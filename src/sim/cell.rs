@@ -4,7 +4,8 @@
 //!
 //! Inside:
 //! - the [`World`]: workpiece, table, laser head, cameras, and the arm's links and torch as
-//!   occluders posed from the arm's true state at every capture;
+//!   occluders posed from the arm's true state at every capture (with the laser head too when
+//!   the arm carries it, `[laser] mount = "tool"`);
 //! - one wgpu [`Renderer`](crate::sim::render::Renderer): the workpiece and table, the torch,
 //!   its markers and the arm links uploaded once, the moving ones re-posed per frame;
 //! - the arm the scene's job names ([`crate::scene::Job::arm`]: the ArcMate 100iB by default,
@@ -20,10 +21,11 @@
 //!   and outputs, exchanging the same RMI packet lines. `geoloop serve` offers the same
 //!   controller over TCP in real time ([`crate::sim::controller::RmiServer`]).
 //!
-//! `capture(camera)`: the arm's true pose now -> torch, markers and link occluders posed in
-//! the world -> if the laser's digital output is on at the controller, the 49 beams cast
-//! against everything (the arm and torch occlude) -> render -> 8-bit gray -> sensor noise,
-//! seeded by the camera's seed and the frame's index for that camera.
+//! `capture(camera)`: the arm's true pose now -> torch, markers, link occluders and a
+//! tool-mounted laser head posed in the world -> if the laser's digital output is on at the
+//! controller, the 49 beams cast against everything (the arm and torch occlude) -> render ->
+//! 8-bit gray -> sensor noise, seeded by the camera's seed and the frame's index for that
+//! camera.
 //!
 //! Process flags: each waypoint's flag switches the process output (torch, laser cutter;
 //! [`SimCellConfig::process_dout`]) through FRC_WriteDOUT, as the laser is switched: the
@@ -309,13 +311,17 @@ impl SimCell {
     }
 
     /// The laser spots a capture now would draw (empty with the laser off): the beams' hits
-    /// with the arm at its true pose now.
+    /// with the arm at its true pose now. A tool-mounted head casts from where the arm truly
+    /// holds it now, `world_from_base * base_from_flange * flange_from_head`, posed together
+    /// with the arm's occluders, so the spots follow the true arm, not the nominal one the
+    /// planner believes in.
     /// The arm's occluders are posed only with the laser on (they shadow nothing else).
     pub fn laser_spots_now(&mut self) -> Result<Vec<LaserSpot>, CellError> {
         if !self.laser_on() {
             return Ok(Vec::new());
         }
         let pose = self.arm_pose();
+        // Poses the links, the torch, the markers and a tool-mounted head at `pose`.
         self.pose_occluders(&pose)?;
         Ok(self.world.laser_spots(self.scene.laser.spot_peak))
     }

@@ -9,6 +9,7 @@
 //! silent extrapolation.
 
 pub mod analytic;
+pub mod blend;
 pub mod moving_fit;
 pub mod quadratic_fit;
 pub mod spline_fit;

@@ -163,6 +163,34 @@ pub fn fit_smoothing_spline(
         });
     }
     let global = fit_quadratic(points_in_base, &options.global)?;
+    spline_over(global, options)
+}
+
+/// [`fit_smoothing_spline`] in a given local frame (`base_from_local`: its z the surface's
+/// side, as [`QuadraticFitOptions::up_in_base`] says): the patches of one outline fitted in
+/// one frame, so that their heights blend ([`super::blend`]).
+pub fn fit_smoothing_spline_in_frame(
+    points_in_base: &[Point3<f64>],
+    base_from_local: Isometry3<f64>,
+    options: &SplineFitOptions,
+) -> Result<SplineFit, SurfaceError> {
+    check_points(points_in_base, WHAT)?;
+    if !(options.standard_errors.is_finite() && options.standard_errors >= 0.0) {
+        return Err(SurfaceError::InvalidParameter {
+            name: "standard_errors".to_string(),
+            value: options.standard_errors,
+            accepted: "finite and >= 0".to_string(),
+        });
+    }
+    let global = QuadraticFit::in_frame(points_in_base, base_from_local, &options.global)?;
+    spline_over(global, options)
+}
+
+/// The spline over the points of `global`, in its frame and support.
+fn spline_over(
+    global: QuadraticFit,
+    options: &SplineFitOptions,
+) -> Result<SplineFit, SurfaceError> {
     let local = global.points_in_local().to_vec();
     let n = local.len();
     let scale_mm = global.footprint().radius_mm().max(1e-9);
@@ -489,16 +517,24 @@ impl SurfaceModel for SplineFit {
         if !footprint.contains(&Point2::new(x_mm, y_mm)) {
             return Err(footprint.outside_error(x_mm, y_mm));
         }
+        Ok(self.jet_anywhere(x_mm, y_mm))
+    }
+}
+
+impl SplineFit {
+    /// The jet at local (x, y) without the support check: for a caller that weighs the
+    /// answer down to nothing where the spots end ([`super::blend`]).
+    pub fn jet_anywhere(&self, x_mm: f64, y_mm: f64) -> SurfaceJet {
         let j = self.height_at(x_mm, y_mm);
         let (s, s2) = (self.scale_mm, self.scale_mm * self.scale_mm);
-        Ok(SurfaceJet {
+        SurfaceJet {
             z_mm: j[0],
             p: j[1] / s,
             q: j[2] / s,
             r: j[3] / s2,
             s: j[4] / s2,
             t: j[5] / s2,
-        })
+        }
     }
 }
 

@@ -11,7 +11,7 @@
 //! | `noise` | every camera's noise seed, and its sigma | sigma 0.5 to 1.5 times the scene's |
 //! | `placement` | the part's shift on the table and its turn about the vertical | 5 mm (in a disc), 3 degrees |
 //! | `cameras` | each camera's position and orientation (they are uncalibrated) | 30 mm (in a ball), 2 degrees |
-//! | `laser` | the laser head's position and orientation | 5 mm, 0.5 degrees |
+//! | `laser` | the laser head's position and orientation (in the flange for a tool-mounted head) | 5 mm, 0.5 degrees |
 //! | `start` | the operator's start and direction clicks | 3 px (in a disc) |
 //! | `lens` | each camera's distortion (Brown-Conrady k1, k2, p1, p2) | k1 -0.20 to 0.02, k2 -0.02 to 0.08, p +-5e-4 |
 //! | `exposure` | each camera's exposure, a factor of the scene's | 0.6 to 1.6 |
@@ -33,7 +33,8 @@ use serde_json::json;
 
 use crate::author::operator;
 use crate::robot::Joints;
-use crate::scene::Scene;
+use crate::scene::{LaserMount, Scene};
+use crate::sim::cell::{default_home_joints, true_geometry};
 use crate::sim::render::{BrownConrady, PinholeCamera};
 use crate::sim::world::{BodyKind, World, WorldError};
 
@@ -588,7 +589,17 @@ impl Perturbation {
             }
         }
         if let Some(laser) = &self.laser {
-            out.laser.world_from_head = laser.apply(&out.laser.world_from_head);
+            match &mut out.laser.mount {
+                LaserMount::Fixed => {
+                    out.laser.world_from_head = laser.apply(&out.laser.world_from_head);
+                }
+                // The arm carries the head: its bracket is what is off, so the same nudge
+                // moves the head in the flange frame (axes and shift in the flange's).
+                LaserMount::Tool { flange_from_head } => {
+                    *flange_from_head = laser.apply(flange_from_head);
+                    out.laser.world_from_head = *flange_from_head;
+                }
+            }
         }
         if let Some(intent) = intent {
             intent.redo(&mut out)?;
@@ -636,9 +647,22 @@ pub use crate::author::operator::REGION_MARGIN_PX;
 /// The scene's regions redrawn as its operator draws them, for the set-up as it now is: per
 /// region, the rectangle around the laser spots on the workpiece that camera sees, widened by
 /// [`REGION_MARGIN_PX`] and kept inside the frame ([`crate::author::operator`]); a region whose
-/// camera sees no spot is left as it was.
+/// camera sees no spot is left as it was. A tool-mounted head's spots are those with the arm
+/// at the twin's home pose (`robot.home_joints_deg`, or [`default_home_joints`]), the true
+/// arm's flange there.
 pub fn redraw_regions(scene: &mut Scene) -> Result<(), PerturbError> {
-    let world = World::from_scene(scene)?;
+    let mut world = World::from_scene(scene)?;
+    if let LaserMount::Tool { .. } = scene.laser.mount {
+        // A head the arm carries shines where the arm holds it: the operator draws the
+        // regions with the arm at the twin's home pose, as the twin powers on.
+        let home = scene
+            .robot
+            .home_joints_rad
+            .unwrap_or_else(|| default_home_joints(scene, &world));
+        let world_from_flange =
+            scene.robot.world_from_base * true_geometry(scene).base_from_flange(&home);
+        world.carry_laser(&world_from_flange);
+    }
     let spots = operator::workpiece_spots(&world);
     for region in &mut scene.job.regions {
         let camera = &scene.cameras[region.camera];

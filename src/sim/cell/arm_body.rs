@@ -85,7 +85,8 @@ impl SimCell {
         }
     }
 
-    /// Puts the arm's links, the torch and the markers into the world at `pose`.
+    /// Puts the arm's links, the torch, the markers and a tool-mounted laser head into the
+    /// world at `pose` ([`crate::sim::world::World::set_arm`]).
     pub(super) fn pose_occluders(&mut self, pose: &ArmPose) -> Result<(), CellError> {
         let world_from_base = self.scene.robot.world_from_base;
         let segments: Vec<LinkSegment> = self

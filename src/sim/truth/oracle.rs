@@ -22,7 +22,7 @@ use crate::maneuver::ideal::TrueStart;
 use crate::maneuver::{IdealStage, IdealStages, ManeuverSettings, StageTruth, calibration_poses};
 use crate::plan::{MappedPath, PlanError, PlanSettings, Strategy, map_path_on_in_base};
 use crate::robot::{ArmGeometry, best_rigid_motion};
-use crate::scene::Scene;
+use crate::scene::{LaserMount, Scene};
 use crate::sim::cell::true_geometry;
 use crate::sim::render::PinholeCamera;
 use crate::sim::world::{BodyKind, World};
@@ -58,6 +58,15 @@ pub fn ideal_scene(scene: &Scene, stages: IdealStages) -> Scene {
     out
 }
 
+/// What the ideal-spots stage knows of the laser's true hits.
+enum LaserTruth {
+    /// A fixed head: its grid's true hits on the workpiece (no arm in the way), base frame.
+    Grid { hits_in_base: Vec<Point3<f64>> },
+    /// A head the arm carries: no single grid (the spots move with every patch); a located
+    /// spot stands for the workpiece's true surface point nearest it.
+    Surface,
+}
+
 /// The twin's truth for the ideal stages of one run.
 pub struct TwinTruth {
     stages: IdealStages,
@@ -67,7 +76,7 @@ pub struct TwinTruth {
     world_from_base: Isometry3<f64>,
     arm: ArmGeometry,
     cameras: Vec<PinholeCamera>,
-    laser_hits_in_base: Vec<Point3<f64>>,
+    laser: LaserTruth,
     exact: Option<Box<dyn SurfaceModel>>,
     mesh: Option<(MeshSurface, Isometry3<f64>)>,
     start_pixels: (Point2<f64>, Point2<f64>),
@@ -93,13 +102,18 @@ impl TwinTruth {
         let world = World::from_scene(scene)?;
         let world_from_base = scene.robot.world_from_base;
         let base_from_world = world_from_base.inverse();
-        let laser_hits_in_base = world
-            .laser_beams()
-            .iter()
-            .filter_map(|beam| beam.hit)
-            .filter(|hit| hit.body == BodyKind::Workpiece)
-            .map(|hit| base_from_world * hit.point_in_world)
-            .collect();
+        let laser = match scene.laser.mount {
+            LaserMount::Fixed => LaserTruth::Grid {
+                hits_in_base: world
+                    .laser_beams()
+                    .iter()
+                    .filter_map(|beam| beam.hit)
+                    .filter(|hit| hit.body == BodyKind::Workpiece)
+                    .map(|hit| base_from_world * hit.point_in_world)
+                    .collect(),
+            },
+            LaserMount::Tool { .. } => LaserTruth::Surface,
+        };
         let exact = exact_surface_in_base(scene)?;
         let mesh = true_mesh_in_base(scene, &world)?;
         Ok(TwinTruth {
@@ -109,7 +123,7 @@ impl TwinTruth {
             world,
             world_from_base,
             arm,
-            laser_hits_in_base,
+            laser,
             exact,
             mesh,
             start_pixels: (scene.job.start.pixel, scene.job.start.direction_pixel),
@@ -163,13 +177,33 @@ impl StageTruth for TwinTruth {
         self.cameras.get(camera)?.project(&in_world)
     }
 
+    /// The true laser hit a located spot stands for, in the planner's frame; `None` when the
+    /// truth is farther than [`SPOT_MATCH_MM`] from the located spot (it keeps its location).
+    /// A fixed head: the nearest true hit of its grid. A tool-mounted head: the true workpiece
+    /// surface point nearest the located spot (the foot of the perpendicular), since the grid
+    /// moves with the arm and has no single set of hits. That foot removes the spot's height
+    /// error (off the surface) but not its error across the surface: the located spot slid
+    /// along the part stays slid, so the tool mount's ideal spots are less ideal than a fixed
+    /// head's.
     fn laser_hit(&self, located_in_base: &Point3<f64>) -> Option<Point3<f64>> {
         if !self.stages.contains(IdealStage::Spots) {
             return None;
         }
-        self.laser_hits_in_base
-            .iter()
-            .map(|hit| self.planner_from_true * hit)
+        let truths: Vec<Point3<f64>> = match &self.laser {
+            LaserTruth::Grid { hits_in_base } => hits_in_base
+                .iter()
+                .map(|hit| self.planner_from_true * hit)
+                .collect(),
+            LaserTruth::Surface => {
+                let located_in_world =
+                    self.world_from_base * (self.planner_from_true.inverse() * located_in_base);
+                let foot_in_world = self.world.workpiece_surface_point(&located_in_world).foot;
+                let foot_in_base = self.world_from_base.inverse() * foot_in_world;
+                vec![self.planner_from_true * foot_in_base]
+            }
+        };
+        truths
+            .into_iter()
             .map(|hit| (hit, (hit - located_in_base).norm()))
             .filter(|(_, d)| *d < SPOT_MATCH_MM)
             .min_by(|a, b| a.1.total_cmp(&b.1))

@@ -6,6 +6,10 @@
 //! from the centre, -3..=3 for a 7x7 head) has direction cosines
 //! (sin(i * pitch), sin(j * pitch), sqrt(1 - ...)) along the head's x, y and z axes; the
 //! central beam runs along the head's +z.
+//!
+//! The beams start from [`LaserSpec::world_from_head`]: where the cell put a fixed head, or,
+//! for a head the arm carries, where [`World::carry_laser`] (called by [`World::set_arm`])
+//! last put it for the flange pose.
 
 use nalgebra::{Unit, Vector3};
 

@@ -309,7 +309,10 @@ impl World {
     }
 
     /// Place the arm (one cylinder per link segment, world frame) and, given the flange pose,
-    /// the tool (torch from the flange to the TCP) and its markers. Replaces any earlier arm.
+    /// the tool (torch from the flange to the TCP), its markers and a tool-mounted laser head
+    /// ([`World::carry_laser`]): everything the flange carries moves with it at once, so no
+    /// capture can see the torch at one pose and cast the beams from another. Replaces any
+    /// earlier arm.
     pub fn set_arm(
         &mut self,
         links: &[LinkSegment],
@@ -324,6 +327,7 @@ impl World {
             "arm",
         )?);
         if let Some(w_f) = world_from_flange {
+            self.carry_laser(w_f);
             let (torch, markers) = tool_meshes(&self.tool, w_f);
             self.bodies
                 .extend(Body::new(BodyKind::Tool, torch, 0.3, "tool")?);
@@ -331,6 +335,13 @@ impl World {
                 .extend(Body::new(BodyKind::Marker, markers, 1.0, "markers")?);
         }
         Ok(())
+    }
+
+    /// Put a tool-mounted laser head where the arm holds it with the flange at
+    /// `world_from_flange` ([`LaserSpec::world_from_head_at`]); a fixed head stays where the
+    /// cell put it. The beams cast next ([`World::laser_beams`]) start from there.
+    pub fn carry_laser(&mut self, world_from_flange: &Isometry3<f64>) {
+        self.laser.world_from_head = self.laser.world_from_head_at(world_from_flange);
     }
 
     /// The markers' centres in the world for a flange pose: (id, centre, radius mm).
@@ -405,7 +416,9 @@ impl World {
         }
     }
 
-    /// The laser's beams now (the laser switched on), each with its first hit.
+    /// The laser's beams now (the laser switched on), each with its first hit. A tool-mounted
+    /// head casts from the flange pose last given to [`World::set_arm`] or
+    /// [`World::carry_laser`].
     pub fn laser_beams(&self) -> Vec<LaserBeam> {
         cast_laser(self, &self.laser)
     }
