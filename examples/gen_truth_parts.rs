@@ -1,9 +1,11 @@
-//! Writes `scenes/meshes/ridged_panel.stl` and `scenes/meshes/pipe_elbow.stl`, the parts of
-//! `scenes/ridged_panel.toml` and `scenes/pipe_elbow.toml`, from
+//! Writes `scenes/meshes/ridged_panel.stl`, `scenes/meshes/pipe_elbow.stl` and
+//! `scenes/meshes/panel_large.stl`, the parts of `scenes/ridged_panel.toml`,
+//! `scenes/pipe_elbow.toml` and `scenes/panel_large.toml`, from
 //! [`geoloop::sim::truth::parts`]. Run: `cargo run --example gen_truth_parts`.
 
 use geoloop::sim::truth::parts::{
-    PIPE_ELBOW_STL_HEADER, PipeElbow, RIDGED_PANEL_STL_HEADER, RidgedPanel,
+    PANEL_LARGE_STL_HEADER, PIPE_ELBOW_STL_HEADER, PanelLarge, PipeElbow, RIDGED_PANEL_STL_HEADER,
+    RidgedPanel,
 };
 use geoloop::sim::world::mesh_file::stl_binary_bytes;
 
@@ -19,6 +21,11 @@ fn main() -> std::io::Result<()> {
             "pipe_elbow.stl",
             PipeElbow::default().mesh(),
             PIPE_ELBOW_STL_HEADER,
+        ),
+        (
+            "panel_large.stl",
+            PanelLarge::default().mesh(),
+            PANEL_LARGE_STL_HEADER,
         ),
     ] {
         let out = dir.join(name);

@@ -22,11 +22,24 @@
 //!    part under it, or with a surface normal more than [`MAX_WORK_POINT_TILT_DEG`] from vertical.
 //! 2. **Cameras** at [`CameraPlacement`]s around the work point, looking at it, image up
 //!    towards +z; the layouts ([`CameraLayout`]) are presets of placements.
-//! 3. **Laser head** [`LASER_ABOVE_WORK_POINT_MM`] above the work point looking down, its pitch
-//!    chosen so that the 7x7 grid covers the path with margin: 2.5 of its 3 edge pitches at the
-//!    head's distance span at least 1.15 times the path's largest distance from its centre plus
-//!    5 mm (and the direction point plus 5 mm), never below [`MIN_PITCH_DEG`]; the half pitch to
-//!    spare keeps the path inside the fit when a camera loses the outermost row at grazing.
+//!    An outline larger than [`LARGE_OUTLINE_RADIUS_MM`] (its largest distance from its
+//!    centre) gets cameras fitted to it: [`LARGE_CAMERA`] sensors, each camera at its
+//!    placement's azimuth and elevation and the nearest distance, from the placement's own in
+//!    [`CAMERA_DISTANCE_STEP_MM`] steps, at which the whole outline laid on the part stays
+//!    [`OUTLINE_FRAME_MARGIN`] of the frame inside it and the calibration box (with the markers
+//!    above it) in it.
+//! 3. **Laser head.** Fixed ([`HeadMount::Fixed`], the default):
+//!    [`LASER_ABOVE_WORK_POINT_MM`] above the work point looking down, its pitch chosen so that
+//!    the 7x7 grid covers the path with margin: 2.5 of its 3 edge pitches at the head's distance
+//!    span at least 1.15 times the path's largest distance from its centre plus 5 mm (and the
+//!    direction point plus 5 mm), never below [`MIN_PITCH_DEG`]; the half pitch to spare keeps
+//!    the path inside the fit when a camera loses the outermost row at grazing. Past
+//!    [`FIXED_PITCH_NOTE_DEG`] the spots stand far apart and the command suggests a tool mount;
+//!    past the head's [`MAX_PITCH_DEG`] the path is refused. Carried by the arm
+//!    ([`HeadMount::Tool`]): at [`TOOL_LASER_IN_FLANGE_MM`] in the flange frame beside the torch,
+//!    beam along [`TOOL_LASER_DIRECTION_IN_FLANGE`], the job's `[scan]` with the same nominal
+//!    mounting and the standoff (default [`TOOL_STANDOFF_MM`]), its pitch such that one patch
+//!    (6 pitches) is [`TOOL_PATCH_WIDTH_MM`] wide at the standoff.
 //! 4. **Path and clicks.** The path is centred on the work point: its start is the work point
 //!    plus the start's offset from the centroid of the path's corners (traced in the plane with
 //!    the reference direction at `heading_deg` from the part's +x), laid in the tangent plane at
@@ -34,17 +47,30 @@
 //!    [`DIRECTION_AHEAD_MM`] further along the reference direction. The start and direction
 //!    pixels are those true points projected into camera 0 (the twin plays the operator who
 //!    clicks); every corner of the path must fall on the part.
-//! 5. **Regions**: the laser spots each camera sees, with a margin ([`operator`]).
+//!    The whole outline is laid so too (points [`OUTLINE_SPACING_MM`] apart along it, the
+//!    surface normal and the direction of travel at each) for the checks below.
+//! 5. **Regions**: a fixed head's, the laser spots each camera sees, with a margin
+//!    ([`operator`]); a tool-mounted head's, the outline with half a patch either side as each
+//!    camera sees it, with the same margin (the scan's patches fall along it).
 //! 6. **Calibration box**: [`CALIBRATION_SIZE_MM`] centred above the work point, its centre
 //!    [`CALIBRATION_ABOVE_PART_MM`] above the highest point of the part under it, in the robot's
-//!    base frame.
-//! 7. **Reach**: every calibration pose (torch down) and the tool on the work point (along the
-//!    normal) must have an inverse-kinematics solution inside the arm model's joint limits.
+//!    base frame, with [`CALIBRATION_POSES`] poses; a large outline's box covers the outline's
+//!    extent plus [`CALIBRATION_MARGIN_MM`] on every side, deeper and with more poses (up to
+//!    [`MAX_CALIBRATION_POSES`]), its floor as far above the part.
+//! 7. **Reach**: every calibration pose (torch down), the tool on the work point and on every
+//!    point of the outline (along the normal, travelling along the outline), and for a
+//!    tool-mounted head the scan pose over every point of the outline
+//!    ([`crate::maneuver::scan::scan_pose`]) must have an inverse-kinematics solution inside the
+//!    arm model's joint limits. Where the arm cannot reach them with the part on the table's
+//!    centre, the part is moved along x (nearer the robot first) in
+//!    [`REACH_SHIFT_STEP_MM`] steps, as far as the table allows, to the first place where it
+//!    can; where it can nowhere, the refusal names the outline's unreachable stretch.
 //!
 //! The tool and its markers, the camera sensors and the true arm's errors are those of every
 //! shipped scene. Any arm [`crate::robot::RobotModel::load`] reads is accepted (a built-in name
 //! or a URDF file): the twin simulates the arm the job names.
 
+mod error;
 pub mod operator;
 mod place;
 mod text;
@@ -53,18 +79,18 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Point3, Vector2, Vector3};
 
+pub use error::AuthorError;
 pub use place::relative_path;
 pub use text::{job_text, scene_text};
 
-use crate::cad::{CadError, CadPath};
-use crate::maneuver::ManeuverError;
-use crate::robot::{BUILTIN_ROBOTS, KinematicsError, RobotDescriptionError, RobotModel};
+use crate::cad::CadPath;
+use crate::robot::{BUILTIN_ROBOTS, RobotModel};
+use crate::scene::Scene;
 use crate::scene::job::{JobFile, LensFile, OutputsFile};
 use crate::scene::schema::{
     CylinderPlateFile, DoublePlateFile, MeshFile, SceneFile, SphereFile, StartFile, WorkpieceFile,
 };
-use crate::scene::{Scene, SceneError};
-use crate::sim::world::{World, WorldError};
+use crate::sim::world::World;
 
 /// The table's top face centre, world frame, mm (every shipped scene's table, for the ArcMate
 /// 100iB; other arms get it scaled to their reach).
@@ -88,6 +114,90 @@ pub const CALIBRATION_ABOVE_PART_MM: f64 = 40.0;
 pub const CALIBRATION_SIZE_MM: [f64; 3] = [120.0, 120.0, 60.0];
 /// The calibration's sample poses.
 pub const CALIBRATION_POSES: usize = 12;
+/// A large outline's calibration box reaches this far past the outline's extent on every side,
+/// mm.
+pub const CALIBRATION_MARGIN_MM: f64 = 25.0;
+/// The most sample poses a large box gets (a 500 mm box).
+pub const MAX_CALIBRATION_POSES: usize = 40;
+/// An outline farther than this from its centre (mm) is large: cameras and calibration box
+/// fitted to it. Every shipped path lies within it (the 60 mm square: 42.4 mm), and gets the
+/// shipped scenes' cameras and box.
+pub const LARGE_OUTLINE_RADIUS_MM: f64 = 45.0;
+/// The cameras fitted to a large outline: a 1.3 megapixel sensor and a wider lens.
+pub const LARGE_CAMERA: CameraSensor = CameraSensor {
+    width_px: 1280,
+    height_px: 1024,
+    fov_deg: 40.0,
+};
+/// What a fitted camera leaves free around the outline on each side, as a share of its
+/// frame's width and height.
+pub const OUTLINE_FRAME_MARGIN: f64 = 0.1;
+/// A fitted camera's distance grows from its placement's in these steps, mm.
+pub const CAMERA_DISTANCE_STEP_MM: f64 = 25.0;
+/// How far apart the outline's points are for the reach and view checks, mm.
+pub const OUTLINE_SPACING_MM: f64 = 2.0;
+/// A fixed head's pitch past which the spots stand so far apart that a tool mount is
+/// suggested, degrees (a 60 mm square needs 3.1).
+pub const FIXED_PITCH_NOTE_DEG: f64 = 3.5;
+/// The head's largest pitch (the scene's rule for `laser.pitch_deg`), degrees.
+pub const MAX_PITCH_DEG: f64 = 10.0;
+/// A tool-mounted head in the flange frame, mm: beside the torch (whose tool point is 220 mm
+/// along the flange's +z), 90 mm off its axis, 60 mm out from the flange.
+pub const TOOL_LASER_IN_FLANGE_MM: [f64; 3] = [90.0, 0.0, 60.0];
+/// A tool-mounted head's central beam in the flange frame: parallel to the torch.
+pub const TOOL_LASER_DIRECTION_IN_FLANGE: [f64; 3] = [0.0, 0.0, 1.0];
+/// A tool-mounted head's default distance to the part along its beam at each patch, mm.
+pub const TOOL_STANDOFF_MM: f64 = 350.0;
+/// The width of one patch (6 pitches) at the standoff a tool-mounted head's pitch is chosen
+/// for, mm.
+pub const TOOL_PATCH_WIDTH_MM: f64 = 90.0;
+/// The part is moved along x in these steps when the arm cannot reach the outline, mm.
+pub const REACH_SHIFT_STEP_MM: f64 = 10.0;
+
+/// A camera's sensor and lens as the scene writes them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraSensor {
+    pub width_px: u32,
+    pub height_px: u32,
+    /// Horizontal field of view, degrees.
+    pub fov_deg: f64,
+}
+
+/// Where the laser head is: in the cell or on the arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HeadMount {
+    /// Fixed in the cell above the work point: one patch covers the path (the paper's).
+    #[default]
+    Fixed,
+    /// Carried by the arm beside the torch: the maneuver takes patches along the outline.
+    Tool,
+}
+
+impl HeadMount {
+    /// The names the command line takes.
+    pub const NAMES: [&'static str; 2] = ["fixed", "tool"];
+
+    /// A mount by name.
+    pub fn named(name: &str) -> Result<Self, AuthorError> {
+        match name.trim().to_ascii_lowercase().as_str() {
+            "fixed" => Ok(HeadMount::Fixed),
+            "tool" => Ok(HeadMount::Tool),
+            _ => Err(AuthorError::BadOption {
+                option: "--laser-mount".into(),
+                value: name.to_string(),
+                accepted: format!("one of {}", Self::NAMES.join(", ")),
+            }),
+        }
+    }
+
+    /// Its name, as the scene file writes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            HeadMount::Fixed => "fixed",
+            HeadMount::Tool => "tool",
+        }
+    }
+}
 
 /// The part the user brings, in its own frame, mm.
 #[derive(Debug, Clone, PartialEq)]
@@ -227,13 +337,16 @@ pub enum CameraLayout {
     /// Three cameras around the part, at azimuths -110, 0 and 110 deg, elevation 50 deg, 1 m
     /// away.
     Ring3,
+    /// Four cameras around the part, at azimuths 45, 135, 225 and 315 deg, elevation 55 deg,
+    /// 1 m away: every side of a large outline seen from above by two of them.
+    Ring4,
     /// Any placements.
     Custom(Vec<CameraPlacement>),
 }
 
 impl CameraLayout {
     /// The names of the presets, as the command line takes them.
-    pub const PRESETS: [&'static str; 3] = ["paper", "front-side", "ring3"];
+    pub const PRESETS: [&'static str; 4] = ["paper", "front-side", "ring3", "ring4"];
 
     /// A preset by name.
     pub fn preset(name: &str) -> Result<Self, AuthorError> {
@@ -241,6 +354,7 @@ impl CameraLayout {
             "paper" => Ok(CameraLayout::Paper),
             "front-side" => Ok(CameraLayout::FrontSide),
             "ring3" => Ok(CameraLayout::Ring3),
+            "ring4" => Ok(CameraLayout::Ring4),
             _ => Err(AuthorError::UnknownLayout {
                 name: name.to_string(),
                 accepted: Self::PRESETS.join(", "),
@@ -254,6 +368,7 @@ impl CameraLayout {
             CameraLayout::Paper => "paper",
             CameraLayout::FrontSide => "front-side",
             CameraLayout::Ring3 => "ring3",
+            CameraLayout::Ring4 => "ring4",
             CameraLayout::Custom(_) => "custom",
         }
     }
@@ -273,6 +388,9 @@ impl CameraLayout {
             CameraLayout::Ring3 => {
                 vec![around(-110.0, 50.0), around(0.0, 50.0), around(110.0, 50.0)]
             }
+            CameraLayout::Ring4 => [45.0, 135.0, 225.0, 315.0]
+                .map(|azimuth_deg| around(azimuth_deg, 55.0))
+                .to_vec(),
             CameraLayout::Custom(placements) => placements.clone(),
         }
     }
@@ -300,11 +418,19 @@ pub struct AuthorOptions {
     pub heading_deg: f64,
     /// The part's turn about the vertical on the table, degrees.
     pub part_yaw_deg: f64,
+    /// Where the laser head is.
+    pub laser_mount: HeadMount,
+    /// A tool-mounted head's distance to the part along its beam at each patch, mm.
+    pub standoff_mm: f64,
+    /// The command that asked for the scene, written at the top of both files (`None`: no
+    /// such line).
+    pub command: Option<String>,
 }
 
 impl AuthorOptions {
     /// The options with the defaults: the job beside the scene ([`default_job_file`]), paper
-    /// layout, the ArcMate 100iB, the highest point, no heading, no yaw.
+    /// layout, the ArcMate 100iB, the highest point, no heading, no yaw, a fixed laser head
+    /// (a tool-mounted one would stand [`TOOL_STANDOFF_MM`] off), no command line.
     pub fn new(
         part: PartSource,
         path_file: impl Into<PathBuf>,
@@ -321,6 +447,9 @@ impl AuthorOptions {
             work_point_in_part_mm: None,
             heading_deg: 0.0,
             part_yaw_deg: 0.0,
+            laser_mount: HeadMount::Fixed,
+            standoff_mm: TOOL_STANDOFF_MM,
+            command: None,
         }
     }
 }
@@ -333,121 +462,6 @@ pub fn default_job_file(scene_file: &Path) -> PathBuf {
         .file_name()
         .map_or_else(|| "job.toml".into(), |n| n.to_os_string());
     folder.join("jobs").join(name)
-}
-
-/// Why a scene could not be composed or written. Each variant says what was wrong and what is
-/// accepted.
-#[derive(Debug, thiserror::Error)]
-pub enum AuthorError {
-    /// A number of the options is NaN or infinite, or out of its range. Fix: give what the
-    /// message accepts.
-    #[error("{option} = {value}: {accepted}")]
-    BadOption {
-        option: String,
-        value: String,
-        accepted: String,
-    },
-    /// The layout name is not a preset. Fix: use one of the accepted names.
-    #[error("unknown camera layout `{name}`: accepted layouts are {accepted}")]
-    UnknownLayout { name: String, accepted: String },
-    /// The CAD path file could not be read or is not a valid path.
-    #[error("--path: {0}")]
-    Path(#[from] CadError),
-    /// The arm model is unknown (or its URDF unreadable). Fix: a built-in name or a URDF file.
-    #[error("--robot: {0}")]
-    Robot(#[from] RobotDescriptionError),
-    /// The job file would be the scene file itself. Fix: name another job file (`--job`).
-    #[error("--job {file}: the job must be a file of its own, not the scene file")]
-    JobIsScene { file: PathBuf },
-    /// The part's dimensions are out of range (the scene's rules for its shape table).
-    #[error("the part is not valid: {0}")]
-    BadPart(#[source] SceneError),
-    /// The part's mesh file could not be read or is broken.
-    #[error("the part: {0}")]
-    World(#[from] WorldError),
-    /// The part's footprint is larger than the table. Fix: a smaller part, or turn it
-    /// (`--yaw`) so it fits.
-    #[error(
-        "the part is too big for the table: its footprint is {footprint_x_mm:.1} x {footprint_y_mm:.1} mm, the table's top {table_x_mm} x {table_y_mm} mm"
-    )]
-    TooBig {
-        footprint_x_mm: f64,
-        footprint_y_mm: f64,
-        table_x_mm: f64,
-        table_y_mm: f64,
-    },
-    /// No part lies under the work point. Fix: give `--at` inside the part's footprint.
-    #[error(
-        "--at {x_mm}, {y_mm}: no part under this point of the part's frame; accepted: a point inside its footprint, x {min_x_mm:.1} .. {max_x_mm:.1}, y {min_y_mm:.1} .. {max_y_mm:.1} mm"
-    )]
-    NotOnPart {
-        x_mm: f64,
-        y_mm: f64,
-        min_x_mm: f64,
-        max_x_mm: f64,
-        min_y_mm: f64,
-        max_y_mm: f64,
-    },
-    /// The part's surface at the work point is too steep for the laser from above. Fix: choose
-    /// a flatter work point with `--at`.
-    #[error(
-        "no upward-facing area under the laser: the surface at the work point ({x_mm:.1}, {y_mm:.1}) mm of the part is {tilt_deg:.1} deg from horizontal, at most {max_deg} deg accepted"
-    )]
-    Steep {
-        x_mm: f64,
-        y_mm: f64,
-        tilt_deg: f64,
-        max_deg: f64,
-    },
-    /// Too few laser spots land on the part. Fix: a larger part, or a flatter work point.
-    #[error(
-        "no upward-facing area under the laser: only {on_part} of the grid's {beams} spots land on the part, at least {needed} needed"
-    )]
-    TooFewSpots {
-        on_part: usize,
-        beams: usize,
-        needed: usize,
-    },
-    /// A corner of the path, centred on the work point, falls off the part. Fix: a smaller
-    /// path, or a work point farther from the part's edge (`--at`).
-    #[error(
-        "the path does not fit on the part: its corner {corner} falls off it at world ({x_mm:.1}, {y_mm:.1}) mm; move the work point away from the edge (--at) or use a smaller path"
-    )]
-    PathOffPart { corner: usize, x_mm: f64, y_mm: f64 },
-    /// A camera cannot see the work point or the start (outside its picture, on the part's far
-    /// side, or hidden). Fix: another layout, or another work point.
-    #[error(
-        "camera {camera} (azimuth {azimuth_deg:.1} deg, elevation {elevation_deg:.1} deg) does not see the {what}: {why}"
-    )]
-    CameraCannotSee {
-        camera: usize,
-        azimuth_deg: f64,
-        elevation_deg: f64,
-        what: &'static str,
-        why: String,
-    },
-    /// The arm cannot reach a pose of the maneuver. Fix: a lower part, or a work point nearer
-    /// the table's centre.
-    #[error("out of reach for {robot}: {what}: {source}")]
-    Unreachable {
-        robot: String,
-        what: String,
-        #[source]
-        source: Box<KinematicsError>,
-    },
-    /// The composed scene does not make maneuver settings (should not happen: a bug here).
-    #[error("the composed scene does not make maneuver settings: {0}")]
-    Settings(#[source] Box<ManeuverError>),
-    /// The composed scene does not validate (should not happen: a bug here).
-    #[error("the composed scene does not validate: {0}")]
-    Composed(#[source] SceneError),
-    /// The scene or job file could not be written. Fix: check the folder and its permissions.
-    #[error("{file}: cannot write it: {source}")]
-    Write {
-        file: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
 }
 
 /// What the composition found, for the scene's comments and the command's report.
@@ -492,6 +506,34 @@ pub struct AuthorNotes {
     pub spots_seen: Vec<usize>,
     /// The highest point of the part under the calibration box, world z, mm.
     pub calibration_floor_z_mm: f64,
+    /// How far the part was moved along world x for the arm to reach the whole outline, mm
+    /// (negative: nearer the robot; 0 where it reached it from the first place).
+    pub reach_shift_mm: f64,
+    /// The outline laid on the part: its points checked for reach and view, and its extent
+    /// seen from above (world x, y), mm.
+    pub outline_points: usize,
+    pub outline_extent_mm: Vector2<f64>,
+    /// Whether the outline is large ([`LARGE_OUTLINE_RADIUS_MM`]): cameras and calibration box
+    /// fitted to it.
+    pub large_outline: bool,
+    /// The fitted cameras' sensor (`None`: the shipped scenes' cameras).
+    pub fitted_sensor: Option<CameraSensor>,
+    /// The laser head on the arm (`None`: fixed in the cell).
+    pub tool_head: Option<ToolHeadNotes>,
+    /// What the user may want to change, one sentence each (the command prints them).
+    pub advice: Vec<String>,
+    /// The command that asked for the scene, as its files record it.
+    pub command: Option<String>,
+}
+
+/// A tool-mounted laser head as composed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolHeadNotes {
+    pub standoff_mm: f64,
+    /// One patch's width (6 pitches) at the standoff, mm.
+    pub patch_width_mm: f64,
+    /// The most patches the job allows.
+    pub max_patches: usize,
 }
 
 /// A composed scene: the scene and job files as they will be written (paths relative to
@@ -516,8 +558,22 @@ impl AuthoredScene {
     pub fn summary(&self) -> String {
         let n = &self.notes;
         let w = n.work_point_in_world;
+        let head = match &n.tool_head {
+            Some(t) => format!(
+                " (on the arm: patches {:.0} mm wide from {} mm)",
+                t.patch_width_mm, t.standoff_mm
+            ),
+            None => String::new(),
+        };
+        let fitted = match &n.fitted_sensor {
+            Some(sensor) => format!(
+                " ({} x {} px, fov {} deg, fitted to the outline)",
+                sensor.width_px, sensor.height_px, sensor.fov_deg
+            ),
+            None => String::new(),
+        };
         format!(
-            "{} with its work point ({}, {}) mm at world ({:.1}, {:.1}, {:.1}) mm ({:.1} deg from level); {} camera(s), layout {}; laser pitch {} deg; calibration box at base {:?} mm",
+            "{} with its work point ({}, {}) mm at world ({:.1}, {:.1}, {:.1}) mm ({:.1} deg from level); {} camera(s), layout {}{fitted}; laser pitch {} deg{head}; calibration box at base {:?} mm",
             n.part,
             n.work_point_in_part_mm[0],
             n.work_point_in_part_mm[1],
@@ -581,6 +637,15 @@ fn check_options(options: &AuthorOptions) -> Result<(), AuthorError> {
             });
         }
     }
+    if options.laser_mount == HeadMount::Tool
+        && !(options.standoff_mm.is_finite() && (100.0..=1500.0).contains(&options.standoff_mm))
+    {
+        return Err(AuthorError::BadOption {
+            option: "--standoff".into(),
+            value: options.standoff_mm.to_string(),
+            accepted: "a distance of 100 to 1500 mm from the laser head to the part".into(),
+        });
+    }
     Ok(())
 }
 
@@ -613,7 +678,7 @@ fn split_job(file: &mut SceneFile, files: place::Files, start: StartFile) -> Job
         speeds: None,
         surface: None,
         tolerance: None,
-        scan: None,
+        scan: file.scan.take(),
     };
     file.job = Some(files.job_written);
     file.arm = None;
@@ -623,6 +688,155 @@ fn split_job(file: &mut SceneFile, files: place::Files, start: StartFile) -> Job
         mesh.file = files.mesh_written;
     }
     job
+}
+
+/// What every place on the table the part is tried at shares.
+struct Setup<'a> {
+    options: &'a AuthorOptions,
+    model: RobotModel,
+    cad: CadPath,
+    files: place::Files,
+    table: crate::scene::schema::TableFile,
+    path: place::PathLayout,
+    head: place::Head,
+    /// Whether the outline is large ([`LARGE_OUTLINE_RADIUS_MM`]).
+    large: bool,
+}
+
+/// The scene laid out around the part at one place on the table (steps 2 to 6 of the module
+/// doc), the inline job's `[scan]` and regions included.
+struct Arrangement {
+    file: SceneFile,
+    scene: Scene,
+    on_table: place::OnTable,
+    placements: Vec<CameraPlacement>,
+    work_point: Point3<f64>,
+    normal: Vector3<f64>,
+    clicks: place::Clicks,
+    spots_on_part: usize,
+    spots_seen: Vec<usize>,
+    calibration_floor_z_mm: f64,
+    outline: Vec<place::OutlinePoint>,
+}
+
+/// Lay the scene out around the part placed `on_table`.
+fn arrange(setup: &Setup, on_table: place::OnTable) -> Result<Arrangement, AuthorError> {
+    let (options, files) = (setup.options, &setup.files);
+    // 2, 3. The cameras around the work point, the laser head above it (a head on the arm:
+    // its patch at the work point).
+    let mut placements = options.layout.placements();
+    let workpiece = options.part.workpiece(
+        &files.mesh_absolute,
+        on_table.position_mm,
+        place::round_to(options.part_yaw_deg, 6),
+    );
+    let mut file = place::draft(
+        &files.arm_absolute,
+        &files.path_absolute,
+        workpiece,
+        Some(setup.table.clone()),
+        setup.model.base_above_plate_mm(),
+        place::cameras(&placements, &on_table.work_point, &place::SHIPPED_CAMERA),
+        setup.head.draft_laser(&on_table.work_point),
+    );
+    let mut scene = place::validated(&file, &files.scene_file).map_err(AuthorError::Composed)?;
+    let world = World::from_scene(&scene)?;
+    let part = place::FromAbove::new(&world);
+    let aim = on_table.work_point;
+    let (work_point, normal) = part.surface(aim.x, aim.y).ok_or(AuthorError::PathOffPart {
+        corner: 0,
+        x_mm: aim.x,
+        y_mm: aim.y,
+    })?;
+    // 4. The whole outline on the part; 6. the calibration box above it.
+    let outline = place::lay_outline(&part, &setup.path, &work_point, &normal);
+    let (calibration, calibration_floor_z_mm) = place::calibration_box(
+        &part,
+        &work_point,
+        &scene.robot.world_from_base,
+        setup.large.then_some(outline.as_slice()),
+    );
+    // A large outline: the cameras fitted to it.
+    if setup.large {
+        let points: Vec<Point3<f64>> = outline.iter().map(|p| p.point_in_world).collect();
+        let lens = scene.cameras[0].lens;
+        placements = place::fit_cameras(
+            &placements,
+            &on_table.work_point,
+            lens,
+            &points,
+            &place::calibration_points(&calibration, &scene.robot.world_from_base),
+        )?;
+        file.cameras = place::cameras(&placements, &on_table.work_point, &LARGE_CAMERA);
+        scene = place::validated(&file, &files.scene_file).map_err(AuthorError::Composed)?;
+    }
+    place::check_cameras_see(&world, &scene, &placements, &work_point, &normal)?;
+    if setup.large {
+        place::check_cameras_see_outline(
+            &world,
+            &scene,
+            &placements,
+            &outline,
+            setup.cad.total_length_mm(),
+        )?;
+    }
+
+    // 4. The operator's clicks in camera 0.
+    let clicks = place::clicks(
+        &part,
+        &world,
+        &scene,
+        &placements[0],
+        &setup.path,
+        &work_point,
+        &normal,
+    )?;
+    file.start = Some(clicks.start);
+
+    // 5. The regions around the spots each camera sees (a head on the arm: around the
+    // outline).
+    let regions = place::regions(&world, &scene, &placements)?;
+    file.regions = match setup.head {
+        place::Head::Fixed { .. } => regions.files,
+        place::Head::Tool { .. } => place::outline_regions(
+            &part,
+            &scene,
+            &placements,
+            &setup.path,
+            &work_point,
+            &normal,
+            setup.head.half_span_mm(),
+        )?,
+    };
+    file.calibration = Some(calibration);
+    setup.head.mount_on(&mut file);
+    let scene = place::validated(&file, &files.scene_file).map_err(AuthorError::Composed)?;
+    Ok(Arrangement {
+        file,
+        scene,
+        on_table,
+        placements,
+        work_point,
+        normal,
+        clicks,
+        spots_on_part: regions.spots_on_part,
+        spots_seen: regions.spots_seen,
+        calibration_floor_z_mm,
+        outline,
+    })
+}
+
+/// Refuse an arrangement the arm cannot reach with the part moved `shift_x_mm` along x.
+fn check_reach(setup: &Setup, arranged: &Arrangement, shift_x_mm: f64) -> Result<(), AuthorError> {
+    place::Reach::new(
+        &arranged.scene,
+        &setup.cad,
+        &arranged.work_point,
+        &arranged.normal,
+        &arranged.outline,
+        setup.head.tool_scan().as_ref(),
+    )?
+    .check(&setup.model, shift_x_mm)
 }
 
 /// Compose the scene of `options` (nothing is written: see [`write_scene`]).
@@ -641,69 +855,68 @@ pub fn compose(options: &AuthorOptions) -> Result<AuthoredScene, AuthorError> {
     let probe = place::probe(options, &files)?;
     let table = place::table_file(&model);
     let on_table = place::on_table(&probe, &table)?;
-
-    // 2, 3. The cameras around the work point, the laser head above it.
-    let placements = options.layout.placements();
     let heading_rad = (options.part_yaw_deg + options.heading_deg).to_radians();
     let path = place::PathLayout::new(&cad, heading_rad);
-    let pitch_deg = path.pitch_deg();
-    let workpiece = options.part.workpiece(
-        &files.mesh_absolute,
-        on_table.position_mm,
-        place::round_to(options.part_yaw_deg, 6),
-    );
-    let mut file = place::draft(
-        &files.arm_absolute,
-        &files.path_absolute,
-        workpiece,
-        Some(table),
-        model.base_above_plate_mm(),
-        place::cameras(&placements, &on_table.work_point),
-        place::laser_file(&on_table.work_point, pitch_deg),
-    );
-    let scene = place::validated(&file, &files.scene_file).map_err(AuthorError::Composed)?;
-    let world = World::from_scene(&scene)?;
-    let part = place::FromAbove::new(&world);
-    let aim = on_table.work_point;
-    let (work_point, normal) = part.surface(aim.x, aim.y).ok_or(AuthorError::PathOffPart {
-        corner: 0,
-        x_mm: aim.x,
-        y_mm: aim.y,
-    })?;
-    place::check_cameras_see(&world, &scene, &placements, &work_point, &normal)?;
+    let (head, advice) = place::Head::new(options, &path, &cad)?;
+    let setup = Setup {
+        options,
+        large: path.radius_mm > LARGE_OUTLINE_RADIUS_MM,
+        model,
+        cad,
+        files,
+        table,
+        path,
+        head,
+    };
+    let mut arranged = arrange(&setup, on_table)?;
 
-    // 4. The path laid on the part around the work point; the operator's clicks in camera 0.
-    let clicks = place::clicks(
-        &part,
-        &world,
-        &scene,
-        &placements[0],
-        &path,
-        &work_point,
-        &normal,
-    )?;
-    file.start = Some(clicks.start);
-
-    // 5. The regions around the spots each camera sees.
-    let regions = place::regions(&world, &scene, &placements)?;
-    file.regions = regions.files;
-
-    // 6. The calibration box above the work point.
-    let (calibration, calibration_floor_z_mm) =
-        place::calibration_box(&part, &work_point, &scene.robot.world_from_base);
-    file.calibration = Some(calibration);
-    let scene = place::validated(&file, &files.scene_file).map_err(AuthorError::Composed)?;
-
-    // 7. The arm reaches the calibration poses and the work point.
-    place::check_reach(&model, &scene, &cad, &work_point, &normal)?;
+    // 7. The arm reaches every pose; where it does not, the part is tried elsewhere along x.
+    if let Err(refusal) = check_reach(&setup, &arranged, 0.0) {
+        if !matches!(
+            refusal,
+            AuthorError::Unreachable { .. } | AuthorError::OutlineUnreachable { .. }
+        ) {
+            return Err(refusal);
+        }
+        let (shifts, room) = place::reach_shifts(&arranged.on_table, &setup.table);
+        let Some(shift_x_mm) = shifts
+            .into_iter()
+            .find(|dx| check_reach(&setup, &arranged, *dx).is_ok())
+        else {
+            return Err(place::tried_elsewhere(refusal, room));
+        };
+        let moved = arranged.on_table.moved(shift_x_mm);
+        arranged = arrange(&setup, moved)?;
+        check_reach(&setup, &arranged, 0.0)?;
+    }
 
     let (sin, cos) = (-heading_rad).sin_cos();
-    let start = path.corners_mm[0];
+    let start = setup.path.corners_mm[0];
+    let extent = arranged.outline.iter().fold(
+        (Vector2::repeat(f64::MAX), Vector2::repeat(f64::MIN)),
+        |(low, high), p| {
+            let xy = p.point_in_world.xy().coords;
+            (low.inf(&xy), high.sup(&xy))
+        },
+    );
+    let tool_head = match setup.head {
+        place::Head::Fixed { .. } => None,
+        place::Head::Tool {
+            standoff_mm,
+            patch_width_mm,
+            max_patches,
+            ..
+        } => Some(ToolHeadNotes {
+            standoff_mm,
+            patch_width_mm,
+            max_patches,
+        }),
+    };
     let notes = AuthorNotes {
         part: options.part.describe(),
         part_origin: options.part.origin_in_words().to_string(),
         layout: options.layout.name().to_string(),
-        robot: model.name.clone(),
+        robot: setup.model.name.clone(),
         work_point_in_part_mm: probe.work_point_in_part_mm,
         work_point_given: options.work_point_in_part_mm.is_some(),
         work_point_source: match (&options.work_point_in_part_mm, &options.part) {
@@ -712,34 +925,43 @@ pub fn compose(options: &AuthorOptions) -> Result<AuthoredScene, AuthorError> {
             (None, _) => "its top centre",
         }
         .to_string(),
-        work_point_in_world: work_point,
-        tilt_deg: place::tilt_deg(&normal),
+        work_point_in_world: arranged.work_point,
+        tilt_deg: place::tilt_deg(&arranged.normal),
         lowest_below_origin_mm: -probe.lowest_z_mm,
-        table_shift_mm: on_table.table_shift_mm,
+        table_shift_mm: arranged.on_table.table_shift_mm,
         part_yaw_deg: options.part_yaw_deg,
         heading_deg: options.heading_deg,
-        placements,
-        path: files.path_written.clone(),
-        segments: cad.len(),
-        path_length_mm: cad.total_length_mm(),
-        path_radius_mm: path.radius_mm,
+        placements: arranged.placements.clone(),
+        path: setup.files.path_written.clone(),
+        segments: setup.cad.len(),
+        path_length_mm: setup.cad.total_length_mm(),
+        path_radius_mm: setup.path.radius_mm,
         start_from_centre_mm: Vector2::new(
             cos * start.x - sin * start.y,
             sin * start.x + cos * start.y,
         ),
-        grid_half_span_mm: place::grid_half_span_mm(pitch_deg),
-        start_in_world: clicks.start_in_world,
-        direction_in_world: clicks.direction_in_world,
-        spots_on_part: regions.spots_on_part,
-        spots_seen: regions.spots_seen,
-        calibration_floor_z_mm,
+        grid_half_span_mm: setup.head.half_span_mm(),
+        start_in_world: arranged.clicks.start_in_world,
+        direction_in_world: arranged.clicks.direction_in_world,
+        spots_on_part: arranged.spots_on_part,
+        spots_seen: arranged.spots_seen.clone(),
+        calibration_floor_z_mm: arranged.calibration_floor_z_mm,
+        reach_shift_mm: arranged.on_table.reach_shift_mm,
+        outline_points: arranged.outline.len(),
+        outline_extent_mm: extent.1 - extent.0,
+        large_outline: setup.large,
+        fitted_sensor: setup.large.then_some(LARGE_CAMERA),
+        tool_head,
+        advice,
+        command: options.command.clone(),
     };
-    let job = split_job(&mut file, files, clicks.start);
+    let mut file = arranged.file;
+    let job = split_job(&mut file, setup.files, arranged.clicks.start);
     Ok(AuthoredScene {
         file,
         job,
         job_file: options.job_file.clone(),
-        scene,
+        scene: arranged.scene,
         notes,
     })
 }
@@ -786,8 +1008,8 @@ mod tests {
         for name in CameraLayout::PRESETS {
             assert_eq!(CameraLayout::preset(name).unwrap().name(), name);
         }
-        let error = CameraLayout::preset("ring4").unwrap_err().to_string();
-        assert!(error.contains("paper, front-side, ring3"), "{error}");
+        let error = CameraLayout::preset("ring5").unwrap_err().to_string();
+        assert!(error.contains("paper, front-side, ring3, ring4"), "{error}");
     }
 
     #[test]

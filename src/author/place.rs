@@ -1,34 +1,45 @@
 //! The geometry of [`super::compose`], one step per function: the part probed at its frame's
-//! origin, put on the table, the path laid on it and clicked in camera 0, the regions, the
-//! calibration box and the reach check. Beside it, `place/shipped.rs`: the tables every shipped
-//! scene shares and the table placed for the arm; `place/files.rs`: the files a scene and its
-//! job name, as read and as written.
+//! origin, put on the table, the path laid on it and clicked in camera 0, the regions and the
+//! calibration box. Beside it, `place/shipped.rs`: the tables every shipped scene shares and
+//! the table placed for the arm; `place/files.rs`: the files a scene and its job name, as read
+//! and as written; `place/head.rs`: the laser head, fixed or on the arm; `place/outline.rs`:
+//! the whole outline laid on the part, and a tool-mounted head's regions around it;
+//! `place/view.rs`: cameras fitted to a large outline; `place/reach.rs`: the reach check, and
+//! where else on the table the part is tried.
 
-use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{Isometry3, Point2, Point3, UnitQuaternion, Vector2, Vector3};
 
 use super::operator;
 use super::{
-    AuthorError, AuthorOptions, CALIBRATION_ABOVE_PART_MM, CALIBRATION_POSES, CALIBRATION_SIZE_MM,
-    CameraPlacement, DIRECTION_AHEAD_MM, LASER_ABOVE_WORK_POINT_MM, MAX_WORK_POINT_TILT_DEG,
-    MIN_PITCH_DEG, PartSource,
+    AuthorError, AuthorOptions, CALIBRATION_ABOVE_PART_MM, CALIBRATION_MARGIN_MM,
+    CALIBRATION_POSES, CALIBRATION_SIZE_MM, CameraPlacement, DIRECTION_AHEAD_MM,
+    LASER_ABOVE_WORK_POINT_MM, MAX_CALIBRATION_POSES, MAX_WORK_POINT_TILT_DEG, MIN_PITCH_DEG,
+    OUTLINE_SPACING_MM, PartSource,
 };
 use crate::cad::CadPath;
 use crate::maneuver::settings::MIN_SPOTS;
-use crate::maneuver::{ManeuverSettings, calibration_poses};
-use crate::plan::Strategy;
-use crate::robot::{Joints, RobotModel, Tool};
 use crate::scene::Scene;
 use crate::scene::schema::{CalibrationFile, RegionFile, StartFile, TableFile};
 use crate::sim::render::PinholeCamera;
 use crate::sim::world::{BodyKind, RayHit, Visibility, World};
 
 mod files;
+mod head;
+mod outline;
+mod reach;
 mod shipped;
+mod view;
 
 pub(super) use files::Files;
 pub use files::relative_path;
+pub(super) use head::Head;
+pub(super) use outline::{OutlinePoint, check_cameras_see_outline, lay_outline, outline_regions};
+pub(super) use reach::{Reach, reach_shifts, tried_elsewhere};
 use shipped::{FIRST_CAMERA_SEED, camera_file};
-pub(super) use shipped::{cameras, draft, laser_file, shipped_tool, table_file, validated};
+pub(super) use shipped::{
+    SHIPPED_CAMERA, cameras, draft, laser_file, shipped_tool, table_file, validated,
+};
+pub(super) use view::{calibration_points, fit_cameras};
 
 /// The grid must span this factor times the path's largest distance from its centre...
 const COVERAGE_FACTOR: f64 = 1.15;
@@ -38,7 +49,7 @@ const COVERAGE_MARGIN_MM: f64 = 5.0;
 pub(super) const LASER_GRID: u32 = 7;
 /// The tool height above the surface at the work point for the reach check, mm (the shipped
 /// paths' height).
-const REACH_HEIGHT_MM: f64 = 3.0;
+pub(super) const REACH_HEIGHT_MM: f64 = 3.0;
 
 /// `v` rounded to `decimals` decimal places (and never -0), as the file writes it.
 pub(super) fn round_to(v: f64, decimals: i32) -> f64 {
@@ -63,6 +74,20 @@ pub(super) struct PathLayout {
     pub direction_mm: Vector2<f64>,
     /// The corners' largest distance from the centre, mm.
     pub radius_mm: f64,
+    /// Points along the whole path, at most [`OUTLINE_SPACING_MM`] apart (both ends of every
+    /// segment), about the same centre.
+    pub outline: Vec<OutlineSample>,
+}
+
+/// A point of the planar path about its centre, with its heading.
+pub(super) struct OutlineSample {
+    /// Arc length from the start, mm.
+    pub arc_mm: f64,
+    /// The segment it lies on, from 0.
+    pub segment: usize,
+    pub position_mm: Vector2<f64>,
+    /// The direction of travel, radians counter-clockwise from +x.
+    pub heading_rad: f64,
 }
 
 impl PathLayout {
@@ -84,10 +109,30 @@ impl PathLayout {
         let reference = Vector2::new(heading_rad.cos(), heading_rad.sin());
         let direction_mm = corners_mm[0] + reference * DIRECTION_AHEAD_MM;
         let radius_mm = corners_mm.iter().map(|c| c.norm()).fold(0.0, f64::max);
+        let segment_start_mm: Vec<f64> = cad
+            .segments
+            .iter()
+            .scan(0.0, |s_mm, segment| {
+                let start = *s_mm;
+                *s_mm += segment.length_mm;
+                Some(start)
+            })
+            .collect();
+        let outline = cad
+            .planar_points(heading_rad, OUTLINE_SPACING_MM)
+            .iter()
+            .map(|p| OutlineSample {
+                arc_mm: segment_start_mm[p.segment] + p.s_mm,
+                segment: p.segment,
+                position_mm: p.position_mm - centre,
+                heading_rad: p.heading_rad,
+            })
+            .collect();
         Self {
             corners_mm,
             direction_mm,
             radius_mm,
+            outline,
         }
     }
 
@@ -186,7 +231,7 @@ pub(super) fn probe(options: &AuthorOptions, files: &Files) -> Result<Probe, Aut
         .part
         .workpiece(&files.mesh_absolute, [0.0; 3], options.part_yaw_deg);
     let far = camera_file([1000.0, 0.0, 1000.0], [0.0; 3], FIRST_CAMERA_SEED);
-    let laser = laser_file(&Point3::origin(), MIN_PITCH_DEG);
+    let laser = laser_file(&Point3::origin(), LASER_ABOVE_WORK_POINT_MM, MIN_PITCH_DEG);
     let file = draft(
         &files.arm_absolute,
         &files.path_absolute,
@@ -298,6 +343,29 @@ pub(super) struct OnTable {
     pub table_shift_mm: Vector2<f64>,
     /// The work point on the placed part (from the probe), world frame.
     pub work_point: Point3<f64>,
+    /// The placed part's footprint, world x and y, mm.
+    pub footprint_low_mm: Vector2<f64>,
+    pub footprint_high_mm: Vector2<f64>,
+    /// How far it was moved along world x from there for the arm to reach the outline, mm.
+    pub reach_shift_mm: f64,
+}
+
+impl OnTable {
+    /// The part moved `dx_mm` along world x (the position rounded as written).
+    pub fn moved(&self, dx_mm: f64) -> OnTable {
+        let [x, y, z] = self.position_mm;
+        let position_mm = [round_to(x + dx_mm, 2), y, z];
+        let moved_mm = position_mm[0] - x;
+        let along = Vector2::new(moved_mm, 0.0);
+        OnTable {
+            position_mm,
+            table_shift_mm: self.table_shift_mm,
+            work_point: self.work_point + Vector3::x() * moved_mm,
+            footprint_low_mm: self.footprint_low_mm + along,
+            footprint_high_mm: self.footprint_high_mm + along,
+            reach_shift_mm: self.reach_shift_mm + moved_mm,
+        }
+    }
 }
 
 /// The part resting on `table`, its work point above the table's centre or as near as keeps
@@ -338,10 +406,13 @@ pub(super) fn on_table(probe: &Probe, table: &TableFile) -> Result<OnTable, Auth
         position_mm,
         table_shift_mm,
         work_point: probe.work_point + Vector3::from(position_mm),
+        footprint_low_mm: probe.footprint_min_mm + Vector2::new(position_mm[0], position_mm[1]),
+        footprint_high_mm: probe.footprint_max_mm + Vector2::new(position_mm[0], position_mm[1]),
+        reach_shift_mm: 0.0,
     })
 }
 
-fn cannot_see(
+pub(super) fn cannot_see(
     camera: usize,
     placement: &CameraPlacement,
     what: &'static str,
@@ -478,15 +549,50 @@ pub(super) fn regions(
     Ok(out)
 }
 
-/// The calibration box centred above the work point, [`CALIBRATION_ABOVE_PART_MM`] above the
-/// highest point of the part under it (robot base frame), and that highest point's world z.
+/// The calibration box centred above the work point, in the robot base frame, and the world z
+/// of the highest point of the part under it. Without `outline` (a small one) the shipped
+/// scenes' box: [`CALIBRATION_SIZE_MM`], [`CALIBRATION_POSES`] poses, its centre
+/// [`CALIBRATION_ABOVE_PART_MM`] above the highest point under it. With a large `outline`: as
+/// wide as the outline's extent about the work point plus [`CALIBRATION_MARGIN_MM`] on every
+/// side (whole 10 mm), a fifth of that deep (at least the shipped depth), its floor as far above
+/// the part as the shipped box's, and its poses in proportion to its width (12 per 120 mm, at
+/// most [`MAX_CALIBRATION_POSES`]).
 pub(super) fn calibration_box(
     part: &FromAbove,
     work_point: &Point3<f64>,
     world_from_base: &Isometry3<f64>,
+    outline: Option<&[OutlinePoint]>,
 ) -> (CalibrationFile, f64) {
-    let half = Vector2::new(CALIBRATION_SIZE_MM[0], CALIBRATION_SIZE_MM[1]) / 2.0;
-    let samples = 8;
+    let base_from_world = world_from_base.inverse();
+    let (size_mm, poses) = match outline {
+        None => (CALIBRATION_SIZE_MM, CALIBRATION_POSES),
+        Some(outline) => {
+            let centre = base_from_world * work_point;
+            let reach = outline
+                .iter()
+                .fold(Vector2::zeros(), |far: Vector2<f64>, p| {
+                    let d = (base_from_world * p.point_in_world - centre).xy().abs();
+                    far.sup(&d)
+                });
+            let width = |half_mm: f64, shipped_mm: f64| {
+                // Whole 10 mm, up (a width a hair over them from rounding stays on them).
+                (((half_mm + CALIBRATION_MARGIN_MM) * 2.0 / 10.0 - 1e-6).ceil() * 10.0)
+                    .max(shipped_mm)
+            };
+            let (x, y) = (
+                width(reach.x, CALIBRATION_SIZE_MM[0]),
+                width(reach.y, CALIBRATION_SIZE_MM[1]),
+            );
+            let depth = ((x.max(y) / 5.0 / 10.0).ceil() * 10.0).max(CALIBRATION_SIZE_MM[2]);
+            let shipped_width = CALIBRATION_SIZE_MM[0].min(CALIBRATION_SIZE_MM[1]);
+            let poses = ((CALIBRATION_POSES as f64 * (x * y).sqrt() / shipped_width).round()
+                as usize)
+                .clamp(CALIBRATION_POSES, MAX_CALIBRATION_POSES);
+            ([x, y, depth], poses)
+        }
+    };
+    let half = Vector2::new(size_mm[0], size_mm[1]) / 2.0;
+    let samples = ((size_mm[0].max(size_mm[1]) / 15.0).ceil() as u32).max(8);
     let mut floor_z_mm = work_point.z;
     for i in 0..=samples {
         for j in 0..=samples {
@@ -501,76 +607,24 @@ pub(super) fn calibration_box(
             }
         }
     }
+    // The box's floor lies as far above the part as the shipped box's (its centre
+    // CALIBRATION_ABOVE_PART_MM above, half its depth below that).
+    let floor_above_part_mm = CALIBRATION_ABOVE_PART_MM - CALIBRATION_SIZE_MM[2] / 2.0;
     let centre_in_world = Point3::new(
         work_point.x,
         work_point.y,
-        floor_z_mm + CALIBRATION_ABOVE_PART_MM,
+        floor_z_mm + (floor_above_part_mm + size_mm[2] / 2.0),
     );
-    let centre_in_base = world_from_base.inverse_transform_point(&centre_in_world);
+    let centre_in_base = base_from_world * centre_in_world;
     (
         CalibrationFile {
             centre_in_base_mm: round3(centre_in_base.coords, 0),
-            size_mm: CALIBRATION_SIZE_MM,
-            poses: CALIBRATION_POSES,
+            size_mm,
+            poses,
             estimate_distortion: None,
         },
         floor_z_mm,
     )
-}
-
-/// The IK check of one tool pose.
-fn reachable(
-    model: &RobotModel,
-    tool: &Tool,
-    base_from_tcp: &Isometry3<f64>,
-    what: String,
-) -> Result<Joints, AuthorError> {
-    let home: Joints = [0.0, 0.0, 0.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.0];
-    model
-        .geometry
-        .inverse_tcp_nearest(base_from_tcp, tool, &model.limits, &home)
-        .map_err(|source| AuthorError::Unreachable {
-            robot: model.name.clone(),
-            what,
-            source: Box::new(source),
-        })
-}
-
-/// Refuse a scene whose calibration poses (the maneuver's own, torch down) or whose tool on
-/// the work point (along the normal, at the paths' height) the arm model cannot reach.
-pub(super) fn check_reach(
-    model: &RobotModel,
-    scene: &Scene,
-    cad: &CadPath,
-    work_point: &Point3<f64>,
-    normal: &Vector3<f64>,
-) -> Result<(), AuthorError> {
-    let settings = ManeuverSettings::from_scene_with_cad(scene, cad.clone(), Strategy::Naive)
-        .map_err(|e| AuthorError::Settings(Box::new(e)))?;
-    let tool = scene.job.tool.tool();
-    for (k, base_from_tcp) in calibration_poses(&settings.calibration).iter().enumerate() {
-        let t = base_from_tcp.translation.vector;
-        let what = format!(
-            "calibration pose {k} (tool point at base ({:.0}, {:.0}, {:.0}) mm, torch down)",
-            t.x, t.y, t.z
-        );
-        reachable(model, &tool, base_from_tcp, what)?;
-    }
-    let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
-    let along_normal = UnitQuaternion::rotation_between(&Vector3::z(), normal)
-        .unwrap_or_else(UnitQuaternion::identity);
-    let world_from_tcp = Isometry3::from_parts(
-        Translation3::from(work_point.coords + normal * REACH_HEIGHT_MM),
-        along_normal * down,
-    );
-    let base_from_tcp = scene.robot.world_from_base.inverse() * world_from_tcp;
-    reachable(
-        model,
-        &tool,
-        &base_from_tcp,
-        "the tool on the work point, along its normal".to_string(),
-    )?;
-    Ok(())
 }
 
 #[cfg(test)]

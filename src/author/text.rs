@@ -5,8 +5,10 @@
 use super::operator::REGION_MARGIN_PX;
 use super::place::{LASER_GRID, round_to};
 use super::{
-    AuthoredScene, CALIBRATION_ABOVE_PART_MM, DIRECTION_AHEAD_MM, LASER_ABOVE_WORK_POINT_MM,
-    TABLE_BELOW_J2_MM,
+    AuthoredScene, CALIBRATION_ABOVE_PART_MM, CALIBRATION_MARGIN_MM, CALIBRATION_POSES,
+    CALIBRATION_SIZE_MM, CAMERA_DISTANCE_STEP_MM, DIRECTION_AHEAD_MM, LARGE_OUTLINE_RADIUS_MM,
+    LASER_ABOVE_WORK_POINT_MM, MAX_CALIBRATION_POSES, OUTLINE_FRAME_MARGIN, TABLE_BELOW_J2_MM,
+    TOOL_PATCH_WIDTH_MM,
 };
 
 /// A number as TOML writes it: always with a decimal point or exponent.
@@ -56,10 +58,18 @@ impl Text {
     }
 }
 
+/// The command that wrote the files, when the options name it.
+fn command_line(out: &mut Text, authored: &AuthoredScene) {
+    if let Some(command) = &authored.notes.command {
+        out.line(&format!("# Written by: {command}"));
+    }
+}
+
 /// The header: what the scene is, its seed and its job.
 fn header(out: &mut Text, authored: &AuthoredScene) {
     let f = &authored.file;
     let n = &authored.notes;
+    command_line(out, authored);
     out.line(&format!(
         "# {} on the table {} mm in front of the robot, seen by {} camera(s) (layout {}), the 7x7 laser",
         capitalised(&n.part),
@@ -71,8 +81,12 @@ fn header(out: &mut Text, authored: &AuthoredScene) {
         || n.path.clone(),
         |name| name.to_string_lossy().into_owned(),
     );
+    let head = match &n.tool_head {
+        Some(_) => "# head on the arm beside the torch".to_string(),
+        None => format!("# head {LASER_ABOVE_WORK_POINT_MM} mm above the work point"),
+    };
     out.line(&format!(
-        "# head {LASER_ABOVE_WORK_POINT_MM} mm above the work point, and the job's path {path_name} ({} segments, {:.1} mm) centred on it.",
+        "{head}, and the job's path {path_name} ({} segments, {:.1} mm) centred on it.",
         n.segments, n.path_length_mm
     ));
     out.line(&format!(
@@ -112,6 +126,24 @@ fn workpiece_section(out: &mut Text, authored: &AuthoredScene) {
         )
     } else {
         "above the table's centre".to_string()
+    };
+    let shift = if n.reach_shift_mm.abs() > 1e-9 {
+        let towards = if n.reach_shift_mm < 0.0 {
+            "towards"
+        } else {
+            "away from"
+        };
+        let moved = if n.table_shift_mm.norm() > 1e-9 {
+            format!("{shift}, and {:.1} mm more", n.reach_shift_mm.abs())
+        } else {
+            format!(
+                "moved {:.1} mm from above the table's centre",
+                n.reach_shift_mm.abs()
+            )
+        };
+        format!("{moved} {towards} the robot (along x) for the arm to reach the whole outline")
+    } else {
+        shift
     };
     out.line(&format!(
         "# lies at world ({:.2}, {:.2}, {:.2}) mm, {shift}; its surface normal there is {:.1} deg from vertical.",
@@ -235,7 +267,23 @@ fn cameras_section(out: &mut Text, authored: &AuthoredScene) {
             "# Camera {i} (layout {}): azimuth {:.1} deg, elevation {:.1} deg, {:.0} mm from the work point,",
             n.layout, p.azimuth_deg, p.elevation_deg, p.distance_mm
         ));
-        if i == 0 {
+        if let Some(sensor) = &n.fitted_sensor {
+            out.line(&format!(
+                "# looking at it: for an outline this large (over {LARGE_OUTLINE_RADIUS_MM} mm from its centre) a {} x {} px camera, fov {} deg,",
+                sensor.width_px, sensor.height_px, sensor.fov_deg
+            ));
+            out.line(&format!(
+                "# at the nearest distance (from the layout's, in {CAMERA_DISTANCE_STEP_MM} mm steps) that holds the whole outline {:.0}% of the frame"
+            , OUTLINE_FRAME_MARGIN * 100.0));
+            out.line(&format!(
+                "# inside its edges and the calibration box (markers included) in it{}",
+                if i == 0 {
+                    "; the start pixels are in its picture."
+                } else {
+                    "."
+                }
+            ));
+        } else if i == 0 {
             out.line("# looking at it; the start pixels are in its picture.");
         } else {
             out.line("# looking at it.");
@@ -263,6 +311,35 @@ fn laser_section(out: &mut Text, authored: &AuthoredScene) {
     let f = &authored.file;
     let n = &authored.notes;
     let l = &f.laser;
+    if let Some(tool) = &n.tool_head {
+        let origin = l.position_in_flange_mm.unwrap_or_default();
+        out.line(&format!(
+            "# The 7x7 laser head carried by the arm beside the torch: its origin ({}, {}, {}) mm in the flange frame, its",
+            num(origin[0]),
+            num(origin[1]),
+            num(origin[2])
+        ));
+        out.line(&format!(
+            "# central beam along the torch. Pitch: at the job's standoff of {} mm a patch (6 pitches) is {:.1} mm wide (about",
+            num(tool.standoff_mm),
+            tool.patch_width_mm
+        ));
+        out.line(&format!(
+            "# {TOOL_PATCH_WIDTH_MM} mm asked); the scan takes patches along the outline. The job's [scan] holds the mounting as the user knows it."
+        ));
+        out.line("[laser]");
+        out.line(&format!("mount = {}", string("tool")));
+        out.line(&format!("position_in_flange_mm = {}", arr(&origin)));
+        if let Some(direction) = l.direction_in_flange {
+            out.line(&format!("direction_in_flange = {}", arr(&direction)));
+        }
+        out.line(&format!("grid = {}", l.grid));
+        out.line(&format!("pitch_deg = {}", num(l.pitch_deg)));
+        out.line(&format!("spot_radius_mm = {}", num(l.spot_radius_mm)));
+        out.line(&format!("dout = {}", l.dout));
+        out.line("");
+        return;
+    }
     out.line(&format!(
         "# The 7x7 laser head {LASER_ABOVE_WORK_POINT_MM} mm above the work point, looking straight down. Pitch: 3 pitches span"
     ));
@@ -293,6 +370,7 @@ pub fn job_text(authored: &AuthoredScene) -> String {
     start_section(&mut out, authored);
     regions_section(&mut out, authored);
     calibration_section(&mut out, authored);
+    scan_section(&mut out, authored);
     lenses_section(&mut out, authored);
     outputs_section(&mut out, authored);
     out.0
@@ -302,6 +380,7 @@ pub fn job_text(authored: &AuthoredScene) -> String {
 fn job_header(out: &mut Text, authored: &AuthoredScene) {
     let j = &authored.job;
     let n = &authored.notes;
+    command_line(out, authored);
     out.line(&format!("# The job for {}:", n.part));
     out.line(
         "# what the cell's user knows and the planner may read. Written by `geoloop new-scene` with its scene",
@@ -390,14 +469,30 @@ fn start_section(out: &mut Text, authored: &AuthoredScene) {
 fn regions_section(out: &mut Text, authored: &AuthoredScene) {
     let j = &authored.job;
     let n = &authored.notes;
-    out.line(&format!(
-        "# Camera-space regions: the laser grid's spots each camera sees ({} of {} land on the part), with a {REGION_MARGIN_PX} px margin.",
-        n.spots_on_part,
-        LASER_GRID * LASER_GRID
-    ));
+    if let Some(tool) = &n.tool_head {
+        out.line(&format!(
+            "# Camera-space regions: the outline with half a patch ({:.1} mm) either side, as each camera sees it, with a",
+            tool.patch_width_mm / 2.0
+        ));
+        out.line(&format!(
+            "# {REGION_MARGIN_PX} px margin: the scan's patches fall along the outline (at the work point {} of the {} spots land on the part).",
+            n.spots_on_part,
+            LASER_GRID * LASER_GRID
+        ));
+    } else {
+        out.line(&format!(
+            "# Camera-space regions: the laser grid's spots each camera sees ({} of {} land on the part), with a {REGION_MARGIN_PX} px margin.",
+            n.spots_on_part,
+            LASER_GRID * LASER_GRID
+        ));
+    }
     for (region, seen) in j.regions.iter().zip(&n.spots_seen) {
         out.line("[[region]]");
-        out.line(&format!("camera = {}   # sees {seen} spots", region.camera));
+        if n.tool_head.is_some() {
+            out.line(&format!("camera = {}", region.camera));
+        } else {
+            out.line(&format!("camera = {}   # sees {seen} spots", region.camera));
+        }
         let corners: Vec<String> = region.polygon_px.iter().map(|p| arr(p)).collect();
         out.line(&format!("polygon_px = [{}]", corners.join(", ")));
         out.line("");
@@ -413,13 +508,29 @@ fn calibration_section(out: &mut Text, authored: &AuthoredScene) {
             "# View calibration (camera-space manipulation): the tool point visits {} poses in this box",
             cal.poses
         ));
-        out.line(&format!(
-            "# (robot base frame, mm), torch pointing down; centred above the work point, {CALIBRATION_ABOVE_PART_MM} mm above"
-        ));
-        out.line(&format!(
-            "# the highest point of the part under it (world z {:.1}).",
-            n.calibration_floor_z_mm
-        ));
+        if n.large_outline {
+            out.line(&format!(
+                "# (robot base frame, mm), torch pointing down; centred above the work point, over the outline's extent ({:.0} x {:.0} mm",
+                n.outline_extent_mm.x, n.outline_extent_mm.y
+            ));
+            out.line(&format!(
+                "# seen from above) and {CALIBRATION_MARGIN_MM} mm more on every side, its floor {} mm above the highest point of the part under it",
+                num(CALIBRATION_ABOVE_PART_MM - CALIBRATION_SIZE_MM[2] / 2.0)
+            ));
+            out.line(&format!(
+                "# (world z {:.1}), as the shipped box's; {CALIBRATION_POSES} poses per {} mm of its width (the geometric mean of the two), at most {MAX_CALIBRATION_POSES}.",
+                n.calibration_floor_z_mm,
+                num(CALIBRATION_SIZE_MM[0])
+            ));
+        } else {
+            out.line(&format!(
+                "# (robot base frame, mm), torch pointing down; centred above the work point, {CALIBRATION_ABOVE_PART_MM} mm above"
+            ));
+            out.line(&format!(
+                "# the highest point of the part under it (world z {:.1}).",
+                n.calibration_floor_z_mm
+            ));
+        }
         out.line("[calibration]");
         out.line(&format!(
             "centre_in_base_mm = {}",
@@ -427,6 +538,39 @@ fn calibration_section(out: &mut Text, authored: &AuthoredScene) {
         ));
         out.line(&format!("size_mm = {}", arr(&cal.size_mm)));
         out.line(&format!("poses = {}", cal.poses));
+    }
+    out.line("");
+}
+
+/// How the laser head is mounted and the outline scanned, as the user knows it (none for a
+/// fixed head).
+fn scan_section(out: &mut Text, authored: &AuthoredScene) {
+    let (Some(scan), Some(tool)) = (&authored.job.scan, &authored.notes.tool_head) else {
+        return;
+    };
+    out.line(
+        "# The laser head on the arm as the user mounted it (nominal, flange frame): the scan aims it at patches along the",
+    );
+    out.line(&format!(
+        "# outline, {} mm off the part along the central beam, each {:.1} mm wide; at most {} patches (four per patch width of",
+        num(tool.standoff_mm),
+        tool.patch_width_mm,
+        tool.max_patches
+    ));
+    out.line("# the outline's length, at least the default 64).");
+    out.line("[scan]");
+    out.line(&format!("mount = {}", string(&scan.mount)));
+    if let Some(origin) = scan.laser_in_flange_mm {
+        out.line(&format!("laser_in_flange_mm = {}", arr(&origin)));
+    }
+    if let Some(direction) = scan.laser_direction_in_flange {
+        out.line(&format!("laser_direction_in_flange = {}", arr(&direction)));
+    }
+    if let Some(standoff) = scan.standoff_mm {
+        out.line(&format!("standoff_mm = {}", num(standoff)));
+    }
+    if let Some(patches) = scan.max_patches {
+        out.line(&format!("max_patches = {patches}"));
     }
     out.line("");
 }

@@ -1,17 +1,19 @@
 //! `geoloop new-scene (--part FILE.stl|FILE.obj | --sphere R | --cylinder-plate W,L,T,R |
 //! --dome-plate W,L,T,RX,RY | --saddle-plate W,L,T,RX,RY) --path PATH.toml --out SCENE.toml
-//! [--job JOB.toml] [--layout paper|front-side|ring3 | --cameras AZ:EL[:D],...] [--robot MODEL] [--at X,Y] [--heading DEG]
-//! [--yaw DEG]`: a complete, commented scene and its job for
+//! [--job JOB.toml] [--layout paper|front-side|ring3|ring4 | --cameras AZ:EL[:D],...] [--robot MODEL] [--at X,Y] [--heading DEG]
+//! [--yaw DEG] [--laser-mount fixed|tool [--standoff MM]]`: a complete, commented scene and its job for
 //! a part the user brings and the arm the user names, ready for `geoloop run SCENE.toml`
 //! ([`crate::author`] composes them). The scene (`--out`) holds the twin's truth and
 //! names the job; the job (`--job`, by default `jobs/` beside the scene with the same name)
-//! holds all the planner may read.
+//! holds all the planner may read. Both start with the command line that wrote them.
 
 use std::path::PathBuf;
 
 use anyhow::Context;
 
-use crate::author::{AuthorOptions, CameraLayout, CameraPlacement, PartSource, write_scene};
+use crate::author::{
+    AuthorOptions, CameraLayout, CameraPlacement, HeadMount, PartSource, write_scene,
+};
 use crate::scene::schema::{CylinderPlateFile, DoublePlateFile};
 
 /// Arguments of `geoloop new-scene`.
@@ -51,7 +53,9 @@ pub struct NewSceneArgs {
     #[arg(long, value_name = "JOB.toml")]
     pub job: Option<PathBuf>,
     /// The cameras: paper (the shipped scenes' two, either side), front-side (two, 90 degrees
-    /// apart) or ring3 (three around the part).
+    /// apart), ring3 (three around the part) or ring4 (four around it, at azimuths 45, 135, 225
+    /// and 315 degrees). For an outline over 45 mm from its centre each camera is a 1280 x
+    /// 1024 one moved out until the whole outline fits its frame.
     #[arg(long, default_value = "paper", conflicts_with = "cameras")]
     pub layout: String,
     /// Any camera placements instead of a layout, camera 0 first (the start pixels are in its
@@ -85,6 +89,35 @@ pub struct NewSceneArgs {
         allow_negative_numbers = true
     )]
     pub yaw: f64,
+    /// Where the laser head is: fixed (in the cell above the work point: one patch covers the
+    /// path) or tool (carried by the arm beside the torch: the maneuver takes patches along
+    /// the outline, for outlines larger than one patch).
+    #[arg(long, value_name = "fixed|tool", default_value = "fixed")]
+    pub laser_mount: String,
+    /// With --laser-mount tool: the head's distance to the part along its beam at each patch,
+    /// mm (default 350; the pitch makes a patch 90 mm wide there).
+    #[arg(long, value_name = "MM")]
+    pub standoff: Option<f64>,
+}
+
+/// The command line as the files record it: `geoloop` and the arguments, each quoted where
+/// the shell would need it.
+fn command_line() -> String {
+    let quoted = |arg: String| {
+        let plain = !arg.is_empty()
+            && arg
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_./,:=+@%".contains(c));
+        if plain {
+            arg
+        } else {
+            format!("'{}'", arg.replace('\'', "'\\''"))
+        }
+    };
+    std::iter::once("geoloop".to_string())
+        .chain(std::env::args().skip(1).map(quoted))
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// `N` comma-separated numbers of an option, or an error naming the option and what it takes.
@@ -200,13 +233,23 @@ impl NewSceneArgs {
         };
         options.heading_deg = self.heading;
         options.part_yaw_deg = self.yaw;
+        options.laser_mount = HeadMount::named(&self.laser_mount)?;
+        if let Some(standoff_mm) = self.standoff {
+            if options.laser_mount != HeadMount::Tool {
+                anyhow::bail!(
+                    "--standoff {standoff_mm}: only a head on the arm has a standoff; accepted with --laser-mount tool"
+                );
+            }
+            options.standoff_mm = standoff_mm;
+        }
         Ok(options)
     }
 }
 
 /// Run `geoloop new-scene`.
 pub fn run(args: &NewSceneArgs) -> anyhow::Result<()> {
-    let options = args.options()?;
+    let mut options = args.options()?;
+    options.command = Some(command_line());
     let authored =
         write_scene(&options).with_context(|| format!("new-scene {}", args.out.display()))?;
     println!(
@@ -215,5 +258,8 @@ pub fn run(args: &NewSceneArgs) -> anyhow::Result<()> {
         authored.job_file.display()
     );
     println!("placed {}", authored.summary());
+    for advice in &authored.notes.advice {
+        println!("note: {advice}");
+    }
     Ok(())
 }

@@ -18,6 +18,7 @@ use serde_json::json;
 use crate::cad::CadPath;
 use crate::maneuver::IdealStages;
 use crate::maneuver::ManeuverReport;
+use crate::maneuver::scan::ScanFigures;
 use crate::plan::Strategy;
 use crate::record::Recorder;
 use crate::scene::realism::Effects;
@@ -189,6 +190,9 @@ fn print_json(
     ) {
         map.extend(metrics);
         map.insert("cycle_s".into(), cycle_json(report));
+        if let Some(scan) = &report.scan {
+            map.insert("scan".into(), scan_json(scan));
+        }
         if args.timings {
             map.insert("timings_ms".into(), timings_json(report));
         }
@@ -234,6 +238,9 @@ fn print_text(args: &RunArgs, scene: &Scene, chosen: &Chosen<'_>, trial: &Trial)
             "laser exposure:        {:?} of each camera's own (shortened: its laser-off frame saturated)",
             report.exposure_scales
         );
+    }
+    if let Some(scan) = &report.scan {
+        print_scan(scan);
     }
     println!(
         "fit:                   {} (rms {:.4} mm)",
@@ -295,6 +302,50 @@ fn print_text(args: &RunArgs, scene: &Scene, chosen: &Chosen<'_>, trial: &Trial)
         "max height error:      {:.4} mm",
         evaluation.max_height_error_mm
     );
+}
+
+/// A tool-carried laser's scan: its patches, their spots and fits, their overlaps.
+fn print_scan(scan: &ScanFigures) {
+    let spots: Vec<f64> = scan.patches.iter().map(|p| p.spots as f64).collect();
+    let rms: Vec<f64> = scan.patches.iter().map(|p| p.rms_mm).collect();
+    println!(
+        "scan patches:          {} (grid spacing {:.1} mm)",
+        scan.patches.len(),
+        scan.spacing_mm
+    );
+    println!("spots per patch:       {}", list(&spots, 0));
+    println!("patch rms:             {} mm", list(&rms, 3));
+    println!(
+        "overlaps:              {} (their two fits apart by at most {:.3} mm)",
+        scan.overlaps.len(),
+        scan.overlap_max_mm()
+    );
+}
+
+/// The scan's figures as JSON.
+fn scan_json(scan: &ScanFigures) -> serde_json::Value {
+    json!({
+        "patches": scan.patches.len(),
+        "spacing_mm": scan.spacing_mm,
+        "spots": scan.patches.iter().map(|p| p.spots).collect::<Vec<_>>(),
+        "rms_mm": scan.patches.iter().map(|p| p.rms_mm).collect::<Vec<_>>(),
+        "targets_in_base_mm": scan
+            .patches
+            .iter()
+            .map(|p| [p.target_in_base.x, p.target_in_base.y, p.target_in_base.z])
+            .collect::<Vec<_>>(),
+        "overlaps": scan
+            .overlaps
+            .iter()
+            .map(|o| json!({
+                "patches": [o.patches.0, o.patches.1],
+                "points": o.points,
+                "rms_mm": o.rms_mm,
+                "max_mm": o.max_mm,
+            }))
+            .collect::<Vec<_>>(),
+        "overlap_max_mm": scan.overlap_max_mm(),
+    })
 }
 
 /// The robot time of each step and in total, s (deterministic: the twin's simulated clock).

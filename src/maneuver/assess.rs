@@ -357,6 +357,7 @@ pub struct Evidence<'a> {
 /// A linear smoother's rows at a point and the spots' leave-one-out residuals.
 enum Smoother<'a> {
     Spline(&'a crate::surface::spline_fit::SplineFit),
+    Blend(&'a crate::surface::blend::PatchBlend, Vec<f64>),
     Quadratic(QuadraticSmoother),
 }
 
@@ -418,6 +419,7 @@ impl Smoother<'_> {
     fn influence_at(&self, x_mm: f64, y_mm: f64) -> [DVector<f64>; 3] {
         match self {
             Smoother::Spline(fit) => fit.influence_at(x_mm, y_mm),
+            Smoother::Blend(fit, _) => fit.influence_at(x_mm, y_mm),
             Smoother::Quadratic(fit) => fit.influence_at(x_mm, y_mm),
         }
     }
@@ -425,6 +427,7 @@ impl Smoother<'_> {
     fn loo_residuals_mm(&self) -> &[f64] {
         match self {
             Smoother::Spline(fit) => fit.loo_residuals_mm(),
+            Smoother::Blend(_, loo) => loo,
             Smoother::Quadratic(fit) => &fit.loo_residuals_mm,
         }
     }
@@ -511,8 +514,12 @@ fn correction_terms(correction: Option<&PathCorrection>) -> (Option<f64>, Option
 /// the other fits).
 fn smoothing_bias(fit: &FittedSurface, x_mm: f64, y_mm: f64, slope: f64) -> (f64, f64) {
     match fit {
-        FittedSurface::Spline(spline) => {
-            let [chosen, least] = spline.chosen_and_least_smoothed_at(x_mm, y_mm);
+        FittedSurface::Spline(_) | FittedSurface::Blend(_) => {
+            let [chosen, least] = match fit {
+                FittedSurface::Blend(blend) => blend.chosen_and_least_smoothed_at(x_mm, y_mm),
+                FittedSurface::Spline(spline) => spline.chosen_and_least_smoothed_at(x_mm, y_mm),
+                _ => return (0.0, 0.0),
+            };
             (
                 (least[0] - chosen[0]).abs(),
                 (least[1] - chosen[1]).hypot(least[2] - chosen[2]) / (1.0 + slope * slope),
@@ -526,6 +533,7 @@ fn smoothing_bias(fit: &FittedSurface, x_mm: f64, y_mm: f64, slope: f64) -> (f64
 fn fit_loo_mm(fit: &SurfaceFit, loo: Option<&[f64]>) -> f64 {
     match &fit.surface {
         FittedSurface::Spline(spline) => spline.loo_mm(),
+        FittedSurface::Blend(blend) => blend.loo_mm(),
         _ => loo.map_or(fit.rms_mm, |l| {
             (l.iter().map(|e| e * e).sum::<f64>() / l.len().max(1) as f64).sqrt()
         }),
@@ -566,6 +574,7 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
     // The moving fit is smoothed by the global quadratic's rows here (its own are local).
     let smoother = match fit {
         FittedSurface::Spline(spline) => Some(Smoother::Spline(spline)),
+        FittedSurface::Blend(blend) => Some(Smoother::Blend(blend, blend.loo_residuals_mm())),
         other => QuadraticSmoother::new(other.global()).map(Smoother::Quadratic),
     };
     let local_from_base = fit.base_from_local().inverse();

@@ -20,11 +20,15 @@
 
 use nalgebra::{Isometry3, Point3};
 
+use crate::surface::blend::PatchBlend;
 use crate::surface::moving_fit::{MovingFitOptions, MovingQuadraticFit, fit_moving_quadratic};
-use crate::surface::quadratic_fit::{QuadraticFit, QuadraticFitOptions, fit_quadratic};
+use crate::surface::quadratic_fit::{
+    QuadraticFit, QuadraticFitOptions, fit_quadratic, quadratic_jet,
+};
 use crate::surface::spline_fit::{SplineFit, SplineFitOptions, fit_smoothing_spline};
 use crate::surface::{SurfaceError, SurfaceJet, SurfaceModel};
 
+use super::scan::ScanSurface;
 use super::settings::FitChoice;
 
 /// The fitted model.
@@ -33,6 +37,9 @@ pub enum FittedSurface {
     Quadratic(QuadraticFit),
     Moving(MovingQuadraticFit),
     Spline(SplineFit),
+    /// The patches of a scanned outline, each its own spline, blended
+    /// ([`crate::surface::blend`]).
+    Blend(PatchBlend),
 }
 
 impl FittedSurface {
@@ -42,6 +49,7 @@ impl FittedSurface {
             FittedSurface::Quadratic(_) => "quadratic",
             FittedSurface::Moving(_) => "moving",
             FittedSurface::Spline(_) => "spline",
+            FittedSurface::Blend(_) => "blend",
         }
     }
 
@@ -51,6 +59,7 @@ impl FittedSurface {
             FittedSurface::Quadratic(fit) => Ok(fit.rms_mm()),
             FittedSurface::Moving(fit) => fit.rms_mm(),
             FittedSurface::Spline(fit) => Ok(fit.rms_mm()),
+            FittedSurface::Blend(fit) => Ok(fit.rms_mm()),
         }
     }
 
@@ -60,7 +69,45 @@ impl FittedSurface {
             FittedSurface::Quadratic(fit) => fit,
             FittedSurface::Moving(fit) => fit.global(),
             FittedSurface::Spline(fit) => fit.global(),
+            FittedSurface::Blend(fit) => fit.global(),
         }
+    }
+}
+
+impl FittedSurface {
+    /// The jet at local (x, y) wherever it is asked, the support unchecked: each model's own
+    /// formula carried past its spots (the moving fit's global quadratic where it has no
+    /// neighbours; a blend's nearest patch beyond its disks). For reading how far a path
+    /// reaches beyond the spots, never for tracing a path.
+    pub fn jet_unbounded(&self, x_mm: f64, y_mm: f64) -> SurfaceJet {
+        let global = || quadratic_jet(&self.global().coefficients(), x_mm, y_mm);
+        match self {
+            FittedSurface::Quadratic(_) => global(),
+            FittedSurface::Moving(fit) => fit.jet(x_mm, y_mm).unwrap_or_else(|_| global()),
+            FittedSurface::Spline(fit) => fit.jet_anywhere(x_mm, y_mm),
+            FittedSurface::Blend(fit) => fit.jet(x_mm, y_mm).unwrap_or_else(|_| {
+                let nearest = fit.patches().iter().min_by(|a, b| {
+                    let d = |p: &crate::surface::blend::BlendedPatch| {
+                        (nalgebra::Point2::new(x_mm, y_mm) - p.centre_mm).norm() / p.radius_mm
+                    };
+                    d(a).total_cmp(&d(b))
+                });
+                nearest.map_or_else(global, |p| p.spline.jet_anywhere(x_mm, y_mm))
+            }),
+        }
+    }
+}
+
+/// A fitted surface whose every query is answered ([`FittedSurface::jet_unbounded`]).
+pub struct Unbounded<'a>(pub &'a FittedSurface);
+
+impl SurfaceModel for Unbounded<'_> {
+    fn base_from_local(&self) -> Isometry3<f64> {
+        self.0.base_from_local()
+    }
+
+    fn jet(&self, x_mm: f64, y_mm: f64) -> Result<SurfaceJet, SurfaceError> {
+        Ok(self.0.jet_unbounded(x_mm, y_mm))
     }
 }
 
@@ -70,6 +117,7 @@ impl SurfaceModel for FittedSurface {
             FittedSurface::Quadratic(fit) => fit.base_from_local(),
             FittedSurface::Moving(fit) => fit.base_from_local(),
             FittedSurface::Spline(fit) => fit.base_from_local(),
+            FittedSurface::Blend(fit) => fit.base_from_local(),
         }
     }
 
@@ -78,6 +126,7 @@ impl SurfaceModel for FittedSurface {
             FittedSurface::Quadratic(fit) => fit.jet(x_mm, y_mm),
             FittedSurface::Moving(fit) => fit.jet(x_mm, y_mm),
             FittedSurface::Spline(fit) => fit.jet(x_mm, y_mm),
+            FittedSurface::Blend(fit) => fit.jet(x_mm, y_mm),
         }
     }
 }
@@ -155,6 +204,28 @@ fn answers_over_support(fit: &MovingQuadraticFit) -> bool {
 
 /// The bandwidths [`FitChoice::Auto`] tries, as fractions of its bandwidth.
 pub const AUTO_BANDWIDTH_FACTORS: [f64; 6] = [0.22, 0.3, 0.4, 0.5, 0.7, 1.0];
+
+/// The spots of several laser patches (a scanned outline, [`super::scan`]): each patch's
+/// spline blended into one surface ([`PatchBlend`]), or with [`ScanSurface::Spline`] every
+/// spot in one fit as `choice` says; one patch is fitted as `choice` says, as a fixed head's.
+pub fn fit_patches(
+    patches: &[Vec<Point3<f64>>],
+    choice: &FitChoice,
+    surface: ScanSurface,
+) -> Result<SurfaceFit, SurfaceError> {
+    if patches.len() == 1 || surface == ScanSurface::Spline {
+        let all: Vec<Point3<f64>> = patches.iter().flatten().copied().collect();
+        return fit_surface(&all, choice);
+    }
+    let blend = PatchBlend::fit(patches, &SplineFitOptions::default())?;
+    Ok(SurfaceFit {
+        rms_mm: blend.rms_mm(),
+        loo_spline_mm: Some(blend.best_loo_mm()),
+        surface: FittedSurface::Blend(blend),
+        loo_quadratic_mm: None,
+        loo_moving_mm: None,
+    })
+}
 
 /// Fit eq 6 to the spots as `choice` says.
 pub fn fit_surface(

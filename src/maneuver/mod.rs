@@ -66,6 +66,9 @@ pub enum Step {
     CaptureSpots,
     /// Sample poses, markers, view parameters.
     Calibrate,
+    /// A tool-carried laser taken along the outline, patch by patch ([`scan`]); a fixed
+    /// head's maneuver has no such step.
+    Scan,
     /// Spots matched across cameras and located (eq 3).
     Locate,
     /// Eq 6 fitted to the spots.
@@ -86,9 +89,10 @@ pub enum Step {
 
 impl Step {
     /// Every step, in order.
-    pub const ALL: [Step; 10] = [
+    pub const ALL: [Step; 11] = [
         Step::CaptureSpots,
         Step::Calibrate,
+        Step::Scan,
         Step::Locate,
         Step::Fit,
         Step::Start,
@@ -104,6 +108,7 @@ impl Step {
         match self {
             Step::CaptureSpots => "capture_spots",
             Step::Calibrate => "calibrate",
+            Step::Scan => "scan",
             Step::Locate => "locate",
             Step::Fit => "fit",
             Step::Start => "start",
@@ -159,6 +164,8 @@ pub trait ManeuverObserver {
     fn trajectory(&mut self, _motion: &PlannedMotion) {}
     /// What the cell reported after executing the trajectory.
     fn execution(&mut self, _report: &ExecutionReport) {}
+    /// A patch of a tool-carried laser's scan, `index` from 0, with its frames and spots.
+    fn scan_patch(&mut self, _index: usize, _patch: &scan::ScanPatch) {}
 }
 
 /// An observer that does nothing.
@@ -289,6 +296,34 @@ pub enum ManeuverError {
     /// characterized region. (The start error's own message already names the step.)
     #[error(transparent)]
     Start(#[from] StartError),
+    /// The outline reaches beyond the area one laser patch characterized: a fixed head sees
+    /// one patch only. Nothing moved along the path.
+    #[error(
+        "the outline ({outline_mm:.0} mm long) reaches {beyond_mm:.1} mm beyond the area the fixed laser head characterized ({spots} spots, about {patch_mm:.0} mm across; {uncovered_mm:.0} mm of the outline lie outside it): nothing moved along the path. Carry the head on the tool ([scan] mount = \"tool\" in the job, the head's pose in the flange) so that the maneuver takes patches along the outline, aim the fixed head at the outline's centre with a wider pitch, or choose a smaller outline"
+    )]
+    BeyondPatch {
+        outline_mm: f64,
+        beyond_mm: f64,
+        uncovered_mm: f64,
+        spots: usize,
+        patch_mm: f64,
+    },
+    /// A patch of a tool-carried laser's scan failed; `patch` counts from 1.
+    #[error("scan patch {patch} (aimed at [{:.1}, {:.1}, {:.1}] mm, base): {source}", target_in_base[0], target_in_base[1], target_in_base[2])]
+    ScanPatch {
+        patch: usize,
+        target_in_base: [f64; 3],
+        source: Box<ManeuverError>,
+    },
+    /// The scan took the most patches the job allows and the outline is still not covered.
+    #[error(
+        "scan: {patches} patches (the job's [scan] max_patches) cover {covered_mm:.0} of the outline's {outline_mm:.0} mm: raise max_patches, or widen the laser's pitch or standoff so that each patch covers more"
+    )]
+    ScanIncomplete {
+        patches: usize,
+        covered_mm: f64,
+        outline_mm: f64,
+    },
     /// The mapping failed (the path leaves the characterized region, shooting diverged).
     #[error("mapping ({strategy}): {source}")]
     Plan {
@@ -406,6 +441,8 @@ pub struct ManeuverReport {
     pub cycle_s: Vec<(Step, f64)>,
     /// The stages replaced by the truth ([`ideal`]; none in an ordinary run).
     pub ideal: IdealStages,
+    /// A tool-carried laser's scan: its patches and their overlaps (`None`: a fixed head).
+    pub scan: Option<scan::ScanFigures>,
 }
 
 /// What a maneuver had measured and planned when it stopped, step by step: a failed run loses
@@ -416,6 +453,8 @@ pub struct ManeuverRecord {
     /// The laser frames and their detections (step [`Step::CaptureSpots`]).
     pub frames: Option<SpotFrames>,
     pub calibration: Option<Calibration>,
+    /// A tool-carried laser's patches (step [`Step::Scan`]), as far as the scan went.
+    pub scan: scan::OutlineScan,
     pub region_blobs: Vec<usize>,
     pub spots: Option<Vec<LocatedSpot>>,
     pub fit: Option<SurfaceFit>,
@@ -553,6 +592,9 @@ impl ManeuverRecord {
         if from(Step::Calibrate) {
             self.calibration = None;
         }
+        if from(Step::Scan) {
+            self.scan = scan::OutlineScan::default();
+        }
         if from(Step::Locate) {
             self.spots = None;
         }
@@ -588,6 +630,7 @@ impl ManeuverRecord {
             (Step::Start, self.start.is_some()),
             (Step::Fit, self.fit.is_some()),
             (Step::Locate, self.spots.is_some()),
+            (Step::Scan, self.scan.complete),
             (Step::Calibrate, self.calibration.is_some()),
             (Step::CaptureSpots, self.frames.is_some()),
         ];
@@ -635,6 +678,10 @@ impl ManeuverRecord {
             timings: self.timings.clone(),
             cycle_s: self.cycle_s.clone(),
             ideal,
+            scan: match (&self.fit, self.scan.complete) {
+                (Some(fit), true) => Some(scan::figures(&self.scan, fit)),
+                _ => None,
+            },
         })
     }
 }

@@ -65,6 +65,12 @@ impl Default for LocalCorrection {
 /// through the neighbouring visits keeps the first and averages the second.
 pub const CORRECTION_SMOOTHING: f64 = 1.5;
 
+/// The most correction visits along one path: a longer path than `MAX_VISITS` times the
+/// spacing is visited at its length over this (a 1.3 m man-hole every 21 mm: the arm's errors
+/// change over hundreds of millimetres of its reach, and each visit costs a move and a frame
+/// per camera).
+pub const MAX_VISITS: usize = 64;
+
 /// A path whose last pose lies this close to its first is closed, mm.
 pub const CLOSED_PATH_MM: f64 = 0.5;
 
@@ -208,7 +214,11 @@ fn visit_and_correct<B: Cell>(
     scales: &mut [f64],
 ) -> Result<PathCorrection, ManeuverError> {
     let s_mm = arc_lengths_mm(tool_poses);
-    let spacing = correction.spacing_mm.max(0.1);
+    let length_mm = s_mm.last().copied().unwrap_or(0.0);
+    let spacing = correction
+        .spacing_mm
+        .max(length_mm / MAX_VISITS as f64)
+        .max(0.1);
     let chosen = visit_indices(&s_mm, spacing);
     let targets = visit_targets(settings, correction, tool_poses, &chosen, home_rad)?;
     let markers: Vec<Point3<f64>> = settings.marker_layout.positions_in_flange();

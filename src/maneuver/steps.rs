@@ -4,13 +4,15 @@
 
 use std::time::{Duration, Instant};
 
+use super::scan::ScanSpec;
 use super::{
     LocatedSpot, ManeuverError, ManeuverObserver, ManeuverRecord, ManeuverSettings, Prediction,
     Refusal, SpotFrames, StageTruth, Step, assess, calibrate, characterize, fit, mapping, motion,
-    refine, start,
+    refine, scan, start,
 };
 use crate::cell::{Active, Cell, CellSession, ExecutionReport, JointsRad};
 use crate::plan::MappedPath;
+use crate::surface::SurfaceModel;
 use crate::vision::StartSelection;
 
 /// Times a step, tells the observer, and notes the step that failed.
@@ -84,13 +86,22 @@ pub(super) fn run_steps<B: Cell>(
 ) -> Result<(), ManeuverError> {
     check_cameras(session.describe().camera_sizes_px.len(), settings)?;
     let home_rad = home_joints(session, &mut record.home_rad)?;
-    let frames = capture_spots(
-        session,
-        settings,
-        clock,
-        &mut record.frames,
-        &mut record.region_blobs,
-    )?;
+    let tool_scan = match settings.scan {
+        ScanSpec::Tool(tool) => Some(tool),
+        ScanSpec::Fixed => None,
+    };
+    // A fixed head's frames are taken first, the arm at home (a region with too few spots
+    // is refused before the arm moves); a carried head's patches after the views.
+    let frames = match tool_scan {
+        None => Some(capture_spots(
+            session,
+            settings,
+            clock,
+            &mut record.frames,
+            &mut record.region_blobs,
+        )?),
+        Some(_) => None,
+    };
     if beyond(Step::Calibrate, last) {
         return Ok(());
     }
@@ -101,21 +112,57 @@ pub(super) fn run_steps<B: Cell>(
             Ok(calibration)
         })
     })?;
+    if beyond(Step::Scan, last) {
+        return Ok(());
+    }
+    if let Some(tool) = &tool_scan
+        && !record.scan.complete
+    {
+        record.spots = None;
+        let context = scan::ScanContext {
+            settings,
+            tool,
+            views: &calibration.views,
+            home_rad: &home_rad,
+            truth,
+        };
+        let scanned = clock.run(Step::Scan, session, |session, obs| {
+            scan::scan_outline(session, &context, &mut record.scan, obs)
+        });
+        record.region_blobs = record.scan.region_blobs();
+        scanned?;
+    }
     if beyond(Step::Locate, last) {
         return Ok(());
     }
-    let spots = held_or_run(&mut record.spots, "located spots", || {
-        clock.run(Step::Locate, session, |_session, obs| {
-            locate(frames, calibration, settings, truth, obs)
-        })
-    })?;
+    let spots = match frames {
+        Some(frames) => held_or_run(&mut record.spots, "located spots", || {
+            clock.run(Step::Locate, session, |_session, obs| {
+                locate(frames, calibration, settings, truth, obs)
+            })
+        })?,
+        None => {
+            let scanned = &record.scan;
+            held_or_run(&mut record.spots, "located spots", || {
+                let spots = scanned.spots();
+                clock.observer.located_spots(&spots);
+                Ok(spots)
+            })?
+        }
+    };
     if beyond(Step::Fit, last) {
         return Ok(());
     }
+    let patches = tool_scan.map(|tool| (record.scan.patch_points(), tool.surface));
     let fit = held_or_run(&mut record.fit, "surface fit", || {
         clock.run(Step::Fit, session, |_session, obs| {
-            let points: Vec<_> = spots.iter().map(|s| s.point_in_base).collect();
-            let fit = fit::fit_surface(&points, &settings.fit)?;
+            let fit = match &patches {
+                Some((patches, surface)) => fit::fit_patches(patches, &settings.fit, *surface)?,
+                None => {
+                    let points: Vec<_> = spots.iter().map(|s| s.point_in_base).collect();
+                    fit::fit_surface(&points, &settings.fit)?
+                }
+            };
             obs.surface(&fit);
             Ok(fit)
         })
@@ -350,6 +397,9 @@ fn map_path(
     truth: &dyn StageTruth,
     obs: &mut dyn ManeuverObserver,
 ) -> Result<MappedPath, ManeuverError> {
+    if settings.scan == ScanSpec::Fixed {
+        check_within_patch(fit, start, settings)?;
+    }
     let mapped = match truth.map(start, &settings.cad, settings.strategy, &settings.plan) {
         Some(mapped) => mapped.map_err(|source| ManeuverError::Plan {
             strategy: settings.strategy,
@@ -359,6 +409,46 @@ fn map_path(
     };
     obs.mapped_path(&mapped);
     Ok(mapped)
+}
+
+/// Refuse an outline that reaches beyond the one patch a fixed head characterized: the
+/// outline traced (naive) on the fit carried past its spots, and every point farther beyond
+/// the spots' hull than the fit's support margin counted.
+fn check_within_patch(
+    fit: &fit::SurfaceFit,
+    start: &StartSelection,
+    settings: &ManeuverSettings,
+) -> Result<(), ManeuverError> {
+    let mut naive = settings.clone();
+    naive.strategy = crate::plan::Strategy::Naive;
+    let Ok(trace) = mapping::map(&fit::Unbounded(&fit.surface), start, &naive) else {
+        // The carried-on fit is no surface to trace on: the mapping itself will say why.
+        return Ok(());
+    };
+    let footprint = fit.surface.global().footprint();
+    let local_from_base = fit.surface.base_from_local().inverse();
+    let (mut beyond_mm, mut uncovered_mm) = (0.0f64, 0.0);
+    let mut previous: Option<nalgebra::Point3<f64>> = None;
+    for point in &trace.points {
+        let local = local_from_base * point.in_base;
+        let outside = footprint.distance_outside_mm(&nalgebra::Point2::new(local.x, local.y));
+        let step = previous.map_or(0.0, |p| (point.in_base - p).norm());
+        previous = Some(point.in_base);
+        if outside > footprint.margin_mm {
+            uncovered_mm += step;
+        }
+        beyond_mm = beyond_mm.max(outside);
+    }
+    if beyond_mm <= footprint.margin_mm {
+        return Ok(());
+    }
+    Err(ManeuverError::BeyondPatch {
+        outline_mm: settings.cad.total_length_mm(),
+        beyond_mm,
+        uncovered_mm,
+        spots: footprint.point_count,
+        patch_mm: 2.0 * footprint.radius_mm(),
+    })
 }
 
 /// The `correct` step: the uncorrected path planned first (an unreachable pose is refused

@@ -214,6 +214,28 @@ impl ManeuverObserver for RecordingObserver<'_> {
         self.keep(result);
     }
 
+    fn scan_patch(&mut self, index: usize, patch: &crate::maneuver::scan::ScanPatch) {
+        let points: Vec<Point3<f64>> = patch.spots.iter().map(|s| s.point_in_base).collect();
+        let color = PATCH_COLORS[index % PATCH_COLORS.len()];
+        let result = self
+            .recorder
+            .log_points3d(
+                &format!("{BASE_SPOTS}/patch_{:02}", index + 1),
+                &points,
+                SPOT_RADIUS_MM,
+                color,
+            )
+            .and_then(|()| {
+                self.recorder.log_points3d(
+                    &format!("{BASE_SPOTS}/patch_{:02}/aim", index + 1),
+                    &[patch.target_in_base],
+                    2.0 * SPOT_RADIUS_MM,
+                    color,
+                )
+            });
+        self.keep(result);
+    }
+
     fn located_spots(&mut self, spots: &[LocatedSpot]) {
         self.spots_in_base = spots.iter().map(|spot| spot.point_in_base).collect();
         let result =
@@ -384,6 +406,13 @@ const BLOB_RADIUS_PX: f64 = 3.0;
 /// Located spot radius, mm.
 const SPOT_RADIUS_MM: f64 = 1.0;
 const SPOT_COLOR: [u8; 4] = [255, 40, 40, 255];
+/// A scan's patches, in turn: neighbours differ, so the overlaps show.
+const PATCH_COLORS: [[u8; 4]; 4] = [
+    [255, 120, 40, 255],
+    [40, 160, 255, 255],
+    [120, 220, 60, 255],
+    [220, 80, 220, 255],
+];
 const START_COLOR: [u8; 4] = [255, 220, 0, 255];
 const SURFACE_COLOR: [u8; 4] = [64, 160, 255, 110];
 const WORKPIECE_COLOR: [u8; 4] = [219, 158, 115, 255];

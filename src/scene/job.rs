@@ -54,7 +54,9 @@ use super::validate::{Check, calibration, fmt2, regions, tool};
 use super::{CalibrationSpec, RegionSpec, SceneError, StartSpec, ToolSpec};
 use crate::cad::dxf::{DxfOptions, DxfUnits, OutlineChoice};
 use crate::cad::{CadError, CadPath};
-use crate::maneuver::scan::{DEFAULT_MAX_PATCHES, DEFAULT_STANDOFF_MM, ScanSpec, ToolScan};
+use crate::maneuver::scan::{
+    DEFAULT_MAX_PATCHES, DEFAULT_STANDOFF_MM, ScanSpec, ScanSurface, ToolScan,
+};
 use crate::maneuver::{FitChoice, Tolerance};
 use crate::plan::Strategy;
 use crate::robot::RobotModel;
@@ -121,6 +123,10 @@ pub struct ScanFile {
     /// tool: the most patches a run may take (default 64).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_patches: Option<usize>,
+    /// tool: the surface over the patches: blend (default: each patch's spline, blended) or
+    /// spline (one fit over every spot, as `[surface]` says).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface: Option<String>,
 }
 
 /// The `[scan]` table, validated.
@@ -131,11 +137,12 @@ fn scan(c: &Check, raw: Option<&ScanFile>) -> Result<ScanSpec, SceneError> {
     let tool_keys = raw.laser_in_flange_mm.is_some()
         || raw.laser_direction_in_flange.is_some()
         || raw.standoff_mm.is_some()
-        || raw.max_patches.is_some();
+        || raw.max_patches.is_some()
+        || raw.surface.is_some();
     match raw.mount.as_str() {
         "fixed" if tool_keys => Err(c.err(
             "scan",
-            "laser_in_flange_mm, laser_direction_in_flange, standoff_mm or max_patches",
+            "laser_in_flange_mm, laser_direction_in_flange, standoff_mm, max_patches or surface",
             "only mount = \"tool\" takes them: a fixed head is where the cell put it",
         )),
         "fixed" => Ok(ScanSpec::Fixed),
@@ -177,11 +184,23 @@ fn scan(c: &Check, raw: Option<&ScanFile>) -> Result<ScanSpec, SceneError> {
             if !(1..=500).contains(&max_patches) {
                 return Err(c.err("scan.max_patches", max_patches, "must be 1 ..= 500"));
             }
+            let surface = match raw.surface.as_deref() {
+                None | Some("blend") => ScanSurface::Blend,
+                Some("spline") => ScanSurface::Spline,
+                Some(other) => {
+                    return Err(c.err(
+                        "scan.surface",
+                        format!("\"{other}\""),
+                        "must be blend (each patch's spline, blended) or spline (one fit over every spot)",
+                    ));
+                }
+            };
             Ok(ScanSpec::Tool(ToolScan {
                 origin_in_flange: origin.into(),
                 direction_in_flange: direction,
                 standoff_mm,
                 max_patches,
+                surface,
             }))
         }
         other => Err(c.err(
@@ -202,6 +221,7 @@ fn scan_file(scan: &ScanSpec) -> Option<ScanFile> {
             laser_direction_in_flange: Some(tool.direction_in_flange.into_inner().into()),
             standoff_mm: Some(tool.standoff_mm),
             max_patches: Some(tool.max_patches),
+            surface: (tool.surface != ScanSurface::Blend).then(|| tool.surface.name().to_owned()),
         }),
     }
 }

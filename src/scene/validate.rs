@@ -342,7 +342,7 @@ fn scene_job(
             scan: raw.scan.clone(),
         };
         let job = validate_job(&inline, c.file)?;
-        laser_mount_agrees(c, &job, laser, "the scene's [scan] table")?;
+        laser_mount_agrees(c, &job, laser, "the scene file")?;
         return Ok(job);
     };
     let inline_keys = [
@@ -405,7 +405,7 @@ fn scene_job(
             ),
         ));
     }
-    laser_mount_agrees(c, &job, laser, &format!("the [scan] table of the job {job_file}"))?;
+    laser_mount_agrees(c, &job, laser, &format!("the job {job_file}"))?;
     Ok(job)
 }
 
@@ -413,13 +413,13 @@ fn scene_job(
 /// plans patches only for a head the arm carries, and a twin that held the head elsewhere than
 /// the job says would run a maneuver that cannot work. Only the kind is compared: the job's
 /// in-flange pose is the nominal one the planner knows, the scene's the twin's truth, and they
-/// may differ as a real bracket differs from its drawing. `scan_table` names where the job's
-/// `[scan]` lives, for the message.
+/// may differ as a real bracket differs from its drawing. `scan_in` names the file the job's
+/// `[scan]` belongs in, for the message.
 fn laser_mount_agrees(
     c: &Check,
     job: &Job,
     laser: &LaserSpec,
-    scan_table: &str,
+    scan_in: &str,
 ) -> Result<(), SceneError> {
     match (&laser.mount, &job.scan) {
         (LaserMount::Fixed, ScanSpec::Fixed) | (LaserMount::Tool { .. }, ScanSpec::Tool(_)) => {
@@ -429,14 +429,14 @@ fn laser_mount_agrees(
             "laser.mount",
             "\"tool\"",
             &format!(
-                "the scene's laser is mounted on the tool but the job's [scan] says fixed (no [scan], or mount = \"fixed\", in {scan_table}): give the job [scan] mount = \"tool\" with laser_in_flange_mm, or set [laser] mount = \"fixed\" with position_mm and look_at_mm"
+                "the scene's laser is mounted on the tool but its job's [scan] says fixed (no [scan] table, or mount = \"fixed\", in {scan_in}): give the job a [scan] table with mount = \"tool\" and laser_in_flange_mm, or set [laser] mount = \"fixed\" with position_mm and look_at_mm"
             ),
         )),
         (LaserMount::Fixed, ScanSpec::Tool(_)) => Err(c.err(
             "laser.mount",
             "\"fixed\"",
             &format!(
-                "the scene's laser is fixed in the cell but the job's [scan] says tool (mount = \"tool\" in {scan_table}): set [laser] mount = \"tool\" with position_in_flange_mm, or drop the job's [scan] table for a fixed head"
+                "the scene's laser is fixed in the cell but its job's [scan] says tool (mount = \"tool\" in {scan_in}): set [laser] mount = \"tool\" with position_in_flange_mm, or drop the [scan] table from {scan_in} for a fixed head"
             ),
         )),
     }

@@ -36,7 +36,17 @@ pub struct BlendedPatch {
     pub centre_mm: Point2<f64>,
     /// The radius of its weight's disk, mm.
     pub radius_mm: f64,
+    /// The spots its spline was fitted to, as indices into every patch's spots in order: its
+    /// own, and its neighbours' within [`SUPPORT_REACH`] times its disk's radius.
+    pub members: Vec<usize>,
 }
+
+/// A patch's spline is fitted to every spot within this many times its disk's radius of its
+/// centre, its neighbours' too: so that it is carried by spots out to its disk's rim, where
+/// its own grid ends and its weight is still not zero (fitted to its own spots only, the
+/// splines bent apart at the rims: 0.28 mm between two patches' fits in their overlap on a
+/// bent plate, 0.7 degrees of tilt along the path).
+pub const SUPPORT_REACH: f64 = 1.25;
 
 /// The patches' splines blended by a partition of unity.
 #[derive(Debug, Clone, PartialEq)]
@@ -44,7 +54,9 @@ pub struct PatchBlend {
     /// Eq 6 over every spot: the frame, the support (its hull) and the fallback of the checks.
     global: QuadraticFit,
     patches: Vec<BlendedPatch>,
-    /// Each spot's height minus the blend's there, mm, in the patches' order.
+    /// Per spot (every patch's, in order), the patch that captured it.
+    owner: Vec<usize>,
+    /// RMS of each spot's height minus the blend's there, mm.
     rms_mm: f64,
 }
 
@@ -116,13 +128,36 @@ impl PatchBlend {
         }
         let all: Vec<Point3<f64>> = patches.iter().flatten().copied().collect();
         let global = QuadraticFit::in_frame(&all, base_from_local, &options.global)?;
-        let fitted = patches
-            .iter()
-            .map(|spots| Self::patch(spots, base_from_local, options))
-            .collect::<Result<Vec<_>, _>>()?;
+        let local: Vec<Point2<f64>> = global.points_in_local().iter().map(|p| p.xy()).collect();
+        let mut fitted = Vec::with_capacity(patches.len());
+        let mut first = 0;
+        for spots in patches {
+            let range = first..first + spots.len();
+            first += spots.len();
+            let own_hull = Footprint::new(&local[range.clone()], options.global.support_margin_mm);
+            let (centre_mm, inradius) = hull_centre(&own_hull);
+            let radius_mm = inradius + own_hull.margin_mm;
+            let members: Vec<usize> = (0..all.len())
+                .filter(|&i| {
+                    range.contains(&i) || (local[i] - centre_mm).norm() <= SUPPORT_REACH * radius_mm
+                })
+                .collect();
+            let points: Vec<Point3<f64>> = members.iter().map(|&i| all[i]).collect();
+            fitted.push(BlendedPatch {
+                spline: fit_smoothing_spline_in_frame(&points, base_from_local, options)?,
+                centre_mm,
+                radius_mm,
+                members,
+            });
+        }
         let mut blend = PatchBlend {
             global,
             patches: fitted,
+            owner: patches
+                .iter()
+                .enumerate()
+                .flat_map(|(k, spots)| std::iter::repeat_n(k, spots.len()))
+                .collect(),
             rms_mm: 0.0,
         };
         let residuals: Vec<f64> = all
@@ -135,22 +170,6 @@ impl PatchBlend {
         blend.rms_mm =
             (residuals.iter().map(|r| r * r).sum::<f64>() / residuals.len().max(1) as f64).sqrt();
         Ok(blend)
-    }
-
-    /// One patch's spline and its weight's disk.
-    fn patch(
-        spots: &[Point3<f64>],
-        base_from_local: Isometry3<f64>,
-        options: &SplineFitOptions,
-    ) -> Result<BlendedPatch, SurfaceError> {
-        let spline = fit_smoothing_spline_in_frame(spots, base_from_local, options)?;
-        let footprint = spline.global().footprint();
-        let (centre_mm, inradius) = hull_centre(footprint);
-        Ok(BlendedPatch {
-            radius_mm: inradius + footprint.margin_mm,
-            centre_mm,
-            spline,
-        })
     }
 
     /// The global quadratic over every spot: the frame and the support.
@@ -240,48 +259,39 @@ impl PatchBlend {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// Each spot's offset into the concatenated spot order: patch k's spots start here.
-    fn offsets(&self) -> Vec<usize> {
-        let mut offsets = Vec::with_capacity(self.patches.len());
-        let mut at = 0;
-        for patch in &self.patches {
-            offsets.push(at);
-            at += patch.spline.global().points_in_local().len();
-        }
-        offsets
-    }
-
     /// How each spot's height moves the blend at local (x, y): the rows of the linear smoother
     /// for [z, dz/dx, dz/dy], one entry per spot in the patches' order (zero rows where no
     /// patch weighs).
     pub fn influence_at(&self, x_mm: f64, y_mm: f64) -> [DVector<f64>; 3] {
-        let n: usize = self
-            .patches
-            .iter()
-            .map(|p| p.spline.global().points_in_local().len())
-            .sum();
+        let n = self.owner.len();
         let mut rows = [DVector::zeros(n), DVector::zeros(n), DVector::zeros(n)];
-        let offsets = self.offsets();
         for (k, w) in self.partition_at(x_mm, y_mm) {
-            let own = self.patches[k].spline.influence_at(x_mm, y_mm);
-            let at = offsets[k];
-            let m = own[0].len();
+            let patch = &self.patches[k];
+            let own = patch.spline.influence_at(x_mm, y_mm);
             // z = sum ŵ z_k; dz/dx = sum (ŵ dz_k/dx + ŵ_x z_k).
-            rows[0].rows_mut(at, m).axpy(w[0], &own[0], 1.0);
-            rows[1].rows_mut(at, m).axpy(w[0], &own[1], 1.0);
-            rows[1].rows_mut(at, m).axpy(w[1], &own[0], 1.0);
-            rows[2].rows_mut(at, m).axpy(w[0], &own[2], 1.0);
-            rows[2].rows_mut(at, m).axpy(w[2], &own[0], 1.0);
+            for (m, &i) in patch.members.iter().enumerate() {
+                rows[0][i] += w[0] * own[0][m];
+                rows[1][i] += w[0] * own[1][m] + w[1] * own[0][m];
+                rows[2][i] += w[0] * own[2][m] + w[2] * own[0][m];
+            }
         }
         rows
     }
 
-    /// Each spot's leave-one-out residual from its own patch's spline, in the patches' order,
-    /// mm.
+    /// Each spot's leave-one-out residual, from the spline of the patch that captured it, in
+    /// the patches' order, mm.
     pub fn loo_residuals_mm(&self) -> Vec<f64> {
-        self.patches
+        self.owner
             .iter()
-            .flat_map(|p| p.spline.loo_residuals_mm().iter().copied())
+            .enumerate()
+            .map(|(i, &k)| {
+                let patch = &self.patches[k];
+                patch
+                    .members
+                    .iter()
+                    .position(|&m| m == i)
+                    .map_or(0.0, |m| patch.spline.loo_residuals_mm()[m])
+            })
             .collect()
     }
 

@@ -75,7 +75,8 @@ impl RunMetrics {
             fit_bandwidth_mm: match &report.fit.surface {
                 crate::maneuver::FittedSurface::Moving(fit) => Some(fit.bandwidth_mm()),
                 crate::maneuver::FittedSurface::Quadratic(_)
-                | crate::maneuver::FittedSurface::Spline(_) => None,
+                | crate::maneuver::FittedSurface::Spline(_)
+                | crate::maneuver::FittedSurface::Blend(_) => None,
             },
             predicted: PredictedBounds::of(&report.prediction, &report.tolerance),
             forced: report.forced,

@@ -15,6 +15,7 @@ mod error_budget;
 mod fanuc_cell;
 mod job_files;
 mod laser_exposure;
+mod laser_mount;
 mod layout_grid;
 mod lrmate_scene;
 mod maneuver_arcs;

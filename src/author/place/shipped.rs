@@ -7,8 +7,7 @@ use nalgebra::{Point3, Vector3};
 
 use super::{LASER_GRID, round3};
 use crate::author::{
-    CameraPlacement, LASER_ABOVE_WORK_POINT_MM, TABLE_BELOW_J2_MM, TABLE_SIZE_MM,
-    TABLE_TOP_CENTRE_MM,
+    CameraPlacement, CameraSensor, TABLE_BELOW_J2_MM, TABLE_SIZE_MM, TABLE_TOP_CENTRE_MM,
 };
 use crate::robot::RobotModel;
 use crate::scene::schema::{
@@ -18,10 +17,12 @@ use crate::scene::schema::{
 use crate::scene::{Scene, SceneError, validate};
 use crate::sim::arm::model::size_scale;
 
-/// The camera sensors of the shipped scenes.
-const CAMERA_WIDTH_PX: u32 = 640;
-const CAMERA_HEIGHT_PX: u32 = 480;
-const CAMERA_FOV_DEG: f64 = 30.0;
+/// The camera sensors and lenses of the shipped scenes.
+pub(in crate::author) const SHIPPED_CAMERA: CameraSensor = CameraSensor {
+    width_px: 640,
+    height_px: 480,
+    fov_deg: 30.0,
+};
 const CAMERA_NOISE_SIGMA: f64 = 2.0;
 /// The seed of camera 0's noise; each further camera's is the next.
 pub(super) const FIRST_CAMERA_SEED: u64 = 101;
@@ -47,13 +48,24 @@ pub(in crate::author) fn shipped_tool() -> ToolFile {
 
 /// The shipped scenes' camera at `eye` looking at `look_at`, image up towards +z.
 pub(super) fn camera_file(eye: [f64; 3], look_at: [f64; 3], seed: u64) -> CameraFile {
+    sensor_camera_file(eye, look_at, seed, &SHIPPED_CAMERA)
+}
+
+/// A camera of `sensor` at `eye` looking at `look_at`, image up towards +z, with the shipped
+/// scenes' noise and realistic lens.
+fn sensor_camera_file(
+    eye: [f64; 3],
+    look_at: [f64; 3],
+    seed: u64,
+    sensor: &CameraSensor,
+) -> CameraFile {
     CameraFile {
         position_mm: eye,
         look_at_mm: look_at,
         up: [0.0, 0.0, 1.0],
-        width_px: CAMERA_WIDTH_PX,
-        height_px: CAMERA_HEIGHT_PX,
-        fov_deg: Some(CAMERA_FOV_DEG),
+        width_px: sensor.width_px,
+        height_px: sensor.height_px,
+        fov_deg: Some(sensor.fov_deg),
         focal_px: None,
         noise_sigma: CAMERA_NOISE_SIGMA,
         seed,
@@ -63,27 +75,31 @@ pub(super) fn camera_file(eye: [f64; 3], look_at: [f64; 3], seed: u64) -> Camera
     }
 }
 
-/// One camera per placement around `work_point`, seeds from 101 up.
+/// One camera of `sensor` per placement around `work_point`, seeds from 101 up.
 pub(in crate::author) fn cameras(
     placements: &[CameraPlacement],
     work_point: &Point3<f64>,
+    sensor: &CameraSensor,
 ) -> Vec<CameraFile> {
     let look_at = round3(work_point.coords, 2);
     placements
         .iter()
         .zip(FIRST_CAMERA_SEED..)
-        .map(|(p, seed)| camera_file(round3(p.eye(work_point).coords, 2), look_at, seed))
+        .map(|(p, seed)| {
+            sensor_camera_file(round3(p.eye(work_point).coords, 2), look_at, seed, sensor)
+        })
         .collect()
 }
 
-/// The 7x7 head [`LASER_ABOVE_WORK_POINT_MM`] above `work_point`, looking straight down.
-pub(in crate::author) fn laser_file(work_point: &Point3<f64>, pitch_deg: f64) -> LaserFile {
+/// The 7x7 head fixed `above_mm` above `work_point`, looking straight down.
+pub(in crate::author) fn laser_file(
+    work_point: &Point3<f64>,
+    above_mm: f64,
+    pitch_deg: f64,
+) -> LaserFile {
     LaserFile {
         mount: None,
-        position_mm: Some(round3(
-            work_point.coords + Vector3::z() * LASER_ABOVE_WORK_POINT_MM,
-            2,
-        )),
+        position_mm: Some(round3(work_point.coords + Vector3::z() * above_mm, 2)),
         position_in_flange_mm: None,
         direction_in_flange: None,
         look_at_mm: Some(round3(work_point.coords, 2)),

@@ -9,6 +9,12 @@
 //!   e_r(a) = (cos a, sin a, 0), C = (-Rb, 0, -r), a in [-45, 45] degrees; the crown (b = 90
 //!   degrees, a = 0) at the origin, the pipe axis there along y. Positive Gaussian curvature on
 //!   the outside of the bend, negative inside, zero along the crown.
+//! - [`PanelLarge`]: a 500 x 350 mm freeform sheet for outlines far larger than one laser
+//!   patch: a tensor-product bicubic Bezier height field z = sum_ij B_i(u) B_j(v) P_ij,
+//!   u = x / L + 1/2, v = y / W + 1/2, B_i the cubic Bernstein polynomials, on a 4 x 4 net of
+//!   heights [`PANEL_LARGE_NET_MM`] (45 mm of relief, slopes under 17 degrees): a dome on its
+//!   -x half that turns into a saddle towards +x, so its Gaussian curvature takes both signs
+//!   (neither a sphere nor a cylinder, and not developable).
 //!
 //! Regenerate the files with `cargo run --example gen_truth_parts` (a test checks that the
 //! shipped files match these generators byte for byte).
@@ -222,5 +228,219 @@ impl PipeElbow {
         }
         mesh.normals = mesh.vertex_normals();
         mesh
+    }
+}
+
+/// The control net of the shipped large panel's top, mm: `PANEL_LARGE_NET_MM[i][j]` is P_ij,
+/// i along x (u), j along y (v). The corners are the sheet's corners (a Bezier patch
+/// interpolates them); the inner four lift the middle, the lower row i = 3 (the +x edge)
+/// dips in its middle so that the top bends up across y there: a saddle beside the dome.
+pub const PANEL_LARGE_NET_MM: [[f64; 4]; 4] = [
+    [0.0, 27.5, 32.5, 7.5],
+    [27.5, 70.0, 72.5, 32.5],
+    [45.0, 42.5, 50.0, 47.5],
+    [25.0, -5.0, 0.0, 30.0],
+];
+
+/// The large freeform panel (mm): a bicubic Bezier top over length x width, a flat bottom.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PanelLarge {
+    /// L, along x.
+    pub length_mm: f64,
+    /// W, along y.
+    pub width_mm: f64,
+    /// How far the flat bottom lies below the top's lowest point (the corner (-L/2, -W/2) at
+    /// z 0).
+    pub thickness_mm: f64,
+    /// The heights P_ij of the top's control net.
+    pub net_mm: [[f64; 4]; 4],
+    /// Grid step of the top surface.
+    pub step_mm: f64,
+}
+
+impl Default for PanelLarge {
+    /// The shipped panel: 500 x 350 mm, 3 mm under its lowest point, the net
+    /// [`PANEL_LARGE_NET_MM`], a 3 mm grid (40782 triangles, 2.0 MB; the facets lie within
+    /// 0.0045 mm of the Bezier top).
+    fn default() -> PanelLarge {
+        PanelLarge {
+            length_mm: 500.0,
+            width_mm: 350.0,
+            thickness_mm: 3.0,
+            net_mm: PANEL_LARGE_NET_MM,
+            step_mm: 3.0,
+        }
+    }
+}
+
+/// The 80-byte header text of the shipped large panel STL.
+pub const PANEL_LARGE_STL_HEADER: &str =
+    "geoloop large panel 500x350 mm, bicubic Bezier top, 45 mm relief, step 3 mm";
+
+/// The four cubic Bernstein polynomials at t.
+fn bernstein3(t: f64) -> [f64; 4] {
+    let s = 1.0 - t;
+    [s * s * s, 3.0 * t * s * s, 3.0 * t * t * s, t * t * t]
+}
+
+impl PanelLarge {
+    /// Height of the top surface at (x, y), panel frame (the panel spans x in [-L/2, L/2],
+    /// y in [-W/2, W/2]; the polynomial goes on outside it).
+    pub fn height_mm(&self, x: f64, y: f64) -> f64 {
+        let bu = bernstein3(x / self.length_mm + 0.5);
+        let bv = bernstein3(y / self.width_mm + 0.5);
+        (0..4)
+            .flat_map(|i| (0..4).map(move |j| (i, j)))
+            .map(|(i, j)| bu[i] * bv[j] * self.net_mm[i][j])
+            .sum()
+    }
+
+    /// The closed panel mesh: top grid, side walls, flat bottom [`Self::thickness_mm`] below
+    /// the top's lowest grid point.
+    pub fn mesh(&self) -> Mesh {
+        // The top's lowest point among the grid's (the vertices heightfield_plate makes).
+        let ns = ((self.length_mm / self.step_mm).ceil() as usize).max(1);
+        let nt = ((self.width_mm / self.step_mm).ceil() as usize).max(1);
+        let lowest_mm = (0..=ns)
+            .flat_map(|i| (0..=nt).map(move |j| (i, j)))
+            .map(|(i, j)| {
+                self.height_mm(
+                    self.length_mm * (i as f64 / ns as f64 - 0.5),
+                    self.width_mm * (j as f64 / nt as f64 - 0.5),
+                )
+            })
+            .fold(f64::MAX, f64::min);
+        heightfield_plate(
+            self.length_mm,
+            self.width_mm,
+            self.step_mm,
+            lowest_mm - self.thickness_mm,
+            |x, y| self.height_mm(x, y),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Gaussian curvature of a height field z = h(x, y) from central differences of h:
+    /// K = (h_xx h_yy - h_xy^2) / (1 + h_x^2 + h_y^2)^2.
+    fn gaussian_curvature_per_mm2(h: impl Fn(f64, f64) -> f64, x: f64, y: f64) -> f64 {
+        let d = 1.0;
+        let hx = (h(x + d, y) - h(x - d, y)) / (2.0 * d);
+        let hy = (h(x, y + d) - h(x, y - d)) / (2.0 * d);
+        let hxx = (h(x + d, y) - 2.0 * h(x, y) + h(x - d, y)) / (d * d);
+        let hyy = (h(x, y + d) - 2.0 * h(x, y) + h(x, y - d)) / (d * d);
+        let hxy =
+            (h(x + d, y + d) - h(x + d, y - d) - h(x - d, y + d) + h(x - d, y - d)) / (4.0 * d * d);
+        (hxx * hyy - hxy * hxy) / (1.0 + hx * hx + hy * hy).powi(2)
+    }
+
+    #[test]
+    fn the_large_panel_is_its_bezier_net() {
+        let panel = PanelLarge::default();
+        let (l, w) = (panel.length_mm, panel.width_mm);
+        // A Bezier patch passes through its corner heights, and its centre is the net
+        // weighted by (1, 3, 3, 1) / 8 along each direction.
+        for (i, x) in [(0, -l / 2.0), (3, l / 2.0)] {
+            for (j, y) in [(0, -w / 2.0), (3, w / 2.0)] {
+                assert!((panel.height_mm(x, y) - PANEL_LARGE_NET_MM[i][j]).abs() < 1e-12);
+            }
+        }
+        let weights = [1.0, 3.0, 3.0, 1.0];
+        let centre: f64 = (0..4)
+            .flat_map(|i| (0..4).map(move |j| (i, j)))
+            .map(|(i, j)| weights[i] * weights[j] * PANEL_LARGE_NET_MM[i][j] / 64.0)
+            .sum();
+        assert!((panel.height_mm(0.0, 0.0) - centre).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_large_panel_mesh_lies_on_its_height_field_within_five_micrometres() {
+        let panel = PanelLarge::default();
+        let mesh = panel.mesh();
+        let bottom_z = mesh.vertices.iter().map(|v| v.z).fold(f64::MAX, f64::min);
+        let top: Vec<bool> = mesh.vertices.iter().map(|v| v.z > bottom_z).collect();
+        let mut top_vertices = 0;
+        for (v, on_top) in mesh.vertices.iter().zip(&top) {
+            if *on_top {
+                assert!((v.z - panel.height_mm(v.x, v.y)).abs() < 1e-9, "{v}");
+                top_vertices += 1;
+            }
+        }
+        assert_eq!(top_vertices, 168 * 118);
+        // The bottom lies 3 mm under the top's lowest point.
+        let lowest_top = mesh
+            .vertices
+            .iter()
+            .zip(&top)
+            .filter(|(_, t)| **t)
+            .map(|(v, _)| v.z)
+            .fold(f64::MAX, f64::min);
+        assert!((lowest_top - bottom_z - 3.0).abs() < 1e-9);
+        // The facets' sag: the top at barycentric points of every top facet against the
+        // plane of the facet.
+        let mut sag_mm: f64 = 0.0;
+        for t in &mesh.triangles {
+            if !t.iter().all(|&k| top[k as usize]) {
+                continue;
+            }
+            let [a, b, c] = t.map(|k| mesh.vertices[k as usize]);
+            for (wa, wb) in [(1.0 / 3.0, 1.0 / 3.0), (0.5, 0.25), (0.25, 0.5), (0.5, 0.5)] {
+                let p = a.coords * wa + b.coords * wb + c.coords * (1.0 - wa - wb);
+                sag_mm = sag_mm.max((panel.height_mm(p.x, p.y) - p.z).abs());
+            }
+        }
+        println!(
+            "large panel: {} triangles, facet sag {sag_mm:.4} mm",
+            mesh.triangles.len()
+        );
+        assert!(sag_mm < 0.005, "{sag_mm}");
+        assert!(sag_mm > 0.001, "{sag_mm}: the test should see the facets");
+    }
+
+    #[test]
+    fn the_large_panel_is_doubly_curved_with_curvature_of_both_signs_and_gentle_slopes() {
+        let panel = PanelLarge::default();
+        let h = |x: f64, y: f64| panel.height_mm(x, y);
+        let (mut k_min, mut k_max) = (f64::MAX, f64::MIN);
+        let (mut z_min, mut z_max, mut slope_max_deg) = (f64::MAX, f64::MIN, 0.0f64);
+        for i in 0..=50 {
+            for j in 0..=35 {
+                let x = -249.0 + 498.0 * f64::from(i) / 50.0;
+                let y = -174.0 + 348.0 * f64::from(j) / 35.0;
+                let k = gaussian_curvature_per_mm2(h, x, y);
+                (k_min, k_max) = (k_min.min(k), k_max.max(k));
+                (z_min, z_max) = (z_min.min(h(x, y)), z_max.max(h(x, y)));
+                let gradient =
+                    ((h(x + 0.5, y) - h(x - 0.5, y)).hypot(h(x, y + 0.5) - h(x, y - 0.5))) / 1.0;
+                slope_max_deg = slope_max_deg.max(gradient.atan().to_degrees());
+            }
+        }
+        println!(
+            "large panel: K {k_min:.3e} .. {k_max:.3e} /mm^2, relief {:.1} mm, slope up to {slope_max_deg:.1} deg",
+            z_max - z_min
+        );
+        // A dome somewhere (K > 0, radii under 1 m) and a saddle elsewhere (K < 0).
+        assert!(k_max > 1e-6 && k_min < -1e-6, "{k_min} {k_max}");
+        assert!((30.0..=60.0).contains(&(z_max - z_min)), "{z_min} {z_max}");
+        assert!(slope_max_deg < 25.0, "{slope_max_deg}");
+    }
+
+    #[test]
+    fn the_shipped_large_panel_matches_its_generator() {
+        let file =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/panel_large.stl");
+        let shipped = std::fs::read(&file).unwrap();
+        let generated = crate::sim::world::mesh_file::stl_binary_bytes(
+            &PanelLarge::default().mesh(),
+            PANEL_LARGE_STL_HEADER,
+        );
+        assert!(
+            shipped == generated,
+            "{} differs from its generator: run `cargo run --example gen_truth_parts`",
+            file.display()
+        );
     }
 }
