@@ -734,7 +734,7 @@ fn arrange(setup: &Setup, on_table: place::OnTable) -> Result<Arrangement, Autho
         &files.arm_absolute,
         &files.path_absolute,
         workpiece,
-        Some(setup.table.clone()),
+        Some(setup.table),
         setup.model.base_above_plate_mm(),
         place::cameras(&placements, &on_table.work_point, &place::SHIPPED_CAMERA),
         setup.head.draft_laser(&on_table.work_point),

@@ -489,7 +489,10 @@ fn regions_section(out: &mut Text, authored: &AuthoredScene) {
     for (region, seen) in j.regions.iter().zip(&n.spots_seen) {
         out.line("[[region]]");
         if n.tool_head.is_some() {
-            out.line(&format!("camera = {}", region.camera));
+            out.line(&format!(
+                "camera = {}   # the outline and half a patch either side",
+                region.camera
+            ));
         } else {
             out.line(&format!("camera = {}   # sees {seen} spots", region.camera));
         }

@@ -5,6 +5,7 @@
 //! `backend_sensitivity`).
 
 mod accuracy_targets;
+mod author_large;
 mod backend_sensitivity;
 mod cad_dxf;
 mod cell_faults;
@@ -49,6 +50,7 @@ mod rmi_loopback;
 mod rmi_refusals;
 mod rmi_serve_cli;
 mod robot_urdf;
+mod scan_patches;
 mod scene_validation;
 mod self_check;
 mod serve_cell;

@@ -681,7 +681,7 @@ fn the_command_line_refuses_bad_shapes_and_names_the_option() {
         "--sphere",
         "120",
         "--layout",
-        "ring4",
+        "ring5",
         "--path",
         "scenes/paths/square30.toml",
         "--out",

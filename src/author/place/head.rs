@@ -169,3 +169,49 @@ impl Head {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+    use crate::author::PartSource;
+
+    #[test]
+    fn a_tool_heads_patch_is_about_ninety_mm_wide_at_its_standoff() {
+        let cad = CadPath::load(Path::new("scenes/paths/circle420.toml")).unwrap();
+        let path = PathLayout::new(&cad, 0.0);
+        let mut options = AuthorOptions::new(
+            PartSource::Sphere { radius_mm: 120.0 },
+            "scenes/paths/circle420.toml",
+            "x.toml",
+        );
+        options.laser_mount = HeadMount::Tool;
+        for standoff_mm in [300.0, 350.0, 400.0] {
+            options.standoff_mm = standoff_mm;
+            let (head, advice) = Head::new(&options, &path, &cad).unwrap();
+            let Head::Tool {
+                pitch_deg,
+                patch_width_mm,
+                max_patches,
+                ..
+            } = head
+            else {
+                panic!("{head:?}");
+            };
+            // Three pitches either side of the central beam: 2 d tan(3 p).
+            let width_mm = 2.0 * standoff_mm * (3.0 * pitch_deg).to_radians().tan();
+            assert!((width_mm - patch_width_mm).abs() < 1e-9);
+            assert!((90.0..90.6).contains(&patch_width_mm), "{patch_width_mm}");
+            // Four patches per patch width of the 1319.5 mm circle: 59, at least 64.
+            assert_eq!(max_patches, 64);
+            assert!(advice.is_empty());
+        }
+        // A fixed head cannot cover the circle with one patch.
+        options.laser_mount = HeadMount::Fixed;
+        assert!(matches!(
+            Head::new(&options, &path, &cad),
+            Err(AuthorError::TooLargeForFixedHead { .. })
+        ));
+    }
+}

@@ -251,3 +251,48 @@ pub(in crate::author) fn tried_elsewhere(refusal: AuthorError, room: Vector2<f64
         other => other,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_stretches_are_the_runs_of_missed_points() {
+        let points = [
+            (0.0, false),
+            (2.0, true),
+            (4.0, true),
+            (6.0, false),
+            (8.0, true),
+            (10.0, false),
+        ];
+        assert_eq!(stretches_in_words(&points), "2 to 4 and 8 to 8");
+    }
+
+    #[test]
+    fn the_part_is_tried_nearer_the_robot_first_and_never_off_the_table() {
+        // A 500 mm footprint on the 600 mm table (x 550 .. 1150), 30 mm off its centre
+        // towards +x: 80 mm of room towards the robot, 20 mm away from it.
+        let on_table = OnTable {
+            position_mm: [880.0, 0.0, 420.0],
+            table_shift_mm: Vector2::zeros(),
+            work_point: nalgebra::Point3::new(880.0, 0.0, 420.0),
+            footprint_low_mm: Vector2::new(630.0, -250.0),
+            footprint_high_mm: Vector2::new(1130.0, 250.0),
+            reach_shift_mm: 0.0,
+        };
+        let table = TableFile {
+            top_center_mm: [850.0, 0.0, 400.0],
+            size_mm: [600.0, 600.0, 40.0],
+            albedo: None,
+        };
+        let (shifts, room) = reach_shifts(&on_table, &table);
+        assert_eq!(room, Vector2::new(80.0, 20.0));
+        assert_eq!(
+            shifts,
+            [
+                -10.0, 10.0, -20.0, 20.0, -30.0, -40.0, -50.0, -60.0, -70.0, -80.0
+            ]
+        );
+    }
+}
