@@ -27,7 +27,8 @@
 //!    placement's azimuth and elevation and the nearest distance, from the placement's own in
 //!    [`CAMERA_DISTANCE_STEP_MM`] steps, at which the whole outline laid on the part stays
 //!    [`OUTLINE_FRAME_MARGIN`] of the frame inside it and the calibration box (with the markers
-//!    above it) in it.
+//!    above it) in it; a camera that then does not see the whole outline (a stretch facing
+//!    away from it, or hidden by the part or the table) is refused, naming where.
 //! 3. **Laser head.** Fixed ([`HeadMount::Fixed`], the default):
 //!    [`LASER_ABOVE_WORK_POINT_MM`] above the work point looking down, its pitch chosen so that
 //!    the 7x7 grid covers the path with margin: 2.5 of its 3 edge pitches at the head's distance
@@ -66,8 +67,9 @@
 //!    [`REACH_SHIFT_STEP_MM`] steps, as far as the table allows, to the first place where it
 //!    can; where it can nowhere, the refusal names the outline's unreachable stretch.
 //!
-//! The tool and its markers, the camera sensors and the true arm's errors are those of every
-//! shipped scene. Any arm [`crate::robot::RobotModel::load`] reads is accepted (a built-in name
+//! The tool and its markers, the camera sensors (but a large outline's) and the true arm's
+//! errors are those of every shipped scene. Both files start with the command that asked for
+//! them when the options carry it ([`AuthorOptions::command`]: the command line sets it). Any arm [`crate::robot::RobotModel::load`] reads is accepted (a built-in name
 //! or a URDF file): the twin simulates the arm the job names.
 
 mod error;

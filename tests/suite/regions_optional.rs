@@ -1,5 +1,5 @@
-//! Camera-space regions are optional. Every shipped scene (fifteen, with lrmate_dome and the
-//! six CAD outlines) with its regions removed still runs, and its figures stay within 0.05 mm of the run with regions: the planner finds
+//! Camera-space regions are optional. Every shipped scene with a fixed laser head (fifteen, with
+//! lrmate_dome and the six CAD outlines) with its regions removed still runs, and its figures stay within 0.05 mm of the run with regions: the planner finds
 //! the laser grid in laser on minus laser off, and the cameras agree on which blobs are spots
 //! (eq 3 and the grid's lattice), so a region only saves work.
 
@@ -16,10 +16,15 @@ fn every_shipped_scene_runs_without_its_regions_and_gives_the_same_figures() {
         .filter(|path| path.extension().is_some_and(|e| e == "toml"))
         .collect();
     scenes.sort();
-    assert_eq!(scenes.len(), 15, "{scenes:?}");
+    assert_eq!(scenes.len(), 18, "{scenes:?}");
     let mut report = Vec::new();
     for file in &scenes {
         let with = Scene::load(file).unwrap();
+        // A carried head's patches are each their own laser on and off: the scan reads no
+        // region (tests/suite/scan_patches.rs runs those scenes).
+        if with.job.scan != geoloop::maneuver::scan::ScanSpec::Fixed {
+            continue;
+        }
         assert!(
             !with.job.regions.is_empty(),
             "{} has no regions",

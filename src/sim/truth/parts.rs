@@ -379,15 +379,16 @@ mod tests {
             .map(|(v, _)| v.z)
             .fold(f64::MAX, f64::min);
         assert!((lowest_top - bottom_z - 3.0).abs() < 1e-9);
-        // The facets' sag: the top at barycentric points of every top facet against the
-        // plane of the facet.
+        // The facets' sag: the top at 28 barycentric points (a sixth apart) of every top facet
+        // against the plane of the facet.
         let mut sag_mm: f64 = 0.0;
         for t in &mesh.triangles {
             if !t.iter().all(|&k| top[k as usize]) {
                 continue;
             }
             let [a, b, c] = t.map(|k| mesh.vertices[k as usize]);
-            for (wa, wb) in [(1.0 / 3.0, 1.0 / 3.0), (0.5, 0.25), (0.25, 0.5), (0.5, 0.5)] {
+            for (i, j) in (0..=6).flat_map(|i| (0..=6 - i).map(move |j| (i, j))) {
+                let (wa, wb) = (f64::from(i) / 6.0, f64::from(j) / 6.0);
                 let p = a.coords * wa + b.coords * wb + c.coords * (1.0 - wa - wb);
                 sag_mm = sag_mm.max((panel.height_mm(p.x, p.y) - p.z).abs());
             }
