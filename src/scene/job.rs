@@ -41,6 +41,10 @@
 //! [tolerance]                  # optional: what the run must hold, or it stops before the torch
 //! position_mm = 1.0            # height, trace and start error (default 1 mm: the paper's cutting figure)
 //! orientation_deg = 1.0        # the torch's tilt from the normal (default 1 degree)
+//! [scan]                       # optional: the laser head fixed (default) or carried by the arm
+//! mount = "tool"               # fixed or tool: patches taken along the outline
+//! laser_in_flange_mm = [90.0, 0.0, 60.0]   # the head's origin in the flange frame
+//! standoff_mm = 350.0          # head to part along its beam at each patch (default 300)
 //! ```
 //!
 //! Paths (the CAD path, a URDF file) are relative to the job file.
