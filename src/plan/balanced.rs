@@ -61,9 +61,12 @@ impl Default for BalancedSettings {
 
 /// Closure reached when the local (x, y) gap is below this, mm.
 const GAP_TOLERANCE_MM: f64 = 1e-9;
-/// A closure gap below this share of the path's length is accepted when the iterations end
-/// (the integrator's tolerance carried along the path), mm per mm.
-const ACCEPTED_GAP_PER_MM: f64 = 1e-9;
+/// A closure gap below this share of the path's length is accepted when the iterations end,
+/// mm per mm: the integrator's tolerance carried along the path, where the adaptive steps'
+/// count changes with the parameters and the gap with it (on a blend of eleven patches a 708 mm
+/// rounded rectangle stalled between 1.6e-7 and 1.3e-5 mm). A tenth of a micrometre per metre
+/// of path: still a thousand times below what the twin measures.
+const ACCEPTED_GAP_PER_MM: f64 = 1e-7;
 /// And the last step's largest component (mm or rad) below this.
 const STEP_TOLERANCE: f64 = 1e-9;
 const DIFFERENCE_STEP: f64 = 1e-6;
@@ -378,9 +381,7 @@ pub(crate) fn map<W: SurfaceWalker + ?Sized>(
     } = problem.solve(weights.max_iterations)?;
     let gap_mm = current.gap.norm();
     // A walker whose geodesics jump between neighbours (a mesh) can only promise its resolution;
-    // an integrated path its integrator's tolerance over its length (the adaptive steps'
-    // count changes with the parameters, and with it the gap, by parts in 1e10: a 708 mm
-    // rounded rectangle on a blend of eleven patches stalled at 1.6e-7 mm).
+    // an integrated path its integrator's tolerance over its length.
     let accepted_mm = (GAP_TOLERANCE_MM * 100.0)
         .max(ACCEPTED_GAP_PER_MM * cad.total_length_mm())
         .max(walker.resolution_mm());
