@@ -178,7 +178,7 @@ impl StageTruth for TwinTruth {
     }
 
     /// The true laser hit a located spot stands for, in the planner's frame; `None` when the
-    /// truth is farther than [`SPOT_MATCH_MM`] from the located spot (it keeps its location).
+    /// truth is farther than `SPOT_MATCH_MM` from the located spot (it keeps its location).
     /// A fixed head: the nearest true hit of its grid. A tool-mounted head: the true workpiece
     /// surface point nearest the located spot (the foot of the perpendicular), since the grid
     /// moves with the arm and has no single set of hits. That foot removes the spot's height
