@@ -29,6 +29,16 @@ pub enum ScanSpec {
     Tool(ToolScan),
 }
 
+impl ScanSpec {
+    /// The carried head's scan, `None` for a fixed head.
+    pub fn tool(&self) -> Option<ToolScan> {
+        match self {
+            ScanSpec::Tool(tool) => Some(*tool),
+            ScanSpec::Fixed => None,
+        }
+    }
+}
+
 /// A laser head carried by the arm, as the job knows it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ToolScan {
@@ -150,6 +160,25 @@ pub struct ScanContext<'a> {
     pub views: &'a [CameraView],
     pub home_rad: &'a JointsRad,
     pub truth: &'a dyn StageTruth,
+}
+
+impl<'a> ScanContext<'a> {
+    /// The context of a scan with `tool` after the views, the arm's home `home_rad`.
+    pub fn new(
+        settings: &'a ManeuverSettings,
+        tool: &'a ToolScan,
+        views: &'a [CameraView],
+        home_rad: &'a JointsRad,
+        truth: &'a dyn StageTruth,
+    ) -> Self {
+        ScanContext {
+            settings,
+            tool,
+            views,
+            home_rad,
+            truth,
+        }
+    }
 }
 
 /// Carry the laser along the outline: the first patch where camera 0's click points, then,

@@ -86,22 +86,13 @@ pub(super) fn run_steps<B: Cell>(
 ) -> Result<(), ManeuverError> {
     check_cameras(session.describe().camera_sizes_px.len(), settings)?;
     let home_rad = home_joints(session, &mut record.home_rad)?;
-    let tool_scan = match settings.scan {
-        ScanSpec::Tool(tool) => Some(tool),
-        ScanSpec::Fixed => None,
-    };
-    // A fixed head's frames are taken first, the arm at home (a region with too few spots
-    // is refused before the arm moves); a carried head's patches after the views.
-    let frames = match tool_scan {
-        None => Some(capture_spots(
-            session,
-            settings,
-            clock,
-            &mut record.frames,
-            &mut record.region_blobs,
-        )?),
-        Some(_) => None,
-    };
+    let frames = capture_spots(
+        session,
+        settings,
+        clock,
+        &mut record.frames,
+        &mut record.region_blobs,
+    )?;
     if beyond(Step::Calibrate, last) {
         return Ok(());
     }
@@ -115,56 +106,29 @@ pub(super) fn run_steps<B: Cell>(
     if beyond(Step::Scan, last) {
         return Ok(());
     }
-    if let Some(tool) = &tool_scan
-        && !record.scan.complete
-    {
-        record.spots = None;
-        let context = scan::ScanContext {
-            settings,
-            tool,
-            views: &calibration.views,
-            home_rad: &home_rad,
-            truth,
-        };
-        let scanned = clock.run(Step::Scan, session, |session, obs| {
-            scan::scan_outline(session, &context, &mut record.scan, obs)
-        });
-        record.region_blobs = record.scan.region_blobs();
-        scanned?;
+    if let Some(tool) = &settings.scan.tool() {
+        let context = scan::ScanContext::new(settings, tool, &calibration.views, &home_rad, truth);
+        let held = (&mut record.scan, &mut record.region_blobs);
+        scan_step(session, &context, clock, held, &mut record.spots)?;
     }
     if beyond(Step::Locate, last) {
         return Ok(());
     }
-    let spots = match frames {
-        Some(frames) => held_or_run(&mut record.spots, "located spots", || {
-            clock.run(Step::Locate, session, |_session, obs| {
-                locate(frames, calibration, settings, truth, obs)
-            })
-        })?,
-        None => {
-            let scanned = &record.scan;
-            held_or_run(&mut record.spots, "located spots", || {
-                let spots = scanned.spots();
-                clock.observer.located_spots(&spots);
-                Ok(spots)
-            })?
-        }
-    };
+    let spots = located_spots(
+        session,
+        (settings, calibration, truth),
+        clock,
+        frames,
+        &record.scan,
+        &mut record.spots,
+    )?;
     if beyond(Step::Fit, last) {
         return Ok(());
     }
-    let patches = tool_scan.map(|tool| (record.scan.patch_points(), tool.surface));
+    let scanned = &record.scan;
     let fit = held_or_run(&mut record.fit, "surface fit", || {
         clock.run(Step::Fit, session, |_session, obs| {
-            let fit = match &patches {
-                Some((patches, surface)) => fit::fit_patches(patches, &settings.fit, *surface)?,
-                None => {
-                    let points: Vec<_> = spots.iter().map(|s| s.point_in_base).collect();
-                    fit::fit_surface(&points, &settings.fit)?
-                }
-            };
-            obs.surface(&fit);
-            Ok(fit)
+            fit_spots(spots, scanned, settings, obs)
         })
     })?;
     if beyond(Step::Start, last) {
@@ -205,18 +169,19 @@ pub(super) fn run_steps<B: Cell>(
     if beyond(Step::Check, last) {
         return Ok(());
     }
+    let evidence = assess::Evidence {
+        spots,
+        region_blobs: &record.region_blobs,
+        fit,
+        views: &calibration.views,
+        samples: &calibration.samples,
+        mapped,
+        correction: record.correction.as_ref(),
+        marker_spread_mm: settings.marker_layout.spread_mm(),
+    };
     let prediction = held_or_run(&mut record.prediction, "prediction", || {
         clock.run(Step::Check, session, |_session, _obs| {
-            Ok(assess::predict(&assess::Evidence {
-                spots,
-                region_blobs: &record.region_blobs,
-                fit,
-                views: &calibration.views,
-                samples: &calibration.samples,
-                mapped,
-                correction: record.correction.as_ref(),
-                marker_spread_mm: settings.marker_layout.spread_mm(),
-            }))
+            Ok(assess::predict(&evidence))
         })
     })?;
     if beyond(Step::Execute, last) || record.execution.is_some() {
@@ -246,14 +211,19 @@ fn home_joints<B: Cell>(
 }
 
 /// The `capture spots` step unless `frames` holds its result (the in-region blob counts kept
-/// in `region_blobs`), then the regions refused where they hold too few spots.
+/// in `region_blobs`), then the regions refused where they hold too few spots. A fixed head's
+/// frames are taken first, the arm at home (a region with too few spots is refused before the
+/// arm moves); a carried head has none (its patches come after the views: `None`).
 fn capture_spots<'r, B: Cell>(
     session: &mut CellSession<B, Active>,
     settings: &ManeuverSettings,
     clock: &mut StepClock<'_>,
     frames: &'r mut Option<SpotFrames>,
     region_blobs: &mut Vec<usize>,
-) -> Result<&'r SpotFrames, ManeuverError> {
+) -> Result<Option<&'r SpotFrames>, ManeuverError> {
+    if settings.scan.tool().is_some() {
+        return Ok(None);
+    }
     if frames.is_none() {
         let captured = clock.run(Step::CaptureSpots, session, |session, obs| {
             characterize::capture_spots(session, settings, obs)
@@ -268,7 +238,7 @@ fn capture_spots<'r, B: Cell>(
         clock.failed = Some(Step::CaptureSpots);
         return Err(error);
     }
-    Ok(frames)
+    Ok(Some(frames))
 }
 
 /// The `correct` step where the settings ask for a local correction, then the `motion` step:
@@ -345,6 +315,68 @@ fn check_cameras(cameras: usize, settings: &ManeuverSettings) -> Result<(), Mane
         });
     }
     Ok(())
+}
+
+/// The `scan` step unless the record holds a whole scan: the patches taken along the outline,
+/// kept in the record (as far as the scan went) with their blob counts per camera.
+fn scan_step<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    context: &scan::ScanContext<'_>,
+    clock: &mut StepClock<'_>,
+    (scan, region_blobs): (&mut scan::OutlineScan, &mut Vec<usize>),
+    spots: &mut Option<Vec<LocatedSpot>>,
+) -> Result<(), ManeuverError> {
+    if scan.complete {
+        return Ok(());
+    }
+    *spots = None;
+    let scanned = clock.run(Step::Scan, session, |session, obs| {
+        scan::scan_outline(session, context, scan, obs)
+    });
+    *region_blobs = scan.region_blobs();
+    scanned
+}
+
+/// The `fit` step: eq 6 over the spots, or over a scan's patches.
+fn fit_spots(
+    spots: &[LocatedSpot],
+    scanned: &scan::OutlineScan,
+    settings: &ManeuverSettings,
+    obs: &mut dyn ManeuverObserver,
+) -> Result<fit::SurfaceFit, ManeuverError> {
+    let fit = match settings.scan.tool() {
+        Some(tool) => fit::fit_patches(&scanned.patch_points(), &settings.fit, tool.surface)?,
+        None => {
+            let points: Vec<_> = spots.iter().map(|s| s.point_in_base).collect();
+            fit::fit_surface(&points, &settings.fit)?
+        }
+    };
+    obs.surface(&fit);
+    Ok(fit)
+}
+
+/// The located spots: a fixed head's from its frames (the `locate` step, unless `spots` holds
+/// them), a carried head's from its scan's patches.
+fn located_spots<'r, B: Cell>(
+    session: &mut CellSession<B, Active>,
+    (settings, calibration, truth): (&ManeuverSettings, &calibrate::Calibration, &dyn StageTruth),
+    clock: &mut StepClock<'_>,
+    frames: Option<&SpotFrames>,
+    scanned: &scan::OutlineScan,
+    spots: &'r mut Option<Vec<LocatedSpot>>,
+) -> Result<&'r Vec<LocatedSpot>, ManeuverError> {
+    match frames {
+        Some(frames) => held_or_run(spots, "located spots", || {
+            clock.run(Step::Locate, session, |_session, obs| {
+                locate(frames, calibration, settings, truth, obs)
+            })
+        }),
+        None => held_or_run(spots, "located spots", || {
+            let spots = scanned.spots();
+            clock.observer.located_spots(&spots);
+            Ok(spots)
+        }),
+    }
 }
 
 /// The `locate` step: the spots matched and located by eq 3 (the true hits where the error

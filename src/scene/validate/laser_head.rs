@@ -1,0 +1,161 @@
+//! The laser head of a scene file: fixed in the world or carried on the flange, its grid, its
+//! spots and its output.
+
+use super::*;
+
+/// The largest distance of a tool-mounted laser head from the flange, mm (as for the TCP).
+const MAX_HEAD_IN_FLANGE_MM: f64 = 2000.0;
+
+/// `[laser]`: the mount and the head's pose (a fixed head in the world, a tool-mounted one in
+/// the flange), then the grid, the spots and the output.
+pub(super) fn laser(c: &Check, l: &LaserFile) -> Result<LaserSpec, SceneError> {
+    let (world_from_head, mount) = match l.mount.as_deref().unwrap_or("fixed") {
+        "fixed" => (fixed_head(c, l)?, LaserMount::Fixed),
+        "tool" => {
+            let flange_from_head = tool_head(c, l)?;
+            // Until the twin poses the arm the head stands as if the flange were at the world
+            // origin (see `LaserSpec::world_from_head`).
+            (flange_from_head, LaserMount::Tool { flange_from_head })
+        }
+        other => {
+            return Err(c.err(
+                "laser.mount",
+                format!("\"{other}\""),
+                "must be \"fixed\" (the head stands in the cell at position_mm) or \"tool\" (the arm carries it at position_in_flange_mm)",
+            ));
+        }
+    };
+    if l.grid.is_multiple_of(2) || l.grid > 15 {
+        return Err(c.err(
+            "laser.grid",
+            l.grid,
+            "must be an odd number from 1 to 15 (7 for the paper's head)",
+        ));
+    }
+    let pitch = c.range("laser.pitch_deg", l.pitch_deg, 0.0, 10.0, true)?;
+    if (l.grid as f64 - 1.0) / 2.0 * pitch > 60.0 {
+        return Err(c.err(
+            "laser.pitch_deg",
+            pitch,
+            "the grid's outer beams must stay within 60 deg of the centre",
+        ));
+    }
+    let spot_radius_mm = c.range("laser.spot_radius_mm", l.spot_radius_mm, 0.0, 20.0, true)?;
+    if l.dout == 0 || l.dout > 512 {
+        return Err(c.err(
+            "laser.dout",
+            l.dout,
+            "must be a digital output index from 1 to 512",
+        ));
+    }
+    let spot_peak = c.range(
+        "laser.spot_peak",
+        l.spot_peak.unwrap_or(DEFAULT_SPOT_PEAK),
+        0.05,
+        100.0,
+        false,
+    )?;
+    Ok(LaserSpec {
+        world_from_head,
+        mount,
+        grid: l.grid,
+        pitch_rad: pitch.to_radians(),
+        spot_radius_mm,
+        spot_peak,
+        dout: l.dout,
+    })
+}
+
+/// A fixed head (`mount = "fixed"`): its pose in the world, from `position_mm` and
+/// `look_at_mm` (with `up`) or `rpy_deg`; the tool mount's keys are refused.
+fn fixed_head(c: &Check, l: &LaserFile) -> Result<Isometry3<f64>, SceneError> {
+    let refused = [
+        ("position_in_flange_mm", l.position_in_flange_mm),
+        ("direction_in_flange", l.direction_in_flange),
+    ];
+    if let Some((key, Some(v))) = refused.iter().find(|(_, v)| v.is_some()) {
+        return Err(c.err(
+            &format!("laser.{key}"),
+            fmt3(*v),
+            "only a tool-mounted head (mount = \"tool\") takes it: a fixed head is placed by position_mm and aimed by look_at_mm or rpy_deg",
+        ));
+    }
+    let Some(position_mm) = l.position_mm else {
+        return Err(c.err(
+            "laser.position_mm",
+            "missing",
+            "a fixed head needs its position in the world, mm (or set mount = \"tool\" and position_in_flange_mm for a head the arm carries)",
+        ));
+    };
+    let eye = c.point("laser.position_mm", position_mm)?;
+    match (l.look_at_mm, l.rpy_deg) {
+        (Some(t), None) => {
+            let target = c.point("laser.look_at_mm", t)?;
+            let up = match l.up {
+                Some(u) => u,
+                None => {
+                    let d = target - eye;
+                    if d.cross(&Vector3::z()).norm() < 1e-6 * d.norm() {
+                        [1.0, 0.0, 0.0]
+                    } else {
+                        [0.0, 0.0, 1.0]
+                    }
+                }
+            };
+            c.look_at("laser", eye, target, up)
+        }
+        (None, Some(rpy)) => Ok(pose_from_rpy(eye, c.angles("laser.rpy_deg", rpy)?)),
+        (Some(_), Some(rpy)) => Err(c.err(
+            "laser.rpy_deg",
+            fmt3(rpy),
+            "give either look_at_mm or rpy_deg, not both",
+        )),
+        (None, None) => Err(c.err(
+            "laser.look_at_mm",
+            "missing",
+            "give look_at_mm or rpy_deg for the head's aim",
+        )),
+    }
+}
+
+/// A tool-mounted head (`mount = "tool"`): its frame in the flange, from
+/// `position_in_flange_mm` and `direction_in_flange` (default +z, along the torch); the fixed
+/// head's keys are refused (the arm aims a tool-mounted head).
+fn tool_head(c: &Check, l: &LaserFile) -> Result<Isometry3<f64>, SceneError> {
+    let refused = [
+        ("position_mm", l.position_mm),
+        ("look_at_mm", l.look_at_mm),
+        ("rpy_deg", l.rpy_deg),
+        ("up", l.up),
+    ];
+    if let Some((key, Some(v))) = refused.iter().find(|(_, v)| v.is_some()) {
+        return Err(c.err(
+            &format!("laser.{key}"),
+            fmt3(*v),
+            "a tool-mounted head (mount = \"tool\") takes position_in_flange_mm and direction_in_flange instead: the arm places and aims it",
+        ));
+    }
+    let Some(position) = l.position_in_flange_mm else {
+        return Err(c.err(
+            "laser.position_in_flange_mm",
+            "missing",
+            "a tool-mounted head needs its origin in the flange frame, mm, e.g. [90.0, 0.0, 60.0]",
+        ));
+    };
+    let origin = c.point("laser.position_in_flange_mm", position)?;
+    if origin.coords.norm() > MAX_HEAD_IN_FLANGE_MM {
+        return Err(c.err(
+            "laser.position_in_flange_mm",
+            fmt3(position),
+            "must lie within 2000 mm of the flange",
+        ));
+    }
+    let direction = l.direction_in_flange.unwrap_or([0.0, 0.0, 1.0]);
+    flange_from_head(&origin, &Vector3::from(direction)).ok_or_else(|| {
+        c.err(
+            "laser.direction_in_flange",
+            fmt3(direction),
+            "must be a finite, non-zero direction in the flange frame (default [0, 0, 1], along the torch)",
+        )
+    })
+}
