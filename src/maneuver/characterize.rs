@@ -172,7 +172,7 @@ fn drop_isolated_spots(spots: &mut Vec<LocatedSpot>) {
 /// Each point's distance to its nearest neighbour across the surface (in the base x-y plane,
 /// as [`drop_crowded_spots`] explains), and the grid's spacing: their median. At least two
 /// points.
-fn nearest_across_mm(points: &[Point3<f64>]) -> (Vec<f64>, f64) {
+pub(super) fn nearest_across_mm(points: &[Point3<f64>]) -> (Vec<f64>, f64) {
     let nearest: Vec<f64> = (0..points.len())
         .map(|a| {
             (0..points.len())

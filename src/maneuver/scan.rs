@@ -264,10 +264,10 @@ fn scan_patches<B: Cell>(
     take(session, scan, first, up, observer)?;
     // The first patch re-aimed at the lifted start while the start lies off its centre.
     for _ in 1..FIRST_AIMS {
-        let blend = blend_of(scan, frame)?;
-        let start = lift(context, &blend)?;
+        let surface = blend_of(scan, frame)?;
+        let start = lift(context, &surface)?;
         let local = frame.inverse_transform_point(&start.start_in_base);
-        if blend.depth_at(local.x, local.y) <= START_DEPTH {
+        if patches_of(&surface)?.depth_at(local.x, local.y) <= START_DEPTH {
             break;
         }
         take(
@@ -282,14 +282,15 @@ fn scan_patches<B: Cell>(
     // The coarse pass: the naive trace to where the patches end, the next patch ahead.
     let mut covered_mm = 0.0;
     loop {
-        let blend = blend_of(scan, frame)?;
-        let start = lift(context, &blend)?;
+        let surface = blend_of(scan, frame)?;
+        let blend = patches_of(&surface)?;
+        let start = lift(context, &surface)?;
         let spacing_mm = grid_spacing_mm(scan);
         let radius_mm = median(blend.patches().iter().map(|p| p.radius_mm).collect());
         let reach_mm = (covered_mm + 4.0 * radius_mm).min(outline_mm);
-        let mapped = trace_naive(&blend, &start, settings, reach_mm)?;
+        let mapped = trace_naive(&surface, &start, settings, reach_mm)?;
         let trace = along(&mapped);
-        let Some(exit_mm) = first_uncovered(&blend, &trace) else {
+        let Some(exit_mm) = first_uncovered(blend, &trace) else {
             if reach_mm >= outline_mm {
                 break;
             }
@@ -310,15 +311,11 @@ fn scan_patches<B: Cell>(
     }
     // The job's strategy on the blend: patches where its path leaves them.
     for _ in 0..REFILL_ROUNDS {
-        let blend = blend_of(scan, frame)?;
-        let start = lift(context, &blend)?;
-        let surface = FittedSurface::Blend(blend);
+        let surface = blend_of(scan, frame)?;
+        let start = lift(context, &surface)?;
         let mapped = mapping::map(&Unbounded(&surface), &start, settings)?;
-        let FittedSurface::Blend(blend) = &surface else {
-            break;
-        };
         let trace = along(&mapped);
-        let Some(exit_mm) = first_uncovered(blend, &trace) else {
+        let Some(exit_mm) = first_uncovered(patches_of(&surface)?, &trace) else {
             return Ok(());
         };
         let (target, normal) = point_at(&trace, exit_mm);
@@ -429,19 +426,32 @@ pub fn scan_pose(
 }
 
 /// The patches' blend in the scan's frame.
-fn blend_of(scan: &OutlineScan, frame: Isometry3<f64>) -> Result<PatchBlend, ManeuverError> {
+fn blend_of(scan: &OutlineScan, frame: Isometry3<f64>) -> Result<FittedSurface, ManeuverError> {
     PatchBlend::fit_in_frame(&scan.patch_points(), frame, &SplineFitOptions::default())
+        .map(FittedSurface::Blend)
         .map_err(ManeuverError::Surface)
 }
 
+/// The blend [`blend_of`] made.
+fn patches_of(surface: &FittedSurface) -> Result<&PatchBlend, ManeuverError> {
+    match surface {
+        FittedSurface::Blend(blend) => Ok(blend),
+        _ => Err(ManeuverError::Internal(
+            "the scan's blend of patches".into(),
+        )),
+    }
+}
+
 /// The clicked start and direction lifted onto the blend (carried past its patches).
-fn lift(context: &ScanContext<'_>, blend: &PatchBlend) -> Result<StartSelection, ManeuverError> {
-    let surface = FittedSurface::Blend(blend.clone());
+fn lift(
+    context: &ScanContext<'_>,
+    surface: &FittedSurface,
+) -> Result<StartSelection, ManeuverError> {
     Ok(start::select_start_with_truth(
         &context.views[0],
         &context.settings.start_pixel,
         &context.settings.direction_pixel,
-        &Unbounded(&surface),
+        &Unbounded(surface),
         context.truth,
     )?)
 }
@@ -458,21 +468,15 @@ fn median(mut values: Vec<f64>) -> f64 {
 /// The grid's spacing on the part: the median distance from a spot to its nearest neighbour
 /// of the same patch, across the base x-y plane, mm.
 fn grid_spacing_mm(scan: &OutlineScan) -> f64 {
-    let mut nearest = Vec::new();
-    for patch in &scan.patches {
-        for (a, spot) in patch.spots.iter().enumerate() {
-            let d = patch
-                .spots
-                .iter()
-                .enumerate()
-                .filter(|(b, _)| *b != a)
-                .map(|(_, other)| (spot.point_in_base.xy() - other.point_in_base.xy()).norm())
-                .fold(f64::INFINITY, f64::min);
-            if d.is_finite() {
-                nearest.push(d);
-            }
-        }
-    }
+    let nearest: Vec<f64> = scan
+        .patches
+        .iter()
+        .filter(|patch| patch.spots.len() >= 2)
+        .flat_map(|patch| {
+            let points: Vec<Point3<f64>> = patch.spots.iter().map(|s| s.point_in_base).collect();
+            characterize::nearest_across_mm(&points).0
+        })
+        .collect();
     median(nearest)
 }
 
@@ -532,7 +536,7 @@ pub fn truncated(path: &CadPath, length_mm: f64) -> CadPath {
 
 /// The naive trace of the outline's first `length_mm` on the blend carried past its patches.
 fn trace_naive(
-    blend: &PatchBlend,
+    surface: &FittedSurface,
     start: &StartSelection,
     settings: &ManeuverSettings,
     length_mm: f64,
@@ -540,8 +544,7 @@ fn trace_naive(
     let mut coarse = settings.clone();
     coarse.strategy = Strategy::Naive;
     coarse.cad = truncated(&settings.cad, length_mm);
-    let surface = FittedSurface::Blend(blend.clone());
-    mapping::map(&Unbounded(&surface), start, &coarse)
+    mapping::map(&Unbounded(surface), start, &coarse)
 }
 
 /// One patch's figures.

@@ -23,7 +23,7 @@
 
 use nalgebra::{DVector, Isometry3, Point2, Point3};
 
-use super::quadratic_fit::{Footprint, QuadraticFit, QuadraticFitOptions};
+use super::quadratic_fit::{Footprint, QuadraticFit};
 use super::spline_fit::{SplineFit, SplineFitOptions, fit_smoothing_spline_in_frame};
 use super::{SurfaceError, SurfaceJet, SurfaceModel};
 
@@ -370,14 +370,6 @@ impl SurfaceModel for PatchBlend {
     }
 }
 
-/// Options a caller that blends patches usually wants: a single spline's.
-pub fn default_options() -> SplineFitOptions {
-    SplineFitOptions {
-        global: QuadraticFitOptions::default(),
-        ..SplineFitOptions::default()
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -416,7 +408,12 @@ mod tests {
     }
 
     fn blend(c: f64) -> PatchBlend {
-        PatchBlend::fit_in_frame(&patches(c), Isometry3::identity(), &default_options()).unwrap()
+        PatchBlend::fit_in_frame(
+            &patches(c),
+            Isometry3::identity(),
+            &SplineFitOptions::default(),
+        )
+        .unwrap()
     }
 
     #[test]

@@ -154,14 +154,7 @@ pub fn fit_smoothing_spline(
     points_in_base: &[Point3<f64>],
     options: &SplineFitOptions,
 ) -> Result<SplineFit, SurfaceError> {
-    check_points(points_in_base, WHAT)?;
-    if !(options.standard_errors.is_finite() && options.standard_errors >= 0.0) {
-        return Err(SurfaceError::InvalidParameter {
-            name: "standard_errors".to_string(),
-            value: options.standard_errors,
-            accepted: "finite and >= 0".to_string(),
-        });
-    }
+    check_inputs(points_in_base, options)?;
     let global = fit_quadratic(points_in_base, &options.global)?;
     spline_over(global, options)
 }
@@ -174,6 +167,17 @@ pub fn fit_smoothing_spline_in_frame(
     base_from_local: Isometry3<f64>,
     options: &SplineFitOptions,
 ) -> Result<SplineFit, SurfaceError> {
+    check_inputs(points_in_base, options)?;
+    let global = QuadraticFit::in_frame(points_in_base, base_from_local, &options.global)?;
+    spline_over(global, options)
+}
+
+/// The points (at least six, finite) and the options (a finite, non-negative standard-error
+/// allowance) a spline accepts.
+fn check_inputs(
+    points_in_base: &[Point3<f64>],
+    options: &SplineFitOptions,
+) -> Result<(), SurfaceError> {
     check_points(points_in_base, WHAT)?;
     if !(options.standard_errors.is_finite() && options.standard_errors >= 0.0) {
         return Err(SurfaceError::InvalidParameter {
@@ -182,8 +186,7 @@ pub fn fit_smoothing_spline_in_frame(
             accepted: "finite and >= 0".to_string(),
         });
     }
-    let global = QuadraticFit::in_frame(points_in_base, base_from_local, &options.global)?;
-    spline_over(global, options)
+    Ok(())
 }
 
 /// The spline over the points of `global`, in its frame and support.
