@@ -2,9 +2,10 @@
 //!
 //! | URI | source |
 //! |---|---|
-//! | `v4l2:/dev/video0?size=1280x960` | a V4L2 camera (cargo feature `v4l2`, Linux); size default: the job's |
+//! | `genicam:ID?exposure_us=2500` | a GenICam camera (GigE Vision, USB3 Vision) through Aravis (cargo feature `genicam`); keys in [`super::genicam_uri`] |
+//! | `v4l2:/dev/video0?size=1280x960` | a V4L2 camera (Linux); size default: the job's |
 //! | `folder:DIR` | PNG frames replayed in file-name order ([`ImageFolderSource`]) |
-//! | `http://host[:port]/path` | one HTTP GET, one PNG frame (IP camera snapshots, `geoloop serve`; JPEG would need the `image` crate's jpeg feature) |
+//! | `http://host[:port]/path` | one HTTP GET, one PNG or JPEG frame (IP camera snapshots, `geoloop serve`) |
 //!
 //! Every source is opened (and an HTTP camera asked whether it answers) before the arm moves.
 
@@ -12,11 +13,16 @@ use std::path::Path;
 use std::time::Duration;
 
 use super::fanuc::{CameraError, CameraSource, ImageFolderSource};
+use super::genicam_uri::{GenicamUri, parse_genicam_uri};
 use super::http_camera::HttpCameraSource;
 
 /// The URI schemes accepted, for error messages.
-pub const CAMERA_URI_FORMS: &str =
-    "v4l2:/dev/videoN[?size=WxH], folder:DIR or http://host[:port]/path";
+pub const CAMERA_URI_FORMS: &str = "genicam:ID|first[?exposure_us=N&...], \
+     v4l2:/dev/videoN[?size=WxH], folder:DIR or http://host[:port]/path";
+
+/// The frame size a V4L2 camera is asked for where neither the URI nor a job gives one
+/// (`geoloop cameras --grab`); the driver picks its nearest.
+pub const V4L2_DEFAULT_SIZE_PX: (u32, u32) = (640, 480);
 
 /// How long an HTTP camera may take to answer, per request.
 pub const HTTP_CAMERA_TIMEOUT: Duration = Duration::from_secs(10);
@@ -55,30 +61,7 @@ pub fn open_camera(
     camera: usize,
     expected_px: (u32, u32),
 ) -> Result<Box<dyn CameraSource>, CameraUriError> {
-    let malformed = |detail: &str| CameraUriError::Malformed {
-        uri: uri.to_owned(),
-        detail: detail.to_owned(),
-    };
-    let open = |source: CameraError| CameraUriError::Open {
-        uri: uri.to_owned(),
-        source,
-    };
-    let source: Box<dyn CameraSource> = if let Some(rest) = uri.strip_prefix("folder:") {
-        if rest.is_empty() {
-            return Err(malformed(
-                "folder: needs a folder, e.g. folder:captures/cam0",
-            ));
-        }
-        Box::new(ImageFolderSource::open(Path::new(rest)).map_err(open)?)
-    } else if uri.starts_with("http://") || uri.starts_with("https://") {
-        Box::new(HttpCameraSource::open(uri, Some(expected_px), HTTP_CAMERA_TIMEOUT).map_err(open)?)
-    } else if let Some(rest) = uri.strip_prefix("v4l2:") {
-        let (device, size) = parse_v4l2(rest).map_err(|detail| malformed(&detail))?;
-        open_v4l2(device, size.unwrap_or(expected_px)).map_err(open)?
-    } else {
-        let scheme = uri.split_once(':').map_or(uri, |(scheme, _)| scheme);
-        return Err(malformed(&format!("unknown scheme \"{scheme}\"")));
-    };
+    let source = open_source(uri, Some(expected_px))?;
     let got_px = source.size_px();
     if got_px != expected_px {
         return Err(CameraUriError::Size {
@@ -89,6 +72,65 @@ pub fn open_camera(
         });
     }
     Ok(source)
+}
+
+/// Opens the camera a URI names at whatever frame size it gives (a V4L2 camera is asked for
+/// the URI's size, else [`V4L2_DEFAULT_SIZE_PX`]): for looking at a camera before a job
+/// names its size (`geoloop cameras --grab`).
+pub fn open_camera_as_is(uri: &str) -> Result<Box<dyn CameraSource>, CameraUriError> {
+    open_source(uri, None)
+}
+
+/// The source a URI names; `expected_px`, the job's size, is what a V4L2 camera is asked for
+/// without `size=` and what an HTTP camera is checked against.
+fn open_source(
+    uri: &str,
+    expected_px: Option<SizePx>,
+) -> Result<Box<dyn CameraSource>, CameraUriError> {
+    let malformed = |detail: &str| CameraUriError::Malformed {
+        uri: uri.to_owned(),
+        detail: detail.to_owned(),
+    };
+    let open = |source: CameraError| CameraUriError::Open {
+        uri: uri.to_owned(),
+        source,
+    };
+    Ok(if let Some(rest) = uri.strip_prefix("folder:") {
+        if rest.is_empty() {
+            return Err(malformed(
+                "folder: needs a folder, e.g. folder:captures/cam0",
+            ));
+        }
+        Box::new(ImageFolderSource::open(Path::new(rest)).map_err(open)?)
+    } else if uri.starts_with("http://") || uri.starts_with("https://") {
+        Box::new(HttpCameraSource::open(uri, expected_px, HTTP_CAMERA_TIMEOUT).map_err(open)?)
+    } else if let Some(rest) = uri.strip_prefix("v4l2:") {
+        let (device, size) = parse_v4l2(rest).map_err(|detail| malformed(&detail))?;
+        let size = size.or(expected_px).unwrap_or(V4L2_DEFAULT_SIZE_PX);
+        open_v4l2(device, size).map_err(open)?
+    } else if let Some(rest) = uri.strip_prefix("genicam:") {
+        let parsed = parse_genicam_uri(rest).map_err(|detail| malformed(&detail))?;
+        open_genicam(uri, &parsed).map_err(open)?
+    } else {
+        let scheme = uri.split_once(':').map_or(uri, |(scheme, _)| scheme);
+        return Err(malformed(&format!("unknown scheme \"{scheme}\"")));
+    })
+}
+
+#[cfg(feature = "genicam")]
+fn open_genicam(_uri: &str, parsed: &GenicamUri) -> Result<Box<dyn CameraSource>, CameraError> {
+    Ok(Box::new(super::genicam::GenicamSource::open(parsed)?))
+}
+
+#[cfg(not(feature = "genicam"))]
+fn open_genicam(uri: &str, _parsed: &GenicamUri) -> Result<Box<dyn CameraSource>, CameraError> {
+    Err(CameraError::NotBuilt {
+        uri: uri.to_owned(),
+        message: "this geoloop was built without GenICam cameras: rebuild it with the cargo \
+                  feature genicam (on by default; it needs Aravis: apt-get install \
+                  libaravis-dev libusb-1.0-0-dev pkg-config)"
+            .into(),
+    })
 }
 
 /// A frame size, pixels (width, height).
@@ -162,6 +204,29 @@ mod tests {
             .to_string();
         assert!(error.contains("unknown scheme \"rtsp\""), "{error}");
         assert!(error.contains("folder:DIR"), "{error}");
+    }
+
+    #[test]
+    fn a_malformed_genicam_uri_is_refused_with_the_key_built_or_not() {
+        let error = open_camera("genicam:cam?exposure_us=0", 0, (640, 480))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            error.starts_with("camera URI \"genicam:cam?exposure_us=0\": exposure_us=0: give"),
+            "{error}"
+        );
+    }
+
+    #[cfg(not(feature = "genicam"))]
+    #[test]
+    fn a_genicam_uri_without_the_feature_names_the_rebuild() {
+        let error = open_camera("genicam:first", 0, (640, 480))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(error.contains("cargo feature genicam"), "{error}");
+        assert!(error.contains("libaravis-dev"), "{error}");
     }
 
     #[test]

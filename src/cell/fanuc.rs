@@ -4,8 +4,11 @@
 //! Camera sources implement [`CameraSource`]. Shipped: [`ImageFolderSource`], which replays
 //! PNG frames from a folder in file-name order (captured sessions, tests),
 //! [`super::HttpCameraSource`] (an IP camera's `http://` snapshot URL, or `geoloop serve`'s),
-//! and, with the cargo feature `v4l2` on Linux, `super::v4l2::V4l2Source` (a V4L2 camera
-//! through plain ioctls).
+//! on Linux `super::v4l2::V4l2Source` (a V4L2 camera through plain ioctls), and with the cargo
+//! feature `genicam` `super::genicam::GenicamSource` (GigE Vision and USB3 Vision cameras
+//! through Aravis). The last two take an exposure setting
+//! ([`CameraSource::set_exposure_scale`]), which the cell's [`Cell::set_exposure_scale`]
+//! passes on.
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -80,6 +83,53 @@ pub enum CameraError {
         /// The first line of the answer's body (what the camera said), at most 200 characters.
         body: String,
     },
+    /// No GenICam camera has this id, or none was found for `genicam:first`: `geoloop cameras`
+    /// (or `arv-tool-0.8`) lists the ids; a GigE camera must be on the subnet of one of this
+    /// computer's interfaces, a USB3 camera readable by the user (Aravis's udev rules).
+    #[error("no GenICam camera {id}: {message}")]
+    NoGenicamCamera { id: String, message: String },
+    /// The camera refused a setting the URI asks for, or lacks the feature: fix the URI's
+    /// key (the message names it and what the camera accepts).
+    #[error("camera {camera}: {key}: {message}")]
+    Setting {
+        camera: String,
+        key: String,
+        message: String,
+    },
+    /// An exposure outside the camera's own limits (read from the device): ask for less
+    /// shortening or lengthening, or set the camera's base exposure (`exposure_us`) further
+    /// from the limit.
+    #[error(
+        "camera {camera}: exposure {requested_us} µs is outside what its {control} accepts: \
+         {min_us} to {max_us} µs"
+    )]
+    ExposureOutOfRange {
+        camera: String,
+        control: String,
+        requested_us: f64,
+        min_us: f64,
+        max_us: f64,
+    },
+    /// The camera stopped answering (unplugged, powered off, its network down): check it and
+    /// reconnect; nothing more can be read from it.
+    #[error("camera {camera} stopped answering at the {step}: {message}")]
+    StoppedAnswering {
+        camera: String,
+        step: String,
+        message: String,
+    },
+    /// The camera answers but sent no (complete) frame in time: a retry may help; a lasting
+    /// one asks for a longer `timeout_ms` or a look at the network's packet size.
+    #[error("camera {camera}: no frame within {timeout_ms} ms of the {step}")]
+    FrameTimeout {
+        camera: String,
+        step: String,
+        timeout_ms: u64,
+    },
+    /// The URI names a kind of camera this build of geoloop leaves out: rebuild it with the
+    /// cargo feature the message names.
+    #[error("camera URI {uri}: {message}")]
+    NotBuilt { uri: String, message: String },
 }
 
 impl CameraError {
@@ -87,16 +137,23 @@ impl CameraError {
     /// not answer, may be followed by a good one (retry); a missing folder, an exhausted
     /// replay, a bad URL or a URL that names nothing (HTTP 4xx) will not.
     pub fn into_cell_error(self, camera: usize) -> CellError {
-        let operation = format!("capture from camera {camera}");
+        self.into_cell_error_of(format!("capture from camera {camera}"))
+    }
+
+    /// The same failure as the cell reports it, for `operation` ("capture from camera 1",
+    /// "set the exposure of camera 0"); a camera that stopped answering is lost.
+    pub fn into_cell_error_of(self, operation: String) -> CellError {
         let detail = self.to_string();
         match self {
             CameraError::BadFrame { .. }
             | CameraError::SizeMismatch { .. }
             | CameraError::Device { .. }
-            | CameraError::Http { .. } => CellError::Retry { operation, detail },
+            | CameraError::Http { .. }
+            | CameraError::FrameTimeout { .. } => CellError::Retry { operation, detail },
             CameraError::HttpStatus { status, .. } if status >= 500 => {
                 CellError::Retry { operation, detail }
             }
+            CameraError::StoppedAnswering { .. } => CellError::Lost { operation, detail },
             CameraError::Folder { .. }
             | CameraError::EmptyFolder { .. }
             | CameraError::Exhausted { .. }
@@ -104,7 +161,11 @@ impl CameraError {
             | CameraError::NotCapture { .. }
             | CameraError::UnsupportedFormat { .. }
             | CameraError::BadUrl { .. }
-            | CameraError::HttpStatus { .. } => CellError::InvalidRequest { operation, detail },
+            | CameraError::HttpStatus { .. }
+            | CameraError::NoGenicamCamera { .. }
+            | CameraError::Setting { .. }
+            | CameraError::ExposureOutOfRange { .. }
+            | CameraError::NotBuilt { .. } => CellError::InvalidRequest { operation, detail },
         }
     }
 }
@@ -115,6 +176,14 @@ pub trait CameraSource {
     fn capture(&mut self) -> Result<GrayImage, CameraError>;
     /// The frame size, pixels (width, height).
     fn size_px(&self) -> (u32, u32);
+    /// Set the exposure to `scale` times the one the source was set up with (1 restores it,
+    /// and whatever was switched off to change it, such as auto exposure) for the frames
+    /// captured after; returns whether the source applied it. `false` (the default): the
+    /// source takes no exposure setting (folders, HTTP snapshots).
+    fn set_exposure_scale(&mut self, scale: f64) -> Result<bool, CameraError> {
+        let _ = scale;
+        Ok(false)
+    }
 }
 
 /// Replays the PNG frames of a folder in file-name order, one per capture (colour frames are
@@ -267,6 +336,23 @@ impl FanucCell {
     }
 }
 
+impl FanucCell {
+    /// Camera `camera`'s source, or the request refused with the cameras there are.
+    fn camera_source(
+        &mut self,
+        camera: usize,
+        operation: &str,
+    ) -> Result<&mut Box<dyn CameraSource>, CellError> {
+        let count = self.cameras.len();
+        self.cameras
+            .get_mut(camera)
+            .ok_or_else(|| CellError::InvalidRequest {
+                operation: operation.into(),
+                detail: format!("camera {camera} does not exist: the cell has cameras 0..{count}"),
+            })
+    }
+}
+
 impl Cell for FanucCell {
     fn connect(&mut self) -> Result<(), CellError> {
         self.link.connect()
@@ -297,15 +383,17 @@ impl Cell for FanucCell {
     }
 
     fn capture(&mut self, camera: usize) -> Result<Frame, CellError> {
-        let count = self.cameras.len();
-        let source = self
-            .cameras
-            .get_mut(camera)
-            .ok_or_else(|| CellError::InvalidRequest {
-                operation: "capture".into(),
-                detail: format!("camera {camera} does not exist: the cell has cameras 0..{count}"),
-            })?;
+        let source = self.camera_source(camera, "capture")?;
         source.capture().map_err(|e| e.into_cell_error(camera))
+    }
+
+    /// Through the camera source: GenICam and V4L2 cameras take it (within their own limits),
+    /// folders and HTTP snapshots do not (`false`).
+    fn set_exposure_scale(&mut self, camera: usize, scale: f64) -> Result<bool, CellError> {
+        let source = self.camera_source(camera, "set exposure")?;
+        source
+            .set_exposure_scale(scale)
+            .map_err(|e| e.into_cell_error_of(format!("set the exposure of camera {camera}")))
     }
 
     fn read_joints(&mut self) -> Result<JointsRad, CellError> {
@@ -314,6 +402,14 @@ impl Cell for FanucCell {
 
     fn write_output(&mut self, dout: u32, on: bool) -> Result<(), CellError> {
         self.link.write_output(dout, on)
+    }
+
+    fn write_group_output(&mut self, port: u32, value: u32) -> Result<(), CellError> {
+        self.link.write_group_output(port, value)
+    }
+
+    fn read_group_input(&mut self, port: u32) -> Result<u32, CellError> {
+        self.link.read_group_input(port)
     }
 
     fn execute(&mut self, trajectory: &JointTrajectory) -> Result<ExecutionReport, CellError> {

@@ -23,12 +23,18 @@
 
 pub mod camera_uri;
 pub mod fanuc;
+#[cfg(feature = "genicam")]
+pub mod genicam;
+pub mod genicam_pixels;
+pub mod genicam_uri;
 pub mod http_camera;
 pub mod rmi_link;
 #[cfg(target_os = "linux")]
 pub mod v4l2;
 
 pub use fanuc::{CameraError, CameraSource, FanucCell, ImageFolderSource};
+#[cfg(feature = "genicam")]
+pub use genicam::{GenicamDeviceInfo, GenicamSource, list_genicam_cameras};
 pub use http_camera::HttpCameraSource;
 #[cfg(target_os = "linux")]
 pub use v4l2::V4l2Source;
@@ -131,6 +137,25 @@ pub trait Cell {
     /// Stop any motion now.
     fn stop(&mut self) -> Result<(), CellError>;
 
+    /// Set group output `port` (GO: several signals as one unsigned integer) to `value`: a
+    /// peripheral's set-point, the pan-tilt laser head's axes. The default: refused, a cell
+    /// without group outputs.
+    fn write_group_output(&mut self, port: u32, value: u32) -> Result<(), CellError> {
+        Err(CellError::InvalidRequest {
+            operation: "write_group_output".into(),
+            detail: format!("this cell has no group outputs (GO[{port}] = {value} asked)"),
+        })
+    }
+
+    /// Read group input `port` (GI): a peripheral's feedback. The default: refused, a cell
+    /// without group inputs.
+    fn read_group_input(&mut self, port: u32) -> Result<u32, CellError> {
+        Err(CellError::InvalidRequest {
+            operation: "read_group_input".into(),
+            detail: format!("this cell has no group inputs (GI[{port}] asked)"),
+        })
+    }
+
     /// The cell's robot clock, s, where it keeps one: the twin's simulated controller time.
     /// `None` (the default, a real cell): robot time is wall time.
     fn robot_time_s(&self) -> Option<f64> {
@@ -206,6 +231,16 @@ impl<B: Cell> CellSession<B, Active> {
     /// Switch a digital output.
     pub fn write_output(&mut self, dout: u32, on: bool) -> Result<(), CellError> {
         self.backend.write_output(dout, on)
+    }
+
+    /// Set a group output ([`Cell::write_group_output`]).
+    pub fn write_group_output(&mut self, port: u32, value: u32) -> Result<(), CellError> {
+        self.backend.write_group_output(port, value)
+    }
+
+    /// Read a group input ([`Cell::read_group_input`]).
+    pub fn read_group_input(&mut self, port: u32) -> Result<u32, CellError> {
+        self.backend.read_group_input(port)
     }
 
     /// Switch the laser head through the output [`CellDescription::laser_dout`] names.

@@ -29,9 +29,9 @@ pub fn cell_error(operation: &str, error: RmiError) -> CellError {
         RmiError::Timeout { .. } | RmiError::Connect { .. } => {
             CellError::Retry { operation, detail }
         }
-        RmiError::Refused { .. } | RmiError::InstructionFailed { .. } => {
-            CellError::Stopped { operation, detail }
-        }
+        RmiError::Refused { .. }
+        | RmiError::InstructionFailed { .. }
+        | RmiError::SystemFault { .. } => CellError::Stopped { operation, detail },
         RmiError::BadArgument { .. } => CellError::InvalidRequest { operation, detail },
         RmiError::Io { .. }
         | RmiError::Closed { .. }
@@ -124,11 +124,12 @@ impl RmiLink {
         Ok(())
     }
 
-    /// FRC_Reset then FRC_Initialize: instructions are accepted.
+    /// The robust start ([`RmiClient::start`]: FRC_GetStatus, FRC_Abort if RMI_MOVE still
+    /// runs, FRC_Reset, FRC_Initialize): instructions are accepted. After an alarm this is
+    /// the recovery (the reset ends the HOLD).
     pub fn activate(&mut self) -> Result<(), CellError> {
         let client = self.client("activate")?;
-        client.reset().map_err(|e| cell_error("activate", e))?;
-        client.initialize().map_err(|e| cell_error("activate", e))
+        client.start().map_err(|e| cell_error("activate", e))
     }
 
     /// FRC_SetOverRide: the controller's speed override, percent (1 ..= 100).
@@ -177,6 +178,20 @@ impl RmiLink {
             .map_err(|e| cell_error("write_output", e))
     }
 
+    /// FRC_WriteGOUT.
+    pub fn write_group_output(&mut self, port: u32, value: u32) -> Result<(), CellError> {
+        self.client("write_group_output")?
+            .write_gout(port, value)
+            .map_err(|e| cell_error("write_group_output", e))
+    }
+
+    /// FRC_ReadGIN.
+    pub fn read_group_input(&mut self, port: u32) -> Result<u32, CellError> {
+        self.client("read_group_input")?
+            .read_gin(port)
+            .map_err(|e| cell_error("read_group_input", e))
+    }
+
     /// FRC_Abort then FRC_Initialize: motion stops, and the next trajectory is accepted.
     pub fn stop(&mut self) -> Result<(), CellError> {
         let client = self.client("stop")?;
@@ -197,6 +212,7 @@ impl RmiLink {
         let blend = self.blend;
         let process_dout = self.process_dout;
         let client = self.client("execute")?;
+        let min_motion_ms = client.config().min_motion_ms;
         let phases = process_phases(trajectory, process_dout.is_some());
         let mut process_on = false;
         let completed_before = client.completed();
@@ -209,13 +225,14 @@ impl RmiLink {
                     process_on = phase.process;
                 }
                 let waypoints = &trajectory.waypoints[phase.range.clone()];
+                let mut durations = WholeMilliseconds::new(min_motion_ms);
                 for (i, waypoint) in waypoints.iter().enumerate() {
                     let (term_type, term_value) = match (i + 1 == waypoints.len(), blend) {
                         (true, _) | (false, Term::Fine) => (TermType::Fine, 0),
                         (false, Term::Cnt(value)) => (TermType::Cnt, value.min(100)),
                     };
                     let joint_angle = JointAngle::from_joints(&waypoint.joints_rad);
-                    let speed_ms = (waypoint.duration_s * 1000.0).max(1.0);
+                    let speed_ms = durations.next(waypoint.duration_s);
                     client.send_instruction(|sequence_id| Instruction::JointMotionJRep {
                         sequence_id,
                         joint_angle,
@@ -237,8 +254,17 @@ impl RmiLink {
         })();
         let total = trajectory.waypoints.len();
         if let Err(error) = streamed {
+            let alarm = matches!(error, RmiError::SystemFault { .. });
             let mut cell = cell_error("execute", error);
-            if !matches!(cell, CellError::Lost { .. }) {
+            if alarm {
+                // The controller stopped the arm and holds RMI: the process goes off, and the
+                // HOLD stays for the operator (the next activate resets it).
+                if let Some(dout) = process_dout
+                    && process_on
+                {
+                    let _ = client.write_dout(dout, false);
+                }
+            } else if !matches!(cell, CellError::Lost { .. }) {
                 // Leave the controller stopped, the process off, and ready for the next
                 // trajectory. The abort's reply comes after the completions of moves that
                 // finished before it, so the count below is the controller's.
@@ -250,7 +276,7 @@ impl RmiLink {
                 }
             }
             let done = client.completed() - completed_before;
-            if !matches!(cell, CellError::Lost { .. }) {
+            if !alarm && !matches!(cell, CellError::Lost { .. }) {
                 let _ = client.initialize();
             }
             let at = format!(
@@ -273,6 +299,38 @@ impl RmiLink {
             waypoints_done: total,
             final_joints_rad,
         })
+    }
+}
+
+/// Waypoint durations as the controller takes them: whole milliseconds (the manual's Speed is
+/// a short integer), never below the controller's shortest motion. The rounding is carried
+/// over to the next waypoint, so that a phase's total time stays within a millisecond of
+/// the trajectory's.
+#[derive(Debug, Clone, Copy)]
+struct WholeMilliseconds {
+    min_ms: f64,
+    carry_ms: f64,
+}
+
+impl WholeMilliseconds {
+    fn new(min_ms: u32) -> Self {
+        Self {
+            min_ms: f64::from(min_ms.max(1)),
+            carry_ms: 0.0,
+        }
+    }
+
+    fn next(&mut self, duration_s: f64) -> f64 {
+        let wanted_ms = duration_s * 1000.0 + self.carry_ms;
+        let rounded_ms = wanted_ms.round();
+        let sent_ms = rounded_ms.max(self.min_ms);
+        // A waypoint slowed to the minimum takes longer; only the rounding is carried.
+        self.carry_ms = if sent_ms > rounded_ms {
+            0.0
+        } else {
+            wanted_ms - sent_ms
+        };
+        sent_ms
     }
 }
 

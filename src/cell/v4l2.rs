@@ -7,6 +7,14 @@
 //! come by mmap streaming (`VIDIOC_REQBUFS`, `QUERYBUF`, `QBUF`, `STREAMON`, `DQBUF`) where
 //! the driver streams, else by `read()`. Every capture returns the newest frame as 8-bit gray,
 //! pixels u right, v down.
+//!
+//! Exposure ([`CameraSource::set_exposure_scale`]): the control `exposure_time_absolute`
+//! (`exposure_absolute` in older kernels' names; `V4L2_CID_EXPOSURE_ABSOLUTE`, 100 µs units),
+//! with `auto_exposure` switched to manual while the exposure is scaled and put back, with the
+//! exposure, when the scale returns to 1 (and when the source closes). A scaled exposure
+//! outside the control's limits is refused with them named; a camera without the control
+//! takes no exposure setting. [`list_v4l2_devices`] lists the capture nodes with their formats
+//! (`geoloop cameras`).
 
 use std::ffi::CString;
 use std::path::{Path, PathBuf};
@@ -14,6 +22,9 @@ use std::path::{Path, PathBuf};
 use image::GrayImage;
 
 use super::fanuc::{CameraError, CameraSource};
+
+mod listing;
+pub use listing::{V4l2DeviceInfo, V4l2FormatInfo, list_v4l2_devices};
 
 /// Four-character code of a pixel format, as V4L2 packs it.
 pub const fn fourcc(code: &[u8; 4]) -> u32 {
@@ -182,6 +193,76 @@ const VIDIOC_QBUF: libc::c_ulong = ioc(READ | WRITE, 15, std::mem::size_of::<Buf
 const VIDIOC_DQBUF: libc::c_ulong = ioc(READ | WRITE, 17, std::mem::size_of::<Buffer>());
 const VIDIOC_STREAMON: libc::c_ulong = ioc(WRITE, 18, std::mem::size_of::<libc::c_int>());
 const VIDIOC_STREAMOFF: libc::c_ulong = ioc(WRITE, 19, std::mem::size_of::<libc::c_int>());
+const VIDIOC_G_CTRL: libc::c_ulong = ioc(READ | WRITE, 27, std::mem::size_of::<Control>());
+const VIDIOC_S_CTRL: libc::c_ulong = ioc(READ | WRITE, 28, std::mem::size_of::<Control>());
+const VIDIOC_QUERYCTRL: libc::c_ulong = ioc(READ | WRITE, 36, std::mem::size_of::<QueryCtrl>());
+
+/// `V4L2_CID_EXPOSURE_AUTO` (`auto_exposure`), a menu: 1 is manual.
+const CID_EXPOSURE_AUTO: u32 = 0x009a_0901;
+/// `V4L2_CID_EXPOSURE_ABSOLUTE` (`exposure_time_absolute`), in 100 µs units.
+const CID_EXPOSURE_ABSOLUTE: u32 = 0x009a_0902;
+const EXPOSURE_MANUAL: i32 = 1;
+const CTRL_FLAG_DISABLED: u32 = 0x0001;
+/// The control's unit, µs.
+const EXPOSURE_UNIT_US: f64 = 100.0;
+/// The exposure control's name, for messages.
+const EXPOSURE_CONTROL: &str = "exposure_time_absolute (exposure_absolute)";
+
+/// `struct v4l2_queryctrl`.
+#[repr(C)]
+#[derive(Clone, Copy)]
+struct QueryCtrl {
+    id: u32,
+    kind: u32,
+    name: [u8; 32],
+    minimum: i32,
+    maximum: i32,
+    step: i32,
+    default_value: i32,
+    flags: u32,
+    reserved: [u32; 2],
+}
+
+/// `struct v4l2_control`.
+#[repr(C)]
+#[derive(Clone, Copy, Default)]
+struct Control {
+    id: u32,
+    value: i32,
+}
+
+/// The exposure control's range, in its 100 µs units.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ExposureRange {
+    pub min: i32,
+    pub max: i32,
+    pub step: i32,
+}
+
+/// The control value for `scale` times `base` (100 µs units), on the control's steps from
+/// its minimum; a value outside the range is refused as the exposure asked for, µs.
+pub fn scaled_exposure(base: i32, scale: f64, range: ExposureRange) -> Result<i32, f64> {
+    let requested = f64::from(base) * scale;
+    if !(requested.is_finite()
+        && requested >= f64::from(range.min) - 0.5
+        && requested <= f64::from(range.max) + 0.5)
+    {
+        return Err(requested * EXPOSURE_UNIT_US);
+    }
+    let step = f64::from(range.step.max(1));
+    let steps = ((requested - f64::from(range.min)) / step).round();
+    Ok(
+        (f64::from(range.min) + steps * step).clamp(f64::from(range.min), f64::from(range.max))
+            as i32,
+    )
+}
+
+/// What a scaled exposure puts back.
+#[derive(Debug, Clone, Copy)]
+struct ScaledExposure {
+    base: i32,
+    auto_before: Option<i32>,
+}
 
 /// One mapped driver buffer.
 struct Mapped {
@@ -204,6 +285,8 @@ pub struct V4l2Source {
     bytes_per_line: u32,
     pixel_format: u32,
     io: Io,
+    exposure: Option<ExposureRange>,
+    scaled: Option<ScaledExposure>,
 }
 
 impl std::fmt::Debug for V4l2Source {
@@ -265,10 +348,39 @@ impl V4l2Source {
             bytes_per_line: 0,
             pixel_format: 0,
             io: Io::Read(Vec::new()),
+            exposure: None,
+            scaled: None,
         };
         // On error `source` drops here and closes the descriptor.
         source.configure(width, height)?;
+        source.exposure = query_exposure(fd);
         Ok(source)
+    }
+
+    /// A control's value.
+    fn control(&self, id: u32, what: &str) -> Result<i32, CameraError> {
+        let mut control = Control { id, value: 0 };
+        xioctl(self.fd, VIDIOC_G_CTRL, &mut control)
+            .map_err(|e| self.device_error(&format!("VIDIOC_G_CTRL {what}"), e))?;
+        Ok(control.value)
+    }
+
+    /// Set a control.
+    fn set_control(&self, id: u32, value: i32, what: &str) -> Result<(), CameraError> {
+        let mut control = Control { id, value };
+        xioctl(self.fd, VIDIOC_S_CTRL, &mut control)
+            .map_err(|e| self.device_error(&format!("VIDIOC_S_CTRL {what} = {value}"), e))
+    }
+
+    /// Auto exposure switched to manual where the driver has the control; what it was.
+    fn switch_auto_exposure_off(&self) -> Result<Option<i32>, CameraError> {
+        match self.control(CID_EXPOSURE_AUTO, "auto_exposure") {
+            Ok(EXPOSURE_MANUAL) | Err(_) => Ok(None),
+            Ok(mode) => {
+                self.set_control(CID_EXPOSURE_AUTO, EXPOSURE_MANUAL, "auto_exposure")?;
+                Ok(Some(mode))
+            }
+        }
     }
 
     fn name(&self) -> String {
@@ -464,10 +576,71 @@ impl CameraSource for V4l2Source {
     fn size_px(&self) -> (u32, u32) {
         (self.width, self.height)
     }
+
+    fn set_exposure_scale(&mut self, scale: f64) -> Result<bool, CameraError> {
+        let Some(range) = self.exposure else {
+            return Ok(false);
+        };
+        let scaled = match self.scaled {
+            Some(scaled) => scaled,
+            None if scale == 1.0 => return Ok(true),
+            None => {
+                // Manual first: with auto exposure on, the absolute value may be inactive.
+                let auto_before = self.switch_auto_exposure_off()?;
+                let base = self.control(CID_EXPOSURE_ABSOLUTE, EXPOSURE_CONTROL)?;
+                ScaledExposure { base, auto_before }
+            }
+        };
+        let value = match scaled_exposure(scaled.base, scale, range) {
+            Ok(value) => value,
+            Err(requested_us) => {
+                if self.scaled.is_none()
+                    && let Some(mode) = scaled.auto_before
+                {
+                    self.set_control(CID_EXPOSURE_AUTO, mode, "auto_exposure")?;
+                }
+                return Err(CameraError::ExposureOutOfRange {
+                    camera: self.name(),
+                    control: EXPOSURE_CONTROL.into(),
+                    requested_us,
+                    min_us: f64::from(range.min) * EXPOSURE_UNIT_US,
+                    max_us: f64::from(range.max) * EXPOSURE_UNIT_US,
+                });
+            }
+        };
+        self.scaled = Some(scaled);
+        let value = if scale == 1.0 { scaled.base } else { value };
+        self.set_control(CID_EXPOSURE_ABSOLUTE, value, EXPOSURE_CONTROL)?;
+        if scale == 1.0 {
+            self.scaled = None;
+            if let Some(mode) = scaled.auto_before {
+                self.set_control(CID_EXPOSURE_AUTO, mode, "auto_exposure")?;
+            }
+        }
+        Ok(true)
+    }
+}
+
+/// The exposure control's range, where the driver has the control enabled.
+fn query_exposure(fd: libc::c_int) -> Option<ExposureRange> {
+    let mut query: QueryCtrl = zeroed();
+    query.id = CID_EXPOSURE_ABSOLUTE;
+    xioctl(fd, VIDIOC_QUERYCTRL, &mut query).ok()?;
+    (query.flags & CTRL_FLAG_DISABLED == 0 && query.maximum >= query.minimum).then_some(
+        ExposureRange {
+            min: query.minimum,
+            max: query.maximum,
+            step: query.step,
+        },
+    )
 }
 
 impl Drop for V4l2Source {
     fn drop(&mut self) {
+        if self.scaled.is_some() {
+            // Best effort: put back the exposure and auto exposure found.
+            let _ = self.set_exposure_scale(1.0);
+        }
         if let Io::Stream(mapped) = &self.io {
             let mut kind = BUF_TYPE_VIDEO_CAPTURE as libc::c_int;
             let _ = xioctl(self.fd, VIDIOC_STREAMOFF, &mut kind);
@@ -498,6 +671,10 @@ mod tests {
             assert_eq!(VIDIOC_DQBUF, 0xc058_5611);
         }
         assert_eq!(VIDIOC_STREAMON, 0x4004_5612);
+        assert_eq!(std::mem::size_of::<QueryCtrl>(), 68);
+        assert_eq!(VIDIOC_QUERYCTRL, 0xc044_5624);
+        assert_eq!(VIDIOC_G_CTRL, 0xc008_561b);
+        assert_eq!(VIDIOC_S_CTRL, 0xc008_561c);
         assert_eq!(fourcc_text(PIX_YUYV), "YUYV");
         assert_eq!(PIX_GREY, 0x5945_5247);
     }
@@ -519,6 +696,30 @@ mod tests {
         let image = yuyv_to_gray(&data, 2, 2, 6).unwrap();
         assert_eq!(image.as_raw(), &vec![10, 20, 30, 40]);
         assert!(yuyv_to_gray(&data[..9], 2, 2, 6).is_none());
+    }
+
+    #[test]
+    fn exposures_are_scaled_onto_the_control_s_steps_within_its_range() {
+        // A UVC webcam's exposure_time_absolute: 3 to 2047 (0.3 to 204.7 ms), step 1.
+        let uvc = ExposureRange {
+            min: 3,
+            max: 2047,
+            step: 1,
+        };
+        assert_eq!(scaled_exposure(156, 0.6, uvc), Ok(94)); // 93.6 -> 94
+        assert_eq!(scaled_exposure(156, 1.0, uvc), Ok(156));
+        assert_eq!(scaled_exposure(1000, 2.0, uvc), Ok(2000));
+        // Beyond the range: the exposure asked for, µs.
+        assert_eq!(scaled_exposure(1000, 4.0, uvc), Err(400_000.0));
+        assert_eq!(scaled_exposure(4, 0.5, uvc), Err(200.0));
+        // Steps of 10 from 5: 5, 15, 25, ...
+        let coarse = ExposureRange {
+            min: 5,
+            max: 505,
+            step: 10,
+        };
+        assert_eq!(scaled_exposure(105, 0.6, coarse), Ok(65)); // 63 -> 65
+        assert_eq!(scaled_exposure(105, 1.3, coarse), Ok(135)); // 136.5 -> 135
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The command line: argument structs (clap), validated settings, and one file per command.
 
 pub mod budget;
+pub mod cameras;
 pub mod cell_args;
 pub mod cell_run;
 pub mod console;
@@ -52,6 +53,9 @@ pub enum Command {
     /// Write a complete, commented scene and its job for a part you bring (a mesh file or an
     /// analytic shape) and the arm you name, ready for `geoloop run`.
     NewScene(new_scene::NewSceneArgs),
+    /// List the cameras this computer sees (GenICam, V4L2) with the URIs that name them, or
+    /// grab one frame from a camera URI as PNG.
+    Cameras(cameras::CamerasArgs),
 }
 
 /// The one-line report of an error and its causes, as the binary prints it: each cause is
@@ -94,6 +98,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             Command::Report(args) => report::run(&args),
             Command::Sweep(args) => sweep::run(&args),
             Command::NewScene(args) => new_scene::run(&args),
+            Command::Cameras(args) => cameras::run(&args),
         },
     }
 }

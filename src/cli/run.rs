@@ -256,6 +256,16 @@ fn print_text(args: &RunArgs, scene: &Scene, chosen: &Chosen<'_>, trial: &Trial)
             "correction visits:     {} ({} dropped: fewer than two markers located), marker exposure {:?}",
             correction.visits, correction.visits_dropped, correction.marker_exposure_scales
         );
+        let sight: Vec<String> = correction
+            .camera_sight
+            .iter()
+            .map(|s| format!("{}: {:.2}", s.camera, s.median_px))
+            .collect();
+        println!(
+            "camera sight:          [{}] px from where the other cameras put the markers (moved beyond {:.1})",
+            sight.join(", "),
+            crate::maneuver::refine::CAMERA_MOVED_PX
+        );
     }
     if report
         .calibration
@@ -285,6 +295,17 @@ fn print_text(args: &RunArgs, scene: &Scene, chosen: &Chosen<'_>, trial: &Trial)
     println!(
         "start error:           {}",
         optional_mm(evaluation.start_error_mm)
+    );
+    println!(
+        "placement error:       {} (rms {})",
+        optional_mm(evaluation.placement_error_mm),
+        optional_mm(evaluation.placement_rms_mm)
+    );
+    println!(
+        "heading error:         {}",
+        evaluation
+            .heading_error_deg
+            .map_or("n/a".to_string(), |deg| format!("{deg:.3} deg"))
     );
     println!(
         "side errors:           {} mm",

@@ -21,9 +21,9 @@
 //! `--fault KIND` (repeatable, each kind once) raises one fault in the middle of a run, to
 //! test a client's failure path against the whole cell ([`crate::sim::cell_server`]'s
 //! `faults.rs` says exactly what each does): `drop-in-trace[:N]` drops the RMI connection at
-//! the N-th motion instruction (default 20) with the torch on; `alarm-in-trace[:N]` refuses
-//! that instruction with a motion alarm (ErrorID 15017, "MOTN-017 Limit error") and stops the
-//! motion; `camera-down-after:N` closes the cameras' port after N frames served in all
+//! the N-th motion instruction (default 20) with the torch on; `alarm-in-trace[:N]` raises a
+//! motion alarm there ("MOTN-017 Limit error"): the motion stops, an unsolicited
+//! FRC_SystemFault goes out and RMI is held until the next client's FRC_Reset; `camera-down-after:N` closes the cameras' port after N frames served in all
 //! (connections refused); `wrong-size-after:N` serves every later frame at half the width and
 //! half the height.
 
@@ -65,8 +65,8 @@ pub struct ServeArgs {
     pub exit_after_s: Option<f64>,
     /// Raise a fault in the middle of a run, once (repeatable, each kind once):
     /// drop-in-trace:N (drop the RMI connection at the N-th motion instruction with the torch
-    /// on), alarm-in-trace:N (refuse that instruction with the alarm MOTN-017 and stop the
-    /// motion), both N = 20 when ":N" is left out; camera-down-after:N (the cameras' port
+    /// on), alarm-in-trace:N (raise the alarm MOTN-017 there: FRC_SystemFault, RMI held
+    /// until FRC_Reset), both N = 20 when ":N" is left out; camera-down-after:N (the cameras' port
     /// closes after N frames served in all), wrong-size-after:N (frames at half the width and
     /// height after N frames).
     #[arg(long = "fault", value_name = "KIND")]

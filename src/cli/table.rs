@@ -59,7 +59,7 @@ pub enum RowOutcome {
 }
 
 /// The table's header, one line per row after it.
-const HEADER: &str = "| scene | strategy | closure gap mm | trace error mm | start error mm | max orientation error deg | max height error mm | spots | view rms px | cycle s | run s |\n|---|---|---|---|---|---|---|---|---|---|---|";
+const HEADER: &str = "| scene | strategy | closure gap mm | trace error mm | placement error mm | heading error deg | start error mm | max orientation error deg | max height error mm | spots | view rms px | cycle s | run s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|";
 
 pub fn run(args: &TableArgs) -> anyhow::Result<()> {
     let scenes: Vec<PathBuf> = if args.scenes.is_empty() {
@@ -171,7 +171,7 @@ pub fn table_line(name: &str, strategy: Strategy, outcome: &RowOutcome, run_s: f
     match outcome {
         RowOutcome::Failed(reason) => {
             let reason = reason.replace('|', "/");
-            format!("| {name} | {strategy} | failed: {reason} | | | | | | | | {run_s:.1} |")
+            format!("| {name} | {strategy} | failed: {reason} | | | | | | | | | | {run_s:.1} |")
         }
         RowOutcome::Measured(object) => {
             let number = |key: &str, decimals: usize| match object[key].as_f64() {
@@ -192,9 +192,11 @@ pub fn table_line(name: &str, strategy: Strategy, outcome: &RowOutcome, run_s: f
                 .as_f64()
                 .map_or("n/a".to_string(), |s| format!("{s:.1}"));
             format!(
-                "| {name} | {strategy} | {} | {} | {} | {} | {} | {} | {} | {cycle_s} | {run_s:.1} |",
+                "| {name} | {strategy} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {cycle_s} | {run_s:.1} |",
                 number("closure_gap_mm", 4),
                 number("trace_error_mm", 3),
+                number("placement_error_mm", 3),
+                number("heading_error_deg", 3),
                 number("start_error_mm", 3),
                 number("max_orientation_error_deg", 3),
                 number("max_height_error_mm", 3),
@@ -216,6 +218,7 @@ mod tests {
     fn a_measured_row_prints_the_figures_with_their_decimals() {
         let object = json!({
             "closure_gap_mm": 0.000012, "trace_error_mm": 0.3261, "start_error_mm": 0.2834,
+            "placement_error_mm": 0.4127, "heading_error_deg": -0.1216,
             "max_orientation_error_deg": 0.1634, "max_height_error_mm": 0.2601,
             "spots_used": 49, "view_rms_px": [0.12, 0.345], "cycle_s": {"total": 19.24},
         });
@@ -227,7 +230,7 @@ mod tests {
         );
         assert_eq!(
             line,
-            "| sphere_square30 | paper | 0.0000 | 0.326 | 0.283 | 0.163 | 0.260 | 49 | 0.120, 0.345 | 19.2 | 2.0 |"
+            "| sphere_square30 | paper | 0.0000 | 0.326 | 0.413 | -0.122 | 0.283 | 0.163 | 0.260 | 49 | 0.120, 0.345 | 19.2 | 2.0 |"
         );
     }
 

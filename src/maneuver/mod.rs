@@ -52,6 +52,7 @@ use steps::{StepClock, run_steps};
 use crate::cad::CadError;
 use crate::cell::{Active, Cell, CellError, CellSession, ExecutionReport, Frame, JointsRad};
 use crate::plan::{MappedPath, PlanError, Strategy};
+use crate::robot::pan_tilt::PanTiltError;
 use crate::robot::{KinematicsError, XyzWpr};
 use crate::surface::SurfaceError;
 use crate::vision::{
@@ -299,7 +300,7 @@ pub enum ManeuverError {
     /// The outline reaches beyond the area one laser patch characterized: a fixed head sees
     /// one patch only. Nothing moved along the path.
     #[error(
-        "the outline ({outline_mm:.0} mm long) reaches {beyond_mm:.1} mm beyond the area the fixed laser head characterized ({spots} spots, about {patch_mm:.0} mm across; {uncovered_mm:.0} mm of the outline lie outside it): nothing moved along the path. Carry the head on the tool ([scan] mount = \"tool\" in the job, the head's pose in the flange) so that the maneuver takes patches along the outline, aim the fixed head at the outline's centre with a wider pitch, or choose a smaller outline"
+        "the outline ({outline_mm:.0} mm long) reaches {beyond_mm:.1} mm beyond the area the fixed laser head characterized ({spots} spots, about {patch_mm:.0} mm across; {uncovered_mm:.0} mm of the outline lie outside it): nothing moved along the path. Carry the head on the tool ([scan] mount = \"tool\" in the job, the head's pose in the flange) or stand it on a pan-tilt unit ([scan] mount = \"pan_tilt\", its pivot in the base frame) so that the maneuver takes patches along the outline, aim the fixed head at the outline's centre with a wider pitch, or choose a smaller outline"
     )]
     BeyondPatch {
         outline_mm: f64,
@@ -314,6 +315,38 @@ pub enum ManeuverError {
         patch: usize,
         target_in_base: [f64; 3],
         source: Box<ManeuverError>,
+    },
+    /// A camera moved after its view was estimated (knocked on its mount, its mount crept): at
+    /// the correction visits its markers stand far from where the other cameras put them.
+    /// The run stopped before the trace, the torch never on. Fix the camera's mount and run
+    /// again (the views are estimated afresh).
+    #[error(
+        "local correction: camera{} {} moved after the view calibration: at the correction visits its markers stand {} px (median) from where the other cameras put them, accepted at most {limit_px:.1} px; the run stopped before the trace, the torch never on: fix the camera's mount and run again (the views are estimated afresh)",
+        if cameras.len() > 1 { "s" } else { "" },
+        cameras.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(" and "),
+        median_px.iter().map(|p| format!("{p:.1}")).collect::<Vec<_>>().join(" and ")
+    )]
+    CameraMoved {
+        cameras: Vec<usize>,
+        median_px: Vec<f64>,
+        limit_px: f64,
+    },
+    /// The pan-tilt head cannot take an aim the scan needs.
+    #[error("pan-tilt head: {0}")]
+    PanTilt(#[from] PanTiltError),
+    /// The pan-tilt head's drive did not report the asked axes on its group inputs in time:
+    /// its wiring, its power or the job's ports are off.
+    #[error(
+        "pan-tilt head: asked GO[{pan_port}] = {asked_pan}, GO[{tilt_port}] = {asked_tilt}; after {waited_s:.1} s its group inputs report GI[{pan_port}] = {reported_pan}, GI[{tilt_port}] = {reported_tilt}: check that the head's drive is powered, wired to those group outputs and inputs, and that the job's pan_port and tilt_port name them"
+    )]
+    PanTiltSettle {
+        pan_port: u32,
+        tilt_port: u32,
+        asked_pan: u32,
+        asked_tilt: u32,
+        reported_pan: u32,
+        reported_tilt: u32,
+        waited_s: f64,
     },
     /// The scan took the most patches the job allows and the outline is still not covered.
     #[error(

@@ -26,11 +26,13 @@ use super::{ManeuverError, ManeuverObserver};
 mod measure;
 mod observe;
 mod offsets;
+mod sight_check;
 
 pub use measure::MARKER_OFFSET_OUTLIER_MM;
 use measure::{Measured, measure_offsets, pooled_rows};
 use observe::observe_visits;
 use offsets::{smooth_offsets, tool_offset, visit_offsets};
+pub use sight_check::{CAMERA_MOVED_PX, CameraSight};
 
 /// Largest elongation of a marker blob used (a whole one is round: 1.0 to 1.1 on the twin; a
 /// cut one 1.15 and more).
@@ -101,6 +103,9 @@ pub struct PathCorrection {
     pub tool_offset_in_base: Vector3<f64>,
     /// The corrected tool poses (same order as the input).
     pub tool_poses: Vec<ToolPose>,
+    /// Per camera seen with another, how far its markers stood from where the other cameras
+    /// put them (the median over the visits, px: the check that it has not moved).
+    pub camera_sight: Vec<CameraSight>,
 }
 
 /// The pose `height_mm` above `pose` along its tool axis (tool z points into the surface).
@@ -231,8 +236,25 @@ fn visit_and_correct<B: Cell>(
         observer,
         scales,
     )?;
+    let (sight, moved) = sight_check::moved_cameras((&observed, views, settings, truth, &markers));
+    if !moved.is_empty() {
+        let median_px = moved
+            .iter()
+            .map(|c| {
+                sight
+                    .iter()
+                    .find(|s| s.camera == *c)
+                    .map_or(f64::NAN, |s| s.median_px)
+            })
+            .collect();
+        return Err(ManeuverError::CameraMoved {
+            cameras: moved,
+            median_px,
+            limit_px: CAMERA_MOVED_PX,
+        });
+    }
     let measured = measure_offsets(&observed, views, settings, &markers, truth, &s_mm);
-    Ok(corrected_path(
+    let mut corrected = corrected_path(
         measured,
         pooled_rows(&observed, marker_poses, views, settings, &markers),
         settings,
@@ -240,7 +262,9 @@ fn visit_and_correct<B: Cell>(
         tool_poses,
         (&s_mm, spacing),
         observed.len(),
-    ))
+    );
+    corrected.camera_sight = sight;
+    Ok(corrected)
 }
 
 /// Each tool pose's arc length along the path from the first, mm.
@@ -389,6 +413,7 @@ fn corrected_path(
         marker_exposure_scales: Vec::new(),
         tool_offset_in_base,
         tool_poses: corrected,
+        camera_sight: Vec::new(),
     }
 }
 

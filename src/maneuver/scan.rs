@@ -14,6 +14,7 @@ use crate::cad::CadPath;
 use crate::cell::{Active, Cell, CellSession, JointsRad};
 use crate::plan::{MappedPath, PathPoint, Strategy};
 use crate::robot::Tool;
+use crate::robot::pan_tilt::PanTiltHead;
 use crate::surface::SurfaceModel;
 use crate::surface::blend::PatchBlend;
 use crate::surface::spline_fit::SplineFitOptions;
@@ -27,17 +28,63 @@ pub enum ScanSpec {
     Fixed,
     /// Carried by the arm: the maneuver takes patches along the outline.
     Tool(ToolScan),
+    /// On two axes in the cell, driven by group outputs: the maneuver takes patches along the
+    /// outline with the arm at home.
+    PanTilt(PanTiltScan),
 }
 
 impl ScanSpec {
-    /// The carried head's scan, `None` for a fixed head.
+    /// The carried head's scan, `None` for another mount.
     pub fn tool(&self) -> Option<ToolScan> {
         match self {
             ScanSpec::Tool(tool) => Some(*tool),
+            ScanSpec::Fixed | ScanSpec::PanTilt(_) => None,
+        }
+    }
+
+    /// Whether the maneuver takes patches along the outline (a head the arm carries or a
+    /// pan-tilt head), rather than one patch where a fixed head points.
+    pub fn scans(&self) -> bool {
+        !matches!(self, ScanSpec::Fixed)
+    }
+
+    /// The most patches a scan may take (`None`: a fixed head).
+    pub fn max_patches(&self) -> Option<usize> {
+        match self {
             ScanSpec::Fixed => None,
+            ScanSpec::Tool(tool) => Some(tool.max_patches),
+            ScanSpec::PanTilt(head) => Some(head.max_patches),
+        }
+    }
+
+    /// The surface model over a scan's patches (`None`: a fixed head).
+    pub fn surface(&self) -> Option<ScanSurface> {
+        match self {
+            ScanSpec::Fixed => None,
+            ScanSpec::Tool(tool) => Some(tool.surface),
+            ScanSpec::PanTilt(head) => Some(head.surface),
         }
     }
 }
+
+/// A pan-tilt laser head, as the job knows it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PanTiltScan {
+    /// The head: its pivot in the robot's base frame, its axes' group ports, its drive's
+    /// encoding and ranges.
+    pub head: PanTiltHead,
+    /// The most patches a run may take.
+    pub max_patches: usize,
+    /// The surface model over the patches.
+    pub surface: ScanSurface,
+}
+
+/// How long the pan-tilt head's drive may take to report the asked axes, s (wall time; the
+/// twin's drive reports them at once).
+pub const PAN_TILT_SETTLE_S: f64 = 5.0;
+
+/// The pause between two readings of the pan-tilt head's group inputs while it moves, s.
+const PAN_TILT_POLL_S: f64 = 0.02;
 
 /// A laser head carried by the arm, as the job knows it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -156,24 +203,25 @@ impl OutlineScan {
 /// What the scan needs besides the cell.
 pub struct ScanContext<'a> {
     pub settings: &'a ManeuverSettings,
-    pub tool: &'a ToolScan,
+    /// The head: [`ScanSpec::Tool`] or [`ScanSpec::PanTilt`].
+    pub head: &'a ScanSpec,
     pub views: &'a [CameraView],
     pub home_rad: &'a JointsRad,
     pub truth: &'a dyn StageTruth,
 }
 
 impl<'a> ScanContext<'a> {
-    /// The context of a scan with `tool` after the views, the arm's home `home_rad`.
+    /// The context of a scan with `head` after the views, the arm's home `home_rad`.
     pub fn new(
         settings: &'a ManeuverSettings,
-        tool: &'a ToolScan,
+        head: &'a ScanSpec,
         views: &'a [CameraView],
         home_rad: &'a JointsRad,
         truth: &'a dyn StageTruth,
     ) -> Self {
         ScanContext {
             settings,
-            tool,
+            head,
             views,
             home_rad,
             truth,
@@ -238,15 +286,19 @@ fn scan_patches<B: Cell>(
     // need not be refitted as patches come).
     let frame = Isometry3::translation(first.x, first.y, first.z);
     let up = Vector3::z_axis();
+    let max_patches = context.head.max_patches().unwrap_or(0);
+    // How far along the outline the patches reach so far (for the message of a scan that runs
+    // out of patches).
+    let covered = std::cell::Cell::new(0.0);
     let mut take = |session: &mut CellSession<B, Active>,
                     scan: &mut OutlineScan,
                     target: Point3<f64>,
                     normal: Unit<Vector3<f64>>,
                     observer: &mut dyn ManeuverObserver| {
-        if scan.patches.len() >= context.tool.max_patches {
+        if scan.patches.len() >= max_patches {
             return Err(ManeuverError::ScanIncomplete {
                 patches: scan.patches.len(),
-                covered_mm: 0.0,
+                covered_mm: covered.get(),
                 outline_mm: settings.cad.total_length_mm(),
             });
         }
@@ -295,16 +347,11 @@ fn scan_patches<B: Cell>(
                 break;
             }
             covered_mm = reach_mm;
+            covered.set(reach_mm);
             continue;
         };
         covered_mm = exit_mm;
-        if scan.patches.len() >= context.tool.max_patches {
-            return Err(ManeuverError::ScanIncomplete {
-                patches: scan.patches.len(),
-                covered_mm: exit_mm,
-                outline_mm,
-            });
-        }
+        covered.set(exit_mm);
         let ahead_mm = (exit_mm + COVERED_DEPTH * radius_mm - spacing_mm).max(exit_mm);
         let (target, normal) = point_at(&trace, ahead_mm.min(outline_mm));
         take(session, scan, target, normal, observer)?;
@@ -318,6 +365,7 @@ fn scan_patches<B: Cell>(
         let Some(exit_mm) = first_uncovered(patches_of(&surface)?, &trace) else {
             return Ok(());
         };
+        covered.set(exit_mm);
         let (target, normal) = point_at(&trace, exit_mm);
         take(session, scan, target, normal, observer)?;
     }
@@ -376,17 +424,24 @@ fn take_patch<B: Cell>(
     observer: &mut dyn ManeuverObserver,
 ) -> Result<ScanPatch, ManeuverError> {
     let settings = context.settings;
-    let base_from_tcp = scan_pose(context.tool, &settings.tool, &target, &normal);
-    let to = solve_tool_pose(
-        &settings.arm,
-        &settings.tool,
-        &settings.limits,
-        &base_from_tcp,
-        joints,
-        || "the scan pose".to_string(),
-    )?;
-    move_to(session, settings, joints, &to, "scan: move to the patch")?;
-    *joints = to;
+    match context.head {
+        ScanSpec::Tool(tool) => {
+            let base_from_tcp = scan_pose(tool, &settings.tool, &target, &normal);
+            let to = solve_tool_pose(
+                &settings.arm,
+                &settings.tool,
+                &settings.limits,
+                &base_from_tcp,
+                joints,
+                || "the scan pose".to_string(),
+            )?;
+            move_to(session, settings, joints, &to, "scan: move to the patch")?;
+            *joints = to;
+        }
+        ScanSpec::PanTilt(pan_tilt) => aim_head(session, &pan_tilt.head, &target)?,
+        ScanSpec::Fixed => return Err(ManeuverError::Internal("the scan's laser head".into())),
+    }
+    let to = *joints;
     let frames = characterize::capture_spots(session, capture, observer)?;
     let mut spots = characterize::locate_spots(&frames, context.views, capture)?;
     for spot in &mut spots {
@@ -401,6 +456,51 @@ fn take_patch<B: Cell>(
         frames,
         spots,
     })
+}
+
+/// Turn the pan-tilt head's central beam onto `target` (base frame): both axes' counts on
+/// their group outputs, then their group inputs read until the head's drive reports them
+/// ([`PAN_TILT_SETTLE_S`] at most).
+fn aim_head<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    head: &PanTiltHead,
+    target: &Point3<f64>,
+) -> Result<(), ManeuverError> {
+    let (pan, tilt) = head.counts(head.aim_at(target)?)?;
+    let cell = |step: &'static str| move |source| ManeuverError::Cell { step, source };
+    session
+        .write_group_output(head.pan_port, pan)
+        .map_err(cell("scan: set the pan-tilt head's pan"))?;
+    session
+        .write_group_output(head.tilt_port, tilt)
+        .map_err(cell("scan: set the pan-tilt head's tilt"))?;
+    let started = std::time::Instant::now();
+    loop {
+        let reported = (
+            session
+                .read_group_input(head.pan_port)
+                .map_err(cell("scan: read the pan-tilt head's pan"))?,
+            session
+                .read_group_input(head.tilt_port)
+                .map_err(cell("scan: read the pan-tilt head's tilt"))?,
+        );
+        if reported == (pan, tilt) {
+            return Ok(());
+        }
+        let waited_s = started.elapsed().as_secs_f64();
+        if waited_s > PAN_TILT_SETTLE_S {
+            return Err(ManeuverError::PanTiltSettle {
+                pan_port: head.pan_port,
+                tilt_port: head.tilt_port,
+                asked_pan: pan,
+                asked_tilt: tilt,
+                reported_pan: reported.0,
+                reported_tilt: reported.1,
+                waited_s,
+            });
+        }
+        std::thread::sleep(std::time::Duration::from_secs_f64(PAN_TILT_POLL_S));
+    }
 }
 
 /// The tool pose (`base_from_tcp`) whose laser head, as the job mounts it, sits `standoff`

@@ -106,8 +106,14 @@ pub(super) fn run_steps<B: Cell>(
     if beyond(Step::Scan, last) {
         return Ok(());
     }
-    if let Some(tool) = &settings.scan.tool() {
-        let context = scan::ScanContext::new(settings, tool, &calibration.views, &home_rad, truth);
+    if settings.scan.scans() {
+        let context = scan::ScanContext::new(
+            settings,
+            &settings.scan,
+            &calibration.views,
+            &home_rad,
+            truth,
+        );
         let held = (&mut record.scan, &mut record.region_blobs);
         scan_step(session, &context, clock, held, &mut record.spots)?;
     }
@@ -221,7 +227,7 @@ fn capture_spots<'r, B: Cell>(
     frames: &'r mut Option<SpotFrames>,
     region_blobs: &mut Vec<usize>,
 ) -> Result<Option<&'r SpotFrames>, ManeuverError> {
-    if settings.scan.tool().is_some() {
+    if settings.scan.scans() {
         return Ok(None);
     }
     if frames.is_none() {
@@ -344,8 +350,8 @@ fn fit_spots(
     settings: &ManeuverSettings,
     obs: &mut dyn ManeuverObserver,
 ) -> Result<fit::SurfaceFit, ManeuverError> {
-    let fit = match settings.scan.tool() {
-        Some(tool) => fit::fit_patches(&scanned.patch_points(), &settings.fit, tool.surface)?,
+    let fit = match settings.scan.surface() {
+        Some(surface) => fit::fit_patches(&scanned.patch_points(), &settings.fit, surface)?,
         None => {
             let points: Vec<_> = spots.iter().map(|s| s.point_in_base).collect();
             fit::fit_surface(&points, &settings.fit)?

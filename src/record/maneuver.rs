@@ -381,6 +381,12 @@ pub fn record_metrics(
     if let Some(start_error_mm) = evaluation.start_error_mm {
         figures.push(("start_error_mm".into(), start_error_mm));
     }
+    if let Some(placement_error_mm) = evaluation.placement_error_mm {
+        figures.push(("placement_error_mm".into(), placement_error_mm));
+    }
+    if let Some(heading_error_deg) = evaluation.heading_error_deg {
+        figures.push(("heading_error_deg".into(), heading_error_deg));
+    }
     for (camera, rms_px) in report.view_rms_px().iter().enumerate() {
         figures.push((format!("view_rms_px/{}", camera_name(camera)), *rms_px));
     }

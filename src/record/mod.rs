@@ -35,7 +35,7 @@
 //! | `arm/joints/J1` .. `arm/joints/J6` | Scalars | true joint readings during the path's execution, deg, 50 Hz | step, time |
 //! | `scalars/<name>` | Scalars | planner figures: `view_rms_px/cam<i>`, `fit_rms_mm`, `planned_closure_gap_mm`, `waypoints_done` | step |
 //! | `metrics` | TextDocument (markdown) | the evaluation's table | step |
-//! | `metrics/<name>` | Scalars | one figure each: `closure_gap_mm`, `trace_error_mm`, `start_error_mm`, `max_orientation_error_deg`, `max_height_error_mm`, `spots_used`, `fit_rms_mm`, `view_rms_px/cam<i>`, `side_errors_mm/<side>`, `turn_errors_deg/<corner>` | step |
+//! | `metrics/<name>` | Scalars | one figure each: `closure_gap_mm`, `trace_error_mm`, `start_error_mm`, `placement_error_mm`, `heading_error_deg`, `max_orientation_error_deg`, `max_height_error_mm`, `spots_used`, `fit_rms_mm`, `view_rms_px/cam<i>`, `side_errors_mm/<side>`, `turn_errors_deg/<corner>` | step |
 //!
 //! [`RecordingObserver`] writes the planner's entities as the maneuver runs;
 //! [`record_twin_cell`], [`record_twin_execution`] and [`record_metrics`] write the twin's

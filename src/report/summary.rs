@@ -47,6 +47,11 @@ pub struct GroupSummary {
     pub closure_gap_mm: Option<Spread>,
     /// Over the ok runs that have a trace error (workpieces with an exact model).
     pub trace_error_mm: Option<Spread>,
+    /// Over the ok runs that have a placement error (an exact model and the clicks' true rays
+    /// on the part).
+    pub placement_error_mm: Option<Spread>,
+    /// Over the ok runs that have a heading error, of its magnitude.
+    pub heading_error_deg: Option<Spread>,
     pub orientation_error_deg: Option<Spread>,
     pub height_error_mm: Option<Spread>,
     /// Ok runs with a trace error of at most [`TRACE_TOLERANCE_MM`], of the ok runs with a
@@ -140,7 +145,7 @@ impl Summary {
 }
 
 /// The table's column headers.
-pub const HEADER: [&str; 10] = [
+pub const HEADER: [&str; 12] = [
     "scene",
     "strategy",
     "runs",
@@ -148,6 +153,8 @@ pub const HEADER: [&str; 10] = [
     "most common failure",
     "closure gap mm (median / p95 / max)",
     "trace error mm (median / p95 / max)",
+    "placement error mm (median / p95 / max)",
+    "heading error magnitude deg (median / p95 / max)",
     "orientation error deg (median / p95 / max)",
     "height error mm (median / p95 / max)",
     "trace error <= 0.5 mm (of ok runs with a trace error)",
@@ -157,11 +164,14 @@ pub const HEADER: [&str; 10] = [
 pub const LEGEND: &str = "Median and p95 interpolate linearly between closest ranks (type 7: \
     for n sorted values x_0..x_(n-1), Q(p) is read at rank (n - 1) p). Closure gap, orientation \
     and height error are over the ok runs; trace error and its share within the paper's \
-    +-0.5 mm over the ok runs that have a trace error (workpieces with an exact model).";
+    +-0.5 mm over the ok runs that have a trace error (workpieces with an exact model); \
+    placement error (the executed path against the intended one from the true lift of the \
+    clicks, no heading refit) and the heading error's magnitude over the ok runs that have \
+    them.";
 
 impl GroupSummary {
     /// The row's cells, in `HEADER` order, unescaped.
-    pub fn cells(&self) -> [String; 10] {
+    pub fn cells(&self) -> [String; 12] {
         let failure = match &self.most_common_failure {
             Some((text, count)) => format!("{} ({count} of {})", truncate(text), self.failures),
             None => "-".to_string(),
@@ -181,6 +191,8 @@ impl GroupSummary {
             failure,
             spread_cell(self.closure_gap_mm),
             spread_cell(self.trace_error_mm),
+            spread_cell(self.placement_error_mm),
+            spread_cell(self.heading_error_deg),
             spread_cell(self.orientation_error_deg),
             spread_cell(self.height_error_mm),
             share,
@@ -205,6 +217,16 @@ fn group_summary(scene: &str, strategy: &str, runs: &[&SweepLine]) -> GroupSumma
         most_common_failure: most_common_failure(runs.iter().copied()),
         closure_gap_mm: figure(|m| m.closure_gap_mm),
         trace_error_mm: Spread::of(&traces),
+        placement_error_mm: Spread::of(
+            &ok.iter()
+                .filter_map(|m| m.placement_error_mm)
+                .collect::<Vec<_>>(),
+        ),
+        heading_error_deg: Spread::of(
+            &ok.iter()
+                .filter_map(|m| m.heading_error_deg.map(f64::abs))
+                .collect::<Vec<_>>(),
+        ),
         orientation_error_deg: figure(|m| m.max_orientation_error_deg),
         height_error_mm: figure(|m| m.max_height_error_mm),
         within_tolerance: Share {

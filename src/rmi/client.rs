@@ -1,9 +1,17 @@
 //! A blocking RMI client (the real cell's link, and the test driver of the twin): FRC_Connect
-//! on the startup port, reconnect to the session port, FRC_Initialize, instructions streamed
-//! with up to [`MAX_IN_FLIGHT`] in flight under consecutive SequenceIDs, commands answered at once.
+//! on the startup port, reconnect to the session port, a robust start (`start.rs`),
+//! instructions streamed with up to [`MAX_IN_FLIGHT`] in flight under consecutive SequenceIDs
+//! (wrapping at 2^31 - 1), commands answered in order.
+//!
+//! Every line read is matched to what is in flight: an instruction's completion by its
+//! SequenceID, a command's reply by its name (a reply that comes after its command timed out
+//! is recognised and dropped, not read as the next command's), and the controller's own
+//! packets (FRC_SystemFault, FRC_Terminate) whenever they come.
+
+mod start;
 
 use std::collections::VecDeque;
-use std::net::{SocketAddr, TcpStream};
+use std::net::SocketAddr;
 use std::time::Duration;
 
 use serde_json::json;
@@ -11,24 +19,40 @@ use serde_json::json;
 use super::error::RmiError;
 use super::framing::{FramingError, write_packet};
 use super::packets::{
-    Command, Communication, Configuration, Instruction, JointAngle, OnOff, Position, Reply,
-    SpeedType, Status, TermType,
+    Command, Configuration, Instruction, JointAngle, OnOff, Position, Reply, SpeedType, Status,
+    TermType, error_id, next_sequence_id,
 };
-use super::transport::{RmiTransport, TcpTransport};
+use super::transport::RmiTransport;
 use crate::robot::{Joints, XyzWpr};
 
 /// Most instructions a controller holds at once.
 pub const MAX_IN_FLIGHT: usize = 8;
 
-/// Timeouts of the client.
+/// Timeouts and habits of the client.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClientConfig {
-    /// TCP connect timeout.
+    /// TCP connect timeout of the startup port.
     pub connect_timeout: Duration,
     /// Longest wait for a command's reply.
     pub reply_timeout: Duration,
+    /// Longest wait for FRC_Abort's, FRC_Initialize's and FRC_Reset's replies, which take
+    /// seconds on a real controller (an abort's beyond 5 s).
+    pub slow_reply_timeout: Duration,
     /// Longest wait for one instruction to complete.
     pub motion_timeout: Duration,
+    /// The pause between FRC_Connect's reply and opening the session port, and between tries.
+    pub session_retry_pause: Duration,
+    /// Tries at opening the session port, each with [`Self::session_attempt_timeout`].
+    pub session_attempts: u32,
+    /// Connect timeout of one try at the session port.
+    pub session_attempt_timeout: Duration,
+    /// Send FRC_Reset before FRC_Initialize in [`RmiClient::start`] even without an alarm:
+    /// right on V9.30P/19, V9.40P/18 and later; set `false` for older controllers (an alarm
+    /// is reset anyway).
+    pub reset_before_initialize: bool,
+    /// The controller's shortest motion, ms (12 or 24 by model): streamed points are never
+    /// shorter.
+    pub min_motion_ms: u32,
 }
 
 impl Default for ClientConfig {
@@ -36,7 +60,13 @@ impl Default for ClientConfig {
         Self {
             connect_timeout: Duration::from_secs(3),
             reply_timeout: Duration::from_secs(3),
+            slow_reply_timeout: Duration::from_secs(15),
             motion_timeout: Duration::from_secs(120),
+            session_retry_pause: Duration::from_millis(250),
+            session_attempts: 10,
+            session_attempt_timeout: Duration::from_millis(500),
+            reset_before_initialize: true,
+            min_motion_ms: 24,
         }
     }
 }
@@ -70,6 +100,11 @@ pub struct RmiClient {
     /// Instructions of ours the controller confirmed completed (ErrorID 0), since connecting.
     completed: usize,
     failures: VecDeque<RmiError>,
+    /// Commands whose reply did not come in time: their replies, when they come, are dropped.
+    late: Vec<String>,
+    /// The last instruction sent is held by the controller until a next one (a final CNT or
+    /// FRC_WaitTime).
+    final_held: bool,
 }
 
 fn io_error(during: &str, e: std::io::Error) -> RmiError {
@@ -77,19 +112,6 @@ fn io_error(during: &str, e: std::io::Error) -> RmiError {
         during: during.to_string(),
         message: e.to_string(),
     }
-}
-
-fn open(addr: SocketAddr, config: &ClientConfig) -> Result<TcpStream, RmiError> {
-    let stream = TcpStream::connect_timeout(&addr, config.connect_timeout).map_err(|e| {
-        RmiError::Connect {
-            addr,
-            message: e.to_string(),
-        }
-    })?;
-    stream
-        .set_nodelay(true)
-        .map_err(|e| io_error("setting TCP_NODELAY", e))?;
-    Ok(stream)
 }
 
 fn read_reply(
@@ -122,38 +144,6 @@ fn packet_line<T: serde::Serialize>(packet: &T) -> Vec<u8> {
 }
 
 impl RmiClient {
-    /// Connect: FRC_Connect on the startup port, then open the session port it names (on the
-    /// same host).
-    pub fn connect(startup: SocketAddr, config: ClientConfig) -> Result<Self, RmiError> {
-        let stream = open(startup, &config)?;
-        let mut startup_link =
-            TcpTransport::new(stream).map_err(|e| io_error("cloning the socket", e))?;
-        startup_link
-            .send_line(&packet_line(&Communication::Connect))
-            .map_err(|e| io_error("sending FRC_Connect", e))?;
-        let reply = read_reply(&mut startup_link, config.reply_timeout, "FRC_Connect")?;
-        if reply.error_id != 0 {
-            return Err(RmiError::Refused {
-                packet: "FRC_Connect".into(),
-                error_id: reply.error_id,
-                text: reply.error_text,
-            });
-        }
-        let port: u16 = reply
-            .field("PortNumber")
-            .ok_or_else(|| RmiError::Unexpected {
-                expected: "FRC_Connect with a PortNumber".into(),
-                got: format!("{:?}", reply.body),
-            })?;
-        drop(startup_link);
-        let session_addr = SocketAddr::new(startup.ip(), port);
-        let session = TcpTransport::new(open(session_addr, &config)?)
-            .map_err(|e| io_error("cloning the socket", e))?;
-        let mut client = Self::over(Box::new(session), config);
-        client.session_addr = Some(session_addr);
-        Ok(client)
-    }
-
     /// A client on an already open session (the in-process twin's lock-step transport).
     pub fn over(transport: Box<dyn RmiTransport>, config: ClientConfig) -> Self {
         Self {
@@ -164,6 +154,8 @@ impl RmiClient {
             in_flight: VecDeque::new(),
             completed: 0,
             failures: VecDeque::new(),
+            late: Vec::new(),
+            final_held: false,
         }
     }
 
@@ -203,13 +195,40 @@ impl RmiClient {
                 instruction: reply.name.clone(),
                 sequence_id: reply.sequence_id.unwrap_or(0),
                 error_id: reply.error_id,
-                text: reply.error_text.clone(),
+                text: error_text(reply),
             });
         }
     }
 
+    /// The controller's own packets: FRC_SystemFault (the instructions in flight are dropped,
+    /// the next wait fails with [`RmiError::SystemFault`]) and FRC_Terminate. Whether `reply`
+    /// was one.
+    fn note_unsolicited(&mut self, reply: &Reply) -> bool {
+        if reply.family != "Communication" {
+            return false;
+        }
+        match reply.name.as_str() {
+            "FRC_SystemFault" => {
+                self.in_flight.clear();
+                self.final_held = false;
+                self.failures.push_front(RmiError::SystemFault {
+                    sequence_id: reply.sequence_id.unwrap_or(0),
+                    alarm: String::new(),
+                });
+                true
+            }
+            "FRC_Terminate" => {
+                self.failures.push_front(RmiError::Closed {
+                    during: "the session: the controller sent FRC_Terminate".into(),
+                });
+                true
+            }
+            _ => false,
+        }
+    }
+
     /// Send any packet and return the reply of the same family and name (instruction
-    /// completions that arrive meanwhile are noted).
+    /// completions and the controller's own packets that arrive meanwhile are noted).
     fn exchange<T: serde::Serialize>(
         &mut self,
         packet: &T,
@@ -219,21 +238,45 @@ impl RmiClient {
         self.transport
             .send_line(&packet_line(packet))
             .map_err(|e| io_error(&format!("sending {name}"), e))?;
-        self.await_reply(family, name)
+        let timeout = match name {
+            "FRC_Abort" | "FRC_Initialize" | "FRC_Reset" => self.config.slow_reply_timeout,
+            _ => self.config.reply_timeout,
+        };
+        let awaited = self.await_reply(family, name, timeout);
+        if let Err(RmiError::Timeout { .. }) = &awaited {
+            self.late.push(name.to_string());
+        }
+        awaited
     }
 
-    fn await_reply(&mut self, family: &str, name: &str) -> Result<Reply, RmiError> {
+    fn await_reply(
+        &mut self,
+        family: &str,
+        name: &str,
+        timeout: Duration,
+    ) -> Result<Reply, RmiError> {
         loop {
-            let reply = read_reply(self.transport.as_mut(), self.config.reply_timeout, name)?;
+            let reply = read_reply(self.transport.as_mut(), timeout, name)?;
+            if self.note_unsolicited(&reply) {
+                continue;
+            }
             if reply.family == "Instruction" && !(family == "Instruction" && reply.name == name) {
                 self.note_instruction_reply(&reply);
                 continue;
             }
+            let refused_here = reply.name == name || reply.name == "Unknown";
+            if reply.family == family && !refused_here {
+                // The reply of an earlier command that timed out: not this one's.
+                if let Some(at) = self.late.iter().position(|n| *n == reply.name) {
+                    self.late.remove(at);
+                    continue;
+                }
+            }
             if reply.error_id != 0 {
                 return Err(RmiError::Refused {
-                    packet: reply.name,
+                    packet: name.to_string(),
                     error_id: reply.error_id,
-                    text: reply.error_text,
+                    text: error_text(&reply),
                 });
             }
             if reply.family != family || reply.name != name {
@@ -264,6 +307,9 @@ impl RmiClient {
                 self.config.reply_timeout,
                 "a reply to a raw line",
             )?;
+            if reply.family == "Communication" && reply.name == "FRC_SystemFault" {
+                return Ok(reply);
+            }
             let ours = reply.family == "Instruction"
                 && reply.error_id == 0
                 && reply
@@ -283,20 +329,43 @@ impl RmiClient {
         self.next_sequence_id = 1;
         self.in_flight.clear();
         self.failures.clear();
+        self.final_held = false;
         Ok(())
     }
 
     /// FRC_Abort: stop and drop every queued instruction; call [`Self::initialize`] before
-    /// the next instruction.
+    /// the next instruction. The reply may take seconds
+    /// ([`ClientConfig::slow_reply_timeout`]).
     pub fn abort(&mut self) -> Result<(), RmiError> {
         self.command(&Command::Abort, "FRC_Abort")?;
         self.in_flight.clear();
+        self.final_held = false;
         Ok(())
     }
 
-    /// FRC_Reset: clear the controller's errors.
+    /// FRC_Reset: clear the controller's alarms (and the HOLD after one).
     pub fn reset(&mut self) -> Result<(), RmiError> {
-        self.command(&Command::Reset, "FRC_Reset").map(|_| ())
+        self.command(&Command::Reset, "FRC_Reset")?;
+        self.failures
+            .retain(|f| !matches!(f, RmiError::SystemFault { .. }));
+        Ok(())
+    }
+
+    /// FRC_ReadError: the controller's last `count` (1..=5) alarms, newest first
+    /// (`ErrorData`, `ErrorData2`, ..).
+    pub fn read_errors(&mut self, count: u32) -> Result<Vec<String>, RmiError> {
+        let reply = self.command(
+            &Command::ReadError {
+                count: count.clamp(1, 5),
+            },
+            "FRC_ReadError",
+        )?;
+        let keys = std::iter::once("ErrorData".to_string())
+            .chain((2..=5).map(|k| format!("ErrorData{k}")));
+        Ok(keys
+            .filter_map(|key| reply.field::<String>(&key))
+            .filter(|text| !text.is_empty())
+            .collect())
     }
 
     /// FRC_Pause: hold the motion.
@@ -367,10 +436,42 @@ impl RmiClient {
         .map(|_| ())
     }
 
-    /// FRC_ReadDIN.
+    /// FRC_ReadDIN: `PortValue` is a number, 1 or 0, as the manual gives it ("ON" / "OFF"
+    /// strings are read too).
     pub fn read_din(&mut self, port: u32) -> Result<bool, RmiError> {
         let reply = self.command(&Command::ReadDin { port_number: port }, "FRC_ReadDIN")?;
-        Ok(reply.field::<OnOff>("PortValue") == Some(OnOff::On))
+        match reply.body.get("PortValue") {
+            Some(serde_json::Value::Number(n)) if n.as_u64() == Some(1) => Ok(true),
+            Some(serde_json::Value::Number(n)) if n.as_u64() == Some(0) => Ok(false),
+            Some(serde_json::Value::String(s)) if s == "ON" || s == "OFF" => Ok(s == "ON"),
+            _ => Err(RmiError::Unexpected {
+                expected: format!("FRC_ReadDIN's PortValue for DIN[{port}], 0 or 1"),
+                got: serde_json::Value::Object(reply.body.clone()).to_string(),
+            }),
+        }
+    }
+
+    /// FRC_WriteGOUT: a group output set to `value`.
+    pub fn write_gout(&mut self, port: u32, value: u32) -> Result<(), RmiError> {
+        self.command(
+            &Command::WriteGout {
+                port_number: port,
+                port_value: value,
+            },
+            "FRC_WriteGOUT",
+        )
+        .map(|_| ())
+    }
+
+    /// FRC_ReadGIN: a group input's value.
+    pub fn read_gin(&mut self, port: u32) -> Result<u32, RmiError> {
+        let reply = self.command(&Command::ReadGin { port_number: port }, "FRC_ReadGIN")?;
+        reply
+            .field::<u32>("PortValue")
+            .ok_or_else(|| RmiError::Unexpected {
+                expected: format!("FRC_ReadGIN's PortValue for GI[{port}], an unsigned number"),
+                got: serde_json::Value::Object(reply.body.clone()).to_string(),
+            })
     }
 
     /// FRC_SetUFrameUTool.
@@ -386,8 +487,26 @@ impl RmiClient {
         .map(|_| ())
     }
 
+    /// The first failure noted; an alarm is named by FRC_ReadError.
     fn take_failure(&mut self) -> Result<(), RmiError> {
         match self.failures.pop_front() {
+            Some(RmiError::SystemFault { sequence_id, .. }) => {
+                // The newest alarm (refusals since, as RMIT-024 of a line sent meanwhile, are
+                // not what stopped the arm).
+                let alarm = match self.read_errors(5) {
+                    Ok(alarms) if !alarms.is_empty() => alarms
+                        .iter()
+                        .find(|a| !a.starts_with("RMIT-"))
+                        .unwrap_or(&alarms[0])
+                        .clone(),
+                    Ok(_) => "no alarm text (FRC_ReadError was empty)".to_string(),
+                    Err(e) => format!("FRC_ReadError failed: {e}"),
+                };
+                // Still held: later calls fail the same way until FRC_Reset.
+                let fault = RmiError::SystemFault { sequence_id, alarm };
+                self.failures.push_front(fault.clone());
+                Err(fault)
+            }
             Some(failure) => Err(failure),
             None => Ok(()),
         }
@@ -399,9 +518,16 @@ impl RmiClient {
             self.config.motion_timeout,
             "an instruction to complete",
         )?;
+        if self.note_unsolicited(&reply) {
+            return self.take_failure();
+        }
         if reply.family == "Instruction" {
             self.note_instruction_reply(&reply);
             return self.take_failure();
+        }
+        if reply.family == "Command" && self.late.contains(&reply.name) {
+            self.late.retain(|n| *n != reply.name);
+            return Ok(());
         }
         Err(RmiError::Unexpected {
             expected: "an instruction reply".into(),
@@ -425,14 +551,27 @@ impl RmiClient {
         self.transport
             .send_line(&packet_line(&instruction))
             .map_err(|e| io_error(&format!("sending {}", instruction.name()), e))?;
+        self.final_held = match &instruction {
+            Instruction::WaitTime { .. } => true,
+            Instruction::JointMotionJRep { term_type, .. }
+            | Instruction::JointMotion { term_type, .. }
+            | Instruction::LinearMotion { term_type, .. }
+            | Instruction::LinearRelative { term_type, .. } => *term_type == TermType::Cnt,
+        };
         self.in_flight.push_back(sequence_id);
-        self.next_sequence_id = self.next_sequence_id.wrapping_add(1).max(1);
+        self.next_sequence_id = next_sequence_id(self.next_sequence_id);
         Ok(sequence_id)
     }
 
-    /// Wait until every instruction in flight has completed.
+    /// Wait until every instruction in flight has completed. Refused when the last one sent
+    /// is a CNT motion or FRC_WaitTime: the controller holds it until a next instruction.
     pub fn wait_all(&mut self) -> Result<(), RmiError> {
         self.take_failure()?;
+        if self.final_held && !self.in_flight.is_empty() {
+            return Err(RmiError::BadArgument {
+                what: "the last instruction is a CNT motion or FRC_WaitTime, which the controller holds until a next instruction arrives: end with a FINE motion".into(),
+            });
+        }
         while !self.in_flight.is_empty() {
             self.wait_one()?;
         }
@@ -458,7 +597,7 @@ impl RmiClient {
             sequence_id,
             joint_angle,
             speed_type: SpeedType::Percent,
-            speed: speed_percent,
+            speed: whole_percent(speed_percent),
             term_type,
             term_value,
         })
@@ -480,7 +619,7 @@ impl RmiClient {
             configuration: Configuration::default(),
             position,
             speed_type: SpeedType::Percent,
-            speed: speed_percent,
+            speed: whole_percent(speed_percent),
             term_type,
             term_value,
         })
@@ -506,7 +645,7 @@ impl RmiClient {
             configuration: Configuration::default(),
             position,
             speed_type: SpeedType::MmSec,
-            speed: speed_mm_s,
+            speed: speed_mm_s.round().max(1.0),
             term_type,
             term_value,
         })
@@ -546,6 +685,60 @@ impl RmiClient {
         self.exchange(&packet, "Communication", "FRC_Disconnect")
             .map(|_| ())
     }
+
+    /// The client's settings.
+    pub fn config(&self) -> &ClientConfig {
+        &self.config
+    }
+
+    /// The client's settings, to change (a longer timeout for one call).
+    pub fn config_mut(&mut self) -> &mut ClientConfig {
+        &mut self.config
+    }
+
+    /// Waits (up to [`ClientConfig::slow_reply_timeout`] per reply) for the replies of the
+    /// commands that timed out, and drops them: after this the next command's reply is its
+    /// own, and the controller, done with them, takes commands again.
+    pub fn settle_late(&mut self) -> Result<(), RmiError> {
+        while !self.late.is_empty() {
+            let reply = read_reply(
+                self.transport.as_mut(),
+                self.config.slow_reply_timeout,
+                "a late command reply",
+            )?;
+            if self.note_unsolicited(&reply) {
+                continue;
+            }
+            if reply.family == "Instruction" {
+                self.note_instruction_reply(&reply);
+            } else if let Some(at) = self.late.iter().position(|n| *n == reply.name) {
+                self.late.remove(at);
+            }
+        }
+        Ok(())
+    }
+
+    /// Commands sent whose reply did not come in time (their late replies are dropped).
+    pub fn late_commands(&self) -> &[String] {
+        &self.late
+    }
+}
+
+/// The controller's explanation of a refusal: the twin's ErrorText, or else the manual's
+/// text of the code.
+fn error_text(reply: &Reply) -> String {
+    if !reply.error_text.is_empty() {
+        return reply.error_text.clone();
+    }
+    error_id::describe(reply.error_id).map_or_else(
+        || "(no text; see the manual's appendix A)".to_string(),
+        str::to_string,
+    )
+}
+
+/// A speed percent as the controller takes it: a whole number, 1..=100.
+fn whole_percent(speed_percent: f64) -> f64 {
+    speed_percent.round().clamp(1.0, 100.0)
 }
 
 fn check_percent(speed_percent: f64) -> Result<(), RmiError> {

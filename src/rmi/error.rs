@@ -74,6 +74,19 @@ pub enum RmiError {
         /// The controller's explanation.
         text: String,
     },
+    /// The controller raised an alarm (a limit, an E-stop) while instruction `sequence_id` ran
+    /// (its unsolicited FRC_SystemFault): the motion stopped, the instructions in flight were
+    /// dropped, and RMI is held. Fix: clear the cause, then FRC_Reset and FRC_Initialize
+    /// ([`crate::rmi::RmiClient::start`] does both).
+    #[error(
+        "the controller raised an alarm while instruction SequenceID {sequence_id} ran: {alarm}; RMI is held until FRC_Reset"
+    )]
+    SystemFault {
+        /// The SequenceID the FRC_SystemFault named.
+        sequence_id: u32,
+        /// The alarm, as FRC_ReadError gives it ("MOTN-017 Limit error").
+        alarm: String,
+    },
     /// An argument the client will not send (non-finite joint, speed outside 0..100).
     #[error("bad argument: {what}")]
     BadArgument {

@@ -5,7 +5,8 @@
 //! |---|---|
 //! | `packets.rs` | the three request families, replies with ErrorID, [`parse_request`], [`error_id`] |
 //! | `framing.rs` | [`LineReader`] (CRLF lines, length limit), [`write_packet`] |
-//! | `client.rs` | [`RmiClient`]: connect, initialize, stream instructions (8 in flight), commands |
+//! | `client.rs` | [`RmiClient`]: stream instructions (8 in flight), commands, replies matched to what is in flight |
+//! | `client/start.rs` | connecting (the session port retried), the robust start and the recovery after an alarm |
 //! | `transport.rs` | [`RmiTransport`]: the session's line pipe; [`TcpTransport`] |
 //! | `error.rs` | [`RmiError`] |
 //!
@@ -28,9 +29,9 @@ pub use client::{ClientConfig, MAX_IN_FLIGHT, RmiClient, Term};
 pub use error::RmiError;
 pub use framing::{FramingError, LineReader, MAX_LINE_BYTES, write_packet};
 pub use packets::{
-    Command, Communication, Configuration, FAMILIES, Instruction, JointAngle, KNOWN_PACKETS, OnOff,
-    ParseError, Position, Reply, Request, SpeedType, Status, TermType, error_id, parse_request,
-    reply_object,
+    Command, Communication, Configuration, FAMILIES, Instruction, JointAngle, KNOWN_PACKETS,
+    MAX_SEQUENCE_ID, OnOff, ParseError, Position, Reply, Request, SpeedType, Status, TermType,
+    error_id, next_sequence_id, parse_request, program_status, reply_object,
 };
 pub use transport::{RmiConnector, RmiTransport, TcpTransport};
 

@@ -4,37 +4,118 @@
 //!
 //! Joint angles on the wire are degrees in the Fanuc convention (J3 against the horizon, see
 //! [`crate::robot::fanuc_deg_from_joints`]); positions are X, Y, Z in mm and W, P, R in degrees.
-//! Refusals are replies with a non-zero `ErrorID` (codes in [`error_id`]) and an `ErrorText`
-//! field of ours that says what was wrong; real Fanuc clients ignore the extra field.
+//! Refusals are replies with a non-zero `ErrorID` (the controller's codes, in [`error_id`]) and
+//! an `ErrorText` field of the twin's that says what was wrong; real Fanuc clients ignore the
+//! extra field, and a real controller leaves it out (the client then names the manual's text).
 
 use serde::{Deserialize, Serialize};
 
 use crate::robot::{Joints, XyzWpr, fanuc_deg_from_joints, joints_from_fanuc_deg};
 
-/// Our `ErrorID` codes for refusals (a real controller uses its own numbers; 0 is success on both).
+/// `ErrorID` codes, the controller's own: RMIT-nnn is 2556928 + nnn (FANUC's RMI manual,
+/// appendix A), 7004 / 7015 are FRC_Initialize's refusals while RMI is held or RMI_MOVE runs;
+/// 0 is success. [`describe`](error_id::describe) gives the manual's text of each.
 pub mod error_id {
     /// Success.
     pub const OK: u32 = 0;
-    /// Not JSON, not an object, not UTF-8, or a line longer than the framing limit.
-    pub const GARBLED: u32 = 100;
-    /// A family key or packet name this controller does not know.
-    pub const UNKNOWN_PACKET: u32 = 101;
-    /// A field is missing or has the wrong type.
-    pub const BAD_FIELD: u32 = 102;
-    /// An instruction (or motion command) before FRC_Initialize.
-    pub const NOT_INITIALIZED: u32 = 110;
-    /// A SequenceID that is not the next one expected.
-    pub const SEQUENCE_GAP: u32 = 111;
-    /// A ninth instruction while eight are in flight.
-    pub const QUEUE_FULL: u32 = 112;
-    /// A joint target outside the joint limits.
-    pub const JOINT_OUT_OF_RANGE: u32 = 120;
-    /// A Cartesian target the arm cannot reach (no IK solution inside the limits).
-    pub const UNREACHABLE: u32 = 121;
-    /// A value outside what is accepted (speed, override, port, time, non-finite number).
-    pub const BAD_VALUE: u32 = 122;
-    /// A second client while one session is open.
-    pub const BUSY: u32 = 130;
+    /// RMIT-013 Invalid RMI command: not JSON, not an object, not UTF-8, a line longer than
+    /// the framing limit, or a command this controller does not know.
+    pub const GARBLED: u32 = 2_556_941;
+    /// RMIT-013 Invalid RMI command, answered `{"Command": "Unknown"}` (an unknown
+    /// instruction gets [`UNKNOWN_INSTRUCTION`]).
+    pub const UNKNOWN_PACKET: u32 = 2_556_941;
+    /// RMIT-020 Invalid RMI instruction, answered `{"Instruction": "Unknown", "SequenceID": n}`.
+    pub const UNKNOWN_INSTRUCTION: u32 = 2_556_948;
+    /// RMIT-021 Invalid value: a field is missing or has the wrong type.
+    pub const BAD_FIELD: u32 = 2_556_949;
+    /// RMIT-009 RMI is not running: an instruction before FRC_Initialize.
+    pub const NOT_INITIALIZED: u32 = 2_556_937;
+    /// RMIT-029 Invalid sequence ID number: not the next one expected.
+    pub const SEQUENCE_GAP: u32 = 2_556_957;
+    /// RMIT-028 Wait for instruction done: a ninth instruction while eight are in flight.
+    pub const QUEUE_FULL: u32 = 2_556_956;
+    /// RMIT-036 Invalid destination position: a joint target outside the joint limits (the
+    /// twin's admission check; a real controller raises a motion alarm, see
+    /// [`crate::rmi::Communication`]'s FRC_SystemFault).
+    pub const JOINT_OUT_OF_RANGE: u32 = 2_556_964;
+    /// RMIT-023 Invalid position data: a Cartesian target the arm cannot reach (no IK
+    /// solution inside the limits, or none in the Configuration asked for).
+    pub const UNREACHABLE: u32 = 2_556_951;
+    /// RMIT-021 Invalid value (time, non-finite number).
+    pub const BAD_VALUE: u32 = 2_556_949;
+    /// RMIT-005 Invalid speed override.
+    pub const BAD_OVERRIDE: u32 = 2_556_933;
+    /// RMIT-031 Invalid speed value (not > 0, over 100 percent, or not a whole number).
+    pub const BAD_SPEED: u32 = 2_556_959;
+    /// RMIT-030 Invalid speed type (mmSec on a joint motion).
+    pub const BAD_SPEED_TYPE: u32 = 2_556_958;
+    /// RMIT-038 Invalid port number.
+    pub const BAD_PORT: u32 = 2_556_966;
+    /// RMIT-002 Invalid UTool number.
+    pub const BAD_UTOOL: u32 = 2_556_930;
+    /// RMIT-003 Invalid UFrame number.
+    pub const BAD_UFRAME: u32 = 2_556_931;
+    /// RMIT-007 Controller servo is off (E-stop, fence open): motion refused.
+    pub const SERVO_OFF: u32 = 2_556_935;
+    /// RMIT-024 RMI is in HOLD state: after an alarm, until FRC_Reset.
+    pub const HOLD: u32 = 2_556_952;
+    /// RMIT-026 Robot is already connected: a second client while one session is open (the
+    /// twin's `second_connect = "refuse"`; a real controller may not answer at all).
+    pub const BUSY: u32 = 2_556_954;
+    /// RMIT-027 Wait for command done: a packet while FRC_Abort, FRC_Initialize or FRC_Reset
+    /// is still being carried out.
+    pub const COMMAND_BUSY: u32 = 2_556_955;
+    /// FRC_Initialize while RMI is held by an alarm: send FRC_Reset first.
+    pub const INITIALIZE_HELD: u32 = 7004;
+    /// FRC_Initialize while RMI_MOVE runs (or is selected): send FRC_Abort first.
+    pub const INITIALIZE_RUNNING: u32 = 7015;
+
+    /// The manual's text of an `ErrorID` (`None` for a code it does not list).
+    pub fn describe(code: u32) -> Option<&'static str> {
+        Some(match code {
+            GARBLED => "RMIT-013 Invalid RMI command",
+            UNKNOWN_INSTRUCTION => "RMIT-020 Invalid RMI instruction",
+            BAD_FIELD => "RMIT-021 Invalid value",
+            NOT_INITIALIZED => "RMIT-009 RMI is not running",
+            SEQUENCE_GAP => "RMIT-029 Invalid sequence ID number",
+            QUEUE_FULL => "RMIT-028 Wait for instruction done",
+            JOINT_OUT_OF_RANGE => "RMIT-036 Invalid destination position",
+            UNREACHABLE => "RMIT-023 Invalid position data",
+            BAD_OVERRIDE => "RMIT-005 Invalid speed override",
+            BAD_SPEED => "RMIT-031 Invalid speed value",
+            BAD_SPEED_TYPE => "RMIT-030 Invalid speed type",
+            BAD_PORT => "RMIT-038 Invalid port number",
+            BAD_UTOOL => "RMIT-002 Invalid UTool number",
+            BAD_UFRAME => "RMIT-003 Invalid UFrame number",
+            SERVO_OFF => "RMIT-007 Controller servo is off",
+            HOLD => "RMIT-024 RMI is in HOLD state",
+            BUSY => "RMIT-026 Robot is already connected",
+            COMMAND_BUSY => "RMIT-027 Wait for command done",
+            INITIALIZE_HELD => "RMI is held: FRC_Reset before FRC_Initialize",
+            INITIALIZE_RUNNING => {
+                "RMI_MOVE is selected or running: FRC_Abort before FRC_Initialize"
+            }
+            _ => return None,
+        })
+    }
+}
+
+/// The largest SequenceID: a controller wraps from 2^31 - 1 back to 1.
+pub const MAX_SEQUENCE_ID: u32 = i32::MAX as u32;
+
+/// The SequenceID after `id` (2^31 - 1 is followed by 1).
+pub fn next_sequence_id(id: u32) -> u32 {
+    if id >= MAX_SEQUENCE_ID { 1 } else { id + 1 }
+}
+
+/// Speeds go out as whole numbers (the manual's Speed is a short integer): a whole value is
+/// written as an integer, anything else as it is (for the twin's refusal tests).
+fn integral_speed<S: serde::Serializer>(speed: &f64, serializer: S) -> Result<S::Ok, S::Error> {
+    if speed.fract() == 0.0 && speed.abs() < 1e15 {
+        serializer.serialize_i64(*speed as i64)
+    } else {
+        serializer.serialize_f64(*speed)
+    }
 }
 
 fn group_one() -> u32 {
@@ -236,6 +317,17 @@ pub enum Communication {
     /// Close the session.
     #[serde(rename = "FRC_Disconnect")]
     Disconnect,
+    /// From the controller, unsolicited: an alarm (a limit, E-stop) stopped the motion while
+    /// instruction `SequenceID` ran, and RMI is held (HOLD) until FRC_Reset. The instruction
+    /// itself is not answered. Not a request: a client that sends it is answered as unknown.
+    #[serde(rename = "FRC_SystemFault")]
+    SystemFault {
+        #[serde(rename = "SequenceID", default)]
+        sequence_id: u32,
+    },
+    /// From the controller, unsolicited: it ends the session.
+    #[serde(rename = "FRC_Terminate")]
+    Terminate,
 }
 
 /// `Command` packets: answered at once.
@@ -297,6 +389,21 @@ pub enum Command {
         #[serde(rename = "PortNumber")]
         port_number: u32,
     },
+    /// A group output (GO): several digital outputs read as one unsigned integer, as a
+    /// peripheral's set-point (a pan-tilt laser head's angles).
+    #[serde(rename = "FRC_WriteGOUT")]
+    WriteGout {
+        #[serde(rename = "PortNumber")]
+        port_number: u32,
+        #[serde(rename = "PortValue")]
+        port_value: u32,
+    },
+    /// A group input (GI): a peripheral's feedback as one unsigned integer.
+    #[serde(rename = "FRC_ReadGIN")]
+    ReadGin {
+        #[serde(rename = "PortNumber")]
+        port_number: u32,
+    },
     #[serde(rename = "FRC_GetUFrameUTool")]
     GetUFrameUTool {
         #[serde(rename = "Group", default = "group_one")]
@@ -327,7 +434,7 @@ pub enum Instruction {
         joint_angle: JointAngle,
         #[serde(rename = "SpeedType")]
         speed_type: SpeedType,
-        #[serde(rename = "Speed")]
+        #[serde(rename = "Speed", serialize_with = "integral_speed")]
         speed: f64,
         #[serde(rename = "TermType")]
         term_type: TermType,
@@ -345,7 +452,7 @@ pub enum Instruction {
         position: Position,
         #[serde(rename = "SpeedType")]
         speed_type: SpeedType,
-        #[serde(rename = "Speed")]
+        #[serde(rename = "Speed", serialize_with = "integral_speed")]
         speed: f64,
         #[serde(rename = "TermType")]
         term_type: TermType,
@@ -363,7 +470,7 @@ pub enum Instruction {
         position: Position,
         #[serde(rename = "SpeedType")]
         speed_type: SpeedType,
-        #[serde(rename = "Speed")]
+        #[serde(rename = "Speed", serialize_with = "integral_speed")]
         speed: f64,
         #[serde(rename = "TermType")]
         term_type: TermType,
@@ -381,7 +488,7 @@ pub enum Instruction {
         position: Position,
         #[serde(rename = "SpeedType")]
         speed_type: SpeedType,
-        #[serde(rename = "Speed")]
+        #[serde(rename = "Speed", serialize_with = "integral_speed")]
         speed: f64,
         #[serde(rename = "TermType")]
         term_type: TermType,
@@ -454,6 +561,8 @@ pub const KNOWN_PACKETS: [(&str, &[&str]); 3] = [
             "FRC_SetOverRide",
             "FRC_WriteDOUT",
             "FRC_ReadDIN",
+            "FRC_WriteGOUT",
+            "FRC_ReadGIN",
             "FRC_GetUFrameUTool",
             "FRC_SetUFrameUTool",
         ],
@@ -579,32 +688,48 @@ fn kind(value: &serde_json::Value) -> &'static str {
     }
 }
 
-/// Controller status, the success reply to FRC_GetStatus.
+/// Controller status, the success reply to FRC_GetStatus [M 2.3.7]. Numbers are signed: a
+/// real controller may send negative values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[allow(missing_docs)]
 pub struct Status {
+    /// 1 when the servos are on and no alarm is pending; 0 after an E-stop or an alarm.
     #[serde(rename = "ServoReady")]
-    pub servo_ready: u32,
+    pub servo_ready: i32,
+    /// 1 while the teach pendant is enabled.
     #[serde(rename = "TPMode")]
-    pub tp_mode: u32,
-    /// 1 while an instruction is executing, 0 when idle.
+    pub tp_mode: i32,
+    /// Non-zero while RMI_MOVE (the program RMI runs) is running or held; 0 once aborted. A
+    /// robust start sends FRC_Abort first when it is not 0.
     #[serde(rename = "RMIMotionStatus")]
-    pub rmi_motion_status: u32,
-    /// 1 once FRC_Initialize has been accepted.
+    pub rmi_motion_status: i32,
+    /// 0 running, 1 paused (FRC_Pause, or held by an alarm), 2 aborted (or never started).
     #[serde(rename = "ProgramStatus")]
-    pub program_status: u32,
+    pub program_status: i32,
     #[serde(rename = "SingleStepMode")]
-    pub single_step_mode: u32,
+    pub single_step_mode: i32,
+    /// How many tool frames the controller holds.
     #[serde(rename = "NumberUTool")]
-    pub number_utool: u32,
+    pub number_utool: i32,
+    /// How many user frames the controller holds.
     #[serde(rename = "NumberUFrame")]
-    pub number_uframe: u32,
+    pub number_uframe: i32,
     /// The SequenceID the controller expects next.
     #[serde(rename = "NextSequenceID")]
-    pub next_sequence_id: u32,
+    pub next_sequence_id: i64,
     /// Speed override, percent.
     #[serde(rename = "Override")]
-    pub override_percent: u32,
+    pub override_percent: i32,
+}
+
+/// `ProgramStatus` values of [`Status`].
+pub mod program_status {
+    /// RMI_MOVE runs.
+    pub const RUNNING: i32 = 0;
+    /// Paused (FRC_Pause) or held by an alarm.
+    pub const PAUSED: i32 = 1;
+    /// Aborted, or never started.
+    pub const ABORTED: i32 = 2;
 }
 
 /// A reply as read off the wire: its family and packet name, ErrorID, our ErrorText, and the

@@ -113,3 +113,156 @@ fn reply_parse_reads_error_id_and_text() {
     );
     assert!(Reply::parse("[]").is_none());
 }
+
+/// Client tests against the twin's controller in lock-step (simulated time): one per row of
+/// `shared/RMI_FACTS.md` that the client answers for.
+mod against_the_manual {
+    use std::time::Duration;
+
+    use crate::rmi::{ClientConfig, RmiClient, RmiError, Term, error_id};
+    use crate::robot::JointLimits;
+    use crate::sim::controller::{
+        ControllerBehaviour, ControllerConfig, KinematicArm, LockstepController,
+    };
+
+    fn twin(behaviour: ControllerBehaviour) -> (LockstepController, RmiClient) {
+        let config = ControllerConfig {
+            behaviour,
+            ..ControllerConfig::default()
+        };
+        let drive = KinematicArm::new(JointLimits::arcmate_100ib(), [0.0; 6]);
+        let controller = LockstepController::new(config, Box::new(drive));
+        let transport = controller.open_session().unwrap();
+        let client = RmiClient::over(Box::new(transport), ClientConfig::default());
+        (controller, client)
+    }
+
+    #[test]
+    fn row_1_the_client_reads_a_numeric_din() {
+        let (controller, mut client) = twin(ControllerBehaviour::default());
+        controller.with_core(|core| core.set_din(7, true));
+        assert!(client.read_din(7).unwrap());
+        assert!(!client.read_din(8).unwrap());
+    }
+
+    #[test]
+    fn row_2_3_5_an_alarm_is_named_and_the_robust_start_recovers() {
+        let (controller, mut client) = twin(ControllerBehaviour::default());
+        client.start().unwrap();
+        // Started twice: RMI_MOVE runs, so the start aborts it first (7015 otherwise).
+        client.start().unwrap();
+        client
+            .joint_motion(&[0.3, 0.0, 0.0, 0.0, 0.0, 0.0], 50.0, Term::Fine)
+            .unwrap();
+        client
+            .joint_motion(&[7.0, 0.0, 0.0, 0.0, 0.0, 0.0], 50.0, Term::Fine)
+            .unwrap();
+        let error = client.wait_all().unwrap_err();
+        let RmiError::SystemFault { sequence_id, alarm } = &error else {
+            panic!("{error}");
+        };
+        assert_eq!(*sequence_id, 2);
+        assert!(alarm.starts_with("MOTN-017 Limit error"), "{alarm}");
+        assert!((controller.with_core(|c| c.joints())[0] - 0.3).abs() < 1e-9);
+        assert!(client.initialize().is_err(), "held until FRC_Reset");
+        client.start().unwrap();
+        client.joint_motion(&[0.1; 6], 50.0, Term::Fine).unwrap();
+        client.wait_all().unwrap();
+    }
+
+    #[test]
+    fn row_4_a_late_abort_reply_is_not_read_as_the_next_commands() {
+        let (controller, mut client) = twin(ControllerBehaviour {
+            abort_reply_s: 6.0,
+            ..ControllerBehaviour::default()
+        });
+        client.start().unwrap();
+        client
+            .joint_motion(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], 20.0, Term::Fine)
+            .unwrap();
+        let started_s = controller.sim_time_s();
+        // The default timeout waits out a 6 s abort.
+        client.abort().unwrap();
+        assert!(controller.sim_time_s() - started_s >= 5.999);
+        // A short timeout: the reply comes late and is dropped, not taken for GetStatus's.
+        let (_controller, mut client) = twin(ControllerBehaviour {
+            abort_reply_s: 6.0,
+            ..ControllerBehaviour::default()
+        });
+        client.start().unwrap();
+        client.config_mut().slow_reply_timeout = Duration::from_secs(2);
+        assert!(matches!(client.abort(), Err(RmiError::Timeout { .. })));
+        assert_eq!(client.late_commands(), ["FRC_Abort".to_string()]);
+        // Refused while the abort is carried out (RMIT-027), as the manual says.
+        let busy = client.status().unwrap_err();
+        assert!(
+            matches!(
+                busy,
+                RmiError::Refused {
+                    error_id: error_id::COMMAND_BUSY,
+                    ..
+                }
+            ),
+            "{busy}"
+        );
+        client.config_mut().slow_reply_timeout = Duration::from_secs(15);
+        client.settle_late().unwrap();
+        let status = client.status().unwrap();
+        assert_eq!(status.rmi_motion_status, 0, "the abort was carried out");
+    }
+
+    #[test]
+    fn row_15_16_speeds_go_out_whole_and_sequence_ids_wrap() {
+        let (_controller, mut client) = twin(ControllerBehaviour::default());
+        client.start().unwrap();
+        // 33.4 percent goes out as 33: the controller (whole speeds) accepts it.
+        client.joint_motion(&[0.1; 6], 33.4, Term::Fine).unwrap();
+        client.wait_all().unwrap();
+        assert_eq!(crate::rmi::next_sequence_id(i32::MAX as u32), 1);
+        let wire = serde_json::to_string(&crate::rmi::Instruction::JointMotionJRep {
+            sequence_id: 1,
+            joint_angle: crate::rmi::JointAngle::from_joints(&[0.0; 6]),
+            speed_type: crate::rmi::SpeedType::MSec,
+            speed: 24.0,
+            term_type: crate::rmi::TermType::Fine,
+            term_value: 0,
+        })
+        .unwrap();
+        assert!(wire.contains("\"Speed\":24,"), "{wire}");
+    }
+
+    #[test]
+    fn row_9_a_wait_for_a_final_cnt_is_refused_before_it_hangs() {
+        let (_controller, mut client) = twin(ControllerBehaviour::default());
+        client.start().unwrap();
+        client.joint_motion(&[0.1; 6], 50.0, Term::Cnt(50)).unwrap();
+        assert!(matches!(
+            client.wait_all(),
+            Err(RmiError::BadArgument { .. })
+        ));
+    }
+}
+
+#[test]
+fn an_alarm_raised_mid_stream_is_named_even_after_lines_refused_as_held() {
+    use crate::robot::JointLimits;
+    use crate::sim::controller::{ControllerConfig, KinematicArm, LockstepController};
+    let drive = KinematicArm::new(JointLimits::arcmate_100ib(), [0.0; 6]);
+    let controller = LockstepController::new(ControllerConfig::default(), Box::new(drive));
+    let mut client = RmiClient::over(
+        Box::new(controller.open_session().unwrap()),
+        ClientConfig::default(),
+    );
+    client.start().unwrap();
+    client.joint_motion(&[0.5; 6], 10.0, Term::Fine).unwrap();
+    controller.with_core(|core| core.raise_alarm("MOTN-017 Limit error (G:1^2)"));
+    // Sent after the alarm: refused as held (RMIT-024).
+    client.joint_motion(&[0.4; 6], 10.0, Term::Fine).unwrap();
+    let error = client.wait_all().unwrap_err();
+    assert!(
+        error
+            .to_string()
+            .contains("ran: MOTN-017 Limit error (G:1^2)"),
+        "{error}"
+    );
+}

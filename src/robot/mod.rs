@@ -10,6 +10,7 @@
 //! | `urdf.rs` | a URDF description (`base` to `tool0`) into the joint table and limits |
 //! | `model.rs` | [`RobotModel`]: an arm by built-in name or URDF file, in one call |
 //! | `tool.rs` | [`Tool`], [`Marker`] |
+//! | `pan_tilt.rs` | a laser head on two axes driven by group outputs: aim, frame, counts |
 //! | `fanuc.rs` | degrees and the J2/J3 coupling, [`XyzWpr`] |
 //! | `error.rs` | [`KinematicsError`], [`RobotDescriptionError`] |
 //!
@@ -22,6 +23,7 @@ mod forward;
 mod geometry;
 mod inverse;
 mod model;
+pub mod pan_tilt;
 mod rigid;
 mod tool;
 mod urdf;

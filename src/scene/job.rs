@@ -59,7 +59,7 @@ use super::{CalibrationSpec, RegionSpec, SceneError, StartSpec, ToolSpec};
 use crate::cad::dxf::{DxfOptions, DxfUnits, OutlineChoice};
 use crate::cad::{CadError, CadPath};
 use crate::maneuver::scan::{
-    DEFAULT_MAX_PATCHES, DEFAULT_STANDOFF_MM, ScanSpec, ScanSurface, ToolScan,
+    DEFAULT_MAX_PATCHES, DEFAULT_STANDOFF_MM, PanTiltScan, ScanSpec, ScanSurface, ToolScan,
 };
 use crate::maneuver::{FitChoice, Tolerance};
 use crate::plan::Strategy;

@@ -12,6 +12,7 @@
 //! Frames: `world` (twin only, Z up, mm); `base` (the robot's frame); cameras look along their
 //! +z with x right and y down (OpenCV); the laser head shoots its central beam along its +z.
 
+pub mod arm_motion;
 pub mod job;
 pub mod realism;
 pub mod schema;
@@ -23,6 +24,8 @@ pub use job::{Job, JobFile, LensSpec, SpeedSpec, SurfaceFile};
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Point2, Point3, Vector3};
+
+use crate::robot::pan_tilt::PanTiltHead;
 
 /// Everything that can be wrong with a scene file.
 #[derive(Debug, thiserror::Error)]
@@ -69,6 +72,39 @@ pub struct Scene {
     pub laser: LaserSpec,
     /// The light beside the lamp.
     pub lighting: LightingSpec,
+    /// The twin's RMI controller (`[controller]`).
+    pub controller: ControllerSpec,
+}
+
+/// `[controller]`, checked: the twin's RMI controller's reply delays (simulated seconds) and
+/// switches; the defaults are the manual's controller.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerSpec {
+    pub abort_reply_s: f64,
+    pub initialize_reply_s: f64,
+    pub reset_reply_s: f64,
+    pub min_motion_s: f64,
+    pub hold_final_instruction: bool,
+    pub whole_speeds: bool,
+    /// A second client's FRC_Connect is refused (`true`) or never answered.
+    pub refuse_second_connect: bool,
+}
+
+impl Default for ControllerSpec {
+    /// The manual's controller: an abort's reply after 5.5 s (one was measured beyond 5 s on
+    /// an R-30iB), FRC_Initialize's and FRC_Reset's after 1 s, motions of at least 12 ms, a
+    /// final CNT or WaitTime held, whole speeds, a second FRC_Connect never answered.
+    fn default() -> Self {
+        Self {
+            abort_reply_s: 5.5,
+            initialize_reply_s: 1.0,
+            reset_reply_s: 1.0,
+            min_motion_s: 0.012,
+            hold_final_instruction: true,
+            whole_speeds: true,
+            refuse_second_connect: false,
+        }
+    }
 }
 
 /// The light beside the cell's lamp.
@@ -136,6 +172,9 @@ pub struct RobotSpec {
     pub zero_offset_rad: f64,
     /// The arm's power-on joints, rad (ROS-Industrial convention), within the joint limits.
     pub home_joints_rad: Option<[f64; 6]>,
+    /// How the true arm moves unlike its kinematics: repeatability, backlash, compliance,
+    /// thermal drift, servo lag.
+    pub motion: arm_motion::ArmMotionSpec,
 }
 
 /// A pinhole camera as the scene gives it (the twin's `PinholeCamera` is built from it).
@@ -154,6 +193,40 @@ pub struct CameraSpec {
     /// Exposure, blooming, shot noise ([`crate::optics::Sensor::IDEAL`] for an ideal
     /// camera); its read noise is `noise_sigma` ([`CameraSpec::sensor_with_noise`]).
     pub sensor: crate::optics::Sensor,
+    /// Knocked on its mount during the run (`[camera.bump]`; `None`: it stays put).
+    pub bump: Option<CameraBump>,
+}
+
+/// A camera knocked on its mount: from `after_s` of the controller's (simulated) time on, it
+/// stands where [`CameraBump::apply`] puts it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraBump {
+    /// The controller's time from which the camera stands moved, s.
+    pub after_s: f64,
+    /// Its centre's shift, world frame, mm.
+    pub shift_mm: Vector3<f64>,
+    /// Its turn about its own centre, a rotation vector in the world frame, rad.
+    pub rotation_rad: Vector3<f64>,
+}
+
+impl CameraBump {
+    /// The camera's pose after the bump: its centre shifted, its axes turned about it.
+    pub fn apply(&self, world_from_camera: &Isometry3<f64>) -> Isometry3<f64> {
+        Isometry3::from_parts(
+            nalgebra::Translation3::from(world_from_camera.translation.vector + self.shift_mm),
+            nalgebra::UnitQuaternion::from_scaled_axis(self.rotation_rad)
+                * world_from_camera.rotation,
+        )
+    }
+
+    /// The camera's pose at the controller's time `time_s`.
+    pub fn pose_at(&self, time_s: f64, world_from_camera: &Isometry3<f64>) -> Isometry3<f64> {
+        if time_s >= self.after_s {
+            self.apply(world_from_camera)
+        } else {
+            *world_from_camera
+        }
+    }
 }
 
 impl CameraSpec {
@@ -199,14 +272,20 @@ pub enum LaserMount {
     /// [`flange_from_head`]). This is the twin's truth; the job's `[scan]` holds the nominal
     /// figures the planner knows, which may differ from it.
     Tool { flange_from_head: Isometry3<f64> },
+    /// On two axes in the cell, driven by the controller's group outputs ([`PanTiltHead`], its
+    /// pivot in the world): the twin casts the beams from where the head's drive reports its
+    /// axes on the group inputs at each capture.
+    PanTilt { head: PanTiltHead },
 }
 
 impl LaserMount {
-    /// The word the scene file and the job's `[scan] mount` use: "fixed" or "tool".
+    /// The word the scene file and the job's `[scan] mount` use: "fixed", "tool" or
+    /// "pan_tilt".
     pub fn name(&self) -> &'static str {
         match self {
             LaserMount::Fixed => "fixed",
             LaserMount::Tool { .. } => "tool",
+            LaserMount::PanTilt { .. } => "pan_tilt",
         }
     }
 }
@@ -217,7 +296,7 @@ impl LaserSpec {
     /// `world_from_flange * flange_from_head`.
     pub fn world_from_head_at(&self, world_from_flange: &Isometry3<f64>) -> Isometry3<f64> {
         match &self.mount {
-            LaserMount::Fixed => self.world_from_head,
+            LaserMount::Fixed | LaserMount::PanTilt { .. } => self.world_from_head,
             LaserMount::Tool { flange_from_head } => world_from_flange * flange_from_head,
         }
     }

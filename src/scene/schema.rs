@@ -87,6 +87,10 @@ pub struct SceneFile {
     /// The workshop's light beside the lamp (default: a lit workshop).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lighting: Option<LightingFile>,
+    /// The twin's RMI controller: reply delays and the switches where sources differ
+    /// (default: the manual's controller).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller: Option<ControllerFile>,
     /// Inline job: the tool and its markers.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tool: Option<ToolFile>,
@@ -242,6 +246,25 @@ pub struct RobotFile {
     /// J3 independent of J2); absent: the twin picks a pose with the torch beside the part.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub home_joints_deg: Option<[f64; 6]>,
+    /// The true arm's motion errors (`scene::arm_motion`; absent: the rated defaults of the
+    /// job's arm). ISO 9283 pose repeatability, mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub repeatability_mm: Option<f64>,
+    /// Lost motion per joint, J1..J6, degrees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub backlash_deg: Option<[f64; 6]>,
+    /// Joint stiffness per joint, J1..J6, N m/rad.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint_stiffness_nm_per_rad: Option<[f64; 6]>,
+    /// The tool's weight at the TCP, kg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tool_mass_kg: Option<f64>,
+    /// TCP drift, mm per minute of motion.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thermal_drift_mm_per_min: Option<f64>,
+    /// Position loop bandwidth, Hz (0: no lag).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub servo_bandwidth_hz: Option<f64>,
 }
 
 fn default_up() -> [f64; 3] {
@@ -277,6 +300,23 @@ pub struct CameraFile {
     pub lens: Option<CameraLensFile>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sensor: Option<SensorFile>,
+    /// The camera knocked on its mount at a moment of the run (the twin's truth: the planner
+    /// is not told).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bump: Option<CameraBumpFile>,
+}
+
+/// `[camera.bump]`: from `after_s` of the controller's time on, the camera stands shifted by
+/// `shift_mm` (world frame) and turned by `rotation_deg` (a rotation vector, world frame,
+/// about its own centre).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraBumpFile {
+    pub after_s: f64,
+    #[serde(default)]
+    pub shift_mm: [f64; 3],
+    #[serde(default)]
+    pub rotation_deg: [f64; 3],
 }
 
 /// A camera's lens: Brown-Conrady coefficients as OpenCV writes them (normalized image
@@ -316,6 +356,34 @@ pub struct SensorFile {
     pub bloom_sigma_px: Option<f64>,
 }
 
+/// `[controller]`: how the twin's RMI controller behaves where a real one takes time or where
+/// the manual and public clients differ (every key optional; see `docs/commands.md`).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerFile {
+    /// FRC_Abort's reply delay, simulated seconds (default 5.5).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub abort_reply_s: Option<f64>,
+    /// FRC_Initialize's reply delay, simulated seconds (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initialize_reply_s: Option<f64>,
+    /// FRC_Reset's reply delay, simulated seconds (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reset_reply_s: Option<f64>,
+    /// The shortest motion, ms (default 12; 24 on larger models).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_motion_ms: Option<f64>,
+    /// A final CNT / WaitTime waits for the next instruction (default true, the manual).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hold_final_instruction: Option<bool>,
+    /// Speed must be a whole number (default true, the manual).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub whole_speeds: Option<bool>,
+    /// A second client's FRC_Connect: "silent" (default, a real R-30iB) or "refuse".
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub second_connect: Option<String>,
+}
+
 /// The light beside the cell's lamp.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -335,11 +403,12 @@ fn default_grid() -> u32 {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LaserFile {
-    /// fixed (default: the head stands in the cell at `position_mm`) or tool (the arm carries
-    /// it at `position_in_flange_mm`).
+    /// fixed (default: the head stands in the cell at `position_mm`), tool (the arm carries
+    /// it at `position_in_flange_mm`) or pan_tilt (on two axes at `position_mm`, driven by the
+    /// controller's group outputs `pan_port` and `tilt_port`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mount: Option<String>,
-    /// fixed: the head's position in the world, mm.
+    /// fixed: the head's position in the world, mm; pan_tilt: its pivot.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub position_mm: Option<[f64; 3]>,
     /// tool: the head's origin in the flange frame, mm.
@@ -348,6 +417,18 @@ pub struct LaserFile {
     /// tool: the central beam's direction in the flange frame (default +z, along the torch).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub direction_in_flange: Option<[f64; 3]>,
+    /// pan_tilt: the group output (and input) number of the pan axis (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pan_port: Option<u32>,
+    /// pan_tilt: the group output (and input) number of the tilt axis (default 2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tilt_port: Option<u32>,
+    /// pan_tilt: the drive's counts per degree (default 100).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub counts_per_deg: Option<f64>,
+    /// pan_tilt: the drive's count at an axis's zero (default 32768).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zero_count: Option<u32>,
     /// The grid's central ray points here; give this or `rpy_deg` (head +z is the central ray).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub look_at_mm: Option<[f64; 3]>,

@@ -13,17 +13,21 @@ use super::realism::{
     DEFAULT_MARKER_PEAK, DEFAULT_SENSOR, DEFAULT_SPOT_PEAK, DEFAULT_WORKSHOP_AMBIENT, default_lens,
 };
 use super::schema::{
-    CalibrationFile, CameraFile, LaserFile, PoseFile, RegionFile, SceneFile, ToolFile,
+    CalibrationFile, CameraBumpFile, CameraFile, LaserFile, PoseFile, RegionFile, SceneFile,
+    ToolFile,
 };
 use super::{
-    CalibrationSpec, CameraSpec, Job, LaserMount, LaserSpec, LightingSpec, MarkerSpec, RegionSpec,
-    RobotSpec, Scene, SceneError, TableSpec, ToolSpec, flange_from_head,
+    CalibrationSpec, CameraBump, CameraSpec, Job, LaserMount, LaserSpec, LightingSpec, MarkerSpec,
+    RegionSpec, RobotSpec, Scene, SceneError, TableSpec, ToolSpec, flange_from_head,
 };
 use crate::maneuver::scan::ScanSpec;
 use crate::optics::{BrownConrady, Lens, Sensor};
 
+mod arm_motion;
+mod controller;
 mod laser_head;
 use laser_head::laser;
+pub(super) use laser_head::pan_tilt_drive;
 mod workpiece;
 
 use workpiece::workpiece;
@@ -237,6 +241,7 @@ pub fn validate_with_job(
         )?,
     };
     let job = scene_job(&c, raw, folder, &cameras, &laser, job)?;
+    let controller = controller::controller(&c, raw.controller.as_ref())?;
     let robot = RobotSpec {
         world_from_base: c.pose("robot.world_from_base", &raw.robot.world_from_base)?,
         error_seed: raw.robot.error_seed,
@@ -275,6 +280,7 @@ pub fn validate_with_job(
                 Some(rad)
             }
         },
+        motion: arm_motion::arm_motion(&c, &raw.robot, &job.arm.name)?,
     };
     Ok(Scene {
         file: file.to_path_buf(),
@@ -286,6 +292,7 @@ pub fn validate_with_job(
         cameras,
         laser,
         lighting,
+        controller,
     })
 }
 
@@ -423,25 +430,42 @@ fn laser_mount_agrees(
     laser: &LaserSpec,
     scan_in: &str,
 ) -> Result<(), SceneError> {
-    match (&laser.mount, &job.scan) {
-        (LaserMount::Fixed, ScanSpec::Fixed) | (LaserMount::Tool { .. }, ScanSpec::Tool(_)) => {
-            Ok(())
-        }
-        (LaserMount::Tool { .. }, ScanSpec::Fixed) => Err(c.err(
-            "laser.mount",
-            "\"tool\"",
-            &format!(
-                "the scene's laser is mounted on the tool but its job's [scan] says fixed (no [scan] table, or mount = \"fixed\", in {scan_in}): give the job a [scan] table with mount = \"tool\" and laser_in_flange_mm, or set [laser] mount = \"fixed\" with position_mm and look_at_mm"
-            ),
-        )),
-        (LaserMount::Fixed, ScanSpec::Tool(_)) => Err(c.err(
-            "laser.mount",
-            "\"fixed\"",
-            &format!(
-                "the scene's laser is fixed in the cell but its job's [scan] says tool (mount = \"tool\" in {scan_in}): set [laser] mount = \"tool\" with position_in_flange_mm, or drop the [scan] table from {scan_in} for a fixed head"
-            ),
-        )),
+    let job_mount = match &job.scan {
+        ScanSpec::Fixed => "fixed",
+        ScanSpec::Tool(_) => "tool",
+        ScanSpec::PanTilt(_) => "pan_tilt",
+    };
+    if laser.mount.name() == job_mount {
+        return Ok(());
     }
+    let remedy = match &job.scan {
+        ScanSpec::Fixed => format!(
+            "give the job a [scan] table with mount = \"{}\" and {} (no [scan] table, or mount = \"fixed\", in {scan_in}), or set [laser] mount = \"fixed\" with position_mm and look_at_mm",
+            laser.mount.name(),
+            match laser.mount {
+                LaserMount::PanTilt { .. } => "pivot_in_base_mm",
+                _ => "laser_in_flange_mm",
+            }
+        ),
+        ScanSpec::Tool(_) => format!(
+            "set [laser] mount = \"tool\" with position_in_flange_mm, or give the [scan] table in {scan_in} the scene's mount (drop the [scan] table from {scan_in} for a fixed head)"
+        ),
+        ScanSpec::PanTilt(_) => format!(
+            "set [laser] mount = \"pan_tilt\" with position_mm (its pivot), or give the [scan] table in {scan_in} the scene's mount (drop the [scan] table from {scan_in} for a fixed head)"
+        ),
+    };
+    Err(c.err(
+        "laser.mount",
+        format!("\"{}\"", laser.mount.name()),
+        &format!(
+            "the scene's laser is mounted {} but its job's [scan] says {job_mount}: {remedy}",
+            match laser.mount {
+                LaserMount::Fixed => "fixed in the cell",
+                LaserMount::Tool { .. } => "on the tool",
+                LaserMount::PanTilt { .. } => "on a pan-tilt unit",
+            }
+        ),
+    ))
 }
 
 /// The camera-space regions, each checked against the camera count.
@@ -635,6 +659,33 @@ fn camera(c: &Check, i: usize, cam: &CameraFile) -> Result<CameraSpec, SceneErro
         seed: cam.seed,
         lens,
         sensor,
+        bump: cam.bump.map(|b| camera_bump(c, &f, &b)).transpose()?,
+    })
+}
+
+/// `[camera.bump]`: a time from 0 on, a shift within 100 mm, a turn within 10 degrees.
+fn camera_bump(c: &Check, f: &str, b: &CameraBumpFile) -> Result<CameraBump, SceneError> {
+    let after_s = c.range(&format!("{f}.bump.after_s"), b.after_s, 0.0, 1e6, false)?;
+    let shift_mm = Vector3::from(b.shift_mm);
+    if !(shift_mm.iter().all(|v| v.is_finite()) && shift_mm.norm() <= 100.0) {
+        return Err(c.err(
+            &format!("{f}.bump.shift_mm"),
+            fmt3(b.shift_mm),
+            "must be finite and at most 100 mm long",
+        ));
+    }
+    let rotation_deg = Vector3::from(b.rotation_deg);
+    if !(rotation_deg.iter().all(|v| v.is_finite()) && rotation_deg.norm() <= 10.0) {
+        return Err(c.err(
+            &format!("{f}.bump.rotation_deg"),
+            fmt3(b.rotation_deg),
+            "must be a finite rotation vector of at most 10 degrees",
+        ));
+    }
+    Ok(CameraBump {
+        after_s,
+        shift_mm,
+        rotation_rad: rotation_deg.map(f64::to_radians),
     })
 }
 

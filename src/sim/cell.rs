@@ -59,12 +59,13 @@ use crate::cell::{
 };
 use crate::rmi::{ClientConfig, Term};
 use crate::robot::{ArmGeometry, Tool};
-use crate::scene::{Scene, SceneError};
+use crate::scene::{LaserMount, Scene, SceneError};
 use crate::sim::arm::{
     ArmError, ArmModel, SharedSimArm, SimArm, SimArmConfig, TcpSample, size_scale,
 };
 use crate::sim::controller::{
-    AdmittedInstruction, ControllerConfig, InjectedFault, LockstepController, OutputWrite,
+    AdmittedInstruction, ControllerConfig, GroupFollower, InjectedFault, LockstepController,
+    OutputWrite,
 };
 use crate::sim::render::{LaserSpot, RenderError, RenderSettings};
 use crate::sim::world::{World, WorldError};
@@ -196,6 +197,7 @@ impl SimCell {
             world_from_base: scene.robot.world_from_base,
             initial_joints_rad: home,
             tcp_in_flange_mm: Point3::from(scene.job.tool.tcp_in_flange),
+            motion: scene.robot.motion,
             // The physics step, the servo gains and the recording: the same for every arm
             // (the motors' gains set accelerations, whatever the links weigh).
             ..SimArmConfig::arc_mate_100ib()
@@ -215,6 +217,8 @@ impl SimCell {
                 limits: scene.job.arm.limits.clone(),
                 tool: tool.clone(),
                 initial_joints: home,
+                group_followers: pan_tilt_feedback(&scene.laser.mount),
+                behaviour: (&scene.controller).into(),
                 ..ControllerConfig::default()
             },
             Box::new(arm.clone()),
@@ -311,7 +315,7 @@ impl SimCell {
     }
 
     /// The laser spots a capture now would draw (empty with the laser off): the beams' hits
-    /// with the arm at its true pose now. A tool-mounted head casts from where the arm truly
+    /// with the arm at its true pose now (a pan-tilt head where its group inputs report it). A tool-mounted head casts from where the arm truly
     /// holds it now, `world_from_base * base_from_flange * flange_from_head`, posed together
     /// with the arm's occluders, so the spots follow the true arm, not the nominal one the
     /// planner believes in.
@@ -323,6 +327,16 @@ impl SimCell {
         let pose = self.arm_pose();
         // Poses the links, the torch, the markers and a tool-mounted head at `pose`.
         self.pose_occluders(&pose)?;
+        if let LaserMount::PanTilt { head } = &self.scene.laser.mount {
+            // The head where its drive reports its axes: the controller's group inputs.
+            let counts = self.controller.with_core(|core| {
+                (
+                    core.group_input(head.pan_port),
+                    core.group_input(head.tilt_port),
+                )
+            });
+            self.world.laser.world_from_head = head.frame_from_head(head.aim_of_counts(counts));
+        }
         Ok(self.world.laser_spots(self.scene.laser.spot_peak))
     }
 
@@ -443,6 +457,14 @@ impl Cell for SimCell {
         self.link.write_output(dout, on)
     }
 
+    fn write_group_output(&mut self, port: u32, value: u32) -> Result<(), CellError> {
+        self.link.write_group_output(port, value)
+    }
+
+    fn read_group_input(&mut self, port: u32) -> Result<u32, CellError> {
+        self.link.read_group_input(port)
+    }
+
     fn execute(&mut self, trajectory: &JointTrajectory) -> Result<ExecutionReport, CellError> {
         check_joint_limits(trajectory, &self.scene.job.arm.limits)?;
         // Start a fresh recording of the true tool path.
@@ -475,5 +497,20 @@ impl Cell for SimCell {
 
     fn robot_time_s(&self) -> Option<f64> {
         Some(self.controller.sim_time_s())
+    }
+}
+
+/// A pan-tilt head's drive, wired to the twin's controller: each axis reports on the group
+/// input of its output's number what its output asked (the twin's drive settles at once).
+fn pan_tilt_feedback(mount: &LaserMount) -> Vec<GroupFollower> {
+    match mount {
+        LaserMount::PanTilt { head } => [head.pan_port, head.tilt_port]
+            .into_iter()
+            .map(|port| GroupFollower {
+                output: port,
+                input: port,
+            })
+            .collect(),
+        LaserMount::Fixed | LaserMount::Tool { .. } => Vec::new(),
     }
 }

@@ -70,6 +70,18 @@ pub struct RunMetrics {
     pub max_height_error_mm: f64,
     /// Executed start against the start pixel's true point, mm.
     pub start_error_mm: Option<f64>,
+    /// Largest distance between the executed path and the intended one (the same strategy on
+    /// the exact surface from the true lift of the clicked start and direction, no heading
+    /// refit), both ways, mm: what a user measures on the part.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement_error_mm: Option<f64>,
+    /// RMS distance of the executed path from the intended one, mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement_rms_mm: Option<f64>,
+    /// The executed outline's rotation about its start against the intended one, degrees
+    /// (counter-clockwise seen from outside).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heading_error_deg: Option<f64>,
     /// Spots the surface fit used.
     pub spots_used: usize,
     /// Per camera, the exposure the laser frames were taken at, relative to the cell's own

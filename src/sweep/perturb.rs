@@ -599,6 +599,18 @@ impl Perturbation {
                     *flange_from_head = laser.apply(flange_from_head);
                     out.laser.world_from_head = *flange_from_head;
                 }
+                // The unit stands off by the nudge: its pivot shifted, its base (and both
+                // axes with it) turned.
+                LaserMount::PanTilt { head } => {
+                    let base = Isometry3::from_parts(
+                        Translation3::from(head.pivot_mm.coords),
+                        head.base_rotation,
+                    );
+                    let moved = laser.apply(&base);
+                    head.pivot_mm = moved.translation.vector.into();
+                    head.base_rotation = moved.rotation;
+                    out.laser.world_from_head = laser.apply(&out.laser.world_from_head);
+                }
             }
         }
         if let Some(intent) = intent {

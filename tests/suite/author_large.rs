@@ -252,7 +252,7 @@ fn a_420_mm_circle_on_a_tank_shell_is_in_every_cameras_frame_and_its_calibration
             );
             assert!((flange_from_head.rotation * Vector3::z() - Vector3::z()).norm() < 1e-9);
         }
-        LaserMount::Fixed => panic!("a fixed head"),
+        other => panic!("not a tool-mounted head: {other:?}"),
     }
     let geoloop::maneuver::scan::ScanSpec::Tool(scan) = scene.job.scan else {
         panic!("no tool scan in the job");

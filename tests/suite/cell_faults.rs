@@ -41,6 +41,10 @@ struct FaultRun {
     /// The torch's output, as the twin names it (`DOUT[2]`).
     torch: String,
     served_cameras: String,
+    /// The twin, still serving (a second run on the same process).
+    served: Served,
+    /// The client's arguments without `--report` and `--record`.
+    robot_and_cameras: Vec<String>,
 }
 
 impl FaultRun {
@@ -127,7 +131,9 @@ fn run_against(fault: &'static str, sessions: usize) -> FaultRun {
     for url in &served.cameras {
         args.extend(["--camera".to_string(), url.clone()]);
     }
-    args.extend(["--execute", "--report"].map(String::from));
+    args.push("--execute".to_string());
+    let robot_and_cameras = args.clone();
+    args.push("--report".to_string());
     args.push(report_file.display().to_string());
     let with_record = [
         args.clone(),
@@ -160,15 +166,18 @@ fn run_against(fault: &'static str, sessions: usize) -> FaultRun {
         "fault {fault}: the run failed and the twin logged it after {:.1} s",
         started.elapsed().as_secs_f64()
     );
+    let server_stderr = served.stderr.lock().unwrap().clone();
     FaultRun {
         fault,
         client,
         report,
         recording_bytes,
         log: served.log.clone(),
-        server_stderr: served.stderr.lock().unwrap().clone(),
+        server_stderr,
         torch,
         served_cameras: served.http_addr(),
+        served,
+        robot_and_cameras,
     }
 }
 
@@ -353,25 +362,73 @@ fn a_connection_dropped_in_the_trace_stops_the_run_and_the_torch_goes_off_over_a
 }
 
 #[test]
-fn a_motion_alarm_in_the_trace_stops_the_arm_and_the_run_with_the_torch_off() {
-    let run = run_against("alarm-in-trace", 1);
+fn a_limit_alarm_in_the_trace_stops_the_run_with_the_torch_off_and_a_second_run_succeeds() {
+    let mut run = run_against("alarm-in-trace", 1);
     let dump = run.dump();
     check_trace_fault(&run, 20);
     let stderr = run.stderr();
     assert!(stderr.contains("the arm is stopped"), "{dump}");
+    // The manual's alarm: an unsolicited FRC_SystemFault, named by FRC_ReadError; the line
+    // that came in after it is refused as held (RMIT-024), not as failed.
     assert!(
-        stderr.contains("ErrorID 15017: MOTN-017 Limit error"),
+        stderr.contains("the controller raised an alarm while instruction SequenceID ")
+            && stderr.contains("MOTN-017 Limit error")
+            && stderr.contains("RMI is held until FRC_Reset"),
         "{dump}"
     );
     assert!(
         run.server_stderr
-            .contains("refused Instruction:FRC_JointMotionJRep (ErrorID 15017): MOTN-017"),
+            .contains("refused Instruction:FRC_JointMotionJRep (ErrorID 2556952)"),
         "{dump}"
     );
+    assert!(run.line_of(": SystemFault(\"MOTN-017").is_some(), "{dump}");
     // The session stayed open: the client switched the torch off on it and disconnected.
     assert!(
         run.line_of("serve: session ended: Disconnected").is_some(),
         "{dump}"
+    );
+    // The operator's reset and jog home, as an RMI client of the same `geoloop serve`
+    // process: the robust start (FRC_GetStatus, FRC_Abort, FRC_Reset, FRC_Initialize) ends
+    // the HOLD; then the next run goes to the end.
+    let scene = geoloop::scene::Scene::load(SCENE).unwrap();
+    let world = geoloop::sim::world::World::from_scene(&scene).unwrap();
+    let home = scene
+        .robot
+        .home_joints_rad
+        .unwrap_or_else(|| geoloop::sim::cell::default_home_joints(&scene, &world));
+    let mut operator =
+        geoloop::rmi::RmiClient::connect(run.served.rmi, Default::default()).unwrap();
+    operator.start().unwrap();
+    operator
+        .joint_motion(&home, 20.0, geoloop::rmi::Term::Fine)
+        .unwrap();
+    operator.wait_all().unwrap();
+    operator.disconnect().unwrap();
+    let second = geoloop(&run.robot_and_cameras);
+    let second_stderr = String::from_utf8_lossy(&second.stderr).into_owned();
+    assert!(
+        second.status.success(),
+        "second run: {second_stderr}\n{dump}"
+    );
+    while run
+        .served
+        .log
+        .iter()
+        .filter(|l| l.starts_with("serve: session: "))
+        .count()
+        < 3
+    {
+        run.served.next_line();
+    }
+    let log = &run.served.log;
+    let reset = log
+        .iter()
+        .rposition(|l| l.ends_with(": Reset"))
+        .unwrap_or_else(|| panic!("no FRC_Reset: {log:#?}"));
+    assert!(reset > run.fault_line(), "{log:#?}");
+    assert!(
+        log.last().is_some_and(|l| l.ends_with("; arm at rest")),
+        "{log:#?}"
     );
 }
 

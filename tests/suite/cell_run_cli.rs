@@ -292,7 +292,13 @@ fn bad_input_is_refused_before_the_arm_moves() {
     {
         served.next_line();
     }
-    assert_eq!(joints_of(&served), before, "the arm moved");
+    // Held at rest while the controller's slow replies (FRC_Reset, FRC_Abort) are awaited:
+    // the servos keep it within numerical noise.
+    let after = joints_of(&served);
+    let moved_rad = (0..6)
+        .map(|j| (after[j] - before[j]).abs())
+        .fold(0.0, f64::max);
+    assert!(moved_rad < 1e-12, "the arm moved: {before:?} -> {after:?}");
     let log = served.log.join("\n");
     assert!(!log.contains("torch ON"), "{log}");
 }

@@ -14,6 +14,8 @@ mod console_browser;
 mod csm_diagnosis;
 mod error_budget;
 mod fanuc_cell;
+#[cfg(feature = "genicam")]
+mod genicam_camera;
 mod job_files;
 mod laser_exposure;
 mod laser_mount;
@@ -26,6 +28,8 @@ mod maneuver_twin_mesh;
 mod marker_sight;
 mod module_layers;
 mod new_scene;
+mod pan_tilt;
+mod placement_error;
 mod plan_arcs;
 mod plan_cad;
 mod plan_cli;

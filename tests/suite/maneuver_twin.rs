@@ -61,13 +61,16 @@ fn run_scene(scene: Scene, strategy: Strategy) -> geoloop::sim::truth::evaluate:
     let executed = truth.executed_path(&report.motion);
     let evaluation = evaluate_on_twin(&scene, &settings, &report, &executed).unwrap();
     eprintln!(
-        "{scene_file} {strategy}: views rms {:?} px, spots {}, fit {} rms {:.4} mm, gap {:.4} mm, trace {:?} mm, start {:?} mm, orientation {:.3} deg, height {:.4} mm, sides {:?} mm, turns {:?} deg, timings {:?}",
+        "{scene_file} {strategy}: views rms {:?} px, spots {}, fit {} rms {:.4} mm, gap {:.4} mm, trace {:?} mm, placement {:?} mm (rms {:?}), heading {:?} deg, start {:?} mm, orientation {:.3} deg, height {:.4} mm, sides {:?} mm, turns {:?} deg, timings {:?}",
         report.view_rms_px(),
         report.spots_used(),
         report.fit.surface.kind(),
         report.fit.rms_mm,
         evaluation.closure_gap_mm,
         evaluation.trace_error_mm,
+        evaluation.placement_error_mm,
+        evaluation.placement_rms_mm,
+        evaluation.heading_error_deg,
         evaluation.start_error_mm,
         evaluation.max_orientation_error_deg,
         evaluation.max_height_error_mm,
@@ -79,7 +82,8 @@ fn run_scene(scene: Scene, strategy: Strategy) -> geoloop::sim::truth::evaluate:
 }
 
 /// The closed strategies' acceptance on the twin: gap < 0.1 mm, trace error < 0.5 mm,
-/// orientation < 1 degree, height < 0.5 mm.
+/// placement error < 0.5 mm, heading error < 0.5 degree, orientation < 1 degree, height
+/// < 0.5 mm.
 fn assert_closes_and_traces(evaluation: &geoloop::sim::truth::evaluate::Evaluation) {
     assert!(
         evaluation.closure_gap_mm < 0.1,
@@ -88,6 +92,11 @@ fn assert_closes_and_traces(evaluation: &geoloop::sim::truth::evaluate::Evaluati
     );
     let trace_mm = evaluation.trace_error_mm.unwrap();
     assert!(trace_mm < 0.5, "trace error {trace_mm} mm");
+    // Issue 34's targets for what a user measures on the part.
+    let placement_mm = evaluation.placement_error_mm.unwrap();
+    assert!(placement_mm < 0.5, "placement error {placement_mm} mm");
+    let heading_deg = evaluation.heading_error_deg.unwrap();
+    assert!(heading_deg.abs() < 0.5, "heading error {heading_deg} deg");
     assert!(evaluation.max_orientation_error_deg < 1.0);
     assert!(evaluation.max_height_error_mm < 0.5);
 }

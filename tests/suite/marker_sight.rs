@@ -184,3 +184,77 @@ fn a_marker_is_located_by_the_cameras_that_see_it() {
     assert_eq!(correction.visits_dropped, 0);
     assert!(evaluation.trace_error_mm.unwrap() < 0.2, "{evaluation:?}");
 }
+
+/// The controller's time at the end of the view calibration of `scene`: when a bump after it
+/// is due.
+fn calibrated_at_s(scene: &Scene, settings: &ManeuverSettings) -> f64 {
+    let mut session = active(SimCell::new(scene.clone(), Default::default()).unwrap());
+    let mut record = geoloop::maneuver::ManeuverRecord::default();
+    geoloop::maneuver::advance_maneuver(
+        &mut session,
+        settings,
+        geoloop::maneuver::Step::Calibrate,
+        &mut NoObserver,
+        &mut record,
+        &geoloop::maneuver::NoTruth,
+    )
+    .unwrap();
+    session.backend().sim_time_s()
+}
+
+/// `scene` with camera `camera` knocked by 2 mm and 0.2 degree just after the calibration.
+fn bumped(scene: &Scene, settings: &ManeuverSettings, camera: usize) -> Scene {
+    let after_s = calibrated_at_s(scene, settings) + 0.01;
+    let mut out = scene.clone();
+    out.cameras[camera].bump = Some(geoloop::scene::CameraBump {
+        after_s,
+        shift_mm: nalgebra::Vector3::new(1.2, -1.0, 1.2),
+        rotation_rad: nalgebra::Vector3::new(0.1, 0.15, -0.08)
+            .normalize()
+            .scale(0.2f64.to_radians()),
+    });
+    out
+}
+
+/// The run on `scene` fails with the cameras it names moved, and the torch was never on.
+fn refused_as_moved(scene: &Scene, settings: &ManeuverSettings) -> Vec<usize> {
+    let mut session = active(SimCell::new(scene.clone(), Default::default()).unwrap());
+    let error = run_maneuver(&mut session, settings, &mut NoObserver).unwrap_err();
+    eprintln!("{error}");
+    let process = session.backend().process_dout();
+    assert!(
+        session
+            .backend()
+            .output_writes()
+            .iter()
+            .all(|w| w.port != process || !w.on),
+        "the torch was switched on"
+    );
+    match error {
+        ManeuverError::CameraMoved { cameras, .. } => cameras,
+        other => panic!("not refused as a moved camera: {other}"),
+    }
+}
+
+/// A camera knocked by 2 mm and 0.2 degree after the view calibration: with three cameras the
+/// other two locate its markers elsewhere than it sees them, and the run stops before the
+/// torch naming it.
+#[test]
+fn a_camera_knocked_after_the_calibration_stops_the_run_before_the_torch_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = new_scene(
+        dir.path(),
+        &[
+            "--cylinder-plate",
+            "200,200,3,250",
+            "--path",
+            repo("scenes/paths/star5.toml").to_str().unwrap(),
+            "--cameras=-120:40,10:65,120:45",
+        ],
+    );
+    let settings = ManeuverSettings::from_scene(&scene, Strategy::Paper).unwrap();
+    assert_eq!(
+        refused_as_moved(&bumped(&scene, &settings, 1), &settings),
+        [1]
+    );
+}

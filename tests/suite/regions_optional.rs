@@ -16,11 +16,11 @@ fn every_shipped_scene_runs_without_its_regions_and_gives_the_same_figures() {
         .filter(|path| path.extension().is_some_and(|e| e == "toml"))
         .collect();
     scenes.sort();
-    assert_eq!(scenes.len(), 18, "{scenes:?}");
+    assert_eq!(scenes.len(), 19, "{scenes:?}");
     let mut report = Vec::new();
     for file in &scenes {
         let with = Scene::load(file).unwrap();
-        // A carried head's patches are each their own laser on and off: the scan reads no
+        // A carried or pan-tilt head's patches are each their own laser on and off: the scan reads no
         // region (tests/suite/scan_patches.rs runs those scenes).
         if with.job.scan != geoloop::maneuver::scan::ScanSpec::Fixed {
             continue;

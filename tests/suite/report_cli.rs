@@ -48,6 +48,9 @@ fn ok_line(
         max_orientation_error_deg: 2.0 * unit(draw, salt + 2),
         max_height_error_mm: 0.3 * unit(draw, salt + 3),
         start_error_mm: Some(0.2),
+        placement_error_mm: None,
+        placement_rms_mm: None,
+        heading_error_deg: None,
         spots_used: 49,
         view_rms_px: vec![0.3, 0.4],
         lens_k1: Vec::new(),
@@ -295,20 +298,20 @@ fn report_figures_match_an_independent_computation() {
         );
         assert_spread(&cells[6], &traces, &what);
         assert_spread(
-            &cells[7],
+            &cells[9],
             &ok.iter()
                 .map(|m| m.max_orientation_error_deg)
                 .collect::<Vec<_>>(),
             &what,
         );
         assert_spread(
-            &cells[8],
+            &cells[10],
             &ok.iter().map(|m| m.max_height_error_mm).collect::<Vec<_>>(),
             &what,
         );
         let within = traces.iter().filter(|&&t| t <= 0.5).count();
         assert_eq!(
-            cells[9],
+            cells[11],
             format!(
                 "{within}/{} ({:.1}%)",
                 traces.len(),
@@ -323,10 +326,10 @@ fn report_figures_match_an_independent_computation() {
     // and 5 of 11 (0.1 .. 0.5) within 0.5 mm.
     let paper = row(&table, SPHERE, "paper");
     assert_eq!(paper[4], "calibrate: no markers seen by camera # (2 of 3)");
-    assert!(row(&table, SPHERE, "naive")[9].contains("/16 "), "{table}");
+    assert!(row(&table, SPHERE, "naive")[11].contains("/16 "), "{table}");
     let balanced = row(&table, SADDLE, "balanced");
     assert_eq!(balanced[6], "0.6000 / 1.0500 / 1.1000");
-    assert_eq!(balanced[9], "5/11 (45.5%)");
+    assert_eq!(balanced[11], "5/11 (45.5%)");
     assert_eq!(row(&table, SADDLE, "balanced")[4], "-");
 
     let plots = out.join("plots");

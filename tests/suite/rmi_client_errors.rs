@@ -7,13 +7,17 @@ use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpListener};
 use std::time::Duration;
 
-use geoloop::rmi::{ClientConfig, RmiClient, RmiError, Term, error_id};
+use geoloop::rmi::{ClientConfig, RmiClient, RmiError, Term};
 
 fn quick() -> ClientConfig {
     ClientConfig {
         connect_timeout: Duration::from_millis(500),
         reply_timeout: Duration::from_millis(100),
         motion_timeout: Duration::from_secs(5),
+        slow_reply_timeout: Duration::from_millis(100),
+        session_attempts: 2,
+        session_retry_pause: Duration::from_millis(10),
+        ..ClientConfig::default()
     }
 }
 
@@ -56,7 +60,10 @@ fn refused_connection_names_the_address() {
 fn silent_controller_times_out() {
     let addr = fake(None, Duration::from_secs(1));
     let error = RmiClient::connect(addr, quick()).unwrap_err();
-    assert_eq!(error.to_string(), "no reply to FRC_Connect within 100 ms");
+    assert_eq!(
+        error.to_string(),
+        "no reply to FRC_Connect (a controller whose session another client holds may not answer) within 100 ms"
+    );
 }
 
 #[test]
@@ -80,7 +87,7 @@ fn closed_peer_is_reported() {
 }
 
 #[test]
-fn refused_instruction_surfaces_as_instruction_failed() {
+fn a_limit_alarm_surfaces_as_a_system_fault_naming_the_alarm() {
     let server = rmi_common::server(f64::INFINITY);
     let mut client = rmi_common::client(&server);
     client.initialize().unwrap();
@@ -88,19 +95,16 @@ fn refused_instruction_surfaces_as_instruction_failed() {
         .joint_motion(&[3.5, 0.0, 0.0, 0.0, 0.0, 0.0], 50.0, Term::Fine)
         .unwrap();
     let error = client.wait_all().unwrap_err();
-    let RmiError::InstructionFailed {
-        error_id: code,
-        sequence_id,
-        ..
-    } = &error
-    else {
+    let RmiError::SystemFault { sequence_id, alarm } = &error else {
         panic!("{error}");
     };
-    assert_eq!((*code, *sequence_id), (error_id::JOINT_OUT_OF_RANGE, 1));
+    assert_eq!(*sequence_id, 1);
+    assert!(alarm.starts_with("MOTN-017 Limit error"), "{error}");
     assert!(
         error.to_string().contains("J1 target 200.5352 deg"),
         "{error}"
     );
+    client.start().unwrap();
     let bad = client
         .joint_motion(&[f64::NAN; 6], 50.0, Term::Fine)
         .unwrap_err();

@@ -214,7 +214,8 @@ fn every_command_is_answered_and_dout_reaches_the_twin() {
             status.next_sequence_id,
             status.program_status
         ),
-        (2, 50, 1, 1)
+        // The manual's meanings: 10 tool frames exist, RMI_MOVE runs (ProgramStatus 0).
+        (10, 50, 1, 0)
     );
     let reply = client
         .send_raw_line(r#"{"Command":"FRC_GetUFrameUTool","Group":1}"#)
@@ -224,7 +225,8 @@ fn every_command_is_answered_and_dout_reaches_the_twin() {
         (0, Some(2))
     );
     client.pause().unwrap();
-    client.wait_time(0.1).unwrap();
+    // A FINE motion (a final FRC_WaitTime would not be answered before a next instruction).
+    client.joint_motion(&[0.0; 6], 10.0, Term::Fine).unwrap();
     wait_sim(&server, 0.3);
     // FRC_GetStatus reads every completion that arrived meanwhile: none may have.
     let paused = client.status().unwrap();
@@ -243,14 +245,14 @@ fn every_command_is_answered_and_dout_reaches_the_twin() {
     let refused = client
         .send_raw_line(r#"{"Command":"FRC_SetOverRide","Value":500}"#)
         .unwrap();
-    assert_eq!(refused.error_id, error_id::BAD_VALUE);
+    assert_eq!(refused.error_id, error_id::BAD_OVERRIDE);
     assert_eq!(refused.error_text, "override 500 percent; accepted 1..100");
     let reply = client
         .send_raw_line(r#"{"Command":"FRC_ReadError","Count":1}"#)
         .unwrap();
     assert_eq!(
         reply.field::<String>("ErrorData").as_deref(),
-        Some("override 500 percent; accepted 1..100")
+        Some("RMIT-005 Invalid speed override")
     );
     client.abort().unwrap();
     client.disconnect().unwrap();

@@ -65,7 +65,7 @@ fn malformed_json_is_refused() {
     );
     assert_eq!(
         (reply.family.as_str(), reply.name.as_str()),
-        ("Communication", "FRC_Unknown")
+        ("Command", "Unknown")
     );
 }
 
@@ -76,10 +76,18 @@ fn unknown_packet_is_refused() {
         &server,
         &mut client,
         r#"{"Instruction":"FRC_Teleport","SequenceID":1}"#,
-        error_id::UNKNOWN_PACKET,
+        error_id::UNKNOWN_INSTRUCTION,
         "unknown packet Instruction:FRC_Teleport",
     );
-    assert_eq!(reply.name, "FRC_Teleport");
+    // The manual's answer: {"Instruction": "Unknown", "SequenceID": n}.
+    assert_eq!(
+        (
+            reply.family.as_str(),
+            reply.name.as_str(),
+            reply.sequence_id
+        ),
+        ("Instruction", "Unknown", Some(1))
+    );
     assert_refused_without_motion(
         &server,
         &mut client,
@@ -118,14 +126,50 @@ fn missing_fields_are_refused() {
     assert!((server.joints()[0] - 5f64.to_radians()).abs() < 1e-12);
 }
 
+/// Send a motion the arm cannot make: as a real controller, the twin raises an alarm
+/// (unsolicited FRC_SystemFault with its SequenceID, the instruction not answered), RMI is
+/// held, FRC_ReadError names `alarm` and `text`, and the arm has not moved; the robust start
+/// recovers.
+fn assert_alarm_without_motion(
+    server: &RmiServer,
+    client: &mut RmiClient,
+    line: &str,
+    alarm: &str,
+    text: &str,
+) {
+    let before = server.joints();
+    let reply = client.send_raw_line(line).unwrap();
+    assert_eq!(
+        (
+            reply.family.as_str(),
+            reply.name.as_str(),
+            reply.sequence_id
+        ),
+        ("Communication", "FRC_SystemFault", Some(1)),
+        "{reply:?}"
+    );
+    let errors = client.read_errors(5).unwrap();
+    assert!(
+        errors
+            .iter()
+            .any(|e| e.starts_with(alarm) && e.contains(text)),
+        "{errors:?} lacks {alarm:?} with {text:?}"
+    );
+    let held = client.send_raw_line(&jrep(2, 1.0)).unwrap();
+    assert_eq!(held.error_id, error_id::HOLD, "{held:?}");
+    wait_sim(server, 0.2);
+    assert_eq!(server.joints(), before, "the arm moved");
+    client.start().unwrap();
+}
+
 #[test]
-fn joints_out_of_range_are_refused() {
+fn joints_out_of_range_raise_a_limit_alarm() {
     let (server, mut client) = setup(true);
-    assert_refused_without_motion(
+    assert_alarm_without_motion(
         &server,
         &mut client,
         &jrep(1, 200.0),
-        error_id::JOINT_OUT_OF_RANGE,
+        "MOTN-017 Limit error",
         "J1 target 200.0000 deg (ROS-Industrial convention) is outside its limits -170.0..170.0 deg",
     );
     // Fanuc J3 = -150 with J2 = 30 is J3 = -120 for us: inside; J3 = -190 + 10 = -180: outside.
@@ -134,17 +178,17 @@ fn joints_out_of_range_are_refused() {
         "JointAngle": {"J1": 0.0, "J2": 10.0, "J3": -190.0, "J4": 0.0, "J5": 0.0, "J6": 0.0},
         "SpeedType": "Percent", "Speed": 100, "TermType": "FINE"
     });
-    assert_refused_without_motion(
+    assert_alarm_without_motion(
         &server,
         &mut client,
         &line.to_string(),
-        error_id::JOINT_OUT_OF_RANGE,
+        "MOTN-017 Limit error",
         "J3 target -180.0000 deg",
     );
 }
 
 #[test]
-fn unreachable_cartesian_target_is_refused() {
+fn an_unreachable_cartesian_target_raises_an_alarm() {
     let (server, mut client) = setup(true);
     let line = json!({
         "Instruction": "FRC_JointMotion", "SequenceID": 1,
@@ -152,11 +196,11 @@ fn unreachable_cartesian_target_is_refused() {
         "Position": {"X": 3000.0, "Y": 0.0, "Z": 500.0, "W": 180.0, "P": 0.0, "R": 0.0},
         "SpeedType": "Percent", "Speed": 50, "TermType": "FINE"
     });
-    assert_refused_without_motion(
+    assert_alarm_without_motion(
         &server,
         &mut client,
         &line.to_string(),
-        error_id::UNREACHABLE,
+        "MOTN-018 Position not reachable",
         "is out of reach",
     );
     let linear = json!({
@@ -164,11 +208,11 @@ fn unreachable_cartesian_target_is_refused() {
         "Position": {"X": 3000.0, "Y": 0.0, "Z": 500.0, "W": 180.0, "P": 0.0, "R": 0.0},
         "SpeedType": "mmSec", "Speed": 100, "TermType": "FINE"
     });
-    assert_refused_without_motion(
+    assert_alarm_without_motion(
         &server,
         &mut client,
         &linear.to_string(),
-        error_id::UNREACHABLE,
+        "MOTN-018 Position not reachable",
         "is out of reach",
     );
 }
@@ -254,15 +298,37 @@ fn startup_port_refuses_everything_but_connect() {
 }
 
 #[test]
-fn second_client_is_refused_while_a_session_is_open() {
+fn a_second_client_is_never_answered_by_default_or_refused_when_switched() {
+    use geoloop::rmi::{ClientConfig, RmiError};
+    use geoloop::sim::controller::{ControllerBehaviour, SecondConnect, ServerConfig};
     let server = server(f64::INFINITY);
     let mut first = client(&server);
     first.status().unwrap();
-    let error = RmiClient::connect(server.startup_addr(), Default::default()).unwrap_err();
+    let quick = ClientConfig {
+        reply_timeout: std::time::Duration::from_millis(300),
+        ..ClientConfig::default()
+    };
+    // As a real R-30iB may do: accepted, never answered.
+    let error = RmiClient::connect(server.startup_addr(), quick).unwrap_err();
+    assert!(matches!(error, RmiError::Timeout { .. }), "{error}");
+    first.status().unwrap();
+    let mut config = ServerConfig::ephemeral(f64::INFINITY);
+    config.controller.behaviour = ControllerBehaviour {
+        second_connect: SecondConnect::Refuse,
+        ..ControllerBehaviour::default()
+    };
+    let drive = geoloop::sim::controller::KinematicArm::new(
+        geoloop::robot::JointLimits::arcmate_100ib(),
+        [0.0; 6],
+    );
+    let refusing = RmiServer::start(config, Box::new(drive)).unwrap();
+    let mut held = client(&refusing);
+    held.status().unwrap();
+    let error = RmiClient::connect(refusing.startup_addr(), quick).unwrap_err();
     assert!(
         error
             .to_string()
-            .contains("ErrorID 130: another client holds the session"),
+            .contains("ErrorID 2556954: another client holds the session"),
         "{error}"
     );
 }

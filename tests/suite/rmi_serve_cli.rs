@@ -83,7 +83,7 @@ fn serve_drives_the_twin_and_logs_refusals() {
         .unwrap();
     assert!(
         stderr.contains(
-            "serve: refused Command:FRC_Dance (ErrorID 101): unknown packet Command:FRC_Dance"
+            "serve: refused Command:Unknown (ErrorID 2556941): unknown packet Command:FRC_Dance"
         ),
         "{stderr}"
     );

@@ -47,7 +47,7 @@ fn gain_near(on: &image::GrayImage, off: &image::GrayImage, uv: &Point2<f64>) ->
 
 #[test]
 fn the_twin_runs_the_lifecycle_over_rmi() {
-    let cell = SimCell::load(SCENE).unwrap();
+    let cell = ideal_arm_cell();
     let home = cell.true_joints();
 
     // Connected: states readable, frames too.
@@ -231,7 +231,7 @@ fn the_torch_is_on_exactly_during_the_trace() {
     use geoloop::maneuver::{ManeuverSettings, NoObserver, WaypointRole, run_maneuver};
     use geoloop::sim::truth::evaluate::{evaluate_on_twin, executed_path_from_waypoints};
 
-    let cell = SimCell::load(SCENE).unwrap();
+    let cell = ideal_arm_cell();
     let scene = cell.scene().clone();
     let torch = cell.process_dout();
     assert_eq!(torch, scene.laser.dout + 1);
@@ -350,4 +350,12 @@ fn the_torch_is_on_exactly_during_the_trace() {
             e.turn_errors_deg
         );
     }
+}
+
+/// The twin of `SCENE` with the true arm's motion effects off (repeatability, backlash,
+/// compliance, drift, lag): these tests measure how the controller tracks its waypoints.
+fn ideal_arm_cell() -> SimCell {
+    let mut scene = geoloop::scene::Scene::load(SCENE).unwrap();
+    scene.robot.motion = geoloop::scene::arm_motion::ArmMotionSpec::IDEAL;
+    SimCell::new(scene, Default::default()).unwrap()
 }

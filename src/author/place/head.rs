@@ -158,14 +158,12 @@ impl Head {
                 ..file.laser.clone()
             };
             file.laser.pitch_deg = pitch_deg;
-            file.scan = Some(ScanFile {
-                mount: "tool".to_string(),
-                laser_in_flange_mm: Some(TOOL_LASER_IN_FLANGE_MM),
-                laser_direction_in_flange: Some(TOOL_LASER_DIRECTION_IN_FLANGE),
-                standoff_mm: Some(round_to(standoff_mm, 3)),
-                max_patches: Some(max_patches),
-                surface: None,
-            });
+            let mut scan = ScanFile::mount("tool");
+            scan.laser_in_flange_mm = Some(TOOL_LASER_IN_FLANGE_MM);
+            scan.laser_direction_in_flange = Some(TOOL_LASER_DIRECTION_IN_FLANGE);
+            scan.standoff_mm = Some(round_to(standoff_mm, 3));
+            scan.max_patches = Some(max_patches);
+            file.scan = Some(scan);
         }
     }
 }

@@ -72,6 +72,7 @@ fn sensor_camera_file(
         ideal: false,
         lens: None,
         sensor: None,
+        bump: None,
     }
 }
 
@@ -105,6 +106,10 @@ pub(in crate::author) fn laser_file(
         look_at_mm: Some(round3(work_point.coords, 2)),
         rpy_deg: None,
         up: None,
+        pan_port: None,
+        tilt_port: None,
+        counts_per_deg: None,
+        zero_count: None,
         grid: LASER_GRID,
         pitch_deg,
         spot_radius_mm: 1.5,
@@ -167,10 +172,17 @@ pub(in crate::author) fn draft(
             link_error_mm: 0.5,
             zero_offset_deg: 0.05,
             home_joints_deg: None,
+            repeatability_mm: None,
+            backlash_deg: None,
+            joint_stiffness_nm_per_rad: None,
+            tool_mass_kg: None,
+            thermal_drift_mm_per_min: None,
+            servo_bandwidth_hz: None,
         },
         cameras,
         laser,
         lighting: None,
+        controller: None,
         tool: Some(shipped_tool()),
         start: Some(StartFile {
             pixel: [320.0, 240.0],

@@ -170,7 +170,7 @@ fn offsets_row(
 }
 
 /// A marker located by eq 3 from its pixel in every camera (`None`: eq 3 failed).
-fn locate_marker(
+pub(super) fn locate_marker(
     views: &[CameraView],
     pixels: &[Point2<f64>],
     settings: &ManeuverSettings,

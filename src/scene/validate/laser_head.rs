@@ -2,6 +2,7 @@
 //! spots and its output.
 
 use super::*;
+use crate::robot::pan_tilt::{GROUP_COUNTS, PanTiltDeg, PanTiltHead};
 
 /// The largest distance of a tool-mounted laser head from the flange, mm (as for the TCP).
 const MAX_HEAD_IN_FLANGE_MM: f64 = 2000.0;
@@ -17,11 +18,19 @@ pub(super) fn laser(c: &Check, l: &LaserFile) -> Result<LaserSpec, SceneError> {
             // origin (see `LaserSpec::world_from_head`).
             (flange_from_head, LaserMount::Tool { flange_from_head })
         }
+        "pan_tilt" => {
+            let head = pan_tilt_head(c, l)?;
+            let zero = PanTiltDeg {
+                pan_deg: 0.0,
+                tilt_deg: 0.0,
+            };
+            (head.frame_from_head(zero), LaserMount::PanTilt { head })
+        }
         other => {
             return Err(c.err(
                 "laser.mount",
                 format!("\"{other}\""),
-                "must be \"fixed\" (the head stands in the cell at position_mm) or \"tool\" (the arm carries it at position_in_flange_mm)",
+                "must be \"fixed\" (the head stands in the cell at position_mm), \"tool\" (the arm carries it at position_in_flange_mm) or \"pan_tilt\" (on two axes at position_mm, driven by group outputs)",
             ));
         }
     };
@@ -69,6 +78,7 @@ pub(super) fn laser(c: &Check, l: &LaserFile) -> Result<LaserSpec, SceneError> {
 /// A fixed head (`mount = "fixed"`): its pose in the world, from `position_mm` and
 /// `look_at_mm` (with `up`) or `rpy_deg`; the tool mount's keys are refused.
 fn fixed_head(c: &Check, l: &LaserFile) -> Result<Isometry3<f64>, SceneError> {
+    refuse_pan_tilt_keys(c, l, "fixed")?;
     let refused = [
         ("position_in_flange_mm", l.position_in_flange_mm),
         ("direction_in_flange", l.direction_in_flange),
@@ -122,6 +132,7 @@ fn fixed_head(c: &Check, l: &LaserFile) -> Result<Isometry3<f64>, SceneError> {
 /// `position_in_flange_mm` and `direction_in_flange` (default +z, along the torch); the fixed
 /// head's keys are refused (the arm aims a tool-mounted head).
 fn tool_head(c: &Check, l: &LaserFile) -> Result<Isometry3<f64>, SceneError> {
+    refuse_pan_tilt_keys(c, l, "tool")?;
     let refused = [
         ("position_mm", l.position_mm),
         ("look_at_mm", l.look_at_mm),
@@ -158,4 +169,109 @@ fn tool_head(c: &Check, l: &LaserFile) -> Result<Isometry3<f64>, SceneError> {
             "must be a finite, non-zero direction in the flange frame (default [0, 0, 1], along the torch)",
         )
     })
+}
+
+/// The pan-tilt head's keys on a head of another mount: refused by name.
+fn refuse_pan_tilt_keys(c: &Check, l: &LaserFile, mount: &str) -> Result<(), SceneError> {
+    let given = [
+        ("pan_port", l.pan_port.is_some()),
+        ("tilt_port", l.tilt_port.is_some()),
+        ("counts_per_deg", l.counts_per_deg.is_some()),
+        ("zero_count", l.zero_count.is_some()),
+    ];
+    match given.iter().find(|(_, given)| *given) {
+        Some((key, _)) => Err(c.err(
+            &format!("laser.{key}"),
+            "given",
+            &format!(
+                "only a pan-tilt head (mount = \"pan_tilt\") takes it, not mount = \"{mount}\""
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// A pan-tilt head (`mount = "pan_tilt"`): its pivot `position_mm` in the world, its axes'
+/// group ports and its drive's encoding; the fixed head's aim and the tool mount's keys are
+/// refused (the head's axes aim it).
+fn pan_tilt_head(c: &Check, l: &LaserFile) -> Result<PanTiltHead, SceneError> {
+    let refused = [
+        ("look_at_mm", l.look_at_mm),
+        ("rpy_deg", l.rpy_deg),
+        ("up", l.up),
+        ("position_in_flange_mm", l.position_in_flange_mm),
+        ("direction_in_flange", l.direction_in_flange),
+    ];
+    if let Some((key, Some(v))) = refused.iter().find(|(_, v)| v.is_some()) {
+        return Err(c.err(
+            &format!("laser.{key}"),
+            fmt3(*v),
+            "a pan-tilt head (mount = \"pan_tilt\") takes position_mm (its pivot), pan_port, tilt_port, counts_per_deg and zero_count: its axes aim it",
+        ));
+    }
+    let Some(position_mm) = l.position_mm else {
+        return Err(c.err(
+            "laser.position_mm",
+            "missing",
+            "a pan-tilt head needs its pivot in the world, mm",
+        ));
+    };
+    let pivot = c.point("laser.position_mm", position_mm)?;
+    let mut head = PanTiltHead::at(pivot);
+    pan_tilt_drive(
+        c,
+        "laser",
+        [l.pan_port, l.tilt_port],
+        l.counts_per_deg,
+        l.zero_count,
+        &mut head,
+    )?;
+    Ok(head)
+}
+
+/// The pan-tilt drive's ports and encoding under `table` (the scene's `laser`, the job's
+/// `scan`), defaults where not given: ports 1..=100 and different, counts per degree in
+/// (0, 1000], a zero count within 16 bits.
+pub(in crate::scene) fn pan_tilt_drive(
+    c: &Check,
+    table: &str,
+    [pan_port, tilt_port]: [Option<u32>; 2],
+    counts_per_deg: Option<f64>,
+    zero_count: Option<u32>,
+    head: &mut PanTiltHead,
+) -> Result<(), SceneError> {
+    head.pan_port = pan_port.unwrap_or(head.pan_port);
+    head.tilt_port = tilt_port.unwrap_or(head.tilt_port);
+    for (key, port) in [("pan_port", head.pan_port), ("tilt_port", head.tilt_port)] {
+        if !(1..=100).contains(&port) {
+            return Err(c.err(
+                &format!("{table}.{key}"),
+                port,
+                "must be a group output (and input) number from 1 to 100",
+            ));
+        }
+    }
+    if head.pan_port == head.tilt_port {
+        return Err(c.err(
+            &format!("{table}.tilt_port"),
+            head.tilt_port,
+            "must differ from pan_port: each axis has its own group output",
+        ));
+    }
+    head.counts_per_deg = c.range(
+        &format!("{table}.counts_per_deg"),
+        counts_per_deg.unwrap_or(head.counts_per_deg),
+        0.0,
+        1000.0,
+        true,
+    )?;
+    head.zero_count = zero_count.unwrap_or(head.zero_count);
+    if head.zero_count > GROUP_COUNTS {
+        return Err(c.err(
+            &format!("{table}.zero_count"),
+            head.zero_count,
+            &format!("must fit the group output's 16 signals: 0 ..= {GROUP_COUNTS}"),
+        ));
+    }
+    Ok(())
 }

@@ -257,7 +257,9 @@ mod tests {
             ..ControllerConfig::default()
         };
         let mut core = ControllerCore::new(config, Box::new(shared.clone()));
+        // FRC_Initialize answers after the controller's reply delay, in simulated time.
         let (reply, _) = core.handle_line(r#"{"Command":"FRC_Initialize","GroupMask":1}"#, 0);
+        let reply = reply.or_else(|| (0..10_000).find_map(|_| core.tick().into_iter().next()));
         assert_eq!(reply.unwrap()["ErrorID"], 0);
         let line = r#"{"Instruction":"FRC_JointMotionJRep","SequenceID":1,"JointAngle":{"J1":20.0,"J2":10.0,"J3":-5.0,"J4":30.0,"J5":-20.0,"J6":45.0},"SpeedType":"Percent","Speed":50,"TermType":"FINE","TermValue":0}"#;
         let (reply, _) = core.handle_line(line, 0);

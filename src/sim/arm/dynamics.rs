@@ -33,15 +33,17 @@
 // Joint-indexed math reads best with one index running over several arrays.
 #![allow(clippy::needless_range_loop)]
 
-use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, Unit, UnitQuaternion, Vector3};
 use rapier3d_f64::prelude::{
     JointAxis, MassProperties, MultibodyJointHandle, PhysicsWorld, Pose, RevoluteJointBuilder,
     RigidBodyBuilder, RigidBodyHandle, Rotation, Vector,
 };
 
 use super::ArmError;
+use super::imperfection::Imperfection;
 use super::model::{ArmModel, BASE_ABOVE_PLATE_MM};
 use super::setpoint::{Setpoint, SetpointGenerator, Timing};
+use crate::scene::arm_motion::ArmMotionSpec;
 
 /// Standard gravity, mm/s^2.
 pub const GRAVITY_MM_S2: f64 = 9810.0;
@@ -106,6 +108,9 @@ pub struct SimArmConfig {
     pub tcp_in_flange_mm: Point3<f64>,
     /// Record a [`TcpSample`] every this many physics steps (0: record nothing).
     pub record_every_steps: u32,
+    /// How the arm moves unlike its rigid kinematics (servo lag, backlash, compliance,
+    /// repeatability, thermal drift: [`super::imperfection`]). Default: none.
+    pub motion: ArmMotionSpec,
 }
 
 impl SimArmConfig {
@@ -120,6 +125,7 @@ impl SimArmConfig {
             initial_joints_rad: [0.0; 6],
             tcp_in_flange_mm: Point3::origin(),
             record_every_steps: 1,
+            motion: ArmMotionSpec::IDEAL,
         }
     }
 }
@@ -156,6 +162,7 @@ pub struct SimArm {
     joints_rad: [f64; 6],
     velocities_rad_s: [f64; 6],
     compliance: f64,
+    imperfection: Imperfection,
     last_error: Option<ArmError>,
 }
 
@@ -203,8 +210,10 @@ impl SimArm {
             initial_joints_rad,
             tcp_in_flange_mm,
             record_every_steps,
+            motion,
         } = config;
         model.validate()?;
+        let imperfection = Imperfection::new(motion, initial_joints_rad, physics_step_s)?;
         let generator = SetpointGenerator::new(&model, initial_joints_rad, physics_step_s)?;
         check_placement_and_servo(&tcp_in_flange_mm, &world_from_base, &servo)?;
         let mut world = physics_world(physics_step_s);
@@ -234,6 +243,7 @@ impl SimArm {
             compliance: 1.0
                 / (physics_step_s * physics_step_s * servo.stiffness_per_s2
                     + physics_step_s * servo.damping_per_s),
+            imperfection,
             last_error: None,
             model,
         })
@@ -276,14 +286,22 @@ impl SimArm {
         target_rad: [f64; 6],
         speed_fraction: f64,
     ) -> Result<u64, ArmError> {
-        self.generator.set_target(target_rad, speed_fraction)
+        let running = self.generator.final_target_rad();
+        let id = self.generator.set_target(target_rad, speed_fraction)?;
+        if running != target_rad {
+            let from = self.generator.setpoint().q_rad;
+            self.imperfection.begin_move(from, target_rad);
+        }
+        Ok(id)
     }
 
     /// Queues a waypoint after everything queued and returns its id: [`Timing::Duration`]
     /// streams through it at constant joint velocity, [`Timing::SpeedFraction`] stops on it.
     /// A bad waypoint is refused and nothing changes.
     pub fn push_waypoint(&mut self, target_rad: [f64; 6], timing: Timing) -> Result<u64, ArmError> {
-        self.generator.push_waypoint(target_rad, timing)
+        let id = self.generator.push_waypoint(target_rad, timing)?;
+        self.imperfection.hold_error();
+        Ok(id)
     }
 
     /// The id of the last waypoint the setpoint reached (0: none): see
@@ -322,17 +340,30 @@ impl SimArm {
             if let Some((multibody, link_id)) = self.world.multibody_joints.get(self.joints[i])
                 && let Some(link) = multibody.link(link_id)
             {
-                *qi = link.joint().coords()[3] - self.model.joint_zero_offsets_rad[i];
+                // The encoders read the motor side: the link minus the transmission's play
+                // and twist.
+                *qi = link.joint().coords()[3]
+                    - self.model.joint_zero_offsets_rad[i]
+                    - self.imperfection.delta_rad()[i];
             }
         }
         q
     }
 
-    /// `base_from_joint` of each link, read from the multibody's rigid bodies.
+    /// `base_from_joint` of each link, read from the multibody's rigid bodies, moved by the
+    /// arm's repeatability error and thermal drift ([`super::imperfection`]).
     pub fn base_from_links(&self) -> [Isometry3<f64>; 6] {
+        let offset = Translation3::from(self.imperfection.tcp_offset_in_base_mm());
         std::array::from_fn(|i| {
-            self.base_from_world * isometry_from_pose(self.world.bodies[self.links[i]].position())
+            offset
+                * self.base_from_world
+                * isometry_from_pose(self.world.bodies[self.links[i]].position())
         })
+    }
+
+    /// The arm's imperfections and their state now.
+    pub fn imperfection(&self) -> &Imperfection {
+        &self.imperfection
     }
 
     /// `base_from_flange` now, from the multibody.
@@ -361,19 +392,39 @@ impl SimArm {
         Ok(())
     }
 
+    /// The transmission's link minus motor for the motor angles `motor_rad` at the pose now
+    /// (backlash and the twist under the tool's weight), rad.
+    fn transmission_rad(&mut self, motor_rad: &[f64; 6]) -> [f64; 6] {
+        let base_from_links = self.base_from_links();
+        let tcp_in_base_mm =
+            base_from_links[5] * self.model.j6_from_flange() * self.tcp_in_flange_mm;
+        let down_in_base = Unit::new_normalize(self.base_from_world.rotation * -Vector3::z());
+        self.imperfection.transmission_rad(
+            motor_rad,
+            &base_from_links,
+            &self.model.joint_axes,
+            &tcp_in_base_mm,
+            &down_in_base,
+        )
+    }
+
     /// One physics step: new setpoint, motor targets, rapier step, recording.
     fn physics_step(&mut self) {
-        let before = self.generator.setpoint();
-        let after = self.generator.advance();
+        let before_cmd = self.generator.setpoint();
+        let after_cmd = self.generator.advance();
         let h = self.generator.step_s();
+        let (before, after) = self.imperfection.lagged(before_cmd, after_cmd, h);
+        let delta_rad = self.transmission_rad(&before.q_rad);
         let joints_rad = self.joints_rad();
         for i in 0..6 {
             let error_rad = before.q_rad[i] - joints_rad[i];
             self.integral_rad[i] = (self.integral_rad[i]
                 + self.servo.integral_per_s * error_rad * h)
                 .clamp(-MAX_INTEGRAL_RAD, MAX_INTEGRAL_RAD);
-            let target_rad =
-                before.q_rad[i] + self.model.joint_zero_offsets_rad[i] + self.integral_rad[i];
+            let target_rad = before.q_rad[i]
+                + self.model.joint_zero_offsets_rad[i]
+                + delta_rad[i]
+                + self.integral_rad[i];
             let next_rad_s = (after.q_rad[i] - before.q_rad[i]) / h;
             // Acceleration feed-forward: the soft motor achieves 1 / (1 + compliance) of a
             // velocity change per step; asking for that much more makes it achieve all of it.
@@ -392,6 +443,7 @@ impl SimArm {
             }
         }
         self.world.step();
+        self.imperfection.advance(&after_cmd, h);
         let now_rad = self.read_joints_rad();
         for i in 0..6 {
             self.velocities_rad_s[i] = (now_rad[i] - self.joints_rad[i]) / h;
@@ -404,7 +456,7 @@ impl SimArm {
                 self.samples.push(TcpSample {
                     time_s: self.generator.time_s(),
                     joints_rad: self.joints_rad(),
-                    commanded_rad: after.q_rad,
+                    commanded_rad: after_cmd.q_rad,
                     tcp_in_base_mm: base_from_flange * self.tcp_in_flange_mm,
                     base_from_flange,
                 });

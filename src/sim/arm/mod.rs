@@ -11,6 +11,9 @@
 //!   [`Timing`]) sampled at the physics rate within the limits, and the stop;
 //! - [`dynamics`]: [`SimArm`], the multibody stepped at 500 Hz, its servo, the recording of
 //!   [`TcpSample`]s;
+//! - [`imperfection`]: [`Imperfection`], the arm as a real one: servo lag, backlash,
+//!   compliance under the tool's weight, repeatability, thermal drift (the scene's
+//!   [`crate::scene::arm_motion::ArmMotionSpec`]);
 //! - [`drive`]: [`SimArm`] as the RMI controller's [`crate::sim::controller::ArmDrive`] (also
 //!   shared behind a mutex, so the twin reads its true pose while the controller drives it),
 //!   and the conversion from the true [`crate::robot::ArmGeometry`]: [`ArmModel::for_arm`] (the
@@ -22,11 +25,13 @@
 
 pub mod drive;
 pub mod dynamics;
+pub mod imperfection;
 pub mod model;
 pub mod setpoint;
 
 pub use drive::{SETTLED_TOLERANCE_RAD, SharedSimArm};
 pub use dynamics::{ServoGains, SimArm, SimArmConfig, TcpSample};
+pub use imperfection::Imperfection;
 pub use model::{
     ArmModel, BASE_ABOVE_PLATE_MM, FULL_SPEED_RAMP_S, LinkInertia, mass_scale, size_scale,
 };

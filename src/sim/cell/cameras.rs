@@ -237,7 +237,7 @@ impl SimCell {
     /// and what does (the arm and the tool at their true pose), and the laser's spots
     /// (benchmarks of the renderer's stages, [`Self::renderer_mut`]).
     pub fn frame_inputs(&mut self, camera: usize) -> Result<FrameInputs, CellError> {
-        let Some(pinhole) = self.world.cameras.get(camera).cloned() else {
+        let Some(mut pinhole) = self.world.cameras.get(camera).cloned() else {
             return Err(CellError::InvalidRequest {
                 operation: "capture".into(),
                 detail: format!(
@@ -246,6 +246,10 @@ impl SimCell {
                 ),
             });
         };
+        // A camera knocked on its mount stands moved from then on.
+        if let Some(bump) = self.scene.cameras.get(camera).and_then(|spec| spec.bump) {
+            pinhole.world_from_camera = bump.pose_at(self.sim_time_s(), &pinhole.world_from_camera);
+        }
         let pose = self.arm_pose();
         let spots = self.laser_spots_now()?;
         let world_from_base = self.scene.robot.world_from_base;

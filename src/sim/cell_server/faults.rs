@@ -5,7 +5,7 @@
 //! | `--fault` | what the cell does |
 //! |---|---|
 //! | `drop-in-trace[:N]` | at the N-th motion instruction (default [`DEFAULT_TRACE_MOTION`]) that comes in while the process output (the torch) is on, the server drops the RMI connection without answering it: the arm stops and comes to rest, the outputs keep their values, as when a cable is pulled |
-//! | `alarm-in-trace[:N]` | that instruction is refused with a motion alarm ([`ALARM_ERROR_ID`], [`ALARM_TEXT`]) and, as a STOP-class alarm does, the motion stops and the queue is dropped (what FRC_Abort does); the session stays open |
+//! | `alarm-in-trace[:N]` | a motion alarm ([`ALARM_TEXT`]) as a real controller raises it: the motion stops, the queue is dropped unanswered, an unsolicited `FRC_SystemFault` names the instruction that ran, and RMI is held until FRC_Reset (that instruction and any later one are refused with RMIT-024); FRC_ReadError names the alarm; the session stays open |
 //! | `camera-down-after:N` | after N frames served in all (every camera), the cameras' port closes: a connection is refused at once, as from an IP camera whose web server died (one that lost power makes its client wait out its timeout instead) |
 //! | `wrong-size-after:N` | after N frames, every frame comes at half the width and half the height, as from a camera that fell back to a lower resolution |
 //!
@@ -21,11 +21,11 @@ use crate::rmi::{Instruction, Request, parse_request};
 /// The motion instruction with the torch on that a trace fault hits when `:N` is not given.
 pub const DEFAULT_TRACE_MOTION: usize = 20;
 
-/// The ErrorID of `alarm-in-trace`'s refusal: MOTN-017 in the controller's alarm encoding
-/// (facility 15, MOTN, times 1000, plus the alarm number 17).
+/// MOTN-017 in the controller's alarm encoding (facility 15, MOTN, times 1000, plus the alarm
+/// number 17).
 pub const ALARM_ERROR_ID: u32 = 15017;
 
-/// The ErrorText of `alarm-in-trace`'s refusal, as the teach pendant shows the alarm.
+/// `alarm-in-trace`'s alarm, as the teach pendant (and FRC_ReadError) shows it.
 pub const ALARM_TEXT: &str = "MOTN-017 Limit error (G:1^2, A:5^3 Hex)";
 
 /// The forms `--fault` accepts, for help and error messages.
@@ -37,8 +37,8 @@ pub const FAULT_FORMS: &str =
 pub enum CellFault {
     /// Drop the RMI connection at the `motion`-th motion instruction with the torch on.
     DropInTrace { motion: usize },
-    /// Refuse the `motion`-th motion instruction with the torch on with a motion alarm, and
-    /// stop.
+    /// Raise a motion alarm (FRC_SystemFault, HOLD) at the `motion`-th motion instruction with
+    /// the torch on.
     AlarmInTrace { motion: usize },
     /// Stop answering camera requests once `frames` frames were served.
     CameraDownAfter { frames: usize },

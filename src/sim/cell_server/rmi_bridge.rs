@@ -20,11 +20,9 @@ use std::net::{Ipv4Addr, Shutdown, SocketAddr, TcpListener, TcpStream};
 use std::time::{Duration, Instant};
 
 use super::CellServerError;
-use super::faults::{ALARM_ERROR_ID, ALARM_TEXT, CellFault, FaultHit, TraceFaults};
+use super::faults::{ALARM_TEXT, CellFault, FaultHit, TraceFaults};
 use crate::rmi::{FramingError, LineReader, MAX_IN_FLIGHT, RmiTransport, write_packet};
-use crate::sim::controller::{
-    FaultAction, InjectedFault, LockstepController, LockstepTransport, ReplyObject, startup_reply,
-};
+use crate::sim::controller::{LockstepController, LockstepTransport, ReplyObject, startup_reply};
 
 /// How long a startup connection may take to send its FRC_Connect line.
 const STARTUP_LINE_TIMEOUT: Duration = Duration::from_secs(2);
@@ -78,6 +76,9 @@ struct Startup {
     stream: TcpStream,
     reader: LineReader<TcpStream>,
     since: Instant,
+    /// Its FRC_Connect came while a session was open and is never answered (the
+    /// controller's `SecondConnect::Silent`): held until the client closes it.
+    silent: bool,
 }
 
 struct Session {
@@ -214,6 +215,7 @@ impl RmiBridge {
                     stream,
                     reader,
                     since: Instant::now(),
+                    silent: false,
                 });
             }
         }
@@ -221,11 +223,20 @@ impl RmiBridge {
         let session_port = self.session_addr.port();
         self.pending.retain_mut(|startup| {
             let reply = match startup.reader.read_line() {
+                Ok(Some(_)) if startup.silent => return true,
                 Ok(Some(line)) => {
-                    controller.with_core(|core| startup_reply(core, &line, busy, session_port))
+                    match controller
+                        .with_core(|core| startup_reply(core, &line, busy, session_port))
+                    {
+                        Some(reply) => reply,
+                        None => {
+                            startup.silent = true;
+                            return true;
+                        }
+                    }
                 }
                 Err(FramingError::Timeout) => {
-                    return startup.since.elapsed() < STARTUP_LINE_TIMEOUT;
+                    return startup.silent || startup.since.elapsed() < STARTUP_LINE_TIMEOUT;
                 }
                 Err(error @ (FramingError::TooLong { .. } | FramingError::NotUtf8 { .. })) => {
                     controller.with_core(|core| core.framing_refusal(&error))
@@ -291,10 +302,13 @@ impl RmiBridge {
                         note(Note::Fault(FaultHit {
                             fault: hit.fault,
                             detail: format!(
-                                "alarm {ALARM_TEXT} (ErrorID {ALARM_ERROR_ID}) {at}: the motion stops and the instruction is refused"
+                                "alarm {ALARM_TEXT} {at}: the motion stops, FRC_SystemFault goes out and RMI is held until FRC_Reset"
                             ),
                         }));
-                        raise_alarm(controller, hit.packet, self.session_addr.port());
+                        raise_alarm(controller);
+                        if let Err(end) = flush(session) {
+                            break Some(end);
+                        }
                     }
                     let mut bytes = line.into_bytes();
                     bytes.extend_from_slice(b"\r\n");
@@ -338,9 +352,10 @@ impl RmiBridge {
     /// controller takes no more: a streaming client can only wait for a completion).
     pub(super) fn client_waits(&self, controller: &LockstepController, quiet: Duration) -> bool {
         self.session.as_ref().is_some_and(|session| {
-            let in_flight = controller.with_core(|core| core.in_flight());
+            let (in_flight, waits) =
+                controller.with_core(|core| (core.in_flight(), core.client_waits()));
             session.transport.is_open()
-                && in_flight > 0
+                && waits
                 && (in_flight >= MAX_IN_FLIGHT || session.last_input.elapsed() >= quiet)
         })
     }
@@ -382,22 +397,11 @@ impl RmiBridge {
     }
 }
 
-/// A STOP-class motion alarm on the instruction `packet` that comes next: the motion stops
-/// and the queue is dropped (the controller's FRC_Abort path; its log shows `Aborted` just
-/// after the fault), and the instruction is refused with [`ALARM_ERROR_ID`] and [`ALARM_TEXT`].
-fn raise_alarm(controller: &LockstepController, packet: &str, session_port: u16) {
-    controller.with_core(|core| {
-        // The reply is the controller's to itself: the client gets the refusal alone.
-        let _ = core.handle_line(r#"{"Command": "FRC_Abort"}"#, session_port);
-        core.inject_fault(InjectedFault {
-            packet: packet.to_string(),
-            skip: 0,
-            action: FaultAction::Refuse {
-                error_id: ALARM_ERROR_ID,
-                text: ALARM_TEXT.to_string(),
-            },
-        });
-    });
+/// A motion alarm as a real controller raises it: the motion stops, the queue is dropped
+/// unanswered, RMI is held until FRC_Reset, and an unsolicited FRC_SystemFault goes out (the
+/// line that came in is then refused with RMIT-024, as held).
+fn raise_alarm(controller: &LockstepController) {
+    controller.with_core(|core| core.raise_alarm(ALARM_TEXT));
 }
 
 /// Writes every reply that is ready.

@@ -17,6 +17,8 @@
 //! | `motion.rs` | the queue's front driving the arm each tick, and completing |
 
 mod admission;
+#[cfg(test)]
+mod manual_tests;
 mod motion;
 mod packets;
 
@@ -27,11 +29,21 @@ use serde_json::{Map, Value};
 use super::drive::ArmDrive;
 use crate::rmi::TermType;
 use crate::robot::{ArmGeometry, JointLimits, Joints, Tool};
+use crate::scene::ControllerSpec;
 
 /// FINE in-position band, rad (every joint): a FINE motion completes once the arm has settled
 /// this close to its target. 1e-5 rad (0.0006 degrees) keeps read-backs within the
 /// 0.001 degrees; the kinematic arm lands exactly, the rapier arm within its settling band.
 pub const FINE_IN_POSITION_RAD: f64 = 1e-5;
+
+/// The alarm an emergency stop raises, as the teach pendant shows it.
+pub const EMERGENCY_STOP_ALARM: &str = "SRVO-001 Operator panel E-stop";
+
+/// The alarm of a joint target outside its limits.
+pub const LIMIT_ALARM: &str = "MOTN-017 Limit error";
+
+/// The alarm of a Cartesian target the arm cannot reach.
+pub const UNREACHABLE_ALARM: &str = "MOTN-018 Position not reachable";
 
 /// Called with one line per refused packet.
 pub type RefusalLog = Box<dyn FnMut(&str) + Send>;
@@ -59,6 +71,101 @@ pub struct ControllerConfig {
     pub din_count: u32,
     /// Joints at power-on, rad.
     pub initial_joints: Joints,
+    /// Group outputs and inputs accepted: 1..=group_count each (values 0..=[`GROUP_MAX`]).
+    pub group_count: u32,
+    /// Peripherals whose feedback (a group input) follows a group output: the twin's pan-tilt
+    /// head reports its axes' positions so.
+    pub group_followers: Vec<GroupFollower>,
+    /// Timings and the switches where sources differ (the scene's `[controller]` table).
+    pub behaviour: ControllerBehaviour,
+}
+
+/// What a second client's FRC_Connect gets while a session is open.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SecondConnect {
+    /// Accepted and never answered, as a real R-30iB may do (the client times out).
+    Silent,
+    /// Refused at once with RMIT-026 (`error_id::BUSY`).
+    Refuse,
+}
+
+/// How the twin's controller behaves where a real one takes time, or where the manual and the
+/// public clients differ (each switch's default is the manual's, or a real controller's).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerBehaviour {
+    /// FRC_Abort's reply comes this long after the packet, simulated seconds (an R-30iB was
+    /// measured beyond 5 s); the arm stops at once. Packets sent meanwhile get RMIT-027.
+    pub abort_reply_s: f64,
+    /// FRC_Initialize's reply delay, simulated seconds.
+    pub initialize_reply_s: f64,
+    /// FRC_Reset's reply delay, simulated seconds.
+    pub reset_reply_s: f64,
+    /// Shortest motion, seconds: a shorter one is slowed to this (12 or 24 ms by model).
+    pub min_motion_s: f64,
+    /// A final CNT motion is not executed, and a final FRC_WaitTime not answered, until a
+    /// next instruction arrives (the manual); `false`: both run as if FINE followed.
+    pub hold_final_instruction: bool,
+    /// Speed must be a whole number (the manual's short integer); `false`: fractions accepted,
+    /// as one public client sends them.
+    pub whole_speeds: bool,
+    /// A second client's FRC_Connect while a session is open.
+    pub second_connect: SecondConnect,
+}
+
+impl Default for ControllerBehaviour {
+    /// The manual's controller ([`ControllerSpec`]'s defaults).
+    fn default() -> Self {
+        Self::from(&ControllerSpec::default())
+    }
+}
+
+impl From<&ControllerSpec> for ControllerBehaviour {
+    /// A scene's `[controller]`.
+    fn from(spec: &ControllerSpec) -> Self {
+        Self {
+            abort_reply_s: spec.abort_reply_s,
+            initialize_reply_s: spec.initialize_reply_s,
+            reset_reply_s: spec.reset_reply_s,
+            min_motion_s: spec.min_motion_s,
+            hold_final_instruction: spec.hold_final_instruction,
+            whole_speeds: spec.whole_speeds,
+            second_connect: if spec.refuse_second_connect {
+                SecondConnect::Refuse
+            } else {
+                SecondConnect::Silent
+            },
+        }
+    }
+}
+
+impl ControllerBehaviour {
+    /// Replies at once and accepts what the old twin did (fractional speeds, a final CNT
+    /// executed): for tests of other things.
+    pub fn immediate() -> Self {
+        Self {
+            abort_reply_s: 0.0,
+            initialize_reply_s: 0.0,
+            reset_reply_s: 0.0,
+            ..Self::default()
+        }
+    }
+}
+
+/// How many tool frames (1..=10) and user frames (1..=9, 0 being the world) the twin holds.
+pub const NUMBER_UTOOL: u32 = 10;
+/// See [`NUMBER_UTOOL`].
+pub const NUMBER_UFRAME: u32 = 9;
+
+/// The largest value of a group output or input: 16 bits, as a FANUC group of 16 signals.
+pub const GROUP_MAX: u32 = u16::MAX as u32;
+
+/// A peripheral wired to the controller: it takes the set-point of group output `output` and
+/// reports its position on group input `input`. The twin's peripherals settle at once: the
+/// input reads the output's last value from the write on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GroupFollower {
+    pub output: u32,
+    pub input: u32,
 }
 
 impl Default for ControllerConfig {
@@ -71,6 +178,9 @@ impl Default for ControllerConfig {
             dout_count: 512,
             din_count: 512,
             initial_joints: [0.0; 6],
+            group_count: 100,
+            group_followers: Vec::new(),
+            behaviour: ControllerBehaviour::default(),
         }
     }
 }
@@ -90,6 +200,12 @@ pub enum ControllerEvent {
     ArmAtRest,
     /// A packet was refused: ErrorID and text.
     Refused(u32, String),
+    /// An alarm stopped the motion and held RMI (FRC_SystemFault sent): the alarm's text.
+    SystemFault(String),
+    /// FRC_Reset cleared the alarms (and the HOLD).
+    Reset,
+    /// The emergency stop was pressed (servos off) or released.
+    EmergencyStop(bool),
 }
 
 /// A digital output the client wrote, with the simulated time it happened at (the twin's DOUT
@@ -141,7 +257,6 @@ pub struct InjectedFault {
 enum JointSpeed {
     Fraction(f64),
     Duration(f64),
-    TcpMmS(f64),
 }
 
 #[derive(Debug, Clone)]
@@ -156,6 +271,11 @@ enum Plan {
     },
     Wait {
         seconds: f64,
+    },
+    /// A motion the arm cannot make (a limit): when it comes to the front, the controller
+    /// raises this alarm (FRC_SystemFault) instead of moving.
+    Alarm {
+        text: String,
     },
 }
 
@@ -203,6 +323,8 @@ pub struct ControllerCore {
     override_percent: u32,
     douts: BTreeMap<u32, bool>,
     dins: BTreeMap<u32, bool>,
+    gouts: BTreeMap<u32, u32>,
+    gins: BTreeMap<u32, u32>,
     uframe: u32,
     utool: u32,
     errors: VecDeque<String>,
@@ -216,6 +338,14 @@ pub struct ControllerCore {
     /// Where the next timed segment of a CNT stream starts: the target of the timed CNT
     /// segment that just completed; `None` when the arm is not streaming.
     stream_from: Option<Joints>,
+    /// An alarm holds RMI until FRC_Reset.
+    hold: bool,
+    /// The emergency stop is pressed: servos off.
+    servo_off: bool,
+    /// A slow command's reply and the simulated time it is due.
+    pending: Option<(f64, ReplyObject)>,
+    /// Packets the controller sends on its own (FRC_SystemFault), not yet handed out.
+    outbox: VecDeque<ReplyObject>,
 }
 
 impl std::fmt::Debug for ControllerCore {
@@ -253,6 +383,8 @@ impl ControllerCore {
             override_percent: 100,
             douts: BTreeMap::new(),
             dins: BTreeMap::new(),
+            gouts: BTreeMap::new(),
+            gins: BTreeMap::new(),
             uframe: 0,
             utool: 1,
             errors: VecDeque::new(),
@@ -264,6 +396,10 @@ impl ControllerCore {
             admitted: Vec::new(),
             fault: None,
             stream_from: None,
+            hold: false,
+            servo_off: false,
+            pending: None,
+            outbox: VecDeque::new(),
         }
     }
 
@@ -297,6 +433,21 @@ impl ControllerCore {
         self.dins.insert(port, on);
     }
 
+    /// Group output `port`'s last value (0 if never written).
+    pub fn group_output(&self, port: u32) -> u32 {
+        self.gouts.get(&port).copied().unwrap_or(0)
+    }
+
+    /// Group input `port`'s value (0 if nothing set it).
+    pub fn group_input(&self, port: u32) -> u32 {
+        self.gins.get(&port).copied().unwrap_or(0)
+    }
+
+    /// Set a group input (the twin's peripherals).
+    pub fn set_group_input(&mut self, port: u32, value: u32) {
+        self.gins.insert(port, value);
+    }
+
     /// Events so far, with their simulated times.
     pub fn events(&self) -> &[(f64, ControllerEvent)] {
         &self.events
@@ -318,9 +469,79 @@ impl ControllerCore {
         self.fault = Some(fault);
     }
 
-    /// Whether an instruction is queued or running.
+    /// Whether an instruction is queued or running, a slow command's reply is due, or a
+    /// packet of the controller's own waits to go out.
     pub fn is_busy(&self) -> bool {
-        !self.queue.is_empty() || !self.drive.is_settled()
+        !self.queue.is_empty()
+            || !self.drive.is_settled()
+            || self.pending.is_some()
+            || !self.outbox.is_empty()
+    }
+
+    /// Whether a client waits on the controller: instructions in flight, a slow command's
+    /// reply due, or a packet of its own to send.
+    pub fn client_waits(&self) -> bool {
+        !self.queue.is_empty() || self.pending.is_some() || !self.outbox.is_empty()
+    }
+
+    /// The packets the controller sent on its own since the last call (FRC_SystemFault).
+    pub fn take_unsolicited(&mut self) -> Vec<ReplyObject> {
+        self.outbox.drain(..).collect()
+    }
+
+    /// The behaviour settings.
+    pub fn behaviour(&self) -> &ControllerBehaviour {
+        &self.config.behaviour
+    }
+
+    /// Whether an alarm holds RMI (until FRC_Reset).
+    pub fn is_held(&self) -> bool {
+        self.hold
+    }
+
+    /// An alarm (a limit, a collision, an E-stop) stops the motion: the arm brakes to rest,
+    /// the queue is dropped unanswered, RMI is held until FRC_Reset, and FRC_SystemFault with
+    /// the SequenceID of the instruction that ran goes out (see [`Self::take_unsolicited`]).
+    pub fn raise_alarm(&mut self, text: &str) {
+        let sequence_id = self
+            .queue
+            .front()
+            .map(|q| q.sequence_id)
+            .unwrap_or_else(|| self.next_sequence_id.saturating_sub(1));
+        self.drive.stop();
+        self.queue.clear();
+        self.running = None;
+        self.stream_from = None;
+        self.paused = false;
+        self.stopping = true;
+        self.hold = true;
+        self.planned_end = self.drive.joints();
+        self.errors.push_front(text.to_string());
+        self.errors.truncate(32);
+        self.event(ControllerEvent::SystemFault(text.to_string()));
+        let mut packet = ReplyObject::new();
+        packet.insert("Communication".into(), Value::from("FRC_SystemFault"));
+        packet.insert("SequenceID".into(), Value::from(sequence_id));
+        self.outbox.push_back(packet);
+    }
+
+    /// The operator presses the emergency stop: servos off, the alarm SRVO-001 (and
+    /// FRC_SystemFault when RMI_MOVE runs); `false` releases it (RMI stays held until
+    /// FRC_Reset). FRC_GetStatus reads ServoReady 0 until then.
+    pub fn set_emergency_stop(&mut self, pressed: bool) {
+        if pressed == self.servo_off {
+            return;
+        }
+        self.servo_off = pressed;
+        self.event(ControllerEvent::EmergencyStop(pressed));
+        if pressed {
+            if self.initialized {
+                self.raise_alarm(EMERGENCY_STOP_ALARM);
+            } else {
+                self.drive.stop();
+                self.hold = true;
+            }
+        }
     }
 
     /// Instructions queued or running.
@@ -334,6 +555,11 @@ impl ControllerCore {
 
     /// Stop the arm and drop the queue (client lost, FRC_Abort, FRC_Disconnect).
     fn halt(&mut self, event: ControllerEvent) {
+        if event != ControllerEvent::Aborted {
+            // The session ends: nothing of it is answered any more.
+            self.pending = None;
+            self.outbox.clear();
+        }
         self.drive.stop();
         self.queue.clear();
         self.running = None;
@@ -367,14 +593,21 @@ impl ControllerCore {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::rmi::error_id;
     use crate::sim::controller::KinematicArm;
     use serde_json::json;
 
     fn core() -> ControllerCore {
-        let config = ControllerConfig::default();
+        core_with(ControllerBehaviour::immediate())
+    }
+
+    pub(super) fn core_with(behaviour: ControllerBehaviour) -> ControllerCore {
+        let config = ControllerConfig {
+            behaviour,
+            ..ControllerConfig::default()
+        };
         let drive = KinematicArm::new(config.limits.clone(), [0.0; 6]);
         let mut core = ControllerCore::new(config, Box::new(drive));
         let (reply, _) = core.handle_line(r#"{"Command":"FRC_Initialize"}"#, 0);
@@ -385,7 +618,7 @@ mod tests {
         core
     }
 
-    fn jrep(sequence_id: u32, j1_deg: f64, term: &str, term_value: u32) -> String {
+    pub(super) fn jrep(sequence_id: u32, j1_deg: f64, term: &str, term_value: u32) -> String {
         json!({
             "Instruction": "FRC_JointMotionJRep", "SequenceID": sequence_id,
             "JointAngle": {"J1": j1_deg, "J2": 0.0, "J3": 0.0, "J4": 0.0, "J5": 0.0, "J6": 0.0},
@@ -503,7 +736,10 @@ mod tests {
     #[test]
     fn a_timed_point_faster_than_the_joint_limits_is_stretched_to_them() {
         // 30 deg in 10 ms (3000 deg/s) against 150 deg/s: 0.2 s at the limit.
-        let mut core = core();
+        let mut core = core_with(ControllerBehaviour {
+            hold_final_instruction: false,
+            ..ControllerBehaviour::immediate()
+        });
         assert_eq!(core.handle_line(&jrep_ms(1, 30.0, "CNT", 10.0), 0).0, None);
         let (_, cnt_s) = run(&mut core, 1);
         assert!((cnt_s - 0.2).abs() < 0.01, "{cnt_s}");

@@ -187,9 +187,16 @@ impl LockstepTransport {
         self.shared.down.load(Ordering::SeqCst)
     }
 
-    /// The next reply already queued, without ticking the core (time does not advance): what
-    /// a bridge to a socket writes out before it decides whether the client is waiting.
+    /// The next reply already queued (or a packet the controller sent on its own since),
+    /// without ticking the core (time does not advance): what a bridge to a socket writes out
+    /// before it decides whether the client is waiting.
     pub fn ready_line(&mut self) -> Option<String> {
+        if self.replies.is_empty() && !self.closed {
+            let shared = Arc::clone(&self.shared);
+            for packet in lock(&shared).take_unsolicited() {
+                self.queue(&packet);
+            }
+        }
         self.replies.pop_front()
     }
 
@@ -224,9 +231,16 @@ impl RmiTransport for LockstepTransport {
             };
             match text {
                 Ok(text) => {
+                    // What the controller sent on its own comes before the line's reply.
+                    for packet in core.take_unsolicited() {
+                        self.queue(&packet);
+                    }
                     let (reply, disconnect) = core.handle_line(text, DEFAULT_STARTUP_PORT + 1);
                     if let Some(reply) = reply {
                         self.queue(&reply);
+                    }
+                    for packet in core.take_unsolicited() {
+                        self.queue(&packet);
                     }
                     if disconnect {
                         // The controller already stopped the arm (FRC_Disconnect or a dropped
@@ -253,6 +267,12 @@ impl RmiTransport for LockstepTransport {
         }
         let shared = Arc::clone(&self.shared);
         let mut core = lock(&shared);
+        for packet in core.take_unsolicited() {
+            self.queue(&packet);
+        }
+        if let Some(line) = self.replies.pop_front() {
+            return Ok(Some(line));
+        }
         let ticks = (timeout.as_secs_f64() / TICK_S).ceil().max(1.0) as u64;
         for _ in 0..ticks {
             if !core.is_busy() {

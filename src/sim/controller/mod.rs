@@ -14,8 +14,10 @@ mod lockstep;
 mod server;
 
 pub use self::core::{
-    AdmittedInstruction, ControllerConfig, ControllerCore, ControllerEvent, FINE_IN_POSITION_RAD,
-    FaultAction, InjectedFault, OutputWrite, RefusalLog, ReplyObject,
+    AdmittedInstruction, ControllerBehaviour, ControllerConfig, ControllerCore, ControllerEvent,
+    EMERGENCY_STOP_ALARM, FINE_IN_POSITION_RAD, FaultAction, GROUP_MAX, GroupFollower,
+    InjectedFault, LIMIT_ALARM, NUMBER_UFRAME, NUMBER_UTOOL, OutputWrite, RefusalLog, ReplyObject,
+    SecondConnect, UNREACHABLE_ALARM,
 };
 pub use drive::{ArmDrive, KinematicArm, TICK_S};
 pub use lockstep::{LockstepController, LockstepError, LockstepTransport, SETTLE_LIMIT_S};

@@ -317,25 +317,53 @@ fn answer_startup(shared: &Shared, mut stream: TcpStream, session_port: u16) {
             startup_reply(&mut lock(&shared.core), &line, busy, session_port)
         }
         Ok(None) => return,
-        Err(error) => lock(&shared.core).framing_refusal(&error),
+        Err(error) => Some(lock(&shared.core).framing_refusal(&error)),
     };
-    let _ = write_packet(&mut stream, &reply);
+    match reply {
+        Some(reply) => {
+            let _ = write_packet(&mut stream, &reply);
+        }
+        // Accepted and never answered (`SecondConnect::Silent`): held open until the client
+        // gives up, the session frees or the server stops.
+        None => {
+            while !shared.shutdown.load(Ordering::SeqCst)
+                && shared.session_active.load(Ordering::SeqCst)
+            {
+                match reader.read_line() {
+                    Ok(Some(_)) | Err(FramingError::Timeout) => {}
+                    Ok(None) | Err(_) => return,
+                }
+            }
+        }
+    }
 }
 
-/// The startup port's answer to one line: FRC_Connect is answered with the session port, or
-/// refused with BUSY while `session_busy`; any other packet is refused (the core logs every
-/// refusal). Shared by this server and `geoloop serve`'s twin cell.
+/// The startup port's answer to one line: FRC_Connect is answered with the session port;
+/// while `session_busy` it is refused with BUSY or, as a real controller may do, never
+/// answered (`None`), as the controller's [`SecondConnect`](super::SecondConnect) says; any
+/// other packet is refused (the core logs every refusal). Shared by this server and
+/// `geoloop serve`'s twin cell.
 pub fn startup_reply(
     core: &mut ControllerCore,
     line: &str,
     session_busy: bool,
     session_port: u16,
-) -> ReplyObject {
+) -> Option<ReplyObject> {
+    let silent = core.behaviour().second_connect == super::SecondConnect::Silent;
+    if session_busy
+        && silent
+        && matches!(
+            parse_request(line),
+            Ok(Request::Communication(Communication::Connect))
+        )
+    {
+        return None;
+    }
     let mut refuse = |code: u32, text: String| {
         core.refuse_line("Communication", "FRC_Connect", code, text, line)
             .0
     };
-    match parse_request(line) {
+    Some(match parse_request(line) {
         Ok(Request::Communication(Communication::Connect)) if session_busy => refuse(
             error_id::BUSY,
             "another client holds the session; try again later".into(),
@@ -351,7 +379,7 @@ pub fn startup_reply(
             "the startup port only answers FRC_Connect".into(),
         ),
         Err(error) => refuse(error.error_id(), error.to_string()),
-    }
+    })
 }
 
 fn session_loop(shared: &Shared, listener: &TcpListener, session_port: u16) {
@@ -382,7 +410,14 @@ fn serve_session(shared: &Shared, stream: TcpStream, session_port: u16) {
     loop {
         match reader.read_line() {
             Ok(Some(line)) => {
-                let (reply, disconnect) = lock(&shared.core).handle_line(&line, session_port);
+                let (reply, disconnect, unsolicited) = {
+                    let mut core = lock(&shared.core);
+                    let (reply, disconnect) = core.handle_line(&line, session_port);
+                    (reply, disconnect, core.take_unsolicited())
+                };
+                for packet in &unsolicited {
+                    shared.write(generation, packet);
+                }
                 if disconnect {
                     // The session is free before FRC_Disconnect's reply goes out: a client that
                     // connects again on that reply must not find it held.

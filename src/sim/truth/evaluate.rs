@@ -22,7 +22,11 @@
 //!   sample in the least-squares sense (`trace_heading_fit_deg` says by how much; see
 //!   `best_fit_heading_offset_rad`);
 //! - start error: the executed start against the point the start pixel's true camera ray hits
-//!   on the true surface (placement, kept apart from shape).
+//!   on the true surface (placement, kept apart from shape);
+//! - placement error and heading error ([`super::placement`]): the executed path against the
+//!   intended one, the same strategy on the exact surface from the true lift of the clicked
+//!   start in the true lift of the clicked direction (no heading refit): what a user measures
+//!   on the part.
 
 use nalgebra::{Isometry3, Point3, Unit, UnitQuaternion, Vector3};
 
@@ -40,6 +44,7 @@ use crate::surface::{SurfaceError, SurfaceModel};
 use super::exact_surface::exact_surface_in_base;
 use super::mesh_geodesic::{MeshGeodesicError, MeshSurface};
 use super::mesh_walker::MeshWalker;
+use super::placement::{Placement, placement};
 
 /// Arc length along the first side over which the executed initial heading is first
 /// estimated, mm (then refined over the whole path: [`best_fit_heading_offset_rad`]).
@@ -66,10 +71,7 @@ fn best_fit_heading_offset_rad(
     let rms = |offset_rad: f64| -> Result<f64, EvaluationError> {
         let ideal = ideal_at(offset_rad)?;
         let points: Vec<Point3<f64>> = ideal.points.iter().map(|p| p.in_base).collect();
-        let line = PolylineDistance::new(&points);
-        let mut hint = 0;
-        let sum: f64 = feet.iter().map(|f| line.to(f, &mut hint).powi(2)).sum();
-        Ok((sum / feet.len().max(1) as f64).sqrt())
+        Ok(rms_to_mm(feet, &points))
     };
     let ratio = (5f64.sqrt() - 1.0) / 2.0;
     let (mut low, mut high) = (-HEADING_SEARCH_RAD, HEADING_SEARCH_RAD);
@@ -218,8 +220,20 @@ pub struct Evaluation {
     pub trace_heading_fit_deg: Option<f64>,
     /// Executed start against the start pixel's true ray on the true surface.
     pub start_error_mm: Option<f64>,
+    /// Largest distance between the executed path and the intended one (from the true lift of
+    /// the clicked start and direction, no heading refit), both ways, mm (`None` without an
+    /// exact surface or where a click's true ray misses the workpiece).
+    pub placement_error_mm: Option<f64>,
+    /// RMS distance of the executed feet from the intended path, mm.
+    pub placement_rms_mm: Option<f64>,
+    /// The executed outline's rotation about its start against the intended one, degrees,
+    /// counter-clockwise seen from outside the surface: the executed heading (the trace error's
+    /// fitted one) against the true lift of the clicked direction.
+    pub heading_error_deg: Option<f64>,
     /// The ideal path, base frame (`None` without an exact surface).
     pub ideal: Option<MappedPath>,
+    /// The intended path, base frame (`None` where placement error is).
+    pub intended: Option<MappedPath>,
     /// The feet of the executed tool points on the true surface, base frame.
     pub executed_feet_in_base: Vec<Point3<f64>>,
 }
@@ -392,6 +406,9 @@ pub struct EvaluationInputs<'a> {
     pub plan: &'a PlanSettings,
     /// The start pixel's true viewing ray in camera 0, world frame.
     pub start_ray_in_world: Option<(Point3<f64>, Unit<Vector3<f64>>)>,
+    /// The direction pixel's true viewing ray in camera 0, world frame (`None`: no placement
+    /// error).
+    pub direction_ray_in_world: Option<(Point3<f64>, Unit<Vector3<f64>>)>,
 }
 
 /// Evaluate an executed path against the truth.
@@ -425,14 +442,15 @@ pub fn evaluate(
         orientation_and_height_errors(inputs, executed, &projected);
     let turn_errors_deg = turn_errors_deg(inputs, &ranges, &feet, &projected);
     let start_error_mm = start_error_mm(inputs, &feet);
-    let (trace_error_mm, trace_heading_fit_deg, ideal) = match inputs.exact {
-        None => (None, None, None),
+    let (trace, placed) = match inputs.exact {
+        None => (None, None),
         Some(exact) => {
-            let (trace_mm, heading_fit_deg, ideal) =
-                trace_error(inputs, exact, ranges[0], &feet, &projected)?;
-            (Some(trace_mm), Some(heading_fit_deg), Some(ideal))
+            let trace = trace_error(inputs, exact, ranges[0], &feet, &projected)?;
+            let placed = placement(inputs, exact, &feet, &trace)?;
+            (Some(trace), placed)
         }
     };
+    let placed = placed.unwrap_or(Placement::NONE);
 
     Ok(Evaluation {
         closure_gap_mm,
@@ -440,10 +458,14 @@ pub fn evaluate(
         turn_errors_deg,
         max_orientation_error_deg,
         max_height_error_mm,
-        trace_error_mm,
-        trace_heading_fit_deg,
+        trace_error_mm: trace.as_ref().map(|t| t.error_mm),
+        trace_heading_fit_deg: trace.as_ref().map(|t| t.heading_fit_deg),
         start_error_mm,
-        ideal,
+        placement_error_mm: placed.max_mm,
+        placement_rms_mm: placed.rms_mm,
+        heading_error_deg: placed.heading_error_deg,
+        ideal: trace.map(|t| t.ideal),
+        intended: placed.intended,
         executed_feet_in_base: feet,
     })
 }
@@ -562,17 +584,79 @@ fn start_error_mm(inputs: &EvaluationInputs<'_>, feet: &[Point3<f64>]) -> Option
     })
 }
 
+/// The trace error's figures and the executed heading it fitted.
+pub(super) struct TraceFit {
+    /// Largest distance between the executed feet and the ideal path, both ways, mm.
+    pub error_mm: f64,
+    /// The heading refit from the first 3 mm's heading, degrees.
+    pub heading_fit_deg: f64,
+    /// The ideal path from the executed start with the fitted heading, base frame.
+    pub ideal: MappedPath,
+    /// The fitted reference direction (before theta_1) at the executed start, base frame.
+    pub reference_in_base: Unit<Vector3<f64>>,
+    /// The true outward normal at the executed start, base frame.
+    pub normal_in_base: Unit<Vector3<f64>>,
+}
+
+/// The same strategy mapped on the exact surface from `start` in the reference direction
+/// `reference` (base frame).
+pub(super) fn map_on_exact(
+    inputs: &EvaluationInputs<'_>,
+    exact: ExactSurface<'_>,
+    start: &Point3<f64>,
+    reference: &Vector3<f64>,
+) -> Result<MappedPath, EvaluationError> {
+    let (cad, strategy, plan) = (inputs.cad, inputs.strategy, inputs.plan);
+    match exact {
+        ExactSurface::Model(model) => map_path_on_in_base(
+            &ChartWalker::new(model, plan.integrator),
+            start,
+            reference,
+            cad,
+            strategy,
+            plan,
+        ),
+        ExactSurface::Mesh(mesh) => {
+            map_path_on_in_base(mesh, start, reference, cad, strategy, plan)
+        }
+    }
+    .map_err(|source| EvaluationError::Ideal { strategy, source })
+}
+
+/// The largest distance between `feet` and the polyline through `points`, both ways, mm.
+pub(super) fn two_way_max_mm(feet: &[Point3<f64>], points: &[Point3<f64>]) -> f64 {
+    let (to_points, to_feet) = (PolylineDistance::new(points), PolylineDistance::new(feet));
+    let mut hint = 0;
+    let forward = feet
+        .iter()
+        .map(|f| to_points.to(f, &mut hint))
+        .fold(0.0, f64::max);
+    let mut hint = 0;
+    let backward = points
+        .iter()
+        .map(|p| to_feet.to(p, &mut hint))
+        .fold(0.0, f64::max);
+    forward.max(backward)
+}
+
+/// The RMS distance of `feet` from the polyline through `points`, mm.
+pub(super) fn rms_to_mm(feet: &[Point3<f64>], points: &[Point3<f64>]) -> f64 {
+    let line = PolylineDistance::new(points);
+    let mut hint = 0;
+    let sum: f64 = feet.iter().map(|f| line.to(f, &mut hint).powi(2)).sum();
+    (sum / feet.len().max(1) as f64).sqrt()
+}
+
 /// The trace error on the exact surface: the same strategy run from the executed start, its
 /// heading fitted to the whole executed path (`first_side`: the first side's samples); the
-/// largest distance between the executed feet and the ideal path, both ways. Returns it, the
-/// heading fit in degrees, and the ideal path.
+/// largest distance between the executed feet and the ideal path, both ways.
 fn trace_error(
     inputs: &EvaluationInputs<'_>,
     exact: ExactSurface<'_>,
     first_side: (usize, usize),
     feet: &[Point3<f64>],
     projected: &[SurfacePoint],
-) -> Result<(f64, f64, MappedPath), EvaluationError> {
+) -> Result<TraceFit, EvaluationError> {
     let start = feet[0];
     let normal = projected[0].normal;
     let ahead = sample_at_length(feet, 0, true, first_side.0..=first_side.1, HEADING_BASE_MM);
@@ -589,47 +673,21 @@ fn trace_error(
         heading = UnitQuaternion::from_axis_angle(&normal, -half_sweep) * heading;
     }
     let theta_1 = inputs.cad.segments.first().map_or(0.0, |s| s.turn_rad);
-    let (cad, strategy, plan) = (inputs.cad, inputs.strategy, inputs.plan);
-    // The ideal path from the executed start, its reference direction turned by
-    // `offset_rad` about the normal from the heading of the first 3 mm.
-    let ideal_at = |offset_rad: f64| {
-        let reference = UnitQuaternion::from_axis_angle(&normal, -theta_1 + offset_rad) * heading;
-        match exact {
-            ExactSurface::Model(model) => map_path_on_in_base(
-                &ChartWalker::new(model, plan.integrator),
-                &start,
-                &reference,
-                cad,
-                strategy,
-                plan,
-            ),
-            ExactSurface::Mesh(mesh) => {
-                map_path_on_in_base(mesh, &start, &reference, cad, strategy, plan)
-            }
-        }
-        .map_err(|source| EvaluationError::Ideal {
-            strategy: inputs.strategy,
-            source,
-        })
-    };
+    // The reference direction turned by `offset_rad` about the normal from the heading of
+    // the first 3 mm.
+    let reference_at =
+        |offset_rad: f64| UnitQuaternion::from_axis_angle(&normal, -theta_1 + offset_rad) * heading;
+    let ideal_at = |offset_rad: f64| map_on_exact(inputs, exact, &start, &reference_at(offset_rad));
     let offset_rad = best_fit_heading_offset_rad(feet, &ideal_at)?;
     let ideal = ideal_at(offset_rad)?;
     let ideal_points: Vec<Point3<f64>> = ideal.points.iter().map(|p| p.in_base).collect();
-    let (to_ideal, to_feet) = (
-        PolylineDistance::new(&ideal_points),
-        PolylineDistance::new(feet),
-    );
-    let mut hint = 0;
-    let forward = feet
-        .iter()
-        .map(|f| to_ideal.to(f, &mut hint))
-        .fold(0.0, f64::max);
-    let mut hint = 0;
-    let backward = ideal_points
-        .iter()
-        .map(|p| to_feet.to(p, &mut hint))
-        .fold(0.0, f64::max);
-    Ok((forward.max(backward), offset_rad.to_degrees(), ideal))
+    Ok(TraceFit {
+        error_mm: two_way_max_mm(feet, &ideal_points),
+        heading_fit_deg: offset_rad.to_degrees(),
+        ideal,
+        reference_in_base: Unit::new_normalize(reference_at(offset_rad)),
+        normal_in_base: normal,
+    })
 }
 
 /// A mesh workpiece's true mesh, ready to walk, and where it lies in the base frame (`None`
@@ -669,6 +727,10 @@ pub fn evaluate_on_twin(
         // The pixel the planner was given (the job's, or the operator's click in the console).
         camera.ray_through(&settings.start_pixel)
     });
+    let direction_ray_in_world = scene
+        .cameras
+        .first()
+        .map(|spec| PinholeCamera::from(spec).ray_through(&settings.direction_pixel));
     evaluate(
         &EvaluationInputs {
             world: &world,
@@ -682,6 +744,7 @@ pub fn evaluate_on_twin(
             strategy: report.strategy,
             plan: &settings.plan,
             start_ray_in_world,
+            direction_ray_in_world,
         },
         executed,
     )

@@ -3,6 +3,8 @@
 //! - [`evaluate`]: the executed tool path (true arm) against the true surface: closure gap,
 //!   side lengths, turns, orientation and height errors, trace error and start error
 //!   (DESIGN section 8);
+//! - [`placement`]: the executed path against the intended one (the true lift of the clicks,
+//!   no heading refit): placement error and heading error;
 //! - [`exact_surface`]: the analytic workpieces as exact surface models z = f(x, y) in the base
 //!   frame (sphere cap, bent plates: cylinder and torus patches), for the ideal path;
 //! - [`mesh_geodesic`]: exact polyhedral (straightest) geodesics on triangle meshes, and CAD
@@ -20,4 +22,5 @@ pub mod mesh_geodesic;
 pub mod mesh_walker;
 pub mod oracle;
 pub mod parts;
+pub mod placement;
 pub mod tracker;

@@ -41,13 +41,15 @@ const SPOT_MATCH_MM: f64 = 3.0;
 /// How far back along a line of sight the ray onto the true surface starts, mm.
 const RAY_BACK_MM: f64 = 300.0;
 
-/// The scene with the twin-side ideal stages applied: `arm` (the true arm is the nominal one)
+/// The scene with the twin-side ideal stages applied: `arm` (the true arm is the nominal one,
+/// moving as an ideal arm: no lag, backlash, compliance, repeatability error or drift)
 /// and `noise` (no read noise, no shot noise).
 pub fn ideal_scene(scene: &Scene, stages: IdealStages) -> Scene {
     let mut out = scene.clone();
     if stages.contains(IdealStage::Arm) {
         out.robot.link_error_mm = 0.0;
         out.robot.zero_offset_rad = 0.0;
+        out.robot.motion = crate::scene::arm_motion::ArmMotionSpec::IDEAL;
     }
     if stages.contains(IdealStage::Noise) {
         for camera in &mut out.cameras {
@@ -112,7 +114,7 @@ impl TwinTruth {
                     .map(|hit| base_from_world * hit.point_in_world)
                     .collect(),
             },
-            LaserMount::Tool { .. } => LaserTruth::Surface,
+            LaserMount::Tool { .. } | LaserMount::PanTilt { .. } => LaserTruth::Surface,
         };
         let exact = exact_surface_in_base(scene)?;
         let mesh = true_mesh_in_base(scene, &world)?;

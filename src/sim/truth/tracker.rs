@@ -252,11 +252,14 @@ pub fn evaluate_trace(
     let mesh_walker = true_mesh
         .as_ref()
         .map(|mesh| MeshWalker::new(mesh, base_from_workpiece));
-    let start = scene.job.start.pixel;
-    let start_ray_in_world = scene
-        .cameras
-        .first()
-        .map(|spec| PinholeCamera::from(spec).ray_through(&Point2::new(start.x, start.y)));
+    let ray_through = |pixel: Point2<f64>| {
+        scene
+            .cameras
+            .first()
+            .map(|spec| PinholeCamera::from(spec).ray_through(&pixel))
+    };
+    let start_ray_in_world = ray_through(scene.job.start.pixel);
+    let direction_ray_in_world = ray_through(scene.job.start.direction_pixel);
     let plan = PlanSettings::default();
     evaluate(
         &EvaluationInputs {
@@ -271,6 +274,7 @@ pub fn evaluate_trace(
             strategy,
             plan: &plan,
             start_ray_in_world,
+            direction_ray_in_world,
         },
         &executed,
     )
@@ -311,6 +315,9 @@ pub fn report_json(
             "trace_error_mm": e.trace_error_mm,
             "trace_heading_fit_deg": e.trace_heading_fit_deg,
             "start_error_mm": e.start_error_mm,
+            "placement_error_mm": e.placement_error_mm,
+            "placement_rms_mm": e.placement_rms_mm,
+            "heading_error_deg": e.heading_error_deg,
             "side_errors_mm": e.side_errors_mm,
             "turn_errors_deg": e.turn_errors_deg,
             "max_orientation_error_deg": e.max_orientation_error_deg,

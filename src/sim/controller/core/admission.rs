@@ -8,9 +8,13 @@ use nalgebra::{Isometry3, Translation3};
 use super::{
     AdmittedInstruction, ControllerCore, JointSpeed, Plan, Queued, Refusal, max_abs_diff, refuse,
 };
-use crate::rmi::{Instruction, JointAngle, MAX_IN_FLIGHT, Position, SpeedType, TermType, error_id};
+use crate::rmi::{
+    Instruction, JointAngle, MAX_IN_FLIGHT, Position, SpeedType, TermType, error_id,
+    next_sequence_id,
+};
 use crate::robot::{Joints, XyzWpr};
 use crate::sim::controller::TICK_S;
+use crate::sim::controller::{LIMIT_ALARM, UNREACHABLE_ALARM};
 
 impl ControllerCore {
     /// Refuses joints outside the limits, naming the first joint out.
@@ -39,22 +43,41 @@ impl ControllerCore {
             .map_err(|e| refuse(error_id::UNREACHABLE, e.to_string()))
     }
 
-    /// The speed of a joint motion from its SpeedType and Speed.
-    fn joint_speed(speed_type: SpeedType, speed: f64) -> Result<JointSpeed, Refusal> {
+    /// Refuses a Speed that is not a finite number > 0, or (with whole speeds, the manual's
+    /// short integer) not a whole number.
+    fn check_speed(&self, speed: f64) -> Result<(), Refusal> {
         if !(speed.is_finite() && speed > 0.0) {
             return Err(refuse(
-                error_id::BAD_VALUE,
+                error_id::BAD_SPEED,
                 format!("Speed {speed}; accepted a finite number > 0"),
             ));
         }
+        if self.config.behaviour.whole_speeds && speed.fract() != 0.0 {
+            return Err(refuse(
+                error_id::BAD_SPEED,
+                format!(
+                    "Speed {speed} is not a whole number; the controller takes a short integer"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The speed of a joint motion from its SpeedType and Speed: mmSec is refused on a joint
+    /// motion (RMIT-030), as the manual says.
+    fn joint_speed(&self, speed_type: SpeedType, speed: f64) -> Result<JointSpeed, Refusal> {
+        self.check_speed(speed)?;
         match speed_type {
             SpeedType::Percent if speed <= 100.0 => Ok(JointSpeed::Fraction(speed / 100.0)),
             SpeedType::Percent => Err(refuse(
-                error_id::BAD_VALUE,
+                error_id::BAD_SPEED,
                 format!("Speed {speed} percent; accepted 0 < Speed <= 100"),
             )),
             SpeedType::MSec => Ok(JointSpeed::Duration(speed / 1000.0)),
-            SpeedType::MmSec => Ok(JointSpeed::TcpMmS(speed)),
+            SpeedType::MmSec => Err(refuse(
+                error_id::BAD_SPEED_TYPE,
+                "SpeedType mmSec on a joint motion; accepted Percent or mSec",
+            )),
         }
     }
 
@@ -67,12 +90,7 @@ impl ControllerCore {
         speed_type: SpeedType,
         speed: f64,
     ) -> Result<Plan, Refusal> {
-        if !(speed.is_finite() && speed > 0.0) {
-            return Err(refuse(
-                error_id::BAD_VALUE,
-                format!("Speed {speed}; accepted a finite number > 0"),
-            ));
-        }
+        self.check_speed(speed)?;
         let start = self
             .config
             .model
@@ -107,7 +125,7 @@ impl ControllerCore {
             SpeedType::MSec => speed / 1000.0,
             SpeedType::Percent => {
                 return Err(refuse(
-                    error_id::BAD_VALUE,
+                    error_id::BAD_SPEED_TYPE,
                     "SpeedType Percent for linear motion; accepted mmSec or mSec",
                 ));
             }
@@ -120,7 +138,10 @@ impl ControllerCore {
                 feasible_s = feasible_s.max((b - a).abs() / speed);
             }
         }
-        let duration_s = requested_s.max(feasible_s * steps as f64).max(TICK_S);
+        let duration_s = requested_s
+            .max(feasible_s * steps as f64)
+            .max(self.config.behaviour.min_motion_s)
+            .max(TICK_S);
         Ok(Plan::Path {
             waypoints,
             duration_s,
@@ -128,10 +149,26 @@ impl ControllerCore {
     }
 
     /// Admits an instruction into the queue, or refuses it (nothing queued, nothing moves).
+    /// A motion the arm cannot make (a joint limit, an unreachable pose) is queued as an
+    /// alarm: when its turn comes the controller raises FRC_SystemFault, as a real one does.
     pub(super) fn admit(&mut self, instruction: Instruction) -> Result<(), Refusal> {
         let sequence_id = self.check_admissible(&instruction)?;
         let name = instruction.name();
-        let (plan, term_type, term_value) = self.instruction_plan(instruction)?;
+        let (plan, term_type, term_value) = match self.instruction_plan(instruction) {
+            Ok(planned) => planned,
+            Err(refusal) => match refusal.code {
+                error_id::JOINT_OUT_OF_RANGE | error_id::UNREACHABLE => {
+                    let alarm = if refusal.code == error_id::JOINT_OUT_OF_RANGE {
+                        LIMIT_ALARM
+                    } else {
+                        UNREACHABLE_ALARM
+                    };
+                    let text = format!("{alarm}: {}", refusal.text);
+                    (Plan::Alarm { text }, TermType::Fine, 0)
+                }
+                _ => return Err(refusal),
+            },
+        };
         self.enqueue(name, sequence_id, plan, term_type, term_value);
         Ok(())
     }
@@ -139,6 +176,18 @@ impl ControllerCore {
     /// An instruction is admitted once the controller is initialized, while the queue has
     /// room, and with the next SequenceID (returned).
     fn check_admissible(&self, instruction: &Instruction) -> Result<u32, Refusal> {
+        if self.servo_off {
+            return Err(refuse(
+                error_id::SERVO_OFF,
+                "the servos are off (emergency stop); release it, FRC_Reset, FRC_Initialize",
+            ));
+        }
+        if self.hold {
+            return Err(refuse(
+                error_id::HOLD,
+                "RMI is held by an alarm; send FRC_Reset, then FRC_Initialize",
+            ));
+        }
         if !self.initialized {
             return Err(refuse(
                 error_id::NOT_INITIALIZED,
@@ -244,7 +293,7 @@ impl ControllerCore {
         self.check_joints(&target)?;
         Ok(Plan::Joint {
             target,
-            speed: Self::joint_speed(speed_type, speed)?,
+            speed: self.joint_speed(speed_type, speed)?,
         })
     }
 
@@ -266,7 +315,7 @@ impl ControllerCore {
         let target = self.solve(&pose.to_isometry(), &self.planned_end)?;
         Ok(Plan::Joint {
             target,
-            speed: Self::joint_speed(speed_type, speed)?,
+            speed: self.joint_speed(speed_type, speed)?,
         })
     }
 
@@ -330,7 +379,7 @@ impl ControllerCore {
                     self.planned_end = *last;
                 }
             }
-            Plan::Wait { .. } => {}
+            Plan::Wait { .. } | Plan::Alarm { .. } => {}
         }
         self.admitted.push(AdmittedInstruction {
             time_s: self.sim_time_s,
@@ -345,6 +394,6 @@ impl ControllerCore {
             term_type,
             term_value,
         });
-        self.next_sequence_id = self.next_sequence_id.wrapping_add(1);
+        self.next_sequence_id = next_sequence_id(self.next_sequence_id);
     }
 }

@@ -29,6 +29,10 @@ impl ControllerCore {
         let Some(front) = self.queue.front() else {
             return;
         };
+        if self.running.is_none() && self.holds_final(front) {
+            // A final CNT waits for the next instruction (the arm stays where it is).
+            return;
+        }
         let timed = self.timed_segment(front);
         let on_path = matches!(front.plan, Plan::Path { .. }) || timed.is_some();
         if self.paused && !(on_path && self.feed > 0.0) {
@@ -80,6 +84,7 @@ impl ControllerCore {
                 running.elapsed_s += dt * rate;
             }
             (Plan::Wait { .. }, _) => running.elapsed_s += dt,
+            (Plan::Alarm { .. }, _) => {}
         }
         running.started = true;
     }
@@ -89,17 +94,55 @@ impl ControllerCore {
     pub fn tick(&mut self) -> Vec<ReplyObject> {
         let mut replies = Vec::new();
         let dt = TICK_S;
+        // The arm is stepped on every tick, also while a slow command's reply is awaited: its
+        // clock (the recording's) stays the controller's.
         self.drive_front(dt);
         self.drive.step(dt);
         self.sim_time_s += dt;
+        if let Some((due_s, _)) = &self.pending
+            && self.sim_time_s >= *due_s - 1e-9
+            && let Some((_, reply)) = self.pending.take()
+        {
+            replies.push(reply);
+        }
+        if let Some(Plan::Alarm { text }) = self.queue.front().map(|q| &q.plan) {
+            let text = text.clone();
+            self.raise_alarm(&text);
+        }
+        replies.extend(self.outbox.drain(..));
+        self.complete_front(&mut replies);
+        if self.stopping && self.drive.is_settled() {
+            self.stopping = false;
+            self.event(ControllerEvent::ArmAtRest);
+        }
+        replies
+    }
+
+    /// A final CNT motion (or FRC_WaitTime) with no instruction after it, which the manual's
+    /// controller holds until the next arrives.
+    fn holds_final(&self, front: &Queued) -> bool {
+        self.config.behaviour.hold_final_instruction
+            && self.queue.len() == 1
+            && match front.plan {
+                Plan::Wait { .. } => true,
+                Plan::Joint { .. } | Plan::Path { .. } => front.term_type == TermType::Cnt,
+                Plan::Alarm { .. } => false,
+            }
+    }
+
+    /// Answers the front instruction if it completed this tick.
+    fn complete_front(&mut self, replies: &mut Vec<ReplyObject>) {
         if !self.paused
             && let Some(front) = self.queue.front()
         {
             let complete = match &front.plan {
-                Plan::Wait { seconds } => self
-                    .running
-                    .as_ref()
-                    .is_some_and(|r| r.elapsed_s >= seconds - 1e-12),
+                Plan::Alarm { .. } => false,
+                Plan::Wait { seconds } => {
+                    self.running
+                        .as_ref()
+                        .is_some_and(|r| r.elapsed_s >= seconds - 1e-12)
+                        && !self.holds_final(front)
+                }
                 Plan::Joint { target, .. } => {
                     match self
                         .running
@@ -160,11 +203,6 @@ impl ControllerCore {
                 replies.push(reply);
             }
         }
-        if self.stopping && self.drive.is_settled() {
-            self.stopping = false;
-            self.event(ControllerEvent::ArmAtRest);
-        }
-        replies
     }
 
     /// A joint instruction given a duration (SpeedType mSec) runs as a timed segment when it
@@ -215,7 +253,10 @@ fn stretched_duration_s(
     let feasible_s = (0..6)
         .map(|k| (target[k] - from[k]).abs() / config.limits.speed_rad_s[k])
         .fold(0.0, f64::max);
-    requested_s.max(feasible_s).max(TICK_S)
+    requested_s
+        .max(feasible_s)
+        .max(config.behaviour.min_motion_s)
+        .max(TICK_S)
 }
 
 /// Per-joint speeds for a synchronized joint move from `from` to `to`: every joint gets a speed
@@ -245,12 +286,6 @@ fn synchronized_speeds(
     let k = match speed {
         JointSpeed::Fraction(f) => k_max * f,
         JointSpeed::Duration(t) => (1.0 / (t - ramp_s).max(1e-3)).min(k_max),
-        JointSpeed::TcpMmS(v) => {
-            let a = config.model.base_from_tcp(from, &config.tool);
-            let b = config.model.base_from_tcp(to, &config.tool);
-            let t = (b.translation.vector - a.translation.vector).norm() / v;
-            (1.0 / (t - ramp_s).max(1e-3)).min(k_max)
-        }
     } * override_scale;
     distance.map(|d| (k * d).max(1e-9))
 }
