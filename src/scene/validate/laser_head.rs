@@ -79,17 +79,14 @@ pub(super) fn laser(c: &Check, l: &LaserFile) -> Result<LaserSpec, SceneError> {
 /// `look_at_mm` (with `up`) or `rpy_deg`; the tool mount's keys are refused.
 fn fixed_head(c: &Check, l: &LaserFile) -> Result<Isometry3<f64>, SceneError> {
     refuse_pan_tilt_keys(c, l, "fixed")?;
-    let refused = [
-        ("position_in_flange_mm", l.position_in_flange_mm),
-        ("direction_in_flange", l.direction_in_flange),
-    ];
-    if let Some((key, Some(v))) = refused.iter().find(|(_, v)| v.is_some()) {
-        return Err(c.err(
-            &format!("laser.{key}"),
-            fmt3(*v),
-            "only a tool-mounted head (mount = \"tool\") takes it: a fixed head is placed by position_mm and aimed by look_at_mm or rpy_deg",
-        ));
-    }
+    refuse_keys(
+        c,
+        &[
+            ("position_in_flange_mm", l.position_in_flange_mm),
+            ("direction_in_flange", l.direction_in_flange),
+        ],
+        "only a tool-mounted head (mount = \"tool\") takes it: a fixed head is placed by position_mm and aimed by look_at_mm or rpy_deg",
+    )?;
     let Some(position_mm) = l.position_mm else {
         return Err(c.err(
             "laser.position_mm",
@@ -133,19 +130,16 @@ fn fixed_head(c: &Check, l: &LaserFile) -> Result<Isometry3<f64>, SceneError> {
 /// head's keys are refused (the arm aims a tool-mounted head).
 fn tool_head(c: &Check, l: &LaserFile) -> Result<Isometry3<f64>, SceneError> {
     refuse_pan_tilt_keys(c, l, "tool")?;
-    let refused = [
-        ("position_mm", l.position_mm),
-        ("look_at_mm", l.look_at_mm),
-        ("rpy_deg", l.rpy_deg),
-        ("up", l.up),
-    ];
-    if let Some((key, Some(v))) = refused.iter().find(|(_, v)| v.is_some()) {
-        return Err(c.err(
-            &format!("laser.{key}"),
-            fmt3(*v),
-            "a tool-mounted head (mount = \"tool\") takes position_in_flange_mm and direction_in_flange instead: the arm places and aims it",
-        ));
-    }
+    refuse_keys(
+        c,
+        &[
+            ("position_mm", l.position_mm),
+            ("look_at_mm", l.look_at_mm),
+            ("rpy_deg", l.rpy_deg),
+            ("up", l.up),
+        ],
+        "a tool-mounted head (mount = \"tool\") takes position_in_flange_mm and direction_in_flange instead: the arm places and aims it",
+    )?;
     let Some(position) = l.position_in_flange_mm else {
         return Err(c.err(
             "laser.position_in_flange_mm",
@@ -195,20 +189,17 @@ fn refuse_pan_tilt_keys(c: &Check, l: &LaserFile, mount: &str) -> Result<(), Sce
 /// group ports and its drive's encoding; the fixed head's aim and the tool mount's keys are
 /// refused (the head's axes aim it).
 fn pan_tilt_head(c: &Check, l: &LaserFile) -> Result<PanTiltHead, SceneError> {
-    let refused = [
-        ("look_at_mm", l.look_at_mm),
-        ("rpy_deg", l.rpy_deg),
-        ("up", l.up),
-        ("position_in_flange_mm", l.position_in_flange_mm),
-        ("direction_in_flange", l.direction_in_flange),
-    ];
-    if let Some((key, Some(v))) = refused.iter().find(|(_, v)| v.is_some()) {
-        return Err(c.err(
-            &format!("laser.{key}"),
-            fmt3(*v),
-            "a pan-tilt head (mount = \"pan_tilt\") takes position_mm (its pivot), pan_port, tilt_port, counts_per_deg and zero_count: its axes aim it",
-        ));
-    }
+    refuse_keys(
+        c,
+        &[
+            ("look_at_mm", l.look_at_mm),
+            ("rpy_deg", l.rpy_deg),
+            ("up", l.up),
+            ("position_in_flange_mm", l.position_in_flange_mm),
+            ("direction_in_flange", l.direction_in_flange),
+        ],
+        "a pan-tilt head (mount = \"pan_tilt\") takes position_mm (its pivot), pan_port, tilt_port, counts_per_deg and zero_count: its axes aim it",
+    )?;
     let Some(position_mm) = l.position_mm else {
         return Err(c.err(
             "laser.position_mm",
@@ -274,4 +265,16 @@ pub(in crate::scene) fn pan_tilt_drive(
         ));
     }
     Ok(())
+}
+
+/// The first of `keys` given (another mount's), refused by name with `accepted`.
+fn refuse_keys(
+    c: &Check,
+    keys: &[(&str, Option<[f64; 3]>)],
+    accepted: &str,
+) -> Result<(), SceneError> {
+    match keys.iter().find_map(|(key, v)| Some((key, (*v)?))) {
+        Some((key, v)) => Err(c.err(&format!("laser.{key}"), fmt3(v), accepted)),
+        None => Ok(()),
+    }
 }
