@@ -25,27 +25,55 @@ use super::{ManeuverError, ManeuverObserver, Step};
 /// Largest eq 3 residual of a located spot, px (a mismatched pair fits far worse).
 pub const MAX_SPOT_RESIDUAL_PX: f64 = 1.5;
 
-/// A located spot whose eq 3 residual exceeds this many times the median of all spots'
-/// residuals (and [`OUTLIER_FLOOR_PX`]) is dropped as a mismatch.
-pub const OUTLIER_RESIDUAL_FACTOR: f64 = 5.0;
+/// How many standard deviations of a normal variable the outlier test's quantile lies above
+/// the mean: 3.09, the 0.999 quantile (one true spot in a thousand is dropped).
+pub const OUTLIER_QUANTILE_Z: f64 = 3.09;
 
 /// Residuals below this never count as outliers, px (centroid noise).
 pub const OUTLIER_FLOOR_PX: f64 = 0.25;
 
-/// Drops the spots whose residual stands far above the others': a pair of blobs that are not
-/// one spot (a lattice coordinate walked wrong at the grid's edge) can pass the matching gate
-/// with a residual ten times the true pairs' and lands millimetres off the surface (
-/// one such spot, 0.62 px against a median of 0.04 px, put 5.5 mm of error into the fit and
-/// 1.5 mm of height error into the trace).
+/// The `z` quantile of a chi-square variable of `dof` degrees of freedom, by Wilson and
+/// Hilferty's cube-root normal approximation (within 3 % of the exact 0.999 quantile from one
+/// degree of freedom up; `z = 0` gives the median).
+fn chi_square_quantile(dof: f64, z: f64) -> f64 {
+    let c = 2.0 / (9.0 * dof);
+    dof * (1.0 - c + z * c.sqrt()).powi(3)
+}
+
+/// Drops the spots whose eq 3 misfit stands far above the others'. A spot seen by `n`
+/// cameras has `phi = n r^2` (its residual `r`, px) of `2n - 3` degrees of freedom: with
+/// centroids of one noise sigma, `phi / sigma^2` is chi-square. Sigma^2 is the median over
+/// the spots of `phi` over its chi-square median; a spot whose `phi` exceeds sigma^2 times
+/// its chi-square's [`OUTLIER_QUANTILE_Z`] quantile is not one spot's true images: a pair of
+/// blobs matched wrongly (a lattice coordinate walked wrong at the grid's edge; one such
+/// spot, 0.62 px against a median of 0.04 px, put 5.5 mm of error into the fit), or a spot
+/// whose images were cut in some cameras (the arm's torch over part of it, seen from the
+/// robot's side: on the pan-tilt panel, spots at 0.75 to 1.08 px against a median of 0.22 px
+/// with four cameras lay 0.3 to 0.7 mm off the part). The test scales with the cameras: with
+/// two, one spot's misfit has one degree of freedom and varies widely; with four, five, and
+/// a residual twice the typical one is already far out.
 fn drop_residual_outliers(spots: &mut Vec<LocatedSpot>) {
-    let mut residuals: Vec<f64> = spots.iter().map(|s| s.residual_px).collect();
-    if residuals.len() < 4 {
+    if spots.len() < 4 {
         return;
     }
-    residuals.sort_by(f64::total_cmp);
-    let median = residuals[residuals.len() / 2];
-    let limit = (OUTLIER_RESIDUAL_FACTOR * median).max(OUTLIER_FLOOR_PX);
-    spots.retain(|s| s.residual_px <= limit);
+    let dof = |spot: &LocatedSpot| (2 * spot.pixels.iter().flatten().count()) as f64 - 3.0;
+    let misfit =
+        |spot: &LocatedSpot| spot.pixels.iter().flatten().count() as f64 * spot.residual_px.powi(2);
+    let mut scaled: Vec<f64> = spots
+        .iter()
+        .filter(|spot| dof(spot) >= 1.0)
+        .map(|spot| misfit(spot) / chi_square_quantile(dof(spot), 0.0))
+        .collect();
+    if scaled.len() < 4 {
+        return;
+    }
+    scaled.sort_by(f64::total_cmp);
+    let sigma2_px2 = scaled[scaled.len() / 2];
+    spots.retain(|spot| {
+        spot.residual_px <= OUTLIER_FLOOR_PX
+            || dof(spot) < 1.0
+            || misfit(spot) <= sigma2_px2 * chi_square_quantile(dof(spot), OUTLIER_QUANTILE_Z)
+    });
 }
 
 /// Gray level added to laser on minus laser off, so that the difference keeps the sensor
@@ -703,6 +731,62 @@ mod tests {
                 pixels: vec![None, None],
             })
             .collect()
+    }
+
+    /// Spots at a fixed point seen by `cameras` cameras with these residuals.
+    fn seen_with(cameras: usize, residuals_px: &[f64]) -> Vec<LocatedSpot> {
+        residuals_px
+            .iter()
+            .map(|&residual_px| LocatedSpot {
+                point_in_base: Point3::origin(),
+                residual_px,
+                pixels: vec![Some(Point2::origin()); cameras],
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_chi_square_quantiles_are_the_tables() {
+        // Exact values from the chi-square tables: the 0.999 quantile of 1, 5 and 13 degrees
+        // of freedom (two, four and eight cameras), and the median of 1 and 5.
+        for (dof, z, exact) in [
+            (1.0, OUTLIER_QUANTILE_Z, 10.828),
+            (5.0, OUTLIER_QUANTILE_Z, 20.515),
+            (13.0, OUTLIER_QUANTILE_Z, 34.528),
+            (1.0, 0.0, 0.4549),
+            (5.0, 0.0, 4.3515),
+        ] {
+            let approx = chi_square_quantile(dof, z);
+            assert!(
+                (approx / exact - 1.0).abs() < 0.035,
+                "dof {dof}, z {z}: {approx} against {exact}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_spot_cut_in_some_of_four_cameras_is_dropped_by_its_misfit() {
+        // Four cameras: true spots at 0.15 to 0.30 px; one at 0.9 px (its images cut by the
+        // torch in two cameras). Five times the median residual (1.1 px) kept it.
+        let mut residuals: Vec<f64> = (0..48).map(|k| 0.15 + 0.15 * k as f64 / 47.0).collect();
+        residuals.push(0.9);
+        let mut spots = seen_with(4, &residuals);
+        drop_residual_outliers(&mut spots);
+        assert_eq!(spots.len(), 48);
+        assert!(spots.iter().all(|s| s.residual_px <= 0.3));
+    }
+
+    #[test]
+    fn with_two_cameras_the_wide_tail_of_one_degree_of_freedom_is_kept() {
+        // Two cameras: residuals 0.02 to 0.2 px (median 0.11). One degree of freedom: 0.45 px
+        // lies within the 0.999 quantile (0.54 px here), 0.6 px beyond it.
+        let mut residuals: Vec<f64> = (0..47).map(|k| 0.02 + 0.18 * k as f64 / 46.0).collect();
+        residuals.extend([0.45, 0.6]);
+        let mut spots = seen_with(2, &residuals);
+        drop_residual_outliers(&mut spots);
+        assert_eq!(spots.len(), 48);
+        assert!(spots.iter().any(|s| s.residual_px == 0.45));
+        assert!(spots.iter().all(|s| s.residual_px < 0.6));
     }
 
     #[test]

@@ -166,6 +166,10 @@ fn distance_to_line(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
 #[test]
 fn a_pan_tilt_head_scans_the_large_panel_with_the_arm_at_home_within_half_the_paper_figures() {
     let scene = Scene::load(SCENE_FILE).unwrap();
+    assert!(
+        scene.laser.spot_intensity_spread > 0.0 && scene.laser.spot_halo_fraction > 0.0,
+        "the scene keeps the diffraction head's unequal, haloed spots"
+    );
     let cell = SimCell::new(scene, SimCellConfig::default()).unwrap();
     let scene = cell.scene().clone();
     let settings = ManeuverSettings::from_scene(&scene, Strategy::Paper).unwrap();
@@ -180,10 +184,12 @@ fn a_pan_tilt_head_scans_the_large_panel_with_the_arm_at_home_within_half_the_pa
     let evaluation = evaluate_on_twin(&scene, &settings, &report, &executed).unwrap();
     let scan = report.scan.as_ref().expect("a pan-tilt head's scan");
     eprintln!(
-        "panel_pan_tilt: {} patches, gap {:.4} mm, trace {:?} mm, orientation {:.3} deg, height {:.4} mm",
+        "panel_pan_tilt: {} patches, gap {:.4} mm, trace {:?} mm, placement {:?} mm, heading {:?} deg, orientation {:.3} deg, height {:.4} mm",
         scan.patches.len(),
         evaluation.closure_gap_mm,
         evaluation.trace_error_mm,
+        evaluation.placement_error_mm,
+        evaluation.heading_error_deg,
         evaluation.max_orientation_error_deg,
         evaluation.max_height_error_mm,
     );
@@ -205,6 +211,12 @@ fn a_pan_tilt_head_scans_the_large_panel_with_the_arm_at_home_within_half_the_pa
     assert!(trace < 0.5, "trace {trace}");
     assert!(evaluation.max_orientation_error_deg < 1.0);
     assert!(evaluation.max_height_error_mm < 0.5);
+    // The figures a user measures on the part, with the diffraction head's unequal, haloed
+    // spots (the scene keeps the defaults): the targets of every shipped scene.
+    let placement = evaluation.placement_error_mm.unwrap();
+    let heading = evaluation.heading_error_deg.unwrap();
+    assert!(placement < 0.5, "placement {placement} mm");
+    assert!(heading.abs() < 0.5, "heading {heading} deg");
 }
 
 #[test]
