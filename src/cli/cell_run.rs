@@ -271,6 +271,11 @@ fn report_json(
             .collect::<Vec<_>>(),
         "waypoints_done": waypoints_done,
         "view_rms_px": views,
+        "arm_strain_ppm": record
+            .calibration
+            .as_ref()
+            .and_then(|c| c.flange_correction)
+            .map(|c| c.largest_strain_ppm()),
         "region_blobs": record.region_blobs,
         "spots_used": record.spots.as_ref().map(Vec::len),
         "fit_rms_mm": record.fit.as_ref().map(|f| f.rms_mm),

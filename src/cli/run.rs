@@ -232,6 +232,15 @@ fn print_text(args: &RunArgs, scene: &Scene, chosen: &Chosen<'_>, trial: &Trial)
         "view rms:              {} px",
         list(&report.view_rms_px(), 3)
     );
+    match &report.calibration.flange_correction {
+        Some(correction) => println!(
+            "arm strain:            {:.0} ppm (the nominal kinematics' millimetre against the markers'; corrected)",
+            correction.largest_strain_ppm()
+        ),
+        None => println!(
+            "arm strain:            not determined (the arm's nominal kinematics used as they are)"
+        ),
+    }
     println!("spots used:            {}", report.spots_used());
     if report.exposure_scales.iter().any(|s| *s != 1.0) {
         println!(

@@ -23,11 +23,12 @@ use super::settings::{CalibrationRegion, ManeuverSettings, ViewModel};
 use super::{ManeuverError, ManeuverObserver, Step};
 
 mod samples;
+pub mod strain;
 mod visits;
 
 pub use samples::MIN_MARKERS_PER_POSE;
-use samples::camera_samples;
 pub(super) use samples::{MarkerPixels, assign_by_prediction_with};
+use samples::{camera_samples, collect_samples};
 use visits::{PoseVisitor, Visit};
 
 /// Fewest marker samples per camera the calibration accepts (three poses of four markers).
@@ -78,6 +79,10 @@ impl CameraView {
 pub struct Calibration {
     /// One view per camera.
     pub views: Vec<CameraView>,
+    /// The strain of the nominal kinematics the markers showed ([`strain`]); the samples, the
+    /// marker poses and the views are in its true millimetres, and the maneuver's later steps
+    /// correct the arm by it (`None`: the cameras did not determine it).
+    pub flange_correction: Option<crate::robot::FlangeCorrection>,
     /// Samples per camera (the points are nominal FK, base frame).
     pub samples: Vec<Vec<ViewSample>>,
     /// Poses visited.
@@ -300,12 +305,44 @@ fn calibrate_at<B: Cell>(
         }
     }
     let views = estimate_views(&samples, &weights, settings)?;
-    let marker_poses = visits
+    let nominal_poses: Vec<MarkerPose> = visits
         .iter()
         .map(|visit| marker_pose(visit, cameras, &markers, truth))
         .collect();
+    // The nominal kinematics' strain from the markers (`strain`): the poses, the samples and
+    // the views in true millimetres, and every later step with the arm so corrected.
+    let flange_correction = strain::estimate_flange_correction(
+        &nominal_poses,
+        &views,
+        &markers,
+        settings.calibration.centre_in_base,
+    );
+    let (views, marker_poses) = match &flange_correction {
+        Some(correction) => {
+            for visit in &mut visits {
+                visit.base_from_flange = correction.corrected(&visit.base_from_flange);
+            }
+            for camera in 0..cameras {
+                collect_samples(
+                    &visits,
+                    camera,
+                    &mut samples[camera],
+                    &mut weights[camera],
+                    truth,
+                );
+            }
+            let views = estimate_views(&samples, &weights, settings)?;
+            let poses = visits
+                .iter()
+                .map(|visit| marker_pose(visit, cameras, &markers, truth))
+                .collect();
+            (views, poses)
+        }
+        None => (views, nominal_poses),
+    };
     Ok(Calibration {
         views,
+        flange_correction,
         samples,
         poses: visits.len(),
         replacement_poses,

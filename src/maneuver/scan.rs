@@ -12,12 +12,13 @@ use super::settings::ManeuverSettings;
 use super::{ManeuverError, ManeuverObserver, characterize, mapping, start};
 use crate::cad::CadPath;
 use crate::cell::{Active, Cell, CellSession, JointsRad};
-use crate::plan::{MappedPath, PathPoint, Strategy};
+use crate::geodesic::GeodesicError;
+use crate::plan::{MappedPath, PathPoint, PlanError, Strategy};
 use crate::robot::Tool;
 use crate::robot::pan_tilt::PanTiltHead;
-use crate::surface::SurfaceModel;
 use crate::surface::blend::PatchBlend;
 use crate::surface::spline_fit::SplineFitOptions;
+use crate::surface::{SurfaceError, SurfaceModel};
 use crate::vision::StartSelection;
 
 /// Where the laser head sits, validated from `[scan]`.
@@ -356,20 +357,70 @@ fn scan_patches<B: Cell>(
         let (target, normal) = point_at(&trace, ahead_mm.min(outline_mm));
         take(session, scan, target, normal, observer)?;
     }
-    // The job's strategy on the blend: patches where its path leaves them.
+    // The job's strategy on the blend: patches where its path leaves them, and where one of
+    // its traces does on the way (the `paper` strategy's forward trace overshoots a corner by
+    // its closure error before the vertices are blended), as the map step will run it.
     for _ in 0..REFILL_ROUNDS {
         let surface = blend_of(scan, frame)?;
         let start = lift(context, &surface)?;
-        let mapped = mapping::map(&Unbounded(&surface), &start, settings)?;
-        let trace = along(&mapped);
-        let Some(exit_mm) = first_uncovered(patches_of(&surface)?, &trace) else {
-            return Ok(());
+        // The fit step's surface (the patches' blend in the frame of their global quadratic,
+        // not the scan's level one: their disks differ at the rims) and its start.
+        let kind = context.head.surface().unwrap_or(ScanSurface::Blend);
+        let fitted = super::fit::fit_patches(&scan.patch_points(), &settings.fit, kind)
+            .map_err(ManeuverError::Surface)?
+            .surface;
+        let fitted_start = lift(context, &fitted)?;
+        let (target, normal) = match mapping::map(&fitted, &fitted_start, settings) {
+            Err(error) => match outside_support(&error) {
+                Some((x_mm, y_mm)) => surface_at(&fitted, x_mm, y_mm),
+                None => return Err(error),
+            },
+            Ok(_) => {
+                let mapped = mapping::map(&Unbounded(&surface), &start, settings)?;
+                let trace = along(&mapped);
+                let Some(exit_mm) = first_uncovered(patches_of(&surface)?, &trace) else {
+                    return Ok(());
+                };
+                covered.set(exit_mm);
+                point_at(&trace, exit_mm)
+            }
         };
-        covered.set(exit_mm);
-        let (target, normal) = point_at(&trace, exit_mm);
         take(session, scan, target, normal, observer)?;
     }
     Ok(())
+}
+
+/// Where a mapping left the surface model's support (the blend's local frame, mm), if that is
+/// why it failed.
+fn outside_support(error: &ManeuverError) -> Option<(f64, f64)> {
+    let ManeuverError::Plan { source, .. } = error else {
+        return None;
+    };
+    let geodesic = match source {
+        PlanError::Start { source, .. } | PlanError::Segment { source, .. } => source,
+        _ => return None,
+    };
+    match geodesic {
+        GeodesicError::Surface(SurfaceError::OutsideSupport { x_mm, y_mm, .. }) => {
+            Some((*x_mm, *y_mm))
+        }
+        _ => None,
+    }
+}
+
+/// The blend carried past its patches at local (x, y): the point and its normal, base frame.
+fn surface_at(surface: &FittedSurface, x_mm: f64, y_mm: f64) -> (Point3<f64>, Unit<Vector3<f64>>) {
+    let unbounded = Unbounded(surface);
+    let at = unbounded
+        .point_in_base(x_mm, y_mm)
+        .and_then(|point| Ok((point, unbounded.normal_in_base(x_mm, y_mm)?)));
+    at.unwrap_or_else(|_| {
+        let local = Point3::new(x_mm, y_mm, 0.0);
+        (
+            surface.base_from_local() * local,
+            surface.base_from_local().rotation * Vector3::z_axis(),
+        )
+    })
 }
 
 /// The first patch's aim: the point of the calibration box's floor that camera 0 sees at the

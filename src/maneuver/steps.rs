@@ -103,6 +103,18 @@ pub(super) fn run_steps<B: Cell>(
             Ok(calibration)
         })
     })?;
+    // From here on the arm is corrected by the strain the calibration's markers showed (the
+    // views are in its true millimetres, `calibrate::strain`).
+    let corrected: ManeuverSettings;
+    let settings = match &calibration.flange_correction {
+        Some(correction) => {
+            let mut settings = settings.clone();
+            settings.arm.flange_correction = Some(*correction);
+            corrected = settings;
+            &corrected
+        }
+        None => settings,
+    };
     if beyond(Step::Scan, last) {
         return Ok(());
     }

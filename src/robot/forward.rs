@@ -38,8 +38,13 @@ fn chain(geometry: &ArmGeometry, joints: &Joints) -> [JointInBase; 6] {
 
 impl ArmGeometry {
     /// The faceplate frame in the base frame, mm, for joint angles in radians.
+    /// With a [`super::FlangeCorrection`], its position in true millimetres.
     pub fn base_from_flange(&self, joints: &Joints) -> Isometry3<f64> {
-        chain(self, joints)[5].base_from_link * self.link6_from_flange
+        let nominal = chain(self, joints)[5].base_from_link * self.link6_from_flange;
+        match &self.flange_correction {
+            Some(correction) => correction.corrected(&nominal),
+            None => nominal,
+        }
     }
 
     /// The tool point frame in the base frame, mm.

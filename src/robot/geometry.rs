@@ -116,6 +116,11 @@ pub struct ArmGeometry {
     pub joints: [JointOrigin; 6],
     /// The faceplate frame in link 6's frame (rotation only when nominal).
     pub link6_from_flange: nalgebra::Isometry3<f64>,
+    /// The faceplate's position carried into true millimetres (a planner's estimate of the
+    /// strain of its nominal kinematics; `None`: as the joints and links say). Forward
+    /// kinematics applies it and inverse kinematics undoes it first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flange_correction: Option<super::FlangeCorrection>,
 }
 
 impl Default for ArmGeometry {
@@ -154,6 +159,7 @@ impl ArmGeometry {
                     0.0,
                 ),
             ),
+            flange_correction: None,
         }
     }
 

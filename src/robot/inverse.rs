@@ -308,6 +308,11 @@ fn solve_raw(
     geometry: &ArmGeometry,
     base_from_flange: &Isometry3<f64>,
 ) -> Result<Vec<Joints>, KinematicsError> {
+    // A corrected arm's pose is in true millimetres: the joints are the nominal pose's.
+    let nominal = geometry
+        .flange_correction
+        .map(|correction| correction.nominal(base_from_flange));
+    let base_from_flange = nominal.as_ref().unwrap_or(base_from_flange);
     let pose = XyzWpr::from_isometry(base_from_flange);
     if !pose.is_finite() {
         return Err(KinematicsError::NonFinite { pose });

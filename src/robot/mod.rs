@@ -27,6 +27,7 @@ mod inverse;
 mod model;
 pub mod pan_tilt;
 mod rigid;
+mod strain;
 mod tool;
 mod urdf;
 
@@ -40,6 +41,7 @@ pub use geometry::{
 pub use inverse::{SHOULDER_SINGULAR_MM, WRIST_SINGULAR_SIN};
 pub use model::{BUILTIN_ROBOTS, RobotModel};
 pub use rigid::best_rigid_motion;
+pub use strain::FlangeCorrection;
 pub use tool::{Marker, Tool};
 
 #[cfg(test)]

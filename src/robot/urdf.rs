@@ -452,6 +452,7 @@ impl<'a> Reader<'a> {
         let geometry = ArmGeometry {
             joints,
             link6_from_flange,
+            flange_correction: None,
         };
         let limits = UrdfLimits {
             min_rad,

@@ -111,6 +111,10 @@ pub struct RunMetrics {
     /// The lens's radial term each camera's view estimated (0: none estimated).
     #[serde(default)]
     pub lens_k1: Vec<f64>,
+    /// The largest strain of the nominal kinematics the calibration's markers showed, parts
+    /// per million (`None`: not determined; the arm was not corrected).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm_strain_ppm: Option<f64>,
     /// The surface model's kind.
     pub fit: String,
     /// RMS residual of the surface fit, mm.

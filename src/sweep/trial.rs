@@ -73,6 +73,10 @@ impl RunMetrics {
                 .map(|c| c.marker_exposure_scales.clone()),
             view_rms_px: report.view_rms_px(),
             lens_k1: report.lens_k1(),
+            arm_strain_ppm: report
+                .calibration
+                .flange_correction
+                .map(|c| c.largest_strain_ppm()),
             fit: report.fit.surface.kind().to_string(),
             fit_rms_mm: report.fit.rms_mm,
             fit_bandwidth_mm: match &report.fit.surface {

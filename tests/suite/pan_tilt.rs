@@ -219,6 +219,33 @@ fn a_pan_tilt_head_scans_the_large_panel_with_the_arm_at_home_within_half_the_pa
     assert!(heading.abs() < 0.5, "heading {heading} deg");
 }
 
+/// A draw of the arm and the noise whose `paper` forward trace overshot the last corner by
+/// its closure error: 3 mm past the patches the scan had taken (its coverage was checked on
+/// its own level frame's blend and on the blended path only), so the map step, on the fit
+/// step's blend, stopped outside the support. The scan now maps as the map step does.
+#[test]
+fn the_scan_covers_every_trace_the_map_step_runs_on_a_drawn_arm() {
+    let scene = Scene::load(SCENE_FILE).unwrap();
+    let cad = geoloop::cad::CadPath::load(&scene.job.path_file).unwrap();
+    let drawn = geoloop::sweep::Perturbation::draw(
+        12773366489153039575,
+        &geoloop::sweep::VarySet::parse("arm,noise").unwrap(),
+        scene.cameras.len(),
+        &geoloop::sweep::PerturbationRanges::default(),
+    )
+    .apply(&scene)
+    .unwrap();
+    let trial = geoloop::sweep::run_trial(&drawn, cad, Strategy::Paper, &mut NoObserver, None)
+        .unwrap_or_else(|e| panic!("the drawn run failed: {e}"));
+    let m = trial.metrics();
+    eprintln!(
+        "panel_pan_tilt draw: trace {:?} mm, placement {:?} mm, heading {:?} deg",
+        m.trace_error_mm, m.placement_error_mm, m.heading_error_deg
+    );
+    assert!(m.trace_error_mm.unwrap() < 0.3);
+    assert!(m.placement_error_mm.unwrap() < 0.6);
+}
+
 #[test]
 fn a_head_that_does_not_report_on_the_jobs_ports_stops_the_scan_with_the_ports_named() {
     let scene = Scene::load(SCENE_FILE).unwrap();

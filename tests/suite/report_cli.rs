@@ -54,6 +54,7 @@ fn ok_line(
         spots_used: 49,
         view_rms_px: vec![0.3, 0.4],
         lens_k1: Vec::new(),
+        arm_strain_ppm: None,
         fit: "quadric".into(),
         fit_rms_mm: 0.02,
         fit_bandwidth_mm: None,

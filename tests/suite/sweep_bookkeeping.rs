@@ -44,6 +44,7 @@ fn stand_in(
             spots_used: 49,
             view_rms_px: vec![0.1, 0.2],
             lens_k1: Vec::new(),
+            arm_strain_ppm: None,
             fit: "stand-in".into(),
             fit_rms_mm: 0.0,
             fit_bandwidth_mm: None,

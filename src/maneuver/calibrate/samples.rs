@@ -80,7 +80,7 @@ pub(super) fn camera_samples(
 
 /// The samples and weights of one camera over all visits (each identified marker's pixel
 /// the true one where `truth` makes the views ideal).
-fn collect_samples(
+pub(super) fn collect_samples(
     visits: &[Visit],
     camera: usize,
     samples: &mut Vec<ViewSample>,
