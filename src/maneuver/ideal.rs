@@ -185,6 +185,11 @@ pub trait StageTruth {
     /// The stages this truth replaces (the report names them).
     fn stages(&self) -> IdealStages;
 
+    /// The calibration's correction of the arm's strain (`calibrate::strain`): from here on the
+    /// planner's frame is the nominal kinematics' so corrected, and the truths are handed over
+    /// in it.
+    fn planner_corrected(&self, _correction: Option<&crate::robot::FlangeCorrection>) {}
+
     /// `views`: the true pixel of the marker at `marker_in_flange` in `camera` with the arm's
     /// joint readings `joints_rad`.
     fn marker_pixel(

@@ -105,6 +105,7 @@ pub(super) fn run_steps<B: Cell>(
     })?;
     // From here on the arm is corrected by the strain the calibration's markers showed (the
     // views are in its true millimetres, `calibrate::strain`).
+    truth.planner_corrected(calibration.flange_correction.as_ref());
     let corrected: ManeuverSettings;
     let settings = match &calibration.flange_correction {
         Some(correction) => {

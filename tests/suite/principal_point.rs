@@ -166,7 +166,11 @@ fn the_maneuver_copes_with_principal_points_off_the_centre() {
         Vector2::new(-18.0, -25.0),
     ]);
     println!("means: centred {centred:.4?}, offset by 25 and 18 px {shifted:.4?}");
-    let margins = [0.03, 0.05, 0.05];
+    // With the arm's strain corrected (`maneuver::calibrate::strain`) the centred runs trace
+    // 0.04 mm better (0.139 -> 0.101 mm on average) and the offset ones 0.01 (0.141 -> 0.132):
+    // flattened about the wrong point, the markers' pixels show a little strain that is not
+    // the arm's. The offsets' cost is that 0.03 mm.
+    let margins = [0.04, 0.05, 0.05];
     for (k, name) in ["trace mm", "placement mm", "heading deg"]
         .iter()
         .enumerate()

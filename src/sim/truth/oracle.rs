@@ -100,7 +100,10 @@ enum LaserTruth {
 pub struct TwinTruth {
     stages: IdealStages,
     /// The planner's frame from the true base frame (see the module's notes).
-    planner_from_true: Isometry3<f64>,
+    planner_from_true: std::cell::Cell<Isometry3<f64>>,
+    /// The calibration poses' (true, nominal) faceplates, for the planner's frame.
+    poses: Vec<(Isometry3<f64>, Isometry3<f64>)>,
+    markers_in_flange: Vec<Point3<f64>>,
     world: World,
     world_from_base: Isometry3<f64>,
     arm: ArmGeometry,
@@ -145,9 +148,18 @@ impl TwinTruth {
         };
         let exact = exact_surface_in_base(scene)?;
         let mesh = true_mesh_in_base(scene, &world)?;
+        let poses = calibration_faceplates(settings, &arm);
+        let markers: Vec<Point3<f64>> = settings
+            .marker_layout
+            .markers()
+            .iter()
+            .map(|m| m.position_in_flange)
+            .collect();
         Ok(TwinTruth {
             stages,
-            planner_from_true: planner_from_true(settings, &arm),
+            planner_from_true: std::cell::Cell::new(planner_from_true(&poses, &markers, None)),
+            poses,
+            markers_in_flange: markers,
             cameras: scene.cameras.iter().map(PinholeCamera::from).collect(),
             world,
             world_from_base,
@@ -192,6 +204,14 @@ impl StageTruth for TwinTruth {
         self.stages
     }
 
+    fn planner_corrected(&self, correction: Option<&crate::robot::FlangeCorrection>) {
+        self.planner_from_true.set(planner_from_true(
+            &self.poses,
+            &self.markers_in_flange,
+            correction,
+        ));
+    }
+
     fn marker_pixel(
         &self,
         camera: usize,
@@ -221,14 +241,14 @@ impl StageTruth for TwinTruth {
         let truths: Vec<Point3<f64>> = match &self.laser {
             LaserTruth::Grid { hits_in_base } => hits_in_base
                 .iter()
-                .map(|hit| self.planner_from_true * hit)
+                .map(|hit| self.planner_from_true.get() * hit)
                 .collect(),
             LaserTruth::Surface => {
-                let located_in_world =
-                    self.world_from_base * (self.planner_from_true.inverse() * located_in_base);
+                let located_in_world = self.world_from_base
+                    * (self.planner_from_true.get().inverse() * located_in_base);
                 let foot_in_world = self.world.workpiece_surface_point(&located_in_world).foot;
                 let foot_in_base = self.world_from_base.inverse() * foot_in_world;
-                vec![self.planner_from_true * foot_in_base]
+                vec![self.planner_from_true.get() * foot_in_base]
             }
         };
         truths
@@ -247,7 +267,7 @@ impl StageTruth for TwinTruth {
         if !self.stages.contains(IdealStage::Surface) {
             return None;
         }
-        let true_from_planner = self.planner_from_true.inverse();
+        let true_from_planner = self.planner_from_true.get().inverse();
         let (point, line) = (
             true_from_planner * point_in_base,
             true_from_planner * *line_in_base,
@@ -255,8 +275,8 @@ impl StageTruth for TwinTruth {
         let origin = self.world_from_base * (point - line.into_inner() * RAY_BACK_MM);
         let (hit, normal) = self.workpiece_hit(&origin, &(self.world_from_base * line))?;
         Some((
-            self.planner_from_true * hit,
-            self.planner_from_true * normal,
+            self.planner_from_true.get() * hit,
+            self.planner_from_true.get() * normal,
         ))
     }
 
@@ -266,7 +286,7 @@ impl StageTruth for TwinTruth {
         }
         let (start, normal) = self.pixel_hit(&self.start_pixels.0)?;
         let (ahead, _) = self.pixel_hit(&self.start_pixels.1)?;
-        let to = &self.planner_from_true;
+        let to = &self.planner_from_true.get();
         Some(TrueStart {
             start_in_base: to * start,
             normal_in_base: to * normal,
@@ -284,7 +304,7 @@ impl StageTruth for TwinTruth {
         if !self.stages.contains(IdealStage::Surface) {
             return None;
         }
-        let true_from_planner = self.planner_from_true.inverse();
+        let true_from_planner = self.planner_from_true.get().inverse();
         let from = &(true_from_planner * start.start_in_base);
         let towards = &(true_from_planner * start.direction_in_base.into_inner());
         let mapped = match (&self.exact, &self.mesh) {
@@ -306,15 +326,17 @@ impl StageTruth for TwinTruth {
             ),
             (None, None) => return None,
         };
-        Some(mapped.map(|path| path.transformed(&self.planner_from_true)))
+        Some(mapped.map(|path| path.transformed(&self.planner_from_true.get())))
     }
 }
 
-/// The rigid motion that best carries the true markers onto their nominal positions over the
-/// calibration poses (least squares, Kabsch), solved with the planner's nominal arm; the
-/// identity where a pose is out of reach.
-fn planner_from_true(settings: &ManeuverSettings, true_arm: &ArmGeometry) -> Isometry3<f64> {
-    let mut pairs: Vec<(Point3<f64>, Point3<f64>)> = Vec::new();
+/// The calibration poses' faceplates, true and nominal, solved with the planner's nominal arm
+/// (a pose out of reach is left out).
+fn calibration_faceplates(
+    settings: &ManeuverSettings,
+    true_arm: &ArmGeometry,
+) -> Vec<(Isometry3<f64>, Isometry3<f64>)> {
+    let mut poses = Vec::new();
     let mut previous = [0.0, 0.0, 0.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.0];
     for pose in calibration_poses(&settings.calibration) {
         let Ok(joints) =
@@ -325,13 +347,28 @@ fn planner_from_true(settings: &ManeuverSettings, true_arm: &ArmGeometry) -> Iso
             continue;
         };
         previous = joints;
-        let (nominal, truly) = (
-            settings.arm.base_from_flange(&joints),
+        poses.push((
             true_arm.base_from_flange(&joints),
-        );
-        for marker in settings.marker_layout.markers() {
-            let m = marker.position_in_flange;
-            pairs.push((truly * m, nominal * m));
+            settings.arm.base_from_flange(&joints),
+        ));
+    }
+    poses
+}
+
+/// The rigid motion that best carries the true markers onto their positions in the planner's
+/// frame over the calibration poses (least squares, Kabsch); the identity with no pose. The
+/// planner's frame is the nominal kinematics', corrected by the strain the calibration found
+/// where it found one (`maneuver::calibrate::strain`).
+fn planner_from_true(
+    poses: &[(Isometry3<f64>, Isometry3<f64>)],
+    markers_in_flange: &[Point3<f64>],
+    correction: Option<&crate::robot::FlangeCorrection>,
+) -> Isometry3<f64> {
+    let mut pairs: Vec<(Point3<f64>, Point3<f64>)> = Vec::new();
+    for (truly, nominal) in poses {
+        let planner = correction.map_or(*nominal, |c| c.corrected(nominal));
+        for m in markers_in_flange {
+            pairs.push((truly * m, planner * m));
         }
     }
     best_rigid_motion(&pairs).unwrap_or_else(Isometry3::identity)
