@@ -22,8 +22,6 @@ pub struct FlangeCorrection {
     pub centre_in_base: Point3<f64>,
     /// Symmetric, near the identity: true millimetres per nominal millimetre.
     pub strain: Matrix3<f64>,
-    /// `strain`'s inverse.
-    inverse: Matrix3<f64>,
 }
 
 impl FlangeCorrection {
@@ -33,11 +31,10 @@ impl FlangeCorrection {
         if !strain.iter().all(|v| v.is_finite()) || !centre_in_base.iter().all(|v| v.is_finite()) {
             return None;
         }
-        let inverse = strain.try_inverse()?;
+        strain.try_inverse()?;
         Some(Self {
             centre_in_base,
             strain,
-            inverse,
         })
     }
 
@@ -59,10 +56,12 @@ impl FlangeCorrection {
         Isometry3::from_parts(Translation3::from(moved.coords), nominal.rotation)
     }
 
-    /// The nominal faceplate pose of a pose in true millimetres ([`Self::corrected`] undone).
+    /// The nominal faceplate pose of a pose in true millimetres ([`Self::corrected`] undone;
+    /// a singular strain, which [`Self::new`] refuses, leaves the pose as it is).
     pub fn nominal(&self, corrected: &Isometry3<f64>) -> Isometry3<f64> {
         let x = Point3::from(corrected.translation.vector);
-        let back = self.centre_in_base + self.inverse * (x - self.centre_in_base);
+        let offset = x - self.centre_in_base;
+        let back = self.centre_in_base + self.strain.lu().solve(&offset).unwrap_or(offset);
         Isometry3::from_parts(Translation3::from(back.coords), corrected.rotation)
     }
 }
