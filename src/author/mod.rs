@@ -319,6 +319,7 @@ fn split_job(file: &mut SceneFile, files: place::Files, start: StartFile) -> Job
         speeds: None,
         surface: None,
         tolerance: None,
+        capture: file.capture.take(),
         scan: file.scan.take(),
     };
     file.job = Some(files.job_written);

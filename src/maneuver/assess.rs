@@ -37,12 +37,16 @@
 //! scenes.
 //!
 //! **The smoothing's bias.** The spline's smoothing is the one-standard-error rule's: the
-//! smoothest whose leave-one-out error the spots cannot tell from the smallest. What it may
-//! have smoothed away of the shape is the difference, at each point, between the chosen fit
-//! and the fit of the smallest leave-one-out error. That difference holds the less smoothed
-//! fit's own noise too, so it is not added to the jackknife's term: each bound takes the
-//! larger of the two (on a 73 mm sphere whose grid lost half its spots, the jackknife said
-//! 0.7 degrees of tilt, the difference 3.9, and the run tilted 3.5).
+//! smoothest candidate whose leave-one-out error the spots cannot tell from the smallest.
+//! What it may have smoothed away of the shape is the difference, at each point, between the
+//! chosen fit and the candidate of the smallest leave-one-out error. That difference holds the
+//! less smoothed candidate's own noise too, which its own jackknife over the same residuals
+//! measures: the bias is the difference with that noise taken off in quadrature, and it is
+//! not added to the jackknife's term: each bound takes the larger of the two (on a 73 mm
+//! sphere whose grid lost half its spots, the jackknife said 0.7 degrees of tilt, the
+//! difference 3.9, and the run tilted 3.5; on the pipe elbow's crown, where the chosen fit is
+//! the quartic and the least smoothed candidate follows the spots' noise, the difference said
+//! up to 1.1 degrees and the runs tilted 0.26 to 0.49).
 
 use nalgebra::{DMatrix, DVector, Point2, Point3, Vector3};
 
@@ -509,24 +513,40 @@ fn correction_terms(correction: Option<&PathCorrection>) -> (Option<f64>, Option
     }
 }
 
-/// What the chosen smoothing may have smoothed away at local (x, y): the spline at its
-/// smallest leave-one-out error against the chosen one, in height (mm) and tilt (rad) (0 for
-/// the other fits).
-fn smoothing_bias(fit: &FittedSurface, x_mm: f64, y_mm: f64, slope: f64) -> (f64, f64) {
-    match fit {
-        FittedSurface::Spline(_) | FittedSurface::Blend(_) => {
-            let [chosen, least] = match fit {
-                FittedSurface::Blend(blend) => blend.chosen_and_least_smoothed_at(x_mm, y_mm),
-                FittedSurface::Spline(spline) => spline.chosen_and_least_smoothed_at(x_mm, y_mm),
-                _ => return (0.0, 0.0),
-            };
-            (
-                (least[0] - chosen[0]).abs(),
-                (least[1] - chosen[1]).hypot(least[2] - chosen[2]) / (1.0 + slope * slope),
-            )
-        }
-        _ => (0.0, 0.0),
-    }
+/// What the chosen smoothing may have smoothed away at local (x, y), in height (mm) and tilt
+/// (rad) (0 for the other fits): the candidate of the smallest leave-one-out error against
+/// the chosen one, less what the spots' noise alone puts between them. The difference d of
+/// two linear smoothers is itself one, (L_least - L_chosen) z, so its noise has the
+/// jackknife's standard error `se` over the same leave-one-out residuals, and the shape the
+/// chosen fit may lack is sqrt(max(0, d² - se²)) (E d² = bias² + se²). Without that, a
+/// least-smoothed candidate that follows every spot's noise charged its noise as a bias: a
+/// degree of tilt where the elbow's chosen quartic measured 0.5.
+fn smoothing_bias(
+    fit: &FittedSurface,
+    loo: Option<&[f64]>,
+    x_mm: f64,
+    y_mm: f64,
+    slope: f64,
+) -> (f64, f64) {
+    let ([chosen, least], rows) = match fit {
+        FittedSurface::Blend(blend) => (
+            blend.chosen_and_least_smoothed_at(x_mm, y_mm),
+            blend.least_minus_chosen_influence_at(x_mm, y_mm),
+        ),
+        FittedSurface::Spline(spline) => (
+            spline.chosen_and_least_smoothed_at(x_mm, y_mm),
+            spline.least_minus_chosen_influence_at(x_mm, y_mm),
+        ),
+        _ => return (0.0, 0.0),
+    };
+    let (height_se, slope_se) = loo.map_or((0.0, 0.0), |loo| jackknife(&rows, loo));
+    let height = (least[0] - chosen[0]).abs();
+    let slope_difference = (least[1] - chosen[1]).hypot(least[2] - chosen[2]);
+    let beyond_noise = |d: f64, se: f64| (d * d - se * se).max(0.0).sqrt();
+    (
+        beyond_noise(height, height_se),
+        beyond_noise(slope_difference, slope_se) / (1.0 + slope * slope),
+    )
 }
 
 /// The fit's leave-one-out RMS, mm (its RMS residual where nothing was left out).
@@ -617,9 +637,10 @@ pub fn predict(evidence: &Evidence<'_>) -> Prediction {
             _ => (evidence.fit.rms_mm, 0.0),
         };
         let tilt_se_rad = slope_se / (1.0 + slope * slope);
-        // What the chosen smoothing may have smoothed away: the spline at its smallest
-        // leave-one-out error against the chosen one (a bias: added, not squared in).
-        let (bias_mm, bias_rad) = smoothing_bias(fit, local.x, local.y, slope);
+        // What the chosen smoothing may have smoothed away: the candidate of the smallest
+        // leave-one-out error against the chosen one, beyond their difference's noise (a
+        // bias: taken as the larger, not squared in).
+        let (bias_mm, bias_rad) = smoothing_bias(fit, loo, local.x, local.y, slope);
         fit_bias_mm = fit_bias_mm.max(bias_mm);
         fit_bias_deg = fit_bias_deg.max(bias_rad.to_degrees());
         let curvature = curvature_per_mm(&jet);

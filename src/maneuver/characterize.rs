@@ -421,33 +421,76 @@ pub fn share_at_or_above(frame: &Frame, region: Option<&CameraRegion>, level_gra
     }
 }
 
-/// Laser on, capture every camera, laser off (also when a capture fails), capture every camera
-/// again.
+/// Laser on, capture every camera `frames` times, laser off (also when a capture fails),
+/// capture every camera `frames` times again; each camera's frames averaged
+/// ([`mean_frame`]).
 fn capture_laser_pair<B: Cell>(
     session: &mut CellSession<B, Active>,
     cameras: usize,
+    frames: usize,
     observer: &mut dyn ManeuverObserver,
 ) -> Result<(Vec<Frame>, Vec<Frame>), ManeuverError> {
+    let frames = frames.max(1);
     session
         .set_laser(true)
         .map_err(ManeuverError::cell("characterization: laser on"))?;
-    let captured: Result<Vec<Frame>, _> = (0..cameras)
-        .map(|camera| {
-            let frame = session.capture(camera);
-            observer.progress(Step::CaptureSpots, camera + 1, cameras);
-            frame
-        })
-        .collect();
+    let captured = capture_averaged(session, cameras, frames, &mut |camera| {
+        observer.progress(Step::CaptureSpots, camera + 1, cameras);
+    });
     let off = session.set_laser(false);
-    let frames = captured.map_err(ManeuverError::cell("characterization: capture"))?;
+    let lit = captured.map_err(ManeuverError::cell("characterization: capture"))?;
     off.map_err(ManeuverError::cell("characterization: laser off"))?;
-    let dark_frames = (0..cameras)
-        .map(|camera| session.capture(camera))
-        .collect::<Result<Vec<Frame>, _>>()
-        .map_err(ManeuverError::cell(
-            "characterization: capture with the laser off",
-        ))?;
-    Ok((frames, dark_frames))
+    let dark = capture_averaged(session, cameras, frames, &mut |_| {}).map_err(
+        ManeuverError::cell("characterization: capture with the laser off"),
+    )?;
+    Ok((lit, dark))
+}
+
+/// Every camera captured `frames` times in turn, each camera's frames averaged.
+fn capture_averaged<B: Cell>(
+    session: &mut CellSession<B, Active>,
+    cameras: usize,
+    frames: usize,
+    done: &mut dyn FnMut(usize),
+) -> Result<Vec<Frame>, crate::cell::CellError> {
+    let mut taken: Vec<Vec<Frame>> = vec![Vec::with_capacity(frames); cameras];
+    for _ in 0..frames {
+        for (camera, list) in taken.iter_mut().enumerate() {
+            list.push(session.capture(camera)?);
+        }
+    }
+    Ok(taken
+        .into_iter()
+        .enumerate()
+        .map(|(camera, list)| {
+            done(camera);
+            mean_frame(&list)
+        })
+        .collect())
+}
+
+/// The pixel-wise mean of frames of one camera, rounded to the nearest gray level (one frame:
+/// itself). A still scene's frames differ by their sensor noise alone, which the mean of `k`
+/// divides by sqrt(k); a laser spot's speckle is the same in every frame and stays. Frames of
+/// another size than the first are left out.
+pub fn mean_frame(frames: &[Frame]) -> Frame {
+    let Some(first) = frames.first() else {
+        return Frame::new(0, 0);
+    };
+    let same: Vec<&Frame> = frames
+        .iter()
+        .filter(|f| f.dimensions() == first.dimensions())
+        .collect();
+    if same.len() == 1 {
+        return first.clone();
+    }
+    let count = same.len() as u32;
+    let mut out = first.clone();
+    for (i, pixel) in out.pixels_mut().enumerate() {
+        let sum: u32 = same.iter().map(|f| u32::from(f.as_raw()[i])).sum();
+        pixel.0[0] = ((sum + count / 2) / count).min(255) as u8;
+    }
+    out
 }
 
 /// The laser frames (on, off), each camera's exposure shortened (through the cell, where it
@@ -464,7 +507,8 @@ fn capture_unsaturated<B: Cell>(
     let mut adjustable = vec![true; cameras];
     let mut shortenings = 0;
     loop {
-        let (frames, dark_frames) = capture_laser_pair(session, cameras, observer)?;
+        let (frames, dark_frames) =
+            capture_laser_pair(session, cameras, settings.laser_frames, observer)?;
         let shares: Vec<f64> = dark_frames
             .iter()
             .enumerate()
@@ -705,6 +749,44 @@ mod tests {
     use image::Luma;
 
     use super::*;
+
+    #[test]
+    fn the_mean_of_k_frames_divides_their_noise_by_the_root_of_k() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        // A flat 100-gray scene under 6 gray of sensor noise, 4 and 16 frames.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let noise = Normal::new(0.0, 6.0).unwrap();
+        let mut frame = || {
+            let mut f = Frame::new(200, 100);
+            for p in f.pixels_mut() {
+                p.0[0] = (100.0_f64 + noise.sample(&mut rng))
+                    .round()
+                    .clamp(0.0, 255.0) as u8;
+            }
+            f
+        };
+        let std_of = |f: &Frame| {
+            let values: Vec<f64> = f.pixels().map(|p| f64::from(p.0[0])).collect();
+            let mean = values.iter().sum::<f64>() / values.len() as f64;
+            (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64).sqrt()
+        };
+        for k in [4usize, 16] {
+            let frames: Vec<Frame> = (0..k).map(|_| frame()).collect();
+            let single = std_of(&frames[0]);
+            let mean = std_of(&mean_frame(&frames));
+            // The mean's own rounding adds 1/sqrt(12) gray in quadrature.
+            let expected = ((single / (k as f64).sqrt()).powi(2) + 1.0 / 12.0).sqrt();
+            assert!(
+                (mean / expected - 1.0).abs() < 0.05,
+                "{k} frames: {mean:.3} gray against {expected:.3}"
+            );
+        }
+        // One frame is itself; a frame of another size is left out.
+        let one = frame();
+        assert_eq!(mean_frame(std::slice::from_ref(&one)), one);
+        assert_eq!(mean_frame(&[one.clone(), Frame::new(3, 3)]), one);
+    }
 
     /// The 7x7 grid's spots on the R120 sphere's top (centre at base z 70): 11.7 mm apart.
     fn sphere_grid() -> Vec<Point3<f64>> {

@@ -264,8 +264,15 @@ pub fn fit_surface(
         ),
         FitChoice::Auto { bandwidth_mm } => {
             // The spline: its best smoothing's error enters the comparison. Its frame is the
-            // single quadratic, fitted with the same options.
-            let spline = fit_smoothing_spline(points_in_base, &spline_options).ok();
+            // single quadratic, fitted with the same options. The race is of eq 6's family
+            // (the quadratic, moving quadratics, the spline over the quadratic): the spline's
+            // family over the quartic holds more shape, and its smallest error among twice
+            // the candidates would win the race on noise alone.
+            let race_options = SplineFitOptions {
+                quartic: false,
+                ..spline_options
+            };
+            let spline = fit_smoothing_spline(points_in_base, &race_options).ok();
             let quadratic = match &spline {
                 Some(spline) => spline.global().clone(),
                 None => fit_quadratic(points_in_base, &quadratic_options)?,

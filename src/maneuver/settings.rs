@@ -134,6 +134,9 @@ impl Default for MotionSettings {
 /// Largest accepted elongation of a laser spot's blob (see the spot detector's settings).
 pub const MAX_SPOT_ELONGATION: f64 = 4.0;
 
+/// The laser frames averaged by default ([`ManeuverSettings::laser_frames`]).
+pub const DEFAULT_LASER_FRAMES: usize = 4;
+
 /// The default fewest located spots ([`ManeuverSettings::min_spots`]).
 pub const MIN_SPOTS: usize = 12;
 
@@ -168,6 +171,10 @@ pub struct ManeuverSettings {
     /// overdetermined enough to tell a surface from noise and mismatched spots (a
     /// sweep run fitted 7 spots and traced 6 mm off and 22 mm high, silently).
     pub min_spots: usize,
+    /// Frames taken per camera with the laser on, and as many with it off, averaged before the
+    /// spots are found (the job's `[capture] laser_frames`): the sensor's noise on the spots'
+    /// centres falls by the square root of their number.
+    pub laser_frames: usize,
     pub spot_detector: DetectorSettings,
     pub marker_detector: DetectorSettings,
     pub identification: IdentificationSettings,

@@ -41,6 +41,8 @@
 //! [tolerance]                  # optional: what the run must hold, or it stops before the torch
 //! position_mm = 1.0            # height, trace and start error (default 1 mm: the paper's cutting figure)
 //! orientation_deg = 1.0        # the torch's tilt from the normal (default 1 degree)
+//! [capture]                    # optional
+//! laser_frames = 4             # frames per camera with the laser on, and as many off, averaged (1 to 64)
 //! [scan]                       # optional: the laser head fixed (default) or carried by the arm
 //! mount = "tool"               # fixed or tool: patches taken along the outline
 //! laser_in_flange_mm = [90.0, 0.0, 60.0]   # the head's origin in the flange frame
@@ -106,6 +108,9 @@ pub struct JobFile {
     pub surface: Option<SurfaceFile>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tolerance: Option<ToleranceFile>,
+    /// How the laser frames are taken (`[capture]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capture: Option<CaptureFile>,
     /// How the laser head is mounted and how the outline is scanned (`[scan]`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scan: Option<ScanFile>,
@@ -241,6 +246,32 @@ fn tolerance(c: &Check, raw: Option<&ToleranceFile>) -> Result<Tolerance, SceneE
             true,
         )?,
     })
+}
+
+/// How the laser frames are taken, as written (`[capture]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaptureFile {
+    /// Frames per camera with the laser on, and as many with it off, averaged.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub laser_frames: Option<usize>,
+}
+
+/// The most laser frames a job may average per camera.
+pub const MAX_LASER_FRAMES: usize = 64;
+
+/// The `[capture]` table's frame count, validated (default
+/// [`crate::maneuver::settings::DEFAULT_LASER_FRAMES`]).
+fn laser_frames(c: &Check, raw: Option<&CaptureFile>) -> Result<usize, SceneError> {
+    match raw.and_then(|r| r.laser_frames) {
+        None => Ok(crate::maneuver::settings::DEFAULT_LASER_FRAMES),
+        Some(frames) if (1..=MAX_LASER_FRAMES).contains(&frames) => Ok(frames),
+        Some(frames) => Err(c.err(
+            "capture.laser_frames",
+            frames,
+            &format!("must be a whole number of frames from 1 to {MAX_LASER_FRAMES}"),
+        )),
+    }
 }
 
 /// The surface model the spots are fitted with, as written.
@@ -390,6 +421,8 @@ pub struct Job {
     pub surface: FitChoice,
     /// What the run must hold: beyond it the run stops before the torch.
     pub tolerance: Tolerance,
+    /// Laser frames averaged per camera, on and off each.
+    pub laser_frames: usize,
     /// Where the laser head sits, and so how the outline is scanned.
     pub scan: ScanSpec,
 }
@@ -451,6 +484,7 @@ pub fn validate_job(raw: &JobFile, file: &Path) -> Result<Job, SceneError> {
     let speeds = speed_spec(&c, raw.speeds.unwrap_or_default())?;
     let surface = surface(&c, raw.surface.as_ref())?;
     let tolerance = tolerance(&c, raw.tolerance.as_ref())?;
+    let laser_frames = laser_frames(&c, raw.capture.as_ref())?;
     let drawing = drawing(&c, raw.drawing.as_ref())?;
     let scan = scan(&c, raw.scan.as_ref())?;
     Ok(Job {
@@ -471,6 +505,7 @@ pub fn validate_job(raw: &JobFile, file: &Path) -> Result<Job, SceneError> {
         speeds,
         surface,
         tolerance,
+        laser_frames,
         scan,
     })
 }
@@ -729,6 +764,11 @@ pub fn job_file_of(job: &Job, job_file: &Path) -> JobFile {
             position_mm: Some(job.tolerance.position_mm),
             orientation_deg: Some(job.tolerance.orientation_deg),
         }),
+        capture: (job.laser_frames != crate::maneuver::settings::DEFAULT_LASER_FRAMES).then_some(
+            CaptureFile {
+                laser_frames: Some(job.laser_frames),
+            },
+        ),
         scan: scan_file(&job.scan),
     }
 }

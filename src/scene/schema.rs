@@ -119,6 +119,9 @@ pub struct SceneFile {
     /// Inline job: what the run must hold.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tolerance: Option<super::job::ToleranceFile>,
+    /// Inline job: how the laser frames are taken (`[capture]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capture: Option<super::job::CaptureFile>,
     /// Inline job: how the laser head is mounted (`[scan]`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scan: Option<super::job::ScanFile>,

@@ -101,6 +101,7 @@ impl ManeuverSettings {
             },
             local_correction: Some(crate::maneuver::refine::LocalCorrection::default()),
             min_spots: MIN_SPOTS,
+            laser_frames: job.laser_frames,
             // A round spot seen at `g` degrees from the surface images as an ellipse of
             // elongation 1 / sin(g): 1.6 at the shipped scenes' 40 to 50 degrees, and 2.6 at
             // the far rows of the grid on the R120 sphere seen from 40 degrees up (17 degrees
@@ -116,11 +117,7 @@ impl ManeuverSettings {
                 },
                 max_elongation: MAX_SPOT_ELONGATION,
                 min_area_px: 3,
-                centroid_method: if std::env::var("GEOLOOP_EXP_MOMENTS").is_ok() {
-                    crate::vision::blob::CentroidMethod::Moments
-                } else {
-                    crate::vision::blob::CentroidMethod::GaussianFit
-                },
+                centroid_method: crate::vision::blob::CentroidMethod::GaussianFit,
                 ..DetectorSettings::for_laser_spots()
             },
             // The markers are self-lit (LEDs): they saturate the sensor, while the parts are

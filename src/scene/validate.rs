@@ -352,6 +352,7 @@ fn scene_job(
             speeds: raw.speeds,
             surface: raw.surface.clone(),
             tolerance: raw.tolerance,
+            capture: raw.capture,
             scan: raw.scan.clone(),
         };
         let job = validate_job(&inline, c.file)?;
@@ -370,6 +371,7 @@ fn scene_job(
         ("speeds", raw.speeds.is_some()),
         ("surface", raw.surface.is_some()),
         ("tolerance", raw.tolerance.is_some()),
+        ("capture", raw.capture.is_some()),
         ("scan", raw.scan.is_some()),
     ];
     if let Some((key, _)) = inline_keys.iter().find(|(_, given)| *given) {

@@ -278,6 +278,24 @@ impl PatchBlend {
         rows
     }
 
+    /// The rows of [`Self::influence_at`] for the difference of the patches' least-smoothed
+    /// splines and their chosen ones, blended alike
+    /// ([`SplineFit::least_minus_chosen_influence_at`]).
+    pub fn least_minus_chosen_influence_at(&self, x_mm: f64, y_mm: f64) -> [DVector<f64>; 3] {
+        let n = self.owner.len();
+        let mut rows = [DVector::zeros(n), DVector::zeros(n), DVector::zeros(n)];
+        for (k, w) in self.partition_at(x_mm, y_mm) {
+            let patch = &self.patches[k];
+            let own = patch.spline.least_minus_chosen_influence_at(x_mm, y_mm);
+            for (m, &i) in patch.members.iter().enumerate() {
+                rows[0][i] += w[0] * own[0][m];
+                rows[1][i] += w[0] * own[1][m] + w[1] * own[0][m];
+                rows[2][i] += w[0] * own[2][m] + w[2] * own[0][m];
+            }
+        }
+        rows
+    }
+
     /// Each spot's leave-one-out residual, from the spline of the patch that captured it, in
     /// the patches' order, mm.
     pub fn loo_residuals_mm(&self) -> Vec<f64> {

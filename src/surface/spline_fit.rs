@@ -24,6 +24,24 @@
 //! spots and Z^T K Z = U diag(l) U^T, the residual is r = Z U diag(mu / (l + mu)) U^T Z^T z and
 //! 1 - A_ii = sum_k (Z U)_ik² mu / (l_k + mu): one eigen decomposition serves every mu.
 //!
+//! **Over the quartic.** The family above runs from eq 6's quadratic (mu large) to the
+//! interpolant (mu small). A part whose section is a circle (a pipe of 50 mm radius: z =
+//! sqrt(r² - x²) - r) or whose curvature changes sign across the patch (a torus's crown) holds
+//! quartic and cubic terms of 0.4 to 1 mm over one grid, which that family reaches only at a
+//! small mu, where the slope follows every spot's noise (0.7 to 1 degree of tilt at 0.06 to
+//! 0.08 mm of spot noise on the shipped elbow's crown). A second family takes the global
+//! quartic (15 monomials) for its polynomial part, the same kernel on the quartics'
+//! complement (where phi, conditionally positive definite over the quadratics' complement, is
+//! positive definite too): mu large gives the quartic. Its leave-one-out errors are exact by
+//! the same solve. The one-standard-error rule runs over both families at once: among the
+//! candidates within one standard error of the smallest error, the one of the fewest
+//! effective degrees of freedom (the smoother's trace, n minus the sum of 1 - A_ii: from 6 for
+//! the quadratic and 15 for the quartic, rising as mu falls; within one family, the largest
+//! mu, as before). On the elbow's crown the quartic's tilt error is about half the spline's
+//! at the same noise; on a sphere, a cylinder, a wavy or a ridged plate the first family
+//! stays the choice where its fewer degrees of freedom hold the shape. The second family
+//! needs at least [`QUARTIC_MIN_SPOTS`] spots.
+//!
 //! Jets are C² (phi is C³ at the nodes), so geodesic integration sees continuous curvature.
 
 use nalgebra::{DMatrix, DVector, Isometry3, Point2, Point3};
@@ -38,6 +56,12 @@ const SMOOTHING_STEPS: std::ops::RangeInclusive<i32> = -40..=16;
 /// any spot's noise, above the rounding of exact data.
 const LOO_TIE_MM: f64 = 1e-6;
 
+/// The fewest spots the quartic candidate needs: twice its 15 coefficients.
+pub const QUARTIC_MIN_SPOTS: usize = 30;
+
+/// The quartic candidate's degree.
+const QUARTIC_DEGREE: usize = 4;
+
 /// What the fit's errors call it.
 const WHAT: &str = "smoothing spline fit";
 
@@ -49,6 +73,9 @@ pub struct SplineFitOptions {
     /// How many standard errors of the smallest leave-one-out error a smoother mu may give
     /// away (the one-standard-error rule: 1; 0 takes the smallest error).
     pub standard_errors: f64,
+    /// Whether the family over the quartic is a candidate (module doc; it needs
+    /// [`QUARTIC_MIN_SPOTS`] spots too).
+    pub quartic: bool,
 }
 
 impl Default for SplineFitOptions {
@@ -56,6 +83,7 @@ impl Default for SplineFitOptions {
         Self {
             global: QuadraticFitOptions::default(),
             standard_errors: 1.0,
+            quartic: true,
         }
     }
 }
@@ -67,7 +95,9 @@ pub struct SplineFit {
     scale_mm: f64,
     nodes: Vec<Point2<f64>>,
     weights: Vec<f64>,
-    quadratic: [f64; 6],
+    /// The polynomial part's coefficients over [`monomial_jets`] of its degree: eq 6's six
+    /// beside the kernel, or the quartic's fifteen alone.
+    polynomial: Vec<f64>,
     smoothing_log10: f64,
     loo_mm: f64,
     best_loo_mm: f64,
@@ -81,14 +111,17 @@ pub struct SplineFit {
 struct Smoother {
     /// The map from the spots' local heights to the kernel weights (n x n).
     weights_from_heights: DMatrix<f64>,
-    /// ... and to the quadratic part's coefficients (6 x n).
-    quadratic_from_heights: DMatrix<f64>,
+    /// ... and to the polynomial part's coefficients (6 or 15 x n).
+    polynomial_from_heights: DMatrix<f64>,
     /// Each spot's height minus the fit without it at its place, mm (chosen smoothing).
     loo_residuals_mm: Vec<f64>,
-    /// The kernel weights and the quadratic at the smoothing of the smallest leave-one-out
+    /// The kernel weights and the polynomial of the candidate of the smallest leave-one-out
     /// error (the one-standard-error rule chose a smoother one).
     best_weights: Vec<f64>,
-    best_quadratic: [f64; 6],
+    best_polynomial: Vec<f64>,
+    /// That candidate's maps from the heights, as the chosen one's above.
+    best_weights_from_heights: DMatrix<f64>,
+    best_polynomial_from_heights: DMatrix<f64>,
 }
 
 /// phi(r) = -r⁴ ln r at the offset (du, dv) and its derivatives: [phi, d/du, d/dv, d²/du²,
@@ -111,41 +144,45 @@ fn kernel_jet(du: f64, dv: f64) -> [f64; 6] {
     ]
 }
 
-/// The six quadratic monomials at (u, v).
-fn quadratic_row(u: f64, v: f64) -> [f64; 6] {
-    [1.0, u, v, u * u, u * v, v * v]
-}
-
-/// The kernel part of the fit at the chosen smoothing (and at the smallest leave-one-out
-/// error's), with the smoothing's strength and its leave-one-out errors.
-struct KernelPart {
-    weights: DVector<f64>,
-    best_weights: DVector<f64>,
-    weights_from_heights: DMatrix<f64>,
-    smoothing_log10: f64,
-    loo_mm: f64,
-    best_loo_mm: f64,
-}
-
-impl KernelPart {
-    /// Six spots: the quadratic interpolates them, nothing is left to correct.
-    fn none(n: usize) -> Self {
-        KernelPart {
-            weights: DVector::zeros(n),
-            best_weights: DVector::zeros(n),
-            weights_from_heights: DMatrix::zeros(n, n),
-            smoothing_log10: f64::INFINITY,
-            loo_mm: 0.0,
-            best_loo_mm: 0.0,
+/// The monomials u^a v^b of total degree up to `degree` at (u, v), in the order 1, u, v, u²,
+/// u v, v², u³, ... (eq 6's six first), each as [value, d/du, d/dv, d²/du², d²/du dv,
+/// d²/dv²].
+fn monomial_jets(degree: usize, u: f64, v: f64) -> Vec<[f64; 6]> {
+    // x^n for n >= 0, and 0 for the exponents a derivative takes below zero.
+    let pow = |x: f64, n: i32| if n < 0 { 0.0 } else { x.powi(n) };
+    let mut out = Vec::with_capacity((degree + 1) * (degree + 2) / 2);
+    for k in 0..=degree as i32 {
+        for b in 0..=k {
+            let a = k - b;
+            let (af, bf) = (f64::from(a), f64::from(b));
+            out.push([
+                pow(u, a) * pow(v, b),
+                af * pow(u, a - 1) * pow(v, b),
+                bf * pow(u, a) * pow(v, b - 1),
+                af * (af - 1.0) * pow(u, a - 2) * pow(v, b),
+                af * bf * pow(u, a - 1) * pow(v, b - 1),
+                bf * (bf - 1.0) * pow(u, a) * pow(v, b - 2),
+            ]);
         }
     }
+    out
 }
 
-/// The quadratic part's coefficients (chosen and best smoothing) and its map from the heights.
-struct QuadraticPart {
-    b: DVector<f64>,
-    best_b: DVector<f64>,
-    quadratic_from_heights: DMatrix<f64>,
+/// The polynomial degree whose monomials number `count` (6: 2, 15: 4).
+fn degree_of(count: usize) -> usize {
+    (0..).find(|d| (d + 1) * (d + 2) / 2 >= count).unwrap_or(0)
+}
+
+/// The monomials' values at the nodes (n x count).
+fn monomial_matrix(degree: usize, nodes: &[Point2<f64>]) -> DMatrix<f64> {
+    let count = (degree + 1) * (degree + 2) / 2;
+    let mut m = DMatrix::zeros(nodes.len(), count);
+    for (i, node) in nodes.iter().enumerate() {
+        for (c, jet) in monomial_jets(degree, node.x, node.y).iter().enumerate() {
+            m[(i, c)] = jet[0];
+        }
+    }
+    m
 }
 
 /// Fit the smoothing spline to points in the base frame (at least six; the global quadratic
@@ -205,46 +242,52 @@ fn spline_over(
     let kernel = DMatrix::from_fn(n, n, |i, j| {
         kernel_jet(nodes[i].x - nodes[j].x, nodes[i].y - nodes[j].y)[0]
     });
-    let polynomial = DMatrix::from_fn(n, 6, |i, c| quadratic_row(nodes[i].x, nodes[i].y)[c]);
-
-    let columns = complement_columns(&polynomial, n);
-    let kernel_part = if columns.is_empty() {
-        KernelPart::none(n)
+    let degrees: &[usize] = if options.quartic && n >= QUARTIC_MIN_SPOTS {
+        &[2, QUARTIC_DEGREE]
     } else {
-        fit_kernel_part(&columns, &kernel, &z, n, options.standard_errors)?
+        &[2]
     };
-    let quadratic_part = fit_quadratic_part(&polynomial, &kernel, &z, &kernel_part, n)?;
-    let KernelPart {
-        weights,
-        best_weights,
-        weights_from_heights,
-        smoothing_log10,
-        loo_mm,
-        best_loo_mm,
-    } = kernel_part;
-    let QuadraticPart {
-        b,
-        best_b,
-        quadratic_from_heights,
-    } = quadratic_part;
+    let mut families = Vec::with_capacity(degrees.len());
+    for &degree in degrees {
+        let polynomial = monomial_matrix(degree, &nodes);
+        // A higher family the spots cannot hold (its normal matrix singular) is no candidate.
+        if degree > 2 && (polynomial.transpose() * &polynomial).cholesky().is_none() {
+            continue;
+        }
+        families.push(Family::new(families.len(), polynomial, &kernel, &z)?);
+    }
+    let parts = Parts {
+        kernel: &kernel,
+        z: &z,
+        families: &families,
+    };
+    let (chosen, best) = choose(&parts, options.standard_errors)?;
+    let state = parts.state(chosen.choice)?;
+    let best_state = parts.state(best.choice)?;
     let mut fit = SplineFit {
         global,
         scale_mm,
         nodes,
-        weights: weights.iter().copied().collect(),
-        quadratic: [b[0], b[1], b[2], b[3], b[4], b[5]],
-        smoothing_log10,
-        loo_mm,
-        best_loo_mm,
+        weights: state.weights.iter().copied().collect(),
+        polynomial: state.polynomial.iter().copied().collect(),
+        smoothing_log10: match chosen.choice {
+            Choice::Spline { family, mu } => families[family]
+                .modes
+                .as_ref()
+                .map_or(f64::INFINITY, |m| (mu / m.mean_eigenvalue).log10()),
+            Choice::Quadratic => f64::INFINITY,
+        },
+        loo_mm: chosen.mean.sqrt(),
+        best_loo_mm: best.mean.sqrt(),
         rms_mm: 0.0,
         smoother: Box::new(Smoother {
-            weights_from_heights,
-            quadratic_from_heights,
+            weights_from_heights: state.weights_from_heights,
+            polynomial_from_heights: state.polynomial_from_heights,
             loo_residuals_mm: Vec::new(),
-            best_weights: best_weights.iter().copied().collect(),
-            best_quadratic: [
-                best_b[0], best_b[1], best_b[2], best_b[3], best_b[4], best_b[5],
-            ],
+            best_weights: best_state.weights.iter().copied().collect(),
+            best_polynomial: best_state.polynomial.iter().copied().collect(),
+            best_weights_from_heights: best_state.weights_from_heights,
+            best_polynomial_from_heights: best_state.polynomial_from_heights,
         }),
     };
     fit.fill_residuals(&local);
@@ -262,81 +305,89 @@ fn complement_columns(polynomial: &DMatrix<f64>, n: usize) -> Vec<DVector<f64>> 
         .collect()
 }
 
-/// The kernel weights over the complement `columns`, mu chosen by the one-standard-error rule
-/// over the leave-one-out errors.
-fn fit_kernel_part(
-    columns: &[DVector<f64>],
-    kernel: &DMatrix<f64>,
-    z: &DVector<f64>,
-    n: usize,
-    standard_errors: f64,
-) -> Result<KernelPart, SurfaceError> {
-    let basis = DMatrix::from_columns(columns);
-    let reduced = (basis.transpose() * kernel * &basis).symmetric_eigen();
-    let zu = &basis * &reduced.eigenvectors;
-    let projected = zu.transpose() * z;
-    let modes = reduced.eigenvalues.len();
-    let mean_eigenvalue = reduced.eigenvalues.iter().sum::<f64>() / modes as f64;
-    if !(mean_eigenvalue.is_finite() && mean_eigenvalue > 0.0) {
-        return Err(SurfaceError::IllConditioned {
-            what: WHAT.to_string(),
-            detail: format!("the kernel's mean eigenvalue is {mean_eigenvalue:.3e}"),
-        });
-    }
-    let scores = loo_scores(&reduced.eigenvalues, &zu, &projected, mean_eigenvalue, n);
-    let Some(&(best_mu, best_mean, best_se)) = scores
-        .iter()
-        .filter(|s| s.1.is_finite())
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-    else {
-        return Err(SurfaceError::IllConditioned {
-            what: WHAT.to_string(),
-            detail: "no smoothing gives a finite leave-one-out error".to_string(),
-        });
-    };
-    let (mu, mean) = scores
-        .iter()
-        .filter(|s| s.1 <= best_mean + standard_errors * best_se + LOO_TIE_MM.powi(2))
-        .map(|s| (s.0, s.1))
-        .fold((0.0, best_mean), |acc, s| if s.0 > acc.0 { s } else { acc });
-    let coefficients = DVector::from_iterator(
-        modes,
-        (0..modes).map(|m| projected[m] / (reduced.eigenvalues[m].max(0.0) + mu)),
-    );
-    // The weights are Z U diag(1 / (l + mu)) U^T Z^T z: linear in the heights.
-    let mut scaled = zu.clone();
-    for m in 0..modes {
-        let gain = 1.0 / (reduced.eigenvalues[m].max(0.0) + mu);
-        scaled.column_mut(m).scale_mut(gain);
-    }
-    let best_coefficients = DVector::from_iterator(
-        modes,
-        (0..modes).map(|m| projected[m] / (reduced.eigenvalues[m].max(0.0) + best_mu)),
-    );
-    Ok(KernelPart {
-        weights: &zu * coefficients,
-        best_weights: &zu * best_coefficients,
-        weights_from_heights: scaled * zu.transpose(),
-        smoothing_log10: (mu / mean_eigenvalue).log10(),
-        loo_mm: mean.sqrt(),
-        best_loo_mm: best_mean.sqrt(),
-    })
+/// One candidate of the fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Choice {
+    /// The spline over the polynomial of family `family` at this mu.
+    Spline { family: usize, mu: f64 },
+    /// Six spots: the quadratic through them.
+    Quadratic,
 }
 
-/// Mean squared leave-one-out error and its standard error, per mu of the smoothing grid:
-/// (mu, mean, standard error).
+/// A candidate with its mean squared leave-one-out error, that mean's standard error and its
+/// effective degrees of freedom (the smoother's trace).
+#[derive(Debug, Clone, Copy)]
+struct Scored {
+    choice: Choice,
+    mean: f64,
+    se: f64,
+    dof: f64,
+}
+
+/// The spline's modes: Z^T K Z = U diag(l) U^T, with Z U and (Z U)^T z, and the scores of
+/// every mu of the smoothing grid.
+struct SplineModes {
+    eigenvalues: DVector<f64>,
+    zu: DMatrix<f64>,
+    projected: DVector<f64>,
+    mean_eigenvalue: f64,
+    scores: Vec<Scored>,
+}
+
+impl SplineModes {
+    fn new(
+        family: usize,
+        columns: &[DVector<f64>],
+        kernel: &DMatrix<f64>,
+        z: &DVector<f64>,
+        n: usize,
+    ) -> Result<Self, SurfaceError> {
+        let basis = DMatrix::from_columns(columns);
+        let reduced = (basis.transpose() * kernel * &basis).symmetric_eigen();
+        let zu = &basis * &reduced.eigenvectors;
+        let projected = zu.transpose() * z;
+        let modes = reduced.eigenvalues.len();
+        let mean_eigenvalue = reduced.eigenvalues.iter().sum::<f64>() / modes as f64;
+        if !(mean_eigenvalue.is_finite() && mean_eigenvalue > 0.0) {
+            return Err(SurfaceError::IllConditioned {
+                what: WHAT.to_string(),
+                detail: format!("the kernel's mean eigenvalue is {mean_eigenvalue:.3e}"),
+            });
+        }
+        let scores = loo_scores(
+            family,
+            &reduced.eigenvalues,
+            &zu,
+            &projected,
+            mean_eigenvalue,
+            n,
+        );
+        Ok(SplineModes {
+            eigenvalues: reduced.eigenvalues,
+            zu,
+            projected,
+            mean_eigenvalue,
+            scores,
+        })
+    }
+}
+
+/// Mean squared leave-one-out error, its standard error and the effective degrees of
+/// freedom, per mu of the smoothing grid.
 fn loo_scores(
+    family: usize,
     eigenvalues: &DVector<f64>,
     zu: &DMatrix<f64>,
     projected: &DVector<f64>,
     mean_eigenvalue: f64,
     n: usize,
-) -> Vec<(f64, f64, f64)> {
+) -> Vec<Scored> {
     let modes = eigenvalues.len();
     SMOOTHING_STEPS
         .map(|k| {
             let mu = 10f64.powf(k as f64 / 4.0) * mean_eigenvalue;
             let gains: Vec<f64> = eigenvalues.iter().map(|l| mu / (l.max(0.0) + mu)).collect();
+            let mut trace_left = 0.0;
             let squares: Vec<f64> = (0..n)
                 .map(|i| {
                     let (mut residual, mut diagonal) = (0.0, 0.0);
@@ -344,46 +395,157 @@ fn loo_scores(
                         residual += zu[(i, m)] * gains[m] * projected[m];
                         diagonal += zu[(i, m)] * zu[(i, m)] * gains[m];
                     }
+                    trace_left += diagonal;
                     (residual / diagonal.max(1e-300)).powi(2)
                 })
                 .collect();
-            let mean = squares.iter().sum::<f64>() / n as f64;
-            let spread =
-                squares.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / ((n - 1).max(1) as f64);
-            (mu, mean, (spread / n as f64).sqrt())
+            let (mean, se) = mean_and_standard_error(&squares);
+            Scored {
+                choice: Choice::Spline { family, mu },
+                mean,
+                se,
+                dof: n as f64 - trace_left,
+            }
         })
         .collect()
 }
 
-/// The quadratic part: least squares of what the kernel part leaves (exact: the residual
-/// mu w is orthogonal to the quadratics).
-fn fit_quadratic_part(
-    polynomial: &DMatrix<f64>,
-    kernel: &DMatrix<f64>,
-    z: &DVector<f64>,
-    kernel_part: &KernelPart,
-    n: usize,
-) -> Result<QuadraticPart, SurfaceError> {
-    let rest = z - kernel * &kernel_part.weights;
-    let normal = polynomial.transpose() * polynomial;
-    let Some(cholesky) = normal.cholesky() else {
+/// The mean of `squares` and its standard error.
+fn mean_and_standard_error(squares: &[f64]) -> (f64, f64) {
+    let n = squares.len().max(1);
+    let mean = squares.iter().sum::<f64>() / n as f64;
+    let spread = squares.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / ((n - 1).max(1) as f64);
+    (mean, (spread / n as f64).sqrt())
+}
+
+/// The spline over the monomials of one degree: their values at the nodes and the kernel's
+/// modes on their complement (`None`: the monomials interpolate the spots).
+struct Family {
+    polynomial: DMatrix<f64>,
+    modes: Option<SplineModes>,
+}
+
+impl Family {
+    fn new(
+        index: usize,
+        polynomial: DMatrix<f64>,
+        kernel: &DMatrix<f64>,
+        z: &DVector<f64>,
+    ) -> Result<Family, SurfaceError> {
+        let n = polynomial.nrows();
+        let columns = complement_columns(&polynomial, n);
+        let modes = if columns.is_empty() {
+            None
+        } else {
+            Some(SplineModes::new(index, &columns, kernel, z, n)?)
+        };
+        Ok(Family { polynomial, modes })
+    }
+}
+
+/// What the candidates are made of.
+struct Parts<'a> {
+    kernel: &'a DMatrix<f64>,
+    z: &'a DVector<f64>,
+    families: &'a [Family],
+}
+
+/// A candidate's coefficients and its map from the heights.
+struct State {
+    weights: DVector<f64>,
+    polynomial: DVector<f64>,
+    weights_from_heights: DMatrix<f64>,
+    polynomial_from_heights: DMatrix<f64>,
+}
+
+impl Parts<'_> {
+    fn state(&self, choice: Choice) -> Result<State, SurfaceError> {
+        let n = self.z.len();
+        let (family, mu) = match choice {
+            Choice::Spline { family, mu } => (family, Some(mu)),
+            Choice::Quadratic => (0, None),
+        };
+        let Some(family) = self.families.get(family) else {
+            return Err(SurfaceError::IllConditioned {
+                what: WHAT.to_string(),
+                detail: "no polynomial family to fit".to_string(),
+            });
+        };
+        let (weights, weights_from_heights) = match (mu, &family.modes) {
+            (Some(mu), Some(modes)) => {
+                let count = modes.eigenvalues.len();
+                let gain = |m: usize| 1.0 / (modes.eigenvalues[m].max(0.0) + mu);
+                let coefficients =
+                    DVector::from_iterator(count, (0..count).map(|m| modes.projected[m] * gain(m)));
+                // The weights are Z U diag(1 / (l + mu)) U^T Z^T z: linear in the heights.
+                let mut scaled = modes.zu.clone();
+                for m in 0..count {
+                    scaled.column_mut(m).scale_mut(gain(m));
+                }
+                (&modes.zu * coefficients, scaled * modes.zu.transpose())
+            }
+            _ => (DVector::zeros(n), DMatrix::zeros(n, n)),
+        };
+        // The polynomial part: least squares of what the kernel part leaves (exact: the
+        // residual mu w is orthogonal to the polynomials).
+        let p = &family.polynomial;
+        let Some(cholesky) = (p.transpose() * p).cholesky() else {
+            return Err(SurfaceError::IllConditioned {
+                what: WHAT.to_string(),
+                detail: "the polynomial part's normal matrix is not positive definite".to_string(),
+            });
+        };
+        let polynomial_from_heights = cholesky.solve(
+            &(p.transpose() * (DMatrix::identity(n, n) - self.kernel * &weights_from_heights)),
+        );
+        let polynomial = cholesky.solve(&(p.transpose() * (self.z - self.kernel * &weights)));
+        Ok(State {
+            weights,
+            polynomial,
+            weights_from_heights,
+            polynomial_from_heights,
+        })
+    }
+}
+
+/// The chosen candidate and the one of the smallest leave-one-out error: among the spline's
+/// mu and the quartic, the fewest degrees of freedom within `standard_errors` standard errors
+/// of the smallest error (module doc). Six spots: the quadratic through them.
+fn choose(parts: &Parts<'_>, standard_errors: f64) -> Result<(Scored, Scored), SurfaceError> {
+    let candidates: Vec<Scored> = parts
+        .families
+        .iter()
+        .filter_map(|f| f.modes.as_ref())
+        .flat_map(|m| m.scores.iter().copied())
+        .collect();
+    if candidates.is_empty() {
+        let exact = Scored {
+            choice: Choice::Quadratic,
+            mean: 0.0,
+            se: 0.0,
+            dof: 6.0,
+        };
+        return Ok((exact, exact));
+    }
+    let Some(best) = candidates
+        .iter()
+        .filter(|s| s.mean.is_finite())
+        .min_by(|a, b| a.mean.total_cmp(&b.mean))
+        .copied()
+    else {
         return Err(SurfaceError::IllConditioned {
             what: WHAT.to_string(),
-            detail: "the quadratic part's normal matrix is not positive definite".to_string(),
+            detail: "no smoothing gives a finite leave-one-out error".to_string(),
         });
     };
-    let quadratic_from_heights = cholesky.solve(
-        &(polynomial.transpose()
-            * (DMatrix::identity(n, n) - kernel * &kernel_part.weights_from_heights)),
-    );
-    let b = cholesky.solve(&(polynomial.transpose() * rest));
-    let best_b =
-        cholesky.solve(&(polynomial.transpose() * (z - kernel * &kernel_part.best_weights)));
-    Ok(QuadraticPart {
-        b,
-        best_b,
-        quadratic_from_heights,
-    })
+    let limit = best.mean + standard_errors * best.se + LOO_TIE_MM.powi(2);
+    let chosen = candidates
+        .iter()
+        .filter(|s| s.mean <= limit)
+        .min_by(|a, b| a.dof.total_cmp(&b.dof))
+        .copied()
+        .unwrap_or(best);
+    Ok((chosen, best))
 }
 
 impl SplineFit {
@@ -409,8 +571,14 @@ impl SplineFit {
         &self.global
     }
 
+    /// The degree of the polynomial part: 2 (eq 6's, beside the kernel) or 4 (the quartic
+    /// alone, [`QUARTIC_MIN_SPOTS`]).
+    pub fn polynomial_degree(&self) -> usize {
+        degree_of(self.polynomial.len())
+    }
+
     /// log10 of the chosen mu over the mean eigenvalue of Z^T K Z (the smoothing's strength;
-    /// infinite for six spots).
+    /// infinite for six spots and for the quartic).
     pub fn smoothing_log10(&self) -> f64 {
         self.smoothing_log10
     }
@@ -435,6 +603,36 @@ impl SplineFit {
     /// check): the rows of the linear smoother for [z, dz/dx, dz/dy], one entry per spot in
     /// the order fitted (mm per mm). The fit at (x, y) is each row times the spots' heights.
     pub fn influence_at(&self, x_mm: f64, y_mm: f64) -> [DVector<f64>; 3] {
+        self.influence_with(
+            &self.smoother.weights_from_heights,
+            &self.smoother.polynomial_from_heights,
+            x_mm,
+            y_mm,
+        )
+    }
+
+    /// The rows of [`Self::influence_at`] of the candidate of the smallest leave-one-out error
+    /// minus the chosen one's: what the spots' heights make of their difference
+    /// ([`Self::chosen_and_least_smoothed_at`]).
+    pub fn least_minus_chosen_influence_at(&self, x_mm: f64, y_mm: f64) -> [DVector<f64>; 3] {
+        let least = self.influence_with(
+            &self.smoother.best_weights_from_heights,
+            &self.smoother.best_polynomial_from_heights,
+            x_mm,
+            y_mm,
+        );
+        let chosen = self.influence_at(x_mm, y_mm);
+        std::array::from_fn(|d| &least[d] - &chosen[d])
+    }
+
+    /// The influence rows of the smoother given by its two maps from the heights.
+    fn influence_with(
+        &self,
+        weights_from_heights: &DMatrix<f64>,
+        polynomial_from_heights: &DMatrix<f64>,
+        x_mm: f64,
+        y_mm: f64,
+    ) -> [DVector<f64>; 3] {
         let (u, v) = (x_mm / self.scale_mm, y_mm / self.scale_mm);
         let n = self.nodes.len();
         let mut kernel = [DVector::zeros(n), DVector::zeros(n), DVector::zeros(n)];
@@ -444,17 +642,14 @@ impl SplineFit {
             kernel[1][j] = k[1];
             kernel[2][j] = k[2];
         }
-        let row = quadratic_row(u, v);
-        let rows_q = [
-            row,
-            [0.0, 1.0, 0.0, 2.0 * u, v, 0.0],
-            [0.0, 0.0, 1.0, 0.0, u, 2.0 * v],
-        ];
+        let monomials = monomial_jets(degree_of(polynomial_from_heights.nrows()), u, v);
         let scale = [1.0, 1.0 / self.scale_mm, 1.0 / self.scale_mm];
         std::array::from_fn(|d| {
-            let q = nalgebra::RowDVector::from_row_slice(&rows_q[d]);
-            let row = kernel[d].transpose() * &self.smoother.weights_from_heights
-                + q * &self.smoother.quadratic_from_heights;
+            let q = nalgebra::RowDVector::from_iterator(
+                monomials.len(),
+                monomials.iter().map(|jet| jet[d]),
+            );
+            let row = kernel[d].transpose() * weights_from_heights + q * polynomial_from_heights;
             row.transpose() * scale[d]
         })
     }
@@ -467,7 +662,7 @@ impl SplineFit {
 
     /// [z, dz/du, dz/dv, d²z/du², d²z/du dv, d²z/dv²] at local (x, y), u and v scaled.
     fn height_at(&self, x_mm: f64, y_mm: f64) -> [f64; 6] {
-        self.height_with(&self.weights, &self.quadratic, x_mm, y_mm)
+        self.height_with(&self.weights, &self.polynomial, x_mm, y_mm)
     }
 
     /// [z, dz/dx, dz/dy] at local (x, y) anywhere (no support check), mm and mm per mm: of the
@@ -478,7 +673,7 @@ impl SplineFit {
         let chosen = self.height_at(x_mm, y_mm);
         let least = self.height_with(
             &self.smoother.best_weights,
-            &self.smoother.best_quadratic,
+            &self.smoother.best_polynomial,
             x_mm,
             y_mm,
         );
@@ -489,8 +684,9 @@ impl SplineFit {
         ]
     }
 
-    /// [`Self::height_at`] with the given kernel weights and quadratic.
-    fn height_with(&self, weights: &[f64], a: &[f64; 6], x_mm: f64, y_mm: f64) -> [f64; 6] {
+    /// [`Self::height_at`] with the given kernel weights and polynomial (its degree from its
+    /// length).
+    fn height_with(&self, weights: &[f64], a: &[f64], x_mm: f64, y_mm: f64) -> [f64; 6] {
         let (u, v) = (x_mm / self.scale_mm, y_mm / self.scale_mm);
         let mut jet = [0.0; 6];
         for (node, w) in self.nodes.iter().zip(weights) {
@@ -499,13 +695,11 @@ impl SplineFit {
                 *j += w * kk;
             }
         }
-        let row = quadratic_row(u, v);
-        jet[0] += (0..6).map(|c| a[c] * row[c]).sum::<f64>();
-        jet[1] += a[1] + 2.0 * a[3] * u + a[4] * v;
-        jet[2] += a[2] + a[4] * u + 2.0 * a[5] * v;
-        jet[3] += 2.0 * a[3];
-        jet[4] += a[4];
-        jet[5] += 2.0 * a[5];
+        for (c, monomial) in a.iter().zip(monomial_jets(degree_of(a.len()), u, v)) {
+            for (j, m) in jet.iter_mut().zip(monomial) {
+                *j += c * m;
+            }
+        }
         jet
     }
 }
@@ -751,6 +945,97 @@ mod tests {
         // The leave-one-out error is the noise and the error of predicting a spot from the
         // others (the rim's by extrapolation): between one and three times the noise.
         assert!((0.05..0.15).contains(&fit.loo_mm()), "{}", fit.loo_mm());
+    }
+
+    #[test]
+    fn the_monomials_derivatives_match_finite_differences() {
+        let e = 1e-6;
+        for (u, v) in [(0.3, -0.2), (-0.7, 0.45)] {
+            let at = |du: f64, dv: f64| monomial_jets(4, u + du, v + dv);
+            let m = at(0.0, 0.0);
+            assert_eq!(m.len(), 15);
+            for c in 0..15 {
+                let checks = [
+                    (m[c][1], (at(e, 0.0)[c][0] - at(-e, 0.0)[c][0]) / (2.0 * e)),
+                    (m[c][2], (at(0.0, e)[c][0] - at(0.0, -e)[c][0]) / (2.0 * e)),
+                    (m[c][3], (at(e, 0.0)[c][1] - at(-e, 0.0)[c][1]) / (2.0 * e)),
+                    (m[c][4], (at(0.0, e)[c][1] - at(0.0, -e)[c][1]) / (2.0 * e)),
+                    (m[c][5], (at(0.0, e)[c][2] - at(0.0, -e)[c][2]) / (2.0 * e)),
+                ];
+                for (analytic, numeric) in checks {
+                    assert!(
+                        (analytic - numeric).abs() < 1e-7,
+                        "{c}: {analytic} vs {numeric}"
+                    );
+                }
+            }
+        }
+        assert_eq!(degree_of(6), 2);
+        assert_eq!(degree_of(15), 4);
+    }
+
+    /// The outer surface of the shipped pipe elbow (`crate::sim::truth::parts::PipeElbow`: bend
+    /// radius 160 mm, pipe radius 50 mm) about its crown, the pipe's axis along y there.
+    fn elbow_crown(x: f64, y: f64) -> f64 {
+        let (bend, pipe) = (160.0, 50.0);
+        let across = ((x + bend).powi(2) + y * y).sqrt() - bend;
+        (pipe * pipe - across * across).sqrt() - pipe
+    }
+
+    #[test]
+    fn on_a_pipes_crown_the_quartic_family_halves_the_tilt() {
+        // The elbow's grid (1.2 degrees from 400 mm) under 0.07 mm of noise, the spots'
+        // scatter on the twin: the worst normal error along the 30 mm square, over 8 draws,
+        // with and without the family over the quartic.
+        let without = SplineFitOptions {
+            quartic: false,
+            ..SplineFitOptions::default()
+        };
+        let (mut with_deg, mut without_deg) = (Vec::new(), Vec::new());
+        let mut quartics = 0;
+        for seed in 0..8 {
+            let spots = grid_spots(&elbow_crown, 1.2, 0.07, 40 + seed);
+            let fit = fit_smoothing_spline(&spots, &SplineFitOptions::default()).unwrap();
+            quartics += usize::from(fit.polynomial_degree() == 4);
+            with_deg.push(square_errors(&fit, &elbow_crown, 15.0).0);
+            let fit = fit_smoothing_spline(&spots, &without).unwrap();
+            assert_eq!(fit.polynomial_degree(), 2);
+            without_deg.push(square_errors(&fit, &elbow_crown, 15.0).0);
+        }
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        println!(
+            "elbow crown: with the quartic {:.3} deg (worst {:.3}, {quartics} of 8 chose it),              without {:.3} deg (worst {:.3})",
+            mean(&with_deg),
+            with_deg.iter().fold(0.0f64, |a, b| a.max(*b)),
+            mean(&without_deg),
+            without_deg.iter().fold(0.0f64, |a, b| a.max(*b)),
+        );
+        assert!(quartics >= 6, "{quartics}");
+        assert!(mean(&with_deg) < 0.7 * mean(&without_deg));
+        // Exact spots: the quartic holds the crown to a few hundredths of a degree.
+        let exact = fit_smoothing_spline(
+            &grid_spots(&elbow_crown, 1.2, 0.0, 1),
+            &SplineFitOptions::default(),
+        )
+        .unwrap();
+        assert!(square_errors(&exact, &elbow_crown, 15.0).0 < 0.1);
+    }
+
+    #[test]
+    fn quartic_spots_give_the_quartic_exactly() {
+        // Even in x and in y on the symmetric grid: the spots' plane is level, so the local
+        // frame is the base's shifted and the surface is a quartic in it.
+        let height = |x: f64, y: f64| {
+            1.0 + 0.002 * x * x - 0.001 * y * y + 3e-7 * x.powi(4) - 1e-7 * (x * y).powi(2)
+                + 2e-7 * y.powi(4)
+        };
+        let spots = grid_spots(&height, 1.67, 0.0, 1);
+        let fit = fit_smoothing_spline(&spots, &SplineFitOptions::default()).unwrap();
+        assert_eq!(fit.polynomial_degree(), 4);
+        assert!(fit.rms_mm() < 1e-6, "{}", fit.rms_mm());
+        let (normal_deg, height_mm) = square_errors(&fit, &height, 25.0);
+        assert!(normal_deg < 1e-3, "{normal_deg}");
+        assert!(height_mm < 1e-5, "{height_mm}");
     }
 
     #[test]

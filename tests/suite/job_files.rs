@@ -235,3 +235,39 @@ fn the_surface_table_picks_the_fit_and_refuses_what_it_does_not_know() {
     .unwrap();
     assert_eq!(scene.job.surface, FitChoice::Quadratic);
 }
+
+#[test]
+fn the_capture_table_sets_the_laser_frames_averaged_and_refuses_what_is_not_a_count() {
+    use geoloop::scene::JobFile;
+    use geoloop::scene::job::job_file_of;
+    let frames = |job: &Job| {
+        ManeuverSettings::from_job(job, Strategy::Paper)
+            .unwrap()
+            .laser_frames
+    };
+    // No [capture] table: four frames, on and off each.
+    let plain = Job::load(JOB_FILE).unwrap();
+    assert_eq!(frames(&plain), 4);
+    let with = |table: &str| job_with("[outputs]", &format!("{table}\n[outputs]"));
+    for count in [1, 9, 64] {
+        let job = with(&format!("[capture]\nlaser_frames = {count}")).unwrap();
+        assert_eq!(frames(&job), count);
+        // Saved and read back, the job keeps its count.
+        let saved: JobFile = job_file_of(&job, Path::new(JOB_FILE));
+        let text = toml::to_string(&saved).unwrap();
+        let again = Job::parse(&text, Path::new(JOB_FILE)).unwrap();
+        assert_eq!(again.laser_frames, count, "{text}");
+    }
+    for bad in ["0", "65"] {
+        let error = with(&format!("[capture]\nlaser_frames = {bad}")).unwrap_err();
+        assert!(
+            error.contains(&format!("capture.laser_frames = {bad}")),
+            "{error}"
+        );
+        assert!(error.contains("from 1 to 64"), "{error}");
+    }
+    let error = with("[capture]\nlaser_frames = 2.5").unwrap_err();
+    assert!(error.contains("laser_frames"), "{error}");
+    let error = with("[capture]\nframes = 2").unwrap_err();
+    assert!(error.contains("unknown field `frames`"), "{error}");
+}

@@ -204,6 +204,7 @@ pub(in crate::author) fn draft(
         speeds: None,
         surface: None,
         tolerance: None,
+        capture: None,
         scan: None,
     }
 }

@@ -15,7 +15,9 @@
 //! - orientation error: angle between the tool axis and the true inward normal (maximum);
 //! - height error: tool height above the true surface minus z_i (maximum of the magnitude);
 //! - trace error: the same strategy run on the exact surface ([`super::exact_surface`]; on a
-//!   mesh workpiece the true mesh itself, walked by [`super::mesh_walker`]) from the executed
+//!   mesh workpiece the smooth surface through the true mesh's vertices,
+//!   [`super::smooth_mesh`], or, where no face faces the start's normal, the mesh itself walked
+//!   by [`super::mesh_walker`]) from the executed
 //!   start and initial heading (the ideal path); the largest distance between the executed feet
 //!   and the ideal path, both ways (the paper's "+-0.5 mm"). The executed initial heading is
 //!   the one the whole executed path has: the heading of its first 3 mm, turned to fit every
@@ -45,6 +47,7 @@ use super::exact_surface::exact_surface_in_base;
 use super::mesh_geodesic::{MeshGeodesicError, MeshSurface};
 use super::mesh_walker::MeshWalker;
 use super::placement::{Placement, placement};
+use super::smooth_mesh::SmoothMesh;
 
 /// Arc length along the first side over which the executed initial heading is first
 /// estimated, mm (then refined over the whole path: [`best_fit_heading_offset_rad`]).
@@ -442,7 +445,23 @@ pub fn evaluate(
         orientation_and_height_errors(inputs, executed, &projected);
     let turn_errors_deg = turn_errors_deg(inputs, &ranges, &feet, &projected);
     let start_error_mm = start_error_mm(inputs, &feet);
-    let (trace, placed) = match inputs.exact {
+    // A mesh's ideal paths run on the smooth surface through its vertices, in the frame of
+    // the executed start ([`SmoothMesh`]); the mesh itself where no face faces that way.
+    let smooth = match inputs.exact {
+        Some(ExactSurface::Mesh(walker)) => SmoothMesh::new(
+            walker.surface(),
+            &walker.base_from_mesh(),
+            &feet[0],
+            &projected[0].normal,
+        )
+        .ok(),
+        _ => None,
+    };
+    let exact = match (&smooth, inputs.exact) {
+        (Some(smooth), Some(ExactSurface::Mesh(_))) => Some(ExactSurface::Model(smooth)),
+        (_, exact) => exact,
+    };
+    let (trace, placed) = match exact {
         None => (None, None),
         Some(exact) => {
             let trace = trace_error(inputs, exact, ranges[0], &feet, &projected)?;

@@ -77,6 +77,11 @@ impl<'a> MeshWalker<'a> {
         self.surface
     }
 
+    /// Where the mesh lies in the base frame.
+    pub fn base_from_mesh(&self) -> Isometry3<f64> {
+        self.base_from_mesh
+    }
+
     /// The state a mesh trace ends in (no turn pending).
     fn end_state(trace: &MeshTrace) -> MeshState {
         MeshState {

@@ -11,6 +11,9 @@
 //!   paths walked on a mesh as the `naive` strategy walks them on a surface model;
 //! - [`mesh_walker`]: that tracer as a `geodesic::SurfaceWalker`, so `naive`, `paper` and
 //!   `balanced` run on the true mesh (the ideal path on mesh workpieces);
+//! - [`smooth_mesh`]: a mesh workpiece's surface as the smooth graph through its vertices (a
+//!   moving least-squares cubic), on which the ideal paths of mesh workpieces run: a mesh's own
+//!   geodesics jump at its vertices, and the strategies' Newton steps stall on the jumps;
 //! - [`tracker`]: a run judged as an external laser tracker would, from the arm's true motion
 //!   and the torch alone (the trace, its sides found geometrically), for `geoloop serve`;
 //! - [`parts`]: generated mesh workpieces (ridged panel, pipe elbow) shipped in
@@ -23,4 +26,5 @@ pub mod mesh_walker;
 pub mod oracle;
 pub mod parts;
 pub mod placement;
+pub mod smooth_mesh;
 pub mod tracker;
