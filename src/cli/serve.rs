@@ -37,8 +37,8 @@
 //! served in all (connections refused); `wrong-size-after:N` serves every later frame at half
 //! the width and half the height; `camera-bump:C[:N]` knocks camera C on its mount (2 mm, 0.2
 //! degree) once N frames were served in all, by default right after the view calibration's
-//! frames (two per camera for the laser spots, then one per camera at each of the job's
-//! calibration poses).
+//! frames (the job's `[capture] laser_frames` twice per camera for the laser spots, then one
+//! per camera at each of the job's calibration poses).
 
 use std::io::Write;
 use std::path::PathBuf;

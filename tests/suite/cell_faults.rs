@@ -469,8 +469,9 @@ fn a_limit_alarm_in_the_trace_stops_the_run_with_the_torch_off_and_a_second_run_
 
 #[test]
 fn cameras_that_go_down_stop_the_correction_with_the_torch_never_on() {
-    // 4 frames of laser spots and 24 of calibration (12 poses) come before the correction.
-    let run = run_against("camera-down-after:40", 1);
+    // 16 frames of laser spots (four on and four off, two cameras) and 24 of calibration (12
+    // poses) come before the correction; 12 of its frames, then the cameras go down.
+    let run = run_against("camera-down-after:52", 1);
     let dump = run.dump();
     check_failure_path(&run, "correct");
     check_measured_up_to_correct(&run);
@@ -483,13 +484,14 @@ fn cameras_that_go_down_stop_the_correction_with_the_torch_never_on() {
     assert_eq!(run.report["waypoints_done"], 0, "{dump}");
     assert!(run.torch_writes().iter().all(|w| !w.1), "{dump}");
     let frames = |lines: &[String]| lines.iter().filter(|l| l.contains(" served (")).count();
-    assert_eq!(frames(&run.log[..run.fault_line()]), 40, "{dump}");
+    assert_eq!(frames(&run.log[..run.fault_line()]), 52, "{dump}");
     assert_eq!(frames(&run.log[run.fault_line()..]), 0, "{dump}");
 }
 
 #[test]
 fn frames_of_another_size_stop_the_calibration_with_the_torch_never_on() {
-    let run = run_against("wrong-size-after:10", 1);
+    // After the 16 laser frames and 6 of the calibration's.
+    let run = run_against("wrong-size-after:22", 1);
     let dump = run.dump();
     check_failure_path(&run, "calibrate");
     let report = &run.report;
@@ -518,7 +520,7 @@ fn frames_of_another_size_stop_the_calibration_with_the_torch_never_on() {
         .filter_map(|(i, l)| Some((i, l.split(" served (").nth(1)?.strip_suffix(" px)")?)))
         .collect();
     let fault = run.fault_line();
-    assert_eq!(sizes.iter().filter(|s| s.0 < fault).count(), 10, "{dump}");
+    assert_eq!(sizes.iter().filter(|s| s.0 < fault).count(), 22, "{dump}");
     assert!(
         sizes.iter().all(|s| (s.0 < fault) == (s.1 == job_size)),
         "{dump}"

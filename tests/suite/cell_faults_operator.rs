@@ -439,12 +439,13 @@ fn a_camera_knocked_after_the_calibration_stops_the_served_run_before_the_torch_
         Some(3),
         "{dump}"
     );
-    // The knock came right after the calibration: the laser pair and one frame per camera at
-    // each of the job's 12 poses, three cameras; the correction visits' frames came after.
+    // The knock came right after the calibration: the laser frames (four on, four off) and one
+    // frame per camera at each of the job's 12 poses, three cameras; the correction visits'
+    // frames came after.
     let read = Job::load(&job).unwrap();
     let poses = read.calibration.as_ref().unwrap().poses;
-    let calibration_frames = read.cameras.len() * (2 + poses);
-    assert_eq!(calibration_frames, 42);
+    let calibration_frames = read.cameras.len() * (2 * read.laser_frames + poses);
+    assert_eq!(calibration_frames, 60);
     let fault = run.fault_line();
     assert!(
         run.log[fault].contains(&format!("fault camera-bump:1:{calibration_frames}: ")),

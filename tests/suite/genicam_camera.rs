@@ -480,6 +480,9 @@ fn the_laser_capture_shortens_a_genicam_exposure_on_the_device_and_restores_it()
     let scene = Scene::load("scenes/sphere_square30.toml").unwrap();
     let mut settings = ManeuverSettings::from_scene(&scene, Strategy::Paper).unwrap();
     settings.regions = vec![None];
+    // One frame on and one off: the fake camera's ramp moves from frame to frame, and the
+    // mean of four is no ramp to read the exposure from.
+    settings.laser_frames = 1;
     let spots = capture_spots(&mut session, &settings, &mut NoObserver).unwrap();
     let shortest = 0.6f64.powi(4);
     assert!((spots.exposure_scales[0] - shortest).abs() < 1e-12);

@@ -12,7 +12,7 @@
 //! | `silent-second-connect` | an FRC_Connect that comes while a session is open is accepted and never answered, as a real R-30iB may do (whatever the scene's `[controller] second_connect` says): the second client waits out its timeout, the session is unaffected |
 //! | `camera-down-after:N` | after N frames served in all (every camera), the cameras' port closes: a connection is refused at once, as from an IP camera whose web server died (one that lost power makes its client wait out its timeout instead) |
 //! | `wrong-size-after:N` | after N frames, every frame comes at half the width and half the height, as from a camera that fell back to a lower resolution |
-//! | `camera-bump:C[:N]` | camera C is knocked on its mount once N frames were served in all: from the next frame on it stands shifted by [`BUMP_SHIFT_MM`] (2 mm) and turned by [`BUMP_TURN_DEG`] degrees about its centre, as the scene's `[camera.bump]` places it. N defaults to the frames of the view calibration: two per camera for the laser spots (on and off) and one per camera at each of the job's `[calibration] poses`, so that the bump comes right after the calibration's last frame (a spot capture taken again at a shorter exposure shifts it: give N) |
+//! | `camera-bump:C[:N]` | camera C is knocked on its mount once N frames were served in all: from the next frame on it stands shifted by [`BUMP_SHIFT_MM`] (2 mm) and turned by [`BUMP_TURN_DEG`] degrees about its centre, as the scene's `[camera.bump]` places it. N defaults to the frames of the view calibration: the job's `[capture] laser_frames` twice per camera for the laser spots (on and off) and one per camera at each of the job's `[calibration] poses`, so that the bump comes right after the calibration's last frame (a spot capture taken again at a shorter exposure shifts it: give N) |
 //!
 //! The trace faults (`*-in-trace`) count motion instructions (every instruction but
 //! FRC_WaitTime) as they arrive, across sessions, while the process output reads on, and hit
@@ -306,9 +306,10 @@ pub fn check_faults(faults: &[CellFault]) -> Result<(), String> {
 }
 
 /// The frames of a view calibration on a cell of `cameras` cameras with `poses` calibration
-/// poses: the laser spots with the laser on and off, then one frame per pose, every camera.
-pub fn calibration_frames(cameras: usize, poses: usize) -> usize {
-    cameras * (2 + poses)
+/// poses, `laser_frames` averaged per camera: the laser spots with the laser on and off, then
+/// one frame per pose, every camera.
+pub fn calibration_frames(cameras: usize, poses: usize, laser_frames: usize) -> usize {
+    cameras * (2 * laser_frames + poses)
 }
 
 /// A fault that took effect, and what the cell did (the server's log says it).
@@ -678,13 +679,14 @@ mod tests {
         let mut down = FrameFaults::new(&[CellFault::CameraDownAfter { frames: 1 }], 28);
         assert!(!down.served((8, 8)).is_empty() && down.down());
         // Without a count, the bump comes after the calibration's frames: 2 cameras, 12
-        // poses: 2 x (2 + 12) = 28.
-        assert_eq!(calibration_frames(2, 12), 28);
+        // poses, one laser frame on and one off: 2 x (2 + 12) = 28 (four of each: 40).
+        assert_eq!(calibration_frames(2, 12, 1), 28);
+        assert_eq!(calibration_frames(2, 12, 4), 40);
         let bump = CellFault::CameraBump {
             camera: 1,
             frames: None,
         };
-        let mut knocked = FrameFaults::new(&[bump], calibration_frames(2, 12));
+        let mut knocked = FrameFaults::new(&[bump], calibration_frames(2, 12, 1));
         for _ in 0..27 {
             assert_eq!(knocked.served((8, 8)), []);
         }

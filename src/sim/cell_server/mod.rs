@@ -197,7 +197,7 @@ impl CellServer {
             }
         }
         let poses = scene.job.calibration.as_ref().map_or(0, |c| c.poses);
-        let calibration_frames = calibration_frames(camera_count, poses);
+        let calibration_frames = calibration_frames(camera_count, poses, scene.job.laser_frames);
         cell.controller().with_core(|core| {
             let mut behaviour = *core.behaviour();
             for fault in &config.faults {

@@ -33,6 +33,7 @@ use super::evaluate::{EvaluationError, true_mesh_in_base};
 use super::exact_surface::exact_surface_in_base;
 use super::mesh_geodesic::MeshSurface;
 use super::mesh_walker::MeshWalker;
+use super::smooth_mesh::SmoothMesh;
 
 /// A located spot stands for the true laser hit nearest it within this distance, mm (the
 /// grid's hits lie several mm apart; a spot located farther off keeps its location).
@@ -316,14 +317,37 @@ impl StageTruth for TwinTruth {
                 strategy,
                 plan,
             ),
-            (None, Some((mesh, base_from_mesh))) => map_path_on_in_base(
-                &MeshWalker::new(mesh, *base_from_mesh),
-                from,
-                towards,
-                cad,
-                strategy,
-                plan,
-            ),
+            // A mesh: the smooth surface through its vertices (the evaluation's ideal path's),
+            // the mesh itself where no face faces the start's normal.
+            (None, Some((mesh, base_from_mesh))) => {
+                let base_from_world = self.world_from_base.inverse();
+                let foot = self
+                    .world
+                    .workpiece_surface_point(&(self.world_from_base * from));
+                match SmoothMesh::new(
+                    mesh,
+                    base_from_mesh,
+                    &(base_from_world * foot.foot),
+                    &(base_from_world * foot.normal),
+                ) {
+                    Ok(smooth) => map_path_on_in_base(
+                        &ChartWalker::new(&smooth, plan.integrator),
+                        from,
+                        towards,
+                        cad,
+                        strategy,
+                        plan,
+                    ),
+                    Err(_) => map_path_on_in_base(
+                        &MeshWalker::new(mesh, *base_from_mesh),
+                        from,
+                        towards,
+                        cad,
+                        strategy,
+                        plan,
+                    ),
+                }
+            }
             (None, None) => return None,
         };
         Some(mapped.map(|path| path.transformed(&self.planner_from_true.get())))
