@@ -954,13 +954,18 @@ mod tests {
             let at = |du: f64, dv: f64| monomial_jets(4, u + du, v + dv);
             let m = at(0.0, 0.0);
             assert_eq!(m.len(), 15);
-            for c in 0..15 {
+            let (right, left) = (at(e, 0.0), at(-e, 0.0));
+            let (up, down) = (at(0.0, e), at(0.0, -e));
+            for (c, jet) in m.iter().enumerate() {
+                let central = |plus: &[[f64; 6]], minus: &[[f64; 6]], k: usize| {
+                    (plus[c][k] - minus[c][k]) / (2.0 * e)
+                };
                 let checks = [
-                    (m[c][1], (at(e, 0.0)[c][0] - at(-e, 0.0)[c][0]) / (2.0 * e)),
-                    (m[c][2], (at(0.0, e)[c][0] - at(0.0, -e)[c][0]) / (2.0 * e)),
-                    (m[c][3], (at(e, 0.0)[c][1] - at(-e, 0.0)[c][1]) / (2.0 * e)),
-                    (m[c][4], (at(0.0, e)[c][1] - at(0.0, -e)[c][1]) / (2.0 * e)),
-                    (m[c][5], (at(0.0, e)[c][2] - at(0.0, -e)[c][2]) / (2.0 * e)),
+                    (jet[1], central(&right, &left, 0)),
+                    (jet[2], central(&up, &down, 0)),
+                    (jet[3], central(&right, &left, 1)),
+                    (jet[4], central(&up, &down, 1)),
+                    (jet[5], central(&up, &down, 2)),
                 ];
                 for (analytic, numeric) in checks {
                     assert!(

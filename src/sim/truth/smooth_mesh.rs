@@ -295,24 +295,18 @@ mod tests {
         let start = exact.point_in_base(-12.0, 9.0).unwrap();
         let reference = nalgebra::Vector3::new(0.8, 0.6, 0.0);
         for strategy in [Strategy::Paper, Strategy::Balanced] {
-            let on_exact = map_path_on_in_base(
-                &ChartWalker::new(exact.as_ref(), plan.integrator),
-                &start,
-                &reference,
-                &cad,
-                strategy,
-                &plan,
-            )
-            .unwrap();
-            let on_smooth = map_path_on_in_base(
-                &ChartWalker::new(&smooth, plan.integrator),
-                &start,
-                &reference,
-                &cad,
-                strategy,
-                &plan,
-            )
-            .unwrap();
+            let map = |model: &dyn SurfaceModel| {
+                map_path_on_in_base(
+                    &ChartWalker::new(model, plan.integrator),
+                    &start,
+                    &reference,
+                    &cad,
+                    strategy,
+                    &plan,
+                )
+                .unwrap()
+            };
+            let (on_exact, on_smooth) = (map(exact.as_ref()), map(&smooth));
             let points = |m: &crate::plan::MappedPath| -> Vec<Point3<f64>> {
                 m.points.iter().map(|p| p.in_base).collect()
             };
