@@ -129,6 +129,14 @@ impl PatchBlend {
         let all: Vec<Point3<f64>> = patches.iter().flatten().copied().collect();
         let global = QuadraticFit::in_frame(&all, base_from_local, &options.global)?;
         let local: Vec<Point2<f64>> = global.points_in_local().iter().map(|p| p.xy()).collect();
+        // Each patch's spline over eq 6's quadratic alone: the blend weighs a patch out to its
+        // disk's rim, beyond its spots, where a quartic bends fast (on the pan-tilt panel a
+        // scan's geodesic integration stalled on such a rim, 2 of 12 draws), and every point of
+        // a blend has its neighbours' spots besides its own.
+        let options = &SplineFitOptions {
+            quartic: false,
+            ..*options
+        };
         let mut fitted = Vec::with_capacity(patches.len());
         let mut first = 0;
         for spots in patches {

@@ -40,7 +40,8 @@
 //! mu, as before). On the elbow's crown the quartic's tilt error is about half the spline's
 //! at the same noise; on a sphere, a cylinder, a wavy or a ridged plate the first family
 //! stays the choice where its fewer degrees of freedom hold the shape. The second family
-//! needs at least [`QUARTIC_MIN_SPOTS`] spots.
+//! needs at least [`QUARTIC_MIN_SPOTS`] spots, and a blend's patches go without it
+//! ([`super::blend`]).
 //!
 //! Jets are C² (phi is C³ at the nodes), so geodesic integration sees continuous curvature.
 

@@ -45,8 +45,10 @@ pub const SUPPORT_EDGES: f64 = 3.5;
 pub const MIN_VERTICES: usize = 16;
 
 /// Vertices further below the highest one within the support than this many support radii
-/// belong to another sheet (a slope of 70 degrees climbs 2.7 radii over the support's
-/// diameter... and half of that from its centre).
+/// belong to another sheet (the far wall of a pipe seen through its bore). A sheet sloping up
+/// to 56 degrees from the frame's plane rises at most 3 radii across the support's diameter,
+/// so it keeps all its vertices; a plate's underside, a few millimetres down, faces away and is
+/// left out by [`FACING_DEG`].
 pub const SHEET_GAP_RADII: f64 = 3.0;
 
 /// The cubic's ten monomials in scaled offsets.
