@@ -271,30 +271,32 @@ impl PatchBlend {
     /// for [z, dz/dx, dz/dy], one entry per spot in the patches' order (zero rows where no
     /// patch weighs).
     pub fn influence_at(&self, x_mm: f64, y_mm: f64) -> [DVector<f64>; 3] {
-        let n = self.owner.len();
-        let mut rows = [DVector::zeros(n), DVector::zeros(n), DVector::zeros(n)];
-        for (k, w) in self.partition_at(x_mm, y_mm) {
-            let patch = &self.patches[k];
-            let own = patch.spline.influence_at(x_mm, y_mm);
-            // z = sum ŵ z_k; dz/dx = sum (ŵ dz_k/dx + ŵ_x z_k).
-            for (m, &i) in patch.members.iter().enumerate() {
-                rows[0][i] += w[0] * own[0][m];
-                rows[1][i] += w[0] * own[1][m] + w[1] * own[0][m];
-                rows[2][i] += w[0] * own[2][m] + w[2] * own[0][m];
-            }
-        }
-        rows
+        self.blended_rows(x_mm, y_mm, |spline| spline.influence_at(x_mm, y_mm))
     }
 
     /// The rows of [`Self::influence_at`] for the difference of the patches' least-smoothed
     /// splines and their chosen ones, blended alike
     /// ([`SplineFit::least_minus_chosen_influence_at`]).
     pub fn least_minus_chosen_influence_at(&self, x_mm: f64, y_mm: f64) -> [DVector<f64>; 3] {
+        self.blended_rows(x_mm, y_mm, |spline| {
+            spline.least_minus_chosen_influence_at(x_mm, y_mm)
+        })
+    }
+
+    /// Each weighing patch's rows [z, dz/dx, dz/dy] (`rows_of` its spline), blended by the
+    /// partition of unity into rows over every spot.
+    fn blended_rows(
+        &self,
+        x_mm: f64,
+        y_mm: f64,
+        rows_of: impl Fn(&SplineFit) -> [DVector<f64>; 3],
+    ) -> [DVector<f64>; 3] {
         let n = self.owner.len();
         let mut rows = [DVector::zeros(n), DVector::zeros(n), DVector::zeros(n)];
         for (k, w) in self.partition_at(x_mm, y_mm) {
             let patch = &self.patches[k];
-            let own = patch.spline.least_minus_chosen_influence_at(x_mm, y_mm);
+            let own = rows_of(&patch.spline);
+            // z = sum ŵ z_k; dz/dx = sum (ŵ dz_k/dx + ŵ_x z_k).
             for (m, &i) in patch.members.iter().enumerate() {
                 rows[0][i] += w[0] * own[0][m];
                 rows[1][i] += w[0] * own[1][m] + w[1] * own[0][m];
